@@ -1,0 +1,252 @@
+"""Non-causal ILC filters on finite trials: preview filters ``L`` and zero-phase filters ``Q``.
+
+Both are applied between trials to stored signals (THEORY section 1, E2):
+
+* :class:`PreviewFilter` ``L(z) = z^p Lbar(z)`` with a causal, proper ``Lbar`` and integer preview
+  ``p >= 0``. Applied to a trial: run ``Lbar`` from zero state, then shift the output ``p``
+  samples earlier; the last ``p`` samples, for which the future input is unknown, are padded with
+  **zeros**.
+* :class:`ZeroPhaseFilter` ``Q(z) = q_c(z) q_c(1/z) I``: a causal SISO filter ``q_c = b/a``
+  applied forward, then backward over the trial, per channel, each pass from zero initial state
+  and **without signal extension** (unlike ``scipy.signal.filtfilt``'s default padding). With this
+  edge handling the finite-trial operator is exactly ``T_qc^T T_qc`` (``T_qc`` the lower-triangular
+  Toeplitz matrix of ``q_c``): symmetric positive semi-definite, the finite-N counterpart of
+  ``Q(e^{jw}) = |q_c(e^{jw})|^2``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.signal
+
+from .errors import DesignError, NonFiniteError, ShapeError
+from .systems import StateSpaceModel, as_model, check_signal
+
+__all__ = ["PreviewFilter", "ZeroPhaseFilter"]
+
+
+@dataclass(frozen=True, eq=False)
+class PreviewFilter:
+    """Non-causal filter ``L(z) = z^preview Lbar(z)``.
+
+    Parameters
+    ----------
+    lbar : StateSpaceModel
+        Causal, proper part, shape ``(q, p)`` (maps errors to feedforward).
+    preview : int
+        Preview ``p >= 0`` [samples].
+    """
+
+    lbar: StateSpaceModel
+    preview: int = 0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "lbar", as_model(self.lbar))
+        if int(self.preview) != self.preview or self.preview < 0:
+            raise ShapeError(f"preview must be an integer >= 0, got {self.preview!r}")
+        object.__setattr__(self, "preview", int(self.preview))
+
+    @property
+    def Ts(self) -> float:
+        """Sampling time [s]."""
+        return self.lbar.Ts
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(n_outputs, n_inputs)`` of ``L``."""
+        return self.lbar.shape
+
+    def freqresp(self, w) -> np.ndarray:
+        """``L(e^{jw}) = e^{j w p} Lbar(e^{jw})``, shape ``(n_freq, n_out, n_in)``."""
+        w = np.atleast_1d(np.asarray(w, dtype=float))
+        return np.exp(1j * w * self.preview)[:, None, None] * self.lbar.freqresp(w)
+
+    def apply(self, e) -> np.ndarray:
+        """Apply ``L`` to a finite trial signal, zero state, zero padding of the last ``p`` samples.
+
+        Parameters
+        ----------
+        e : array_like, shape (N, n_in)
+
+        Returns
+        -------
+        ndarray, shape (N, n_out)
+        """
+        e = check_signal(e, self.lbar.n_inputs, "signal")
+        y = self.lbar.simulate(e)
+        p = self.preview
+        if p == 0:
+            return y
+        out = np.zeros_like(y)
+        if p < y.shape[0]:
+            out[: y.shape[0] - p] = y[p:]
+        return out
+
+    def is_stable(self) -> bool:
+        """True if ``Lbar`` has all poles strictly inside the unit circle."""
+        return self.lbar.is_stable()
+
+    def to_npz_dict(self) -> dict:
+        """Fields ``A, B, C, D, Ts, preview`` of the saved-filter file format."""
+        return dict(A=self.lbar.A, B=self.lbar.B, C=self.lbar.C, D=self.lbar.D,
+                    Ts=self.Ts, preview=self.preview)
+
+    @staticmethod
+    def diagonal(filters: "list[PreviewFilter]") -> "PreviewFilter":
+        """Block-diagonal ``diag(L_1, ..., L_k)`` with a common preview ``max p_i``.
+
+        A loop with smaller preview ``p_i`` gets ``z^-(p - p_i)`` appended to its ``Lbar_i``, so
+        ``L`` is unchanged as a non-causal operator (apart from the zero padding at the tail).
+        """
+        if not filters:
+            raise ShapeError("no filters to combine")
+        p = max(f.preview for f in filters)
+        ts = filters[0].Ts
+        blocks = []
+        for f in filters:
+            lb = f.lbar
+            if f.preview < p:
+                lb = StateSpaceModel.delay(p - f.preview, lb.n_outputs, ts) @ lb
+            blocks.append(lb)
+        out = blocks[0]
+        for b in blocks[1:]:
+            out = out.append(b)
+        return PreviewFilter(out, p)
+
+
+def _poly_response(c: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``sum_k c[k] e^{-jwk}``: a polynomial in ``z^-1`` on the unit circle."""
+    return np.polyval(c[::-1], np.exp(-1j * w))
+
+
+@dataclass(frozen=True, eq=False)
+class ZeroPhaseFilter:
+    """Zero-phase robustness filter ``Q(z) = q_c(z) q_c(1/z) I_n``, ``q_c = b(z^-1)/a(z^-1)``.
+
+    Parameters
+    ----------
+    b, a : array_like
+        Coefficients of the causal ``q_c`` in powers of ``z^-1`` (``scipy.signal`` convention).
+    n_channels : int
+        Size of the identity ``I_n``.
+    Ts : float
+        Sampling time [s].
+    order, cutoff : optional
+        Butterworth order and cut-off [rad/sample] when built by :meth:`butterworth`
+        (informational; the filter is defined by ``b, a``).
+    """
+
+    b: np.ndarray
+    a: np.ndarray
+    n_channels: int
+    Ts: float
+    order: int | None = None
+    cutoff: float | None = None
+
+    def __post_init__(self) -> None:
+        b = np.atleast_1d(np.asarray(self.b, dtype=float))
+        a = np.atleast_1d(np.asarray(self.a, dtype=float))
+        if not (np.all(np.isfinite(b)) and np.all(np.isfinite(a))):
+            raise NonFiniteError("filter coefficients contain NaN or inf")
+        if a[0] == 0:
+            raise ShapeError("a[0] must be nonzero")
+        if np.any(np.abs(np.roots(a)) >= 1.0) if a.size > 1 else False:
+            raise DesignError("q_c must be stable (roots of a inside the unit circle)")
+        b, a = b / a[0], a / a[0]
+        b.setflags(write=False)
+        a.setflags(write=False)
+        object.__setattr__(self, "b", b)
+        object.__setattr__(self, "a", a)
+        if self.n_channels < 1:
+            raise ShapeError("n_channels must be >= 1")
+        object.__setattr__(self, "n_channels", int(self.n_channels))
+        StateSpaceModel.gain(1.0, self.Ts)  # validates Ts
+
+    # --------------------------------------------------------- constructors
+    @staticmethod
+    def butterworth(order: int, cutoff: float, n_channels: int, Ts: float) -> "ZeroPhaseFilter":
+        """Butterworth ``q_c = scipy.signal.butter(order, cutoff / pi)``.
+
+        Parameters
+        ----------
+        order : int
+            Order of the causal ``q_c`` (``>= 1``); ``Q`` has magnitude ``|q_c|^2`` and so is
+            -6 dB at the cut-off.
+        cutoff : float
+            Cut-off of ``q_c`` [rad/sample], in ``(0, pi)``.
+        n_channels : int
+        Ts : float
+            Sampling time [s].
+        """
+        if int(order) != order or order < 1:
+            raise ShapeError(f"Butterworth order must be an integer >= 1, got {order!r}")
+        if not np.isfinite(cutoff) or not 0 < cutoff < np.pi:
+            raise ShapeError(f"cut-off must be in (0, pi) rad/sample, got {cutoff!r}")
+        b, a = scipy.signal.butter(int(order), cutoff / np.pi)
+        return ZeroPhaseFilter(b, a, n_channels, Ts, int(order), float(cutoff))
+
+    @staticmethod
+    def identity(n_channels: int, Ts: float) -> "ZeroPhaseFilter":
+        """``Q = I``."""
+        return ZeroPhaseFilter([1.0], [1.0], n_channels, Ts, 0, np.pi)
+
+    def squared(self) -> "ZeroPhaseFilter":
+        """``Q^2``: the causal part ``q_c^2`` (used by the source for the MIMO design, ``Q = q^2 I``)."""
+        return ZeroPhaseFilter(np.convolve(self.b, self.b), np.convolve(self.a, self.a),
+                               self.n_channels, self.Ts,
+                               None if self.order is None else 2 * self.order, self.cutoff)
+
+    @property
+    def cutoff_hz(self) -> float | None:
+        """Cut-off [Hz], ``cutoff / (2 pi Ts)``."""
+        return None if self.cutoff is None else self.cutoff / (2 * np.pi * self.Ts)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.n_channels, self.n_channels)
+
+    # --------------------------------------------------------- responses
+    def scalar_response(self, w) -> np.ndarray:
+        """``|q_c(e^{jw})|^2`` (real, non-negative), shape ``(n_freq,)``."""
+        w = np.atleast_1d(np.asarray(w, dtype=float))
+        return np.abs(_poly_response(self.b, w) / _poly_response(self.a, w)) ** 2
+
+    def causal_response(self, w) -> np.ndarray:
+        """``q_c(e^{jw})`` (complex), shape ``(n_freq,)``."""
+        w = np.atleast_1d(np.asarray(w, dtype=float))
+        return _poly_response(self.b, w) / _poly_response(self.a, w)
+
+    def freqresp(self, w) -> np.ndarray:
+        """``Q(e^{jw}) = |q_c|^2 I``, shape ``(n_freq, n, n)`` (real-valued complex array)."""
+        return self.scalar_response(w)[:, None, None] * np.eye(self.n_channels)
+
+    def apply(self, x) -> np.ndarray:
+        """Forward-backward filtering of every channel, zero initial states, no extension.
+
+        Parameters
+        ----------
+        x : array_like, shape (N, n_channels)
+
+        Returns
+        -------
+        ndarray, shape (N, n_channels)
+        """
+        x = check_signal(x, self.n_channels, "signal")
+        if self.b.size == 1 and self.a.size == 1:
+            return x * self.b[0] ** 2
+        y = scipy.signal.lfilter(self.b, self.a, x, axis=0)
+        return scipy.signal.lfilter(self.b, self.a, y[::-1], axis=0)[::-1]
+
+    def to_model(self) -> StateSpaceModel:
+        """The causal ``q_c I`` as a state-space model (the weight ``W`` of E11 is ``q_c^2 I``)."""
+        import control
+
+        tf = control.tf(np.r_[self.b, np.zeros(max(0, self.a.size - self.b.size))],
+                        np.r_[self.a, np.zeros(max(0, self.b.size - self.a.size))], self.Ts)
+        siso = as_model(tf)
+        out = siso
+        for _ in range(self.n_channels - 1):
+            out = out.append(siso)
+        return out

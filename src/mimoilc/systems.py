@@ -1,0 +1,463 @@
+"""Discrete-time state-space models: the one model type every mimoilc algorithm works on.
+
+A :class:`StateSpaceModel` is immutable, validated in its constructor, and always carries its
+sampling time ``Ts > 0`` [s]. Anything else (``control.StateSpace``, ``control.TransferFunction``,
+``scipy.signal.dlti`` objects, ``(A, B, C, D)`` tuples) is converted at the boundary by
+:func:`as_model`, which refuses continuous-time input rather than guessing.
+
+Frequency responses are returned frequency-first, shaped ``(n_freq, p, q)``, for a grid ``w`` in
+rad/sample; signals are ``(n_samples, n_channels)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+import scipy.signal
+
+from .errors import (
+    ContinuousTimeError,
+    NonFiniteError,
+    SamplingTimeError,
+    ShapeError,
+)
+
+__all__ = ["StateSpaceModel", "as_model", "check_same_ts", "check_signal"]
+
+
+def _frozen(x: np.ndarray) -> np.ndarray:
+    x = np.array(x, dtype=float, copy=True)
+    x.setflags(write=False)
+    return x
+
+
+def check_same_ts(*ts: float, rtol: float = 1e-9) -> float:
+    """Return the common sampling time of ``ts``, or raise :class:`SamplingTimeError`.
+
+    Parameters
+    ----------
+    *ts : float
+        Sampling times [s]; ``None`` entries are ignored.
+
+    Returns
+    -------
+    float
+        The common sampling time [s].
+    """
+    vals = [float(t) for t in ts if t is not None]
+    if not vals:
+        raise SamplingTimeError("no sampling time given")
+    for t in vals[1:]:
+        if abs(t - vals[0]) > rtol * max(abs(t), abs(vals[0])):
+            raise SamplingTimeError(f"Sampling time mismatch: {vals[0]:g} s vs {t:g} s")
+    return vals[0]
+
+
+def check_signal(u: Any, n_channels: int, name: str = "signal") -> np.ndarray:
+    """Validate a trial signal and return it as a float array shaped ``(n_samples, n_channels)``.
+
+    A 1-D array is accepted only when ``n_channels == 1``.
+
+    Raises
+    ------
+    ShapeError
+        Wrong number of channels or dimensions, or no samples.
+    NonFiniteError
+        NaN or inf in the signal.
+    """
+    u = np.asarray(u, dtype=float)
+    if u.ndim == 1 and n_channels == 1:
+        u = u[:, None]
+    if u.ndim != 2 or u.shape[1] != n_channels:
+        raise ShapeError(
+            f"{name} must be shaped (n_samples, {n_channels}); got {u.shape}"
+        )
+    if u.shape[0] == 0:
+        raise ShapeError(f"{name} has no samples")
+    if not np.all(np.isfinite(u)):
+        raise NonFiniteError(f"{name} contains NaN or inf")
+    return u
+
+
+@dataclass(frozen=True, eq=False)
+class StateSpaceModel:
+    """Discrete-time LTI model ``x[k+1] = A x[k] + B u[k]``, ``y[k] = C x[k] + D u[k]``.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n, q)
+    C : array_like, shape (p, n)
+    D : array_like, shape (p, q)
+    Ts : float
+        Sampling time [s], ``> 0``.
+
+    Raises
+    ------
+    ShapeError, NonFiniteError, SamplingTimeError
+        On inconsistent shapes, NaN/inf entries or ``Ts <= 0``.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    Ts: float
+
+    def __post_init__(self) -> None:
+        D = np.atleast_2d(np.asarray(self.D, dtype=float))
+        if D.ndim != 2:
+            raise ShapeError(f"D must be 2-D, got shape {D.shape}")
+        p, q = D.shape
+        A = np.asarray(self.A, dtype=float)
+        A = np.zeros((0, 0)) if A.size == 0 else np.atleast_2d(A)
+        n = A.shape[0]
+        B = np.asarray(self.B, dtype=float)
+        B = np.zeros((n, q)) if B.size == 0 else np.atleast_2d(B)
+        C = np.asarray(self.C, dtype=float)
+        C = np.zeros((p, n)) if C.size == 0 else np.atleast_2d(C)
+        if A.shape != (n, n) or B.shape != (n, q) or C.shape != (p, n):
+            raise ShapeError(
+                f"inconsistent state-space shapes: A {A.shape}, B {B.shape}, C {C.shape}, "
+                f"D {D.shape}"
+            )
+        for name, m in (("A", A), ("B", B), ("C", C), ("D", D)):
+            if not np.all(np.isfinite(m)):
+                raise NonFiniteError(f"state-space matrix {name} contains NaN or inf")
+        try:
+            ts = float(self.Ts)
+        except (TypeError, ValueError):
+            raise ContinuousTimeError(
+                f"sampling time must be a positive number of seconds, got {self.Ts!r}"
+            ) from None
+        if not np.isfinite(ts):
+            raise NonFiniteError("sampling time is NaN or inf")
+        if ts == 0:
+            raise ContinuousTimeError(
+                "Ts = 0 denotes a continuous-time model; mimoilc needs a discrete-time one "
+                "(discretise it first, e.g. control.sample_system(sys, Ts))"
+            )
+        if ts < 0:
+            raise SamplingTimeError(f"sampling time must be > 0, got {ts:g}")
+        for name, m in (("A", A), ("B", B), ("C", C), ("D", D)):
+            object.__setattr__(self, name, _frozen(m))
+        object.__setattr__(self, "Ts", ts)
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def n_states(self) -> int:
+        """Number of states ``n``."""
+        return self.A.shape[0]
+
+    @property
+    def n_outputs(self) -> int:
+        """Number of outputs ``p``."""
+        return self.D.shape[0]
+
+    @property
+    def n_inputs(self) -> int:
+        """Number of inputs ``q``."""
+        return self.D.shape[1]
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(p, q)``."""
+        return self.D.shape
+
+    def __repr__(self) -> str:
+        p, q = self.shape
+        return f"StateSpaceModel(p={p}, q={q}, n={self.n_states}, Ts={self.Ts:g})"
+
+    # ------------------------------------------------------------ properties
+    def poles(self) -> np.ndarray:
+        """Eigenvalues of ``A``, shape ``(n,)``."""
+        if self.n_states == 0:
+            return np.zeros(0, dtype=complex)
+        return np.linalg.eigvals(self.A)
+
+    def spectral_radius(self) -> float:
+        """``max |pole|`` (0 for a static gain)."""
+        poles = self.poles()
+        return float(np.max(np.abs(poles))) if poles.size else 0.0
+
+    def is_stable(self, tol: float = 1e-10) -> bool:
+        """True if every pole lies strictly inside the unit circle (``|z| < 1 - tol``)."""
+        return self.spectral_radius() < 1.0 - tol
+
+    def zeros(self) -> np.ndarray:
+        """Finite transmission (invariant) zeros of the minimal realisation, via SLICOT AB08ND.
+
+        Returns
+        -------
+        ndarray of complex, shape (n_zeros,)
+        """
+        from slycot import ab08nd
+
+        sys = self.minimal()
+        n, p, q = sys.n_states, sys.n_outputs, sys.n_inputs
+        if n == 0:
+            return np.zeros(0, dtype=complex)
+        out = ab08nd(n, q, p, sys.A.copy(), sys.B.copy(), sys.C.copy(), sys.D.copy())
+        nu, Af, Bf = out[0], out[8], out[9]
+        if nu == 0:
+            return np.zeros(0, dtype=complex)
+        z = scipy.linalg.eigvals(Af[:nu, :nu], Bf[:nu, :nu])
+        return np.sort_complex(z[np.isfinite(z)])
+
+    def unstable_zeros(self, tol: float = 1e-9) -> np.ndarray:
+        """Transmission zeros on or outside the unit circle (``|z| >= 1 - tol``)."""
+        z = self.zeros()
+        return z[np.abs(z) >= 1.0 - tol]
+
+    # ------------------------------------------------------------ responses
+    def freqresp(self, w: Any) -> np.ndarray:
+        """Frequency response ``G(e^{jw})`` on the grid ``w`` [rad/sample].
+
+        Vectorised over frequency: one batched LU solve of ``(e^{jw} I - A) X = B``.
+
+        Parameters
+        ----------
+        w : array_like, shape (n_freq,)
+            Frequencies [rad/sample].
+
+        Returns
+        -------
+        ndarray of complex, shape (n_freq, p, q)
+        """
+        w = np.atleast_1d(np.asarray(w, dtype=float))
+        if w.ndim != 1:
+            raise ShapeError(f"frequency grid must be 1-D, got shape {w.shape}")
+        if not np.all(np.isfinite(w)):
+            raise NonFiniteError("frequency grid contains NaN or inf")
+        z = np.exp(1j * w)
+        return self.evaluate(z)
+
+    def evaluate(self, z: Any) -> np.ndarray:
+        """Transfer matrix ``C (zI - A)^-1 B + D`` at complex points ``z``, shape (n_z, p, q)."""
+        z = np.atleast_1d(np.asarray(z, dtype=complex))
+        p, q = self.shape
+        n = self.n_states
+        out = np.broadcast_to(self.D.astype(complex), (z.size, p, q)).copy()
+        if n == 0:
+            return out
+        # Hessenberg form makes the batched solve better conditioned and is cheap.
+        H, Z = scipy.linalg.hessenberg(self.A, calc_q=True)
+        Bh = Z.T @ self.B
+        Ch = self.C @ Z
+        chunk = max(1, 2_000_000 // (n * n + n * q))
+        eye = np.eye(n)
+        for s in range(0, z.size, chunk):
+            zz = z[s:s + chunk]
+            M = zz[:, None, None] * eye - H
+            X = np.linalg.solve(M, np.broadcast_to(Bh, (zz.size, n, q)))
+            out[s:s + chunk] += Ch @ X
+        return out
+
+    def simulate(self, u: Any) -> np.ndarray:
+        """Response to the input ``u`` from zero initial state, exact up to rounding.
+
+        Uses the complex Schur form ``A = Z T Z^H``: the triangular recursion is solved state by
+        state from the last, each as a first-order filter (``scipy.signal.lfilter``), so the cost
+        is ``n`` filter calls plus ``O(n^2 N)`` vector operations and no Python loop over samples.
+        Jordan blocks (repeated poles, e.g. delay chains) are handled exactly.
+
+        Parameters
+        ----------
+        u : array_like, shape (N, q)
+            Input samples.
+
+        Returns
+        -------
+        ndarray, shape (N, p)
+        """
+        u = check_signal(u, self.n_inputs, "input")
+        y = u @ self.D.T
+        n = self.n_states
+        if n == 0:
+            return y
+        T, Z = scipy.linalg.schur(self.A.astype(complex), output="complex")
+        V = u @ (Z.conj().T @ self.B).T  # (N, n): input to each Schur state
+        X = np.empty_like(V)
+        for i in range(n - 1, -1, -1):
+            v = V[:, i]
+            if i < n - 1:
+                v = v + X[:, i + 1:] @ T[i, i + 1:]
+            X[:, i] = scipy.signal.lfilter([0.0, 1.0], [1.0, -T[i, i]], v)
+        y += (X @ (self.C @ Z).T).real
+        return y
+
+    def markov(self, n_samples: int) -> np.ndarray:
+        """Impulse response (Markov parameters) ``h[0] = D, h[k] = C A^(k-1) B``.
+
+        Returns
+        -------
+        ndarray, shape (n_samples, p, q)
+        """
+        q = self.n_inputs
+        imp = np.zeros((n_samples, q))
+        h = np.empty((n_samples, self.n_outputs, q))
+        for j in range(q):
+            imp[:] = 0.0
+            imp[0, j] = 1.0
+            h[:, :, j] = self.simulate(imp)
+        return h
+
+    # ------------------------------------------------------- conversions
+    def to_control(self):
+        """This model as a ``control.StateSpace`` with ``dt = Ts``."""
+        import control
+
+        return control.ss(self.A, self.B, self.C, self.D, self.Ts)
+
+    def minimal(self, tol: float | None = None) -> "StateSpaceModel":
+        """A minimal realisation (controllable and observable part), via SLICOT TB01PD."""
+        if self.n_states == 0:
+            return self
+        from slycot import tb01pd
+
+        n, p, q = self.n_states, self.n_outputs, self.n_inputs
+        A, B, C = self.A.copy(), self.B.copy(), self.C.copy()
+        if B.size == 0 or C.size == 0:
+            return StateSpaceModel(np.zeros((0, 0)), np.zeros((0, q)), np.zeros((p, 0)),
+                                   self.D, self.Ts)
+        # tb01pd overwrites its inputs and wants B, C padded to max(p, q) columns/rows.
+        out = tb01pd(n, q, p, A, B, C, tol=0.0 if tol is None else tol)
+        Ar, Br, Cr, nr = out[0], out[1], out[2], out[3]
+        return StateSpaceModel(Ar[:nr, :nr], Br[:nr, :q], Cr[:p, :nr], self.D, self.Ts)
+
+    # --------------------------------------------------------- algebra
+    def series(self, other: "StateSpaceModel") -> "StateSpaceModel":
+        """``self @ other``: the system ``u -> self(other(u))`` (other applied first)."""
+        check_same_ts(self.Ts, other.Ts)
+        if other.n_outputs != self.n_inputs:
+            raise ShapeError(
+                f"cannot connect a {other.shape} system into a {self.shape} one"
+            )
+        n1, n2 = self.n_states, other.n_states
+        A = np.block([
+            [self.A, self.B @ other.C],
+            [np.zeros((n2, n1)), other.A],
+        ])
+        B = np.vstack([self.B @ other.D, other.B])
+        C = np.hstack([self.C, self.D @ other.C])
+        D = self.D @ other.D
+        return StateSpaceModel(A, B, C, D, self.Ts)
+
+    def __matmul__(self, other: "StateSpaceModel") -> "StateSpaceModel":
+        return self.series(other)
+
+    def parallel(self, other: "StateSpaceModel", sign: float = 1.0) -> "StateSpaceModel":
+        """``self + sign * other`` (same shape and ``Ts``)."""
+        check_same_ts(self.Ts, other.Ts)
+        if self.shape != other.shape:
+            raise ShapeError(f"cannot add a {self.shape} system to a {other.shape} one")
+        A = scipy.linalg.block_diag(self.A, other.A)
+        B = np.vstack([self.B, other.B])
+        C = np.hstack([self.C, sign * other.C])
+        return StateSpaceModel(A, B, C, self.D + sign * other.D, self.Ts)
+
+    def append(self, other: "StateSpaceModel") -> "StateSpaceModel":
+        """Block-diagonal combination ``diag(self, other)``."""
+        check_same_ts(self.Ts, other.Ts)
+        return StateSpaceModel(
+            scipy.linalg.block_diag(self.A, other.A),
+            scipy.linalg.block_diag(self.B, other.B),
+            scipy.linalg.block_diag(self.C, other.C),
+            scipy.linalg.block_diag(self.D, other.D),
+            self.Ts,
+        )
+
+    def subsystem(self, i: int, j: int) -> "StateSpaceModel":
+        """The SISO element ``G_ij`` (output ``i``, input ``j``), minimal."""
+        return StateSpaceModel(self.A, self.B[:, [j]], self.C[[i], :], self.D[[i]][:, [j]],
+                               self.Ts).minimal()
+
+    def scaled(self, gain: float) -> "StateSpaceModel":
+        """``gain * self``."""
+        return StateSpaceModel(self.A, self.B, gain * self.C, gain * self.D, self.Ts)
+
+    @staticmethod
+    def gain(D: Any, Ts: float) -> "StateSpaceModel":
+        """A static gain ``D`` with no states."""
+        D = np.atleast_2d(np.asarray(D, dtype=float))
+        p, q = D.shape
+        return StateSpaceModel(np.zeros((0, 0)), np.zeros((0, q)), np.zeros((p, 0)), D, Ts)
+
+    @staticmethod
+    def delay(n_samples: int, n_channels: int, Ts: float) -> "StateSpaceModel":
+        """``z^-n_samples I`` of size ``n_channels`` (a shift register per channel)."""
+        k, m = int(n_samples), int(n_channels)
+        if k < 0:
+            raise ShapeError("delay must be >= 0 samples")
+        if k == 0:
+            return StateSpaceModel.gain(np.eye(m), Ts)
+        A1 = np.eye(k, k=-1)
+        B1 = np.zeros((k, 1))
+        B1[0, 0] = 1.0
+        C1 = np.zeros((1, k))
+        C1[0, -1] = 1.0
+        eye = np.eye(m)
+        return StateSpaceModel(np.kron(eye, A1), np.kron(eye, B1), np.kron(eye, C1),
+                               np.zeros((m, m)), Ts)
+
+
+def as_model(sys: Any, Ts: float | None = None) -> StateSpaceModel:
+    """Convert a model to a :class:`StateSpaceModel`, refusing continuous time.
+
+    Parameters
+    ----------
+    sys : StateSpaceModel, control.StateSpace, control.TransferFunction, scipy.signal.dlti,
+        or tuple ``(A, B, C, D)``
+        The model. A tuple needs ``Ts``.
+    Ts : float, optional
+        Expected sampling time [s]; a model with another sampling time raises
+        :class:`SamplingTimeError`.
+
+    Raises
+    ------
+    ContinuousTimeError
+        Continuous-time model (``dt = 0``) or a model with unspecified sampling time.
+    SamplingTimeError
+        ``Ts`` given and different from the model's.
+    """
+    if isinstance(sys, StateSpaceModel):
+        if Ts is not None:
+            check_same_ts(sys.Ts, Ts)
+        return sys
+    if isinstance(sys, tuple) and len(sys) == 4:
+        if Ts is None:
+            raise ContinuousTimeError("an (A, B, C, D) tuple needs an explicit sampling time Ts")
+        return StateSpaceModel(*sys, Ts=Ts)
+    try:
+        import control
+    except ImportError:  # pragma: no cover - control is a dependency
+        control = None
+    if control is not None and isinstance(sys, (control.StateSpace, control.TransferFunction)):
+        dt = sys.dt
+        if dt is None or dt is True or dt == 0:
+            raise ContinuousTimeError(
+                f"model has dt={dt!r}: mimoilc needs a discrete-time model with an explicit "
+                "sampling time (discretise with control.sample_system)"
+            )
+        ss = control.ss(sys) if isinstance(sys, control.TransferFunction) else sys
+        model = StateSpaceModel(ss.A, ss.B, ss.C, ss.D, float(dt))
+        if isinstance(sys, control.TransferFunction):
+            model = model.minimal()
+        if Ts is not None:
+            check_same_ts(model.Ts, Ts)
+        return model
+    if isinstance(sys, scipy.signal.dlti):
+        ss = sys.to_ss()
+        dt = sys.dt
+        if dt is None or dt is True or dt == 0:
+            raise ContinuousTimeError(f"scipy dlti has dt={dt!r}; give an explicit sampling time")
+        model = StateSpaceModel(ss.A, ss.B, ss.C, ss.D, float(dt))
+        if Ts is not None:
+            check_same_ts(model.Ts, Ts)
+        return model
+    if isinstance(sys, scipy.signal.lti):
+        raise ContinuousTimeError("continuous-time scipy.signal.lti given; mimoilc needs dlti")
+    raise ShapeError(f"cannot interpret {type(sys).__name__} as a discrete-time model")
