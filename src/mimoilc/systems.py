@@ -387,6 +387,50 @@ class StateSpaceModel:
         return StateSpaceModel(np.zeros((0, 0)), np.zeros((0, q)), np.zeros((p, 0)), D, Ts)
 
     @staticmethod
+    def from_zpk(zeros: Any, poles: Any, gain: float, Ts: float) -> "StateSpaceModel":
+        """SISO ``gain * prod(z - zeros) / prod(z - poles)`` as a cascade of real sections.
+
+        Avoids expanding high-order polynomials: conjugate roots are paired into second-order
+        sections, each realised with at most two states (``scipy.signal.tf2ss``) and connected in
+        series. Needs ``len(zeros) <= len(poles)`` (proper).
+        """
+        z = np.atleast_1d(np.asarray(zeros, dtype=complex))
+        p = np.atleast_1d(np.asarray(poles, dtype=complex))
+        if z.size > p.size:
+            from .errors import ImproperSystemError
+
+            raise ImproperSystemError(
+                f"{z.size} zeros and {p.size} poles: the transfer function is improper"
+            )
+        if p.size == 0:
+            return StateSpaceModel.gain(float(np.real(gain)), Ts)
+        pole_units = _root_units(p)
+        sections = []  # [poles, zeros]
+        singles = [u for u in pole_units if u.size == 1]
+        doubles = [u for u in pole_units if u.size == 2]
+        while len(singles) >= 2:  # pair real poles
+            doubles.append(np.r_[singles.pop(), singles.pop()])
+        sections = [[u, np.zeros(0)] for u in doubles] + [[u, np.zeros(0)] for u in singles]
+        zero_units = sorted(_root_units(z), key=lambda u: -u.size)
+        for zu in zero_units:
+            for sec in sections:
+                if sec[1].size + zu.size <= sec[0].size:
+                    sec[1] = np.r_[sec[1], zu]
+                    break
+            else:  # pragma: no cover - cannot happen for len(z) <= len(p)
+                raise ShapeError("could not distribute zeros over sections")
+        out = None
+        for k, (sp, sz) in enumerate(sections):
+            num = np.real(np.poly(sz)) if sz.size else np.ones(1)
+            den = np.real(np.poly(sp))
+            if k == 0:
+                num = num * float(np.real(gain))
+            A1, B1, C1, D1 = scipy.signal.tf2ss(num, den)
+            sec = StateSpaceModel(A1, B1, C1, D1, Ts)
+            out = sec if out is None else sec @ out
+        return out
+
+    @staticmethod
     def delay(n_samples: int, n_channels: int, Ts: float) -> "StateSpaceModel":
         """``z^-n_samples I`` of size ``n_channels`` (a shift register per channel)."""
         k, m = int(n_samples), int(n_channels)
@@ -402,6 +446,23 @@ class StateSpaceModel:
         eye = np.eye(m)
         return StateSpaceModel(np.kron(eye, A1), np.kron(eye, B1), np.kron(eye, C1),
                                np.zeros((m, m)), Ts)
+
+
+def _root_units(r: np.ndarray, tol: float = 1e-9) -> list[np.ndarray]:
+    """Split roots into real singles and conjugate pairs (each pair as a length-2 array)."""
+    r = np.asarray(r, dtype=complex)
+    is_real = np.abs(r.imag) <= tol * np.maximum(1.0, np.abs(r))
+    units = [np.array([x.real]) for x in r[is_real]]
+    cplx = r[~is_real]
+    upper = cplx[cplx.imag > 0]
+    lower = list(cplx[cplx.imag < 0])
+    if len(upper) != len(lower):
+        raise ShapeError("complex roots must come in conjugate pairs")
+    for u in upper:
+        k = int(np.argmin([abs(u.conjugate() - x) for x in lower]))
+        lower.pop(k)
+        units.append(np.array([u, u.conjugate()]))
+    return units
 
 
 def as_model(sys: Any, Ts: float | None = None) -> StateSpaceModel:
