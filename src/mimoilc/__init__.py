@@ -1,1 +1,60 @@
-"""mimoilc"""
+"""mimoilc: multivariable iterative learning control in the frequency domain.
+
+The API map (module -> what it exports); equation numbers refer to THEORY.md.
+"""
+
+from .errors import (  # typed errors
+    ContinuousTimeError,
+    DesignError,
+    DivergenceError,
+    FileFormatError,
+    ImproperSystemError,
+    MimoIlcError,
+    NonFiniteError,
+    NotSquareError,
+    SamplingTimeError,
+    ShapeError,
+    UnstableSystemError,
+)
+from .systems import StateSpaceModel, as_model  # discrete models
+from .frf import FRF  # frequency response data
+from .filters import PreviewFilter, ZeroPhaseFilter  # L = z^p Lbar, Q = q_c~ q_c
+from .closedloop import ClosedLoop, closed_loop  # S, SP (E1)
+from .trials import IlcProblem, TrialHistory, run_trials, error_norm  # E1, E2
+from .analysis import (  # E3-E8
+    CriterionResult,
+    FixedPoint,
+    LiftedConvergence,
+    default_grid,
+    e3,
+    e6,
+    e7,
+    e8,
+    fixed_points,
+    lifted_convergence,
+    sigma_max,
+)
+from .lifted import lifted_model, lifted_operator, lifted_preview, lifted_zero_phase
+from .zpetc import (  # E9
+    MultiloopZpetcDesign,
+    ZpetcDesign,
+    design_multiloop_zpetc,
+    design_zpetc,
+)
+from .qtuning import QTuning, tune_q
+from .io import load_filter, load_plant, save_filter
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ContinuousTimeError", "DesignError", "DivergenceError", "FileFormatError",
+    "ImproperSystemError", "MimoIlcError", "NonFiniteError", "NotSquareError",
+    "SamplingTimeError", "ShapeError", "UnstableSystemError",
+    "StateSpaceModel", "as_model", "FRF", "PreviewFilter", "ZeroPhaseFilter",
+    "ClosedLoop", "closed_loop", "IlcProblem", "TrialHistory", "run_trials", "error_norm",
+    "CriterionResult", "FixedPoint", "LiftedConvergence", "default_grid", "e3", "e6", "e7",
+    "e8", "fixed_points", "lifted_convergence", "sigma_max",
+    "lifted_model", "lifted_operator", "lifted_preview", "lifted_zero_phase",
+    "MultiloopZpetcDesign", "ZpetcDesign", "design_multiloop_zpetc", "design_zpetc",
+    "QTuning", "tune_q", "load_filter", "load_plant", "save_filter",
+]

@@ -370,6 +370,38 @@ class StateSpaceModel:
             self.Ts,
         )
 
+    @staticmethod
+    def from_blocks(rows: "list[list[StateSpaceModel]]") -> "StateSpaceModel":
+        """Transfer matrix from blocks, ``[[G11, G12], [G21, G22]]``, as a minimal realisation."""
+        def hcat(a, b):
+            check_same_ts(a.Ts, b.Ts)
+            if a.n_outputs != b.n_outputs:
+                raise ShapeError("blocks in a row must have the same number of outputs")
+            return StateSpaceModel(scipy.linalg.block_diag(a.A, b.A),
+                                   scipy.linalg.block_diag(a.B, b.B),
+                                   np.hstack([a.C, b.C]), np.hstack([a.D, b.D]), a.Ts)
+
+        def vcat(a, b):
+            check_same_ts(a.Ts, b.Ts)
+            if a.n_inputs != b.n_inputs:
+                raise ShapeError("blocks in a column must have the same number of inputs")
+            return StateSpaceModel(scipy.linalg.block_diag(a.A, b.A), np.vstack([a.B, b.B]),
+                                   scipy.linalg.block_diag(a.C, b.C), np.vstack([a.D, b.D]),
+                                   a.Ts)
+
+        if not rows or not all(rows):
+            raise ShapeError("no blocks given")
+        out_rows = []
+        for row in rows:
+            r = as_model(row[0])
+            for blk in row[1:]:
+                r = hcat(r, as_model(blk))
+            out_rows.append(r)
+        out = out_rows[0]
+        for r in out_rows[1:]:
+            out = vcat(out, r)
+        return out.minimal()
+
     def subsystem(self, i: int, j: int) -> "StateSpaceModel":
         """The SISO element ``G_ij`` (output ``i``, input ``j``), minimal."""
         return StateSpaceModel(self.A, self.B[:, [j]], self.C[[i], :], self.D[[i]][:, [j]],

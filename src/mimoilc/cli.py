@@ -1,0 +1,198 @@
+"""Command line: a thin layer over the library; every printed number is a Python call away.
+
+    mimoilc zeros PLANT [--json]
+    mimoilc design PLANT --method {multiloop-zpetc,mimo-zpetc,hinf} [--preview P]
+                   [--q-order N (--q-cutoff WC | --q-tune) [--criterion E3|E6|E8] [--margin M]]
+                   [--save L.npz] [--json]
+    mimoilc example7 [--out DIR] [--trials N] [--json]
+    mimoilc printer [--out DIR] [--trials N] [--json]
+
+Errors (bad files, continuous time, unstable systems, designs that cannot converge) print one
+line ``mimoilc: error: ...`` on stderr and exit with status 2; no output file is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from .errors import MimoIlcError
+
+__all__ = ["main", "build_parser"]
+
+
+def _pairs(z) -> list:
+    return [[float(np.real(x)), float(np.imag(x))] for x in np.atleast_1d(z)]
+
+
+def _emit(obj: dict, as_json: bool, text_lines: list[str]) -> None:
+    if as_json:
+        print(json.dumps(obj))
+    else:
+        print("\n".join(text_lines))
+
+
+# ----------------------------------------------------------------------------- zeros
+def cmd_zeros(args) -> int:
+    from .io import load_plant
+
+    g = load_plant(args.plant)
+    z = g.zeros()
+    zu = z[np.abs(z) >= 1.0 - 1e-9]
+    out = {"zeros": _pairs(z), "unstable_zeros": _pairs(zu), "Ts": g.Ts,
+           "n_states": g.n_states, "shape": list(g.shape)}
+    lines = [f"{g.shape[0]}x{g.shape[1]} system, {g.n_states} states, Ts = {g.Ts:g} s",
+             f"transmission zeros ({z.size}):"]
+    lines += [f"  {x.real:+.6g} {x.imag:+.6g}j   |z| = {abs(x):.6g}" for x in z]
+    lines.append(f"unstable (|z| >= 1): {zu.size}")
+    _emit(out, args.json, lines)
+    return 0
+
+
+# ----------------------------------------------------------------------------- design
+def design_filter(g, method: str, preview: int | None, q=None):
+    """Run a design method; returns ``(filter, extra_json_fields)``. Used by the CLI."""
+    if method == "multiloop-zpetc":
+        from .zpetc import design_multiloop_zpetc
+
+        d = design_multiloop_zpetc(g)
+        return d.filter, {"loop_previews": list(d.loop_previews)}
+    if method == "mimo-zpetc":
+        from .mimo_zpetc import design_mimo_zpetc
+
+        d = design_mimo_zpetc(g)
+        return d.filter, {"smith_residual": float(d.smith_residual),
+                          "uv_coefficient_bits": int(d.uv_coefficient_bits)}
+    if method == "hinf":
+        from .hinf import design_hinf
+
+        if preview is None:
+            raise MimoIlcError("--method hinf needs --preview P (samples)")
+        d = design_hinf(g, preview, q)
+        return d.filter, {"gamma": float(d.gamma), "achieved_norm": float(d.achieved_norm),
+                          "regularisation": str(d.regularisation)}
+    raise MimoIlcError(f"unknown method {method!r}")
+
+
+def cmd_design(args) -> int:
+    from . import analysis
+    from .filters import ZeroPhaseFilter
+    from .io import load_plant, save_filter
+    from .qtuning import tune_q
+
+    g = load_plant(args.plant)
+    if args.q_order is None and (args.q_cutoff is not None or args.q_tune):
+        raise MimoIlcError("--q-cutoff / --q-tune need --q-order N")
+    if args.q_order is not None and (args.q_cutoff is None) == (not args.q_tune):
+        raise MimoIlcError("with --q-order give exactly one of --q-cutoff WC or --q-tune")
+    q_fixed = None
+    if args.q_cutoff is not None:
+        q_fixed = ZeroPhaseFilter.butterworth(args.q_order, args.q_cutoff, g.n_inputs, g.Ts)
+    L, extra = design_filter(g, args.method, args.preview, q_fixed)
+    out = {"method": args.method, "preview": L.preview, "Ts": g.Ts, "stable": L.is_stable(),
+           "n_states": L.lbar.n_states, "unstable_zeros": _pairs(g.unstable_zeros())}
+    out.update(extra)
+    lines = [f"{args.method}: preview {L.preview} samples, {L.lbar.n_states} states, "
+             f"{'stable' if out['stable'] else 'UNSTABLE'}, Ts = {g.Ts:g} s"]
+    if args.q_order is not None:
+        crit = args.criterion.upper()
+        if args.q_tune:
+            t = tune_q(g, L, args.q_order, criterion=crit, margin=args.margin)
+            qf, res = t.filter, t.criterion
+        else:
+            qf = q_fixed
+            fn = {"E3": analysis.e3, "E6": analysis.e6, "E7": analysis.e7, "E8": analysis.e8}
+            res = fn[crit](g, L, qf)
+        out.update({"q_order": args.q_order, "q_cutoff_rad_per_sample": qf.cutoff,
+                    "q_cutoff_hz": qf.cutoff_hz, "criterion": crit,
+                    "criterion_max": res.max, "criterion_worst_w": res.worst_w,
+                    "converges": res.holds})
+        lines.append(f"Q: Butterworth order {args.q_order}, cut-off {qf.cutoff:.6g} rad/sample "
+                     f"({qf.cutoff_hz:.6g} Hz)")
+        lines.append(res.describe())
+    if args.save:
+        save_filter(args.save, L)
+        out["saved"] = str(args.save)
+        lines.append(f"filter saved to {args.save}")
+    _emit(out, args.json, lines)
+    return 0
+
+
+# ----------------------------------------------------------------------------- studies
+def cmd_example7(args) -> int:
+    from .example7_study import run_example7
+
+    summary = run_example7(out_dir=args.out, n_trials=args.trials,
+                           progress=None if args.json else print)
+    if args.json:
+        print(json.dumps(summary))
+    return 0
+
+
+def cmd_printer(args) -> int:
+    from .printer_study import run_printer_study
+
+    summary = run_printer_study(out_dir=args.out, n_trials=args.trials,
+                                progress=(lambda s: print(s, file=sys.stderr)) if args.json
+                                else print)
+    if args.json:
+        print(json.dumps(summary))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (exposed for documentation and tests)."""
+    ap = argparse.ArgumentParser(prog="mimoilc",
+                                 description="Multivariable iterative learning control design")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("zeros", help="transmission zeros of a PLANT file")
+    p.add_argument("plant")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_zeros)
+
+    p = sub.add_parser("design", help="design a learning filter for a PLANT file")
+    p.add_argument("plant")
+    p.add_argument("--method", required=True, choices=["multiloop-zpetc", "mimo-zpetc", "hinf"])
+    p.add_argument("--preview", type=int, default=None, help="preview [samples] (hinf)")
+    p.add_argument("--q-order", type=int, default=None, help="Butterworth order of Q")
+    p.add_argument("--q-cutoff", type=float, default=None, help="Q cut-off [rad/sample]")
+    p.add_argument("--q-tune", action="store_true", help="tune the highest admissible cut-off")
+    p.add_argument("--criterion", default="E3", choices=["E3", "E6", "E7", "E8"])
+    p.add_argument("--margin", type=float, default=0.0)
+    p.add_argument("--save", default=None, help="write the filter to this .npz/.mat file")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_design)
+
+    p = sub.add_parser("example7", help="the source's 2x2 numerical example")
+    p.add_argument("--out", default=None, help="folder for figures, data and summary.json")
+    p.add_argument("--trials", type=int, default=30)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_example7)
+
+    p = sub.add_parser("printer", help="the industrial printer case study")
+    p.add_argument("--out", default="printer_out", help="output folder")
+    p.add_argument("--trials", type=int, default=30)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_printer)
+    return ap
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``mimoilc`` console script."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except MimoIlcError as exc:
+        print(f"mimoilc: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"mimoilc: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

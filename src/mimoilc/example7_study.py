@@ -1,0 +1,154 @@
+"""The source's numerical example end to end (THEORY section 6; the source's Figures 2 and 3).
+
+Designs, each with trial 0 at ``f = 0`` on ``G`` itself (``S = I``):
+
+* multi-loop ZPETC with ``Q = I``: meets E6, fails E3, diverges;
+* multi-loop ZPETC, robust: ``Q = q I``, ``q`` a zero-phase 2nd-order Butterworth whose cut-off
+  is the highest for which E8 holds (derived here; the published value is shown beside it);
+* MIMO ZPETC (E10) with ``Q = q^2 I``, cut-off the highest for which E3 holds;
+* H-infinity with preview (E11) with the same ``Q`` as the MIMO ZPETC design, for comparison.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import analysis
+from .example7 import PUBLISHED_CUTOFF, example7_plant, example7_reference
+from .qtuning import tune_q
+from .trials import IlcProblem, run_trials
+from .zpetc import design_multiloop_zpetc
+
+__all__ = ["run_example7"]
+
+Q_ORDER = 2
+
+
+def _design_entry(g, L, Q, crit, hist, w_grid):
+    fp = analysis.fixed_points(g, L, Q, w=w_grid) if crit.holds else None
+    return {
+        "preview": int(L.preview),
+        "stable": bool(L.is_stable()),
+        "q_order": None if Q is None else Q.order,
+        "q_cutoff_rad_per_sample": None if Q is None else float(Q.cutoff),
+        "criterion": crit.name,
+        "criterion_max": crit.max,
+        "criterion_worst_w": crit.worst_w,
+        "converges": bool(crit.holds),
+        "error_norm": [float(x) for x in hist.error_norm],
+        "diverged_at_trial": hist.diverged_at_trial,
+        "asymptotic_error_gain_max": None if fp is None else float(np.max(fp.error_gain())),
+    }
+
+
+def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progress=print) -> dict:
+    """Run the example; write figures, data and ``summary.json`` to ``out_dir`` if given.
+
+    Returns
+    -------
+    dict
+        The summary (also written as ``summary.json``).
+    """
+    say = progress or (lambda s: None)
+    g = example7_plant()
+    zu = g.unstable_zeros()
+    w = analysis.default_grid(6000)
+    r = example7_reference(n_samples)
+    prob = IlcProblem(g, r)
+    summary = {
+        "Ts": g.Ts,
+        "N": n_samples,
+        "n_trials": n_trials,
+        "unstable_zeros": [[float(z.real), float(z.imag)] for z in zu],
+        "unstable_zero_w_over_pi": [float(np.abs(np.log(z)) / np.pi) for z in zu],
+        "zeros_of_elements": {f"G{i + 1}{j + 1}": [[float(z.real), float(z.imag)] for z in
+                                                   g.subsystem(i, j).zeros()]
+                              for i in range(2) for j in range(2)},
+        "published_q_cutoff_rad_per_sample": PUBLISHED_CUTOFF,
+        "designs": {},
+    }
+    say(f"Example 7: unstable transmission zero(s) {np.round(zu, 5)} "
+        f"(w = {summary['unstable_zero_w_over_pi'][0]:.4f} pi rad/sample), none in any element")
+
+    ml = design_multiloop_zpetc(g)
+    L_ml = ml.filter
+    c6 = analysis.e6(g, L_ml, None, w)
+    c3 = analysis.e3(g, L_ml, None, w)
+    h = run_trials(prob, L_ml, None, n_trials)
+    ent = _design_entry(g, L_ml, None, c3, h, w)
+    ent["E6_max"] = c6.max
+    summary["designs"]["multiloop_q_identity"] = ent
+    say(f"multi-loop ZPETC, Q = I: {c6.describe()}; {c3.describe()}; {h.message}")
+
+    t8 = tune_q(g, L_ml, Q_ORDER, criterion="E8", w=w)
+    q8 = t8.filter
+    c8 = analysis.e3(g, L_ml, q8, w)
+    h8 = run_trials(prob, L_ml, q8, n_trials)
+    summary["designs"]["multiloop_robust"] = _design_entry(g, L_ml, q8, c8, h8, w)
+    say(f"multi-loop robust: E8-tuned cut-off {t8.cutoff / np.pi:.4f} pi rad/sample "
+        f"(published: {PUBLISHED_CUTOFF / np.pi:.2f} pi); {c8.describe()}; {h8.message}")
+
+    curves = {"multi-loop ZPETC": analysis.sigma_max(np.eye(2) - L_ml.freqresp(w) @
+                                                       g.freqresp(w))}
+    norms = {"multi-loop, Q = I": h.error_norm, "multi-loop, robust (E8)": h8.error_norm}
+    try:
+        from .mimo_zpetc import design_mimo_zpetc
+    except ImportError:  # pragma: no cover - the MIMO module is part of the package
+        design_mimo_zpetc = None
+    qm = None
+    if design_mimo_zpetc is not None:
+        md = design_mimo_zpetc(g)
+        L_m = md.filter
+        tm = tune_q(g, L_m, Q_ORDER, criterion="E3", w=w, squared=True)
+        qm = tm.filter
+        cm = analysis.e3(g, L_m, qm, w)
+        hm = run_trials(prob, L_m, qm, n_trials)
+        ent = _design_entry(g, L_m, qm, cm, hm, w)
+        ent["q_squared"] = True
+        summary["designs"]["mimo_zpetc"] = ent
+        curves["MIMO ZPETC (E10)"] = analysis.sigma_max(np.eye(2) - L_m.freqresp(w) @
+                                                         g.freqresp(w))
+        norms["MIMO ZPETC, Q = q^2 I"] = hm.error_norm
+        say(f"MIMO ZPETC: Q = q^2, E3-tuned cut-off {tm.cutoff / np.pi:.4f} pi rad/sample; "
+            f"{cm.describe()}; {hm.message}")
+    try:
+        from .hinf import design_hinf
+    except ImportError:  # pragma: no cover
+        design_hinf = None
+    if design_hinf is not None and qm is not None:
+        preview = max(1, summary["designs"]["mimo_zpetc"]["preview"])
+        hd = design_hinf(g, preview, qm)
+        ch = analysis.e3(g, hd.filter, qm, w)
+        hh = run_trials(prob, hd.filter, qm, n_trials)
+        ent = _design_entry(g, hd.filter, qm, ch, hh, w)
+        ent.update({"gamma": float(hd.gamma), "achieved_norm": float(hd.achieved_norm),
+                    "q_squared": True})
+        summary["designs"]["mimo_hinf_same_q"] = ent
+        curves["H-inf, preview %d (E11)" % preview] = analysis.sigma_max(
+            np.eye(2) - hd.filter.freqresp(w) @ g.freqresp(w))
+        norms["H-inf, same Q"] = hh.error_norm
+        say(f"H-inf (same Q, preview {preview}): gamma {hd.gamma:.4g}; {ch.describe()}; "
+            f"{hh.message}")
+
+    if out_dir is not None:
+        import json
+
+        from .io import prepare_output_dir
+        from .plots import plot_curves, plot_trial_norms
+
+        out = prepare_output_dir(out_dir, say)
+        wz = float(np.abs(np.log(zu[0]))) if zu.size else None
+        f2 = plot_curves(out / "fig2_sigma_I_minus_LG.png", w / np.pi, curves,
+                         xlabel="frequency w / pi [-]  (w in rad/sample)",
+                         ylabel="sigma_max(I - L G) [-]",
+                         title="Example 7: learning-filter mismatch", hline=1.0,
+                         vlines=None if wz is None else {"unstable zero": wz / np.pi})
+        f3 = plot_trial_norms(out / "fig3_error_norms.png", norms,
+                              ylabel="||e_j||_2 = sigma_max(E_j) [-]",
+                              title="Example 7: error norm over trials")
+        np.savez(out / "example7_data.npz", w=w, **{k.replace(" ", "_"): v for k, v in
+                                                     curves.items()})
+        (out / "summary.json").write_text(json.dumps(summary, indent=2))
+        say(f"wrote {f2}, {f3}, {out / 'example7_data.npz'}, {out / 'summary.json'}")
+        summary["outputs"] = [str(f2), str(f3), str(out / "summary.json")]
+    return summary

@@ -1,0 +1,141 @@
+"""Figures. Plotting consumes result objects and arrays; it never computes the science.
+
+Every function writes one PNG and returns its path. Frequency axes are logarithmic (as in the
+ILC literature); error norms over trials are on a log scale.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["plot_curves", "plot_trial_norms", "plot_signals", "plot_bode"]
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_curves(path, freq, curves: dict, *, xlabel="frequency [Hz]", ylabel="",
+                title="", logy=True, hline=None, vlines=None) -> Path:
+    """Several curves over frequency (log x axis).
+
+    Parameters
+    ----------
+    freq : ndarray, shape (n_freq,)
+    curves : dict label -> ndarray (n_freq,)
+    hline : float, optional
+        A reference level (e.g. 1 for a convergence criterion).
+    vlines : dict label -> frequency, optional
+    """
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    m = freq > 0
+    for label, y in curves.items():
+        (ax.loglog if logy else ax.semilogx)(freq[m], np.asarray(y)[m], label=label)
+    if hline is not None:
+        ax.axhline(hline, color="k", ls="--", lw=0.8, label=f"level {hline:g}")
+    for label, f in (vlines or {}).items():
+        ax.axvline(f, color="grey", ls=":", lw=1.0, label=label)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_trial_norms(path, norms: dict, *, ylabel="||e_j||_2", title="") -> Path:
+    """Error norm over trials for several designs (log y); diverged runs end with a marker."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for label, y in norms.items():
+        y = np.asarray(y, dtype=float)
+        ax.semilogy(np.arange(y.size), y, "o-", ms=3, label=label)
+    ax.set_xlabel("trial j [-]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_signals(path, t, signals: dict, *, ylabels=(), title="") -> Path:
+    """Time signals, one subplot per channel.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Time [s].
+    signals : dict label -> ndarray (N, n_channels)
+    ylabels : sequence of str, one per channel (with units)
+    """
+    plt = _plt()
+    n_ch = next(iter(signals.values())).shape[1]
+    fig, axes = plt.subplots(n_ch, 1, figsize=(7, 2.4 * n_ch + 0.6), sharex=True, squeeze=False)
+    for label, y in signals.items():
+        for c in range(n_ch):
+            axes[c, 0].plot(t, y[:, c], label=label, lw=1.0)
+    for c in range(n_ch):
+        axes[c, 0].set_ylabel(ylabels[c] if c < len(ylabels) else f"channel {c + 1}")
+        axes[c, 0].grid(True, alpha=0.3)
+        axes[c, 0].legend(fontsize=7)
+    axes[-1, 0].set_xlabel("time [s]")
+    axes[0, 0].set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_bode(path, freq, responses: dict, *, in_names=(), out_names=(), title="",
+              mag_unit="") -> Path:
+    """Bode magnitude (log-log) and phase of MIMO responses, one column per input/output pair.
+
+    Parameters
+    ----------
+    freq : ndarray, shape (n_freq,) [Hz]
+    responses : dict label -> ndarray (n_freq, p, q) complex
+    """
+    plt = _plt()
+    first = next(iter(responses.values()))
+    p, q = first.shape[1:]
+    fig, axes = plt.subplots(2 * p, q, figsize=(4.2 * q, 2.6 * 2 * p), sharex=True,
+                             squeeze=False)
+    m = freq > 0
+    for label, H in responses.items():
+        for i in range(p):
+            for j in range(q):
+                h = H[m, i, j]
+                axes[2 * i, j].loglog(freq[m], np.abs(h), label=label, lw=1.0)
+                axes[2 * i + 1, j].semilogx(freq[m], np.degrees(np.unwrap(np.angle(h))),
+                                            label=label, lw=1.0)
+    for i in range(p):
+        for j in range(q):
+            name = (f"{out_names[i] if i < len(out_names) else i + 1} / "
+                    f"{in_names[j] if j < len(in_names) else j + 1}")
+            axes[2 * i, j].set_title(name, fontsize=9)
+            axes[2 * i, j].set_ylabel(f"magnitude {mag_unit}".strip())
+            axes[2 * i + 1, j].set_ylabel("phase [deg]")
+            for a in (axes[2 * i, j], axes[2 * i + 1, j]):
+                a.grid(True, which="both", alpha=0.3)
+    axes[0, 0].legend(fontsize=7)
+    for j in range(q):
+        axes[-1, j].set_xlabel("frequency [Hz]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
