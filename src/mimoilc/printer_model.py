@@ -42,7 +42,7 @@ sampling zeros per channel.
 ``y_c`` away from the gantry's symmetry axis, so the centre of mass is off-centre and a
 common-mode force also turns the gantry (and a torque also translates it); and the two motors'
 force constants differ (``k_m1 != k_m2``), so the common-mode current also makes a torque.
-The flexible modes (about 34, 53, 70 and 113 Hz with the nominal parameters, see
+The flexible modes (about 35, 50, 72 and 113 Hz with the nominal parameters, see
 :func:`printer_modes`) mix drive-block, yaw and carriage motion and carry the strongest coupling.
 
 **Loop delay.** A computational delay ``tau`` (0.1 ms = 0.1 Ts) at the plant input, discretised
@@ -114,7 +114,12 @@ class PrinterParameters:
         ``m_c`` [kg], mass of the carriage with the print heads.
     carriage_offset : float
         ``y_c`` [m], position of the carriage along the beam measured from the beam centre
-        towards drive 2 (the operating point of the x move); ``|y_c| < L / 2``.
+        towards drive 2 (the operating point of the x move); ``|y_c| < L / 2``. The default
+        0.8 m has the carriage printing over the outer part of the bed, 0.45 m from drive 2.
+        The interaction grows with ``|y_c|``: at 0.8 m it alone makes multi-loop ZPETC with
+        ``Q = I`` diverge even when designed on the exact diagonal of the true ``SP``
+        (spectral radius of ``I - L SP`` about 1.16 near 21.6 Hz); at 0.6 m that radius is
+        0.97 and only the model error makes the design diverge.
     drive_stiffness : float
         ``k_e`` [N/m], stiffness in x of each beam-to-drive-block connection.
     drive_damping : float
@@ -153,7 +158,7 @@ class PrinterParameters:
     gantry_mass: float = 60.0
     gantry_yaw_inertia: float = 31.25
     carriage_mass: float = 15.0
-    carriage_offset: float = 0.6
+    carriage_offset: float = 0.8
     drive_stiffness: float = 1.0e6
     drive_damping: float = 250.0
     carriage_stiffness: float = 1.5e6
