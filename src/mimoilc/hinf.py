@@ -1,0 +1,693 @@
+"""H-infinity optimal learning filter with finite preview (E11), solved in state space.
+
+Implements THEORY section 5: for a robustness filter ``Q = q I`` designed first,
+
+    (E11)  Lbar = argmin_{Lbar in RH-inf} || Q (z^-p I - Lbar SP) ||_inf,    L = z^p Lbar,
+
+as the discrete-time model-matching problem ``min || T1 - T2 K T3 ||_inf`` with
+``T1 = W z^-p I``, ``T2 = W I``, ``T3 = SP`` and ``K = Lbar``. The zero-phase
+``Q = q_c(z) q_c(1/z) I`` is replaced by the causal weight ``W = q_c^2 I``, which has the same
+magnitude on the unit circle (``|W| = |q_c|^2 = Q``), so the cost is unchanged; ``Q = I`` gives
+``W = I``. ``p = 0`` is the standard H-infinity ILC synthesis (De Roover and Bosgra, 2000).
+
+The problem is solved in the equivalent ``X`` form (``X = W Lbar``; ``T2 = I``, so SB10DD's
+assumption A3 holds for every weight and ``D12 = -I`` is perfectly conditioned)::
+
+    min_{X in RH-inf} || W z^-p I - X SP ||_inf,        Lbar = W^-1 X,
+
+which is one-to-one with E11 whenever ``W`` is bi-stable (stable, minimum phase, biproper).
+Only ``|W|`` matters, so ``q_c`` is first replaced by its minimum-phase equivalent (zeros
+outside the circle mirrored, leading delays dropped: same magnitude, exactly).
+
+Generalised plant (``w``: exogenous input, ``u = X y``)::
+
+           +---------------------------------------------+
+    w ---->| z = W z^-p_eff w - u                        |----> z   (q)
+    (q)    | y = SP1 w  (+ rho v, see regularisation)    |----> y   (p)
+    u ---->|                                             |
+    (q)    +---------------------------------------------+
+             ^                                       |
+             +-------------- X <---------------------+
+
+Solution: gamma iteration (geometric bisection) with SLICOT SB10DD (discrete-time H-infinity,
+Riccati equations; Green and Limebeer, section 8) through slycot. A level ``gamma`` counts as
+feasible only when SB10DD returns a controller *and* the closed loop is Schur stable (here,
+because ``P22 = 0`` and every plant block is stable, that is ``Lbar`` stable). ``control.hinfsyn``
+is not used: it ignores the sampling time.
+
+Exact reformulation of the singular problem (strictly proper ``SP``, ``D21 = 0``)
+-------------------------------------------------------------------------------
+If the first ``d`` Markov parameters of ``SP`` vanish, ``SP = z^-d SP1`` with the proper
+``SP1 = (A, B, C A^d, C A^(d-1) B)``. On the unit circle ``|z^-d| = 1`` and a scalar delay
+commutes with ``Lbar``, so
+
+    || W (z^-p I - Lbar z^-d SP1) ||_inf = || W (z^-(p-d) I - Lbar SP1) ||_inf
+
+and the *same* ``Lbar`` solves the problem with ``SP1`` and preview ``p - d``. This is done for
+``d_abs = min(d, p)`` delays; it is exact and removes the singularity whenever ``d <= p`` and
+``C A^(d-1) B`` has full row rank. Otherwise (``p < d``, rank-deficient first Markov parameter,
+or ``p > q`` outputs) ``D21`` stays rank deficient and the stated regularisation
+``y = SP1 w + rho v`` with an extra exogenous input ``v`` is used: it adds the column
+``-rho W Lbar`` to the closed loop, so the regularised cost bounds the true one from above and
+tends to it as ``rho -> 0``.
+
+Regularisation of weights with zeros on the unit circle
+-------------------------------------------------------
+A low-pass Butterworth ``q_c`` has all its zeros at ``z = -1``: ``W^-1`` is unstable and the
+infimum of E11 is not attained (the optimal error would need ``Lbar`` unbounded near
+``w = pi``, where ``Q = 0``). E11 is therefore solved with ``W_eps = q_eps^2 I``, where every
+unit-circle zero of ``q_c`` is moved radially to ``(1 - weight_eps) z_0`` and the gain rescaled
+so that ``|q_eps| = |q_c|`` at the peak (``w = 0`` for a low-pass). Then ``r = W / W_eps``
+satisfies ``|r| <= 1`` on the whole circle (for each moved zero at ``-1``,
+``|1 + e^-jw|^2 / |1 + (1 - eps) e^-jw|^2`` is increasing in ``cos w``), hence
+
+    || Q (I - L SP) ||_inf = || r W_eps (z^-p I - Lbar SP) ||_inf <= gamma_eps,
+
+i.e. the verified ``achieved_norm`` never exceeds the reported (regularised) ``gamma``, and
+``gamma_eps`` tends to the infimum as ``weight_eps -> 0`` (for one NMP zero ``a``,
+``gamma_eps = |W_eps(a)| |a|^-p`` against the infimum ``|W(a)| |a|^-p``). The price is the gain of
+``Lbar`` near ``w = pi``, which grows like ``weight_eps^-(2 n)`` for an ``n``-th order
+Butterworth ``q_c``; ``info["lbar_peak_gain"]`` reports it.
+
+Numerical range
+---------------
+SB10DD's Riccati equations become ill-conditioned when ``gamma`` is many orders of magnitude
+below ``||W||_inf`` (for instance a low cut-off ``Q`` with NMP zeros near ``z = -1``). The
+iteration then stops at the smallest level SB10DD can certify; the filter usually achieves
+less than that. Both numbers are reported (``gamma`` and ``weighted_norm``), and a
+:class:`HinfAccuracyWarning` is issued when the verified norm lies below the bracket.
+
+References
+----------
+B. de Roover, O. H. Bosgra, "Synthesis of robust multivariable iterative learning controllers
+with application to a wafer stage motion system", Int. J. Control 73(10) (2000) 968-979.
+M. Green, D. J. N. Limebeer, Linear Robust Control, Prentice Hall, 1995.
+SLICOT SB10DD documentation (slycot.sb10dd).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import warnings
+from typing import Any
+
+import numpy as np
+import scipy.signal
+
+from .errors import (
+    DesignError,
+    NonFiniteError,
+    NotSquareError,
+    ShapeError,
+    UnstableSystemError,
+)
+from .filters import PreviewFilter, ZeroPhaseFilter
+from .norms import NormResult, linf_norm
+from .systems import StateSpaceModel, as_model, check_same_ts
+
+__all__ = [
+    "HinfAccuracyWarning",
+    "HinfRegularisation",
+    "HinfDesign",
+    "design_hinf",
+    "regularised_weight",
+]
+
+
+class HinfAccuracyWarning(UserWarning):
+    """The gamma iteration could not certify levels that the computed filter achieves."""
+
+
+# --------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class HinfRegularisation:
+    """What was done to make E11 regular, and why.
+
+    Attributes
+    ----------
+    delays_absorbed : int
+        ``d_abs``: leading zero Markov parameters of ``SP`` absorbed (exact, ``SP = z^-d SP1``).
+    effective_preview : int
+        Preview of the problem handed to the solver, ``p - d_abs``.
+    weight_eps : float
+        Radial shift of the unit-circle zeros of ``q_c`` (0 if none were moved).
+    weight_zeros_moved : int
+        Number of zeros of ``q_c`` moved off the unit circle.
+    rho : float
+        Measurement regularisation ``y = SP1 w + rho v`` (0 if not needed).
+    note : str
+        Plain-language summary.
+    """
+
+    delays_absorbed: int = 0
+    effective_preview: int = 0
+    weight_eps: float = 0.0
+    weight_zeros_moved: int = 0
+    rho: float = 0.0
+    note: str = ""
+
+    @property
+    def exact(self) -> bool:
+        """True if the solved problem equals E11 exactly (no weight shift, no ``rho``)."""
+        return self.weight_zeros_moved == 0 and self.rho == 0.0
+
+    def as_dict(self) -> dict:
+        """Plain dict (for JSON)."""
+        return dict(delays_absorbed=self.delays_absorbed,
+                    effective_preview=self.effective_preview, weight_eps=self.weight_eps,
+                    weight_zeros_moved=self.weight_zeros_moved, rho=self.rho, note=self.note,
+                    exact=self.exact)
+
+
+@dataclass(frozen=True, eq=False)
+class HinfDesign:
+    """An H-infinity learning filter (E11) and what it achieves.
+
+    Attributes
+    ----------
+    filter : PreviewFilter
+        ``L = z^preview Lbar`` with ``Lbar`` causal and stable, shape ``(q, p)``.
+    gamma : float
+        Optimal level of the problem actually solved (regularised weight ``W_eps``, ``rho``):
+        the smallest feasible gamma of the iteration (state space), or the optimal value of the
+        gridded convex program (convex route).
+    achieved_norm : float
+        ``sup_w sigma_max(Q(e^jw) (I - L(e^jw) SP(e^jw)))`` with the true zero-phase ``Q``
+        (E3 on the design model), verified on a dense grid with local refinement.
+    achieved_worst_w : float
+        Frequency [rad/sample] of ``achieved_norm``.
+    weighted_norm : float
+        Verified norm of the solved (regularised) closed loop,
+        ``sup_w sigma_max([W_eps (e^-jwp I - Lbar SP), -rho W_eps Lbar])``; equals ``gamma`` up to
+        the iteration tolerance.
+    preview : int
+        ``p`` [samples].
+    method : str
+        ``"sb10dd"`` or ``"convex"``.
+    regularisation : HinfRegularisation
+    stable : bool
+        ``Lbar`` has all poles strictly inside the unit circle.
+    unstable_zeros : ndarray of complex
+        Transmission zeros of ``SP`` on or outside the unit circle (empty for FRF data).
+    gamma_bounds : tuple of float
+        ``(infeasible, feasible)`` levels bracketing the optimum (state space), or
+        ``(gamma, gamma)`` for the convex route.
+    n_iterations : int
+        SB10DD calls (state space) or solver iterations (convex).
+    info : dict
+        Method-specific extras (e.g. basis size, grid size, solver status).
+    """
+
+    filter: PreviewFilter
+    gamma: float
+    achieved_norm: float
+    achieved_worst_w: float
+    weighted_norm: float
+    preview: int
+    method: str
+    regularisation: HinfRegularisation
+    stable: bool
+    unstable_zeros: np.ndarray
+    gamma_bounds: tuple[float, float]
+    n_iterations: int
+    info: dict = field(default_factory=dict)
+
+    @property
+    def lbar(self) -> StateSpaceModel:
+        """The causal part ``Lbar``."""
+        return self.filter.lbar
+
+    @property
+    def converges(self) -> bool:
+        """E3 on the design model: ``achieved_norm < 1``."""
+        return self.achieved_norm < 1.0
+
+
+# --------------------------------------------------------------------------- helpers
+def _check_preview(preview: Any) -> int:
+    try:
+        ok = int(preview) == preview and preview >= 0
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ShapeError(f"preview must be an integer >= 0 samples, got {preview!r}")
+    return int(preview)
+
+
+def _check_q(q: ZeroPhaseFilter | None, n_channels: int, Ts: float) -> ZeroPhaseFilter:
+    if q is None:
+        return ZeroPhaseFilter.identity(n_channels, Ts)
+    if not isinstance(q, ZeroPhaseFilter):
+        raise ShapeError(f"q must be a ZeroPhaseFilter or None, got {type(q).__name__}")
+    check_same_ts(Ts, q.Ts)
+    if q.n_channels != n_channels:
+        raise ShapeError(
+            f"Q is {q.n_channels}x{q.n_channels} but SP has {n_channels} inputs (Q acts on f)"
+        )
+    return q
+
+
+def check_positive(x: Any, name: str) -> float:
+    """``float(x)`` if finite and > 0, else :class:`NonFiniteError` / :class:`ShapeError`."""
+    x = float(x)
+    if not np.isfinite(x):
+        raise NonFiniteError(f"{name} must be finite, got {x!r}")
+    if x <= 0:
+        raise ShapeError(f"{name} must be > 0, got {x!r}")
+    return x
+
+
+def validate_sp(sp: Any) -> StateSpaceModel:
+    """``as_model(sp)``, refusing unstable process sensitivities (E11 needs ``SP`` stable)."""
+    sp = as_model(sp)
+    if not sp.is_stable():
+        raise UnstableSystemError(
+            f"SP must be stable (spectral radius {sp.spectral_radius():.6g}); the closed loop "
+            "of P and C is unstable"
+        )
+    return sp
+
+
+def _deflate(b: np.ndarray, root: float) -> tuple[np.ndarray, int]:
+    """Divide out every factor ``(z - root)`` of ``b`` (``root = +-1``), exactly and repeatedly."""
+    scale = np.max(np.abs(b))
+    k = 0
+    while b.size > 1 and abs(np.polyval(b, root)) <= 1e-9 * scale * b.size:
+        b, _ = np.polydiv(b, np.array([1.0, -root]))
+        k += 1
+    return b, k
+
+
+def regularised_weight(q: ZeroPhaseFilter, weight_eps: float):
+    """Minimum-phase causal factor of ``Q`` and its regularised version.
+
+    ``|W| = Q = |q_c|^2`` on the unit circle is all that E11 depends on, so ``q_c`` is first
+    replaced by its minimum-phase equivalent ``q_mp`` (leading zero coefficients dropped, zeros
+    outside the circle mirrored to ``1 / conj(z0)`` with the gain scaled by ``|z0|``): same
+    magnitude, exactly. Zeros *on* the circle (Butterworth: all at ``z = -1``) stay in ``q_mp``;
+    ``q_eps`` has them moved radially to ``(1 - weight_eps) z0`` and its gain rescaled so that
+    ``q_eps = q_mp`` at the frequency where ``|q_mp|`` peaks (``w = 0`` for a low-pass), which
+    makes ``1 / q_eps`` stable.
+
+    Parameters
+    ----------
+    q : ZeroPhaseFilter
+    weight_eps : float
+        Radial shift in ``(0, 1)``; unused when ``q_c`` has no zeros on the circle.
+
+    Returns
+    -------
+    b_mp, b_eps, a : ndarray
+        Coefficients in powers of ``z^-1`` of ``q_mp = b_mp / a`` and ``q_eps = b_eps / a``.
+    n_moved : int
+        Number of zeros of ``q_c`` on the unit circle (moved in ``q_eps``).
+    """
+    b = np.trim_zeros(np.asarray(q.b, dtype=float), "f")  # z^-k has magnitude 1
+    a = np.asarray(q.a, dtype=float).copy()
+    b = np.trim_zeros(b, "b")
+    gain = b[0]
+    core, k_m1 = _deflate(b / gain, -1.0)
+    core, k_p1 = _deflate(core, 1.0)
+    r = np.roots(core) if core.size > 1 else np.zeros(0, complex)
+    on = np.abs(np.abs(r) - 1.0) < 1e-6
+    out = np.abs(r) > 1.0 + 1e-6
+    gain = gain * float(np.prod(np.abs(r[out])))
+    r_in = np.where(out, 1.0 / np.conj(r), r)
+    r_mp = np.r_[r_in, -np.ones(k_m1), np.ones(k_p1)]
+    b_mp = gain * np.real(np.poly(r_mp)) if r_mp.size else np.array([gain])
+    n_moved = int(k_m1 + k_p1 + np.sum(on))
+    if n_moved == 0:
+        return b_mp, b_mp.copy(), a, 0
+    circ = np.r_[np.where(on, r_in, 0)[on], -np.ones(k_m1), np.ones(k_p1)]
+    r_eps = np.r_[r_in[~on], (1.0 - weight_eps) * circ]
+    b_eps = np.real(np.poly(r_eps))
+    w = np.linspace(0.0, np.pi, 4097)
+    ez = np.exp(-1j * w)
+    mag = np.abs(np.polyval(b_mp[::-1], ez))
+    i = int(np.argmax(mag))
+    b_eps = b_eps * (mag[i] / np.abs(np.polyval(b_eps[::-1], ez[i])))
+    return b_mp, b_eps, a, n_moved
+
+
+def _siso_ss(b: np.ndarray, a: np.ndarray, Ts: float) -> StateSpaceModel:
+    """Well-conditioned realisation of ``b(z^-1)/a(z^-1)`` as a cascade of second-order sections."""
+    n = max(b.size, a.size)
+    bb = np.r_[b, np.zeros(n - b.size)]
+    aa = np.r_[a, np.zeros(n - a.size)]
+    if n == 1:
+        return StateSpaceModel.gain(np.array([[bb[0] / aa[0]]]), Ts)
+    sos = scipy.signal.tf2sos(bb, aa)
+    out = None
+    for sec in sos:
+        A, B, C, D = scipy.signal.tf2ss(sec[:3], sec[3:])
+        m = StateSpaceModel(A, B, C, D, Ts)
+        out = m if out is None else m @ out
+    return out
+
+
+def weight_model(b: np.ndarray, a: np.ndarray, n_channels: int, Ts: float) -> StateSpaceModel:
+    """``W = (b/a)^2 I_n`` as a state-space model (block diagonal, ``2 deg(a)`` states per channel)."""
+    siso = _siso_ss(np.convolve(b, b), np.convolve(a, a), Ts)
+    out = siso
+    for _ in range(n_channels - 1):
+        out = out.append(siso)
+    return out
+
+
+def _markov_delay(sp: StateSpaceModel, max_d: int) -> tuple[int, StateSpaceModel]:
+    """Absorb up to ``max_d`` leading zero Markov parameters: ``SP = z^-d SP1``, SP1 proper."""
+    A, B, C, D = sp.A, sp.B, sp.C, sp.D
+    n = sp.n_states
+    # scale: largest of the first n+1 Markov parameters
+    mk = [D]
+    Ck = C.copy()
+    for _ in range(n + 1):
+        mk.append(Ck @ B)
+        Ck = Ck @ A
+    scale = max(np.linalg.norm(m, 2) for m in mk) or 1.0
+    d = 0
+    while d < max_d and d < len(mk) - 1 and np.linalg.norm(mk[d], 2) <= 1e-12 * scale:
+        d += 1
+    if d == 0:
+        return 0, sp
+    Cd = C @ np.linalg.matrix_power(A, d)
+    return d, StateSpaceModel(A, B, Cd, mk[d], sp.Ts)
+
+
+def _full_row_rank(D: np.ndarray, scale: float) -> bool:
+    if D.shape[0] > D.shape[1]:
+        return False
+    s = np.linalg.svd(D, compute_uv=False)
+    return bool(s.size and s[-1] > 1e-9 * max(scale, s[0]))
+
+
+def generalised_plant(sp1: StateSpaceModel, p_eff: int, W: StateSpaceModel, rho: float):
+    """State-space data ``(A, B, C, D, m1)`` of the E11 generalised plant in the ``X`` form.
+
+    ``z = W z^-p_eff w - u``, ``y = SP1 w + rho v``; ``u = X y`` with ``X = W Lbar``
+    (module docstring). States ``[x_SP1, x_delay, x_W]``; inputs ``[w (q), v (p, if rho > 0),
+    u (q)]``; outputs ``[z (q), y (p)]``; ``m1`` is the number of exogenous inputs.
+    """
+    p, q = sp1.shape
+    ns, nw = sp1.n_states, W.n_states
+    nd = q * p_eff
+    # delay chain z^-p_eff I_q: d1+ = w, d_k+ = d_(k-1), output d_p
+    Ad = np.zeros((nd, nd))
+    Bd = np.zeros((nd, q))
+    Cd = np.zeros((q, nd))
+    Dd = np.eye(q) if p_eff == 0 else np.zeros((q, q))
+    if p_eff > 0:
+        Bd[:q] = np.eye(q)
+        for k in range(1, p_eff):
+            Ad[k * q:(k + 1) * q, (k - 1) * q:k * q] = np.eye(q)
+        Cd[:, (p_eff - 1) * q:] = np.eye(q)
+    nv = p if rho > 0 else 0
+    n = ns + nd + nw
+    A = np.zeros((n, n))
+    A[:ns, :ns] = sp1.A
+    A[ns:ns + nd, ns:ns + nd] = Ad
+    A[ns + nd:, ns:ns + nd] = W.B @ Cd
+    A[ns + nd:, ns + nd:] = W.A
+    B = np.zeros((n, q + nv + q))
+    B[:ns, :q] = sp1.B
+    B[ns:ns + nd, :q] = Bd
+    B[ns + nd:, :q] = W.B @ Dd
+    C = np.zeros((q + p, n))
+    C[:q, ns:ns + nd] = W.D @ Cd
+    C[:q, ns + nd:] = W.C
+    C[q:, :ns] = sp1.C
+    D = np.zeros((q + p, q + nv + q))
+    D[:q, :q] = W.D @ Dd
+    D[:q, q + nv:] = -np.eye(q)
+    D[q:, :q] = sp1.D
+    if nv:
+        D[q:, q:q + nv] = rho * np.eye(p)
+    return A, B, C, D, q + nv
+
+
+def _sb10dd(A, B, C, D, m1: int, ncon: int, nmeas: int, gamma: float):
+    """One SB10DD call; ``(Ak, Bk, Ck, Dk)`` if feasible and Schur stable, else the info code."""
+    from slycot import sb10dd
+    from slycot.exceptions import SlycotError
+
+    n = A.shape[0]
+    try:
+        out = sb10dd(n, m1 + ncon, C.shape[0], ncon, nmeas, gamma,
+                     A.copy(), B.copy(), C.copy(), D.copy())
+    except SlycotError as exc:
+        return int(getattr(exc, "info", -1))
+    except (ValueError, np.linalg.LinAlgError):
+        return -1
+    Ak, Bk, Ck, Dk = out[1], out[2], out[3], out[4]
+    if not all(np.all(np.isfinite(x)) for x in (Ak, Bk, Ck, Dk)):
+        return -2
+    B2 = B[:, m1:]
+    C2 = C[C.shape[0] - nmeas:, :]
+    Acl = np.block([[A + B2 @ Dk @ C2, B2 @ Ck], [Bk @ C2, Ak]])
+    if Acl.size and np.max(np.abs(np.linalg.eigvals(Acl))) >= 1.0 - 1e-10:
+        return -3  # not Schur stable
+    return Ak, Bk, Ck, Dk
+
+
+_INFO = {
+    1: "T2 has a zero on the unit circle (SB10DD A3)",
+    2: "SP has a zero on the unit circle (SB10DD A4); E11 has no regular solution",
+    3: "D12 is rank deficient",
+    4: "D21 = SP1(inf) is rank deficient; pass rho > 0",
+}
+
+
+def _poly_fr(c: np.ndarray, w: np.ndarray) -> np.ndarray:
+    return np.polyval(np.asarray(c)[::-1], np.exp(-1j * w))
+
+
+def error_response(lbar_fr: np.ndarray, sp_fr: np.ndarray, w: np.ndarray, preview: int,
+                   weight: np.ndarray) -> np.ndarray:
+    """``weight (e^-jwp I - Lbar SP)`` on a grid (E11 integrand), shape ``(n_freq, q, q)``.
+
+    Parameters
+    ----------
+    lbar_fr : ndarray, shape (n_freq, q, p)
+    sp_fr : ndarray, shape (n_freq, p, q)
+    w : ndarray, shape (n_freq,)
+        [rad/sample]
+    preview : int
+    weight : ndarray, shape (n_freq,)
+        Scalar weight per frequency (``Q``, ``W`` or ``W_eps``), real or complex.
+    """
+    q = sp_fr.shape[2]
+    E = np.exp(-1j * w * preview)[:, None, None] * np.eye(q) - lbar_fr @ sp_fr
+    return weight[:, None, None] * E
+
+
+def verify_design(lbar: StateSpaceModel, preview: int, sp_response, q: ZeroPhaseFilter,
+                  poles: np.ndarray, w: np.ndarray | None = None) -> NormResult:
+    """Verified ``sup_w sigma_max(Q (I - L SP))`` (E3 on the model) of ``L = z^p Lbar``.
+
+    Parameters
+    ----------
+    lbar : StateSpaceModel
+    preview : int
+    sp_response : callable
+        ``w -> SP(e^jw)``, shape ``(n_freq, p, q)``.
+    q : ZeroPhaseFilter
+        The true zero-phase ``Q`` (``|q_c|^2``, no regularisation).
+    poles : ndarray
+        Extra poles to enrich the verification grid around.
+    w : ndarray, optional
+        Grid to use instead of the default (e.g. an FRF's own grid).
+    """
+    def fr(ww):
+        return error_response(lbar.freqresp(ww), sp_response(ww), ww, preview,
+                              q.scalar_response(ww).astype(complex))
+
+    allp = np.concatenate([lbar.poles(), np.atleast_1d(poles)])
+    return linf_norm(fr, w, poles=allp)
+
+
+# --------------------------------------------------------------------------- design
+def design_hinf(
+    sp: Any,
+    preview: int,
+    q: ZeroPhaseFilter | None = None,
+    *,
+    tol: float = 1e-6,
+    weight_eps: float = 1e-2,
+    rho: float | None = None,
+    max_iter: int = 200,
+    reduce: bool = True,
+) -> HinfDesign:
+    """H-infinity optimal learning filter with preview (E11) by gamma iteration on SB10DD.
+
+    Parameters
+    ----------
+    sp : StateSpaceModel or anything :func:`mimoilc.systems.as_model` accepts
+        Process sensitivity ``SP`` (p x q), discrete-time and stable.
+    preview : int
+        Preview ``p >= 0`` [samples]; ``L = z^p Lbar``.
+    q : ZeroPhaseFilter, optional
+        Robustness filter ``Q = q_c(z) q_c(1/z) I_q``; ``None`` means ``Q = I`` (``W = I``).
+    tol : float
+        Relative tolerance of the gamma iteration: it stops when
+        ``gamma_feasible / gamma_infeasible - 1 <= tol``.
+    weight_eps : float
+        Radial shift of the unit-circle zeros of ``q_c`` in the factor ``1 / W_eps`` of ``Lbar``
+        (module docstring), in ``(0, 1)``; unused when ``q_c`` has no such zeros.
+    rho : float, optional
+        Measurement regularisation for a problem that stays singular after absorbing delays;
+        default ``1e-4 * ||SP||_inf`` when needed, ignored otherwise. ``0`` refuses to regularise.
+    max_iter : int
+        Maximum number of SB10DD calls.
+    reduce : bool
+        Replace ``Lbar`` by a minimal realisation (SLICOT TB01PD); the verified norms are
+        always those of the returned filter.
+
+    Returns
+    -------
+    HinfDesign
+        ``method = "sb10dd"``.
+
+    Raises
+    ------
+    ContinuousTimeError, SamplingTimeError, NonFiniteError
+        Bad model or time base; ``Ts`` of ``q`` different from that of ``SP``.
+    UnstableSystemError
+        ``SP`` unstable.
+    ShapeError
+        Negative or non-integer preview; ``Q`` of the wrong size; bad tolerances.
+    NotSquareError
+        A tall ``SP`` (``p > q``) with ``rho = 0``.
+    DesignError
+        SB10DD cannot solve the problem (e.g. ``SP`` has a zero on the unit circle), or a
+        singular problem with ``rho = 0``.
+
+    Notes
+    -----
+    The problem is solved in the ``X = W_eps Lbar`` form, ``min_X || W_eps z^-p I - X SP ||``
+    over stable ``X`` (``T2 = I``), then ``Lbar = W_eps^-1 X``. Without unit-circle zeros in
+    ``q_c``, ``W_eps = W`` and the design is exact; with them (Butterworth) ``gamma`` is the
+    optimum for ``W_eps`` and ``achieved_norm <= gamma`` (module docstring).
+
+    References
+    ----------
+    THEORY.md section 5, E11 (and E3 for ``achieved_norm``).
+    """
+    sp = validate_sp(sp)
+    preview = _check_preview(preview)
+    p_out, q_in = sp.shape
+    q = _check_q(q, q_in, sp.Ts)
+    tol = check_positive(tol, "tol")
+    weight_eps = check_positive(weight_eps, "weight_eps")
+    if weight_eps >= 1:
+        raise ShapeError("weight_eps must be < 1")
+
+    # exact delay absorption (singular D21)
+    d_abs, sp1 = _markov_delay(sp, preview)
+    p_eff = preview - d_abs
+    ref_scale = linf_norm(sp, n_grid=512, n_peaks=2, xtol=1e-6).norm or 1.0
+    if not _full_row_rank(sp1.D, ref_scale):
+        if rho is None:
+            rho = 1e-4 * ref_scale
+        rho = float(rho)
+        if not np.isfinite(rho) or rho < 0:
+            raise NonFiniteError("rho must be finite and >= 0")
+        if rho == 0:
+            if p_out > q_in:
+                raise NotSquareError("a tall SP (p > q) makes E11 singular; pass rho > 0")
+            raise DesignError(
+                "SP1(inf) is rank deficient after absorbing delays (preview shorter than the "
+                "delay of SP); pass rho > 0 or a longer preview"
+            )
+    else:
+        rho = 0.0
+
+    b_mp, b_eps, a_q, n_moved = regularised_weight(q, weight_eps)
+    W = weight_model(b_eps, a_q, q_in, sp.Ts)  # W_eps (= W if no unit-circle zeros)
+    notes = []
+    if d_abs:
+        notes.append(f"absorbed {d_abs} delay(s) exactly: SP = z^-{d_abs} SP1, "
+                     f"solved with preview {p_eff}")
+    if n_moved:
+        notes.append(f"Lbar = W_eps^-1 X with {n_moved} unit-circle zero(s) of q_c moved to "
+                     f"radius 1 - {weight_eps:g} in W_eps")
+    if rho:
+        notes.append(f"singular D21 regularised with measurement term rho = {rho:.3g}")
+    reg = HinfRegularisation(d_abs, p_eff, weight_eps if n_moved else 0.0, n_moved, rho,
+                             "; ".join(notes) or "none (regular problem)")
+
+    A, B, C, D, m1 = generalised_plant(sp1, p_eff, W, rho)
+    ncon, nmeas = q_in, p_out
+
+    # gamma iteration. X = 0 achieves ||W||_inf, so any gamma above it is feasible.
+    w_chk = np.linspace(0.0, np.pi, 4097)
+    g_T1 = float(np.max(np.abs(_poly_fr(b_eps, w_chk) / _poly_fr(a_q, w_chk)) ** 2))
+    hi = 1.02 * g_T1
+    n_iter = 0
+    K = None
+    for _ in range(8):
+        n_iter += 1
+        res = _sb10dd(A, B, C, D, m1, ncon, nmeas, hi)
+        if isinstance(res, tuple):
+            K = res
+            break
+        if res in _INFO:
+            raise DesignError(f"SB10DD: {_INFO[res]} (info={res})")
+        hi *= 2.0
+    if K is None:
+        raise DesignError(f"SB10DD found no admissible controller up to gamma = {hi:g}")
+    lo = 1e-8 * hi
+    n_iter += 1
+    res = _sb10dd(A, B, C, D, m1, ncon, nmeas, lo)
+    if isinstance(res, tuple):
+        K, hi, lo = res, lo, 0.0
+    else:
+        while hi / lo - 1.0 > tol and n_iter < max_iter:
+            mid = np.sqrt(lo * hi)
+            n_iter += 1
+            res = _sb10dd(A, B, C, D, m1, ncon, nmeas, mid)
+            if isinstance(res, tuple):
+                K, hi = res, mid
+            else:
+                lo = mid
+
+    X = StateSpaceModel(*K, sp.Ts)
+    # solved closed loop [W_eps z^-p I - X SP, -rho X]: verified, equals gamma up to tol
+    def solved_fr(ww):
+        we = (_poly_fr(b_eps, ww) / _poly_fr(a_q, ww)) ** 2
+        E = we[:, None, None] * np.exp(-1j * ww * preview)[:, None, None] * np.eye(q_in) \
+            - X.freqresp(ww) @ sp.freqresp(ww)
+        if rho:
+            E = np.concatenate([E, -rho * X.freqresp(ww)], axis=2)
+        return E
+
+    extra_poles = np.concatenate([sp.poles(), np.roots(a_q) if a_q.size > 1 else []])
+    solved = linf_norm(solved_fr, poles=np.concatenate([X.poles(), extra_poles]))
+    if b_eps.size > 1 or a_q.size > 1:
+        lbar = weight_model(a_q, b_eps, q_in, sp.Ts) @ X  # W_eps^-1 X, W_eps^-1 = (a/b_eps)^2
+    else:
+        lbar = X.scaled(1.0 / (b_eps[0] / a_q[0]) ** 2)
+    if reduce:
+        lbar = lbar.minimal()
+    if solved.norm < lo * (1.0 - 1e-6):
+        warnings.warn(
+            f"SB10DD could not certify levels below {hi:.4g} (gamma / ||W|| = {hi / g_T1:.2g}); "
+            f"the filter achieves {solved.norm:.4g}", HinfAccuracyWarning, stacklevel=2)
+    true_n = verify_design(lbar, preview, sp.freqresp, q, extra_poles)
+    return HinfDesign(
+        filter=PreviewFilter(lbar, preview),
+        gamma=float(hi),
+        achieved_norm=true_n.norm,
+        achieved_worst_w=true_n.worst_w,
+        weighted_norm=solved.norm,
+        preview=preview,
+        method="sb10dd",
+        regularisation=reg,
+        stable=lbar.is_stable(),
+        unstable_zeros=sp.unstable_zeros(),
+        gamma_bounds=(float(lo), float(hi)),
+        n_iterations=n_iter,
+        info=dict(n_states_plant=A.shape[0], n_states_lbar=lbar.n_states,
+                  weight_norm=g_T1, worst_w_solved=solved.worst_w,
+                  lbar_peak_gain=linf_norm(lbar, n_grid=1024, n_peaks=3, xtol=1e-6).norm,
+                  solver_limited=bool(solved.norm < lo * (1.0 - 1e-6))),
+    )
