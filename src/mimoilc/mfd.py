@@ -229,7 +229,21 @@ def _mfd_tb03ad(A, B, C, D):
     return PolyMatrix(Nc), PolyMatrix(Dc), index.copy()
 
 
-def right_mfd(model: Any, *, method: str = "toeplitz") -> RightMFD:
+def _normalise(N: PolyMatrix, Dm: PolyMatrix, degs: np.ndarray) -> tuple[PolyMatrix, PolyMatrix]:
+    """Right-multiply by the constant ``W`` that makes the leading column coefficient matrix of
+    ``D_R`` the identity, when all column degrees are equal (then the normalised MFD is unique,
+    so both routes give the same fraction). Otherwise only scale each column to unit leading norm.
+    """
+    H = Dm.leading_column_matrix()
+    if degs.size and np.all(degs == degs[0]):
+        W = np.linalg.inv(H)
+    else:
+        W = np.diag(1.0 / np.linalg.norm(H, axis=0))
+    Wp = PolyMatrix.constant(W)
+    return N @ Wp, Dm @ Wp
+
+
+def right_mfd(model: Any, *, method: str = "toeplitz", normalise: bool = True) -> RightMFD:
     """Irreducible right MFD ``G = N_R D_R^-1`` of a discrete-time model.
 
     Parameters
@@ -272,6 +286,8 @@ def right_mfd(model: Any, *, method: str = "toeplitz") -> RightMFD:
         N, Dm, degs = _mfd_tb03ad(A, B, C, D)
     else:
         raise ShapeError(f"unknown MFD method {method!r}; use 'toeplitz' or 'tb03ad'")
+    if normalise:
+        N, Dm = _normalise(N, Dm, np.asarray(degs, dtype=int))
     mfd = RightMFD(N, Dm, np.asarray(degs, dtype=int), n, method, sys.Ts)
     if not Dm.is_column_reduced(rtol=1e-12):
         raise DesignError(f"{method}: the denominator D_R is not column reduced")

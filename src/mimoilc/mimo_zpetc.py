@@ -22,18 +22,23 @@ part (shift register) in series with a cascade of first/second-order sections bu
 roots of ``eps_rs``; its poles are those roots and ``0``, so ``Lbar`` is stable by
 construction, and this is checked.
 
-Choice of ``U, V`` (``L G`` depends on it away from ``w = 0`` when ``G`` has unstable zeros):
-the Smith form uses least-degree Euclidean pivoting (:mod:`mimoilc.smith`). With
-``uv="conditioned"`` (default) the remaining freedom is used to make the similarity
-``T = D_R V`` well conditioned where it matters: with ``J`` the invariant factors that carry
-unstable zeros, ``I - L G = T[:, J] (I - Phi_J) T^-1[J, :]``; the operations
-``V[:, J] += V[:, :i0] B`` (``B_kj`` a multiple of ``eps_j / eps_k``) and
-``V[:, :i0] += V[:, J] C`` change ``X = T[:, J]`` and ``Y = T^-1[J, :]`` separately and
-linearly, so low-degree ``B`` and ``C`` are chosen by linear least squares to minimise
-``sum_w ||X(w)||_F^2`` and ``sum_w ||Y(w)||_F^2`` on ``[0, w_z]``, ``w_z`` the frequency of the
-slowest unstable zero. Since ``Y X = I``, ``||X|| ||Y|| >= 1`` and ``sigma_max(I - L G)`` is
-bounded by ``|1 - phi| ||X|| ||Y||``: the product is what the choice lowers. ``uv="naive"``
-keeps the elimination's ``U, V``.
+Choice of ``U, V`` (``L G`` depends on it away from ``w = 0`` when ``G`` has unstable zeros).
+Default ``uv="least-degree"``: the Smith form's least-degree Euclidean pivoting followed by the
+degree reduction of :func:`mimoilc.smith.reduce_uv`, on an MFD made canonical first (monic
+``D_R`` when the controllability indices are equal, :func:`mimoilc.mfd.right_mfd`), so that the
+result does not depend on the realisation or the MFD route. Why: (i) ``L`` is assembled exactly,
+so large coefficients in ``U, V`` cost no accuracy, only degree; (ii) the degrees of ``U, V``
+set the McMillan degree and the preview of ``L``; (iii) the conditioning of ``T = D_R V`` that
+multiplies the zero-phase droop (THEORY section 4) was *not* improved by the alternative we
+tried. That alternative, ``uv="conditioned"``, uses the remaining freedom: with ``J`` the
+invariant factors that carry unstable zeros, ``I - L G = T[:, J] (I - Phi_J) T^-1[J, :]``; the
+operations ``V[:, J] += V[:, :i0] B`` (``B_kj`` a multiple of ``eps_j / eps_k``) and
+``V[:, :i0] += V[:, J] C`` change ``X = T[:, J]`` and ``Y = T^-1[J, :]`` separately and linearly,
+so low-degree ``B``, ``C`` are chosen by alternating weighted least squares to lower
+``sum_w ||X||_F^2 ||Y||_F^2`` (``Y X = I``, so ``||X|| ||Y|| >= 1`` and
+``sigma_max(I - L G) <= |1 - phi| ||X|| ||Y||``). On Example 7 it changed ``sigma_max(I - L G)``
+by a few per cent below the zero's frequency and raised the preview from 5 to 12 or more; it is
+kept as an option for study, not as the default.
 """
 
 from __future__ import annotations
@@ -113,7 +118,7 @@ class MimoZpetcDesign:
         Largest numerator/denominator bit length in ``U, V`` (coefficient growth; the input
         floats need at most ~60-80 bits).
     uv_choice : str
-        ``"naive"`` or ``"conditioned"`` (see the module docstring).
+        ``"least-degree"`` or ``"conditioned"`` (see the module docstring).
     mfd : RightMFD
         The right MFD used.
     smith : SmithForm
@@ -260,8 +265,15 @@ def _split_quotient(qi, r_infinity: float, unstable_tol: float, dps: int):
 
 
 # ------------------------------------------------------------------------------- U, V choice
-def _condition_uv(sf: SmithForm, D_R: PolyMatrix, i0: int, w: np.ndarray, degree: int) -> SmithForm:
-    """Least-squares choice of ``B, C`` (module docstring) of polynomial degree ``<= degree``."""
+def _condition_uv(sf: SmithForm, D_R: PolyMatrix, i0: int, w: np.ndarray, weight: np.ndarray,
+                  degree: int, n_pass: int = 3) -> SmithForm:
+    """Least-squares choice of ``B, C`` (module docstring) of polynomial degree ``<= degree``.
+
+    Alternating passes: ``B`` minimises ``sum_w weight(w) ||Y(w)||_F^2 ||X'(w)||_F^2`` with ``Y``
+    fixed, then ``C`` minimises ``sum_w weight(w) ||X(w)||_F^2 ||Y'(w)||_F^2`` with ``X`` fixed;
+    each pass is a linear least-squares problem in the (real) polynomial coefficients, and each
+    update is applied to ``U, V`` exactly.
+    """
     from flint import fmpq_poly
 
     p = sf.rank
@@ -275,21 +287,22 @@ def _condition_uv(sf: SmithForm, D_R: PolyMatrix, i0: int, w: np.ndarray, degree
     def T_of(Vrows):
         return (D_R @ ExactPolyMatrix.from_rows(Vrows).to_float()).evaluate(z)
 
-    # ---- B: X' = X + sum_{k in K, j in J, l} b_kjl z^l (eps_j/eps_k) T[:, k] e_j^T
-    T = T_of(Vex)
-    X = T[:, :, J]
-    basis, idx = [], []
-    for a, k in enumerate(K):
-        for b, j in enumerate(J):
-            ratio = poly_to_float(eps[j] // eps[k])
-            rz = np.polyval(ratio[::-1], z)
-            for l in range(degree + 1):
-                Bm = np.zeros_like(X)
-                Bm[:, :, b] = (z ** l * rz)[:, None] * T[:, :, k]
-                basis.append(Bm.ravel())
-                idx.append((k, j, l))
-    if basis:
-        coef = _real_lstsq(np.array(basis).T, -X.ravel())
+    for _ in range(n_pass):
+        # ---- B: X' = X + sum_{k in K, j in J, l} b_kjl z^l (eps_j/eps_k) T[:, k] e_j^T
+        T = T_of(Vex)
+        Ti = np.linalg.inv(T)
+        X = T[:, :, J]
+        wy = np.sqrt(weight * np.sum(np.abs(Ti[:, J, :]) ** 2, axis=(1, 2)))[:, None, None]
+        basis, idx = [], []
+        for k in K:
+            for b, j in enumerate(J):
+                rz = np.polyval(poly_to_float(eps[j] // eps[k])[::-1], z)
+                for l in range(degree + 1):
+                    Bm = np.zeros_like(X)
+                    Bm[:, :, b] = (z ** l * rz)[:, None] * T[:, :, k]
+                    basis.append((wy * Bm).ravel())
+                    idx.append((k, j, l))
+        coef = _real_lstsq(np.array(basis).T, -(wy * X).ravel())
         for (k, j, l), c in zip(idx, coef):
             cq = fmpq_from_float(float(c))
             if cq == 0:
@@ -299,19 +312,20 @@ def _condition_uv(sf: SmithForm, D_R: PolyMatrix, i0: int, w: np.ndarray, degree
             for m in range(len(Vex)):  # V[:, j] += V[:, k] * full
                 Vex[m][j] = Vex[m][j] + Vex[m][k] * full
             Uex[k] = [a - bkj * bb for a, bb in zip(Uex[k], Uex[j])]  # U[k] -= b U[j]
-    # ---- C: Y' = Y - C Y1 with Y = T^-1[J], Y1 = T^-1[K]
-    Ti = np.linalg.inv(T_of(Vex))
-    Y = Ti[:, J, :]
-    basis, idx = [], []
-    for a, j in enumerate(J):
-        for b, k in enumerate(K):
-            for l in range(degree + 1):
-                Cm = np.zeros_like(Y)
-                Cm[:, a, :] = -(z ** l)[:, None] * Ti[:, k, :]
-                basis.append(Cm.ravel())
-                idx.append((j, k, l))
-    if basis:
-        coef = _real_lstsq(np.array(basis).T, -Y.ravel())
+        # ---- C: Y' = Y - C Y1 with Y = T^-1[J], Y1 = T^-1[K]
+        T = T_of(Vex)
+        Ti = np.linalg.inv(T)
+        Y = Ti[:, J, :]
+        wx = np.sqrt(weight * np.sum(np.abs(T[:, :, J]) ** 2, axis=(1, 2)))[:, None, None]
+        basis, idx = [], []
+        for a, j in enumerate(J):
+            for k in K:
+                for l in range(degree + 1):
+                    Cm = np.zeros_like(Y)
+                    Cm[:, a, :] = -(z ** l)[:, None] * Ti[:, k, :]
+                    basis.append((wx * Cm).ravel())
+                    idx.append((j, k, l))
+        coef = _real_lstsq(np.array(basis).T, -(wx * Y).ravel())
         for (j, k, l), c in zip(idx, coef):
             cq = fmpq_from_float(float(c))
             if cq == 0:
@@ -320,7 +334,7 @@ def _condition_uv(sf: SmithForm, D_R: PolyMatrix, i0: int, w: np.ndarray, degree
             for m in range(len(Vex)):  # V[:, k] += V[:, j] c
                 Vex[m][k] = Vex[m][k] + Vex[m][j] * cjk
             ratio = eps[j] // eps[k]
-            Uex[j] = [a - cjk * ratio * bb for a, bb in zip(Uex[j], Uex[k])]  # U[j] -= c eps_j/eps_k U[k]
+            Uex[j] = [a - cjk * ratio * bb for a, bb in zip(Uex[j], Uex[k])]
     return SmithForm(sf.N, ExactPolyMatrix.from_rows(Uex), ExactPolyMatrix.from_rows(Vex),
                      sf.invariant_factors, sf.rank)
 
@@ -400,8 +414,10 @@ def design_mimo_zpetc(
     model: Any,
     *,
     mfd_method: str = "toeplitz",
-    uv: str = "conditioned",
+    uv: str = "least-degree",
     uv_degree: int = 1,
+    uv_weight: str = "error",
+    uv_passes: int = 3,
     unstable_tol: float = 1e-9,
     r_infinity: float = 1e8,
     coef_tol: float = 1e-13,
@@ -416,10 +432,14 @@ def design_mimo_zpetc(
         The design model ``G = SP^`` (``p x p``, stable, proper, discrete time).
     mfd_method : {"toeplitz", "tb03ad"}
         Route for the right MFD (:func:`mimoilc.mfd.right_mfd`).
-    uv : {"conditioned", "naive"}
+    uv : {"least-degree", "conditioned"}
         Choice of the unimodular ``U, V`` (module docstring). Only matters with unstable zeros.
     uv_degree : int
         Polynomial degree of the least-squares correction for ``uv="conditioned"``.
+    uv_weight : {"error", "flat"}
+        Frequency weight of that least-squares problem: ``min(|1 - phi|, 1)^2`` or ``1``.
+    uv_passes : int
+        Alternating B/C passes for ``uv="conditioned"``.
     unstable_tol : float
         Zeros with ``|z| >= 1 - unstable_tol`` count as unstable (on-circle zeros included).
     r_infinity : float
@@ -429,8 +449,9 @@ def design_mimo_zpetc(
         Coefficients of ``N_R`` below ``coef_tol`` times the largest one of their column are set
         to zero before the exact Smith form (they are rounding noise of structural zeros).
     minimal : bool
-        Reduce the realisation of ``Lbar`` with TB01PD (kept only if it agrees with the full
-        realisation to ``1e-10`` relative on the unit circle).
+        Reduce the realisation of ``Lbar`` with TB01PD (rank tolerances ``1e-10``, ``1e-12``,
+        default, in that order); a reduction is kept only if it agrees with the full realisation
+        to ``1e-10`` relative on a 257-point grid of the unit circle.
     dps : int
         Decimal digits for the root isolation of the invariant factors.
 
@@ -458,8 +479,8 @@ def design_mimo_zpetc(
             f"MIMO ZPETC (E10) needs a square system (as many outputs as inputs); got {p} x {q}. "
             "Square it up (select or combine channels) or use the H-infinity design (E11)"
         )
-    if uv not in ("conditioned", "naive"):
-        raise ShapeError(f"uv must be 'conditioned' or 'naive', got {uv!r}")
+    if uv not in ("conditioned", "least-degree"):
+        raise ShapeError(f"uv must be 'least-degree' or 'conditioned', got {uv!r}")
     g = g.minimal()
     require_stable(g)
     _check_normal_rank(g)
@@ -525,12 +546,13 @@ def design_mimo_zpetc(
 
     # U, V choice
     i0 = next((i for i in range(p) if eps_u[i].degree() > 0), p)
-    uv_used = "naive"
+    uv_used = "least-degree"
     if uv == "conditioned" and i0 < p and i0 > 0 and unstable.size:
-        zmin = np.min(np.abs(np.log(unstable.astype(complex))))
-        wz = float(min(np.pi, max(zmin, 1e-3)))
-        wgrid = np.linspace(0.0, wz, 64)
-        sf = _condition_uv(sf, mfd.D, i0, wgrid, int(uv_degree))
+        wgrid = np.linspace(0.0, np.pi, 128)
+        zgrid = np.exp(1j * wgrid)
+        phi = np.abs(np.prod(zgrid[:, None] - unstable[None, :], axis=1)) ** 2 / float(betas[-1])
+        weight = np.minimum(np.abs(1.0 - phi), 1.0) ** 2 if uv_weight == "error" else np.ones_like(phi)
+        sf = _condition_uv(sf, mfd.D, i0, wgrid, weight, int(uv_degree), int(uv_passes))
         uv_used = "conditioned"
 
     # 4. L = D_R V diag(c_i) U / A,  A = z^K eps_rs
@@ -552,11 +574,15 @@ def design_mimo_zpetc(
     lbar = full
     wchk = np.linspace(0.0, np.pi, 257)
     if minimal:
-        red = full.minimal()
         ref = full.freqresp(wchk)
-        dev = np.max(np.abs(red.freqresp(wchk) - ref)) / max(np.max(np.abs(ref)), 1e-300)
-        if dev < 1e-10:
-            lbar = red
+        scale = max(np.max(np.abs(ref)), 1e-300)
+        for tol in (1e-10, 1e-12, None):
+            red = full.minimal(tol=tol)
+            if red.n_states >= lbar.n_states:
+                continue
+            if np.max(np.abs(red.freqresp(wchk) - ref)) / scale < 1e-10:
+                lbar = red
+                break
     filt = PreviewFilter(lbar, preview)
     stable = filt.is_stable()
     if not stable:
