@@ -9,7 +9,6 @@ import control
 import numpy as np
 import pytest
 import scipy.integrate
-import scipy.linalg
 
 from mimoilc.errors import DesignError, NonFiniteError, SamplingTimeError, ShapeError
 from mimoilc.printer_model import (

@@ -49,9 +49,11 @@ def test_bounds_hold_and_end_position_exact(case):
     assert prof.evaluate(prof.duration) == pytest.approx(D, rel=1e-12)
     assert prof.evaluate(t[-2]) == pytest.approx(D, rel=1e-6)
     for k in range(1, 4):  # v, a, j vanish at the end (the snap switches off there)
-        assert prof.evaluate(prof.duration * (1 - 1e-9), k) == pytest.approx(0.0, abs=1e-6 * bounds[k - 1])
+        end_value = prof.evaluate(prof.duration * (1 - 1e-9), k)
+        assert end_value == pytest.approx(0.0, abs=1e-6 * bounds[k - 1])
     # at least one bound is active (time-optimal by level)
-    active = [np.max(np.abs(prof.evaluate(t, k))) >= bounds[k - 1] * (1 - 1e-6) for k in range(1, 5)]
+    active = [np.max(np.abs(prof.evaluate(t, k))) >= bounds[k - 1] * (1 - 1e-6)
+              for k in range(1, 5)]
     assert any(active)
     assert prof.evaluate(np.array([-1.0]))[0] == 0.0
 

@@ -10,8 +10,8 @@ have crossovers of 6 Hz for ``x`` and 5.5 Hz for ``phi``):
 
 so the maximum phase lead ``phi_lead`` sits at the crossover ``omega_c``. The filter is
 discretised with the Tustin transform prewarped at ``omega_c`` (``control.sample_system``),
-and ``k_i`` is then set so that ``|P_ii(e^{j omega_c Ts}) C_i(e^{j omega_c Ts})| = 1`` exactly on the
-discrete model. An optional first-order low-pass at ``lowpass_hz`` can be added.
+and ``k_i`` is then set so that ``|P_ii(e^{j omega_c Ts}) C_i(e^{j omega_c Ts})| = 1`` exactly on
+the discrete model. An optional first-order low-pass at ``lowpass_hz`` can be added.
 
 There is **no integrator**: an integrator would put a pole of ``C`` at ``z = 1`` and hence a
 zero of the process sensitivity ``SP = (I + P C)^-1 P`` on the unit circle, which every

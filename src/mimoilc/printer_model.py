@@ -186,16 +186,22 @@ class PrinterParameters:
             try:
                 v = float(v)
             except (TypeError, ValueError):
-                raise DesignError(f"printer parameter {f.name} must be a number, got {v!r}") from None
+                raise DesignError(
+                    f"printer parameter {f.name} must be a number, got {v!r}"
+                ) from None
             if not np.isfinite(v):
                 raise NonFiniteError(f"printer parameter {f.name} is NaN or inf")
             object.__setattr__(self, f.name, v)
         for name in self._POSITIVE:
             if getattr(self, name) <= 0:
-                raise DesignError(f"printer parameter {name} must be > 0, got {getattr(self, name)!r}")
+                raise DesignError(
+                    f"printer parameter {name} must be > 0, got {getattr(self, name)!r}"
+                )
         for name in self._NONNEGATIVE:
             if getattr(self, name) < 0:
-                raise DesignError(f"printer parameter {name} must be >= 0, got {getattr(self, name)!r}")
+                raise DesignError(
+                    f"printer parameter {name} must be >= 0, got {getattr(self, name)!r}"
+                )
         if abs(self.carriage_offset) >= self.span / 2:
             raise DesignError(
                 f"carriage_offset {self.carriage_offset!r} m lies outside the span "
@@ -210,7 +216,8 @@ class PrinterParameters:
     @property
     def bending_frequency(self) -> float:
         """``omega_b`` [rad/s], first bending frequency of the free pinned-pinned beam."""
-        return (np.pi / self.span) ** 2 * np.sqrt(self.bending_stiffness * self.span / self.gantry_mass)
+        EI, L, m = self.bending_stiffness, self.span, self.gantry_mass
+        return (np.pi / L) ** 2 * np.sqrt(EI * L / m)
 
     @property
     def total_mass(self) -> float:
@@ -355,7 +362,8 @@ def continuous_plant(params: PrinterParameters | None = None):
     return control.ss(A, B, C, D, inputs=["i_x", "i_phi"], outputs=["x", "phi"])
 
 
-def zoh_with_input_delay(A: Any, B: Any, C: Any, D: Any, Ts: float, delay: float) -> StateSpaceModel:
+def zoh_with_input_delay(A: Any, B: Any, C: Any, D: Any, Ts: float,
+                         delay: float) -> StateSpaceModel:
     """Exact zero-order-hold discretisation of a continuous system with an input delay.
 
     With ``delay = d Ts + tau``, ``0 <= tau < Ts``, the input ``u[k]`` held over

@@ -13,9 +13,11 @@ It is built by integrating a piecewise-constant snap ``s(t) in {-s_p, 0, +s_p}``
 The move lasts ``T = 8 t_s + 4 t_j + 2 t_a + t_v``. The durations are chosen in that order, each
 as long as the bounds of the levels above and the distance allow (the usual time-optimal
 sequential choice), so every bound holds: ``|v| <= v_max``, ``|a| <= a_max``, ``|j| <= j_max``,
-``|s| <= s_max``. The position is evaluated in closed form as a sum of truncated fourth powers,
-``x(t) = sum_k Delta s_k (t - t_k)_+^4 / 24``, exactly at any sample instant (the switching times
-need not be multiples of ``Ts``).
+``|s| <= s_max``. The position is evaluated in closed form at any instant (the switching times
+need not be multiples of ``Ts``): the state ``[x, v, a, j]`` is propagated exactly from one
+switching time to the next, and each sample is the quartic Taylor polynomial of its segment.
+(This equals the sum of truncated powers ``x(t) = sum_k Delta s_k (t - t_k)_+^4 / 24`` but
+avoids its cancellation at large ``t``.)
 
 References
 ----------
@@ -26,8 +28,6 @@ electromechanical motion systems", Control Engineering Practice 13(2), 145-157, 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from math import factorial
-
 import numpy as np
 from scipy.optimize import brentq
 
