@@ -58,3 +58,9 @@ def mimo14(rng):
 def siso_loop():
     """A stable 1x1 process-sensitivity-like model: 0.2 z / ((z - 0.8)(z - 0.5)), Ts = 1 ms."""
     return StateSpaceModel.from_zpk([0.0], [0.8, 0.5], 0.2, 1e-3)
+
+
+def sort_roots(z, decimals=6):
+    """Roots sorted by rounded real part, then imaginary part (robust to rounding ties)."""
+    z = np.asarray(z, dtype=complex)
+    return z[np.lexsort((z.imag, np.round(z.real, decimals)))]

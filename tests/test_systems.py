@@ -25,7 +25,7 @@ from mimoilc import (
     as_model,
 )
 
-from conftest import direct_freqresp, naive_simulate, random_stable_model
+from conftest import direct_freqresp, naive_simulate, random_stable_model, sort_roots
 
 W = np.linspace(0.0, np.pi, 257)
 
@@ -154,9 +154,8 @@ def test_zeros_match_slycot_and_rosenbrock_pencil(rng):
     ref2 = ref2[np.isfinite(ref2) & (np.abs(ref2) < 1e8)]
     assert got.size == n  # D invertible: n finite zeros
     for ref in (ref1, ref2):
-        ref = np.sort_complex(ref)
         assert ref.size == got.size
-        np.testing.assert_allclose(np.sort_complex(got), ref, rtol=1e-7, atol=1e-9)
+        np.testing.assert_allclose(sort_roots(got), sort_roots(ref), rtol=1e-7, atol=1e-9)
 
 
 def test_zeros_of_known_siso_and_unstable_zeros():

@@ -1,0 +1,164 @@
+"""The command line: JSON outputs against independent computations, and clean failures."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import scipy.linalg
+import scipy.signal
+from slycot import ab08nd
+
+from mimoilc import StateSpaceModel
+from mimoilc.cli import main
+from mimoilc.example7 import example7_plant
+
+from conftest import sort_roots
+
+
+def _save_plant(path, g):
+    np.savez(path, A=g.A, B=g.B, C=g.C, D=g.D, Ts=g.Ts)
+    return str(path)
+
+
+@pytest.fixture
+def ex7_file(tmp_path):
+    return _save_plant(tmp_path / "ex7.npz", example7_plant())
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_zeros_json_equals_slycot(capsys, ex7_file):
+    code, out, err = run(capsys, "zeros", ex7_file, "--json")
+    assert code == 0 and err == ""
+    res = json.loads(out)
+    f = np.load(ex7_file)
+    A, B, C, D = (np.array(f[k], dtype=float) for k in "ABCD")
+    o = ab08nd(A.shape[0], B.shape[1], C.shape[0], A, B, C, D)
+    ref = scipy.linalg.eigvals(o[8][:o[0], :o[0]], o[9][:o[0], :o[0]])
+    ref = sort_roots(ref[np.isfinite(ref)])
+    got = sort_roots([complex(a, b) for a, b in res["zeros"]])
+    np.testing.assert_allclose(got, ref, atol=1e-8)
+    unstable = [complex(a, b) for a, b in res["unstable_zeros"]]
+    assert len(unstable) == 1 and abs(unstable[0] - 1.1025) < 1e-3
+    assert ref[np.abs(ref) >= 1].size == 1
+
+
+def test_zeros_text(capsys, ex7_file):
+    code, out, _ = run(capsys, "zeros", ex7_file)
+    assert code == 0 and "transmission zeros" in out and "unstable (|z| >= 1): 1" in out
+
+
+def test_design_multiloop_q_tune_json(capsys, ex7_file, tmp_path):
+    save = tmp_path / "L.npz"
+    code, out, err = run(capsys, "design", ex7_file, "--method", "multiloop-zpetc",
+                         "--q-order", "2", "--q-tune", "--json", "--save", str(save))
+    assert code == 0, err
+    res = json.loads(out)
+    for key in ("method", "preview", "Ts", "stable", "n_states", "unstable_zeros", "q_order",
+                "q_cutoff_rad_per_sample", "criterion_max", "criterion_worst_w"):
+        assert key in res
+    assert res["method"] == "multiloop-zpetc" and res["preview"] == 1 and res["stable"]
+    assert res["q_order"] == 2 and res["Ts"] == 1.0
+    assert abs(complex(*res["unstable_zeros"][0]) - 1.1025) < 1e-3
+    assert res["criterion_max"] < 1
+    # independent check of the tuned Q against the saved filter: E3 < 1 at the cut-off
+    f = np.load(save)
+    assert int(f["preview"]) == 1
+    g = example7_plant()
+    w = np.linspace(0, np.pi, 4001)
+    z = np.exp(1j * w)
+    G = np.array([g.C @ np.linalg.solve(zk * np.eye(g.n_states) - g.A, g.B) + g.D for zk in z])
+    Lb = np.array([f["C"] @ np.linalg.solve(zk * np.eye(f["A"].shape[0]) - f["A"], f["B"])
+                   + f["D"] for zk in z])
+    Lw = z[:, None, None] ** int(f["preview"]) * Lb
+    b, a = scipy.signal.butter(2, res["q_cutoff_rad_per_sample"] / np.pi)
+    q = np.abs(scipy.signal.freqz(b, a, worN=w)[1]) ** 2
+    crit = np.linalg.svd(q[:, None, None] * (np.eye(2) - Lw @ G), compute_uv=False)[:, 0]
+    assert crit.max() < 1
+    assert crit.max() == pytest.approx(res["criterion_max"], rel=1e-3)
+
+
+def test_design_fixed_cutoff_and_text(capsys, ex7_file):
+    code, out, _ = run(capsys, "design", ex7_file, "--method", "multiloop-zpetc",
+                       "--q-order", "1", "--q-cutoff", "2.5", "--json")
+    res = json.loads(out)
+    assert code == 0 and res["q_cutoff_rad_per_sample"] == 2.5 and not res["converges"]
+    code, out, _ = run(capsys, "design", ex7_file, "--method", "multiloop-zpetc")
+    assert code == 0 and "preview 1" in out
+
+
+def _assert_clean_failure(code, out, err):
+    assert code == 2
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("mimoilc: error: ")
+    assert "Traceback" not in err
+
+
+def test_bad_inputs_fail_cleanly_and_write_nothing(capsys, tmp_path, ex7_file):
+    A, B, C, D = 0.5 * np.eye(2), np.eye(2), np.eye(2), np.zeros((2, 2))
+    np.savez(tmp_path / "cont.npz", A=A, B=B, C=C, D=D, Ts=0.0)
+    np.savez(tmp_path / "nan.npz", A=A * np.nan, B=B, C=C, D=D, Ts=1.0)
+    np.savez(tmp_path / "missing.npz", A=A, B=B, C=C, Ts=1.0)
+    np.savez(tmp_path / "unstable.npz", A=2 * A + 0.5, B=B, C=C, D=D, Ts=1.0)
+    np.savez(tmp_path / "rect.npz", A=A, B=np.ones((2, 3)), C=C, D=np.zeros((2, 3)), Ts=1.0)
+    np.savez(tmp_path / "neg.npz", A=A, B=B, C=C, D=D, Ts=-1.0)
+    # strong static interaction: multi-loop I - L G = -[[0, 2], [2, 0]] at w = 0, no Q can help
+    g = StateSpaceModel.from_zpk([], [0.5], 0.5, 1.0)
+    inter = StateSpaceModel.from_blocks([[g, g.scaled(2.0)], [g.scaled(2.0), g]])
+    _save_plant(tmp_path / "inter.npz", inter)
+    (tmp_path / "junk.npz").write_bytes(b"garbage")
+    cases = [
+        ("zeros", str(tmp_path / "cont.npz")),
+        ("zeros", str(tmp_path / "nan.npz")),
+        ("zeros", str(tmp_path / "missing.npz")),
+        ("zeros", str(tmp_path / "neg.npz")),
+        ("zeros", str(tmp_path / "junk.npz")),
+        ("zeros", str(tmp_path / "does_not_exist.npz")),
+        ("design", str(tmp_path / "unstable.npz"), "--method", "multiloop-zpetc"),
+        ("design", str(tmp_path / "rect.npz"), "--method", "multiloop-zpetc"),
+        ("design", str(tmp_path / "cont.npz"), "--method", "multiloop-zpetc"),
+        ("design", str(tmp_path / "inter.npz"), "--method", "multiloop-zpetc",
+         "--q-order", "2", "--q-tune"),
+        ("design", ex7_file, "--method", "multiloop-zpetc", "--q-tune"),           # no order
+        ("design", ex7_file, "--method", "multiloop-zpetc", "--q-order", "2"),     # no cut-off
+        ("design", ex7_file, "--method", "multiloop-zpetc", "--q-order", "2",
+         "--q-cutoff", "4.0"),                                                    # > pi
+    ]
+    for k, argv in enumerate(cases):
+        out_file = tmp_path / f"out{k}.npz"
+        code, out, err = run(capsys, *argv, "--json", *(("--save", str(out_file))
+                                                         if argv[0] == "design" else ()))
+        _assert_clean_failure(code, out, err)
+        assert not out_file.exists(), argv
+
+
+def test_cli_subprocess_no_traceback(tmp_path):
+    np.savez(tmp_path / "cont.npz", A=[[0.5]], B=[[1.0]], C=[[1.0]], D=[[0.0]], Ts=0.0)
+    p = subprocess.run([sys.executable, "-m", "mimoilc.cli", "zeros", str(tmp_path / "cont.npz")],
+                       capture_output=True, text=True, timeout=120)
+    _assert_clean_failure(p.returncode, p.stdout, p.stderr)
+    assert "continuous" in p.stderr
+
+
+def test_example7_json(capsys):
+    code, out, err = run(capsys, "example7", "--json", "--trials", "5")
+    assert code == 0
+    res = json.loads(out)
+    assert res["n_trials"] == 5
+    zu = res["unstable_zeros"]
+    assert len(zu) == 1 and abs(zu[0][0] - 1.1025) < 1e-3
+    d = res["designs"]["multiloop_q_identity"]
+    assert d["E6_max"] < 1 and d["criterion_max"] > 1 and not d["converges"]
+    assert len(d["error_norm"]) == 6
+    rob = res["designs"]["multiloop_robust"]
+    assert rob["converges"] and rob["q_order"] == 2
+    assert rob["error_norm"][-1] < rob["error_norm"][0]
