@@ -247,20 +247,24 @@ def _eval_exact(f, x: float):
     return f(fmpq_from_float(x))
 
 
-def _split_quotient(qi, r_infinity: float, unstable_tol: float, dps: int):
-    """Split ``q_i = z^d s u w`` into delay, stable (with the constant w(0)), unstable, spurious."""
+def _split_quotient(qi, roots: np.ndarray, infinite: np.ndarray, unstable_tol: float):
+    """Split ``q_i = z^d s u w`` into delay, stable (with the constant ``w(0)``), unstable and
+    spurious (zeros at infinity, ``infinite`` marks them among ``roots``)."""
     d = _valuation(qi)
     rest = qi.right_shift(d) if d else qi
-    roots = np.array(poly_roots(rest, dps), dtype=complex)
     mag = np.abs(roots)
-    spurious = roots[mag > r_infinity]
-    unstable = roots[(mag >= 1.0 - unstable_tol) & (mag <= r_infinity)]
-    stable = roots[mag < 1.0 - unstable_tol]
+    spurious = roots[infinite]
+    unstable = roots[(mag >= 1.0 - unstable_tol) & ~infinite]
+    stable = roots[(mag < 1.0 - unstable_tol) & ~infinite]
     u = _monic_from_roots(unstable)
-    w = _monic_from_roots(spurious)
-    s = rest // (u * w)
-    if spurious.size:
-        s = s * w(0)
+    if unstable.size == 0 and spurious.size == 0:
+        s = rest  # exact: nothing to split off
+    else:
+        # from the roots (not by division: the remainder of dividing by a rounded factor with
+        # roots near infinity would pollute the quotient); w(0) = prod(-r) keeps the gain
+        s = _monic_from_roots(stable) * rest.leading_coefficient()
+        if spurious.size:
+            s = s * fmpq_from_float(float(np.real(np.prod(-spurious))))
     return d, s, u, stable, unstable, spurious
 
 
@@ -444,7 +448,10 @@ def design_mimo_zpetc(
         Zeros with ``|z| >= 1 - unstable_tol`` count as unstable (on-circle zeros included).
     r_infinity : float
         Roots of an invariant factor with ``|z| > r_infinity`` are taken as zeros at infinity
-        created by rounding-level leading coefficients (reported, not inverted).
+        created by rounding-level leading coefficients (reported, not inverted). So are the
+        largest roots in excess of the number of finite zeros found by AB08ND (a k-fold zero at
+        infinity perturbed by a rounding-level leading coefficient becomes k roots of modulus
+        about ``eps^(-1/k)``; the product of their factors ``1 - z/r`` is 1 to rounding).
     coef_tol : float
         Coefficients of ``N_R`` below ``coef_tol`` times the largest one of their column are set
         to zero before the exact Smith form (they are rounding noise of structural zeros).
@@ -503,11 +510,31 @@ def design_mimo_zpetc(
 
     one = fmpq_poly([1])
     splits, s_parts, u_parts, d_parts = [], [], [], []
+    quotients, qroots = [], []
     prev = one
     for i in range(p):
         qi = eps[i] // prev
         prev = eps[i]
-        d, s, u, zs, zu, zinf = _split_quotient(qi, r_infinity, unstable_tol, dps)
+        quotients.append(qi)
+        dq = _valuation(qi)
+        qroots.append(np.array(poly_roots(qi.right_shift(dq) if dq else qi, dps), dtype=complex))
+    # zeros at infinity: |z| > r_infinity, and beyond the number of finite zeros AB08ND finds
+    # (a rounding-level leading coefficient splits a k-fold zero at infinity into k roots of
+    # modulus ~ (1/eps)^(1/k); their product factor is 1 to rounding on the unit circle)
+    n_finite = g.zeros().size
+    flat = np.concatenate(qroots) if qroots else np.zeros(0, complex)
+    flat_dq = sum(_valuation(qi) for qi in quotients)
+    inf_flat = np.abs(flat) > r_infinity
+    excess = flat.size + flat_dq - n_finite - int(inf_flat.sum())
+    if excess > 0:
+        order = np.argsort(-np.abs(flat))
+        cand = [k for k in order if not inf_flat[k]][:excess]
+        inf_flat[cand] = True
+    offs = np.cumsum([0] + [r.size for r in qroots])
+    for i in range(p):
+        qi = quotients[i]
+        d, s, u, zs, zu, zinf = _split_quotient(qi, qroots[i], inf_flat[offs[i]:offs[i + 1]],
+                                                unstable_tol)
         splits.append((d, zs, zu, zinf))
         s_parts.append(s)
         u_parts.append(u)
