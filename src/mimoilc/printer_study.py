@@ -53,7 +53,7 @@ class PrinterSetup:
     """Everything the designs need: true and model loops, FRF, reference, grid."""
 
     def __init__(self, n_samples: int = 2001):
-        from .feedback import lead_controller
+        from .feedback import printer_feedback
         from .printer_model import (measured_frf, perturbed_parameters, printer_parameters,
                                     printer_plant)
         from .reference import printer_reference
@@ -63,7 +63,7 @@ class PrinterSetup:
         self.P = printer_plant(self.params_true)
         self.P_model = printer_plant(self.params_model)
         self.Ts = self.P.Ts
-        self.C = lead_controller(self.P_model)
+        self.C = printer_feedback(self.P)  # tuned on the machine, as in practice
         self.loop = closed_loop(self.P, self.C)
         self.loop_model = closed_loop(self.P_model, self.C)
         self.frf_P = measured_frf(self.params_true)

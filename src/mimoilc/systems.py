@@ -11,6 +11,7 @@ rad/sample; signals are ``(n_samples, n_channels)``.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any
 
@@ -278,16 +279,22 @@ class StateSpaceModel:
         n = self.n_states
         if n == 0:
             return y
-        T, Z = scipy.linalg.schur(self.A.astype(complex), output="complex")
-        V = u @ (Z.conj().T @ self.B).T  # (N, n): input to each Schur state
+        T, Zb, CZ = self._schur
+        V = (u @ Zb.T).T.copy()  # (n, N): input to each Schur state, rows contiguous
         X = np.empty_like(V)
         for i in range(n - 1, -1, -1):
-            v = V[:, i]
+            v = V[i]
             if i < n - 1:
-                v = v + X[:, i + 1:] @ T[i, i + 1:]
-            X[:, i] = scipy.signal.lfilter([0.0, 1.0], [1.0, -T[i, i]], v)
-        y += (X @ (self.C @ Z).T).real
+                v = v + T[i, i + 1:] @ X[i + 1:]
+            X[i] = scipy.signal.lfilter([0.0, 1.0], [1.0, -T[i, i]], v)
+        y += (CZ @ X).real.T
         return y
+
+    @functools.cached_property
+    def _schur(self):
+        """Complex Schur form ``A = Z T Z^H`` with ``Z^H B`` and ``C Z`` (cached; A is frozen)."""
+        T, Z = scipy.linalg.schur(self.A.astype(complex), output="complex")
+        return T, Z.conj().T @ self.B, self.C @ Z
 
     def markov(self, n_samples: int) -> np.ndarray:
         """Impulse response (Markov parameters) ``h[0] = D, h[k] = C A^(k-1) B``.
