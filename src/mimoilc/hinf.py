@@ -502,7 +502,7 @@ def verify_design(lbar: StateSpaceModel, preview: int, sp_response, q: ZeroPhase
                               q.scalar_response(ww).astype(complex))
 
     allp = np.concatenate([lbar.poles(), np.atleast_1d(poles)])
-    return linf_norm(fr, w, poles=allp)
+    return linf_norm(fr, w, poles=allp, n_grid=1024, n_peaks=6)
 
 
 # --------------------------------------------------------------------------- design
@@ -661,7 +661,8 @@ def design_hinf(
         return E
 
     extra_poles = np.concatenate([sp.poles(), np.roots(a_q) if a_q.size > 1 else []])
-    solved = linf_norm(solved_fr, poles=np.concatenate([X.poles(), extra_poles]))
+    solved = linf_norm(solved_fr, poles=np.concatenate([X.poles(), extra_poles]),
+                       n_grid=1024, n_peaks=6)
     if b_eps.size > 1 or a_q.size > 1:
         lbar = weight_model(a_q, b_eps, q_in, sp.Ts) @ X  # W_eps^-1 X, W_eps^-1 = (a/b_eps)^2
     else:
@@ -688,6 +689,6 @@ def design_hinf(
         n_iterations=n_iter,
         info=dict(n_states_plant=A.shape[0], n_states_lbar=lbar.n_states,
                   weight_norm=g_T1, worst_w_solved=solved.worst_w,
-                  lbar_peak_gain=linf_norm(lbar, n_grid=1024, n_peaks=3, xtol=1e-6).norm,
+                  lbar_peak_gain=linf_norm(lbar, n_grid=256, n_peaks=2, xtol=1e-6).norm,
                   solver_limited=bool(solved.norm < lo * (1.0 - 1e-6))),
     )

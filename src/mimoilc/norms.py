@@ -85,7 +85,7 @@ def default_grid(n_grid: int = 2000, poles: np.ndarray | None = None) -> np.ndar
     n_grid : int
         Number of uniformly spaced points.
     poles : ndarray, optional
-        Poles (complex); for each with ``0.5 < |pole|`` points are added at its angle
+        Poles (complex); for each with ``0.9 < |pole|`` points are added at its angle
         ``+- k (1 - |pole|)`` for a few ``k``.
 
     Returns
@@ -96,11 +96,11 @@ def default_grid(n_grid: int = 2000, poles: np.ndarray | None = None) -> np.ndar
     parts = [np.linspace(0.0, np.pi, int(n_grid)), np.geomspace(1e-6, 1e-1, 200)]
     if poles is not None and np.size(poles):
         poles = np.atleast_1d(np.asarray(poles, dtype=complex))
-        near = poles[np.abs(poles) > 0.5]
+        near = poles[np.abs(poles) > 0.9]
         if near.size:
             ang = np.abs(np.angle(near))
             damp = np.maximum(np.abs(1.0 - np.abs(near)), 1e-12)
-            k = np.r_[-np.geomspace(8.0, 0.05, 12), 0.0, np.geomspace(0.05, 8.0, 12)]
+            k = np.r_[-np.geomspace(8.0, 0.05, 8), 0.0, np.geomspace(0.05, 8.0, 8)]
             parts.append((ang[:, None] + damp[:, None] * k[None, :]).ravel())
     w = np.concatenate(parts)
     w = w[(w >= 0.0) & (w <= np.pi)]
