@@ -73,7 +73,9 @@ def design_filter(g, method: str, preview: int | None, q=None):
             raise MimoIlcError("--method hinf needs --preview P (samples)")
         d = design_hinf(g, preview, q)
         return d.filter, {"gamma": float(d.gamma), "achieved_norm": float(d.achieved_norm),
-                          "regularisation": str(d.regularisation)}
+                          "regularisation": (d.regularisation.as_dict()
+                                             if hasattr(d.regularisation, "as_dict")
+                                             else str(d.regularisation))}
     raise MimoIlcError(f"unknown method {method!r}")
 
 
