@@ -163,7 +163,9 @@ def _entry(name, L: PreviewFilter, Q, crit, hist, extra=None):
         "converges": bool(crit.holds),
         "error_norm": norms,
         "asymptotic_error_norm": None if hist.diverged else norms[-1],
-        "diverged_at_trial": hist.diverged_at_trial,
+        # first trial with an error larger than without learning (or the run's stop)
+        "diverged_at_trial": hist.first_trial_above(1.0),
+        "max_error_growth": float(max(norms) / norms[0]),
         "published": PUBLISHED[name],
     }
     if extra:

@@ -128,6 +128,18 @@ class TrialHistory:
     def diverged(self) -> bool:
         return self.diverged_at_trial is not None
 
+    def first_trial_above(self, factor: float = 1.0) -> int | None:
+        """First trial whose ``||e_j||_2`` exceeds ``factor * ||e_0||_2``, or ``None``.
+
+        With ``factor = 1``: the first trial in which learning made the error worse than no
+        learning at all; on a finite horizon this is how divergence is seen in practice (a
+        non-normal trial map can grow for many trials before it decays).
+        """
+        above = np.flatnonzero(self.error_norm > factor * self.error_norm[0])
+        if above.size:
+            return int(above[0])
+        return self.diverged_at_trial
+
 
 def run_trials(problem: IlcProblem, L: PreviewFilter, Q: ZeroPhaseFilter | None = None,
                n_trials: int = 20, *, divergence_factor: float = 1e3,
