@@ -152,6 +152,7 @@ def _fmt_orders(d):
 
 def _entry(name, L: PreviewFilter, Q, crit, hist, extra=None):
     norms = [float(x) for x in hist.error_norm]
+    diverged_at = hist.first_trial_above(1.0)
     ent = {
         "q_order": None if Q is None else Q.order,
         "q_cutoff_hz": None if Q is None else float(Q.cutoff_hz),
@@ -162,9 +163,9 @@ def _entry(name, L: PreviewFilter, Q, crit, hist, extra=None):
         "criterion_worst_hz": crit.worst_hz,
         "converges": bool(crit.holds),
         "error_norm": norms,
-        "asymptotic_error_norm": None if hist.diverged else norms[-1],
+        "asymptotic_error_norm": None if diverged_at is not None else norms[-1],
         # first trial with an error larger than without learning (or the run's stop)
-        "diverged_at_trial": hist.first_trial_above(1.0),
+        "diverged_at_trial": diverged_at,
         "max_error_growth": float(max(norms) / norms[0]),
         "published": PUBLISHED[name],
     }
