@@ -331,7 +331,12 @@ class StateSpaceModel:
             return StateSpaceModel(np.zeros((0, 0)), np.zeros((0, q)), np.zeros((p, 0)),
                                    self.D, self.Ts)
         # tb01pd overwrites its inputs and wants B, C padded to max(p, q) columns/rows.
-        out = tb01pd(n, q, p, A, B, C, tol=0.0 if tol is None else tol)
+        m = max(p, q)
+        Bp = np.zeros((n, m))
+        Bp[:, :q] = B
+        Cp = np.zeros((m, n))
+        Cp[:p] = C
+        out = tb01pd(n, q, p, A, Bp, Cp, tol=0.0 if tol is None else tol)
         Ar, Br, Cr, nr = out[0], out[1], out[2], out[3]
         return StateSpaceModel(Ar[:nr, :nr], Br[:nr, :q], Cr[:p, :nr], self.D, self.Ts)
 
