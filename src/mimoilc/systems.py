@@ -285,7 +285,8 @@ class StateSpaceModel:
         for i in range(n - 1, -1, -1):
             v = V[i]
             if i < n - 1:
-                v = v + T[i, i + 1:] @ X[i + 1:]
+                # einsum, not BLAS: a threaded gemv of this size is dominated by thread wake-up
+                v = v + np.einsum("k,kn->n", T[i, i + 1:], X[i + 1:])
             X[i] = scipy.signal.lfilter([0.0, 1.0], [1.0, -T[i, i]], v)
         y += (CZ @ X).real.T
         return y
