@@ -280,7 +280,7 @@ class StateSpaceModel:
         if n == 0:
             return y
         T, Zb, CZ = self._schur
-        V = (u @ Zb.T).T.copy()  # (n, N): input to each Schur state, rows contiguous
+        V = np.einsum("nq,kq->nk", Zb, u)  # (n, N): input to each Schur state, rows contiguous
         X = np.empty_like(V)
         for i in range(n - 1, -1, -1):
             v = V[i]
@@ -288,7 +288,7 @@ class StateSpaceModel:
                 # einsum, not BLAS: a threaded gemv of this size is dominated by thread wake-up
                 v = v + np.einsum("k,kn->n", T[i, i + 1:], X[i + 1:])
             X[i] = scipy.signal.lfilter([0.0, 1.0], [1.0, -T[i, i]], v)
-        y += (CZ @ X).real.T
+        y += np.einsum("pn,nk->kp", CZ, X).real
         return y
 
     @functools.cached_property
