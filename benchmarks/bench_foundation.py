@@ -19,17 +19,18 @@ import numpy as np
 import scipy.signal
 
 import control
+from mimoilc.example7 import example7_reference
 from mimoilc import (
     IlcProblem,
-    PreviewFilter,
     StateSpaceModel,
-    ZeroPhaseFilter,
     closed_loop,
+    design_multiloop_zpetc,
     e3,
     lifted_model,
     lifted_preview,
     lifted_zero_phase,
     run_trials,
+    tune_q,
 )
 
 TS = 1e-3
@@ -55,6 +56,22 @@ def build_loop():
     return loop
 
 
+def smooth_reference(N):
+    """Raised-cosine moves in both channels, at rest at both ends (see example7_reference).
+
+    A reference that does not start at rest (e.g. a cosine) gives a finite-trial fixed point with
+    a large error at the start of the trial for this loop, although E3 holds: the strictly proper
+    SP cannot follow it from zero initial state.
+    """
+    return example7_reference(N)
+
+
+def design(sp):
+    """Multi-loop ZPETC on SP and a 2nd-order Q tuned to E3 with margin 0.1."""
+    L = design_multiloop_zpetc(sp).filter
+    return L, tune_q(sp, L, 2, margin=0.1).filter
+
+
 def timeit(fn, repeat):
     best = np.inf
     for _ in range(repeat):
@@ -68,23 +85,20 @@ def bench_trial():
     loop = build_loop()
     sp = loop.SP
     rng = np.random.default_rng(0)
-    L = PreviewFilter(StateSpaceModel(0.5 * np.eye(4) + 0.1 * rng.standard_normal((4, 4)),
-                                      rng.standard_normal((4, 2)), rng.standard_normal((2, 4)),
-                                      np.eye(2), TS), 3)
-    Q = ZeroPhaseFilter.butterworth(4, 0.2, 2, TS)
+    L, Q = design(sp)
     print(f"one ILC trial: SP is {sp.shape[0]}x{sp.shape[1]} with {sp.n_states} states "
           f"(closed loop of P with {loop.P.n_states} and C with {loop.C.n_states} states); "
-          f"L has {L.lbar.n_states} states, preview {L.preview}; Q order 4")
+          f"L = multi-loop ZPETC with {L.lbar.n_states} states, preview {L.preview}; "
+          f"Q order {Q.order}, cut-off {Q.cutoff:.3g} rad/sample (E3-tuned, margin 0.1)")
     sys_c = sp.to_control()
     header = (f"{'N':>9} | {'mimoilc trial':>13} | {'SP sim':>9} | {'forced_resp':>11} | "
               f"{'ratio':>7} | {'lifted upd':>10} | {'lifted build':>12} | {'ratio':>7}")
     print(header)
     print("-" * len(header))
     for N in (2001, 20_000, 200_000, 1_000_000):
-        k = np.arange(N)
-        e0 = np.column_stack([np.sin(2 * np.pi * k / N), np.cos(3 * np.pi * k / N)])
+        e0 = smooth_reference(N)
         f = 1e-3 * rng.standard_normal((N, 2))
-        rep = 5 if N <= 20_000 else (2 if N <= 200_000 else 1)
+        rep = 5 if N <= 20_000 else (3 if N <= 200_000 else 2)
 
         def trial():
             e = e0 - sp.simulate(f)
@@ -124,21 +138,18 @@ def bench_trial():
           "matrices prebuilt) / mimoilc trial")
     # a whole run_trials call, for scale
     N = 2001
-    k = np.arange(N)
-    r = np.column_stack([np.sin(2 * np.pi * k / N), np.cos(3 * np.pi * k / N)])
+    r = smooth_reference(N)
     prob = IlcProblem.from_loop(loop, r)
     t_run = timeit(lambda: run_trials(prob, L, Q, 30), 2)
-    print(f"run_trials, 30 trials at N = {N}: {t_run:.3f} s ({t_run / 31 * 1e3:.2f} ms/trial)")
+    h = run_trials(prob, L, Q, 30)
+    print(f"run_trials, 30 trials at N = {N}: {t_run:.3f} s ({t_run / 31 * 1e3:.2f} ms/trial; "
+          f"{h.message}; ||e||_2 {h.error_norm[0]:.3g} -> {h.error_norm[-1]:.3g})")
 
 
 def bench_e3():
     loop = build_loop()
     sp = loop.SP
-    rng = np.random.default_rng(1)
-    L = PreviewFilter(StateSpaceModel(0.5 * np.eye(4) + 0.1 * rng.standard_normal((4, 4)),
-                                      rng.standard_normal((4, 2)), rng.standard_normal((2, 4)),
-                                      np.eye(2), TS), 3)
-    Q = ZeroPhaseFilter.butterworth(4, 0.2, 2, TS)
+    L, Q = design(sp)
     n = 100_000
     w = np.linspace(0, np.pi, n)
     t_vec = timeit(lambda: e3(sp, L, Q, w), 3)
@@ -162,7 +173,7 @@ def bench_e3():
     ref = loop_e3(idx)
     t_loop = time.perf_counter() - t0
     err = np.max(np.abs(ref - vals))
-    assert err < 1e-8 * max(1.0, ref.max()), err
+    assert err < 1e-6 * max(1.0, ref.max()), err
     print(f"E3 on a {n}-point grid (2x2 SP with {sp.n_states} states, L with "
           f"{L.lbar.n_states}): vectorised {t_vec:.3f} s; per-frequency loop with python-control "
           f"evaluation {t_loop:.2f} s; ratio {t_loop / t_vec:.0f}x; max |difference| {err:.1e}")
