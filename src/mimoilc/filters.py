@@ -125,17 +125,24 @@ def _poly_response(c: np.ndarray, w: np.ndarray) -> np.ndarray:
 class ZeroPhaseFilter:
     """Zero-phase robustness filter ``Q(z) = q_c(z) q_c(1/z) I_n``, ``q_c = b(z^-1)/a(z^-1)``.
 
+    Butterworth filters (and their squares) are stored and applied as second-order sections
+    (``sos``): a low cut-off puts the poles close to ``z = 1``, where the expanded polynomial
+    ``a`` loses accuracy; ``b, a`` are then derived from ``sos`` for information.
+
     Parameters
     ----------
     b, a : array_like
-        Coefficients of the causal ``q_c`` in powers of ``z^-1`` (``scipy.signal`` convention).
+        Coefficients of the causal ``q_c`` in powers of ``z^-1`` (``scipy.signal`` convention);
+        ignored (pass ``None``) when ``sos`` is given.
     n_channels : int
         Size of the identity ``I_n``.
     Ts : float
         Sampling time [s].
     order, cutoff : optional
         Butterworth order and cut-off [rad/sample] when built by :meth:`butterworth`
-        (informational; the filter is defined by ``b, a``).
+        (informational; the filter is defined by ``sos`` or ``b, a``).
+    sos : array_like, shape (n_sections, 6), optional
+        Second-order sections of ``q_c`` (``scipy.signal`` convention).
     """
 
     b: np.ndarray
@@ -144,15 +151,31 @@ class ZeroPhaseFilter:
     Ts: float
     order: int | None = None
     cutoff: float | None = None
+    sos: np.ndarray | None = None
 
     def __post_init__(self) -> None:
+        if self.sos is not None:
+            sos = np.atleast_2d(np.asarray(self.sos, dtype=float))
+            if sos.ndim != 2 or sos.shape[1] != 6:
+                raise ShapeError(f"sos must be shaped (n_sections, 6), got {sos.shape}")
+            if not np.all(np.isfinite(sos)):
+                raise NonFiniteError("filter coefficients contain NaN or inf")
+            poles = np.concatenate([np.roots(sec[3:]) for sec in sos])
+            if poles.size and np.max(np.abs(poles)) >= 1.0:
+                raise DesignError("q_c must be stable (poles inside the unit circle)")
+            sos = sos.copy()
+            sos.setflags(write=False)
+            object.__setattr__(self, "sos", sos)
+            b, a = scipy.signal.sos2tf(sos)
+            object.__setattr__(self, "b", b)
+            object.__setattr__(self, "a", a)
         b = np.atleast_1d(np.asarray(self.b, dtype=float))
         a = np.atleast_1d(np.asarray(self.a, dtype=float))
         if not (np.all(np.isfinite(b)) and np.all(np.isfinite(a))):
             raise NonFiniteError("filter coefficients contain NaN or inf")
         if a[0] == 0:
             raise ShapeError("a[0] must be nonzero")
-        if np.any(np.abs(np.roots(a)) >= 1.0) if a.size > 1 else False:
+        if self.sos is None and a.size > 1 and np.any(np.abs(np.roots(a)) >= 1.0):
             raise DesignError("q_c must be stable (roots of a inside the unit circle)")
         b, a = b / a[0], a / a[0]
         b.setflags(write=False)
@@ -184,8 +207,8 @@ class ZeroPhaseFilter:
             raise ShapeError(f"Butterworth order must be an integer >= 1, got {order!r}")
         if not np.isfinite(cutoff) or not 0 < cutoff < np.pi:
             raise ShapeError(f"cut-off must be in (0, pi) rad/sample, got {cutoff!r}")
-        b, a = scipy.signal.butter(int(order), cutoff / np.pi)
-        return ZeroPhaseFilter(b, a, n_channels, Ts, int(order), float(cutoff))
+        sos = scipy.signal.butter(int(order), cutoff / np.pi, output="sos")
+        return ZeroPhaseFilter(None, None, n_channels, Ts, int(order), float(cutoff), sos)
 
     @staticmethod
     def identity(n_channels: int, Ts: float) -> "ZeroPhaseFilter":
@@ -194,9 +217,12 @@ class ZeroPhaseFilter:
 
     def squared(self) -> "ZeroPhaseFilter":
         """``Q^2``: the causal part ``q_c^2`` (used by the source for the MIMO design, ``Q = q^2 I``)."""
+        order = None if self.order is None else 2 * self.order
+        if self.sos is not None:
+            return ZeroPhaseFilter(None, None, self.n_channels, self.Ts, order, self.cutoff,
+                                   np.vstack([self.sos, self.sos]))
         return ZeroPhaseFilter(np.convolve(self.b, self.b), np.convolve(self.a, self.a),
-                               self.n_channels, self.Ts,
-                               None if self.order is None else 2 * self.order, self.cutoff)
+                               self.n_channels, self.Ts, order, self.cutoff)
 
     @property
     def cutoff_hz(self) -> float | None:
@@ -210,12 +236,16 @@ class ZeroPhaseFilter:
     # --------------------------------------------------------- responses
     def scalar_response(self, w) -> np.ndarray:
         """``|q_c(e^{jw})|^2`` (real, non-negative), shape ``(n_freq,)``."""
-        w = np.atleast_1d(np.asarray(w, dtype=float))
-        return np.abs(_poly_response(self.b, w) / _poly_response(self.a, w)) ** 2
+        return np.abs(self.causal_response(w)) ** 2
 
     def causal_response(self, w) -> np.ndarray:
         """``q_c(e^{jw})`` (complex), shape ``(n_freq,)``."""
         w = np.atleast_1d(np.asarray(w, dtype=float))
+        if self.sos is not None:
+            out = np.ones(w.size, dtype=complex)
+            for sec in self.sos:
+                out *= _poly_response(sec[:3], w) / _poly_response(sec[3:], w)
+            return out
         return _poly_response(self.b, w) / _poly_response(self.a, w)
 
     def freqresp(self, w) -> np.ndarray:
@@ -236,8 +266,16 @@ class ZeroPhaseFilter:
         x = check_signal(x, self.n_channels, "signal")
         if self.b.size == 1 and self.a.size == 1:
             return x * self.b[0] ** 2
-        y = scipy.signal.lfilter(self.b, self.a, x, axis=0)
-        return scipy.signal.lfilter(self.b, self.a, y[::-1], axis=0)[::-1]
+        return self._backward(self.causal_filter(x))
+
+    def causal_filter(self, x: np.ndarray) -> np.ndarray:
+        """One forward pass of ``q_c`` from zero state along axis 0 (second-order sections)."""
+        if self.sos is not None:
+            return scipy.signal.sosfilt(np.array(self.sos), x, axis=0)  # needs a writable copy
+        return scipy.signal.lfilter(self.b, self.a, x, axis=0)
+
+    def _backward(self, y: np.ndarray) -> np.ndarray:
+        return self.causal_filter(y[::-1])[::-1]
 
     def to_model(self) -> StateSpaceModel:
         """The causal ``q_c I`` as a state-space model (the weight ``W`` of E11 is ``q_c^2 I``)."""

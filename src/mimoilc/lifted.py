@@ -60,9 +60,7 @@ def lifted_zero_phase(Q: ZeroPhaseFilter, n_samples: int) -> np.ndarray:
     """Lifted matrix ``kron(T^T T, I)`` of forward-backward filtering (``T`` the Toeplitz of ``q_c``)."""
     imp = np.zeros(n_samples)
     imp[0] = 1.0
-    import scipy.signal
-
-    h = scipy.signal.lfilter(Q.b, Q.a, imp)
+    h = Q.causal_filter(imp)
     T = toeplitz_from_markov(h[:, None, None])
     return np.kron(T.T @ T, np.eye(Q.n_channels))
 
