@@ -158,8 +158,10 @@ def _null_basis_toeplitz(A: np.ndarray, B: np.ndarray, mu: np.ndarray) -> list[n
         n_new = int(np.sum(mu == k))
         nu_k = int(sum(max(0, k - int(v) + 1) for v in mu if v > 0))
         T = _toeplitz(A, B, k)
-        _, s, Vt = np.linalg.svd(T, full_matrices=True)
-        W = Vt[Vt.shape[0] - nu_k:].T  # (m (k+1), nu_k): orthonormal null basis
+        # left singular vectors of T^T (the same subspace as the right ones of T; LAPACK is
+        # several times faster on the tall matrix)
+        Ut, _, _ = np.linalg.svd(T.T, full_matrices=True)
+        W = Ut[:, Ut.shape[1] - nu_k:]  # (m (k+1), nu_k): orthonormal null basis
         # shifts of the lower-degree basis vectors span the part of W already accounted for
         shifts = []
         for b in basis:
@@ -186,9 +188,49 @@ def _null_basis_toeplitz(A: np.ndarray, B: np.ndarray, mu: np.ndarray) -> list[n
     return basis
 
 
+def _balancing(A: np.ndarray, B: np.ndarray, C: np.ndarray):
+    """State transformation ``(T, T^-1)`` to balanced coordinates (square-root method) for a
+    stable ``A``; identity when ``A`` is not stable or a Gramian is numerically singular.
+
+    The MFD does not depend on the state coordinates (``N_R = C E_R + D D_R`` with
+    ``E_R -> T^-1 E_R``), but the accuracy of the block-Toeplitz null vectors does: on lightly
+    damped plants with poles near ``z = 1`` and small ``B, C`` (printer SP^) the unbalanced
+    realisation loses about two more digits.
+    """
+    n = A.shape[0]
+    eye = np.eye(n)
+    try:
+        if np.max(np.abs(np.linalg.eigvals(A))) >= 1.0 - 1e-9:
+            return eye, eye
+        Wc = scipy.linalg.solve_discrete_lyapunov(A, B @ B.T)
+        Wo = scipy.linalg.solve_discrete_lyapunov(A.T, C.T @ C)
+        ec, Vc = np.linalg.eigh((Wc + Wc.T) / 2)
+        eo, Vo = np.linalg.eigh((Wo + Wo.T) / 2)
+        if ec.min() <= 1e-13 * ec.max() or eo.min() <= 1e-13 * eo.max():
+            return eye, eye
+        Lc = Vc * np.sqrt(ec)
+        Lo = Vo * np.sqrt(eo)
+        U, s, Vt = np.linalg.svd(Lo.T @ Lc)
+        T = Lc @ Vt.T / np.sqrt(s)
+        Ti = (U / np.sqrt(s)).T @ Lo.T
+        if not np.all(np.isfinite(T)) or np.linalg.norm(Ti @ T - eye) > 1e-8:
+            return eye, eye
+        return T, Ti
+    except (np.linalg.LinAlgError, ValueError):
+        return eye, eye
+
+
 def _mfd_toeplitz(A, B, C, D, mu):
     n, q = B.shape
-    basis = _null_basis_toeplitz(A, B, mu)
+    # balanced state coordinates and a power-of-two input scaling ||B|| ~ ||A|| (exact undo:
+    # a null vector [D'; E] of [-cB, zI - A] gives D_R = c D')
+    T, Ti = _balancing(A, B, C)
+    A, B, C = Ti @ A @ T, Ti @ B, C @ T
+    nb = np.linalg.norm(B, 2)
+    c_in = 2.0 ** np.round(np.log2(max(np.linalg.norm(A, 2), 1.0) / nb)) if nb > 0 else 1.0
+    basis = _null_basis_toeplitz(A, c_in * B, mu)
+    for b in basis:
+        b[:, :q] *= c_in
     dmax = max(b.shape[0] for b in basis) - 1
     DE = np.zeros((dmax + 1, q + n, q))
     for j, b in enumerate(basis):

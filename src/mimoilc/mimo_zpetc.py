@@ -145,6 +145,19 @@ class MimoZpetcDesign:
     smith: SmithForm = field(repr=False)
     model: StateSpaceModel = field(repr=False)
     lg_error_max: float = float("nan")
+    zero_phase: str = "per-factor"
+
+    def zero_phase_bound(self, w: Any) -> np.ndarray:
+        """``|1 - phi_r(e^{jw})|`` with ``phi_r = |eps_ru(e^{jw})|^2 / beta_r`` the zero-phase factor
+        of the last invariant factor, shape ``(n_freq,)``.
+
+        A lower bound of ``sigma_max(I - L G)`` for every E10 filter built from zero-phase factors
+        of the invariant factors (the spectral radius of ``T diag(1 - phi_i) T^-1`` is
+        ``max_i |1 - phi_i|``), attained exactly by ``zero_phase="common"`` (``L G = phi_r I``).
+        """
+        w = np.atleast_1d(np.asarray(w, dtype=float))
+        z = np.exp(1j * w)
+        return np.abs(1.0 - _zero_phase_factor(_nested(self.splits)[-1], z))
 
     def lg(self, w: Any) -> np.ndarray:
         """``L(e^{jw}) G(e^{jw})``, shape ``(n_freq, q, q)``."""
@@ -162,6 +175,8 @@ class MimoZpetcDesign:
         evaluated without the state-space realisation, shape ``(n_freq,)``."""
         w = np.atleast_1d(np.asarray(w, dtype=float))
         z = np.exp(1j * w)
+        if self.zero_phase == "common":
+            return self.zero_phase_bound(w)
         T = (self.mfd.D @ self.smith.V.to_float()).evaluate(z)
         phi = np.stack([_zero_phase_factor(s, z) for s in _nested(self.splits)], axis=1)
         E = T @ ((phi - 1.0)[:, :, None] * np.linalg.inv(T))
@@ -266,6 +281,31 @@ def _split_quotient(qi, roots: np.ndarray, infinite: np.ndarray, unstable_tol: f
         if spurious.size:
             s = s * fmpq_from_float(float(np.real(np.prod(-spurious))))
     return d, s, u, stable, unstable, spurious
+
+
+def _best_mfd(g: StateSpaceModel, method: str, tol: float) -> RightMFD:
+    """The right MFD by ``method``; ``"auto"``: TB03AD (fast, the more accurate on lightly damped
+    plants such as the printer's SP^), the block-Toeplitz route if TB03AD fails or misses ``tol``,
+    and the better of the two by :meth:`RightMFD.check`."""
+    if method not in ("auto", "toeplitz", "tb03ad"):
+        raise ShapeError(f"unknown MFD method {method!r}; use 'auto', 'toeplitz' or 'tb03ad'")
+    routes = ("tb03ad", "toeplitz") if method == "auto" else (method,)
+    best, best_err, errors = None, np.inf, []
+    for r in routes:
+        try:
+            m = right_mfd(g, method=r)
+        except DesignError as exc:
+            errors.append(f"{r}: {exc}")
+            continue
+        err = m.check(g)
+        errors.append(f"{r}: relative error {err:.2e}")
+        if err < best_err:
+            best, best_err = m, err
+        if best_err <= tol:
+            break
+    if best is None or best_err > tol:
+        raise DesignError(f"the right MFD does not reproduce G to {tol:g} ({'; '.join(errors)})")
+    return best
 
 
 # ------------------------------------------------------------------------------- U, V choice
@@ -417,7 +457,9 @@ def _realise(P_exact: ExactPolyMatrix, s_poly, K: int, Ts: float, dps: int):
 def design_mimo_zpetc(
     model: Any,
     *,
-    mfd_method: str = "toeplitz",
+    mfd_method: str = "auto",
+    mfd_tol: float = 1e-6,
+    zero_phase: str = "common",
     uv: str = "least-degree",
     uv_degree: int = 1,
     uv_weight: str = "error",
@@ -486,6 +528,8 @@ def design_mimo_zpetc(
             f"MIMO ZPETC (E10) needs a square system (as many outputs as inputs); got {p} x {q}. "
             "Square it up (select or combine channels) or use the H-infinity design (E11)"
         )
+    if zero_phase not in ("common", "per-factor"):
+        raise ShapeError(f"zero_phase must be 'common' or 'per-factor', got {zero_phase!r}")
     if uv not in ("conditioned", "least-degree"):
         raise ShapeError(f"uv must be 'least-degree' or 'conditioned', got {uv!r}")
     g = g.minimal()
@@ -494,9 +538,7 @@ def design_mimo_zpetc(
     Ts = g.Ts
 
     # 1. right MFD
-    mfd = right_mfd(g, method=mfd_method)
-    if mfd.check(g) > 1e-6:
-        raise DesignError(f"the right MFD does not reproduce G (relative error {mfd.check(g):.2e})")
+    mfd = _best_mfd(g, mfd_method, mfd_tol)
     N = _clean(mfd.N, coef_tol)
 
     # 2. exact Smith form
@@ -574,7 +616,7 @@ def design_mimo_zpetc(
     # U, V choice
     i0 = next((i for i in range(p) if eps_u[i].degree() > 0), p)
     uv_used = "least-degree"
-    if uv == "conditioned" and i0 < p and i0 > 0 and unstable.size:
+    if uv == "conditioned" and zero_phase == "per-factor" and i0 < p and i0 > 0 and unstable.size:
         wgrid = np.linspace(0.0, np.pi, 128)
         zgrid = np.exp(1j * wgrid)
         phi = np.abs(np.prod(zgrid[:, None] - unstable[None, :], axis=1)) ** 2 / float(betas[-1])
@@ -584,18 +626,32 @@ def design_mimo_zpetc(
 
     # 4. L = D_R V diag(c_i) U / A,  A = z^K eps_rs
     K = d_cum[-1] + eps_u[-1].degree()
-    diag = []
-    for i in range(p):
-        m_i = eps_u[i].degree()
-        rev = fmpq_poly(list(reversed(eps_u[i].coeffs())))
-        ratio = eps_s[-1] // eps_s[i]
-        shift = K - (d_cum[i] + m_i)
-        diag.append(rev.left_shift(shift) * ratio * (1 / betas[i]))
-    Lmid = ExactPolyMatrix.from_rows(
-        [[diag[i] if i == j else fmpq_poly([]) for j in range(p)] for i in range(p)]
-    )
     D_ex = mfd.D.to_exact()
-    P_exact = D_ex @ sf.V @ Lmid @ sf.U
+    if zero_phase == "common":
+        # L = phi_r N^-1 with phi_r = eps_ru(1/z) eps_ru(z) / beta_r, N^-1 = M / eps_r where
+        # M = V diag(eps_r / eps_i) U is exact (eps_i | eps_r); only the denominator
+        # eps_r / eps_ru ~ z^{d_r} eps_rs comes from rounded roots, so the exact cancellations
+        # inside M (huge U, V coefficients) are kept: P = D M rev(eps_ru) / beta_r.
+        rev_r = fmpq_poly(list(reversed(eps_u[-1].coeffs())))
+        Mdiag = ExactPolyMatrix.from_rows(
+            [[(eps[-1] // eps[i]) if i == j else fmpq_poly([]) for j in range(p)]
+             for i in range(p)])
+        M = sf.V @ Mdiag @ sf.U
+        scale_r = rev_r * (1 / betas[-1])
+        P_exact = D_ex @ ExactPolyMatrix.from_rows(
+            [[M[i, j] * scale_r for j in range(p)] for i in range(p)])
+    else:
+        diag = []
+        for i in range(p):
+            ratio = eps_s[-1] // eps_s[i]
+            m_i = eps_u[i].degree()
+            rev = fmpq_poly(list(reversed(eps_u[i].coeffs())))
+            shift = K - (d_cum[i] + m_i)
+            diag.append(rev.left_shift(shift) * ratio * (1 / betas[i]))
+        Lmid = ExactPolyMatrix.from_rows(
+            [[diag[i] if i == j else fmpq_poly([]) for j in range(p)] for i in range(p)]
+        )
+        P_exact = D_ex @ sf.V @ Lmid @ sf.U
     full, preview = _realise(P_exact, eps_s[-1], K, Ts, dps)
 
     lbar = full
@@ -641,6 +697,7 @@ def design_mimo_zpetc(
         mfd=mfd,
         smith=sf,
         model=g,
+        zero_phase=zero_phase,
     )
     wg = np.linspace(0.0, np.pi, 1024)
     object.__setattr__(design, "lg_error_max", float(np.max(design.lg_error(wg))))
