@@ -15,13 +15,22 @@ import numpy as np
 
 from . import analysis
 from .example7 import PUBLISHED_CUTOFF, example7_plant, example7_reference
-from .qtuning import tune_q
+from .qtuning import limit_for_finite_trials, tune_q
 from .trials import IlcProblem, run_trials
 from .zpetc import design_multiloop_zpetc
 
 __all__ = ["run_example7"]
 
 Q_ORDER = 2
+#: Trial length of the finite-trial (lifted) check of each tuned Q, and its margin.
+FINITE_N = 200
+FINITE_MARGIN = 0.05
+
+
+def _tune(g, L, criterion, w, squared=False):
+    """Highest cut-off meeting the criterion, then lowered until the finite-trial map converges."""
+    t = tune_q(g, L, Q_ORDER, criterion=criterion, w=w, squared=squared)
+    return t, limit_for_finite_trials(g, L, t, FINITE_N, margin=FINITE_MARGIN)
 
 
 def _design_entry(g, L, Q, crit, hist, w_grid):
@@ -39,6 +48,12 @@ def _design_entry(g, L, Q, crit, hist, w_grid):
         "diverged_at_trial": hist.diverged_at_trial,
         "asymptotic_error_gain_max": None if fp is None else float(np.max(fp.error_gain())),
     }
+
+
+def _tuning_fields(freq, finite):
+    return {"q_cutoff_e_criterion_rad_per_sample": float(freq.cutoff),
+            "finite_trial_n": finite.finite_n,
+            "finite_trial_spectral_radius": finite.finite_spectral_radius}
 
 
 def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progress=print) -> dict:
@@ -80,13 +95,16 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
     summary["designs"]["multiloop_q_identity"] = ent
     say(f"multi-loop ZPETC, Q = I: {c6.describe()}; {c3.describe()}; {h.message}")
 
-    t8 = tune_q(g, L_ml, Q_ORDER, criterion="E8", w=w)
+    t8_freq, t8 = _tune(g, L_ml, "E8", w)
     q8 = t8.filter
     c8 = analysis.e3(g, L_ml, q8, w)
     h8 = run_trials(prob, L_ml, q8, n_trials)
-    summary["designs"]["multiloop_robust"] = _design_entry(g, L_ml, q8, c8, h8, w)
-    say(f"multi-loop robust: E8-tuned cut-off {t8.cutoff / np.pi:.4f} pi rad/sample "
-        f"(published: {PUBLISHED_CUTOFF / np.pi:.2f} pi); {c8.describe()}; {h8.message}")
+    ent = _design_entry(g, L_ml, q8, c8, h8, w)
+    ent.update(_tuning_fields(t8_freq, t8))
+    summary["designs"]["multiloop_robust"] = ent
+    say(f"multi-loop robust: E8 cut-off {t8_freq.cutoff / np.pi:.4f} pi rad/sample, after the "
+        f"finite-trial check {t8.cutoff / np.pi:.4f} pi (published: "
+        f"{PUBLISHED_CUTOFF / np.pi:.2f} pi); {c8.describe()}; {h8.message}")
 
     curves = {"multi-loop ZPETC": analysis.sigma_max(np.eye(2) - L_ml.freqresp(w) @
                                                        g.freqresp(w))}
@@ -99,18 +117,19 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
     if design_mimo_zpetc is not None:
         md = design_mimo_zpetc(g)
         L_m = md.filter
-        tm = tune_q(g, L_m, Q_ORDER, criterion="E3", w=w, squared=True)
+        tm_freq, tm = _tune(g, L_m, "E3", w, squared=True)
         qm = tm.filter
         cm = analysis.e3(g, L_m, qm, w)
         hm = run_trials(prob, L_m, qm, n_trials)
         ent = _design_entry(g, L_m, qm, cm, hm, w)
         ent["q_squared"] = True
+        ent.update(_tuning_fields(tm_freq, tm))
         summary["designs"]["mimo_zpetc"] = ent
         curves["MIMO ZPETC (E10)"] = analysis.sigma_max(np.eye(2) - L_m.freqresp(w) @
                                                          g.freqresp(w))
         norms["MIMO ZPETC, Q = q^2 I"] = hm.error_norm
-        say(f"MIMO ZPETC: Q = q^2, E3-tuned cut-off {tm.cutoff / np.pi:.4f} pi rad/sample; "
-            f"{cm.describe()}; {hm.message}")
+        say(f"MIMO ZPETC: Q = q^2, E3 cut-off {tm_freq.cutoff / np.pi:.4f} pi rad/sample, after "
+            f"the finite-trial check {tm.cutoff / np.pi:.4f} pi; {cm.describe()}; {hm.message}")
     try:
         from .hinf import design_hinf
     except ImportError:  # pragma: no cover

@@ -17,7 +17,7 @@ from .analysis import CriterionResult, frequency_data, sigma_max
 from .errors import DesignError, ShapeError
 from .filters import ZeroPhaseFilter
 
-__all__ = ["QTuning", "tune_q"]
+__all__ = ["QTuning", "tune_q", "limit_for_finite_trials"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,6 +39,10 @@ class QTuning:
         The scanned cut-offs [rad/sample] and the criterion maximum at each.
     limited_by_nyquist : bool
         True when even the highest cut-off tried satisfies the criterion.
+    finite_n : int or None
+        Trial length of the finite-trial check (:func:`limit_for_finite_trials`), if made.
+    finite_spectral_radius : float or None
+        Spectral radius of the lifted trial map ``Q_N (I - L_N SP_N)`` at the chosen cut-off.
     """
 
     filter: ZeroPhaseFilter
@@ -49,6 +53,8 @@ class QTuning:
     scan_cutoffs: np.ndarray
     scan_max: np.ndarray
     limited_by_nyquist: bool
+    finite_n: int | None = None
+    finite_spectral_radius: float | None = None
 
     @property
     def cutoff_hz(self) -> float:
@@ -140,3 +146,85 @@ def tune_q(sp, L, order: int, *, criterion: str = "E3", margin: float = 0.0, w=N
     res = CriterionResult(crit if crit != "E7" else "E7", w, qf.scalar_response(w) * base, Ts,
                           kind)
     return QTuning(qf, int(order), float(wc), res, float(margin), cands, vals, at_top)
+
+
+def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
+                            margin: float = 0.0, n_bisect: int = 8) -> QTuning:
+    """Lower a tuned cut-off until the *finite-trial* iteration converges (THEORY section 1).
+
+    E3 is the long-trial limit. With a learning filter of large high-frequency gain the lifted
+    map ``Q_N (I - L_N SP_N)`` can keep an eigenvalue outside the unit circle for every ``N``
+    (start-of-trial transients of the zero-phase ``Q`` meet the large ``L``): the Toeplitz
+    truncations do not commute and their Hankel corrections do not vanish as ``N`` grows.
+    This finds the highest cut-off ``<= tuning.cutoff`` whose lifted map on ``model`` has
+    spectral radius ``< 1 - margin``, by bisection on the cut-off; ``n_samples`` only has to be
+    long compared with the filters' time constants, since the edge modes do not depend on ``N``.
+
+    Parameters
+    ----------
+    model : StateSpaceModel
+        The plant of the check (usually the design model ``SP^``).
+    L : PreviewFilter
+    tuning : QTuning
+        Result of :func:`tune_q`; its order and ``squared`` form are kept.
+    n_samples : int
+        Trial length of the lifted check.
+
+    Raises
+    ------
+    DesignError
+        When even a cut-off 1000 times lower does not make the finite-trial map converge.
+    """
+    from .lifted import lifted_model, lifted_preview, lifted_zero_phase
+
+    squared = tuning.filter.order is not None and tuning.filter.order == 2 * tuning.order
+    q = tuning.filter.n_channels
+    Ts = tuning.filter.Ts
+    # I - L_N SP_N once; each candidate Q costs one product and one eigenvalue problem
+    A = np.eye(n_samples * q) - lifted_preview(L, n_samples) @ lifted_model(model, n_samples)
+
+    def rho(wc):
+        qf = _make(tuning.order, wc, q, Ts, squared)
+        M = lifted_zero_phase(qf, n_samples) @ A
+        return qf, float(np.max(np.abs(np.linalg.eigvals(M))))
+
+    bound = 1.0 - margin
+    qf, r = rho(tuning.cutoff)
+    if r < bound:
+        return QTuning(tuning.filter, tuning.order, tuning.cutoff, tuning.criterion,
+                       tuning.margin, tuning.scan_cutoffs, tuning.scan_max,
+                       tuning.limited_by_nyquist, int(n_samples), float(r))
+    hi, lo = tuning.cutoff, tuning.cutoff
+    while True:
+        lo = lo / 2
+        if lo < tuning.cutoff / 1000:
+            raise DesignError(
+                f"the finite-trial map (N = {n_samples}) does not converge for any cut-off down "
+                f"to {lo:.3g} rad/sample (spectral radius {r:.4g} at {tuning.cutoff:.4g})"
+            )
+        ql, rl = rho(lo)
+        if rl < bound:
+            break
+        hi = lo
+    best_q, best_r, best_wc = ql, rl, lo
+    for _ in range(n_bisect):
+        mid = np.sqrt(lo * hi)
+        qm, rm = rho(mid)
+        if rm < bound:
+            lo, best_q, best_r, best_wc = mid, qm, rm, mid
+        else:
+            hi = mid
+    crit = CriterionResult(tuning.criterion.name, tuning.criterion.w,
+                           best_q.scalar_response(tuning.criterion.w)
+                           * _base_from(tuning), tuning.criterion.Ts,
+                           tuning.criterion.evaluated_on)
+    return QTuning(best_q, tuning.order, float(best_wc), crit, tuning.margin,
+                   tuning.scan_cutoffs, tuning.scan_max, False, int(n_samples), float(best_r))
+
+
+def _base_from(tuning: QTuning) -> np.ndarray:
+    """The Q-independent base curve of a tuning (criterion divided by ``|q|``)."""
+    qr = tuning.filter.scalar_response(tuning.criterion.w)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        base = np.where(qr > 0, tuning.criterion.values / qr, 0.0)
+    return base
