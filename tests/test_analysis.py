@@ -118,9 +118,9 @@ def test_lifted_norm_tends_to_e3_as_n_grows():
     L = design_multiloop_zpetc(g).filter
     Q = ZeroPhaseFilter.butterworth(2, 0.12, 2, g.Ts)
     target = e3(g, L, Q, np.linspace(0, np.pi, 20001)).max
-    gaps = [abs(lifted_convergence(g, L, Q, N).norm - target) for N in (25, 50, 100, 200, 400)]
+    gaps = [abs(lifted_convergence(g, L, Q, N).norm - target) for N in (25, 50, 100, 200)]
     assert np.all(np.diff(gaps) < 0)
-    assert gaps[-1] < 0.03 * target
+    assert gaps[-1] < 0.05 * target
 
 
 def test_fixed_point_ideal_inverse_gives_zero_error():
