@@ -51,23 +51,43 @@ or ``p > q`` outputs) ``D21`` stays rank deficient and the stated regularisation
 ``-rho W Lbar`` to the closed loop, so the regularised cost bounds the true one from above and
 tends to it as ``rho -> 0``.
 
-Regularisation of weights with zeros on the unit circle
--------------------------------------------------------
-A low-pass Butterworth ``q_c`` has all its zeros at ``z = -1``: ``W^-1`` is unstable and the
-infimum of E11 is not attained (the optimal error would need ``Lbar`` unbounded near
-``w = pi``, where ``Q = 0``). E11 is therefore solved with ``W_eps = q_eps^2 I``, where every
-unit-circle zero of ``q_c`` is moved radially to ``(1 - weight_eps) z_0`` and the gain rescaled
-so that ``|q_eps| = |q_c|`` at the peak (``w = 0`` for a low-pass). Then ``r = W / W_eps``
-satisfies ``|r| <= 1`` on the whole circle (for each moved zero at ``-1``,
-``|1 + e^-jw|^2 / |1 + (1 - eps) e^-jw|^2`` is increasing in ``cos w``), hence
+Weights with zeros on the unit circle (Butterworth): two-block route (default)
+----------------------------------------------------------------------------
+A low-pass Butterworth ``q_c`` has all its zeros at ``z = -1``: ``W^-1`` is unstable, the
+``X = W Lbar`` substitution is not one-to-one and the infimum of E11 is not attained (it needs
+``Lbar`` unbounded near ``w = pi``, where ``Q = 0``). For the printer model the infimum is about
+``4e-16`` (``|W(a)| |a|^-p`` at the NMP zeros ``a = -1.44``), i.e. only a bound on the learning
+gain makes the problem meaningful. The default is therefore the regular two-block problem
+(``K = Lbar`` directly, exact ``W = q_mp^2``, no substitution)::
 
-    || Q (I - L SP) ||_inf = || r W_eps (z^-p I - Lbar SP) ||_inf <= gamma_eps,
+    gamma = min { g : || [ W (z^-p I - Lbar SP) ; c g V L SP ] ||_inf <= g },   V(z) = W(-z),
 
-i.e. the verified ``achieved_norm`` never exceeds the reported (regularised) ``gamma``, and
-``gamma_eps`` tends to the infimum as ``weight_eps -> 0`` (for one NMP zero ``a``,
-``gamma_eps = |W_eps(a)| |a|^-p`` against the infimum ``|W(a)| |a|^-p``). The price is the gain of
-``Lbar`` near ``w = pi``, which grows like ``weight_eps^-(2 n)`` for an ``n``-th order
-Butterworth ``q_c``; ``info["lbar_peak_gain"]`` reports it.
+``V`` the weight mirrored about ``w = pi/2`` (a high-pass with ``V(1) = 0``, ``|V(-1)| = 1``).
+``T2 = [W; c g V]`` has full column rank on the whole circle (SB10DD A3 holds although ``W``
+has zeros at ``-1``); the gain block bounds ``|V L SP| <= 1 / c`` (``|L SP| <~ 1 / c`` above the
+cut-off) and vanishes at low frequency. Because the first block is a sub-block,
+``achieved_norm <= gamma`` always; the gain block is what separates them. Feasibility is
+monotone in ``g`` (the block is relative to the level), so a scan over levels is meaningful.
+
+Before that, ``SP`` is replaced by ``D_o SP`` with ``D_o`` the diagonal of inverse peak row
+norms (exact: ``Q (z^-p I - Lbar' D_o SP)`` is E11 for ``Lbar = Lbar' D_o``; ``L SP`` and the
+cost are unchanged).
+
+SB10DD's admissibility tests are unreliable at levels ``1e-5 ||W||`` (it rejects levels above
+levels it accepts, and returns "admissible" controllers that miss the level). A level therefore
+counts only if SB10DD returns a controller, the closed loop is Schur stable *and* the stacked
+norm verified on a grid is ``<= g``. The levels ``||W|| 10^-k`` (``k < n_scan``) are scanned,
+then refined around the best one, and the filter with the smallest verified stacked norm is
+kept. The reported ``gamma`` is that filter's verified stacked norm (a certified level of the
+problem above), ``gamma_bounds[0]`` the largest level SB10DD rejected below it (not a
+certificate: the rejection may be numerical), ``info["solver_limited"]`` flags a wide bracket.
+
+The older substitution route (``weight_eps`` given): every unit-circle zero of ``q_c`` is moved
+to ``(1 - weight_eps) z_0`` in ``W_eps`` (gain matched at the peak, ``|W / W_eps| <= 1``), and
+``Lbar = W_eps^-1 X``. It has the closed form ``gamma_eps = |W_eps(a)| |a|^-p`` for one NMP zero
+and ``achieved_norm <= gamma_eps``, but the gain of ``Lbar`` near ``w = pi`` grows like
+``weight_eps^-(2 n)`` (``1e16`` for ``n = 4``, ``eps = 1e-2``): catastrophic rounding on badly
+scaled plants such as the printer (reported 3.5e-4, achieved 1.9e-2 before this change).
 
 Numerical range
 ---------------
@@ -135,6 +155,11 @@ class HinfRegularisation:
         Number of zeros of ``q_c`` moved off the unit circle.
     rho : float
         Measurement regularisation ``y = SP1 w + rho v`` (0 if not needed).
+    gain_weight : float
+        ``c`` of the two-block route (unit-circle zeros in ``q_c``): the second block is
+        ``c gamma V L SP`` with the mirrored weight ``V(z) = W(-z)`` (0 if not used).
+    output_scaling : tuple of float
+        Diagonal ``D_o`` of the exact output scaling ``SP -> D_o SP`` (empty if not used).
     note : str
         Plain-language summary.
     """
@@ -145,18 +170,21 @@ class HinfRegularisation:
     weight_zeros_moved: int = 0
     rho: float = 0.0
     note: str = ""
+    gain_weight: float = 0.0
+    output_scaling: tuple = ()
 
     @property
     def exact(self) -> bool:
-        """True if the solved problem equals E11 exactly (no weight shift, no ``rho``)."""
-        return self.weight_zeros_moved == 0 and self.rho == 0.0
+        """True if the solved problem equals E11 exactly (no weight shift, ``rho`` or gain block)."""
+        return self.weight_zeros_moved == 0 and self.rho == 0.0 and self.gain_weight == 0.0
 
     def as_dict(self) -> dict:
         """Plain dict (for JSON)."""
         return dict(delays_absorbed=self.delays_absorbed,
                     effective_preview=self.effective_preview, weight_eps=self.weight_eps,
                     weight_zeros_moved=self.weight_zeros_moved, rho=self.rho, note=self.note,
-                    exact=self.exact)
+                    gain_weight=self.gain_weight,
+                    output_scaling=[float(x) for x in self.output_scaling], exact=self.exact)
 
 
 @dataclass(frozen=True, eq=False)
@@ -505,6 +533,249 @@ def verify_design(lbar: StateSpaceModel, preview: int, sp_response, q: ZeroPhase
     return linf_norm(fr, w, poles=allp, n_grid=1024, n_peaks=6)
 
 
+def _delay_chain(q: int, p_eff: int):
+    """``z^-p_eff I_q`` as ``(Ad, Bd, Cd, Dd)``: ``d1+ = w``, ``d_k+ = d_(k-1)``, output ``d_p``."""
+    nd = q * p_eff
+    Ad = np.zeros((nd, nd))
+    Bd = np.zeros((nd, q))
+    Cd = np.zeros((q, nd))
+    Dd = np.eye(q) if p_eff == 0 else np.zeros((q, q))
+    if p_eff > 0:
+        Bd[:q] = np.eye(q)
+        for k in range(1, p_eff):
+            Ad[k * q:(k + 1) * q, (k - 1) * q:k * q] = np.eye(q)
+        Cd[:, (p_eff - 1) * q:] = np.eye(q)
+    return Ad, Bd, Cd, Dd
+
+
+def two_block_plant(sp1: StateSpaceModel, p_eff: int, W: StateSpaceModel, V: StateSpaceModel,
+                    rho2: float, rho: float = 0.0):
+    """Generalised plant of the two-block problem (``K = Lbar`` directly, no substitution)::
+
+        z1 = W (z^-p_eff w - u),   z2 = rho2 V u,   y = SP1 w (+ rho v),   u = Lbar y,
+
+    i.e. ``min || [W (z^-p I - Lbar SP1); rho2 V Lbar SP1] ||_inf`` (``T1 = [W z^-p; 0]``,
+    ``T2 = [W; rho2 V]``, ``T3 = SP1``). States ``[x_SP1, x_delay, x_W, x_V]``; inputs
+    ``[w (q), v (p, if rho > 0), u (q)]``; outputs ``[z1 (q), z2 (q), y (p)]``.
+    Returns ``(A, B, C, D, m1)``.
+    """
+    p, q = sp1.shape
+    ns, nw, nv = sp1.n_states, W.n_states, V.n_states
+    Ad, Bd, Cd, Dd = _delay_chain(q, p_eff)
+    nd = Ad.shape[0]
+    nr = p if rho > 0 else 0
+    o = np.cumsum([0, ns, nd, nw, nv])
+    iS, iD, iW, iV = (slice(o[i], o[i + 1]) for i in range(4))
+    n = int(o[-1])
+    iu = slice(q + nr, q + nr + q)
+    A = np.zeros((n, n))
+    B = np.zeros((n, q + nr + q))
+    C = np.zeros((2 * q + p, n))
+    D = np.zeros((2 * q + p, q + nr + q))
+    A[iS, iS] = sp1.A
+    B[iS, :q] = sp1.B
+    A[iD, iD] = Ad
+    B[iD, :q] = Bd
+    A[iW, iD] = W.B @ Cd
+    A[iW, iW] = W.A
+    B[iW, :q] = W.B @ Dd
+    B[iW, iu] = -W.B
+    A[iV, iV] = V.A
+    B[iV, iu] = V.B
+    C[:q, iD] = W.D @ Cd
+    C[:q, iW] = W.C
+    D[:q, :q] = W.D @ Dd
+    D[:q, iu] = -W.D
+    C[q:2 * q, iV] = rho2 * V.C
+    D[q:2 * q, iu] = rho2 * V.D
+    C[2 * q:, iS] = sp1.C
+    D[2 * q:, :q] = sp1.D
+    if nr:
+        D[2 * q:, q:q + nr] = rho * np.eye(p)
+    return A, B, C, D, q + nr
+
+
+def output_scaling(sp: StateSpaceModel, w: np.ndarray) -> np.ndarray:
+    """Diagonal ``D_o``: inverse peak row norms of ``SP`` on the grid ``w`` (exact, see docstring)."""
+    G = sp.freqresp(w)
+    rn = np.sqrt(np.sum(np.abs(G) ** 2, axis=2)).max(axis=0)
+    rn = np.where(rn > 0, rn, 1.0)
+    return 1.0 / rn
+
+
+def _mirror(c: np.ndarray) -> np.ndarray:
+    """Coefficients of ``c(-z^-1)``: the response mirrored about ``w = pi/2``."""
+    c = np.asarray(c, dtype=float)
+    return c * (-1.0) ** np.arange(c.size)
+
+
+def _design_two_block(sp, preview, q, b_mp, a_q, n_circle, gain_weight, rho, reduce,
+                      n_scan, n_refine):
+    """E11 with unit-circle zeros in ``q_c``: two-block problem, verified level scan (docstring)."""
+    p_out, q_in = sp.shape
+    Ts = sp.Ts
+    w_s = np.linspace(0.0, np.pi, 512)
+    do = output_scaling(sp, w_s)
+    sps = StateSpaceModel(sp.A, sp.B, do[:, None] * sp.C, do[:, None] * sp.D, Ts)
+    d_abs, sp1 = _markov_delay(sps, preview)
+    p_eff = preview - d_abs
+    rho = _measurement_rho(sp1, p_out, q_in, rho, 1.0)
+    W = weight_model(b_mp, a_q, q_in, Ts)
+    V = weight_model(_mirror(b_mp), _mirror(a_q), q_in, Ts)
+    # verification grid for the scan: uniform + log near 0 + pole-enriched
+    from .norms import default_grid, sigma_max
+    extra_poles = np.concatenate([sp.poles(), np.roots(a_q) if a_q.size > 1 else []])
+    wv = default_grid(768, extra_poles)
+    Wf = (_poly_fr(b_mp, wv) / _poly_fr(a_q, wv)) ** 2
+    Vf = (_poly_fr(_mirror(b_mp), wv) / _poly_fr(_mirror(a_q), wv)) ** 2
+    S1 = sp1.freqresp(wv)
+    zp = np.exp(-1j * wv * p_eff)[:, None, None] * np.eye(q_in)
+
+    def stacked(lb_fr, g):
+        LS = lb_fr @ S1
+        F = Wf[:, None, None] * (zp - LS)
+        G = (gain_weight * g) * Vf[:, None, None] * LS
+        M = (_stack_rho(F, G, lb_fr, Wf, rho, g, gain_weight, Vf) if rho
+             else np.concatenate([F, G], axis=1))
+        return float(np.max(sigma_max(M)))
+
+    n_calls = 0
+    tried: dict[float, Any] = {}
+
+    def attempt(g):
+        nonlocal n_calls
+        if g in tried:
+            return tried[g]
+        A, B, C, D, m1 = two_block_plant(sp1, p_eff, W, V, gain_weight * g, rho)
+        n_calls += 1
+        res = _sb10dd(A, B, C, D, m1, q_in, p_out, g)
+        if isinstance(res, tuple):
+            K = StateSpaceModel(*res, Ts)
+            s = stacked(K.freqresp(wv), g)
+            out = (K, s) if s <= g * (1 + 1e-6) else None
+        else:
+            if res in (1, 2, 3, 4):
+                raise DesignError(f"SB10DD: {_INFO[res]} (info={res})")
+            out = None
+        tried[g] = out
+        return out
+
+    g_top = 1.02 * float(np.max(np.abs(Wf)))
+    levels = g_top * np.logspace(0.0, -float(n_scan - 1), n_scan)
+    best = None  # (verified level s, g, K)
+    for g in levels:
+        r = attempt(g)
+        if r is not None and (best is None or r[1] < best[0]):
+            best = (r[1], g, r[0])
+    if best is None:
+        raise DesignError(f"SB10DD found no admissible controller between {levels[-1]:.3g} "
+                          f"and {g_top:.3g}")
+    # local refinement around the best level (the oracle is not monotone at small gamma)
+    step = 10.0
+    for _ in range(n_refine):
+        step = np.sqrt(step)
+        g0 = best[1]
+        for g in (g0 / step, g0 * step):
+            r = attempt(g)
+            if r is not None and r[1] < best[0]:
+                best = (r[1], g, r[0])
+    s_best, g_best, K = best
+    rejected = [g for g, r in tried.items() if r is None and g < g_best]
+    lo = max(rejected) if rejected else 0.0
+    lbar = StateSpaceModel(K.A, K.B * do[None, :], K.C, K.D * do[None, :], Ts)  # Lbar' D_o
+    if reduce:
+        lbar = lbar.minimal()
+    return dict(lbar=lbar, do=do, d_abs=d_abs, p_eff=p_eff, rho=rho, W=W, V=V,
+                n_calls=n_calls, lo=lo, g_level=g_best, extra_poles=extra_poles,
+                n_states_plant=sp1.n_states + q_in * p_eff + W.n_states + V.n_states)
+
+
+def _stack_rho(F, G, lb_fr, Wf, rho, g, gain_weight, Vf):
+    """``[[F, -rho W Lbar], [G, rho c g V Lbar]]`` (measurement regularisation column)."""
+    top = np.concatenate([F, -rho * Wf[:, None, None] * lb_fr], axis=2)
+    bot = np.concatenate([G, rho * gain_weight * g * Vf[:, None, None] * lb_fr], axis=2)
+    return np.concatenate([top, bot], axis=1)
+
+
+def _measurement_rho(sp1, p_out, q_in, rho, ref_scale):
+    """The measurement regularisation ``rho`` (0 if ``D21`` has full row rank)."""
+    if _full_row_rank(sp1.D, ref_scale):
+        return 0.0
+    if rho is None:
+        rho = 1e-4 * ref_scale
+    rho = float(rho)
+    if not np.isfinite(rho) or rho < 0:
+        raise NonFiniteError("rho must be finite and >= 0")
+    if rho == 0:
+        if p_out > q_in:
+            raise NotSquareError("a tall SP (p > q) makes E11 singular; pass rho > 0")
+        raise DesignError(
+            "SP1(inf) is rank deficient after absorbing delays (preview shorter than the "
+            "delay of SP); pass rho > 0 or a longer preview"
+        )
+    return rho
+
+
+def _finish_two_block(sp, preview, q, b_mp, a_q, n_circle, gain_weight, rho, reduce,
+                      n_scan, n_refine) -> HinfDesign:
+    r = _design_two_block(sp, preview, q, b_mp, a_q, n_circle, gain_weight, rho, reduce,
+                          n_scan, n_refine)
+    lbar, do, W, V = r["lbar"], r["do"], r["W"], r["V"]
+    q_in = sp.shape[1]
+    g_lvl, rho = r["g_level"], r["rho"]
+    c2 = gain_weight * g_lvl
+
+    def solved_fr(ww):
+        LS = lbar.freqresp(ww) @ sp.freqresp(ww)
+        wf = (_poly_fr(b_mp, ww) / _poly_fr(a_q, ww)) ** 2
+        vf = (_poly_fr(_mirror(b_mp), ww) / _poly_fr(_mirror(a_q), ww)) ** 2
+        F = wf[:, None, None] * (np.exp(-1j * ww * preview)[:, None, None] * np.eye(q_in) - LS)
+        G = (c2 * vf)[:, None, None] * LS  # Lbar' SP' = Lbar SP: scaling-invariant
+        M = np.concatenate([F, G], axis=1)
+        if rho:
+            lb = lbar.freqresp(ww) / do[None, None, :]   # Lbar' = Lbar D_o^-1
+            M = np.concatenate([M, np.concatenate(
+                [-rho * wf[:, None, None] * lb, rho * (c2 * vf)[:, None, None] * lb],
+                axis=1)], axis=2)
+        return M
+
+    allp = np.concatenate([lbar.poles(), r["extra_poles"]])
+    solved = linf_norm(solved_fr, poles=allp, n_grid=1024, n_peaks=6)
+    true_n = verify_design(lbar, preview, sp.freqresp, q, r["extra_poles"])
+    notes = []
+    if r["d_abs"]:
+        notes.append(f"absorbed {r['d_abs']} delay(s) exactly: SP = z^-{r['d_abs']} SP1, "
+                     f"solved with preview {r['p_eff']}")
+    notes.append(f"exact output scaling SP -> D_o SP, Lbar = Lbar' D_o; q_c has {n_circle} "
+                 f"unit-circle zero(s): two-block problem [W (z^-p I - Lbar SP); "
+                 f"c gamma V L SP], V(z) = W(-z), c = {gain_weight:g}; gamma is the verified "
+                 "norm of the solved closed loop")
+    if rho:
+        notes.append(f"singular D21 regularised with measurement term rho = {rho:.3g}")
+    reg = HinfRegularisation(r["d_abs"], r["p_eff"], 0.0, 0, rho, "; ".join(notes),
+                             gain_weight=gain_weight, output_scaling=tuple(float(x) for x in do))
+    gamma = float(solved.norm)
+    return HinfDesign(
+        filter=PreviewFilter(lbar, preview),
+        gamma=gamma,
+        achieved_norm=true_n.norm,
+        achieved_worst_w=true_n.worst_w,
+        weighted_norm=gamma,
+        preview=preview,
+        method="sb10dd",
+        regularisation=reg,
+        stable=lbar.is_stable(),
+        unstable_zeros=sp.unstable_zeros(),
+        gamma_bounds=(float(r["lo"]), gamma),
+        n_iterations=r["n_calls"],
+        info=dict(route="two-block", n_states_plant=r["n_states_plant"],
+                  n_states_lbar=lbar.n_states, weight_norm=1.0, sb10dd_level=float(g_lvl),
+                  worst_w_solved=solved.worst_w, unit_circle_zeros=n_circle,
+                  lbar_peak_gain=linf_norm(lbar, n_grid=256, n_peaks=2, xtol=1e-6).norm,
+                  solver_limited=bool(r["lo"] > 0 and g_lvl / r["lo"] > 1.5)),
+    )
+
+
 # --------------------------------------------------------------------------- design
 def design_hinf(
     sp: Any,
@@ -512,10 +783,13 @@ def design_hinf(
     q: ZeroPhaseFilter | None = None,
     *,
     tol: float = 1e-6,
-    weight_eps: float = 1e-2,
+    weight_eps: float | None = None,
     rho: float | None = None,
     max_iter: int = 200,
     reduce: bool = True,
+    gain_weight: float = 1.0,
+    n_scan: int = 9,
+    n_refine: int = 3,
 ) -> HinfDesign:
     """H-infinity optimal learning filter with preview (E11) by gamma iteration on SB10DD.
 
@@ -530,9 +804,16 @@ def design_hinf(
     tol : float
         Relative tolerance of the gamma iteration: it stops when
         ``gamma_feasible / gamma_infeasible - 1 <= tol``.
-    weight_eps : float
-        Radial shift of the unit-circle zeros of ``q_c`` in the factor ``1 / W_eps`` of ``Lbar``
-        (module docstring), in ``(0, 1)``; unused when ``q_c`` has no such zeros.
+    weight_eps : float, optional
+        Only for weights with unit-circle zeros (Butterworth). ``None`` (default): the two-block
+        route (module docstring). A value in ``(0, 1)``: the older substitution route
+        ``Lbar = W_eps^-1 X`` with the zeros moved to radius ``1 - weight_eps`` (exact closed
+        form for one NMP zero, but ``Lbar`` grows like ``weight_eps^-(2n)`` near ``w = pi``).
+    gain_weight : float
+        ``c > 0`` of the two-block route: the second block ``c gamma V L SP`` bounds
+        ``|V L SP| <= 1 / c``.
+    n_scan, n_refine : int
+        Two-block route: decades scanned below ``||W||_inf`` and local refinement rounds.
     rho : float, optional
         Measurement regularisation for a problem that stays singular after absorbing delays;
         default ``1e-4 * ||SP||_inf`` when needed, ignored otherwise. ``0`` refuses to regularise.
@@ -577,9 +858,17 @@ def design_hinf(
     p_out, q_in = sp.shape
     q = _check_q(q, q_in, sp.Ts)
     tol = check_positive(tol, "tol")
-    weight_eps = check_positive(weight_eps, "weight_eps")
-    if weight_eps >= 1:
-        raise ShapeError("weight_eps must be < 1")
+    if weight_eps is not None:
+        weight_eps = check_positive(weight_eps, "weight_eps")
+        if weight_eps >= 1:
+            raise ShapeError("weight_eps must be < 1")
+    b_mp0, _, a_q0, n_circle = regularised_weight(q, 1e-2)
+    if n_circle and weight_eps is None:
+        return _finish_two_block(sp, preview, q, b_mp0, a_q0, n_circle,
+                                 check_positive(gain_weight, "gain_weight"), rho, reduce,
+                                 int(n_scan), int(n_refine))
+    if weight_eps is None:
+        weight_eps = 1e-2  # unused: no unit-circle zeros
 
     # exact delay absorption (singular D21)
     d_abs, sp1 = _markov_delay(sp, preview)
