@@ -4,6 +4,16 @@ Problem: a random stable 2x2 process sensitivity with 14 states (``control.drss`
 poles scaled into |z| <= 0.98, strictly proper), Ts = 1 ms, Q a 4th-order zero-phase Butterworth
 with cut-off 23.5 Hz, preview 3 (the printer's H-infinity comparison setting, THEORY section 6).
 Run: ``python benchmarks/bench_hinf.py``. Prints times and ratios; nothing is asserted.
+
+Last run (shared 2-core machine, two-block route for the Butterworth Q):
+
+    state space (SB10DD), Q Butterworth   9060 ms  gamma 1.64282e-06  achieved 1.64282e-06  15 calls  Lbar 50 states
+    convex (40 FIR taps, 200 freq), Q     failed (Clarabel NumericalError; not yet rescaled)
+    state space (SB10DD), Q = I            633 ms  gamma 0.461812     achieved 0.461812     27 calls  Lbar 17 states
+    convex (60 FIR taps, 200 freq), Q = I 32574 ms  gamma 0.461812     achieved 0.461812
+
+The Butterworth time is dominated by 15 SB10DD calls on a 50-state plant (~0.25 s each here)
+and their grid verification; the target (well under 1 s) is not met yet.
 """
 
 from __future__ import annotations
@@ -48,7 +58,7 @@ def main() -> None:
     print(f"Q: 4th-order Butterworth, cut-off {q.cutoff_hz:.1f} Hz; preview {p}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", HinfAccuracyWarning)
-        t_ss, d_ss = best_of(lambda: design_hinf(sp, p, q, tol=1e-6), 5)
+        t_ss, d_ss = best_of(lambda: design_hinf(sp, p, q, tol=1e-6), 2)
         t_ss_i, d_ss_i = best_of(lambda: design_hinf(sp, p, None, tol=1e-6), 5)
     from mimoilc.errors import DesignError
 
