@@ -237,18 +237,30 @@ class StateSpaceModel:
         return self.evaluate(z)
 
     def evaluate(self, z: Any) -> np.ndarray:
-        """Transfer matrix ``C (zI - A)^-1 B + D`` at complex points ``z``, shape (n_z, p, q)."""
+        """Transfer matrix ``C (zI - A)^-1 B + D`` at complex points ``z``, shape (n_z, p, q).
+
+        Two routes, chosen per model: with a well-conditioned eigenvector basis of ``A`` (the
+        usual case) the modal form ``C V diag(1/(z - lambda)) V^-1 B`` costs ``O(n p q)`` per
+        point; otherwise (Jordan blocks such as delay chains, or eigenvector condition number
+        above ``1e6``) a batched LU solve on the Hessenberg form, ``O(n^3)`` per point.
+        """
         z = np.atleast_1d(np.asarray(z, dtype=complex))
         p, q = self.shape
         n = self.n_states
         out = np.broadcast_to(self.D.astype(complex), (z.size, p, q)).copy()
         if n == 0:
             return out
-        # Hessenberg form makes the batched solve better conditioned and is cheap.
+        modal = self._modal
+        chunk = max(1, 4_000_000 // (n * (p * q + n if modal is None else p * q + 1)))
+        if modal is not None:
+            lam, CV, VB = modal
+            for s in range(0, z.size, chunk):
+                r = 1.0 / (z[s:s + chunk, None] - lam[None, :])  # (nz, n)
+                out[s:s + chunk] += np.einsum("pn,fn,nq->fpq", CV, r, VB, optimize=True)
+            return out
         H, Z = scipy.linalg.hessenberg(self.A, calc_q=True)
         Bh = Z.T @ self.B
         Ch = self.C @ Z
-        chunk = max(1, 2_000_000 // (n * n + n * q))
         eye = np.eye(n)
         for s in range(0, z.size, chunk):
             zz = z[s:s + chunk]
@@ -256,6 +268,17 @@ class StateSpaceModel:
             X = np.linalg.solve(M, np.broadcast_to(Bh, (zz.size, n, q)))
             out[s:s + chunk] += Ch @ X
         return out
+
+    @functools.cached_property
+    def _modal(self):
+        """``(lambda, C V, V^-1 B)`` if ``A`` has a well-conditioned eigenbasis, else ``None``."""
+        try:
+            lam, V = np.linalg.eig(self.A)
+            if np.linalg.cond(V) > 1e6:
+                return None
+            return lam, self.C @ V, np.linalg.solve(V, self.B.astype(complex))
+        except np.linalg.LinAlgError:
+            return None
 
     def simulate(self, u: Any) -> np.ndarray:
         """Response to the input ``u`` from zero initial state, exact up to rounding.
