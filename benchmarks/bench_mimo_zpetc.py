@@ -50,6 +50,21 @@ def main():
               f"{(t3 - t2) / (t4 - t3):6.1f} {err:13.2e} {d.uv_coefficient_bits:7d} "
               f"{d.filter.lbar.n_states:6d} {d.preview:7d}")
 
+    # the printer case study's design model SP^ (2x2, 16 states, two zeros near -1.44)
+    from mimoilc.printer_study import printer_setup
+
+    sp = printer_setup().sp_model
+    t0 = time.perf_counter()
+    d = design_mimo_zpetc(sp)
+    t1 = time.perf_counter()
+    f = w / (2 * np.pi * sp.Ts)
+    e, b = d.lg_error(w), d.zero_phase_bound(w)
+    print(f"printer SP^: design {t1 - t0:.3f} s ({d.mfd.method} MFD), preview {d.preview}, "
+          f"Lbar {d.filter.lbar.n_states} states; max sig(I - L SP^) [bound |1 - phi|]:")
+    for lo, hi in [(0, 1), (0, 5), (0, 10), (10, 50), (50, 500)]:
+        m = (f >= lo) & (f <= hi)
+        print(f"  {lo:>3}-{hi:<3} Hz  {e[m].max():.3e}  [{b[m].max():.3e}]")
+
 
 if __name__ == "__main__":
     main()

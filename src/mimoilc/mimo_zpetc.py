@@ -22,8 +22,26 @@ part (shift register) in series with a cascade of first/second-order sections bu
 roots of ``eps_rs``; its poles are those roots and ``0``, so ``Lbar`` is stable by
 construction, and this is checked.
 
-Choice of ``U, V`` (``L G`` depends on it away from ``w = 0`` when ``G`` has unstable zeros).
-Default ``uv="least-degree"``: the Smith form's least-degree Euclidean pivoting followed by the
+Zero-phase factor (``zero_phase``). Default ``"common"``: every channel gets the zero-phase
+factor of the *last* invariant factor, ``L_Si = phi_r / eps_i`` with
+``phi_r = eps_ru(1/z) eps_ru(z) / beta_r`` (stable, because ``eps_iu | eps_ru``), so
+
+    L = phi_r D_R V S^-1 U = phi_r D_R N_R^-1 = phi_r G^-1,    L G = phi_r I,
+
+which is zero phase *as a matrix* and independent of the choice of ``U, V``. Its error
+``sigma_max(I - L G) = |1 - phi_r|`` is the least any zero-phase factorisation of the invariant
+factors allows (the spectral radius of ``T diag(1 - phi_i) T^-1`` is ``max_i |1 - phi_i|``;
+:meth:`MimoZpetcDesign.zero_phase_bound`). It is assembled as ``L = D_R M rev(eps_ru) /
+(beta_r z^K eps_rs)`` with ``M = V diag(eps_r / eps_i) U = eps_r N_R^-1`` computed exactly, so the
+large coefficients of ``U, V`` cancel exactly and only the denominator comes from rounded roots.
+``"per-factor"`` is the literal per-invariant-factor ZPETC below; there ``I - L G =
+T diag(1 - phi_i) T^-1`` with ``T = D_R V``, and the conditioning of ``T`` multiplies the droop: on
+the printer's SP^ (generic Smith form ``diag(1, eps_2)``, both unstable zeros and all twelve
+stable ones in ``eps_2``, whose column of ``T`` must interpolate all fourteen zero directions) it
+is about ``1e13`` with the least-degree ``U, V`` (THEORY section 4 reports ``~50`` for sympy's).
+
+Choice of ``U, V`` (only for ``zero_phase="per-factor"``: ``L G`` depends on it away from
+``w = 0`` when ``G`` has unstable zeros). Default ``uv="least-degree"``: the Smith form's least-degree Euclidean pivoting followed by the
 degree reduction of :func:`mimoilc.smith.reduce_uv`, on an MFD made canonical first (monic
 ``D_R`` when the controllability indices are equal, :func:`mimoilc.mfd.right_mfd`), so that the
 result does not depend on the realisation or the MFD route. Why: (i) ``L`` is assembled exactly,
@@ -476,8 +494,13 @@ def design_mimo_zpetc(
     ----------
     model : StateSpaceModel or anything :func:`mimoilc.systems.as_model` accepts
         The design model ``G = SP^`` (``p x p``, stable, proper, discrete time).
-    mfd_method : {"toeplitz", "tb03ad"}
-        Route for the right MFD (:func:`mimoilc.mfd.right_mfd`).
+    mfd_method : {"auto", "toeplitz", "tb03ad"}
+        Route for the right MFD (:func:`mimoilc.mfd.right_mfd`); ``"auto"``: TB03AD, falling back
+        to (and comparing with) the block-Toeplitz route if it misses ``mfd_tol``.
+    mfd_tol : float
+        Largest accepted ``max_w ||N D^-1 - G|| / max_w ||G||`` (:meth:`RightMFD.check`).
+    zero_phase : {"common", "per-factor"}
+        ``L G = phi_r I`` (default, module docstring) or the per-invariant-factor ZPETC.
     uv : {"least-degree", "conditioned"}
         Choice of the unimodular ``U, V`` (module docstring). Only matters with unstable zeros.
     uv_degree : int
