@@ -193,3 +193,17 @@ def test_zero_phase_validation():
     Q = ZeroPhaseFilter.butterworth(2, 0.3, 2, 1.0)
     with pytest.raises(ShapeError):
         Q.apply(np.ones((10, 3)))
+
+
+@pytest.mark.parametrize("order", [1, 2, 3, 4])
+@pytest.mark.parametrize("cutoff", [0.005, 0.2, 2.0])
+def test_butterworth_gain_closed_form_matches_freqz(order, cutoff):
+    """The closed-form |q_c|^2 used by Q tuning equals scipy's freqz of butter (sos form)."""
+    import scipy.signal
+
+    from mimoilc.filters import butterworth_gain
+
+    w = np.linspace(0.0, np.pi, 513)
+    sos = scipy.signal.butter(order, cutoff / np.pi, output="sos")
+    _, h = scipy.signal.sosfreqz(sos, worN=w)
+    assert np.allclose(butterworth_gain(order, cutoff, w), np.abs(h) ** 2, atol=1e-10)

@@ -24,7 +24,7 @@ import scipy.signal
 from .errors import DesignError, NonFiniteError, ShapeError
 from .systems import StateSpaceModel, as_model, check_signal
 
-__all__ = ["PreviewFilter", "ZeroPhaseFilter"]
+__all__ = ["PreviewFilter", "ZeroPhaseFilter", "butterworth_gain"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -114,6 +114,20 @@ class PreviewFilter:
         for b in blocks[1:]:
             out = out.append(b)
         return PreviewFilter(out, p)
+
+
+def butterworth_gain(order: int, cutoff, w) -> np.ndarray:
+    """``|q_c(e^{jw})|^2`` of ``scipy.signal.butter(order, cutoff / pi)`` in closed form.
+
+    The digital Butterworth is the bilinear transform of the analogue one with the cut-off
+    prewarped, so ``|q_c|^2 = 1 / (1 + (tan(w/2) / tan(cutoff/2))^(2 order))``. Broadcasts over
+    ``cutoff`` and ``w`` (both [rad/sample]); used to scan many cut-offs at once.
+    """
+    w = np.asarray(w, dtype=float)
+    cutoff = np.asarray(cutoff, dtype=float)
+    with np.errstate(divide="ignore", over="ignore"):
+        ratio = np.tan(np.minimum(w, np.pi) / 2) / np.tan(cutoff / 2)
+        return 1.0 / (1.0 + ratio ** (2 * int(order)))
 
 
 def _poly_response(c: np.ndarray, w: np.ndarray) -> np.ndarray:

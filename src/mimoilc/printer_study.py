@@ -13,8 +13,11 @@ the multi-loop design ignoring interaction (``Q = I``, which ZPETC meets trivial
 robust multi-loop design, and E3 for the MIMO designs. For the H-infinity design the learning
 filter depends on ``Q``; its ``Q`` is first bounded by the model error (E3 with the exact
 inverse ``L = SP^^-1`` on the unit circle, the best any ``L`` can do against that error), then
-the H-infinity filter is synthesised for it and the cut-off lowered by bisection until E3 holds
+the H-infinity filter is synthesised for it and the cut-off lowered in 5 % steps until E3 holds
 against the FRF with the synthesised filter.
+
+Every design also gets the exact finite-trial verdict: the spectral radius of the lifted trial map
+``Q_N (I - L_N SP_N)`` on the design model for ``N = FINITE_N`` (THEORY section 1).
 """
 
 from __future__ import annotations
@@ -46,6 +49,11 @@ PUBLISHED = {
 }
 ORDER_TIE = 0.05
 HINF_PREVIEW = 3
+#: Level scan of the H-infinity synthesis in the study (see :func:`mimoilc.hinf.design_hinf`).
+HINF_OPTIONS = {"n_scan": 4, "n_refine": 1}
+HINF_MAX_STEPS = 6
+#: Trial length of the lifted (finite-trial) check of each design on the design model.
+FINITE_N = 200
 TRIAL_SHOWN = 12
 
 
@@ -115,32 +123,23 @@ def _hinf_with_q_rule(setup: PrinterSetup, progress) -> tuple:
     inv = FRF(w, np.linalg.inv(sp_hat.freqresp(w)), setup.Ts)
     t0, per_order = select_q(setup.frf_SP, inv, criterion="E3")
     order = t0.order
-    hi = t0.cutoff
-    lo = 0.2 * hi
-    design = None
 
     def attempt(wc):
         q = ZeroPhaseFilter.butterworth(order, wc, 2, setup.Ts)
-        d = design_hinf(sp_hat, HINF_PREVIEW, q)
-        c = analysis.e3(setup.frf_SP, d.filter, q)
-        return q, d, c
+        d = design_hinf(sp_hat, HINF_PREVIEW, q, **HINF_OPTIONS)
+        return q, d, analysis.e3(setup.frf_SP, d.filter, q)
 
-    q, design, crit = attempt(hi)
-    if not crit.holds:
-        # bisection on the cut-off: lo must hold
-        ql, dl, cl = attempt(lo)
-        if not cl.holds:
-            raise DesignError("H-infinity design does not converge on the FRF even at "
-                              f"{lo / (2 * np.pi * setup.Ts):.3g} Hz ({cl.describe()})")
-        q, design, crit = ql, dl, cl
-        a, b = lo, hi
-        for _ in range(8):
-            mid = np.sqrt(a * b)
-            qm, dm, cm = attempt(mid)
-            if cm.holds:
-                a, q, design, crit = mid, qm, dm, cm
-            else:
-                b = mid
+    # the model-error bound is necessary, not sufficient: lower the cut-off in 5 % steps until
+    # E3 holds on the FRF with the synthesised filter (each step is one synthesis)
+    wc = t0.cutoff
+    for _ in range(HINF_MAX_STEPS):
+        q, design, crit = attempt(wc)
+        if crit.holds:
+            break
+        wc *= 0.95
+    else:
+        raise DesignError(f"H-infinity design does not converge on the FRF after "
+                          f"{HINF_MAX_STEPS} cut-off reductions ({crit.describe()})")
     progress(f"  H-inf Q rule: model-error bound per order {_fmt_orders(per_order)}; "
              f"order {order}, {q.cutoff_hz:.1f} Hz after verification")
     return q, design, crit, per_order
@@ -150,7 +149,7 @@ def _fmt_orders(d):
     return ", ".join(f"{n}: {hz:.1f} Hz" for n, hz in d.items())
 
 
-def _entry(name, L: PreviewFilter, Q, crit, hist, extra=None):
+def _entry(sp_model, name, L: PreviewFilter, Q, crit, hist, extra=None):
     norms = [float(x) for x in hist.error_norm]
     diverged_at = hist.first_trial_above(1.0)
     ent = {
@@ -169,6 +168,10 @@ def _entry(name, L: PreviewFilter, Q, crit, hist, extra=None):
         "max_error_growth": float(max(norms) / norms[0]),
         "published": PUBLISHED[name],
     }
+    if sp_model is not None:  # exact finite-trial verdict (lifted map) on the design model
+        lc = analysis.lifted_convergence(sp_model, L, Q, FINITE_N)
+        ent["finite_trial_n"] = FINITE_N
+        ent["finite_trial_spectral_radius_design_model"] = lc.spectral_radius
     if extra:
         ent.update(extra)
     return ent
@@ -211,7 +214,7 @@ def run_printer_study(out_dir="printer_out", n_trials: int = 30, n_samples: int 
     c6 = analysis.e6(sp_hat, ml.filter, None, w)
     c3 = analysis.e3(su.frf_SP, ml.filter, None)
     h = run_trials(su.problem, ml.filter, None, n_trials)
-    designs["multiloop_ignoring"] = _entry("multiloop_ignoring", ml.filter, None, c3, h, {
+    designs["multiloop_ignoring"] = _entry(sp_hat, "multiloop_ignoring", ml.filter, None, c3, h, {
         "E6_design_model_max": c6.max, "loop_previews": list(ml.loop_previews)})
     hists["multiloop_ignoring"], filters["multiloop_ignoring"] = h, (ml.filter, None)
     say(f"multiloop_ignoring: {c6.describe()}; {c3.describe()}; {h.message}")
@@ -220,7 +223,7 @@ def run_printer_study(out_dir="printer_out", n_trials: int = 30, n_samples: int 
     t8, per8 = select_q(su.frf_SP, ml.filter, criterion="E8")
     c8 = analysis.e3(su.frf_SP, ml.filter, t8.filter)
     h8 = run_trials(su.problem, ml.filter, t8.filter, n_trials)
-    designs["multiloop_robust"] = _entry("multiloop_robust", ml.filter, t8.filter, c8, h8, {
+    designs["multiloop_robust"] = _entry(sp_hat, "multiloop_robust", ml.filter, t8.filter, c8, h8, {
         "cutoff_hz_per_order": per8, "loop_previews": list(ml.loop_previews)})
     hists["multiloop_robust"], filters["multiloop_robust"] = h8, (ml.filter, t8.filter)
     say(f"multiloop_robust: order {t8.order}, {t8.cutoff_hz:.1f} Hz (published 1st order, 35 Hz)"
@@ -233,7 +236,7 @@ def run_printer_study(out_dir="printer_out", n_trials: int = 30, n_samples: int 
     tz, perz = select_q(su.frf_SP, mz.filter, criterion="E3")
     cz = analysis.e3(su.frf_SP, mz.filter, tz.filter)
     hz = run_trials(su.problem, mz.filter, tz.filter, n_trials)
-    designs["mimo_zpetc"] = _entry("mimo_zpetc", mz.filter, tz.filter, cz, hz, {
+    designs["mimo_zpetc"] = _entry(sp_hat, "mimo_zpetc", mz.filter, tz.filter, cz, hz, {
         "cutoff_hz_per_order": perz, "smith_residual": float(mz.smith_residual)})
     hists["mimo_zpetc"], filters["mimo_zpetc"] = hz, (mz.filter, tz.filter)
     say(f"mimo_zpetc: preview {mz.filter.preview}, order {tz.order}, {tz.cutoff_hz:.1f} Hz "
@@ -244,7 +247,7 @@ def run_printer_study(out_dir="printer_out", n_trials: int = 30, n_samples: int 
 
     qh, dh, ch, perh = _hinf_with_q_rule(su, say)
     hh = run_trials(su.problem, dh.filter, qh, n_trials)
-    designs["mimo_hinf"] = _entry("mimo_hinf", dh.filter, qh, ch, hh, {
+    designs["mimo_hinf"] = _entry(sp_hat, "mimo_hinf", dh.filter, qh, ch, hh, {
         "gamma": float(dh.gamma), "achieved_norm": float(dh.achieved_norm),
         "model_error_cutoff_hz_per_order": perh})
     hists["mimo_hinf"], filters["mimo_hinf"] = hh, (dh.filter, qh)
@@ -253,10 +256,10 @@ def run_printer_study(out_dir="printer_out", n_trials: int = 30, n_samples: int 
 
     # 5. MIMO H-infinity with the ZPETC design's Q
     qc = tz.filter
-    dc = design_hinf(sp_hat, HINF_PREVIEW, qc)
+    dc = design_hinf(sp_hat, HINF_PREVIEW, qc, **HINF_OPTIONS)
     cc = analysis.e3(su.frf_SP, dc.filter, qc)
     hc = run_trials(su.problem, dc.filter, qc, n_trials)
-    designs["mimo_hinf_comp"] = _entry("mimo_hinf_comp", dc.filter, qc, cc, hc, {
+    designs["mimo_hinf_comp"] = _entry(sp_hat, "mimo_hinf_comp", dc.filter, qc, cc, hc, {
         "gamma": float(dc.gamma), "achieved_norm": float(dc.achieved_norm)})
     hists["mimo_hinf_comp"], filters["mimo_hinf_comp"] = hc, (dc.filter, qc)
     say(f"mimo_hinf_comp: same Q as mimo_zpetc; gamma {dc.gamma:.4g}; {cc.describe()}; "

@@ -15,7 +15,7 @@ import numpy as np
 
 from .analysis import CriterionResult, frequency_data, sigma_max
 from .errors import DesignError, ShapeError
-from .filters import ZeroPhaseFilter
+from .filters import ZeroPhaseFilter, butterworth_gain
 
 __all__ = ["QTuning", "tune_q", "limit_for_finite_trials"]
 
@@ -111,12 +111,18 @@ def tune_q(sp, L, order: int, *, criterion: str = "E3", margin: float = 0.0, w=N
         base = sigma_max(np.eye(q) - Ld @ G)
     bound = 1.0 - margin
 
+    power = 2 if squared else 1
+    if int(order) != order or order < 1:
+        raise ShapeError(f"Butterworth order must be an integer >= 1, got {order!r}")
+
     def worst(wc):
-        return float(np.max(_make(order, wc, q, Ts, squared).scalar_response(w) * base))
+        wc = np.atleast_1d(wc)
+        g = butterworth_gain(order, wc[:, None], w[None, :]) ** power
+        return np.max(g * base[None, :], axis=1)
 
     lo, hi = cutoff_range
     cands = np.geomspace(lo, hi, n_scan)
-    vals = np.array([worst(c) for c in cands])
+    vals = worst(cands)
     ok = vals < bound
     if not ok[0]:
         qf = _make(order, lo, q, Ts, squared)
@@ -137,7 +143,7 @@ def tune_q(sp, L, order: int, *, criterion: str = "E3", margin: float = 0.0, w=N
         a, b = cands[bad[0] - 1], cands[bad[0]]
         while b - a > rtol * b:
             mid = 0.5 * (a + b)
-            if worst(mid) < bound:
+            if worst(mid)[0] < bound:
                 a = mid
             else:
                 b = mid
