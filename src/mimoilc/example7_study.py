@@ -7,6 +7,12 @@ Designs, each with trial 0 at ``f = 0`` on ``G`` itself (``S = I``):
   is the highest for which E8 holds (derived here; the published value is shown beside it);
 * MIMO ZPETC (E10) with ``Q = q^2 I``, cut-off the highest for which E3 holds;
 * H-infinity with preview (E11) with the same ``Q`` as the MIMO ZPETC design, for comparison.
+
+Every tuned cut-off is then checked on finite trials: E3 is the long-trial limit, and a learning
+filter with a large high-frequency gain (the MIMO ZPETC filter here: ``|1 - phi|`` reaches about
+420 at Nyquist for the zero at 1.1025) can make the lifted trial map diverge through its
+start-of-trial modes although E3 holds. The cut-off is lowered until the lifted map for
+``N = FINITE_N`` has spectral radius below ``1 - FINITE_MARGIN``; both cut-offs are reported.
 """
 
 from __future__ import annotations
@@ -14,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import analysis
+from .errors import DesignError
 from .example7 import PUBLISHED_CUTOFF, example7_plant, example7_reference
 from .qtuning import limit_for_finite_trials, tune_q
 from .trials import IlcProblem, run_trials
@@ -136,18 +143,26 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
         design_hinf = None
     if design_hinf is not None and qm is not None:
         preview = max(1, summary["designs"]["mimo_zpetc"]["preview"])
-        hd = design_hinf(g, preview, qm)
-        ch = analysis.e3(g, hd.filter, qm, w)
-        hh = run_trials(prob, hd.filter, qm, n_trials)
-        ent = _design_entry(g, hd.filter, qm, ch, hh, w)
-        ent.update({"gamma": float(hd.gamma), "achieved_norm": float(hd.achieved_norm),
-                    "q_squared": True})
-        summary["designs"]["mimo_hinf_same_q"] = ent
-        curves["H-inf, preview %d (E11)" % preview] = analysis.sigma_max(
-            np.eye(2) - hd.filter.freqresp(w) @ g.freqresp(w))
-        norms["H-inf, same Q"] = hh.error_norm
-        say(f"H-inf (same Q, preview {preview}): gamma {hd.gamma:.4g}; {ch.describe()}; "
-            f"{hh.message}")
+        try:
+            hd = design_hinf(g, preview, qm)
+        except DesignError as exc:  # reported, not hidden: the comparison is then missing
+            summary["designs"]["mimo_hinf_same_q"] = {"error": str(exc), "preview": preview}
+            say(f"H-inf (same Q, preview {preview}) failed: {exc}")
+            hd = None
+        if hd is not None:
+            ch = analysis.e3(g, hd.filter, qm, w)
+            hh = run_trials(prob, hd.filter, qm, n_trials)
+            ent = _design_entry(g, hd.filter, qm, ch, hh, w)
+            ent.update({"gamma": float(hd.gamma), "achieved_norm": float(hd.achieved_norm),
+                        "q_squared": True,
+                        "finite_trial_spectral_radius": analysis.lifted_convergence(
+                            g, hd.filter, qm, FINITE_N).spectral_radius})
+            summary["designs"]["mimo_hinf_same_q"] = ent
+            curves["H-inf, preview %d (E11)" % preview] = analysis.sigma_max(
+                np.eye(2) - hd.filter.freqresp(w) @ g.freqresp(w))
+            norms["H-inf, same Q"] = hh.error_norm
+            say(f"H-inf (same Q, preview {preview}): gamma {hd.gamma:.4g}; {ch.describe()}; "
+                f"{hh.message}")
 
     if out_dir is not None:
         import json
