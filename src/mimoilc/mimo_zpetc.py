@@ -471,90 +471,48 @@ def _realise(P_exact: ExactPolyMatrix, s_poly, K: int, Ts: float, dps: int):
     return full, preview
 
 
-# ------------------------------------------------------------------------------- design
-def design_mimo_zpetc(
+# ------------------------------------------------------------------------------- steps 1-3
+@dataclass(frozen=True, eq=False)
+class _Factored:
+    """Steps 1-3 shared by the Smith-form learning filters (ZPETC here, ZMETC in
+    :mod:`mimoilc.zmetc`): minimal ``g``, MFD, exact Smith form and the nested splits
+    ``eps_i = z^{d_cum[i]} eps_s[i] eps_u[i]`` (exact ``fmpq_poly``; ``eps_u`` monic from the
+    rounded unstable roots), ``betas[i] = eps_u[i](e^{j w_n})^2``; ``splits`` holds the raw
+    per-quotient ``(d, stable, unstable, infinite)`` root sets."""
+
+    g: StateSpaceModel
+    mfd: RightMFD
+    sf: SmithForm
+    eps: list
+    eps_s: list
+    eps_u: list
+    d_cum: list
+    betas: list
+    splits: list
+    split_objs: tuple
+    unstable: np.ndarray
+
+
+def _factorise(
     model: Any,
     *,
-    mfd_method: str = "auto",
-    mfd_tol: float = 1e-6,
-    zero_phase: str = "common",
-    uv: str = "least-degree",
-    uv_degree: int = 1,
-    uv_weight: str = "error",
-    uv_passes: int = 3,
-    unstable_tol: float = 1e-9,
-    r_infinity: float = 1e8,
-    coef_tol: float = 1e-13,
-    minimal: bool = True,
-    dps: int = 50,
-) -> MimoZpetcDesign:
-    """MIMO ZPETC learning filter ``L = D_R V L_S U`` (E10) for a stable square system.
-
-    Parameters
-    ----------
-    model : StateSpaceModel or anything :func:`mimoilc.systems.as_model` accepts
-        The design model ``G = SP^`` (``p x p``, stable, proper, discrete time).
-    mfd_method : {"auto", "toeplitz", "tb03ad"}
-        Route for the right MFD (:func:`mimoilc.mfd.right_mfd`); ``"auto"``: TB03AD, falling back
-        to (and comparing with) the block-Toeplitz route if it misses ``mfd_tol``.
-    mfd_tol : float
-        Largest accepted ``max_w ||N D^-1 - G|| / max_w ||G||`` (:meth:`RightMFD.check`).
-    zero_phase : {"common", "per-factor"}
-        ``L G = phi_r I`` (default, module docstring) or the per-invariant-factor ZPETC.
-    uv : {"least-degree", "conditioned"}
-        Choice of the unimodular ``U, V`` (module docstring). Only matters with unstable zeros.
-    uv_degree : int
-        Polynomial degree of the least-squares correction for ``uv="conditioned"``.
-    uv_weight : {"error", "flat"}
-        Frequency weight of that least-squares problem: ``min(|1 - phi|, 1)^2`` or ``1``.
-    uv_passes : int
-        Alternating B/C passes for ``uv="conditioned"``.
-    unstable_tol : float
-        Zeros with ``|z| >= 1 - unstable_tol`` count as unstable (on-circle zeros included).
-    r_infinity : float
-        Roots of an invariant factor with ``|z| > r_infinity`` are taken as zeros at infinity
-        created by rounding-level leading coefficients (reported, not inverted). So are the
-        largest roots in excess of the number of finite zeros found by AB08ND (a k-fold zero at
-        infinity perturbed by a rounding-level leading coefficient becomes k roots of modulus
-        about ``eps^(-1/k)``; the product of their factors ``1 - z/r`` is 1 to rounding).
-    coef_tol : float
-        Coefficients of ``N_R`` below ``coef_tol`` times the largest one of their column are set
-        to zero before the exact Smith form (they are rounding noise of structural zeros).
-    minimal : bool
-        Reduce the realisation of ``Lbar`` with TB01PD (rank tolerances ``1e-10``, ``1e-12``,
-        default, in that order); a reduction is kept only if it agrees with the full realisation
-        to ``1e-10`` relative on a 257-point grid of the unit circle.
-    dps : int
-        Decimal digits for the root isolation of the invariant factors.
-
-    Returns
-    -------
-    MimoZpetcDesign
-
-    Raises
-    ------
-    ContinuousTimeError
-        Continuous-time input.
-    ImproperSystemError
-        Improper transfer matrix.
-    NotSquareError
-        ``p != q``: E10 needs ``N_R`` square (a non-square plant has no Smith-form inverse).
-    UnstableSystemError
-        Unstable ``G``: the filter is designed for the process sensitivity of a stabilised loop.
-    DesignError
-        Normal-rank-deficient ``G``, or a failed internal check (MFD, Smith form, stability).
-    """
+    what: str,
+    mfd_method: str,
+    mfd_tol: float,
+    unstable_tol: float,
+    r_infinity: float,
+    coef_tol: float,
+    dps: int,
+) -> _Factored:
+    """Checks, minimal realisation, right MFD, exact Smith form and the nested stable/unstable
+    split of the invariant factors (steps 1-3 of the module docstring)."""
     g = _to_model(model)
     p, q = g.shape
     if p != q:
         raise NotSquareError(
-            f"MIMO ZPETC (E10) needs a square system (as many outputs as inputs); got {p} x {q}. "
+            f"{what} needs a square system (as many outputs as inputs); got {p} x {q}. "
             "Square it up (select or combine channels) or use the H-infinity design (E11)"
         )
-    if zero_phase not in ("common", "per-factor"):
-        raise ShapeError(f"zero_phase must be 'common' or 'per-factor', got {zero_phase!r}")
-    if uv not in ("conditioned", "least-degree"):
-        raise ShapeError(f"uv must be 'least-degree' or 'conditioned', got {uv!r}")
     g = g.minimal()
     require_stable(g)
     _check_normal_rank(g)
@@ -636,47 +594,38 @@ def design_mimo_zpetc(
     )
     unstable = np.concatenate([s[2] for s in splits]) if p else np.zeros(0, complex)
 
-    # U, V choice
-    i0 = next((i for i in range(p) if eps_u[i].degree() > 0), p)
-    uv_used = "least-degree"
-    if uv == "conditioned" and zero_phase == "per-factor" and i0 < p and i0 > 0 and unstable.size:
-        wgrid = np.linspace(0.0, np.pi, 128)
-        zgrid = np.exp(1j * wgrid)
-        phi = np.abs(np.prod(zgrid[:, None] - unstable[None, :], axis=1)) ** 2 / float(betas[-1])
-        weight = np.minimum(np.abs(1.0 - phi), 1.0) ** 2 if uv_weight == "error" else np.ones_like(phi)
-        sf = _condition_uv(sf, mfd.D, i0, wgrid, weight, int(uv_degree), int(uv_passes))
-        uv_used = "conditioned"
+    return _Factored(g=g, mfd=mfd, sf=sf, eps=eps, eps_s=eps_s, eps_u=eps_u, d_cum=d_cum,
+                     betas=betas, splits=splits, split_objs=split_objs, unstable=unstable)
 
-    # 4. L = D_R V diag(c_i) U / A,  A = z^K eps_rs
-    K = d_cum[-1] + eps_u[-1].degree()
-    D_ex = mfd.D.to_exact()
-    if zero_phase == "common":
-        # L = phi_r N^-1 with phi_r = eps_ru(1/z) eps_ru(z) / beta_r, N^-1 = M / eps_r where
-        # M = V diag(eps_r / eps_i) U is exact (eps_i | eps_r); only the denominator
-        # eps_r / eps_ru ~ z^{d_r} eps_rs comes from rounded roots, so the exact cancellations
-        # inside M (huge U, V coefficients) are kept: P = D M rev(eps_ru) / beta_r.
-        rev_r = fmpq_poly(list(reversed(eps_u[-1].coeffs())))
-        Mdiag = ExactPolyMatrix.from_rows(
-            [[(eps[-1] // eps[i]) if i == j else fmpq_poly([]) for j in range(p)]
-             for i in range(p)])
-        M = sf.V @ Mdiag @ sf.U
-        scale_r = rev_r * (1 / betas[-1])
-        P_exact = D_ex @ ExactPolyMatrix.from_rows(
-            [[M[i, j] * scale_r for j in range(p)] for i in range(p)])
-    else:
-        diag = []
-        for i in range(p):
-            ratio = eps_s[-1] // eps_s[i]
-            m_i = eps_u[i].degree()
-            rev = fmpq_poly(list(reversed(eps_u[i].coeffs())))
-            shift = K - (d_cum[i] + m_i)
-            diag.append(rev.left_shift(shift) * ratio * (1 / betas[i]))
-        Lmid = ExactPolyMatrix.from_rows(
-            [[diag[i] if i == j else fmpq_poly([]) for j in range(p)] for i in range(p)]
-        )
-        P_exact = D_ex @ sf.V @ Lmid @ sf.U
-    full, preview = _realise(P_exact, eps_s[-1], K, Ts, dps)
 
+def _rev(f):
+    """``rev(f)(z) = z^m f(1/z)`` (``m = deg f``; roots ``1/r``) of an ``fmpq_poly`` with
+    ``f(0) != 0``."""
+    from flint import fmpq_poly
+
+    return fmpq_poly(list(reversed(f.coeffs())))
+
+
+def _eps_r_inverse(fx: _Factored) -> ExactPolyMatrix:
+    """``D_R M = eps_r G^-1`` exactly, ``M = V diag(eps_r / eps_i) U = eps_r N_R^-1``
+    (``eps_i | eps_r``, so the large coefficients of ``U, V`` cancel exactly)."""
+    from flint import fmpq_poly
+
+    eps, p = fx.eps, len(fx.eps)
+    Mdiag = ExactPolyMatrix.from_rows(
+        [[(eps[-1] // eps[i]) if i == j else fmpq_poly([]) for j in range(p)] for i in range(p)])
+    return fx.mfd.D.to_exact() @ (fx.sf.V @ Mdiag @ fx.sf.U)
+
+
+def _scaled(P: ExactPolyMatrix, f) -> ExactPolyMatrix:
+    """``P f`` for an exact polynomial matrix ``P`` and scalar ``fmpq_poly`` ``f``."""
+    rows, cols = P.shape
+    return ExactPolyMatrix.from_rows([[P[i, j] * f for j in range(cols)] for i in range(rows)])
+
+
+def _finish(full: StateSpaceModel, preview: int, minimal: bool) -> PreviewFilter:
+    """Optionally reduce ``Lbar`` (kept only if it agrees with ``full`` to ``1e-10`` relative on
+    a 257-point grid) and return ``z^preview Lbar``, checked stable."""
     lbar = full
     wchk = np.linspace(0.0, np.pi, 257)
     if minimal:
@@ -697,19 +646,148 @@ def design_mimo_zpetc(
             "(it should only have the stable zeros of G and 0 as poles)"
         )
 
-    zeros_smith = np.concatenate([np.r_[np.zeros(s[0]), s[1], s[2]] for s in splits]).astype(complex)
-    # cumulative: eps_i's roots = union over j <= i of the quotient roots
+    return filt
+
+
+def _zero_sets(splits) -> tuple:
+    """(unstable zeros, all finite zeros) of the invariant factors, cumulated over the nested
+    quotients, each sorted."""
+    p = len(splits)
     zeros_smith = np.concatenate(
         [np.concatenate([np.r_[np.zeros(splits[j][0]), splits[j][1], splits[j][2]]
                          for j in range(i + 1)]) for i in range(p)]
     ).astype(complex)
+    unstable = np.concatenate(
+        [np.concatenate([splits[j][2] for j in range(i + 1)]) for i in range(p)]).astype(complex)
+    return np.sort_complex(unstable), np.sort_complex(zeros_smith)
+
+
+# ------------------------------------------------------------------------------- design
+def design_mimo_zpetc(
+    model: Any,
+    *,
+    mfd_method: str = "auto",
+    mfd_tol: float = 1e-6,
+    zero_phase: str = "common",
+    uv: str = "least-degree",
+    uv_degree: int = 1,
+    uv_weight: str = "error",
+    uv_passes: int = 3,
+    unstable_tol: float = 1e-9,
+    r_infinity: float = 1e8,
+    coef_tol: float = 1e-13,
+    minimal: bool = True,
+    dps: int = 50,
+) -> MimoZpetcDesign:
+    """MIMO ZPETC learning filter ``L = D_R V L_S U`` (E10) for a stable square system.
+
+    Parameters
+    ----------
+    model : StateSpaceModel or anything :func:`mimoilc.systems.as_model` accepts
+        The design model ``G = SP^`` (``p x p``, stable, proper, discrete time).
+    mfd_method : {"auto", "toeplitz", "tb03ad"}
+        Route for the right MFD (:func:`mimoilc.mfd.right_mfd`); ``"auto"``: TB03AD, falling back
+        to (and comparing with) the block-Toeplitz route if it misses ``mfd_tol``.
+    mfd_tol : float
+        Largest accepted ``max_w ||N D^-1 - G|| / max_w ||G||`` (:meth:`RightMFD.check`).
+    zero_phase : {"common", "per-factor"}
+        ``L G = phi_r I`` (default, module docstring) or the per-invariant-factor ZPETC.
+    uv : {"least-degree", "conditioned"}
+        Choice of the unimodular ``U, V`` (module docstring). Only matters with unstable zeros.
+    uv_degree : int
+        Polynomial degree of the least-squares correction for ``uv="conditioned"``.
+    uv_weight : {"error", "flat"}
+        Frequency weight of that least-squares problem: ``min(|1 - phi|, 1)^2`` or ``1``.
+    uv_passes : int
+        Alternating B/C passes for ``uv="conditioned"``.
+    unstable_tol : float
+        Zeros with ``|z| >= 1 - unstable_tol`` count as unstable (on-circle zeros included).
+    r_infinity : float
+        Roots of an invariant factor with ``|z| > r_infinity`` are taken as zeros at infinity
+        created by rounding-level leading coefficients (reported, not inverted). So are the
+        largest roots in excess of the number of finite zeros found by AB08ND (a k-fold zero at
+        infinity perturbed by a rounding-level leading coefficient becomes k roots of modulus
+        about ``eps^(-1/k)``; the product of their factors ``1 - z/r`` is 1 to rounding).
+    coef_tol : float
+        Coefficients of ``N_R`` below ``coef_tol`` times the largest one of their column are set
+        to zero before the exact Smith form (they are rounding noise of structural zeros).
+    minimal : bool
+        Reduce the realisation of ``Lbar`` with TB01PD (rank tolerances ``1e-10``, ``1e-12``,
+        default, in that order); a reduction is kept only if it agrees with the full realisation
+        to ``1e-10`` relative on a 257-point grid of the unit circle.
+    dps : int
+        Decimal digits for the root isolation of the invariant factors.
+
+    Returns
+    -------
+    MimoZpetcDesign
+
+    Raises
+    ------
+    ContinuousTimeError
+        Continuous-time input.
+    ImproperSystemError
+        Improper transfer matrix.
+    NotSquareError
+        ``p != q``: E10 needs ``N_R`` square (a non-square plant has no Smith-form inverse).
+    UnstableSystemError
+        Unstable ``G``: the filter is designed for the process sensitivity of a stabilised loop.
+    DesignError
+        Normal-rank-deficient ``G``, or a failed internal check (MFD, Smith form, stability).
+    """
+    if zero_phase not in ("common", "per-factor"):
+        raise ShapeError(f"zero_phase must be 'common' or 'per-factor', got {zero_phase!r}")
+    if uv not in ("conditioned", "least-degree"):
+        raise ShapeError(f"uv must be 'least-degree' or 'conditioned', got {uv!r}")
+    fx = _factorise(model, what="MIMO ZPETC (E10)", mfd_method=mfd_method, mfd_tol=mfd_tol,
+                    unstable_tol=unstable_tol, r_infinity=r_infinity, coef_tol=coef_tol, dps=dps)
+    g, mfd, sf, eps, p = fx.g, fx.mfd, fx.sf, fx.eps, fx.g.n_outputs
+    eps_s, eps_u, d_cum, betas, unstable = fx.eps_s, fx.eps_u, fx.d_cum, fx.betas, fx.unstable
+    splits, split_objs, Ts = fx.splits, fx.split_objs, g.Ts
+    from flint import fmpq_poly
+
+    # U, V choice
+    i0 = next((i for i in range(p) if eps_u[i].degree() > 0), p)
+    uv_used = "least-degree"
+    if uv == "conditioned" and zero_phase == "per-factor" and i0 < p and i0 > 0 and unstable.size:
+        wgrid = np.linspace(0.0, np.pi, 128)
+        zgrid = np.exp(1j * wgrid)
+        phi = np.abs(np.prod(zgrid[:, None] - unstable[None, :], axis=1)) ** 2 / float(betas[-1])
+        weight = np.minimum(np.abs(1.0 - phi), 1.0) ** 2 if uv_weight == "error" else np.ones_like(phi)
+        sf = _condition_uv(sf, mfd.D, i0, wgrid, weight, int(uv_degree), int(uv_passes))
+        uv_used = "conditioned"
+
+    # 4. L = D_R V diag(c_i) U / A,  A = z^K eps_rs
+    K = d_cum[-1] + eps_u[-1].degree()
+    D_ex = mfd.D.to_exact()
+    if zero_phase == "common":
+        # L = phi_r N^-1 with phi_r = eps_ru(1/z) eps_ru(z) / beta_r, N^-1 = M / eps_r where
+        # M = V diag(eps_r / eps_i) U is exact (eps_i | eps_r); only the denominator
+        # eps_r / eps_ru ~ z^{d_r} eps_rs comes from rounded roots, so the exact cancellations
+        # inside M (huge U, V coefficients) are kept: P = D M rev(eps_ru) / beta_r.
+        P_exact = _scaled(_eps_r_inverse(fx), _rev(eps_u[-1]) * (1 / betas[-1]))
+    else:
+        diag = []
+        for i in range(p):
+            ratio = eps_s[-1] // eps_s[i]
+            m_i = eps_u[i].degree()
+            rev = _rev(eps_u[i])
+            shift = K - (d_cum[i] + m_i)
+            diag.append(rev.left_shift(shift) * ratio * (1 / betas[i]))
+        Lmid = ExactPolyMatrix.from_rows(
+            [[diag[i] if i == j else fmpq_poly([]) for j in range(p)] for i in range(p)]
+        )
+        P_exact = D_ex @ sf.V @ Lmid @ sf.U
+    full, preview = _realise(P_exact, eps_s[-1], K, Ts, dps)
+
+    filt = _finish(full, preview, minimal)
+    zu_all, zeros_smith = _zero_sets(splits)
     design = MimoZpetcDesign(
         filter=filt,
         preview=preview,
-        stable=stable,
-        unstable_zeros=np.sort_complex(np.concatenate(
-            [np.concatenate([splits[j][2] for j in range(i + 1)]) for i in range(p)]).astype(complex)),
-        zeros_from_smith=np.sort_complex(zeros_smith),
+        stable=filt.is_stable(),
+        unstable_zeros=zu_all,
+        zeros_from_smith=zeros_smith,
         zeros_ab08nd=g.zeros(),
         invariant_factors=sf.invariant_factors_float(),
         splits=split_objs,
