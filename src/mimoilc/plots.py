@@ -23,7 +23,7 @@ def _plt():
 
 
 def plot_curves(path, freq, curves: dict, *, xlabel="frequency [Hz]", ylabel="",
-                title="", logy=True, hline=None, vlines=None) -> Path:
+                title="", logy=True, hline=None, vlines=None, ylim=None) -> Path:
     """Several curves over frequency (log x axis).
 
     Parameters
@@ -33,6 +33,7 @@ def plot_curves(path, freq, curves: dict, *, xlabel="frequency [Hz]", ylabel="",
     hline : float, optional
         A reference level (e.g. 1 for a convergence criterion).
     vlines : dict label -> frequency, optional
+    ylim : (float, float), optional
     """
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4.2))
@@ -43,6 +44,8 @@ def plot_curves(path, freq, curves: dict, *, xlabel="frequency [Hz]", ylabel="",
         ax.axhline(hline, color="k", ls="--", lw=0.8, label=f"level {hline:g}")
     for label, f in (vlines or {}).items():
         ax.axvline(f, color="grey", ls=":", lw=1.0, label=label)
+    if ylim is not None:
+        ax.set_ylim(*ylim)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title)

@@ -325,6 +325,7 @@ def _write_outputs(out_dir, su: PrinterSetup, designs, hists, filters, summary, 
 
 def _figures(out, su: PrinterSetup, designs, hists, filters):
     from .plots import plot_bode, plot_curves, plot_signals, plot_trial_norms
+    from .printer_model import INPUT_NAMES, OUTPUT_NAMES
 
     w = su.w
     fhz = w / (2 * np.pi * su.Ts)
@@ -332,7 +333,7 @@ def _figures(out, su: PrinterSetup, designs, hists, filters):
     files.append(plot_bode(out / "fig6_bode_frf_P_Phat.png", fhz, {
         "FRF measurement": su.frf_P.data, "P (true)": su.P.freqresp(w),
         "P^ (design model)": su.P_model.freqresp(w)},
-        in_names=("i1 [A]", "i2 [A]"), out_names=("x [m]", "phi [rad]"),
+        in_names=INPUT_NAMES, out_names=OUTPUT_NAMES, mag_unit="[output/input]",
         title="Printer: FRF, true plant P and design model P^"))
     sp_hat = su.sp_model.freqresp(w)
     resp = {"SP^ (design model)": sp_hat}
@@ -340,7 +341,8 @@ def _figures(out, su: PrinterSetup, designs, hists, filters):
         Lf = filters[name][0].freqresp(w)
         resp[label] = np.linalg.inv(Lf)
     files.append(plot_bode(out / "fig7_bode_Linv_vs_SPhat.png", fhz, resp,
-                           in_names=("f1 [A]", "f2 [A]"), out_names=("x [m]", "phi [rad]"),
+                           in_names=tuple("f" + n[1:] for n in INPUT_NAMES),
+                           out_names=OUTPUT_NAMES, mag_unit="[output/input]",
                            title="Inverse learning filters against SP^"))
     t = np.arange(su.reference.shape[0]) * su.Ts
     files.append(plot_signals(out / "fig8_references.png", t, {"reference": su.reference},
@@ -354,19 +356,25 @@ def _figures(out, su: PrinterSetup, designs, hists, filters):
                                   {labels[k]: designs[k]["error_norm"] for k in designs},
                                   ylabel="||e_j||_2 = sigma_max(E_j) [m, rad]",
                                   title="Error norm over trials (true plant)"))
-    shown = {}
+    shown, wild = {}, {}
     for k, h in hists.items():
         if h.n_trials > TRIAL_SHOWN:
-            shown[labels[k]] = h.errors[TRIAL_SHOWN]
+            (wild if designs[k]["diverged_at_trial"] is not None else shown)[labels[k]] = \
+                h.errors[TRIAL_SHOWN]
     if shown:
         files.append(plot_signals(out / "fig10_errors_trial12.png", t, shown,
                                   ylabels=("e_x [m]", "e_phi [rad]"),
-                                  title=f"Errors of trial {TRIAL_SHOWN}"))
+                                  title=f"Errors of trial {TRIAL_SHOWN} (converging designs)"))
+    if wild:
+        files.append(plot_signals(out / "fig10b_errors_trial12_diverging.png", t, wild,
+                                  ylabels=("e_x [m]", "e_phi [rad]"),
+                                  title=f"Errors of trial {TRIAL_SHOWN} (diverging design)"))
     curves = {}
     for k in ("mimo_zpetc", "mimo_hinf_comp"):
         L, Q = filters[k]
         curves[labels[k]] = analysis.e3(su.frf_SP, L, Q).values
     files.append(plot_curves(out / "fig11_zpetc_vs_hinf_same_q.png", fhz, curves,
                              ylabel="sigma_max(Q (I - L SP)) [-] on the FRF",
-                             title="ZPETC against H-inf with the same Q (E3)", hline=1.0))
+                             title="ZPETC against H-inf with the same Q (E3)", hline=1.0,
+                             ylim=(1e-8, 10.0)))
     return files
