@@ -168,3 +168,58 @@ def test_example7_json(capsys, monkeypatch):
     assert rob["converges"] and rob["q_order"] == 2
     assert rob["error_norm"][-1] < rob["error_norm"][0]
     assert set(res["designs"]) == {"multiloop_q_identity", "multiloop_robust"}
+
+
+def _independent_e3(f, g, q_b_a, w):
+    """sup_w sigma_max(Q (I - L G)) from the saved filter fields, by per-frequency solves."""
+    z = np.exp(1j * w)
+    G = np.array([g.C @ np.linalg.solve(zk * np.eye(g.n_states) - g.A, g.B) + g.D for zk in z])
+    nL = f["A"].shape[0]
+    Lb = np.array([f["C"] @ np.linalg.solve(zk * np.eye(nL) - f["A"], f["B"]) + f["D"]
+                   for zk in z])
+    Lw = z[:, None, None] ** int(f["preview"]) * Lb
+    q = np.ones_like(w) if q_b_a is None else np.abs(
+        scipy.signal.freqz(*q_b_a, worN=w)[1]) ** 2
+    return np.linalg.svd(q[:, None, None] * (np.eye(G.shape[1]) - Lw @ G),
+                         compute_uv=False)[:, 0]
+
+
+def test_design_mimo_zpetc_json_and_saved_filter(capsys, ex7_file, tmp_path):
+    """E10 from the CLI: required fields; the saved L inverts G at low frequency."""
+    save = tmp_path / "Lm.npz"
+    code, out, err = run(capsys, "design", ex7_file, "--method", "mimo-zpetc", "--q-order",
+                         "2", "--q-tune", "--json", "--save", str(save))
+    assert code == 0, err
+    res = json.loads(out)
+    for key in ("method", "preview", "Ts", "stable", "n_states", "unstable_zeros", "q_order",
+                "q_cutoff_rad_per_sample", "criterion_max", "criterion_worst_w"):
+        assert key in res
+    assert res["method"] == "mimo-zpetc" and res["stable"] and res["criterion_max"] < 1
+    f = np.load(save)
+    w = np.linspace(1e-4, 0.02, 50)
+    # below the zero's frequency (0.0975 rad/sample) L G ~ I with Q = I
+    assert _independent_e3(f, example7_plant(), None, w).max() < 0.05
+
+
+def test_design_hinf_json_gamma_equals_achieved(capsys, ex7_file, tmp_path):
+    """E11 from the CLI: the saved filter's verified norm matches the reported gamma."""
+    save = tmp_path / "Lh.npz"
+    code, out, err = run(capsys, "design", ex7_file, "--method", "hinf", "--preview", "3",
+                         "--q-order", "2", "--q-cutoff", "0.1", "--json", "--save", str(save))
+    assert code == 0, err
+    res = json.loads(out)
+    for key in ("gamma", "achieved_norm", "preview", "stable", "criterion_max"):
+        assert key in res
+    assert res["preview"] == 3 and res["stable"]
+    f = np.load(save)
+    w = np.linspace(0, np.pi, 3001)
+    crit = _independent_e3(f, example7_plant(), scipy.signal.butter(2, 0.1 / np.pi), w)
+    assert crit.max() <= res["gamma"] * (1 + 1e-3)
+    assert crit.max() == pytest.approx(res["achieved_norm"], rel=1e-3)
+
+
+def test_design_hinf_needs_preview(capsys, ex7_file, tmp_path):
+    save = tmp_path / "never.npz"
+    code, out, err = run(capsys, "design", ex7_file, "--method", "hinf", "--save", str(save))
+    _assert_clean_failure(code, out, err)
+    assert not save.exists()

@@ -110,3 +110,35 @@ def test_published_cutoff_cannot_satisfy_e8(g, L):
     assert e8(g, L, t.filter, W).holds
     h = run_trials(IlcProblem(g, example7_reference(200)), L, t.filter, n_trials=20)
     assert not h.diverged and h.error_norm[-1] < 0.05 * h.error_norm[0]
+
+
+def test_example7_study_complete(tmp_path):
+    """The full study (multi-loop, MIMO ZPETC, H-inf): figures, summary and the source's claims.
+
+    MIMO beats multi-loop below the zero's frequency (THEORY section 6), the published cut-off is
+    reported beside the derived ones, and every reported cut-off passed the finite-trial check.
+    """
+    import json
+
+    import numpy as np
+
+    from mimoilc.example7_study import run_example7
+
+    s = run_example7(tmp_path, n_trials=5, progress=None)
+    for f in ("fig2_sigma_I_minus_LG.png", "fig3_error_norms.png", "summary.json"):
+        assert (tmp_path / f).stat().st_size > 0
+    on_disk = json.loads((tmp_path / "summary.json").read_text())
+    assert set(on_disk["designs"]) >= {"multiloop_q_identity", "multiloop_robust", "mimo_zpetc"}
+    assert on_disk["published_q_cutoff_rad_per_sample"] == pytest.approx(0.2 * np.pi)
+    d = s["designs"]
+    assert d["multiloop_q_identity"]["diverged_at_trial"] is not None
+    for name in ("multiloop_robust", "mimo_zpetc"):
+        assert d[name]["converges"]
+        assert d[name]["finite_trial_spectral_radius"] < 1
+        assert d[name]["q_cutoff_rad_per_sample"] <= d[name][
+            "q_cutoff_e_criterion_rad_per_sample"] * (1 + 1e-12)
+        assert d[name]["diverged_at_trial"] is None
+    data = np.load(tmp_path / "example7_data.npz")
+    w = data["w"]
+    band = (w > 0) & (w < 0.3 * 0.0311 * np.pi * 3)  # below the zero's frequency
+    assert np.all(data["MIMO_ZPETC_(E10)"][band] < data["multi-loop_ZPETC"][band])
