@@ -41,7 +41,14 @@ from .zpetc import (  # E9
     design_multiloop_zpetc,
     design_zpetc,
 )
-from .qtuning import QTuning, tune_q
+from .qtuning import QTuning, limit_for_finite_trials, tune_q
+from .polymatrix import ExactPolyMatrix, PolyMatrix  # polynomial matrices (E10)
+from .mfd import RightMFD, right_mfd  # irreducible right MFD
+from .smith import SmithForm, smith_form  # exact Smith form
+from .mimo_zpetc import MimoZpetcDesign, design_mimo_zpetc  # E10
+from .norms import NormResult, linf_norm  # verified L-infinity norms
+from .hinf import HinfDesign, design_hinf  # E11, state space (SB10DD)
+from .hinf_convex import design_hinf_convex  # E11, convex, also from FRF data
 from .io import load_filter, load_plant, save_filter
 
 __version__ = "0.1.0"
@@ -56,5 +63,9 @@ __all__ = [
     "e8", "fixed_points", "lifted_convergence", "sigma_max",
     "lifted_model", "lifted_operator", "lifted_preview", "lifted_zero_phase",
     "MultiloopZpetcDesign", "ZpetcDesign", "design_multiloop_zpetc", "design_zpetc",
-    "QTuning", "tune_q", "load_filter", "load_plant", "save_filter",
+    "QTuning", "tune_q", "limit_for_finite_trials",
+    "ExactPolyMatrix", "PolyMatrix", "RightMFD", "right_mfd", "SmithForm", "smith_form",
+    "MimoZpetcDesign", "design_mimo_zpetc", "NormResult", "linf_norm",
+    "HinfDesign", "design_hinf", "design_hinf_convex",
+    "load_filter", "load_plant", "save_filter",
 ]
