@@ -22,6 +22,19 @@ def _plt():
     return plt
 
 
+def _finish(plt, fig, ax, path, xlabel, ylabel, title) -> Path:
+    """Labels, grid, legend; write the PNG and close the figure."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
 def plot_curves(path, freq, curves: dict, *, xlabel="frequency [Hz]", ylabel="",
                 title="", logy=True, hline=None, vlines=None, ylim=None) -> Path:
     """Several curves over frequency (log x axis).
@@ -46,33 +59,17 @@ def plot_curves(path, freq, curves: dict, *, xlabel="frequency [Hz]", ylabel="",
         ax.axvline(f, color="grey", ls=":", lw=1.0, label=label)
     if ylim is not None:
         ax.set_ylim(*ylim)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
+    return _finish(plt, fig, ax, path, xlabel, ylabel, title)
 
 
 def plot_trial_norms(path, norms: dict, *, ylabel="||e_j||_2", title="") -> Path:
-    """Error norm over trials for several designs (log y); diverged runs end with a marker."""
+    """Error norm over trials for several designs (log y); a diverged run simply ends early."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for label, y in norms.items():
         y = np.asarray(y, dtype=float)
         ax.semilogy(np.arange(y.size), y, "o-", ms=3, label=label)
-    ax.set_xlabel("trial j [-]")
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
+    return _finish(plt, fig, ax, path, "trial j [-]", ylabel, title)
 
 
 def plot_signals(path, t, signals: dict, *, ylabels=(), title="") -> Path:
