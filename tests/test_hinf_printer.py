@@ -41,3 +41,41 @@ def test_printer_two_block_design(sp_hat, order, fc):
     e = rng.standard_normal((500, 2)) * 1e-6
     y = q.apply(d.filter.apply(e))
     assert np.all(np.isfinite(y))
+
+
+@pytest.mark.parametrize("wc", [0.0108, 0.0545])
+def test_example7_low_cutoff_all_previews(wc):
+    """The source's Example 7 G with Q = q^2, q a 2nd-order Butterworth at a low cut-off: used
+    to fail (SB10DD certified no level for previews 1, 2 at 0.0108 pi). A design must always be
+    returned, stable, with the reported gamma bounding the true E11 cost."""
+    from mimoilc.example7 import example7_plant
+
+    g = example7_plant()
+    Q = ZeroPhaseFilter.butterworth(2, wc * np.pi, 2, 1.0).squared()
+    for p in range(1, 6):
+        d = design_hinf(g, p, Q, n_scan=6, n_refine=2)
+        assert d.stable and d.filter.is_stable()
+        assert d.achieved_norm <= d.gamma * (1 + 1e-6)
+        assert d.converges
+        assert d.info["route"] in ("two-block", "substitution (fallback)", "convex (fallback)")
+        if d.info["route"] != "two-block":
+            assert "fallback" in d.regularisation.note
+
+
+def test_fallback_route_is_reported(monkeypatch):
+    """When the two-block scan certifies nothing, the substitution route is used and said so."""
+    import mimoilc.hinf as H
+    from mimoilc.errors import DesignError
+    from mimoilc.systems import StateSpaceModel
+
+    def fail(*a, **k):
+        raise DesignError("SB10DD found no admissible controller (forced)")
+
+    monkeypatch.setattr(H, "_finish_two_block", fail)
+    sp = StateSpaceModel([[0.0]], [[1.0]], [[-1.5]], [[1.0]], TS)
+    q = ZeroPhaseFilter.butterworth(2, 0.3, 1, TS)
+    d = H.design_hinf(sp, 2, q)
+    assert d.info["route"] == "substitution (fallback)"
+    assert "two-block route failed" in d.regularisation.note
+    assert d.regularisation.weight_zeros_moved == 2
+    assert d.stable and d.achieved_norm <= d.gamma * (1 + 1e-6)

@@ -375,7 +375,10 @@ def _siso_ss(b: np.ndarray, a: np.ndarray, Ts: float) -> StateSpaceModel:
 
 def weight_model(b: np.ndarray, a: np.ndarray, n_channels: int, Ts: float) -> StateSpaceModel:
     """``W = (b/a)^2 I_n`` as a state-space model (block diagonal, ``2 deg(a)`` states per channel)."""
-    siso = _siso_ss(np.convolve(b, b), np.convolve(a, a), Ts)
+    # cascade of q with itself: np.roots of b*b, a*a would have to resolve double roots (and
+    # 4-fold ones for Q = q^2), which costs half the digits; q's own roots are computed once
+    q1 = _siso_ss(np.asarray(b, dtype=float), np.asarray(a, dtype=float), Ts)
+    siso = q1 @ q1
     out = siso
     for _ in range(n_channels - 1):
         out = out.append(siso)
@@ -609,6 +612,30 @@ def _mirror(c: np.ndarray) -> np.ndarray:
     return c * (-1.0) ** np.arange(c.size)
 
 
+def _plant_variants(sp1, p_eff, W, V, rho):
+    """Exact realisations of the two-block plant with a unit gain block (rows scaled later).
+
+    ``"plain"``: as built by :func:`two_block_plant`; ``"balanced"``: diagonal similarity
+    ``T^-1 A T`` from LAPACK's balancing of ``A``; ``"minimal"``: SLICOT TB01PD. All three have
+    the same transfer matrix; SB10DD's Riccati solvers are not invariant to the realisation, so
+    a level it fails on one may succeed on another.
+    """
+    import scipy.linalg
+
+    A, B, C, D, m1 = two_block_plant(sp1, p_eff, W, V, 1.0, rho)
+    out = {"plain": (A, B, C, D)}
+
+    def balanced():
+        _, (s, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+        return A * (1.0 / s)[:, None] * s[None, :], B / s[:, None], C * s[None, :], D
+
+    def minimal():
+        m = StateSpaceModel(A, B, C, D, 1.0).minimal()
+        return m.A, m.B, m.C, m.D
+
+    return out, {"balanced": balanced, "minimal": minimal}, m1
+
+
 def _design_two_block(sp, preview, q, b_mp, a_q, n_circle, gain_weight, rho, reduce,
                       n_scan, n_refine):
     """E11 with unit-circle zeros in ``q_c``: two-block problem, verified level scan (docstring)."""
@@ -622,10 +649,11 @@ def _design_two_block(sp, preview, q, b_mp, a_q, n_circle, gain_weight, rho, red
     rho = _measurement_rho(sp1, p_out, q_in, rho, 1.0)
     W = weight_model(b_mp, a_q, q_in, Ts)
     V = weight_model(_mirror(b_mp), _mirror(a_q), q_in, Ts)
-    # verification grid for the scan: uniform + log near 0 + pole-enriched
     from .norms import default_grid, sigma_max
     extra_poles = np.concatenate([sp.poles(), np.roots(a_q) if a_q.size > 1 else []])
-    wv = default_grid(768, extra_poles)
+    # screening grid for the scan (uniform + log near 0 + pole-enriched); the kept filter is
+    # re-verified on a dense grid with local refinement in _finish_two_block
+    wv = default_grid(256, extra_poles)
     Wf = (_poly_fr(b_mp, wv) / _poly_fr(a_q, wv)) ** 2
     Vf = (_poly_fr(_mirror(b_mp), wv) / _poly_fr(_mirror(a_q), wv)) ** 2
     S1 = sp1.freqresp(wv)
@@ -639,54 +667,93 @@ def _design_two_block(sp, preview, q, b_mp, a_q, n_circle, gain_weight, rho, red
              else np.concatenate([F, G], axis=1))
         return float(np.max(sigma_max(M)))
 
+    plants, lazy, m1 = _plant_variants(sp1, p_eff, W, V, rho)
+    zrows = slice(q_in, 2 * q_in)  # rows of the gain block z2 (scale c g)
     n_calls = 0
-    tried: dict[float, Any] = {}
+    tried: dict[tuple, Any] = {}
 
-    def attempt(g):
+    def attempt(g, variant):
         nonlocal n_calls
-        if g in tried:
-            return tried[g]
-        A, B, C, D, m1 = two_block_plant(sp1, p_eff, W, V, gain_weight * g, rho)
+        key = (variant, float(g))
+        if key in tried:
+            return tried[key]
+        if variant not in plants:
+            plants[variant] = lazy[variant]()
+        A, B, C, D = plants[variant]
+        C = C.copy()
+        D = D.copy()
+        C[zrows] *= gain_weight * g
+        D[zrows] *= gain_weight * g
         n_calls += 1
         res = _sb10dd(A, B, C, D, m1, q_in, p_out, g)
         if isinstance(res, tuple):
             K = StateSpaceModel(*res, Ts)
-            s = stacked(K.freqresp(wv), g)
+            try:
+                s = stacked(K.freqresp(wv), g)
+            except (NonFiniteError, np.linalg.LinAlgError):
+                s = np.inf
             out = (K, s) if s <= g * (1 + 1e-6) else None
         else:
             if res in (1, 2, 3, 4):
                 raise DesignError(f"SB10DD: {_INFO[res]} (info={res})")
             out = None
-        tried[g] = out
+        tried[key] = out
         return out
 
     g_top = 1.02 * float(np.max(np.abs(Wf)))
-    levels = g_top * np.logspace(0.0, -float(n_scan - 1), n_scan)
-    best = None  # (verified level s, g, K)
-    for g in levels:
-        r = attempt(g)
-        if r is not None and (best is None or r[1] < best[0]):
-            best = (r[1], g, r[0])
-    if best is None:
-        raise DesignError(f"SB10DD found no admissible controller between {levels[-1]:.3g} "
-                          f"and {g_top:.3g}")
+    cands = []  # (verified screening level s, g, variant, K)
+
+    def scan(levels, variant, early_stop=True):
+        misses = 0
+        for g in levels:
+            r = attempt(g, variant)
+            if r is not None:
+                cands.append((r[1], g, variant, r[0]))
+                misses = 0
+            else:
+                misses += 1
+                # levels far below the smallest accepted one are rarely certified by SB10DD
+                if early_stop and cands and misses >= 2:
+                    break
+
+    scan(g_top * np.logspace(0.0, -float(n_scan - 1), n_scan), "plain")
+    routes = ["plain"]
+    if not cands:
+        # nothing certified: levels above ||W|| (Lbar = 0 is feasible there, and SB10DD's
+        # central controller is often much better than the level), then other realisations
+        scan(g_top * np.array([np.sqrt(10.0), 10.0]), "plain", early_stop=False)
+        for variant in ("balanced", "minimal"):
+            if cands:
+                break
+            routes.append(variant)
+            scan(g_top * np.r_[np.logspace(0.0, -float(n_scan - 1), n_scan),
+                               np.sqrt(10.0), 10.0], variant)
+    if not cands:
+        raise DesignError(f"SB10DD found no admissible controller between "
+                          f"{g_top * 10.0 ** -(n_scan - 1):.3g} and {10 * g_top:.3g} "
+                          f"(realisations: {', '.join(routes)})")
     # local refinement around the best level (the oracle is not monotone at small gamma)
+    best = min(cands, key=lambda c: c[0])
     step = 10.0
     for _ in range(n_refine):
         step = np.sqrt(step)
-        g0 = best[1]
+        g0, variant = best[1], best[2]
         for g in (g0 / step, g0 * step):
-            r = attempt(g)
-            if r is not None and r[1] < best[0]:
-                best = (r[1], g, r[0])
-    s_best, g_best, K = best
-    rejected = [g for g, r in tried.items() if r is None and g < g_best]
+            r = attempt(g, variant)
+            if r is not None:
+                cands.append((r[1], g, variant, r[0]))
+        best = min(cands, key=lambda c: c[0])
+    cands.sort(key=lambda c: c[0])
+    rejected = [k[1] for k, r in tried.items() if r is None and k[1] < best[1]]
     lo = max(rejected) if rejected else 0.0
-    lbar = StateSpaceModel(K.A, K.B * do[None, :], K.C, K.D * do[None, :], Ts)  # Lbar' D_o
-    if reduce:
-        lbar = lbar.minimal()
-    return dict(lbar=lbar, do=do, d_abs=d_abs, p_eff=p_eff, rho=rho, W=W, V=V,
-                n_calls=n_calls, lo=lo, g_level=g_best, extra_poles=extra_poles,
+    lbars = []
+    for s_c, g_c, variant, K in cands[:3]:  # best first; the caller verifies densely
+        lb = StateSpaceModel(K.A, K.B * do[None, :], K.C, K.D * do[None, :], Ts)  # Lbar' D_o
+        if reduce:
+            lb = lb.minimal()
+        lbars.append((lb, g_c, variant))
+    return dict(lbars=lbars, do=do, d_abs=d_abs, p_eff=p_eff, rho=rho, W=W, V=V,
+                n_calls=n_calls, lo=lo, extra_poles=extra_poles,
                 n_states_plant=sp1.n_states + q_in * p_eff + W.n_states + V.n_states)
 
 
@@ -720,28 +787,57 @@ def _finish_two_block(sp, preview, q, b_mp, a_q, n_circle, gain_weight, rho, red
                       n_scan, n_refine) -> HinfDesign:
     r = _design_two_block(sp, preview, q, b_mp, a_q, n_circle, gain_weight, rho, reduce,
                           n_scan, n_refine)
-    lbar, do, W, V = r["lbar"], r["do"], r["W"], r["V"]
+    do = r["do"]
     q_in = sp.shape[1]
-    g_lvl, rho = r["g_level"], r["rho"]
-    c2 = gain_weight * g_lvl
+    rho = r["rho"]
 
-    def solved_fr(ww):
-        LS = lbar.freqresp(ww) @ sp.freqresp(ww)
-        wf = (_poly_fr(b_mp, ww) / _poly_fr(a_q, ww)) ** 2
-        vf = (_poly_fr(_mirror(b_mp), ww) / _poly_fr(_mirror(a_q), ww)) ** 2
-        F = wf[:, None, None] * (np.exp(-1j * ww * preview)[:, None, None] * np.eye(q_in) - LS)
-        G = (c2 * vf)[:, None, None] * LS  # Lbar' SP' = Lbar SP: scaling-invariant
-        M = np.concatenate([F, G], axis=1)
-        if rho:
-            lb = lbar.freqresp(ww) / do[None, None, :]   # Lbar' = Lbar D_o^-1
-            M = np.concatenate([M, np.concatenate(
-                [-rho * wf[:, None, None] * lb, rho * (c2 * vf)[:, None, None] * lb],
-                axis=1)], axis=2)
-        return M
+    def make_fr(lbar, c2):
+        """Solved and true E11 responses of ``lbar``, sharing ``Lbar SP`` per grid."""
+        cache: dict[bytes, tuple] = {}
 
-    allp = np.concatenate([lbar.poles(), r["extra_poles"]])
-    solved = linf_norm(solved_fr, poles=allp, n_grid=1024, n_peaks=6)
-    true_n = verify_design(lbar, preview, sp.freqresp, q, r["extra_poles"])
+        def parts(ww):
+            key = ww.tobytes()
+            if key not in cache:
+                cache.clear()
+                lb = lbar.freqresp(ww)
+                cache[key] = (lb, lb @ sp.freqresp(ww))
+            return cache[key]
+
+        def solved_fr(ww):
+            lb, LS = parts(ww)
+            wf = (_poly_fr(b_mp, ww) / _poly_fr(a_q, ww)) ** 2
+            vf = (_poly_fr(_mirror(b_mp), ww) / _poly_fr(_mirror(a_q), ww)) ** 2
+            F = wf[:, None, None] * (np.exp(-1j * ww * preview)[:, None, None] * np.eye(q_in)
+                                     - LS)
+            G = (c2 * vf)[:, None, None] * LS  # Lbar' SP' = Lbar SP: scaling-invariant
+            M = np.concatenate([F, G], axis=1)
+            if rho:
+                lbs = lb / do[None, None, :]   # Lbar' = Lbar D_o^-1
+                M = np.concatenate([M, np.concatenate(
+                    [-rho * wf[:, None, None] * lbs, rho * (c2 * vf)[:, None, None] * lbs],
+                    axis=1)], axis=2)
+            return M
+
+        def true_fr(ww):
+            _, LS = parts(ww)
+            E = np.exp(-1j * ww * preview)[:, None, None] * np.eye(q_in) - LS
+            return q.scalar_response(ww).astype(complex)[:, None, None] * E
+
+        return solved_fr, true_fr
+
+    chosen = None
+    for lbar, g_lvl, variant in r["lbars"]:
+        solved_fr, true_fr = make_fr(lbar, gain_weight * g_lvl)
+        allp = np.concatenate([lbar.poles(), r["extra_poles"]])
+        solved = linf_norm(solved_fr, poles=allp, n_grid=1024, n_peaks=6)
+        if chosen is None or solved.norm < chosen[1].norm:
+            chosen = (lbar, solved, g_lvl, variant, true_fr, allp)
+        if solved.norm <= g_lvl * (1 + 1e-6):  # certified: level solved.norm is feasible
+            chosen = (lbar, solved, g_lvl, variant, true_fr, allp)
+            break
+    lbar, solved, g_lvl, variant, true_fr, allp = chosen
+    certified = bool(solved.norm <= g_lvl * (1 + 1e-6))
+    true_n = linf_norm(true_fr, poles=allp, n_grid=1024, n_peaks=6)
     notes = []
     if r["d_abs"]:
         notes.append(f"absorbed {r['d_abs']} delay(s) exactly: SP = z^-{r['d_abs']} SP1, "
@@ -750,6 +846,8 @@ def _finish_two_block(sp, preview, q, b_mp, a_q, n_circle, gain_weight, rho, red
                  f"unit-circle zero(s): two-block problem [W (z^-p I - Lbar SP); "
                  f"c gamma V L SP], V(z) = W(-z), c = {gain_weight:g}; gamma is the verified "
                  "norm of the solved closed loop")
+    if variant != "plain":
+        notes.append(f"SB10DD solved the {variant} realisation of the generalised plant")
     if rho:
         notes.append(f"singular D21 regularised with measurement term rho = {rho:.3g}")
     reg = HinfRegularisation(r["d_abs"], r["p_eff"], 0.0, 0, rho, "; ".join(notes),
@@ -768,12 +866,46 @@ def _finish_two_block(sp, preview, q, b_mp, a_q, n_circle, gain_weight, rho, red
         unstable_zeros=sp.unstable_zeros(),
         gamma_bounds=(float(r["lo"]), gamma),
         n_iterations=r["n_calls"],
-        info=dict(route="two-block", n_states_plant=r["n_states_plant"],
+        info=dict(route="two-block", realisation=variant, certified=certified,
+                  n_states_plant=r["n_states_plant"],
                   n_states_lbar=lbar.n_states, weight_norm=1.0, sb10dd_level=float(g_lvl),
                   worst_w_solved=solved.worst_w, unit_circle_zeros=n_circle,
                   lbar_peak_gain=linf_norm(lbar, n_grid=256, n_peaks=2, xtol=1e-6).norm,
                   solver_limited=bool(r["lo"] > 0 and g_lvl / r["lo"] > 1.5)),
     )
+
+
+def _fallback(sp, preview, q, exc, **kw) -> HinfDesign:
+    """Routes tried, in order, when SB10DD certifies no level of the two-block problem.
+
+    1. The substitution route ``Lbar = W_eps^-1 X`` (``weight_eps = 1e-2``, then ``1e-1``),
+       single block, accepted if stable and ``achieved_norm <= gamma (1 + 1e-6)``.
+    2. The convex route (:func:`mimoilc.hinf_convex.design_hinf_convex`, 40 FIR taps, 400
+       frequencies, true ``Q``), whose ``gamma`` is replaced by its dense-grid verified norm.
+
+    The regularisation note and ``info["route"]`` say which route produced the filter.
+    """
+    import dataclasses
+
+    why = f"two-block route failed ({exc})"
+    for eps in (1e-2, 1e-1):
+        try:
+            d = design_hinf(sp, preview, q, weight_eps=eps, **kw)
+        except DesignError:
+            continue
+        if d.stable and d.achieved_norm <= d.gamma * (1 + 1e-6):
+            reg = dataclasses.replace(d.regularisation,
+                                      note=f"{why}; fallback: {d.regularisation.note}")
+            return dataclasses.replace(d, regularisation=reg,
+                                       info={**d.info, "route": "substitution (fallback)"})
+    from .hinf_convex import design_hinf_convex
+
+    d = design_hinf_convex(sp, preview, q, n_taps=40, n_freq=400)
+    reg = dataclasses.replace(d.regularisation, note=f"{why}; fallback: {d.regularisation.note}"
+                              "; gamma is the dense-grid verified norm")
+    g = max(d.achieved_norm, d.weighted_norm)
+    return dataclasses.replace(d, regularisation=reg, gamma=g, gamma_bounds=(d.gamma, g),
+                               info={**d.info, "route": "convex (fallback)"})
 
 
 # --------------------------------------------------------------------------- design
@@ -864,9 +996,15 @@ def design_hinf(
             raise ShapeError("weight_eps must be < 1")
     b_mp0, _, a_q0, n_circle = regularised_weight(q, 1e-2)
     if n_circle and weight_eps is None:
-        return _finish_two_block(sp, preview, q, b_mp0, a_q0, n_circle,
-                                 check_positive(gain_weight, "gain_weight"), rho, reduce,
-                                 int(n_scan), int(n_refine))
+        gw = check_positive(gain_weight, "gain_weight")
+        try:
+            return _finish_two_block(sp, preview, q, b_mp0, a_q0, n_circle, gw, rho, reduce,
+                                     int(n_scan), int(n_refine))
+        except DesignError as exc:
+            if "no admissible" not in str(exc):
+                raise
+            return _fallback(sp, preview, q, exc, tol=tol, rho=rho, max_iter=max_iter,
+                             reduce=reduce)
     if weight_eps is None:
         weight_eps = 1e-2  # unused: no unit-circle zeros
 
