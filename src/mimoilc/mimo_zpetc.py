@@ -516,7 +516,6 @@ def _factorise(
     g = g.minimal()
     require_stable(g)
     _check_normal_rank(g)
-    Ts = g.Ts
 
     # 1. right MFD
     mfd = _best_mfd(g, mfd_method, mfd_tol)
@@ -643,7 +642,8 @@ def _finish(full: StateSpaceModel, preview: int, minimal: bool) -> PreviewFilter
     if not stable:
         raise DesignError(
             f"the causal part of L has a pole of modulus {lbar.spectral_radius():.6g} >= 1 "
-            "(it should only have the stable zeros of G and 0 as poles)"
+            "(it should only have the stable zeros of G, for ZMETC the mirrored unstable ones, "
+            "and 0 as poles)"
         )
 
     return filt
