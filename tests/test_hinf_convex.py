@@ -135,3 +135,52 @@ def test_convex_bad_inputs():
     w = np.linspace(0, np.pi, 20)
     with pytest.raises(ShapeError):
         design_hinf_convex(FRF(w, sp.freqresp(w), TS), 1, w=w[:10])
+
+
+def test_state_space_and_convex_agree_mimo_butterworth():
+    """MIMO (rotated 2x2, two NMP zeros), Q from a 2nd-order Butterworth, preview 2.
+
+    With the zeros of ``q_c`` at ``z = -1`` the E11 infimum is not attained, so both routes are
+    given the same stated regularisation ``weight_eps``: ``W_eps`` (zeros at ``-(1 - eps)``) is
+    bi-stable, the state-space optimum is attained and bracketed by the bisection, and its closed
+    form is ``max_i |W_eps(a_i)| |a_i|^-p``. The convex route solves the same ``|W_eps|``
+    problem with the 4-fold pole ``-(1 - eps)`` of the optimal ``Lbar`` in its basis.
+    ``eps = 0.1``: with ``eps = 0.01`` that 4-fold pole makes the basis so ill-conditioned that
+    Clarabel stops a few per cent above the optimum (larger bases then do worse)."""
+    a1, a2, p, eps = 1.5, -2.5, 2, 1e-1
+    q = ZeroPhaseFilter.butterworth(2, 0.4, 2, TS)
+    sp = mimo_nmp(a1, a2)
+    ss = design_hinf(sp, p, q, weight_eps=eps, tol=1e-8)
+    cv = design_hinf_convex(sp, p, q, weight_eps=eps, n_taps=4, poles=[-(1 - eps)] * 4,
+                            n_freq=200)
+    from mimoilc.hinf import regularised_weight
+
+    _, b_eps, a_q, _ = regularised_weight(q, eps)
+
+    def w_eps(z):
+        return (np.polyval(b_eps[::-1], 1 / z) / np.polyval(a_q[::-1], 1 / z)) ** 2
+
+    ref = max(abs(w_eps(a)) * abs(a) ** -p for a in (a1, a2))
+    assert ss.gamma == pytest.approx(ref, rel=1e-6)
+    assert cv.weighted_norm == pytest.approx(ss.weighted_norm, rel=1e-4)
+    assert cv.gamma == pytest.approx(ss.gamma, rel=1e-4)
+    assert cv.achieved_norm == pytest.approx(ss.achieved_norm, rel=1e-4)
+    assert ss.achieved_norm <= ss.gamma * (1 + 1e-6)
+
+
+def test_convex_butterworth_badly_scaled_plant():
+    """14-state 2x2 plant, 4th-order Butterworth Q (the benchmark problem): solved after exact
+    output scaling, objective normalisation and dropping |W| < 1e-12 max |W| (it used to stop
+    with a Clarabel NumericalError). The dense verified norm is at least the grid optimum and
+    within 10 % of it (150 grid points: the gap is the grid's, not the solver's)."""
+    import control
+
+    np.random.seed(3)
+    s = control.drss(14, 2, 2, strictly_proper=True)
+    A = s.A * (0.98 / np.max(np.abs(np.linalg.eigvals(s.A))))
+    sp = StateSpaceModel(A, s.B, s.C, s.D, TS)
+    q = ZeroPhaseFilter.butterworth(4, 2 * np.pi * 23.5 * TS, 2, TS)
+    d = design_hinf_convex(sp, 3, q, n_taps=20, n_freq=150)
+    assert d.stable and d.info["n_dropped"] > 0
+    assert d.achieved_norm < 1e-5
+    assert d.gamma * (1 - 1e-3) <= d.achieved_norm <= 1.1 * d.gamma

@@ -260,6 +260,7 @@ def design_hinf_convex(
     weight_eps: float | None = None,
     backend: str = "clarabel",
     solver_options: dict | None = None,
+    weight_floor: float = 1e-12,
 ) -> HinfDesign:
     """E11 by convex optimisation over a fixed FIR / fixed-pole basis on a frequency grid.
 
@@ -292,6 +293,10 @@ def design_hinf_convex(
     solver_options : dict, optional
         Clarabel settings (attribute names of ``clarabel.DefaultSettings``) or keyword
         arguments of ``cvxpy.Problem.solve``.
+
+    weight_floor : float
+        Grid frequencies with ``|W| < weight_floor * max |W|`` are left out of the program
+        (they can bind only where ``L SP`` is huge; the dense verification covers them).
 
     Returns
     -------
@@ -342,17 +347,32 @@ def design_hinf_convex(
         return np.abs(np.polyval(b_eps[::-1], ez) / np.polyval(a_q[::-1], ez)) ** 2
 
     A_b, B_b = basis_generator(n_taps, poles)
-    phi = _basis_response(A_b, B_b, grid)                    # (F, nb1)
+    wq_all = weight_mag(grid)
+    # frequencies where |W| < weight_floor * max |W| are left out of the program: there the
+    # constraint |W| sigma(e^-jwp I - L SP) <= t can only bind if sigma(I - L SP) exceeds
+    # t / (weight_floor max |W|), i.e. if L SP is huge; the dense verification afterwards
+    # covers them (reported in info["n_dropped"])
+    keep = wq_all >= float(weight_floor) * float(np.max(wq_all))
+    grid_d = grid[keep]
+    phi = _basis_response(A_b, B_b, grid_d)                   # (F, nb1)
     scale = np.max(np.abs(phi), axis=0)
     phi_s = phi / scale
     nb1 = phi.shape[1]
-    wq = weight_mag(grid)                                     # (F,)
-    F = grid.size
+    wq = wq_all[keep]                                         # (F,)
+    F = grid_d.size
+    # exact output scaling SP -> D_o SP (inverse peak row norms on the grid): E11 for
+    # Lbar' D_o SP is E11 for Lbar = Lbar' D_o, so the program is better conditioned, same optimum
+    rn = np.sqrt(np.sum(np.abs(sp_fr[keep]) ** 2, axis=2)).max(axis=0)
+    do = 1.0 / np.where(rn > 0, rn, 1.0)
+    spd = sp_fr[keep] * do[None, :, None]
+    # objective normalisation: t = t_scale tau with t_scale the largest weight on the grid
+    t_scale = float(np.max(wq))
+    wqn = wq / t_scale
     # E_k = wq_k (e^-jwp I - sum_b phi_kb Theta_b SP_k); row r of E_k depends on Theta[:, r, :]
     # G[k, (b, i), c] = phi_kb SP_k[i, c]
-    G = (phi_s[:, :, None, None] * sp_fr[:, None, :, :]).reshape(F, nb1 * p_out, q_in)
-    G = wq[:, None, None] * G
-    target = wq[:, None] * np.exp(-1j * grid * preview)[:, None]  # diagonal of wq e^-jwp I
+    G = (phi_s[:, :, None, None] * spd[:, None, :, :]).reshape(F, nb1 * p_out, q_in)
+    G = wqn[:, None, None] * G
+    target = wqn[:, None] * np.exp(-1j * grid_d * preview)[:, None]  # diagonal of wq e^-jwp I
     npar = nb1 * p_out
     if backend == "cvxpy":
         theta_v, gamma, status, n_it, stime = _solve_cvxpy(G, target, q_in, npar,
@@ -362,7 +382,8 @@ def design_hinf_convex(
                                                               solver_options)
     else:
         raise ShapeError(f"backend must be 'clarabel' or 'cvxpy', got {backend!r}")
-    th = theta_v.reshape(q_in, nb1, p_out) / scale[None, :, None]
+    gamma *= t_scale
+    th = theta_v.reshape(q_in, nb1, p_out) / scale[None, :, None] * do[None, None, :]
     th = np.transpose(th, (1, 0, 2))                          # (nb1, q, p)
     lbar = _lbar_model(th, A_b, B_b, q_in, p_out, Ts)
 
@@ -406,6 +427,6 @@ def design_hinf_convex(
         unstable_zeros=uz,
         gamma_bounds=(gamma, gamma),
         n_iterations=n_it,
-        info=dict(n_freq=F, n_basis=nb1, status=status, verified_on=where,
+        info=dict(n_freq=F, n_dropped=int(np.sum(~keep)), n_basis=nb1, status=status, verified_on=where,
                   solve_time=stime, backend=backend),
     )
