@@ -124,7 +124,7 @@ def test_example7_study_complete(tmp_path):
 
     from mimoilc.example7_study import run_example7
 
-    s = run_example7(tmp_path, n_trials=5, progress=None)
+    s = run_example7(tmp_path, n_trials=8, progress=None)
     for f in ("fig2_sigma_I_minus_LG.png", "fig3_error_norms.png", "summary.json"):
         assert (tmp_path / f).stat().st_size > 0
     on_disk = json.loads((tmp_path / "summary.json").read_text())

@@ -46,6 +46,7 @@ from .polymatrix import ExactPolyMatrix, PolyMatrix  # polynomial matrices (E10)
 from .mfd import RightMFD, right_mfd  # irreducible right MFD
 from .smith import SmithForm, smith_form  # exact Smith form
 from .mimo_zpetc import MimoZpetcDesign, design_mimo_zpetc  # E10
+from .zmetc import MimoZmetcDesign, ZmetcDesign, design_mimo_zmetc, design_zmetc  # ZMETC
 from .norms import NormResult, linf_norm  # verified L-infinity norms
 from .hinf import HinfDesign, design_hinf  # E11, state space (SB10DD)
 from .hinf_convex import design_hinf_convex  # E11, convex, also from FRF data
@@ -65,7 +66,8 @@ __all__ = [
     "MultiloopZpetcDesign", "ZpetcDesign", "design_multiloop_zpetc", "design_zpetc",
     "QTuning", "tune_q", "limit_for_finite_trials",
     "ExactPolyMatrix", "PolyMatrix", "RightMFD", "right_mfd", "SmithForm", "smith_form",
-    "MimoZpetcDesign", "design_mimo_zpetc", "NormResult", "linf_norm",
+    "MimoZpetcDesign", "design_mimo_zpetc",
+    "MimoZmetcDesign", "ZmetcDesign", "design_mimo_zmetc", "design_zmetc", "NormResult", "linf_norm",
     "HinfDesign", "design_hinf", "design_hinf_convex",
     "load_filter", "load_plant", "save_filter",
 ]

@@ -1,7 +1,7 @@
 """Command line: a thin layer over the library; every printed number is a Python call away.
 
     mimoilc zeros PLANT [--json]
-    mimoilc design PLANT --method {multiloop-zpetc,mimo-zpetc,hinf} [--preview P]
+    mimoilc design PLANT --method {multiloop-zpetc,mimo-zpetc,mimo-zmetc,hinf} [--preview P]
                    [--q-order N (--q-cutoff WC | --q-tune) [--criterion E3|E6|E8] [--margin M]]
                    [--save L.npz] [--json]
     mimoilc example7 [--out DIR] [--trials N] [--json]
@@ -66,6 +66,11 @@ def design_filter(g, method: str, preview: int | None, q=None):
         d = design_mimo_zpetc(g)
         return d.filter, {"smith_residual": float(d.smith_residual),
                           "uv_coefficient_bits": int(d.uv_coefficient_bits)}
+    if method == "mimo-zmetc":
+        from .zmetc import design_mimo_zmetc
+
+        d = design_mimo_zmetc(g)
+        return d.filter, {}
     if method == "hinf":
         from .hinf import design_hinf
 
@@ -158,7 +163,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("design", help="design a learning filter for a PLANT file")
     p.add_argument("plant")
-    p.add_argument("--method", required=True, choices=["multiloop-zpetc", "mimo-zpetc", "hinf"])
+    p.add_argument("--method", required=True, choices=["multiloop-zpetc", "mimo-zpetc",
+                                                          "mimo-zmetc", "hinf"])
     p.add_argument("--preview", type=int, default=None, help="preview [samples] (hinf)")
     p.add_argument("--q-order", type=int, default=None, help="Butterworth order of Q")
     p.add_argument("--q-cutoff", type=float, default=None, help="Q cut-off [rad/sample]")

@@ -6,7 +6,8 @@ Designs, each with trial 0 at ``f = 0`` on ``G`` itself (``S = I``):
 * multi-loop ZPETC, robust: ``Q = q I``, ``q`` a zero-phase 2nd-order Butterworth whose cut-off
   is the highest for which E8 holds (derived here; the published value is shown beside it);
 * MIMO ZPETC (E10) with ``Q = q^2 I``, cut-off the highest for which E3 holds;
-* H-infinity with preview (E11) with the same ``Q`` as the MIMO ZPETC design, for comparison.
+* H-infinity with preview (E11) with the same ``Q`` as the MIMO ZPETC design, for comparison;
+* beyond the source, MIMO ZMETC (:mod:`mimoilc.zmetc`) with its own ``Q = q^2 I``.
 
 Every tuned cut-off is then checked on finite trials: E3 is the long-trial limit, and a learning
 filter with a large high-frequency gain (the MIMO ZPETC filter here: ``|1 - phi|`` reaches about
@@ -52,7 +53,8 @@ def _design_entry(g, L, Q, crit, hist, w_grid):
         "criterion_worst_w": crit.worst_w,
         "converges": bool(crit.holds),
         "error_norm": [float(x) for x in hist.error_norm],
-        "diverged_at_trial": hist.diverged_at_trial,
+        # first trial with an error above trial 0's (learning made it worse), or the stop
+        "diverged_at_trial": hist.first_trial_above(1.0),
         "asymptotic_error_gain_max": None if fp is None else float(np.max(fp.error_gain())),
     }
 
@@ -137,6 +139,23 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
         norms["MIMO ZPETC, Q = q^2 I"] = hm.error_norm
         say(f"MIMO ZPETC: Q = q^2, E3 cut-off {tm_freq.cutoff / np.pi:.4f} pi rad/sample, after "
             f"the finite-trial check {tm.cutoff / np.pi:.4f} pi; {cm.describe()}; {hm.message}")
+    # beyond the source: MIMO ZMETC (magnitude matching, |1 - psi| <= 2 at all frequencies)
+    from .zmetc import design_mimo_zmetc
+
+    zd = design_mimo_zmetc(g)
+    tz_freq, tz = _tune(g, zd.filter, "E3", w, squared=True)
+    cz = analysis.e3(g, zd.filter, tz.filter, w)
+    hz = run_trials(prob, zd.filter, tz.filter, n_trials)
+    ent = _design_entry(g, zd.filter, tz.filter, cz, hz, w)
+    ent["q_squared"] = True
+    ent.update(_tuning_fields(tz_freq, tz))
+    summary["designs"]["mimo_zmetc"] = ent
+    curves["MIMO ZMETC (beyond the source)"] = analysis.sigma_max(
+        np.eye(2) - zd.filter.freqresp(w) @ g.freqresp(w))
+    norms["MIMO ZMETC, Q = q^2 I"] = hz.error_norm
+    say(f"MIMO ZMETC: Q = q^2, E3 cut-off {tz_freq.cutoff / np.pi:.4f} pi rad/sample, after the "
+        f"finite-trial check {tz.cutoff / np.pi:.4f} pi; {cz.describe()}; {hz.message}")
+
     try:
         from .hinf import design_hinf
     except ImportError:  # pragma: no cover
