@@ -5,15 +5,21 @@ poles scaled into |z| <= 0.98, strictly proper), Ts = 1 ms, Q a 4th-order zero-p
 with cut-off 23.5 Hz, preview 3 (the printer's H-infinity comparison setting, THEORY section 6).
 Run: ``python benchmarks/bench_hinf.py``. Prints times and ratios; nothing is asserted.
 
-Last run (shared 2-core machine, two-block route for the Butterworth Q):
+Last run (shared machine, OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1):
 
-    state space (SB10DD), Q Butterworth   9060 ms  gamma 1.64282e-06  achieved 1.64282e-06  15 calls  Lbar 50 states
-    convex (40 FIR taps, 200 freq), Q     failed (Clarabel NumericalError; not yet rescaled)
-    state space (SB10DD), Q = I            633 ms  gamma 0.461812     achieved 0.461812     27 calls  Lbar 17 states
-    convex (60 FIR taps, 200 freq), Q = I 32574 ms  gamma 0.461812     achieved 0.461812
+    state space (SB10DD), Q Butterworth     759 ms  gamma 3.64544e-07  achieved 2.87353e-07   9 calls  Lbar 50 states
+    convex (40 FIR taps, 200 freq), Q     2847 ms  gamma 9.03068e-09  achieved 8.99686e-09  (148 freq kept)
+    state space (SB10DD), Q = I            154 ms  gamma 0.461812     achieved 0.461812     27 calls  Lbar 17 states
+    convex (60 FIR taps, 200 freq), Q = I 6867 ms  gamma 0.461812     achieved 0.461812
 
-The Butterworth time is dominated by 15 SB10DD calls on a 50-state plant (~0.25 s each here)
-and their grid verification; the target (well under 1 s) is not met yet.
+Before the robustness/speed changes, on the same machine and load: 1515 ms, gamma 4.88e-07,
+15 SB10DD calls (the 9 s quoted earlier was measured under heavier machine load). The changes:
+W realised as q_mp cascaded with itself (no double/4-fold roots from np.roots), early stop of the
+downward level scan, a 256-point screening grid for the scan and one dense verification of the
+kept filter with Lbar SP shared between the solved and the true E11 norms.
+The convex route now solves the Butterworth problem (exact output scaling, normalised objective,
+|W| < 1e-12 max |W| dropped); its FIR filter reaches a lower E11 cost than the two-block
+state-space design, which also bounds the gain of L SP where Q ~ 0 (a different problem).
 """
 
 from __future__ import annotations

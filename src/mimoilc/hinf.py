@@ -76,9 +76,17 @@ cost are unchanged).
 SB10DD's admissibility tests are unreliable at levels ``1e-5 ||W||`` (it rejects levels above
 levels it accepts, and returns "admissible" controllers that miss the level). A level therefore
 counts only if SB10DD returns a controller, the closed loop is Schur stable *and* the stacked
-norm verified on a grid is ``<= g``. The levels ``||W|| 10^-k`` (``k < n_scan``) are scanned,
-then refined around the best one, and the filter with the smallest verified stacked norm is
-kept. The reported ``gamma`` is that filter's verified stacked norm (a certified level of the
+norm verified on a (256-point, pole-enriched) screening grid is ``<= g``. The levels
+``||W|| 10^-k`` (``k < n_scan``) are scanned downwards (stopping after two rejections below an
+accepted level), then refined around the best one; the best candidates are re-verified on a
+dense grid with refinement and the first whose dense norm is ``<= g`` is kept. If no level is
+certified, levels above ``||W||`` (``Lbar = 0`` is feasible there) and two other exact
+realisations of the same generalised plant (diagonally balanced, minimal) are scanned; if that
+fails too, :func:`_fallback` uses the substitution route (``weight_eps = 1e-2``, then ``1e-1``)
+and finally the convex route, and says so in ``regularisation.note`` and ``info["route"]``.
+``W = q_mp^2`` is realised as ``q_mp`` cascaded with itself: the roots of ``q_mp``'s own
+polynomials are accurate, those of ``b^2`` (double) or of ``Q = q^2`` (4-fold) lose half or
+three quarters of the digits, which made SB10DD fail on Example 7 with a low cut-off. The reported ``gamma`` is that filter's verified stacked norm (a certified level of the
 problem above), ``gamma_bounds[0]`` the largest level SB10DD rejected below it (not a
 certificate: the rejection may be numerical), ``info["solver_limited"]`` flags a wide bracket.
 
