@@ -150,11 +150,6 @@ def test_cli_subprocess_no_traceback(tmp_path):
 
 
 def test_example7_json(capsys, monkeypatch):
-    # the multi-loop part of the example (this issue); the MIMO ZPETC and H-infinity parts, which
-    # the study runs when their modules import, have their own tests and take a minute -- hide
-    # them so that the study skips them (it treats an ImportError as "not available")
-    monkeypatch.setitem(sys.modules, "mimoilc.mimo_zpetc", None)
-    monkeypatch.setitem(sys.modules, "mimoilc.hinf", None)
     code, out, err = run(capsys, "example7", "--json", "--trials", "5")
     assert code == 0
     res = json.loads(out)
@@ -167,7 +162,8 @@ def test_example7_json(capsys, monkeypatch):
     rob = res["designs"]["multiloop_robust"]
     assert rob["converges"] and rob["q_order"] == 2
     assert rob["error_norm"][-1] < rob["error_norm"][0]
-    assert set(res["designs"]) == {"multiloop_q_identity", "multiloop_robust"}
+    assert set(res["designs"]) >= {"multiloop_q_identity", "multiloop_robust", "mimo_zpetc",
+                                   "mimo_zmetc", "mimo_hinf_same_q"}
 
 
 def _independent_e3(f, g, q_b_a, w):
