@@ -242,7 +242,8 @@ class StateSpaceModel:
         Two routes, chosen per model: with a well-conditioned eigenvector basis of ``A`` (the
         usual case) the modal form ``C V diag(1/(z - lambda)) V^-1 B`` costs ``O(n p q)`` per
         point; otherwise (Jordan blocks such as delay chains, or eigenvector condition number
-        above ``1e6``) a batched LU solve on the Hessenberg form, ``O(n^3)`` per point.
+        above ``1e6``) a triangular solve on the complex Schur form, ``O(n^2 q)`` per point,
+        vectorised over the points.
         """
         z = np.atleast_1d(np.asarray(z, dtype=complex))
         p, q = self.shape
@@ -258,15 +259,19 @@ class StateSpaceModel:
                 r = 1.0 / (z[s:s + chunk, None] - lam[None, :])  # (nz, n)
                 out[s:s + chunk] += np.einsum("pn,fn,nq->fpq", CV, r, VB, optimize=True)
             return out
-        H, Z = scipy.linalg.hessenberg(self.A, calc_q=True)
-        Bh = Z.T @ self.B
-        Ch = self.C @ Z
-        eye = np.eye(n)
+        # complex Schur form A = Z T Z^H: per point a triangular solve (backward stable), done
+        # state by state and vectorised over the points
+        T, Zb, CZ = self._schur
+        chunk = max(1, 2_000_000 // (n * q))
         for s in range(0, z.size, chunk):
             zz = z[s:s + chunk]
-            M = zz[:, None, None] * eye - H
-            X = np.linalg.solve(M, np.broadcast_to(Bh, (zz.size, n, q)))
-            out[s:s + chunk] += Ch @ X
+            X = np.empty((zz.size, n, q), dtype=complex)
+            for i in range(n - 1, -1, -1):
+                rhs = np.broadcast_to(Zb[i], (zz.size, q))
+                if i < n - 1:
+                    rhs = rhs + np.einsum("j,fjq->fq", T[i, i + 1:], X[:, i + 1:, :])
+                X[:, i, :] = rhs / (zz - T[i, i])[:, None]
+            out[s:s + chunk] += np.einsum("pn,fnq->fpq", CZ, X)
         return out
 
     @functools.cached_property
