@@ -43,6 +43,8 @@ def default_grid(n: int = 4000) -> np.ndarray:
 def sigma_max(X: np.ndarray) -> np.ndarray:
     """Largest singular value of each matrix of a ``(n_freq, m, k)`` stack, shape ``(n_freq,)``."""
     X = np.asarray(X)
+    if X.ndim != 3:
+        raise ShapeError(f"frequency response must be (n_freq, p, q); got {X.shape}")
     if X.shape[1] == 1 or X.shape[2] == 1:
         return np.sqrt(np.sum(np.abs(X) ** 2, axis=(1, 2)))
     return np.linalg.svd(X, compute_uv=False)[:, 0]

@@ -30,6 +30,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from .analysis import sigma_max  # one definition of the per-frequency largest singular value
 from .errors import NonFiniteError, ShapeError
 from .systems import StateSpaceModel
 
@@ -56,25 +57,6 @@ class NormResult:
 
     def __iter__(self):  # allows ``norm, w = linf_norm(...)``
         return iter((self.norm, self.worst_w))
-
-
-def sigma_max(G: np.ndarray) -> np.ndarray:
-    """Largest singular value per frequency.
-
-    Parameters
-    ----------
-    G : ndarray, shape (n_freq, p, q)
-
-    Returns
-    -------
-    ndarray, shape (n_freq,)
-    """
-    G = np.asarray(G)
-    if G.ndim != 3:
-        raise ShapeError(f"frequency response must be (n_freq, p, q); got {G.shape}")
-    if G.shape[1] == 1 or G.shape[2] == 1:
-        return np.sqrt(np.sum(np.abs(G) ** 2, axis=(1, 2)))
-    return np.linalg.svd(G, compute_uv=False)[:, 0]
 
 
 def default_grid(n_grid: int = 2000, poles: np.ndarray | None = None) -> np.ndarray:
