@@ -3,24 +3,6 @@
 The API map (module -> what it exports); equation numbers refer to THEORY.md.
 """
 
-from .errors import (  # typed errors
-    ContinuousTimeError,
-    DesignError,
-    DivergenceError,
-    FileFormatError,
-    ImproperSystemError,
-    MimoIlcError,
-    NonFiniteError,
-    NotSquareError,
-    SamplingTimeError,
-    ShapeError,
-    UnstableSystemError,
-)
-from .systems import StateSpaceModel, as_model  # discrete models
-from .frf import FRF  # frequency response data
-from .filters import PreviewFilter, ZeroPhaseFilter  # L = z^p Lbar, Q = q_c~ q_c
-from .closedloop import ClosedLoop, closed_loop  # S, SP (E1)
-from .trials import IlcProblem, TrialHistory, run_trials, error_norm  # E1, E2
 from .analysis import (  # E3-E8
     CriterionResult,
     FixedPoint,
@@ -34,23 +16,41 @@ from .analysis import (  # E3-E8
     lifted_convergence,
     sigma_max,
 )
+from .closedloop import ClosedLoop, closed_loop  # S, SP (E1)
+from .errors import (  # typed errors
+    ContinuousTimeError,
+    DesignError,
+    DivergenceError,
+    FileFormatError,
+    ImproperSystemError,
+    MimoIlcError,
+    NonFiniteError,
+    NotSquareError,
+    SamplingTimeError,
+    ShapeError,
+    UnstableSystemError,
+)
+from .filters import PreviewFilter, ZeroPhaseFilter  # L = z^p Lbar, Q = q_c~ q_c
+from .frf import FRF  # frequency response data
+from .hinf import HinfDesign, design_hinf  # E11, state space (SB10DD)
+from .hinf_convex import design_hinf_convex  # E11, convex, also from FRF data
+from .io import load_filter, load_plant, save_filter
 from .lifted import lifted_model, lifted_operator, lifted_preview, lifted_zero_phase
+from .mfd import RightMFD, right_mfd  # irreducible right MFD
+from .mimo_zpetc import MimoZpetcDesign, design_mimo_zpetc  # E10
+from .norms import NormResult, linf_norm  # verified L-infinity norms
+from .polymatrix import ExactPolyMatrix, PolyMatrix  # polynomial matrices (E10)
+from .qtuning import QTuning, limit_for_finite_trials, tune_q
+from .smith import SmithForm, smith_form  # exact Smith form
+from .systems import StateSpaceModel, as_model  # discrete models
+from .trials import IlcProblem, TrialHistory, error_norm, run_trials  # E1, E2
+from .zmetc import MimoZmetcDesign, ZmetcDesign, design_mimo_zmetc, design_zmetc  # ZMETC
 from .zpetc import (  # E9
     MultiloopZpetcDesign,
     ZpetcDesign,
     design_multiloop_zpetc,
     design_zpetc,
 )
-from .qtuning import QTuning, limit_for_finite_trials, tune_q
-from .polymatrix import ExactPolyMatrix, PolyMatrix  # polynomial matrices (E10)
-from .mfd import RightMFD, right_mfd  # irreducible right MFD
-from .smith import SmithForm, smith_form  # exact Smith form
-from .mimo_zpetc import MimoZpetcDesign, design_mimo_zpetc  # E10
-from .zmetc import MimoZmetcDesign, ZmetcDesign, design_mimo_zmetc, design_zmetc  # ZMETC
-from .norms import NormResult, linf_norm  # verified L-infinity norms
-from .hinf import HinfDesign, design_hinf  # E11, state space (SB10DD)
-from .hinf_convex import design_hinf_convex  # E11, convex, also from FRF data
-from .io import load_filter, load_plant, save_filter
 
 __version__ = "0.1.0"
 

@@ -177,7 +177,7 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
                         "finite_trial_spectral_radius": analysis.lifted_convergence(
                             g, hd.filter, qm, FINITE_N).spectral_radius})
             summary["designs"]["mimo_hinf_same_q"] = ent
-            curves["H-inf, preview %d (E11)" % preview] = analysis.sigma_max(
+            curves[f"H-inf, preview {preview} (E11)"] = analysis.sigma_max(
                 np.eye(2) - hd.filter.freqresp(w) @ g.freqresp(w))
             norms["H-inf, same Q"] = hh.error_norm
             say(f"H-inf (same Q, preview {preview}): gamma {hd.gamma:.4g}; {ch.describe()}; "

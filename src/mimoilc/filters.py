@@ -94,7 +94,7 @@ class PreviewFilter:
                     Ts=self.Ts, preview=self.preview)
 
     @staticmethod
-    def diagonal(filters: "list[PreviewFilter]") -> "PreviewFilter":
+    def diagonal(filters: list[PreviewFilter]) -> PreviewFilter:
         """Block-diagonal ``diag(L_1, ..., L_k)`` with a common preview ``max p_i``.
 
         A loop with smaller preview ``p_i`` gets ``z^-(p - p_i)`` appended to its ``Lbar_i``, so
@@ -203,7 +203,7 @@ class ZeroPhaseFilter:
 
     # --------------------------------------------------------- constructors
     @staticmethod
-    def butterworth(order: int, cutoff: float, n_channels: int, Ts: float) -> "ZeroPhaseFilter":
+    def butterworth(order: int, cutoff: float, n_channels: int, Ts: float) -> ZeroPhaseFilter:
         """Butterworth ``q_c = scipy.signal.butter(order, cutoff / pi)``.
 
         Parameters
@@ -225,11 +225,11 @@ class ZeroPhaseFilter:
         return ZeroPhaseFilter(None, None, n_channels, Ts, int(order), float(cutoff), sos)
 
     @staticmethod
-    def identity(n_channels: int, Ts: float) -> "ZeroPhaseFilter":
+    def identity(n_channels: int, Ts: float) -> ZeroPhaseFilter:
         """``Q = I``."""
         return ZeroPhaseFilter([1.0], [1.0], n_channels, Ts, 0, np.pi)
 
-    def squared(self) -> "ZeroPhaseFilter":
+    def squared(self) -> ZeroPhaseFilter:
         """``Q^2``: the causal part ``q_c^2`` (used by the source for the MIMO design, ``Q = q^2 I``)."""
         order = None if self.order is None else 2 * self.order
         if self.sos is not None:

@@ -75,14 +75,14 @@ class FRF:
         return self.w / (2 * np.pi * self.Ts)
 
     @staticmethod
-    def from_model(model: Any, w: Any) -> "FRF":
+    def from_model(model: Any, w: Any) -> FRF:
         """Evaluate a model (anything :func:`mimoilc.systems.as_model` accepts) on ``w``."""
         m = as_model(model)
         w = np.asarray(w, dtype=float)
         return FRF(w, m.freqresp(w), m.Ts)
 
     @staticmethod
-    def from_hz(freq_hz: Any, data: Any, Ts: float) -> "FRF":
+    def from_hz(freq_hz: Any, data: Any, Ts: float) -> FRF:
         """Measured data on a grid in Hz (converted to rad/sample with ``Ts``)."""
         return FRF(2 * np.pi * float(Ts) * np.asarray(freq_hz, dtype=float), data, Ts)
 

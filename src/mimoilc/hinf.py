@@ -115,8 +115,8 @@ SLICOT SB10DD documentation (slycot.sb10dd).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 import warnings
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -755,7 +755,7 @@ def _design_two_block(sp, preview, q, b_mp, a_q, n_circle, gain_weight, rho, red
     rejected = [k[1] for k, r in tried.items() if r is None and k[1] < best[1]]
     lo = max(rejected) if rejected else 0.0
     lbars = []
-    for s_c, g_c, variant, K in cands[:3]:  # best first; the caller verifies densely
+    for _s_c, g_c, variant, K in cands[:3]:  # best first; the caller verifies densely
         lb = StateSpaceModel(K.A, K.B * do[None, :], K.C, K.D * do[None, :], Ts)  # Lbar' D_o
         if reduce:
             lb = lb.minimal()

@@ -312,7 +312,6 @@ def right_mfd(model: Any, *, method: str = "toeplitz", normalise: bool = True) -
     sys = as_model(model).minimal()
     A, B, C, D = sys.A, sys.B, sys.C, sys.D
     n, q = B.shape
-    p = C.shape[0]
     if n == 0:
         return RightMFD(PolyMatrix(D[None]), PolyMatrix.identity(q), np.zeros(q, dtype=int), 0,
                         method, sys.Ts)

@@ -275,7 +275,6 @@ def _monic_from_roots(roots: np.ndarray):
 
 
 def _eval_exact(f, x: float):
-    from flint import fmpq
 
     return f(fmpq_from_float(x))
 
@@ -741,7 +740,7 @@ def design_mimo_zpetc(
         raise ShapeError(f"uv must be 'least-degree' or 'conditioned', got {uv!r}")
     fx = _factorise(model, what="MIMO ZPETC (E10)", mfd_method=mfd_method, mfd_tol=mfd_tol,
                     unstable_tol=unstable_tol, r_infinity=r_infinity, coef_tol=coef_tol, dps=dps)
-    g, mfd, sf, eps, p = fx.g, fx.mfd, fx.sf, fx.eps, fx.g.n_outputs
+    g, mfd, sf, p = fx.g, fx.mfd, fx.sf, fx.g.n_outputs
     eps_s, eps_u, d_cum, betas, unstable = fx.eps_s, fx.eps_u, fx.d_cum, fx.betas, fx.unstable
     splits, split_objs, Ts = fx.splits, fx.split_objs, g.Ts
     from flint import fmpq_poly

@@ -25,8 +25,9 @@ transfer matrix and related problems", Math. Control Signals Systems 2 (1989) 20
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 

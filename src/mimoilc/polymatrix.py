@@ -16,8 +16,9 @@ right matrix fraction ``G = N_R D_R^-1``, the unimodular ``U, V`` of the Smith f
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -100,18 +101,18 @@ class PolyMatrix:
 
     # ------------------------------------------------------------ constructors
     @staticmethod
-    def constant(M: Any) -> "PolyMatrix":
+    def constant(M: Any) -> PolyMatrix:
         """The constant polynomial matrix ``M`` (shape ``(p, q)``)."""
         M = np.atleast_2d(np.asarray(M))
         return PolyMatrix(M[None])
 
     @staticmethod
-    def identity(n: int) -> "PolyMatrix":
+    def identity(n: int) -> PolyMatrix:
         """``I_n``."""
         return PolyMatrix(np.eye(n)[None])
 
     @staticmethod
-    def shift(n: int) -> "PolyMatrix":
+    def shift(n: int) -> PolyMatrix:
         """``z I_n``."""
         c = np.zeros((2, n, n))
         c[1] = np.eye(n)
@@ -158,7 +159,7 @@ class PolyMatrix:
         return self.evaluate(np.exp(1j * np.atleast_1d(np.asarray(w, dtype=float))))
 
     # ------------------------------------------------------------ algebra
-    def __matmul__(self, other: "PolyMatrix") -> "PolyMatrix":
+    def __matmul__(self, other: PolyMatrix) -> PolyMatrix:
         if not isinstance(other, PolyMatrix):
             return NotImplemented
         if self.shape[1] != other.shape[0]:
@@ -176,7 +177,7 @@ class PolyMatrix:
             return c
         return np.concatenate([c, np.zeros((d - c.shape[0],) + c.shape[1:], dtype=c.dtype)])
 
-    def __add__(self, other: "PolyMatrix") -> "PolyMatrix":
+    def __add__(self, other: PolyMatrix) -> PolyMatrix:
         if not isinstance(other, PolyMatrix):
             return NotImplemented
         if self.shape != other.shape:
@@ -184,18 +185,18 @@ class PolyMatrix:
         d = max(self.coeffs.shape[0], other.coeffs.shape[0])
         return PolyMatrix(self._padded(d) + other._padded(d))
 
-    def __sub__(self, other: "PolyMatrix") -> "PolyMatrix":
+    def __sub__(self, other: PolyMatrix) -> PolyMatrix:
         return self + other.scaled(-1.0)
 
-    def scaled(self, gain: complex) -> "PolyMatrix":
+    def scaled(self, gain: complex) -> PolyMatrix:
         """``gain * P``."""
         return PolyMatrix(gain * self.coeffs)
 
-    def transpose(self) -> "PolyMatrix":
+    def transpose(self) -> PolyMatrix:
         """``P(z)^T``."""
         return PolyMatrix(np.transpose(self.coeffs, (0, 2, 1)))
 
-    def column(self, j: int) -> "PolyMatrix":
+    def column(self, j: int) -> PolyMatrix:
         """Column ``j`` as a ``(p, 1)`` polynomial matrix."""
         return PolyMatrix(self.coeffs[:, :, j: j + 1])
 
@@ -260,7 +261,7 @@ class PolyMatrix:
         return c
 
     # ------------------------------------------------------------ exact
-    def to_exact(self) -> "ExactPolyMatrix":
+    def to_exact(self) -> ExactPolyMatrix:
         """The same matrix with exact rational coefficients (lossless; real coefficients only)."""
         if np.iscomplexobj(self.coeffs):
             raise ShapeError("only real polynomial matrices have an exact-rational counterpart")
@@ -292,7 +293,7 @@ class ExactPolyMatrix:
         object.__setattr__(self, "entries", rows)
 
     @staticmethod
-    def identity(n: int) -> "ExactPolyMatrix":
+    def identity(n: int) -> ExactPolyMatrix:
         """``I_n``."""
         from flint import fmpq_poly
 
@@ -301,7 +302,7 @@ class ExactPolyMatrix:
         ))
 
     @staticmethod
-    def from_rows(rows: Sequence[Sequence[Any]]) -> "ExactPolyMatrix":
+    def from_rows(rows: Sequence[Sequence[Any]]) -> ExactPolyMatrix:
         """From nested lists of ``fmpq_poly`` (or anything ``fmpq_poly`` accepts)."""
         return ExactPolyMatrix(tuple(tuple(r) for r in rows))
 
@@ -319,7 +320,7 @@ class ExactPolyMatrix:
         i, j = ij
         return self.entries[i][j]
 
-    def __matmul__(self, other: "ExactPolyMatrix") -> "ExactPolyMatrix":
+    def __matmul__(self, other: ExactPolyMatrix) -> ExactPolyMatrix:
         if not isinstance(other, ExactPolyMatrix):
             return NotImplemented
         p, k = self.shape
@@ -341,14 +342,14 @@ class ExactPolyMatrix:
             out.append(tuple(row))
         return ExactPolyMatrix(tuple(out))
 
-    def __sub__(self, other: "ExactPolyMatrix") -> "ExactPolyMatrix":
+    def __sub__(self, other: ExactPolyMatrix) -> ExactPolyMatrix:
         if self.shape != other.shape:
             raise ShapeError("shape mismatch")
         return ExactPolyMatrix(tuple(
             tuple(a - b for a, b in zip(ra, rb)) for ra, rb in zip(self.entries, other.entries)
         ))
 
-    def equals(self, other: "ExactPolyMatrix") -> bool:
+    def equals(self, other: ExactPolyMatrix) -> bool:
         """Exact equality of every entry."""
         return self.shape == other.shape and all(
             a == b for ra, rb in zip(self.entries, other.entries) for a, b in zip(ra, rb)

@@ -62,8 +62,12 @@ class PrinterSetup:
 
     def __init__(self, n_samples: int = 2001):
         from .feedback import printer_feedback
-        from .printer_model import (measured_frf, perturbed_parameters, printer_parameters,
-                                    printer_plant)
+        from .printer_model import (
+            measured_frf,
+            perturbed_parameters,
+            printer_parameters,
+            printer_plant,
+        )
         from .reference import printer_reference
 
         self.params_true = printer_parameters()

@@ -348,7 +348,7 @@ class StateSpaceModel:
 
         return control.ss(self.A, self.B, self.C, self.D, self.Ts)
 
-    def minimal(self, tol: float | None = None) -> "StateSpaceModel":
+    def minimal(self, tol: float | None = None) -> StateSpaceModel:
         """A minimal realisation (controllable and observable part), via SLICOT TB01PD."""
         if self.n_states == 0:
             return self
@@ -370,7 +370,7 @@ class StateSpaceModel:
         return StateSpaceModel(Ar[:nr, :nr], Br[:nr, :q], Cr[:p, :nr], self.D, self.Ts)
 
     # --------------------------------------------------------- algebra
-    def series(self, other: "StateSpaceModel") -> "StateSpaceModel":
+    def series(self, other: StateSpaceModel) -> StateSpaceModel:
         """``self @ other``: the system ``u -> self(other(u))`` (other applied first)."""
         check_same_ts(self.Ts, other.Ts)
         if other.n_outputs != self.n_inputs:
@@ -387,10 +387,10 @@ class StateSpaceModel:
         D = self.D @ other.D
         return StateSpaceModel(A, B, C, D, self.Ts)
 
-    def __matmul__(self, other: "StateSpaceModel") -> "StateSpaceModel":
+    def __matmul__(self, other: StateSpaceModel) -> StateSpaceModel:
         return self.series(other)
 
-    def parallel(self, other: "StateSpaceModel", sign: float = 1.0) -> "StateSpaceModel":
+    def parallel(self, other: StateSpaceModel, sign: float = 1.0) -> StateSpaceModel:
         """``self + sign * other`` (same shape and ``Ts``)."""
         check_same_ts(self.Ts, other.Ts)
         if self.shape != other.shape:
@@ -400,7 +400,7 @@ class StateSpaceModel:
         C = np.hstack([self.C, sign * other.C])
         return StateSpaceModel(A, B, C, self.D + sign * other.D, self.Ts)
 
-    def append(self, other: "StateSpaceModel") -> "StateSpaceModel":
+    def append(self, other: StateSpaceModel) -> StateSpaceModel:
         """Block-diagonal combination ``diag(self, other)``."""
         check_same_ts(self.Ts, other.Ts)
         return StateSpaceModel(
@@ -412,7 +412,7 @@ class StateSpaceModel:
         )
 
     @staticmethod
-    def from_blocks(rows: "list[list[StateSpaceModel]]") -> "StateSpaceModel":
+    def from_blocks(rows: list[list[StateSpaceModel]]) -> StateSpaceModel:
         """Transfer matrix from blocks, ``[[G11, G12], [G21, G22]]``, as a minimal realisation."""
         def hcat(a, b):
             check_same_ts(a.Ts, b.Ts)
@@ -443,24 +443,24 @@ class StateSpaceModel:
             out = vcat(out, r)
         return out.minimal()
 
-    def subsystem(self, i: int, j: int) -> "StateSpaceModel":
+    def subsystem(self, i: int, j: int) -> StateSpaceModel:
         """The SISO element ``G_ij`` (output ``i``, input ``j``), minimal."""
         return StateSpaceModel(self.A, self.B[:, [j]], self.C[[i], :], self.D[[i]][:, [j]],
                                self.Ts).minimal()
 
-    def scaled(self, gain: float) -> "StateSpaceModel":
+    def scaled(self, gain: float) -> StateSpaceModel:
         """``gain * self``."""
         return StateSpaceModel(self.A, self.B, gain * self.C, gain * self.D, self.Ts)
 
     @staticmethod
-    def gain(D: Any, Ts: float) -> "StateSpaceModel":
+    def gain(D: Any, Ts: float) -> StateSpaceModel:
         """A static gain ``D`` with no states."""
         D = np.atleast_2d(np.asarray(D, dtype=float))
         p, q = D.shape
         return StateSpaceModel(np.zeros((0, 0)), np.zeros((0, q)), np.zeros((p, 0)), D, Ts)
 
     @staticmethod
-    def from_zpk(zeros: Any, poles: Any, gain: float, Ts: float) -> "StateSpaceModel":
+    def from_zpk(zeros: Any, poles: Any, gain: float, Ts: float) -> StateSpaceModel:
         """SISO ``gain * prod(z - zeros) / prod(z - poles)`` as a cascade of real sections.
 
         Avoids expanding high-order polynomials: conjugate roots are paired into second-order
@@ -504,7 +504,7 @@ class StateSpaceModel:
         return out
 
     @staticmethod
-    def delay(n_samples: int, n_channels: int, Ts: float) -> "StateSpaceModel":
+    def delay(n_samples: int, n_channels: int, Ts: float) -> StateSpaceModel:
         """``z^-n_samples I`` of size ``n_channels`` (a shift register per channel)."""
         k, m = int(n_samples), int(n_channels)
         if k < 0:

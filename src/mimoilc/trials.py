@@ -68,7 +68,7 @@ class IlcProblem:
             object.__setattr__(self, "s", s)
 
     @staticmethod
-    def from_loop(loop: ClosedLoop, reference: np.ndarray) -> "IlcProblem":
+    def from_loop(loop: ClosedLoop, reference: np.ndarray) -> IlcProblem:
         """Problem on the true loop ``loop`` (uses its ``S`` and ``SP``)."""
         return IlcProblem(loop.SP, reference, loop.S)
 
