@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.signal
+from conftest import direct_freqresp, random_stable_model
 
 from mimoilc import (
     FRF,
@@ -29,8 +30,6 @@ from mimoilc import (
     sigma_max,
 )
 from mimoilc.example7 import example7_plant
-
-from conftest import direct_freqresp, random_stable_model
 
 W = np.linspace(0, np.pi, 801)
 

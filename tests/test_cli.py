@@ -10,13 +10,12 @@ import numpy as np
 import pytest
 import scipy.linalg
 import scipy.signal
+from conftest import sort_roots
 from slycot import ab08nd
 
 from mimoilc import StateSpaceModel
 from mimoilc.cli import main
 from mimoilc.example7 import example7_plant
-
-from conftest import sort_roots
 
 
 def _save_plant(path, g):

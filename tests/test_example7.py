@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import sympy as sp
+from conftest import sort_roots
 
 from mimoilc import (
     IlcProblem,
@@ -24,8 +25,6 @@ from mimoilc import (
     tune_q,
 )
 from mimoilc.example7 import K1, K2, PUBLISHED_CUTOFF, example7_plant, example7_reference
-
-from conftest import sort_roots
 
 W = default_grid(4000)
 

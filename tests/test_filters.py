@@ -13,11 +13,11 @@ import scipy.linalg
 import scipy.signal
 
 from mimoilc import (
+    ContinuousTimeError,
     DesignError,
     NonFiniteError,
     PreviewFilter,
     SamplingTimeError,
-    ContinuousTimeError,
     ShapeError,
     StateSpaceModel,
     ZeroPhaseFilter,
@@ -207,3 +207,28 @@ def test_butterworth_gain_closed_form_matches_freqz(order, cutoff):
     sos = scipy.signal.butter(order, cutoff / np.pi, output="sos")
     _, h = scipy.signal.sosfreqz(sos, worN=w)
     assert np.allclose(butterworth_gain(order, cutoff, w), np.abs(h) ** 2, atol=1e-10)
+
+
+def test_backward_forward_passes_equal_t_t_transpose_and_same_response():
+    """passes="backward-forward" applies T T^T on a trial; |Q| on the circle is unchanged."""
+    import scipy.linalg
+    import scipy.signal
+
+    from mimoilc import ZeroPhaseFilter
+
+    N = 120
+    fb = ZeroPhaseFilter.butterworth(3, 0.2, 1, 1e-3)
+    bf = fb.with_passes("backward-forward")
+    imp = np.zeros(N)
+    imp[0] = 1.0
+    h = scipy.signal.lfilter(*scipy.signal.butter(3, 0.2 / np.pi), imp)
+    T = scipy.linalg.toeplitz(h, np.r_[h[0], np.zeros(N - 1)])
+    X = np.random.default_rng(3).standard_normal((N, 1))
+    assert np.allclose(bf.apply(X), T @ T.T @ X, atol=1e-12)
+    assert np.allclose(fb.apply(X), T.T @ T @ X, atol=1e-12)
+    assert not np.allclose(T @ T.T, T.T @ T)  # the two orders differ at the edges
+    w = np.linspace(0, np.pi, 50)
+    assert np.allclose(bf.freqresp(w), fb.freqresp(w))
+    assert bf.squared().passes == "backward-forward"
+    with pytest.raises(ShapeError):
+        fb.with_passes("sideways")

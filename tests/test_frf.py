@@ -5,11 +5,10 @@ from __future__ import annotations
 import control
 import numpy as np
 import pytest
-
-from mimoilc import FRF, NonFiniteError, SamplingTimeError, ContinuousTimeError, ShapeError
-from mimoilc.frf import response_on
-
 from conftest import direct_freqresp
+
+from mimoilc import FRF, ContinuousTimeError, NonFiniteError, SamplingTimeError, ShapeError
+from mimoilc.frf import response_on
 
 
 def test_from_model_equals_direct_evaluation(mimo14):

@@ -6,6 +6,7 @@ weighted error is the constant ``W(a) a^-p``, ``gamma_opt = |W(a)| |a|^-p``).
 
 import numpy as np
 import pytest
+from test_hinf import first_order_q, mimo_nmp, siso_nmp, w_first_order
 
 from mimoilc.errors import SamplingTimeError, ShapeError, UnstableSystemError
 from mimoilc.filters import ZeroPhaseFilter
@@ -13,8 +14,6 @@ from mimoilc.frf import FRF
 from mimoilc.hinf import design_hinf
 from mimoilc.hinf_convex import basis_generator, design_hinf_convex
 from mimoilc.systems import StateSpaceModel
-
-from test_hinf import first_order_q, mimo_nmp, siso_nmp, w_first_order
 
 TS = 1e-3
 

@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 import scipy.io
+from conftest import random_stable_model
 
 from mimoilc import (
     ContinuousTimeError,
@@ -22,8 +23,6 @@ from mimoilc import (
     load_plant,
     save_filter,
 )
-
-from conftest import random_stable_model
 
 W = np.linspace(0, np.pi, 101)
 

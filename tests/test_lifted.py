@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import random_stable_model
 
 from mimoilc import (
     IlcProblem,
@@ -23,8 +24,6 @@ from mimoilc import (
 )
 from mimoilc.example7 import example7_plant, example7_reference
 from mimoilc.lifted import toeplitz_from_markov
-
-from conftest import random_stable_model
 
 
 def vec(x):
@@ -115,3 +114,13 @@ def test_lifted_iteration_equals_run_trials_with_sensitivity(rng):
         e = Sn @ vec(r) - SPn @ f
         np.testing.assert_allclose(hist.errors[j], unvec(e, 2), rtol=1e-8, atol=1e-10)
         f = f + Ln @ e
+
+
+def test_lifted_zero_phase_backward_forward_equals_apply():
+    from mimoilc import ZeroPhaseFilter
+    from mimoilc.lifted import lifted_zero_phase
+
+    N = 80
+    Q = ZeroPhaseFilter.butterworth(2, 0.3, 2, 1.0, passes="backward-forward")
+    X = np.random.default_rng(7).standard_normal((N, 2))
+    assert np.allclose(lifted_zero_phase(Q, N) @ X.ravel(), Q.apply(X).ravel(), atol=1e-12)

@@ -4,8 +4,13 @@ import control
 import numpy as np
 import pytest
 
-from mimoilc.errors import (ContinuousTimeError, DesignError, ImproperSystemError,
-                            NotSquareError, UnstableSystemError)
+from mimoilc.errors import (
+    ContinuousTimeError,
+    DesignError,
+    ImproperSystemError,
+    NotSquareError,
+    UnstableSystemError,
+)
 from mimoilc.mimo_zpetc import design_mimo_zpetc
 from mimoilc.systems import StateSpaceModel, as_model
 

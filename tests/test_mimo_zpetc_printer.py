@@ -4,13 +4,12 @@ two unstable zeros near z = -1.44, poles near z = 1), and scaling invariance."""
 import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
+from test_mimo_zpetc import _minphase
 
 from mimoilc import analysis
 from mimoilc.filters import ZeroPhaseFilter
 from mimoilc.mimo_zpetc import design_mimo_zpetc
 from mimoilc.systems import StateSpaceModel
-
-from test_mimo_zpetc import _minphase
 
 TS = 1e-3
 W = np.linspace(0.0, np.pi, 4001)

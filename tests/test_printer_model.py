@@ -146,7 +146,7 @@ def test_zoh_delay_matches_direct_integration():
         if t_next <= t_now:
             continue
         uu = u_of_t(0.5 * (t_now + t_next))
-        sol = scipy.integrate.solve_ivp(lambda t, xx: A @ xx + B @ uu, (t_now, t_next), x,
+        sol = scipy.integrate.solve_ivp(lambda t, xx, uu=uu: A @ xx + B @ uu, (t_now, t_next), x,
                                         rtol=1e-12, atol=1e-18, method="DOP853")
         x = sol.y[:, -1]
         t_now = t_next

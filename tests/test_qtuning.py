@@ -10,18 +10,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.signal
+from conftest import direct_freqresp
 
 from mimoilc import (
-    DesignError,
     FRF,
+    DesignError,
     ShapeError,
     default_grid,
     design_multiloop_zpetc,
     tune_q,
 )
 from mimoilc.example7 import example7_plant
-
-from conftest import direct_freqresp
 
 W = default_grid(3000)
 

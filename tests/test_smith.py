@@ -6,7 +6,7 @@ import pytest
 from scipy.optimize import linear_sum_assignment
 
 from mimoilc.mfd import right_mfd
-from mimoilc.polymatrix import ExactPolyMatrix, PolyMatrix, poly_to_float
+from mimoilc.polymatrix import ExactPolyMatrix, PolyMatrix
 from mimoilc.smith import smith_form, transmission_zeros_from_smith
 from mimoilc.systems import as_model
 

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 import scipy.signal
+from conftest import direct_freqresp, naive_simulate, random_stable_model, sort_roots
 from slycot import ab08nd
 
 from mimoilc import (
@@ -24,8 +25,6 @@ from mimoilc import (
     StateSpaceModel,
     as_model,
 )
-
-from conftest import direct_freqresp, naive_simulate, random_stable_model, sort_roots
 
 W = np.linspace(0.0, np.pi, 257)
 

@@ -4,16 +4,21 @@ psi = B_u / rev(B_u), so L G = psi I, |psi| = 1, psi(1) = 1 and sigma_max(I - L 
 import control
 import numpy as np
 import pytest
+from test_mimo_zpetc import _minphase
 
-from mimoilc.errors import (ContinuousTimeError, DesignError, ImproperSystemError,
-                            NotSquareError, ShapeError, UnstableSystemError)
+from mimoilc.errors import (
+    ContinuousTimeError,
+    DesignError,
+    ImproperSystemError,
+    NotSquareError,
+    ShapeError,
+    UnstableSystemError,
+)
 from mimoilc.example7 import K1, K2, example7_plant
 from mimoilc.mimo_zpetc import design_mimo_zpetc
 from mimoilc.systems import StateSpaceModel, as_model
 from mimoilc.zmetc import allpass_response, design_mimo_zmetc, design_zmetc
 from mimoilc.zpetc import design_zpetc
-
-from test_mimo_zpetc import _minphase
 
 W = np.linspace(0.0, np.pi, 2001)
 Z = control.tf([1, 0], [1], 1.0)

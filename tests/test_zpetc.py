@@ -132,7 +132,6 @@ def test_multiloop_is_diagonal_with_loop_designs():
 
 
 def test_multiloop_common_preview_is_max():
-    Ts = 1.0
     g11 = _model([1.5], [0.5, 0.2, 0.0], 1.0)   # d = 2, m = 1: preview 3
     g22 = _model([], [0.6], 2.0)                 # preview 1
     g = StateSpaceModel.from_blocks([[g11, StateSpaceModel.gain(0.0, 1e-3)],

@@ -30,6 +30,7 @@ __all__ = [
     "e8",
     "fixed_points",
     "lifted_convergence",
+    "lifted_fixed_point",
 ]
 
 
@@ -277,3 +278,34 @@ def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
     M = lifted_operator(sp, L, Q, n_samples)
     return LiftedConvergence(int(n_samples), float(np.linalg.norm(M, 2)),
                              float(np.max(np.abs(np.linalg.eigvals(M)))))
+
+
+def lifted_fixed_point(problem, L: PreviewFilter, Q: ZeroPhaseFilter | None):
+    """Exact fixed point of E2 for the problem's finite trial (lifted E4, E5).
+
+    ``f_inf = (I - Q_N (I - L_N SP_N))^-1 Q_N L_N S r`` and ``e_inf = S r - SP_N f_inf`` with the
+    lifted (block Toeplitz) operators of :mod:`mimoilc.lifted`; meaningful when the lifted map's
+    spectral radius is below 1 (:func:`lifted_convergence`). Cost ``O((N q)^3)``.
+
+    Parameters
+    ----------
+    problem : mimoilc.trials.IlcProblem
+    L, Q : filters
+
+    Returns
+    -------
+    (f_inf, e_inf) : ndarrays shaped (N, q) and (N, p)
+    """
+    from .lifted import lifted_model, lifted_preview, lifted_zero_phase
+
+    sp = problem.sp
+    N = problem.n_samples
+    p, q = sp.shape
+    e0 = problem.initial_error()
+    SPn = lifted_model(sp, N)
+    Ln = lifted_preview(L, N)
+    Qn = np.eye(N * q) if Q is None else lifted_zero_phase(Q, N)
+    M = np.eye(N * q) - Qn @ (np.eye(N * q) - Ln @ SPn)
+    f = np.linalg.solve(M, Qn @ (Ln @ e0.ravel()))
+    e = e0.ravel() - SPn @ f
+    return f.reshape(N, q), e.reshape(N, p)

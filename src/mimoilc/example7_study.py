@@ -13,7 +13,9 @@ Every tuned cut-off is then checked on finite trials: E3 is the long-trial limit
 filter with a large high-frequency gain (the MIMO ZPETC filter here: ``|1 - phi|`` reaches about
 420 at Nyquist for the zero at 1.1025) can make the lifted trial map diverge through its
 start-of-trial modes although E3 holds. The cut-off is lowered until the lifted map for
-``N = FINITE_N`` has spectral radius below ``1 - FINITE_MARGIN``; both cut-offs are reported.
+``N = FINITE_N`` has spectral radius below ``1 - FINITE_MARGIN``; both cut-offs are reported. Both orders of the zero-phase passes are tried
+(forward-backward ``T^T T`` and backward-forward ``T T^T``: the same ``|Q|``); for the MIMO ZPETC
+and H-infinity filters the backward-forward order keeps nearly the whole E3 cut-off.
 """
 
 from __future__ import annotations
@@ -41,13 +43,18 @@ def _tune(g, L, criterion, w, squared=False):
     return t, limit_for_finite_trials(g, L, t, FINITE_N, margin=FINITE_MARGIN)
 
 
-def _design_entry(g, L, Q, crit, hist, w_grid):
+def _design_entry(g, L, Q, crit, hist, w_grid, problem=None):
     fp = analysis.fixed_points(g, L, Q, w=w_grid) if crit.holds else None
+    e_inf = None
+    if problem is not None and hist.first_trial_above(1.0) is None:
+        e_inf = float(np.linalg.norm(analysis.lifted_fixed_point(problem, L, Q)[1], 2))
     return {
+        "asymptotic_error_norm_lifted": e_inf,
         "preview": int(L.preview),
         "stable": bool(L.is_stable()),
         "q_order": None if Q is None else Q.order,
         "q_cutoff_rad_per_sample": None if Q is None else float(Q.cutoff),
+        "q_passes": None if Q is None else Q.passes,
         "criterion": crit.name,
         "criterion_max": crit.max,
         "criterion_worst_w": crit.worst_w,
@@ -108,7 +115,7 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
     q8 = t8.filter
     c8 = analysis.e3(g, L_ml, q8, w)
     h8 = run_trials(prob, L_ml, q8, n_trials)
-    ent = _design_entry(g, L_ml, q8, c8, h8, w)
+    ent = _design_entry(g, L_ml, q8, c8, h8, w, prob)
     ent.update(_tuning_fields(t8_freq, t8))
     summary["designs"]["multiloop_robust"] = ent
     say(f"multi-loop robust: E8 cut-off {t8_freq.cutoff / np.pi:.4f} pi rad/sample, after the "
@@ -130,7 +137,7 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
         qm = tm.filter
         cm = analysis.e3(g, L_m, qm, w)
         hm = run_trials(prob, L_m, qm, n_trials)
-        ent = _design_entry(g, L_m, qm, cm, hm, w)
+        ent = _design_entry(g, L_m, qm, cm, hm, w, prob)
         ent["q_squared"] = True
         ent.update(_tuning_fields(tm_freq, tm))
         summary["designs"]["mimo_zpetc"] = ent
@@ -146,7 +153,7 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
     tz_freq, tz = _tune(g, zd.filter, "E3", w, squared=True)
     cz = analysis.e3(g, zd.filter, tz.filter, w)
     hz = run_trials(prob, zd.filter, tz.filter, n_trials)
-    ent = _design_entry(g, zd.filter, tz.filter, cz, hz, w)
+    ent = _design_entry(g, zd.filter, tz.filter, cz, hz, w, prob)
     ent["q_squared"] = True
     ent.update(_tuning_fields(tz_freq, tz))
     summary["designs"]["mimo_zmetc"] = ent
@@ -171,7 +178,7 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
         if hd is not None:
             ch = analysis.e3(g, hd.filter, qm, w)
             hh = run_trials(prob, hd.filter, qm, n_trials)
-            ent = _design_entry(g, hd.filter, qm, ch, hh, w)
+            ent = _design_entry(g, hd.filter, qm, ch, hh, w, prob)
             ent.update({"gamma": float(hd.gamma), "achieved_norm": float(hd.achieved_norm),
                         "q_squared": True,
                         "finite_trial_spectral_radius": analysis.lifted_convergence(

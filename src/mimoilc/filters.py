@@ -7,11 +7,16 @@ Both are applied between trials to stored signals (THEORY section 1, E2):
   samples earlier; the last ``p`` samples, for which the future input is unknown, are padded with
   **zeros**.
 * :class:`ZeroPhaseFilter` ``Q(z) = q_c(z) q_c(1/z) I``: a causal SISO filter ``q_c = b/a``
-  applied forward, then backward over the trial, per channel, each pass from zero initial state
-  and **without signal extension** (unlike ``scipy.signal.filtfilt``'s default padding). With this
-  edge handling the finite-trial operator is exactly ``T_qc^T T_qc`` (``T_qc`` the lower-triangular
-  Toeplitz matrix of ``q_c``): symmetric positive semi-definite, the finite-N counterpart of
-  ``Q(e^{jw}) = |q_c(e^{jw})|^2``.
+  applied forward, then backward over the trial (``passes="forward-backward"``, the default and
+  ``scipy.signal.filtfilt``'s order), per channel, each pass from zero initial state and **without
+  signal extension** (unlike ``filtfilt``'s default padding). With this edge handling the
+  finite-trial operator is exactly ``T_qc^T T_qc`` (``T_qc`` the lower-triangular Toeplitz matrix
+  of ``q_c``): symmetric positive semi-definite, the finite-N counterpart of
+  ``Q(e^{jw}) = |q_c(e^{jw})|^2``. ``passes="backward-forward"`` gives ``T_qc T_qc^T`` instead:
+  the same frequency response, the edge correction at the other end of the trial. With learning
+  filters of large gain where ``Q`` is small (MIMO ZPETC for zeros near ``z = 1``, H-infinity
+  filters) the order decides whether the finite-trial map converges
+  (:func:`mimoilc.qtuning.limit_for_finite_trials` tries both).
 """
 
 from __future__ import annotations
@@ -157,6 +162,8 @@ class ZeroPhaseFilter:
         (informational; the filter is defined by ``sos`` or ``b, a``).
     sos : array_like, shape (n_sections, 6), optional
         Second-order sections of ``q_c`` (``scipy.signal`` convention).
+    passes : {"forward-backward", "backward-forward"}
+        Order of the two passes on a finite trial: trial operator ``T^T T`` or ``T T^T``.
     """
 
     b: np.ndarray
@@ -166,6 +173,7 @@ class ZeroPhaseFilter:
     order: int | None = None
     cutoff: float | None = None
     sos: np.ndarray | None = None
+    passes: str = "forward-backward"
 
     def __post_init__(self) -> None:
         if self.sos is not None:
@@ -199,11 +207,16 @@ class ZeroPhaseFilter:
         if self.n_channels < 1:
             raise ShapeError("n_channels must be >= 1")
         object.__setattr__(self, "n_channels", int(self.n_channels))
+        if self.passes not in ("forward-backward", "backward-forward"):
+            raise ShapeError(
+                f"passes must be 'forward-backward' or 'backward-forward', got {self.passes!r}"
+            )
         StateSpaceModel.gain(1.0, self.Ts)  # validates Ts
 
     # --------------------------------------------------------- constructors
     @staticmethod
-    def butterworth(order: int, cutoff: float, n_channels: int, Ts: float) -> ZeroPhaseFilter:
+    def butterworth(order: int, cutoff: float, n_channels: int, Ts: float,
+                    passes: str = "forward-backward") -> ZeroPhaseFilter:
         """Butterworth ``q_c = scipy.signal.butter(order, cutoff / pi)``.
 
         Parameters
@@ -216,13 +229,15 @@ class ZeroPhaseFilter:
         n_channels : int
         Ts : float
             Sampling time [s].
+        passes : {"forward-backward", "backward-forward"}
+            Order of the passes on a finite trial (see the class).
         """
         if int(order) != order or order < 1:
             raise ShapeError(f"Butterworth order must be an integer >= 1, got {order!r}")
         if not np.isfinite(cutoff) or not 0 < cutoff < np.pi:
             raise ShapeError(f"cut-off must be in (0, pi) rad/sample, got {cutoff!r}")
         sos = scipy.signal.butter(int(order), cutoff / np.pi, output="sos")
-        return ZeroPhaseFilter(None, None, n_channels, Ts, int(order), float(cutoff), sos)
+        return ZeroPhaseFilter(None, None, n_channels, Ts, int(order), float(cutoff), sos, passes)
 
     @staticmethod
     def identity(n_channels: int, Ts: float) -> ZeroPhaseFilter:
@@ -234,9 +249,15 @@ class ZeroPhaseFilter:
         order = None if self.order is None else 2 * self.order
         if self.sos is not None:
             return ZeroPhaseFilter(None, None, self.n_channels, self.Ts, order, self.cutoff,
-                                   np.vstack([self.sos, self.sos]))
+                                   np.vstack([self.sos, self.sos]), self.passes)
         return ZeroPhaseFilter(np.convolve(self.b, self.b), np.convolve(self.a, self.a),
-                               self.n_channels, self.Ts, order, self.cutoff)
+                               self.n_channels, self.Ts, order, self.cutoff, None, self.passes)
+
+    def with_passes(self, passes: str) -> ZeroPhaseFilter:
+        """The same ``Q`` with the other (or a given) order of the two passes."""
+        return ZeroPhaseFilter(None if self.sos is not None else self.b,
+                               None if self.sos is not None else self.a, self.n_channels,
+                               self.Ts, self.order, self.cutoff, self.sos, passes)
 
     @property
     def cutoff_hz(self) -> float | None:
@@ -267,7 +288,8 @@ class ZeroPhaseFilter:
         return self.scalar_response(w)[:, None, None] * np.eye(self.n_channels)
 
     def apply(self, x) -> np.ndarray:
-        """Forward-backward filtering of every channel, zero initial states, no extension.
+        """Forward-backward (or backward-forward) filtering of every channel, zero initial
+        states, no extension.
 
         Parameters
         ----------
@@ -280,6 +302,8 @@ class ZeroPhaseFilter:
         x = check_signal(x, self.n_channels, "signal")
         if self.b.size == 1 and self.a.size == 1:
             return x * self.b[0] ** 2
+        if self.passes == "backward-forward":
+            return self.causal_filter(self._backward(x))
         return self._backward(self.causal_filter(x))
 
     def causal_filter(self, x: np.ndarray) -> np.ndarray:

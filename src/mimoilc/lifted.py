@@ -57,12 +57,16 @@ def lifted_preview(L: PreviewFilter, n_samples: int) -> np.ndarray:
 
 
 def lifted_zero_phase(Q: ZeroPhaseFilter, n_samples: int) -> np.ndarray:
-    """Lifted matrix ``kron(T^T T, I)`` of forward-backward filtering (``T`` the Toeplitz of ``q_c``)."""
+    """Lifted ``kron(T^T T, I)`` (forward-backward) or ``kron(T T^T, I)`` (backward-forward).
+
+    ``T`` is the lower-triangular Toeplitz matrix of the causal ``q_c``.
+    """
     imp = np.zeros(n_samples)
     imp[0] = 1.0
     h = Q.causal_filter(imp)
     T = toeplitz_from_markov(h[:, None, None])
-    return np.kron(T.T @ T, np.eye(Q.n_channels))
+    QN = T @ T.T if Q.passes == "backward-forward" else T.T @ T
+    return np.kron(QN, np.eye(Q.n_channels))
 
 
 def lifted_operator(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None, n_samples: int) -> np.ndarray:

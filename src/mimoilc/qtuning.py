@@ -61,8 +61,8 @@ class QTuning:
         return self.cutoff / (2 * np.pi * self.filter.Ts)
 
 
-def _make(order, wc, n, Ts, squared):
-    qf = ZeroPhaseFilter.butterworth(order, wc, n, Ts)
+def _make(order, wc, n, Ts, squared, passes="forward-backward"):
+    qf = ZeroPhaseFilter.butterworth(order, wc, n, Ts, passes)
     return qf.squared() if squared else qf
 
 
@@ -163,8 +163,10 @@ def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
     (start-of-trial transients of the zero-phase ``Q`` meet the large ``L``): the Toeplitz
     truncations do not commute and their Hankel corrections do not vanish as ``N`` grows.
     This finds the highest cut-off ``<= tuning.cutoff`` whose lifted map on ``model`` has
-    spectral radius ``< 1 - margin``, by bisection on the cut-off; ``n_samples`` only has to be
-    long compared with the filters' time constants, since the edge modes do not depend on ``N``.
+    spectral radius ``< 1 - margin``, by bisection on the cut-off, trying both orders of the
+    zero-phase passes (``T^T T`` and ``T T^T``: same ``|Q|``, edge correction at either end) and
+    keeping the better; ``n_samples`` only has to be long compared with the filters' time
+    constants, since the edge modes do not depend on ``N``.
 
     Parameters
     ----------
@@ -190,14 +192,20 @@ def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
     A = np.eye(n_samples * q) - lifted_preview(L, n_samples) @ lifted_model(model, n_samples)
 
     def rho(wc):
-        qf = _make(tuning.order, wc, q, Ts, squared)
-        M = lifted_zero_phase(qf, n_samples) @ A
-        return qf, float(np.max(np.abs(np.linalg.eigvals(M))))
+        # both orders of the zero-phase passes (same |Q|, edge correction at either end of the
+        # trial); the better one is kept, forward-backward on a tie
+        best = None
+        for passes in ("forward-backward", "backward-forward"):
+            qf = _make(tuning.order, wc, q, Ts, squared, passes)
+            r = float(np.max(np.abs(np.linalg.eigvals(lifted_zero_phase(qf, n_samples) @ A))))
+            if best is None or r < best[1] - 1e-12:
+                best = (qf, r)
+        return best
 
     bound = 1.0 - margin
     qf, r = rho(tuning.cutoff)
-    if r < bound:
-        return QTuning(tuning.filter, tuning.order, tuning.cutoff, tuning.criterion,
+    if r < bound:  # qf: the tuned Q, possibly with the passes in the other order
+        return QTuning(qf, tuning.order, tuning.cutoff, tuning.criterion,
                        tuning.margin, tuning.scan_cutoffs, tuning.scan_max,
                        tuning.limited_by_nyquist, int(n_samples), float(r))
     hi, lo = tuning.cutoff, tuning.cutoff
