@@ -159,3 +159,35 @@ def test_analysis_bad_input(design):
     frf = FRF.from_model(sp, W)
     with pytest.raises(ShapeError):  # FRF used on a grid that is not its own
         e3(frf, L, Q, W[::2])
+
+
+def test_lifted_fixed_point_is_the_limit_of_run_trials():
+    """The lifted fixed point (E4/E5 for a finite trial) is where run_trials ends up."""
+    from mimoilc import IlcProblem, ZeroPhaseFilter, design_multiloop_zpetc, run_trials
+    from mimoilc.analysis import lifted_convergence, lifted_fixed_point
+    from mimoilc.example7 import example7_plant, example7_reference
+
+    g = example7_plant()
+    L = design_multiloop_zpetc(g).filter
+    Q = ZeroPhaseFilter.butterworth(2, 0.02 * np.pi, 2, 1.0)
+    prob = IlcProblem(g, example7_reference(150))
+    assert lifted_convergence(g, L, Q, 150).spectral_radius < 0.9
+    f_inf, e_inf = lifted_fixed_point(prob, L, Q)
+    h = run_trials(prob, L, Q, 400)
+    assert np.allclose(h.feedforwards[-1], f_inf, atol=1e-9 * np.abs(f_inf).max())
+    assert np.allclose(h.errors[-1], e_inf, atol=1e-9 * np.abs(e_inf).max() + 1e-12)
+
+
+def test_pass_order_decides_finite_trial_convergence_of_mimo_zpetc():
+    """Example 7's MIMO ZPETC at its E3 cut-off: same |Q|, but only T T^T converges on trials."""
+    from mimoilc import ZeroPhaseFilter, design_mimo_zpetc, e3
+    from mimoilc.analysis import lifted_convergence
+    from mimoilc.example7 import example7_plant
+
+    g = example7_plant()
+    L = design_mimo_zpetc(g).filter
+    fb = ZeroPhaseFilter.butterworth(2, 0.05 * np.pi, 2, 1.0).squared()
+    bf = fb.with_passes("backward-forward")
+    assert e3(g, L, fb).holds and e3(g, L, bf).max == pytest.approx(e3(g, L, fb).max)
+    assert lifted_convergence(g, L, fb, 200).spectral_radius > 1.5
+    assert lifted_convergence(g, L, bf, 200).spectral_radius < 1.0
