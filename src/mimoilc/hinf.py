@@ -429,17 +429,8 @@ def generalised_plant(sp1: StateSpaceModel, p_eff: int, W: StateSpaceModel, rho:
     """
     p, q = sp1.shape
     ns, nw = sp1.n_states, W.n_states
-    nd = q * p_eff
-    # delay chain z^-p_eff I_q: d1+ = w, d_k+ = d_(k-1), output d_p
-    Ad = np.zeros((nd, nd))
-    Bd = np.zeros((nd, q))
-    Cd = np.zeros((q, nd))
-    Dd = np.eye(q) if p_eff == 0 else np.zeros((q, q))
-    if p_eff > 0:
-        Bd[:q] = np.eye(q)
-        for k in range(1, p_eff):
-            Ad[k * q:(k + 1) * q, (k - 1) * q:k * q] = np.eye(q)
-        Cd[:, (p_eff - 1) * q:] = np.eye(q)
+    Ad, Bd, Cd, Dd = _delay_chain(q, p_eff)
+    nd = Ad.shape[0]
     nv = p if rho > 0 else 0
     n = ns + nd + nw
     A = np.zeros((n, n))
@@ -545,18 +536,9 @@ def verify_design(lbar: StateSpaceModel, preview: int, sp_response, q: ZeroPhase
 
 
 def _delay_chain(q: int, p_eff: int):
-    """``z^-p_eff I_q`` as ``(Ad, Bd, Cd, Dd)``: ``d1+ = w``, ``d_k+ = d_(k-1)``, output ``d_p``."""
-    nd = q * p_eff
-    Ad = np.zeros((nd, nd))
-    Bd = np.zeros((nd, q))
-    Cd = np.zeros((q, nd))
-    Dd = np.eye(q) if p_eff == 0 else np.zeros((q, q))
-    if p_eff > 0:
-        Bd[:q] = np.eye(q)
-        for k in range(1, p_eff):
-            Ad[k * q:(k + 1) * q, (k - 1) * q:k * q] = np.eye(q)
-        Cd[:, (p_eff - 1) * q:] = np.eye(q)
-    return Ad, Bd, Cd, Dd
+    """``z^-p_eff I_q`` as ``(Ad, Bd, Cd, Dd)`` (a shift register per channel)."""
+    d = StateSpaceModel.delay(p_eff, q, 1.0)  # the time base does not enter the matrices
+    return np.array(d.A), np.array(d.B), np.array(d.C), np.array(d.D)
 
 
 def two_block_plant(sp1: StateSpaceModel, p_eff: int, W: StateSpaceModel, V: StateSpaceModel,
