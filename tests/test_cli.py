@@ -218,3 +218,26 @@ def test_design_hinf_needs_preview(capsys, ex7_file, tmp_path):
     code, out, err = run(capsys, "design", ex7_file, "--method", "hinf", "--save", str(save))
     _assert_clean_failure(code, out, err)
     assert not save.exists()
+
+
+def test_design_trial_length_reports_lifted_verdict(capsys, ex7_file):
+    """--trial-length N: the finite-trial verdict equals an independent lifted computation."""
+    from mimoilc import ZeroPhaseFilter, design_mimo_zpetc
+    from mimoilc.lifted import lifted_model, lifted_preview, lifted_zero_phase
+
+    code, out, err = run(capsys, "design", ex7_file, "--method", "mimo-zpetc", "--q-order", "2",
+                         "--q-tune", "--trial-length", "150", "--json")
+    assert code == 0, err
+    res = json.loads(out)
+    assert res["trial_length"] == 150 and res["finite_trial_converges"]
+    assert res["q_cutoff_rad_per_sample"] <= res["q_cutoff_criterion_rad_per_sample"] + 1e-15
+    g = example7_plant()
+    L = design_mimo_zpetc(g).filter
+    # the cut-off and pass order the CLI chose, rebuilt here; Q = q^2 is not the CLI's form
+    Q = ZeroPhaseFilter.butterworth(2, res["q_cutoff_rad_per_sample"], 2, 1.0,
+                                    passes=res["q_passes"])
+    N = 150
+    M = lifted_zero_phase(Q, N) @ (np.eye(2 * N) - lifted_preview(L, N) @ lifted_model(g, N))
+    rho = np.max(np.abs(np.linalg.eigvals(M)))
+    assert rho == pytest.approx(res["finite_trial_spectral_radius"], rel=1e-6)
+    assert rho < 1

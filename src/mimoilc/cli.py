@@ -3,7 +3,7 @@
     mimoilc zeros PLANT [--json]
     mimoilc design PLANT --method {multiloop-zpetc,mimo-zpetc,mimo-zmetc,hinf} [--preview P]
                    [--q-order N (--q-cutoff WC | --q-tune) [--criterion E3|E6|E8] [--margin M]]
-                   [--save L.npz] [--json]
+                   [--trial-length N] [--save L.npz] [--json]
     mimoilc example7 [--out DIR] [--trials N] [--json]
     mimoilc printer [--out DIR] [--trials N] [--json]
 
@@ -88,9 +88,11 @@ def cmd_design(args) -> int:
     from . import analysis
     from .filters import ZeroPhaseFilter
     from .io import load_plant, save_filter
-    from .qtuning import tune_q
+    from .qtuning import limit_for_finite_trials, tune_q
 
     g = load_plant(args.plant)
+    if args.trial_length is not None and args.trial_length < 2:
+        raise MimoIlcError("--trial-length must be at least 2 samples")
     if args.q_order is None and (args.q_cutoff is not None or args.q_tune):
         raise MimoIlcError("--q-cutoff / --q-tune need --q-order N")
     if args.q_order is not None and (args.q_cutoff is None) == (not args.q_tune):
@@ -108,6 +110,9 @@ def cmd_design(args) -> int:
         crit = args.criterion.upper()
         if args.q_tune:
             t = tune_q(g, L, args.q_order, criterion=crit, margin=args.margin)
+            if args.trial_length is not None:
+                out["q_cutoff_criterion_rad_per_sample"] = t.cutoff
+                t = limit_for_finite_trials(g, L, t, args.trial_length, margin=args.margin)
             qf, res = t.filter, t.criterion
         else:
             qf = q_fixed
@@ -120,6 +125,19 @@ def cmd_design(args) -> int:
         lines.append(f"Q: Butterworth order {args.q_order}, cut-off {qf.cutoff:.6g} rad/sample "
                      f"({qf.cutoff_hz:.6g} Hz)")
         lines.append(res.describe())
+    if args.trial_length is not None:
+        qf = qf if args.q_order is not None else None
+        lc = analysis.lifted_convergence(g, L, qf, args.trial_length)
+        out.update({"trial_length": args.trial_length, "q_passes": None if qf is None else
+                    qf.passes, "finite_trial_norm": lc.norm,
+                    "finite_trial_spectral_radius": lc.spectral_radius,
+                    "finite_trial_monotonic": lc.monotonic,
+                    "finite_trial_converges": lc.converges})
+        lines.append(f"trials of {args.trial_length} samples (lifted, on the plant file's model): "
+                     f"||Q_N (I - L_N SP_N)||_2 = {lc.norm:.4g}, spectral radius "
+                     f"{lc.spectral_radius:.4g} -> "
+                     f"{'converges' if lc.converges else 'DIVERGES'}"
+                     f"{', monotonically' if lc.monotonic else ''}")
     if args.save:
         save_filter(args.save, L)
         out["saved"] = str(args.save)
@@ -171,6 +189,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--q-tune", action="store_true", help="tune the highest admissible cut-off")
     p.add_argument("--criterion", default="E3", choices=["E3", "E6", "E7", "E8"])
     p.add_argument("--margin", type=float, default=0.0)
+    p.add_argument("--trial-length", type=int, default=None, metavar="N",
+                   help="also check trials of N samples exactly (lifted operators); with "
+                        "--q-tune, lower the cut-off until they converge")
     p.add_argument("--save", default=None, help="write the filter to this .npz/.mat file")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_design)
