@@ -130,7 +130,7 @@ def tune_q(sp, L, order: int, *, criterion: str = "E3", margin: float = 0.0, w=N
         k = int(np.argmax(curve))
         raise DesignError(
             f"{crit} cannot be met with a Butterworth Q of order {order}: even at cut-off "
-            f"{lo:.3g} rad/sample it is {curve[k]:.4g} (> {bound:.4g}) at w = {w[k]:.4g} "
+            f"{lo:.3g} rad/sample it is {curve[k]:.6g}, not below {bound:.6g}, at w = {w[k]:.4g} "
             f"rad/sample ({w[k] / (2 * np.pi * Ts):.4g} Hz); sigma_max(I - L SP) there is "
             f"{base[k]:.4g}"
         )
