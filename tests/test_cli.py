@@ -241,3 +241,59 @@ def test_design_trial_length_reports_lifted_verdict(capsys, ex7_file):
     rho = np.max(np.abs(np.linalg.eigvals(M)))
     assert rho == pytest.approx(res["finite_trial_spectral_radius"], rel=1e-6)
     assert rho < 1
+
+
+@pytest.fixture
+def ex7_frf_file(tmp_path):
+    g = example7_plant()
+    w = np.linspace(0.0, np.pi, 200)
+    path = tmp_path / "ex7_frf.npz"
+    np.savez(path, w=w, data=g.freqresp(w), Ts=g.Ts)
+    return str(path), w
+
+
+def test_check_on_frf_matches_independent_e3(capsys, ex7_file, ex7_frf_file, tmp_path):
+    """`check` of a saved filter on a measured FRF: E3 equals a per-frequency numpy evaluation."""
+    frf_path, w = ex7_frf_file
+    save = tmp_path / "L.npz"
+    code, _, err = run(capsys, "design", ex7_file, "--method", "multiloop-zpetc", "--save",
+                       str(save))
+    assert code == 0, err
+    code, out, err = run(capsys, "check", frf_path, "--filter", str(save), "--q-order", "2",
+                         "--q-cutoff", "0.14", "--json")
+    assert code == 0, err
+    res = json.loads(out)
+    assert res["evaluated_on"] == "frf"
+    crit = _independent_e3(np.load(save), example7_plant(), scipy.signal.butter(2, 0.14 / np.pi),
+                           w)
+    assert res["E3_max"] == pytest.approx(crit.max(), rel=1e-9)
+    assert res["E3_worst_w"] == pytest.approx(w[np.argmax(crit)])
+    assert res["converges"] == (crit.max() < 1)
+
+
+def test_design_hinf_convex_from_frf_file(capsys, ex7_frf_file, tmp_path):
+    """E11 designed from measured data alone; the saved filter's E3 on the model agrees."""
+    frf_path, w = ex7_frf_file
+    save = tmp_path / "Lc.npz"
+    code, out, err = run(capsys, "design", frf_path, "--method", "hinf-convex", "--preview",
+                         "3", "--q-order", "2", "--q-cutoff", "0.14", "--json", "--save",
+                         str(save))
+    assert code == 0, err
+    res = json.loads(out)
+    assert res["designed_from"] == "frf" and res["stable"] and res["converges"]
+    crit = _independent_e3(np.load(save), example7_plant(), scipy.signal.butter(2, 0.14 / np.pi),
+                           w)
+    assert crit.max() == pytest.approx(res["criterion_max"], rel=1e-6)
+    assert crit.max() < 1
+
+
+def test_frf_file_refusals(capsys, ex7_frf_file, tmp_path):
+    frf_path, w = ex7_frf_file
+    save = tmp_path / "never.npz"
+    code, out, err = run(capsys, "design", frf_path, "--method", "mimo-zpetc", "--save", str(save))
+    _assert_clean_failure(code, out, err)
+    assert "FRF" in err and not save.exists()
+    bad = tmp_path / "bad_frf.npz"
+    np.savez(bad, w=w, Ts=1.0, data_re=np.zeros((w.size, 2, 2)))  # data_im missing
+    code, out, err = run(capsys, "design", str(bad), "--method", "hinf-convex", "--preview", "2")
+    _assert_clean_failure(code, out, err)

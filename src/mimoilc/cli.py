@@ -4,6 +4,8 @@
     mimoilc design PLANT --method {multiloop-zpetc,mimo-zpetc,mimo-zmetc,hinf} [--preview P]
                    [--q-order N (--q-cutoff WC | --q-tune) [--criterion E3|E6|E8] [--margin M]]
                    [--trial-length N] [--save L.npz] [--json]
+    mimoilc design FRF --method hinf-convex --preview P [Q options] [--save L.npz] [--json]
+    mimoilc check PLANT_OR_FRF --filter L.npz [--q-order N --q-cutoff WC] [--trial-length N]
     mimoilc example7 [--out DIR] [--trials N] [--json]
     mimoilc printer [--out DIR] [--trials N] [--json]
 
@@ -71,6 +73,13 @@ def design_filter(g, method: str, preview: int | None, q=None):
 
         d = design_mimo_zmetc(g)
         return d.filter, {}
+    if method == "hinf-convex":
+        from .hinf_convex import design_hinf_convex
+
+        if preview is None:
+            raise MimoIlcError("--method hinf-convex needs --preview P (samples)")
+        d = design_hinf_convex(g, preview, q)
+        return d.filter, {"gamma": float(d.gamma), "achieved_norm": float(d.achieved_norm)}
     if method == "hinf":
         from .hinf import design_hinf
 
@@ -87,9 +96,15 @@ def design_filter(g, method: str, preview: int | None, q=None):
 def cmd_design(args) -> int:
     from . import analysis
     from .filters import ZeroPhaseFilter
-    from .io import load_plant, save_filter
+    from .io import is_frf_file, load_fields, load_frf, load_plant, save_filter
     from .qtuning import limit_for_finite_trials, tune_q
 
+    fields = load_fields(args.plant)
+    if is_frf_file(fields):
+        if args.method != "hinf-convex":
+            raise MimoIlcError(f"{args.plant} holds an FRF: only --method hinf-convex designs "
+                               "from measured data; the other methods need a model")
+        return _design_from_frf(args, load_frf(args.plant, fields))
     g = load_plant(args.plant)
     if args.trial_length is not None and args.trial_length < 2:
         raise MimoIlcError("--trial-length must be at least 2 samples")
@@ -146,6 +161,76 @@ def cmd_design(args) -> int:
     return 0
 
 
+def _design_from_frf(args, frf) -> int:
+    """``design FRF --method hinf-convex``: E11 on measured data, E3 verified on the same grid."""
+    from . import analysis
+    from .filters import ZeroPhaseFilter
+    from .io import save_filter
+
+    if args.q_tune or args.trial_length is not None:
+        raise MimoIlcError("with an FRF give Q as --q-order N --q-cutoff WC (no --q-tune or "
+                           "--trial-length: they need a model)")
+    if (args.q_order is None) != (args.q_cutoff is None):
+        raise MimoIlcError("give both --q-order N and --q-cutoff WC, or neither (Q = I)")
+    q = None
+    if args.q_order is not None:
+        q = ZeroPhaseFilter.butterworth(args.q_order, args.q_cutoff, frf.shape[1], frf.Ts)
+    L, extra = design_filter(frf, args.method, args.preview, q)
+    res = analysis.e3(frf, L, q)
+    out = {"method": args.method, "preview": L.preview, "Ts": frf.Ts, "stable": L.is_stable(),
+           "n_states": L.lbar.n_states, "designed_from": "frf", "n_freq": int(frf.w.size),
+           "criterion": "E3", "criterion_max": res.max, "criterion_worst_w": res.worst_w,
+           "converges": res.holds}
+    if q is not None:
+        out.update({"q_order": args.q_order, "q_cutoff_rad_per_sample": q.cutoff,
+                    "q_cutoff_hz": q.cutoff_hz})
+    out.update(extra)
+    lines = [f"{args.method} from measured FRF ({frf.w.size} frequencies): preview "
+             f"{L.preview}, {L.lbar.n_states} states", res.describe()]
+    if args.save:
+        save_filter(args.save, L)
+        out["saved"] = str(args.save)
+        lines.append(f"filter saved to {args.save}")
+    _emit(out, args.json, lines)
+    return 0
+
+
+def cmd_check(args) -> int:
+    """E3 (and E6 for square systems) of a saved filter on a model or a measured FRF."""
+    from . import analysis
+    from .filters import ZeroPhaseFilter
+    from .io import is_frf_file, load_fields, load_filter, load_frf, load_plant
+
+    fields = load_fields(args.plant)
+    target = load_frf(args.plant, fields) if is_frf_file(fields) else load_plant(args.plant)
+    L = load_filter(args.filter)
+    if (args.q_order is None) != (args.q_cutoff is None):
+        raise MimoIlcError("give both --q-order N and --q-cutoff WC, or neither (Q = I)")
+    q = None
+    if args.q_order is not None:
+        q = ZeroPhaseFilter.butterworth(args.q_order, args.q_cutoff, L.shape[0], L.Ts)
+    r3 = analysis.e3(target, L, q)
+    out = {"evaluated_on": r3.evaluated_on, "Ts": r3.Ts, "preview": L.preview,
+           "E3_max": r3.max, "E3_worst_w": r3.worst_w, "E3_worst_hz": r3.worst_hz,
+           "converges": r3.holds}
+    lines = [r3.describe()]
+    p, qq = target.shape
+    if p == qq:
+        r6 = analysis.e6(target, L, q)
+        out.update({"E6_max": r6.max, "E6_worst_w": r6.worst_w})
+        lines.append(r6.describe())
+    if args.trial_length is not None:
+        if r3.evaluated_on == "frf":
+            raise MimoIlcError("--trial-length needs a model (the lifted operators), not an FRF")
+        lc = analysis.lifted_convergence(target, L, q, args.trial_length)
+        out.update({"trial_length": args.trial_length, "finite_trial_norm": lc.norm,
+                    "finite_trial_spectral_radius": lc.spectral_radius})
+        lines.append(f"trials of {args.trial_length} samples: spectral radius "
+                     f"{lc.spectral_radius:.4g}, norm {lc.norm:.4g}")
+    _emit(out, args.json, lines)
+    return 0
+
+
 # ----------------------------------------------------------------------------- studies
 def cmd_example7(args) -> int:
     from .example7_study import run_example7
@@ -182,7 +267,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("design", help="design a learning filter for a PLANT file")
     p.add_argument("plant")
     p.add_argument("--method", required=True, choices=["multiloop-zpetc", "mimo-zpetc",
-                                                          "mimo-zmetc", "hinf"])
+                                                          "mimo-zmetc", "hinf", "hinf-convex"])
     p.add_argument("--preview", type=int, default=None, help="preview [samples] (hinf)")
     p.add_argument("--q-order", type=int, default=None, help="Butterworth order of Q")
     p.add_argument("--q-cutoff", type=float, default=None, help="Q cut-off [rad/sample]")
@@ -195,6 +280,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--save", default=None, help="write the filter to this .npz/.mat file")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_design)
+
+    p = sub.add_parser("check", help="convergence (E3, E6) of a saved filter on a model or FRF")
+    p.add_argument("plant", help="PLANT or FRF file")
+    p.add_argument("--filter", required=True, help="saved filter (.npz/.mat)")
+    p.add_argument("--q-order", type=int, default=None)
+    p.add_argument("--q-cutoff", type=float, default=None, help="Q cut-off [rad/sample]")
+    p.add_argument("--trial-length", type=int, default=None, metavar="N")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("example7", help="the source's 2x2 numerical example")
     p.add_argument("--out", default=None, help="folder for figures, data and summary.json")

@@ -401,7 +401,7 @@ def design_hinf_convex(
         check_same_ts(Ts, q.Ts)
         lb_fr = lbar.freqresp(grid)
         E_true = error_response(lb_fr, sp_fr, grid, preview, q.scalar_response(grid) + 0j)
-        E_w = error_response(lb_fr, sp_fr, grid, preview, wq + 0j)
+        E_w = error_response(lb_fr, sp_fr, grid, preview, wq_all + 0j)
         from .norms import NormResult, sigma_max
         s1, s2 = sigma_max(E_true), sigma_max(E_w)
         true_n = NormResult(float(s1.max()), float(grid[np.argmax(s1)]), grid.size)

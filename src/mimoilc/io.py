@@ -8,6 +8,10 @@ PLANT file
     as they are. A static part may be given with an empty ``A``.
 FILTER file
     ``A, B, C, D, Ts, preview`` with ``L(z) = z^preview (C (zI - A)^-1 B + D)``.
+FRF file (measured frequency response)
+    ``Ts``, a grid ``w`` [rad/sample] or ``freq_hz`` [Hz], and the data either as complex
+    ``data`` shaped ``(n_freq, p, q)`` or as ``data_re`` and ``data_im`` (for ``.json`` and for
+    tools that do not store complex arrays).
 """
 
 from __future__ import annotations
@@ -21,7 +25,8 @@ from .errors import FileFormatError, MimoIlcError
 from .filters import PreviewFilter
 from .systems import StateSpaceModel
 
-__all__ = ["load_fields", "load_plant", "load_filter", "save_filter", "prepare_output_dir"]
+__all__ = ["load_fields", "load_plant", "load_filter", "save_filter", "load_frf", "is_frf_file",
+           "prepare_output_dir"]
 
 
 def load_fields(path) -> dict:
@@ -102,6 +107,44 @@ def load_plant(path) -> StateSpaceModel:
 
         return closed_loop(_model(fields, "P_", Ts, path), _model(fields, "C_", Ts, path)).SP
     return _model(fields, "", Ts, path)
+
+
+def is_frf_file(fields: dict) -> bool:
+    """True if the fields describe an FRF (a grid and data) rather than a state-space model."""
+    return ("w" in fields or "freq_hz" in fields) and ("data" in fields or "data_re" in fields)
+
+
+def load_frf(path, fields: dict | None = None):
+    """A measured FRF from an FRF file (see module docstring).
+
+    Raises
+    ------
+    FileFormatError
+        Missing grid, data or ``Ts``.
+    ShapeError, NonFiniteError, SamplingTimeError
+        Invalid content.
+    """
+    from .frf import FRF
+
+    fields = load_fields(path) if fields is None else fields
+    if "Ts" not in fields:
+        raise FileFormatError(f"{path}: missing field Ts (sampling time in seconds)")
+    Ts = _scalar(fields, "Ts", path)
+    if "data" in fields:
+        data = np.asarray(fields["data"])
+    elif "data_re" in fields and "data_im" in fields:
+        data = np.asarray(fields["data_re"], dtype=float) + 1j * np.asarray(fields["data_im"],
+                                                                             dtype=float)
+    else:
+        raise FileFormatError(f"{path}: missing field data (or data_re and data_im)")
+    try:
+        if "w" in fields:
+            return FRF(np.asarray(fields["w"], dtype=float).ravel(), data, Ts)
+        if "freq_hz" in fields:
+            return FRF.from_hz(np.asarray(fields["freq_hz"], dtype=float).ravel(), data, Ts)
+    except MimoIlcError as exc:
+        raise type(exc)(f"{path}: {exc}") from None
+    raise FileFormatError(f"{path}: missing frequency grid (w in rad/sample or freq_hz)")
 
 
 def load_filter(path) -> PreviewFilter:
