@@ -28,6 +28,9 @@ from .errors import (
 
 __all__ = ["StateSpaceModel", "as_model", "check_same_ts", "check_signal"]
 
+#: States per block in :meth:`StateSpaceModel.simulate` (coupling between blocks: one product).
+_SIM_BLOCK = 16
+
 
 def _frozen(x: np.ndarray) -> np.ndarray:
     x = np.array(x, dtype=float, copy=True)
@@ -310,12 +313,18 @@ class StateSpaceModel:
         T, Zb, CZ = self._schur
         V = np.einsum("nq,kq->nk", Zb, u)  # (n, N): input to each Schur state, rows contiguous
         X = np.empty_like(V)
-        for i in range(n - 1, -1, -1):
-            v = V[i]
-            if i < n - 1:
-                # einsum, not BLAS: a threaded gemv of this size is dominated by thread wake-up
-                v = v + np.einsum("k,kn->n", T[i, i + 1:], X[i + 1:])
-            X[i] = scipy.signal.lfilter([0.0, 1.0], [1.0, -T[i, i]], v)
+        # states in blocks of _SIM_BLOCK from the last: the coupling to all later blocks is one
+        # matrix product per block; inside a block, state by state (einsum, not BLAS: a threaded
+        # gemv of this size is dominated by thread wake-up)
+        for hi in range(n, 0, -_SIM_BLOCK):
+            lo = max(0, hi - _SIM_BLOCK)
+            if hi < n:
+                V[lo:hi] += T[lo:hi, hi:] @ X[hi:]
+            for i in range(hi - 1, lo - 1, -1):
+                v = V[i]
+                if i < hi - 1:
+                    v = v + np.einsum("k,kn->n", T[i, i + 1:hi], X[i + 1:hi])
+                X[i] = scipy.signal.lfilter([0.0, 1.0], [1.0, -T[i, i]], v)
         y += np.einsum("pn,nk->kp", CZ, X).real
         return y
 
