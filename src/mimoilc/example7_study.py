@@ -25,8 +25,11 @@ import numpy as np
 from . import analysis
 from .errors import DesignError
 from .example7 import PUBLISHED_CUTOFF, example7_plant, example7_reference
+from .hinf import design_hinf
+from .mimo_zpetc import design_mimo_zpetc
 from .qtuning import limit_for_finite_trials, tune_q
 from .trials import IlcProblem, run_trials
+from .zmetc import design_mimo_zmetc
 from .zpetc import design_multiloop_zpetc
 
 __all__ = ["run_example7"]
@@ -122,73 +125,53 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
         f"finite-trial check {t8.cutoff / np.pi:.4f} pi (published: "
         f"{PUBLISHED_CUTOFF / np.pi:.2f} pi); {c8.describe()}; {h8.message}")
 
-    curves = {"multi-loop ZPETC": analysis.sigma_max(np.eye(2) - L_ml.freqresp(w) @
-                                                       g.freqresp(w))}
-    norms = {"multi-loop, Q = I": h.error_norm, "multi-loop, robust (E8)": h8.error_norm}
-    try:
-        from .mimo_zpetc import design_mimo_zpetc
-    except ImportError:  # pragma: no cover - the MIMO module is part of the package
-        design_mimo_zpetc = None
-    qm = None
-    if design_mimo_zpetc is not None:
-        md = design_mimo_zpetc(g)
-        L_m = md.filter
-        tm_freq, tm = _tune(g, L_m, "E3", w, squared=True)
-        qm = tm.filter
-        cm = analysis.e3(g, L_m, qm, w)
-        hm = run_trials(prob, L_m, qm, n_trials)
-        ent = _design_entry(g, L_m, qm, cm, hm, w, prob)
+    Gw = g.freqresp(w)  # once: every mismatch curve below is sigma_max(I - L(w) G(w))
+
+    def mismatch(L):
+        return analysis.sigma_max(np.eye(2) - L.freqresp(w) @ Gw)
+
+    def record(name, label, L, Q, crit, hist, extra):
+        ent = _design_entry(g, L, Q, crit, hist, w, prob)
         ent["q_squared"] = True
-        ent.update(_tuning_fields(tm_freq, tm))
-        summary["designs"]["mimo_zpetc"] = ent
-        curves["MIMO ZPETC (E10)"] = analysis.sigma_max(np.eye(2) - L_m.freqresp(w) @
-                                                         g.freqresp(w))
-        norms["MIMO ZPETC, Q = q^2 I"] = hm.error_norm
-        say(f"MIMO ZPETC: Q = q^2, E3 cut-off {tm_freq.cutoff / np.pi:.4f} pi rad/sample, after "
-            f"the finite-trial check {tm.cutoff / np.pi:.4f} pi; {cm.describe()}; {hm.message}")
-    # beyond the source: MIMO ZMETC (magnitude matching, |1 - psi| <= 2 at all frequencies)
-    from .zmetc import design_mimo_zmetc
+        ent.update(extra)
+        summary["designs"][name] = ent
+        curves[label] = mismatch(L)
+        norms[label + ", Q = q^2 I"] = hist.error_norm
 
-    zd = design_mimo_zmetc(g)
-    tz_freq, tz = _tune(g, zd.filter, "E3", w, squared=True)
-    cz = analysis.e3(g, zd.filter, tz.filter, w)
-    hz = run_trials(prob, zd.filter, tz.filter, n_trials)
-    ent = _design_entry(g, zd.filter, tz.filter, cz, hz, w, prob)
-    ent["q_squared"] = True
-    ent.update(_tuning_fields(tz_freq, tz))
-    summary["designs"]["mimo_zmetc"] = ent
-    curves["MIMO ZMETC (beyond the source)"] = analysis.sigma_max(
-        np.eye(2) - zd.filter.freqresp(w) @ g.freqresp(w))
-    norms["MIMO ZMETC, Q = q^2 I"] = hz.error_norm
-    say(f"MIMO ZMETC: Q = q^2, E3 cut-off {tz_freq.cutoff / np.pi:.4f} pi rad/sample, after the "
-        f"finite-trial check {tz.cutoff / np.pi:.4f} pi; {cz.describe()}; {hz.message}")
+    curves = {"multi-loop ZPETC": mismatch(L_ml)}
+    norms = {"multi-loop, Q = I": h.error_norm, "multi-loop, robust (E8)": h8.error_norm}
 
+    # MIMO ZPETC (E10) and, beyond the source, MIMO ZMETC (|1 - psi| <= 2 at all frequencies):
+    # Q = q^2 I with the highest E3 cut-off that also passes the finite-trial check
+    qm = None
+    for name, label, design in (("mimo_zpetc", "MIMO ZPETC (E10)", design_mimo_zpetc),
+                                ("mimo_zmetc", "MIMO ZMETC (beyond the source)",
+                                 design_mimo_zmetc)):
+        L_m = design(g).filter
+        t_freq, t = _tune(g, L_m, "E3", w, squared=True)
+        cm = analysis.e3(g, L_m, t.filter, w)
+        hm = run_trials(prob, L_m, t.filter, n_trials)
+        record(name, label, L_m, t.filter, cm, hm, _tuning_fields(t_freq, t))
+        qm = t.filter if qm is None else qm  # the H-infinity comparison uses ZPETC's Q
+        say(f"{label}: Q = q^2, E3 cut-off {t_freq.cutoff / np.pi:.4f} pi rad/sample, after "
+            f"the finite-trial check {t.cutoff / np.pi:.4f} pi; {cm.describe()}; {hm.message}")
+
+    # H-infinity with preview (E11), with the MIMO ZPETC design's Q
+    preview = max(1, summary["designs"]["mimo_zpetc"]["preview"])
     try:
-        from .hinf import design_hinf
-    except ImportError:  # pragma: no cover
-        design_hinf = None
-    if design_hinf is not None and qm is not None:
-        preview = max(1, summary["designs"]["mimo_zpetc"]["preview"])
-        try:
-            hd = design_hinf(g, preview, qm)
-        except DesignError as exc:  # reported, not hidden: the comparison is then missing
-            summary["designs"]["mimo_hinf_same_q"] = {"error": str(exc), "preview": preview}
-            say(f"H-inf (same Q, preview {preview}) failed: {exc}")
-            hd = None
-        if hd is not None:
-            ch = analysis.e3(g, hd.filter, qm, w)
-            hh = run_trials(prob, hd.filter, qm, n_trials)
-            ent = _design_entry(g, hd.filter, qm, ch, hh, w, prob)
-            ent.update({"gamma": float(hd.gamma), "achieved_norm": float(hd.achieved_norm),
-                        "q_squared": True,
-                        "finite_trial_spectral_radius": analysis.lifted_convergence(
-                            g, hd.filter, qm, FINITE_N).spectral_radius})
-            summary["designs"]["mimo_hinf_same_q"] = ent
-            curves[f"H-inf, preview {preview} (E11)"] = analysis.sigma_max(
-                np.eye(2) - hd.filter.freqresp(w) @ g.freqresp(w))
-            norms["H-inf, same Q"] = hh.error_norm
-            say(f"H-inf (same Q, preview {preview}): gamma {hd.gamma:.4g}; {ch.describe()}; "
-                f"{hh.message}")
+        hd = design_hinf(g, preview, qm)
+    except DesignError as exc:  # reported, not hidden: the comparison is then missing
+        summary["designs"]["mimo_hinf_same_q"] = {"error": str(exc), "preview": preview}
+        say(f"H-inf (same Q, preview {preview}) failed: {exc}")
+    else:
+        ch = analysis.e3(g, hd.filter, qm, w)
+        hh = run_trials(prob, hd.filter, qm, n_trials)
+        record("mimo_hinf_same_q", f"H-inf, preview {preview} (E11)", hd.filter, qm, ch, hh,
+               {"gamma": float(hd.gamma), "achieved_norm": float(hd.achieved_norm),
+                "finite_trial_spectral_radius": analysis.lifted_convergence(
+                    g, hd.filter, qm, FINITE_N).spectral_radius})
+        say(f"H-inf (same Q, preview {preview}): gamma {hd.gamma:.4g}; {ch.describe()}; "
+            f"{hh.message}")
 
     if out_dir is not None:
         import json

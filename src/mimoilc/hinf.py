@@ -739,21 +739,7 @@ def design_hinf(
     d_abs, sp1 = _markov_delay(sp, preview)
     p_eff = preview - d_abs
     ref_scale = linf_norm(sp, n_grid=512, n_peaks=2, xtol=1e-6).norm or 1.0
-    if not _full_row_rank(sp1.D, ref_scale):
-        if rho is None:
-            rho = 1e-4 * ref_scale
-        rho = float(rho)
-        if not np.isfinite(rho) or rho < 0:
-            raise NonFiniteError("rho must be finite and >= 0")
-        if rho == 0:
-            if p_out > q_in:
-                raise NotSquareError("a tall SP (p > q) makes E11 singular; pass rho > 0")
-            raise DesignError(
-                "SP1(inf) is rank deficient after absorbing delays (preview shorter than the "
-                "delay of SP); pass rho > 0 or a longer preview"
-            )
-    else:
-        rho = 0.0
+    rho = _measurement_rho(sp1, p_out, q_in, rho, ref_scale)
 
     b_mp, b_eps, a_q, n_moved = regularised_weight(q, weight_eps)
     W = weight_model(b_eps, a_q, q_in, sp.Ts)  # W_eps (= W if no unit-circle zeros)

@@ -149,7 +149,7 @@ def tune_q(sp, L, order: int, *, criterion: str = "E3", margin: float = 0.0, w=N
                 b = mid
         wc, at_top = a, False
     qf = _make(order, wc, q, Ts, squared)
-    res = CriterionResult(crit if crit != "E7" else "E7", w, qf.scalar_response(w) * base, Ts,
+    res = CriterionResult(crit, w, qf.scalar_response(w) * base, Ts,
                           kind)
     return QTuning(qf, int(order), float(wc), res, float(margin), cands, vals, at_top)
 
