@@ -15,11 +15,10 @@ from __future__ import annotations
 
 import time
 
+import control
 import numpy as np
 import scipy.signal
 
-import control
-from mimoilc.example7 import example7_reference
 from mimoilc import (
     IlcProblem,
     StateSpaceModel,
@@ -32,6 +31,7 @@ from mimoilc import (
     run_trials,
     tune_q,
 )
+from mimoilc.studies.example7.model import example7_reference
 
 TS = 1e-3
 

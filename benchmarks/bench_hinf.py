@@ -33,8 +33,8 @@ import numpy as np
 def make_problem(seed: int = 3):
     import control
 
-    from mimoilc.filters import ZeroPhaseFilter
-    from mimoilc.systems import StateSpaceModel
+    from mimoilc.core.filters import ZeroPhaseFilter
+    from mimoilc.core.systems import StateSpaceModel
 
     Ts = 1e-3
     np.random.seed(seed)
@@ -55,8 +55,8 @@ def best_of(fn, n):
 
 
 def main() -> None:
-    from mimoilc.hinf import HinfAccuracyWarning, design_hinf
-    from mimoilc.hinf_convex import design_hinf_convex
+    from mimoilc.hinf.convex import design_hinf_convex
+    from mimoilc.hinf.design import HinfAccuracyWarning, design_hinf
 
     sp, q = make_problem()
     p = 3

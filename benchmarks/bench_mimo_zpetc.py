@@ -11,11 +11,11 @@ import time
 import control
 import numpy as np
 
-from mimoilc.mfd import right_mfd
-from mimoilc.mimo_zpetc import design_mimo_zpetc
-from mimoilc.smith import smith_form
-from mimoilc.systems import as_model
-from mimoilc.zpetc import design_multiloop_zpetc
+from mimoilc.core.systems import as_model
+from mimoilc.inversion.mfd import right_mfd
+from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
+from mimoilc.inversion.smith import smith_form
+from mimoilc.inversion.zpetc import design_multiloop_zpetc
 
 
 def minphase(n, p, seed):
@@ -51,7 +51,7 @@ def main():
               f"{d.filter.lbar.n_states:6d} {d.preview:7d}")
 
     # the printer case study's design model SP^ (2x2, 16 states, two zeros near -1.44)
-    from mimoilc.printer_study import printer_setup
+    from mimoilc.studies.printer.study import printer_setup
 
     sp = printer_setup().sp_model
     t0 = time.perf_counter()

@@ -28,9 +28,9 @@ def _best(fn, repeat=3):
 def main() -> None:
     import control
 
-    from mimoilc.mimo_zpetc import design_mimo_zpetc
-    from mimoilc.printer_study import printer_setup, run_printer_study
-    from mimoilc.qtuning import tune_q
+    from mimoilc.analysis.qtuning import tune_q
+    from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
+    from mimoilc.studies.printer.study import printer_setup, run_printer_study
 
     t0 = time.perf_counter()
     su = printer_setup()

@@ -29,7 +29,7 @@ from mimoilc import (
     lifted_convergence,
     sigma_max,
 )
-from mimoilc.example7 import example7_plant
+from mimoilc.studies.example7.model import example7_plant
 
 W = np.linspace(0, np.pi, 801)
 
@@ -164,8 +164,8 @@ def test_analysis_bad_input(design):
 def test_lifted_fixed_point_is_the_limit_of_run_trials():
     """The lifted fixed point (E4/E5 for a finite trial) is where run_trials ends up."""
     from mimoilc import IlcProblem, ZeroPhaseFilter, design_multiloop_zpetc, run_trials
-    from mimoilc.analysis import lifted_convergence, lifted_fixed_point
-    from mimoilc.example7 import example7_plant, example7_reference
+    from mimoilc.analysis.criteria import lifted_convergence, lifted_fixed_point
+    from mimoilc.studies.example7.model import example7_plant, example7_reference
 
     g = example7_plant()
     L = design_multiloop_zpetc(g).filter
@@ -181,8 +181,8 @@ def test_lifted_fixed_point_is_the_limit_of_run_trials():
 def test_pass_order_decides_finite_trial_convergence_of_mimo_zpetc():
     """Example 7's MIMO ZPETC at its E3 cut-off: same |Q|, but only T T^T converges on trials."""
     from mimoilc import ZeroPhaseFilter, design_mimo_zpetc, e3
-    from mimoilc.analysis import lifted_convergence
-    from mimoilc.example7 import example7_plant
+    from mimoilc.analysis.criteria import lifted_convergence
+    from mimoilc.studies.example7.model import example7_plant
 
     g = example7_plant()
     L = design_mimo_zpetc(g).filter

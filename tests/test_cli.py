@@ -15,7 +15,7 @@ from slycot import ab08nd
 
 from mimoilc import StateSpaceModel
 from mimoilc.cli import main
-from mimoilc.example7 import example7_plant
+from mimoilc.studies.example7.model import example7_plant
 
 
 def _save_plant(path, g):
@@ -223,7 +223,7 @@ def test_design_hinf_needs_preview(capsys, ex7_file, tmp_path):
 def test_design_trial_length_reports_lifted_verdict(capsys, ex7_file):
     """--trial-length N: the finite-trial verdict equals an independent lifted computation."""
     from mimoilc import ZeroPhaseFilter, design_mimo_zpetc
-    from mimoilc.lifted import lifted_model, lifted_preview, lifted_zero_phase
+    from mimoilc.analysis.lifted import lifted_model, lifted_preview, lifted_zero_phase
 
     code, out, err = run(capsys, "design", ex7_file, "--method", "mimo-zpetc", "--q-order", "2",
                          "--q-tune", "--trial-length", "150", "--json")

@@ -24,7 +24,13 @@ from mimoilc import (
     sigma_max,
     tune_q,
 )
-from mimoilc.example7 import K1, K2, PUBLISHED_CUTOFF, example7_plant, example7_reference
+from mimoilc.studies.example7.model import (
+    K1,
+    K2,
+    PUBLISHED_CUTOFF,
+    example7_plant,
+    example7_reference,
+)
 
 W = default_grid(4000)
 
@@ -121,7 +127,7 @@ def test_example7_study_complete(tmp_path):
 
     import numpy as np
 
-    from mimoilc.example7_study import run_example7
+    from mimoilc.studies.example7.study import run_example7
 
     s = run_example7(tmp_path, n_trials=8, progress=None)
     for f in ("fig2_sigma_I_minus_LG.png", "fig3_error_norms.png", "summary.json"):

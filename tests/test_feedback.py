@@ -11,16 +11,11 @@ import control
 import numpy as np
 import pytest
 
+from mimoilc.core.feedback import lead_controller, lead_filter, loop_properties
+from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.errors import DesignError, NotSquareError, ShapeError
-from mimoilc.feedback import (
-    PRINTER_CROSSOVER_HZ,
-    lead_controller,
-    lead_filter,
-    loop_properties,
-    printer_feedback,
-)
-from mimoilc.printer_model import perturbed_parameters, printer_plant
-from mimoilc.systems import StateSpaceModel, as_model
+from mimoilc.studies.printer.feedback import PRINTER_CROSSOVER_HZ, printer_feedback
+from mimoilc.studies.printer.model import perturbed_parameters, printer_plant
 
 TS = 1e-3
 W = np.linspace(1e-4, np.pi, 12000)  # rad/sample, dense enough for the ~2 % damped modes

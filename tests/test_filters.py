@@ -201,7 +201,7 @@ def test_butterworth_gain_closed_form_matches_freqz(order, cutoff):
     """The closed-form |q_c|^2 used by Q tuning equals scipy's freqz of butter (sos form)."""
     import scipy.signal
 
-    from mimoilc.filters import butterworth_gain
+    from mimoilc.core.filters import butterworth_gain
 
     w = np.linspace(0.0, np.pi, 513)
     sos = scipy.signal.butter(order, cutoff / np.pi, output="sos")

@@ -8,7 +8,7 @@ import pytest
 from conftest import direct_freqresp
 
 from mimoilc import FRF, ContinuousTimeError, NonFiniteError, SamplingTimeError, ShapeError
-from mimoilc.frf import response_on
+from mimoilc.core.frf import response_on
 
 
 def test_from_model_equals_direct_evaluation(mimo14):

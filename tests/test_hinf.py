@@ -37,6 +37,8 @@ bi-stable, so its optimum is exactly ``|W_eps(a)| |a|^-p``.
 import numpy as np
 import pytest
 
+from mimoilc.core.filters import ZeroPhaseFilter
+from mimoilc.core.systems import StateSpaceModel
 from mimoilc.errors import (
     ContinuousTimeError,
     NonFiniteError,
@@ -44,9 +46,7 @@ from mimoilc.errors import (
     ShapeError,
     UnstableSystemError,
 )
-from mimoilc.filters import ZeroPhaseFilter
-from mimoilc.hinf import design_hinf
-from mimoilc.systems import StateSpaceModel
+from mimoilc.hinf.design import design_hinf
 
 TS = 1e-3
 TOL = 1e-6

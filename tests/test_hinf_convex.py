@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 from test_hinf import first_order_q, mimo_nmp, siso_nmp, w_first_order
 
+from mimoilc.core.filters import ZeroPhaseFilter
+from mimoilc.core.frf import FRF
+from mimoilc.core.systems import StateSpaceModel
 from mimoilc.errors import SamplingTimeError, ShapeError, UnstableSystemError
-from mimoilc.filters import ZeroPhaseFilter
-from mimoilc.frf import FRF
-from mimoilc.hinf import design_hinf
-from mimoilc.hinf_convex import basis_generator, design_hinf_convex
-from mimoilc.systems import StateSpaceModel
+from mimoilc.hinf.convex import basis_generator, design_hinf_convex
+from mimoilc.hinf.design import design_hinf
 
 TS = 1e-3
 
@@ -83,7 +83,7 @@ def test_design_from_frf_data():
     assert d.unstable_zeros.size == 0
     assert d.gamma == pytest.approx(ref, rel=1e-5)
     # independent check on a dense grid with the model the data came from
-    from mimoilc.norms import linf_norm
+    from mimoilc.analysis.norms import linf_norm
 
     Q = first_order_q(0.6)
     n = linf_norm(lambda ww: Q.scalar_response(ww)[:, None, None]
@@ -152,7 +152,7 @@ def test_state_space_and_convex_agree_mimo_butterworth():
     ss = design_hinf(sp, p, q, weight_eps=eps, tol=1e-8)
     cv = design_hinf_convex(sp, p, q, weight_eps=eps, n_taps=4, poles=[-(1 - eps)] * 4,
                             n_freq=200)
-    from mimoilc.hinf import regularised_weight
+    from mimoilc.hinf.design import regularised_weight
 
     _, b_eps, a_q, _ = regularised_weight(q, eps)
 

@@ -10,15 +10,15 @@ price of the gain block and of SB10DD's limited accuracy at ``gamma ~ 1e-5 ||W||
 import numpy as np
 import pytest
 
-from mimoilc.filters import ZeroPhaseFilter
-from mimoilc.hinf import design_hinf
+from mimoilc.core.filters import ZeroPhaseFilter
+from mimoilc.hinf.design import design_hinf
 
 TS = 1e-3
 
 
 @pytest.fixture(scope="module")
 def sp_hat():
-    from mimoilc.printer_study import printer_setup
+    from mimoilc.studies.printer.study import printer_setup
 
     return printer_setup().sp_model
 
@@ -48,7 +48,7 @@ def test_example7_low_cutoff_all_previews(wc):
     """The source's Example 7 G with Q = q^2, q a 2nd-order Butterworth at a low cut-off: used
     to fail (SB10DD certified no level for previews 1, 2 at 0.0108 pi). A design must always be
     returned, stable, with the reported gamma bounding the true E11 cost."""
-    from mimoilc.example7 import example7_plant
+    from mimoilc.studies.example7.model import example7_plant
 
     g = example7_plant()
     Q = ZeroPhaseFilter.butterworth(2, wc * np.pi, 2, 1.0).squared()
@@ -64,9 +64,9 @@ def test_example7_low_cutoff_all_previews(wc):
 
 def test_fallback_route_is_reported(monkeypatch):
     """When the two-block scan certifies nothing, the substitution route is used and said so."""
-    import mimoilc.hinf as H
+    import mimoilc.hinf.design as H
+    from mimoilc.core.systems import StateSpaceModel
     from mimoilc.errors import DesignError
-    from mimoilc.systems import StateSpaceModel
 
     def fail(*a, **k):
         raise DesignError("SB10DD found no admissible controller (forced)")

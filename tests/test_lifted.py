@@ -22,8 +22,8 @@ from mimoilc import (
     lifted_zero_phase,
     run_trials,
 )
-from mimoilc.example7 import example7_plant, example7_reference
-from mimoilc.lifted import toeplitz_from_markov
+from mimoilc.analysis.lifted import toeplitz_from_markov
+from mimoilc.studies.example7.model import example7_plant, example7_reference
 
 
 def vec(x):
@@ -118,7 +118,7 @@ def test_lifted_iteration_equals_run_trials_with_sensitivity(rng):
 
 def test_lifted_zero_phase_backward_forward_equals_apply():
     from mimoilc import ZeroPhaseFilter
-    from mimoilc.lifted import lifted_zero_phase
+    from mimoilc.analysis.lifted import lifted_zero_phase
 
     N = 80
     Q = ZeroPhaseFilter.butterworth(2, 0.3, 2, 1.0, passes="backward-forward")

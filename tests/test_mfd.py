@@ -4,9 +4,9 @@ import control
 import numpy as np
 import pytest
 
+from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.errors import ShapeError
-from mimoilc.mfd import controllability_indices, right_mfd
-from mimoilc.systems import StateSpaceModel, as_model
+from mimoilc.inversion.mfd import controllability_indices, right_mfd
 
 
 def _drss(n, p, q, seed):

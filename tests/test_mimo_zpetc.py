@@ -4,6 +4,7 @@ import control
 import numpy as np
 import pytest
 
+from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.errors import (
     ContinuousTimeError,
     DesignError,
@@ -11,8 +12,7 @@ from mimoilc.errors import (
     NotSquareError,
     UnstableSystemError,
 )
-from mimoilc.mimo_zpetc import design_mimo_zpetc
-from mimoilc.systems import StateSpaceModel, as_model
+from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
 
 W = np.linspace(0.0, np.pi, 2001)  # up to Nyquist
 
@@ -98,7 +98,7 @@ def test_zeros_from_smith_agree_with_ab08nd():
 
 # ------------------------------------------------------------------ SISO: reduces to E9
 def test_siso_reduces_to_zpetc():
-    from mimoilc.zpetc import design_zpetc
+    from mimoilc.inversion.zpetc import design_zpetc
 
     z = control.tf([1, 0], [1], 1.0)
     g = as_model(0.2 * (z - 1.5) * (z - 0.5) / ((z - 0.8) * (z - 0.3) * (z + 0.2) * z))

@@ -7,9 +7,9 @@ from scipy.optimize import linear_sum_assignment
 from test_mimo_zpetc import _minphase
 
 from mimoilc import analysis
-from mimoilc.filters import ZeroPhaseFilter
-from mimoilc.mimo_zpetc import design_mimo_zpetc
-from mimoilc.systems import StateSpaceModel
+from mimoilc.core.filters import ZeroPhaseFilter
+from mimoilc.core.systems import StateSpaceModel
+from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
 
 TS = 1e-3
 W = np.linspace(0.0, np.pi, 4001)
@@ -18,7 +18,7 @@ HZ = W / (2 * np.pi * TS)
 
 @pytest.fixture(scope="module")
 def sp_hat():
-    from mimoilc.printer_study import printer_setup
+    from mimoilc.studies.printer.study import printer_setup
 
     return printer_setup().sp_model
 
@@ -38,7 +38,7 @@ def test_design_succeeds_stable_small_preview(design):
 
 @pytest.mark.parametrize("method", ["toeplitz", "tb03ad"])
 def test_both_mfd_routes_reproduce_sp_hat(sp_hat, method):
-    from mimoilc.mfd import right_mfd
+    from mimoilc.inversion.mfd import right_mfd
 
     m = right_mfd(sp_hat, method=method)
     assert m.check(sp_hat.minimal()) < 1e-6

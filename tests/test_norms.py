@@ -3,9 +3,11 @@
 import numpy as np
 import pytest
 
-from mimoilc.filters import PreviewFilter
-from mimoilc.norms import default_grid, hamiltonian_check, linf_norm, sigma_max
-from mimoilc.systems import StateSpaceModel
+from mimoilc.analysis.norms import hamiltonian_check, linf_norm
+from mimoilc.core.filters import PreviewFilter
+from mimoilc.core.linalg import enriched_grid as default_grid
+from mimoilc.core.linalg import sigma_max
+from mimoilc.core.systems import StateSpaceModel
 
 TS = 1e-3
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from mimoilc.errors import NonFiniteError, ShapeError
-from mimoilc.polymatrix import ExactPolyMatrix, PolyMatrix, fmpq_from_float, poly_to_float
+from mimoilc.inversion.polymatrix import ExactPolyMatrix, PolyMatrix, fmpq_from_float, poly_to_float
 
 flint = pytest.importorskip("flint")
 

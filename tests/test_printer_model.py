@@ -11,7 +11,7 @@ import pytest
 import scipy.integrate
 
 from mimoilc.errors import DesignError, NonFiniteError, SamplingTimeError, ShapeError
-from mimoilc.printer_model import (
+from mimoilc.studies.printer.model import (
     PERTURBATIONS,
     PrinterParameters,
     continuous_plant,

@@ -20,7 +20,7 @@ from mimoilc import (
     design_multiloop_zpetc,
     tune_q,
 )
-from mimoilc.example7 import example7_plant
+from mimoilc.studies.example7.model import example7_plant
 
 W = default_grid(3000)
 

@@ -8,13 +8,9 @@ from math import factorial
 import numpy as np
 import pytest
 
+from mimoilc.core.reference import design_fourth_order, fourth_order_profile
 from mimoilc.errors import DesignError, NonFiniteError, SamplingTimeError, ShapeError
-from mimoilc.reference import (
-    PRINTER_MOVES,
-    design_fourth_order,
-    fourth_order_profile,
-    printer_reference,
-)
+from mimoilc.studies.printer.reference import PRINTER_MOVES, printer_reference
 
 TS = 1e-3
 

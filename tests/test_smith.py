@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
-from mimoilc.mfd import right_mfd
-from mimoilc.polymatrix import ExactPolyMatrix, PolyMatrix
-from mimoilc.smith import smith_form, transmission_zeros_from_smith
-from mimoilc.systems import as_model
+from mimoilc.core.systems import as_model
+from mimoilc.inversion.mfd import right_mfd
+from mimoilc.inversion.polymatrix import ExactPolyMatrix, PolyMatrix
+from mimoilc.inversion.smith import smith_form, transmission_zeros_from_smith
 
 flint = pytest.importorskip("flint")
 fmpq_poly = flint.fmpq_poly

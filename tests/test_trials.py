@@ -33,7 +33,7 @@ from mimoilc import (
     run_trials,
     tune_q,
 )
-from mimoilc.example7 import example7_plant, example7_reference
+from mimoilc.studies.example7.model import example7_plant, example7_reference
 
 Ts = 1e-3
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from test_mimo_zpetc import _minphase
 
+from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.errors import (
     ContinuousTimeError,
     DesignError,
@@ -14,11 +15,10 @@ from mimoilc.errors import (
     ShapeError,
     UnstableSystemError,
 )
-from mimoilc.example7 import K1, K2, example7_plant
-from mimoilc.mimo_zpetc import design_mimo_zpetc
-from mimoilc.systems import StateSpaceModel, as_model
-from mimoilc.zmetc import allpass_response, design_mimo_zmetc, design_zmetc
-from mimoilc.zpetc import design_zpetc
+from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
+from mimoilc.inversion.zmetc import allpass_response, design_mimo_zmetc, design_zmetc
+from mimoilc.inversion.zpetc import design_zpetc
+from mimoilc.studies.example7.model import K1, K2, example7_plant
 
 W = np.linspace(0.0, np.pi, 2001)
 Z = control.tf([1, 0], [1], 1.0)
@@ -169,7 +169,7 @@ def test_random_nonminimum_phase(n, p, seed):
 
 
 def test_printer_sp_hat_allpass():
-    from mimoilc.printer_study import printer_setup
+    from mimoilc.studies.printer.study import printer_setup
 
     g = printer_setup().sp_model
     d = design_mimo_zmetc(g)
@@ -183,8 +183,8 @@ def test_printer_sp_hat_allpass():
 
 # ------------------------------------------------------------------ finite trials vs ZPETC
 def test_example7_finite_trial_convergence_beats_zpetc():
-    from mimoilc.analysis import lifted_convergence
-    from mimoilc.filters import ZeroPhaseFilter
+    from mimoilc.analysis.criteria import lifted_convergence
+    from mimoilc.core.filters import ZeroPhaseFilter
 
     g = example7_plant()
     Q = ZeroPhaseFilter.butterworth(2, 0.03 * np.pi, 2, 1.0).squared()

@@ -17,7 +17,7 @@ from mimoilc import (
     design_multiloop_zpetc,
     design_zpetc,
 )
-from mimoilc.example7 import example7_plant
+from mimoilc.studies.example7.model import example7_plant
 
 W = np.linspace(0, np.pi, 1001)
 Z = np.exp(1j * W)

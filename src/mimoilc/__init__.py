@@ -1,23 +1,31 @@
 """mimoilc: multivariable iterative learning control in the frequency domain.
 
-The API map (module -> what it exports); equation numbers refer to THEORY.md.
+The API map (subpackage.module -> what it exports); equation numbers E1..E11 refer to the
+theory pages of the documentation. Layers, lowest first: ``errors`` -> ``core`` -> ``analysis``
+-> ``inversion``, ``hinf`` -> ``design``, ``io`` -> ``studies`` -> ``cli``.
 """
 
-from .analysis import (  # E3-E8
+from mimoilc.analysis.criteria import (  # E3-E8
     CriterionResult,
     FixedPoint,
     LiftedConvergence,
-    default_grid,
     e3,
     e6,
     e7,
     e8,
     fixed_points,
     lifted_convergence,
-    sigma_max,
 )
-from .closedloop import ClosedLoop, closed_loop  # S, SP (E1)
-from .errors import (  # typed errors
+from mimoilc.analysis.lifted import lifted_model, lifted_operator, lifted_preview, lifted_zero_phase
+from mimoilc.analysis.norms import NormResult, linf_norm  # verified L-infinity norms
+from mimoilc.analysis.qtuning import QTuning, limit_for_finite_trials, tune_q
+from mimoilc.analysis.trials import IlcProblem, TrialHistory, error_norm, run_trials  # E1, E2
+from mimoilc.core.closedloop import ClosedLoop, closed_loop  # S, SP (E1)
+from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter  # L = z^p Lbar, Q = q_c~ q_c
+from mimoilc.core.frf import FRF  # frequency response data
+from mimoilc.core.linalg import default_grid, sigma_max  # shared numerics
+from mimoilc.core.systems import StateSpaceModel, as_model  # discrete models
+from mimoilc.errors import (  # typed errors
     ContinuousTimeError,
     DesignError,
     DivergenceError,
@@ -30,27 +38,25 @@ from .errors import (  # typed errors
     ShapeError,
     UnstableSystemError,
 )
-from .filters import PreviewFilter, ZeroPhaseFilter  # L = z^p Lbar, Q = q_c~ q_c
-from .frf import FRF  # frequency response data
-from .hinf import HinfDesign, design_hinf  # E11, state space (SB10DD)
-from .hinf_convex import design_hinf_convex  # E11, convex, also from FRF data
-from .io import load_filter, load_plant, save_filter
-from .lifted import lifted_model, lifted_operator, lifted_preview, lifted_zero_phase
-from .mfd import RightMFD, right_mfd  # irreducible right MFD
-from .mimo_zpetc import MimoZpetcDesign, design_mimo_zpetc  # E10
-from .norms import NormResult, linf_norm  # verified L-infinity norms
-from .polymatrix import ExactPolyMatrix, PolyMatrix  # polynomial matrices (E10)
-from .qtuning import QTuning, limit_for_finite_trials, tune_q
-from .smith import SmithForm, smith_form  # exact Smith form
-from .systems import StateSpaceModel, as_model  # discrete models
-from .trials import IlcProblem, TrialHistory, error_norm, run_trials  # E1, E2
-from .zmetc import MimoZmetcDesign, ZmetcDesign, design_mimo_zmetc, design_zmetc  # ZMETC
-from .zpetc import (  # E9
+from mimoilc.hinf.convex import design_hinf_convex  # E11, convex, also from FRF data
+from mimoilc.hinf.design import HinfDesign, design_hinf  # E11, state space (SB10DD)
+from mimoilc.inversion.mfd import RightMFD, right_mfd  # irreducible right MFD
+from mimoilc.inversion.mimo_zpetc import MimoZpetcDesign, design_mimo_zpetc  # E10
+from mimoilc.inversion.polymatrix import ExactPolyMatrix, PolyMatrix  # polynomial matrices (E10)
+from mimoilc.inversion.smith import SmithForm, smith_form  # exact Smith form
+from mimoilc.inversion.zmetc import (  # ZMETC
+    MimoZmetcDesign,
+    ZmetcDesign,
+    design_mimo_zmetc,
+    design_zmetc,
+)
+from mimoilc.inversion.zpetc import (  # E9
     MultiloopZpetcDesign,
     ZpetcDesign,
     design_multiloop_zpetc,
     design_zpetc,
 )
+from mimoilc.io import load_filter, load_plant, save_filter
 
 __version__ = "0.1.0"
 

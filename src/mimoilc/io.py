@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import FileFormatError, MimoIlcError
-from .filters import PreviewFilter
-from .systems import StateSpaceModel
+from mimoilc.core.filters import PreviewFilter
+from mimoilc.core.systems import StateSpaceModel
+from mimoilc.errors import FileFormatError, MimoIlcError
 
 __all__ = ["load_fields", "load_plant", "load_filter", "save_filter", "load_frf", "is_frf_file",
            "prepare_output_dir"]
@@ -99,11 +99,11 @@ def load_plant(path) -> StateSpaceModel:
         )
     Ts = _scalar(fields, "Ts", path)
     if not np.isfinite(Ts):
-        from .errors import NonFiniteError
+        from mimoilc.errors import NonFiniteError
 
         raise NonFiniteError(f"{path}: Ts is NaN or inf")
     if "P_A" in fields or "C_A" in fields:
-        from .closedloop import closed_loop
+        from mimoilc.core.closedloop import closed_loop
 
         return closed_loop(_model(fields, "P_", Ts, path), _model(fields, "C_", Ts, path)).SP
     return _model(fields, "", Ts, path)
@@ -124,7 +124,7 @@ def load_frf(path, fields: dict | None = None):
     ShapeError, NonFiniteError, SamplingTimeError
         Invalid content.
     """
-    from .frf import FRF
+    from mimoilc.core.frf import FRF
 
     fields = load_fields(path) if fields is None else fields
     if "Ts" not in fields:

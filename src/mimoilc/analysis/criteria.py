@@ -1,0 +1,295 @@
+"""Convergence criteria (E3, E6, E7, E8) and fixed points (E4, E5), on models and FRF data.
+
+Every function takes the process sensitivity as a model *or* an :class:`~mimoilc.frf.FRF`
+(measured data); filters are evaluated on the same grid, and sampling times must agree.
+All work is vectorised over frequency (arrays ``(n_freq, p, q)``); singular values come from one
+batched SVD. The finite-trial counterpart is :func:`lifted_convergence` (exact for ``N`` samples).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mimoilc.analysis.lifted import lifted_operator
+from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
+from mimoilc.core.frf import FRF, response_on
+from mimoilc.core.linalg import default_grid, sigma_max
+from mimoilc.core.systems import check_same_ts
+from mimoilc.errors import ShapeError
+
+__all__ = [
+    "CriterionResult",
+    "FixedPoint",
+    "LiftedConvergence",
+    "default_grid",
+    "sigma_max",
+    "e3",
+    "e6",
+    "e7",
+    "e8",
+    "fixed_points",
+    "lifted_convergence",
+    "lifted_fixed_point",
+]
+
+
+@dataclass(frozen=True, eq=False)
+class CriterionResult:
+    """A convergence criterion evaluated on a grid.
+
+    Attributes
+    ----------
+    name : str
+        ``"E3"``, ``"E6"``, ``"E7"`` or ``"E8"``.
+    w : ndarray, shape (n_freq,)
+        Grid [rad/sample].
+    values : ndarray, shape (n_freq,)
+        The criterion per frequency (a largest singular value).
+    Ts : float
+        Sampling time [s].
+    evaluated_on : str
+        ``"model"`` or ``"frf"``.
+    """
+
+    name: str
+    w: np.ndarray
+    values: np.ndarray
+    Ts: float
+    evaluated_on: str
+
+    @property
+    def max(self) -> float:
+        """``sup_w`` of the criterion on the grid."""
+        return float(np.max(self.values))
+
+    @property
+    def worst_w(self) -> float:
+        """Frequency of the maximum [rad/sample]."""
+        return float(self.w[int(np.argmax(self.values))])
+
+    @property
+    def worst_hz(self) -> float:
+        """Frequency of the maximum [Hz]."""
+        return self.worst_w / (2 * np.pi * self.Ts)
+
+    @property
+    def margin(self) -> float:
+        """``1 - max``: positive when the criterion holds."""
+        return 1.0 - self.max
+
+    @property
+    def holds(self) -> bool:
+        """True when ``max < 1`` (monotonic convergence guaranteed in the long-trial limit)."""
+        return self.max < 1.0
+
+    def describe(self) -> str:
+        """One line: value, worst frequency and verdict."""
+        verdict = "holds" if self.holds else "fails"
+        return (f"{self.name} {verdict} on the {self.evaluated_on}: max {self.max:.4g} at "
+                f"w = {self.worst_w:.4g} rad/sample ({self.worst_hz:.4g} Hz)")
+
+
+def _grid_and_sp(sp, w):
+    if isinstance(sp, FRF):
+        w = sp.w if w is None else w
+        return response_on(sp, w) + ("frf",)
+    if w is None:
+        w = default_grid()
+    return response_on(sp, w) + ("model",)
+
+
+def _filter_data(obj, w, Ts, n, name):
+    if obj is None:
+        return np.broadcast_to(np.eye(n, dtype=complex), (len(w), n, n))
+    _, data, ts = response_on(obj, w)
+    check_same_ts(Ts, ts)
+    return data
+
+
+def frequency_data(sp, L, Q, w):
+    """``(w, SP, L, Q, Ts, kind)`` on one grid, with shapes and sampling times checked."""
+    w, G, Ts, kind = _grid_and_sp(sp, w)
+    p, q = G.shape[1:]
+    Ld = _filter_data(L, w, Ts, None, "L")
+    if Ld.shape[1:] != (q, p):
+        raise ShapeError(f"learning filter must be {q} x {p}, got {Ld.shape[1:]}")
+    Qd = _filter_data(Q, w, Ts, q, "Q")
+    if Qd.shape[1:] != (q, q):
+        raise ShapeError(f"robustness filter must be {q} x {q}, got {Qd.shape[1:]}")
+    return w, G, Ld, Qd, Ts, kind
+
+
+def e3(sp, L, Q=None, w=None) -> CriterionResult:
+    """E3: ``sigma_max(Q (I - L SP))`` per frequency (sufficient for monotonic convergence).
+
+    Parameters
+    ----------
+    sp : model or FRF, p x q
+        Process sensitivity (design model, true plant or measurement).
+    L : PreviewFilter or model or FRF, q x p
+    Q : ZeroPhaseFilter or model or FRF, q x q, optional (``None`` = identity)
+    w : ndarray, optional
+        Grid [rad/sample]; an FRF's own grid by default, else :func:`default_grid`.
+    """
+    w, G, Ld, Qd, Ts, kind = frequency_data(sp, L, Q, w)
+    q = G.shape[2]
+    return CriterionResult("E3", w, sigma_max(Qd @ (np.eye(q) - Ld @ G)), Ts, kind)
+
+
+def e6(sp, L, Q=None, w=None) -> CriterionResult:
+    """E6: ``sigma_max(Q (I - L diag(SP)))``: convergence when interaction is ignored.
+
+    For diagonal ``L`` and ``Q`` this is ``max_i |Q_i (1 - L_i SP_ii)|``; sufficient only for
+    SISO (THEORY section 2). ``SP`` must be square.
+    """
+    w, G, Ld, Qd, Ts, kind = frequency_data(sp, L, Q, w)
+    if G.shape[1] != G.shape[2]:
+        raise ShapeError("E6 needs a square SP")
+    q = G.shape[2]
+    Gd = np.einsum("fii->fi", G)[:, :, None] * np.eye(q)
+    return CriterionResult("E6", w, sigma_max(Qd @ (np.eye(q) - Ld @ Gd)), Ts, kind)
+
+
+def e7(sp, L, Q=None, w=None) -> CriterionResult:
+    """E7: ``sigma_max(Q (I - L diag(SP)) - Q L SP_nd)``: the true MIMO condition (= E3).
+
+    Written in the multi-loop form to show the interaction term ``Q L SP_nd`` explicitly.
+    """
+    w, G, Ld, Qd, Ts, kind = frequency_data(sp, L, Q, w)
+    if G.shape[1] != G.shape[2]:
+        raise ShapeError("E7 needs a square SP")
+    q = G.shape[2]
+    Gd = np.einsum("fii->fi", G)[:, :, None] * np.eye(q)
+    X = Qd @ (np.eye(q) - Ld @ Gd) - Qd @ Ld @ (G - Gd)
+    return CriterionResult("E7", w, sigma_max(X), Ts, kind)
+
+
+def e8(sp, L, q: ZeroPhaseFilter | None = None, w=None) -> CriterionResult:
+    """E8: ``|q(e^{jw})| sigma_max(I - L SP)`` for a scalar robustness filter ``Q = q I``.
+
+    Robust by design: it bounds E3 whatever the structure of ``L``.
+    """
+    w, G, Ld, _, Ts, kind = frequency_data(sp, L, None, w)
+    qn = G.shape[2]
+    base = sigma_max(np.eye(qn) - Ld @ G)
+    if q is not None:
+        if not isinstance(q, ZeroPhaseFilter):
+            raise ShapeError("E8 needs a scalar zero-phase filter Q = q I (ZeroPhaseFilter)")
+        check_same_ts(Ts, q.Ts)
+        base = q.scalar_response(w) * base
+    return CriterionResult("E8", w, base, Ts, kind)
+
+
+@dataclass(frozen=True, eq=False)
+class FixedPoint:
+    """Fixed points of the ILC loop in the frequency domain (E4, E5).
+
+    Attributes
+    ----------
+    w : ndarray, shape (n_freq,)
+    f_map : ndarray, shape (n_freq, q, p)
+        ``(I - Q (I - L SP))^-1 Q L S``: ``f_inf = f_map r`` (E4).
+    e_map : ndarray, shape (n_freq, p, p)
+        ``(I - SP (I - Q (I - L SP))^-1 Q L) S``: ``e_inf = e_map r`` (E5).
+    Ts : float
+    """
+
+    w: np.ndarray
+    f_map: np.ndarray
+    e_map: np.ndarray
+    Ts: float
+
+    def error_gain(self) -> np.ndarray:
+        """``sigma_max(e_map)`` per frequency: the worst-case asymptotic error per unit reference."""
+        return sigma_max(self.e_map)
+
+
+def fixed_points(sp, L, Q=None, s=None, w=None) -> FixedPoint:
+    """E4 and E5 on a grid, for a design that satisfies E3.
+
+    Parameters
+    ----------
+    sp : model or FRF, p x q
+    L, Q : filters (see :func:`e3`)
+    s : model or FRF, p x p, optional
+        Sensitivity; ``None`` means ``S = I`` (maps ``S r`` instead of ``r``).
+    w : ndarray, optional
+    """
+    w, G, Ld, Qd, Ts, kind = frequency_data(sp, L, Q, w)
+    p, q = G.shape[1:]
+    Sd = _filter_data(s, w, Ts, p, "S")
+    M = np.eye(q) - Qd @ (np.eye(q) - Ld @ G)
+    F = np.linalg.solve(M, Qd @ Ld @ Sd)
+    Einf = (np.eye(p) - G @ np.linalg.solve(M, Qd @ Ld)) @ Sd
+    return FixedPoint(w, F, Einf, Ts)
+
+
+@dataclass(frozen=True, eq=False)
+class LiftedConvergence:
+    """Exact convergence facts for trials of ``N`` samples.
+
+    Attributes
+    ----------
+    n_samples : int
+    norm : float
+        ``||Q_N (I - L_N SP_N)||_2``: ``< 1`` means monotonic convergence of ``||f_j||_2`` (and of
+        the error's distance to its limit) for this ``N``.
+    spectral_radius : float
+        ``< 1`` iff the trial-to-trial iteration converges at all for this ``N``.
+    """
+
+    n_samples: int
+    norm: float
+    spectral_radius: float
+
+    @property
+    def monotonic(self) -> bool:
+        return self.norm < 1.0
+
+    @property
+    def converges(self) -> bool:
+        return self.spectral_radius < 1.0
+
+
+def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
+                       n_samples: int) -> LiftedConvergence:
+    """Finite-``N`` check of E2 with lifted (block Toeplitz) operators (THEORY section 1).
+
+    Cost ``O((N q)^3)``; keep ``N q`` below a few thousand.
+    """
+    M = lifted_operator(sp, L, Q, n_samples)
+    return LiftedConvergence(int(n_samples), float(np.linalg.norm(M, 2)),
+                             float(np.max(np.abs(np.linalg.eigvals(M)))))
+
+
+def lifted_fixed_point(problem, L: PreviewFilter, Q: ZeroPhaseFilter | None):
+    """Exact fixed point of E2 for the problem's finite trial (lifted E4, E5).
+
+    ``f_inf = (I - Q_N (I - L_N SP_N))^-1 Q_N L_N S r`` and ``e_inf = S r - SP_N f_inf`` with the
+    lifted (block Toeplitz) operators of :mod:`mimoilc.lifted`; meaningful when the lifted map's
+    spectral radius is below 1 (:func:`lifted_convergence`). Cost ``O((N q)^3)``.
+
+    Parameters
+    ----------
+    problem : mimoilc.trials.IlcProblem
+    L, Q : filters
+
+    Returns
+    -------
+    (f_inf, e_inf) : ndarrays shaped (N, q) and (N, p)
+    """
+    from mimoilc.analysis.lifted import lifted_model, lifted_preview, lifted_zero_phase
+
+    sp = problem.sp
+    N = problem.n_samples
+    p, q = sp.shape
+    e0 = problem.initial_error()
+    SPn = lifted_model(sp, N)
+    Ln = lifted_preview(L, N)
+    Qn = np.eye(N * q) if Q is None else lifted_zero_phase(Q, N)
+    M = np.eye(N * q) - Qn @ (np.eye(N * q) - Ln @ SPn)
+    f = np.linalg.solve(M, Qn @ (Ln @ e0.ravel()))
+    e = e0.ravel() - SPn @ f
+    return f.reshape(N, q), e.reshape(N, p)

@@ -1,0 +1,82 @@
+"""Lifted (block Toeplitz) operators of finite trials: the exact finite-N counterparts of E1-E3.
+
+A trial of ``N`` samples of a ``c``-channel signal is stacked time-major, ``vec(u)[k*c + i] =
+u[k, i]`` (the row-major flattening of an ``(N, c)`` array), so a causal system becomes the block
+lower-triangular Toeplitz matrix of its Markov parameters. These matrices are the reference that
+the fast trial simulation (:mod:`mimoilc.trials`) is tested against, and they answer whether a
+design converges monotonically for a given ``N`` (THEORY section 1): ``||Q_N (I - L_N SP_N)||_2 < 1``.
+Memory grows as ``N^2``: intended for ``N`` up to a few thousand.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
+from mimoilc.core.systems import as_model
+
+__all__ = ["toeplitz_from_markov", "lifted_model", "lifted_preview", "lifted_zero_phase",
+           "lifted_operator"]
+
+
+def toeplitz_from_markov(h: np.ndarray) -> np.ndarray:
+    """Block lower-triangular Toeplitz matrix from Markov parameters.
+
+    Parameters
+    ----------
+    h : ndarray, shape (N, p, q)
+        ``h[k]`` is the response at sample ``k`` to a unit impulse at sample 0.
+
+    Returns
+    -------
+    ndarray, shape (N p, N q)
+        ``M[k p + i, l q + j] = h[k - l, i, j]`` for ``k >= l``, zero above the diagonal.
+    """
+    N, p, q = h.shape
+    k = np.arange(N)
+    diff = k[:, None] - k[None, :]  # (N, N)
+    blocks = np.where((diff >= 0)[:, :, None, None], h[np.clip(diff, 0, None)], 0.0)
+    return blocks.transpose(0, 2, 1, 3).reshape(N * p, N * q)
+
+
+def lifted_model(model, n_samples: int) -> np.ndarray:
+    """Lifted matrix ``(N p, N q)`` of a causal model over ``N`` samples from zero state."""
+    m = as_model(model)
+    return toeplitz_from_markov(m.markov(n_samples))
+
+
+def lifted_preview(L: PreviewFilter, n_samples: int) -> np.ndarray:
+    """Lifted matrix of ``L = z^p Lbar`` with zero padding of the last ``p`` output samples."""
+    M = lifted_model(L.lbar, n_samples)
+    nq = L.lbar.n_outputs
+    p = L.preview
+    out = np.zeros_like(M)
+    if p < n_samples:
+        out[: (n_samples - p) * nq] = M[p * nq:]
+    return out
+
+
+def lifted_zero_phase(Q: ZeroPhaseFilter, n_samples: int) -> np.ndarray:
+    """Lifted ``kron(T^T T, I)`` (forward-backward) or ``kron(T T^T, I)`` (backward-forward).
+
+    ``T`` is the lower-triangular Toeplitz matrix of the causal ``q_c``.
+    """
+    imp = np.zeros(n_samples)
+    imp[0] = 1.0
+    h = Q.causal_filter(imp)
+    T = toeplitz_from_markov(h[:, None, None])
+    QN = T @ T.T if Q.passes == "backward-forward" else T.T @ T
+    return np.kron(QN, np.eye(Q.n_channels))
+
+
+def lifted_operator(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None, n_samples: int) -> np.ndarray:
+    """Lifted trial-to-trial map ``Q_N (I - L_N SP_N)`` of E2, shape ``(N q, N q)``."""
+    sp = as_model(sp)
+    SPn = lifted_model(sp, n_samples)
+    Ln = lifted_preview(L, n_samples)
+    M = np.eye(SPn.shape[1]) - Ln @ SPn
+    if Q is not None:
+        M = lifted_zero_phase(Q, n_samples) @ M
+    return M
+
+

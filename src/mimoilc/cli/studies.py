@@ -1,0 +1,45 @@
+"""``mimoilc example7`` and ``mimoilc printer``: the case studies."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+__all__ = ["add_parsers"]
+
+
+def cmd_example7(args) -> int:
+    from mimoilc.studies.example7.study import run_example7
+
+    summary = run_example7(out_dir=args.out, n_trials=args.trials,
+                           progress=None if args.json else print)
+    if args.json:
+        print(json.dumps(summary))
+    return 0
+
+
+def cmd_printer(args) -> int:
+    from mimoilc.studies.printer.study import run_printer_study
+
+    summary = run_printer_study(out_dir=args.out, n_trials=args.trials,
+                                progress=(lambda s: print(s, file=sys.stderr)) if args.json
+                                else print)
+    if args.json:
+        print(json.dumps(summary))
+    return 0
+
+
+def add_parsers(sub: argparse._SubParsersAction) -> None:
+    """Add ``example7`` and ``printer`` to the parser."""
+    p = sub.add_parser("example7", help="the source's 2x2 numerical example")
+    p.add_argument("--out", default=None, help="folder for figures, data and summary.json")
+    p.add_argument("--trials", type=int, default=30)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_example7)
+
+    p = sub.add_parser("printer", help="the industrial printer case study")
+    p.add_argument("--out", default="printer_out", help="output folder")
+    p.add_argument("--trials", type=int, default=30)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_printer)

@@ -1,0 +1,328 @@
+"""Non-causal ILC filters on finite trials: preview filters ``L`` and zero-phase filters ``Q``.
+
+Both are applied between trials to stored signals (THEORY section 1, E2):
+
+* :class:`PreviewFilter` ``L(z) = z^p Lbar(z)`` with a causal, proper ``Lbar`` and integer preview
+  ``p >= 0``. Applied to a trial: run ``Lbar`` from zero state, then shift the output ``p``
+  samples earlier; the last ``p`` samples, for which the future input is unknown, are padded with
+  **zeros**.
+* :class:`ZeroPhaseFilter` ``Q(z) = q_c(z) q_c(1/z) I``: a causal SISO filter ``q_c = b/a``
+  applied forward, then backward over the trial (``passes="forward-backward"``, the default and
+  ``scipy.signal.filtfilt``'s order), per channel, each pass from zero initial state and **without
+  signal extension** (unlike ``filtfilt``'s default padding). With this edge handling the
+  finite-trial operator is exactly ``T_qc^T T_qc`` (``T_qc`` the lower-triangular Toeplitz matrix
+  of ``q_c``): symmetric positive semi-definite, the finite-N counterpart of
+  ``Q(e^{jw}) = |q_c(e^{jw})|^2``. ``passes="backward-forward"`` gives ``T_qc T_qc^T`` instead:
+  the same frequency response, the edge correction at the other end of the trial. With learning
+  filters of large gain where ``Q`` is small (MIMO ZPETC for zeros near ``z = 1``, H-infinity
+  filters) the order decides whether the finite-trial map converges
+  (:func:`mimoilc.qtuning.limit_for_finite_trials` tries both).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.signal
+
+from mimoilc.core.systems import StateSpaceModel, as_model, check_signal
+from mimoilc.errors import DesignError, NonFiniteError, ShapeError
+
+__all__ = ["PreviewFilter", "ZeroPhaseFilter", "butterworth_gain"]
+
+
+@dataclass(frozen=True, eq=False)
+class PreviewFilter:
+    """Non-causal filter ``L(z) = z^preview Lbar(z)``.
+
+    Parameters
+    ----------
+    lbar : StateSpaceModel
+        Causal, proper part, shape ``(q, p)`` (maps errors to feedforward).
+    preview : int
+        Preview ``p >= 0`` [samples].
+    """
+
+    lbar: StateSpaceModel
+    preview: int = 0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "lbar", as_model(self.lbar))
+        if int(self.preview) != self.preview or self.preview < 0:
+            raise ShapeError(f"preview must be an integer >= 0, got {self.preview!r}")
+        object.__setattr__(self, "preview", int(self.preview))
+
+    @property
+    def Ts(self) -> float:
+        """Sampling time [s]."""
+        return self.lbar.Ts
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(n_outputs, n_inputs)`` of ``L``."""
+        return self.lbar.shape
+
+    def freqresp(self, w) -> np.ndarray:
+        """``L(e^{jw}) = e^{j w p} Lbar(e^{jw})``, shape ``(n_freq, n_out, n_in)``."""
+        w = np.atleast_1d(np.asarray(w, dtype=float))
+        return np.exp(1j * w * self.preview)[:, None, None] * self.lbar.freqresp(w)
+
+    def apply(self, e) -> np.ndarray:
+        """Apply ``L`` to a finite trial signal, zero state, zero padding of the last ``p`` samples.
+
+        Parameters
+        ----------
+        e : array_like, shape (N, n_in)
+
+        Returns
+        -------
+        ndarray, shape (N, n_out)
+        """
+        e = check_signal(e, self.lbar.n_inputs, "signal")
+        y = self.lbar.simulate(e)
+        p = self.preview
+        if p == 0:
+            return y
+        out = np.zeros_like(y)
+        if p < y.shape[0]:
+            out[: y.shape[0] - p] = y[p:]
+        return out
+
+    def is_stable(self) -> bool:
+        """True if ``Lbar`` has all poles strictly inside the unit circle."""
+        return self.lbar.is_stable()
+
+    def to_npz_dict(self) -> dict:
+        """Fields ``A, B, C, D, Ts, preview`` of the saved-filter file format."""
+        return dict(A=self.lbar.A, B=self.lbar.B, C=self.lbar.C, D=self.lbar.D,
+                    Ts=self.Ts, preview=self.preview)
+
+    @staticmethod
+    def diagonal(filters: list[PreviewFilter]) -> PreviewFilter:
+        """Block-diagonal ``diag(L_1, ..., L_k)`` with a common preview ``max p_i``.
+
+        A loop with smaller preview ``p_i`` gets ``z^-(p - p_i)`` appended to its ``Lbar_i``, so
+        ``L`` is unchanged as a non-causal operator (apart from the zero padding at the tail).
+        """
+        if not filters:
+            raise ShapeError("no filters to combine")
+        p = max(f.preview for f in filters)
+        ts = filters[0].Ts
+        blocks = []
+        for f in filters:
+            lb = f.lbar
+            if f.preview < p:
+                lb = StateSpaceModel.delay(p - f.preview, lb.n_outputs, ts) @ lb
+            blocks.append(lb)
+        out = blocks[0]
+        for b in blocks[1:]:
+            out = out.append(b)
+        return PreviewFilter(out, p)
+
+
+def butterworth_gain(order: int, cutoff, w) -> np.ndarray:
+    """``|q_c(e^{jw})|^2`` of ``scipy.signal.butter(order, cutoff / pi)`` in closed form.
+
+    The digital Butterworth is the bilinear transform of the analogue one with the cut-off
+    prewarped, so ``|q_c|^2 = 1 / (1 + (tan(w/2) / tan(cutoff/2))^(2 order))``. Broadcasts over
+    ``cutoff`` and ``w`` (both [rad/sample]); used to scan many cut-offs at once.
+    """
+    w = np.asarray(w, dtype=float)
+    cutoff = np.asarray(cutoff, dtype=float)
+    with np.errstate(divide="ignore", over="ignore"):
+        ratio = np.tan(np.minimum(w, np.pi) / 2) / np.tan(cutoff / 2)
+        return 1.0 / (1.0 + ratio ** (2 * int(order)))
+
+
+def _poly_response(c: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``sum_k c[k] e^{-jwk}``: a polynomial in ``z^-1`` on the unit circle."""
+    return np.polyval(c[::-1], np.exp(-1j * w))
+
+
+@dataclass(frozen=True, eq=False)
+class ZeroPhaseFilter:
+    """Zero-phase robustness filter ``Q(z) = q_c(z) q_c(1/z) I_n``, ``q_c = b(z^-1)/a(z^-1)``.
+
+    Butterworth filters (and their squares) are stored and applied as second-order sections
+    (``sos``): a low cut-off puts the poles close to ``z = 1``, where the expanded polynomial
+    ``a`` loses accuracy; ``b, a`` are then derived from ``sos`` for information.
+
+    Parameters
+    ----------
+    b, a : array_like
+        Coefficients of the causal ``q_c`` in powers of ``z^-1`` (``scipy.signal`` convention);
+        ignored (pass ``None``) when ``sos`` is given.
+    n_channels : int
+        Size of the identity ``I_n``.
+    Ts : float
+        Sampling time [s].
+    order, cutoff : optional
+        Butterworth order and cut-off [rad/sample] when built by :meth:`butterworth`
+        (informational; the filter is defined by ``sos`` or ``b, a``).
+    sos : array_like, shape (n_sections, 6), optional
+        Second-order sections of ``q_c`` (``scipy.signal`` convention).
+    passes : {"forward-backward", "backward-forward"}
+        Order of the two passes on a finite trial: trial operator ``T^T T`` or ``T T^T``.
+    """
+
+    b: np.ndarray
+    a: np.ndarray
+    n_channels: int
+    Ts: float
+    order: int | None = None
+    cutoff: float | None = None
+    sos: np.ndarray | None = None
+    passes: str = "forward-backward"
+
+    def __post_init__(self) -> None:
+        if self.sos is not None:
+            sos = np.atleast_2d(np.asarray(self.sos, dtype=float))
+            if sos.ndim != 2 or sos.shape[1] != 6:
+                raise ShapeError(f"sos must be shaped (n_sections, 6), got {sos.shape}")
+            if not np.all(np.isfinite(sos)):
+                raise NonFiniteError("filter coefficients contain NaN or inf")
+            poles = np.concatenate([np.roots(sec[3:]) for sec in sos])
+            if poles.size and np.max(np.abs(poles)) >= 1.0:
+                raise DesignError("q_c must be stable (poles inside the unit circle)")
+            sos = sos.copy()
+            sos.setflags(write=False)
+            object.__setattr__(self, "sos", sos)
+            b, a = scipy.signal.sos2tf(sos)
+            object.__setattr__(self, "b", b)
+            object.__setattr__(self, "a", a)
+        b = np.atleast_1d(np.asarray(self.b, dtype=float))
+        a = np.atleast_1d(np.asarray(self.a, dtype=float))
+        if not (np.all(np.isfinite(b)) and np.all(np.isfinite(a))):
+            raise NonFiniteError("filter coefficients contain NaN or inf")
+        if a[0] == 0:
+            raise ShapeError("a[0] must be nonzero")
+        if self.sos is None and a.size > 1 and np.any(np.abs(np.roots(a)) >= 1.0):
+            raise DesignError("q_c must be stable (roots of a inside the unit circle)")
+        b, a = b / a[0], a / a[0]
+        b.setflags(write=False)
+        a.setflags(write=False)
+        object.__setattr__(self, "b", b)
+        object.__setattr__(self, "a", a)
+        if self.n_channels < 1:
+            raise ShapeError("n_channels must be >= 1")
+        object.__setattr__(self, "n_channels", int(self.n_channels))
+        if self.passes not in ("forward-backward", "backward-forward"):
+            raise ShapeError(
+                f"passes must be 'forward-backward' or 'backward-forward', got {self.passes!r}"
+            )
+        StateSpaceModel.gain(1.0, self.Ts)  # validates Ts
+
+    # --------------------------------------------------------- constructors
+    @staticmethod
+    def butterworth(order: int, cutoff: float, n_channels: int, Ts: float,
+                    passes: str = "forward-backward") -> ZeroPhaseFilter:
+        """Butterworth ``q_c = scipy.signal.butter(order, cutoff / pi)``.
+
+        Parameters
+        ----------
+        order : int
+            Order of the causal ``q_c`` (``>= 1``); ``Q`` has magnitude ``|q_c|^2`` and so is
+            -6 dB at the cut-off.
+        cutoff : float
+            Cut-off of ``q_c`` [rad/sample], in ``(0, pi)``.
+        n_channels : int
+        Ts : float
+            Sampling time [s].
+        passes : {"forward-backward", "backward-forward"}
+            Order of the passes on a finite trial (see the class).
+        """
+        if int(order) != order or order < 1:
+            raise ShapeError(f"Butterworth order must be an integer >= 1, got {order!r}")
+        if not np.isfinite(cutoff) or not 0 < cutoff < np.pi:
+            raise ShapeError(f"cut-off must be in (0, pi) rad/sample, got {cutoff!r}")
+        sos = scipy.signal.butter(int(order), cutoff / np.pi, output="sos")
+        return ZeroPhaseFilter(None, None, n_channels, Ts, int(order), float(cutoff), sos, passes)
+
+    @staticmethod
+    def identity(n_channels: int, Ts: float) -> ZeroPhaseFilter:
+        """``Q = I``."""
+        return ZeroPhaseFilter([1.0], [1.0], n_channels, Ts, 0, np.pi)
+
+    def squared(self) -> ZeroPhaseFilter:
+        """``Q^2``: the causal part ``q_c^2`` (used by the source for the MIMO design, ``Q = q^2 I``)."""
+        order = None if self.order is None else 2 * self.order
+        if self.sos is not None:
+            return ZeroPhaseFilter(None, None, self.n_channels, self.Ts, order, self.cutoff,
+                                   np.vstack([self.sos, self.sos]), self.passes)
+        return ZeroPhaseFilter(np.convolve(self.b, self.b), np.convolve(self.a, self.a),
+                               self.n_channels, self.Ts, order, self.cutoff, None, self.passes)
+
+    def with_passes(self, passes: str) -> ZeroPhaseFilter:
+        """The same ``Q`` with the other (or a given) order of the two passes."""
+        return ZeroPhaseFilter(None if self.sos is not None else self.b,
+                               None if self.sos is not None else self.a, self.n_channels,
+                               self.Ts, self.order, self.cutoff, self.sos, passes)
+
+    @property
+    def cutoff_hz(self) -> float | None:
+        """Cut-off [Hz], ``cutoff / (2 pi Ts)``."""
+        return None if self.cutoff is None else self.cutoff / (2 * np.pi * self.Ts)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.n_channels, self.n_channels)
+
+    # --------------------------------------------------------- responses
+    def scalar_response(self, w) -> np.ndarray:
+        """``|q_c(e^{jw})|^2`` (real, non-negative), shape ``(n_freq,)``."""
+        return np.abs(self.causal_response(w)) ** 2
+
+    def causal_response(self, w) -> np.ndarray:
+        """``q_c(e^{jw})`` (complex), shape ``(n_freq,)``."""
+        w = np.atleast_1d(np.asarray(w, dtype=float))
+        if self.sos is not None:
+            out = np.ones(w.size, dtype=complex)
+            for sec in self.sos:
+                out *= _poly_response(sec[:3], w) / _poly_response(sec[3:], w)
+            return out
+        return _poly_response(self.b, w) / _poly_response(self.a, w)
+
+    def freqresp(self, w) -> np.ndarray:
+        """``Q(e^{jw}) = |q_c|^2 I``, shape ``(n_freq, n, n)`` (real-valued complex array)."""
+        return self.scalar_response(w)[:, None, None] * np.eye(self.n_channels)
+
+    def apply(self, x) -> np.ndarray:
+        """Forward-backward (or backward-forward) filtering of every channel, zero initial
+        states, no extension.
+
+        Parameters
+        ----------
+        x : array_like, shape (N, n_channels)
+
+        Returns
+        -------
+        ndarray, shape (N, n_channels)
+        """
+        x = check_signal(x, self.n_channels, "signal")
+        if self.b.size == 1 and self.a.size == 1:
+            return x * self.b[0] ** 2
+        if self.passes == "backward-forward":
+            return self.causal_filter(self._backward(x))
+        return self._backward(self.causal_filter(x))
+
+    def causal_filter(self, x: np.ndarray) -> np.ndarray:
+        """One forward pass of ``q_c`` from zero state along axis 0 (second-order sections)."""
+        if self.sos is not None:
+            return scipy.signal.sosfilt(np.array(self.sos), x, axis=0)  # needs a writable copy
+        return scipy.signal.lfilter(self.b, self.a, x, axis=0)
+
+    def _backward(self, y: np.ndarray) -> np.ndarray:
+        return self.causal_filter(y[::-1])[::-1]
+
+    def to_model(self) -> StateSpaceModel:
+        """The causal ``q_c I`` as a state-space model (the weight ``W`` of E11 is ``q_c^2 I``)."""
+        import control
+
+        tf = control.tf(np.r_[self.b, np.zeros(max(0, self.a.size - self.b.size))],
+                        np.r_[self.a, np.zeros(max(0, self.b.size - self.a.size))], self.Ts)
+        siso = as_model(tf)
+        out = siso
+        for _ in range(self.n_channels - 1):
+            out = out.append(siso)
+        return out

@@ -1,0 +1,59 @@
+"""Small numerical helpers shared by every layer: singular values over frequency, grids.
+
+Frequency grids are in rad/sample on ``[0, pi]``; frequency responses are ``(n_freq, p, q)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mimoilc.errors import ShapeError
+
+__all__ = ["sigma_max", "default_grid", "enriched_grid"]
+
+
+def default_grid(n: int = 4000) -> np.ndarray:
+    """A grid on ``[0, pi]`` rad/sample, log-spaced below ``1e-2 pi`` and linear above."""
+    lo = np.logspace(-5, -2, n // 4, endpoint=False) * np.pi
+    hi = np.linspace(1e-2 * np.pi, np.pi, n - n // 4)
+    return np.r_[0.0, lo, hi]
+
+
+def sigma_max(X: np.ndarray) -> np.ndarray:
+    """Largest singular value of each matrix of a ``(n_freq, m, k)`` stack, shape ``(n_freq,)``."""
+    X = np.asarray(X)
+    if X.ndim != 3:
+        raise ShapeError(f"frequency response must be (n_freq, p, q); got {X.shape}")
+    if X.shape[1] == 1 or X.shape[2] == 1:
+        return np.sqrt(np.sum(np.abs(X) ** 2, axis=(1, 2)))
+    return np.linalg.svd(X, compute_uv=False)[:, 0]
+
+
+def enriched_grid(n_grid: int = 2000, poles: np.ndarray | None = None) -> np.ndarray:
+    """Dense grid on ``[0, pi]`` [rad/sample], enriched near 0 and near lightly damped poles.
+
+    Parameters
+    ----------
+    n_grid : int
+        Number of uniformly spaced points.
+    poles : ndarray, optional
+        Poles (complex); for each with ``0.9 < |pole|`` points are added at its angle
+        ``+- k (1 - |pole|)`` for a few ``k``.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Sorted, unique.
+    """
+    parts = [np.linspace(0.0, np.pi, int(n_grid)), np.geomspace(1e-6, 1e-1, 200)]
+    if poles is not None and np.size(poles):
+        poles = np.atleast_1d(np.asarray(poles, dtype=complex))
+        near = poles[np.abs(poles) > 0.9]
+        if near.size:
+            ang = np.abs(np.angle(near))
+            damp = np.maximum(np.abs(1.0 - np.abs(near)), 1e-12)
+            k = np.r_[-np.geomspace(8.0, 0.05, 8), 0.0, np.geomspace(0.05, 8.0, 8)]
+            parts.append((ang[:, None] + damp[:, None] * k[None, :]).ravel())
+    w = np.concatenate(parts)
+    w = w[(w >= 0.0) & (w <= np.pi)]
+    return np.unique(w)

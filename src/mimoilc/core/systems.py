@@ -1,0 +1,606 @@
+"""Discrete-time state-space models: the one model type every mimoilc algorithm works on.
+
+A :class:`StateSpaceModel` is immutable, validated in its constructor, and always carries its
+sampling time ``Ts > 0`` [s]. Anything else (``control.StateSpace``, ``control.TransferFunction``,
+``scipy.signal.dlti`` objects, ``(A, B, C, D)`` tuples) is converted at the boundary by
+:func:`as_model`, which refuses continuous-time input rather than guessing.
+
+Frequency responses are returned frequency-first, shaped ``(n_freq, p, q)``, for a grid ``w`` in
+rad/sample; signals are ``(n_samples, n_channels)``.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+import scipy.signal
+
+from mimoilc.errors import (
+    ContinuousTimeError,
+    NonFiniteError,
+    SamplingTimeError,
+    ShapeError,
+)
+
+__all__ = ["StateSpaceModel", "as_model", "check_same_ts", "check_signal"]
+
+#: States per block in :meth:`StateSpaceModel.simulate` (coupling between blocks: one product).
+_SIM_BLOCK = 16
+
+
+def _frozen(x: np.ndarray) -> np.ndarray:
+    x = np.array(x, dtype=float, copy=True)
+    x.setflags(write=False)
+    return x
+
+
+def check_same_ts(*ts: float, rtol: float = 1e-9) -> float:
+    """Return the common sampling time of ``ts``, or raise :class:`SamplingTimeError`.
+
+    Parameters
+    ----------
+    *ts : float
+        Sampling times [s]; ``None`` entries are ignored.
+
+    Returns
+    -------
+    float
+        The common sampling time [s].
+    """
+    vals = [float(t) for t in ts if t is not None]
+    if not vals:
+        raise SamplingTimeError("no sampling time given")
+    for t in vals[1:]:
+        if abs(t - vals[0]) > rtol * max(abs(t), abs(vals[0])):
+            raise SamplingTimeError(f"Sampling time mismatch: {vals[0]:g} s vs {t:g} s")
+    return vals[0]
+
+
+def check_signal(u: Any, n_channels: int, name: str = "signal") -> np.ndarray:
+    """Validate a trial signal and return it as a float array shaped ``(n_samples, n_channels)``.
+
+    A 1-D array is accepted only when ``n_channels == 1``.
+
+    Raises
+    ------
+    ShapeError
+        Wrong number of channels or dimensions, or no samples.
+    NonFiniteError
+        NaN or inf in the signal.
+    """
+    u = np.asarray(u, dtype=float)
+    if u.ndim == 1 and n_channels == 1:
+        u = u[:, None]
+    if u.ndim != 2 or u.shape[1] != n_channels:
+        raise ShapeError(
+            f"{name} must be shaped (n_samples, {n_channels}); got {u.shape}"
+        )
+    if u.shape[0] == 0:
+        raise ShapeError(f"{name} has no samples")
+    if not np.all(np.isfinite(u)):
+        raise NonFiniteError(f"{name} contains NaN or inf")
+    return u
+
+
+@dataclass(frozen=True, eq=False)
+class StateSpaceModel:
+    """Discrete-time LTI model ``x[k+1] = A x[k] + B u[k]``, ``y[k] = C x[k] + D u[k]``.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n, q)
+    C : array_like, shape (p, n)
+    D : array_like, shape (p, q)
+    Ts : float
+        Sampling time [s], ``> 0``.
+
+    Raises
+    ------
+    ShapeError, NonFiniteError, SamplingTimeError
+        On inconsistent shapes, NaN/inf entries or ``Ts <= 0``.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    Ts: float
+
+    def __post_init__(self) -> None:
+        D = np.atleast_2d(np.asarray(self.D, dtype=float))
+        if D.ndim != 2:
+            raise ShapeError(f"D must be 2-D, got shape {D.shape}")
+        p, q = D.shape
+        A = np.asarray(self.A, dtype=float)
+        A = np.zeros((0, 0)) if A.size == 0 else np.atleast_2d(A)
+        n = A.shape[0]
+        B = np.asarray(self.B, dtype=float)
+        B = np.zeros((n, q)) if B.size == 0 else np.atleast_2d(B)
+        C = np.asarray(self.C, dtype=float)
+        C = np.zeros((p, n)) if C.size == 0 else np.atleast_2d(C)
+        if A.shape != (n, n) or B.shape != (n, q) or C.shape != (p, n):
+            raise ShapeError(
+                f"inconsistent state-space shapes: A {A.shape}, B {B.shape}, C {C.shape}, "
+                f"D {D.shape}"
+            )
+        for name, m in (("A", A), ("B", B), ("C", C), ("D", D)):
+            if not np.all(np.isfinite(m)):
+                raise NonFiniteError(f"state-space matrix {name} contains NaN or inf")
+        try:
+            ts = float(self.Ts)
+        except (TypeError, ValueError):
+            raise ContinuousTimeError(
+                f"sampling time must be a positive number of seconds, got {self.Ts!r}"
+            ) from None
+        if not np.isfinite(ts):
+            raise NonFiniteError("sampling time is NaN or inf")
+        if ts == 0:
+            raise ContinuousTimeError(
+                "Ts = 0 denotes a continuous-time model; mimoilc needs a discrete-time one "
+                "(discretise it first, e.g. control.sample_system(sys, Ts))"
+            )
+        if ts < 0:
+            raise SamplingTimeError(f"sampling time must be > 0, got {ts:g}")
+        for name, m in (("A", A), ("B", B), ("C", C), ("D", D)):
+            object.__setattr__(self, name, _frozen(m))
+        object.__setattr__(self, "Ts", ts)
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def n_states(self) -> int:
+        """Number of states ``n``."""
+        return self.A.shape[0]
+
+    @property
+    def n_outputs(self) -> int:
+        """Number of outputs ``p``."""
+        return self.D.shape[0]
+
+    @property
+    def n_inputs(self) -> int:
+        """Number of inputs ``q``."""
+        return self.D.shape[1]
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(p, q)``."""
+        return self.D.shape
+
+    def __repr__(self) -> str:
+        p, q = self.shape
+        return f"StateSpaceModel(p={p}, q={q}, n={self.n_states}, Ts={self.Ts:g})"
+
+    # ------------------------------------------------------------ properties
+    def poles(self) -> np.ndarray:
+        """Eigenvalues of ``A``, shape ``(n,)``."""
+        if self.n_states == 0:
+            return np.zeros(0, dtype=complex)
+        return np.linalg.eigvals(self.A)
+
+    def spectral_radius(self) -> float:
+        """``max |pole|`` (0 for a static gain)."""
+        poles = self.poles()
+        return float(np.max(np.abs(poles))) if poles.size else 0.0
+
+    def is_stable(self, tol: float = 1e-10) -> bool:
+        """True if every pole lies strictly inside the unit circle (``|z| < 1 - tol``)."""
+        return self.spectral_radius() < 1.0 - tol
+
+    def zeros(self) -> np.ndarray:
+        """Finite transmission (invariant) zeros of the minimal realisation, via SLICOT AB08ND.
+
+        Returns
+        -------
+        ndarray of complex, shape (n_zeros,)
+        """
+        from slycot import ab08nd
+
+        sys = self.minimal()
+        n, p, q = sys.n_states, sys.n_outputs, sys.n_inputs
+        if n == 0:
+            return np.zeros(0, dtype=complex)
+        out = ab08nd(n, q, p, sys.A.copy(), sys.B.copy(), sys.C.copy(), sys.D.copy())
+        nu, Af, Bf = out[0], out[8], out[9]
+        if nu == 0:
+            return np.zeros(0, dtype=complex)
+        z = scipy.linalg.eigvals(Af[:nu, :nu], Bf[:nu, :nu])
+        return np.sort_complex(z[np.isfinite(z)])
+
+    def unstable_zeros(self, tol: float = 1e-9) -> np.ndarray:
+        """Transmission zeros on or outside the unit circle (``|z| >= 1 - tol``)."""
+        z = self.zeros()
+        return z[np.abs(z) >= 1.0 - tol]
+
+    # ------------------------------------------------------------ responses
+    def freqresp(self, w: Any) -> np.ndarray:
+        """Frequency response ``G(e^{jw})`` on the grid ``w`` [rad/sample].
+
+        Vectorised over frequency: one batched LU solve of ``(e^{jw} I - A) X = B``.
+
+        Parameters
+        ----------
+        w : array_like, shape (n_freq,)
+            Frequencies [rad/sample].
+
+        Returns
+        -------
+        ndarray of complex, shape (n_freq, p, q)
+        """
+        w = np.atleast_1d(np.asarray(w, dtype=float))
+        if w.ndim != 1:
+            raise ShapeError(f"frequency grid must be 1-D, got shape {w.shape}")
+        if not np.all(np.isfinite(w)):
+            raise NonFiniteError("frequency grid contains NaN or inf")
+        z = np.exp(1j * w)
+        return self.evaluate(z)
+
+    def evaluate(self, z: Any) -> np.ndarray:
+        """Transfer matrix ``C (zI - A)^-1 B + D`` at complex points ``z``, shape (n_z, p, q).
+
+        Two routes, chosen per model: with a well-conditioned eigenvector basis of ``A`` (the
+        usual case) the modal form ``C V diag(1/(z - lambda)) V^-1 B`` costs ``O(n p q)`` per
+        point; otherwise (Jordan blocks such as delay chains, or eigenvector condition number
+        above ``1e6``) a triangular solve on the complex Schur form, ``O(n^2 q)`` per point,
+        vectorised over the points.
+        """
+        z = np.atleast_1d(np.asarray(z, dtype=complex))
+        p, q = self.shape
+        n = self.n_states
+        out = np.broadcast_to(self.D.astype(complex), (z.size, p, q)).copy()
+        if n == 0:
+            return out
+        modal = self._modal
+        chunk = max(1, 4_000_000 // (n * (p * q + n if modal is None else p * q + 1)))
+        if modal is not None:
+            lam, CV, VB = modal
+            for s in range(0, z.size, chunk):
+                r = 1.0 / (z[s:s + chunk, None] - lam[None, :])  # (nz, n)
+                out[s:s + chunk] += np.einsum("pn,fn,nq->fpq", CV, r, VB, optimize=True)
+            return out
+        # complex Schur form A = Z T Z^H: per point a triangular solve (backward stable), done
+        # state by state and vectorised over the points
+        T, Zb, CZ = self._schur
+        chunk = max(1, 2_000_000 // (n * q))
+        for s in range(0, z.size, chunk):
+            zz = z[s:s + chunk]
+            X = np.empty((zz.size, n, q), dtype=complex)
+            for i in range(n - 1, -1, -1):
+                rhs = np.broadcast_to(Zb[i], (zz.size, q))
+                if i < n - 1:
+                    rhs = rhs + np.einsum("j,fjq->fq", T[i, i + 1:], X[:, i + 1:, :])
+                X[:, i, :] = rhs / (zz - T[i, i])[:, None]
+            out[s:s + chunk] += np.einsum("pn,fnq->fpq", CZ, X)
+        return out
+
+    @functools.cached_property
+    def _modal(self):
+        """``(lambda, C V, V^-1 B)`` if ``A`` has a well-conditioned eigenbasis, else ``None``."""
+        try:
+            lam, V = np.linalg.eig(self.A)
+            if np.linalg.cond(V) > 1e6:
+                return None
+            return lam, self.C @ V, np.linalg.solve(V, self.B.astype(complex))
+        except np.linalg.LinAlgError:
+            return None
+
+    def simulate(self, u: Any) -> np.ndarray:
+        """Response to the input ``u`` from zero initial state, exact up to rounding.
+
+        Uses the complex Schur form ``A = Z T Z^H``: the triangular recursion is solved state by
+        state from the last, each as a first-order filter (``scipy.signal.lfilter``), so the cost
+        is ``n`` filter calls plus ``O(n^2 N)`` vector operations and no Python loop over samples.
+        Jordan blocks (repeated poles, e.g. delay chains) are handled exactly.
+
+        Parameters
+        ----------
+        u : array_like, shape (N, q)
+            Input samples.
+
+        Returns
+        -------
+        ndarray, shape (N, p)
+        """
+        u = check_signal(u, self.n_inputs, "input")
+        y = u @ self.D.T
+        n = self.n_states
+        if n == 0:
+            return y
+        T, Zb, CZ = self._schur
+        V = np.einsum("nq,kq->nk", Zb, u)  # (n, N): input to each Schur state, rows contiguous
+        X = np.empty_like(V)
+        # states in blocks of _SIM_BLOCK from the last: the coupling to all later blocks is one
+        # matrix product per block; inside a block, state by state (einsum, not BLAS: a threaded
+        # gemv of this size is dominated by thread wake-up)
+        for hi in range(n, 0, -_SIM_BLOCK):
+            lo = max(0, hi - _SIM_BLOCK)
+            if hi < n:
+                V[lo:hi] += T[lo:hi, hi:] @ X[hi:]
+            for i in range(hi - 1, lo - 1, -1):
+                v = V[i]
+                if i < hi - 1:
+                    v = v + np.einsum("k,kn->n", T[i, i + 1:hi], X[i + 1:hi])
+                X[i] = scipy.signal.lfilter([0.0, 1.0], [1.0, -T[i, i]], v)
+        y += np.einsum("pn,nk->kp", CZ, X).real
+        return y
+
+    @functools.cached_property
+    def _schur(self):
+        """Complex Schur form ``A = Z T Z^H`` with ``Z^H B`` and ``C Z`` (cached; A is frozen)."""
+        T, Z = scipy.linalg.schur(self.A.astype(complex), output="complex")
+        return T, Z.conj().T @ self.B, self.C @ Z
+
+    def markov(self, n_samples: int) -> np.ndarray:
+        """Impulse response (Markov parameters) ``h[0] = D, h[k] = C A^(k-1) B``.
+
+        Returns
+        -------
+        ndarray, shape (n_samples, p, q)
+        """
+        q = self.n_inputs
+        imp = np.zeros((n_samples, q))
+        h = np.empty((n_samples, self.n_outputs, q))
+        for j in range(q):
+            imp[:] = 0.0
+            imp[0, j] = 1.0
+            h[:, :, j] = self.simulate(imp)
+        return h
+
+    # ------------------------------------------------------- conversions
+    def to_control(self):
+        """This model as a ``control.StateSpace`` with ``dt = Ts``."""
+        import control
+
+        return control.ss(self.A, self.B, self.C, self.D, self.Ts)
+
+    def minimal(self, tol: float | None = None) -> StateSpaceModel:
+        """A minimal realisation (controllable and observable part), via SLICOT TB01PD."""
+        if self.n_states == 0:
+            return self
+        from slycot import tb01pd
+
+        n, p, q = self.n_states, self.n_outputs, self.n_inputs
+        A, B, C = self.A.copy(), self.B.copy(), self.C.copy()
+        if B.size == 0 or C.size == 0:
+            return StateSpaceModel(np.zeros((0, 0)), np.zeros((0, q)), np.zeros((p, 0)),
+                                   self.D, self.Ts)
+        # tb01pd overwrites its inputs and wants B, C padded to max(p, q) columns/rows.
+        m = max(p, q)
+        Bp = np.zeros((n, m))
+        Bp[:, :q] = B
+        Cp = np.zeros((m, n))
+        Cp[:p] = C
+        out = tb01pd(n, q, p, A, Bp, Cp, tol=0.0 if tol is None else tol)
+        Ar, Br, Cr, nr = out[0], out[1], out[2], out[3]
+        return StateSpaceModel(Ar[:nr, :nr], Br[:nr, :q], Cr[:p, :nr], self.D, self.Ts)
+
+    # --------------------------------------------------------- algebra
+    def series(self, other: StateSpaceModel) -> StateSpaceModel:
+        """``self @ other``: the system ``u -> self(other(u))`` (other applied first)."""
+        check_same_ts(self.Ts, other.Ts)
+        if other.n_outputs != self.n_inputs:
+            raise ShapeError(
+                f"cannot connect a {other.shape} system into a {self.shape} one"
+            )
+        n1, n2 = self.n_states, other.n_states
+        A = np.block([
+            [self.A, self.B @ other.C],
+            [np.zeros((n2, n1)), other.A],
+        ])
+        B = np.vstack([self.B @ other.D, other.B])
+        C = np.hstack([self.C, self.D @ other.C])
+        D = self.D @ other.D
+        return StateSpaceModel(A, B, C, D, self.Ts)
+
+    def __matmul__(self, other: StateSpaceModel) -> StateSpaceModel:
+        return self.series(other)
+
+    def parallel(self, other: StateSpaceModel, sign: float = 1.0) -> StateSpaceModel:
+        """``self + sign * other`` (same shape and ``Ts``)."""
+        check_same_ts(self.Ts, other.Ts)
+        if self.shape != other.shape:
+            raise ShapeError(f"cannot add a {self.shape} system to a {other.shape} one")
+        A = scipy.linalg.block_diag(self.A, other.A)
+        B = np.vstack([self.B, other.B])
+        C = np.hstack([self.C, sign * other.C])
+        return StateSpaceModel(A, B, C, self.D + sign * other.D, self.Ts)
+
+    def append(self, other: StateSpaceModel) -> StateSpaceModel:
+        """Block-diagonal combination ``diag(self, other)``."""
+        check_same_ts(self.Ts, other.Ts)
+        return StateSpaceModel(
+            scipy.linalg.block_diag(self.A, other.A),
+            scipy.linalg.block_diag(self.B, other.B),
+            scipy.linalg.block_diag(self.C, other.C),
+            scipy.linalg.block_diag(self.D, other.D),
+            self.Ts,
+        )
+
+    @staticmethod
+    def from_blocks(rows: list[list[StateSpaceModel]]) -> StateSpaceModel:
+        """Transfer matrix from blocks, ``[[G11, G12], [G21, G22]]``, as a minimal realisation."""
+        def hcat(a, b):
+            check_same_ts(a.Ts, b.Ts)
+            if a.n_outputs != b.n_outputs:
+                raise ShapeError("blocks in a row must have the same number of outputs")
+            return StateSpaceModel(scipy.linalg.block_diag(a.A, b.A),
+                                   scipy.linalg.block_diag(a.B, b.B),
+                                   np.hstack([a.C, b.C]), np.hstack([a.D, b.D]), a.Ts)
+
+        def vcat(a, b):
+            check_same_ts(a.Ts, b.Ts)
+            if a.n_inputs != b.n_inputs:
+                raise ShapeError("blocks in a column must have the same number of inputs")
+            return StateSpaceModel(scipy.linalg.block_diag(a.A, b.A), np.vstack([a.B, b.B]),
+                                   scipy.linalg.block_diag(a.C, b.C), np.vstack([a.D, b.D]),
+                                   a.Ts)
+
+        if not rows or not all(rows):
+            raise ShapeError("no blocks given")
+        out_rows = []
+        for row in rows:
+            r = as_model(row[0])
+            for blk in row[1:]:
+                r = hcat(r, as_model(blk))
+            out_rows.append(r)
+        out = out_rows[0]
+        for r in out_rows[1:]:
+            out = vcat(out, r)
+        return out.minimal()
+
+    def subsystem(self, i: int, j: int) -> StateSpaceModel:
+        """The SISO element ``G_ij`` (output ``i``, input ``j``), minimal."""
+        return StateSpaceModel(self.A, self.B[:, [j]], self.C[[i], :], self.D[[i]][:, [j]],
+                               self.Ts).minimal()
+
+    def scaled(self, gain: float) -> StateSpaceModel:
+        """``gain * self``."""
+        return StateSpaceModel(self.A, self.B, gain * self.C, gain * self.D, self.Ts)
+
+    @staticmethod
+    def gain(D: Any, Ts: float) -> StateSpaceModel:
+        """A static gain ``D`` with no states."""
+        D = np.atleast_2d(np.asarray(D, dtype=float))
+        p, q = D.shape
+        return StateSpaceModel(np.zeros((0, 0)), np.zeros((0, q)), np.zeros((p, 0)), D, Ts)
+
+    @staticmethod
+    def from_zpk(zeros: Any, poles: Any, gain: float, Ts: float) -> StateSpaceModel:
+        """SISO ``gain * prod(z - zeros) / prod(z - poles)`` as a cascade of real sections.
+
+        Avoids expanding high-order polynomials: conjugate roots are paired into second-order
+        sections, each realised with at most two states (``scipy.signal.tf2ss``) and connected in
+        series. Needs ``len(zeros) <= len(poles)`` (proper).
+        """
+        z = np.atleast_1d(np.asarray(zeros, dtype=complex))
+        p = np.atleast_1d(np.asarray(poles, dtype=complex))
+        if z.size > p.size:
+            from mimoilc.errors import ImproperSystemError
+
+            raise ImproperSystemError(
+                f"{z.size} zeros and {p.size} poles: the transfer function is improper"
+            )
+        if p.size == 0:
+            return StateSpaceModel.gain(float(np.real(gain)), Ts)
+        pole_units = _root_units(p)
+        sections = []  # [poles, zeros]
+        singles = [u for u in pole_units if u.size == 1]
+        doubles = [u for u in pole_units if u.size == 2]
+        while len(singles) >= 2:  # pair real poles
+            doubles.append(np.r_[singles.pop(), singles.pop()])
+        sections = [[u, np.zeros(0)] for u in doubles] + [[u, np.zeros(0)] for u in singles]
+        zero_units = sorted(_root_units(z), key=lambda u: -u.size)
+        for zu in zero_units:
+            for sec in sections:
+                if sec[1].size + zu.size <= sec[0].size:
+                    sec[1] = np.r_[sec[1], zu]
+                    break
+            else:  # pragma: no cover - cannot happen for len(z) <= len(p)
+                raise ShapeError("could not distribute zeros over sections")
+        out = None
+        for k, (sp, sz) in enumerate(sections):
+            num = np.real(np.poly(sz)) if sz.size else np.ones(1)
+            den = np.real(np.poly(sp))
+            if k == 0:
+                num = num * float(np.real(gain))
+            A1, B1, C1, D1 = scipy.signal.tf2ss(num, den)
+            sec = StateSpaceModel(A1, B1, C1, D1, Ts)
+            out = sec if out is None else sec @ out
+        return out
+
+    @staticmethod
+    def delay(n_samples: int, n_channels: int, Ts: float) -> StateSpaceModel:
+        """``z^-n_samples I`` of size ``n_channels`` (a shift register per channel)."""
+        k, m = int(n_samples), int(n_channels)
+        if k < 0:
+            raise ShapeError("delay must be >= 0 samples")
+        if k == 0:
+            return StateSpaceModel.gain(np.eye(m), Ts)
+        A1 = np.eye(k, k=-1)
+        B1 = np.zeros((k, 1))
+        B1[0, 0] = 1.0
+        C1 = np.zeros((1, k))
+        C1[0, -1] = 1.0
+        eye = np.eye(m)
+        return StateSpaceModel(np.kron(eye, A1), np.kron(eye, B1), np.kron(eye, C1),
+                               np.zeros((m, m)), Ts)
+
+
+def _root_units(r: np.ndarray, tol: float = 1e-9) -> list[np.ndarray]:
+    """Split roots into real singles and conjugate pairs (each pair as a length-2 array)."""
+    r = np.asarray(r, dtype=complex)
+    is_real = np.abs(r.imag) <= tol * np.maximum(1.0, np.abs(r))
+    units = [np.array([x.real]) for x in r[is_real]]
+    cplx = r[~is_real]
+    upper = cplx[cplx.imag > 0]
+    lower = list(cplx[cplx.imag < 0])
+    if len(upper) != len(lower):
+        raise ShapeError("complex roots must come in conjugate pairs")
+    for u in upper:
+        k = int(np.argmin([abs(u.conjugate() - x) for x in lower]))
+        lower.pop(k)
+        units.append(np.array([u, u.conjugate()]))
+    return units
+
+
+def as_model(sys: Any, Ts: float | None = None) -> StateSpaceModel:
+    """Convert a model to a :class:`StateSpaceModel`, refusing continuous time.
+
+    Parameters
+    ----------
+    sys : StateSpaceModel, control.StateSpace, control.TransferFunction, scipy.signal.dlti,
+        or tuple ``(A, B, C, D)``
+        The model. A tuple needs ``Ts``.
+    Ts : float, optional
+        Expected sampling time [s]; a model with another sampling time raises
+        :class:`SamplingTimeError`.
+
+    Raises
+    ------
+    ContinuousTimeError
+        Continuous-time model (``dt = 0``) or a model with unspecified sampling time.
+    SamplingTimeError
+        ``Ts`` given and different from the model's.
+    """
+    if isinstance(sys, StateSpaceModel):
+        if Ts is not None:
+            check_same_ts(sys.Ts, Ts)
+        return sys
+    if isinstance(sys, tuple) and len(sys) == 4:
+        if Ts is None:
+            raise ContinuousTimeError("an (A, B, C, D) tuple needs an explicit sampling time Ts")
+        return StateSpaceModel(*sys, Ts=Ts)
+    try:
+        import control
+    except ImportError:  # pragma: no cover - control is a dependency
+        control = None
+    if control is not None and isinstance(sys, (control.StateSpace, control.TransferFunction)):
+        dt = sys.dt
+        if dt is None or dt is True or dt == 0:
+            raise ContinuousTimeError(
+                f"model has dt={dt!r}: mimoilc needs a discrete-time model with an explicit "
+                "sampling time (discretise with control.sample_system)"
+            )
+        ss = control.ss(sys) if isinstance(sys, control.TransferFunction) else sys
+        model = StateSpaceModel(ss.A, ss.B, ss.C, ss.D, float(dt))
+        if isinstance(sys, control.TransferFunction):
+            model = model.minimal()
+        if Ts is not None:
+            check_same_ts(model.Ts, Ts)
+        return model
+    if isinstance(sys, scipy.signal.dlti):
+        ss = sys.to_ss()
+        dt = sys.dt
+        if dt is None or dt is True or dt == 0:
+            raise ContinuousTimeError(f"scipy dlti has dt={dt!r}; give an explicit sampling time")
+        model = StateSpaceModel(ss.A, ss.B, ss.C, ss.D, float(dt))
+        if Ts is not None:
+            check_same_ts(model.Ts, Ts)
+        return model
+    if isinstance(sys, scipy.signal.lti):
+        raise ContinuousTimeError("continuous-time scipy.signal.lti given; mimoilc needs dlti")
+    raise ShapeError(f"cannot interpret {type(sys).__name__} as a discrete-time model")

@@ -1,0 +1,433 @@
+"""Convex cross-check of the H-infinity learning filter (E11) on a frequency grid, also from FRF data.
+
+THEORY section 5 asks for a second, independent route to E11: parametrise the causal part of the
+learning filter linearly in a fixed stable basis,
+
+    Lbar(z) = sum_k phi_k(z) Theta_k,     Theta_k in R^(q x p),
+
+with ``phi_0 = 1``, ``phi_k = z^-k`` (FIR taps, ``k < n_taps``) and optionally the states of a
+cascade of first/second-order sections with given stable poles (a fixed-pole basis in the spirit
+of Laguerre/Kautz functions: it spans every strictly proper filter with those poles). Then
+
+    min_Theta  max_{w_i in grid} sigma_max( |W(e^jw_i)| (e^-jw_i p I - Lbar(e^jw_i) SP(e^jw_i)) )
+
+is convex (the weight is a scalar, so only ``|W| = Q`` matters and no spectral factor is needed).
+``sigma_max(E) <= t`` is written per frequency as the LMI ``[[t I, E], [E^H, t I]] >= 0`` (MIMO)
+or the second-order cone ``|E| <= t`` (SISO) and solved by cvxpy with Clarabel. Because only
+``SP(e^jw_i)`` enters, the same code designs from measured FRF data without a parametric model.
+
+The optimum ``t`` is a grid value; the filter is re-verified on a dense grid (model input) or on
+the FRF's own grid (data input, the only frequencies where ``SP`` is known).
+
+References
+----------
+S. Boyd, C. Barratt, Linear Controller Design: Limits of Performance, Prentice Hall, 1991
+(convex design with fixed basis). THEORY.md section 5, E11; E3 for ``achieved_norm``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from mimoilc.analysis.norms import linf_norm
+from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
+from mimoilc.core.frf import FRF
+from mimoilc.core.systems import StateSpaceModel, check_same_ts
+from mimoilc.errors import DesignError, NonFiniteError, ShapeError, UnstableSystemError
+from mimoilc.hinf.design import (
+    HinfDesign,
+    HinfRegularisation,
+    _check_preview,
+    _check_q,
+    error_response,
+    regularised_weight,
+    validate_sp,
+    verify_design,
+)
+
+__all__ = ["basis_generator", "design_hinf_convex"]
+
+
+def basis_generator(n_taps: int, poles: Any = None) -> tuple[np.ndarray, np.ndarray]:
+    """SISO ``(A_b, B_b)`` whose state transfer functions are the basis ``phi_1, phi_2, ...``.
+
+    States ``1 .. n_taps-1`` are the delay chain ``z^-k u``; then, for the poles, a cascade
+    ``x_1 = u / (z - xi_1)``, ``x_j = x_(j-1) / (z - xi_j)`` (a complex pair is one real 2x2
+    block, fed by the previous section). ``phi_0 = 1`` (the direct term) is implicit.
+
+    Parameters
+    ----------
+    n_taps : int
+        FIR taps including the direct term (``>= 1``).
+    poles : array_like, optional
+        Stable poles (``|xi| < 1``); complex poles need not be given with their conjugates
+        (one of each pair is enough, duplicates of a conjugate are dropped).
+
+    Returns
+    -------
+    A_b : ndarray, shape (n_b, n_b)
+    B_b : ndarray, shape (n_b, 1)
+    """
+    if int(n_taps) != n_taps or n_taps < 1:
+        raise ShapeError(f"n_taps must be an integer >= 1, got {n_taps!r}")
+    n_taps = int(n_taps)
+    nf = n_taps - 1
+    blocks: list[np.ndarray] = []
+    if poles is not None and np.size(poles):
+        pl = np.atleast_1d(np.asarray(poles, dtype=complex))
+        if not np.all(np.isfinite(pl)):
+            raise NonFiniteError("basis poles contain NaN or inf")
+        if np.any(np.abs(pl) >= 1.0):
+            raise UnstableSystemError("basis poles must lie strictly inside the unit circle")
+        seen: list[complex] = []
+        for xi in pl:
+            if abs(xi.imag) < 1e-12:
+                blocks.append(np.array([[xi.real]]))
+                continue
+            if any(abs(np.conj(xi) - s) < 1e-12 for s in seen):
+                continue
+            seen.append(xi)
+            blocks.append(np.array([[xi.real, -abs(xi.imag)], [abs(xi.imag), xi.real]]))
+    nc = sum(b.shape[0] for b in blocks)
+    n = nf + nc
+    A = np.zeros((n, n))
+    B = np.zeros((n, 1))
+    if nf:
+        B[0, 0] = 1.0
+        for k in range(1, nf):
+            A[k, k - 1] = 1.0
+    i = nf
+    prev = None
+    for blk in blocks:
+        m = blk.shape[0]
+        A[i:i + m, i:i + m] = blk
+        if prev is None:
+            B[i, 0] = 1.0
+        else:
+            A[i, prev] = 1.0  # fed by the first state of the previous section
+        prev = i
+        i += m
+    return A, B
+
+
+def _basis_response(A: np.ndarray, B: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``[1, (e^jw I - A)^-1 B]`` on the grid, shape ``(n_freq, 1 + n_b)``."""
+    n = A.shape[0]
+    out = np.ones((w.size, 1 + n), dtype=complex)
+    if n:
+        z = np.exp(1j * w)
+        M = z[:, None, None] * np.eye(n) - A
+        out[:, 1:] = np.linalg.solve(M, np.broadcast_to(B.astype(complex), (w.size, n, 1)))[..., 0]
+    return out
+
+
+def _lbar_model(theta: np.ndarray, A_b: np.ndarray, B_b: np.ndarray, q: int, p: int,
+                Ts: float) -> StateSpaceModel:
+    """``Lbar = sum_k phi_k Theta_k`` as a state-space model; ``theta`` shape ``(1 + n_b, q, p)``."""
+    nb = A_b.shape[0]
+    A = np.kron(np.eye(p), A_b)
+    B = np.kron(np.eye(p), B_b)
+    C = np.zeros((q, p * nb))
+    for i in range(p):
+        C[:, i * nb:(i + 1) * nb] = theta[1:, :, i].T
+    return StateSpaceModel(A, B, C, theta[0], Ts)
+
+
+def _svec_index(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rows, columns and scale of Clarabel's PSD-triangle vectorisation (upper, column-major)."""
+    c, r = np.tril_indices(n)  # (r <= c) in column-major order of the upper triangle
+    scale = np.where(r == c, 1.0, np.sqrt(2.0))
+    return r, c, scale
+
+
+def _lmi_blocks(theta: np.ndarray, t: float, G: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Real form of ``[[t I, E_k], [E_k^H, t I]]`` for every frequency, shape ``(F, 4q, 4q)``.
+
+    ``E_k = target_k I - theta G_k`` with ``theta`` ``(q, npar)``, ``G`` ``(F, npar, q)``.
+    """
+    F, _, q = G.shape
+    I = np.eye(q)
+    E = target[:, :1, None] * I - np.einsum("rj,kjc->krc", theta, G)
+    Er, Ei = E.real, E.imag
+    Z = np.zeros((F, q, q))
+    tI = np.broadcast_to(t * I, (F, q, q))
+    Hr = np.block([[tI, Er], [np.swapaxes(Er, 1, 2), tI]])
+    Hi = np.block([[Z, Ei], [-np.swapaxes(Ei, 1, 2), Z]])
+    return np.block([[Hr, -Hi], [Hi, Hr]])
+
+
+def _solve_clarabel(G, target, q, npar, options):
+    """Minimise ``t`` subject to the per-frequency cone constraints, Clarabel called directly.
+
+    Variables ``x = [vec(theta) (row-major, q * npar), t]``. SISO: second-order cones
+    ``(t, Re e_k, Im e_k)``; MIMO: PSD-triangle cones of the ``4q x 4q`` real LMI, assembled by
+    linearity (one vectorised evaluation of the affine map per variable).
+    """
+    import clarabel
+    import scipy.sparse as sps
+
+    F = G.shape[0]
+    nv = q * npar + 1
+    cvec = np.zeros(nv)
+    cvec[-1] = 1.0
+    if q == 1:
+        g = G[:, :, 0]
+        # s = b - A x in SOC(3) per frequency: (t, Re(target - g th), Im(target - g th))
+        A = np.zeros((F, 3, nv))
+        A[:, 0, -1] = -1.0
+        A[:, 1, :npar] = g.real
+        A[:, 2, :npar] = g.imag
+        b = np.zeros((F, 3))
+        b[:, 1] = target[:, 0].real
+        b[:, 2] = target[:, 0].imag
+        A = sps.csc_matrix(A.reshape(3 * F, nv))
+        b = b.ravel()
+        cones = [clarabel.SecondOrderConeT(3)] * F
+    else:
+        n = 4 * q
+        r, c, sc = _svec_index(n)
+        M0 = _lmi_blocks(np.zeros((q, npar)), 0.0, G, target)[:, r, c] * sc   # (F, m)
+        cols = []
+        for j in range(nv - 1):
+            th = np.zeros(q * npar)
+            th[j] = 1.0
+            Mj = _lmi_blocks(th.reshape(q, npar), 0.0, G, target)[:, r, c] * sc - M0
+            cols.append(-Mj.ravel())
+        Mt = _lmi_blocks(np.zeros((q, npar)), 1.0, G, target)[:, r, c] * sc - M0
+        cols.append(-Mt.ravel())
+        A = sps.csc_matrix(np.column_stack(cols))
+        A.eliminate_zeros()
+        b = M0.ravel()
+        cones = [clarabel.PSDTriangleConeT(n)] * F
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    for k, v in (options or {}).items():
+        setattr(settings, k, v)
+    solver = clarabel.DefaultSolver(sps.csc_matrix((nv, nv)), cvec, A, b, cones, settings)
+    sol = solver.solve()
+    status = str(sol.status)
+    if "Solved" not in status:
+        raise DesignError(f"convex E11 solver status {status}")
+    x = np.asarray(sol.x)
+    return x[:-1].reshape(q, npar), float(x[-1]), status, int(sol.iterations), sol.solve_time
+
+
+def _solve_cvxpy(G, target, q, npar, options):
+    """The same program as :func:`_solve_clarabel`, stated in cvxpy (solver Clarabel)."""
+    import cvxpy as cp
+
+    F = G.shape[0]
+    theta = cp.Variable((q, npar))
+    t = cp.Variable()
+    cons = []
+    if q == 1:
+        g = G[:, :, 0]
+        er = target[:, 0].real - g.real @ theta[0]
+        ei = target[:, 0].imag - g.imag @ theta[0]
+        cons.append(cp.norm(cp.vstack([er, ei]), 2, axis=0) <= t)
+    else:
+        I = np.eye(q)
+        Z = np.zeros((q, q))
+        for k in range(F):
+            Er = target[k, 0].real * I - theta @ G[k].real
+            Ei = target[k, 0].imag * I - theta @ G[k].imag
+            Hr = cp.bmat([[t * I, Er], [Er.T, t * I]])
+            Hi = cp.bmat([[Z, Ei], [-Ei.T, Z]])
+            M = cp.bmat([[Hr, -Hi], [Hi, Hr]])
+            cons.append(0.5 * (M + M.T) >> 0)
+    prob = cp.Problem(cp.Minimize(t), cons)
+    try:
+        prob.solve(solver=cp.CLARABEL, **(options or {}))
+    except cp.error.SolverError as exc:
+        raise DesignError(f"convex E11 solver failed: {exc}") from exc
+    if prob.status not in ("optimal", "optimal_inaccurate") or theta.value is None:
+        raise DesignError(f"convex E11 solver status {prob.status!r}")
+    return (theta.value, float(t.value), prob.status, int(prob.solver_stats.num_iters or 0),
+            prob.solver_stats.solve_time)
+
+
+def design_hinf_convex(
+    sp_or_frf: Any,
+    preview: int,
+    q: ZeroPhaseFilter | None = None,
+    *,
+    n_taps: int = 40,
+    poles: Any = None,
+    w: Any = None,
+    n_freq: int = 400,
+    weight_eps: float | None = None,
+    backend: str = "clarabel",
+    solver_options: dict | None = None,
+    weight_floor: float = 1e-12,
+) -> HinfDesign:
+    """E11 by convex optimisation over a fixed FIR / fixed-pole basis on a frequency grid.
+
+    Parameters
+    ----------
+    sp_or_frf : StateSpaceModel (or anything ``as_model`` accepts) or FRF
+        Process sensitivity ``SP`` (p x q): a stable model, or measured frequency response data.
+    preview : int
+        Preview ``p >= 0`` [samples]; ``L = z^p Lbar``.
+    q : ZeroPhaseFilter, optional
+        ``Q = q_c(z) q_c(1/z) I``; ``None`` means ``Q = I``.
+    n_taps : int
+        FIR taps of ``Lbar`` including the direct term.
+    poles : array_like, optional
+        Extra fixed stable basis poles (see :func:`basis_generator`).
+    w : array_like, optional
+        Design grid [rad/sample] in ``[0, pi]``. Default: the FRF's grid, or for a model
+        ``n_freq`` points uniform in ``[0, pi]``.
+    n_freq : int
+        Size of the default grid for a model.
+    weight_eps : float, optional
+        Use ``|W_eps|`` (unit-circle zeros of ``q_c`` moved to radius ``1 - weight_eps``, as
+        :func:`mimoilc.hinf.design_hinf` does) instead of ``Q``, to solve exactly the same
+        problem as the state-space route. Default: the true ``|W| = Q``.
+    backend : {"clarabel", "cvxpy"}
+        ``"clarabel"`` (default) assembles the conic program in vectorised numpy and calls
+        Clarabel directly; ``"cvxpy"`` states the same program in cvxpy (solver Clarabel). Both
+        solve the identical problem; cvxpy's per-constraint compilation makes the MIMO LMI
+        form about two orders of magnitude slower, hence the default.
+    solver_options : dict, optional
+        Clarabel settings (attribute names of ``clarabel.DefaultSettings``) or keyword
+        arguments of ``cvxpy.Problem.solve``.
+
+    weight_floor : float
+        Grid frequencies with ``|W| < weight_floor * max |W|`` are left out of the program
+        (they can bind only where ``L SP`` is huge; the dense verification covers them).
+
+    Returns
+    -------
+    HinfDesign
+        ``method = "convex"``; ``gamma`` is the grid optimum, ``achieved_norm`` and
+        ``weighted_norm`` are re-verified on a dense grid (model) or the FRF grid (data).
+
+    Raises
+    ------
+    ContinuousTimeError, SamplingTimeError, NonFiniteError, UnstableSystemError, ShapeError
+        As :func:`mimoilc.hinf.design_hinf`; also for a grid outside ``[0, pi]`` or an FRF
+        evaluated off its own grid.
+    DesignError
+        The solver fails.
+    """
+    preview = _check_preview(preview)
+    if isinstance(sp_or_frf, FRF):
+        frf = sp_or_frf
+        model = None
+        Ts = frf.Ts
+        grid = frf.w if w is None else np.asarray(w, dtype=float)
+        sp_fr = frf.freqresp(grid)
+        p_out, q_in = frf.shape
+    else:
+        model = validate_sp(sp_or_frf)
+        Ts = model.Ts
+        grid = (np.linspace(0.0, np.pi, int(n_freq)) if w is None
+                else np.asarray(w, dtype=float))
+        p_out, q_in = model.shape
+        sp_fr = None
+    grid = np.atleast_1d(grid)
+    if grid.ndim != 1 or grid.size == 0:
+        raise ShapeError("design grid must be a non-empty 1-D array")
+    if not np.all(np.isfinite(grid)):
+        raise NonFiniteError("design grid contains NaN or inf")
+    if grid.min() < 0 or grid.max() > np.pi * (1 + 1e-12):
+        raise ShapeError("design grid must lie in [0, pi] rad/sample")
+    if sp_fr is None:
+        sp_fr = model.freqresp(grid)
+    q = _check_q(q, q_in, Ts)
+    if weight_eps is not None:
+        b_mp, b_eps, a_q, n_moved = regularised_weight(q, float(weight_eps))
+    else:
+        b_eps, a_q, n_moved = np.asarray(q.b), np.asarray(q.a), 0
+
+    def weight_mag(ww):
+        ez = np.exp(-1j * ww)
+        return np.abs(np.polyval(b_eps[::-1], ez) / np.polyval(a_q[::-1], ez)) ** 2
+
+    A_b, B_b = basis_generator(n_taps, poles)
+    wq_all = weight_mag(grid)
+    # frequencies where |W| < weight_floor * max |W| are left out of the program: there the
+    # constraint |W| sigma(e^-jwp I - L SP) <= t can only bind if sigma(I - L SP) exceeds
+    # t / (weight_floor max |W|), i.e. if L SP is huge; the dense verification afterwards
+    # covers them (reported in info["n_dropped"])
+    keep = wq_all >= float(weight_floor) * float(np.max(wq_all))
+    grid_d = grid[keep]
+    phi = _basis_response(A_b, B_b, grid_d)                   # (F, nb1)
+    scale = np.max(np.abs(phi), axis=0)
+    phi_s = phi / scale
+    nb1 = phi.shape[1]
+    wq = wq_all[keep]                                         # (F,)
+    F = grid_d.size
+    # exact output scaling SP -> D_o SP (inverse peak row norms on the grid): E11 for
+    # Lbar' D_o SP is E11 for Lbar = Lbar' D_o, so the program is better conditioned, same optimum
+    rn = np.sqrt(np.sum(np.abs(sp_fr[keep]) ** 2, axis=2)).max(axis=0)
+    do = 1.0 / np.where(rn > 0, rn, 1.0)
+    spd = sp_fr[keep] * do[None, :, None]
+    # objective normalisation: t = t_scale tau with t_scale the largest weight on the grid
+    t_scale = float(np.max(wq))
+    wqn = wq / t_scale
+    # E_k = wq_k (e^-jwp I - sum_b phi_kb Theta_b SP_k); row r of E_k depends on Theta[:, r, :]
+    # G[k, (b, i), c] = phi_kb SP_k[i, c]
+    G = (phi_s[:, :, None, None] * spd[:, None, :, :]).reshape(F, nb1 * p_out, q_in)
+    G = wqn[:, None, None] * G
+    target = wqn[:, None] * np.exp(-1j * grid_d * preview)[:, None]  # diagonal of wq e^-jwp I
+    npar = nb1 * p_out
+    if backend == "cvxpy":
+        theta_v, gamma, status, n_it, stime = _solve_cvxpy(G, target, q_in, npar,
+                                                           solver_options)
+    elif backend == "clarabel":
+        theta_v, gamma, status, n_it, stime = _solve_clarabel(G, target, q_in, npar,
+                                                              solver_options)
+    else:
+        raise ShapeError(f"backend must be 'clarabel' or 'cvxpy', got {backend!r}")
+    gamma *= t_scale
+    th = theta_v.reshape(q_in, nb1, p_out) / scale[None, :, None] * do[None, None, :]
+    th = np.transpose(th, (1, 0, 2))                          # (nb1, q, p)
+    lbar = _lbar_model(th, A_b, B_b, q_in, p_out, Ts)
+
+    if model is not None:
+        extra = np.concatenate([model.poles(), np.roots(a_q) if a_q.size > 1 else []])
+        true_n = verify_design(lbar, preview, model.freqresp, q, extra)
+
+        def wfr(ww):
+            return error_response(lbar.freqresp(ww), model.freqresp(ww), ww, preview,
+                                  weight_mag(ww).astype(complex))
+        wtd_n = linf_norm(wfr, poles=np.concatenate([lbar.poles(), extra]))
+        uz = model.unstable_zeros()
+        where = "dense grid"
+    else:
+        check_same_ts(Ts, q.Ts)
+        lb_fr = lbar.freqresp(grid)
+        E_true = error_response(lb_fr, sp_fr, grid, preview, q.scalar_response(grid) + 0j)
+        E_w = error_response(lb_fr, sp_fr, grid, preview, wq_all + 0j)
+        from mimoilc.analysis.norms import NormResult
+        from mimoilc.core.linalg import sigma_max
+        s1, s2 = sigma_max(E_true), sigma_max(E_w)
+        true_n = NormResult(float(s1.max()), float(grid[np.argmax(s1)]), grid.size)
+        wtd_n = NormResult(float(s2.max()), float(grid[np.argmax(s2)]), grid.size)
+        uz = np.zeros(0, dtype=complex)
+        where = "FRF grid only"
+    n_poles = A_b.shape[0] - (int(n_taps) - 1)
+    reg = HinfRegularisation(
+        0, preview, float(weight_eps) if n_moved else 0.0, n_moved, 0.0,
+        f"convex: {int(n_taps)} FIR taps + {n_poles} fixed-pole states per channel, "
+        f"{F}-point grid; verified on {where}"
+        + (f"; |W_eps| with {n_moved} zero(s) at radius 1 - {weight_eps:g}" if n_moved else ""))
+    return HinfDesign(
+        filter=PreviewFilter(lbar, preview),
+        gamma=gamma,
+        achieved_norm=true_n.norm,
+        achieved_worst_w=true_n.worst_w,
+        weighted_norm=wtd_n.norm,
+        preview=preview,
+        method="convex",
+        regularisation=reg,
+        stable=lbar.is_stable(),
+        unstable_zeros=uz,
+        gamma_bounds=(gamma, gamma),
+        n_iterations=n_it,
+        info=dict(n_freq=F, n_dropped=int(np.sum(~keep)), n_basis=nb1, status=status, verified_on=where,
+                  solve_time=stime, backend=backend),
+    )

@@ -1,0 +1,287 @@
+"""Generalised plants and weights of the H-infinity learning-filter problem (E11, THEORY section 5).
+
+The pieces :mod:`mimoilc.hinf` assembles and hands to SLICOT SB10DD: the causal weight ``W`` for a
+zero-phase ``Q = q_c(z) q_c(1/z) I`` (and its regularisations), the exact absorption of the delay
+of a strictly proper ``SP``, the exact output scaling, the single- and two-block generalised
+plants, and the SB10DD call itself. See :mod:`mimoilc.hinf` for the formulation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.signal
+
+from mimoilc.core.filters import ZeroPhaseFilter
+from mimoilc.core.systems import StateSpaceModel
+
+_INFO = {
+    1: "T2 has a zero on the unit circle (SB10DD A3)",
+    2: "SP has a zero on the unit circle (SB10DD A4); E11 has no regular solution",
+    3: "D12 is rank deficient",
+    4: "D21 = SP1(inf) is rank deficient; pass rho > 0",
+}
+
+def _deflate(b: np.ndarray, root: float) -> tuple[np.ndarray, int]:
+    """Divide out every factor ``(z - root)`` of ``b`` (``root = +-1``), exactly and repeatedly."""
+    scale = np.max(np.abs(b))
+    k = 0
+    while b.size > 1 and abs(np.polyval(b, root)) <= 1e-9 * scale * b.size:
+        b, _ = np.polydiv(b, np.array([1.0, -root]))
+        k += 1
+    return b, k
+
+
+def regularised_weight(q: ZeroPhaseFilter, weight_eps: float):
+    """Minimum-phase causal factor of ``Q`` and its regularised version.
+
+    ``|W| = Q = |q_c|^2`` on the unit circle is all that E11 depends on, so ``q_c`` is first
+    replaced by its minimum-phase equivalent ``q_mp`` (leading zero coefficients dropped, zeros
+    outside the circle mirrored to ``1 / conj(z0)`` with the gain scaled by ``|z0|``): same
+    magnitude, exactly. Zeros *on* the circle (Butterworth: all at ``z = -1``) stay in ``q_mp``;
+    ``q_eps`` has them moved radially to ``(1 - weight_eps) z0`` and its gain rescaled so that
+    ``q_eps = q_mp`` at the frequency where ``|q_mp|`` peaks (``w = 0`` for a low-pass), which
+    makes ``1 / q_eps`` stable.
+
+    Parameters
+    ----------
+    q : ZeroPhaseFilter
+    weight_eps : float
+        Radial shift in ``(0, 1)``; unused when ``q_c`` has no zeros on the circle.
+
+    Returns
+    -------
+    b_mp, b_eps, a : ndarray
+        Coefficients in powers of ``z^-1`` of ``q_mp = b_mp / a`` and ``q_eps = b_eps / a``.
+    n_moved : int
+        Number of zeros of ``q_c`` on the unit circle (moved in ``q_eps``).
+    """
+    b = np.trim_zeros(np.asarray(q.b, dtype=float), "f")  # z^-k has magnitude 1
+    a = np.asarray(q.a, dtype=float).copy()
+    b = np.trim_zeros(b, "b")
+    gain = b[0]
+    core, k_m1 = _deflate(b / gain, -1.0)
+    core, k_p1 = _deflate(core, 1.0)
+    r = np.roots(core) if core.size > 1 else np.zeros(0, complex)
+    on = np.abs(np.abs(r) - 1.0) < 1e-6
+    out = np.abs(r) > 1.0 + 1e-6
+    gain = gain * float(np.prod(np.abs(r[out])))
+    r_in = np.where(out, 1.0 / np.conj(r), r)
+    r_mp = np.r_[r_in, -np.ones(k_m1), np.ones(k_p1)]
+    b_mp = gain * np.real(np.poly(r_mp)) if r_mp.size else np.array([gain])
+    n_moved = int(k_m1 + k_p1 + np.sum(on))
+    if n_moved == 0:
+        return b_mp, b_mp.copy(), a, 0
+    circ = np.r_[np.where(on, r_in, 0)[on], -np.ones(k_m1), np.ones(k_p1)]
+    r_eps = np.r_[r_in[~on], (1.0 - weight_eps) * circ]
+    b_eps = np.real(np.poly(r_eps))
+    w = np.linspace(0.0, np.pi, 4097)
+    ez = np.exp(-1j * w)
+    mag = np.abs(np.polyval(b_mp[::-1], ez))
+    i = int(np.argmax(mag))
+    b_eps = b_eps * (mag[i] / np.abs(np.polyval(b_eps[::-1], ez[i])))
+    return b_mp, b_eps, a, n_moved
+
+
+def _siso_ss(b: np.ndarray, a: np.ndarray, Ts: float) -> StateSpaceModel:
+    """Well-conditioned realisation of ``b(z^-1)/a(z^-1)`` as a cascade of second-order sections."""
+    n = max(b.size, a.size)
+    bb = np.r_[b, np.zeros(n - b.size)]
+    aa = np.r_[a, np.zeros(n - a.size)]
+    if n == 1:
+        return StateSpaceModel.gain(np.array([[bb[0] / aa[0]]]), Ts)
+    sos = scipy.signal.tf2sos(bb, aa)
+    out = None
+    for sec in sos:
+        A, B, C, D = scipy.signal.tf2ss(sec[:3], sec[3:])
+        m = StateSpaceModel(A, B, C, D, Ts)
+        out = m if out is None else m @ out
+    return out
+
+
+def weight_model(b: np.ndarray, a: np.ndarray, n_channels: int, Ts: float) -> StateSpaceModel:
+    """``W = (b/a)^2 I_n`` as a state-space model (block diagonal, ``2 deg(a)`` states per channel)."""
+    # cascade of q with itself: np.roots of b*b, a*a would have to resolve double roots (and
+    # 4-fold ones for Q = q^2), which costs half the digits; q's own roots are computed once
+    q1 = _siso_ss(np.asarray(b, dtype=float), np.asarray(a, dtype=float), Ts)
+    siso = q1 @ q1
+    out = siso
+    for _ in range(n_channels - 1):
+        out = out.append(siso)
+    return out
+
+
+def _markov_delay(sp: StateSpaceModel, max_d: int) -> tuple[int, StateSpaceModel]:
+    """Absorb up to ``max_d`` leading zero Markov parameters: ``SP = z^-d SP1``, SP1 proper."""
+    A, B, C, D = sp.A, sp.B, sp.C, sp.D
+    n = sp.n_states
+    # scale: largest of the first n+1 Markov parameters
+    mk = [D]
+    Ck = C.copy()
+    for _ in range(n + 1):
+        mk.append(Ck @ B)
+        Ck = Ck @ A
+    scale = max(np.linalg.norm(m, 2) for m in mk) or 1.0
+    d = 0
+    while d < max_d and d < len(mk) - 1 and np.linalg.norm(mk[d], 2) <= 1e-12 * scale:
+        d += 1
+    if d == 0:
+        return 0, sp
+    Cd = C @ np.linalg.matrix_power(A, d)
+    return d, StateSpaceModel(A, B, Cd, mk[d], sp.Ts)
+
+
+def _full_row_rank(D: np.ndarray, scale: float) -> bool:
+    if D.shape[0] > D.shape[1]:
+        return False
+    s = np.linalg.svd(D, compute_uv=False)
+    return bool(s.size and s[-1] > 1e-9 * max(scale, s[0]))
+
+
+def generalised_plant(sp1: StateSpaceModel, p_eff: int, W: StateSpaceModel, rho: float):
+    """State-space data ``(A, B, C, D, m1)`` of the E11 generalised plant in the ``X`` form.
+
+    ``z = W z^-p_eff w - u``, ``y = SP1 w + rho v``; ``u = X y`` with ``X = W Lbar``
+    (module docstring). States ``[x_SP1, x_delay, x_W]``; inputs ``[w (q), v (p, if rho > 0),
+    u (q)]``; outputs ``[z (q), y (p)]``; ``m1`` is the number of exogenous inputs.
+    """
+    p, q = sp1.shape
+    ns, nw = sp1.n_states, W.n_states
+    Ad, Bd, Cd, Dd = _delay_chain(q, p_eff)
+    nd = Ad.shape[0]
+    nv = p if rho > 0 else 0
+    n = ns + nd + nw
+    A = np.zeros((n, n))
+    A[:ns, :ns] = sp1.A
+    A[ns:ns + nd, ns:ns + nd] = Ad
+    A[ns + nd:, ns:ns + nd] = W.B @ Cd
+    A[ns + nd:, ns + nd:] = W.A
+    B = np.zeros((n, q + nv + q))
+    B[:ns, :q] = sp1.B
+    B[ns:ns + nd, :q] = Bd
+    B[ns + nd:, :q] = W.B @ Dd
+    C = np.zeros((q + p, n))
+    C[:q, ns:ns + nd] = W.D @ Cd
+    C[:q, ns + nd:] = W.C
+    C[q:, :ns] = sp1.C
+    D = np.zeros((q + p, q + nv + q))
+    D[:q, :q] = W.D @ Dd
+    D[:q, q + nv:] = -np.eye(q)
+    D[q:, :q] = sp1.D
+    if nv:
+        D[q:, q:q + nv] = rho * np.eye(p)
+    return A, B, C, D, q + nv
+
+
+def _sb10dd(A, B, C, D, m1: int, ncon: int, nmeas: int, gamma: float):
+    """One SB10DD call; ``(Ak, Bk, Ck, Dk)`` if feasible and Schur stable, else the info code."""
+    from slycot import sb10dd
+    from slycot.exceptions import SlycotError
+
+    n = A.shape[0]
+    try:
+        out = sb10dd(n, m1 + ncon, C.shape[0], ncon, nmeas, gamma,
+                     A.copy(), B.copy(), C.copy(), D.copy())
+    except SlycotError as exc:
+        return int(getattr(exc, "info", -1))
+    except (ValueError, np.linalg.LinAlgError):
+        return -1
+    Ak, Bk, Ck, Dk = out[1], out[2], out[3], out[4]
+    if not all(np.all(np.isfinite(x)) for x in (Ak, Bk, Ck, Dk)):
+        return -2
+    B2 = B[:, m1:]
+    C2 = C[C.shape[0] - nmeas:, :]
+    Acl = np.block([[A + B2 @ Dk @ C2, B2 @ Ck], [Bk @ C2, Ak]])
+    if Acl.size and np.max(np.abs(np.linalg.eigvals(Acl))) >= 1.0 - 1e-10:
+        return -3  # not Schur stable
+    return Ak, Bk, Ck, Dk
+
+
+def _delay_chain(q: int, p_eff: int):
+    """``z^-p_eff I_q`` as ``(Ad, Bd, Cd, Dd)`` (a shift register per channel)."""
+    d = StateSpaceModel.delay(p_eff, q, 1.0)  # the time base does not enter the matrices
+    return np.array(d.A), np.array(d.B), np.array(d.C), np.array(d.D)
+
+
+def two_block_plant(sp1: StateSpaceModel, p_eff: int, W: StateSpaceModel, V: StateSpaceModel,
+                    rho2: float, rho: float = 0.0):
+    """Generalised plant of the two-block problem (``K = Lbar`` directly, no substitution)::
+
+        z1 = W (z^-p_eff w - u),   z2 = rho2 V u,   y = SP1 w (+ rho v),   u = Lbar y,
+
+    i.e. ``min || [W (z^-p I - Lbar SP1); rho2 V Lbar SP1] ||_inf`` (``T1 = [W z^-p; 0]``,
+    ``T2 = [W; rho2 V]``, ``T3 = SP1``). States ``[x_SP1, x_delay, x_W, x_V]``; inputs
+    ``[w (q), v (p, if rho > 0), u (q)]``; outputs ``[z1 (q), z2 (q), y (p)]``.
+    Returns ``(A, B, C, D, m1)``.
+    """
+    p, q = sp1.shape
+    ns, nw, nv = sp1.n_states, W.n_states, V.n_states
+    Ad, Bd, Cd, Dd = _delay_chain(q, p_eff)
+    nd = Ad.shape[0]
+    nr = p if rho > 0 else 0
+    o = np.cumsum([0, ns, nd, nw, nv])
+    iS, iD, iW, iV = (slice(o[i], o[i + 1]) for i in range(4))
+    n = int(o[-1])
+    iu = slice(q + nr, q + nr + q)
+    A = np.zeros((n, n))
+    B = np.zeros((n, q + nr + q))
+    C = np.zeros((2 * q + p, n))
+    D = np.zeros((2 * q + p, q + nr + q))
+    A[iS, iS] = sp1.A
+    B[iS, :q] = sp1.B
+    A[iD, iD] = Ad
+    B[iD, :q] = Bd
+    A[iW, iD] = W.B @ Cd
+    A[iW, iW] = W.A
+    B[iW, :q] = W.B @ Dd
+    B[iW, iu] = -W.B
+    A[iV, iV] = V.A
+    B[iV, iu] = V.B
+    C[:q, iD] = W.D @ Cd
+    C[:q, iW] = W.C
+    D[:q, :q] = W.D @ Dd
+    D[:q, iu] = -W.D
+    C[q:2 * q, iV] = rho2 * V.C
+    D[q:2 * q, iu] = rho2 * V.D
+    C[2 * q:, iS] = sp1.C
+    D[2 * q:, :q] = sp1.D
+    if nr:
+        D[2 * q:, q:q + nr] = rho * np.eye(p)
+    return A, B, C, D, q + nr
+
+
+def output_scaling(sp: StateSpaceModel, w: np.ndarray) -> np.ndarray:
+    """Diagonal ``D_o``: inverse peak row norms of ``SP`` on the grid ``w`` (exact, see docstring)."""
+    G = sp.freqresp(w)
+    rn = np.sqrt(np.sum(np.abs(G) ** 2, axis=2)).max(axis=0)
+    rn = np.where(rn > 0, rn, 1.0)
+    return 1.0 / rn
+
+
+def _mirror(c: np.ndarray) -> np.ndarray:
+    """Coefficients of ``c(-z^-1)``: the response mirrored about ``w = pi/2``."""
+    c = np.asarray(c, dtype=float)
+    return c * (-1.0) ** np.arange(c.size)
+
+
+def _plant_variants(sp1, p_eff, W, V, rho):
+    """Exact realisations of the two-block plant with a unit gain block (rows scaled later).
+
+    ``"plain"``: as built by :func:`two_block_plant`; ``"balanced"``: diagonal similarity
+    ``T^-1 A T`` from LAPACK's balancing of ``A``; ``"minimal"``: SLICOT TB01PD. All three have
+    the same transfer matrix; SB10DD's Riccati solvers are not invariant to the realisation, so
+    a level it fails on one may succeed on another.
+    """
+    import scipy.linalg
+
+    A, B, C, D, m1 = two_block_plant(sp1, p_eff, W, V, 1.0, rho)
+    out = {"plain": (A, B, C, D)}
+
+    def balanced():
+        _, (s, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+        return A * (1.0 / s)[:, None] * s[None, :], B / s[:, None], C * s[None, :], D
+
+    def minimal():
+        m = StateSpaceModel(A, B, C, D, 1.0).minimal()
+        return m.A, m.B, m.C, m.D
+
+    return out, {"balanced": balanced, "minimal": minimal}, m1

@@ -1,0 +1,810 @@
+"""Heuristic MIMO learning filter: ZPETC on the Smith form of a right MFD (THEORY section 4, E10).
+
+Reference: the source's MIMO ZPETC (a multivariable extension of M. Tomizuka, "Zero phase error
+tracking algorithm for digital control", J. Dyn. Sys., Meas., Control 109 (1987) 65-68).
+
+Steps, for a stable, square ``G = SP^`` (``p x p``):
+
+1. irreducible right MFD ``G = N_R D_R^-1`` (:func:`mimoilc.mfd.right_mfd`);
+2. Smith form ``U N_R V = S = diag(eps_i)``, exactly, on the float coefficients of ``N_R``
+   (:func:`mimoilc.smith.smith_form`);
+3. per invariant factor ``eps_i = z^{d_i} eps_is eps_iu`` and
+   ``L_Si = eps_iu(1/z) / (beta_i z^{d_i} eps_is)``, ``beta_i = eps_iu(1)^2``;
+4. ``(E10)  L = D_R V L_S U``, so ``L G = D_R V (L_S S) V^-1 D_R^-1``.
+
+``L`` is assembled *exactly*: with ``A(z) = z^K eps_rs(z)`` the common denominator (the
+``eps_is`` are nested because the ``eps_i`` divide each other), ``L = P(z) / A(z)`` where the
+polynomial matrix ``P = D_R V diag(c_i) U`` is multiplied out in rational arithmetic and rounded
+once. Hence the size of the coefficients of ``U, V`` (hundreds or thousands of bits) never meets
+floating-point cancellation, and for a minimum-phase plant ``L = D_R N_R^-1`` to rounding.
+``L = z^preview Lbar`` with ``Lbar = [P(z) z^-N] [z^{deg eps_rs} / eps_rs(z)]``: a causal FIR
+part (shift register) in series with a cascade of first/second-order sections built from the
+roots of ``eps_rs``; its poles are those roots and ``0``, so ``Lbar`` is stable by
+construction, and this is checked.
+
+Zero-phase factor (``zero_phase``). Default ``"common"``: every channel gets the zero-phase
+factor of the *last* invariant factor, ``L_Si = phi_r / eps_i`` with
+``phi_r = eps_ru(1/z) eps_ru(z) / beta_r`` (stable, because ``eps_iu | eps_ru``), so
+
+    L = phi_r D_R V S^-1 U = phi_r D_R N_R^-1 = phi_r G^-1,    L G = phi_r I,
+
+which is zero phase *as a matrix* and independent of the choice of ``U, V``. Its error
+``sigma_max(I - L G) = |1 - phi_r|`` is the least any zero-phase factorisation of the invariant
+factors allows (the spectral radius of ``T diag(1 - phi_i) T^-1`` is ``max_i |1 - phi_i|``;
+:meth:`MimoZpetcDesign.zero_phase_bound`). It is assembled as ``L = D_R M rev(eps_ru) /
+(beta_r z^K eps_rs)`` with ``M = V diag(eps_r / eps_i) U = eps_r N_R^-1`` computed exactly, so the
+large coefficients of ``U, V`` cancel exactly and only the denominator comes from rounded roots.
+``"per-factor"`` is the literal per-invariant-factor ZPETC below; there ``I - L G =
+T diag(1 - phi_i) T^-1`` with ``T = D_R V``, and the conditioning of ``T`` multiplies the droop: on
+the printer's SP^ (generic Smith form ``diag(1, eps_2)``, both unstable zeros and all twelve
+stable ones in ``eps_2``, whose column of ``T`` must interpolate all fourteen zero directions) it
+is about ``1e13`` with the least-degree ``U, V`` (THEORY section 4 reports ``~50`` for sympy's).
+
+Choice of ``U, V`` (only for ``zero_phase="per-factor"``: ``L G`` depends on it away from
+``w = 0`` when ``G`` has unstable zeros). Default ``uv="least-degree"``: the Smith form's least-degree Euclidean pivoting followed by the
+degree reduction of :func:`mimoilc.smith.reduce_uv`, on an MFD made canonical first (monic
+``D_R`` when the controllability indices are equal, :func:`mimoilc.mfd.right_mfd`), so that the
+result does not depend on the realisation or the MFD route. Why: (i) ``L`` is assembled exactly,
+so large coefficients in ``U, V`` cost no accuracy, only degree; (ii) the degrees of ``U, V``
+set the McMillan degree and the preview of ``L``; (iii) the conditioning of ``T = D_R V`` that
+multiplies the zero-phase droop (THEORY section 4) was *not* improved by the alternative we
+tried. That alternative, ``uv="conditioned"``, uses the remaining freedom: with ``J`` the
+invariant factors that carry unstable zeros, ``I - L G = T[:, J] (I - Phi_J) T^-1[J, :]``; the
+operations ``V[:, J] += V[:, :i0] B`` (``B_kj`` a multiple of ``eps_j / eps_k``) and
+``V[:, :i0] += V[:, J] C`` change ``X = T[:, J]`` and ``Y = T^-1[J, :]`` separately and linearly,
+so low-degree ``B``, ``C`` are chosen by alternating weighted least squares to lower
+``sum_w ||X||_F^2 ||Y||_F^2`` (``Y X = I``, so ``||X|| ||Y|| >= 1`` and
+``sigma_max(I - L G) <= |1 - phi| ||X|| ||Y||``). On Example 7 it changed ``sigma_max(I - L G)``
+by a few per cent below the zero's frequency and raised the preview from 5 to 12 or more; it is
+kept as an option for study, not as the default.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from mimoilc.core.filters import PreviewFilter
+from mimoilc.core.systems import StateSpaceModel, as_model
+from mimoilc.errors import DesignError, ImproperSystemError, NotSquareError, ShapeError
+from mimoilc.inversion.mfd import RightMFD, right_mfd
+from mimoilc.inversion.polymatrix import (
+    ExactPolyMatrix,
+    PolyMatrix,
+    fmpq_from_float,
+    poly_from_float,
+    poly_to_float,
+)
+from mimoilc.inversion.smith import SmithForm, poly_roots, smith_form
+from mimoilc.inversion.zpetc import require_stable
+
+__all__ = ["MimoZpetcDesign", "InvariantFactorSplit", "design_mimo_zpetc"]
+
+
+@dataclass(frozen=True)
+class InvariantFactorSplit:
+    """Factorisation of one invariant factor ``eps_i = z^{d_i} eps_is eps_iu`` (step 3).
+
+    Attributes
+    ----------
+    delay : int
+        ``d_i``, the multiplicity of the root at ``z = 0``.
+    stable_zeros, unstable_zeros : ndarray of complex
+        Roots of ``eps_is`` (``0 < |z| < 1``) and ``eps_iu`` (``|z| >= 1``).
+    infinite_zeros : ndarray of complex
+        Roots with ``|z| > r_infinity``: rounding-level leading coefficients, i.e. zeros at
+        infinity. They are left out of ``L_Si`` (their factor ``1 - z/r`` is ``1`` to within
+        ``1/|r|`` on the unit circle) and reported here.
+    beta : float
+        ``eps_iu(e^{j w_n})^2`` with ``w_n = normalised_at_w``.
+    normalised_at_w : float
+        ``0`` unless ``eps_iu(1) = 0``, in which case ``pi`` (or ``pi/2``) [rad/sample].
+    """
+
+    delay: int
+    stable_zeros: np.ndarray
+    unstable_zeros: np.ndarray
+    infinite_zeros: np.ndarray
+    beta: float
+    normalised_at_w: float
+
+
+@dataclass(frozen=True, eq=False)
+class MimoZpetcDesign:
+    """A MIMO ZPETC learning filter (E10) and what it achieved.
+
+    Attributes
+    ----------
+    filter : PreviewFilter
+        ``L = z^preview Lbar``, shape ``(q, p)``.
+    preview : int
+        Preview [samples].
+    stable : bool
+        ``Lbar`` has all poles strictly inside the unit circle (always true; checked).
+    unstable_zeros : ndarray of complex
+        Unstable transmission zeros (roots of the ``eps_iu``).
+    zeros_from_smith : ndarray of complex
+        All finite zeros from the invariant factors (zeros at infinity excluded).
+    zeros_ab08nd : ndarray of complex
+        Rosenbrock-pencil zeros of the minimal realisation (SLICOT AB08ND), for comparison.
+    invariant_factors : list of ndarray
+        ``eps_i`` as float coefficient arrays (ascending powers of ``z``).
+    splits : tuple of InvariantFactorSplit
+        Step-3 factorisation of each ``eps_i``.
+    smith_residual : float
+        ``max|U N V - S| / (max|U| max|N| max|V|)`` with the factors rounded to floats
+        (the identity holds exactly in rational arithmetic).
+    smith_exact : bool
+        ``U N_R V == S`` exactly.
+    uv_coefficient_bits : int
+        Largest numerator/denominator bit length in ``U, V`` (coefficient growth; the input
+        floats need at most ~60-80 bits).
+    uv_choice : str
+        ``"least-degree"`` or ``"conditioned"`` (see the module docstring).
+    mfd : RightMFD
+        The right MFD used.
+    smith : SmithForm
+        The exact Smith form used (with the final ``U, V``).
+    model : StateSpaceModel
+        The (minimal) design model ``G``.
+    lg_error_max : float
+        ``max_w sigma_max(I - L G)`` on a 1024-point grid of ``[0, pi]``.
+    """
+
+    filter: PreviewFilter
+    preview: int
+    stable: bool
+    unstable_zeros: np.ndarray
+    zeros_from_smith: np.ndarray
+    zeros_ab08nd: np.ndarray
+    invariant_factors: list
+    splits: tuple
+    smith_residual: float
+    smith_exact: bool
+    uv_coefficient_bits: int
+    uv_choice: str
+    mfd: RightMFD
+    smith: SmithForm = field(repr=False)
+    model: StateSpaceModel = field(repr=False)
+    lg_error_max: float = float("nan")
+    zero_phase: str = "per-factor"
+
+    def zero_phase_bound(self, w: Any) -> np.ndarray:
+        """``|1 - phi_r(e^{jw})|`` with ``phi_r = |eps_ru(e^{jw})|^2 / beta_r`` the zero-phase factor
+        of the last invariant factor, shape ``(n_freq,)``.
+
+        A lower bound of ``sigma_max(I - L G)`` for every E10 filter built from zero-phase factors
+        of the invariant factors (the spectral radius of ``T diag(1 - phi_i) T^-1`` is
+        ``max_i |1 - phi_i|``), attained exactly by ``zero_phase="common"`` (``L G = phi_r I``).
+        """
+        w = np.atleast_1d(np.asarray(w, dtype=float))
+        z = np.exp(1j * w)
+        return np.abs(1.0 - _zero_phase_factor(_nested(self.splits)[-1], z))
+
+    def lg(self, w: Any) -> np.ndarray:
+        """``L(e^{jw}) G(e^{jw})``, shape ``(n_freq, q, q)``."""
+        w = np.atleast_1d(np.asarray(w, dtype=float))
+        return self.filter.freqresp(w) @ self.model.freqresp(w)
+
+    def lg_error(self, w: Any) -> np.ndarray:
+        """``sigma_max(I - L G)`` on the grid ``w`` [rad/sample], shape ``(n_freq,)``."""
+        X = self.lg(w)
+        E = np.eye(X.shape[1]) - X
+        return np.linalg.norm(E, ord=2, axis=(1, 2))
+
+    def designed_lg_error(self, w: Any) -> np.ndarray:
+        """``sigma_max(I - L G)`` predicted from the factors, ``D_R V (L_S S - I) V^-1 D_R^-1``,
+        evaluated without the state-space realisation, shape ``(n_freq,)``."""
+        w = np.atleast_1d(np.asarray(w, dtype=float))
+        z = np.exp(1j * w)
+        if self.zero_phase == "common":
+            return self.zero_phase_bound(w)
+        T = (self.mfd.D @ self.smith.V.to_float()).evaluate(z)
+        phi = np.stack([_zero_phase_factor(s, z) for s in _nested(self.splits)], axis=1)
+        E = T @ ((phi - 1.0)[:, :, None] * np.linalg.inv(T))
+        return np.linalg.norm(E, ord=2, axis=(1, 2))
+
+
+# ------------------------------------------------------------------------------- helpers
+def _nested(splits):
+    """Cumulative (eps_i-level) unstable zero sets and betas from the per-quotient splits."""
+    out = []
+    zu = np.zeros(0, dtype=complex)
+    for s in splits:
+        zu = np.r_[zu, s.unstable_zeros]
+        out.append((zu, s))
+    return out
+
+
+def _zero_phase_factor(item, z):
+    zu, s = item
+    if zu.size == 0:
+        return np.ones(z.size)
+    return np.abs(np.prod(z[:, None] - zu[None, :], axis=1)) ** 2 / s.beta
+
+
+def _to_model(model: Any) -> StateSpaceModel:
+    try:
+        import control
+    except ImportError:  # pragma: no cover
+        control = None
+    if control is not None and isinstance(model, control.TransferFunction):
+        for i in range(model.noutputs):
+            for j in range(model.ninputs):
+                num = np.trim_zeros(np.atleast_1d(model.num[i][j]), "f")
+                den = np.trim_zeros(np.atleast_1d(model.den[i][j]), "f")
+                if num.size > den.size:
+                    raise ImproperSystemError(
+                        f"element ({i}, {j}) of the transfer matrix is improper "
+                        f"(numerator degree {num.size - 1} > denominator degree {den.size - 1})"
+                    )
+    return as_model(model)
+
+
+def _check_normal_rank(g: StateSpaceModel, rtol: float = 1e-10) -> None:
+    """Raise :class:`DesignError` if ``G`` is (numerically) singular at generic points."""
+    rng = np.random.default_rng(12345)
+    r = g.spectral_radius()
+    z = (r + 1.5) * np.exp(1j * rng.uniform(0.1, 3.0, 5))
+    s = np.linalg.svd(g.evaluate(z), compute_uv=False)
+    if np.all(s[:, -1] <= rtol * np.maximum(s[:, 0], np.finfo(float).tiny)):
+        raise DesignError(
+            f"G has normal rank < {g.n_outputs} (sigma_min / sigma_max <= {rtol:g} at generic "
+            "points): it has no inverse for E10 to approximate"
+        )
+
+
+def _clean(N: PolyMatrix, tol: float) -> PolyMatrix:
+    """Zero coefficients below ``tol`` times their column's largest coefficient."""
+    c = np.array(N.coeffs, copy=True)
+    colmax = np.abs(c).max(axis=(0, 1))
+    c[np.abs(c) <= tol * colmax[None, None, :]] = 0.0
+    return PolyMatrix(c)
+
+
+def _valuation(f) -> int:
+    cs = f.coeffs()
+    k = 0
+    while k < len(cs) and cs[k] == 0:
+        k += 1
+    return k
+
+
+def _monic_from_roots(roots: np.ndarray):
+    """Exact ``fmpq_poly`` of the real polynomial ``prod (z - r)`` (float coefficients)."""
+    if roots.size == 0:
+        return poly_from_float([1.0])
+    c = np.real(np.poly(roots))[::-1]
+    return poly_from_float(c)
+
+
+def _eval_exact(f, x: float):
+
+    return f(fmpq_from_float(x))
+
+
+def _split_quotient(qi, roots: np.ndarray, infinite: np.ndarray, unstable_tol: float):
+    """Split ``q_i = z^d s u w`` into delay, stable (with the constant ``w(0)``), unstable and
+    spurious (zeros at infinity, ``infinite`` marks them among ``roots``)."""
+    d = _valuation(qi)
+    rest = qi.right_shift(d) if d else qi
+    mag = np.abs(roots)
+    spurious = roots[infinite]
+    unstable = roots[(mag >= 1.0 - unstable_tol) & ~infinite]
+    stable = roots[(mag < 1.0 - unstable_tol) & ~infinite]
+    u = _monic_from_roots(unstable)
+    if unstable.size == 0 and spurious.size == 0:
+        s = rest  # exact: nothing to split off
+    else:
+        # from the roots (not by division: the remainder of dividing by a rounded factor with
+        # roots near infinity would pollute the quotient); w(0) = prod(-r) keeps the gain
+        s = _monic_from_roots(stable) * rest.leading_coefficient()
+        if spurious.size:
+            s = s * fmpq_from_float(float(np.real(np.prod(-spurious))))
+    return d, s, u, stable, unstable, spurious
+
+
+def _best_mfd(g: StateSpaceModel, method: str, tol: float) -> RightMFD:
+    """The right MFD by ``method``; ``"auto"``: TB03AD (fast, the more accurate on lightly damped
+    plants such as the printer's SP^), the block-Toeplitz route if TB03AD fails or misses ``tol``,
+    and the better of the two by :meth:`RightMFD.check`."""
+    if method not in ("auto", "toeplitz", "tb03ad"):
+        raise ShapeError(f"unknown MFD method {method!r}; use 'auto', 'toeplitz' or 'tb03ad'")
+    routes = ("tb03ad", "toeplitz") if method == "auto" else (method,)
+    best, best_err, errors = None, np.inf, []
+    for r in routes:
+        try:
+            m = right_mfd(g, method=r)
+        except DesignError as exc:
+            errors.append(f"{r}: {exc}")
+            continue
+        err = m.check(g)
+        errors.append(f"{r}: relative error {err:.2e}")
+        if err < best_err:
+            best, best_err = m, err
+        if best_err <= tol:
+            break
+    if best is None or best_err > tol:
+        raise DesignError(f"the right MFD does not reproduce G to {tol:g} ({'; '.join(errors)})")
+    return best
+
+
+# ------------------------------------------------------------------------------- U, V choice
+def _condition_uv(sf: SmithForm, D_R: PolyMatrix, i0: int, w: np.ndarray, weight: np.ndarray,
+                  degree: int, n_pass: int = 3) -> SmithForm:
+    """Least-squares choice of ``B, C`` (module docstring) of polynomial degree ``<= degree``.
+
+    Alternating passes: ``B`` minimises ``sum_w weight(w) ||Y(w)||_F^2 ||X'(w)||_F^2`` with ``Y``
+    fixed, then ``C`` minimises ``sum_w weight(w) ||X(w)||_F^2 ||Y'(w)||_F^2`` with ``X`` fixed;
+    each pass is a linear least-squares problem in the (real) polynomial coefficients, and each
+    update is applied to ``U, V`` exactly.
+    """
+    from flint import fmpq_poly
+
+    p = sf.rank
+    eps = sf.invariant_factors
+    J = list(range(i0, p))
+    K = list(range(i0))
+    z = np.exp(1j * w)
+    Uex = [list(r) for r in sf.U.entries]
+    Vex = [list(r) for r in sf.V.entries]
+
+    def T_of(Vrows):
+        return (D_R @ ExactPolyMatrix.from_rows(Vrows).to_float()).evaluate(z)
+
+    for _ in range(n_pass):
+        # ---- B: X' = X + sum_{k in K, j in J, l} b_kjl z^l (eps_j/eps_k) T[:, k] e_j^T
+        T = T_of(Vex)
+        Ti = np.linalg.inv(T)
+        X = T[:, :, J]
+        wy = np.sqrt(weight * np.sum(np.abs(Ti[:, J, :]) ** 2, axis=(1, 2)))[:, None, None]
+        basis, idx = [], []
+        for k in K:
+            for b, j in enumerate(J):
+                rz = np.polyval(poly_to_float(eps[j] // eps[k])[::-1], z)
+                for l in range(degree + 1):
+                    Bm = np.zeros_like(X)
+                    Bm[:, :, b] = (z ** l * rz)[:, None] * T[:, :, k]
+                    basis.append((wy * Bm).ravel())
+                    idx.append((k, j, l))
+        coef = _real_lstsq(np.array(basis).T, -(wy * X).ravel())
+        for (k, j, l), c in zip(idx, coef):
+            cq = fmpq_from_float(float(c))
+            if cq == 0:
+                continue
+            bkj = fmpq_poly([0] * l + [cq])
+            full = bkj * (eps[j] // eps[k])
+            for m in range(len(Vex)):  # V[:, j] += V[:, k] * full
+                Vex[m][j] = Vex[m][j] + Vex[m][k] * full
+            Uex[k] = [a - bkj * bb for a, bb in zip(Uex[k], Uex[j])]  # U[k] -= b U[j]
+        # ---- C: Y' = Y - C Y1 with Y = T^-1[J], Y1 = T^-1[K]
+        T = T_of(Vex)
+        Ti = np.linalg.inv(T)
+        Y = Ti[:, J, :]
+        wx = np.sqrt(weight * np.sum(np.abs(T[:, :, J]) ** 2, axis=(1, 2)))[:, None, None]
+        basis, idx = [], []
+        for a, j in enumerate(J):
+            for k in K:
+                for l in range(degree + 1):
+                    Cm = np.zeros_like(Y)
+                    Cm[:, a, :] = -(z ** l)[:, None] * Ti[:, k, :]
+                    basis.append((wx * Cm).ravel())
+                    idx.append((j, k, l))
+        coef = _real_lstsq(np.array(basis).T, -(wx * Y).ravel())
+        for (j, k, l), c in zip(idx, coef):
+            cq = fmpq_from_float(float(c))
+            if cq == 0:
+                continue
+            cjk = fmpq_poly([0] * l + [cq])
+            for m in range(len(Vex)):  # V[:, k] += V[:, j] c
+                Vex[m][k] = Vex[m][k] + Vex[m][j] * cjk
+            ratio = eps[j] // eps[k]
+            Uex[j] = [a - cjk * ratio * bb for a, bb in zip(Uex[j], Uex[k])]
+    return SmithForm(sf.N, ExactPolyMatrix.from_rows(Uex), ExactPolyMatrix.from_rows(Vex),
+                     sf.invariant_factors, sf.rank)
+
+
+def _real_lstsq(Mc: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Real least squares ``min ||Mc x - rhs||`` for complex ``Mc, rhs`` and real ``x``."""
+    A = np.vstack([Mc.real, Mc.imag])
+    b = np.r_[rhs.real, rhs.imag]
+    scale = np.linalg.norm(A, axis=0)
+    scale[scale == 0] = 1.0
+    x = np.linalg.lstsq(A / scale, b, rcond=1e-12)[0] / scale
+    return x
+
+
+# ------------------------------------------------------------------------------- realisation
+def _sections(roots: np.ndarray, Ts: float) -> StateSpaceModel:
+    """``prod_r z / (z - r)`` as a cascade of real first/second-order sections."""
+    out = StateSpaceModel.gain(1.0, Ts)
+    used = np.zeros(roots.size, dtype=bool)
+    order = np.argsort(-np.abs(roots.imag))
+    for i in order:
+        if used[i]:
+            continue
+        r = roots[i]
+        used[i] = True
+        if abs(r.imag) > 1e-12 * max(1.0, abs(r)):
+            # conjugate partner
+            cand = [k for k in range(roots.size) if not used[k]]
+            k = min(cand, key=lambda t: abs(roots[t] - np.conj(r)))
+            used[k] = True
+            a1, a2 = -2.0 * r.real, abs(r) ** 2
+            sec = StateSpaceModel([[-a1, -a2], [1.0, 0.0]], [[1.0], [0.0]], [[-a1, -a2]], [[1.0]], Ts)
+        else:
+            x = float(r.real)
+            sec = StateSpaceModel([[x]], [[1.0]], [[x]], [[1.0]], Ts)
+        out = sec @ out
+    return out
+
+
+def _fir(P: np.ndarray, Ts: float) -> StateSpaceModel:
+    """``sum_k P_k z^(k - N)`` (``P`` shaped ``(N + 1, q, p)``) as a shift register on the inputs."""
+    N = P.shape[0] - 1
+    q, p = P.shape[1:]
+    if N == 0:
+        return StateSpaceModel.gain(P[0], Ts)
+    A = np.kron(np.eye(N, k=-1), np.eye(p))
+    B = np.zeros((N * p, p))
+    B[:p] = np.eye(p)
+    C = np.hstack([P[N - j] for j in range(1, N + 1)])
+    return StateSpaceModel(A, B, C, P[N], Ts)
+
+
+def _realise(P_exact: ExactPolyMatrix, s_poly, K: int, Ts: float, dps: int):
+    """``L = P / (z^K s)`` as ``z^preview Lbar``; returns (Lbar, preview)."""
+    Pf = P_exact.to_float().coeffs  # (deg P + 1, q, p)
+    deg_s = s_poly.degree()
+    lc = poly_to_float(s_poly)[-1]
+    deg_A = K + deg_s
+    deg_P = Pf.shape[0] - 1
+    preview = max(0, deg_P - deg_A)
+    Ntot = preview + deg_A
+    Pp = np.zeros((Ntot + 1,) + Pf.shape[1:])
+    Pp[: deg_P + 1] = Pf / lc
+    fir = _fir(Pp, Ts)
+    roots = np.array(poly_roots(s_poly, dps), dtype=complex)
+    sec = _sections(roots, Ts)
+    q = Pf.shape[1]
+    iir = sec
+    for _ in range(q - 1):
+        iir = iir.append(sec)
+    full = iir @ fir
+    return full, preview
+
+
+# ------------------------------------------------------------------------------- steps 1-3
+@dataclass(frozen=True, eq=False)
+class _Factored:
+    """Steps 1-3 shared by the Smith-form learning filters (ZPETC here, ZMETC in
+    :mod:`mimoilc.zmetc`): minimal ``g``, MFD, exact Smith form and the nested splits
+    ``eps_i = z^{d_cum[i]} eps_s[i] eps_u[i]`` (exact ``fmpq_poly``; ``eps_u`` monic from the
+    rounded unstable roots), ``betas[i] = eps_u[i](e^{j w_n})^2``; ``splits`` holds the raw
+    per-quotient ``(d, stable, unstable, infinite)`` root sets."""
+
+    g: StateSpaceModel
+    mfd: RightMFD
+    sf: SmithForm
+    eps: list
+    eps_s: list
+    eps_u: list
+    d_cum: list
+    betas: list
+    splits: list
+    split_objs: tuple
+    unstable: np.ndarray
+
+
+def _factorise(
+    model: Any,
+    *,
+    what: str,
+    mfd_method: str,
+    mfd_tol: float,
+    unstable_tol: float,
+    r_infinity: float,
+    coef_tol: float,
+    dps: int,
+) -> _Factored:
+    """Checks, minimal realisation, right MFD, exact Smith form and the nested stable/unstable
+    split of the invariant factors (steps 1-3 of the module docstring)."""
+    g = _to_model(model)
+    p, q = g.shape
+    if p != q:
+        raise NotSquareError(
+            f"{what} needs a square system (as many outputs as inputs); got {p} x {q}. "
+            "Square it up (select or combine channels) or use the H-infinity design (E11)"
+        )
+    g = g.minimal()
+    require_stable(g)
+    _check_normal_rank(g)
+
+    # 1. right MFD
+    mfd = _best_mfd(g, mfd_method, mfd_tol)
+    N = _clean(mfd.N, coef_tol)
+
+    # 2. exact Smith form
+    sf = smith_form(N)
+    if sf.rank < p:
+        raise DesignError(f"N_R has normal rank {sf.rank} < {p}: G is not invertible")
+    eps = sf.invariant_factors
+
+    # 3. split the quotients q_i = eps_i / eps_{i-1}: nested stable/unstable parts
+    from flint import fmpq_poly
+
+    one = fmpq_poly([1])
+    splits, s_parts, u_parts, d_parts = [], [], [], []
+    quotients, qroots = [], []
+    prev = one
+    for i in range(p):
+        qi = eps[i] // prev
+        prev = eps[i]
+        quotients.append(qi)
+        dq = _valuation(qi)
+        qroots.append(np.array(poly_roots(qi.right_shift(dq) if dq else qi, dps), dtype=complex))
+    # zeros at infinity: |z| > r_infinity, and beyond the number of finite zeros AB08ND finds
+    # (a rounding-level leading coefficient splits a k-fold zero at infinity into k roots of
+    # modulus ~ (1/eps)^(1/k); their product factor is 1 to rounding on the unit circle)
+    n_finite = g.zeros().size
+    flat = np.concatenate(qroots) if qroots else np.zeros(0, complex)
+    flat_dq = sum(_valuation(qi) for qi in quotients)
+    inf_flat = np.abs(flat) > r_infinity
+    excess = flat.size + flat_dq - n_finite - int(inf_flat.sum())
+    if excess > 0:
+        order = np.argsort(-np.abs(flat))
+        cand = [k for k in order if not inf_flat[k]][:excess]
+        inf_flat[cand] = True
+    offs = np.cumsum([0] + [r.size for r in qroots])
+    for i in range(p):
+        qi = quotients[i]
+        d, s, u, zs, zu, zinf = _split_quotient(qi, qroots[i], inf_flat[offs[i]:offs[i + 1]],
+                                                unstable_tol)
+        splits.append((d, zs, zu, zinf))
+        s_parts.append(s)
+        u_parts.append(u)
+        d_parts.append(d)
+    eps_s, eps_u, d_cum = [], [], []
+    acc_s, acc_u, acc_d = one, one, 0
+    for i in range(p):
+        acc_s, acc_u, acc_d = acc_s * s_parts[i], acc_u * u_parts[i], acc_d + d_parts[i]
+        eps_s.append(acc_s)
+        eps_u.append(acc_u)
+        d_cum.append(acc_d)
+    betas, w_norm = [], []
+    for i in range(p):
+        b1 = _eval_exact(eps_u[i], 1.0)
+        size = float(np.sum(np.abs(poly_to_float(eps_u[i]))))
+        if abs(float(b1)) > 1e-8 * size:
+            betas.append(b1 * b1)
+            w_norm.append(0.0)
+        else:
+            bm = _eval_exact(eps_u[i], -1.0)
+            if abs(float(bm)) > 1e-8 * size:
+                betas.append(bm * bm)
+                w_norm.append(float(np.pi))
+            else:  # |eps_u(j)|^2 = Re^2 + Im^2
+                c = poly_to_float(eps_u[i])
+                val = np.polyval(c[::-1], 1j)
+                betas.append(fmpq_from_float(float(abs(val) ** 2)))
+                w_norm.append(float(np.pi / 2))
+    split_objs = tuple(
+        InvariantFactorSplit(splits[i][0], splits[i][1], splits[i][2], splits[i][3],
+                             float(betas[i]) if not splits[i][2].size == 0 or i == 0 else float(betas[i]),
+                             w_norm[i])
+        for i in range(p)
+    )
+    unstable = np.concatenate([s[2] for s in splits]) if p else np.zeros(0, complex)
+
+    return _Factored(g=g, mfd=mfd, sf=sf, eps=eps, eps_s=eps_s, eps_u=eps_u, d_cum=d_cum,
+                     betas=betas, splits=splits, split_objs=split_objs, unstable=unstable)
+
+
+def _rev(f):
+    """``rev(f)(z) = z^m f(1/z)`` (``m = deg f``; roots ``1/r``) of an ``fmpq_poly`` with
+    ``f(0) != 0``."""
+    from flint import fmpq_poly
+
+    return fmpq_poly(list(reversed(f.coeffs())))
+
+
+def _eps_r_inverse(fx: _Factored) -> ExactPolyMatrix:
+    """``D_R M = eps_r G^-1`` exactly, ``M = V diag(eps_r / eps_i) U = eps_r N_R^-1``
+    (``eps_i | eps_r``, so the large coefficients of ``U, V`` cancel exactly)."""
+    from flint import fmpq_poly
+
+    eps, p = fx.eps, len(fx.eps)
+    Mdiag = ExactPolyMatrix.from_rows(
+        [[(eps[-1] // eps[i]) if i == j else fmpq_poly([]) for j in range(p)] for i in range(p)])
+    return fx.mfd.D.to_exact() @ (fx.sf.V @ Mdiag @ fx.sf.U)
+
+
+def _scaled(P: ExactPolyMatrix, f) -> ExactPolyMatrix:
+    """``P f`` for an exact polynomial matrix ``P`` and scalar ``fmpq_poly`` ``f``."""
+    rows, cols = P.shape
+    return ExactPolyMatrix.from_rows([[P[i, j] * f for j in range(cols)] for i in range(rows)])
+
+
+def _finish(full: StateSpaceModel, preview: int, minimal: bool) -> PreviewFilter:
+    """Optionally reduce ``Lbar`` (kept only if it agrees with ``full`` to ``1e-10`` relative on
+    a 257-point grid) and return ``z^preview Lbar``, checked stable."""
+    lbar = full
+    wchk = np.linspace(0.0, np.pi, 257)
+    if minimal:
+        ref = full.freqresp(wchk)
+        scale = max(np.max(np.abs(ref)), 1e-300)
+        for tol in (1e-10, 1e-12, None):
+            red = full.minimal(tol=tol)
+            if red.n_states >= lbar.n_states:
+                continue
+            if np.max(np.abs(red.freqresp(wchk) - ref)) / scale < 1e-10:
+                lbar = red
+                break
+    filt = PreviewFilter(lbar, preview)
+    stable = filt.is_stable()
+    if not stable:
+        raise DesignError(
+            f"the causal part of L has a pole of modulus {lbar.spectral_radius():.6g} >= 1 "
+            "(it should only have the stable zeros of G, for ZMETC the mirrored unstable ones, "
+            "and 0 as poles)"
+        )
+
+    return filt
+
+
+def _zero_sets(splits) -> tuple:
+    """(unstable zeros, all finite zeros) of the invariant factors, cumulated over the nested
+    quotients, each sorted."""
+    p = len(splits)
+    zeros_smith = np.concatenate(
+        [np.concatenate([np.r_[np.zeros(splits[j][0]), splits[j][1], splits[j][2]]
+                         for j in range(i + 1)]) for i in range(p)]
+    ).astype(complex)
+    unstable = np.concatenate(
+        [np.concatenate([splits[j][2] for j in range(i + 1)]) for i in range(p)]).astype(complex)
+    return np.sort_complex(unstable), np.sort_complex(zeros_smith)
+
+
+# ------------------------------------------------------------------------------- design
+def design_mimo_zpetc(
+    model: Any,
+    *,
+    mfd_method: str = "auto",
+    mfd_tol: float = 1e-6,
+    zero_phase: str = "common",
+    uv: str = "least-degree",
+    uv_degree: int = 1,
+    uv_weight: str = "error",
+    uv_passes: int = 3,
+    unstable_tol: float = 1e-9,
+    r_infinity: float = 1e8,
+    coef_tol: float = 1e-13,
+    minimal: bool = True,
+    dps: int = 50,
+) -> MimoZpetcDesign:
+    """MIMO ZPETC learning filter ``L = D_R V L_S U`` (E10) for a stable square system.
+
+    Parameters
+    ----------
+    model : StateSpaceModel or anything :func:`mimoilc.systems.as_model` accepts
+        The design model ``G = SP^`` (``p x p``, stable, proper, discrete time).
+    mfd_method : {"auto", "toeplitz", "tb03ad"}
+        Route for the right MFD (:func:`mimoilc.mfd.right_mfd`); ``"auto"``: TB03AD, falling back
+        to (and comparing with) the block-Toeplitz route if it misses ``mfd_tol``.
+    mfd_tol : float
+        Largest accepted ``max_w ||N D^-1 - G|| / max_w ||G||`` (:meth:`RightMFD.check`).
+    zero_phase : {"common", "per-factor"}
+        ``L G = phi_r I`` (default, module docstring) or the per-invariant-factor ZPETC.
+    uv : {"least-degree", "conditioned"}
+        Choice of the unimodular ``U, V`` (module docstring). Only matters with unstable zeros.
+    uv_degree : int
+        Polynomial degree of the least-squares correction for ``uv="conditioned"``.
+    uv_weight : {"error", "flat"}
+        Frequency weight of that least-squares problem: ``min(|1 - phi|, 1)^2`` or ``1``.
+    uv_passes : int
+        Alternating B/C passes for ``uv="conditioned"``.
+    unstable_tol : float
+        Zeros with ``|z| >= 1 - unstable_tol`` count as unstable (on-circle zeros included).
+    r_infinity : float
+        Roots of an invariant factor with ``|z| > r_infinity`` are taken as zeros at infinity
+        created by rounding-level leading coefficients (reported, not inverted). So are the
+        largest roots in excess of the number of finite zeros found by AB08ND (a k-fold zero at
+        infinity perturbed by a rounding-level leading coefficient becomes k roots of modulus
+        about ``eps^(-1/k)``; the product of their factors ``1 - z/r`` is 1 to rounding).
+    coef_tol : float
+        Coefficients of ``N_R`` below ``coef_tol`` times the largest one of their column are set
+        to zero before the exact Smith form (they are rounding noise of structural zeros).
+    minimal : bool
+        Reduce the realisation of ``Lbar`` with TB01PD (rank tolerances ``1e-10``, ``1e-12``,
+        default, in that order); a reduction is kept only if it agrees with the full realisation
+        to ``1e-10`` relative on a 257-point grid of the unit circle.
+    dps : int
+        Decimal digits for the root isolation of the invariant factors.
+
+    Returns
+    -------
+    MimoZpetcDesign
+
+    Raises
+    ------
+    ContinuousTimeError
+        Continuous-time input.
+    ImproperSystemError
+        Improper transfer matrix.
+    NotSquareError
+        ``p != q``: E10 needs ``N_R`` square (a non-square plant has no Smith-form inverse).
+    UnstableSystemError
+        Unstable ``G``: the filter is designed for the process sensitivity of a stabilised loop.
+    DesignError
+        Normal-rank-deficient ``G``, or a failed internal check (MFD, Smith form, stability).
+    """
+    if zero_phase not in ("common", "per-factor"):
+        raise ShapeError(f"zero_phase must be 'common' or 'per-factor', got {zero_phase!r}")
+    if uv not in ("conditioned", "least-degree"):
+        raise ShapeError(f"uv must be 'least-degree' or 'conditioned', got {uv!r}")
+    fx = _factorise(model, what="MIMO ZPETC (E10)", mfd_method=mfd_method, mfd_tol=mfd_tol,
+                    unstable_tol=unstable_tol, r_infinity=r_infinity, coef_tol=coef_tol, dps=dps)
+    g, mfd, sf, p = fx.g, fx.mfd, fx.sf, fx.g.n_outputs
+    eps_s, eps_u, d_cum, betas, unstable = fx.eps_s, fx.eps_u, fx.d_cum, fx.betas, fx.unstable
+    splits, split_objs, Ts = fx.splits, fx.split_objs, g.Ts
+    from flint import fmpq_poly
+
+    # U, V choice
+    i0 = next((i for i in range(p) if eps_u[i].degree() > 0), p)
+    uv_used = "least-degree"
+    if uv == "conditioned" and zero_phase == "per-factor" and i0 < p and i0 > 0 and unstable.size:
+        wgrid = np.linspace(0.0, np.pi, 128)
+        zgrid = np.exp(1j * wgrid)
+        phi = np.abs(np.prod(zgrid[:, None] - unstable[None, :], axis=1)) ** 2 / float(betas[-1])
+        weight = np.minimum(np.abs(1.0 - phi), 1.0) ** 2 if uv_weight == "error" else np.ones_like(phi)
+        sf = _condition_uv(sf, mfd.D, i0, wgrid, weight, int(uv_degree), int(uv_passes))
+        uv_used = "conditioned"
+
+    # 4. L = D_R V diag(c_i) U / A,  A = z^K eps_rs
+    K = d_cum[-1] + eps_u[-1].degree()
+    D_ex = mfd.D.to_exact()
+    if zero_phase == "common":
+        # L = phi_r N^-1 with phi_r = eps_ru(1/z) eps_ru(z) / beta_r, N^-1 = M / eps_r where
+        # M = V diag(eps_r / eps_i) U is exact (eps_i | eps_r); only the denominator
+        # eps_r / eps_ru ~ z^{d_r} eps_rs comes from rounded roots, so the exact cancellations
+        # inside M (huge U, V coefficients) are kept: P = D M rev(eps_ru) / beta_r.
+        P_exact = _scaled(_eps_r_inverse(fx), _rev(eps_u[-1]) * (1 / betas[-1]))
+    else:
+        diag = []
+        for i in range(p):
+            ratio = eps_s[-1] // eps_s[i]
+            m_i = eps_u[i].degree()
+            rev = _rev(eps_u[i])
+            shift = K - (d_cum[i] + m_i)
+            diag.append(rev.left_shift(shift) * ratio * (1 / betas[i]))
+        Lmid = ExactPolyMatrix.from_rows(
+            [[diag[i] if i == j else fmpq_poly([]) for j in range(p)] for i in range(p)]
+        )
+        P_exact = D_ex @ sf.V @ Lmid @ sf.U
+    full, preview = _realise(P_exact, eps_s[-1], K, Ts, dps)
+
+    filt = _finish(full, preview, minimal)
+    zu_all, zeros_smith = _zero_sets(splits)
+    design = MimoZpetcDesign(
+        filter=filt,
+        preview=preview,
+        stable=filt.is_stable(),
+        unstable_zeros=zu_all,
+        zeros_from_smith=zeros_smith,
+        zeros_ab08nd=g.zeros(),
+        invariant_factors=sf.invariant_factors_float(),
+        splits=split_objs,
+        smith_residual=sf.float_residual(),
+        smith_exact=sf.is_exact(),
+        uv_coefficient_bits=sf.coefficient_bits(),
+        uv_choice=uv_used,
+        mfd=mfd,
+        smith=sf,
+        model=g,
+        zero_phase=zero_phase,
+    )
+    wg = np.linspace(0.0, np.pi, 1024)
+    object.__setattr__(design, "lg_error_max", float(np.max(design.lg_error(wg))))
+    return design

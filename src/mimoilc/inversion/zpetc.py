@@ -1,0 +1,179 @@
+"""SISO ZPETC (E9) and multi-loop SISO ILC (THEORY sections 2-3).
+
+Reference: M. Tomizuka, "Zero phase error tracking algorithm for digital control",
+J. Dyn. Sys., Meas., Control 109 (1987) 65-68.
+
+For a stable SISO ``G(z) = K B_s(z) B_u(z) / A(z)`` (``B_s`` monic with the zeros strictly inside
+the unit circle, ``B_u`` monic of degree ``m`` with the zeros on or outside it, relative degree
+``d + m`` above ``deg B_s``)::
+
+    (E9)  L(z) = A(z) B_u(1/z) / (beta K B_s(z)),   L G = B_u(1/z) B_u(z) / beta >= 0
+
+with ``beta = B_u(1)^2`` (``L G = 1`` at ``w = 0``) and preview ``d + m``. The causal part is
+realised as a cascade of real sections directly from the roots (no polynomial expansion).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mimoilc.core.filters import PreviewFilter
+from mimoilc.core.systems import StateSpaceModel, as_model
+from mimoilc.errors import NotSquareError, ShapeError, UnstableSystemError
+
+__all__ = ["ZpetcDesign", "MultiloopZpetcDesign", "design_zpetc", "design_multiloop_zpetc",
+           "require_stable"]
+
+
+def require_stable(model: StateSpaceModel, what: str = "system") -> None:
+    """Raise :class:`UnstableSystemError` unless ``model`` is Schur stable.
+
+    A learning filter is designed for the process sensitivity of a stabilised loop; an unstable
+    one means the loop is not stabilised and the ILC loop E1 would blow up.
+    """
+    if not model.is_stable():
+        raise UnstableSystemError(
+            f"{what} is unstable (largest pole modulus {model.spectral_radius():.6g} >= 1): "
+            "design the learning filter for the process sensitivity of a stabilised loop"
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class ZpetcDesign:
+    """A SISO ZPETC learning filter and how it was made.
+
+    Attributes
+    ----------
+    filter : PreviewFilter
+        ``L = z^preview Lbar``.
+    preview : int
+        ``d + m`` [samples].
+    delay : int
+        ``d = deg A - deg B_s - deg B_u`` [samples].
+    gain : float
+        ``K``, the first nonzero Markov parameter of ``G``.
+    stable_zeros, unstable_zeros : ndarray of complex
+        Roots of ``B_s`` and ``B_u``.
+    beta : float
+        Normalisation so that ``L G = 1`` at ``normalised_at_w``.
+    normalised_at_w : float
+        ``0`` normally; another frequency [rad/sample] if ``B_u(1) = 0``.
+    """
+
+    filter: PreviewFilter
+    preview: int
+    delay: int
+    gain: float
+    stable_zeros: np.ndarray
+    unstable_zeros: np.ndarray
+    beta: float
+    normalised_at_w: float
+
+    def lg(self, w) -> np.ndarray:
+        """The designed ``L G = |B_u(e^{jw})|^2 / beta`` (real, ``>= 0``), shape ``(n_freq,)``."""
+        w = np.atleast_1d(np.asarray(w, dtype=float))
+        z = np.exp(1j * w)
+        bu = np.prod(z[:, None] - self.unstable_zeros[None, :], axis=1)
+        return np.abs(bu) ** 2 / self.beta
+
+
+def design_zpetc(model, *, unstable_tol: float = 1e-9) -> ZpetcDesign:
+    """ZPETC learning filter (E9) for a stable, proper, discrete SISO system.
+
+    Parameters
+    ----------
+    model : SISO model (anything :func:`~mimoilc.systems.as_model` accepts)
+    unstable_tol : float
+        Zeros with ``|z| >= 1 - unstable_tol`` count as unstable (on-circle zeros included).
+
+    Returns
+    -------
+    ZpetcDesign
+
+    Raises
+    ------
+    ShapeError
+        Not SISO, or identically zero.
+    UnstableSystemError
+        Unstable ``G``.
+    """
+    g = as_model(model)
+    if g.shape != (1, 1):
+        raise ShapeError(f"ZPETC needs a SISO system, got {g.shape[0]} x {g.shape[1]}")
+    g = g.minimal()
+    require_stable(g)
+    n = g.n_states
+    zeros = g.zeros()
+    rel_deg = n - zeros.size
+    h = g.markov(rel_deg + 1)[:, 0, 0]
+    K = float(h[rel_deg])
+    if K == 0 or not np.isfinite(K):
+        raise ShapeError("the system is identically zero: nothing to invert")
+    unstable = np.abs(zeros) >= 1.0 - unstable_tol
+    zu, zs = zeros[unstable], zeros[~unstable]
+    m = zu.size
+    d = n - zs.size - m
+    preview = d + m
+    # beta = B_u(1)^2, or |B_u|^2 at the frequency where it is largest if B_u(1) = 0
+    bu1 = float(np.real(np.prod(1.0 - zu))) if m else 1.0
+    w_norm = 0.0
+    if m and abs(bu1) < 1e-8 * max(1.0, float(np.prod(1.0 + np.abs(zu)))):
+        wg = np.linspace(0, np.pi, 2049)
+        mag2 = np.abs(np.prod(np.exp(1j * wg)[:, None] - zu[None, :], axis=1)) ** 2
+        w_norm = float(wg[np.argmax(mag2)])
+        beta = float(np.max(mag2))
+    else:
+        beta = bu1 ** 2
+    # Lbar = z^-(d+m) A B_u^rev / (beta K B_s z^m),  B_u^rev(z) = prod(-u) prod(z - 1/u)
+    poles = g.poles()
+    num_roots = np.r_[poles, 1.0 / zu] if m else poles
+    den_roots = np.r_[zs, np.zeros(m + preview)]
+    k = float(np.real(np.prod(-zu))) / (beta * K) if m else 1.0 / K
+    lbar = StateSpaceModel.from_zpk(num_roots, den_roots, k, g.Ts)
+    return ZpetcDesign(PreviewFilter(lbar, preview), preview, d, K, zs, zu, beta, w_norm)
+
+
+@dataclass(frozen=True, eq=False)
+class MultiloopZpetcDesign:
+    """Multi-loop (decentralised) SISO ZPETC: ``L = diag(L_1, ..., L_p)`` (THEORY section 2).
+
+    Attributes
+    ----------
+    filter : PreviewFilter
+        Diagonal ``L`` with the common preview ``max_i p_i`` (loops with a smaller preview carry
+        the difference as a delay in their causal part, so each ``L_i`` is unchanged).
+    loops : tuple of ZpetcDesign
+        The per-loop designs on ``SP_ii``.
+    """
+
+    filter: PreviewFilter
+    loops: tuple
+
+    @property
+    def preview(self) -> int:
+        return self.filter.preview
+
+    @property
+    def loop_previews(self) -> tuple:
+        return tuple(d.preview for d in self.loops)
+
+
+def design_multiloop_zpetc(model) -> MultiloopZpetcDesign:
+    """ZPETC (E9) of each diagonal element of a square model, as one diagonal filter.
+
+    Raises
+    ------
+    NotSquareError
+        ``p != q``.
+    UnstableSystemError
+        Unstable model.
+    """
+    g = as_model(model)
+    p, q = g.shape
+    if p != q:
+        raise NotSquareError(f"multi-loop ZPETC needs a square system, got {p} x {q}")
+    require_stable(g)
+    loops = tuple(design_zpetc(g.subsystem(i, i)) for i in range(p))
+    return MultiloopZpetcDesign(PreviewFilter.diagonal([d.filter for d in loops]), loops)

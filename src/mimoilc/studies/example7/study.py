@@ -1,0 +1,197 @@
+"""The source's numerical example end to end (THEORY section 6; the source's Figures 2 and 3).
+
+Designs, each with trial 0 at ``f = 0`` on ``G`` itself (``S = I``):
+
+* multi-loop ZPETC with ``Q = I``: meets E6, fails E3, diverges;
+* multi-loop ZPETC, robust: ``Q = q I``, ``q`` a zero-phase 2nd-order Butterworth whose cut-off
+  is the highest for which E8 holds (derived here; the published value is shown beside it);
+* MIMO ZPETC (E10) with ``Q = q^2 I``, cut-off the highest for which E3 holds;
+* H-infinity with preview (E11) with the same ``Q`` as the MIMO ZPETC design, for comparison;
+* beyond the source, MIMO ZMETC (:mod:`mimoilc.zmetc`) with its own ``Q = q^2 I``.
+
+Every tuned cut-off is then checked on finite trials: E3 is the long-trial limit, and a learning
+filter with a large high-frequency gain (the MIMO ZPETC filter here: ``|1 - phi|`` reaches about
+420 at Nyquist for the zero at 1.1025) can make the lifted trial map diverge through its
+start-of-trial modes although E3 holds. The cut-off is lowered until the lifted map for
+``N = FINITE_N`` has spectral radius below ``1 - FINITE_MARGIN``; both cut-offs are reported. Both orders of the zero-phase passes are tried
+(forward-backward ``T^T T`` and backward-forward ``T T^T``: the same ``|Q|``); for the MIMO ZPETC
+and H-infinity filters the backward-forward order keeps nearly the whole E3 cut-off.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mimoilc.analysis import criteria as analysis
+from mimoilc.analysis.qtuning import limit_for_finite_trials, tune_q
+from mimoilc.analysis.trials import IlcProblem, run_trials
+from mimoilc.errors import DesignError
+from mimoilc.hinf.design import design_hinf
+from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
+from mimoilc.inversion.zmetc import design_mimo_zmetc
+from mimoilc.inversion.zpetc import design_multiloop_zpetc
+from mimoilc.studies.example7.model import PUBLISHED_CUTOFF, example7_plant, example7_reference
+
+__all__ = ["run_example7"]
+
+Q_ORDER = 2
+#: Trial length of the finite-trial (lifted) check of each tuned Q, and its margin.
+FINITE_N = 200
+FINITE_MARGIN = 0.05
+
+
+def _tune(g, L, criterion, w, squared=False):
+    """Highest cut-off meeting the criterion, then lowered until the finite-trial map converges."""
+    t = tune_q(g, L, Q_ORDER, criterion=criterion, w=w, squared=squared)
+    return t, limit_for_finite_trials(g, L, t, FINITE_N, margin=FINITE_MARGIN)
+
+
+def _design_entry(g, L, Q, crit, hist, w_grid, problem=None):
+    fp = analysis.fixed_points(g, L, Q, w=w_grid) if crit.holds else None
+    e_inf = None
+    if problem is not None and hist.first_trial_above(1.0) is None:
+        e_inf = float(np.linalg.norm(analysis.lifted_fixed_point(problem, L, Q)[1], 2))
+    return {
+        "asymptotic_error_norm_lifted": e_inf,
+        "preview": int(L.preview),
+        "stable": bool(L.is_stable()),
+        "q_order": None if Q is None else Q.order,
+        "q_cutoff_rad_per_sample": None if Q is None else float(Q.cutoff),
+        "q_passes": None if Q is None else Q.passes,
+        "criterion": crit.name,
+        "criterion_max": crit.max,
+        "criterion_worst_w": crit.worst_w,
+        "converges": bool(crit.holds),
+        "error_norm": [float(x) for x in hist.error_norm],
+        # first trial with an error above trial 0's (learning made it worse), or the stop
+        "diverged_at_trial": hist.first_trial_above(1.0),
+        "asymptotic_error_gain_max": None if fp is None else float(np.max(fp.error_gain())),
+    }
+
+
+def _tuning_fields(freq, finite):
+    return {"q_cutoff_e_criterion_rad_per_sample": float(freq.cutoff),
+            "finite_trial_n": finite.finite_n,
+            "finite_trial_spectral_radius": finite.finite_spectral_radius}
+
+
+def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progress=print) -> dict:
+    """Run the example; write figures, data and ``summary.json`` to ``out_dir`` if given.
+
+    Returns
+    -------
+    dict
+        The summary (also written as ``summary.json``).
+    """
+    say = progress or (lambda s: None)
+    g = example7_plant()
+    zu = g.unstable_zeros()
+    w = analysis.default_grid(6000)
+    r = example7_reference(n_samples)
+    prob = IlcProblem(g, r)
+    summary = {
+        "Ts": g.Ts,
+        "N": n_samples,
+        "n_trials": n_trials,
+        "unstable_zeros": [[float(z.real), float(z.imag)] for z in zu],
+        "unstable_zero_w_over_pi": [float(np.abs(np.log(z)) / np.pi) for z in zu],
+        "zeros_of_elements": {f"G{i + 1}{j + 1}": [[float(z.real), float(z.imag)] for z in
+                                                   g.subsystem(i, j).zeros()]
+                              for i in range(2) for j in range(2)},
+        "published_q_cutoff_rad_per_sample": PUBLISHED_CUTOFF,
+        "designs": {},
+    }
+    say(f"Example 7: unstable transmission zero(s) {np.round(zu, 5)} "
+        f"(w = {summary['unstable_zero_w_over_pi'][0]:.4f} pi rad/sample), none in any element")
+
+    ml = design_multiloop_zpetc(g)
+    L_ml = ml.filter
+    c6 = analysis.e6(g, L_ml, None, w)
+    c3 = analysis.e3(g, L_ml, None, w)
+    h = run_trials(prob, L_ml, None, n_trials)
+    ent = _design_entry(g, L_ml, None, c3, h, w)
+    ent["E6_max"] = c6.max
+    summary["designs"]["multiloop_q_identity"] = ent
+    say(f"multi-loop ZPETC, Q = I: {c6.describe()}; {c3.describe()}; {h.message}")
+
+    t8_freq, t8 = _tune(g, L_ml, "E8", w)
+    q8 = t8.filter
+    c8 = analysis.e3(g, L_ml, q8, w)
+    h8 = run_trials(prob, L_ml, q8, n_trials)
+    ent = _design_entry(g, L_ml, q8, c8, h8, w, prob)
+    ent.update(_tuning_fields(t8_freq, t8))
+    summary["designs"]["multiloop_robust"] = ent
+    say(f"multi-loop robust: E8 cut-off {t8_freq.cutoff / np.pi:.4f} pi rad/sample, after the "
+        f"finite-trial check {t8.cutoff / np.pi:.4f} pi (published: "
+        f"{PUBLISHED_CUTOFF / np.pi:.2f} pi); {c8.describe()}; {h8.message}")
+
+    Gw = g.freqresp(w)  # once: every mismatch curve below is sigma_max(I - L(w) G(w))
+
+    def mismatch(L):
+        return analysis.sigma_max(np.eye(2) - L.freqresp(w) @ Gw)
+
+    def record(name, label, L, Q, crit, hist, extra):
+        ent = _design_entry(g, L, Q, crit, hist, w, prob)
+        ent["q_squared"] = True
+        ent.update(extra)
+        summary["designs"][name] = ent
+        curves[label] = mismatch(L)
+        norms[label + ", Q = q^2 I"] = hist.error_norm
+
+    curves = {"multi-loop ZPETC": mismatch(L_ml)}
+    norms = {"multi-loop, Q = I": h.error_norm, "multi-loop, robust (E8)": h8.error_norm}
+
+    # MIMO ZPETC (E10) and, beyond the source, MIMO ZMETC (|1 - psi| <= 2 at all frequencies):
+    # Q = q^2 I with the highest E3 cut-off that also passes the finite-trial check
+    qm = None
+    for name, label, design in (("mimo_zpetc", "MIMO ZPETC (E10)", design_mimo_zpetc),
+                                ("mimo_zmetc", "MIMO ZMETC (beyond the source)",
+                                 design_mimo_zmetc)):
+        L_m = design(g).filter
+        t_freq, t = _tune(g, L_m, "E3", w, squared=True)
+        cm = analysis.e3(g, L_m, t.filter, w)
+        hm = run_trials(prob, L_m, t.filter, n_trials)
+        record(name, label, L_m, t.filter, cm, hm, _tuning_fields(t_freq, t))
+        qm = t.filter if qm is None else qm  # the H-infinity comparison uses ZPETC's Q
+        say(f"{label}: Q = q^2, E3 cut-off {t_freq.cutoff / np.pi:.4f} pi rad/sample, after "
+            f"the finite-trial check {t.cutoff / np.pi:.4f} pi; {cm.describe()}; {hm.message}")
+
+    # H-infinity with preview (E11), with the MIMO ZPETC design's Q
+    preview = max(1, summary["designs"]["mimo_zpetc"]["preview"])
+    try:
+        hd = design_hinf(g, preview, qm)
+    except DesignError as exc:  # reported, not hidden: the comparison is then missing
+        summary["designs"]["mimo_hinf_same_q"] = {"error": str(exc), "preview": preview}
+        say(f"H-inf (same Q, preview {preview}) failed: {exc}")
+    else:
+        ch = analysis.e3(g, hd.filter, qm, w)
+        hh = run_trials(prob, hd.filter, qm, n_trials)
+        record("mimo_hinf_same_q", f"H-inf, preview {preview} (E11)", hd.filter, qm, ch, hh,
+               {"gamma": float(hd.gamma), "achieved_norm": float(hd.achieved_norm),
+                "finite_trial_spectral_radius": analysis.lifted_convergence(
+                    g, hd.filter, qm, FINITE_N).spectral_radius})
+        say(f"H-inf (same Q, preview {preview}): gamma {hd.gamma:.4g}; {ch.describe()}; "
+            f"{hh.message}")
+
+    if out_dir is not None:
+        import json
+
+        from mimoilc.io import prepare_output_dir
+        from mimoilc.plots import plot_curves, plot_trial_norms
+
+        out = prepare_output_dir(out_dir, say)
+        wz = float(np.abs(np.log(zu[0]))) if zu.size else None
+        f2 = plot_curves(out / "fig2_sigma_I_minus_LG.png", w / np.pi, curves,
+                         xlabel="frequency w / pi [-]  (w in rad/sample)",
+                         ylabel="sigma_max(I - L G) [-]",
+                         title="Example 7: learning-filter mismatch", hline=1.0,
+                         vlines=None if wz is None else {"unstable zero": wz / np.pi})
+        f3 = plot_trial_norms(out / "fig3_error_norms.png", norms,
+                              ylabel="||e_j||_2 = sigma_max(E_j) [-]",
+                              title="Example 7: error norm over trials")
+        np.savez(out / "example7_data.npz", w=w, **{k.replace(" ", "_"): v for k, v in
+                                                     curves.items()})
+        (out / "summary.json").write_text(json.dumps(summary, indent=2))
+        say(f"wrote {f2}, {f3}, {out / 'example7_data.npz'}, {out / 'summary.json'}")
+        summary["outputs"] = [str(f2), str(f3), str(out / "summary.json")]
+    return summary
