@@ -34,6 +34,8 @@ from mimoilc.errors import (  # typed errors
     MimoIlcError,
     NonFiniteError,
     NotSquareError,
+    OptionError,
+    ResourceError,
     SamplingTimeError,
     ShapeError,
     UnstableSystemError,
@@ -57,6 +59,7 @@ from mimoilc.inversion.zpetc import (  # E9
     design_zpetc,
 )
 from mimoilc.io import load_filter, load_plant, save_filter
+from mimoilc.methods import available_methods, design  # one design entry point
 
 __version__ = "0.1.0"
 
@@ -75,5 +78,6 @@ __all__ = [
     "MimoZpetcDesign", "design_mimo_zpetc",
     "MimoZmetcDesign", "ZmetcDesign", "design_mimo_zmetc", "design_zmetc", "NormResult", "linf_norm",
     "HinfDesign", "design_hinf", "design_hinf_convex",
-    "load_filter", "load_plant", "save_filter",
+    "load_filter", "load_plant", "save_filter", "design", "available_methods",
+    "OptionError", "ResourceError",
 ]

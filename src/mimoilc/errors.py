@@ -18,6 +18,8 @@ __all__ = [
     "FileFormatError",
     "DesignError",
     "DivergenceError",
+    "OptionError",
+    "ResourceError",
 ]
 
 
@@ -63,3 +65,11 @@ class DesignError(MimoIlcError):
 
 class DivergenceError(MimoIlcError):
     """An ILC design that does not converge, where convergence was required."""
+
+
+class OptionError(MimoIlcError):
+    """An option value out of its range or not one of its choices (not a shape problem)."""
+
+
+class ResourceError(MimoIlcError):
+    """Work that would need more memory or time than allowed; the message gives the estimate."""

@@ -31,41 +31,32 @@ def cmd_zeros(args) -> int:
 
 # ----------------------------------------------------------------------------- design
 def design_filter(g, method: str, preview: int | None, q=None):
-    """Run a design method; returns ``(filter, extra_json_fields)``. Used by the CLI."""
-    if method == "multiloop-zpetc":
-        from mimoilc.inversion.zpetc import design_multiloop_zpetc
+    """Run a design method through :func:`mimoilc.methods.design`.
 
-        d = design_multiloop_zpetc(g)
+    Returns ``(filter, extra_json_fields)``; the CLI's ZPETC-type methods ignore ``--preview``
+    as before.
+    """
+    from mimoilc.methods import design, method_spec
+
+    spec = method_spec(method)
+    if spec.needs_preview and preview is None:
+        raise MimoIlcError(f"--method {method} needs --preview P (samples)")
+    d = design(g, method, preview=preview if spec.uses_preview else None, Q=q)
+    if method == "multiloop-zpetc":
         return d.filter, {"loop_previews": list(d.loop_previews)}
     if method == "mimo-zpetc":
-        from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
-
-        d = design_mimo_zpetc(g)
         return d.filter, {"smith_residual": float(d.smith_residual),
                           "uv_coefficient_bits": int(d.uv_coefficient_bits)}
     if method == "mimo-zmetc":
-        from mimoilc.inversion.zmetc import design_mimo_zmetc
-
-        d = design_mimo_zmetc(g)
         return d.filter, {}
     if method == "hinf-convex":
-        from mimoilc.hinf.convex import design_hinf_convex
-
-        if preview is None:
-            raise MimoIlcError("--method hinf-convex needs --preview P (samples)")
-        d = design_hinf_convex(g, preview, q)
         return d.filter, {"gamma": float(d.gamma), "achieved_norm": float(d.achieved_norm)}
     if method == "hinf":
-        from mimoilc.hinf.design import design_hinf
-
-        if preview is None:
-            raise MimoIlcError("--method hinf needs --preview P (samples)")
-        d = design_hinf(g, preview, q)
         return d.filter, {"gamma": float(d.gamma), "achieved_norm": float(d.achieved_norm),
                           "regularisation": (d.regularisation.as_dict()
                                              if hasattr(d.regularisation, "as_dict")
                                              else str(d.regularisation))}
-    raise MimoIlcError(f"unknown method {method!r}")
+    return d.filter, {}
 
 
 def cmd_design(args) -> int:

@@ -1,0 +1,61 @@
+"""Writing files so that nothing is lost: temporary name in the same folder, then rename.
+
+``os.replace`` is atomic on POSIX within one file system, so a reader (or a crash at any moment,
+``SIGKILL`` included) sees either the old file or the complete new one, never a mix.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+__all__ = ["atomic_path", "atomic_write_text", "atomic_write_bytes"]
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; on success rename it onto ``path``.
+
+    The temporary name keeps ``path``'s suffix (``suffix`` overrides it) so that writers which
+    pick a format by extension (``np.savez``, ``scipy.io.savemat``, matplotlib) behave as for
+    ``path``. On any exception the temporary file is removed and ``path`` is untouched.
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, os
+    >>> d = tempfile.mkdtemp()
+    >>> with atomic_path(os.path.join(d, "x.npy")) as tmp:
+    ...     np.save(tmp, np.zeros(3))
+    >>> os.listdir(d)
+    ['x.npy']
+    """
+    path = Path(path)
+    suf = path.suffix if suffix is None else suffix
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + suf,
+                               dir=path.parent if str(path.parent) else ".")
+    os.close(fd)
+    tmp = Path(tmp)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (fsync before the rename)."""
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    """Write ``text`` (UTF-8) to ``path`` atomically."""
+    atomic_write_bytes(path, text.encode("utf-8"))

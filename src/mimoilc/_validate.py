@@ -1,0 +1,147 @@
+"""One validation layer: every check of a user-supplied value lives here.
+
+Each validator returns the cleaned value or raises a typed :class:`~mimoilc.errors.MimoIlcError`
+subclass with a message that names the argument, the value and what was expected:
+:class:`~mimoilc.errors.OptionError` for bad option values, :class:`~mimoilc.errors.ShapeError`
+for dimensions, :class:`~mimoilc.errors.NonFiniteError` for NaN/inf,
+:class:`~mimoilc.errors.UnstableSystemError` for unstable systems and
+:class:`~mimoilc.errors.ResourceError` for work that would not fit.
+"""
+
+from __future__ import annotations
+
+import numbers
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+
+from mimoilc.errors import NonFiniteError, OptionError, ResourceError, UnstableSystemError
+
+__all__ = [
+    "positive",
+    "nonnegative",
+    "integer",
+    "preview",
+    "choice",
+    "finite_array",
+    "require_stable",
+    "require_memory",
+    "MEMORY_LIMIT_BYTES",
+]
+
+#: Largest single allocation mimoilc plans before refusing (bytes); 8 GiB.
+MEMORY_LIMIT_BYTES = 8 * 2**30
+
+
+def _real(x: Any, name: str) -> float:
+    if isinstance(x, (bool, np.bool_)) or isinstance(x, (str, bytes)):
+        raise OptionError(f"{name} must be a number, got {x!r}")
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        raise OptionError(f"{name} must be a number, got {x!r}") from None
+    if not np.isfinite(v):
+        raise NonFiniteError(f"{name} must be finite, got {x!r}")
+    return v
+
+
+def positive(x: Any, name: str) -> float:
+    """``float(x)`` if a finite number ``> 0``.
+
+    Examples
+    --------
+    >>> positive(1e-3, "Ts")
+    0.001
+    """
+    v = _real(x, name)
+    if v <= 0:
+        raise OptionError(f"{name} must be > 0, got {x!r}")
+    return v
+
+
+def nonnegative(x: Any, name: str) -> float:
+    """``float(x)`` if a finite number ``>= 0``."""
+    v = _real(x, name)
+    if v < 0:
+        raise OptionError(f"{name} must be >= 0, got {x!r}")
+    return v
+
+
+def integer(x: Any, name: str, *, minimum: int | None = None,
+            maximum: int | None = None) -> int:
+    """``int(x)`` if ``x`` is an integral number within ``[minimum, maximum]``.
+
+    Examples
+    --------
+    >>> integer(3.0, "order", minimum=1)
+    3
+    """
+    if isinstance(x, (bool, np.bool_, str, bytes)):
+        raise OptionError(f"{name} must be an integer, got {x!r}")
+    if isinstance(x, numbers.Integral):
+        v = int(x)
+    else:
+        f = _real(x, name)
+        if f != int(f):
+            raise OptionError(f"{name} must be an integer, got {x!r}")
+        v = int(f)
+    if minimum is not None and v < minimum:
+        raise OptionError(f"{name} must be >= {minimum}, got {x!r}")
+    if maximum is not None and v > maximum:
+        raise OptionError(f"{name} must be <= {maximum}, got {x!r}")
+    return v
+
+
+def preview(x: Any, name: str = "preview") -> int:
+    """A preview in samples: an integer ``>= 0``."""
+    return integer(x, name, minimum=0)
+
+
+def choice(x: Any, choices: Iterable[str], name: str) -> str:
+    """``x`` if it is one of ``choices`` (case-sensitive), else :class:`OptionError`."""
+    choices = tuple(choices)
+    if x not in choices:
+        raise OptionError(f"{name} must be one of {', '.join(map(repr, choices))}; got {x!r}")
+    return x
+
+
+def finite_array(x: Any, name: str, *, dtype=float) -> np.ndarray:
+    """``np.asarray(x, dtype)`` refusing strings, objects, complex (for real dtype) and NaN/inf."""
+    a = np.asarray(x)
+    if a.dtype.kind in "USOV":
+        raise OptionError(f"{name} must be numeric, got an array of {a.dtype}")
+    if np.dtype(dtype).kind == "f" and a.dtype.kind == "c":
+        if np.any(np.imag(a) != 0):
+            raise OptionError(f"{name} must be real, got complex values")
+        a = np.real(a)
+    try:
+        a = a.astype(dtype)
+    except (TypeError, ValueError):
+        raise OptionError(f"{name} must be numeric") from None
+    if not np.all(np.isfinite(a)):
+        raise NonFiniteError(f"{name} contains NaN or inf")
+    return a
+
+
+def require_stable(model: Any, what: str = "system") -> None:
+    """Raise :class:`UnstableSystemError` unless ``model`` (a ``StateSpaceModel``) is Schur stable."""
+    if not model.is_stable():
+        raise UnstableSystemError(
+            f"{what} is unstable (largest pole modulus {model.spectral_radius():.6g} >= 1): "
+            "design the learning filter for the process sensitivity of a stabilised loop"
+        )
+
+
+def require_memory(n_bytes: float, what: str, limit: float = MEMORY_LIMIT_BYTES) -> None:
+    """Refuse, before allocating, work whose largest array would need ``n_bytes``.
+
+    Examples
+    --------
+    >>> require_memory(1e6, "a small matrix")
+    """
+    if n_bytes > limit:
+        raise ResourceError(
+            f"{what} would need about {n_bytes / 2**30:.3g} GiB of memory "
+            f"(limit {limit / 2**30:.3g} GiB)"
+        )
