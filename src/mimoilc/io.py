@@ -82,6 +82,36 @@ def _model(fields: dict, prefix: str, Ts: float, path) -> StateSpaceModel:
         raise FileFormatError(f"{path}: {exc}") from None
 
 
+def load_loop(path):
+    """``(SP, S)`` from a PLANT file: ``S`` is the loop's sensitivity for a loop file (plant and
+    controller) and ``None`` for a file that holds ``SP`` itself.
+
+    Use it where the reference matters: with a loop file a reference ``r`` gives the trial-0
+    error ``S r``; with an ``SP`` file the reference *is* the trial-0 error (``S = I``), as in
+    :class:`mimoilc.IlcProblem`.
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, os
+    >>> path = os.path.join(tempfile.mkdtemp(), "sp.npz")
+    >>> np.savez(path, A=[[0.5]], B=[[1.0]], C=[[1.0]], D=[[0.0]], Ts=1e-3)
+    >>> sp, s = load_loop(path)
+    >>> sp.shape, s is None
+    ((1, 1), True)
+    """
+    fields = load_fields(path)
+    if "P_A" in fields or "C_A" in fields:
+        from mimoilc.core.closedloop import closed_loop
+
+        if "Ts" not in fields:
+            raise FileFormatError(f"{path}: missing field Ts (sampling time in seconds; "
+                                  "mimoilc needs discrete time)")
+        Ts = _scalar(fields, "Ts", path)
+        loop = closed_loop(_model(fields, "P_", Ts, path), _model(fields, "C_", Ts, path))
+        return loop.SP, loop.S
+    return load_plant(path), None
+
+
 def load_plant(path) -> StateSpaceModel:
     """The system a learning filter is designed for, from a PLANT file (see module docstring).
 
