@@ -20,6 +20,8 @@ __all__ = [
     "DivergenceError",
     "OptionError",
     "ResourceError",
+    "CampaignError",
+    "CampaignBusyError",
 ]
 
 
@@ -73,3 +75,11 @@ class OptionError(MimoIlcError):
 
 class ResourceError(MimoIlcError):
     """Work that would need more memory or time than allowed; the message gives the estimate."""
+
+
+class CampaignError(MimoIlcError):
+    """A campaign operation refused: no campaign, nothing handed out, a trial that does not exist."""
+
+
+class CampaignBusyError(CampaignError):
+    """Another process holds a campaign's write lock; nothing was changed (try again)."""

@@ -1,0 +1,284 @@
+"""What a campaign holds, as typed frozen results: its history of trials and its status.
+
+Both are computed from the store's trial rows by :func:`history_from_rows` and
+:func:`status_from_rows`; the guard test that :meth:`mimoilc.learning.Campaign.record` runs
+is :func:`guard_check`, so the status and the record agree by construction.
+
+Definitions (used by the status, the guard and the report)
+----------------------------------------------------------
+error norm
+    ``||e_j||_2 = sigma_max(E_j)`` of the ``N x p`` error matrix (as in every mimoilc
+    trial history, :func:`mimoilc.analysis.trials.error_norm`).
+RMS, peak
+    Per error channel: ``sqrt(mean(e^2))`` and ``max |e|`` over the trial.
+best trial
+    The recorded, not discarded trial with the smallest error norm among those that did not
+    trip the guard.
+guard
+    Trial ``j`` trips the guard when its error norm exceeds ``guard x`` the best earlier
+    trial's, or one channel's RMS exceeds ``guard x`` the smallest RMS of that channel in the
+    earlier (usable) trials.
+verdict
+    ``"not started"`` (nothing recorded), ``"first trial"`` (one usable trial: nothing to
+    compare), ``"diverging"`` (the last usable trial tripped the guard), ``"learning"`` (its
+    error norm is below the previous usable trial's) or ``"not improving"`` (it is not below,
+    but within the guard). Usable: recorded and not discarded.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mimoilc.analysis.trials import error_norm
+from mimoilc.core.result import jsonable
+
+__all__ = ["CampaignHistory", "CampaignStatus", "guard_check", "history_from_rows",
+           "status_from_rows", "signal_norms"]
+
+
+def signal_norms(e: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """``(error norm, per-channel RMS, per-channel peak)`` of one trial's error ``e`` (N, p)."""
+    return (error_norm(e), np.sqrt(np.mean(e ** 2, axis=0)), np.max(np.abs(e), axis=0))
+
+
+def _usable(rows: list[dict]) -> list[dict]:
+    return [r for r in rows if r["recorded_at"] is not None and not r["discarded"]]
+
+
+def _best(rows: list[dict]) -> dict | None:
+    cands = [r for r in _usable(rows) if not (r["guard"] or {}).get("tripped")]
+    if not cands:
+        return None
+    return min(cands, key=lambda r: (r["error_norm"], r["j"]))
+
+
+def guard_check(rows: list[dict], norm: float, rms: np.ndarray, factor: float) -> dict[str, Any]:
+    """The guard's outcome for a new trial with ``norm`` and ``rms`` after the earlier ``rows``.
+
+    Returns
+    -------
+    dict
+        ``tripped`` (bool), ``overall`` (bool: the error norm exceeded the threshold),
+        ``channels`` (error channels whose RMS exceeded theirs), ``best_trial``,
+        ``threshold`` (``factor x`` the best trial's error norm), ``factor``.
+    """
+    best = _best(rows)
+    if best is None:
+        return {"tripped": False, "overall": False, "channels": [], "best_trial": None,
+                "threshold": None, "factor": factor}
+    prev = [r for r in _usable(rows) if not (r["guard"] or {}).get("tripped")]
+    best_rms = np.min(np.array([r["rms"] for r in prev]), axis=0)
+    overall = bool(norm > factor * best["error_norm"])
+    channels = [int(c) for c in np.flatnonzero(rms > factor * best_rms)]
+    return {"tripped": overall or bool(channels), "overall": overall, "channels": channels,
+            "best_trial": int(best["j"]), "threshold": factor * best["error_norm"],
+            "factor": factor}
+
+
+@dataclass(frozen=True, eq=False)
+class CampaignHistory:
+    """Every recorded trial of a campaign (discarded ones included, flagged).
+
+    Attributes
+    ----------
+    trial : ndarray of int, shape (n_trials,)
+        Trial indices ``j``.
+    e : ndarray, shape (n_trials, N, p)
+        Recorded errors.
+    f : ndarray, shape (n_trials, N, q)
+        Feedforwards handed out for them (after clipping: what the machine received).
+    error_norm : ndarray, shape (n_trials,)
+        ``sigma_max`` of each ``N x p`` error matrix.
+    rms, peak : ndarray, shape (n_trials, p)
+        Per-channel RMS and peak absolute error.
+    discarded, guard_tripped, clipped : ndarray of bool, shape (n_trials,)
+        Flags: discarded by the user; tripped the divergence guard; its feedforward was clipped.
+    source : tuple of str
+        Where each trial's feedforward came from (``"zeros"``, ``"initial"``, ``"law"``,
+        ``"guard: best trial k"``, ...).
+    """
+
+    trial: np.ndarray
+    e: np.ndarray
+    f: np.ndarray
+    error_norm: np.ndarray
+    rms: np.ndarray
+    peak: np.ndarray
+    discarded: np.ndarray
+    guard_tripped: np.ndarray
+    clipped: np.ndarray
+    source: tuple
+
+    @property
+    def n_trials(self) -> int:
+        """Number of recorded trials."""
+        return int(self.trial.size)
+
+
+def _ro(a: np.ndarray) -> np.ndarray:
+    a = np.array(a)
+    a.setflags(write=False)
+    return a
+
+
+def history_from_rows(rows: list[dict], n_samples: int, p: int, q: int) -> CampaignHistory:
+    """The :class:`CampaignHistory` of the store's trial rows (recorded ones only)."""
+    rec = [r for r in rows if r["recorded_at"] is not None]
+    n = len(rec)
+    return CampaignHistory(
+        trial=_ro(np.array([r["j"] for r in rec], dtype=int)),
+        e=_ro(np.array([r["e"] for r in rec]).reshape(n, n_samples, p)),
+        f=_ro(np.array([r["f"] for r in rec]).reshape(n, n_samples, q)),
+        error_norm=_ro(np.array([r["error_norm"] for r in rec], dtype=float)),
+        rms=_ro(np.array([r["rms"] for r in rec]).reshape(n, p)),
+        peak=_ro(np.array([r["peak"] for r in rec]).reshape(n, p)),
+        discarded=_ro(np.array([r["discarded"] for r in rec], dtype=bool)),
+        guard_tripped=_ro(np.array([bool((r["guard"] or {}).get("tripped")) for r in rec],
+                                   dtype=bool)),
+        clipped=_ro(np.array([any(r["f_clipped"] or []) for r in rec], dtype=bool)),
+        source=tuple(r["source"] for r in rec),
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class CampaignStatus:
+    """Where a campaign stands (see the module docstring for the definitions).
+
+    Attributes
+    ----------
+    n_trials : int
+        Recorded trials (discarded ones included).
+    trials : tuple of int
+        Their indices ``j`` (``0 .. n_trials - 1``).
+    error_norm : tuple of float
+        ``||e_j||_2`` of each recorded trial.
+    rms, peak : tuple of tuple of float
+        Per trial, per error channel.
+    best_trial : int or None
+    verdict : str
+    verdict_reason : str
+        The comparison behind the verdict, with its numbers.
+    discarded : tuple of int
+    guard_events : tuple of dict
+        One per trial that tripped the guard: ``trial``, ``overall``, ``channels``,
+        ``error_norm``, ``threshold``, ``best_trial``.
+    clipping : tuple of dict
+        One per handed-out feedforward that the limits clipped: ``trial`` and
+        ``samples_clipped`` per input channel.
+    next_trial : dict
+        The trial to run next: ``trial``, ``handed_out`` (bool), ``source`` (if handed out).
+    settings : dict
+        Trial length, channel counts, names, units, guard factor, limits.
+    """
+
+    n_trials: int
+    trials: tuple
+    error_norm: tuple
+    rms: tuple
+    peak: tuple
+    best_trial: int | None
+    verdict: str
+    verdict_reason: str
+    discarded: tuple
+    guard_events: tuple
+    clipping: tuple
+    next_trial: dict
+    settings: dict
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-safe dict of every field."""
+        return jsonable({k: getattr(self, k) for k in self.__dataclass_fields__})
+
+    def summary(self) -> str:
+        """A few lines a person reads."""
+        s = self.settings
+        lines = [f"campaign: {self.n_trials} trial(s) recorded, {s['n_samples']} samples, "
+                 f"{s['n_outputs']} error / {s['n_inputs']} feedforward channel(s)",
+                 f"verdict: {self.verdict} ({self.verdict_reason})"]
+        if self.best_trial is not None:
+            lines.append(f"best trial: {self.best_trial} "
+                         f"(||e||_2 = {self.error_norm[self._pos(self.best_trial)]:.6g})")
+        for j, nrm in zip(self.trials, self.error_norm):
+            flags = []
+            if j in self.discarded:
+                flags.append("discarded")
+            if any(g["trial"] == j for g in self.guard_events):
+                flags.append("guard tripped")
+            if any(c["trial"] == j for c in self.clipping):
+                flags.append("feedforward clipped")
+            lines.append(f"  trial {j}: ||e||_2 = {nrm:.6g}"
+                         + (f"  [{', '.join(flags)}]" if flags else ""))
+        for g in self.guard_events:
+            what = (["overall norm"] if g["overall"] else []) + \
+                [f"channel {c}" for c in g["channels"]]
+            lines.append(f"guard: trial {g['trial']} above {s['guard']:g} x best trial "
+                         f"{g['best_trial']} ({', '.join(what)})")
+        nt = self.next_trial
+        lines.append(f"next: trial {nt['trial']}, "
+                     + (f"handed out ({nt['source']})" if nt["handed_out"] else
+                        "not handed out yet (campaign next)"))
+        return "\n".join(lines)
+
+    def _pos(self, j: int) -> int:
+        return list(self.trials).index(j)
+
+
+def _verdict(rows: list[dict]) -> tuple[str, str]:
+    use = _usable(rows)
+    if not use:
+        return "not started", "no usable trial recorded"
+    last = use[-1]
+    g = last["guard"] or {}
+    if g.get("tripped"):
+        parts = []
+        if g["overall"]:
+            parts.append(f"||e_{last['j']}||_2 = {last['error_norm']:.6g} > "
+                         f"{g['factor']:g} x ||e_{g['best_trial']}||_2 = {g['threshold']:.6g}")
+        if g["channels"]:
+            parts.append(f"RMS of channel(s) {', '.join(map(str, g['channels']))} above "
+                         f"{g['factor']:g} x their best")
+        return "diverging", "; ".join(parts)
+    if len(use) == 1:
+        return "first trial", f"||e_{last['j']}||_2 = {last['error_norm']:.6g}, nothing to " \
+                              "compare with yet"
+    prev = use[-2]
+    a, b = last["error_norm"], prev["error_norm"]
+    rel = f"||e_{last['j']}||_2 = {a:.6g} {'<' if a < b else '>='} ||e_{prev['j']}||_2 = {b:.6g}"
+    return ("learning" if a < b else "not improving"), rel
+
+
+def status_from_rows(rows: list[dict], settings: dict) -> CampaignStatus:
+    """The :class:`CampaignStatus` of the store's trial rows and settings."""
+    rec = [r for r in rows if r["recorded_at"] is not None]
+    best = _best(rows)
+    verdict, reason = _verdict(rows)
+    events = []
+    for r in rec:
+        g = r["guard"] or {}
+        if g.get("tripped"):
+            events.append({"trial": r["j"], "overall": g["overall"], "channels": g["channels"],
+                           "error_norm": r["error_norm"], "threshold": g["threshold"],
+                           "best_trial": g["best_trial"]})
+    clipping = [{"trial": r["j"], "samples_clipped": r["f_clipped"]} for r in rows
+                if r["handed_out_at"] is not None and any(r["f_clipped"] or [])]
+    pend = rows[-1]
+    nxt = {"trial": pend["j"], "handed_out": pend["handed_out_at"] is not None,
+           "source": pend["source"]}
+    if pend["recorded_at"] is not None:  # cannot happen: record always adds the next row
+        nxt = {"trial": pend["j"] + 1, "handed_out": False, "source": None}
+    keep = {k: settings[k] for k in ("n_samples", "n_inputs", "n_outputs", "Ts", "law_type",
+                                     "f_names", "f_units", "e_names", "e_units", "guard",
+                                     "limits") if k in settings}
+    return CampaignStatus(
+        n_trials=len(rec), trials=tuple(int(r["j"]) for r in rec),
+        error_norm=tuple(float(r["error_norm"]) for r in rec),
+        rms=tuple(tuple(float(x) for x in r["rms"]) for r in rec),
+        peak=tuple(tuple(float(x) for x in r["peak"]) for r in rec),
+        best_trial=None if best is None else int(best["j"]),
+        verdict=verdict, verdict_reason=reason,
+        discarded=tuple(int(r["j"]) for r in rec if r["discarded"]),
+        guard_events=tuple(events), clipping=tuple(clipping), next_trial=nxt,
+        settings=keep)
