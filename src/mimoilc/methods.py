@@ -26,7 +26,7 @@ from typing import Any
 
 from mimoilc import _validate
 from mimoilc.core.filters import ZeroPhaseFilter
-from mimoilc.core.frf import FRF
+from mimoilc.core.frf import FRF, as_frf, is_frd
 from mimoilc.core.systems import as_model
 from mimoilc.errors import OptionError
 from mimoilc.hinf.convex import design_hinf_convex
@@ -136,6 +136,8 @@ def design(sp: Any, method: str, *, preview: int | None = None,
     (2, 2)
     """
     spec = method_spec(method)
+    if is_frd(sp):  # control.FrequencyResponseData (rad/s, its dt) -> FRF (rad/sample)
+        sp = as_frf(sp)
     if isinstance(sp, FRF):
         if not spec.accepts_frf:
             raise OptionError(f"method {method!r} needs a model; only "

@@ -14,10 +14,11 @@ import numpy as np
 
 from mimoilc.analysis.lifted import lifted_operator
 from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
-from mimoilc.core.frf import FRF, response_on
+from mimoilc.core.frf import FRF, as_frf, is_frd, response_on
 from mimoilc.core.linalg import default_grid, sigma_max
 from mimoilc.core.systems import check_same_ts
-from mimoilc.errors import ShapeError
+from mimoilc._validate import require_memory
+from mimoilc.errors import NonFiniteError, OptionError, ShapeError
 
 __all__ = [
     "CriterionResult",
@@ -32,7 +33,28 @@ __all__ = [
     "fixed_points",
     "lifted_convergence",
     "lifted_fixed_point",
+    "criterion",
+    "refined_curve",
+    "format_criterion",
 ]
+
+
+def format_criterion(x: float) -> str:
+    """A criterion value with the digits that matter near 1 (``0.9999997`` is not ``"1"``).
+
+    Examples
+    --------
+    >>> format_criterion(0.99999974)
+    '0.99999974'
+    >>> format_criterion(0.5)
+    '0.5'
+    """
+    x = float(x)
+    if not np.isfinite(x):
+        return str(x)
+    gap = abs(1.0 - x)
+    digits = 4 if gap == 0 or gap >= 1e-2 else min(16, int(np.ceil(-np.log10(gap))) + 3)
+    return f"{x:.{digits}g}"
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,6 +80,18 @@ class CriterionResult:
     values: np.ndarray
     Ts: float
     evaluated_on: str
+
+    def __post_init__(self) -> None:
+        v = np.asarray(self.values, dtype=float)
+        if v.size == 0:
+            raise OptionError(f"{self.name}: empty frequency grid")
+        bad = ~np.isfinite(v)
+        if np.any(bad):
+            wb = float(np.asarray(self.w, dtype=float)[np.flatnonzero(bad)[0]])
+            raise NonFiniteError(
+                f"{self.name} is not finite at w = {wb:.6g} rad/sample: a pole of SP or L on the "
+                "unit circle there (an integrator?); the criterion has no value at that frequency"
+            )
 
     @property
     def max(self) -> float:
@@ -87,11 +121,33 @@ class CriterionResult:
     def describe(self) -> str:
         """One line: value, worst frequency and verdict."""
         verdict = "holds" if self.holds else "fails"
-        return (f"{self.name} {verdict} on the {self.evaluated_on}: max {self.max:.4g} at "
+        where = (f"{self.w.size} frequencies of the FRF" if self.evaluated_on == "frf"
+                 else "model")
+        return (f"{self.name} {verdict} on the {where}: max {format_criterion(self.max)} at "
                 f"w = {self.worst_w:.4g} rad/sample ({self.worst_hz:.4g} Hz)")
 
 
+def _check_grid(w) -> np.ndarray:
+    w = np.asarray(w)
+    if w.dtype.kind not in "iuf":
+        raise OptionError(f"frequency grid must be real numbers [rad/sample], got {w.dtype}")
+    w = np.atleast_1d(w.astype(float))
+    if w.ndim != 1 or w.size < 2:
+        raise OptionError(f"a criterion needs a 1-D grid of at least 2 frequencies in [0, pi] "
+                          f"rad/sample, got {w.size}: one point says nothing about convergence")
+    if not np.all(np.isfinite(w)):
+        raise NonFiniteError("frequency grid contains NaN or inf")
+    if w.min() < 0 or w.max() > np.pi * (1 + 1e-12):
+        raise OptionError(f"frequency grid must lie in [0, pi] rad/sample (w / (2 pi Ts) in Hz); "
+                          f"got [{w.min():.6g}, {w.max():.6g}]")
+    return w
+
+
 def _grid_and_sp(sp, w):
+    if w is not None:
+        w = _check_grid(w)
+    if is_frd(sp):  # control.FrequencyResponseData: rad/s -> rad/sample with its dt
+        sp = as_frf(sp)
     if isinstance(sp, FRF):
         w = sp.w if w is None else w
         return response_on(sp, w) + ("frf",)
