@@ -42,6 +42,7 @@ from mimoilc.core.systems import StateSpaceModel
 from mimoilc.errors import (
     ContinuousTimeError,
     NonFiniteError,
+    OptionError,
     SamplingTimeError,
     ShapeError,
     UnstableSystemError,
@@ -215,9 +216,9 @@ def test_bad_inputs_raise_typed_errors():
         design_hinf(sp, 1, ZeroPhaseFilter.butterworth(2, 0.3, 1, 2e-3))
     with pytest.raises(UnstableSystemError):
         design_hinf(StateSpaceModel([[1.2]], [[1.0]], [[1.0]], [[1.0]], TS), 1)
-    with pytest.raises(ShapeError):
+    with pytest.raises(OptionError):
         design_hinf(sp, -1)
-    with pytest.raises(ShapeError):
+    with pytest.raises(OptionError):
         design_hinf(sp, 1.5)
     with pytest.raises(ShapeError):
         design_hinf(sp, 1, ZeroPhaseFilter.butterworth(2, 0.3, 2, TS))

@@ -11,7 +11,7 @@ from test_hinf import first_order_q, mimo_nmp, siso_nmp, w_first_order
 from mimoilc.core.filters import ZeroPhaseFilter
 from mimoilc.core.frf import FRF
 from mimoilc.core.systems import StateSpaceModel
-from mimoilc.errors import SamplingTimeError, ShapeError, UnstableSystemError
+from mimoilc.errors import OptionError, SamplingTimeError, ShapeError, UnstableSystemError
 from mimoilc.hinf.convex import basis_generator, design_hinf_convex
 from mimoilc.hinf.design import design_hinf
 
@@ -121,7 +121,7 @@ def test_basis_generator_structure():
 
 def test_convex_bad_inputs():
     sp = siso_nmp(1.5)
-    with pytest.raises(ShapeError):
+    with pytest.raises(OptionError):
         design_hinf_convex(sp, -2)
     with pytest.raises(UnstableSystemError):
         design_hinf_convex(sp, 1, poles=[1.2])

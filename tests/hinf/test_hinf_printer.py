@@ -71,7 +71,7 @@ def test_fallback_route_is_reported(monkeypatch):
     def fail(*a, **k):
         raise DesignError("SB10DD found no admissible controller (forced)")
 
-    monkeypatch.setattr(H, "_finish_two_block", fail)
+    monkeypatch.setattr(H, "design_two_block", fail)
     sp = StateSpaceModel([[0.0]], [[1.0]], [[-1.5]], [[1.0]], TS)
     q = ZeroPhaseFilter.butterworth(2, 0.3, 1, TS)
     d = H.design_hinf(sp, 2, q)

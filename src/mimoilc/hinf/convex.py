@@ -31,19 +31,21 @@ from typing import Any
 
 import numpy as np
 
-from mimoilc.analysis.norms import linf_norm
-from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
+from mimoilc import _validate
+from mimoilc._compat import UNSET, renamed
+from mimoilc.analysis.norms import NormResult, linf_norm
+from mimoilc.core.filters import ZeroPhaseFilter
 from mimoilc.core.frf import FRF
-from mimoilc.core.systems import StateSpaceModel, check_same_ts
-from mimoilc.errors import DesignError, NonFiniteError, ShapeError, UnstableSystemError
-from mimoilc.hinf.design import (
+from mimoilc.core.linalg import sigma_max
+from mimoilc.core.systems import StateSpaceModel, as_model, check_same_ts
+from mimoilc.errors import DesignError, NonFiniteError, OptionError, ShapeError, UnstableSystemError
+from mimoilc.hinf.plant import regularised_weight
+from mimoilc.hinf.result import (
     HinfDesign,
     HinfRegularisation,
-    _check_preview,
-    _check_q,
     error_response,
-    regularised_weight,
-    validate_sp,
+    make_design,
+    robustness_filter,
     verify_design,
 )
 
@@ -71,7 +73,7 @@ def basis_generator(n_taps: int, poles: Any = None) -> tuple[np.ndarray, np.ndar
     B_b : ndarray, shape (n_b, 1)
     """
     if int(n_taps) != n_taps or n_taps < 1:
-        raise ShapeError(f"n_taps must be an integer >= 1, got {n_taps!r}")
+        raise OptionError(f"n_taps must be an integer >= 1, got {n_taps!r}")
     n_taps = int(n_taps)
     nf = n_taps - 1
     blocks: list[np.ndarray] = []
@@ -251,7 +253,7 @@ def _solve_cvxpy(G, target, q, npar, options):
 def design_hinf_convex(
     sp_or_frf: Any,
     preview: int,
-    q: ZeroPhaseFilter | None = None,
+    Q: ZeroPhaseFilter | None = None,
     *,
     n_taps: int = 40,
     poles: Any = None,
@@ -261,6 +263,7 @@ def design_hinf_convex(
     backend: str = "clarabel",
     solver_options: dict | None = None,
     weight_floor: float = 1e-12,
+    q: Any = UNSET,
 ) -> HinfDesign:
     """E11 by convex optimisation over a fixed FIR / fixed-pole basis on a frequency grid.
 
@@ -270,7 +273,7 @@ def design_hinf_convex(
         Process sensitivity ``SP`` (p x q): a stable model, or measured frequency response data.
     preview : int
         Preview ``p >= 0`` [samples]; ``L = z^p Lbar``.
-    q : ZeroPhaseFilter, optional
+    Q : ZeroPhaseFilter, optional
         ``Q = q_c(z) q_c(1/z) I``; ``None`` means ``Q = I``.
     n_taps : int
         FIR taps of ``Lbar`` including the direct term.
@@ -297,6 +300,8 @@ def design_hinf_convex(
     weight_floor : float
         Grid frequencies with ``|W| < weight_floor * max |W|`` are left out of the program
         (they can bind only where ``L SP`` is huge; the dense verification covers them).
+    q : ZeroPhaseFilter, optional
+        Deprecated spelling of ``Q``.
 
     Returns
     -------
@@ -312,7 +317,8 @@ def design_hinf_convex(
     DesignError
         The solver fails.
     """
-    preview = _check_preview(preview)
+    Q = renamed(Q, q, new_name="Q", old_name="q", where="design_hinf_convex")
+    preview = _validate.preview(preview)
     if isinstance(sp_or_frf, FRF):
         frf = sp_or_frf
         model = None
@@ -321,7 +327,8 @@ def design_hinf_convex(
         sp_fr = frf.freqresp(grid)
         p_out, q_in = frf.shape
     else:
-        model = validate_sp(sp_or_frf)
+        model = as_model(sp_or_frf)
+        _validate.require_stable(model, "SP")
         Ts = model.Ts
         grid = (np.linspace(0.0, np.pi, int(n_freq)) if w is None
                 else np.asarray(w, dtype=float))
@@ -336,7 +343,7 @@ def design_hinf_convex(
         raise ShapeError("design grid must lie in [0, pi] rad/sample")
     if sp_fr is None:
         sp_fr = model.freqresp(grid)
-    q = _check_q(q, q_in, Ts)
+    q = robustness_filter(Q, q_in, Ts)
     if weight_eps is not None:
         b_mp, b_eps, a_q, n_moved = regularised_weight(q, float(weight_eps))
     else:
@@ -381,7 +388,7 @@ def design_hinf_convex(
         theta_v, gamma, status, n_it, stime = _solve_clarabel(G, target, q_in, npar,
                                                               solver_options)
     else:
-        raise ShapeError(f"backend must be 'clarabel' or 'cvxpy', got {backend!r}")
+        raise OptionError(f"backend must be 'clarabel' or 'cvxpy', got {backend!r}")
     gamma *= t_scale
     th = theta_v.reshape(q_in, nb1, p_out) / scale[None, :, None] * do[None, None, :]
     th = np.transpose(th, (1, 0, 2))                          # (nb1, q, p)
@@ -402,8 +409,6 @@ def design_hinf_convex(
         lb_fr = lbar.freqresp(grid)
         E_true = error_response(lb_fr, sp_fr, grid, preview, q.scalar_response(grid) + 0j)
         E_w = error_response(lb_fr, sp_fr, grid, preview, wq_all + 0j)
-        from mimoilc.analysis.norms import NormResult
-        from mimoilc.core.linalg import sigma_max
         s1, s2 = sigma_max(E_true), sigma_max(E_w)
         true_n = NormResult(float(s1.max()), float(grid[np.argmax(s1)]), grid.size)
         wtd_n = NormResult(float(s2.max()), float(grid[np.argmax(s2)]), grid.size)
@@ -415,19 +420,9 @@ def design_hinf_convex(
         f"convex: {int(n_taps)} FIR taps + {n_poles} fixed-pole states per channel, "
         f"{F}-point grid; verified on {where}"
         + (f"; |W_eps| with {n_moved} zero(s) at radius 1 - {weight_eps:g}" if n_moved else ""))
-    return HinfDesign(
-        filter=PreviewFilter(lbar, preview),
-        gamma=gamma,
-        achieved_norm=true_n.norm,
-        achieved_worst_w=true_n.worst_w,
-        weighted_norm=wtd_n.norm,
-        preview=preview,
-        method="convex",
-        regularisation=reg,
-        stable=lbar.is_stable(),
-        unstable_zeros=uz,
-        gamma_bounds=(gamma, gamma),
-        n_iterations=n_it,
-        info=dict(n_freq=F, n_dropped=int(np.sum(~keep)), n_basis=nb1, status=status, verified_on=where,
-                  solve_time=stime, backend=backend),
+    return make_design(
+        lbar, preview, gamma=gamma, achieved=true_n, weighted_norm=wtd_n.norm, method="convex",
+        regularisation=reg, unstable_zeros=uz, gamma_bounds=(gamma, gamma), n_iterations=n_it,
+        info=dict(n_freq=F, n_dropped=int(np.sum(~keep)), n_basis=nb1, status=status,
+                  verified_on=where, solve_time=stime, backend=backend),
     )

@@ -9,17 +9,28 @@ plants, and the SB10DD call itself. See :mod:`mimoilc.hinf` for the formulation.
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg
 import scipy.signal
+from slycot import sb10dd
+from slycot.exceptions import SlycotError
 
 from mimoilc.core.filters import ZeroPhaseFilter
 from mimoilc.core.systems import StateSpaceModel
+from mimoilc.errors import DesignError, NonFiniteError, NotSquareError
 
-_INFO = {
+__all__ = [
+    "SB10DD_INFO", "regularised_weight", "weight_model", "markov_delay", "full_row_rank",
+    "generalised_plant", "solve_sb10dd", "two_block_plant", "output_scaling", "mirror",
+    "plant_variants", "poly_fr", "measurement_rho",
+]
+
+SB10DD_INFO = {
     1: "T2 has a zero on the unit circle (SB10DD A3)",
     2: "SP has a zero on the unit circle (SB10DD A4); E11 has no regular solution",
     3: "D12 is rank deficient",
     4: "D21 = SP1(inf) is rank deficient; pass rho > 0",
 }
+
 
 def _deflate(b: np.ndarray, root: float) -> tuple[np.ndarray, int]:
     """Divide out every factor ``(z - root)`` of ``b`` (``root = +-1``), exactly and repeatedly."""
@@ -110,7 +121,7 @@ def weight_model(b: np.ndarray, a: np.ndarray, n_channels: int, Ts: float) -> St
     return out
 
 
-def _markov_delay(sp: StateSpaceModel, max_d: int) -> tuple[int, StateSpaceModel]:
+def markov_delay(sp: StateSpaceModel, max_d: int) -> tuple[int, StateSpaceModel]:
     """Absorb up to ``max_d`` leading zero Markov parameters: ``SP = z^-d SP1``, SP1 proper."""
     A, B, C, D = sp.A, sp.B, sp.C, sp.D
     n = sp.n_states
@@ -130,7 +141,7 @@ def _markov_delay(sp: StateSpaceModel, max_d: int) -> tuple[int, StateSpaceModel
     return d, StateSpaceModel(A, B, Cd, mk[d], sp.Ts)
 
 
-def _full_row_rank(D: np.ndarray, scale: float) -> bool:
+def full_row_rank(D: np.ndarray, scale: float) -> bool:
     if D.shape[0] > D.shape[1]:
         return False
     s = np.linalg.svd(D, compute_uv=False)
@@ -172,11 +183,8 @@ def generalised_plant(sp1: StateSpaceModel, p_eff: int, W: StateSpaceModel, rho:
     return A, B, C, D, q + nv
 
 
-def _sb10dd(A, B, C, D, m1: int, ncon: int, nmeas: int, gamma: float):
+def solve_sb10dd(A, B, C, D, m1: int, ncon: int, nmeas: int, gamma: float):
     """One SB10DD call; ``(Ak, Bk, Ck, Dk)`` if feasible and Schur stable, else the info code."""
-    from slycot import sb10dd
-    from slycot.exceptions import SlycotError
-
     n = A.shape[0]
     try:
         out = sb10dd(n, m1 + ncon, C.shape[0], ncon, nmeas, gamma,
@@ -257,13 +265,13 @@ def output_scaling(sp: StateSpaceModel, w: np.ndarray) -> np.ndarray:
     return 1.0 / rn
 
 
-def _mirror(c: np.ndarray) -> np.ndarray:
+def mirror(c: np.ndarray) -> np.ndarray:
     """Coefficients of ``c(-z^-1)``: the response mirrored about ``w = pi/2``."""
     c = np.asarray(c, dtype=float)
     return c * (-1.0) ** np.arange(c.size)
 
 
-def _plant_variants(sp1, p_eff, W, V, rho):
+def plant_variants(sp1, p_eff, W, V, rho):
     """Exact realisations of the two-block plant with a unit gain block (rows scaled later).
 
     ``"plain"``: as built by :func:`two_block_plant`; ``"balanced"``: diagonal similarity
@@ -271,8 +279,6 @@ def _plant_variants(sp1, p_eff, W, V, rho):
     the same transfer matrix; SB10DD's Riccati solvers are not invariant to the realisation, so
     a level it fails on one may succeed on another.
     """
-    import scipy.linalg
-
     A, B, C, D, m1 = two_block_plant(sp1, p_eff, W, V, 1.0, rho)
     out = {"plain": (A, B, C, D)}
 
@@ -285,3 +291,27 @@ def _plant_variants(sp1, p_eff, W, V, rho):
         return m.A, m.B, m.C, m.D
 
     return out, {"balanced": balanced, "minimal": minimal}, m1
+
+
+def poly_fr(c: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``c(e^-jw)`` for coefficients ``c`` in ascending powers of ``z^-1``, shape ``(n_freq,)``."""
+    return np.polyval(np.asarray(c)[::-1], np.exp(-1j * w))
+
+
+def measurement_rho(sp1, p_out, q_in, rho, ref_scale):
+    """The measurement regularisation ``rho`` (0 if ``D21`` has full row rank)."""
+    if full_row_rank(sp1.D, ref_scale):
+        return 0.0
+    if rho is None:
+        rho = 1e-4 * ref_scale
+    rho = float(rho)
+    if not np.isfinite(rho) or rho < 0:
+        raise NonFiniteError("rho must be finite and >= 0")
+    if rho == 0:
+        if p_out > q_in:
+            raise NotSquareError("a tall SP (p > q) makes E11 singular; pass rho > 0")
+        raise DesignError(
+            "SP1(inf) is rank deficient after absorbing delays (preview shorter than the "
+            "delay of SP); pass rho > 0 or a longer preview"
+        )
+    return rho
