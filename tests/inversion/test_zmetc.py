@@ -12,6 +12,7 @@ from mimoilc.errors import (
     DesignError,
     ImproperSystemError,
     NotSquareError,
+    OptionError,
     ShapeError,
     UnstableSystemError,
 )
@@ -206,7 +207,7 @@ def test_mimo_refuses_bad_input():
     tf = control.tf([[[1, 0, 0], [1]], [[0], [1]]], [[[1, 0.5], [1, 0.2]], [[1], [1, 0.1]]], 1.0)
     with pytest.raises(ImproperSystemError):
         design_mimo_zmetc(tf)
-    with pytest.raises(ShapeError):
+    with pytest.raises(OptionError):
         design_mimo_zmetc(example7_plant(), mfd_method="nope")
     # a zero at z = -1 in one channel cannot be mirrored
     g1 = StateSpaceModel.from_zpk([-1.0], [0.5, 0.0], 0.3, 1.0)

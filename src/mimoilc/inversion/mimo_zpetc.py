@@ -65,50 +65,28 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from flint import fmpq_poly
 
 from mimoilc.core.filters import PreviewFilter
-from mimoilc.core.systems import StateSpaceModel, as_model
-from mimoilc.errors import DesignError, ImproperSystemError, NotSquareError, ShapeError
-from mimoilc.inversion.mfd import RightMFD, right_mfd
-from mimoilc.inversion.polymatrix import (
-    ExactPolyMatrix,
-    PolyMatrix,
-    fmpq_from_float,
-    poly_from_float,
-    poly_to_float,
+from mimoilc.core.systems import StateSpaceModel
+from mimoilc.errors import OptionError
+from mimoilc.inversion.factorise import (
+    InvariantFactorSplit,
+    eps_r_inverse,
+    factorise,
+    finish,
+    nested_splits,
+    realise,
+    rev,
+    scaled,
+    zero_phase_factor,
+    zero_sets,
 )
-from mimoilc.inversion.smith import SmithForm, poly_roots, smith_form
-from mimoilc.inversion.zpetc import require_stable
+from mimoilc.inversion.mfd import RightMFD
+from mimoilc.inversion.polymatrix import ExactPolyMatrix, PolyMatrix, fmpq_from_float, poly_to_float
+from mimoilc.inversion.smith import SmithForm
 
 __all__ = ["MimoZpetcDesign", "InvariantFactorSplit", "design_mimo_zpetc"]
-
-
-@dataclass(frozen=True)
-class InvariantFactorSplit:
-    """Factorisation of one invariant factor ``eps_i = z^{d_i} eps_is eps_iu`` (step 3).
-
-    Attributes
-    ----------
-    delay : int
-        ``d_i``, the multiplicity of the root at ``z = 0``.
-    stable_zeros, unstable_zeros : ndarray of complex
-        Roots of ``eps_is`` (``0 < |z| < 1``) and ``eps_iu`` (``|z| >= 1``).
-    infinite_zeros : ndarray of complex
-        Roots with ``|z| > r_infinity``: rounding-level leading coefficients, i.e. zeros at
-        infinity. They are left out of ``L_Si`` (their factor ``1 - z/r`` is ``1`` to within
-        ``1/|r|`` on the unit circle) and reported here.
-    beta : float
-        ``eps_iu(e^{j w_n})^2`` with ``w_n = normalised_at_w``.
-    normalised_at_w : float
-        ``0`` unless ``eps_iu(1) = 0``, in which case ``pi`` (or ``pi/2``) [rad/sample].
-    """
-
-    delay: int
-    stable_zeros: np.ndarray
-    unstable_zeros: np.ndarray
-    infinite_zeros: np.ndarray
-    beta: float
-    normalised_at_w: float
 
 
 @dataclass(frozen=True, eq=False)
@@ -181,7 +159,7 @@ class MimoZpetcDesign:
         """
         w = np.atleast_1d(np.asarray(w, dtype=float))
         z = np.exp(1j * w)
-        return np.abs(1.0 - _zero_phase_factor(_nested(self.splits)[-1], z))
+        return np.abs(1.0 - zero_phase_factor(nested_splits(self.splits)[-1], z))
 
     def lg(self, w: Any) -> np.ndarray:
         """``L(e^{jw}) G(e^{jw})``, shape ``(n_freq, q, q)``."""
@@ -202,133 +180,9 @@ class MimoZpetcDesign:
         if self.zero_phase == "common":
             return self.zero_phase_bound(w)
         T = (self.mfd.D @ self.smith.V.to_float()).evaluate(z)
-        phi = np.stack([_zero_phase_factor(s, z) for s in _nested(self.splits)], axis=1)
+        phi = np.stack([zero_phase_factor(s, z) for s in nested_splits(self.splits)], axis=1)
         E = T @ ((phi - 1.0)[:, :, None] * np.linalg.inv(T))
         return np.linalg.norm(E, ord=2, axis=(1, 2))
-
-
-# ------------------------------------------------------------------------------- helpers
-def _nested(splits):
-    """Cumulative (eps_i-level) unstable zero sets and betas from the per-quotient splits."""
-    out = []
-    zu = np.zeros(0, dtype=complex)
-    for s in splits:
-        zu = np.r_[zu, s.unstable_zeros]
-        out.append((zu, s))
-    return out
-
-
-def _zero_phase_factor(item, z):
-    zu, s = item
-    if zu.size == 0:
-        return np.ones(z.size)
-    return np.abs(np.prod(z[:, None] - zu[None, :], axis=1)) ** 2 / s.beta
-
-
-def _to_model(model: Any) -> StateSpaceModel:
-    try:
-        import control
-    except ImportError:  # pragma: no cover
-        control = None
-    if control is not None and isinstance(model, control.TransferFunction):
-        for i in range(model.noutputs):
-            for j in range(model.ninputs):
-                num = np.trim_zeros(np.atleast_1d(model.num[i][j]), "f")
-                den = np.trim_zeros(np.atleast_1d(model.den[i][j]), "f")
-                if num.size > den.size:
-                    raise ImproperSystemError(
-                        f"element ({i}, {j}) of the transfer matrix is improper "
-                        f"(numerator degree {num.size - 1} > denominator degree {den.size - 1})"
-                    )
-    return as_model(model)
-
-
-def _check_normal_rank(g: StateSpaceModel, rtol: float = 1e-10) -> None:
-    """Raise :class:`DesignError` if ``G`` is (numerically) singular at generic points."""
-    rng = np.random.default_rng(12345)
-    r = g.spectral_radius()
-    z = (r + 1.5) * np.exp(1j * rng.uniform(0.1, 3.0, 5))
-    s = np.linalg.svd(g.evaluate(z), compute_uv=False)
-    if np.all(s[:, -1] <= rtol * np.maximum(s[:, 0], np.finfo(float).tiny)):
-        raise DesignError(
-            f"G has normal rank < {g.n_outputs} (sigma_min / sigma_max <= {rtol:g} at generic "
-            "points): it has no inverse for E10 to approximate"
-        )
-
-
-def _clean(N: PolyMatrix, tol: float) -> PolyMatrix:
-    """Zero coefficients below ``tol`` times their column's largest coefficient."""
-    c = np.array(N.coeffs, copy=True)
-    colmax = np.abs(c).max(axis=(0, 1))
-    c[np.abs(c) <= tol * colmax[None, None, :]] = 0.0
-    return PolyMatrix(c)
-
-
-def _valuation(f) -> int:
-    cs = f.coeffs()
-    k = 0
-    while k < len(cs) and cs[k] == 0:
-        k += 1
-    return k
-
-
-def _monic_from_roots(roots: np.ndarray):
-    """Exact ``fmpq_poly`` of the real polynomial ``prod (z - r)`` (float coefficients)."""
-    if roots.size == 0:
-        return poly_from_float([1.0])
-    c = np.real(np.poly(roots))[::-1]
-    return poly_from_float(c)
-
-
-def _eval_exact(f, x: float):
-
-    return f(fmpq_from_float(x))
-
-
-def _split_quotient(qi, roots: np.ndarray, infinite: np.ndarray, unstable_tol: float):
-    """Split ``q_i = z^d s u w`` into delay, stable (with the constant ``w(0)``), unstable and
-    spurious (zeros at infinity, ``infinite`` marks them among ``roots``)."""
-    d = _valuation(qi)
-    rest = qi.right_shift(d) if d else qi
-    mag = np.abs(roots)
-    spurious = roots[infinite]
-    unstable = roots[(mag >= 1.0 - unstable_tol) & ~infinite]
-    stable = roots[(mag < 1.0 - unstable_tol) & ~infinite]
-    u = _monic_from_roots(unstable)
-    if unstable.size == 0 and spurious.size == 0:
-        s = rest  # exact: nothing to split off
-    else:
-        # from the roots (not by division: the remainder of dividing by a rounded factor with
-        # roots near infinity would pollute the quotient); w(0) = prod(-r) keeps the gain
-        s = _monic_from_roots(stable) * rest.leading_coefficient()
-        if spurious.size:
-            s = s * fmpq_from_float(float(np.real(np.prod(-spurious))))
-    return d, s, u, stable, unstable, spurious
-
-
-def _best_mfd(g: StateSpaceModel, method: str, tol: float) -> RightMFD:
-    """The right MFD by ``method``; ``"auto"``: TB03AD (fast, the more accurate on lightly damped
-    plants such as the printer's SP^), the block-Toeplitz route if TB03AD fails or misses ``tol``,
-    and the better of the two by :meth:`RightMFD.check`."""
-    if method not in ("auto", "toeplitz", "tb03ad"):
-        raise ShapeError(f"unknown MFD method {method!r}; use 'auto', 'toeplitz' or 'tb03ad'")
-    routes = ("tb03ad", "toeplitz") if method == "auto" else (method,)
-    best, best_err, errors = None, np.inf, []
-    for r in routes:
-        try:
-            m = right_mfd(g, method=r)
-        except DesignError as exc:
-            errors.append(f"{r}: {exc}")
-            continue
-        err = m.check(g)
-        errors.append(f"{r}: relative error {err:.2e}")
-        if err < best_err:
-            best, best_err = m, err
-        if best_err <= tol:
-            break
-    if best is None or best_err > tol:
-        raise DesignError(f"the right MFD does not reproduce G to {tol:g} ({'; '.join(errors)})")
-    return best
 
 
 # ------------------------------------------------------------------------------- U, V choice
@@ -341,8 +195,6 @@ def _condition_uv(sf: SmithForm, D_R: PolyMatrix, i0: int, w: np.ndarray, weight
     each pass is a linear least-squares problem in the (real) polynomial coefficients, and each
     update is applied to ``U, V`` exactly.
     """
-    from flint import fmpq_poly
-
     p = sf.rank
     eps = sf.invariant_factors
     J = list(range(i0, p))
@@ -414,257 +266,6 @@ def _real_lstsq(Mc: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     scale[scale == 0] = 1.0
     x = np.linalg.lstsq(A / scale, b, rcond=1e-12)[0] / scale
     return x
-
-
-# ------------------------------------------------------------------------------- realisation
-def _sections(roots: np.ndarray, Ts: float) -> StateSpaceModel:
-    """``prod_r z / (z - r)`` as a cascade of real first/second-order sections."""
-    out = StateSpaceModel.gain(1.0, Ts)
-    used = np.zeros(roots.size, dtype=bool)
-    order = np.argsort(-np.abs(roots.imag))
-    for i in order:
-        if used[i]:
-            continue
-        r = roots[i]
-        used[i] = True
-        if abs(r.imag) > 1e-12 * max(1.0, abs(r)):
-            # conjugate partner
-            cand = [k for k in range(roots.size) if not used[k]]
-            k = min(cand, key=lambda t: abs(roots[t] - np.conj(r)))
-            used[k] = True
-            a1, a2 = -2.0 * r.real, abs(r) ** 2
-            sec = StateSpaceModel([[-a1, -a2], [1.0, 0.0]], [[1.0], [0.0]], [[-a1, -a2]], [[1.0]], Ts)
-        else:
-            x = float(r.real)
-            sec = StateSpaceModel([[x]], [[1.0]], [[x]], [[1.0]], Ts)
-        out = sec @ out
-    return out
-
-
-def _fir(P: np.ndarray, Ts: float) -> StateSpaceModel:
-    """``sum_k P_k z^(k - N)`` (``P`` shaped ``(N + 1, q, p)``) as a shift register on the inputs."""
-    N = P.shape[0] - 1
-    q, p = P.shape[1:]
-    if N == 0:
-        return StateSpaceModel.gain(P[0], Ts)
-    A = np.kron(np.eye(N, k=-1), np.eye(p))
-    B = np.zeros((N * p, p))
-    B[:p] = np.eye(p)
-    C = np.hstack([P[N - j] for j in range(1, N + 1)])
-    return StateSpaceModel(A, B, C, P[N], Ts)
-
-
-def _realise(P_exact: ExactPolyMatrix, s_poly, K: int, Ts: float, dps: int):
-    """``L = P / (z^K s)`` as ``z^preview Lbar``; returns (Lbar, preview)."""
-    Pf = P_exact.to_float().coeffs  # (deg P + 1, q, p)
-    deg_s = s_poly.degree()
-    lc = poly_to_float(s_poly)[-1]
-    deg_A = K + deg_s
-    deg_P = Pf.shape[0] - 1
-    preview = max(0, deg_P - deg_A)
-    Ntot = preview + deg_A
-    Pp = np.zeros((Ntot + 1,) + Pf.shape[1:])
-    Pp[: deg_P + 1] = Pf / lc
-    fir = _fir(Pp, Ts)
-    roots = np.array(poly_roots(s_poly, dps), dtype=complex)
-    sec = _sections(roots, Ts)
-    q = Pf.shape[1]
-    iir = sec
-    for _ in range(q - 1):
-        iir = iir.append(sec)
-    full = iir @ fir
-    return full, preview
-
-
-# ------------------------------------------------------------------------------- steps 1-3
-@dataclass(frozen=True, eq=False)
-class _Factored:
-    """Steps 1-3 shared by the Smith-form learning filters (ZPETC here, ZMETC in
-    :mod:`mimoilc.zmetc`): minimal ``g``, MFD, exact Smith form and the nested splits
-    ``eps_i = z^{d_cum[i]} eps_s[i] eps_u[i]`` (exact ``fmpq_poly``; ``eps_u`` monic from the
-    rounded unstable roots), ``betas[i] = eps_u[i](e^{j w_n})^2``; ``splits`` holds the raw
-    per-quotient ``(d, stable, unstable, infinite)`` root sets."""
-
-    g: StateSpaceModel
-    mfd: RightMFD
-    sf: SmithForm
-    eps: list
-    eps_s: list
-    eps_u: list
-    d_cum: list
-    betas: list
-    splits: list
-    split_objs: tuple
-    unstable: np.ndarray
-
-
-def _factorise(
-    model: Any,
-    *,
-    what: str,
-    mfd_method: str,
-    mfd_tol: float,
-    unstable_tol: float,
-    r_infinity: float,
-    coef_tol: float,
-    dps: int,
-) -> _Factored:
-    """Checks, minimal realisation, right MFD, exact Smith form and the nested stable/unstable
-    split of the invariant factors (steps 1-3 of the module docstring)."""
-    g = _to_model(model)
-    p, q = g.shape
-    if p != q:
-        raise NotSquareError(
-            f"{what} needs a square system (as many outputs as inputs); got {p} x {q}. "
-            "Square it up (select or combine channels) or use the H-infinity design (E11)"
-        )
-    g = g.minimal()
-    require_stable(g)
-    _check_normal_rank(g)
-
-    # 1. right MFD
-    mfd = _best_mfd(g, mfd_method, mfd_tol)
-    N = _clean(mfd.N, coef_tol)
-
-    # 2. exact Smith form
-    sf = smith_form(N)
-    if sf.rank < p:
-        raise DesignError(f"N_R has normal rank {sf.rank} < {p}: G is not invertible")
-    eps = sf.invariant_factors
-
-    # 3. split the quotients q_i = eps_i / eps_{i-1}: nested stable/unstable parts
-    from flint import fmpq_poly
-
-    one = fmpq_poly([1])
-    splits, s_parts, u_parts, d_parts = [], [], [], []
-    quotients, qroots = [], []
-    prev = one
-    for i in range(p):
-        qi = eps[i] // prev
-        prev = eps[i]
-        quotients.append(qi)
-        dq = _valuation(qi)
-        qroots.append(np.array(poly_roots(qi.right_shift(dq) if dq else qi, dps), dtype=complex))
-    # zeros at infinity: |z| > r_infinity, and beyond the number of finite zeros AB08ND finds
-    # (a rounding-level leading coefficient splits a k-fold zero at infinity into k roots of
-    # modulus ~ (1/eps)^(1/k); their product factor is 1 to rounding on the unit circle)
-    n_finite = g.zeros().size
-    flat = np.concatenate(qroots) if qroots else np.zeros(0, complex)
-    flat_dq = sum(_valuation(qi) for qi in quotients)
-    inf_flat = np.abs(flat) > r_infinity
-    excess = flat.size + flat_dq - n_finite - int(inf_flat.sum())
-    if excess > 0:
-        order = np.argsort(-np.abs(flat))
-        cand = [k for k in order if not inf_flat[k]][:excess]
-        inf_flat[cand] = True
-    offs = np.cumsum([0] + [r.size for r in qroots])
-    for i in range(p):
-        qi = quotients[i]
-        d, s, u, zs, zu, zinf = _split_quotient(qi, qroots[i], inf_flat[offs[i]:offs[i + 1]],
-                                                unstable_tol)
-        splits.append((d, zs, zu, zinf))
-        s_parts.append(s)
-        u_parts.append(u)
-        d_parts.append(d)
-    eps_s, eps_u, d_cum = [], [], []
-    acc_s, acc_u, acc_d = one, one, 0
-    for i in range(p):
-        acc_s, acc_u, acc_d = acc_s * s_parts[i], acc_u * u_parts[i], acc_d + d_parts[i]
-        eps_s.append(acc_s)
-        eps_u.append(acc_u)
-        d_cum.append(acc_d)
-    betas, w_norm = [], []
-    for i in range(p):
-        b1 = _eval_exact(eps_u[i], 1.0)
-        size = float(np.sum(np.abs(poly_to_float(eps_u[i]))))
-        if abs(float(b1)) > 1e-8 * size:
-            betas.append(b1 * b1)
-            w_norm.append(0.0)
-        else:
-            bm = _eval_exact(eps_u[i], -1.0)
-            if abs(float(bm)) > 1e-8 * size:
-                betas.append(bm * bm)
-                w_norm.append(float(np.pi))
-            else:  # |eps_u(j)|^2 = Re^2 + Im^2
-                c = poly_to_float(eps_u[i])
-                val = np.polyval(c[::-1], 1j)
-                betas.append(fmpq_from_float(float(abs(val) ** 2)))
-                w_norm.append(float(np.pi / 2))
-    split_objs = tuple(
-        InvariantFactorSplit(splits[i][0], splits[i][1], splits[i][2], splits[i][3],
-                             float(betas[i]) if not splits[i][2].size == 0 or i == 0 else float(betas[i]),
-                             w_norm[i])
-        for i in range(p)
-    )
-    unstable = np.concatenate([s[2] for s in splits]) if p else np.zeros(0, complex)
-
-    return _Factored(g=g, mfd=mfd, sf=sf, eps=eps, eps_s=eps_s, eps_u=eps_u, d_cum=d_cum,
-                     betas=betas, splits=splits, split_objs=split_objs, unstable=unstable)
-
-
-def _rev(f):
-    """``rev(f)(z) = z^m f(1/z)`` (``m = deg f``; roots ``1/r``) of an ``fmpq_poly`` with
-    ``f(0) != 0``."""
-    from flint import fmpq_poly
-
-    return fmpq_poly(list(reversed(f.coeffs())))
-
-
-def _eps_r_inverse(fx: _Factored) -> ExactPolyMatrix:
-    """``D_R M = eps_r G^-1`` exactly, ``M = V diag(eps_r / eps_i) U = eps_r N_R^-1``
-    (``eps_i | eps_r``, so the large coefficients of ``U, V`` cancel exactly)."""
-    from flint import fmpq_poly
-
-    eps, p = fx.eps, len(fx.eps)
-    Mdiag = ExactPolyMatrix.from_rows(
-        [[(eps[-1] // eps[i]) if i == j else fmpq_poly([]) for j in range(p)] for i in range(p)])
-    return fx.mfd.D.to_exact() @ (fx.sf.V @ Mdiag @ fx.sf.U)
-
-
-def _scaled(P: ExactPolyMatrix, f) -> ExactPolyMatrix:
-    """``P f`` for an exact polynomial matrix ``P`` and scalar ``fmpq_poly`` ``f``."""
-    rows, cols = P.shape
-    return ExactPolyMatrix.from_rows([[P[i, j] * f for j in range(cols)] for i in range(rows)])
-
-
-def _finish(full: StateSpaceModel, preview: int, minimal: bool) -> PreviewFilter:
-    """Optionally reduce ``Lbar`` (kept only if it agrees with ``full`` to ``1e-10`` relative on
-    a 257-point grid) and return ``z^preview Lbar``, checked stable."""
-    lbar = full
-    wchk = np.linspace(0.0, np.pi, 257)
-    if minimal:
-        ref = full.freqresp(wchk)
-        scale = max(np.max(np.abs(ref)), 1e-300)
-        for tol in (1e-10, 1e-12, None):
-            red = full.minimal(tol=tol)
-            if red.n_states >= lbar.n_states:
-                continue
-            if np.max(np.abs(red.freqresp(wchk) - ref)) / scale < 1e-10:
-                lbar = red
-                break
-    filt = PreviewFilter(lbar, preview)
-    stable = filt.is_stable()
-    if not stable:
-        raise DesignError(
-            f"the causal part of L has a pole of modulus {lbar.spectral_radius():.6g} >= 1 "
-            "(it should only have the stable zeros of G, for ZMETC the mirrored unstable ones, "
-            "and 0 as poles)"
-        )
-
-    return filt
-
-
-def _zero_sets(splits) -> tuple:
-    """(unstable zeros, all finite zeros) of the invariant factors, cumulated over the nested
-    quotients, each sorted."""
-    p = len(splits)
-    zeros_smith = np.concatenate(
-        [np.concatenate([np.r_[np.zeros(splits[j][0]), splits[j][1], splits[j][2]]
-                         for j in range(i + 1)]) for i in range(p)]
-    ).astype(complex)
-    unstable = np.concatenate(
-        [np.concatenate([splits[j][2] for j in range(i + 1)]) for i in range(p)]).astype(complex)
-    return np.sort_complex(unstable), np.sort_complex(zeros_smith)
 
 
 # ------------------------------------------------------------------------------- design
@@ -741,16 +342,14 @@ def design_mimo_zpetc(
         Normal-rank-deficient ``G``, or a failed internal check (MFD, Smith form, stability).
     """
     if zero_phase not in ("common", "per-factor"):
-        raise ShapeError(f"zero_phase must be 'common' or 'per-factor', got {zero_phase!r}")
+        raise OptionError(f"zero_phase must be 'common' or 'per-factor', got {zero_phase!r}")
     if uv not in ("conditioned", "least-degree"):
-        raise ShapeError(f"uv must be 'least-degree' or 'conditioned', got {uv!r}")
-    fx = _factorise(model, what="MIMO ZPETC (E10)", mfd_method=mfd_method, mfd_tol=mfd_tol,
+        raise OptionError(f"uv must be 'least-degree' or 'conditioned', got {uv!r}")
+    fx = factorise(model, what="MIMO ZPETC (E10)", mfd_method=mfd_method, mfd_tol=mfd_tol,
                     unstable_tol=unstable_tol, r_infinity=r_infinity, coef_tol=coef_tol, dps=dps)
     g, mfd, sf, p = fx.g, fx.mfd, fx.sf, fx.g.n_outputs
     eps_s, eps_u, d_cum, betas, unstable = fx.eps_s, fx.eps_u, fx.d_cum, fx.betas, fx.unstable
     splits, split_objs, Ts = fx.splits, fx.split_objs, g.Ts
-    from flint import fmpq_poly
-
     # U, V choice
     i0 = next((i for i in range(p) if eps_u[i].degree() > 0), p)
     uv_used = "least-degree"
@@ -770,23 +369,23 @@ def design_mimo_zpetc(
         # M = V diag(eps_r / eps_i) U is exact (eps_i | eps_r); only the denominator
         # eps_r / eps_ru ~ z^{d_r} eps_rs comes from rounded roots, so the exact cancellations
         # inside M (huge U, V coefficients) are kept: P = D M rev(eps_ru) / beta_r.
-        P_exact = _scaled(_eps_r_inverse(fx), _rev(eps_u[-1]) * (1 / betas[-1]))
+        P_exact = scaled(eps_r_inverse(fx), rev(eps_u[-1]) * (1 / betas[-1]))
     else:
         diag = []
         for i in range(p):
             ratio = eps_s[-1] // eps_s[i]
             m_i = eps_u[i].degree()
-            rev = _rev(eps_u[i])
+            rev_i = rev(eps_u[i])
             shift = K - (d_cum[i] + m_i)
-            diag.append(rev.left_shift(shift) * ratio * (1 / betas[i]))
+            diag.append(rev_i.left_shift(shift) * ratio * (1 / betas[i]))
         Lmid = ExactPolyMatrix.from_rows(
             [[diag[i] if i == j else fmpq_poly([]) for j in range(p)] for i in range(p)]
         )
         P_exact = D_ex @ sf.V @ Lmid @ sf.U
-    full, preview = _realise(P_exact, eps_s[-1], K, Ts, dps)
+    full, preview = realise(P_exact, eps_s[-1], K, Ts, dps)
 
-    filt = _finish(full, preview, minimal)
-    zu_all, zeros_smith = _zero_sets(splits)
+    filt = finish(full, preview, minimal)
+    zu_all, zeros_smith = zero_sets(splits)
     design = MimoZpetcDesign(
         filter=filt,
         preview=preview,

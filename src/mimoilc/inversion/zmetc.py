@@ -52,17 +52,17 @@ import numpy as np
 
 from mimoilc.core.filters import PreviewFilter
 from mimoilc.core.systems import StateSpaceModel, as_model
-from mimoilc.errors import DesignError, ShapeError
-from mimoilc.inversion.mfd import RightMFD
-from mimoilc.inversion.mimo_zpetc import (
-    _eps_r_inverse,
-    _factorise,
-    _finish,
-    _nested,
-    _realise,
-    _rev,
-    _zero_sets,
+from mimoilc.errors import DesignError, OptionError
+from mimoilc.inversion.factorise import (
+    eps_r_inverse,
+    factorise,
+    finish,
+    nested_splits,
+    realise,
+    rev,
+    zero_sets,
 )
+from mimoilc.inversion.mfd import RightMFD
 from mimoilc.inversion.smith import SmithForm
 from mimoilc.inversion.zpetc import design_zpetc
 
@@ -197,7 +197,7 @@ class MimoZmetcDesign:
     invariant_factors : list of ndarray
         ``eps_i`` as float coefficients (ascending powers of ``z``).
     splits : tuple of InvariantFactorSplit
-        Per-quotient factorisation (as in :class:`mimoilc.mimo_zpetc.MimoZpetcDesign`).
+        Per-quotient factorisation (as in :class:`mimoilc.inversion.mimo_zpetc.MimoZpetcDesign`).
     smith_residual : float
     smith_exact : bool
     mfd : RightMFD
@@ -257,7 +257,7 @@ def design_mimo_zmetc(
 ) -> MimoZmetcDesign:
     """MIMO ZMETC learning filter ``L = psi_r G^-1`` (``L G = psi_r I``, ``|psi_r| = 1``).
 
-    The options are those of :func:`mimoilc.mimo_zpetc.design_mimo_zpetc` that apply
+    The options are those of :func:`mimoilc.inversion.mimo_zpetc.design_mimo_zpetc` that apply
     (``zero_phase`` and the ``uv*`` options do not: ``L`` is independent of ``U, V``), plus
     ``circle_tol``: unstable zeros with ``| |u| - 1 | <= circle_tol`` cannot be mirrored and are
     refused.
@@ -265,24 +265,24 @@ def design_mimo_zmetc(
     Raises
     ------
     ContinuousTimeError, ImproperSystemError, NotSquareError, UnstableSystemError
-        As for :func:`~mimoilc.mimo_zpetc.design_mimo_zpetc`.
-    ShapeError
+        As for :func:`~mimoilc.inversion.mimo_zpetc.design_mimo_zpetc`.
+    OptionError
         Unknown ``mfd_method``.
     DesignError
         Normal-rank-deficient ``G``, a zero on the unit circle, or a failed internal check.
     """
     if mfd_method not in ("auto", "toeplitz", "tb03ad"):
-        raise ShapeError(f"unknown MFD method {mfd_method!r}; use 'auto', 'toeplitz' or 'tb03ad'")
-    fx = _factorise(model, what="MIMO ZMETC", mfd_method=mfd_method, mfd_tol=mfd_tol,
+        raise OptionError(f"unknown MFD method {mfd_method!r}; use 'auto', 'toeplitz' or 'tb03ad'")
+    fx = factorise(model, what="MIMO ZMETC", mfd_method=mfd_method, mfd_tol=mfd_tol,
                     unstable_tol=unstable_tol, r_infinity=r_infinity, coef_tol=coef_tol, dps=dps)
     g, sf = fx.g, fx.sf
-    zu_r = _nested(fx.split_objs)[-1][0]
+    zu_r = nested_splits(fx.split_objs)[-1][0]
     _refuse_on_circle(zu_r, circle_tol)
     # L = psi_r eps_r^-1 D_R M with eps_r = z^{d_r} eps_rs eps_ru: P = D_R M exact, A = z^{d_r} s
-    s_poly = fx.eps_s[-1] * _rev(fx.eps_u[-1])
-    full, preview = _realise(_eps_r_inverse(fx), s_poly, fx.d_cum[-1], g.Ts, dps)
-    filt = _finish(full, preview, minimal)
-    zu_all, zeros_smith = _zero_sets(fx.splits)
+    s_poly = fx.eps_s[-1] * rev(fx.eps_u[-1])
+    full, preview = realise(eps_r_inverse(fx), s_poly, fx.d_cum[-1], g.Ts, dps)
+    filt = finish(full, preview, minimal)
+    zu_all, zeros_smith = zero_sets(fx.splits)
     design = MimoZmetcDesign(
         filter=filt,
         preview=preview,

@@ -11,6 +11,25 @@ the unit circle, ``B_u`` monic of degree ``m`` with the zeros on or outside it, 
 
 with ``beta = B_u(1)^2`` (``L G = 1`` at ``w = 0``) and preview ``d + m``. The causal part is
 realised as a cascade of real sections directly from the roots (no polynomial expansion).
+
+Zeros on the unit circle:
+
+* **At** ``z = 1`` (integral action in the loop, ``G = (1 - z^-1)^k G~``): inverted exactly, not
+  compensated. E9 is applied to ``G~`` and ``L = L~ / (1 - z^-1)^k`` carries ``k`` running sums
+  of the error (:mod:`mimoilc.core.integrators`): ``L G = L~ G~``, equal to 1 at ``w = 0``.
+  Zero-phase compensating them instead would give ``L G -> 0`` at low frequency, so nothing would
+  be learnt where the tracking error of a point-to-point move lives. The price is the noise gain
+  of the running sum (:meth:`ZpetcDesign.noise_gain`, ``sqrt(N)`` for ``k = 1``).
+* **Elsewhere on the circle** (``|z| = 1``, ``z != 1``, e.g. ``z = -1``): compensated like an
+  unstable zero (they are in ``B_u``): ``L G`` is real, ``>= 0`` and vanishes at the zero's
+  frequency, where nothing is learnt; E3 there reduces to ``|Q| < 1``.
+
+Units: the design is invariant to a common scale of ``G`` (``k G`` gives ``L / k``), computed on
+a power-of-two normalised model (:mod:`mimoilc.core.scaling`), so that ``1e-300 G`` and
+``1e300 G`` give the same ``L G``. Multi-loop ZPETC inverts each loop exactly where it inverts,
+so it is also invariant to per-channel scaling ``G -> Do G Di`` with diagonal ``Do, Di`` up to the
+same diagonal similarity of ``L G`` (``L G -> Di^-1 L G Di``; ``sigma_max(I - L G)`` is not
+invariant where ``L G`` is not diagonal).
 """
 
 from __future__ import annotations
@@ -19,25 +38,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mimoilc import _validate
 from mimoilc.core.filters import PreviewFilter
+from mimoilc.core.integrators import IntegratorFactor, running_sum_noise_gain, split_integrators
+from mimoilc.core.scaling import normalise, rescale_filter
 from mimoilc.core.systems import StateSpaceModel, as_model
-from mimoilc.errors import NotSquareError, ShapeError, UnstableSystemError
+from mimoilc.errors import NotSquareError, ShapeError
 
 __all__ = ["ZpetcDesign", "MultiloopZpetcDesign", "design_zpetc", "design_multiloop_zpetc",
            "require_stable"]
 
 
-def require_stable(model: StateSpaceModel, what: str = "system") -> None:
-    """Raise :class:`UnstableSystemError` unless ``model`` is Schur stable.
-
-    A learning filter is designed for the process sensitivity of a stabilised loop; an unstable
-    one means the loop is not stabilised and the ILC loop E1 would blow up.
-    """
-    if not model.is_stable():
-        raise UnstableSystemError(
-            f"{what} is unstable (largest pole modulus {model.spectral_radius():.6g} >= 1): "
-            "design the learning filter for the process sensitivity of a stabilised loop"
-        )
+#: Alias of :func:`mimoilc._validate.require_stable`, kept importable from here.
+require_stable = _validate.require_stable
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,6 +73,8 @@ class ZpetcDesign:
         Normalisation so that ``L G = 1`` at ``normalised_at_w``.
     normalised_at_w : float
         ``0`` normally; another frequency [rad/sample] if ``B_u(1) = 0``.
+    integrators : int
+        ``k``: zeros at ``z = 1`` inverted exactly (``L`` carries ``k`` running sums).
     """
 
     filter: PreviewFilter
@@ -70,6 +85,20 @@ class ZpetcDesign:
     unstable_zeros: np.ndarray
     beta: float
     normalised_at_w: float
+    integrators: int = 0
+
+    def noise_gain(self, n_samples: int) -> float:
+        """Standard deviation at the end of an ``n_samples`` trial of the running sums of ``L``
+        applied to unit white noise (1 without integrators; ``sqrt(N)`` for one)."""
+        return running_sum_noise_gain(n_samples, self.integrators)
+
+    def zero_report(self) -> dict:
+        """Which zeros were inverted and which compensated, and how (JSON-ready)."""
+        return {"inverted_zeros": {"at_z_1": self.integrators,
+                                   "how": "exactly: L carries 1/(1 - z^-1) per zero at z = 1",
+                                   "stable": [complex(z) for z in self.stable_zeros]},
+                "compensated_zeros": {"zeros": [complex(z) for z in self.unstable_zeros],
+                                      "how": "zero phase (E9): L G = |B_u|^2 / beta"}}
 
     def lg(self, w) -> np.ndarray:
         """The designed ``L G = |B_u(e^{jw})|^2 / beta`` (real, ``>= 0``), shape ``(n_freq,)``."""
@@ -102,8 +131,17 @@ def design_zpetc(model, *, unstable_tol: float = 1e-9) -> ZpetcDesign:
     g = as_model(model)
     if g.shape != (1, 1):
         raise ShapeError(f"ZPETC needs a SISO system, got {g.shape[0]} x {g.shape[1]}")
-    g = g.minimal()
     require_stable(g)
+    nrm = normalise(g)
+    g, factor = split_integrators(nrm.normalised)
+    d = _zpetc_core(g.minimal(), unstable_tol)
+    filt = rescale_filter(PreviewFilter.with_integrators(d.filter, factor), nrm.exponent)
+    return ZpetcDesign(filt, d.preview, d.delay, d.gain * nrm.scale, d.stable_zeros,
+                       d.unstable_zeros, d.beta, d.normalised_at_w, factor.multiplicity[0])
+
+
+def _zpetc_core(g: StateSpaceModel, unstable_tol: float) -> ZpetcDesign:
+    """E9 for a minimal, stable SISO ``g`` (no integrator split, no scaling)."""
     n = g.n_states
     zeros = g.zeros()
     rel_deg = n - zeros.size
@@ -159,6 +197,20 @@ class MultiloopZpetcDesign:
     def loop_previews(self) -> tuple:
         return tuple(d.preview for d in self.loops)
 
+    @property
+    def integrators(self) -> IntegratorFactor:
+        """The running sums of ``L`` per loop (``L = L~ D^-1``)."""
+        return IntegratorFactor(tuple(d.integrators for d in self.loops), self.filter.Ts)
+
+    def noise_gain(self, n_samples: int) -> float:
+        """Largest :meth:`ZpetcDesign.noise_gain` over the loops."""
+        return max(d.noise_gain(n_samples) for d in self.loops)
+
+    def zero_report(self) -> dict:
+        """Per loop: which zeros were inverted, which compensated and how (JSON-ready)."""
+        return {"loops": [d.zero_report() for d in self.loops],
+                "integrating_loops": list(self.integrators.channels)}
+
 
 def design_multiloop_zpetc(model) -> MultiloopZpetcDesign:
     """ZPETC (E9) of each diagonal element of a square model, as one diagonal filter.
@@ -175,5 +227,14 @@ def design_multiloop_zpetc(model) -> MultiloopZpetcDesign:
     if p != q:
         raise NotSquareError(f"multi-loop ZPETC needs a square system, got {p} x {q}")
     require_stable(g)
-    loops = tuple(design_zpetc(g.subsystem(i, i)) for i in range(p))
-    return MultiloopZpetcDesign(PreviewFilter.diagonal([d.filter for d in loops]), loops)
+    gn = normalise(g)  # a common power of two: the loops see the same numbers for k SP
+    loops = tuple(design_zpetc(gn.normalised.subsystem(i, i)) for i in range(p))
+    filt = rescale_filter(PreviewFilter.diagonal([d.filter for d in loops]), gn.exponent)
+    loops = tuple(_rescaled(d, gn.exponent) for d in loops)
+    return MultiloopZpetcDesign(filt, loops)
+
+
+def _rescaled(d: ZpetcDesign, exponent: int) -> ZpetcDesign:
+    return ZpetcDesign(rescale_filter(d.filter, exponent), d.preview, d.delay,
+                       float(np.ldexp(d.gain, exponent)), d.stable_zeros, d.unstable_zeros,
+                       d.beta, d.normalised_at_w, d.integrators)
