@@ -19,7 +19,29 @@ from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
 from mimoilc.core.systems import StateSpaceModel, as_model, check_same_ts, check_signal
 from mimoilc.errors import ShapeError
 
-__all__ = ["IlcProblem", "TrialHistory", "run_trials", "error_norm"]
+__all__ = ["IlcProblem", "TrialHistory", "run_trials", "error_norm", "ilc_update"]
+
+
+def ilc_update(f: np.ndarray, e: np.ndarray, L: PreviewFilter,
+               Q: ZeroPhaseFilter | None = None) -> np.ndarray:
+    """E2, one update: ``f_{j+1} = Q (f_j + L e_j)`` on stored trial signals.
+
+    The one implementation of the update, used by :func:`run_trials` and by the LTI learning
+    law (:class:`mimoilc.learning.LtiLaw`). ``Q = None`` means ``Q = I``.
+
+    Parameters
+    ----------
+    f : ndarray, shape (N, q)
+    e : ndarray, shape (N, p)
+    L : PreviewFilter, q x p
+    Q : ZeroPhaseFilter (or a diagonal one), q x q, optional
+
+    Returns
+    -------
+    ndarray, shape (N, q)
+    """
+    upd = f + L.apply(e)
+    return Q.apply(upd) if Q is not None else upd
 
 
 def error_norm(e: np.ndarray) -> float:
@@ -189,16 +211,17 @@ def run_trials(problem: IlcProblem, L: PreviewFilter, Q: ZeroPhaseFilter | None 
             message = (f"diverged at trial {j}: ||e||_2 exceeded {divergence_factor:g} x "
                        f"||e_0||_2; stopped")
             break
-        if store_signals or j == n_trials:
+        if store_signals or not errs:
             errs.append(e)
             ffs.append(f)
+        else:  # keep only the latest stored trial (also when the run diverges later)
+            errs[-1], ffs[-1] = e, f
         norms.append(nrm)
         rms.append(np.sqrt(np.mean(e ** 2, axis=0)))
         peak.append(np.max(np.abs(e), axis=0))
         if j == n_trials:
             break
-        upd = f + L.apply(e)
-        f = Q.apply(upd) if Q is not None else upd
+        f = ilc_update(f, e, L, Q)
         if not np.all(np.isfinite(f)):
             diverged = j + 1
             message = f"diverged at trial {j + 1}: feedforward became non-finite; stopped"
