@@ -16,7 +16,6 @@ and exit 2 with the campaign unchanged.
 
 from __future__ import annotations
 
-import argparse
 import functools
 import sqlite3
 import sys
