@@ -44,7 +44,7 @@ import numpy as np
 from mimoilc import _validate
 from mimoilc.core.frf import FRF
 from mimoilc.core.linalg import sigma_max
-from mimoilc.errors import MimoIlcError, NonFiniteError, OptionError, ShapeError
+from mimoilc.errors import MimoIlcError, OptionError, ShapeError
 
 __all__ = ["NonPeriodicError", "FrfEstimate", "estimate_frf"]
 
@@ -251,7 +251,6 @@ def estimate_frf(experiments, period: int, Ts: float, *, transient_periods: int 
     Y = np.stack(Y, axis=-1)           # (M, F, p, E)
     Ub = U.mean(axis=0)                # (F, q, E)
     Yb = Y.mean(axis=0)
-    nf = Ub.shape[0]
     power = np.sum(np.abs(Ub) ** 2, axis=(1, 2))
     power[0] = 0.0                                    # DC: offsets and drift, never estimated
     if period % 2 == 0:
