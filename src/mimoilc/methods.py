@@ -34,6 +34,7 @@ from mimoilc.hinf.design import design_hinf
 from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
 from mimoilc.inversion.zmetc import design_mimo_zmetc
 from mimoilc.inversion.zpetc import design_multiloop_zpetc
+from mimoilc.learning.norm_optimal_design import design_norm_optimal
 
 __all__ = ["MethodSpec", "register_method", "available_methods", "method_spec", "design"]
 
@@ -183,3 +184,14 @@ def _hinf(sp, *, preview, Q, **options):
                  description="H-infinity with preview (E11), convex, from a model or FRF")
 def _hinf_convex(sp, *, preview, Q, **options):
     return design_hinf_convex(sp, preview, Q, **options)
+
+
+@register_method("norm-optimal", uses_preview=False, lti=False,
+                 description="norm-optimal ILC for a trial length (lifted cost, O(N) Riccati)")
+def _norm_optimal(sp, *, preview, Q, trial_length=None, **options):
+    if Q is not None:
+        raise OptionError("method 'norm-optimal' takes no robustness filter Q (its weights set "
+                          "the robustness)")
+    if trial_length is None:
+        raise OptionError("method 'norm-optimal' needs trial_length (samples)")
+    return design_norm_optimal(sp, trial_length, **options)
