@@ -64,3 +64,51 @@ def sort_roots(z, decimals=6):
     """Roots sorted by rounded real part, then imaginary part (robust to rounding ties)."""
     z = np.asarray(z, dtype=complex)
     return z[np.lexsort((z.imag, np.round(z.real, decimals)))]
+
+
+def pid_motion_stage(Ts=1e-3, m=(1.0, 2.0), k=1e3, c=20.0, crossover_hz=(5.0, 4.0)):
+    """A 2x2 motion stage with a discrete PID per loop, closed with :func:`mimoilc.closed_loop`.
+
+    Two masses ``m`` [kg] joined by a spring ``k`` [N/m] and a damper ``c`` [N s/m], a force
+    actuator and a position sensor on each (zero-order hold at ``Ts``). Each loop has
+    ``C_i = kp (1 + wi/s) (1 + s/wd) / (1 + s/wt)`` (Tustin), ``wd = wc/3``, ``wt = 3 wc``,
+    ``wi = wc/5``, ``kp = m_i wc^2 / 3``: an integrator exactly at ``z = 1``, so ``SP`` has one
+    zero at ``z = 1`` per loop. Returns the :class:`~mimoilc.ClosedLoop`.
+    """
+    import control
+
+    from mimoilc import as_model, closed_loop
+
+    M = np.diag(m)
+    K = np.array([[k, -k], [-k, k]])
+    Cd = np.array([[c, -c], [-c, c]])
+    Mi = np.linalg.inv(M)
+    Ac = np.block([[np.zeros((2, 2)), np.eye(2)], [-Mi @ K, -Mi @ Cd]])
+    Bc = np.vstack([np.zeros((2, 2)), Mi])
+    Cc = np.hstack([np.eye(2), np.zeros((2, 2))])
+    Pd = control.sample_system(control.ss(Ac, Bc, Cc, np.zeros((2, 2))), Ts, method="zoh")
+    P = StateSpaceModel(Pd.A, Pd.B, Pd.C, Pd.D, Ts)
+    blocks = []
+    for mi, fc in zip(m, crossover_hz, strict=True):
+        wc = 2 * np.pi * fc
+        wd, wt, wi, kp = wc / 3, 3 * wc, wc / 5, mi * wc ** 2 / 3
+        lead = control.sample_system(control.tf([kp / wd, kp], [1 / wt, 1]), Ts, method="tustin")
+        a = wi * Ts / 2  # 1 + wi/s by Tustin: ((1 + a) z - (1 - a)) / (z - 1)
+        integ = control.tf([1 + a, -(1 - a)], [1.0, -1.0], Ts)
+        blocks.append(as_model(lead * integ))
+    return closed_loop(P, blocks[0].append(blocks[1]))
+
+
+@pytest.fixture(scope="session")
+def pid_stage():
+    """The 2x2 PID motion stage of :func:`pid_motion_stage` (a ClosedLoop)."""
+    return pid_motion_stage()
+
+
+def point_to_point_reference(Ts=1e-3, n_samples=1500):
+    """Smooth fourth-order moves (0.02 m, -0.01 m) for the two axes, shape (N, 2)."""
+    from mimoilc.core.reference import fourth_order_profile
+
+    r1 = fourth_order_profile(0.02, 0.1, 2.0, 100.0, 1e4, Ts, n_samples, t_start=0.05)
+    r2 = fourth_order_profile(-0.01, 0.1, 2.0, 100.0, 1e4, Ts, n_samples, t_start=0.1)
+    return np.column_stack([r1, r2])

@@ -86,15 +86,20 @@ def test_l_equals_e9_evaluated_directly(name):
     np.testing.assert_allclose(L, ref, rtol=1e-7, atol=1e-9 * np.abs(ref).max())
 
 
-def test_zero_at_plus_one_is_normalised_elsewhere():
-    # B_u(1) = 0: L G = 1 at w = 0 is impossible; normalised where |B_u|^2 is largest (w = pi)
+def test_zero_at_plus_one_is_inverted_exactly():
+    # a zero at z = 1 (integral action) is inverted, not compensated: L = L~ / (1 - z^-1) and
+    # L G = 1 at every frequency (the product taken away from w = 0, where it is a limit)
     g = _model([1.0], [0.5, 0.3], 1.0)
     des = design_zpetc(g)
-    assert des.normalised_at_w == pytest.approx(np.pi)
-    LG = des.filter.freqresp(W)[:, 0, 0] * g.freqresp(W)[:, 0, 0]
-    np.testing.assert_allclose(LG.real, np.abs(Z - 1) ** 2 / 4, rtol=1e-7, atol=1e-9)
-    np.testing.assert_allclose(LG.imag, 0.0, atol=1e-8)
-    assert abs(LG[0]) < 1e-9 and LG[-1].real == pytest.approx(1.0, rel=1e-8)
+    assert des.integrators == 1 and des.unstable_zeros.size == 0
+    assert des.normalised_at_w == 0.0
+    w = W[1:]
+    LG = des.filter.freqresp(w)[:, 0, 0] * g.freqresp(w)[:, 0, 0]
+    np.testing.assert_allclose(LG, 1.0, rtol=1e-9)
+    # L~ = L (1 - z^-1) is the ZPETC of G~ = G / (1 - z^-1) = z / ((z - .5)(z - .3))
+    Lt = des.filter.tilde.freqresp(W)[:, 0, 0]
+    np.testing.assert_allclose(Lt, (Z - 0.5) * (Z - 0.3) / Z, rtol=1e-9)
+    assert des.noise_gain(400) == pytest.approx(20.0)
 
 
 def test_zpetc_refusals():

@@ -15,6 +15,7 @@ import numpy as np
 from mimoilc.analysis.lifted import lifted_operator
 from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
 from mimoilc.core.frf import FRF, as_frf, is_frd, response_on
+from mimoilc.core.integrators import IntegratorFactor, deflate, deflate_response
 from mimoilc.core.linalg import default_grid, sigma_max
 from mimoilc.core.systems import check_same_ts
 from mimoilc._validate import require_memory
@@ -165,16 +166,57 @@ def _filter_data(obj, w, Ts, n, name):
 
 
 def frequency_data(sp, L, Q, w):
-    """``(w, SP, L, Q, Ts, kind)`` on one grid, with shapes and sampling times checked."""
+    """``(w, SP, L, Q, Ts, kind)`` on one grid, with shapes and sampling times checked.
+
+    For a learning filter with running sums (``L = L~ D^-1``, integrating loops, see
+    :mod:`mimoilc.core.integrators`) the pair is returned in factored form
+    ``(D^-1 SP, L~)``: every product ``L SP`` (and ``L diag(SP)``, ``D`` being diagonal) is then
+    exact, also at ``w = 0`` where ``L`` is infinite and ``SP`` zero.
+    """
     w, G, Ts, kind = _grid_and_sp(sp, w)
     p, q = G.shape[1:]
-    Ld = _filter_data(L, w, Ts, None, "L")
+    G, Ld = _factored_pair(sp, G, L, w, Ts, kind)
     if Ld.shape[1:] != (q, p):
         raise ShapeError(f"learning filter must be {q} x {p}, got {Ld.shape[1:]}")
     Qd = _filter_data(Q, w, Ts, q, "Q")
     if Qd.shape[1:] != (q, q):
         raise ShapeError(f"robustness filter must be {q} x {q}, got {Qd.shape[1:]}")
     return w, G, Ld, Qd, Ts, kind
+
+
+def _factored_pair(sp, G, L, w, Ts, kind):
+    """``(D^-1 SP, L D)`` on the grid for an integrating ``L``; ``(SP, L)`` otherwise.
+
+    A filter that integrates without saying so (a loaded file: poles of ``Lbar`` at ``z = 1``)
+    is evaluated at ``w = 0`` by the limit ``w -> 0`` (both factors at ``w = 1e-7``).
+    """
+    factor = getattr(L, "integrators", None)
+    if factor is not None:
+        check_same_ts(Ts, L.Ts)
+        if factor.n_channels != G.shape[1]:
+            raise ShapeError(f"learning filter must be {G.shape[2]} x {G.shape[1]}, got "
+                             f"{L.shape}")
+        Lt = L.tilde.freqresp(w)
+        if kind == "frf":
+            return deflate_response(G, w, factor), Lt
+        gt = deflate(sp, factor)
+        if gt is not None:
+            return gt.freqresp(w), Lt
+        with np.errstate(divide="ignore", invalid="ignore"):  # L SP unbounded at w = 0
+            Gt = G / factor.response(w)[:, :, None]
+        Gt[~np.isfinite(Gt)] = np.inf
+        return Gt, Lt
+    with np.errstate(divide="ignore", invalid="ignore"):
+        Ld = _filter_data(L, w, Ts, None, "L")
+    at0 = np.flatnonzero((w == 0.0) & ~np.all(np.isfinite(Ld), axis=(1, 2)))
+    if at0.size and isinstance(L, PreviewFilter):
+        if kind == "frf":
+            deflate_response(G, w, IntegratorFactor((1,) * G.shape[1], Ts))  # raises
+        eps = np.array([1e-7])
+        Ld, G = Ld.copy(), G.copy()
+        Ld[at0] = L.freqresp(eps)[0]
+        G[at0] = response_on(sp, eps)[1][0]
+    return G, Ld
 
 
 def e3(sp, L, Q=None, w=None) -> CriterionResult:
@@ -277,6 +319,15 @@ def fixed_points(sp, L, Q=None, s=None, w=None) -> FixedPoint:
     p, q = G.shape[1:]
     Sd = _filter_data(s, w, Ts, p, "S")
     M = np.eye(q) - Qd @ (np.eye(q) - Ld @ G)
+    factor = getattr(L, "integrators", None)
+    if factor is not None:  # factored: G = D^-1 SP, Ld = L D; L S = Ld (D^-1 S)
+        dw = factor.response(w)[:, :, None]
+        st = None if s is None or kind == "frf" else deflate(s, factor)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            St = st.freqresp(w) if st is not None else Sd / dw
+            F = np.linalg.solve(M, Qd @ Ld @ St)
+            Einf = Sd - (dw * G) @ F
+        return FixedPoint(w, F, Einf, Ts)
     F = np.linalg.solve(M, Qd @ Ld @ Sd)
     Einf = (np.eye(p) - G @ np.linalg.solve(M, Qd @ Ld)) @ Sd
     return FixedPoint(w, F, Einf, Ts)

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal
 
+from mimoilc.core.integrators import IntegratorFactor
 from mimoilc.core.systems import StateSpaceModel, as_model, check_signal
 from mimoilc.errors import DesignError, NonFiniteError, ShapeError
 
@@ -42,16 +43,48 @@ class PreviewFilter:
         Causal, proper part, shape ``(q, p)`` (maps errors to feedforward).
     preview : int
         Preview ``p >= 0`` [samples].
+    integrators : IntegratorFactor, optional
+        Set when ``L = L~ D^-1`` carries running sums that invert the zeros at ``z = 1`` of an
+        integrating loop (:mod:`mimoilc.core.integrators`); build with
+        :meth:`with_integrators`. Criteria then evaluate ``L SP = L~ (D^-1 SP)`` in factored
+        form.
+    lbar_tilde : StateSpaceModel, optional
+        The causal part of ``L~`` (``lbar = lbar_tilde D^-1``), with ``integrators``.
     """
 
     lbar: StateSpaceModel
     preview: int = 0
+    integrators: IntegratorFactor | None = None
+    lbar_tilde: StateSpaceModel | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "lbar", as_model(self.lbar))
         if int(self.preview) != self.preview or self.preview < 0:
             raise ShapeError(f"preview must be an integer >= 0, got {self.preview!r}")
         object.__setattr__(self, "preview", int(self.preview))
+        if (self.integrators is None) != (self.lbar_tilde is None):
+            raise ShapeError("integrators and lbar_tilde are given together (with_integrators)")
+
+    @staticmethod
+    def with_integrators(tilde: PreviewFilter, factor: IntegratorFactor) -> PreviewFilter:
+        """``L = L~ D^-1``: the running sums ``D^-1`` of ``factor`` before ``L~``.
+
+        ``tilde`` is the filter designed for ``G~ = D^-1 SP``; a trivial factor returns it.
+        """
+        if factor is None or factor.is_trivial:
+            return tilde
+        if factor.n_channels != tilde.shape[1]:
+            raise ShapeError(f"{factor.n_channels} integrator channels for a filter with "
+                             f"{tilde.shape[1]} inputs")
+        lbar = tilde.lbar @ factor.inverse_model()
+        return PreviewFilter(lbar, tilde.preview, factor, tilde.lbar)
+
+    @property
+    def tilde(self) -> PreviewFilter:
+        """``L~ = L D`` (the filter without its running sums; ``self`` if it has none)."""
+        if self.integrators is None:
+            return self
+        return PreviewFilter(self.lbar_tilde, self.preview)
 
     @property
     def Ts(self) -> float:
@@ -107,6 +140,12 @@ class PreviewFilter:
         """
         if not filters:
             raise ShapeError("no filters to combine")
+        if any(f.integrators is not None for f in filters):  # diag(L~_i) diag(D_i)^-1
+            factor = IntegratorFactor.join(
+                f.integrators if f.integrators is not None
+                else IntegratorFactor((0,) * f.shape[1], f.Ts) for f in filters)
+            return PreviewFilter.with_integrators(
+                PreviewFilter.diagonal([f.tilde for f in filters]), factor)
         p = max(f.preview for f in filters)
         ts = filters[0].Ts
         blocks = []

@@ -1,0 +1,250 @@
+"""Integral action in the loop: the factor ``D`` of ``SP = D G~`` and its exact inverse.
+
+With a diagonal controller that integrates in some loops, ``C = C0 D^-1`` with
+``D = diag(d_i)``, ``d_i = (1 - z^-1)^{k_i}`` (``k_i = 1`` for a PI/PID loop, ``0`` for a loop
+without integral action), the process sensitivity factors as
+
+    SP = (I + P C0 D^-1)^-1 P = D (D + P C0)^-1 P = D G~,
+
+``G~`` stable (the loop is). Row ``i`` of ``SP`` vanishes at ``z = 1`` to order ``k_i``. The
+learning filters of :mod:`mimoilc.inversion` and :mod:`mimoilc.hinf` invert this factor exactly
+instead of zero-phase compensating it: they design ``L~`` for ``G~`` and return
+``L = L~ D^-1``, where ``D^-1 = diag(1 / (1 - z^-1)^{k_i})`` is a running sum of the error of each
+integrating loop over the trial. ``L SP = L~ G~``: criteria evaluate this product in the
+factored form (:func:`deflate`), never as ``inf * 0`` at ``w = 0``.
+
+The running sum is harmless on a finite trial without noise (it sums a finite signal); with
+measurement noise the feedforward random-walks: :meth:`IntegratorFactor.noise_gain` is the
+standard deviation at the end of an ``N``-sample trial of ``D^-1`` applied to unit white noise.
+
+The factor is found from ``SP`` alone (:func:`split_integrators`): a row ``i`` with
+``SP_i(1) = 0`` (to a relative tolerance) is divided by ``1 - z^-1`` with an exact state-space
+identity (same ``A``, no new states), repeated while the row still vanishes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mimoilc.core.systems import StateSpaceModel, as_model
+from mimoilc.errors import DesignError, ShapeError
+
+__all__ = ["IntegratorFactor", "split_integrators", "deflate", "deflate_response",
+           "running_sum_noise_gain"]
+
+#: A row counts as vanishing at ``z = 1`` when ``|SP_i(1)| <= ZERO_AT_ONE_RTOL * max_w |SP_i|``.
+ZERO_AT_ONE_RTOL = 1e-9
+
+
+def running_sum_noise_gain(n_samples: int, order: int = 1) -> float:
+    """Standard deviation at sample ``N - 1`` of ``(1 - z^-1)^-order`` applied to unit white
+    noise from zero state: ``sqrt(sum_{j < N} C(j + order - 1, order - 1)^2)``.
+
+    ``sqrt(N)`` for a single running sum (a random walk).
+
+    Examples
+    --------
+    >>> running_sum_noise_gain(100)
+    10.0
+    """
+    n = int(n_samples)
+    if n < 1 or int(order) < 0:
+        raise ShapeError("n_samples must be >= 1 and order >= 0")
+    if order == 0:
+        return 1.0
+    h = np.ones(n)
+    for _ in range(int(order) - 1):
+        h = np.cumsum(h)
+    return float(np.sqrt(np.sum(h ** 2)))
+
+
+@dataclass(frozen=True, eq=False)
+class IntegratorFactor:
+    """``D = diag((1 - z^-1)^{k_i})``: the integrators of the loop, per output channel of ``SP``.
+
+    Attributes
+    ----------
+    multiplicity : tuple of int
+        ``k_i >= 0`` per channel (length ``p``); ``0`` for a loop without integral action.
+    Ts : float
+        Sampling time [s].
+    """
+
+    multiplicity: tuple
+    Ts: float
+
+    def __post_init__(self) -> None:
+        k = tuple(int(x) for x in self.multiplicity)
+        if not k or min(k) < 0:
+            raise ShapeError("multiplicities must be integers >= 0, one per channel")
+        object.__setattr__(self, "multiplicity", k)
+
+    @property
+    def n_channels(self) -> int:
+        return len(self.multiplicity)
+
+    @property
+    def channels(self) -> tuple:
+        """Channels with integral action (``k_i > 0``)."""
+        return tuple(i for i, k in enumerate(self.multiplicity) if k)
+
+    @property
+    def is_trivial(self) -> bool:
+        """True when no channel integrates (``D = I``)."""
+        return not any(self.multiplicity)
+
+    def response(self, w) -> np.ndarray:
+        """``d_i(e^{jw})`` per channel, shape ``(n_freq, p)`` (complex)."""
+        w = np.atleast_1d(np.asarray(w, dtype=float))
+        d = 1.0 - np.exp(-1j * w)
+        return d[:, None] ** np.asarray(self.multiplicity)[None, :]
+
+    def inverse_model(self) -> StateSpaceModel:
+        """``D^-1 = diag(1 / (1 - z^-1)^{k_i})``: causal running sums, one state per integrator."""
+        out = None
+        for k in self.multiplicity:
+            blk = StateSpaceModel.gain(np.eye(1), self.Ts)
+            one = StateSpaceModel(np.eye(1), np.eye(1), np.eye(1), np.eye(1), self.Ts)
+            for _ in range(k):
+                blk = one @ blk
+            out = blk if out is None else out.append(blk)
+        return out
+
+    def noise_gain(self, n_samples: int) -> float:
+        """Largest :func:`running_sum_noise_gain` over the channels (1 if none integrates)."""
+        return max(running_sum_noise_gain(n_samples, k) for k in self.multiplicity)
+
+    def as_dict(self) -> dict:
+        """JSON fields: the integrating channels and their multiplicities."""
+        return {"integrating_channels": list(self.channels),
+                "multiplicity": list(self.multiplicity)}
+
+    @staticmethod
+    def join(factors) -> IntegratorFactor:
+        """``diag(D_1, D_2, ...)`` of per-block factors (same ``Ts``)."""
+        factors = list(factors)
+        return IntegratorFactor(sum((f.multiplicity for f in factors), ()), factors[0].Ts)
+
+
+def _row_scale(model: StateSpaceModel, n_grid: int = 257) -> np.ndarray:
+    """``max_w |row i|`` on a coarse grid, shape ``(p,)`` (the reference for 'vanishes')."""
+    w = np.linspace(0.0, np.pi, n_grid)
+    R = np.abs(model.freqresp(w))
+    return np.max(R, axis=(0, 2))
+
+
+def _divide_rows(model: StateSpaceModel, rows) -> StateSpaceModel:
+    """Rows ``rows`` of ``model`` divided by ``1 - z^-1``, assuming they vanish at ``z = 1``.
+
+    With ``B' = (I - A)^-1 B``: ``G_i(z) = (1 - z) C_i (zI - A)^-1 B'`` when ``G_i(1) = 0``, so
+    ``G_i / (1 - z^-1) = -C_i A (zI - A)^-1 B' + D_i``; the other rows are
+    ``C_j (I - A) (zI - A)^-1 B' + D_j``. Same ``A``: no new states, no cancellation to find.
+    """
+    A, B, C, D = model.A, model.B, model.C.copy(), model.D.copy()
+    n = model.n_states
+    rows = list(rows)
+    if n == 0:  # a static gain that vanishes is zero: nothing to divide
+        raise DesignError("a static row of SP vanishes identically: nothing to invert")
+    Bp = np.linalg.solve(np.eye(n) - A, B)
+    Cn = C @ (np.eye(n) - A)
+    Cn[rows] = -C[rows] @ A
+    # the feedthrough -C_i B' equals D_i exactly when G_i(1) = C_i B' + D_i = 0 (d_i(inf) = 1):
+    # keep D_i, so that rounding in G_i(1) cannot turn a strictly proper row biproper
+    return StateSpaceModel(A, Bp, Cn, D, model.Ts)
+
+
+def split_integrators(model, *, rtol: float = ZERO_AT_ONE_RTOL,
+                      max_order: int = 3) -> tuple[StateSpaceModel, IntegratorFactor]:
+    """Factor ``SP = D G~`` with ``D = diag((1 - z^-1)^{k_i})`` (see the module docstring).
+
+    Parameters
+    ----------
+    model : model, p x q, stable
+        Process sensitivity ``SP``.
+    rtol : float
+        Row ``i`` vanishes at ``z = 1`` when ``|SP_i(1)| <= rtol max_w |SP_i(e^{jw})|``.
+    max_order : int
+        Largest ``k_i`` looked for.
+
+    Returns
+    -------
+    (G~, factor) : StateSpaceModel (p x q, same states as ``model``), IntegratorFactor
+        ``G~ = model`` and a trivial factor when no row vanishes at ``z = 1``.
+
+    Examples
+    --------
+    >>> g = StateSpaceModel.from_zpk([1.0], [0.5, 0.2], 1.0, 1e-3)   # (z - 1)/((z-.5)(z-.2))
+    >>> gt, f = split_integrators(g)
+    >>> f.multiplicity
+    (1,)
+    >>> bool(np.allclose(gt.freqresp([0.3])[0] * (1 - np.exp(-0.3j)), g.freqresp([0.3])[0]))
+    True
+    """
+    g = as_model(model)
+    p = g.n_outputs
+    k = np.zeros(p, dtype=int)
+    if g.n_states == 0:
+        return g, IntegratorFactor(tuple(k), g.Ts)
+    scale = _row_scale(g)
+    scale = np.where(scale > 0, scale, 1.0)
+    for _ in range(int(max_order)):
+        at1 = np.abs(g.evaluate(1.0)[0])
+        rows = [i for i in range(p) if np.max(at1[i]) <= rtol * scale[i]]
+        if not rows:
+            break
+        if not np.all(np.isfinite(at1)):  # a pole at z = 1 (unstable model): not our case
+            break
+        g = _divide_rows(g, rows)
+        k[rows] += 1
+    return g, IntegratorFactor(tuple(int(x) for x in k), g.Ts)
+
+
+def deflate(model, factor: IntegratorFactor, *, rtol: float = 1e-6) -> StateSpaceModel | None:
+    """``D^-1 M`` for a model ``M`` whose rows vanish at ``z = 1`` as ``D`` says.
+
+    Used to evaluate ``L M`` in factored form for a learning filter ``L = L~ D^-1`` on any plant
+    of the same loop structure (true plant, sensitivity ``S``). Returns ``None`` when a row that
+    ``D`` divides does not vanish at ``z = 1`` (then ``L M`` is unbounded at ``w = 0``).
+    """
+    g = as_model(model)
+    if factor.n_channels != g.n_outputs:
+        raise ShapeError(f"integrator factor has {factor.n_channels} channels, the model "
+                         f"{g.n_outputs} outputs")
+    if factor.is_trivial:
+        return g
+    if g.n_states == 0:
+        return None
+    scale = _row_scale(g)
+    scale = np.where(scale > 0, scale, 1.0)
+    remaining = np.array(factor.multiplicity)
+    while np.any(remaining):
+        rows = [i for i in range(g.n_outputs) if remaining[i]]
+        at1 = np.abs(g.evaluate(1.0)[0])
+        if not np.all(np.isfinite(at1)) or any(np.max(at1[i]) > rtol * scale[i] for i in rows):
+            return None
+        g = _divide_rows(g, rows)
+        remaining[rows] -= 1
+    return g
+
+
+def deflate_response(data: np.ndarray, w: np.ndarray, factor: IntegratorFactor) -> np.ndarray:
+    """``D^-1 M`` on a grid for frequency data ``M`` (``(n_freq, p, k)``): rows divided by
+    ``d_i(e^{jw})``. ``w = 0`` has no value from data alone and is refused.
+
+    Raises
+    ------
+    DesignError
+        ``w = 0`` on the grid while ``D`` is not trivial.
+    """
+    if factor.is_trivial:
+        return data
+    w = np.asarray(w, dtype=float)
+    if np.any(w == 0.0):
+        raise DesignError(
+            "the learning filter integrates (L = L~ D^-1 has a pole at z = 1) and the frequency "
+            "data has a point at w = 0, where L SP is a limit that data cannot give: drop the "
+            "w = 0 point"
+        )
+    return data / factor.response(w)[:, :, None]
