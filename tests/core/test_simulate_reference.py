@@ -14,7 +14,7 @@ import pytest
 from conftest import naive_simulate, random_stable_model
 
 from mimoilc import StateSpaceModel
-from mimoilc.core import systems
+from mimoilc.core import simulate as simulate_module
 
 
 def _jordan_model(rng, blocks, p, q, Ts=1e-3, orthogonal=True, coupling=1.0):
@@ -43,7 +43,7 @@ def _check(m, u):
 
 def test_block_size_is_below_the_tested_state_counts():
     # the tests below only exercise the inter-block coupling if there are several blocks
-    assert systems._SIM_BLOCK < 30
+    assert simulate_module.SIM_BLOCK < 30
 
 
 @pytest.mark.parametrize("n", [30, 33, 48, 60])

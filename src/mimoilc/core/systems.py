@@ -15,21 +15,18 @@ import functools
 from dataclasses import dataclass
 from typing import Any
 
+import control
 import numpy as np
 import scipy.linalg
 import scipy.signal
+from slycot import ab08nd, tb01pd
 
-from mimoilc.errors import (
-    ContinuousTimeError,
-    NonFiniteError,
-    SamplingTimeError,
-    ShapeError,
-)
+from mimoilc.core.convert import foreign_matrices, zpk_sections
+from mimoilc.core.evaluate import evaluate_modal, evaluate_schur, modal_form
+from mimoilc.core.simulate import schur_form, simulate_schur
+from mimoilc.errors import ContinuousTimeError, NonFiniteError, SamplingTimeError, ShapeError
 
 __all__ = ["StateSpaceModel", "as_model", "check_same_ts", "check_signal"]
-
-#: States per block in :meth:`StateSpaceModel.simulate` (coupling between blocks: one product).
-_SIM_BLOCK = 16
 
 
 def _frozen(x: np.ndarray) -> np.ndarray:
@@ -112,6 +109,15 @@ class StateSpaceModel:
     Ts: float
 
     def __post_init__(self) -> None:
+        for name in "ABCD":  # refuse what a float conversion would silently change or crash on
+            m = np.asarray(getattr(self, name))
+            if m.dtype.kind in "USOV":
+                raise ShapeError(f"state-space matrix {name} must be numeric, got {m.dtype}")
+            if m.dtype.kind == "c" and np.any(np.imag(m) != 0):
+                raise ShapeError(f"state-space matrix {name} is complex: a real system is needed "
+                                 "(mimoilc does not drop imaginary parts)")
+            if m.dtype.kind == "c":
+                object.__setattr__(self, name, np.real(m))
         D = np.atleast_2d(np.asarray(self.D, dtype=float))
         if D.ndim != 2:
             raise ShapeError(f"D must be 2-D, got shape {D.shape}")
@@ -198,8 +204,6 @@ class StateSpaceModel:
         -------
         ndarray of complex, shape (n_zeros,)
         """
-        from slycot import ab08nd
-
         sys = self.minimal()
         n, p, q = sys.n_states, sys.n_outputs, sys.n_inputs
         if n == 0:
@@ -249,44 +253,17 @@ class StateSpaceModel:
         vectorised over the points.
         """
         z = np.atleast_1d(np.asarray(z, dtype=complex))
-        p, q = self.shape
-        n = self.n_states
-        out = np.broadcast_to(self.D.astype(complex), (z.size, p, q)).copy()
-        if n == 0:
-            return out
+        if self.n_states == 0:
+            return np.broadcast_to(self.D.astype(complex), (z.size,) + self.shape).copy()
         modal = self._modal
-        chunk = max(1, 4_000_000 // (n * (p * q + n if modal is None else p * q + 1)))
         if modal is not None:
-            lam, CV, VB = modal
-            for s in range(0, z.size, chunk):
-                r = 1.0 / (z[s:s + chunk, None] - lam[None, :])  # (nz, n)
-                out[s:s + chunk] += np.einsum("pn,fn,nq->fpq", CV, r, VB, optimize=True)
-            return out
-        # complex Schur form A = Z T Z^H: per point a triangular solve (backward stable), done
-        # state by state and vectorised over the points
-        T, Zb, CZ = self._schur
-        chunk = max(1, 2_000_000 // (n * q))
-        for s in range(0, z.size, chunk):
-            zz = z[s:s + chunk]
-            X = np.empty((zz.size, n, q), dtype=complex)
-            for i in range(n - 1, -1, -1):
-                rhs = np.broadcast_to(Zb[i], (zz.size, q))
-                if i < n - 1:
-                    rhs = rhs + np.einsum("j,fjq->fq", T[i, i + 1:], X[:, i + 1:, :])
-                X[:, i, :] = rhs / (zz - T[i, i])[:, None]
-            out[s:s + chunk] += np.einsum("pn,fnq->fpq", CZ, X)
-        return out
+            return evaluate_modal(*modal, self.D, z)
+        return evaluate_schur(*self._schur, self.D, z)
 
     @functools.cached_property
     def _modal(self):
         """``(lambda, C V, V^-1 B)`` if ``A`` has a well-conditioned eigenbasis, else ``None``."""
-        try:
-            lam, V = np.linalg.eig(self.A)
-            if np.linalg.cond(V) > 1e6:
-                return None
-            return lam, self.C @ V, np.linalg.solve(V, self.B.astype(complex))
-        except np.linalg.LinAlgError:
-            return None
+        return modal_form(self.A, self.B, self.C)
 
     def simulate(self, u: Any) -> np.ndarray:
         """Response to the input ``u`` from zero initial state, exact up to rounding.
@@ -306,33 +283,14 @@ class StateSpaceModel:
         ndarray, shape (N, p)
         """
         u = check_signal(u, self.n_inputs, "input")
-        y = u @ self.D.T
-        n = self.n_states
-        if n == 0:
-            return y
-        T, Zb, CZ = self._schur
-        V = np.einsum("nq,kq->nk", Zb, u)  # (n, N): input to each Schur state, rows contiguous
-        X = np.empty_like(V)
-        # states in blocks of _SIM_BLOCK from the last: the coupling to all later blocks is one
-        # matrix product per block; inside a block, state by state (einsum, not BLAS: a threaded
-        # gemv of this size is dominated by thread wake-up)
-        for hi in range(n, 0, -_SIM_BLOCK):
-            lo = max(0, hi - _SIM_BLOCK)
-            if hi < n:
-                V[lo:hi] += T[lo:hi, hi:] @ X[hi:]
-            for i in range(hi - 1, lo - 1, -1):
-                v = V[i]
-                if i < hi - 1:
-                    v = v + np.einsum("k,kn->n", T[i, i + 1:hi], X[i + 1:hi])
-                X[i] = scipy.signal.lfilter([0.0, 1.0], [1.0, -T[i, i]], v)
-        y += np.einsum("pn,nk->kp", CZ, X).real
-        return y
+        if self.n_states == 0:
+            return u @ self.D.T
+        return simulate_schur(*self._schur, self.D, u)
 
     @functools.cached_property
     def _schur(self):
         """Complex Schur form ``A = Z T Z^H`` with ``Z^H B`` and ``C Z`` (cached; A is frozen)."""
-        T, Z = scipy.linalg.schur(self.A.astype(complex), output="complex")
-        return T, Z.conj().T @ self.B, self.C @ Z
+        return schur_form(self.A, self.B, self.C)
 
     def markov(self, n_samples: int) -> np.ndarray:
         """Impulse response (Markov parameters) ``h[0] = D, h[k] = C A^(k-1) B``.
@@ -353,15 +311,12 @@ class StateSpaceModel:
     # ------------------------------------------------------- conversions
     def to_control(self):
         """This model as a ``control.StateSpace`` with ``dt = Ts``."""
-        import control
-
         return control.ss(self.A, self.B, self.C, self.D, self.Ts)
 
     def minimal(self, tol: float | None = None) -> StateSpaceModel:
         """A minimal realisation (controllable and observable part), via SLICOT TB01PD."""
         if self.n_states == 0:
             return self
-        from slycot import tb01pd
 
         n, p, q = self.n_states, self.n_outputs, self.n_inputs
         A, B, C = self.A.copy(), self.B.copy(), self.C.copy()
@@ -476,39 +431,10 @@ class StateSpaceModel:
         sections, each realised with at most two states (``scipy.signal.tf2ss``) and connected in
         series. Needs ``len(zeros) <= len(poles)`` (proper).
         """
-        z = np.atleast_1d(np.asarray(zeros, dtype=complex))
-        p = np.atleast_1d(np.asarray(poles, dtype=complex))
-        if z.size > p.size:
-            from mimoilc.errors import ImproperSystemError
-
-            raise ImproperSystemError(
-                f"{z.size} zeros and {p.size} poles: the transfer function is improper"
-            )
-        if p.size == 0:
-            return StateSpaceModel.gain(float(np.real(gain)), Ts)
-        pole_units = _root_units(p)
-        sections = []  # [poles, zeros]
-        singles = [u for u in pole_units if u.size == 1]
-        doubles = [u for u in pole_units if u.size == 2]
-        while len(singles) >= 2:  # pair real poles
-            doubles.append(np.r_[singles.pop(), singles.pop()])
-        sections = [[u, np.zeros(0)] for u in doubles] + [[u, np.zeros(0)] for u in singles]
-        zero_units = sorted(_root_units(z), key=lambda u: -u.size)
-        for zu in zero_units:
-            for sec in sections:
-                if sec[1].size + zu.size <= sec[0].size:
-                    sec[1] = np.r_[sec[1], zu]
-                    break
-            else:  # pragma: no cover - cannot happen for len(z) <= len(p)
-                raise ShapeError("could not distribute zeros over sections")
         out = None
-        for k, (sp, sz) in enumerate(sections):
-            num = np.real(np.poly(sz)) if sz.size else np.ones(1)
-            den = np.real(np.poly(sp))
-            if k == 0:
-                num = num * float(np.real(gain))
-            A1, B1, C1, D1 = scipy.signal.tf2ss(num, den)
-            sec = StateSpaceModel(A1, B1, C1, D1, Ts)
+        for num, den in zpk_sections(zeros, poles, gain):
+            sec = (StateSpaceModel(*scipy.signal.tf2ss(num, den), Ts) if den.size > 1
+                   else StateSpaceModel.gain(num[0] / den[0], Ts))
             out = sec if out is None else sec @ out
         return out
 
@@ -528,23 +454,6 @@ class StateSpaceModel:
         eye = np.eye(m)
         return StateSpaceModel(np.kron(eye, A1), np.kron(eye, B1), np.kron(eye, C1),
                                np.zeros((m, m)), Ts)
-
-
-def _root_units(r: np.ndarray, tol: float = 1e-9) -> list[np.ndarray]:
-    """Split roots into real singles and conjugate pairs (each pair as a length-2 array)."""
-    r = np.asarray(r, dtype=complex)
-    is_real = np.abs(r.imag) <= tol * np.maximum(1.0, np.abs(r))
-    units = [np.array([x.real]) for x in r[is_real]]
-    cplx = r[~is_real]
-    upper = cplx[cplx.imag > 0]
-    lower = list(cplx[cplx.imag < 0])
-    if len(upper) != len(lower):
-        raise ShapeError("complex roots must come in conjugate pairs")
-    for u in upper:
-        k = int(np.argmin([abs(u.conjugate() - x) for x in lower]))
-        lower.pop(k)
-        units.append(np.array([u, u.conjugate()]))
-    return units
 
 
 def as_model(sys: Any, Ts: float | None = None) -> StateSpaceModel:
@@ -574,30 +483,12 @@ def as_model(sys: Any, Ts: float | None = None) -> StateSpaceModel:
         if Ts is None:
             raise ContinuousTimeError("an (A, B, C, D) tuple needs an explicit sampling time Ts")
         return StateSpaceModel(*sys, Ts=Ts)
-    try:
-        import control
-    except ImportError:  # pragma: no cover - control is a dependency
-        control = None
-    if control is not None and isinstance(sys, (control.StateSpace, control.TransferFunction)):
-        dt = sys.dt
-        if dt is None or dt is True or dt == 0:
-            raise ContinuousTimeError(
-                f"model has dt={dt!r}: mimoilc needs a discrete-time model with an explicit "
-                "sampling time (discretise with control.sample_system)"
-            )
-        ss = control.ss(sys) if isinstance(sys, control.TransferFunction) else sys
-        model = StateSpaceModel(ss.A, ss.B, ss.C, ss.D, float(dt))
-        if isinstance(sys, control.TransferFunction):
+    converted = foreign_matrices(sys)
+    if converted is not None:
+        A, B, C, D, dt, minimise = converted
+        model = StateSpaceModel(A, B, C, D, dt)
+        if minimise:
             model = model.minimal()
-        if Ts is not None:
-            check_same_ts(model.Ts, Ts)
-        return model
-    if isinstance(sys, scipy.signal.dlti):
-        ss = sys.to_ss()
-        dt = sys.dt
-        if dt is None or dt is True or dt == 0:
-            raise ContinuousTimeError(f"scipy dlti has dt={dt!r}; give an explicit sampling time")
-        model = StateSpaceModel(ss.A, ss.B, ss.C, ss.D, float(dt))
         if Ts is not None:
             check_same_ts(model.Ts, Ts)
         return model
