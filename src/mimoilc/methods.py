@@ -34,6 +34,7 @@ from mimoilc.hinf.design import design_hinf
 from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
 from mimoilc.inversion.zmetc import design_mimo_zmetc
 from mimoilc.inversion.zpetc import design_multiloop_zpetc
+from mimoilc.learning.frf_inverse import design_frf_inverse
 from mimoilc.learning.norm_optimal_design import design_norm_optimal
 
 __all__ = ["MethodSpec", "register_method", "available_methods", "method_spec", "design"]
@@ -195,3 +196,9 @@ def _norm_optimal(sp, *, preview, Q, trial_length=None, **options):
     if trial_length is None:
         raise OptionError("method 'norm-optimal' needs trial_length (samples)")
     return design_norm_optimal(sp, trial_length, **options)
+
+
+@register_method("frf-inverse", uses_preview=False, accepts_frf=True, lti=False,
+                 description="regularised inverse of the measured FRF, applied by FFT (no model)")
+def _frf_inverse(sp, *, preview, Q, **options):
+    return design_frf_inverse(sp, Q, **options)
