@@ -206,3 +206,16 @@ def test_store_is_wal_with_full_sync(tmp_path):
     assert con.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
     assert con.execute("PRAGMA synchronous").fetchone()[0] == 2  # FULL
     assert CampaignStore(tmp_path / "c").get("schema_version") == 1
+
+
+def test_verdict_compares_with_trials_within_the_guard(tmp_path):
+    """After a guard trip the next trial is compared with the last trial within the guard."""
+    base = np.ones((N, 2))
+    es = iter([base, 5 * base, base, 0.5 * base])
+    c = Campaign.create(tmp_path / "c", MatrixLaw(np.zeros((2, 2))), N)
+    verdicts = []
+    for _ in range(4):
+        c.next_feedforward()
+        verdicts.append(c.record(next(es)).verdict)
+    assert verdicts == ["first trial", "diverging", "not improving", "learning"]
+    assert c.status().verdict_reason.endswith(f"||e_2||_2 = {np.sqrt(2 * N):.6g}")

@@ -21,8 +21,9 @@ guard
 verdict
     ``"not started"`` (nothing recorded), ``"first trial"`` (one usable trial: nothing to
     compare), ``"diverging"`` (the last usable trial tripped the guard), ``"learning"`` (its
-    error norm is below the previous usable trial's) or ``"not improving"`` (it is not below,
-    but within the guard). Usable: recorded and not discarded.
+    error norm is below that of the previous usable trial within the guard) or
+    ``"not improving"`` (it is not below, but within the guard). Usable: recorded and not
+    discarded.
 """
 
 from __future__ import annotations
@@ -244,7 +245,11 @@ def _verdict(rows: list[dict]) -> tuple[str, str]:
     if len(use) == 1:
         return "first trial", f"||e_{last['j']}||_2 = {last['error_norm']:.6g}, nothing to " \
                               "compare with yet"
-    prev = use[-2]
+    earlier = [r for r in use[:-1] if not (r["guard"] or {}).get("tripped")]
+    if not earlier:
+        return "first trial", f"||e_{last['j']}||_2 = {last['error_norm']:.6g}, no earlier " \
+                              "trial within the guard to compare with"
+    prev = earlier[-1]
     a, b = last["error_norm"], prev["error_norm"]
     rel = f"||e_{last['j']}||_2 = {a:.6g} {'<' if a < b else '>='} ||e_{prev['j']}||_2 = {b:.6g}"
     return ("learning" if a < b else "not improving"), rel
