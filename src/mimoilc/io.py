@@ -17,32 +17,81 @@ FRF file (measured frequency response)
 from __future__ import annotations
 
 import json
+import warnings
+import zipfile
 from pathlib import Path
 
 import numpy as np
 
+from mimoilc._files import atomic_path
 from mimoilc.core.filters import PreviewFilter
 from mimoilc.core.systems import StateSpaceModel
-from mimoilc.errors import FileFormatError, MimoIlcError
+from mimoilc.errors import (
+    ContinuousTimeError,
+    FileFormatError,
+    MimoIlcError,
+    NonFiniteError,
+    SamplingTimeError,
+)
 
 __all__ = ["load_fields", "load_plant", "load_filter", "save_filter", "load_frf", "is_frf_file",
-           "prepare_output_dir"]
+           "prepare_output_dir", "filter_from_fields", "save_fields", "text_field", "warn_unknown_fields",
+           "PLANT_FIELDS", "FRF_FIELDS", "FILTER_FIELDS"]
+
+#: Fields a PLANT file may hold (others are ignored with a warning).
+PLANT_FIELDS = frozenset(["A", "B", "C", "D", "Ts"] + [p + k for p in ("P_", "C_")
+                                                        for k in "ABCD"])
+#: Fields an FRF file may hold.
+FRF_FIELDS = frozenset(["Ts", "w", "freq_hz", "data", "data_re", "data_im"])
+#: Fields of the old FILTER file (``L`` only).
+FILTER_FIELDS = frozenset(["A", "B", "C", "D", "Ts", "preview"])
+
+
+class UnknownFieldWarning(UserWarning):
+    """A file holds a field mimoilc does not use (it is ignored)."""
+
+
+def warn_unknown_fields(fields: dict, known, path) -> None:
+    """Warn, naming them, about fields of ``path`` that are not in ``known`` (they are ignored)."""
+    extra = sorted(k for k in fields if k not in known)
+    if extra:
+        warnings.warn(f"{path}: ignoring unknown field(s) {', '.join(map(repr, extra))}",
+                      UnknownFieldWarning, stacklevel=3)
+
+
+def _json_value(v):
+    """A JSON value as a numpy array when it is numeric (lists of numbers), else as it is."""
+    if isinstance(v, str):
+        return np.asarray(v)
+    try:
+        a = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        return v  # strings inside lists, objects: kept raw; loaders refuse or ignore them
+    return a
 
 
 def load_fields(path) -> dict:
     """Read a ``.npz``, ``.mat`` or ``.json`` file into a dict of numpy arrays.
 
+    JSON values that are not numbers or lists of numbers are kept as they are (strings as 0-d
+    string arrays); the loaders refuse them in the fields they use and ignore the others.
+
     Raises
     ------
     FileFormatError
-        Missing, unreadable or unsupported file.
+        Missing, unreadable or unsupported file, or a folder.
     """
     path = Path(path)
+    if path.is_dir():
+        raise FileFormatError(f"{path}: is a folder, not a file")
     if not path.is_file():
         raise FileFormatError(f"{path}: no such file")
     suffix = path.suffix.lower()
     try:
         if suffix == ".npz":
+            if not zipfile.is_zipfile(path):
+                raise FileFormatError(f"{path}: not an .npz archive (the content is not the "
+                                      "zip format numpy.savez writes)")
             with np.load(path, allow_pickle=False) as f:
                 return {k: np.asarray(f[k]) for k in f.files}
         if suffix == ".mat":
@@ -51,22 +100,98 @@ def load_fields(path) -> dict:
             raw = scipy.io.loadmat(path)
             return {k: np.asarray(v) for k, v in raw.items() if not k.startswith("__")}
         if suffix == ".json":
-            raw = json.loads(path.read_text())
+            try:
+                raw = json.loads(path.read_text(encoding="utf-8"))
+            except UnicodeDecodeError:
+                raise FileFormatError(f"{path}: not a JSON text file (not UTF-8)") from None
+            except ValueError as exc:
+                raise FileFormatError(f"{path}: not valid JSON ({exc})") from None
             if not isinstance(raw, dict):
                 raise FileFormatError(f"{path}: expected a JSON object with fields")
-            return {k: np.asarray(v, dtype=float) for k, v in raw.items()}
+            return {k: _json_value(v) for k, v in raw.items()}
     except FileFormatError:
         raise
+    except ValueError as exc:
+        if "pickle" in str(exc):
+            raise FileFormatError(f"{path}: holds Python objects (pickled data), which mimoilc "
+                                  "never loads; save plain numeric arrays") from None
+        raise FileFormatError(f"{path}: cannot read ({type(exc).__name__}: {exc})") from None
     except Exception as exc:  # unreadable content of a supported type
         raise FileFormatError(f"{path}: cannot read ({type(exc).__name__}: {exc})") from None
     raise FileFormatError(f"{path}: unsupported file type {suffix!r} (use .npz, .mat or .json)")
 
 
+def _describe_kind(a: np.ndarray) -> str:
+    if a.dtype.kind == "V" or a.dtype.names:
+        return "a MATLAB struct"
+    if a.dtype.kind in "US":
+        return "text"
+    if a.dtype.kind == "O":
+        return "a cell array or object"
+    if a.dtype.kind == "c":
+        return "complex numbers"
+    return str(a.dtype)
+
+
+def _real_array(fields: dict, key: str, path, *, allow_complex: bool = False) -> np.ndarray:
+    """Field ``key`` as a float (or complex) array, refusing text, structs, objects, complex."""
+    a = fields[key]
+    if not isinstance(a, np.ndarray):
+        try:
+            a = np.asarray(a, dtype=complex if allow_complex else float)
+        except (TypeError, ValueError):
+            raise FileFormatError(f"{path}: field {key!r} must be numeric, got {a!r:.60}") \
+                from None
+    if a.dtype.kind in "USOV" or a.dtype.names:
+        raise FileFormatError(f"{path}: field {key!r} must be numeric, got {_describe_kind(a)}")
+    if a.dtype.kind == "c" and not allow_complex:
+        if np.any(np.imag(a) != 0):
+            raise FileFormatError(f"{path}: field {key!r} must be real, got complex numbers")
+        a = np.real(a)
+    if a.dtype.kind == "b":
+        raise FileFormatError(f"{path}: field {key!r} must be numeric, got booleans")
+    return a.astype(complex if allow_complex and a.dtype.kind == "c" else float)
+
+
 def _scalar(fields: dict, key: str, path) -> float:
-    v = np.asarray(fields[key], dtype=float).ravel()
+    v = _real_array(fields, key, path).ravel()
     if v.size != 1:
-        raise FileFormatError(f"{path}: field {key!r} must be a scalar")
+        raise FileFormatError(f"{path}: field {key!r} must be a scalar, got {v.size} values")
     return float(v[0])
+
+
+def _sampling_time(fields: dict, path) -> float:
+    if "Ts" not in fields:
+        raise FileFormatError(
+            f"{path}: missing field Ts (sampling time in seconds; mimoilc needs discrete time)"
+        )
+    Ts = _scalar(fields, "Ts", path)
+    if not np.isfinite(Ts):
+        raise NonFiniteError(f"{path}: Ts is NaN or inf")
+    if Ts == 0:
+        raise ContinuousTimeError(f"{path}: Ts = 0 is continuous time; mimoilc needs a "
+                                  "discrete-time model with a sampling time Ts > 0 [s]")
+    if Ts < 0:
+        raise SamplingTimeError(f"{path}: Ts must be > 0 (sampling time in seconds), got {Ts:g}")
+    return Ts
+
+
+def text_field(fields: dict, key: str, default=None):
+    """Field ``key`` as a Python string (``.npz`` 0-d string array, ``.mat`` char array, JSON
+    string), or ``default`` if absent."""
+    if key not in fields:
+        return default
+    v = fields[key]
+    if isinstance(v, str):
+        return v
+    a = np.asarray(v)
+    if a.dtype.kind not in "US":
+        raise FileFormatError(f"field {key!r} must be text, got {_describe_kind(a)}")
+    if a.size == 0:
+        return ""
+    if a.size != 1:
+        raise FileFormatError(f"field {key!r} must be one string, got {a.size}")
+    return str(a.ravel()[0])
 
 
 def _model(fields: dict, prefix: str, Ts: float, path) -> StateSpaceModel:
@@ -74,8 +199,9 @@ def _model(fields: dict, prefix: str, Ts: float, path) -> StateSpaceModel:
     missing = [n for n in names if n not in fields]
     if missing:
         raise FileFormatError(f"{path}: missing field(s) {', '.join(missing)}")
+    mats = [_real_array(fields, n, path) for n in names]
     try:
-        return StateSpaceModel(*(np.asarray(fields[n], dtype=float) for n in names), Ts=Ts)
+        return StateSpaceModel(*mats, Ts=Ts)
     except MimoIlcError as exc:
         raise type(exc)(f"{path}: {exc}") from None
     except (TypeError, ValueError) as exc:
@@ -90,6 +216,16 @@ def load_loop(path):
     error ``S r``; with an ``SP`` file the reference *is* the trial-0 error (``S = I``), as in
     :class:`mimoilc.IlcProblem`.
 
+    Parameters
+    ----------
+    path : str or Path
+        A PLANT file (see the module docstring).
+
+    Returns
+    -------
+    (StateSpaceModel, StateSpaceModel or None)
+        ``SP`` (p x q) and ``S`` (p x p) or ``None``.
+
     Examples
     --------
     >>> import numpy as np, tempfile, os
@@ -103,10 +239,8 @@ def load_loop(path):
     if "P_A" in fields or "C_A" in fields:
         from mimoilc.core.closedloop import closed_loop
 
-        if "Ts" not in fields:
-            raise FileFormatError(f"{path}: missing field Ts (sampling time in seconds; "
-                                  "mimoilc needs discrete time)")
-        Ts = _scalar(fields, "Ts", path)
+        Ts = _sampling_time(fields, path)
+        warn_unknown_fields(fields, PLANT_FIELDS, path)
         loop = closed_loop(_model(fields, "P_", Ts, path), _model(fields, "C_", Ts, path))
         return loop.SP, loop.S
     return load_plant(path), None
@@ -115,23 +249,18 @@ def load_loop(path):
 def load_plant(path) -> StateSpaceModel:
     """The system a learning filter is designed for, from a PLANT file (see module docstring).
 
+    Fields other than those of :data:`PLANT_FIELDS` are ignored with a warning naming them.
+
     Raises
     ------
     FileFormatError
-        Missing fields, unreadable file.
+        Missing or non-numeric fields (text, MATLAB structs, complex matrices), unreadable file.
     ContinuousTimeError, SamplingTimeError, ShapeError, NonFiniteError, UnstableSystemError
         Invalid content (``Ts <= 0``, inconsistent shapes, NaN/inf, unstable closed loop).
     """
     fields = load_fields(path)
-    if "Ts" not in fields:
-        raise FileFormatError(
-            f"{path}: missing field Ts (sampling time in seconds; mimoilc needs discrete time)"
-        )
-    Ts = _scalar(fields, "Ts", path)
-    if not np.isfinite(Ts):
-        from mimoilc.errors import NonFiniteError
-
-        raise NonFiniteError(f"{path}: Ts is NaN or inf")
+    Ts = _sampling_time(fields, path)
+    warn_unknown_fields(fields, PLANT_FIELDS, path)
     if "P_A" in fields or "C_A" in fields:
         from mimoilc.core.closedloop import closed_loop
 
@@ -157,52 +286,87 @@ def load_frf(path, fields: dict | None = None):
     from mimoilc.core.frf import FRF
 
     fields = load_fields(path) if fields is None else fields
-    if "Ts" not in fields:
-        raise FileFormatError(f"{path}: missing field Ts (sampling time in seconds)")
-    Ts = _scalar(fields, "Ts", path)
+    Ts = _sampling_time(fields, path)
+    warn_unknown_fields(fields, FRF_FIELDS, path)
     if "data" in fields:
-        data = np.asarray(fields["data"])
+        data = _real_array(fields, "data", path, allow_complex=True)
     elif "data_re" in fields and "data_im" in fields:
-        data = np.asarray(fields["data_re"], dtype=float) + 1j * np.asarray(fields["data_im"],
-                                                                             dtype=float)
+        data = _real_array(fields, "data_re", path) + 1j * _real_array(fields, "data_im", path)
     else:
         raise FileFormatError(f"{path}: missing field data (or data_re and data_im)")
     try:
         if "w" in fields:
-            return FRF(np.asarray(fields["w"], dtype=float).ravel(), data, Ts)
+            return FRF(_real_array(fields, "w", path).ravel(), data, Ts)
         if "freq_hz" in fields:
-            return FRF.from_hz(np.asarray(fields["freq_hz"], dtype=float).ravel(), data, Ts)
+            return FRF.from_hz(_real_array(fields, "freq_hz", path).ravel(), data, Ts)
     except MimoIlcError as exc:
         raise type(exc)(f"{path}: {exc}") from None
+    except (TypeError, ValueError) as exc:
+        raise FileFormatError(f"{path}: {exc}") from None
     raise FileFormatError(f"{path}: missing frequency grid (w in rad/sample or freq_hz)")
 
 
-def load_filter(path) -> PreviewFilter:
-    """A learning filter saved by :func:`save_filter` (or MATLAB with the same fields)."""
-    fields = load_fields(path)
+def filter_from_fields(fields: dict, path) -> PreviewFilter:
+    """``L = z^preview Lbar`` from the fields ``A, B, C, D, Ts, preview`` of a filter/law file."""
     for k in ("Ts", "preview"):
         if k not in fields:
             raise FileFormatError(f"{path}: missing field {k}")
-    Ts = _scalar(fields, "Ts", path)
+    Ts = _sampling_time(fields, path)
     preview = _scalar(fields, "preview", path)
-    if preview != int(preview) or preview < 0:
-        raise FileFormatError(f"{path}: preview must be an integer >= 0")
+    if not np.isfinite(preview) or preview != int(preview) or preview < 0:
+        raise FileFormatError(f"{path}: preview must be an integer >= 0, got {preview:g}")
     return PreviewFilter(_model(fields, "", Ts, path), int(preview))
 
 
-def save_filter(path, L: PreviewFilter) -> Path:
-    """Write ``L`` as ``A, B, C, D, Ts, preview`` (``.npz`` or ``.mat`` by suffix)."""
-    path = Path(path)
-    data = L.to_npz_dict()
-    if path.suffix.lower() == ".mat":
-        import scipy.io
+def load_filter(path) -> PreviewFilter:
+    """A learning filter saved by :func:`save_filter` (or MATLAB with the same fields).
 
-        scipy.io.savemat(path, {k: np.asarray(v, dtype=float) for k, v in data.items()})
-    else:
-        if path.suffix.lower() != ".npz":
-            raise FileFormatError(f"{path}: filter files must end in .npz or .mat")
-        np.savez(path, **data)
+    A law file (:func:`mimoilc.save_law`) also holds these fields; this returns its ``L``.
+    """
+    return filter_from_fields(load_fields(path), path)
+
+
+def _suffix(path: Path) -> str:
+    suf = path.suffix.lower()
+    if suf not in (".npz", ".mat"):
+        raise FileFormatError(f"{path}: filter and law files must end in .npz or .mat")
+    return suf
+
+
+def save_fields(path, fields: dict) -> Path:
+    """Write named arrays/strings to ``path`` (``.npz`` or ``.mat`` by suffix, any case),
+    atomically: a temporary file in the same folder renamed onto ``path``, so a failed write
+    leaves the old file as it was. The file is written exactly at ``path`` (no suffix added).
+
+    Raises
+    ------
+    FileFormatError
+        Another suffix, or the writer refused the content.
+    OSError
+        The folder is missing or not writable, the disk is full.
+    """
+    path = Path(path)
+    suf = _suffix(path)
+    if path.is_dir():
+        raise FileFormatError(f"{path}: is a folder")
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            if suf == ".mat":
+                import scipy.io
+
+                try:
+                    scipy.io.savemat(fh, fields)
+                except (TypeError, ValueError) as exc:
+                    raise FileFormatError(f"{path}: cannot write as .mat ({exc})") from None
+            else:
+                np.savez(fh, **fields)
     return path
+
+
+def save_filter(path, L: PreviewFilter) -> Path:
+    """Write ``L`` as ``A, B, C, D, Ts, preview`` (``.npz`` or ``.mat`` by suffix), atomically."""
+    data = {k: np.asarray(v, dtype=float) for k, v in L.to_npz_dict().items()}
+    return save_fields(path, data)
 
 
 def prepare_output_dir(path, progress=None) -> Path:

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_curves", "plot_trial_norms", "plot_signals", "plot_bode"]
+__all__ = ["plot_curves", "plot_trial_norms", "plot_signals", "plot_bode", "plot_distribution"]
 
 
 def _plt():
@@ -138,4 +138,49 @@ def plot_bode(path, freq, responses: dict, *, in_names=(), out_names=(), title="
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    return Path(path)
+
+
+def plot_distribution(path, samples: dict, *, xlabel: str = "", threshold: float | None = 1.0,
+                      title: str = "", bins: int = 30) -> Path:
+    """Histograms of one scalar per sample, one per named set (e.g. a verdict over a fleet).
+
+    Parameters
+    ----------
+    path : str or Path
+        The PNG to write (atomically).
+    samples : dict
+        Name -> sequence of floats (``None`` entries are skipped).
+    xlabel : str
+        Label of the value axis.
+    threshold : float, optional
+        A vertical line (for instance 1 for a spectral radius or a criterion).
+    title : str
+        Figure title.
+    bins : int
+        Histogram bins shared by all sets.
+
+    Returns
+    -------
+    Path
+    """
+    from mimoilc._files import atomic_path
+
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    clean = {k: np.asarray([v for v in vals if v is not None], dtype=float)
+             for k, vals in samples.items()}
+    allv = np.concatenate([v for v in clean.values() if v.size] or [np.zeros(1)])
+    lo, hi = float(np.min(allv)), float(np.max(allv))
+    if threshold is not None:
+        lo, hi = min(lo, threshold), max(hi, threshold)
+    edges = np.linspace(lo, hi if hi > lo else lo + 1.0, bins + 1)
+    for name, v in clean.items():
+        if v.size:
+            ax.hist(v, bins=edges, alpha=0.55, label=f"{name} ({v.size})")
+    if threshold is not None:
+        ax.axvline(threshold, color="k", lw=1, ls="--", label=f"{threshold:g}")
+    ax.set_ylabel("machines")
+    with atomic_path(path) as tmp:
+        _finish(plt, fig, ax, tmp, xlabel, "machines", title)
     return Path(path)

@@ -8,6 +8,7 @@
     mimoilc check PLANT_OR_FRF --filter L.npz [--q-order N --q-cutoff WC] [--trial-length N]
     mimoilc example7 [--out DIR] [--trials N] [--json]
     mimoilc printer [--out DIR] [--trials N] [--json]
+    mimoilc campaign {init,next,record,status,report,export,discard,simulate} DIR ...
 
 Each command group lives in its own module of this package and adds its sub-parsers through
 ``add_parsers(sub)``; :data:`COMMAND_MODULES` lists them.
@@ -21,14 +22,16 @@ from __future__ import annotations
 import argparse
 import sys
 
+from mimoilc.cli import campaign as _campaign
 from mimoilc.cli import design as _design
 from mimoilc.cli import studies as _studies
+from mimoilc.cli import sweep as _sweep
 from mimoilc.errors import MimoIlcError
 
 __all__ = ["main", "build_parser", "COMMAND_MODULES"]
 
 #: The command modules, in the order their commands appear in ``mimoilc --help``.
-COMMAND_MODULES = [_design, _studies]
+COMMAND_MODULES = [_design, _studies, _sweep, _campaign]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,364 @@
+"""A sweep: one design-and-verify row per input file, over many plants, FRFs or loops.
+
+Each row is computed by :func:`sweep_row` from the input's path and a :class:`SweepSpec`
+(the method and the Q options of ``mimoilc design``), independently of every other row, so
+the rows can run anywhere (:mod:`mimoilc.fleet.engine`). A bad input never stops the sweep:
+its row carries the refusal in ``error`` and the other columns empty.
+
+Columns (:data:`COLUMNS`): ``input``, ``method``, ``preview``, ``q_order``,
+``q_cutoff_rad_per_sample``, ``q_cutoff_hz``, ``criterion``, ``criterion_max``,
+``criterion_worst_w``, ``criterion_holds`` (the named criterion, E3 by default, evaluated on the
+input: on its model, or on its own grid for an FRF), ``trial_length``, ``finite_trial_norm``,
+``finite_trial_spectral_radius``, ``finite_trial_converges`` (the exact verdict of
+:func:`mimoilc.lifted_convergence` for trials of ``trial_length`` samples, on models only; empty
+when not checked), ``initial_error_norm``, ``final_error_norm`` (``||e||_2`` of trial 0 and of
+the last simulated trial when a reference is given), ``seconds`` and ``error``.
+"""
+
+from __future__ import annotations
+
+import csv
+import glob
+import io as _io
+import math
+import os
+import statistics
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mimoilc import _validate
+from mimoilc._files import atomic_path, atomic_write_text
+from mimoilc.analysis import criteria
+from mimoilc.analysis.qtuning import tune_q
+from mimoilc.analysis.trials import IlcProblem, run_trials
+from mimoilc.core.filters import ZeroPhaseFilter
+from mimoilc.errors import MimoIlcError, OptionError
+from mimoilc.fleet.engine import TaskFailure, run_tasks
+from mimoilc.io import is_frf_file, load_fields, load_frf, load_loop
+from mimoilc.methods import design, method_spec
+
+__all__ = ["COLUMNS", "SweepSpec", "expand_inputs", "sweep_row", "sweep", "summarise",
+           "write_table"]
+
+COLUMNS = (
+    "input", "method", "preview", "q_order", "q_cutoff_rad_per_sample", "q_cutoff_hz",
+    "criterion", "criterion_max", "criterion_worst_w", "criterion_holds", "trial_length",
+    "finite_trial_norm", "finite_trial_spectral_radius", "finite_trial_converges",
+    "initial_error_norm", "final_error_norm", "seconds", "error",
+)
+_CRITERIA = {"E3": criteria.e3, "E6": criteria.e6, "E7": criteria.e7, "E8": criteria.e8}
+_SUFFIXES = (".npz", ".mat", ".json")
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """What to do with every input: the design and its verification.
+
+    Parameters
+    ----------
+    method : str
+        A design method of :func:`mimoilc.available_methods`.
+    preview : int, optional
+        Preview [samples] (H-infinity methods).
+    q_order : int, optional
+        Butterworth order of Q; ``None`` means ``Q = I``.
+    q_cutoff : float, optional
+        Fixed Q cut-off [rad/sample]; exclusive with ``q_tune``.
+    q_tune : bool
+        Tune the highest cut-off for which ``criterion`` holds (on each input).
+    criterion : {"E3", "E6", "E7", "E8"}
+        The criterion reported (and tuned to).
+    margin : float, optional
+        Tuning margin: require ``max < 1 - margin`` (default that of :func:`mimoilc.tune_q`).
+    trial_length : int, optional
+        Also give the exact finite-trial verdict for trials of this many samples.
+    reference : str, optional
+        A reference file (``.npy`` or ``.csv``, shape ``(N, p)``): with a loop input it is ``r``,
+        with an ``SP`` input it is the trial-0 error; ``n_trials`` trials are simulated.
+    n_trials : int
+        Trials to simulate with ``reference``.
+    """
+
+    method: str
+    preview: int | None = None
+    q_order: int | None = None
+    q_cutoff: float | None = None
+    q_tune: bool = False
+    criterion: str = "E3"
+    margin: float | None = None
+    trial_length: int | None = None
+    reference: str | None = None
+    n_trials: int = 10
+
+    def __post_init__(self) -> None:
+        method_spec(self.method)
+        _validate.choice(self.criterion, _CRITERIA, "criterion")
+        if self.q_order is None and (self.q_cutoff is not None or self.q_tune):
+            raise OptionError("a Q cut-off or Q tuning needs a Q order")
+        if self.q_order is not None:
+            _validate.integer(self.q_order, "q_order", minimum=1, maximum=12)
+            if (self.q_cutoff is None) == (not self.q_tune):
+                raise OptionError("with a Q order give exactly one of a cut-off or tuning")
+        if self.q_cutoff is not None and not 0 < self.q_cutoff <= np.pi:
+            raise OptionError(f"Q cut-off must be in (0, pi] rad/sample, got {self.q_cutoff!r}")
+        if self.trial_length is not None:
+            _validate.integer(self.trial_length, "trial_length", minimum=2)
+        _validate.integer(self.n_trials, "n_trials", minimum=1)
+
+
+def expand_inputs(inputs: list[str]) -> list[str]:
+    """Files named by ``inputs`` (files, directories, glob patterns), in order, without repeats.
+
+    A directory contributes its ``.npz``, ``.mat`` and ``.json`` files sorted by name; a pattern
+    its matches sorted by name; a plain name is kept even if it does not exist (its row then
+    says so).
+
+    Examples
+    --------
+    >>> expand_inputs(["a.npz", "a.npz", "b.npz"])
+    ['a.npz', 'b.npz']
+    """
+    out: list[str] = []
+    for item in inputs:
+        if os.path.isdir(item):
+            found = sorted(str(p) for p in Path(item).iterdir()
+                           if p.is_file() and p.suffix.lower() in _SUFFIXES)
+        elif glob.has_magic(item):
+            found = sorted(glob.glob(item))
+        else:
+            found = [item]
+        out.extend(f for f in found if f not in out)
+    return out
+
+
+def _load_reference(path: str, n_outputs: int) -> np.ndarray:
+    if path.lower().endswith(".npy"):
+        r = np.load(path, allow_pickle=False)
+    else:
+        r = np.loadtxt(path, delimiter=",", ndmin=2, comments="#")
+    r = _validate.finite_array(r, f"reference {path}")
+    if r.ndim == 1:
+        r = r[:, None]
+    if r.ndim != 2 or r.shape[1] != n_outputs:
+        raise OptionError(f"reference {path} must be (N, {n_outputs}), got {r.shape}")
+    return r
+
+
+def _q_filter(spec: SweepSpec, n_channels: int, Ts: float) -> ZeroPhaseFilter | None:
+    if spec.q_cutoff is None:
+        return None
+    return ZeroPhaseFilter.butterworth(spec.q_order, spec.q_cutoff, n_channels, Ts)
+
+
+def sweep_row(job: tuple[str, SweepSpec]) -> dict[str, Any]:
+    """One row of the table: design for one input, verify, optionally simulate.
+
+    Parameters
+    ----------
+    job : (str, SweepSpec)
+        The input file and what to do with it.
+
+    Returns
+    -------
+    dict
+        One value per :data:`COLUMNS` entry (``None`` where not computed); a refused input has
+        its message in ``"error"``.
+    """
+    path, spec = job
+    row: dict[str, Any] = dict.fromkeys(COLUMNS)
+    row.update(input=path, method=spec.method, criterion=spec.criterion, error="")
+    t0 = time.perf_counter()
+    try:
+        fields = load_fields(path)
+        if is_frf_file(fields):
+            target, s = load_frf(path, fields), None
+            model = None
+        else:
+            target, s = load_loop(path)
+            model = target
+        n_in = target.shape[1]
+        q_fixed = _q_filter(spec, n_in, target.Ts)
+        uses_preview = method_spec(spec.method).uses_preview
+        d = design(target, spec.method, preview=spec.preview if uses_preview else None,
+                   Q=q_fixed)
+        L = d.filter
+        row["preview"] = int(L.preview)
+        if spec.q_tune:
+            kw = {} if spec.margin is None else {"margin": spec.margin}
+            t = tune_q(target, L, spec.q_order, criterion=spec.criterion, **kw)
+            Q, res = t.filter, t.criterion
+        else:
+            Q = q_fixed
+            res = _CRITERIA[spec.criterion](target, L, Q)
+        if Q is not None:
+            row.update(q_order=spec.q_order, q_cutoff_rad_per_sample=float(Q.cutoff),
+                       q_cutoff_hz=float(Q.cutoff_hz))
+        row.update(criterion_max=float(res.max), criterion_worst_w=float(res.worst_w),
+                   criterion_holds=bool(res.max < 1.0))
+        if spec.trial_length is not None:
+            if model is None:
+                raise OptionError("a finite-trial verdict needs a model, not an FRF")
+            lc = criteria.lifted_convergence(model, L, Q, spec.trial_length)
+            row.update(trial_length=int(spec.trial_length),
+                       finite_trial_norm=float(lc.norm),
+                       finite_trial_spectral_radius=float(lc.spectral_radius),
+                       finite_trial_converges=bool(lc.spectral_radius < 1.0))
+        if spec.reference is not None:
+            if model is None:
+                raise OptionError("simulated trials need a model, not an FRF")
+            r = _load_reference(spec.reference, model.n_outputs)
+            hist = run_trials(IlcProblem(model, r, s), L, Q, spec.n_trials,
+                              store_signals=False)
+            row.update(initial_error_norm=float(hist.error_norm[0]),
+                       final_error_norm=float(hist.error_norm[-1]))
+    except (MimoIlcError, OSError) as exc:
+        for k in COLUMNS[2:-2]:
+            row[k] = None
+        row["error"] = f"{type(exc).__name__}: {exc}".replace("\n", " ")
+    row["seconds"] = time.perf_counter() - t0
+    return row
+
+
+def sweep(inputs: list[str], spec: SweepSpec, *, scheduler: str = "synchronous",
+          workers: int | None = None, progress=None, notice=None) -> list[dict[str, Any]]:
+    """Rows of :func:`sweep_row` for every input, in input order, on the chosen scheduler.
+
+    Parameters
+    ----------
+    inputs : list of str
+        Input files (see :func:`expand_inputs` for directories and patterns).
+    spec : SweepSpec
+        The design and verification.
+    scheduler, workers, progress, notice
+        As :func:`mimoilc.fleet.engine.run_tasks`.
+
+    Returns
+    -------
+    list of dict
+        One row per input; an input lost with its worker has ``error`` beginning
+        ``"missing: "``.
+
+    Examples
+    --------
+    >>> sweep([], SweepSpec("mimo-zpetc"))
+    []
+    """
+    files = expand_inputs(inputs)
+    results = run_tasks(sweep_row, [(f, spec) for f in files], scheduler=scheduler,
+                        workers=workers, progress=progress, notice=notice)
+    rows = []
+    for f, r in zip(files, results):
+        if isinstance(r, TaskFailure):
+            reason = r.reason
+            r = dict.fromkeys(COLUMNS)
+            r.update(input=f, method=spec.method, criterion=spec.criterion,
+                     error=f"missing: the task was lost ({reason})")
+        rows.append(r)
+    return rows
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v) if math.isfinite(v) else ""
+    return str(v)
+
+
+def write_table(rows: list[dict[str, Any]], path: str | os.PathLike) -> Path:
+    """Write the rows as CSV (``.csv``) or Parquet (``.parquet``), atomically.
+
+    Parquet needs ``pyarrow`` (the ``mimoilc[parquet]`` extra).
+
+    Returns
+    -------
+    Path
+        The file written.
+
+    Raises
+    ------
+    OptionError
+        Another suffix, or Parquet without pyarrow.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".csv":
+        buf = _io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(COLUMNS)
+        for r in rows:
+            w.writerow([_fmt(r.get(c)) for c in COLUMNS])
+        atomic_write_text(path, buf.getvalue())
+        return path
+    if suffix == ".parquet":
+        try:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+        except ImportError:
+            raise OptionError("Parquet output needs pyarrow: pip install 'mimoilc[parquet]'"
+                              ) from None
+        clean = [{c: (None if isinstance(r.get(c), float) and not math.isfinite(r[c])
+                      else r.get(c)) for c in COLUMNS} for r in rows]
+        table = pa.Table.from_pylist(clean)
+        with atomic_path(path) as tmp:
+            pq.write_table(table, tmp)
+        return path
+    raise OptionError(f"sweep table must be .csv or .parquet, got {path.name!r}")
+
+
+def _quantiles(x: list[float]) -> dict[str, float] | None:
+    if not x:
+        return None
+    x = sorted(x)
+    q = statistics.quantiles(x, n=4, method="inclusive") if len(x) > 1 else [x[0]] * 3
+    return {"min": x[0], "q25": q[0], "median": q[1], "q75": q[2], "max": x[-1]}
+
+
+def summarise(rows: list[dict[str, Any]], spec: SweepSpec) -> dict[str, Any]:
+    """Counts, the worst case, and the distribution of cut-offs and errors of a sweep.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Rows of :func:`sweep`.
+    spec : SweepSpec
+        The spec the rows were made with.
+
+    Returns
+    -------
+    dict
+        JSON-safe: ``n_inputs``, ``n_designed``, ``n_refused``, ``n_missing``,
+        ``n_criterion_holds``, ``n_finite_trial_checked``, ``n_finite_trial_converges``, ``worst``
+        (input and value of the largest criterion maximum), ``q_cutoff_hz`` and
+        ``final_error_norm`` quantiles, ``refused`` (input -> message), ``spec``.
+    """
+    ok = [r for r in rows if not r["error"]]
+    missing = [r for r in rows if r["error"].startswith("missing:")]
+    worst = max(ok, key=lambda r: r["criterion_max"], default=None)
+    checked = [r for r in ok if r["finite_trial_converges"] is not None]
+    return {
+        "n_inputs": len(rows),
+        "n_designed": len(ok),
+        "n_refused": len(rows) - len(ok) - len(missing),
+        "n_missing": len(missing),
+        "n_criterion_holds": sum(bool(r["criterion_holds"]) for r in ok),
+        "n_finite_trial_checked": len(checked),
+        "n_finite_trial_converges": sum(bool(r["finite_trial_converges"]) for r in checked),
+        "worst": None if worst is None else {
+            "input": worst["input"], "criterion": spec.criterion,
+            "criterion_max": worst["criterion_max"],
+            "criterion_worst_w": worst["criterion_worst_w"]},
+        "q_cutoff_hz": _quantiles([r["q_cutoff_hz"] for r in ok
+                                   if r["q_cutoff_hz"] is not None]),
+        "final_error_norm": _quantiles([r["final_error_norm"] for r in ok
+                                        if r["final_error_norm"] is not None]),
+        "seconds_total": float(sum(r["seconds"] or 0.0 for r in rows)),
+        "refused": {r["input"]: r["error"] for r in rows if r["error"]},
+        "spec": asdict(spec),
+    }
