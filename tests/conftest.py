@@ -66,14 +66,18 @@ def sort_roots(z, decimals=6):
     return z[np.lexsort((z.imag, np.round(z.real, decimals)))]
 
 
-def pid_motion_stage(Ts=1e-3, m=(1.0, 2.0), k=1e3, c=20.0, crossover_hz=(5.0, 4.0)):
+def pid_motion_stage(Ts=1e-3, m=(1.0, 2.0), k=1e3, c=20.0, crossover_hz=(5.0, 4.0),
+                     actuator_hz=None):
     """A 2x2 motion stage with a discrete PID per loop, closed with :func:`mimoilc.closed_loop`.
 
     Two masses ``m`` [kg] joined by a spring ``k`` [N/m] and a damper ``c`` [N s/m], a force
     actuator and a position sensor on each (zero-order hold at ``Ts``). Each loop has
     ``C_i = kp (1 + wi/s) (1 + s/wd) / (1 + s/wt)`` (Tustin), ``wd = wc/3``, ``wt = 3 wc``,
     ``wi = wc/5``, ``kp = m_i wc^2 / 3``: an integrator exactly at ``z = 1``, so ``SP`` has one
-    zero at ``z = 1`` per loop. Returns the :class:`~mimoilc.ClosedLoop`.
+    zero at ``z = 1`` per loop. ``actuator_hz``: a first-order lag per force actuator (current
+    loop) before the hold; without it the hold puts a transmission zero on the unit circle near
+    ``z = -1``, with it the sampling zeros move off the circle (one outside, near ``-3.7``).
+    Returns the :class:`~mimoilc.ClosedLoop`.
     """
     import control
 
@@ -86,7 +90,11 @@ def pid_motion_stage(Ts=1e-3, m=(1.0, 2.0), k=1e3, c=20.0, crossover_hz=(5.0, 4.
     Ac = np.block([[np.zeros((2, 2)), np.eye(2)], [-Mi @ K, -Mi @ Cd]])
     Bc = np.vstack([np.zeros((2, 2)), Mi])
     Cc = np.hstack([np.eye(2), np.zeros((2, 2))])
-    Pd = control.sample_system(control.ss(Ac, Bc, Cc, np.zeros((2, 2))), Ts, method="zoh")
+    Pc = control.ss(Ac, Bc, Cc, np.zeros((2, 2)))
+    if actuator_hz is not None:
+        wa = 2 * np.pi * actuator_hz
+        Pc = Pc * control.ss(-wa * np.eye(2), wa * np.eye(2), np.eye(2), np.zeros((2, 2)))
+    Pd = control.sample_system(Pc, Ts, method="zoh")
     P = StateSpaceModel(Pd.A, Pd.B, Pd.C, Pd.D, Ts)
     blocks = []
     for mi, fc in zip(m, crossover_hz, strict=True):

@@ -32,7 +32,7 @@ from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.errors import DesignError, ShapeError
 
 __all__ = ["IntegratorFactor", "split_integrators", "deflate", "deflate_response",
-           "running_sum_noise_gain"]
+           "running_sum_noise_gain", "zero_report"]
 
 #: A row counts as vanishing at ``z = 1`` when ``|SP_i(1)| <= ZERO_AT_ONE_RTOL * max_w |SP_i|``.
 ZERO_AT_ONE_RTOL = 1e-9
@@ -248,3 +248,27 @@ def deflate_response(data: np.ndarray, w: np.ndarray, factor: IntegratorFactor) 
             "w = 0 point"
         )
     return data / factor.response(w)[:, :, None]
+
+
+def zero_report(factor: IntegratorFactor | None, compensated, how: str) -> dict:
+    """The ``inverted_zeros`` / ``compensated_zeros`` fields of a design's JSON.
+
+    Parameters
+    ----------
+    factor : IntegratorFactor or None
+        The zeros at ``z = 1`` inverted exactly (running sums in ``L``).
+    compensated : array_like of complex
+        Zeros on or outside the unit circle that the design compensates.
+    how : str
+        How they are compensated (e.g. ``"zero phase (E10)"``).
+    """
+    k = (0,) if factor is None else factor.multiplicity
+    return {
+        "inverted_zeros": {
+            "at_z_1_per_channel": list(k),
+            "how": "exactly: SP = D G~, L = L~ D^-1 with D^-1 = 1/(1 - z^-1) per zero at z = 1 "
+                   "(a running sum of that channel's error)",
+        },
+        "compensated_zeros": {"zeros": [complex(z) for z in np.atleast_1d(compensated)],
+                              "how": how},
+    }

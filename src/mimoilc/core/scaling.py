@@ -23,7 +23,7 @@ import numpy as np
 from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.errors import DesignError, ShapeError
 
-__all__ = ["Normalised", "normalise", "rescale_filter"]
+__all__ = ["Normalised", "normalise", "rescale_filter", "scaled_model"]
 
 def _pow2(x: float) -> int:
     """``e`` with ``2^e`` closest (in log) to ``x > 0``."""
@@ -126,3 +126,11 @@ def rescale_filter(filt, exponent: int):
 
     tilde = None if filt.lbar_tilde is None else sc(filt.lbar_tilde)
     return PreviewFilter(sc(filt.lbar), filt.preview, filt.integrators, tilde)
+
+
+def scaled_model(model: StateSpaceModel, exponent: int) -> StateSpaceModel:
+    """``2^exponent * model`` (exact; ``C`` and ``D`` scaled)."""
+    if exponent == 0:
+        return model
+    return StateSpaceModel(model.A, model.B, np.ldexp(model.C, exponent),
+                           np.ldexp(model.D, exponent), model.Ts)

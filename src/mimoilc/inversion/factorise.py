@@ -19,6 +19,8 @@ from flint import fmpq_poly
 
 from mimoilc import _validate
 from mimoilc.core.filters import PreviewFilter
+from mimoilc.core.integrators import IntegratorFactor, split_integrators
+from mimoilc.core.scaling import normalise
 from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.errors import DesignError, ImproperSystemError, NotSquareError, OptionError
 from mimoilc.inversion.mfd import RightMFD, right_mfd
@@ -253,7 +255,10 @@ class Factored:
     :mod:`mimoilc.inversion.zmetc`): minimal ``g``, MFD, exact Smith form and the nested splits
     ``eps_i = z^{d_cum[i]} eps_s[i] eps_u[i]`` (exact ``fmpq_poly``; ``eps_u`` monic from the
     rounded unstable roots), ``betas[i] = eps_u[i](e^{j w_n})^2``; ``splits`` holds the raw
-    per-quotient ``(d, stable, unstable, infinite)`` root sets."""
+    per-quotient ``(d, stable, unstable, infinite)`` root sets. ``g`` is the design model
+    after the unit-free normalisation ``model = 2^exponent D g`` (:mod:`mimoilc.core.scaling`)
+    with the zeros at ``z = 1`` of integrating loops taken out into ``factor``
+    (:mod:`mimoilc.core.integrators`)."""
 
     g: StateSpaceModel
     mfd: RightMFD
@@ -266,6 +271,8 @@ class Factored:
     splits: list
     split_objs: tuple
     unstable: np.ndarray
+    factor: IntegratorFactor | None = None
+    exponent: int = 0
 
 
 def factorise(
@@ -288,8 +295,10 @@ def factorise(
             f"{what} needs a square system (as many outputs as inputs); got {p} x {q}. "
             "Square it up (select or combine channels) or use the H-infinity design (E11)"
         )
-    g = g.minimal()
     _validate.require_stable(g)
+    nrm = normalise(g)  # unit-free: k SP gives the same numbers below
+    g, factor = split_integrators(nrm.normalised)  # SP = D G~: zeros at z = 1 inverted exactly
+    g = g.minimal()
     _check_normal_rank(g)
 
     # 1. right MFD
@@ -367,7 +376,8 @@ def factorise(
     unstable = np.concatenate([s[2] for s in splits]) if p else np.zeros(0, complex)
 
     return Factored(g=g, mfd=mfd, sf=sf, eps=eps, eps_s=eps_s, eps_u=eps_u, d_cum=d_cum,
-                     betas=betas, splits=splits, split_objs=split_objs, unstable=unstable)
+                     betas=betas, splits=splits, split_objs=split_objs, unstable=unstable,
+                     factor=factor, exponent=nrm.exponent)
 
 
 def rev(f):

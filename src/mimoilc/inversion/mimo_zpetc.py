@@ -68,6 +68,8 @@ import numpy as np
 from flint import fmpq_poly
 
 from mimoilc.core.filters import PreviewFilter
+from mimoilc.core.integrators import zero_report
+from mimoilc.core.scaling import rescale_filter, scaled_model
 from mimoilc.core.systems import StateSpaceModel
 from mimoilc.errors import OptionError
 from mimoilc.inversion.factorise import (
@@ -100,7 +102,9 @@ class MimoZpetcDesign:
     preview : int
         Preview [samples].
     stable : bool
-        ``Lbar`` has all poles strictly inside the unit circle (always true; checked).
+        ``Lbar`` has all poles strictly inside the unit circle (always true; checked), apart
+        from the running sums ``D^-1`` of integrating loops (``filter.integrators``): zeros of
+        ``G`` at ``z = 1`` are inverted exactly, ``L = L~ D^-1`` (:mod:`mimoilc.core.integrators`).
     unstable_zeros : ndarray of complex
         Unstable transmission zeros (roots of the ``eps_iu``).
     zeros_from_smith : ndarray of complex
@@ -126,7 +130,7 @@ class MimoZpetcDesign:
     smith : SmithForm
         The exact Smith form used (with the final ``U, V``).
     model : StateSpaceModel
-        The (minimal) design model ``G``.
+        The (minimal) design model ``G``; ``G~ = D^-1 G`` for an integrating loop.
     lg_error_max : float
         ``max_w sigma_max(I - L G)`` on a 1024-point grid of ``[0, pi]``.
     """
@@ -162,9 +166,15 @@ class MimoZpetcDesign:
         return np.abs(1.0 - zero_phase_factor(nested_splits(self.splits)[-1], z))
 
     def lg(self, w: Any) -> np.ndarray:
-        """``L(e^{jw}) G(e^{jw})``, shape ``(n_freq, q, q)``."""
+        """``L(e^{jw}) G(e^{jw})``, shape ``(n_freq, q, q)``; for an integrating loop the
+        factored product ``L~ G~`` (``model`` is ``G~``), exact also at ``w = 0``."""
         w = np.atleast_1d(np.asarray(w, dtype=float))
-        return self.filter.freqresp(w) @ self.model.freqresp(w)
+        return self.filter.tilde.freqresp(w) @ self.model.freqresp(w)
+
+    def zero_report(self) -> dict:
+        """Which zeros were inverted and which compensated, and how (JSON-ready)."""
+        return zero_report(self.filter.integrators, self.unstable_zeros,
+                           f"zero phase (E10, {self.zero_phase}): L G = D_R V (L_S S) V^-1 D_R^-1")
 
     def lg_error(self, w: Any) -> np.ndarray:
         """``sigma_max(I - L G)`` on the grid ``w`` [rad/sample], shape ``(n_freq,)``."""
@@ -345,6 +355,7 @@ def design_mimo_zpetc(
         raise OptionError(f"zero_phase must be 'common' or 'per-factor', got {zero_phase!r}")
     if uv not in ("conditioned", "least-degree"):
         raise OptionError(f"uv must be 'least-degree' or 'conditioned', got {uv!r}")
+    # unit-free, on G~ = D^-1 SP / 2^e (zeros at z = 1 inverted; factorise does both)
     fx = factorise(model, what="MIMO ZPETC (E10)", mfd_method=mfd_method, mfd_tol=mfd_tol,
                     unstable_tol=unstable_tol, r_infinity=r_infinity, coef_tol=coef_tol, dps=dps)
     g, mfd, sf, p = fx.g, fx.mfd, fx.sf, fx.g.n_outputs
@@ -385,11 +396,13 @@ def design_mimo_zpetc(
     full, preview = realise(P_exact, eps_s[-1], K, Ts, dps)
 
     filt = finish(full, preview, minimal)
+    stable = filt.is_stable()
+    filt = rescale_filter(PreviewFilter.with_integrators(filt, fx.factor), fx.exponent)
     zu_all, zeros_smith = zero_sets(splits)
     design = MimoZpetcDesign(
         filter=filt,
         preview=preview,
-        stable=filt.is_stable(),
+        stable=stable,
         unstable_zeros=zu_all,
         zeros_from_smith=zeros_smith,
         zeros_ab08nd=g.zeros(),
@@ -401,7 +414,7 @@ def design_mimo_zpetc(
         uv_choice=uv_used,
         mfd=mfd,
         smith=sf,
-        model=g,
+        model=scaled_model(g, fx.exponent),
         zero_phase=zero_phase,
     )
     wg = np.linspace(0.0, np.pi, 1024)

@@ -40,7 +40,10 @@ arithmetic,
 so its poles are the roots of ``eps_rs`` and of ``rev(eps_ru)`` (``1/u``), all strictly inside,
 plus ``0``. The preview is ``deg(D_R M) - d_r - deg eps_rs - deg eps_ru``, i.e. ``deg eps_ru``
 samples less than the common ZPETC's. Zeros *on* the unit circle cannot be mirrored (the
-all-pass would cancel them with poles on the circle) and are refused.
+all-pass would cancel them with poles on the circle) and are refused, with one exception: zeros
+at ``z = 1`` of an integrating loop (``SP = D G~``) are inverted exactly, ``L = L~ D^-1`` with
+``L~`` the ZMETC of ``G~`` (:mod:`mimoilc.core.integrators`). The design runs on a power-of-two
+normalised model (:mod:`mimoilc.core.scaling`): ``k SP`` gives ``L / k``.
 """
 
 from __future__ import annotations
@@ -51,6 +54,8 @@ from typing import Any
 import numpy as np
 
 from mimoilc.core.filters import PreviewFilter
+from mimoilc.core.integrators import IntegratorFactor, split_integrators, zero_report
+from mimoilc.core.scaling import rescale_filter, scaled_model
 from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.errors import DesignError, OptionError
 from mimoilc.inversion.factorise import (
@@ -128,9 +133,10 @@ class ZmetcDesign:
         return allpass_response(self.unstable_zeros, w)
 
     def lg(self, w: Any) -> np.ndarray:
-        """``L(e^{jw}) G(e^{jw})`` from the realisations, shape ``(n_freq,)``."""
+        """``L(e^{jw}) G(e^{jw})`` from the realisations, shape ``(n_freq,)`` (``L~ G~`` for an
+        integrating loop: ``model`` is ``G~``)."""
         w = np.atleast_1d(np.asarray(w, dtype=float))
-        return (self.filter.freqresp(w) @ self.model.freqresp(w))[:, 0, 0]
+        return (self.filter.tilde.freqresp(w) @ self.model.freqresp(w))[:, 0, 0]
 
     def lg_error(self, w: Any) -> np.ndarray:
         """``|1 - L G|``, shape ``(n_freq,)``."""
@@ -161,7 +167,7 @@ def design_zmetc(model: Any, *, unstable_tol: float = 1e-9, circle_tol: float = 
         A zero on the unit circle.
     """
     z = design_zpetc(model, unstable_tol=unstable_tol)  # the factorisation G = K B_s B_u / A
-    g = as_model(model).minimal()
+    g = split_integrators(as_model(model))[0].minimal()  # G~: zeros at z = 1 are inverted
     zs, zu, d, K = z.stable_zeros, z.unstable_zeros, z.delay, z.gain
     _refuse_on_circle(zu, circle_tol)
     m = zu.size
@@ -173,6 +179,7 @@ def design_zmetc(model: Any, *, unstable_tol: float = 1e-9, circle_tol: float = 
     if not filt.is_stable():
         raise DesignError(
             f"the causal part of L has a pole of modulus {lbar.spectral_radius():.6g} >= 1")
+    filt = PreviewFilter.with_integrators(filt, IntegratorFactor((z.integrators,), g.Ts))
     return ZmetcDesign(filt, d, d, K, zs, zu, True, g)
 
 
@@ -233,9 +240,15 @@ class MimoZmetcDesign:
         return np.abs(1.0 - self.allpass(w))
 
     def lg(self, w: Any) -> np.ndarray:
-        """``L(e^{jw}) G(e^{jw})`` from the realisations, shape ``(n_freq, p, p)``."""
+        """``L(e^{jw}) G(e^{jw})`` from the realisations, shape ``(n_freq, p, p)``; for an
+        integrating loop the factored product ``L~ G~`` (``model`` is ``G~``)."""
         w = np.atleast_1d(np.asarray(w, dtype=float))
-        return self.filter.freqresp(w) @ self.model.freqresp(w)
+        return self.filter.tilde.freqresp(w) @ self.model.freqresp(w)
+
+    def zero_report(self) -> dict:
+        """Which zeros were inverted and which compensated, and how (JSON-ready)."""
+        return zero_report(self.filter.integrators, self.unstable_zeros,
+                           "magnitude matching: mirrored into the all-pass psi_r, L G = psi_r I")
 
     def lg_error(self, w: Any) -> np.ndarray:
         """``sigma_max(I - L G)`` on the grid ``w`` [rad/sample], shape ``(n_freq,)``."""
@@ -273,6 +286,7 @@ def design_mimo_zmetc(
     """
     if mfd_method not in ("auto", "toeplitz", "tb03ad"):
         raise OptionError(f"unknown MFD method {mfd_method!r}; use 'auto', 'toeplitz' or 'tb03ad'")
+    # unit-free, on G~ = D^-1 SP / 2^e (zeros at z = 1 inverted; factorise does both)
     fx = factorise(model, what="MIMO ZMETC", mfd_method=mfd_method, mfd_tol=mfd_tol,
                     unstable_tol=unstable_tol, r_infinity=r_infinity, coef_tol=coef_tol, dps=dps)
     g, sf = fx.g, fx.sf
@@ -282,11 +296,13 @@ def design_mimo_zmetc(
     s_poly = fx.eps_s[-1] * rev(fx.eps_u[-1])
     full, preview = realise(eps_r_inverse(fx), s_poly, fx.d_cum[-1], g.Ts, dps)
     filt = finish(full, preview, minimal)
+    stable = filt.is_stable()
+    filt = rescale_filter(PreviewFilter.with_integrators(filt, fx.factor), fx.exponent)
     zu_all, zeros_smith = zero_sets(fx.splits)
     design = MimoZmetcDesign(
         filter=filt,
         preview=preview,
-        stable=filt.is_stable(),
+        stable=stable,
         unstable_zeros=zu_all,
         allpass_zeros=np.sort_complex(np.asarray(zu_r, dtype=complex)),
         zeros_from_smith=zeros_smith,
@@ -297,7 +313,7 @@ def design_mimo_zmetc(
         smith_exact=sf.is_exact(),
         mfd=fx.mfd,
         smith=sf,
-        model=g,
+        model=scaled_model(g, fx.exponent),
     )
     wg = np.linspace(0.0, np.pi, 1024)
     object.__setattr__(design, "lg_error_max", float(np.max(design.lg_error(wg))))
