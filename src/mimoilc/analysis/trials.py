@@ -131,6 +131,9 @@ class TrialHistory:
         non-finite); simulation stopped there and that trial is *not* stored.
     message : str
         One-line account of how the run ended.
+    measured_errors : ndarray, shape (n_run, N, p), or None
+        With a noise model: the measured errors ``e_j + v_j`` the law learnt from (``errors``
+        are then the true ones, ``d_j`` included); ``None`` without one.
     """
 
     errors: np.ndarray
@@ -140,6 +143,7 @@ class TrialHistory:
     peak: np.ndarray
     diverged_at_trial: int | None
     message: str
+    measured_errors: np.ndarray | None = None
 
     @property
     def n_trials(self) -> int:
@@ -165,7 +169,7 @@ class TrialHistory:
 
 def run_trials(problem: IlcProblem, L: PreviewFilter, Q: ZeroPhaseFilter | None = None,
                n_trials: int = 20, *, divergence_factor: float = 1e3,
-               store_signals: bool = True) -> TrialHistory:
+               store_signals: bool = True, noise=None) -> TrialHistory:
     """Simulate ``n_trials`` ILC updates (E1, E2) on the true loop of ``problem``.
 
     Parameters
@@ -182,15 +186,33 @@ def run_trials(problem: IlcProblem, L: PreviewFilter, Q: ZeroPhaseFilter | None 
     store_signals : bool
         Keep every trial's ``e_j`` and ``f_j`` (memory ``n_trials * N * (p + q)``); if False only
         the last trial's signals are kept (arrays of length 1).
+    noise : TrialNoise, optional
+        Trial-varying disturbance ``d_j`` and measurement noise ``v_j`` at the error level
+        (:class:`mimoilc.analysis.noise.TrialNoise`, THEORY section 7): the true error is
+        ``e_j = S r - SP f_j + d_j``, the law learns from the measured ``e_j + v_j``. The history's
+        ``errors`` are the true errors, ``measured_errors`` the measured ones.
+
+    ``L`` may also be a learning law (an object with ``update(f, e, trial)``, ``n_inputs`` and
+    ``n_outputs``, e.g. :class:`mimoilc.learning.NormOptimalLaw`); then ``Q`` must be ``None``
+    and the update is ``f_{j+1} = L.update(f_j, e_j, j)``.
 
     Returns
     -------
     TrialHistory
     """
     sp = problem.sp
-    check_same_ts(sp.Ts, L.Ts, None if Q is None else Q.Ts)
     p, q = sp.shape
-    if L.shape != (q, p):
+    is_law = not isinstance(L, PreviewFilter) and hasattr(L, "update")
+    if is_law:
+        if Q is not None:
+            raise ShapeError("a learning law carries its own robustness filter: give Q=None")
+        check_same_ts(sp.Ts, L.Ts)
+        if (L.n_inputs, L.n_outputs) != (q, p):
+            raise ShapeError(f"learning law must map {p} error to {q} feedforward channels, got "
+                             f"{L.n_outputs} to {L.n_inputs}")
+    else:
+        check_same_ts(sp.Ts, L.Ts, None if Q is None else Q.Ts)
+    if not is_law and L.shape != (q, p):
         raise ShapeError(f"learning filter must be {q} x {p}, got {L.shape}")
     if Q is not None and Q.n_channels != q:
         raise ShapeError(f"robustness filter must be {q} x {q}, got {Q.shape}")
@@ -199,12 +221,19 @@ def run_trials(problem: IlcProblem, L: PreviewFilter, Q: ZeroPhaseFilter | None 
     N = problem.n_samples
     e0 = problem.initial_error()
     f = np.zeros((N, q))
-    errs, ffs, norms, rms, peak = [], [], [], [], []
+    errs, ffs, norms, rms, peak, meas = [], [], [], [], [], []
     limit = divergence_factor * max(error_norm(e0), np.finfo(float).tiny)
     diverged = None
     message = f"completed {n_trials} trials"
     for j in range(int(n_trials) + 1):
         e = e0 - sp.simulate(f) if j else e0
+        em = e
+        if noise is not None:
+            v, d = noise.trial(j, N, p)
+            e = e + d
+            em = e + v
+            if j == 0:  # the divergence limit refers to trial 0 as it was (noise included)
+                limit = divergence_factor * max(error_norm(e), np.finfo(float).tiny)
         nrm = error_norm(e) if np.all(np.isfinite(e)) else np.inf
         if not np.isfinite(nrm) or nrm > limit:
             diverged = j
@@ -214,14 +243,15 @@ def run_trials(problem: IlcProblem, L: PreviewFilter, Q: ZeroPhaseFilter | None 
         if store_signals or not errs:
             errs.append(e)
             ffs.append(f)
+            meas.append(em)
         else:  # keep only the latest stored trial (also when the run diverges later)
-            errs[-1], ffs[-1] = e, f
+            errs[-1], ffs[-1], meas[-1] = e, f, em
         norms.append(nrm)
         rms.append(np.sqrt(np.mean(e ** 2, axis=0)))
         peak.append(np.max(np.abs(e), axis=0))
         if j == n_trials:
             break
-        f = ilc_update(f, e, L, Q)
+        f = L.update(f, em, j) if is_law else ilc_update(f, em, L, Q)
         if not np.all(np.isfinite(f)):
             diverged = j + 1
             message = f"diverged at trial {j + 1}: feedforward became non-finite; stopped"
@@ -229,6 +259,8 @@ def run_trials(problem: IlcProblem, L: PreviewFilter, Q: ZeroPhaseFilter | None 
     if not errs:  # diverged at the very first stored trial
         errs.append(e0)
         ffs.append(np.zeros((N, q)))
+        meas.append(e0)
     return TrialHistory(np.array(errs), np.array(ffs), np.array(norms),
                         np.array(rms).reshape(-1, p), np.array(peak).reshape(-1, p),
-                        diverged, message)
+                        diverged, message,
+                        np.array(meas) if noise is not None else None)
