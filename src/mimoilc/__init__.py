@@ -59,6 +59,7 @@ from mimoilc.inversion.zpetc import (  # E9
     design_zpetc,
 )
 from mimoilc.io import load_filter, load_plant, save_filter
+from mimoilc.learning import LtiLaw, load_law, save_law  # learning-law files
 from mimoilc.methods import available_methods, design  # one design entry point
 
 __version__ = "0.1.0"
@@ -80,4 +81,5 @@ __all__ = [
     "HinfDesign", "design_hinf", "design_hinf_convex",
     "load_filter", "load_plant", "save_filter", "design", "available_methods",
     "OptionError", "ResourceError",
+    "LtiLaw", "load_law", "save_law",
 ]

@@ -15,7 +15,7 @@ from conftest import direct_freqresp
 from mimoilc import (
     FRF,
     DesignError,
-    ShapeError,
+    OptionError,
     default_grid,
     design_multiloop_zpetc,
     tune_q,
@@ -50,7 +50,7 @@ def _crit_max(G, Lw, order, wc, diag_only=False, squared=False):
 @pytest.mark.parametrize("criterion, margin", [("E3", 0.0), ("E3", 0.1), ("E8", 0.05)])
 def test_tuned_cutoff_meets_criterion_and_higher_violates(ex7, criterion, margin):
     g, L, G, Lw = ex7
-    t = tune_q(g, L, 2, criterion=criterion, margin=margin, w=W)
+    t = tune_q(g, L, 2, criterion=criterion, margin=margin, w=W, refine=False)
     assert not t.limited_by_nyquist
     assert t.order == 2 and t.filter.order == 2 and t.filter.cutoff == t.cutoff
     assert t.criterion.max < 1 - margin
@@ -68,7 +68,8 @@ def test_higher_margin_gives_lower_cutoff(ex7):
 
 def test_squared_q(ex7):
     g, L, G, Lw = ex7
-    t = tune_q(g, L, 1, squared=True, w=W)
+    t = tune_q(g, L, 1, squared=True, w=W, margin=0.0, refine=False)
+    assert t.filter.is_squared and t.filter.order == 1 and t.squared
     assert _crit_max(G, Lw, 1, t.cutoff, squared=True) < 1
     assert _crit_max(G, Lw, 1, t.cutoff * 1.001, squared=True) > 1
 
@@ -88,7 +89,7 @@ def test_e6_tuning_ignores_interaction_and_allows_nyquist(ex7):
 def test_tuning_on_frf_equals_tuning_on_model(ex7):
     g, L, _, _ = ex7
     a = tune_q(FRF.from_model(g, W), L, 2)
-    b = tune_q(g, L, 2, w=W)
+    b = tune_q(g, L, 2, w=W, refine=False)  # the FRF has only its grid
     assert a.cutoff == pytest.approx(b.cutoff, rel=1e-6)
     assert a.criterion.evaluated_on == "frf"
 
@@ -106,8 +107,8 @@ def test_impossible_tuning_raises_design_error(ex7):
 
 def test_tuning_argument_errors(ex7):
     g, L, _, _ = ex7
-    with pytest.raises(ShapeError):
+    with pytest.raises(OptionError):
         tune_q(g, L, 2, criterion="E5")
     for m in (-0.1, 1.0):
-        with pytest.raises(ShapeError):
+        with pytest.raises(OptionError):
             tune_q(g, L, 2, margin=m)

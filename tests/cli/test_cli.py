@@ -86,12 +86,19 @@ def test_design_multiloop_q_tune_json(capsys, ex7_file, tmp_path):
 
 
 def test_design_fixed_cutoff_and_text(capsys, ex7_file):
+    code, out, err = run(capsys, "design", ex7_file, "--method", "multiloop-zpetc",
+                         "--q-order", "1", "--q-cutoff", "2.5", "--json")
+    assert code == 2 and out == "" and "E3 fails" in err  # a failing design is an error
     code, out, _ = run(capsys, "design", ex7_file, "--method", "multiloop-zpetc",
-                       "--q-order", "1", "--q-cutoff", "2.5", "--json")
+                       "--q-order", "1", "--q-cutoff", "2.5", "--json", "--allow-nonconvergent")
     res = json.loads(out)
-    assert code == 0 and res["q_cutoff_rad_per_sample"] == 2.5 and not res["converges"]
-    code, out, _ = run(capsys, "design", ex7_file, "--method", "multiloop-zpetc")
-    assert code == 0 and "preview 1" in out
+    assert code == 0 and res["q_cutoff_rad_per_sample"] == 2.5 and not res["criterion_holds"]
+    assert "converges" not in res  # no finite trial was checked
+    code, out, err = run(capsys, "design", ex7_file, "--method", "multiloop-zpetc")
+    assert code == 2 and "E3 fails" in err  # with Q = I the law diverges
+    code, out, _ = run(capsys, "design", ex7_file, "--method", "multiloop-zpetc",
+                       "--allow-nonconvergent")
+    assert code == 0 and "preview 1" in out and "E3 fails" in out
 
 
 def _assert_clean_failure(code, out, err):
@@ -257,7 +264,7 @@ def test_check_on_frf_matches_independent_e3(capsys, ex7_file, ex7_frf_file, tmp
     frf_path, w = ex7_frf_file
     save = tmp_path / "L.npz"
     code, _, err = run(capsys, "design", ex7_file, "--method", "multiloop-zpetc", "--save",
-                       str(save))
+                       str(save), "--allow-nonconvergent")  # L alone (Q = I) fails E3
     assert code == 0, err
     code, out, err = run(capsys, "check", frf_path, "--filter", str(save), "--q-order", "2",
                          "--q-cutoff", "0.14", "--json")
@@ -268,7 +275,7 @@ def test_check_on_frf_matches_independent_e3(capsys, ex7_file, ex7_frf_file, tmp
                            w)
     assert res["E3_max"] == pytest.approx(crit.max(), rel=1e-9)
     assert res["E3_worst_w"] == pytest.approx(w[np.argmax(crit)])
-    assert res["converges"] == (crit.max() < 1)
+    assert res["criterion_holds"] == (crit.max() < 1) and "converges" not in res
 
 
 def test_design_hinf_convex_from_frf_file(capsys, ex7_frf_file, tmp_path):
@@ -280,7 +287,7 @@ def test_design_hinf_convex_from_frf_file(capsys, ex7_frf_file, tmp_path):
                          str(save))
     assert code == 0, err
     res = json.loads(out)
-    assert res["designed_from"] == "frf" and res["stable"] and res["converges"]
+    assert res["designed_from"] == "frf" and res["stable"] and res["criterion_holds"]
     crit = _independent_e3(np.load(save), example7_plant(), scipy.signal.butter(2, 0.14 / np.pi),
                            w)
     assert crit.max() == pytest.approx(res["criterion_max"], rel=1e-6)

@@ -12,14 +12,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mimoilc._validate import require_memory
 from mimoilc.analysis.lifted import lifted_operator
 from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
 from mimoilc.core.frf import FRF, as_frf, is_frd, response_on
 from mimoilc.core.integrators import IntegratorFactor, deflate, deflate_response
 from mimoilc.core.linalg import default_grid, sigma_max
 from mimoilc.core.systems import check_same_ts
-from mimoilc._validate import require_memory
-from mimoilc.errors import NonFiniteError, OptionError, ShapeError
+from mimoilc.errors import NonFiniteError, OptionError, ResourceError, ShapeError
 
 __all__ = [
     "CriterionResult",
@@ -38,6 +38,11 @@ __all__ = [
     "refined_curve",
     "format_criterion",
 ]
+
+
+#: Largest ``N q`` of a dense finite-trial check (:func:`lifted_convergence`): beyond it the
+#: ``O((N q)^3)`` eigenvalue problem takes more than a few minutes.
+MAX_DENSE_LIFTED_ORDER = 4000
 
 
 def format_criterion(x: float) -> str:
@@ -150,7 +155,7 @@ def _grid_and_sp(sp, w):
     if is_frd(sp):  # control.FrequencyResponseData: rad/s -> rad/sample with its dt
         sp = as_frf(sp)
     if isinstance(sp, FRF):
-        w = sp.w if w is None else w
+        w = _check_grid(sp.w) if w is None else w
         return response_on(sp, w) + ("frf",)
     if w is None:
         w = default_grid()
@@ -280,6 +285,93 @@ def e8(sp, L, q: ZeroPhaseFilter | None = None, w=None) -> CriterionResult:
     return CriterionResult("E8", w, base, Ts, kind)
 
 
+def refined_curve(fn, w, *, n_peaks: int = 8, n_rounds: int = 3, n_points: int = 33):
+    """A curve ``fn(w)`` on ``w`` plus points refined around its largest local maxima.
+
+    A maximum between grid points is missed by a plain grid (a lightly damped resonance, a
+    criterion that touches 1 between two samples). Each round takes the ``n_peaks`` largest
+    local maxima of the curve so far and evaluates ``fn`` on ``n_points`` points spanning the
+    two neighbouring intervals of each; three rounds shrink the spacing there by about
+    ``(n_points / 2)^3``.
+
+    Parameters
+    ----------
+    fn : callable
+        ``fn(w) -> values``, vectorised over a 1-D grid [rad/sample].
+    w : ndarray, shape (n,)
+        Starting grid (strictly increasing, ``n >= 2``).
+
+    Returns
+    -------
+    (w, values) : ndarrays
+        The merged, sorted grid and the curve on it.
+    """
+    w = np.asarray(w, dtype=float)
+    v = np.asarray(fn(w), dtype=float)
+    for _ in range(n_rounds):
+        if w.size < 3:
+            break
+        inner = np.flatnonzero((v[1:-1] >= v[:-2]) & (v[1:-1] >= v[2:])) + 1
+        cand = np.r_[inner, 0, w.size - 1]
+        cand = cand[np.argsort(v[cand])[::-1][:n_peaks]]
+        new = []
+        for i in cand:
+            a, b = w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]
+            if b > a:
+                new.append(np.linspace(a, b, n_points)[1:-1])
+        if not new:
+            break
+        wn = np.setdiff1d(np.concatenate(new), w)
+        if wn.size == 0:
+            break
+        vn = np.asarray(fn(np.r_[wn, wn[:1]]), dtype=float)[:-1]  # >= 2 points per call
+        w = np.r_[w, wn]
+        v = np.r_[v, vn]
+        order = np.argsort(w, kind="stable")
+        w, v = w[order], v[order]
+    return w, v
+
+
+def criterion(name: str, sp, L, Q=None, w=None, *, refine: bool = True) -> CriterionResult:
+    """A named criterion (E3, E6, E7, E8), verified between grid points on models.
+
+    On a model the criterion is evaluated on ``w`` (default :func:`default_grid`) and then on a
+    grid refined around its largest maxima (:func:`refined_curve`), so that the reported maximum
+    is the curve's, not the grid's. On an FRF only the measured frequencies exist and are used.
+    ``mimoilc design`` and ``mimoilc check`` report this, so the two agree on the same law.
+
+    Parameters
+    ----------
+    name : {"E3", "E6", "E7", "E8"}
+    sp, L, Q, w
+        As in :func:`e3`.
+    refine : bool
+        Refine around the maxima (models only).
+
+    Returns
+    -------
+    CriterionResult
+        On the merged grid.
+
+    Examples
+    --------
+    >>> from mimoilc import PreviewFilter, StateSpaceModel
+    >>> g = StateSpaceModel.from_zpk([], [0.5], 0.5, 1.0)
+    >>> round(criterion("E3", g, PreviewFilter(StateSpaceModel.gain(1.0, 1.0))).max, 6)
+    1.333333
+    """
+    fns = {"E3": e3, "E6": e6, "E7": e7, "E8": e8}
+    key = str(name).upper()
+    if key not in fns:
+        raise OptionError(f"unknown criterion {name!r}; use E3, E6, E7 or E8")
+    fn = fns[key]
+    first = fn(sp, L, Q, w)
+    if not refine or first.evaluated_on != "model":
+        return first
+    wr, vr = refined_curve(lambda x: fn(sp, L, Q, x).values, first.w)
+    return CriterionResult(first.name, wr, vr, first.Ts, first.evaluated_on)
+
+
 @dataclass(frozen=True, eq=False)
 class FixedPoint:
     """Fixed points of the ILC loop in the frequency domain (E4, E5).
@@ -335,40 +427,136 @@ def fixed_points(sp, L, Q=None, s=None, w=None) -> FixedPoint:
 
 @dataclass(frozen=True, eq=False)
 class LiftedConvergence:
-    """Exact convergence facts for trials of ``N`` samples.
+    """Convergence facts for trials of ``N`` samples, each true or absent.
 
     Attributes
     ----------
     n_samples : int
     norm : float
-        ``||Q_N (I - L_N SP_N)||_2``: ``< 1`` means monotonic convergence of ``||f_j||_2`` (and of
-        the error's distance to its limit) for this ``N``.
-    spectral_radius : float
-        ``< 1`` iff the trial-to-trial iteration converges at all for this ``N``.
+        ``||Q_N (I - L_N SP_N)||_2``: exact (``method == "dense"``) or the Lanczos estimate, which
+        is a certified lower bound (``method == "operator"``). Below 1 means monotonic
+        convergence of ``||f_j||_2`` (and of the error's distance to its limit) for this ``N``.
+    spectral_radius : float or None
+        Exact (dense) or the Arnoldi estimate (operator; not a certificate, ``None`` if ARPACK
+        did not converge). ``< 1`` iff the trial-to-trial iteration converges at all.
+    method : {"dense", "operator"}
+        Dense lifted matrices, or the ``O(N)`` operator (:mod:`mimoilc.analysis.trialmap`).
+    norm_bound : float or None
+        Upper bound on the norm: the norm itself (dense), a deterministic bound (symbol peak
+        plus the exact finite-rank edge correction) or a probabilistic Lanczos bound.
+    bound : {"exact", "deterministic", "probabilistic", "none"}
+    failure_probability : float
+        Probability that the probabilistic bound is wrong (0 otherwise).
     """
 
     n_samples: int
     norm: float
-    spectral_radius: float
+    spectral_radius: float | None
+    method: str = "dense"
+    norm_bound: float | None = None
+    bound: str = "exact"
+    failure_probability: float = 0.0
 
     @property
-    def monotonic(self) -> bool:
-        return self.norm < 1.0
+    def monotonic(self) -> bool | None:
+        """True if the norm is shown below 1, False if shown at or above 1, else ``None``."""
+        if self.method == "dense":
+            return self.norm < 1.0
+        if self.norm_bound is not None and self.norm_bound < 1.0:
+            return True
+        return False if self.norm >= 1.0 else None
 
     @property
-    def converges(self) -> bool:
-        return self.spectral_radius < 1.0
+    def converges(self) -> bool | None:
+        """True if the spectral radius is shown below 1 (dense: exact; operator: through the
+        norm bound), False if shown at or above 1 (dense only), else ``None`` (not certified)."""
+        if self.method == "dense":
+            return self.spectral_radius < 1.0
+        if self.norm_bound is not None and self.norm_bound < 1.0:
+            return True
+        return None
+
+    def describe(self) -> str:
+        """One line: norm (and bound), spectral radius, verdict."""
+        head = f"N = {self.n_samples}: ||Q_N (I - L_N SP_N)||_2 "
+        if self.method == "dense":
+            head += f"= {self.norm:.7g}, spectral radius {self.spectral_radius:.7g} (dense)"
+        else:
+            bound = ("no upper bound" if self.norm_bound is None else
+                     f"<= {self.norm_bound:.7g} ({self.bound}"
+                     + (f", failure probability {self.failure_probability:.0e})"
+                        if self.bound == "probabilistic" else ")"))
+            rho = ("not computed" if self.spectral_radius is None
+                   else f"about {self.spectral_radius:.7g} (Arnoldi estimate)")
+            head += f">= {self.norm:.7g}, {bound}; spectral radius {rho}"
+        verdict = {True: "converges", False: "diverges", None: "convergence not certified"}[
+            self.converges]
+        if self.monotonic:
+            verdict += ", monotonically"
+        elif self.monotonic is False and self.converges:
+            verdict += ", not monotonically"
+        return f"{head} -> {verdict}"
+
+
+#: ``N q`` up to which ``method="auto"`` uses the dense lifted matrices (exact, seconds).
+AUTO_DENSE_ORDER = 1000
 
 
 def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
-                       n_samples: int) -> LiftedConvergence:
-    """Finite-``N`` check of E2 with lifted (block Toeplitz) operators (THEORY section 1).
+                       n_samples: int, method: str = "auto") -> LiftedConvergence:
+    """Finite-``N`` check of E2: norm and spectral radius of ``Q_N (I - L_N SP_N)`` (THEORY
+    section 1).
 
-    Cost ``O((N q)^3)``; keep ``N q`` below a few thousand.
+    ``method="dense"`` forms the lifted matrices: exact, ``O((N q)^3)`` time and
+    ``O((N q)^2)`` memory, refused (:class:`ResourceError`, with the estimate) above
+    :data:`MAX_DENSE_LIFTED_ORDER` or the memory limit. ``method="operator"`` never forms them
+    (:func:`mimoilc.analysis.trialmap.operator_verdict`, ``O(N)`` memory): Lanczos estimates plus
+    an upper bound on the norm, which is what a verdict rests on. ``"auto"`` (default) is dense
+    for ``N q <=`` :data:`AUTO_DENSE_ORDER`, else the operator, falling back to dense when the
+    operator's bound does not decide and the dense problem is allowed.
+
+    Examples
+    --------
+    >>> from mimoilc import StateSpaceModel, PreviewFilter
+    >>> sp = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)
+    >>> L = PreviewFilter(StateSpaceModel.gain(1.0, 1e-3), 1)
+    >>> lifted_convergence(sp, L, None, 100).converges
+    True
     """
+    from mimoilc._validate import integer
+
+    n_samples = integer(n_samples, "trial length", minimum=1)
+    if method not in ("auto", "dense", "operator"):
+        raise OptionError(f"method must be 'auto', 'dense' or 'operator', got {method!r}")
+    q = (L.shape[0] if hasattr(L, "shape") else 1)
+    n = n_samples * q
+    need = 6.0 * 8 * n * n
+    what = (f"the finite-trial check (N = {n_samples}, a {n} x {n} trial map, its SVD and "
+            "eigenvalues)")
+    try:
+        require_memory(need, what)
+        dense_ok = n <= MAX_DENSE_LIFTED_ORDER
+    except ResourceError:
+        dense_ok = False
+    if method == "operator" or (method == "auto" and n > AUTO_DENSE_ORDER
+                                and n_samples > L.preview):
+        from mimoilc.analysis.trialmap import operator_verdict
+
+        lc = LiftedConvergence(int(n_samples), method="operator", **operator_verdict(
+            sp, L, Q, n_samples))
+        if method == "operator" or lc.monotonic or not dense_ok:
+            return lc
+    require_memory(need, what)
+    if n > MAX_DENSE_LIFTED_ORDER:
+        raise ResourceError(
+            f"the finite-trial check of N = {n_samples} samples is a dense {n} x {n} eigenvalue "
+            f"problem (O(n^3), about {2.5e1 * n ** 3 / 1e10 / 60:.3g} min at 10 GFLOP/s); the "
+            f"limit is n = N q <= {MAX_DENSE_LIFTED_ORDER}: use a shorter --trial-length"
+        )
     M = lifted_operator(sp, L, Q, n_samples)
-    return LiftedConvergence(int(n_samples), float(np.linalg.norm(M, 2)),
-                             float(np.max(np.abs(np.linalg.eigvals(M)))))
+    norm = float(np.linalg.norm(M, 2))
+    return LiftedConvergence(int(n_samples), norm, float(np.max(np.abs(np.linalg.eigvals(M)))),
+                             "dense", norm, "exact", 0.0)
 
 
 def lifted_fixed_point(problem, L: PreviewFilter, Q: ZeroPhaseFilter | None):

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mimoilc._validate import require_memory
 from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
 from mimoilc.core.systems import as_model
 
@@ -33,6 +34,9 @@ def toeplitz_from_markov(h: np.ndarray) -> np.ndarray:
         ``M[k p + i, l q + j] = h[k - l, i, j]`` for ``k >= l``, zero above the diagonal.
     """
     N, p, q = h.shape
+    # the index arrays, the gathered blocks and the reshaped copy: about 3 matrices of N p x N q
+    require_memory(3.0 * 8 * N * N * p * q,
+                   f"the lifted (block Toeplitz) matrix of a {N}-sample trial ({N * p} x {N * q})")
     k = np.arange(N)
     diff = k[:, None] - k[None, :]  # (N, N)
     blocks = np.where((diff >= 0)[:, :, None, None], h[np.clip(diff, 0, None)], 0.0)
@@ -59,14 +63,27 @@ def lifted_preview(L: PreviewFilter, n_samples: int) -> np.ndarray:
 def lifted_zero_phase(Q: ZeroPhaseFilter, n_samples: int) -> np.ndarray:
     """Lifted ``kron(T^T T, I)`` (forward-backward) or ``kron(T T^T, I)`` (backward-forward).
 
-    ``T`` is the lower-triangular Toeplitz matrix of the causal ``q_c``.
+    ``T`` is the lower-triangular Toeplitz matrix of the causal ``q_c``. A diagonal ``Q``
+    (:class:`~mimoilc.core.filters.DiagonalZeroPhaseFilter`) gives ``sum_i kron(Q_i, E_ii)``.
     """
+    if hasattr(Q, "channels"):  # diagonal Q: one SISO filter per channel
+        n = Q.n_channels
+        out = np.zeros((n_samples * n, n_samples * n))
+        for i, qi in enumerate(Q.channels):
+            E = np.zeros((n, n))
+            E[i, i] = 1.0
+            out += np.kron(_lifted_scalar(qi, n_samples), E)
+        return out
+    return np.kron(_lifted_scalar(Q, n_samples), np.eye(Q.n_channels))
+
+
+def _lifted_scalar(Q: ZeroPhaseFilter, n_samples: int) -> np.ndarray:
+    """``T^T T`` or ``T T^T`` (N x N) of one SISO zero-phase filter."""
     imp = np.zeros(n_samples)
     imp[0] = 1.0
     h = Q.causal_filter(imp)
     T = toeplitz_from_markov(h[:, None, None])
-    QN = T @ T.T if Q.passes == "backward-forward" else T.T @ T
-    return np.kron(QN, np.eye(Q.n_channels))
+    return T @ T.T if Q.passes == "backward-forward" else T.T @ T
 
 
 def lifted_operator(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None, n_samples: int) -> np.ndarray:

@@ -13,11 +13,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mimoilc.analysis.criteria import CriterionResult, frequency_data, sigma_max
+from mimoilc import _validate
+from mimoilc.analysis.criteria import (
+    CriterionResult,
+    format_criterion,
+    frequency_data,
+    refined_curve,
+    sigma_max,
+)
 from mimoilc.core.filters import ZeroPhaseFilter, butterworth_gain
-from mimoilc.errors import DesignError, ShapeError
+from mimoilc.errors import DesignError, OptionError, ShapeError
 
-__all__ = ["QTuning", "tune_q", "limit_for_finite_trials"]
+__all__ = ["QTuning", "tune_q", "limit_for_finite_trials", "DEFAULT_MARGIN"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -27,9 +34,11 @@ class QTuning:
     Attributes
     ----------
     filter : ZeroPhaseFilter
-        The tuned ``Q`` (``q_c^2``-squared form when ``squared=True``).
+        The tuned ``Q``, exactly: ``filter.order`` and ``filter.cutoff`` are the Butterworth
+        prototype's and ``filter.is_squared`` says whether the causal part is its square, so
+        ``ZeroPhaseFilter.butterworth(order, cutoff, n, Ts, passes, squared)`` rebuilds it.
     order : int
-        Butterworth order of the causal ``q_c``.
+        Butterworth order of the prototype (not doubled when squared).
     cutoff : float
         Cut-off of ``q_c`` [rad/sample].
     criterion : CriterionResult
@@ -60,16 +69,29 @@ class QTuning:
     def cutoff_hz(self) -> float:
         return self.cutoff / (2 * np.pi * self.filter.Ts)
 
+    @property
+    def squared(self) -> bool:
+        """True when ``Q = (q_c~ q_c)^2`` (the filter's causal part is the prototype squared)."""
+        return bool(self.filter.is_squared)
+
 
 def _make(order, wc, n, Ts, squared, passes="forward-backward"):
-    qf = ZeroPhaseFilter.butterworth(order, wc, n, Ts, passes)
-    return qf.squared() if squared else qf
+    return ZeroPhaseFilter.butterworth(order, wc, n, Ts, passes, squared)
 
 
-def tune_q(sp, L, order: int, *, criterion: str = "E3", margin: float = 0.0, w=None,
+#: Default margin of :func:`tune_q`: the criterion must stay below ``1 - DEFAULT_MARGIN``.
+DEFAULT_MARGIN = 1e-3
+
+
+def tune_q(sp, L, order: int, *, criterion: str = "E3", margin: float = DEFAULT_MARGIN, w=None,
            squared: bool = False, cutoff_range: tuple = (1e-4 * np.pi, 0.999 * np.pi),
-           n_scan: int = 200, rtol: float = 1e-6) -> QTuning:
+           n_scan: int = 200, rtol: float = 1e-6, refine: bool = True) -> QTuning:
     """Highest Butterworth cut-off for which the criterion holds with ``margin``.
+
+    The criterion is checked on the grid and, for a model, on a grid refined around its
+    maxima (:func:`mimoilc.analysis.criteria.refined_curve`): a maximum between two grid
+    points that exceeds the bound lowers the cut-off (refinement points are added to the grid
+    and the search repeated), so the reported maximum is the curve's, not the grid's.
 
     Parameters
     ----------
@@ -77,85 +99,131 @@ def tune_q(sp, L, order: int, *, criterion: str = "E3", margin: float = 0.0, w=N
         The plant the criterion is evaluated on (design model, true plant or measured FRF).
     L : PreviewFilter (or model / FRF), q x p
     order : int
-        Butterworth order of the causal ``q_c`` (``Q = |q_c|^2``).
+        Butterworth order of the prototype ``q_c`` (``Q = |q_c|^2``, or ``|q_c|^4`` squared).
     criterion : {"E3", "E6", "E7", "E8"}
         E3/E7/E8 coincide for a scalar ``Q``; E6 ignores the interaction.
     margin : float
-        Require ``max < 1 - margin``.
+        Require ``max < 1 - margin`` (default :data:`DEFAULT_MARGIN`).
     w : ndarray, optional
         Grid [rad/sample]; an FRF's own grid by default.
     squared : bool
-        Use ``Q = q^2`` (the source's choice for the MIMO ZPETC design).
+        Use ``Q = q^2`` (the source's choice for the MIMO ZPETC design); the returned filter
+        keeps the prototype's order and says ``is_squared``.
     cutoff_range : (float, float)
-        Search interval [rad/sample].
+        Search interval [rad/sample], within ``(0, pi)``.
+    n_scan : int
+        Cut-offs of the log-spaced scan (``>= 2``).
+    refine : bool
+        Verify between grid points (models only).
 
     Raises
     ------
     DesignError
         When no cut-off in the range satisfies the criterion: the message gives the frequency
         and size of the violation at the lowest cut-off tried.
+    OptionError
+        Bad ``criterion``, ``margin``, ``order``, ``n_scan`` or ``cutoff_range``.
+
+    Examples
+    --------
+    >>> from mimoilc import PreviewFilter, StateSpaceModel
+    >>> g = StateSpaceModel.from_zpk([], [0.5], 0.5, 1.0)
+    >>> t = tune_q(g, PreviewFilter(StateSpaceModel.gain(1.0, 1.0)), 2)
+    >>> t.criterion.max < 1 - t.margin
+    True
     """
-    crit = criterion.upper()
+    crit = str(criterion).upper()
     if crit not in ("E3", "E6", "E7", "E8"):
-        raise ShapeError(f"unknown criterion {criterion!r}; use E3, E6, E7 or E8")
-    if not 0 <= margin < 1:
-        raise ShapeError("margin must be in [0, 1)")
+        raise OptionError(f"unknown criterion {criterion!r}; use E3, E6, E7 or E8")
+    margin = _validate.nonnegative(margin, "margin")
+    if margin >= 1:
+        raise OptionError(f"margin must be in [0, 1), got {margin!r}")
+    order = _validate.integer(order, "Butterworth order", minimum=1)
+    n_scan = _validate.integer(n_scan, "n_scan", minimum=2)
+    lo, hi = (float(c) for c in cutoff_range)
+    if not 0 < lo < hi < np.pi:
+        raise OptionError(f"cutoff_range must satisfy 0 < low < high < pi, got {cutoff_range!r}")
     w, G, Ld, _, Ts, kind = frequency_data(sp, L, None, w)
     p, q = G.shape[1:]
-    if crit == "E6":
-        if p != q:
-            raise ShapeError("E6 needs a square SP")
-        Gd = np.einsum("fii->fi", G)[:, :, None] * np.eye(q)
-        base = sigma_max(np.eye(q) - Ld @ Gd)
-    else:
-        base = sigma_max(np.eye(q) - Ld @ G)
+    if crit == "E6" and p != q:
+        raise ShapeError("E6 needs a square SP")
+
+    def base_on(x):
+        _, Gx, Lx, _, _, _ = frequency_data(sp, L, None, x)
+        if crit == "E6":
+            Gx = np.einsum("fii->fi", Gx)[:, :, None] * np.eye(q)
+        return sigma_max(np.eye(q) - Lx @ Gx)
+
+    base = base_on(w)
     bound = 1.0 - margin
-
     power = 2 if squared else 1
-    if int(order) != order or order < 1:
-        raise ShapeError(f"Butterworth order must be an integer >= 1, got {order!r}")
-
-    def worst(wc):
-        wc = np.atleast_1d(wc)
-        g = butterworth_gain(order, wc[:, None], w[None, :]) ** power
-        return np.max(g * base[None, :], axis=1)
-
-    lo, hi = cutoff_range
     cands = np.geomspace(lo, hi, n_scan)
-    vals = worst(cands)
-    ok = vals < bound
-    if not ok[0]:
-        qf = _make(order, lo, q, Ts, squared)
-        curve = qf.scalar_response(w) * base
-        k = int(np.argmax(curve))
-        raise DesignError(
-            f"{crit} cannot be met with a Butterworth Q of order {order}: even at cut-off "
-            f"{lo:.3g} rad/sample it is {curve[k]:.6g}, not below {bound:.6g}, at w = {w[k]:.4g} "
-            f"rad/sample ({w[k] / (2 * np.pi * Ts):.4g} Hz); sigma_max(I - L SP) there is "
-            f"{base[k]:.4g}"
-        )
-    # first infeasible candidate after the feasible start (the criterion need not be monotone in
-    # the cut-off; we take the first crossing, which keeps every lower cut-off admissible)
-    bad = np.flatnonzero(~ok)
-    if bad.size == 0:
-        wc, at_top = hi, True
+
+    def worst(wc, grid, b):
+        wc = np.atleast_1d(wc)
+        g = butterworth_gain(order, wc[:, None], grid[None, :]) ** power
+        return np.max(g * b[None, :], axis=1)
+
+    for _ in range(8):  # search on the grid, verify between its points, repeat if refuted
+        vals = worst(cands, w, base)
+        ok = vals < bound
+        if not ok[0]:
+            qf = _make(order, lo, q, Ts, squared)
+            curve = qf.scalar_response(w) * base
+            k = int(np.argmax(curve))
+            raise DesignError(
+                f"{crit} cannot be met with a Butterworth Q of order {order}: even at cut-off "
+                f"{lo:.3g} rad/sample it is {format_criterion(curve[k])}, not below "
+                f"{format_criterion(bound)}, at w = {w[k]:.4g} rad/sample "
+                f"({w[k] / (2 * np.pi * Ts):.4g} Hz); sigma_max(I - L SP) there is {base[k]:.4g}"
+            )
+        # first infeasible candidate after the feasible start (the criterion need not be
+        # monotone in the cut-off; the first crossing keeps every lower cut-off admissible)
+        bad = np.flatnonzero(~ok)
+        if bad.size == 0:
+            wc, at_top = hi, True
+        else:
+            a, b = cands[bad[0] - 1], cands[bad[0]]
+            while b - a > rtol * b:
+                mid = 0.5 * (a + b)
+                if worst(mid, w, base)[0] < bound:
+                    a = mid
+                else:
+                    b = mid
+            wc, at_top = a, False
+        if not refine or kind != "model":
+            break
+        wr, br = _refine_at(wc, order, power, w, base, base_on)
+        if worst(wc, wr, br)[0] < bound:
+            w, base = wr, br
+            break
+        w, base = wr, br  # the refined grid refuted wc: search again on it
     else:
-        a, b = cands[bad[0] - 1], cands[bad[0]]
-        while b - a > rtol * b:
-            mid = 0.5 * (a + b)
-            if worst(mid)[0] < bound:
-                a = mid
-            else:
-                b = mid
-        wc, at_top = a, False
+        raise DesignError(f"{crit}: the tuned cut-off could not be verified between grid points")
     qf = _make(order, wc, q, Ts, squared)
-    res = CriterionResult(crit, w, qf.scalar_response(w) * base, Ts,
-                          kind)
+    res = CriterionResult(crit, w, qf.scalar_response(w) * base, Ts, kind)
+    if res.max >= bound:
+        raise DesignError(f"{crit} with the tuned Q is {format_criterion(res.max)}, not below "
+                          f"{format_criterion(bound)}")
     return QTuning(qf, int(order), float(wc), res, float(margin), cands, vals, at_top)
 
 
+def _refine_at(wc, order, power, w, base, base_on):
+    """Grid and base curve refined around the maxima of the criterion at cut-off ``wc``."""
+    known = dict(zip(w.tolist(), base.tolist(), strict=True))
+
+    def curve(x):
+        b = base_on(x)
+        known.update(zip(x.tolist(), b.tolist(), strict=True))
+        return butterworth_gain(order, wc, x) ** power * b
+
+    wr, _ = refined_curve(curve, w)
+    return wr, np.array([known[x] for x in wr.tolist()])
+
+
 def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
-                            margin: float = 0.0, n_bisect: int = 8) -> QTuning:
+                            margin: float = 0.0, n_bisect: int = 8,
+                            passes: tuple = ("forward-backward", "backward-forward")) -> QTuning:
     """Lower a tuned cut-off until the *finite-trial* iteration converges (THEORY section 1).
 
     E3 is the long-trial limit. With a learning filter of large high-frequency gain the lifted
@@ -177,6 +245,8 @@ def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
         Result of :func:`tune_q`; its order and ``squared`` form are kept.
     n_samples : int
         Trial length of the lifted check.
+    passes : tuple of str
+        The pass orders to try (both by default; one to keep a user's choice).
 
     Raises
     ------
@@ -185,7 +255,7 @@ def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
     """
     from mimoilc.analysis.lifted import lifted_model, lifted_preview, lifted_zero_phase
 
-    squared = tuning.filter.order is not None and tuning.filter.order == 2 * tuning.order
+    squared = tuning.squared
     q = tuning.filter.n_channels
     Ts = tuning.filter.Ts
     # I - L_N SP_N once; each candidate Q costs one product and one eigenvalue problem
@@ -195,14 +265,16 @@ def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
         # both orders of the zero-phase passes (same |Q|, edge correction at either end of the
         # trial); the better one is kept, forward-backward on a tie
         best = None
-        for passes in ("forward-backward", "backward-forward"):
-            qf = _make(tuning.order, wc, q, Ts, squared, passes)
+        for order_of_passes in passes:
+            qf = _make(tuning.order, wc, q, Ts, squared, order_of_passes)
             r = float(np.max(np.abs(np.linalg.eigvals(lifted_zero_phase(qf, n_samples) @ A))))
             if best is None or r < best[1] - 1e-12:
                 best = (qf, r)
         return best
 
     bound = 1.0 - margin
+    passes = tuple(_validate.choice(x, ("forward-backward", "backward-forward"), "passes")
+                   for x in passes)
     qf, r = rho(tuning.cutoff)
     if r < bound:  # qf: the tuned Q, possibly with the passes in the other order
         return QTuning(qf, tuning.order, tuning.cutoff, tuning.criterion,

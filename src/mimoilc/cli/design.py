@@ -1,15 +1,35 @@
-"""``mimoilc zeros``, ``mimoilc design`` and ``mimoilc check``: learning filters for a plant file."""
+"""``mimoilc zeros``, ``mimoilc design`` and ``mimoilc check``: learning laws for a plant file.
+
+Verdicts (JSON fields):
+
+``criterion``, ``criterion_max``, ``criterion_holds``
+    The named criterion (E3 by default), evaluated on the model with the maximum verified
+    between grid points, or on an FRF's measured frequencies: the long-trial condition.
+``finite_trial_*`` and ``converges``
+    Only with ``--trial-length N``: the exact trial map for trials of N samples;
+    ``converges`` is ``finite_trial_converges`` (spectral radius < 1) and is absent otherwise.
+
+``design`` exits 2 and writes nothing when the criterion fails or the checked finite trial
+diverges, unless ``--allow-nonconvergent``. ``design`` and ``check`` of the same law on the same
+plant compute the same verdict with the same code.
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
+import sys
+from pathlib import Path
 
 import numpy as np
 
+from mimoilc import _validate
 from mimoilc.cli.common import emit, pairs
-from mimoilc.errors import MimoIlcError
+from mimoilc.errors import DivergenceError, OptionError
 
 __all__ = ["add_parsers", "design_filter"]
+
+PASSES = ("forward-backward", "backward-forward")
 
 
 # ----------------------------------------------------------------------------- zeros
@@ -29,172 +49,333 @@ def cmd_zeros(args) -> int:
     return 0
 
 
-# ----------------------------------------------------------------------------- design
+# ----------------------------------------------------------------------------- helpers
 def design_filter(g, method: str, preview: int | None, q=None):
     """Run a design method through :func:`mimoilc.methods.design`.
 
-    Returns ``(filter, extra_json_fields)``; the CLI's ZPETC-type methods ignore ``--preview``
-    as before.
+    Returns ``(filter, extra_json_fields, notes)``; ``notes`` are one-line remarks for the user
+    (for instance that ZPETC-type methods choose their own preview).
     """
     from mimoilc.methods import design, method_spec
 
     spec = method_spec(method)
+    notes = []
     if spec.needs_preview and preview is None:
-        raise MimoIlcError(f"--method {method} needs --preview P (samples)")
-    d = design(g, method, preview=preview if spec.uses_preview else None, Q=q)
+        raise OptionError(f"--method {method} needs --preview P (samples)")
+    if preview is not None and not spec.uses_preview:
+        notes.append(f"--preview {preview} ignored: {method} chooses its preview from the "
+                     "plant's delay")
+        preview = None
+    if q is not None and not hasattr(q, "scalar_response") and method.startswith("hinf"):
+        raise OptionError(f"--method {method} takes a scalar Q = q I, not a diagonal Q")
+    d = design(g, method, preview=preview, Q=q)
     if method == "multiloop-zpetc":
-        return d.filter, {"loop_previews": list(d.loop_previews)}
-    if method == "mimo-zpetc":
-        return d.filter, {"smith_residual": float(d.smith_residual),
-                          "uv_coefficient_bits": int(d.uv_coefficient_bits)}
-    if method == "mimo-zmetc":
-        return d.filter, {}
-    if method == "hinf-convex":
-        return d.filter, {"gamma": float(d.gamma), "achieved_norm": float(d.achieved_norm)}
-    if method == "hinf":
-        return d.filter, {"gamma": float(d.gamma), "achieved_norm": float(d.achieved_norm),
-                          "regularisation": (d.regularisation.as_dict()
-                                             if hasattr(d.regularisation, "as_dict")
-                                             else str(d.regularisation))}
-    return d.filter, {}
+        extra = {"loop_previews": list(d.loop_previews)}
+    elif method == "mimo-zpetc":
+        extra = {"smith_residual": float(d.smith_residual),
+                 "uv_coefficient_bits": int(d.uv_coefficient_bits)}
+    elif method in ("hinf-convex", "hinf"):
+        extra = {"gamma": float(d.gamma), "achieved_norm": float(d.achieved_norm)}
+        if method == "hinf":
+            reg = d.regularisation
+            extra["regularisation"] = reg.as_dict() if hasattr(reg, "as_dict") else str(reg)
+    else:
+        extra = {}
+    return d.filter, extra, notes
 
 
+def _build_q(args, n: int, Ts: float, base=None):
+    """The robustness filter from the Q options, each overriding one property of ``base``.
+
+    ``base`` is the law's Q (``check``) or ``None``; ``--q-order`` and ``--q-cutoff`` take one
+    value (``Q = q I``) or one per channel (diagonal ``Q``).
+    """
+    from mimoilc.learning.lti import describe_q, q_from_description
+
+    d = describe_q(base)
+    given = {k: getattr(args, k, None) for k in ("q_order", "q_cutoff", "q_passes", "q_squared")}
+    if all(v is None for v in given.values()):
+        return base
+    if d["q_type"] == "coefficients":
+        if given["q_order"] is None or given["q_cutoff"] is None:
+            raise OptionError("the law's Q is given by coefficients: give both --q-order and "
+                              "--q-cutoff to replace it")
+        d = {"q_type": "identity", "q_passes": d["q_passes"]}
+    if d["q_type"] == "identity":
+        if given["q_order"] is None or given["q_cutoff"] is None:
+            raise OptionError("Q = I here: give --q-order N and --q-cutoff WC to define a "
+                              "Butterworth Q (--q-passes / --q-squared alone modify one)")
+        d = {"q_type": "butterworth", "q_squared": False, "q_passes": "forward-backward"}
+    orders = given["q_order"] if given["q_order"] is not None else np.atleast_1d(d["q_order"])
+    cutoffs = given["q_cutoff"] if given["q_cutoff"] is not None else np.atleast_1d(d["q_cutoff"])
+    orders = [_validate.integer(o, "--q-order", minimum=1) for o in orders]
+    cutoffs = [_validate.positive(c, "--q-cutoff") for c in cutoffs]
+    for c in cutoffs:
+        if not c < np.pi:
+            raise OptionError(f"--q-cutoff must be in (0, pi) rad/sample, got {c:g} (a cut-off "
+                              f"in Hz is WC / (2 pi Ts))")
+    if given["q_passes"] is not None:
+        d["q_passes"] = given["q_passes"]
+    if given["q_squared"] is not None:
+        d["q_squared"] = bool(given["q_squared"])
+    if len(orders) == 1 and len(cutoffs) == 1:
+        d.update(q_type="butterworth", q_order=orders[0], q_cutoff=cutoffs[0])
+    else:
+        k = max(len(orders), len(cutoffs))
+        if k != n or len(orders) not in (1, n) or len(cutoffs) not in (1, n):
+            raise OptionError(f"a diagonal Q needs one --q-order and --q-cutoff per channel "
+                              f"({n}), or one of each; got {len(orders)} and {len(cutoffs)}")
+        d.update(q_type="diagonal-butterworth", q_order=orders * (n // len(orders)),
+                 q_cutoff=cutoffs * (n // len(cutoffs)))
+    return q_from_description(d, n, Ts)
+
+
+def _q_json(Q) -> dict:
+    from mimoilc.learning.lti import describe_q
+
+    d = describe_q(Q)
+    out = {"q_type": d["q_type"]}
+    if d["q_type"] in ("butterworth", "diagonal-butterworth"):
+        out.update(q_order=d["q_order"], q_cutoff_rad_per_sample=d["q_cutoff"],
+                   q_cutoff_hz=(np.asarray(d["q_cutoff"]) / (2 * np.pi * Q.Ts)).tolist(),
+                   q_squared=d["q_squared"])
+    if d["q_type"] != "identity":
+        out["q_passes"] = d["q_passes"]
+    return out
+
+
+def _q_line(Q) -> str:
+    j = _q_json(Q)
+    if j["q_type"] == "identity":
+        return "Q = I"
+    if j["q_type"] == "coefficients":
+        return f"Q: causal part from coefficients, passes {j['q_passes']}"
+    sq = " squared (Q = (q_c~ q_c)^2)" if j["q_squared"] else ""
+    if j["q_type"] == "butterworth":
+        return (f"Q: Butterworth order {j['q_order']}{sq}, cut-off "
+                f"{j['q_cutoff_rad_per_sample']:.6g} rad/sample ({j['q_cutoff_hz']:.6g} Hz), "
+                f"passes {j['q_passes']}")
+    return (f"Q: diagonal Butterworth, orders {j['q_order']}{sq}, cut-offs "
+            f"{[float(f'{c:.6g}') for c in j['q_cutoff_rad_per_sample']]} rad/sample, "
+            f"passes {j['q_passes']}")
+
+
+def verdict(target, L, Q, criterion: str, trial_length: int | None) -> tuple[dict, list[str]]:
+    """The verdict fields and text lines of ``design`` and ``check`` (one implementation)."""
+    from mimoilc.analysis import criteria
+
+    if criterion == "E8" and Q is not None and not hasattr(Q, "scalar_response"):
+        raise OptionError("E8 needs a scalar Q = q I; use E3 with a diagonal Q")
+    if criterion in ("E6", "E7") and target.shape[0] != target.shape[1]:
+        raise OptionError(f"{criterion} needs a square plant; use E3")
+    res = criteria.criterion(criterion, target, L, Q)
+    out = {"criterion": res.name, "criterion_max": res.max, "criterion_worst_w": res.worst_w,
+           "criterion_worst_hz": res.worst_hz, "criterion_holds": res.holds,
+           "criterion_evaluated_on": res.evaluated_on, "criterion_n_freq": int(res.w.size)}
+    lines = [res.describe()]
+    if trial_length is not None:
+        if res.evaluated_on == "frf":
+            raise OptionError("--trial-length needs a model (the lifted trial map), not an FRF")
+        lc = criteria.lifted_convergence(target, L, Q, trial_length)
+        out.update({"trial_length": trial_length, "finite_trial_norm": lc.norm,
+                    "finite_trial_spectral_radius": lc.spectral_radius,
+                    "finite_trial_monotonic": lc.monotonic,
+                    "finite_trial_converges": lc.converges, "converges": lc.converges})
+        lines.append(f"trials of {trial_length} samples (exact trial map): ||Q_N (I - L_N SP_N)||"
+                     f"_2 = {criteria.format_criterion(lc.norm)}, spectral radius "
+                     f"{criteria.format_criterion(lc.spectral_radius)} -> "
+                     f"{'converges' if lc.converges else 'DIVERGES'}"
+                     f"{', monotonically' if lc.monotonic else ''}")
+    return out, lines
+
+
+def _trial_length(args):
+    if args.trial_length is None:
+        return None
+    return _validate.integer(args.trial_length, "--trial-length", minimum=2)
+
+
+def _check_save_path(args, inputs) -> Path | None:
+    """Refuse a bad ``--save`` before any work: suffix, folder, the input file itself."""
+    if not args.save:
+        return None
+    save = Path(args.save)
+    if save.suffix.lower() not in (".npz", ".mat"):
+        raise OptionError(f"--save {save}: law files end in .npz or .mat")
+    if save.is_dir():
+        raise OptionError(f"--save {save}: is a folder")
+    if not save.parent.is_dir():
+        raise OptionError(f"--save {save}: folder {save.parent} does not exist")
+    for inp in inputs:
+        if inp is None:
+            continue
+        same = (os.path.samefile(save, inp) if save.exists()
+                else save.resolve() == Path(inp).resolve())
+        if same:
+            raise OptionError(f"--save {save} is the input file {inp}: refusing to replace it")
+    return save
+
+
+def _failure(out: dict) -> str | None:
+    if not out.get("criterion_holds", True):
+        return (f"{out['criterion']} fails (max {_fmt(out['criterion_max'])} at w = "
+                f"{out['criterion_worst_w']:.4g} rad/sample)")
+    if "finite_trial_converges" in out and not out["finite_trial_converges"]:
+        return (f"trials of {out['trial_length']} samples diverge (spectral radius "
+                f"{_fmt(out['finite_trial_spectral_radius'])})")
+    return None
+
+
+def _fmt(x):
+    from mimoilc.analysis.criteria import format_criterion
+
+    return format_criterion(x)
+
+
+# ----------------------------------------------------------------------------- design
 def cmd_design(args) -> int:
-    from mimoilc.analysis import criteria as analysis
     from mimoilc.analysis.qtuning import limit_for_finite_trials, tune_q
-    from mimoilc.core.filters import ZeroPhaseFilter
-    from mimoilc.io import is_frf_file, load_fields, load_frf, load_plant, save_filter
+    from mimoilc.io import is_frf_file, load_fields, load_frf, load_plant
 
+    save = _check_save_path(args, [args.plant])
     fields = load_fields(args.plant)
-    if is_frf_file(fields):
-        if args.method != "hinf-convex":
-            raise MimoIlcError(f"{args.plant} holds an FRF: only --method hinf-convex designs "
-                               "from measured data; the other methods need a model")
-        return _design_from_frf(args, load_frf(args.plant, fields))
-    g = load_plant(args.plant)
-    if args.trial_length is not None and args.trial_length < 2:
-        raise MimoIlcError("--trial-length must be at least 2 samples")
-    if args.q_order is None and (args.q_cutoff is not None or args.q_tune):
-        raise MimoIlcError("--q-cutoff / --q-tune need --q-order N")
-    if args.q_order is not None and (args.q_cutoff is None) == (not args.q_tune):
-        raise MimoIlcError("with --q-order give exactly one of --q-cutoff WC or --q-tune")
-    q_fixed = None
-    if args.q_cutoff is not None:
-        q_fixed = ZeroPhaseFilter.butterworth(args.q_order, args.q_cutoff, g.n_inputs, g.Ts)
-    L, extra = design_filter(g, args.method, args.preview, q_fixed)
+    frf = is_frf_file(fields)
+    if frf and args.method != "hinf-convex":
+        raise OptionError(f"{args.plant} holds an FRF: only --method hinf-convex designs "
+                          "from measured data; the other methods need a model")
+    g = load_frf(args.plant, fields) if frf else load_plant(args.plant)
+    n_trial = _trial_length(args)
+    crit = args.criterion.upper()
+    margin = _validate.nonnegative(args.margin, "--margin")
+    if margin >= 1:
+        raise OptionError(f"--margin must be in [0, 1), got {margin:g}")
+    if frf and (args.q_tune or n_trial is not None):
+        raise OptionError("with an FRF give Q as --q-order N --q-cutoff WC (no --q-tune or "
+                          "--trial-length: they need a model)")
+    if args.q_tune:
+        if args.q_order is None or args.q_cutoff is not None:
+            raise OptionError("--q-tune needs --q-order N and no --q-cutoff")
+        if len(args.q_order) != 1:
+            raise OptionError("--q-tune tunes a scalar Q = q I: give one --q-order")
+        q_fixed = None
+    else:
+        if (args.q_order is None) != (args.q_cutoff is None):
+            raise OptionError("with --q-order give exactly one of --q-cutoff WC or --q-tune")
+        if args.q_order is None and (args.q_passes or args.q_squared is not None):
+            raise OptionError("--q-passes / --q-squared need --q-order N and --q-cutoff WC "
+                              "(or --q-tune)")
+        q_fixed = _build_q(args, g.shape[1], g.Ts)
+    L, extra, notes = design_filter(g, args.method, args.preview, q_fixed)
     out = {"method": args.method, "preview": L.preview, "Ts": g.Ts, "stable": L.is_stable(),
-           "n_states": L.lbar.n_states, "unstable_zeros": pairs(g.unstable_zeros())}
+           "n_states": L.lbar.n_states}
+    if frf:
+        out.update({"designed_from": "frf", "n_freq": int(g.w.size)})
+    else:
+        out["unstable_zeros"] = pairs(g.unstable_zeros())
     out.update(extra)
     lines = [f"{args.method}: preview {L.preview} samples, {L.lbar.n_states} states, "
              f"{'stable' if out['stable'] else 'UNSTABLE'}, Ts = {g.Ts:g} s"]
-    if args.q_order is not None:
-        crit = args.criterion.upper()
-        if args.q_tune:
-            t = tune_q(g, L, args.q_order, criterion=crit, margin=args.margin)
-            if args.trial_length is not None:
-                out["q_cutoff_criterion_rad_per_sample"] = t.cutoff
-                t = limit_for_finite_trials(g, L, t, args.trial_length, margin=args.margin)
-            qf, res = t.filter, t.criterion
-        else:
-            qf = q_fixed
-            fn = {"E3": analysis.e3, "E6": analysis.e6, "E7": analysis.e7, "E8": analysis.e8}
-            res = fn[crit](g, L, qf)
-        out.update({"q_order": args.q_order, "q_cutoff_rad_per_sample": qf.cutoff,
-                    "q_cutoff_hz": qf.cutoff_hz, "criterion": crit,
-                    "criterion_max": res.max, "criterion_worst_w": res.worst_w,
-                    "converges": res.holds})
-        lines.append(f"Q: Butterworth order {args.q_order}, cut-off {qf.cutoff:.6g} rad/sample "
-                     f"({qf.cutoff_hz:.6g} Hz)")
-        lines.append(res.describe())
-    if args.trial_length is not None:
-        qf = qf if args.q_order is not None else None
-        lc = analysis.lifted_convergence(g, L, qf, args.trial_length)
-        out.update({"trial_length": args.trial_length, "q_passes": None if qf is None else
-                    qf.passes, "finite_trial_norm": lc.norm,
-                    "finite_trial_spectral_radius": lc.spectral_radius,
-                    "finite_trial_monotonic": lc.monotonic,
-                    "finite_trial_converges": lc.converges})
-        lines.append(f"trials of {args.trial_length} samples (lifted, on the plant file's model): "
-                     f"||Q_N (I - L_N SP_N)||_2 = {lc.norm:.4g}, spectral radius "
-                     f"{lc.spectral_radius:.4g} -> "
-                     f"{'converges' if lc.converges else 'DIVERGES'}"
-                     f"{', monotonically' if lc.monotonic else ''}")
-    if args.save:
-        save_filter(args.save, L)
-        out["saved"] = str(args.save)
-        lines.append(f"filter saved to {args.save}")
+    Q = q_fixed
+    if args.q_tune:
+        t = tune_q(g, L, args.q_order[0], criterion=crit, margin=margin,
+                   squared=bool(args.q_squared))
+        if n_trial is not None:
+            out["q_cutoff_criterion_rad_per_sample"] = t.cutoff
+            passes = PASSES if args.q_passes is None else (args.q_passes,)
+            t = limit_for_finite_trials(g, L, t, n_trial, margin=margin, passes=passes)
+        Q = t.filter if (args.q_passes is None or n_trial is not None) \
+            else t.filter.with_passes(args.q_passes)
+    out.update(_q_json(Q))
+    lines.append(_q_line(Q))
+    v, vlines = verdict(g, L, Q, crit, n_trial)
+    out.update(v)
+    lines += vlines
+    for n in notes:
+        print(f"mimoilc: note: {n}", file=sys.stderr)
+    fail = _failure(out)
+    if fail and not args.allow_nonconvergent:
+        raise DivergenceError(f"{fail}: the design does not converge; nothing written "
+                              "(--allow-nonconvergent to keep it anyway)")
+    if save is not None:
+        from mimoilc import __version__
+        from mimoilc.learning import LtiLaw, save_law
+        from mimoilc.learning.lawfile import file_sha256
+
+        options = {"method": args.method, "preview": args.preview,
+                   "q_order": args.q_order, "q_cutoff": args.q_cutoff, "q_tune": args.q_tune,
+                   "q_squared": args.q_squared, "q_passes": args.q_passes, "criterion": crit,
+                   "margin": margin, "trial_length": n_trial,
+                   "allow_nonconvergent": bool(args.allow_nonconvergent)}
+        prov = {"design_options": options, "plant_file": os.path.basename(args.plant),
+                "plant_sha256": file_sha256(args.plant), "mimoilc_version": __version__,
+                "verdict": {k: out[k] for k in ("criterion", "criterion_max",
+                                                "criterion_holds", "converges") if k in out}}
+        from mimoilc.core.result import jsonable
+
+        save_law(save, LtiLaw(L, Q, args.method, provenance=jsonable(prov)))
+        out["saved"] = str(save)
+        lines.append(f"law saved to {save}")
     emit(out, args.json, lines)
     return 0
 
 
-def _design_from_frf(args, frf) -> int:
-    """``design FRF --method hinf-convex``: E11 on measured data, E3 verified on the same grid."""
-    from mimoilc.analysis import criteria as analysis
-    from mimoilc.core.filters import ZeroPhaseFilter
-    from mimoilc.io import save_filter
-
-    if args.q_tune or args.trial_length is not None:
-        raise MimoIlcError("with an FRF give Q as --q-order N --q-cutoff WC (no --q-tune or "
-                           "--trial-length: they need a model)")
-    if (args.q_order is None) != (args.q_cutoff is None):
-        raise MimoIlcError("give both --q-order N and --q-cutoff WC, or neither (Q = I)")
-    q = None
-    if args.q_order is not None:
-        q = ZeroPhaseFilter.butterworth(args.q_order, args.q_cutoff, frf.shape[1], frf.Ts)
-    L, extra = design_filter(frf, args.method, args.preview, q)
-    res = analysis.e3(frf, L, q)
-    out = {"method": args.method, "preview": L.preview, "Ts": frf.Ts, "stable": L.is_stable(),
-           "n_states": L.lbar.n_states, "designed_from": "frf", "n_freq": int(frf.w.size),
-           "criterion": "E3", "criterion_max": res.max, "criterion_worst_w": res.worst_w,
-           "converges": res.holds}
-    if q is not None:
-        out.update({"q_order": args.q_order, "q_cutoff_rad_per_sample": q.cutoff,
-                    "q_cutoff_hz": q.cutoff_hz})
-    out.update(extra)
-    lines = [f"{args.method} from measured FRF ({frf.w.size} frequencies): preview "
-             f"{L.preview}, {L.lbar.n_states} states", res.describe()]
-    if args.save:
-        save_filter(args.save, L)
-        out["saved"] = str(args.save)
-        lines.append(f"filter saved to {args.save}")
-    emit(out, args.json, lines)
-    return 0
-
-
+# ----------------------------------------------------------------------------- check
 def cmd_check(args) -> int:
-    """E3 (and E6 for square systems) of a saved filter on a model or a measured FRF."""
-    from mimoilc.analysis import criteria as analysis
-    from mimoilc.core.filters import ZeroPhaseFilter
-    from mimoilc.io import is_frf_file, load_fields, load_filter, load_frf, load_plant
+    """The criterion (and E3/E6) of a saved law on a model or a measured FRF."""
+    from mimoilc.analysis import criteria
+    from mimoilc.io import is_frf_file, load_fields, load_frf, load_plant
+    from mimoilc.learning import LtiLaw, load_law
 
     fields = load_fields(args.plant)
-    target = load_frf(args.plant, fields) if is_frf_file(fields) else load_plant(args.plant)
-    L = load_filter(args.filter)
-    if (args.q_order is None) != (args.q_cutoff is None):
-        raise MimoIlcError("give both --q-order N and --q-cutoff WC, or neither (Q = I)")
-    q = None
-    if args.q_order is not None:
-        q = ZeroPhaseFilter.butterworth(args.q_order, args.q_cutoff, L.shape[0], L.Ts)
-    r3 = analysis.e3(target, L, q)
-    out = {"evaluated_on": r3.evaluated_on, "Ts": r3.Ts, "preview": L.preview,
-           "E3_max": r3.max, "E3_worst_w": r3.worst_w, "E3_worst_hz": r3.worst_hz,
-           "converges": r3.holds}
-    lines = [r3.describe()]
+    frf = is_frf_file(fields)
+    target = load_frf(args.plant, fields) if frf else load_plant(args.plant)
+    if not frf:
+        _validate.require_stable(target, f"{args.plant}: the plant (process sensitivity SP)")
+    law = load_law(args.filter)
+    if not isinstance(law, LtiLaw):
+        raise OptionError(f"{args.filter}: a {law.law_type!r} law has no LTI L; check "
+                          "evaluates LTI laws")
+    L = law.L
+    n_trial = _trial_length(args)
+    Q = _build_q(args, L.shape[0], L.Ts, law.Q)
+    crit = args.criterion
+    if crit is None:
+        crit = str(law.provenance.get("design_options", {}).get("criterion") or "E3")
+    crit = crit.upper()
+    out = {"evaluated_on": "frf" if frf else "model", "Ts": L.Ts, "preview": L.preview,
+           "method": law.method}
+    out.update(_q_json(Q))
+    lines = [_q_line(Q)]
+    v, vlines = verdict(target, L, Q, crit, n_trial)
+    out.update(v)
+    lines += vlines
+    r3 = criteria.criterion("E3", target, L, Q)
+    out.update({"E3_max": r3.max, "E3_worst_w": r3.worst_w, "E3_worst_hz": r3.worst_hz})
+    if crit != "E3":
+        lines.append(r3.describe())
     p, qq = target.shape
     if p == qq:
-        r6 = analysis.e6(target, L, q)
+        r6 = criteria.criterion("E6", target, L, Q)
         out.update({"E6_max": r6.max, "E6_worst_w": r6.worst_w})
-        lines.append(r6.describe())
-    if args.trial_length is not None:
-        if r3.evaluated_on == "frf":
-            raise MimoIlcError("--trial-length needs a model (the lifted operators), not an FRF")
-        lc = analysis.lifted_convergence(target, L, q, args.trial_length)
-        out.update({"trial_length": args.trial_length, "finite_trial_norm": lc.norm,
-                    "finite_trial_spectral_radius": lc.spectral_radius})
-        lines.append(f"trials of {args.trial_length} samples: spectral radius "
-                     f"{lc.spectral_radius:.4g}, norm {lc.norm:.4g}")
+        if crit != "E6":
+            lines.append(r6.describe())
     emit(out, args.json, lines)
     return 0
+
+
+# ----------------------------------------------------------------------------- parsers
+def _add_q_options(p, tune: bool) -> None:
+    p.add_argument("--q-order", type=int, nargs="+", default=None, metavar="N",
+                   help="Butterworth order of the prototype q_c (one, or one per channel)")
+    p.add_argument("--q-cutoff", type=float, nargs="+", default=None, metavar="WC",
+                   help="cut-off of q_c [rad/sample] (one, or one per channel)")
+    if tune:
+        p.add_argument("--q-tune", action="store_true",
+                       help="tune the highest admissible cut-off")
+    p.add_argument("--q-passes", choices=PASSES, default=None,
+                   help="order of the two zero-phase passes on a finite trial")
+    p.add_argument("--q-squared", action=argparse.BooleanOptionalAction, default=None,
+                   help="Q = (q_c~ q_c)^2 instead of q_c~ q_c")
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
@@ -204,28 +385,33 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_zeros)
 
-    p = sub.add_parser("design", help="design a learning filter for a PLANT file")
+    p = sub.add_parser("design", help="design a learning law for a PLANT file")
     p.add_argument("plant")
     p.add_argument("--method", required=True, choices=["multiloop-zpetc", "mimo-zpetc",
                                                           "mimo-zmetc", "hinf", "hinf-convex"])
     p.add_argument("--preview", type=int, default=None, help="preview [samples] (hinf)")
-    p.add_argument("--q-order", type=int, default=None, help="Butterworth order of Q")
-    p.add_argument("--q-cutoff", type=float, default=None, help="Q cut-off [rad/sample]")
-    p.add_argument("--q-tune", action="store_true", help="tune the highest admissible cut-off")
+    _add_q_options(p, tune=True)
     p.add_argument("--criterion", default="E3", choices=["E3", "E6", "E7", "E8"])
-    p.add_argument("--margin", type=float, default=0.0)
+    p.add_argument("--margin", type=float, default=1e-3,
+                   help="--q-tune keeps the criterion below 1 - M (default 1e-3)")
     p.add_argument("--trial-length", type=int, default=None, metavar="N",
                    help="also check trials of N samples exactly (lifted operators); with "
                         "--q-tune, lower the cut-off until they converge")
-    p.add_argument("--save", default=None, help="write the filter to this .npz/.mat file")
+    p.add_argument("--allow-nonconvergent", action="store_true",
+                   help="keep (and save) a design that fails its criterion or diverges on "
+                        "the checked trial, exit 0")
+    p.add_argument("--save", default=None, help="write the law (L and Q) to this .npz/.mat file")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_design)
 
-    p = sub.add_parser("check", help="convergence (E3, E6) of a saved filter on a model or FRF")
+    p = sub.add_parser("check", help="convergence of a saved law on a model or FRF")
     p.add_argument("plant", help="PLANT or FRF file")
-    p.add_argument("--filter", required=True, help="saved filter (.npz/.mat)")
-    p.add_argument("--q-order", type=int, default=None)
-    p.add_argument("--q-cutoff", type=float, default=None, help="Q cut-off [rad/sample]")
+    p.add_argument("--filter", required=True, metavar="LAW",
+                   help="saved law or filter (.npz/.mat); its Q is used unless Q options "
+                        "override it")
+    _add_q_options(p, tune=False)
+    p.add_argument("--criterion", default=None, choices=["E3", "E6", "E7", "E8"],
+                   help="the criterion of the verdict (default: the law's, else E3)")
     p.add_argument("--trial-length", type=int, default=None, metavar="N")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_check)

@@ -30,7 +30,7 @@ from mimoilc.core.integrators import IntegratorFactor
 from mimoilc.core.systems import StateSpaceModel, as_model, check_signal
 from mimoilc.errors import DesignError, NonFiniteError, ShapeError
 
-__all__ = ["PreviewFilter", "ZeroPhaseFilter", "butterworth_gain"]
+__all__ = ["PreviewFilter", "ZeroPhaseFilter", "DiagonalZeroPhaseFilter", "butterworth_gain"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -197,12 +197,16 @@ class ZeroPhaseFilter:
     Ts : float
         Sampling time [s].
     order, cutoff : optional
-        Butterworth order and cut-off [rad/sample] when built by :meth:`butterworth`
-        (informational; the filter is defined by ``sos`` or ``b, a``).
+        Order and cut-off [rad/sample] of the Butterworth *prototype* when built by
+        :meth:`butterworth` (informational; the filter is defined by ``sos`` or ``b, a``).
     sos : array_like, shape (n_sections, 6), optional
         Second-order sections of ``q_c`` (``scipy.signal`` convention).
     passes : {"forward-backward", "backward-forward"}
         Order of the two passes on a finite trial: trial operator ``T^T T`` or ``T T^T``.
+    is_squared : bool
+        True when the causal part is the *square* of the Butterworth prototype of ``order``
+        and ``cutoff`` (``q_c = butter^2``, so ``Q = (q_c~ q_c)`` has magnitude ``|butter|^4``;
+        :meth:`squared`, ``butterworth(..., squared=True)``). ``order`` stays the prototype's.
     """
 
     b: np.ndarray
@@ -213,6 +217,7 @@ class ZeroPhaseFilter:
     cutoff: float | None = None
     sos: np.ndarray | None = None
     passes: str = "forward-backward"
+    is_squared: bool = False
 
     def __post_init__(self) -> None:
         if self.sos is not None:
@@ -255,7 +260,7 @@ class ZeroPhaseFilter:
     # --------------------------------------------------------- constructors
     @staticmethod
     def butterworth(order: int, cutoff: float, n_channels: int, Ts: float,
-                    passes: str = "forward-backward") -> ZeroPhaseFilter:
+                    passes: str = "forward-backward", squared: bool = False) -> ZeroPhaseFilter:
         """Butterworth ``q_c = scipy.signal.butter(order, cutoff / pi)``.
 
         Parameters
@@ -270,13 +275,20 @@ class ZeroPhaseFilter:
             Sampling time [s].
         passes : {"forward-backward", "backward-forward"}
             Order of the passes on a finite trial (see the class).
+        squared : bool
+            Use the square of the prototype as the causal part (``Q = (q_c~ q_c)^2``); the
+            returned filter keeps ``order`` and ``cutoff`` of the prototype and says
+            ``is_squared``, so that it can be rebuilt exactly from these four properties.
         """
         if int(order) != order or order < 1:
             raise ShapeError(f"Butterworth order must be an integer >= 1, got {order!r}")
         if not np.isfinite(cutoff) or not 0 < cutoff < np.pi:
             raise ShapeError(f"cut-off must be in (0, pi) rad/sample, got {cutoff!r}")
         sos = scipy.signal.butter(int(order), cutoff / np.pi, output="sos")
-        return ZeroPhaseFilter(None, None, n_channels, Ts, int(order), float(cutoff), sos, passes)
+        if squared:
+            sos = np.vstack([sos, sos])
+        return ZeroPhaseFilter(None, None, n_channels, Ts, int(order), float(cutoff), sos, passes,
+                               bool(squared))
 
     @staticmethod
     def identity(n_channels: int, Ts: float) -> ZeroPhaseFilter:
@@ -284,19 +296,26 @@ class ZeroPhaseFilter:
         return ZeroPhaseFilter([1.0], [1.0], n_channels, Ts, 0, np.pi)
 
     def squared(self) -> ZeroPhaseFilter:
-        """``Q^2``: the causal part ``q_c^2`` (used by the source for the MIMO design, ``Q = q^2 I``)."""
-        order = None if self.order is None else 2 * self.order
+        """``Q^2``: the causal part ``q_c^2`` (used by the source for the MIMO design, ``Q = q^2 I``).
+
+        The result keeps the prototype's ``order`` and ``cutoff`` and has ``is_squared`` set
+        (squaring a squared filter gives a filter described by its coefficients only).
+        """
+        again = self.is_squared
+        order = None if again else self.order
+        cutoff = None if again else self.cutoff
         if self.sos is not None:
-            return ZeroPhaseFilter(None, None, self.n_channels, self.Ts, order, self.cutoff,
-                                   np.vstack([self.sos, self.sos]), self.passes)
+            return ZeroPhaseFilter(None, None, self.n_channels, self.Ts, order, cutoff,
+                                   np.vstack([self.sos, self.sos]), self.passes, not again)
         return ZeroPhaseFilter(np.convolve(self.b, self.b), np.convolve(self.a, self.a),
-                               self.n_channels, self.Ts, order, self.cutoff, None, self.passes)
+                               self.n_channels, self.Ts, order, cutoff, None, self.passes,
+                               not again)
 
     def with_passes(self, passes: str) -> ZeroPhaseFilter:
         """The same ``Q`` with the other (or a given) order of the two passes."""
         return ZeroPhaseFilter(None if self.sos is not None else self.b,
                                None if self.sos is not None else self.a, self.n_channels,
-                               self.Ts, self.order, self.cutoff, self.sos, passes)
+                               self.Ts, self.order, self.cutoff, self.sos, passes, self.is_squared)
 
     @property
     def cutoff_hz(self) -> float | None:
@@ -365,3 +384,73 @@ class ZeroPhaseFilter:
         for _ in range(self.n_channels - 1):
             out = out.append(siso)
         return out
+
+
+@dataclass(frozen=True, eq=False)
+class DiagonalZeroPhaseFilter:
+    """Diagonal zero-phase filter ``Q = diag(q_1~ q_1, ..., q_n~ q_n)``: one SISO
+    :class:`ZeroPhaseFilter` per channel (for instance one Butterworth order and cut-off per
+    channel). It has the interface of :class:`ZeroPhaseFilter` that the trial simulation, the
+    criteria E3/E6/E7 and the lifted operators use; E8 and Q tuning need a scalar ``Q = q I``.
+
+    Parameters
+    ----------
+    channels : tuple of ZeroPhaseFilter
+        One single-channel filter per channel, same ``Ts`` and ``passes``.
+    """
+
+    channels: tuple
+
+    def __post_init__(self) -> None:
+        ch = tuple(self.channels)
+        if not ch or not all(isinstance(c, ZeroPhaseFilter) and c.n_channels == 1 for c in ch):
+            raise ShapeError("a diagonal Q needs one single-channel ZeroPhaseFilter per channel")
+        if len({c.Ts for c in ch}) != 1 or len({c.passes for c in ch}) != 1:
+            raise ShapeError("the channels of a diagonal Q must share Ts and the pass order")
+        object.__setattr__(self, "channels", ch)
+
+    @staticmethod
+    def butterworth(orders, cutoffs, Ts: float, passes: str = "forward-backward",
+                    squared: bool = False) -> DiagonalZeroPhaseFilter:
+        """One Butterworth prototype per channel (``orders[i]``, ``cutoffs[i]`` [rad/sample])."""
+        orders, cutoffs = list(np.atleast_1d(orders)), list(np.atleast_1d(cutoffs))
+        if len(orders) != len(cutoffs):
+            raise ShapeError(f"{len(orders)} orders for {len(cutoffs)} cut-offs")
+        return DiagonalZeroPhaseFilter(tuple(
+            ZeroPhaseFilter.butterworth(o, c, 1, Ts, passes, squared)
+            for o, c in zip(orders, cutoffs, strict=True)))
+
+    @property
+    def n_channels(self) -> int:
+        return len(self.channels)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.n_channels, self.n_channels)
+
+    @property
+    def Ts(self) -> float:
+        return self.channels[0].Ts
+
+    @property
+    def passes(self) -> str:
+        return self.channels[0].passes
+
+    @property
+    def is_squared(self) -> bool:
+        return all(c.is_squared for c in self.channels)
+
+    def with_passes(self, passes: str) -> DiagonalZeroPhaseFilter:
+        """The same ``Q`` with the given order of the two passes."""
+        return DiagonalZeroPhaseFilter(tuple(c.with_passes(passes) for c in self.channels))
+
+    def freqresp(self, w) -> np.ndarray:
+        """``diag(|q_i|^2)``, shape ``(n_freq, n, n)``."""
+        g = np.stack([c.scalar_response(w) for c in self.channels], axis=1)
+        return g[:, :, None] * np.eye(self.n_channels)
+
+    def apply(self, x) -> np.ndarray:
+        """Each channel through its own zero-phase filter (see :meth:`ZeroPhaseFilter.apply`)."""
+        x = check_signal(x, self.n_channels, "signal")
+        return np.concatenate([c.apply(x[:, i:i + 1]) for i, c in enumerate(self.channels)],
+                              axis=1)

@@ -2,5 +2,7 @@
 and campaigns of trials on a real or simulated machine."""
 
 from mimoilc.learning.law import LAW_TYPES, LearningLaw, register_law
+from mimoilc.learning.lawfile import load_law, save_law
+from mimoilc.learning.lti import LtiLaw
 
-__all__ = ["LAW_TYPES", "LearningLaw", "register_law"]
+__all__ = ["LAW_TYPES", "LearningLaw", "register_law", "LtiLaw", "load_law", "save_law"]
