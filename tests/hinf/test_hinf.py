@@ -136,12 +136,13 @@ def test_strictly_proper_exact_delay_absorption(p):
     assert d.regularisation.rho == 0.0
 
 
-def test_strictly_proper_zero_preview_is_regularised():
-    """p = 0 < delay: D21 stays singular; the stated rho-regularisation is used, gamma_opt = 1."""
-    d = design_hinf(siso_nmp(1.5, delay=1), 0, tol=TOL)
-    assert d.regularisation.rho > 0 and not d.regularisation.exact
-    assert d.achieved_norm >= 1 - 1e-9
-    assert d.achieved_norm == pytest.approx(1.0, rel=1e-3)
+def test_preview_below_delay_is_refused():
+    """p = 0 < delay 1: the optimum is Lbar = 0 (gamma_opt = 1, nothing learnt): refused with the
+    minimum preview named (issue 9 item 3), not returned as a filter."""
+    from mimoilc.errors import OptionError
+
+    with pytest.raises(OptionError, match="at least 1 samples"):
+        design_hinf(siso_nmp(1.5, delay=1), 0, tol=TOL)
 
 
 @pytest.mark.parametrize("p", [0, 1, 3])

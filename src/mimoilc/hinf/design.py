@@ -115,6 +115,18 @@ B. de Roover, O. H. Bosgra, "Synthesis of robust multivariable iterative learnin
 with application to a wafer stage motion system", Int. J. Control 73(10) (2000) 968-979.
 M. Green, D. J. N. Limebeer, Linear Robust Control, Prentice Hall, 1995.
 SLICOT SB10DD documentation (slycot.sb10dd).
+
+Units and integrating loops
+---------------------------
+The design runs on ``SP / 2^e`` (powers of two, exact; :mod:`mimoilc.core.scaling`) and returns
+``L 2^-e``: a common scale of the plant changes nothing but the scale of ``L`` (SB10DD's
+tolerances are absolute, which made ``1e9 SP`` give another filter before). A preview shorter
+than the delay of ``SP`` is refused (the optimum would be ``Lbar = 0``). With integral action
+in the loop ``SP = D G~`` (:mod:`mimoilc.core.integrators`), ``SP(1) = 0`` forces
+``||Q (z^-p I - Lbar SP)|| >= |Q(1)| = 1`` for every stable ``Lbar``: E11 as posed cannot learn.
+It is reformulated as E11 for ``G~`` and ``L = z^p Lbar~ D^-1`` (the running sums appended),
+so ``Q (I - L SP) = Q (I - L~ G~)``: ``achieved_norm`` is E3 of the returned ``L`` on ``SP``.
+``info["reformulation"]`` says so.
 """
 
 from __future__ import annotations
@@ -128,7 +140,9 @@ import numpy as np
 from mimoilc import _validate
 from mimoilc._compat import UNSET, renamed
 from mimoilc.analysis.norms import linf_norm
-from mimoilc.core.filters import ZeroPhaseFilter
+from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
+from mimoilc.core.integrators import split_integrators
+from mimoilc.core.scaling import normalise, rescale_filter
 from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.errors import DesignError, OptionError
 from mimoilc.hinf.convex import design_hinf_convex
@@ -400,6 +414,44 @@ def design_hinf(
         weight_eps = _validate.positive(weight_eps, "weight_eps")
         if weight_eps >= 1:
             raise OptionError(f"weight_eps must be < 1, got {weight_eps!r}")
+    # unit-free: design on a power-of-two normalised SP; integrating loops: E11 on G~ = D^-1 SP
+    nrm = normalise(sp)
+    gt, factor = split_integrators(nrm.normalised)
+    _require_preview(gt, preview)
+    d = _design_routes(gt, preview, Q, tol=tol, weight_eps=weight_eps, rho=rho,
+                       max_iter=max_iter, reduce=reduce, gain_weight=gain_weight, n_scan=n_scan,
+                       n_refine=n_refine)
+    if factor.is_trivial and nrm.exponent == 0:
+        return d
+    info = dict(d.info)
+    info["scale_exponent"] = nrm.exponent
+    if not factor.is_trivial:
+        info["integrators"] = factor.as_dict()
+        info["reformulation"] = ("E11 solved for G~ = D^-1 SP (SP(1) = 0 would force a cost >= "
+                                 "|Q(1)|); L = z^p Lbar~ D^-1 carries the running sums")
+    return dataclasses.replace(
+        d, filter=rescale_filter(PreviewFilter.with_integrators(d.filter, factor),
+                                 nrm.exponent), info=info)
+
+
+def _require_preview(sp: StateSpaceModel, preview: int) -> None:
+    """Refuse a preview shorter than the delay of ``SP``: the optimum would be ``Lbar = 0``."""
+    n = sp.n_states
+    h = sp.markov(n + 1)
+    mags = np.max(np.abs(h), axis=(1, 2))
+    nz = np.flatnonzero(mags > 1e-12 * max(float(np.max(mags)), np.finfo(float).tiny))
+    delay = int(nz[0]) if nz.size else 0
+    if preview < delay:
+        raise OptionError(
+            f"preview {preview} is shorter than the plant's delay of {delay} samples: no "
+            f"learning filter with that preview can do better than L = 0 (E3 norm 1); use a "
+            f"preview of at least {delay} samples (--preview {delay})"
+        )
+
+
+def _design_routes(sp, preview, Q, *, tol, weight_eps, rho, max_iter, reduce, gain_weight,
+                   n_scan, n_refine) -> HinfDesign:
+    """Route choice (module docstring) for a validated, normalised ``SP``."""
     b_mp0, _, a_q0, n_circle = regularised_weight(Q, 1e-2)
     if n_circle and weight_eps is None:
         problem = TwoBlockProblem(
