@@ -5,7 +5,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 OUT ?= printer_out
 
-.PHONY: demo test install bench clean
+.PHONY: demo test install bench docs clean
 
 $(VENV)/.installed: pyproject.toml
 	python3 -m venv $(VENV)
@@ -21,8 +21,11 @@ demo: install
 test: install
 	$(PY) -m pytest tests
 
+docs: install
+	$(PY) -m sphinx -W --keep-going -b html docs docs/_build/html
+
 bench: install
 	$(PY) benchmarks/run_all.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info src/*.egg-info
+	rm -rf $(VENV) build *.egg-info src/*.egg-info docs/_build docs/api/generated docs/jupyter_execute
