@@ -193,3 +193,37 @@ def test_design_registry_and_options(rng):
         mi.design(m, "norm-optimal")
     with pytest.raises(OptionError):
         mi.design(m, "norm-optimal", trial_length=30, preview=2)
+
+
+def test_cli_design_save_and_campaign_simulate_with_noise(tmp_path, capsys):
+    import json
+
+    from mimoilc.cli import main
+    from mimoilc.learning.lawfile import load_law
+    from mimoilc.studies.example7.model import example7_plant
+
+    g = example7_plant()
+    plant = tmp_path / "ex7.npz"
+    np.savez(plant, A=g.A, B=g.B, C=g.C, D=g.D, Ts=g.Ts)
+    law_file = tmp_path / "law.npz"
+    assert main(["design", str(plant), "--method", "norm-optimal", "--trial-length", "120",
+                 "--weight-change", "0.2", "0.3", "--save", str(law_file), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["weight_change"] == [0.2, 0.3] and out["weight_error"] == [1.0, 1.0]
+    assert 0 < out["contraction_fastest"] <= out["contraction_slowest"] < 1
+    law = load_law(law_file)
+    assert isinstance(law, NormOptimalLaw) and law.n_samples == 120
+    np.testing.assert_array_equal(law.weight_change, [0.2, 0.3])
+    assert main(["design", str(plant), "--method", "norm-optimal"]) == 2  # no --trial-length
+    capsys.readouterr()
+    norms = []
+    for name in ("c1", "c2"):
+        assert main(["campaign", "init", str(tmp_path / name), "--law", str(law_file),
+                     "--trial-length", "120"]) == 0
+        assert main(["campaign", "simulate", str(tmp_path / name), "--plant", str(plant),
+                     "--trials", "4", "--noise-std", "0.01", "--disturbance-std", "0.02",
+                     "--disturbance-filter", "SP", "--seed", "5", "--json"]) == 0
+        capsys.readouterr()
+        assert main(["campaign", "status", str(tmp_path / name), "--json"]) == 0
+        norms.append(json.loads(capsys.readouterr().out)["error_norm"])
+    assert norms[0] == norms[1] and norms[0][-1] < 0.5 * norms[0][0]

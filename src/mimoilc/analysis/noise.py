@@ -37,7 +37,7 @@ from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.errors import OptionError, ShapeError
 
 __all__ = ["NoiseSource", "TrialNoise", "white_noise", "coloured_noise", "NoiseFloor",
-           "stationary_floor", "lti_maps", "periodogram", "band_edges"]
+           "stationary_floor", "lti_maps", "periodogram", "band_edges", "noise_from_options"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -172,6 +172,45 @@ class TrialNoise:
         z = np.zeros((w.size, n_channels, n_channels), complex)
         return (z if self.measurement is None else self.measurement.spectrum(w),
                 z if self.disturbance is None else self.disturbance.spectrum(w))
+
+
+def noise_from_options(measurement_std: Any, disturbance_std: Any, through: str, sp: Any,
+                       s: Any, seed: int) -> TrialNoise | None:
+    """The :class:`TrialNoise` of the CLI options (``None`` when both standard deviations are).
+
+    Parameters
+    ----------
+    measurement_std : float, sequence or None
+        White measurement noise ``v`` per error channel [error unit].
+    disturbance_std : float, sequence or None
+        ``d``: white per error channel (``through="white"``), or a white load per input
+        channel through ``SP`` (``"SP"``) or per output through ``S`` (``"S"``).
+    through : {"white", "S", "SP"}
+    sp, s : StateSpaceModel
+        The loop's ``SP`` and ``S`` (``s`` may be ``None`` for an SP file: then ``"S"`` is
+        refused).
+    seed : int
+    """
+    _validate.choice(through, ("white", "S", "SP"), "disturbance filter")
+    sp = as_model(sp)
+    p, q = sp.shape
+    v = None if measurement_std is None else white_noise(measurement_std, p)
+    d = None
+    if disturbance_std is not None:
+        if through == "white":
+            d = white_noise(disturbance_std, p)
+        elif through == "SP":
+            d = coloured_noise(sp, np.broadcast_to(np.asarray(disturbance_std, float).ravel(),
+                                                   (q,)) if np.size(disturbance_std) == 1
+                               else disturbance_std)
+        else:
+            if s is None:
+                raise OptionError("a disturbance through S needs a loop file (P and C); an SP "
+                                  "file has no S")
+            d = coloured_noise(s, disturbance_std)
+    if v is None and d is None:
+        return None
+    return TrialNoise(v, d, seed)
 
 
 def lti_maps(sp: Any, L: Any, Q: Any, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

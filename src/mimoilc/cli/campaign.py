@@ -198,6 +198,7 @@ def cmd_discard(args) -> int:
 def cmd_simulate(args) -> int:
     from tqdm import tqdm
 
+    from mimoilc.analysis.noise import noise_from_options
     from mimoilc.analysis.trials import IlcProblem
     from mimoilc.core.systems import check_same_ts
     from mimoilc.errors import ShapeError
@@ -221,10 +222,21 @@ def cmd_simulate(args) -> int:
         problem = IlcProblem(sp, r, s)
         e0 = problem.initial_error()
         first = c.status().n_trials
+        noise = noise_from_options(args.noise_std, args.disturbance_std, args.disturbance_filter,
+                                   sp, s, args.seed)
+        trial = [first]
+
+        def machine(f):  # measured error = true error (d_j included) + v_j
+            e = problem.error(f, e0)
+            if noise is not None:
+                v, d = noise.trial(trial[0], c.n_samples, c.n_outputs)
+                e = e + d + v
+            trial[0] += 1
+            return e
+
         with tqdm(total=args.trials, desc="campaign simulate", unit="trial", file=sys.stderr,
                   leave=False, mininterval=0.5) as bar:
-            c.run(lambda f: problem.error(f, e0), args.trials, force=args.force,
-                  progress=lambda j: bar.update(1))
+            c.run(machine, args.trials, force=args.force, progress=lambda j: bar.update(1))
         st = c.status()
     new = st.error_norm[first:]
     out = st.as_dict()
@@ -281,3 +293,11 @@ def add_parsers(sub) -> None:
                    help="r for a loop file, the trial-0 error e_0 for an SP file "
                         "(default: a smooth unit move on every channel)")
     q.add_argument("--force", action="store_true", help="learn past guard trips")
+    q.add_argument("--noise-std", type=float, nargs="+", default=None, metavar="S",
+                   help="white measurement noise v_j on the error, std per channel")
+    q.add_argument("--disturbance-std", type=float, nargs="+", default=None, metavar="S",
+                   help="trial-varying disturbance d_j of the true error, std per channel "
+                        "(of the load with --disturbance-filter S or SP)")
+    q.add_argument("--disturbance-filter", choices=["white", "S", "SP"], default="white",
+                   help="d_j white, or a white load through S (output) or SP (input)")
+    q.add_argument("--seed", type=int, default=0, help="noise seed (trial j uses [seed, j])")
