@@ -81,7 +81,23 @@ def design_filter(g, method: str, preview: int | None, q=None):
             extra["regularisation"] = reg.as_dict() if hasattr(reg, "as_dict") else str(reg)
     else:
         extra = {}
+    extra.update(_zero_fields(d))
     return d.filter, extra, notes
+
+
+def _zero_fields(d) -> dict:
+    """``inverted_zeros`` / ``compensated_zeros`` of the design and the noise gain of the running
+    sums it carries for integrating loops (zeros of ``SP`` at ``z = 1``, issue 10 item 6)."""
+    out = d.zero_report() if hasattr(d, "zero_report") else {}
+    factor = getattr(d.filter, "integrators", None)
+    if factor is not None:
+        out["integrators"] = factor.as_dict()
+        out["integrator_noise_gain_1000_samples"] = factor.noise_gain(1000)
+        if not hasattr(d, "zero_report"):  # H-infinity: E11 solved on G~, D^-1 appended
+            out["inverted_zeros"] = {"at_z_1_per_channel": list(factor.multiplicity),
+                                     "how": d.info.get("reformulation", "") if hasattr(d, "info")
+                                     else ""}
+    return out
 
 
 def _build_q(args, n: int, Ts: float, base=None):
@@ -273,8 +289,19 @@ def cmd_design(args) -> int:
     else:
         out["unstable_zeros"] = pairs(g.unstable_zeros())
     out.update(extra)
+    stable_text = "stable" if out["stable"] else "UNSTABLE"
+    if L.integrators is not None:  # poles at z = 1 (running sums): say what is stable
+        out["stable_apart_from_integrators"] = L.tilde.is_stable()
+        stable_text = ("stable apart from its running sums"
+                       if out["stable_apart_from_integrators"] else "UNSTABLE")
     lines = [f"{args.method}: preview {L.preview} samples, {L.lbar.n_states} states, "
-             f"{'stable' if out['stable'] else 'UNSTABLE'}, Ts = {g.Ts:g} s"]
+             f"{stable_text}, Ts = {g.Ts:g} s"]
+    if L.integrators is not None:
+        lines.append(
+            f"integral action: zeros of SP at z = 1 inverted exactly in channels "
+            f"{list(L.integrators.channels)} (L = L~ / (1 - z^-1)); the running sum raises "
+            f"white measurement noise by {L.integrators.noise_gain(1000):.4g} at the end of a "
+            f"1000-sample trial (sqrt(N))")
     Q = q_fixed
     if args.q_tune:
         t = tune_q(g, L, args.q_order[0], criterion=crit, margin=margin,
