@@ -122,29 +122,90 @@ def test_bad_inputs_fail_cleanly_and_write_nothing(capsys, tmp_path, ex7_file):
     inter = StateSpaceModel.from_blocks([[g, g.scaled(2.0)], [g.scaled(2.0), g]])
     _save_plant(tmp_path / "inter.npz", inter)
     (tmp_path / "junk.npz").write_bytes(b"garbage")
+    # (argv, a phrase of the cause the one-line message must name)
     cases = [
-        ("zeros", str(tmp_path / "cont.npz")),
-        ("zeros", str(tmp_path / "nan.npz")),
-        ("zeros", str(tmp_path / "missing.npz")),
-        ("zeros", str(tmp_path / "neg.npz")),
-        ("zeros", str(tmp_path / "junk.npz")),
-        ("zeros", str(tmp_path / "does_not_exist.npz")),
-        ("design", str(tmp_path / "unstable.npz"), "--method", "multiloop-zpetc"),
-        ("design", str(tmp_path / "rect.npz"), "--method", "multiloop-zpetc"),
-        ("design", str(tmp_path / "cont.npz"), "--method", "multiloop-zpetc"),
-        ("design", str(tmp_path / "inter.npz"), "--method", "multiloop-zpetc",
-         "--q-order", "2", "--q-tune"),
-        ("design", ex7_file, "--method", "multiloop-zpetc", "--q-tune"),           # no order
-        ("design", ex7_file, "--method", "multiloop-zpetc", "--q-order", "2"),     # no cut-off
-        ("design", ex7_file, "--method", "multiloop-zpetc", "--q-order", "2",
-         "--q-cutoff", "4.0"),                                                    # > pi
+        (("zeros", str(tmp_path / "cont.npz")), "Ts = 0 is continuous time"),
+        (("zeros", str(tmp_path / "nan.npz")), "NaN or inf"),
+        (("zeros", str(tmp_path / "missing.npz")), "missing field(s) D"),
+        (("zeros", str(tmp_path / "neg.npz")), "Ts must be > 0"),
+        (("zeros", str(tmp_path / "junk.npz")), "not an .npz archive"),
+        (("zeros", str(tmp_path / "does_not_exist.npz")), "no such file"),
+        (("design", str(tmp_path / "unstable.npz"), "--method", "multiloop-zpetc"), "unstable"),
+        (("design", str(tmp_path / "rect.npz"), "--method", "multiloop-zpetc"),
+         "needs a square system, got 2 x 3"),
+        (("design", str(tmp_path / "cont.npz"), "--method", "multiloop-zpetc"), "continuous"),
+        (("design", str(tmp_path / "inter.npz"), "--method", "multiloop-zpetc",
+          "--q-order", "2", "--q-tune"), "cannot be met"),
+        (("design", ex7_file, "--method", "multiloop-zpetc", "--q-tune"),
+         "--q-tune needs --q-order"),
+        (("design", ex7_file, "--method", "multiloop-zpetc", "--q-order", "2"),
+         "exactly one of --q-cutoff WC or --q-tune"),
+        (("design", ex7_file, "--method", "multiloop-zpetc", "--q-order", "2",
+          "--q-cutoff", "4.0"), "--q-cutoff must be in (0, pi)"),
+        (("design", ex7_file, "--method", "multiloop-zpetc", "--trial-length", "1"),
+         "--trial-length must be >= 2"),
+        (("design", ex7_file, "--method", "multiloop-zpetc", "--margin", "1.5"),
+         "--margin must be in [0, 1)"),
+        (("design", ex7_file, "--method", "hinf"), "needs --preview"),
     ]
-    for k, argv in enumerate(cases):
+    for k, (argv, phrase) in enumerate(cases):
         out_file = tmp_path / f"out{k}.npz"
         code, out, err = run(capsys, *argv, "--json", *(("--save", str(out_file))
                                                          if argv[0] == "design" else ()))
         _assert_clean_failure(code, out, err)
+        assert phrase in err, (argv, err)
         assert not out_file.exists(), argv
+    # the multi-loop interaction case: the message names where the criterion fails (w = 0,
+    # where sigma_max(I - L G) = 2 for this plant: |-[[0, 2], [2, 0]]| = 2)
+    code, out, err = run(capsys, "design", str(tmp_path / "inter.npz"), "--method",
+                         "multiloop-zpetc", "--q-order", "2", "--q-tune")
+    assert "at w = 0 rad/sample" in err and "sigma_max(I - L SP) there is 2" in err
+
+
+def test_bad_save_paths_name_the_cause(capsys, tmp_path, ex7_file):
+    folder = tmp_path / "L.npz"
+    folder.mkdir()
+    cases = [
+        (str(tmp_path / "L.txt"), "end in .npz or .mat"),
+        (str(folder), "is a folder"),
+        (str(tmp_path / "nodir" / "L.npz"), "does not exist"),
+        (ex7_file, "is the input file"),
+    ]
+    before = open(ex7_file, "rb").read()
+    for save, phrase in cases:
+        code, out, err = run(capsys, "design", ex7_file, "--method", "multiloop-zpetc",
+                             "--q-order", "2", "--q-cutoff", "0.05", "--save", save)
+        _assert_clean_failure(code, out, err)
+        assert phrase in err, (save, err)
+    assert open(ex7_file, "rb").read() == before  # the input was not replaced
+    assert folder.is_dir() and not any(folder.iterdir())
+
+
+@pytest.mark.parametrize("argv,phrase", [
+    (("design", "P.npz", "--method", "bogus"), "invalid choice: 'bogus'"),
+    (("design", "P.npz", "--method", "hinf", "--preview", "x"), "invalid int value: 'x'"),
+    (("design", "P.npz"), "the following arguments are required: --method"),
+    (("zeros",), "the following arguments are required: plant"),
+    (("frobnicate",), "invalid choice: 'frobnicate'"),
+])
+def test_argument_errors_exit_2_and_name_the_argument(capsys, argv, phrase):
+    with pytest.raises(SystemExit) as exc:
+        main(list(argv))
+    out, err = capsys.readouterr()
+    assert exc.value.code == 2 and out == ""
+    assert phrase in err and "Traceback" not in err
+
+
+def test_os_error_is_one_line_exit_2(capsys, monkeypatch, ex7_file):
+    import mimoilc.io
+
+    def full_disk(path):
+        raise OSError(28, "No space left on device", str(path))
+
+    monkeypatch.setattr(mimoilc.io, "load_fields", full_disk)
+    code, out, err = run(capsys, "design", ex7_file, "--method", "multiloop-zpetc")
+    _assert_clean_failure(code, out, err)
+    assert "No space left on device" in err
 
 
 def test_cli_subprocess_no_traceback(tmp_path):
@@ -304,3 +365,60 @@ def test_frf_file_refusals(capsys, ex7_frf_file, tmp_path):
     np.savez(bad, w=w, Ts=1.0, data_re=np.zeros((w.size, 2, 2)))  # data_im missing
     code, out, err = run(capsys, "design", str(bad), "--method", "hinf-convex", "--preview", "2")
     _assert_clean_failure(code, out, err)
+
+
+def _lifted_from_powers(A, B, C, D, N, shift=0):
+    """Block lower-triangular Toeplitz matrix of ``z^shift (C (zI - A)^-1 B + D)`` over N
+    samples, from powers of A (independent of the library's simulation)."""
+    p, q = D.shape
+    h = [np.asarray(D, float)]
+    AkB = np.asarray(B, float)
+    for _ in range(1, N):
+        h.append(C @ AkB)
+        AkB = A @ AkB
+    M = np.zeros((N * p, N * q))
+    for k in range(N):
+        for l in range(k + 1):
+            M[k * p:(k + 1) * p, l * q:(l + 1) * q] = h[k - l]
+    out = np.zeros_like(M)
+    out[:(N - shift) * p] = M[shift * p:]
+    return out
+
+
+def test_check_trial_length_uses_q(capsys, ex7_file, tmp_path):
+    """`check --trial-length N` with a Q from the options: the exact trial map includes Q
+    (and differs from the Q = I verdict of the same law)."""
+    save = tmp_path / "L.npz"
+    code, _, err = run(capsys, "design", ex7_file, "--method", "multiloop-zpetc", "--save",
+                       str(save), "--allow-nonconvergent")
+    assert code == 0, err
+    N = 80
+    results = {}
+    for label, extra in (("I", ()), ("q", ("--q-order", "2", "--q-cutoff", "0.14"))):
+        code, out, err = run(capsys, "check", ex7_file, "--filter", str(save),
+                             "--trial-length", str(N), "--json", *extra)
+        assert code == 0, err
+        results[label] = json.loads(out)
+    f = np.load(save)
+    g = example7_plant()
+    G = _lifted_from_powers(g.A, g.B, g.C, g.D, N)
+    L = _lifted_from_powers(f["A"], f["B"], f["C"], f["D"], N, shift=int(f["preview"]))
+    b, a = scipy.signal.butter(2, 0.14 / np.pi)
+    imp = np.zeros(N)
+    imp[0] = 1.0
+    t = scipy.signal.lfilter(b, a, imp)
+    T = np.array([[t[k - l] if k >= l else 0.0 for l in range(N)] for k in range(N)])
+    assert results["q"]["q_passes"] in ("forward-backward", "backward-forward")
+    QN = T.T @ T if results["q"]["q_passes"] == "forward-backward" else T @ T.T
+    refs = {"I": np.eye(2 * N), "q": np.kron(QN, np.eye(2))}
+    for label, Qn in refs.items():
+        M = Qn @ (np.eye(2 * N) - L @ G)
+        res = results[label]
+        assert res["trial_length"] == N
+        assert res["finite_trial_norm"] == pytest.approx(np.linalg.norm(M, 2), rel=1e-9)
+        # the trial map is far from normal: its eigenvalues move by ~1e-3 under rounding-level
+        # changes of M (two equal-to-5e-16 builds differ by 0.14 % for Q = I), the norm does not
+        assert res["finite_trial_spectral_radius"] == pytest.approx(
+            np.max(np.abs(np.linalg.eigvals(M))), rel=1e-2)
+        assert res["finite_trial_converges"] == (res["finite_trial_spectral_radius"] < 1)
+    assert results["q"]["finite_trial_norm"] < 0.5 * results["I"]["finite_trial_norm"]
