@@ -263,6 +263,9 @@ def design_hinf_convex(
     backend: str = "clarabel",
     solver_options: dict | None = None,
     weight_floor: float = 1e-12,
+    gain_weight: float | None = 1.0,
+    noise_gain_limit: float = 10.0,
+    l_gain_limit: float = 1e3,
     q: Any = UNSET,
 ) -> HinfDesign:
     """E11 by convex optimisation over a fixed FIR / fixed-pole basis on a frequency grid.
@@ -299,7 +302,26 @@ def design_hinf_convex(
 
     weight_floor : float
         Grid frequencies with ``|W| < weight_floor * max |W|`` are left out of the program
-        (they can bind only where ``L SP`` is huge; the dense verification covers them).
+        (they can bind only where ``L SP`` is huge; the gain block below and the verification
+        cover them). Their number is ``info["n_dropped"]``; when the remaining grid no longer
+        reaches the edge of Q's passband (``|Q| >= 1/2``) the design is refused.
+    gain_weight : float or None
+        ``c`` of the gain block, as in the two-block state-space route: for a ``Q`` whose
+        ``q_c`` has zeros on the unit circle (Butterworth) the program also requires ``c |V(w)| sigma_max(Lbar SP) <= t`` on the *whole* grid
+        (dropped points included; not with ``weight_eps``, whose regularised problem is
+        attained), ``V(z) = W(-z)`` the weight mirrored about ``pi/2`` (a
+        high-pass), so ``|L SP|`` stays below about ``gamma / c`` above the cut-off instead of
+        growing without bound where ``Q ~ 0``. ``gamma`` then includes this block (as in the
+        two-block route, ``achieved_norm <= gamma``). ``None`` leaves ``L SP`` unbounded there.
+    noise_gain_limit : float
+        ``info["noise_gain_max"] = sup_w sigma_max(Q L)`` (the feedforward per unit of measured
+        error, i.e. of measurement noise, over ``[0, pi]``) is compared with
+        ``noise_gain_limit`` times the gain an exact inverse needs where Q learns
+        (``max 1 / sigma_min(SP)`` over the grid points with ``|Q| >= 1/2``); above it a
+        warning is added to ``info["warnings"]``.
+    l_gain_limit : float
+        Likewise for ``sup sigma_max(L)`` itself (without Q), against ``l_gain_limit`` times
+        that inverse gain: a filter whose gain explodes where Q does not learn is flagged.
     q : ZeroPhaseFilter, optional
         Deprecated spelling of ``Q``.
 
@@ -308,6 +330,10 @@ def design_hinf_convex(
     HinfDesign
         ``method = "convex"``; ``gamma`` is the grid optimum, ``achieved_norm`` and
         ``weighted_norm`` are re-verified on a dense grid (model) or the FRF grid (data).
+        ``info`` also holds ``n_dropped``, ``noise_gain_max``/``noise_gain_worst_w``,
+        ``l_gain_max``/``l_gain_worst_w`` (``sup sigma_max(L)``), ``inverse_gain``,
+        ``warnings`` and ``finite_trial_checked`` (always False: finite-trial convergence is
+        not checked here; for FRF data there is no model to check it on).
 
     Raises
     ------
@@ -361,6 +387,15 @@ def design_hinf_convex(
     # covers them (reported in info["n_dropped"])
     keep = wq_all >= float(weight_floor) * float(np.max(wq_all))
     grid_d = grid[keep]
+    dense = np.linspace(0.0, np.pi, 4097)
+    qd = q.scalar_response(dense)
+    w_pass = float(dense[qd >= 0.5].max()) if np.any(qd >= 0.5) else 0.0
+    if grid_d.size < 2 or grid_d.max() < min(w_pass, np.pi) * (1 - 1e-9) - np.pi / 4096:
+        raise DesignError(
+            f"the design grid ({grid.size} points, {int(np.sum(~keep))} dropped where |W| < "
+            f"{weight_floor:g} max|W|) ends at {grid_d.max() / (2 * np.pi * Ts):.4g} Hz, below "
+            f"the edge of Q's passband ({w_pass / (2 * np.pi * Ts):.4g} Hz, |Q| >= 1/2): the "
+            "band where Q learns is not covered; measure/grid up to there or lower Q's cut-off")
     phi = _basis_response(A_b, B_b, grid_d)                   # (F, nb1)
     scale = np.max(np.abs(phi), axis=0)
     phi_s = phi / scale
@@ -381,6 +416,23 @@ def design_hinf_convex(
     G = wqn[:, None, None] * G
     target = wqn[:, None] * np.exp(-1j * grid_d * preview)[:, None]  # diagonal of wq e^-jwp I
     npar = nb1 * p_out
+    # as in the state-space routes: the gain block only for weights with unit-circle zeros
+    # (Butterworth q_c), where E11 alone leaves L SP unbounded above the cut-off
+    zq = np.roots(np.asarray(q.b, dtype=float)) if np.size(q.b) > 1 else np.zeros(0)
+    use_gain = (gain_weight is not None and weight_eps is None
+                and bool(np.any(np.abs(np.abs(zq) - 1.0) < 1e-4)))
+    if use_gain:
+        # gain block c |V| sigma(Lbar SP) <= t on the whole grid (V(z) = W(-z)), in the same
+        # normalised form: rows with target 0 and weight c |V| / t_scale
+        # (rows where |V| < weight_floor max |V| are left out, like the first block's)
+        vq_all = weight_mag(np.pi - grid)
+        kv = vq_all >= float(weight_floor) * float(np.max(vq_all))
+        vq = float(gain_weight) * vq_all[kv] / t_scale
+        phi_all = _basis_response(A_b, B_b, grid[kv]) / scale
+        spd_all = sp_fr[kv] * do[None, :, None]
+        Gv = (phi_all[:, :, None, None] * spd_all[:, None, :, :]).reshape(-1, npar, q_in)
+        G = np.concatenate([G, vq[:, None, None] * Gv])
+        target = np.concatenate([target, np.zeros((vq.size, 1), dtype=complex)])
     if backend == "cvxpy":
         theta_v, gamma, status, n_it, stime = _solve_cvxpy(G, target, q_in, npar,
                                                            solver_options)
@@ -424,5 +476,39 @@ def design_hinf_convex(
         lbar, preview, gamma=gamma, achieved=true_n, weighted_norm=wtd_n.norm, method="convex",
         regularisation=reg, unstable_zeros=uz, gamma_bounds=(gamma, gamma), n_iterations=n_it,
         info=dict(n_freq=F, n_dropped=int(np.sum(~keep)), n_basis=nb1, status=status,
-                  verified_on=where, solve_time=stime, backend=backend),
+                  verified_on=where, solve_time=stime, backend=backend,
+                  gain_block=bool(use_gain), finite_trial_checked=False,
+                  **_noise_gain(lbar, q, grid, sp_fr, Ts, noise_gain_limit, l_gain_limit)),
     )
+
+
+def _noise_gain(lbar, q, grid, sp_fr, Ts, limit, l_limit) -> dict:
+    """``sup sigma(Q L)`` and ``sup sigma(L)`` on a dense grid, against an exact inverse's gain."""
+    wd = np.union1d(np.linspace(0.0, np.pi, 2049), grid)
+    Lf = lbar.freqresp(wd)                        # |L| = |Lbar| on the circle (z^p is all-pass)
+    sl = sigma_max(Lf)
+    sq = q.scalar_response(wd) * sl
+    qg = q.scalar_response(grid)
+    smin = np.linalg.svd(sp_fr, compute_uv=False)[:, -1]
+    band = qg >= 0.5
+    inv = float(np.max(1.0 / np.maximum(smin[band], 1e-300))) if np.any(band) else float("nan")
+    warnings = []
+    if np.isfinite(inv) and sq.max() > limit * inv:
+        k = int(np.argmax(sq))
+        warnings.append(
+            f"feedforward per unit of measurement noise sup sigma_max(Q L) = {sq.max():.3g} at "
+            f"{wd[k] / (2 * np.pi * Ts):.4g} Hz is {sq.max() / inv:.3g} times what an exact "
+            f"inverse needs where Q learns ({inv:.3g}): noise on the error will drive the "
+            "actuator hard; lower Q's cut-off or raise gain_weight")
+    if np.isfinite(inv) and sl.max() > l_limit * inv:
+        k = int(np.argmax(sl))
+        warnings.append(
+            f"sup sigma_max(L) = {sl.max():.3g} at {wd[k] / (2 * np.pi * Ts):.4g} Hz is "
+            f"{sl.max() / inv:.3g} times what an exact inverse needs where Q learns: Q hides "
+            "it in the long-trial criterion, but finite trials (edge transients of the "
+            "zero-phase Q) and noise at that frequency meet it; check finite trials on a model")
+    if not lbar.is_stable():
+        warnings.append("Lbar is unstable")
+    return dict(noise_gain_max=float(sq.max()), noise_gain_worst_w=float(wd[np.argmax(sq)]),
+                l_gain_max=float(sl.max()), l_gain_worst_w=float(wd[np.argmax(sl)]),
+                inverse_gain=inv, warnings=warnings)
