@@ -69,13 +69,20 @@ def test_sigma_max_matches_svd():
 def test_hamiltonian_certificate_brackets_norm():
     """The grid-free certificate agrees with the refined grid value on both sides."""
     import control
+    from conftest import direct_freqresp
 
     rng = np.random.default_rng(1)
+    np.random.seed(7)  # control.drss draws from numpy's global generator
     s = control.drss(6, 2, 2)
     g = StateSpaceModel(0.97 * s.A, s.B, s.C, s.D + 0.1 * rng.standard_normal((2, 2)), TS)
     n = linf_norm(g).norm
     assert hamiltonian_check(g, n * (1 + 1e-6))
     assert not hamiltonian_check(g, n * (1 - 1e-6))
+    # and a dense-grid lower bound from one solve per frequency (never above the norm)
+    w = np.linspace(0.0, np.pi, 20001)
+    dense = np.max(np.linalg.svd(direct_freqresp(g.A, g.B, g.C, g.D, w), compute_uv=False))
+    assert dense <= n * (1 + 1e-9)
+    assert dense >= n * (1 - 1e-3)
 
 
 def test_default_grid_enriched_near_poles():
