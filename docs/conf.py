@@ -10,7 +10,6 @@ import os
 import sys
 
 sys.path.insert(0, os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "src")))
-os.environ.setdefault("MPLBACKEND", "Agg")
 
 project = "mimoilc"
 author = "the mimoilc developers"
