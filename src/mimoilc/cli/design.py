@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from mimoilc import _validate
+from mimoilc.cli._norm_optimal import add_weight_options, design_norm_optimal_cli
 from mimoilc.cli.common import emit, pairs
 from mimoilc.errors import DivergenceError, OptionError
 
@@ -261,6 +262,8 @@ def cmd_design(args) -> int:
                           "from measured data; the other methods need a model")
     g = load_frf(args.plant, fields) if frf else load_plant(args.plant)
     n_trial = _trial_length(args)
+    if args.method == "norm-optimal":  # not LTI: a law for trials of N samples
+        return design_norm_optimal_cli(args, g, save, n_trial)
     crit = args.criterion.upper()
     margin = _validate.nonnegative(args.margin, "--margin")
     if margin >= 1:
@@ -415,7 +418,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("design", help="design a learning law for a PLANT file")
     p.add_argument("plant")
     p.add_argument("--method", required=True, choices=["multiloop-zpetc", "mimo-zpetc",
-                                                          "mimo-zmetc", "hinf", "hinf-convex"])
+                                                          "mimo-zmetc", "hinf", "hinf-convex",
+                                                          "norm-optimal"])
     p.add_argument("--preview", type=int, default=None, help="preview [samples] (hinf)")
     _add_q_options(p, tune=True)
     p.add_argument("--criterion", default="E3", choices=["E3", "E6", "E7", "E8"])
@@ -427,6 +431,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--allow-nonconvergent", action="store_true",
                    help="keep (and save) a design that fails its criterion or diverges on "
                         "the checked trial, exit 0")
+    add_weight_options(p)
     p.add_argument("--save", default=None, help="write the law (L and Q) to this .npz/.mat file")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_design)
