@@ -59,7 +59,14 @@ from mimoilc.inversion.zpetc import (  # E9
     design_zpetc,
 )
 from mimoilc.io import load_filter, load_plant, save_filter
-from mimoilc.learning import LtiLaw, load_law, save_law  # learning-law files
+from mimoilc.learning import (  # learning-law files, campaigns on the machine
+    Campaign,
+    CampaignHistory,
+    CampaignStatus,
+    LtiLaw,
+    load_law,
+    save_law,
+)
 from mimoilc.methods import available_methods, design  # one design entry point
 
 __version__ = "0.1.0"
@@ -82,4 +89,5 @@ __all__ = [
     "load_filter", "load_plant", "save_filter", "design", "available_methods",
     "OptionError", "ResourceError",
     "LtiLaw", "load_law", "save_law",
+    "Campaign", "CampaignHistory", "CampaignStatus",
 ]
