@@ -11,7 +11,12 @@ For each design the table reports, from trials on the study's (true) loop:
   ``M = SP^^H We SP^ + Wd + Wf`` (``SP^`` the design model, ``SP`` the checked response);
 * ``update_time_ms``: median wall time of one update ``f_j -> f_{j+1}`` for the trial length;
 * ``edge_rms_ratio_start``, ``edge_rms_ratio_end``: RMS of the last trial's error over the first
-  and the last ``EDGE_FRACTION`` of the samples, divided by its RMS over the whole trial.
+  and the last ``EDGE_FRACTION`` of the samples, divided by its RMS over the whole trial;
+* with a noise model (:class:`~mimoilc.analysis.noise.TrialNoise`): the predicted stationary
+  noise floor of the true error on the true loop (``noise_rms_floor`` per channel, against
+  ``noise_rms_no_learning``), the largest amplification ``tr Phi_e / tr Phi_d`` and the bands
+  where it exceeds 2 (:func:`mimoilc.analysis.noise.stationary_floor`; for norm-optimal ILC the
+  long-trial maps ``A = I - M^-1 (SP^^H We SP + Wf)``, ``B = M^-1 SP^^H We``).
 
 Matched robustness: when the checked response differs from the design model, the norm-optimal
 law keeps the default change weight (``0.1 ||We^{1/2} SP^_j||_inf^2``) and gets the smallest
@@ -28,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from mimoilc._files import atomic_path
+from mimoilc.analysis.noise import lti_maps, stationary_floor
 from mimoilc.analysis.trials import ilc_update, run_trials
 from mimoilc.core.linalg import sigma_max
 from mimoilc.learning.norm_optimal import NormOptimalLaw
@@ -81,6 +87,19 @@ def _metrics(h, n_samples) -> dict:
             "edge_rms_ratio_end": float(np.sqrt(np.mean(last[-k:] ** 2)) / rms) if rms else None}
 
 
+def _floor(sp, A, B, noise, w) -> dict:
+    fl = stationary_floor(sp, A, B, noise, w)
+    d = fl.as_dict()
+    bands = d["amplified_bands_hz"]
+    return {"noise_rms_floor": fl.rms_true.tolist(),
+            "noise_rms_no_learning": fl.rms_no_learning.tolist(),
+            "noise_max_amplification": d["max_amplification"],
+            "noise_max_amplification_hz": d["max_amplification_hz"],
+            "noise_amplified_bands_hz": bands[:6] + ([("...", len(bands))] if len(bands) > 6
+                                                     else []),
+            "noise_floor_stationary": d["stationary"]}
+
+
 def _time_update(fn, n_rep=5) -> float:
     ts = []
     for _ in range(n_rep):
@@ -93,7 +112,8 @@ def _time_update(fn, n_rep=5) -> float:
 def compare_with_norm_optimal(problem, sp_model, w: np.ndarray, G_check: np.ndarray,
                               designs: dict[str, tuple], n_trials: int, *,
                               reference: str, match: bool, out_dir=None, prefix: str = "",
-                              labels: dict | None = None, ylabels=(), say=print) -> dict:
+                              labels: dict | None = None, ylabels=(), say=print,
+                              noise=None) -> dict:
     """Norm-optimal ILC beside the study's frequency-domain designs (see module docstring).
 
     Parameters
@@ -121,6 +141,8 @@ def compare_with_norm_optimal(problem, sp_model, w: np.ndarray, G_check: np.ndar
     ylabels : sequence of str
         Channel labels with units for the signal figure.
     say : callable
+    noise : TrialNoise, optional
+        Trial-varying noise for the predicted error floor of each design.
 
     Returns
     -------
@@ -161,6 +183,14 @@ def compare_with_norm_optimal(problem, sp_model, w: np.ndarray, G_check: np.ndar
     rows["norm_optimal"] = {"design": labels.get("norm_optimal", "norm-optimal"),
                             "e3_on_check": float(e3_no.max()), **_metrics(h, N),
                             "update_time_ms": _time_update(lambda: law.update(f_t, e_t, 0))}
+    if noise is not None:
+        Gt = problem.sp.freqresp(w)
+        for name, (L, Q, _) in designs.items():
+            rows[name].update(_floor(problem.sp, *lti_maps(problem.sp, L, Q, w), noise, w))
+        GH = np.conj(np.swapaxes(Gm, 1, 2)) * we[None, None, :]
+        M = GH @ Gm + np.diag(wd + wf)[None]
+        A = np.eye(Gm.shape[2])[None] - np.linalg.solve(M, GH @ Gt + np.diag(wf)[None])
+        rows["norm_optimal"].update(_floor(problem.sp, A, np.linalg.solve(M, GH), noise, w))
     info = {"weight_error": we, "weight_change": wd, "weight_input": wf,
             "matched_to": reference if match else None, "target_e3": target if match else None,
             "gains_time_ms": 1e3 * t_gains, "n_tail": law.riccati.n_tail,

@@ -21,10 +21,15 @@ import sys
 from pathlib import Path
 
 from mimoilc._files import atomic_write_text
+from mimoilc.analysis.noise import TrialNoise, white_noise
 from mimoilc.core.result import jsonable
 from mimoilc.studies.compare_norm_optimal import compare_with_norm_optimal, table_markdown
 
 __all__ = ["example7_norm_optimal", "main"]
+
+#: Noise of the error-floor report: white measurement noise and a white trial-varying part of
+#: the error, 1e-3 each (the reference moves by 1).
+NOISE = TrialNoise(white_noise(1e-3, 2), white_noise(1e-3, 2), seed=0)
 
 LABELS = {"multiloop_robust": "multi-loop ZPETC, robust (E8)", "mimo_zpetc": "MIMO ZPETC (E10)",
           "mimo_hinf_same_q": "H-inf, ZPETC's Q (E11)", "norm_optimal": "norm-optimal (default)"}
@@ -57,7 +62,7 @@ def example7_norm_optimal(problem, g, w, designs: dict, n_trials: int, out_dir=N
     out = compare_with_norm_optimal(problem, g, w, g.freqresp(w), designs, n_trials,
                                     reference="mimo_zpetc", match=False, out_dir=out_dir,
                                     prefix="example7_", labels=LABELS,
-                                    ylabels=("e_1 [-]", "e_2 [-]"), say=say)
+                                    ylabels=("e_1 [-]", "e_2 [-]"), say=say, noise=NOISE)
     out["model_error"] = "none: Example 7 designs and runs on the same G (E3 on G)"
     out["table_markdown"] = table_markdown(out["table"])
     return out

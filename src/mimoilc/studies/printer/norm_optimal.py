@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from mimoilc._files import atomic_write_text
+from mimoilc.analysis.noise import TrialNoise, white_noise
 from mimoilc.analysis.trials import run_trials
 from mimoilc.core.linalg import sigma_max
 from mimoilc.core.result import jsonable
@@ -36,6 +37,10 @@ from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
 from mimoilc.studies.compare_norm_optimal import compare_with_norm_optimal, table_markdown
 
 __all__ = ["printer_norm_optimal", "per_factor_zpetc_report", "main"]
+
+#: Noise of the error-floor report: white measurement noise (encoder-like) and a white
+#: trial-varying part of the error, 0.5 um / 0.1 urad each.
+NOISE = TrialNoise(white_noise([5e-7, 1e-7], 2), white_noise([5e-7, 1e-7], 2), seed=0)
 
 LABELS = {"multiloop_robust": "multi-loop ZPETC, robust (E8)", "mimo_zpetc": "MIMO ZPETC (E10)",
           "mimo_hinf_comp": "MIMO H-inf, ZPETC's Q", "mimo_hinf": "MIMO H-inf (E11)",
@@ -104,7 +109,7 @@ def printer_norm_optimal(su, filters: dict, hists: dict, n_trials: int, out_dir=
     out = compare_with_norm_optimal(
         su.problem, su.sp_model, su.w, su.frf_SP.data, designs, n_trials,
         reference="mimo_zpetc", match=True, out_dir=out_dir, prefix="printer_",
-        labels=LABELS, ylabels=("e_x [m]", "e_phi [rad]"), say=say)
+        labels=LABELS, ylabels=("e_x [m]", "e_phi [rad]"), say=say, noise=NOISE)
     norm = {r["design"]: r["asymptotic_error_norm"] for r in out["table"]}
     out["per_factor_zpetc"] = per_factor_zpetc_report(
         su, norm.get(LABELS["mimo_hinf_comp"]), norm.get(LABELS["mimo_zpetc"]))
