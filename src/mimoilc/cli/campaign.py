@@ -101,8 +101,14 @@ def cmd_init(args) -> int:
 
 @_guarded
 def cmd_next(args) -> int:
-    from mimoilc.learning.signals import write_signal
+    from mimoilc.learning.signals import SIGNAL_SUFFIXES, write_signal
 
+    out_path = Path(args.out)
+    if out_path.suffix.lower() not in SIGNAL_SUFFIXES:  # refuse before anything is handed out
+        raise MimoIlcError(f"{out_path}: unsupported signal file type {out_path.suffix!r} "
+                           f"(use {', '.join(SIGNAL_SUFFIXES)})")
+    if not out_path.parent.is_dir():
+        raise MimoIlcError(f"{out_path}: folder {out_path.parent} does not exist")
     with _open(args) as c:
         f = c.next_feedforward(force=args.force)
         st = c.status()

@@ -181,6 +181,7 @@ class Campaign:
             raise _validate.OptionError(f"guard must be > 1 (a factor of the best trial's "
                                         f"error), got {guard:g}")
         q, p = int(law.n_inputs), int(law.n_outputs)
+        _validate.require_memory(4 * 8.0 * N * (p + q), f"trials of {N} samples")
         lim = _limits(limits, q)
         if initial is None:
             f0, source = np.zeros((N, q)), "zeros"
