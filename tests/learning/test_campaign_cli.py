@@ -259,3 +259,27 @@ def test_non_square_law_through_the_cli(tmp_path):
     assert z["e"].shape == (5, N, 2) and z["f"].shape == (5, N, 1)
     rc, _, err = cli("campaign", "next", d, "--out", tmp_path / "f.csv")
     assert read_signal(tmp_path / "f.csv", N, 1, kind="f").shape == (N, 1)
+
+
+def test_refusals_of_the_other_commands(tmp_path, files):
+    d, _ = init(tmp_path, files)
+    before = dump(d)
+    for out, msg in [(tmp_path / "ff.xlsx", "unsupported signal file type '.xlsx'"),
+                     (tmp_path / "nodir" / "ff.csv", "does not exist")]:
+        rc, _, err = cli("campaign", "next", d, "--out", out)
+        assert rc == 2 and msg in err and err.count("\n") == 1
+    assert dump(d) == before  # nothing handed out
+    rc, _, err = cli("campaign", "init", d, "--law", files["law"], "--trial-length", N)
+    assert rc == 2 and "exists already" in err
+    assert dump(d) == before
+    rc, _, err = cli("campaign", "report", d, "--out", tmp_path / "figs")
+    assert rc == 2 and "no trial recorded yet" in err
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / "campaign.sqlite").write_text("not a database")
+    rc, _, err = cli("campaign", "status", tmp_path / "bad")
+    assert rc == 2 and "campaign store unusable" in err and err.count("\n") == 1
+    rc, _, err = cli("campaign", "status", tmp_path / "none")
+    assert rc == 2 and "no campaign here" in err
+    rc, _, err = cli("campaign", "init", tmp_path / "c3", "--law", files["law"],
+                     "--trial-length", 10**11)
+    assert rc == 2 and "GiB" in err and not (tmp_path / "c3" / "campaign.sqlite").exists()
