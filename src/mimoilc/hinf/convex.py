@@ -304,7 +304,8 @@ def design_hinf_convex(
         Grid frequencies with ``|W| < weight_floor * max |W|`` are left out of the program
         (they can bind only where ``L SP`` is huge; the gain block below and the verification
         cover them). Their number is ``info["n_dropped"]``; when the remaining grid no longer
-        reaches the edge of Q's passband (``|Q| >= 1/2``) the design is refused.
+        reaches the edge of Q's passband (``|Q| >= 1/2``, to within 5 %) the design is refused
+        (also when the FRF itself ends below it: Q would learn where nothing is measured).
     gain_weight : float or None
         ``c`` of the gain block, as in the two-block state-space route: for a ``Q`` whose
         ``q_c`` has zeros on the unit circle (Butterworth) the program also requires ``c |V(w)| sigma_max(Lbar SP) <= t`` on the *whole* grid
@@ -390,7 +391,8 @@ def design_hinf_convex(
     dense = np.linspace(0.0, np.pi, 4097)
     qd = q.scalar_response(dense)
     w_pass = float(dense[qd >= 0.5].max()) if np.any(qd >= 0.5) else 0.0
-    if grid_d.size < 2 or grid_d.max() < min(w_pass, np.pi) * (1 - 1e-9) - np.pi / 4096:
+    # the grid left must reach Q's passband edge (to 5 %: measurements rarely reach Nyquist)
+    if grid_d.size < 2 or grid_d.max() < 0.95 * w_pass:
         raise DesignError(
             f"the design grid ({grid.size} points, {int(np.sum(~keep))} dropped where |W| < "
             f"{weight_floor:g} max|W|) ends at {grid_d.max() / (2 * np.pi * Ts):.4g} Hz, below "

@@ -34,7 +34,7 @@ from mimoilc.core.frf import FRF
 from mimoilc.errors import FileFormatError, MimoIlcError, NonFiniteError, ShapeError
 
 __all__ = ["read_frf_csv", "write_frf_csv", "csv_fields", "normalise_frf_fields", "write_frf",
-           "read_frf"]
+           "read_frf", "read_signals_csv", "write_signals_csv"]
 
 _TS_RE = re.compile(r"^#\s*Ts\s*[=:]\s*([^\s#]+)", re.IGNORECASE)
 _COL_RE = re.compile(r"^(re|im|std)_(\d+)_?(\d+)?$")
@@ -327,4 +327,65 @@ def write_frf(path, frf: FRF, *, dropped_w=None, dropped_reason=None) -> Path:
                 scipy.io.savemat(fh, fields)
             else:
                 np.savez(fh, **fields)
+    return path
+
+
+def read_signals_csv(path, name: str = "signal") -> np.ndarray:
+    """Time signals from a CSV file: one row per sample, one column per channel.
+
+    ``#`` comment lines and one header line (column names) are skipped.
+
+    Returns
+    -------
+    ndarray, shape (n_samples, n_channels)
+
+    Raises
+    ------
+    FileFormatError
+        Missing file, ragged rows, text in the numbers.
+    NonFiniteError
+        NaN or inf.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileFormatError(f"{path}: no such file")
+    rows = []
+    width = None
+    header_seen = False
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise FileFormatError(f"{path}: not a text file (not UTF-8)") from None
+    for n, line in enumerate(text.splitlines(), 1):
+        s = line.strip()
+        if not s or s.startswith("#"):
+            continue
+        cells = [c.strip() for c in s.split(",")]
+        try:
+            vals = [float(c) for c in cells]
+        except ValueError:
+            if not header_seen and not rows:
+                header_seen = True
+                continue
+            raise FileFormatError(f"{path}:{n}: not a number in {s!r}") from None
+        if width is None:
+            width = len(vals)
+        elif len(vals) != width:
+            raise FileFormatError(f"{path}:{n}: {len(vals)} values, earlier rows have {width}")
+        rows.append(vals)
+    if not rows:
+        raise FileFormatError(f"{path}: no {name} samples")
+    a = np.asarray(rows, dtype=float)
+    if not np.all(np.isfinite(a)):
+        raise NonFiniteError(f"{path}: NaN or inf in the {name}")
+    return a
+
+
+def write_signals_csv(path, x: np.ndarray, names) -> Path:
+    """Write signals ``(n_samples, n_channels)`` with a header line, atomically."""
+    path = Path(path)
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    lines = [", ".join(names)] + [", ".join(repr(float(v)) for v in row) for row in x]
+    with atomic_path(path) as tmp:
+        tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path

@@ -1,0 +1,263 @@
+"""``mimoilc frf``: measured FRFs end to end (excite, estimate, fit, check).
+
+    mimoilc frf excite --Ts TS --channels Q --period P --periods M [--band F1 F2]
+                       [--amplitude A ...] [--kind random|schroeder] [--experiments E]
+                       [--detection-every M] [--seed S] --out DIR [--json]
+    mimoilc frf estimate --Ts TS --period P [--transient-periods K]
+                       --experiment U.csv Y.csv [--experiment ...] [--negate]
+                       --out FRF.npz|.mat|.csv [--json]
+    mimoilc frf fit FRF --order N | --auto [--max-order N] --out PLANT.npz [--plot FIG.png]
+                       [--Ts TS] [--json]
+    mimoilc frf check FRF [FRF ...] --filter LAW [--uncertainty K] [--criterion E3|E6|E8]
+                       [--q-order N --q-cutoff WC | --q-tune N] [--Ts TS] [--json]
+
+Signals are CSV files (one row per sample, one column per channel, an optional header line).
+Errors print ``mimoilc: error: ...`` and exit 2; no output file is written then.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from mimoilc.cli.common import emit
+from mimoilc.errors import MimoIlcError
+
+__all__ = ["add_parsers"]
+
+
+def _out_dir(path) -> Path:
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise MimoIlcError(f"{p}: exists and is not a folder")
+    return p
+
+
+def cmd_excite(args) -> int:
+    from mimoilc._files import atomic_write_text
+    from mimoilc.ident.excitation import multisine
+    from mimoilc.ident.frffile import write_signals_csv
+
+    ex = multisine(args.Ts, args.channels, args.period, args.periods,
+                   band=None if args.band is None else tuple(args.band),
+                   amplitude=1.0 if not args.amplitude else args.amplitude, kind=args.kind,
+                   n_experiments=args.experiments, detection_every=args.detection_every,
+                   seed=args.seed)
+    out = _out_dir(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    names = [f"u_{c + 1}" for c in range(ex.u.shape[2])]
+    files = []
+    for e in range(ex.u.shape[0]):
+        f = out / f"u_{e + 1}.csv"
+        write_signals_csv(f, ex.u[e], names)
+        files.append(str(f))
+    desc = ex.describe()
+    desc["files"] = files
+    import json
+
+    atomic_write_text(out / "excitation.json", json.dumps(desc, indent=1))
+    emit(desc, args.json,
+         [f"{ex.u.shape[0]} experiment(s) of {args.periods} periods x {args.period} samples, "
+          f"{ex.u.shape[2]} channel(s), {ex.kind} multisine, {ex.T_kind} signs across "
+          f"experiments", f"{ex.lines.size} excited lines from {ex.freq_hz[0]:.6g} to "
+          f"{ex.freq_hz[-1]:.6g} Hz (spacing {1 / (ex.period * ex.Ts):.6g} Hz)"
+          + (f", {ex.detection_lines.size} left unexcited for detection"
+             if ex.detection_lines.size else ""),
+          f"written: {', '.join(files)}, {out / 'excitation.json'}"])
+    return 0
+
+
+def cmd_estimate(args) -> int:
+    from mimoilc.ident.estimate import estimate_frf
+    from mimoilc.ident.frffile import read_signals_csv, write_frf
+
+    if not args.experiment:
+        raise MimoIlcError("give at least one --experiment U.csv Y.csv")
+    suf = Path(args.out).suffix.lower()
+    if suf not in (".npz", ".mat", ".csv"):
+        raise MimoIlcError(f"{args.out}: the FRF file must end in .npz, .mat or .csv")
+    exps = [(read_signals_csv(u, "inputs"), read_signals_csv(y, "outputs"))
+            for u, y in args.experiment]
+    est = estimate_frf(exps, args.period, args.Ts, transient_periods=args.transient_periods,
+                       negate=args.negate)
+    write_frf(args.out, est.frf, dropped_w=est.dropped_w, dropped_reason=est.dropped_reason)
+    s = est.summary()
+    s.update({"saved": str(args.out), "Ts": est.frf.Ts,
+              "band_hz": [float(est.frf.freq_hz[0]), float(est.frf.freq_hz[-1])],
+              "shape": list(est.frf.shape),
+              "dropped": [{"w": float(w), "hz": float(w / (2 * np.pi * est.frf.Ts)),
+                           "reason": r} for w, r in zip(est.dropped_w, est.dropped_reason)]})
+    lines = [f"FRF {est.frf.shape[0]}x{est.frf.shape[1]} on {est.frf.w.size} lines, "
+             f"{est.frf.freq_hz[0]:.6g} to {est.frf.freq_hz[-1]:.6g} Hz, from {len(exps)} "
+             f"experiment(s) x {est.n_periods_used} periods"
+             + (" (negated: -outputs/inputs)" if est.negated else ""),
+             "noise RMS per output: " + ", ".join(f"{x:.4g}" for x in est.noise_rms),
+             f"largest relative std of an entry: {s['max_relative_std']:.4g}"]
+    if est.unexcited_ratio is not None:
+        lines.append(f"unexcited lines: output {est.unexcited_ratio:.3g} x the noise level")
+    if est.dropped_w.size:
+        lines.append(f"dropped {est.dropped_w.size} line(s): "
+                     + ", ".join(sorted(set(est.dropped_reason))))
+    lines += [f"note: {n}" for n in est.notes]
+    lines.append(f"saved to {args.out} (data_std: std of each entry's complex error; assumes "
+                 "the input is known exactly)")
+    emit(s, args.json, lines)
+    return 0
+
+
+def cmd_fit(args) -> int:
+    from mimoilc.ident.fit import fit_frf
+    from mimoilc.ident.frffile import read_frf
+    from mimoilc.io import save_fields
+
+    if (args.order is None) == (not args.auto):
+        raise MimoIlcError("give exactly one of --order N or --auto")
+    if Path(args.out).suffix.lower() not in (".npz", ".mat"):
+        raise MimoIlcError(f"{args.out}: the PLANT file must end in .npz or .mat")
+    frf = read_frf(args.frf, args.Ts)
+    fit = fit_frf(frf, args.order, max_order=args.max_order)
+    m = fit.model
+    if args.plot:
+        fit.plot(args.plot)
+    save_fields(args.out, {"A": m.A, "B": m.B, "C": m.C, "D": m.D, "Ts": np.asarray(m.Ts)})
+    s = fit.summary()
+    s.update({"saved": str(args.out), "plot": args.plot})
+    lines = [f"fit of order {fit.order} ({m.n_states} states, common poles, all stable: "
+             f"largest modulus {s['max_pole_modulus']:.6g})",
+             f"relative fit error: max {s['max_rel_error']:.4g}, median "
+             f"{s['median_rel_error']:.4g}"]
+    if fit.rel_std is not None:
+        lines.append(f"relative data_std: median {s['median_rel_std']:.4g}; fit within 3 std "
+                     f"on {100 * s['fraction_within_3_std']:.1f} % of the lines")
+    lines.append(f"saved to {args.out}" + (f", plot {args.plot}" if args.plot else ""))
+    emit(s, args.json, lines)
+    return 0
+
+
+def _law_parts(path, frf_grid):
+    """``(L_for_criteria, Q)`` of a law file; an frf-inverse law is evaluated on the grid."""
+    from mimoilc.core.frf import FRF
+    from mimoilc.learning.frf_inverse import FrfInverseLaw
+    from mimoilc.learning.lawfile import load_law
+
+    law = load_law(path)
+    if isinstance(law, FrfInverseLaw):
+        return (lambda f: FRF(f.w, law.response(f.w), f.Ts)), law.Q
+    if not hasattr(law, "L"):
+        raise MimoIlcError(f"{path}: a {law.law_type!r} law has no frequency response to check")
+    return (lambda f: law.L), getattr(law, "Q", None)
+
+
+def cmd_check(args) -> int:
+    from mimoilc.analysis.robust import check_frfs, tune_q_worst
+    from mimoilc.core.filters import ZeroPhaseFilter
+    from mimoilc.ident.frffile import read_frf
+
+    frfs = [read_frf(p, args.Ts) for p in args.frf]
+    names = [str(p) for p in args.frf]
+    Lof, Q = _law_parts(args.filter, frfs[0].w)
+    Ls = [Lof(f) for f in frfs]
+    if args.q_tune is not None and args.q_order is not None:
+        raise MimoIlcError("give --q-order N --q-cutoff WC or --q-tune N, not both")
+    if (args.q_order is None) != (args.q_cutoff is None):
+        raise MimoIlcError("give both --q-order N and --q-cutoff WC")
+    if args.q_order is not None:
+        Q = ZeroPhaseFilter.butterworth(args.q_order, args.q_cutoff, frfs[0].shape[1],
+                                        frfs[0].Ts)
+    K = args.uncertainty
+    crit = args.criterion.upper()
+    if args.q_tune is not None:
+        if len({id(L) for L in Ls}) > 1:
+            raise MimoIlcError("--q-tune with an frf-inverse law needs FRFs on one grid")
+        t, multi = tune_q_worst(frfs, Ls[0], args.q_tune, K=K, criterion=crit, names=names)
+        Q = t.filter
+    else:
+        if all(L is Ls[0] for L in Ls):
+            multi = check_frfs(frfs, Ls[0], Q, K=K, criterion=crit, names=names)
+        else:
+            from mimoilc.analysis.robust import MultiResult, robust_criterion
+
+            res = [robust_criterion(f, L, Q, K=K, criterion=crit) for f, L in zip(frfs, Ls)]
+            multi = MultiResult(res, names, int(np.argmax([r.verdict.max for r in res])))
+    out = multi.as_dict()
+    if Q is not None and getattr(Q, "cutoff", None) is not None:
+        out.update({"q_cutoff_rad_per_sample": Q.cutoff, "q_cutoff_hz": Q.cutoff_hz,
+                    "q_order": Q.order})
+    out["scope"] = ("long-trial criterion on the measured lines only; finite trials not "
+                    "checked")
+    lines = []
+    for n, r in zip(names, multi.results):
+        lines.append(f"{n}:")
+        lines += ["  " + x for x in r.describe().splitlines()]
+        if r.robust is None and K is not None:
+            lines.append("  (no data_std in this FRF: nominal verdict only)")
+    v = multi.worst.verdict
+    if args.q_tune is not None:
+        lines.append(f"Q tuned to the worst case: Butterworth order {args.q_tune}, cut-off "
+                     f"{Q.cutoff:.6g} rad/sample ({Q.cutoff_hz:.6g} Hz)")
+    lines.append(f"worst case: {names[multi.worst_index]} at {v.worst_hz:.4g} Hz, "
+                 f"{v.name} {'bound ' if multi.worst.robust is not None else ''}{v.max:.6g}"
+                 f" -> {'holds on all' if multi.holds else 'not shown for all'} "
+                 "(measured lines only; finite trials not checked)")
+    emit(out, args.json, lines)
+    return 0
+
+
+def add_parsers(sub: argparse._SubParsersAction) -> None:
+    """Add ``frf excite|estimate|fit|check``."""
+    p = sub.add_parser("frf", help="measured FRFs: excitation, estimation, fit, robust check")
+    fs = p.add_subparsers(dest="frf_command", required=True)
+
+    e = fs.add_parser("excite", help="orthogonal multisine experiments")
+    e.add_argument("--Ts", type=float, required=True, help="sampling time [s]")
+    e.add_argument("--channels", type=int, required=True, help="inputs q")
+    e.add_argument("--period", type=int, required=True, help="period [samples]")
+    e.add_argument("--periods", type=int, required=True, help="periods per experiment")
+    e.add_argument("--band", type=float, nargs=2, metavar=("F1", "F2"), help="band [Hz]")
+    e.add_argument("--amplitude", type=float, nargs="+", help="RMS per channel (1 or q values)")
+    e.add_argument("--kind", choices=["random", "schroeder"], default="random")
+    e.add_argument("--experiments", type=int, default=None, help="default: q")
+    e.add_argument("--detection-every", type=int, default=None, metavar="M",
+                   help="leave every M-th line of the band unexcited (nonlinearity check)")
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--out", required=True, help="output folder")
+    e.add_argument("--json", action="store_true")
+    e.set_defaults(func=cmd_excite)
+
+    e = fs.add_parser("estimate", help="FRF with data_std from periodic experiments")
+    e.add_argument("--Ts", type=float, required=True)
+    e.add_argument("--period", type=int, required=True)
+    e.add_argument("--transient-periods", type=int, default=1)
+    e.add_argument("--experiment", nargs=2, action="append", metavar=("U.csv", "Y.csv"))
+    e.add_argument("--negate", action="store_true",
+                   help="the outputs are the error e = r - y: estimate SP = -(map to e)")
+    e.add_argument("--out", required=True, help="FRF file (.npz, .mat or .csv)")
+    e.add_argument("--json", action="store_true")
+    e.set_defaults(func=cmd_estimate)
+
+    e = fs.add_parser("fit", help="stable parametric model (common poles) from an FRF")
+    e.add_argument("frf")
+    e.add_argument("--order", type=int, default=None)
+    e.add_argument("--auto", action="store_true", help="choose the order by the fit error")
+    e.add_argument("--max-order", type=int, default=40)
+    e.add_argument("--Ts", type=float, default=None, help="if the FRF file has none")
+    e.add_argument("--out", required=True, help="PLANT file (.npz or .mat)")
+    e.add_argument("--plot", default=None, help="figure of the fit error against data_std")
+    e.add_argument("--json", action="store_true")
+    e.set_defaults(func=cmd_fit)
+
+    e = fs.add_parser("check", help="robust / worst-case convergence on measured FRFs")
+    e.add_argument("frf", nargs="+")
+    e.add_argument("--filter", required=True, help="law or filter file")
+    e.add_argument("--uncertainty", type=float, default=None, metavar="K",
+                   help="K standard deviations per entry (FRFs with data_std)")
+    e.add_argument("--criterion", default="E3", choices=["E3", "E6", "E7", "E8"])
+    e.add_argument("--q-order", type=int, default=None)
+    e.add_argument("--q-cutoff", type=float, default=None, help="[rad/sample]")
+    e.add_argument("--q-tune", type=int, default=None, metavar="N",
+                   help="tune a Butterworth Q of order N to the worst case")
+    e.add_argument("--Ts", type=float, default=None, help="for CSV files without '# Ts'")
+    e.add_argument("--json", action="store_true")
+    e.set_defaults(func=cmd_check)
