@@ -24,6 +24,7 @@ import sys
 
 from mimoilc.cli import campaign as _campaign
 from mimoilc.cli import design as _design
+from mimoilc.cli import frf as _frf
 from mimoilc.cli import studies as _studies
 from mimoilc.cli import sweep as _sweep
 from mimoilc.errors import MimoIlcError
@@ -31,7 +32,7 @@ from mimoilc.errors import MimoIlcError
 __all__ = ["main", "build_parser", "COMMAND_MODULES"]
 
 #: The command modules, in the order their commands appear in ``mimoilc --help``.
-COMMAND_MODULES = [_design, _studies, _sweep, _campaign]
+COMMAND_MODULES = [_design, _studies, _sweep, _campaign, _frf]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -55,4 +56,3 @@ def main(argv=None) -> int:
     except OSError as exc:
         print(f"mimoilc: error: {exc}", file=sys.stderr)
         return 2
-
