@@ -219,3 +219,15 @@ def test_verdict_compares_with_trials_within_the_guard(tmp_path):
         verdicts.append(c.record(next(es)).verdict)
     assert verdicts == ["first trial", "diverging", "not improving", "learning"]
     assert c.status().verdict_reason.endswith(f"||e_2||_2 = {np.sqrt(2 * N):.6g}")
+
+
+def test_simultaneous_creates_one_wins(tmp_path):
+    """Two creates of one folder: the second never replaces the first's store."""
+    a = Campaign.create(tmp_path / "c", MatrixLaw(np.eye(2)), N, provenance={"who": "a"})
+    a.next_feedforward()
+    before = dump(tmp_path / "c")
+    with pytest.raises(CampaignError, match="exists already"):
+        Campaign.create(tmp_path / "c", MatrixLaw(np.eye(2)), N, provenance={"who": "b"})
+    assert dump(tmp_path / "c") == before
+    assert a.status().settings["provenance"] == {"who": "a"}
+    assert [p.name for p in (tmp_path / "c").iterdir() if p.name.endswith(".tmp")] == []

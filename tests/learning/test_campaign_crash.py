@@ -201,3 +201,34 @@ def test_readers_during_a_write(camp):
     finally:
         con.execute("ROLLBACK")
         con.close()
+
+
+def test_two_simultaneous_inits_one_wins(tmp_path):
+    from campaign_support import MatrixLaw
+
+    d = tmp_path / "c"
+
+    def create(i):
+        try:
+            Campaign.create(d, MatrixLaw(np.eye(2)), 50, provenance={"who": i}).close()
+            (tmp_path / f"ok{i}").write_text("ok")
+        except Exception as exc:  # the child reports any refusal
+            (tmp_path / f"err{i}").write_text(str(exc))
+        return 0
+
+    for _ in range(5):
+        for p in tmp_path.glob("ok*"):
+            p.unlink()
+        for p in tmp_path.glob("err*"):
+            p.unlink()
+        if d.exists():
+            for p in d.iterdir():
+                p.unlink()
+        pids = [fork(create, i) for i in range(2)]
+        for pid in pids:
+            os.waitpid(pid, 0)
+        ok = sorted(p.name for p in tmp_path.glob("ok*"))
+        errs = [p.read_text() for p in tmp_path.glob("err*")]
+        assert len(ok) == 1 and len(errs) == 1 and "exists already" in errs[0]
+        with Campaign.open(d) as c:
+            assert c.settings["provenance"] == {"who": int(ok[0][2:])}

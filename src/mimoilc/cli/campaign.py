@@ -70,7 +70,7 @@ def _labels(c, kind: str) -> dict:
 @_guarded
 def cmd_init(args) -> int:
     from mimoilc.learning.campaign import Campaign
-    from mimoilc.learning.lawfile import load_law
+    from mimoilc.learning.lawfile import file_sha256, load_law
     from mimoilc.learning.signals import read_signal
 
     law = load_law(args.law)
@@ -81,8 +81,9 @@ def cmd_init(args) -> int:
         initial = read_signal(args.initial, args.trial_length, law.n_inputs, kind="f",
                               names=getattr(law, "f_names", ()),
                               units=getattr(law, "f_units", ()))
+    prov = {"law_file": str(args.law), "law_file_sha256": file_sha256(args.law)}
     with Campaign.create(args.dir, law, args.trial_length, initial=initial, limits=args.limit,
-                         guard=args.guard) as c:
+                         guard=args.guard, provenance=prov) as c:
         s = c.settings
         clipped = c.store.trial(0)["candidate_clipped"]
     out = {"campaign": str(args.dir), "law": str(args.law), **{k: s[k] for k in (

@@ -140,7 +140,7 @@ class Campaign:
     @classmethod
     def create(cls, path: str | os.PathLike, law: LearningLaw, n_samples: int, *,
                initial: np.ndarray | None = None, limits: Any = None, guard: float = 2.0,
-               timeout: float = 10.0) -> Campaign:
+               provenance: dict | None = None, timeout: float = 10.0) -> Campaign:
         """Start a campaign in folder ``path`` (created if needed).
 
         Parameters
@@ -157,6 +157,9 @@ class Campaign:
             Actuator limits: every feedforward handed out has ``|f[:, i]| <= limits[i]``.
         guard : float
             Divergence guard factor (> 1), see :mod:`mimoilc.learning.history`.
+        provenance : dict, optional
+            JSON-safe facts stored with the settings (the CLI stores the law file's name and
+            SHA-256).
         timeout : float
             Seconds a writer waits for another writer before it is refused.
 
@@ -200,7 +203,12 @@ class Campaign:
                     "law_type": law.law_type, "f_names": _names(law, "f_names"),
                     "f_units": _names(law, "f_units"), "e_names": _names(law, "e_names"),
                     "e_units": _names(law, "e_units"), "guard": guard,
-                    "limits": None if lim is None else lim.tolist(), "f0_source": source}
+                    "limits": None if lim is None else lim.tolist(), "f0_source": source,
+                    "provenance": dict(provenance or {})}
+        try:
+            json.dumps(settings)
+        except (TypeError, ValueError) as exc:
+            raise ShapeError(f"provenance must be JSON-safe: {exc}") from None
         return cls(CampaignStore.create(path, settings, blob, f0, counts, timeout))
 
     @classmethod

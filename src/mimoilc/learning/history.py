@@ -276,7 +276,7 @@ def status_from_rows(rows: list[dict], settings: dict) -> CampaignStatus:
         nxt = {"trial": pend["j"] + 1, "handed_out": False, "source": None}
     keep = {k: settings[k] for k in ("n_samples", "n_inputs", "n_outputs", "Ts", "law_type",
                                      "f_names", "f_units", "e_names", "e_units", "guard",
-                                     "limits") if k in settings}
+                                     "limits", "provenance") if k in settings}
     return CampaignStatus(
         n_trials=len(rec), trials=tuple(int(r["j"]) for r in rec),
         error_norm=tuple(float(r["error_norm"]) for r in rec),

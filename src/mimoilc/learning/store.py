@@ -159,8 +159,8 @@ class CampaignStore:
                timeout: float = 10.0) -> CampaignStore:
         """Write a new store with ``settings`` and trial 0's proposed feedforward, atomically.
 
-        The file is built under a temporary name and renamed into place, so a campaign folder
-        either holds a complete store or none.
+        The file is built under a temporary name and linked into place, so a campaign folder
+        either holds a complete store or none, and an existing store is never replaced.
 
         Raises
         ------
@@ -194,9 +194,14 @@ class CampaignStore:
                             {k: v for k, v in rows.items() if k != "law"}, sort_keys=True)))
             con.execute("COMMIT")
             con.close()
-            if file.exists():
-                raise CampaignError(f"{path}: a campaign exists already")
-            os.replace(tmp, file)
+            try:  # a hard link never replaces: of two simultaneous inits one wins, one is refused
+                os.link(tmp, file)
+            except FileExistsError:
+                raise CampaignError(f"{path}: a campaign exists already") from None
+            except OSError:  # a file system without hard links
+                if file.exists():
+                    raise CampaignError(f"{path}: a campaign exists already") from None
+                os.replace(tmp, file)
         finally:
             for extra in ("", "-wal", "-shm"):
                 with contextlib.suppress(FileNotFoundError):
