@@ -42,7 +42,8 @@ __all__ = ["load_fields", "load_plant", "load_filter", "save_filter", "load_frf"
 PLANT_FIELDS = frozenset(["A", "B", "C", "D", "Ts"] + [p + k for p in ("P_", "C_")
                                                         for k in "ABCD"])
 #: Fields an FRF file may hold.
-FRF_FIELDS = frozenset(["Ts", "w", "freq_hz", "data", "data_re", "data_im"])
+FRF_FIELDS = frozenset(["Ts", "w", "freq_hz", "data", "data_re", "data_im", "data_std",
+                        "dropped_w", "dropped_reason"])
 #: Fields of the old FILTER file (``L`` only).
 FILTER_FIELDS = frozenset(["A", "B", "C", "D", "Ts", "preview"])
 
@@ -87,6 +88,10 @@ def load_fields(path) -> dict:
     if not path.is_file():
         raise FileFormatError(f"{path}: no such file")
     suffix = path.suffix.lower()
+    if suffix == ".csv":  # FRF as CSV (freq_hz, re_ij, im_ij, std_ij; '# Ts = ...')
+        from mimoilc.ident.frffile import csv_fields
+
+        return csv_fields(path)
     try:
         if suffix == ".npz":
             if not zipfile.is_zipfile(path):
@@ -118,7 +123,8 @@ def load_fields(path) -> dict:
         raise FileFormatError(f"{path}: cannot read ({type(exc).__name__}: {exc})") from None
     except Exception as exc:  # unreadable content of a supported type
         raise FileFormatError(f"{path}: cannot read ({type(exc).__name__}: {exc})") from None
-    raise FileFormatError(f"{path}: unsupported file type {suffix!r} (use .npz, .mat or .json)")
+    raise FileFormatError(f"{path}: unsupported file type {suffix!r} (use .npz, .mat, .json or "
+                          ".csv)")
 
 
 def _describe_kind(a: np.ndarray) -> str:
@@ -270,6 +276,8 @@ def load_plant(path) -> StateSpaceModel:
 
 def is_frf_file(fields: dict) -> bool:
     """True if the fields describe an FRF (a grid and data) rather than a state-space model."""
+    if "ResponseData" in fields and "Frequency" in fields:  # MATLAB frd parts
+        return True
     return ("w" in fields or "freq_hz" in fields) and ("data" in fields or "data_re" in fields)
 
 
@@ -285,9 +293,12 @@ def load_frf(path, fields: dict | None = None):
     """
     from mimoilc.core.frf import FRF
 
-    fields = load_fields(path) if fields is None else fields
+    from mimoilc.ident.frffile import normalise_frf_fields
+
+    fields = normalise_frf_fields(load_fields(path) if fields is None else fields, path)
     Ts = _sampling_time(fields, path)
     warn_unknown_fields(fields, FRF_FIELDS, path)
+    std = _real_array(fields, "data_std", path) if "data_std" in fields else None
     if "data" in fields:
         data = _real_array(fields, "data", path, allow_complex=True)
     elif "data_re" in fields and "data_im" in fields:
@@ -296,9 +307,10 @@ def load_frf(path, fields: dict | None = None):
         raise FileFormatError(f"{path}: missing field data (or data_re and data_im)")
     try:
         if "w" in fields:
-            return FRF(_real_array(fields, "w", path).ravel(), data, Ts)
+            return FRF(_real_array(fields, "w", path).ravel(), data, Ts, std)
         if "freq_hz" in fields:
-            return FRF.from_hz(_real_array(fields, "freq_hz", path).ravel(), data, Ts)
+            f = _real_array(fields, "freq_hz", path).ravel()
+            return FRF(2 * np.pi * Ts * f, data, Ts, std)
     except MimoIlcError as exc:
         raise type(exc)(f"{path}: {exc}") from None
     except (TypeError, ValueError) as exc:

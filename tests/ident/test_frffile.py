@@ -132,3 +132,16 @@ def test_frf_data_std_validated():
     with pytest.raises(ShapeError):
         FRF([0.1, 0.2], [1.0, 2.0], TS, data_std=[1.0, 1.0, 1.0])
     assert FRF([0.1, 0.2], [1.0, 2.0], TS).data_std is None       # backward compatible
+
+
+@pytest.mark.parametrize("suffix", ["csv", "npz", "mat"])
+def test_io_load_frf_reads_every_format_with_std(frf, tmp_path, suffix):
+    from mimoilc.io import is_frf_file, load_fields, load_frf
+
+    p = tmp_path / f"g.{suffix}"
+    write_frf(p, frf, dropped_w=[0.5], dropped_reason=["not excited"])
+    fields = load_fields(p)
+    assert is_frf_file(fields)
+    g = load_frf(p, fields)
+    np.testing.assert_allclose(g.data, frf.data)
+    np.testing.assert_allclose(g.data_std, frf.data_std)
