@@ -189,9 +189,50 @@ def test_example7_finite_trial_convergence_beats_zpetc():
 
     g = example7_plant()
     Q = ZeroPhaseFilter.butterworth(2, 0.03 * np.pi, 2, 1.0).squared()
-    rm = lifted_convergence(g, design_mimo_zmetc(g).filter, Q, 200).spectral_radius
-    rp = lifted_convergence(g, design_mimo_zpetc(g).filter, Q, 200).spectral_radius
-    assert rm < 0.8 and rp > 2.0   # measured: 0.67 and 2.70
+    N = 200
+    # the verdicts on either side of the theoretical boundary (spectral radius 1 of the
+    # trial map), each from the library and from a lifted map built from powers of A
+    for design, converges in ((design_mimo_zmetc, True), (design_mimo_zpetc, False)):
+        L = design(g).filter
+        lc = lifted_convergence(g, L, Q, N)
+        M = _lifted_q(Q, N) @ (np.eye(2 * N) - _lifted_powers(L.lbar, N, L.preview)
+                               @ _lifted_powers(g, N))
+        rho = float(np.max(np.abs(np.linalg.eigvals(M))))
+        assert lc.converges == converges and (rho < 1) == converges
+        assert lc.spectral_radius == pytest.approx(rho, rel=1e-2)
+        # away from the boundary by more than that tolerance: the verdict is not marginal
+        assert abs(rho - 1) > 0.1
+
+
+def _lifted_powers(m, N, shift=0):
+    """Block Toeplitz matrix of ``z^shift m`` over N samples from h[k] = C A^(k-1) B."""
+    p, q = m.shape
+    h = [np.asarray(m.D, float)]
+    AkB = np.asarray(m.B, float)
+    for _ in range(1, N):
+        h.append(m.C @ AkB)
+        AkB = m.A @ AkB
+    M = np.zeros((N * p, N * q))
+    for k in range(N):
+        for l in range(k + 1):
+            M[k * p:(k + 1) * p, l * q:(l + 1) * q] = h[k - l]
+    out = np.zeros_like(M)
+    out[:(N - shift) * p] = M[shift * p:]
+    return out
+
+
+def _lifted_q(Q, N):
+    """``kron(T^T T, I)`` (forward-backward) with T from the sos impulse response."""
+    import scipy.signal
+
+    imp = np.zeros(N)
+    imp[0] = 1.0
+    t = scipy.signal.sosfilt(np.array(Q.sos), imp)
+    T = np.zeros((N, N))
+    for k in range(N):
+        T[k, :k + 1] = t[k::-1]
+    QN = T @ T.T if Q.passes == "backward-forward" else T.T @ T
+    return np.kron(QN, np.eye(Q.n_channels))
 
 
 # ------------------------------------------------------------------ bad input
