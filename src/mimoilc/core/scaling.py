@@ -3,9 +3,10 @@
 Every design in mimoilc is invariant to a common scale of the plant: for ``SP -> k SP`` the
 learning filter becomes ``L / k`` and every criterion (E3-E8) is unchanged. Floating point makes
 that true only if the design sees the same numbers, so each design calls :func:`normalise`
-first: the realisation is brought to ``B, C`` of unit size and ``SP`` to unit peak gain by
-multiplying with **powers of two** (exact in binary floating point: ``SP`` and ``2^e SP`` give
-bit-identical designs), the design runs on that, and the filter is scaled back with
+first: the realisation is brought to ``B, C`` of unit size by **powers of two** (exact in binary
+floating point) and ``SP`` to unit peak gain (a power of two times a mantissa in ``[0.7, 1.42)``,
+so ``SP`` and ``k SP`` give the same normalised model up to rounding for any ``k``, and
+bit-identical ones for ``k = 2^e``), the design runs on that, and the filter is scaled back with
 :func:`rescale_filter`. A scale that does not fit in double precision (or a filter that would
 underflow) is refused with :class:`~mimoilc.errors.DesignError`, never rounded silently.
 
@@ -44,16 +45,21 @@ class Normalised:
     normalised : StateSpaceModel
         ``B``, ``C`` of unit size (a power-of-two state scaling) and unit peak gain.
     exponent : int
-        ``SP = 2^exponent SP_n``: the filter designed for ``SP_n`` is divided by ``2^exponent``.
+        ``SP = mantissa 2^exponent SP_n``: the filter designed for ``SP_n`` is divided by that.
+    mantissa : float
+        In ``[0.5, 2)``: the peak gain is divided out exactly (not rounded to a power of two), so
+        that ``SP`` and ``k SP`` give the same ``SP_n`` to rounding for every ``k`` (a design
+        whose optimum is not unique, such as H-infinity, then returns the same filter).
     """
 
     normalised: StateSpaceModel
     exponent: int
+    mantissa: float = 1.0
 
     @property
     def scale(self) -> float:
-        """``2^exponent`` (may overflow to ``inf`` for a plant near the double range)."""
-        return float(np.ldexp(1.0, self.exponent))
+        """``mantissa 2^exponent`` (may overflow to ``inf`` for a plant near the double range)."""
+        return float(np.ldexp(self.mantissa, self.exponent))
 
 
 def normalise(model) -> Normalised:
@@ -95,12 +101,13 @@ def normalise(model) -> Normalised:
     if not np.isfinite(peak) or peak == 0:
         peak = max(_max_abs(D), 1.0)
     ek = _pow2(peak)
-    n2 = StateSpaceModel(g.A, B, np.ldexp(C, -ek), np.ldexp(D, -ek), g.Ts)
-    return Normalised(n2, eb + ec + ek)
+    mant = float(np.ldexp(peak, -ek))  # in [0.7, 1.42)
+    n2 = StateSpaceModel(g.A, B, np.ldexp(C, -ek) / mant, np.ldexp(D, -ek) / mant, g.Ts)
+    return Normalised(n2, eb + ec + ek, mant)
 
 
-def rescale_filter(filt, exponent: int):
-    """``L / 2^exponent`` for a :class:`~mimoilc.core.filters.PreviewFilter` (exact).
+def rescale_filter(filt, exponent: int, mantissa: float = 1.0):
+    """``L / (mantissa 2^exponent)`` for a :class:`~mimoilc.core.filters.PreviewFilter`.
 
     Raises
     ------
@@ -110,11 +117,11 @@ def rescale_filter(filt, exponent: int):
     """
     from mimoilc.core.filters import PreviewFilter
 
-    if exponent == 0:
+    if exponent == 0 and mantissa == 1.0:
         return filt
 
     def sc(m: StateSpaceModel) -> StateSpaceModel:
-        C, D = np.ldexp(m.C, -exponent), np.ldexp(m.D, -exponent)
+        C, D = np.ldexp(m.C / mantissa, -exponent), np.ldexp(m.D / mantissa, -exponent)
         for new, old in ((C, m.C), (D, m.D)):
             lost = _max_abs(old) > 0 and _max_abs(new) < np.finfo(float).tiny
             if not np.all(np.isfinite(new)) or lost:
@@ -128,9 +135,10 @@ def rescale_filter(filt, exponent: int):
     return PreviewFilter(sc(filt.lbar), filt.preview, filt.integrators, tilde)
 
 
-def scaled_model(model: StateSpaceModel, exponent: int) -> StateSpaceModel:
-    """``2^exponent * model`` (exact; ``C`` and ``D`` scaled)."""
-    if exponent == 0:
+def scaled_model(model: StateSpaceModel, exponent: int, mantissa: float = 1.0
+                 ) -> StateSpaceModel:
+    """``mantissa 2^exponent * model`` (``C`` and ``D`` scaled)."""
+    if exponent == 0 and mantissa == 1.0:
         return model
-    return StateSpaceModel(model.A, model.B, np.ldexp(model.C, exponent),
-                           np.ldexp(model.D, exponent), model.Ts)
+    return StateSpaceModel(model.A, model.B, np.ldexp(model.C * mantissa, exponent),
+                           np.ldexp(model.D * mantissa, exponent), model.Ts)

@@ -421,17 +421,17 @@ def design_hinf(
     d = _design_routes(gt, preview, Q, tol=tol, weight_eps=weight_eps, rho=rho,
                        max_iter=max_iter, reduce=reduce, gain_weight=gain_weight, n_scan=n_scan,
                        n_refine=n_refine)
-    if factor.is_trivial and nrm.exponent == 0:
+    if factor.is_trivial and nrm.exponent == 0 and nrm.mantissa == 1.0:
         return d
     info = dict(d.info)
-    info["scale_exponent"] = nrm.exponent
+    info["scale"] = nrm.scale
     if not factor.is_trivial:
         info["integrators"] = factor.as_dict()
         info["reformulation"] = ("E11 solved for G~ = D^-1 SP (SP(1) = 0 would force a cost >= "
                                  "|Q(1)|); L = z^p Lbar~ D^-1 carries the running sums")
     return dataclasses.replace(
         d, filter=rescale_filter(PreviewFilter.with_integrators(d.filter, factor),
-                                 nrm.exponent), info=info)
+                                 nrm.exponent, nrm.mantissa), info=info)
 
 
 def _require_preview(sp: StateSpaceModel, preview: int) -> None:

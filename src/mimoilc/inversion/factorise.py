@@ -256,7 +256,7 @@ class Factored:
     ``eps_i = z^{d_cum[i]} eps_s[i] eps_u[i]`` (exact ``fmpq_poly``; ``eps_u`` monic from the
     rounded unstable roots), ``betas[i] = eps_u[i](e^{j w_n})^2``; ``splits`` holds the raw
     per-quotient ``(d, stable, unstable, infinite)`` root sets. ``g`` is the design model
-    after the unit-free normalisation ``model = 2^exponent D g`` (:mod:`mimoilc.core.scaling`)
+    after the unit-free normalisation ``model = mantissa 2^exponent D g`` (:mod:`mimoilc.core.scaling`)
     with the zeros at ``z = 1`` of integrating loops taken out into ``factor``
     (:mod:`mimoilc.core.integrators`)."""
 
@@ -273,6 +273,7 @@ class Factored:
     unstable: np.ndarray
     factor: IntegratorFactor | None = None
     exponent: int = 0
+    mantissa: float = 1.0
 
 
 def factorise(
@@ -377,7 +378,7 @@ def factorise(
 
     return Factored(g=g, mfd=mfd, sf=sf, eps=eps, eps_s=eps_s, eps_u=eps_u, d_cum=d_cum,
                      betas=betas, splits=splits, split_objs=split_objs, unstable=unstable,
-                     factor=factor, exponent=nrm.exponent)
+                     factor=factor, exponent=nrm.exponent, mantissa=nrm.mantissa)
 
 
 def rev(f):

@@ -244,6 +244,26 @@ def _mfd_toeplitz(A, B, C, D, mu):
     return PolyMatrix(Nc), PolyMatrix(Dc), degs
 
 
+def _fortran_quiet(fn, *args):
+    """``fn(*args)`` with file descriptor 1 redirected: LAPACK's XERBLA prints its "illegal
+    value" lines there, which would corrupt the CLI's JSON. Returns ``(result, printed_text)``."""
+    import os
+    import sys
+    import tempfile
+
+    sys.stdout.flush()
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        saved = os.dup(1)
+        try:
+            os.dup2(tmp.fileno(), 1)
+            out = fn(*args)
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
+        tmp.seek(0)
+        return out, tmp.read().decode(errors="replace")
+
+
 def _mfd_tb03ad(A, B, C, D):
     from slycot import tb03ad
 
@@ -256,7 +276,9 @@ def _mfd_tb03ad(A, B, C, D):
     Cw[:p] = C
     Dw = np.zeros((mx, mx))
     Dw[:p, :q] = D
-    out = tb03ad(n, q, p, A.copy(), Bw, Cw, Dw, "R")
+    out, printed = _fortran_quiet(tb03ad, n, q, p, A.copy(), Bw, Cw, Dw, "R")
+    if "illegal value" in printed:  # LAPACK's XERBLA: the result cannot be trusted
+        raise DesignError(f"TB03AD failed inside LAPACK ({printed.strip()})")
     nr, index, pcoeff, qcoeff = out[3], np.asarray(out[4], dtype=int), out[5], out[6]
     if nr != n:
         raise DesignError(f"TB03AD found order {nr} for a minimal realisation of order {n}")

@@ -69,6 +69,7 @@ from flint import fmpq_poly
 
 from mimoilc.core.filters import PreviewFilter
 from mimoilc.core.integrators import zero_report
+from mimoilc.core.result import DesignResult
 from mimoilc.core.scaling import rescale_filter, scaled_model
 from mimoilc.core.systems import StateSpaceModel
 from mimoilc.errors import OptionError
@@ -91,8 +92,8 @@ from mimoilc.inversion.smith import SmithForm
 __all__ = ["MimoZpetcDesign", "InvariantFactorSplit", "design_mimo_zpetc"]
 
 
-@dataclass(frozen=True, eq=False)
-class MimoZpetcDesign:
+@dataclass(frozen=True, eq=False, repr=False)
+class MimoZpetcDesign(DesignResult):
     """A MIMO ZPETC learning filter (E10) and what it achieved.
 
     Attributes
@@ -133,7 +134,11 @@ class MimoZpetcDesign:
         The (minimal) design model ``G``; ``G~ = D^-1 G`` for an integrating loop.
     lg_error_max : float
         ``max_w sigma_max(I - L G)`` on a 1024-point grid of ``[0, pi]``.
+    zero_phase : {"common", "per-factor"}
+        The zero-phase factorisation used (``design_mimo_zpetc``'s default: ``"common"``).
     """
+
+    method_name = "mimo-zpetc"
 
     filter: PreviewFilter
     preview: int
@@ -151,7 +156,7 @@ class MimoZpetcDesign:
     smith: SmithForm = field(repr=False)
     model: StateSpaceModel = field(repr=False)
     lg_error_max: float = float("nan")
-    zero_phase: str = "per-factor"
+    zero_phase: str = "common"
 
     def zero_phase_bound(self, w: Any) -> np.ndarray:
         """``|1 - phi_r(e^{jw})|`` with ``phi_r = |eps_ru(e^{jw})|^2 / beta_r`` the zero-phase factor
@@ -350,6 +355,20 @@ def design_mimo_zpetc(
         Unstable ``G``: the filter is designed for the process sensitivity of a stabilised loop.
     DesignError
         Normal-rank-deficient ``G``, or a failed internal check (MFD, Smith form, stability).
+
+    Examples
+    --------
+    A minimum-phase 2 x 2 plant: the filter is ``G^-1`` (with one sample of preview), so
+    ``I - L G`` vanishes to rounding.
+
+    >>> from mimoilc import StateSpaceModel, design_mimo_zpetc
+    >>> def tf(zeros, poles, k):
+    ...     return StateSpaceModel.from_zpk(zeros, poles, k, 1e-3)
+    >>> G = StateSpaceModel.from_blocks([[tf([0.2], [0.5, 0.3], 1.0), tf([], [0.6], 0.3)],
+    ...                                  [tf([], [0.4], 0.2), tf([], [0.7], 1.0)]])
+    >>> d = design_mimo_zpetc(G)
+    >>> d.preview, d.stable, d.lg_error_max < 1e-9
+    (1, True, True)
     """
     if zero_phase not in ("common", "per-factor"):
         raise OptionError(f"zero_phase must be 'common' or 'per-factor', got {zero_phase!r}")
@@ -397,7 +416,8 @@ def design_mimo_zpetc(
 
     filt = finish(full, preview, minimal)
     stable = filt.is_stable()
-    filt = rescale_filter(PreviewFilter.with_integrators(filt, fx.factor), fx.exponent)
+    filt = rescale_filter(PreviewFilter.with_integrators(filt, fx.factor), fx.exponent,
+                          fx.mantissa)
     zu_all, zeros_smith = zero_sets(splits)
     design = MimoZpetcDesign(
         filter=filt,
@@ -414,7 +434,7 @@ def design_mimo_zpetc(
         uv_choice=uv_used,
         mfd=mfd,
         smith=sf,
-        model=scaled_model(g, fx.exponent),
+        model=scaled_model(g, fx.exponent, fx.mantissa),
         zero_phase=zero_phase,
     )
     wg = np.linspace(0.0, np.pi, 1024)

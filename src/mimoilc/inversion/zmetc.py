@@ -55,6 +55,7 @@ import numpy as np
 
 from mimoilc.core.filters import PreviewFilter
 from mimoilc.core.integrators import IntegratorFactor, split_integrators, zero_report
+from mimoilc.core.result import DesignResult
 from mimoilc.core.scaling import rescale_filter, scaled_model
 from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.errors import DesignError, OptionError
@@ -96,8 +97,8 @@ def _refuse_on_circle(zu: np.ndarray, circle_tol: float) -> None:
         )
 
 
-@dataclass(frozen=True, eq=False)
-class ZmetcDesign:
+@dataclass(frozen=True, eq=False, repr=False)
+class ZmetcDesign(DesignResult):
     """A SISO ZMETC learning filter ``L = A / (K B_s rev(B_u))``.
 
     Attributes
@@ -118,6 +119,8 @@ class ZmetcDesign:
     model : StateSpaceModel
         The (minimal) design model.
     """
+
+    method_name = "zmetc"
 
     filter: PreviewFilter
     preview: int
@@ -183,8 +186,8 @@ def design_zmetc(model: Any, *, unstable_tol: float = 1e-9, circle_tol: float = 
     return ZmetcDesign(filt, d, d, K, zs, zu, True, g)
 
 
-@dataclass(frozen=True, eq=False)
-class MimoZmetcDesign:
+@dataclass(frozen=True, eq=False, repr=False)
+class MimoZmetcDesign(DesignResult):
     """A MIMO ZMETC learning filter ``L = psi_r G^-1`` and what it achieved.
 
     Attributes
@@ -214,6 +217,8 @@ class MimoZmetcDesign:
     lg_error_max : float
         ``max_w sigma_max(I - L G)`` on a 1024-point grid of ``[0, pi]`` (``<= 2`` up to rounding).
     """
+
+    method_name = "mimo-zmetc"
 
     filter: PreviewFilter
     preview: int
@@ -297,7 +302,8 @@ def design_mimo_zmetc(
     full, preview = realise(eps_r_inverse(fx), s_poly, fx.d_cum[-1], g.Ts, dps)
     filt = finish(full, preview, minimal)
     stable = filt.is_stable()
-    filt = rescale_filter(PreviewFilter.with_integrators(filt, fx.factor), fx.exponent)
+    filt = rescale_filter(PreviewFilter.with_integrators(filt, fx.factor), fx.exponent,
+                          fx.mantissa)
     zu_all, zeros_smith = zero_sets(fx.splits)
     design = MimoZmetcDesign(
         filter=filt,
@@ -313,7 +319,7 @@ def design_mimo_zmetc(
         smith_exact=sf.is_exact(),
         mfd=fx.mfd,
         smith=sf,
-        model=scaled_model(g, fx.exponent),
+        model=scaled_model(g, fx.exponent, fx.mantissa),
     )
     wg = np.linspace(0.0, np.pi, 1024)
     object.__setattr__(design, "lg_error_max", float(np.max(design.lg_error(wg))))

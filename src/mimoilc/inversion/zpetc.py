@@ -25,7 +25,7 @@ Zeros on the unit circle:
   frequency, where nothing is learnt; E3 there reduces to ``|Q| < 1``.
 
 Units: the design is invariant to a common scale of ``G`` (``k G`` gives ``L / k``), computed on
-a power-of-two normalised model (:mod:`mimoilc.core.scaling`), so that ``1e-300 G`` and
+a normalised model (:mod:`mimoilc.core.scaling`), so that ``1e-300 G`` and
 ``1e300 G`` give the same ``L G``. Multi-loop ZPETC inverts each loop exactly where it inverts,
 so it is also invariant to per-channel scaling ``G -> Do G Di`` with diagonal ``Do, Di`` up to the
 same diagonal similarity of ``L G`` (``L G -> Di^-1 L G Di``; ``sigma_max(I - L G)`` is not
@@ -41,6 +41,7 @@ import numpy as np
 from mimoilc import _validate
 from mimoilc.core.filters import PreviewFilter
 from mimoilc.core.integrators import IntegratorFactor, running_sum_noise_gain, split_integrators
+from mimoilc.core.result import DesignResult
 from mimoilc.core.scaling import normalise, rescale_filter
 from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.errors import NotSquareError, ShapeError
@@ -53,8 +54,8 @@ __all__ = ["ZpetcDesign", "MultiloopZpetcDesign", "design_zpetc", "design_multil
 require_stable = _validate.require_stable
 
 
-@dataclass(frozen=True, eq=False)
-class ZpetcDesign:
+@dataclass(frozen=True, eq=False, repr=False)
+class ZpetcDesign(DesignResult):
     """A SISO ZPETC learning filter and how it was made.
 
     Attributes
@@ -76,6 +77,8 @@ class ZpetcDesign:
     integrators : int
         ``k``: zeros at ``z = 1`` inverted exactly (``L`` carries ``k`` running sums).
     """
+
+    method_name = "zpetc"
 
     filter: PreviewFilter
     preview: int
@@ -135,7 +138,8 @@ def design_zpetc(model, *, unstable_tol: float = 1e-9) -> ZpetcDesign:
     nrm = normalise(g)
     g, factor = split_integrators(nrm.normalised)
     d = _zpetc_core(g.minimal(), unstable_tol)
-    filt = rescale_filter(PreviewFilter.with_integrators(d.filter, factor), nrm.exponent)
+    filt = rescale_filter(PreviewFilter.with_integrators(d.filter, factor), nrm.exponent,
+                          nrm.mantissa)
     return ZpetcDesign(filt, d.preview, d.delay, d.gain * nrm.scale, d.stable_zeros,
                        d.unstable_zeros, d.beta, d.normalised_at_w, factor.multiplicity[0])
 
@@ -173,8 +177,8 @@ def _zpetc_core(g: StateSpaceModel, unstable_tol: float) -> ZpetcDesign:
     return ZpetcDesign(PreviewFilter(lbar, preview), preview, d, K, zs, zu, beta, w_norm)
 
 
-@dataclass(frozen=True, eq=False)
-class MultiloopZpetcDesign:
+@dataclass(frozen=True, eq=False, repr=False)
+class MultiloopZpetcDesign(DesignResult):
     """Multi-loop (decentralised) SISO ZPETC: ``L = diag(L_1, ..., L_p)`` (THEORY section 2).
 
     Attributes
@@ -185,6 +189,8 @@ class MultiloopZpetcDesign:
     loops : tuple of ZpetcDesign
         The per-loop designs on ``SP_ii``.
     """
+
+    method_name = "multiloop-zpetc"
 
     filter: PreviewFilter
     loops: tuple
@@ -221,20 +227,29 @@ def design_multiloop_zpetc(model) -> MultiloopZpetcDesign:
         ``p != q``.
     UnstableSystemError
         Unstable model.
+
+    Examples
+    --------
+    >>> from mimoilc import StateSpaceModel, design_multiloop_zpetc
+    >>> g = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)    # one sample of delay per loop
+    >>> d = design_multiloop_zpetc(g.append(g))
+    >>> d.loop_previews
+    (1, 1)
     """
     g = as_model(model)
     p, q = g.shape
     if p != q:
         raise NotSquareError(f"multi-loop ZPETC needs a square system, got {p} x {q}")
     require_stable(g)
-    gn = normalise(g)  # a common power of two: the loops see the same numbers for k SP
+    gn = normalise(g)  # a common scale: the loops see the same numbers for k SP
     loops = tuple(design_zpetc(gn.normalised.subsystem(i, i)) for i in range(p))
-    filt = rescale_filter(PreviewFilter.diagonal([d.filter for d in loops]), gn.exponent)
-    loops = tuple(_rescaled(d, gn.exponent) for d in loops)
+    filt = rescale_filter(PreviewFilter.diagonal([d.filter for d in loops]), gn.exponent,
+                          gn.mantissa)
+    loops = tuple(_rescaled(d, gn.exponent, gn.mantissa) for d in loops)
     return MultiloopZpetcDesign(filt, loops)
 
 
-def _rescaled(d: ZpetcDesign, exponent: int) -> ZpetcDesign:
-    return ZpetcDesign(rescale_filter(d.filter, exponent), d.preview, d.delay,
-                       float(np.ldexp(d.gain, exponent)), d.stable_zeros, d.unstable_zeros,
-                       d.beta, d.normalised_at_w, d.integrators)
+def _rescaled(d: ZpetcDesign, exponent: int, mantissa: float) -> ZpetcDesign:
+    return ZpetcDesign(rescale_filter(d.filter, exponent, mantissa), d.preview, d.delay,
+                       float(np.ldexp(d.gain * mantissa, exponent)), d.stable_zeros,
+                       d.unstable_zeros, d.beta, d.normalised_at_w, d.integrators)
