@@ -27,6 +27,7 @@ __all__ = [
     "finite_array",
     "require_stable",
     "require_memory",
+    "require_size",
     "MEMORY_LIMIT_BYTES",
 ]
 
@@ -131,6 +132,19 @@ def require_stable(model: Any, what: str = "system") -> None:
             f"{what} is unstable (largest pole modulus {model.spectral_radius():.6g} >= 1): "
             "design the learning filter for the process sensitivity of a stabilised loop"
         )
+
+
+def require_size(size: float, limit: float, what: str, advice: str = "") -> None:
+    """Refuse, before starting, work whose size (states, frequencies...) exceeds ``limit``
+    because it would not finish in reasonable time; the message gives the size and the limit.
+
+    Examples
+    --------
+    >>> require_size(100, 160, "generalised plant states")
+    """
+    if size > limit:
+        raise ResourceError(f"{what}: {size:g} exceeds the limit of {limit:g}"
+                            + (f"; {advice}" if advice else ""))
 
 
 def require_memory(n_bytes: float, what: str, limit: float = MEMORY_LIMIT_BYTES) -> None:

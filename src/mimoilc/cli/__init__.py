@@ -14,7 +14,9 @@ Each command group lives in its own module of this package and adds its sub-pars
 ``add_parsers(sub)``; :data:`COMMAND_MODULES` lists them.
 
 Errors (bad files, continuous time, unstable systems, designs that cannot converge) print one
-line ``mimoilc: error: ...`` on stderr and exit with status 2; no output file is written.
+line ``mimoilc: error: ...`` on stderr and exit with status 2; no output file is written. An
+internal error (a bug) prints one line ``mimoilc: internal error: ...`` and exits with 3
+(``--debug`` shows the traceback); Ctrl-C exits with 130 after one line.
 """
 
 from __future__ import annotations
@@ -39,20 +41,67 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests)."""
     ap = argparse.ArgumentParser(prog="mimoilc",
                                  description="Multivariable iterative learning control design")
+    ap.add_argument("--debug", action="store_true",
+                    help="show the full Python traceback of an internal error")
     sub = ap.add_subparsers(dest="command", required=True)
     for module in COMMAND_MODULES:
         module.add_parsers(sub)
     return ap
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    """Warnings as one line ``mimoilc: warning: ...`` on stderr (no file/line of the source)."""
+    text = str(message).strip().splitlines()[0] if str(message).strip() else category.__name__
+    print(f"mimoilc: warning: {text}", file=sys.stderr if file is None else file)
+
+
 def main(argv=None) -> int:
-    """Entry point of the ``mimoilc`` console script."""
-    args = build_parser().parse_args(argv)
+    """Entry point of the ``mimoilc`` console script.
+
+    Exit status: 0 success; 2 bad input, a refused or non-converging design, an OS error
+    (one line ``mimoilc: error: ...``); 3 an internal error (one line, ``--debug`` shows the
+    traceback); 130 interrupted (Ctrl-C).
+    """
+    import warnings
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv  # accepted anywhere on the line
+    argv = [a for a in argv if a != "--debug"]
+    try:
+        args = build_parser().parse_args(argv)
+    except KeyboardInterrupt:
+        print("mimoilc: interrupted", file=sys.stderr)
+        return 130
+    old_show = warnings.showwarning
+    if not debug:
+        warnings.showwarning = _one_line_warning
     try:
         return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print("mimoilc: interrupted (Ctrl-C); files being written were not replaced",
+              file=sys.stderr)
+        return 130
     except MimoIlcError as exc:
-        print(f"mimoilc: error: {exc}", file=sys.stderr)
+        print(f"mimoilc: error: {_first_line(exc)}", file=sys.stderr)
         return 2
     except OSError as exc:
-        print(f"mimoilc: error: {exc}", file=sys.stderr)
+        print(f"mimoilc: error: {_first_line(exc)}", file=sys.stderr)
         return 2
+    except MemoryError:
+        print("mimoilc: error: out of memory (the problem is too large for this machine)",
+              file=sys.stderr)
+        return 2
+    except Exception as exc:  # a bug: say so in one line, --debug shows where
+        if debug:
+            raise
+        print(f"mimoilc: internal error: {type(exc).__name__}: {_first_line(exc)} (a bug in "
+              "mimoilc; run again with --debug for the traceback and report it)",
+              file=sys.stderr)
+        return 3
+    finally:
+        warnings.showwarning = old_show
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__

@@ -17,6 +17,8 @@ def pairs(z) -> list:
 def emit(obj: dict, as_json: bool, text_lines: list[str]) -> None:
     """Print ``obj`` as one JSON object (``--json``) or the text lines."""
     if as_json:
-        print(json.dumps(obj))
+        from mimoilc.core.result import jsonable
+
+        print(json.dumps(jsonable(obj), allow_nan=False))  # NaN/inf become null, never NaN
     else:
         print("\n".join(text_lines))
