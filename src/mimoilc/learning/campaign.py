@@ -314,9 +314,9 @@ class Campaign:
         e = self._check_error(e)
         norm, rms, peak = signal_norms(e)
         with self._store.write() as con:
-            rows = self._store.trials()
-            pend = rows[-1]
-            j = pend["j"]
+            rows = self._store.trials(with_signals=False)  # the guard needs norms only
+            j = rows[-1]["j"]
+            pend = self._store.trial(j)
             if pend["handed_out_at"] is None:
                 raise CampaignError(f"no feedforward handed out for trial {j}: run campaign "
                                     "next (next_feedforward) before recording its error")

@@ -4,8 +4,8 @@ Both are computed from the store's trial rows by :func:`history_from_rows` and
 :func:`status_from_rows`; the guard test that :meth:`mimoilc.learning.Campaign.record` runs
 is :func:`guard_check`, so the status and the record agree by construction.
 
-Definitions (used by the status, the guard and the report)
-----------------------------------------------------------
+Definitions (used by the status, the guard and the report):
+
 error norm
     ``||e_j||_2 = sigma_max(E_j)`` of the ``N x p`` error matrix (as in every mimoilc
     trial history, :func:`mimoilc.analysis.trials.error_norm`).

@@ -1,7 +1,7 @@
 """The campaign store: one SQLite file ``DIR/campaign.sqlite`` (standard library ``sqlite3``).
 
-Tables
-------
+The tables:
+
 ``settings(key, value)``
     The law (the bytes of an ``.npz`` of its :meth:`~mimoilc.learning.LearningLaw.to_fields`),
     the trial length, channel counts, names and units, guard factor, actuator limits and the
