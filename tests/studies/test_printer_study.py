@@ -76,7 +76,7 @@ def test_verdicts_agree_with_simulation(study):
     _, s, _ = study
     d = s["designs"]
     # multi-loop ignoring interaction: meets E6 on the model, fails E3, diverges on P
-    assert d["multiloop_ignoring"]["E6_design_model_max"] < 1
+    assert d["multiloop_ignoring"]["E6_max"] < 1
     assert not d["multiloop_ignoring"]["converges"]
     assert d["multiloop_ignoring"]["diverged_at_trial"] is not None
     for name in NAMES:

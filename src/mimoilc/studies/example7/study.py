@@ -30,13 +30,14 @@ from mimoilc.hinf.design import design_hinf
 from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
 from mimoilc.inversion.zmetc import design_mimo_zmetc
 from mimoilc.inversion.zpetc import design_multiloop_zpetc
+from mimoilc.plots import plot_curves, plot_trial_norms
 from mimoilc.studies.example7.model import PUBLISHED_CUTOFF, example7_plant, example7_reference
+from mimoilc.studies.report import FINITE_N, RunOutputs, design_record
 
 __all__ = ["run_example7"]
 
 Q_ORDER = 2
-#: Trial length of the finite-trial (lifted) check of each tuned Q, and its margin.
-FINITE_N = 200
+#: Margin of the finite-trial (lifted, ``N = FINITE_N``) check of each tuned Q.
 FINITE_MARGIN = 0.05
 
 
@@ -46,33 +47,10 @@ def _tune(g, L, criterion, w, squared=False):
     return t, limit_for_finite_trials(g, L, t, FINITE_N, margin=FINITE_MARGIN)
 
 
-def _design_entry(g, L, Q, crit, hist, w_grid, problem=None):
-    fp = analysis.fixed_points(g, L, Q, w=w_grid) if crit.holds else None
-    e_inf = None
-    if problem is not None and hist.first_trial_above(1.0) is None:
-        e_inf = float(np.linalg.norm(analysis.lifted_fixed_point(problem, L, Q)[1], 2))
-    return {
-        "asymptotic_error_norm_lifted": e_inf,
-        "preview": int(L.preview),
-        "stable": bool(L.is_stable()),
-        "q_order": None if Q is None else Q.order,
-        "q_cutoff_rad_per_sample": None if Q is None else float(Q.cutoff),
-        "q_passes": None if Q is None else Q.passes,
-        "criterion": crit.name,
-        "criterion_max": crit.max,
-        "criterion_worst_w": crit.worst_w,
-        "converges": bool(crit.holds),
-        "error_norm": [float(x) for x in hist.error_norm],
-        # first trial with an error above trial 0's (learning made it worse), or the stop
-        "diverged_at_trial": hist.first_trial_above(1.0),
-        "asymptotic_error_gain_max": None if fp is None else float(np.max(fp.error_gain())),
-    }
-
-
 def _tuning_fields(freq, finite):
+    """The criterion's own cut-off, before the finite-trial check lowered it."""
     return {"q_cutoff_e_criterion_rad_per_sample": float(freq.cutoff),
-            "finite_trial_n": finite.finite_n,
-            "finite_trial_spectral_radius": finite.finite_spectral_radius}
+            "q_cutoff_e_criterion_hz": float(freq.cutoff_hz)}
 
 
 def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progress=print) -> dict:
@@ -109,18 +87,19 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
     c6 = analysis.e6(g, L_ml, None, w)
     c3 = analysis.e3(g, L_ml, None, w)
     h = run_trials(prob, L_ml, None, n_trials)
-    ent = _design_entry(g, L_ml, None, c3, h, w)
-    ent["E6_max"] = c6.max
-    summary["designs"]["multiloop_q_identity"] = ent
+    summary["designs"]["multiloop_q_identity"] = design_record(
+        L_ml, None, c3, h, fixed_point_model=g, w=w, extra={"E6_max": c6.max}).as_dict()
     say(f"multi-loop ZPETC, Q = I: {c6.describe()}; {c3.describe()}; {h.message}")
 
     t8_freq, t8 = _tune(g, L_ml, "E8", w)
     q8 = t8.filter
     c8 = analysis.e3(g, L_ml, q8, w)
     h8 = run_trials(prob, L_ml, q8, n_trials)
-    ent = _design_entry(g, L_ml, q8, c8, h8, w, prob)
-    ent.update(_tuning_fields(t8_freq, t8))
-    summary["designs"]["multiloop_robust"] = ent
+    summary["designs"]["multiloop_robust"] = design_record(
+        L_ml, q8, c8, h8, finite_n=t8.finite_n, finite_spectral_radius=t8.finite_spectral_radius,
+        fixed_point_model=g, w=w, lifted_problem=prob,
+        published={"q_cutoff_rad_per_sample": PUBLISHED_CUTOFF},
+        extra=_tuning_fields(t8_freq, t8)).as_dict()
     say(f"multi-loop robust: E8 cut-off {t8_freq.cutoff / np.pi:.4f} pi rad/sample, after the "
         f"finite-trial check {t8.cutoff / np.pi:.4f} pi (published: "
         f"{PUBLISHED_CUTOFF / np.pi:.2f} pi); {c8.describe()}; {h8.message}")
@@ -130,11 +109,12 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
     def mismatch(L):
         return analysis.sigma_max(np.eye(2) - L.freqresp(w) @ Gw)
 
-    def record(name, label, L, Q, crit, hist, extra):
-        ent = _design_entry(g, L, Q, crit, hist, w, prob)
-        ent["q_squared"] = True
-        ent.update(extra)
-        summary["designs"][name] = ent
+    def record(name, label, L, Q, crit, hist, extra, finite):
+        summary["designs"][name] = design_record(
+            L, Q, crit, hist, fixed_point_model=g, w=w, lifted_problem=prob, extra=extra,
+            **finite).as_dict()
+        curves[label] = mismatch(L)
+        norms[label + ", Q = q^2 I"] = hist.error_norm
         curves[label] = mismatch(L)
         norms[label + ", Q = q^2 I"] = hist.error_norm
 
@@ -151,7 +131,8 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
         t_freq, t = _tune(g, L_m, "E3", w, squared=True)
         cm = analysis.e3(g, L_m, t.filter, w)
         hm = run_trials(prob, L_m, t.filter, n_trials)
-        record(name, label, L_m, t.filter, cm, hm, _tuning_fields(t_freq, t))
+        record(name, label, L_m, t.filter, cm, hm, _tuning_fields(t_freq, t),
+               {"finite_n": t.finite_n, "finite_spectral_radius": t.finite_spectral_radius})
         qm = t.filter if qm is None else qm  # the H-infinity comparison uses ZPETC's Q
         say(f"{label}: Q = q^2, E3 cut-off {t_freq.cutoff / np.pi:.4f} pi rad/sample, after "
             f"the finite-trial check {t.cutoff / np.pi:.4f} pi; {cm.describe()}; {hm.message}")
@@ -167,31 +148,25 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
         ch = analysis.e3(g, hd.filter, qm, w)
         hh = run_trials(prob, hd.filter, qm, n_trials)
         record("mimo_hinf_same_q", f"H-inf, preview {preview} (E11)", hd.filter, qm, ch, hh,
-               {"gamma": float(hd.gamma), "achieved_norm": float(hd.achieved_norm),
-                "finite_trial_spectral_radius": analysis.lifted_convergence(
-                    g, hd.filter, qm, FINITE_N).spectral_radius})
+               {"gamma": float(hd.gamma), "achieved_norm": float(hd.achieved_norm)},
+               {"finite_model": g})
         say(f"H-inf (same Q, preview {preview}): gamma {hd.gamma:.4g}; {ch.describe()}; "
             f"{hh.message}")
 
     if out_dir is not None:
-        import json
-
-        from mimoilc.io import prepare_output_dir
-        from mimoilc.plots import plot_curves, plot_trial_norms
-
-        out = prepare_output_dir(out_dir, say)
+        out = RunOutputs(out_dir, say)
         wz = float(np.abs(np.log(zu[0]))) if zu.size else None
-        f2 = plot_curves(out / "fig2_sigma_I_minus_LG.png", w / np.pi, curves,
-                         xlabel="frequency w / pi [-]  (w in rad/sample)",
-                         ylabel="sigma_max(I - L G) [-]",
-                         title="Example 7: learning-filter mismatch", hline=1.0,
-                         vlines=None if wz is None else {"unstable zero": wz / np.pi})
-        f3 = plot_trial_norms(out / "fig3_error_norms.png", norms,
-                              ylabel="||e_j||_2 = sigma_max(E_j) [-]",
-                              title="Example 7: error norm over trials")
-        np.savez(out / "example7_data.npz", w=w, **{k.replace(" ", "_"): v for k, v in
-                                                     curves.items()})
-        (out / "summary.json").write_text(json.dumps(summary, indent=2))
-        say(f"wrote {f2}, {f3}, {out / 'example7_data.npz'}, {out / 'summary.json'}")
-        summary["outputs"] = [str(f2), str(f3), str(out / "summary.json")]
+        with out.path("fig2_sigma_I_minus_LG.png") as tmp:
+            plot_curves(tmp, w / np.pi, curves,
+                        xlabel="frequency w / pi [-]  (w in rad/sample)",
+                        ylabel="sigma_max(I - L G) [-]",
+                        title="Example 7: learning-filter mismatch", hline=1.0,
+                        vlines=None if wz is None else {"unstable zero": wz / np.pi})
+        with out.path("fig3_error_norms.png") as tmp:
+            plot_trial_norms(tmp, norms, ylabel="||e_j||_2 = sigma_max(E_j) [-]",
+                             title="Example 7: error norm over trials")
+        with out.path("example7_data.npz") as tmp:
+            np.savez(tmp, w=w, **{k.replace(" ", "_"): v for k, v in curves.items()})
+        out.write_manifest(summary)
+        say("wrote " + ", ".join(summary["outputs"]))
     return summary

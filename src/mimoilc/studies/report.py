@@ -1,0 +1,249 @@
+"""What the case studies report: one record per design, one builder, and the run's output folder.
+
+Both studies (the printer, Example 7) describe each design by a :class:`DesignRecord` built by
+:func:`design_record`, so their ``summary.json`` files share the same keys: the robustness
+filter in both units (``q_cutoff_hz`` and ``q_cutoff_rad_per_sample``), the criterion that was
+checked and where (``criterion_evaluated_on``; ``converges`` is that criterion's verdict), the
+trials, and the exact finite-trial verdict (spectral radius of the lifted trial map
+``Q_N (I - L_N SP_N)`` for ``N = FINITE_N``, THEORY section 1). A value that was not computed is
+``None``.
+
+:class:`RunOutputs` writes every file of a run atomically (:func:`mimoilc._files.atomic_path`)
+and ``summary.json`` last, as the manifest of the run (``manifest``: the file names written). A
+new run in the same folder first deletes the files the previous manifest names, and only those:
+a figure that a run does not produce again (e.g. the diverging-design figure) cannot be mistaken
+for a result of the new run, and user files in the folder are never touched.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mimoilc._files import atomic_path, atomic_write_text
+from mimoilc.analysis import criteria
+from mimoilc.core.result import jsonable
+from mimoilc.errors import FileFormatError
+from mimoilc.io import prepare_output_dir
+
+__all__ = ["FINITE_N", "DesignRecord", "design_record", "RunOutputs"]
+
+#: Trial length of the exact finite-trial (lifted) verdict of every design in the studies.
+FINITE_N = 200
+
+
+@dataclass(frozen=True)
+class DesignRecord:
+    """One design of a case study, as reported in ``summary.json``.
+
+    Attributes
+    ----------
+    preview : int
+        Preview of ``L`` [samples].
+    stable : bool
+        ``Lbar`` has all poles strictly inside the unit circle.
+    q_order, q_cutoff_hz, q_cutoff_rad_per_sample, q_passes, q_squared
+        The robustness filter ``Q`` (all ``None`` for ``Q = I``): Butterworth order of the
+        prototype, cut-off [Hz] and [rad/sample], order of the zero-phase passes, whether the
+        causal part is the prototype squared.
+    criterion, criterion_evaluated_on, criterion_max, criterion_worst_w, criterion_worst_hz
+        The convergence criterion checked (E3, E6, E7 or E8), on what (``"model"`` or
+        ``"frf"``), its maximum and where [rad/sample], [Hz].
+    converges : bool
+        ``criterion_max < 1``: the criterion's verdict (sufficient for convergence of long
+        trials), not a claim about the simulated trials.
+    error_norm : list of float
+        ``||e_j||_2 = sigma_max(E_j)`` of trials ``0 .. n_trials``.
+    asymptotic_error_norm : float or None
+        The last trial's error norm, if no trial exceeded trial 0's.
+    asymptotic_error_norm_lifted : float or None
+        ``||e_inf||_2`` of the exact finite-trial fixed point (lifted, E5 for finite ``N``),
+        where computed.
+    diverged_at_trial : int or None
+        First trial with an error norm above trial 0's (learning made it worse).
+    max_error_growth : float
+        ``max_j ||e_j|| / ||e_0||``.
+    asymptotic_error_gain_max : float or None
+        Largest gain of the frequency-domain fixed point (E5), where computed.
+    finite_trial_n : int or None
+        ``N`` of the finite-trial verdict.
+    finite_trial_spectral_radius : float or None
+        Spectral radius of ``Q_N (I - L_N SP_N)`` on ``finite_trial_evaluated_on``.
+    finite_trial_evaluated_on : str or None
+        The plant of that verdict (``"design model"``).
+    published : dict or None
+        The source's values for this design, where it gives them.
+    extra : dict
+        Design-specific values (e.g. ``gamma``, ``loop_previews``), merged into the JSON.
+    """
+
+    preview: int
+    stable: bool
+    q_order: int | None
+    q_cutoff_hz: float | None
+    q_cutoff_rad_per_sample: float | None
+    q_passes: str | None
+    q_squared: bool | None
+    criterion: str
+    criterion_evaluated_on: str
+    criterion_max: float
+    criterion_worst_w: float
+    criterion_worst_hz: float
+    converges: bool
+    error_norm: list
+    asymptotic_error_norm: float | None
+    asymptotic_error_norm_lifted: float | None
+    diverged_at_trial: int | None
+    max_error_growth: float
+    asymptotic_error_gain_max: float | None
+    finite_trial_n: int | None
+    finite_trial_spectral_radius: float | None
+    finite_trial_evaluated_on: str | None
+    published: dict | None = None
+    extra: dict = field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        """Plain JSON-ready dict (extras merged in, no NaN)."""
+        out = {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "extra"}
+        out.update(self.extra)
+        return jsonable(out)
+
+
+def design_record(L, Q, crit, hist, *, finite_model=None, finite_n: int | None = None,
+                  finite_spectral_radius: float | None = None, fixed_point_model=None,
+                  w=None, lifted_problem=None, published: dict | None = None,
+                  extra: dict | None = None) -> DesignRecord:
+    """Build the :class:`DesignRecord` of one design from what the study computed.
+
+    Parameters
+    ----------
+    L : PreviewFilter
+    Q : ZeroPhaseFilter or None
+    crit : CriterionResult
+        The criterion reported (for instance E3 on the measured FRF).
+    hist : TrialHistory
+        The simulated trials.
+    finite_model : StateSpaceModel, optional
+        Compute the finite-trial verdict on this model for ``N = FINITE_N``, unless
+        ``finite_spectral_radius`` is given (e.g. by :func:`limit_for_finite_trials`).
+    finite_n, finite_spectral_radius : optional
+        An already computed finite-trial verdict (reused, not recomputed).
+    fixed_point_model : StateSpaceModel, optional
+        With ``w``: the largest gain of the frequency-domain fixed point E5 when ``crit`` holds.
+    lifted_problem : IlcProblem, optional
+        The exact finite-trial fixed point's error norm, when the trials did not diverge.
+    published, extra : dict, optional
+    """
+    norms = [float(x) for x in hist.error_norm]
+    diverged_at = hist.first_trial_above(1.0)
+    if finite_spectral_radius is None and finite_model is not None:
+        finite_n = FINITE_N
+        finite_spectral_radius = criteria.lifted_convergence(finite_model, L, Q,
+                                                             FINITE_N).spectral_radius
+    gain_max = None
+    if fixed_point_model is not None and crit.holds:
+        fp = criteria.fixed_points(fixed_point_model, L, Q, w=w)
+        gain_max = float(np.max(fp.error_gain()))
+    e_lifted = None
+    if lifted_problem is not None and diverged_at is None:
+        e_lifted = float(np.linalg.norm(criteria.lifted_fixed_point(lifted_problem, L, Q)[1], 2))
+    return DesignRecord(
+        preview=int(L.preview),
+        stable=bool(L.is_stable()),
+        q_order=None if Q is None else Q.order,
+        q_cutoff_hz=None if Q is None else float(Q.cutoff_hz),
+        q_cutoff_rad_per_sample=None if Q is None else float(Q.cutoff),
+        q_passes=None if Q is None else Q.passes,
+        q_squared=None if Q is None else bool(Q.is_squared),
+        criterion=crit.name,
+        criterion_evaluated_on=crit.evaluated_on,
+        criterion_max=crit.max,
+        criterion_worst_w=crit.worst_w,
+        criterion_worst_hz=crit.worst_hz,
+        converges=bool(crit.holds),
+        error_norm=norms,
+        asymptotic_error_norm=None if diverged_at is not None else norms[-1],
+        asymptotic_error_norm_lifted=e_lifted,
+        diverged_at_trial=diverged_at,
+        max_error_growth=float(max(norms) / norms[0]),
+        asymptotic_error_gain_max=gain_max,
+        finite_trial_n=None if finite_spectral_radius is None else int(finite_n),
+        finite_trial_spectral_radius=(None if finite_spectral_radius is None
+                                      else float(finite_spectral_radius)),
+        finite_trial_evaluated_on=None if finite_spectral_radius is None else "design model",
+        published=published,
+        extra=dict(extra or {}),
+    )
+
+
+class RunOutputs:
+    """The output folder of one study run: atomic files, ``summary.json`` last as the manifest.
+
+    Parameters
+    ----------
+    out_dir : path
+        Created if needed. Files named by the manifest of a previous run in it are deleted
+        first (only plain file names inside the folder; nothing else is touched).
+    say : callable
+        Receives notes (an existing folder, files removed).
+    """
+
+    MANIFEST = "summary.json"
+
+    def __init__(self, out_dir, say: Callable[[str], Any] = print):
+        self.dir = prepare_output_dir(out_dir, say)
+        self.files: list[str] = []
+        removed = self._remove_previous()
+        if removed:
+            say(f"removed {len(removed)} file(s) of the previous run in {self.dir}: "
+                + ", ".join(removed))
+
+    def _previous_names(self) -> list[str]:
+        path = self.dir / self.MANIFEST
+        if not path.is_file():
+            return []
+        try:
+            old = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise FileFormatError(f"{path}: not a readable summary of a previous run ({exc}); "
+                                  "move it away or choose another --out folder") from None
+        names = old.get("manifest") if isinstance(old, dict) else None
+        if names is None and isinstance(old, dict):  # summaries written before the manifest
+            names = [Path(str(p)).name for p in old.get("outputs", [])]
+        return [n for n in (names or []) if isinstance(n, str)]
+
+    def _remove_previous(self) -> list[str]:
+        removed = []
+        for name in self._previous_names():
+            if name != Path(name).name or name in ("", ".", "..") or name == self.MANIFEST:
+                continue  # only plain file names inside the folder
+            p = self.dir / name
+            if p.is_file() and not p.is_symlink():
+                p.unlink()
+                removed.append(name)
+        return removed
+
+    @contextlib.contextmanager
+    def path(self, name: str) -> Iterator[Path]:
+        """A temporary path to write ``name`` to; renamed onto it (and recorded) on success."""
+        with atomic_path(self.dir / name) as tmp:
+            yield tmp
+        self.files.append(name)
+
+    def final(self, name: str) -> str:
+        """The final path of an output file, as a string."""
+        return str(self.dir / name)
+
+    def write_manifest(self, summary: dict) -> dict:
+        """Write ``summary.json`` last: ``outputs`` (paths) and ``manifest`` (names) included."""
+        names = self.files + [self.MANIFEST]
+        summary["outputs"] = [self.final(n) for n in names]
+        summary["manifest"] = names
+        atomic_write_text(self.dir / self.MANIFEST, json.dumps(jsonable(summary), indent=2))
+        return summary
