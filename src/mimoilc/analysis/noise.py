@@ -106,6 +106,17 @@ class NoiseSource:
 def white_noise(std: Any, n_channels: int | None = None) -> NoiseSource:
     """White noise with standard deviation ``std`` (scalar or one per channel).
 
+    Parameters
+    ----------
+    std : float or sequence
+        Standard deviation per channel [error unit].
+    n_channels : int, optional
+        Number of channels (a scalar ``std`` is repeated).
+
+    Returns
+    -------
+    NoiseSource
+
     Examples
     --------
     >>> white_noise(1e-6, 2).spectrum([0.0, 1.0]).shape
@@ -122,7 +133,19 @@ def white_noise(std: Any, n_channels: int | None = None) -> NoiseSource:
 
 
 def coloured_noise(shaping: Any, std: Any = 1.0) -> NoiseSource:
-    """White noise of ``std`` (per input of ``shaping``) through the stable filter ``shaping``."""
+    """White noise of ``std`` (per input of ``shaping``) through the stable filter ``shaping``.
+
+    Parameters
+    ----------
+    shaping : StateSpaceModel
+        Stable ``H`` (p x m), e.g. ``S`` (output load) or ``SP`` (input load) of the loop.
+    std : float or sequence of m floats
+        Standard deviation of the white input(s).
+
+    Returns
+    -------
+    NoiseSource
+    """
     return NoiseSource(np.atleast_1d(np.asarray(std, float)), as_model(shaping))
 
 
@@ -214,7 +237,23 @@ def noise_from_options(measurement_std: Any, disturbance_std: Any, through: str,
 
 
 def lti_maps(sp: Any, L: Any, Q: Any, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``A = Q (I - L SP)`` (q x q) and ``B = Q L`` (q x p) of E2 on ``w`` [rad/sample]."""
+    """``A = Q (I - L SP)`` (q x q) and ``B = Q L`` (q x p) of E2 on ``w`` [rad/sample].
+
+    Parameters
+    ----------
+    sp : StateSpaceModel
+        (True) ``SP``, p x q.
+    L : PreviewFilter
+        Learning filter, q x p.
+    Q : ZeroPhaseFilter or None
+        Robustness filter (``None``: ``Q = I``).
+    w : ndarray, shape (n_freq,)
+
+    Returns
+    -------
+    A : ndarray, shape (n_freq, q, q)
+    B : ndarray, shape (n_freq, q, p)
+    """
     G = as_model(sp).freqresp(w)
     Lw = L.freqresp(w)
     A = np.eye(G.shape[2])[None] - Lw @ G
@@ -228,7 +267,7 @@ def lti_maps(sp: Any, L: Any, Q: Any, w: np.ndarray) -> tuple[np.ndarray, np.nda
 class NoiseFloor:
     """The predicted stationary noise part of the error under learning (see module doc).
 
-    Attributes
+    Parameters
     ----------
     w : ndarray, shape (n_freq,)
         Frequencies [rad/sample].
@@ -370,6 +409,18 @@ def periodogram(x: np.ndarray, window: str = "hann") -> tuple[np.ndarray, np.nda
 
 
 def band_edges(n_bins: int, n_bands: int, skip: int = 1) -> list[slice]:
-    """``n_bands`` contiguous slices of the bins ``skip .. n_bins - 1`` (for band averages)."""
+    """``n_bands`` contiguous slices of the bins ``skip .. n_bins - 1`` (for band averages).
+
+    Parameters
+    ----------
+    n_bins : int
+    n_bands : int
+    skip : int
+        Bins left out at the start (default 1: the DC bin).
+
+    Returns
+    -------
+    list of slice
+    """
     e = np.linspace(skip, n_bins, n_bands + 1).astype(int)
     return [slice(a, b) for a, b in zip(e[:-1], e[1:], strict=True)]

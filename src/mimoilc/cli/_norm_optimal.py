@@ -17,7 +17,13 @@ __all__ = ["add_weight_options", "design_norm_optimal_cli"]
 
 
 def add_weight_options(p) -> None:
-    """``--weight-error``, ``--weight-change`` and ``--weight-input`` (one value or one per channel)."""
+    """``--weight-error``, ``--weight-change`` and ``--weight-input`` (one value or one per channel).
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The ``design`` sub-parser.
+    """
     p.add_argument("--weight-error", type=float, nargs="+", default=None, metavar="W",
                    help="norm-optimal: We per error channel (default 1)")
     p.add_argument("--weight-change", type=float, nargs="+", default=None, metavar="W",
@@ -31,7 +37,24 @@ def _one_or_list(x):
 
 
 def design_norm_optimal_cli(args, g, save, n_trial) -> int:
-    """Design, report and (with ``--save``) write the norm-optimal law."""
+    """Design, report and (with ``--save``) write the norm-optimal law.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The ``design`` options.
+    g : StateSpaceModel
+        The plant file's ``SP``.
+    save : Path or None
+        Checked ``--save`` path.
+    n_trial : int or None
+        ``--trial-length``.
+
+    Returns
+    -------
+    int
+        Exit code 0 (errors raise a typed error that the CLI turns into exit 2).
+    """
     from mimoilc import __version__
     from mimoilc.core.result import jsonable
     from mimoilc.learning.lawfile import file_sha256, save_law

@@ -96,6 +96,21 @@ LIFTED_DEFAULT_MAX_SAMPLES = 0
 def channel_weights(w: Any, n: int, name: str, *, allow_zero: bool = True) -> np.ndarray:
     """Per-channel diagonal weights as an ``(n,)`` array from a scalar or ``n`` values.
 
+    Parameters
+    ----------
+    w : float or sequence of n floats
+        The weights (a scalar is used for every channel).
+    n : int
+        Number of channels.
+    name : str
+        Option name for messages.
+    allow_zero : bool
+        Whether a zero weight is allowed.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+
     Raises
     ------
     OptionError

@@ -71,6 +71,15 @@ def frequency_contraction(sp: StateSpaceModel, weight_error, weight_change, weig
                           w: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Per-trial contraction ``c(w)`` of the norm-optimal law for long trials (see module doc).
 
+    Parameters
+    ----------
+    sp : StateSpaceModel
+        Design model (p x q).
+    weight_error, weight_change, weight_input : ndarray
+        Diagonals of ``We`` (p), ``Wd`` (q), ``Wf`` (q).
+    w : ndarray, optional
+        Frequencies [rad/sample]; default a grid enriched near the poles.
+
     Returns
     -------
     w : ndarray, shape (n_freq,)
@@ -92,7 +101,7 @@ def frequency_contraction(sp: StateSpaceModel, weight_error, weight_change, weig
 class NormOptimalDesign(DesignResult):
     """Result of :func:`design_norm_optimal`.
 
-    Attributes
+    Parameters
     ----------
     law : NormOptimalLaw
         The law (``n_samples`` = the trial length).
@@ -110,6 +119,12 @@ class NormOptimalDesign(DesignResult):
         over the input directions that reach the error (eigenvalue 1 means ``G`` does not see
         the direction: nothing to learn there); ``None`` when ``N q`` is too large for a dense
         check.
+    notes : tuple of str
+        What the user should know (directions not learnt, checks not made).
+    method : str
+        ``"norm-optimal"``.
+    filter : None
+        No LTI filter (the law is not LTI).
     """
 
     law: Any

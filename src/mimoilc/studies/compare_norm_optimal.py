@@ -50,7 +50,21 @@ EDGE_FRACTION = 0.05
 
 
 def norm_optimal_e3(G_model: np.ndarray, G_check: np.ndarray, we, wd, wf) -> np.ndarray:
-    """``sigma_max(I - M^-1 (SP^^H We SP + Wf))`` per frequency (long-trial map, see module)."""
+    """``sigma_max(I - M^-1 (SP^^H We SP + Wf))`` per frequency (long-trial map, see module).
+
+    Parameters
+    ----------
+    G_model : ndarray, shape (n_freq, p, q)
+        Design model ``SP^``.
+    G_check : ndarray, shape (n_freq, p, q)
+        The response checked (true plant's FRF, or ``SP^`` itself).
+    we, wd, wf : ndarray
+        Diagonals of ``We`` (p), ``Wd`` (q), ``Wf`` (q).
+
+    Returns
+    -------
+    ndarray, shape (n_freq,)
+    """
     GH = np.conj(np.swapaxes(G_model, 1, 2)) * we[None, None, :]
     M = GH @ G_model + np.diag(wd + wf)[None]
     q = G_model.shape[2]
@@ -136,6 +150,8 @@ def compare_with_norm_optimal(problem, sp_model, w: np.ndarray, G_check: np.ndar
         Match robustness (model error present) or use the default weights.
     out_dir : path, optional
         Folder for the figures (``prefix`` + ``no_*.png``); ``None``: no figures.
+    prefix : str
+        File name prefix of the figures.
     labels : dict, optional
         Display names of the designs.
     ylabels : sequence of str

@@ -69,7 +69,18 @@ def example7_norm_optimal(problem, g, w, designs: dict, n_trials: int, out_dir=N
 
 
 def main(argv=None) -> int:
-    """Stand-alone run: the Example 7 designs the comparison needs, then the comparison."""
+    """Stand-alone run: the Example 7 designs the comparison needs, then the comparison.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        ``--out DIR [--trials K]`` (default: the process arguments).
+
+    Returns
+    -------
+    int
+        Exit code.
+    """
     from mimoilc.analysis import criteria as analysis
     from mimoilc.analysis.trials import IlcProblem, run_trials
     from mimoilc.hinf.design import design_hinf

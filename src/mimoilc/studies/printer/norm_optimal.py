@@ -118,7 +118,18 @@ def printer_norm_optimal(su, filters: dict, hists: dict, n_trials: int, out_dir=
 
 
 def main(argv=None) -> int:
-    """Stand-alone run: the printer designs the comparison needs, then the comparison."""
+    """Stand-alone run: the printer designs the comparison needs, then the comparison.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        ``--out DIR [--trials K]`` (default: the process arguments).
+
+    Returns
+    -------
+    int
+        Exit code.
+    """
     from mimoilc.studies.printer.study import DESIGNS, printer_setup
 
     ap = argparse.ArgumentParser(prog="python -m mimoilc.studies.printer.norm_optimal",
