@@ -137,3 +137,102 @@ def test_load_filter_bad_content(tmp_path):
             load_filter(_write(tmp_path, "f2.npz", preview=bad, **base))
     with pytest.raises(ContinuousTimeError):
         load_filter(_write(tmp_path, "f3.npz", preview=1, **{**base, "Ts": 0.0}))
+
+
+# ----------------------------------------------------------------------- reliability (issue 9)
+def test_non_numeric_fields_give_typed_one_line_errors(tmp_path):
+    """Text, MATLAB structs, cell arrays, complex matrices: FileFormatError naming the field."""
+    base = dict(A=[[0.5]], B=[[1.0]], C=[[1.0]], D=[[0.0]], Ts=1.0)
+    cases = [
+        ({**base, "Ts": "1e-3"}, "'Ts' must be numeric, got text"),
+        ({**base, "A": np.array([["a"]])}, "'A' must be numeric"),
+        ({**base, "B": [[1.0 + 2.0j]]}, "'B' must be real, got complex"),
+        ({**base, "Ts": True}, "'Ts' must be numeric"),
+    ]
+    for k, (fields, msg) in enumerate(cases):
+        with pytest.raises(FileFormatError, match=msg) as exc:
+            load_plant(_write(tmp_path, f"s{k}.npz", **fields))
+        assert "\n" not in str(exc.value)
+    scipy.io.savemat(tmp_path / "struct.mat", {**base, "Ts": {"dt": 1e-3}})
+    with pytest.raises(FileFormatError, match="'Ts' must be numeric, got a MATLAB struct"):
+        load_plant(tmp_path / "struct.mat")
+    scipy.io.savemat(tmp_path / "cell.mat", {**base, "A": np.array([[0.5], ["x"]],
+                                                                  dtype=object)})
+    with pytest.raises(FileFormatError, match="'A' must be numeric"):
+        load_plant(tmp_path / "cell.mat")
+    # a complex matrix with zero imaginary part is a real matrix
+    assert load_plant(_write(tmp_path, "r.npz", **{**base, "A": [[0.5 + 0j]]})).A[0, 0] == 0.5
+
+
+def test_filter_preview_text_or_nan(tmp_path):
+    base = dict(A=[[0.5]], B=[[1.0]], C=[[1.0]], D=[[0.0]], Ts=1.0)
+    with pytest.raises(FileFormatError, match="'preview' must be numeric"):
+        load_filter(_write(tmp_path, "p1.npz", preview="3", **base))
+    with pytest.raises(FileFormatError, match="preview must be an integer"):
+        load_filter(_write(tmp_path, "p2.npz", preview=np.nan, **base))
+
+
+def test_frf_files_bad_content(tmp_path):
+    from mimoilc.io import load_frf
+
+    w = np.linspace(0, np.pi, 4)
+    d = np.ones((4, 1, 1), dtype=complex)
+    cases = [
+        (dict(w=w, data=np.array(["1"] * 4), Ts=1.0), FileFormatError, "'data' must be numeric"),
+        (dict(w=np.array(["0"] * 4), data=d, Ts=1.0), FileFormatError, "'w' must be numeric"),
+        (dict(w=w, data_re=np.array(["1"] * 4), data_im=np.zeros(4), Ts=1.0), FileFormatError,
+         "'data_re' must be numeric"),
+        (dict(w=w, data=d, Ts="1"), FileFormatError, "'Ts' must be numeric"),
+        (dict(freq_hz=w, data=d, Ts=0.0), ContinuousTimeError, "Ts = 0"),
+        (dict(freq_hz=w, data=d, Ts=-1e-3), SamplingTimeError, "Ts must be > 0"),
+    ]
+    for k, (fields, err, msg) in enumerate(cases):
+        with pytest.raises(err, match=msg):
+            load_frf(_write(tmp_path, f"f{k}.npz", **fields))
+
+
+def test_folder_random_bytes_and_pickles(tmp_path):
+    (tmp_path / "d.npz").mkdir()
+    with pytest.raises(FileFormatError, match="is a folder, not a file"):
+        load_plant(tmp_path / "d.npz")
+    (tmp_path / "r.npz").write_bytes(np.random.default_rng(0).bytes(500))
+    with pytest.raises(FileFormatError, match="not an .npz archive"):
+        load_plant(tmp_path / "r.npz")
+    np.savez(tmp_path / "obj.npz", A=np.array([{"x": 1}], dtype=object), B=[[1.0]],
+             C=[[1.0]], D=[[0.0]], Ts=1.0)
+    with pytest.raises(FileFormatError, match="pickled"):
+        load_plant(tmp_path / "obj.npz")
+    (tmp_path / "b.json").write_bytes(b"\xff\xfe\x00garbage")
+    with pytest.raises(FileFormatError, match="JSON"):
+        load_plant(tmp_path / "b.json")
+
+
+def test_unknown_fields_are_ignored_with_a_warning(tmp_path, rng):
+    from mimoilc.io import UnknownFieldWarning
+
+    g = random_stable_model(rng, 3, 1, 1, Ts=1e-3)
+    (tmp_path / "p.json").write_text(json.dumps({"A": g.A.tolist(), "B": g.B.tolist(),
+                                                 "C": g.C.tolist(), "D": g.D.tolist(),
+                                                 "Ts": g.Ts, "notes": "rig 3",
+                                                 "tags": ["a", 1]}))
+    with pytest.warns(UnknownFieldWarning, match="'notes', 'tags'"):
+        m = load_plant(tmp_path / "p.json")
+    np.testing.assert_array_equal(m.A, g.A)
+
+
+def test_save_filter_atomic_exact_name_and_failure_keeps_old(tmp_path, rng, monkeypatch):
+    L = PreviewFilter(random_stable_model(rng, 2, 1, 1), 1)
+    p = save_filter(tmp_path / "L.NPZ", L)
+    assert p.name == "L.NPZ" and sorted(x.name for x in tmp_path.iterdir()) == ["L.NPZ"]
+    assert load_filter(p).preview == 1
+    before = p.read_bytes()
+
+    def fail(*a, **k):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(np, "savez", fail)
+    with pytest.raises(OSError):
+        save_filter(p, PreviewFilter(random_stable_model(rng, 3, 1, 1), 2))
+    assert p.read_bytes() == before and sorted(x.name for x in tmp_path.iterdir()) == ["L.NPZ"]
+    with pytest.raises(OSError):
+        save_filter(tmp_path / "missing" / "L.mat", L)

@@ -349,3 +349,35 @@ def test_preview_given_to_zpetc_is_reported(capsys, ex7_file):
     assert strict_json(out)["preview"] == 1
     assert err.strip() == ("mimoilc: note: --preview 7 ignored: multiloop-zpetc chooses its "
                            "preview from the plant's delay")
+
+
+# ----------------------------------------------------------------------- degenerate API inputs
+def test_degenerate_library_inputs_are_typed_errors():
+    from mimoilc import (
+        FRF,
+        NonFiniteError,
+        OptionError,
+        PreviewFilter,
+        design_hinf,
+        e3,
+        tune_q,
+    )
+
+    g = StateSpaceModel.from_zpk([], [0.5], 0.5, 1.0)
+    L = PreviewFilter(StateSpaceModel.gain(0.9, 1.0))
+    with pytest.raises(OptionError, match="n_scan"):
+        tune_q(g, L, 2, n_scan=1)
+    with pytest.raises(OptionError, match="at least 2 frequencies"):
+        e3(g, L, w=[])
+    with pytest.raises(OptionError, match=r"\[0, pi\]"):
+        e3(g, L, w=[0.1, 4.0])
+    with pytest.raises(OptionError, match=r"\[0, pi\]"):
+        e3(g, L, w=[-0.1, 1.0])
+    one = FRF([0.3], g.freqresp([0.3]), 1.0)
+    with pytest.raises(OptionError, match="one point says nothing"):
+        e3(one, L)
+    integ = StateSpaceModel.from_zpk([], [1.0], 1.0, 1.0)  # 1 / (z - 1): infinite at w = 0
+    with pytest.raises(NonFiniteError, match="not finite at w = 0"):
+        e3(integ, L)
+    with pytest.raises(OptionError, match="max_iter"):
+        design_hinf(g, 2, max_iter=0)
