@@ -171,7 +171,7 @@ def cmd_report(args) -> int:
     if h.n_trials == 0:
         raise CampaignError(f"{args.dir}: no trial recorded yet; nothing to report")
     out = prepare_output_dir(args.out, progress=lambda m: print(m, file=sys.stderr))
-    a = plot_norms(h, out / "error_norms.png", s["guard"])
+    a = plot_norms(h, out / "error_norms.png", s["guard"], s)
     b = plot_last_trial(h, out / "last_trial.png", s["Ts"], s)
     emit({"figures": [str(a), str(b)]}, args.json, [f"wrote {a}", f"wrote {b}"])
     return 0

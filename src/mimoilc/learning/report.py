@@ -34,10 +34,12 @@ def _label(names, units, i: int, sym: str) -> str:
     return f"{name} [{unit}]" if unit else name
 
 
-def plot_norms(history: CampaignHistory, path: str | os.PathLike, guard: float | None = None
-               ) -> Path:
+def plot_norms(history: CampaignHistory, path: str | os.PathLike, guard: float | None = None,
+               names: dict | None = None) -> Path:
     """``||e_j||_2`` and per-channel RMS over the trials (log scale), discarded trials and
-    guard trips marked; written atomically to ``path`` (PNG)."""
+    guard trips marked; written atomically to ``path`` (PNG). ``names`` may hold the
+    campaign's ``e_names`` and ``e_units`` for the legend."""
+    names = names or {}
     plt = _pyplot()
     fig, ax = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
     j = history.trial
@@ -55,7 +57,8 @@ def plot_norms(history: CampaignHistory, path: str | os.PathLike, guard: float |
     ax[0].grid(True, which="both", alpha=0.3)
     ax[0].legend()
     for c in range(history.rms.shape[1]):
-        ax[1].semilogy(j[ok], history.rms[ok, c], "o-", ms=3, label=f"channel {c + 1}")
+        ax[1].semilogy(j[ok], history.rms[ok, c], "o-", ms=3,
+                       label=_label(names.get("e_names", ()), names.get("e_units", ()), c, "e"))
     ax[1].set_xlabel("trial j")
     ax[1].set_ylabel("RMS error")
     ax[1].set_title("Per-channel RMS error")
