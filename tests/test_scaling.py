@@ -96,3 +96,36 @@ def test_unrepresentable_scale_is_a_typed_error(method):
     g = _scaled(example7_plant(), 1e300, 1e300, 1.0)  # |SP| about 1e600: no double holds L
     with pytest.raises(mi.DesignError, match="not representable"):
         _design(g, method, None)
+
+
+def test_per_channel_units_what_is_invariant():
+    """The README's table on Example 7 with other units per channel, SP' = Do SP Di."""
+    g = example7_plant()
+    Do, Di = np.diag([3.0, 0.01]), np.diag([50.0, 0.2])
+    g2 = mi.StateSpaceModel(g.A, g.B @ Di, Do @ g.C, Do @ g.D @ Di, g.Ts)
+    Q = mi.ZeroPhaseFilter.butterworth(2, 0.05, 2, g.Ts)
+
+    def crit(method, plant, fn, **kw):
+        return fn(plant, _design_kw(plant, method, **kw).filter, Q, W).values
+
+    # invariant: L SP = phi I (common zero phase), psi I (ZMETC); E6 of the multi-loop design
+    # (exact in theory; channel units 300:1 and 250:1 cost the Smith-form route digits: the
+    # realised L SP = phi I is good to about 5e-5 on the scaled plant instead of 2e-8)
+    for m in ("mimo-zpetc", "mimo-zmetc"):
+        np.testing.assert_allclose(crit(m, g2, mi.e3), crit(m, g, mi.e3), rtol=0, atol=1e-4)
+    np.testing.assert_allclose(crit("multiloop-zpetc", g2, mi.e6),
+                               crit("multiloop-zpetc", g, mi.e6), atol=1e-9)
+    # not invariant: E3 of the multi-loop design (the interaction term is rescaled by Di)
+    assert np.max(crit("multiloop-zpetc", g2, mi.e3)) > 10 * np.max(crit("multiloop-zpetc", g,
+                                                                          mi.e3))
+    # H-infinity: output units are absorbed by Lbar (same optimum)
+    g3 = mi.StateSpaceModel(g.A, g.B, Do @ g.C, Do @ g.D, g.Ts)
+    a = mi.design(g, "hinf", preview=3, Q=Q)
+    b = mi.design(g3, "hinf", preview=3, Q=Q)
+    assert b.achieved_norm == pytest.approx(a.achieved_norm, rel=1e-4)
+
+
+def _design_kw(g, method, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return mi.design(g, method, **kw)
