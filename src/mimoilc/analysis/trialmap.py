@@ -1,0 +1,419 @@
+"""The finite-trial map ``Q_N (I - L_N SP_N)`` of E2 as an ``O(N)`` operator, with a certified
+upper bound on its norm.
+
+The lifted matrices of :mod:`mimoilc.analysis.lifted` are never formed: the map and its adjoint
+are applied by the filters' recursions (``SP`` and ``Lbar`` simulated, ``Q`` run forward and
+backward), so one application costs ``O(N)`` time and memory. The norm's *estimate* comes from
+Lanczos (``scipy.sparse.linalg.svds``: a lower bound, with a witness vector), the spectral
+radius's estimate from Arnoldi (``scipy.sparse.linalg.eigs``). Neither certifies anything by
+itself, so the structure gives an upper bound:
+
+* every factor of the map is the compression ``P X P`` to ``[0, N)`` of a Laurent (two-sided
+  Toeplitz) operator, and the map differs from the compression of the product,
+  ``P X P`` with symbol ``X(e^{jw}) = Q (I - L SP)``, by an edge correction ``D`` of *exact*
+  finite rank (at most ``p q + n_G + n_q``: the preview's first samples, the state of
+  ``G = Lbar SP`` at the end of the trial, and the state of ``q_c``), whose factors cost ``O(N)``
+  and whose norm is computed exactly from two thin QR factorisations;
+* ``||P X P|| <= ||X||_inf``, the peak over the unit circle, computed by SLICOT AB13DD
+  (Bruinsma-Steinbuch, relative accuracy ``tol``; not a grid) on the causal system
+  ``q_c^2 (z^-p I - Lbar SP)`` that has the same singular values on the unit circle.
+
+Hence ``||Q_N (I - L_N SP_N)||_2 <= ||X||_inf (1 + 2 tol) + ||D||_2`` (up to rounding), and the
+spectral radius is below the norm. Implemented for the forward-backward pass order of ``Q``
+(the default); :func:`norm_bound` returns ``None`` for backward-forward filters.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+import scipy.signal
+import scipy.sparse.linalg as sla
+
+from mimoilc.core.filters import PreviewFilter
+from mimoilc.core.systems import StateSpaceModel, as_model
+from mimoilc.errors import ShapeError
+
+__all__ = ["TrialMap", "operator_verdict"]
+
+
+def _schur_run(A, B, U, x0=None, keep_states=False):
+    """States of ``x[k+1] = A x[k] + B u[k]`` for a batch of inputs.
+
+    ``U`` is ``(N, n_in, m)`` (``m`` independent columns), ``x0`` ``(n, m)`` or ``None``. Returns
+    ``(X, x_N)``: ``X`` the states ``x[0..N-1]``, shape ``(N, n, m)`` (real part; only when
+    ``keep_states``, else ``None``) and ``x_N`` ``(n, m)``. Complex Schur form, one first-order
+    filter per state (exact up to rounding, Jordan blocks included).
+    """
+    N, _, m = U.shape
+    n = A.shape[0]
+    if n == 0:
+        return (np.zeros((N, 0, m)) if keep_states else None), np.zeros((0, m))
+    T, Z = scipy.linalg.schur(A.astype(complex), output="complex")
+    V = np.einsum("nq,kqm->nkm", Z.conj().T @ B, U)  # (n, N, m)
+    z0 = np.zeros((n, m), dtype=complex) if x0 is None else Z.conj().T @ x0
+    X = np.empty((n, N, m), dtype=complex)  # x[0..N-1]
+    zN = np.empty((n, m), dtype=complex)
+    for i in range(n - 1, -1, -1):
+        v = V[i]
+        if i < n - 1:
+            v = v + (T[i, i + 1:] @ X[i + 1:].reshape(n - i - 1, -1)).reshape(N, m)
+        # x[k+1] = t x[k] + v[k]: lfilter([1], [1, -t]) with initial condition t x[0]
+        out = scipy.signal.lfilter([1.0], [1.0, -T[i, i]], v, axis=0,
+                                   zi=(T[i, i] * z0[i])[None, :])[0]
+        X[i, 0] = z0[i]
+        X[i, 1:] = out[:-1]
+        zN[i] = out[-1]
+    xN = (Z @ zN).real
+    if not keep_states:
+        return None, xN
+    return np.moveaxis(np.tensordot(Z, X, axes=(1, 0)).real, 0, 1), xN
+
+
+def _ss_run(sys, U, x0=None):
+    """Outputs ``(N, n_out, m)`` and final state of ``sys = (A, B, C, D)`` on a batch ``U``."""
+    A, B, C, D = sys
+    Xs, xN = _schur_run(A, B, U, x0, keep_states=True)
+    return np.matmul(C, Xs) + np.matmul(D, U), xN
+
+
+def _qc_realisation(Q, q):
+    """Block-diagonal ``(A, B, C, D)`` of the causal part ``q_c I`` (or ``diag(q_i)``)."""
+    if Q is None:
+        return (np.zeros((0, 0)), np.zeros((0, q)), np.zeros((q, 0)), np.eye(q))
+    channels = Q.channels if hasattr(Q, "channels") else [Q] * Q.n_channels
+    blocks = []
+    for ch in channels:
+        sos = ch.sos if ch.sos is not None else scipy.signal.tf2sos(ch.b, ch.a)
+        A = np.zeros((0, 0))
+        B = np.zeros((0, 1))
+        C = np.zeros((1, 0))
+        D = np.ones((1, 1))
+        for sec in sos:  # cascade of second-order sections, each realised on its own
+            a2, b2, c2, d2 = scipy.signal.tf2ss(sec[:3], sec[3:])
+            n1 = A.shape[0]
+            A = np.block([[A, np.zeros((n1, a2.shape[0]))], [b2 @ C, a2]])
+            B = np.vstack([B, b2 @ D])
+            C = np.hstack([d2 @ C, c2])
+            D = d2 @ D
+        blocks.append((A, B, C, D))
+    return tuple(scipy.linalg.block_diag(*[b[i] for b in blocks]) for i in range(4))
+
+
+class TrialMap:
+    """The lifted trial map ``M = Q_N (I - L_N SP_N)`` (E2) applied in ``O(N)``.
+
+    Signals are stacked time-major (``x.reshape(N, q)``), as in :mod:`mimoilc.analysis.lifted`.
+
+    Parameters
+    ----------
+    sp : model, p x q
+        Process sensitivity.
+    L : PreviewFilter, q x p
+    Q : ZeroPhaseFilter or DiagonalZeroPhaseFilter or None
+    n_samples : int
+        Trial length ``N`` (``> preview``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc import StateSpaceModel, PreviewFilter
+    >>> sp = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)
+    >>> M = TrialMap(sp, PreviewFilter(StateSpaceModel.gain(1.0, 1e-3), 1), None, 100)
+    >>> M.operator().shape
+    (100, 100)
+    """
+
+    def __init__(self, sp, L: PreviewFilter, Q, n_samples: int) -> None:
+        self.sp = as_model(sp)
+        self.L = L
+        self.Q = Q
+        self.N = int(n_samples)
+        self.q = self.sp.n_inputs
+        if L.lbar.shape != (self.q, self.sp.n_outputs):
+            raise ShapeError(f"learning filter must be {self.q} x {self.sp.n_outputs}")
+        if self.N <= L.preview:
+            raise ShapeError("the trial must be longer than the preview")
+        self._spT = StateSpaceModel(self.sp.A.T, self.sp.C.T, self.sp.B.T, self.sp.D.T,
+                                    self.sp.Ts)
+        lb = L.lbar
+        self._lbT = StateSpaceModel(lb.A.T, lb.C.T, lb.B.T, lb.D.T, lb.Ts)
+
+    # ------------------------------------------------------------ application
+    def _q(self, x):
+        return x if self.Q is None else self.Q.apply(x)
+
+    def apply(self, x: np.ndarray) -> np.ndarray:
+        """``M x`` for ``x`` shaped ``(N, q)``: two simulations and the two passes of ``Q``."""
+        return self._q(x - self.L.apply(self.sp.simulate(x)))
+
+    def apply_adjoint(self, y: np.ndarray) -> np.ndarray:
+        """``M^T y`` = ``(I - SP_N^T L_N^T) Q_N y`` (``Q_N`` is symmetric): transposed systems
+        run backward in time, the preview shift reversed."""
+        z = self._q(y)
+        p = self.L.preview
+        s = np.zeros((self.N, z.shape[1]))
+        s[p:] = z[: self.N - p]
+        s = self._lbT.simulate(s[::-1])[::-1]
+        return z - self._spT.simulate(s[::-1])[::-1]
+
+    def operator(self) -> sla.LinearOperator:
+        """``scipy.sparse.linalg.LinearOperator`` of shape ``(N q, N q)`` with the adjoint."""
+        N, q = self.N, self.q
+        return sla.LinearOperator(
+            (N * q, N * q),
+            matvec=lambda v: self.apply(np.reshape(v, (N, q)).real).ravel(),
+            rmatvec=lambda v: self.apply_adjoint(np.reshape(v, (N, q)).real).ravel(),
+            dtype=float)
+
+    # ------------------------------------------------------------ estimates
+    def norm_estimate(self, tol: float = 1e-10) -> tuple[float, np.ndarray]:
+        """Lanczos estimate of ``||M||_2`` and its right singular vector.
+
+        The returned value is ``||M v|| / ||v||`` recomputed for the returned ``v``: a certified
+        *lower* bound (up to rounding), usually the norm to ``tol``.
+        """
+        op = self.operator()
+        n = op.shape[0]
+        if n <= 2:
+            v = np.eye(n)[:, 0]
+        else:
+            v0 = np.random.default_rng(0).standard_normal(n)
+            _, _, vt = sla.svds(op, k=1, tol=tol, v0=v0, maxiter=20 * n,
+                                return_singular_vectors="vh", solver="arpack")
+            v = vt[0]
+        return float(np.linalg.norm(op.matvec(v)) / np.linalg.norm(v)), v
+
+    def spectral_radius_estimate(self, tol: float = 1e-10) -> float | None:
+        """Arnoldi estimate of the spectral radius (``None`` if ARPACK does not converge).
+
+        Not a certificate: for non-normal maps the computed eigenvalue can be far from exact.
+        """
+        op = self.operator()
+        n = op.shape[0]
+        try:
+            v0 = np.random.default_rng(1).standard_normal(n)
+            lam = sla.eigs(op, k=1, which="LM", tol=tol, v0=v0, maxiter=max(1000, 5 * n),
+                           ncv=min(n - 1, 40), return_eigenvectors=False)
+        except sla.ArpackNoConvergence as exc:
+            lam = exc.eigenvalues
+            if lam is None or np.size(lam) == 0:
+                return None
+        return float(np.max(np.abs(lam)))
+
+    def lanczos_bound(self, failure_probability: float = 1e-10, max_steps: int = 300,
+                      target: float = 1.0) -> tuple[float, float, int]:
+        """Lanczos on ``M^T M`` from a random start: ``(lower, upper, steps)`` on ``||M||_2``.
+
+        ``lower`` is ``||M y|| / ||y||`` for the top Ritz vector ``y`` (certified, up to
+        rounding). ``upper`` is a *probabilistic* bound (Kuczynski and Wozniakowski, 1992): with a
+        start uniformly distributed on the sphere, ``k`` steps give a top Ritz value
+        ``theta_k < (1 - eps) lambda_max`` with probability at most
+        ``1.648 sqrt(n) exp(-sqrt(eps) (2 k - 1))``; ``eps`` is chosen so that this is
+        ``failure_probability``. Full reorthogonalisation; stops early once ``upper < target``
+        or once ``target`` is out of reach (with ``target = inf``: once the Ritz value has
+        converged, when only the estimate is wanted). Memory ``O(N max_steps)``.
+        """
+        op = self.operator()
+        n = op.shape[0]
+        k_max = int(max(2, min(max_steps, n, 4e8 // (8 * n))))
+        rng = np.random.default_rng(2)
+        V = np.empty((k_max + 1, n))
+        v = rng.standard_normal(n)
+        V[0] = v / np.linalg.norm(v)
+        alpha, beta = [], []
+        c = np.log(1.648 * np.sqrt(n) / failure_probability)
+
+        def eps(k):
+            return min(1.0, (c / (2 * k - 1)) ** 2)
+
+        theta, lower, upper, k = 0.0, 0.0, np.inf, 0
+        theta_prev = -1.0
+        for k in range(1, k_max + 1):
+            w = op.rmatvec(op.matvec(V[k - 1]))
+            a = float(V[k - 1] @ w)
+            w -= a * V[k - 1]
+            if k > 1:
+                w -= beta[-1] * V[k - 2]
+            for _ in range(2):  # full reorthogonalisation
+                w -= V[:k].T @ (V[:k] @ w)
+            b = float(np.linalg.norm(w))
+            alpha.append(a)
+            if k % 10 == 0 or k == k_max or b < 1e-13 * abs(a):
+                lam, S = scipy.linalg.eigh_tridiagonal(np.array(alpha), np.array(beta))
+                theta = max(float(lam[-1]), 0.0)
+                y = S[:, -1] @ V[:k]
+                lower = float(np.linalg.norm(op.matvec(y)) / np.linalg.norm(y))
+                upper = np.sqrt(theta / (1.0 - eps(k))) if eps(k) < 1 else np.inf
+                if b < 1e-13 * abs(a):  # invariant subspace: nothing more to learn
+                    break
+                if np.isfinite(target):
+                    if upper < target or lower >= target or theta >= (1 - eps(k_max)) * target**2:
+                        break
+                elif abs(theta - theta_prev) <= 1e-12 * theta:
+                    break
+                theta_prev = theta
+            beta.append(b)
+            V[k] = w / b
+        return lower, float(upper), k
+
+    # ------------------------------------------------------------ certified bound
+    def _g(self):
+        """``G = Lbar SP`` (q x q), ``(A, B, C, D)``."""
+        return _as_tuple(self.L.lbar @ self.sp)
+
+    def symbol_model(self) -> StateSpaceModel:
+        """Causal system with the singular values of ``Q (I - L SP)`` on the unit circle:
+        ``q_c^2 (z^-p I - Lbar SP)`` (``Q = |q_c|^2``, ``z^p`` unitary there)."""
+        Ts = self.sp.Ts
+        inner = StateSpaceModel.delay(self.L.preview, self.q, Ts).parallel(
+            self.L.lbar @ self.sp, -1.0)
+        if self.Q is None:
+            return inner
+        qc = StateSpaceModel(*_qc_realisation(self.Q, self.q), Ts)
+        return qc @ (qc @ inner)
+
+    def symbol_norm(self, tol: float = 1e-10) -> tuple[float, float]:
+        """``(||X||_inf, frequency)`` of the symbol by SLICOT AB13DD (relative accuracy ``tol``).
+
+        The true peak lies in ``[value, value (1 + 2 tol)]``.
+        """
+        import slycot
+
+        m = self.symbol_model()
+        n, (p, q) = m.n_states, m.shape
+        g, f = slycot.ab13dd("D", "I", "S", "D", n, q, p, m.A, np.eye(n), m.B, m.C, m.D, tol)
+        return float(g), float(f)
+
+    def edge_factors(self) -> tuple[np.ndarray, np.ndarray]:
+        """Factors ``(R, F)`` with ``M - P X P = -R F`` of exact rank ``<= p q + n_G + n_q``.
+
+        ``R`` is ``(N q, r)``, ``F`` is ``(r, N q)`` (returned transposed, ``(N q, r)``). Only for
+        the forward-backward pass order (``Q_N = T^T T``).
+        """
+        N, q, p = self.N, self.q, self.L.preview
+        AG, BG, CG, DG = self._g()
+        qs = _qc_realisation(self.Q, q)
+        Aq, Bq, Cq, Dq = qs
+        nG, nq = AG.shape[0], Aq.shape[0]
+        r = p * q + nG + nq
+        # --- R: response of P X P - M to unit edge quantities (g[0:p), s_G(N), s_q(N))
+        Uδ = np.zeros((N + p, q, r))
+        for i in range(p * q):  # prefix: v[-p + k] = -g[k] for k < p
+            Uδ[i // q, i % q, i] = -1.0
+        CAj = CG.copy()
+        for j in range(p):  # suffix: v[N-p+j] = -C_G A_G^j s_G (no zero padding in P X P)
+            Uδ[N + j, :, p * q: p * q + nG] = -CAj
+            CAj = CAj @ AG
+        Wδ, sδ = _ss_run(qs, Uδ)
+        sigma = np.zeros((nq + nG, r))
+        sigma[:nq] = sδ
+        sigma[:nq, p * q + nG:] += np.eye(nq)
+        sigma[nq:, p * q: p * q + nG] = np.linalg.matrix_power(AG, p)
+        # tail for k >= N: v = -C_G A_G^(k-N) sigma_G into q_c with state sigma_q; the backward
+        # pass's state at N is Z sigma with Z = A_q Z A_t + B_q C_t (a Stein equation)
+        At = np.block([[Aq, -Bq @ CG], [np.zeros((nG, nq)), AG]])
+        Ct = np.hstack([Cq, -Dq @ CG])
+        xi = _stein(Aq, At, Bq @ Ct) @ sigma if nq else np.zeros((0, r))
+        Y, _ = _ss_run(qs, Wδ[p:][::-1], xi)
+        R = Y[::-1].reshape(N * q, r)
+        # --- F: the edge quantities as functionals of x
+        Ft = np.zeros((N, q, r))
+        h = np.empty((p, q, q))
+        if p:
+            h[0] = DG
+            CAj = CG.copy()
+            for k in range(1, p):
+                h[k] = CAj @ BG
+                CAj = CAj @ AG
+        for i in range(p):  # g[i] = sum_{j <= i} h[i - j] x[j]
+            for j in range(i + 1):
+                Ft[j, :, i * q:(i + 1) * q] = h[i - j].T
+        Ft[:, :, p * q: p * q + nG] = _gramian_columns(AG, BG, N)
+        if nq:
+            Fq = _gramian_columns(Aq, Bq, N)  # x -> state of q_c at N, for the input v_M
+            for c in range(nq):
+                Ft[:, :, p * q + nG + c] = self._y_adjoint(Fq[:, :, c])
+        return R, Ft.reshape(N * q, r)
+
+    def _y_adjoint(self, z):
+        """``(I - L_N SP_N)^T z`` for ``z`` shaped ``(N, q)``."""
+        p = self.L.preview
+        s = np.zeros_like(z)
+        s[p:] = z[: self.N - p]
+        s = self._lbT.simulate(s[::-1])[::-1]
+        return z - self._spT.simulate(s[::-1])[::-1]
+
+    def edge_norm(self) -> float:
+        """``||M - P X P||_2`` (exact up to rounding; thin QR of both factors)."""
+        R, Ft = self.edge_factors()
+        if R.shape[1] == 0:
+            return 0.0
+        _, K1 = np.linalg.qr(R)
+        _, K2 = np.linalg.qr(Ft)
+        return float(np.linalg.norm(K1 @ K2.T, 2))
+
+    def norm_bound(self, tol: float = 1e-10) -> float | None:
+        """Certified upper bound ``||X||_inf (1 + 2 tol) + ||M - P X P||_2`` on ``||M||_2``.
+
+        ``None`` for a backward-forward ``Q`` (edge factors not implemented for that order).
+        """
+        if self.Q is not None and self.Q.passes != "forward-backward":
+            return None
+        g, _ = self.symbol_norm(tol)
+        return g * (1.0 + 2.0 * tol) + self.edge_norm()
+
+
+def _as_tuple(m: StateSpaceModel):
+    return m.A, m.B, m.C, m.D
+
+
+def _gramian_columns(A, B, N):
+    """``out[k] = (A^(N-1-k) B)^T``-arranged: ``out[k, j, i] = (A^(N-1-k) B)[i, j]``, shape
+    ``(N, q, n)``: the functional ``x -> x_N = sum_k A^(N-1-k) B x[k]`` (state at ``N``)."""
+    n, q = B.shape
+    if n == 0:
+        return np.zeros((N, q, 0))
+    X, _ = _schur_run(A, np.zeros((n, 1)), np.zeros((N, 1, q)), B, keep_states=True)
+    # X[j] = A^j B, (N, n, q); column block k needs j = N - 1 - k
+    return np.transpose(X[::-1], (0, 2, 1))
+
+
+def _stein(A1, A2, C):
+    """``Z`` with ``Z = A1 Z A2 + C`` (small; Kronecker form)."""
+    n1, n2 = C.shape
+    K = np.eye(n1 * n2) - np.kron(A2.T, A1)
+    return np.linalg.solve(K, C.reshape(-1, order="F")).reshape((n1, n2), order="F")
+
+
+def operator_verdict(sp, L: PreviewFilter, Q, n_samples: int,
+                     failure_probability: float = 1e-10) -> dict:
+    """Norm and spectral radius facts of the finite-trial map without forming it.
+
+    First the deterministic bound of :meth:`TrialMap.norm_bound` (forward-backward ``Q``); if it
+    does not show ``||M|| < 1``, the probabilistic Lanczos bound of
+    :meth:`TrialMap.lanczos_bound`. The estimates are always computed.
+
+    Returns
+    -------
+    dict
+        ``norm`` (Lanczos estimate, a certified lower bound), ``norm_bound`` (an upper bound or
+        ``None``), ``bound`` (``"deterministic"``, ``"probabilistic"`` or ``"none"``),
+        ``failure_probability`` (of the probabilistic bound, else 0), ``spectral_radius``
+        (Arnoldi estimate or ``None``).
+    """
+    tm = TrialMap(sp, L, Q, n_samples)
+    det = tm.norm_bound()
+    if det is not None and det < 1.0:
+        lower, _, _ = tm.lanczos_bound(target=np.inf)
+        bound, kind, fp = det, "deterministic", 0.0
+    else:
+        lower, upper, _ = tm.lanczos_bound(failure_probability, target=1.0)
+        if det is not None and det <= upper:
+            bound, kind, fp = det, "deterministic", 0.0
+        elif np.isfinite(upper):
+            bound, kind, fp = upper, "probabilistic", float(failure_probability)
+        else:
+            bound, kind, fp = None, "none", 0.0
+    return dict(norm=lower, norm_bound=None if bound is None else float(bound), bound=kind,
+                failure_probability=fp, spectral_radius=tm.spectral_radius_estimate(1e-8))
