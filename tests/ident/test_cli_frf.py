@@ -115,3 +115,35 @@ def test_excite_bad_band_exit_2(tmp_path, capsys):
                  "--periods", "2", "--band", "10", "900", "--out", str(tmp_path / "x")]) == 2
     assert "Nyquist" in _err(capsys)
     assert not (tmp_path / "x").exists()
+
+
+def test_design_and_check_on_measured_frfs(tmp_path, rng, capsys):
+    """design FRF --method frf-inverse --q-tune; design PLANT --q-tune --tune-on FRF...;
+    check FRF1 FRF2 --uncertainty K: worst case and where."""
+    sp = mi.StateSpaceModel(np.diag([0.6, 0.3]), np.array([[1.0, 0.3], [0.2, 1.0]]), np.eye(2),
+                            np.zeros((2, 2)), TS)
+    np.savez(tmp_path / "plant.npz", A=sp.A, B=sp.B, C=sp.C, D=sp.D, Ts=TS)
+    w = np.linspace(0.02, 3.0, 120)
+    H = sp.freqresp(w)
+    std = 0.02 * np.abs(H) + 1e-3
+    write_frf(tmp_path / "a.npz", mi.FRF(w, H, TS, std))
+    write_frf(tmp_path / "b.csv", mi.FRF(w, 1.3 * H, TS, std))
+    assert main(["design", str(tmp_path / "a.npz"), "--method", "frf-inverse", "--q-order", "2",
+                 "--q-tune", "--uncertainty", "2", "--save", str(tmp_path / "inv.npz"),
+                 "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["robust_holds"] is True and d["finite_trial_checked"] is False
+    assert d["robust_max"] < 1
+    assert main(["design", str(tmp_path / "plant.npz"), "--method", "mimo-zpetc", "--q-order",
+                 "2", "--q-tune", "--tune-on", str(tmp_path / "a.npz"), str(tmp_path / "b.csv"),
+                 "--save", str(tmp_path / "z.npz"), "--json"]) == 0
+    z = json.loads(capsys.readouterr().out)
+    assert z["tune_worst_frf"].endswith("b.csv") and z["tune_worst_max"] < 1
+    assert main(["check", str(tmp_path / "a.npz"), str(tmp_path / "b.csv"), "--filter",
+                 str(tmp_path / "z.npz"), "--uncertainty", "2", "--json"]) == 0
+    c = json.loads(capsys.readouterr().out)
+    assert c["worst_frf"].endswith("b.csv")
+    assert {f["name"] for f in c["frfs"]} == {str(tmp_path / "a.npz"), str(tmp_path / "b.csv")}
+    # a model-based method on an FRF is refused with a pointer to the fit
+    assert main(["design", str(tmp_path / "a.npz"), "--method", "mimo-zpetc"]) == 2
+    assert "frf fit" in capsys.readouterr().err

@@ -150,37 +150,19 @@ def _law_parts(path, frf_grid):
     return (lambda f: law.L), getattr(law, "Q", None)
 
 
-def cmd_check(args) -> int:
-    from mimoilc.analysis.robust import check_frfs, tune_q_worst
-    from mimoilc.core.filters import ZeroPhaseFilter
-    from mimoilc.ident.frffile import read_frf
+def _multi_check(frfs, names, Lof, Q, K, crit, q_tune, as_json) -> int:
+    """Robust / worst-case verdicts on a set of FRFs (``frf check`` and ``check F1 F2 ...``)."""
+    from mimoilc.analysis.robust import MultiResult, robust_criterion, tune_q_worst
 
-    frfs = [read_frf(p, args.Ts) for p in args.frf]
-    names = [str(p) for p in args.frf]
-    Lof, Q = _law_parts(args.filter, frfs[0].w)
     Ls = [Lof(f) for f in frfs]
-    if args.q_tune is not None and args.q_order is not None:
-        raise MimoIlcError("give --q-order N --q-cutoff WC or --q-tune N, not both")
-    if (args.q_order is None) != (args.q_cutoff is None):
-        raise MimoIlcError("give both --q-order N and --q-cutoff WC")
-    if args.q_order is not None:
-        Q = ZeroPhaseFilter.butterworth(args.q_order, args.q_cutoff, frfs[0].shape[1],
-                                        frfs[0].Ts)
-    K = args.uncertainty
-    crit = args.criterion.upper()
-    if args.q_tune is not None:
-        if len({id(L) for L in Ls}) > 1:
-            raise MimoIlcError("--q-tune with an frf-inverse law needs FRFs on one grid")
-        t, multi = tune_q_worst(frfs, Ls[0], args.q_tune, K=K, criterion=crit, names=names)
+    if q_tune is not None:
+        if any(L is not Ls[0] for L in Ls):
+            raise MimoIlcError("Q tuning with an frf-inverse law needs FRFs on one grid")
+        t, multi = tune_q_worst(frfs, Ls[0], q_tune, K=K, criterion=crit, names=names)
         Q = t.filter
     else:
-        if all(L is Ls[0] for L in Ls):
-            multi = check_frfs(frfs, Ls[0], Q, K=K, criterion=crit, names=names)
-        else:
-            from mimoilc.analysis.robust import MultiResult, robust_criterion
-
-            res = [robust_criterion(f, L, Q, K=K, criterion=crit) for f, L in zip(frfs, Ls)]
-            multi = MultiResult(res, names, int(np.argmax([r.verdict.max for r in res])))
+        res = [robust_criterion(f, L, Q, K=K, criterion=crit) for f, L in zip(frfs, Ls)]
+        multi = MultiResult(res, names, int(np.argmax([r.verdict.max for r in res])))
     out = multi.as_dict()
     if Q is not None and getattr(Q, "cutoff", None) is not None:
         out.update({"q_cutoff_rad_per_sample": Q.cutoff, "q_cutoff_hz": Q.cutoff_hz,
@@ -194,13 +176,122 @@ def cmd_check(args) -> int:
         if r.robust is None and K is not None:
             lines.append("  (no data_std in this FRF: nominal verdict only)")
     v = multi.worst.verdict
-    if args.q_tune is not None:
-        lines.append(f"Q tuned to the worst case: Butterworth order {args.q_tune}, cut-off "
+    if q_tune is not None:
+        lines.append(f"Q tuned to the worst case: Butterworth order {q_tune}, cut-off "
                      f"{Q.cutoff:.6g} rad/sample ({Q.cutoff_hz:.6g} Hz)")
     lines.append(f"worst case: {names[multi.worst_index]} at {v.worst_hz:.4g} Hz, "
                  f"{v.name} {'bound ' if multi.worst.robust is not None else ''}{v.max:.6g}"
                  f" -> {'holds on all' if multi.holds else 'not shown for all'} "
                  "(measured lines only; finite trials not checked)")
+    emit(out, as_json, lines)
+    return 0
+
+
+def cmd_check(args) -> int:
+    from mimoilc.core.filters import ZeroPhaseFilter
+    from mimoilc.ident.frffile import read_frf
+
+    frfs = [read_frf(p, args.Ts) for p in args.frf]
+    Lof, Q = _law_parts(args.filter, frfs[0].w)
+    if args.q_tune is not None and args.q_order is not None:
+        raise MimoIlcError("give --q-order N --q-cutoff WC or --q-tune N, not both")
+    if (args.q_order is None) != (args.q_cutoff is None):
+        raise MimoIlcError("give both --q-order N and --q-cutoff WC")
+    if args.q_order is not None:
+        Q = ZeroPhaseFilter.butterworth(args.q_order, args.q_cutoff, frfs[0].shape[1],
+                                        frfs[0].Ts)
+    return _multi_check(frfs, [str(p) for p in args.frf], Lof, Q, args.uncertainty,
+                        args.criterion.upper(), args.q_tune, args.json)
+
+
+def check_many(args) -> int:
+    """``mimoilc check FRF1 FRF2 ... --filter LAW [--uncertainty K]`` (called by cli.design)."""
+    from mimoilc.cli.design import _build_q
+    from mimoilc.ident.frffile import read_frf
+
+    frfs = [read_frf(p) for p in args.plant]
+    Lof, Qlaw = _law_parts(args.filter, frfs[0].w)
+    Q = _build_q(args, frfs[0].shape[1], frfs[0].Ts, Qlaw)
+    if getattr(args, "trial_length", None) is not None:
+        raise MimoIlcError("--trial-length needs a model, not measured FRFs")
+    crit = (args.criterion or "E3").upper()
+    return _multi_check(frfs, [str(p) for p in args.plant], Lof, Q, args.uncertainty, crit,
+                        None, args.json)
+
+
+def tune_on_frfs(args, L, crit: str, margin: float):
+    """``design --q-tune --tune-on FRF ...``: Q tuned to the worst case over measured FRFs.
+
+    Returns ``(QTuning, extra_json_fields)``.
+    """
+    from mimoilc.analysis.robust import tune_q_worst
+    from mimoilc.ident.frffile import read_frf
+
+    frfs = [read_frf(p) for p in args.tune_on]
+    names = [str(p) for p in args.tune_on]
+    t, multi = tune_q_worst(frfs, L, args.q_order[0], K=args.uncertainty, criterion=crit,
+                            margin=margin, squared=bool(args.q_squared), names=names)
+    v = multi.worst.verdict
+    return t, {"tuned_on": names, "tune_uncertainty_K": args.uncertainty,
+               "tune_worst_frf": names[multi.worst_index], "tune_worst_max": v.max,
+               "tune_worst_hz": v.worst_hz}
+
+
+def design_frf_inverse_cli(args, g, save, n_trial) -> int:
+    """``design FRF --method frf-inverse [Q options | --q-tune N] [--save LAW]``."""
+    from mimoilc.analysis.qtuning import tune_q
+    from mimoilc.analysis.robust import robust_criterion, tune_q_worst
+    from mimoilc.cli.design import _build_q, _q_json, _q_line
+    from mimoilc.core.frf import FRF
+    from mimoilc.learning.frf_inverse import design_frf_inverse
+    from mimoilc.learning.lawfile import save_law
+
+    if not isinstance(g, FRF):
+        raise MimoIlcError("--method frf-inverse designs from a measured FRF file, not a model")
+    if n_trial is not None or args.preview is not None:
+        raise MimoIlcError("--method frf-inverse takes no --preview or --trial-length (it is "
+                           "applied by FFT; finite trials are not checked for FRF-only laws)")
+    crit = args.criterion.upper()
+    K = getattr(args, "uncertainty", None)
+    d0 = design_frf_inverse(g, None)
+    if args.q_tune:
+        if args.q_order is None or len(args.q_order) != 1 or args.q_cutoff is not None:
+            raise MimoIlcError("--q-tune needs one --q-order N and no --q-cutoff")
+        Lf = d0.law.filter_frf()
+        if getattr(args, "tune_on", None):
+            raise MimoIlcError("--tune-on is for model-based laws; an frf-inverse law is tuned "
+                               "on its own FRF (with --uncertainty K for the robust bound)")
+        if K is not None:
+            t, multi = tune_q_worst([g], Lf, args.q_order[0], K=K, criterion=crit,
+                                    margin=args.margin, squared=bool(args.q_squared))
+        else:
+            t = tune_q(g, Lf, args.q_order[0], criterion=crit, margin=args.margin,
+                       squared=bool(args.q_squared))
+        Q = t.filter
+    else:
+        Q = _build_q(args, g.shape[1], g.Ts)
+    d = design_frf_inverse(g, Q)
+    r = robust_criterion(g, d.law.filter_frf(), Q, K=K, criterion=crit)
+    v = r.verdict
+    out = {"method": "frf-inverse", "Ts": g.Ts, "designed_from": "frf", "n_freq": int(g.w.size),
+           "band_hz": [float(g.freq_hz[0]), float(g.freq_hz[-1])],
+           "noise_gain_max": d.l_gain_max, "noise_gain_worst_hz": d.l_gain_worst_hz,
+           "finite_trial_checked": False}
+    out.update(_q_json(Q))
+    out.update(r.as_dict())
+    out.update({"criterion_max": v.max, "criterion_holds": v.holds})
+    lines = [f"frf-inverse from measured FRF ({g.w.size} lines, {g.freq_hz[0]:.4g} to "
+             f"{g.freq_hz[-1]:.4g} Hz; zero outside), applied by FFT; finite trials not checked",
+             _q_line(Q)] + r.describe().splitlines()
+    lines.append(f"feedforward per unit of error/noise: sup sigma_max(Q L) = "
+                 f"{d.l_gain_max:.4g} at {d.l_gain_worst_hz:.4g} Hz")
+    if not v.holds and not args.allow_nonconvergent:
+        raise MimoIlcError(f"{v.name} is not shown to hold (max {v.max:.6g}): nothing written "
+                           "(--allow-nonconvergent to keep it anyway)")
+    if save is not None:
+        save_law(save, d.law)
+        out["saved"] = str(save)
+        lines.append(f"law saved to {save}")
     emit(out, args.json, lines)
     return 0
 
