@@ -205,8 +205,9 @@ def sweep_row(job: tuple[str, SweepSpec]) -> dict[str, Any]:
             lc = criteria.lifted_convergence(model, L, Q, spec.trial_length)
             row.update(trial_length=int(spec.trial_length),
                        finite_trial_norm=float(lc.norm),
-                       finite_trial_spectral_radius=float(lc.spectral_radius),
-                       finite_trial_converges=bool(lc.spectral_radius < 1.0))
+                       finite_trial_spectral_radius=(None if lc.spectral_radius is None
+                                                     else float(lc.spectral_radius)),
+                       finite_trial_converges=lc.converges)  # None: not certified
         if spec.reference is not None:
             if model is None:
                 raise OptionError("simulated trials need a model, not an FRF")
