@@ -166,3 +166,18 @@ def test_cli_design_pid_loop_with_e8_tuning(stage, tmp_path, capsys):
     assert out["integrator_noise_gain_1000_samples"] == pytest.approx(np.sqrt(1000))
     # L has poles at z = 1 (the running sums): not "stable"; L~ is, and says so separately
     assert out["stable"] is False and out["stable_apart_from_integrators"] is True
+
+
+@pytest.mark.parametrize("method", ["mimo-zpetc", "mimo-zmetc"])
+def test_zero_at_one_not_in_one_loop_is_refused(method):
+    # G = T diag((z - 1)/((z - .5)(z - .2)), 1/(z - .3)) T^-1: the zero at z = 1 lies in the
+    # direction [1, 1], no row of G vanishes there: a per-channel running sum cannot invert it
+    Ts = 1e-3
+    a = mi.StateSpaceModel.from_zpk([1.0], [0.5, 0.2], 1.0, Ts)
+    b = mi.StateSpaceModel.from_zpk([], [0.3], 1.0, Ts)
+    T = np.array([[1.0, 1.0], [1.0, -1.0]])
+    G = mi.StateSpaceModel.gain(T, Ts) @ a.append(b) @ mi.StateSpaceModel.gain(np.linalg.inv(T),
+                                                                             Ts)
+    assert np.linalg.svd(G.evaluate(1.0)[0], compute_uv=False)[-1] < 1e-12
+    with pytest.raises(mi.DesignError, match="not the integral action of one loop"):
+        mi.design(G, method)

@@ -4,6 +4,13 @@ Every function takes the process sensitivity as a model *or* an :class:`~mimoilc
 (measured data); filters are evaluated on the same grid, and sampling times must agree.
 All work is vectorised over frequency (arrays ``(n_freq, p, q)``); singular values come from one
 batched SVD. The finite-trial counterpart is :func:`lifted_convergence` (exact for ``N`` samples).
+
+Units: every criterion depends on ``L SP`` only, so it is invariant to a common scale of the
+plant (``k SP`` with ``L / k``). Under per-channel units ``SP -> Do SP Di`` (``L -> Di^-1 L
+Do^-1``), ``L SP -> Di^-1 L SP Di``: E3, E7 and E8 change unless ``L SP`` commutes with ``Di``
+(``phi I``, or diagonal); E6 with diagonal ``L`` and ``Q`` is invariant; the finite-trial
+spectral radius is (a similarity), the finite-trial norm is not. For learning filters with
+running sums (integrating loops) ``L SP`` is evaluated in factored form (:func:`frequency_data`).
 """
 
 from __future__ import annotations

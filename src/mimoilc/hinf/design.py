@@ -127,6 +127,10 @@ in the loop ``SP = D G~`` (:mod:`mimoilc.core.integrators`), ``SP(1) = 0`` force
 It is reformulated as E11 for ``G~`` and ``L = z^p Lbar~ D^-1`` (the running sums appended),
 so ``Q (I - L SP) = Q (I - L~ G~)``: ``achieved_norm`` is E3 of the returned ``L`` on ``SP``.
 ``info["reformulation"]`` says so.
+
+Per-channel units ``SP -> Do SP Di``: E11 is unchanged by output units ``Do`` (absorbed by
+``Lbar``); input units change its cost to ``||Di^-1 Q (z^-p I - Lbar SP) Di||``, so the optimum
+and ``achieved_norm`` may change (README, "Units and scaling").
 """
 
 from __future__ import annotations

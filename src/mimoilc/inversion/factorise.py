@@ -276,6 +276,23 @@ class Factored:
     mantissa: float = 1.0
 
 
+def _refuse_unaligned_zero_at_one(g: StateSpaceModel, what: str) -> None:
+    """A zero at ``z = 1`` that is not integral action of one loop (no row of ``SP`` vanishes
+    there) cannot be inverted by running sums per channel, and compensating it leaves
+    ``I - L SP`` singular-valued 1 at ``w = 0`` (E3 fails for every ``Q`` with ``Q(1) = 1``)."""
+    if g.n_states == 0 or g.n_outputs != g.n_inputs:
+        return
+    s = np.linalg.svd(g.evaluate(1.0)[0], compute_uv=False)
+    if s[0] > 0 and s[-1] <= 1e-9 * s[0]:
+        raise DesignError(
+            f"{what}: SP has a transmission zero at z = 1 (on the unit circle) that is not the "
+            "integral action of one loop (no output channel of SP vanishes at z = 1); it can "
+            "be neither inverted by a running sum per channel nor compensated without losing "
+            "all learning at w = 0. Choose the channels so that each integrator acts in one "
+            "loop, or design with H-infinity"
+        )
+
+
 def factorise(
     model: Any,
     *,
@@ -299,6 +316,7 @@ def factorise(
     _validate.require_stable(g)
     nrm = normalise(g)  # unit-free: k SP gives the same numbers below
     g, factor = split_integrators(nrm.normalised)  # SP = D G~: zeros at z = 1 inverted exactly
+    _refuse_unaligned_zero_at_one(g, what)
     g = g.minimal()
     _check_normal_rank(g)
 

@@ -57,6 +57,15 @@ so low-degree ``B``, ``C`` are chosen by alternating weighted least squares to l
 ``sigma_max(I - L G) <= |1 - phi| ||X|| ||Y||``). On Example 7 it changed ``sigma_max(I - L G)``
 by a few per cent below the zero's frequency and raised the preview from 5 to 12 or more; it is
 kept as an option for study, not as the default.
+
+Units. The design runs on a normalised ``G~`` (common scale divided out; zeros at ``z = 1`` of
+integrating loops inverted exactly, ``L = L~ D^-1``; :mod:`mimoilc.core.scaling`,
+:mod:`mimoilc.core.integrators`), so ``k G`` gives ``L / k``. With the default common zero-phase
+factor, ``L G = phi_r I`` for any channel units ``Do G Di`` as well (E3/E7/E8 invariant);
+``zero_phase="per-factor"`` gives ``L G = T diag(phi_i) T^-1``, whose ``sigma_max(I - L G)``
+depends on the channel units. Zeros on the unit circle other than ``z = 1`` are compensated
+(zero phase: nothing is learnt at their frequency); a zero at ``z = 1`` that is not in one
+loop's row of ``G`` is refused.
 """
 
 from __future__ import annotations
