@@ -44,6 +44,17 @@ def running_sum_noise_gain(n_samples: int, order: int = 1) -> float:
 
     ``sqrt(N)`` for a single running sum (a random walk).
 
+    Parameters
+    ----------
+    n_samples : int
+        Trial length ``N`` [samples], ``>= 1``.
+    order : int
+        Number of cascaded running sums (``k`` of ``(1 - z^-1)^-k``), ``>= 0``.
+
+    Returns
+    -------
+    float
+
     Examples
     --------
     >>> running_sum_noise_gain(100)
@@ -207,6 +218,19 @@ def deflate(model, factor: IntegratorFactor, *, rtol: float = 1e-6) -> StateSpac
     Used to evaluate ``L M`` in factored form for a learning filter ``L = L~ D^-1`` on any plant
     of the same loop structure (true plant, sensitivity ``S``). Returns ``None`` when a row that
     ``D`` divides does not vanish at ``z = 1`` (then ``L M`` is unbounded at ``w = 0``).
+
+    Parameters
+    ----------
+    model : model, p x k
+        ``M`` (any model with ``p`` outputs).
+    factor : IntegratorFactor
+        ``D``, ``p`` channels.
+    rtol : float
+        A row vanishes at ``z = 1`` when ``|M_i(1)| <= rtol max_w |M_i|``.
+
+    Returns
+    -------
+    StateSpaceModel or None
     """
     g = as_model(model)
     if factor.n_channels != g.n_outputs:
@@ -232,6 +256,18 @@ def deflate(model, factor: IntegratorFactor, *, rtol: float = 1e-6) -> StateSpac
 def deflate_response(data: np.ndarray, w: np.ndarray, factor: IntegratorFactor) -> np.ndarray:
     """``D^-1 M`` on a grid for frequency data ``M`` (``(n_freq, p, k)``): rows divided by
     ``d_i(e^{jw})``. ``w = 0`` has no value from data alone and is refused.
+
+    Parameters
+    ----------
+    data : ndarray, shape (n_freq, p, k)
+        Frequency response of ``M``.
+    w : ndarray, shape (n_freq,)
+        Grid [rad/sample].
+    factor : IntegratorFactor
+
+    Returns
+    -------
+    ndarray, shape (n_freq, p, k)
 
     Raises
     ------

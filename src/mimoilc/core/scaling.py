@@ -109,6 +109,18 @@ def normalise(model) -> Normalised:
 def rescale_filter(filt, exponent: int, mantissa: float = 1.0):
     """``L / (mantissa 2^exponent)`` for a :class:`~mimoilc.core.filters.PreviewFilter`.
 
+    Parameters
+    ----------
+    filt : PreviewFilter
+        Designed for the normalised plant (its running sums, if any, are kept).
+    exponent : int
+    mantissa : float
+        As in :class:`Normalised`.
+
+    Returns
+    -------
+    PreviewFilter
+
     Raises
     ------
     DesignError
@@ -137,7 +149,18 @@ def rescale_filter(filt, exponent: int, mantissa: float = 1.0):
 
 def scaled_model(model: StateSpaceModel, exponent: int, mantissa: float = 1.0
                  ) -> StateSpaceModel:
-    """``mantissa 2^exponent * model`` (``C`` and ``D`` scaled)."""
+    """``mantissa 2^exponent * model`` (``C`` and ``D`` scaled).
+
+    Parameters
+    ----------
+    model : StateSpaceModel
+    exponent : int
+    mantissa : float
+
+    Returns
+    -------
+    StateSpaceModel
+    """
     if exponent == 0 and mantissa == 1.0:
         return model
     return StateSpaceModel(model.A, model.B, np.ldexp(model.C * mantissa, exponent),

@@ -221,6 +221,12 @@ class MultiloopZpetcDesign(DesignResult):
 def design_multiloop_zpetc(model) -> MultiloopZpetcDesign:
     """ZPETC (E9) of each diagonal element of a square model, as one diagonal filter.
 
+    Parameters
+    ----------
+    model : model, p x p
+        Stable, square process sensitivity; loops with integral action (rows vanishing at
+        ``z = 1``) get their zero at ``z = 1`` inverted exactly (module docstring).
+
     Raises
     ------
     NotSquareError
