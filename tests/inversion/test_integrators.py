@@ -181,3 +181,16 @@ def test_zero_at_one_not_in_one_loop_is_refused(method):
     assert np.linalg.svd(G.evaluate(1.0)[0], compute_uv=False)[-1] < 1e-12
     with pytest.raises(mi.DesignError, match="not the integral action of one loop"):
         mi.design(G, method)
+
+
+def test_filter_without_its_factor_is_evaluated_by_the_limit(stage, tmp_path):
+    """A saved filter keeps only A, B, C, D: at w = 0 the criteria take the limit w -> 0."""
+    d = mi.design(stage.SP, "mimo-zpetc")
+    bare = mi.PreviewFilter(d.filter.lbar, d.filter.preview)  # as loaded from a file
+    assert bare.integrators is None
+    w = np.r_[0.0, W]
+    Q = tune_q(stage.SP, d.filter, 2).filter
+    exact = mi.e3(stage.SP, d.filter, Q, w).values
+    limit = mi.e3(stage.SP, bare, Q, w).values
+    assert np.isfinite(limit[0])
+    np.testing.assert_allclose(limit, exact, atol=1e-6)
