@@ -114,6 +114,19 @@ def _floor(sp, A, B, noise, w) -> dict:
             "noise_floor_stationary": d["stationary"]}
 
 
+class _Folder:
+    """A plain output folder with the ``path(name)`` interface of the studies' ``RunOutputs``."""
+
+    def __init__(self, out_dir) -> None:
+        from pathlib import Path
+
+        self.dir = Path(out_dir)
+        self.dir.mkdir(parents=True, exist_ok=True)
+
+    def path(self, name: str):
+        return atomic_path(self.dir / name)
+
+
 def _time_update(fn, n_rep=5) -> float:
     ts = []
     for _ in range(n_rep):
@@ -148,8 +161,9 @@ def compare_with_norm_optimal(problem, sp_model, w: np.ndarray, G_check: np.ndar
         Name of the design whose E3 sets the matched robustness.
     match : bool
         Match robustness (model error present) or use the default weights.
-    out_dir : path, optional
-        Folder for the figures (``prefix`` + ``no_*.png``); ``None``: no figures.
+    out_dir : path or RunOutputs, optional
+        Folder (or a study's :class:`~mimoilc.studies.report.RunOutputs`, which records the
+        files in its manifest) for the figures (``prefix`` + ``no_*.png``); ``None``: none.
     prefix : str
         File name prefix of the figures.
     labels : dict, optional
@@ -217,22 +231,19 @@ def compare_with_norm_optimal(problem, sp_model, w: np.ndarray, G_check: np.ndar
         f"E3 on the check {e3_no.max():.7g} (target {target:.7g}); {h.message}")
     figures = []
     if out_dir is not None:
-        from pathlib import Path
-
-        d = Path(out_dir)
-        d.mkdir(parents=True, exist_ok=True)
+        writer = out_dir if hasattr(out_dir, "path") else _Folder(out_dir)
         hz = w / (2 * np.pi * problem.Ts)
         norms = {labels.get(k, k): v[2].error_norm for k, v in designs.items()}
         norms[rows["norm_optimal"]["design"]] = h.error_norm
         name = f"{prefix}no_error_norms.png"
-        with atomic_path(d / name) as tmp:
+        with writer.path(name) as tmp:
             plot_trial_norms(tmp, norms, ylabel="||e_j||_2 = sigma_max(E_j)",
                              title="Error norm over trials: frequency-domain vs norm-optimal")
         figures.append(name)
         curves = {labels.get(k, k): v for k, v in e3s.items()}
         curves[rows["norm_optimal"]["design"]] = e3_no
         name = f"{prefix}no_e3_on_check.png"
-        with atomic_path(d / name) as tmp:
+        with writer.path(name) as tmp:
             plot_curves(tmp, hz, curves, ylabel="sigma_max of the long-trial map [-]",
                         title="E3 against the robustness check response", hline=1.0,
                         ylim=(1e-4, 10.0))
@@ -242,7 +253,7 @@ def compare_with_norm_optimal(problem, sp_model, w: np.ndarray, G_check: np.ndar
                if v[2].diverged_at_trial is None}
         sig[rows["norm_optimal"]["design"]] = h.errors[-1]
         name = f"{prefix}no_last_trial_errors.png"
-        with atomic_path(d / name) as tmp:
+        with writer.path(name) as tmp:
             plot_signals(tmp, tt, sig, ylabels=tuple(ylabels),
                          title="Last trial's error (edges: first and last samples)")
         figures.append(name)

@@ -50,7 +50,7 @@ def example7_norm_optimal(problem, g, w, designs: dict, n_trials: int, out_dir=N
     designs : dict
         ``name -> (L, Q, TrialHistory)`` (at least ``mimo_zpetc``).
     n_trials : int
-    out_dir : path, optional
+    out_dir : path or RunOutputs, optional
         Where the figures go (``example7_no_*.png``).
     say : callable
 

@@ -32,6 +32,7 @@ from mimoilc.inversion.zmetc import design_mimo_zmetc
 from mimoilc.inversion.zpetc import design_multiloop_zpetc
 from mimoilc.plots import plot_curves, plot_trial_norms
 from mimoilc.studies.example7.model import PUBLISHED_CUTOFF, example7_plant, example7_reference
+from mimoilc.studies.example7.norm_optimal import example7_norm_optimal
 from mimoilc.studies.report import FINITE_N, RunOutputs, design_record
 
 __all__ = ["run_example7"]
@@ -53,8 +54,13 @@ def _tuning_fields(freq, finite):
             "q_cutoff_e_criterion_hz": float(freq.cutoff_hz)}
 
 
-def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progress=print) -> dict:
+def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progress=print,
+                 norm_optimal: bool = True) -> dict:
     """Run the example; write figures, data and ``summary.json`` to ``out_dir`` if given.
+
+    With ``norm_optimal`` the designs are also compared with norm-optimal ILC
+    (:mod:`mimoilc.studies.example7.norm_optimal`; summary key ``norm_optimal``, figures
+    ``example7_no_*.png``).
 
     Returns
     -------
@@ -95,6 +101,7 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
     q8 = t8.filter
     c8 = analysis.e3(g, L_ml, q8, w)
     h8 = run_trials(prob, L_ml, q8, n_trials)
+    no_designs = {"multiloop_robust": (L_ml, q8, h8)}  # for the norm-optimal comparison
     summary["designs"]["multiloop_robust"] = design_record(
         L_ml, q8, c8, h8, finite_n=t8.finite_n, finite_spectral_radius=t8.finite_spectral_radius,
         fixed_point_model=g, w=w, lifted_problem=prob,
@@ -134,6 +141,8 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
         record(name, label, L_m, t.filter, cm, hm, _tuning_fields(t_freq, t),
                {"finite_n": t.finite_n, "finite_spectral_radius": t.finite_spectral_radius})
         qm = t.filter if qm is None else qm  # the H-infinity comparison uses ZPETC's Q
+        if name == "mimo_zpetc":
+            no_designs[name] = (L_m, t.filter, hm)
         say(f"{label}: Q = q^2, E3 cut-off {t_freq.cutoff / np.pi:.4f} pi rad/sample, after "
             f"the finite-trial check {t.cutoff / np.pi:.4f} pi; {cm.describe()}; {hm.message}")
 
@@ -147,14 +156,18 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
     else:
         ch = analysis.e3(g, hd.filter, qm, w)
         hh = run_trials(prob, hd.filter, qm, n_trials)
+        no_designs["mimo_hinf_same_q"] = (hd.filter, qm, hh)
         record("mimo_hinf_same_q", f"H-inf, preview {preview} (E11)", hd.filter, qm, ch, hh,
                {"gamma": float(hd.gamma), "achieved_norm": float(hd.achieved_norm)},
                {"finite_model": g})
         say(f"H-inf (same Q, preview {preview}): gamma {hd.gamma:.4g}; {ch.describe()}; "
             f"{hh.message}")
 
-    if out_dir is not None:
-        out = RunOutputs(out_dir, say)
+    out = RunOutputs(out_dir, say) if out_dir is not None else None
+    if norm_optimal:
+        no = example7_norm_optimal(prob, g, w, no_designs, n_trials, out, say)
+        summary["norm_optimal"] = {k: v for k, v in no.items() if k != "table_markdown"}
+    if out is not None:
         wz = float(np.abs(np.log(zu[0]))) if zu.size else None
         with out.path("fig2_sigma_I_minus_LG.png") as tmp:
             plot_curves(tmp, w / np.pi, curves,

@@ -96,7 +96,7 @@ def printer_norm_optimal(su, filters: dict, hists: dict, n_trials: int, out_dir=
     hists : dict
         ``name -> TrialHistory`` of the same designs on the true loop.
     n_trials : int
-    out_dir : path, optional
+    out_dir : path or RunOutputs, optional
         Where the figures go (``printer_no_*.png``).
     say : callable
 
@@ -105,7 +105,7 @@ def printer_norm_optimal(su, filters: dict, hists: dict, n_trials: int, out_dir=
     dict
         ``table``, ``norm_optimal``, ``figures``, ``per_factor_zpetc`` and ``table_markdown``.
     """
-    designs = {k: (*filters[k], hists[k]) for k in filters if k in hists}
+    designs = {k: (*filters[k], hists[k]) for k in LABELS if k in filters and k in hists}
     out = compare_with_norm_optimal(
         su.problem, su.sp_model, su.w, su.frf_SP.data, designs, n_trials,
         reference="mimo_zpetc", match=True, out_dir=out_dir, prefix="printer_",

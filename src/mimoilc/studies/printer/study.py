@@ -50,6 +50,7 @@ from mimoilc.studies.printer.model import (
     printer_parameters,
     printer_plant,
 )
+from mimoilc.studies.printer.norm_optimal import printer_norm_optimal
 from mimoilc.studies.printer.reference import printer_reference
 from mimoilc.studies.report import FINITE_N, RunOutputs, design_record
 
@@ -233,7 +234,7 @@ DESIGNS = (
 
 
 def run_printer_study(out_dir="printer_out", n_trials: int = 30, n_samples: int = 2001,
-                      progress=print, figures: bool = True) -> dict:
+                      progress=print, figures: bool = True, norm_optimal: bool = True) -> dict:
     """Run the five designs on the surrogate printer; write figures, CSV and ``summary.json``.
 
     Parameters
@@ -249,6 +250,10 @@ def run_printer_study(out_dir="printer_out", n_trials: int = 30, n_samples: int 
         Receives one line per step.
     figures : bool
         Write the figures (matplotlib).
+    norm_optimal : bool
+        Also compare with norm-optimal ILC and the per-factor MIMO ZPETC
+        (:mod:`mimoilc.studies.printer.norm_optimal`; summary key ``norm_optimal``, figures
+        ``printer_no_*.png``).
 
     Returns
     -------
@@ -297,8 +302,11 @@ def run_printer_study(out_dir="printer_out", n_trials: int = 30, n_samples: int 
     }
     say("comparison: " + ", ".join(f"{k} = {v if not isinstance(v, float) else round(v, 2)}"
                                   for k, v in comparison.items()))
-    if out_dir is not None:
-        out = RunOutputs(out_dir, say)
+    out = RunOutputs(out_dir, say) if out_dir is not None else None
+    if norm_optimal:
+        no = printer_norm_optimal(su, filters, hists, n_trials, out if figures else None, say)
+        summary["norm_optimal"] = {k: v for k, v in no.items() if k != "table_markdown"}
+    if out is not None:
         _write_outputs(out, su, designs, hists, filters, figures)
         summary["runtime_s"] = time.perf_counter() - t_start
         out.write_manifest(summary)
