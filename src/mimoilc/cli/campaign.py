@@ -270,7 +270,8 @@ def add_parsers(sub) -> None:
         return q
 
     q = cmd("init", cmd_init, "start a campaign with a learning-law file")
-    q.add_argument("--law", required=True, type=Path, metavar="LAW.npz")
+    q.add_argument("--law", required=True, type=Path, metavar="LAW.npz",
+                   help="learning-law file (design --save)")
     q.add_argument("--trial-length", required=True, type=int, metavar="N",
                    help="samples per trial")
     q.add_argument("--initial", type=Path, metavar="FF",
