@@ -53,7 +53,17 @@ class UnknownFieldWarning(UserWarning):
 
 
 def warn_unknown_fields(fields: dict, known, path) -> None:
-    """Warn, naming them, about fields of ``path`` that are not in ``known`` (they are ignored)."""
+    """Warn, naming them, about fields of ``path`` that are not in ``known`` (they are ignored).
+
+    Parameters
+    ----------
+    fields : dict
+        The fields read from the file (:func:`load_fields`).
+    known : collection of str
+        The field names the caller uses.
+    path : str or os.PathLike
+        The file (for the message).
+    """
     extra = sorted(k for k in fields if k not in known)
     if extra:
         warnings.warn(f"{path}: ignoring unknown field(s) {', '.join(map(repr, extra))}",
@@ -76,6 +86,14 @@ def load_fields(path) -> dict:
 
     JSON values that are not numbers or lists of numbers are kept as they are (strings as 0-d
     string arrays); the loaders refuse them in the fields they use and ignore the others.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+
+    Returns
+    -------
+    dict of str to ndarray
 
     Raises
     ------
@@ -184,7 +202,17 @@ def _sampling_time(fields: dict, path) -> float:
 
 def text_field(fields: dict, key: str, default=None):
     """Field ``key`` as a Python string (``.npz`` 0-d string array, ``.mat`` char array, JSON
-    string), or ``default`` if absent."""
+    string), or ``default`` if absent.
+
+    Parameters
+    ----------
+    fields : dict
+        The fields read from a file (:func:`load_fields`).
+    key : str
+        Field name.
+    default : str, optional
+        Returned when the field is absent.
+    """
     if key not in fields:
         return default
     v = fields[key]
@@ -257,6 +285,15 @@ def load_plant(path) -> StateSpaceModel:
 
     Fields other than those of :data:`PLANT_FIELDS` are ignored with a warning naming them.
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A ``.npz``, ``.mat`` or ``.json`` PLANT file.
+
+    Returns
+    -------
+    StateSpaceModel
+
     Raises
     ------
     FileFormatError
@@ -275,7 +312,13 @@ def load_plant(path) -> StateSpaceModel:
 
 
 def is_frf_file(fields: dict) -> bool:
-    """True if the fields describe an FRF (a grid and data) rather than a state-space model."""
+    """True if the fields describe an FRF (a grid and data) rather than a state-space model.
+
+    Parameters
+    ----------
+    fields : dict
+        The fields read from a file (:func:`load_fields`).
+    """
     if "ResponseData" in fields and "Frequency" in fields:  # MATLAB frd parts
         return True
     return ("w" in fields or "freq_hz" in fields) and ("data" in fields or "data_re" in fields)
@@ -283,6 +326,17 @@ def is_frf_file(fields: dict) -> bool:
 
 def load_frf(path, fields: dict | None = None):
     """A measured FRF from an FRF file (see module docstring).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The FRF file (also named in error messages).
+    fields : dict, optional
+        Its fields, if already read (:func:`load_fields`).
+
+    Returns
+    -------
+    FRF
 
     Raises
     ------
@@ -319,7 +373,19 @@ def load_frf(path, fields: dict | None = None):
 
 
 def filter_from_fields(fields: dict, path) -> PreviewFilter:
-    """``L = z^preview Lbar`` from the fields ``A, B, C, D, Ts, preview`` of a filter/law file."""
+    """``L = z^preview Lbar`` from the fields ``A, B, C, D, Ts, preview`` of a filter/law file.
+
+    Parameters
+    ----------
+    fields : dict
+        The fields read from the file (:func:`load_fields`).
+    path : str or os.PathLike
+        The file (for messages).
+
+    Returns
+    -------
+    PreviewFilter
+    """
     for k in ("Ts", "preview"):
         if k not in fields:
             raise FileFormatError(f"{path}: missing field {k}")
@@ -334,6 +400,14 @@ def load_filter(path) -> PreviewFilter:
     """A learning filter saved by :func:`save_filter` (or MATLAB with the same fields).
 
     A law file (:func:`mimoilc.save_law`) also holds these fields; this returns its ``L``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+
+    Returns
+    -------
+    PreviewFilter
     """
     return filter_from_fields(load_fields(path), path)
 
@@ -349,6 +423,16 @@ def save_fields(path, fields: dict) -> Path:
     """Write named arrays/strings to ``path`` (``.npz`` or ``.mat`` by suffix, any case),
     atomically: a temporary file in the same folder renamed onto ``path``, so a failed write
     leaves the old file as it was. The file is written exactly at ``path`` (no suffix added).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Target, ending in ``.npz`` or ``.mat``.
+    fields : dict of str to array_like or str
+
+    Returns
+    -------
+    pathlib.Path
 
     Raises
     ------
@@ -376,7 +460,18 @@ def save_fields(path, fields: dict) -> Path:
 
 
 def save_filter(path, L: PreviewFilter) -> Path:
-    """Write ``L`` as ``A, B, C, D, Ts, preview`` (``.npz`` or ``.mat`` by suffix), atomically."""
+    """Write ``L`` as ``A, B, C, D, Ts, preview`` (``.npz`` or ``.mat`` by suffix), atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Target, ending in ``.npz`` or ``.mat``; an existing file is replaced, a folder refused.
+    L : PreviewFilter
+
+    Returns
+    -------
+    pathlib.Path
+    """
     data = {k: np.asarray(v, dtype=float) for k, v in L.to_npz_dict().items()}
     return save_fields(path, data)
 
@@ -386,6 +481,17 @@ def prepare_output_dir(path, progress=None) -> Path:
 
     An existing non-empty folder is used as it is: files with the names the study writes are
     replaced and the caller is told so through ``progress``; nothing else is deleted.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The folder; an existing file of that name is refused (:class:`FileFormatError`).
+    progress : callable, optional
+        ``progress(message)`` receives the note about replaced files.
+
+    Returns
+    -------
+    pathlib.Path
     """
     path = Path(path)
     if path.exists() and not path.is_dir():

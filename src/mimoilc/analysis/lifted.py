@@ -44,13 +44,35 @@ def toeplitz_from_markov(h: np.ndarray) -> np.ndarray:
 
 
 def lifted_model(model, n_samples: int) -> np.ndarray:
-    """Lifted matrix ``(N p, N q)`` of a causal model over ``N`` samples from zero state."""
+    """Lifted matrix ``(N p, N q)`` of a causal model over ``N`` samples from zero state.
+
+    Parameters
+    ----------
+    model : StateSpaceModel (or anything :func:`~mimoilc.core.systems.as_model` accepts), p x q
+    n_samples : int
+        Trial length ``N`` [samples].
+
+    Returns
+    -------
+    ndarray, shape (N p, N q)
+    """
     m = as_model(model)
     return toeplitz_from_markov(m.markov(n_samples))
 
 
 def lifted_preview(L: PreviewFilter, n_samples: int) -> np.ndarray:
-    """Lifted matrix of ``L = z^p Lbar`` with zero padding of the last ``p`` output samples."""
+    """Lifted matrix of ``L = z^p Lbar`` with zero padding of the last ``p`` output samples.
+
+    Parameters
+    ----------
+    L : PreviewFilter, q x p
+    n_samples : int
+        Trial length ``N`` [samples].
+
+    Returns
+    -------
+    ndarray, shape (N q, N p)
+    """
     M = lifted_model(L.lbar, n_samples)
     nq = L.lbar.n_outputs
     p = L.preview
@@ -65,6 +87,16 @@ def lifted_zero_phase(Q: ZeroPhaseFilter, n_samples: int) -> np.ndarray:
 
     ``T`` is the lower-triangular Toeplitz matrix of the causal ``q_c``. A diagonal ``Q``
     (:class:`~mimoilc.core.filters.DiagonalZeroPhaseFilter`) gives ``sum_i kron(Q_i, E_ii)``.
+
+    Parameters
+    ----------
+    Q : ZeroPhaseFilter or DiagonalZeroPhaseFilter, n x n
+    n_samples : int
+        Trial length ``N`` [samples].
+
+    Returns
+    -------
+    ndarray, shape (N n, N n)
     """
     if hasattr(Q, "channels"):  # diagonal Q: one SISO filter per channel
         n = Q.n_channels
@@ -87,7 +119,22 @@ def _lifted_scalar(Q: ZeroPhaseFilter, n_samples: int) -> np.ndarray:
 
 
 def lifted_operator(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None, n_samples: int) -> np.ndarray:
-    """Lifted trial-to-trial map ``Q_N (I - L_N SP_N)`` of E2, shape ``(N q, N q)``."""
+    """Lifted trial-to-trial map ``Q_N (I - L_N SP_N)`` of E2, shape ``(N q, N q)``.
+
+    Parameters
+    ----------
+    sp : StateSpaceModel, p x q
+        Process sensitivity.
+    L : PreviewFilter, q x p
+    Q : ZeroPhaseFilter, q x q, or None
+        ``None`` means ``Q = I``.
+    n_samples : int
+        Trial length ``N`` [samples].
+
+    Returns
+    -------
+    ndarray, shape (N q, N q)
+    """
     sp = as_model(sp)
     SPn = lifted_model(sp, n_samples)
     Ln = lifted_preview(L, n_samples)

@@ -113,6 +113,8 @@ def tune_q(sp, L, order: int, *, criterion: str = "E3", margin: float = DEFAULT_
         Search interval [rad/sample], within ``(0, pi)``.
     n_scan : int
         Cut-offs of the log-spaced scan (``>= 2``).
+    rtol : float
+        Relative width at which the bisection of the first crossing stops.
     refine : bool
         Verify between grid points (models only).
 
@@ -230,11 +232,17 @@ def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
     map ``Q_N (I - L_N SP_N)`` can keep an eigenvalue outside the unit circle for every ``N``
     (start-of-trial transients of the zero-phase ``Q`` meet the large ``L``): the Toeplitz
     truncations do not commute and their Hankel corrections do not vanish as ``N`` grows.
-    This finds the highest cut-off ``<= tuning.cutoff`` whose lifted map on ``model`` has
-    spectral radius ``< 1 - margin``, by bisection on the cut-off, trying both orders of the
-    zero-phase passes (``T^T T`` and ``T T^T``: same ``|Q|``, edge correction at either end) and
-    keeping the better; ``n_samples`` only has to be long compared with the filters' time
-    constants, since the edge modes do not depend on ``N``.
+    If the tuned cut-off itself gives a lifted map on ``model`` with spectral radius
+    ``< 1 - margin`` it is kept. Otherwise the cut-off is halved until the map converges and
+    then bisected (geometrically, ``n_bisect`` steps) between that cut-off and the last one
+    that failed, trying both orders of the zero-phase passes (``T^T T`` and ``T T^T``: same
+    ``|Q|``, edge correction at either end) and keeping the better; ``n_samples`` only has to be
+    long compared with the filters' time constants, since the edge modes do not depend on ``N``.
+
+    The result is a *boundary*, not necessarily the highest admissible cut-off: finite-trial
+    convergence is not monotone in the cut-off, so bisection returns a cut-off ``wc`` that
+    converges next to a higher one, at most ``wc 2^(2^-n_bisect)`` (0.27 % higher for the
+    default ``n_bisect = 8``), that does not; higher cut-offs beyond it may converge again.
 
     Parameters
     ----------
@@ -245,6 +253,11 @@ def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
         Result of :func:`tune_q`; its order and ``squared`` form are kept.
     n_samples : int
         Trial length of the lifted check.
+    margin : float
+        Require spectral radius ``< 1 - margin``.
+    n_bisect : int
+        Bisection steps after the first converging halving: the bracket ends within a factor
+        ``2^(2^-n_bisect)``.
     passes : tuple of str
         The pass orders to try (both by default; one to keep a user's choice).
 

@@ -45,7 +45,17 @@ def ilc_update(f: np.ndarray, e: np.ndarray, L: PreviewFilter,
 
 
 def error_norm(e: np.ndarray) -> float:
-    """The source's trial norm ``||e||_2 := sigma_max(E)`` of the ``N x p`` error matrix ``E``."""
+    """The source's trial norm ``||e||_2 := sigma_max(E)`` of the ``N x p`` error matrix ``E``.
+
+    Parameters
+    ----------
+    e : ndarray, shape (N, p)
+        One trial's error.
+
+    Returns
+    -------
+    float
+    """
     return float(np.linalg.norm(e, 2))
 
 
@@ -176,7 +186,10 @@ def run_trials(problem: IlcProblem, L: PreviewFilter, Q: ZeroPhaseFilter | None 
     ----------
     problem : IlcProblem
     L : PreviewFilter
-        Learning filter, q x p.
+        Learning filter, q x p. ``L`` may also be a learning law (an object with
+        ``update(f, e, trial)``, ``n_inputs`` and ``n_outputs``, e.g.
+        :class:`mimoilc.learning.NormOptimalLaw`); then ``Q`` must be ``None`` and the update
+        is ``f_{j+1} = L.update(f_j, e_j, j)``.
     Q : ZeroPhaseFilter, optional
         Robustness filter, q x q; ``None`` means ``Q = I``.
     n_trials : int
@@ -191,10 +204,6 @@ def run_trials(problem: IlcProblem, L: PreviewFilter, Q: ZeroPhaseFilter | None 
         (:class:`mimoilc.analysis.noise.TrialNoise`, THEORY section 7): the true error is
         ``e_j = S r - SP f_j + d_j``, the law learns from the measured ``e_j + v_j``. The history's
         ``errors`` are the true errors, ``measured_errors`` the measured ones.
-
-    ``L`` may also be a learning law (an object with ``update(f, e, trial)``, ``n_inputs`` and
-    ``n_outputs``, e.g. :class:`mimoilc.learning.NormOptimalLaw`); then ``Q`` must be ``None``
-    and the update is ``f_{j+1} = L.update(f_j, e_j, j)``.
 
     Returns
     -------

@@ -42,6 +42,8 @@ def check_same_ts(*ts: float, rtol: float = 1e-9) -> float:
     ----------
     *ts : float
         Sampling times [s]; ``None`` entries are ignored.
+    rtol : float
+        Relative tolerance of "equal".
 
     Returns
     -------
@@ -61,6 +63,18 @@ def check_signal(u: Any, n_channels: int, name: str = "signal") -> np.ndarray:
     """Validate a trial signal and return it as a float array shaped ``(n_samples, n_channels)``.
 
     A 1-D array is accepted only when ``n_channels == 1``.
+
+    Parameters
+    ----------
+    u : array_like, shape (n_samples, n_channels)
+    n_channels : int
+        Expected number of channels.
+    name : str
+        What the signal is, for the error message.
+
+    Returns
+    -------
+    ndarray, shape (n_samples, n_channels)
 
     Raises
     ------

@@ -317,6 +317,10 @@ def right_mfd(model: Any, *, method: str = "toeplitz", normalise: bool = True) -
     method : {"toeplitz", "tb03ad"}
         Minimal polynomial basis of the null space of ``[-B, zI - A]`` by the block-Toeplitz
         SVD method, or SLICOT TB03AD.
+    normalise : bool
+        Right-multiply by the constant that makes the leading column matrix of ``D_R`` the
+        identity when all column degrees are equal (else scale each column to unit leading
+        norm).
 
     Returns
     -------

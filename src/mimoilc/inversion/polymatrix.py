@@ -30,7 +30,12 @@ __all__ = ["PolyMatrix", "ExactPolyMatrix", "fmpq_from_float", "poly_to_float",
 
 # --------------------------------------------------------------------------- scalar helpers
 def fmpq_from_float(x: float):
-    """The exact rational value of the float ``x`` (as ``flint.fmpq``)."""
+    """The exact rational value of the float ``x`` (as ``flint.fmpq``).
+
+    Parameters
+    ----------
+    x : float
+    """
     from flint import fmpq
 
     num, den = float(x).as_integer_ratio()
@@ -38,7 +43,13 @@ def fmpq_from_float(x: float):
 
 
 def poly_from_float(c: Iterable[float]):
-    """``flint.fmpq_poly`` with the exact values of the float coefficients ``c`` (ascending)."""
+    """``flint.fmpq_poly`` with the exact values of the float coefficients ``c`` (ascending).
+
+    Parameters
+    ----------
+    c : iterable of float
+        Coefficients in ascending powers.
+    """
     from flint import fmpq_poly
 
     return fmpq_poly([fmpq_from_float(v) for v in c])
@@ -49,6 +60,10 @@ def poly_to_float(f) -> np.ndarray:
 
     The zero polynomial gives ``[0.0]``. Each coefficient is rounded once (Python's
     ``int / int`` is correctly rounded).
+
+    Parameters
+    ----------
+    f : flint.fmpq_poly
     """
     cs = f.coeffs()
     if not cs:
@@ -57,7 +72,12 @@ def poly_to_float(f) -> np.ndarray:
 
 
 def poly_bits(f) -> int:
-    """Bits of the largest numerator or denominator among the coefficients of ``f``."""
+    """Bits of the largest numerator or denominator among the coefficients of ``f``.
+
+    Parameters
+    ----------
+    f : flint.fmpq_poly
+    """
     bits = 0
     for c in f.coeffs():
         bits = max(bits, int(c.p).bit_length(), int(c.q).bit_length())

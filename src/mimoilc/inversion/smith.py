@@ -284,6 +284,12 @@ def transmission_zeros_from_smith(sf: SmithForm, dps: int = 40) -> np.ndarray:
     Roots are isolated by flint's certified complex root finder at ``dps`` decimal digits and
     rounded to complex doubles.
 
+    Parameters
+    ----------
+    sf : SmithForm
+    dps : int
+        Decimal digits of the root isolation.
+
     Returns
     -------
     ndarray of complex, shape (sum deg eps_i,)

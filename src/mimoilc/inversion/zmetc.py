@@ -78,7 +78,15 @@ __all__ = ["ZmetcDesign", "MimoZmetcDesign", "allpass_response", "design_zmetc",
 
 def allpass_response(unstable_zeros: Any, w: Any) -> np.ndarray:
     """``psi(e^{jw}) = prod_u (z - u) / (1 - u z)`` for a conjugate-closed set of zeros,
-    shape ``(n_freq,)`` (``1`` for no zeros)."""
+    shape ``(n_freq,)`` (``1`` for no zeros).
+
+    Parameters
+    ----------
+    unstable_zeros : array_like of complex
+        The zeros ``u`` (``|u| > 1``), closed under conjugation.
+    w : array_like, shape (n_freq,)
+        Grid [rad/sample].
+    """
     w = np.atleast_1d(np.asarray(w, dtype=float))
     z = np.exp(1j * w)
     u = np.asarray(unstable_zeros, dtype=complex).ravel()
@@ -279,6 +287,31 @@ def design_mimo_zmetc(
     (``zero_phase`` and the ``uv*`` options do not: ``L`` is independent of ``U, V``), plus
     ``circle_tol``: unstable zeros with ``| |u| - 1 | <= circle_tol`` cannot be mirrored and are
     refused.
+
+    Parameters
+    ----------
+    model : model, p x p
+        Stable, square process sensitivity.
+    mfd_method : {"auto", "toeplitz", "tb03ad"}
+        How the right MFD is computed (:func:`mimoilc.inversion.mfd.right_mfd`).
+    mfd_tol : float
+        Rank tolerance of the MFD.
+    unstable_tol : float
+        Zeros with ``|z| >= 1 - unstable_tol`` count as unstable.
+    circle_tol : float
+        Zeros closer than this to the unit circle are refused (cannot be mirrored).
+    r_infinity : float
+        Invariant-factor roots beyond this modulus are taken as zeros at infinity.
+    coef_tol : float
+        Relative size below which polynomial coefficients are dropped.
+    minimal : bool
+        Return a minimal realisation of ``Lbar``.
+    dps : int
+        Decimal digits of the exact root isolation.
+
+    Returns
+    -------
+    MimoZmetcDesign
 
     Raises
     ------
