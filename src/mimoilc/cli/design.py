@@ -80,6 +80,13 @@ def design_filter(g, method: str, preview: int | None, q=None):
         if method == "hinf":
             reg = d.regularisation
             extra["regularisation"] = reg.as_dict() if hasattr(reg, "as_dict") else str(reg)
+        else:  # convex: dropped grid points, noise gain and its warnings (FRF designs)
+            info = d.info
+            extra.update({k: info[k] for k in ("n_dropped", "gain_block", "noise_gain_max",
+                                               "noise_gain_worst_w", "l_gain_max",
+                                               "l_gain_worst_w", "finite_trial_checked")
+                          if k in info})
+            notes += list(info.get("warnings", []))
     else:
         extra = {}
     extra.update(_zero_fields(d))
