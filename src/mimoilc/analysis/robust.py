@@ -55,6 +55,13 @@ def coverage_probability(K: float, n_entries: int = 1) -> tuple[float, float]:
     ``per_entry = 1 - exp(-K^2)`` (circular complex Gaussian error); ``joint`` is the union
     bound ``max(0, 1 - n_entries exp(-K^2))`` for all entries together.
 
+    Parameters
+    ----------
+    K : float
+        Radius of each entry's disk in standard deviations, ``>= 0``.
+    n_entries : int
+        Number of entries the joint statement covers.
+
     Examples
     --------
     >>> round(coverage_probability(3.0)[0], 5)
@@ -235,6 +242,21 @@ class MultiResult:
 def check_frfs(frfs, L, Q=None, *, K: float | None = None, criterion: str = "E3",
                names=None) -> MultiResult:
     """:func:`robust_criterion` on each FRF of a set; the worst case and where it is.
+
+    Parameters
+    ----------
+    frfs : sequence of FRF (or FrequencyResponseData, models)
+    L : PreviewFilter (or model/FRF), q x p
+    Q : ZeroPhaseFilter, optional
+    K : float, optional
+        Standard deviations of the uncertainty box (FRFs with ``data_std``).
+    criterion : {"E3", "E6", "E7", "E8"}
+    names : list of str, optional
+        One per FRF (default ``"FRF 1"``, ...).
+
+    Returns
+    -------
+    MultiResult
 
     Raises
     ------

@@ -297,7 +297,13 @@ def design_frf_inverse_cli(args, g, save, n_trial) -> int:
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
-    """Add ``frf excite|estimate|fit|check``."""
+    """Add ``frf excite|estimate|fit|check``.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The top-level sub-parsers of ``mimoilc``.
+    """
     p = sub.add_parser("frf", help="measured FRFs: excitation, estimation, fit, robust check")
     fs = p.add_subparsers(dest="frf_command", required=True)
 

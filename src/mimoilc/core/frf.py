@@ -167,7 +167,12 @@ class FRF:
 
 
 def is_frd(obj: Any) -> bool:
-    """True if ``obj`` is a ``control.FrequencyResponseData`` (python-control's FRF type)."""
+    """True if ``obj`` is a ``control.FrequencyResponseData`` (python-control's FRF type).
+
+    Parameters
+    ----------
+    obj : object
+    """
     return type(obj).__name__ == "FrequencyResponseData" and \
         type(obj).__module__.split(".")[0] == "control"
 

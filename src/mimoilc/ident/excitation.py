@@ -32,6 +32,18 @@ def orthogonal_matrix(q: int, n_exp: int) -> tuple[np.ndarray, str]:
 
     Hadamard signs (real, ``+-1``) when ``n_exp`` is a power of 2, DFT phases otherwise.
 
+    Parameters
+    ----------
+    q : int
+        Inputs (rows).
+    n_exp : int
+        Experiments (columns), ``>= q``.
+
+    Returns
+    -------
+    T : ndarray, shape (q, n_exp)
+    kind : {"hadamard", "dft"}
+
     Examples
     --------
     >>> T, kind = orthogonal_matrix(2, 2)
@@ -56,6 +68,17 @@ def excited_lines(period: int, Ts: float, band: tuple[float, float] | None = Non
     offsets and drift, the Nyquist line has no phase). With ``detection_every = m`` every
     ``m``-th line of the band (the 2nd, ``m+2``-th, ...) is left out (returned as the second
     array).
+
+    Parameters
+    ----------
+    period : int
+        Period [samples].
+    Ts : float
+        Sampling time [s].
+    band : (float, float), optional
+        ``(f1, f2)`` [Hz]; default from the first line to Nyquist.
+    detection_every : int, optional
+        Leave every ``m``-th line unexcited.
 
     Returns
     -------
@@ -113,6 +136,8 @@ class Excitation:
         The orthogonal matrix across experiments; ``T_kind`` is ``"hadamard"`` or ``"dft"``.
     period, n_periods : int
     Ts : float
+    T_kind : str
+        ``"hadamard"`` or ``"dft"``.
     kind : str
         ``"random"`` or ``"schroeder"``.
     rms : ndarray, shape (q,)

@@ -55,6 +55,10 @@ def _entry_index(kind_ij: re.Match, name: str, path) -> tuple[int, int]:
 def csv_fields(path) -> dict:
     """The fields of a CSV FRF file: ``freq_hz``, ``data``, optional ``data_std`` and ``Ts``.
 
+    Parameters
+    ----------
+    path : path-like
+
     Raises
     ------
     FileFormatError
@@ -158,7 +162,15 @@ def _check_grid(f: np.ndarray, Ts: float, path) -> None:
 
 
 def normalise_frf_fields(fields: dict, path="FRF") -> dict:
-    """Map MATLAB ``frd`` parts (``ResponseData``/``R``, ``Frequency``/``f``) to FRF fields."""
+    """Map MATLAB ``frd`` parts (``ResponseData``/``R``, ``Frequency``/``f``) to FRF fields.
+
+    Parameters
+    ----------
+    fields : dict
+        Fields of a file (:func:`mimoilc.io.load_fields`).
+    path : str
+        For messages.
+    """
     out = dict(fields)
     resp = next((k for k in ("ResponseData", "R") if k in fields), None)
     freq = next((k for k in ("Frequency", "f") if k in fields), None)
@@ -253,6 +265,12 @@ def _from_fields(fields: dict, Ts, path) -> FRF:
 def read_frf(path, Ts: float | None = None) -> FRF:
     """An FRF from a ``.csv``, ``.mat``, ``.npz`` or ``.json`` file (``Ts`` if the file has none).
 
+    Parameters
+    ----------
+    path : path-like
+    Ts : float, optional
+        Sampling time [s] for files without one.
+
     Raises
     ------
     FileFormatError, ShapeError, NonFiniteError
@@ -286,7 +304,13 @@ def _csv_text(frf: FRF, *, with_std: bool = True) -> str:
 
 
 def write_frf_csv(path, frf: FRF) -> Path:
-    """Write ``frf`` as CSV (full precision, ``# Ts`` line, ``std_ij`` when known), atomically."""
+    """Write ``frf`` as CSV (full precision, ``# Ts`` line, ``std_ij`` when known), atomically.
+
+    Parameters
+    ----------
+    path : path-like
+    frf : FRF
+    """
     path = Path(path)
     with atomic_path(path) as tmp:
         tmp.write_text(_csv_text(frf), encoding="utf-8")
@@ -298,6 +322,16 @@ def write_frf(path, frf: FRF, *, dropped_w=None, dropped_reason=None) -> Path:
 
     ``.npz``/``.mat`` hold ``Ts, w, data`` and, when given/known, ``data_std``, ``dropped_w``,
     ``dropped_reason``; ``.mat`` also ``freq_hz`` for MATLAB users.
+
+    Parameters
+    ----------
+    path : path-like
+        Ends in ``.csv``, ``.npz`` or ``.mat``.
+    frf : FRF
+    dropped_w : array_like, optional
+        Lines not estimated [rad/sample].
+    dropped_reason : sequence of str, optional
+        Why, per dropped line.
 
     Raises
     ------
@@ -334,6 +368,12 @@ def read_signals_csv(path, name: str = "signal") -> np.ndarray:
     """Time signals from a CSV file: one row per sample, one column per channel.
 
     ``#`` comment lines and one header line (column names) are skipped.
+
+    Parameters
+    ----------
+    path : path-like
+    name : str
+        What the signals are (for messages).
 
     Returns
     -------
@@ -382,7 +422,15 @@ def read_signals_csv(path, name: str = "signal") -> np.ndarray:
 
 
 def write_signals_csv(path, x: np.ndarray, names) -> Path:
-    """Write signals ``(n_samples, n_channels)`` with a header line, atomically."""
+    """Write signals ``(n_samples, n_channels)`` with a header line, atomically.
+
+    Parameters
+    ----------
+    path : path-like
+    x : ndarray, shape (n_samples, n_channels)
+    names : sequence of str
+        Column names.
+    """
     path = Path(path)
     x = np.atleast_2d(np.asarray(x, dtype=float))
     lines = [", ".join(names)] + [", ".join(repr(float(v)) for v in row) for row in x]

@@ -101,8 +101,8 @@ class FrfInverseLaw(LearningLaw):
         Measured lines [rad/sample], strictly increasing.
     L : ndarray, shape (n, q, p)
         The learning filter's response on them.
-    Ts : float
-        Sampling time [s].
+    ts : float
+        Sampling time [s] (also as the property ``Ts``).
     Q : ZeroPhaseFilter or None
     pad : int or None
         Zeros added on each side of a trial; ``None`` means the trial length.
@@ -277,6 +277,8 @@ class FrfInverseDesign(DesignResult):
     finite_trial_checked : bool
         Always False: the FFT application is an approximation of a finite-trial law and its
         finite-trial convergence is not checked here.
+    method : str
+        ``"frf-inverse"``.
     """
 
     law: FrfInverseLaw
