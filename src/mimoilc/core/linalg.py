@@ -26,7 +26,28 @@ def sigma_max(X: np.ndarray) -> np.ndarray:
         raise ShapeError(f"frequency response must be (n_freq, p, q); got {X.shape}")
     if X.shape[1] == 1 or X.shape[2] == 1:
         return np.sqrt(np.sum(np.abs(X) ** 2, axis=(1, 2)))
+    if X.shape[1:] == (2, 2):
+        return _sigma_max_2x2(X)
     return np.linalg.svd(X, compute_uv=False)[:, 0]
+
+
+def _sigma_max_2x2(X: np.ndarray) -> np.ndarray:
+    """Closed form for 2x2 blocks: ``sigma_max^2 = (f + sqrt(f^2 - 4 |det|^2)) / 2`` with
+    ``f = ||X||_F^2`` (no cancellation for the largest root; ``f^2 - 4|det|^2`` is written as
+    ``(|a|^2 + |b|^2 - |c|^2 - |d|^2)^2 + 4 |a conj(c) + b conj(d)|^2`` (rows ``(a, b)``,
+    ``(c, d)``), a sum of squares, so no rounding makes it negative)."""
+    flat = np.abs(X.reshape(X.shape[0], -1).view(float) if np.iscomplexobj(X)
+                  else X.reshape(X.shape[0], -1))
+    scale = flat.max(axis=1)
+    if scale.size and (scale.max() > 1e100 or 0 < scale[scale > 0].min(initial=1.0) < 1e-100):
+        scale = np.where(scale > 0, scale, 1.0)  # squares would overflow or underflow
+        return scale * _sigma_max_2x2(X / scale[:, None, None])
+    a, b, c, d = X[:, 0, 0], X[:, 0, 1], X[:, 1, 0], X[:, 1, 1]
+    r1 = a.real**2 + a.imag**2 + b.real**2 + b.imag**2
+    r2 = c.real**2 + c.imag**2 + d.real**2 + d.imag**2
+    x = a * c.conj() + b * d.conj()
+    disc = np.sqrt((r1 - r2) ** 2 + 4.0 * (x.real**2 + x.imag**2))
+    return np.sqrt(0.5 * (r1 + r2 + disc))
 
 
 def enriched_grid(n_grid: int = 2000, poles: np.ndarray | None = None) -> np.ndarray:

@@ -1,0 +1,53 @@
+"""Fast paths of the frequency-domain linear algebra against direct computations.
+
+``sigma_max`` of 2x2 blocks (closed form) against ``numpy.linalg.svd``; the Schur-form
+evaluation (defective ``A``: delay chains, repeated poles) against one dense solve per frequency
+(``direct_freqresp`` in conftest).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import direct_freqresp, random_stable_model
+
+from mimoilc import StateSpaceModel
+from mimoilc.core.evaluate import evaluate_schur
+from mimoilc.core.linalg import sigma_max
+
+
+@pytest.mark.parametrize("scale", [1e-150, 1e-8, 1.0, 1e8, 1e150])
+def test_sigma_max_2x2_closed_form_matches_svd(rng, scale):
+    X = scale * (rng.standard_normal((2000, 2, 2)) + 1j * rng.standard_normal((2000, 2, 2)))
+    ref = np.linalg.svd(X, compute_uv=False)[:, 0]
+    assert np.allclose(sigma_max(X), ref, rtol=1e-13, atol=0)
+
+
+def test_sigma_max_2x2_rank_deficient_and_structured(rng):
+    u = rng.standard_normal((500, 2, 1)) + 1j * rng.standard_normal((500, 2, 1))
+    v = rng.standard_normal((500, 1, 2)) + 1j * rng.standard_normal((500, 1, 2))
+    rank1 = u @ v
+    diag = np.zeros((3, 2, 2), dtype=complex)
+    diag[:, 0, 0] = [1.0, 0.0, 3.0]
+    diag[:, 1, 1] = [1.0, 0.0, -5.0j]
+    X = np.concatenate([rank1, diag, np.eye(2)[None] * (1 - 1e-16)])
+    ref = np.linalg.svd(X, compute_uv=False)[:, 0]
+    assert np.allclose(sigma_max(X), ref, rtol=1e-13, atol=1e-300)
+    assert sigma_max(diag)[1] == 0.0
+
+
+def test_sigma_max_other_shapes_unchanged(rng):
+    X = rng.standard_normal((50, 3, 2)) + 1j * rng.standard_normal((50, 3, 2))
+    assert np.allclose(sigma_max(X), np.linalg.svd(X, compute_uv=False)[:, 0], rtol=1e-14)
+
+
+def test_schur_evaluation_defective_matches_direct_solve(rng):
+    """Delay chain (Jordan block at 0) in series with a random model: the Schur route."""
+    g = random_stable_model(rng, 8, 2, 2, radius=0.9)
+    m = StateSpaceModel.delay(5, 2, 1e-3) @ g
+    assert m._modal is None  # the modal form refuses this A
+    w = np.r_[0.0, np.geomspace(1e-4, np.pi, 301)]
+    ref = direct_freqresp(m.A, m.B, m.C, m.D, w)
+    out = evaluate_schur(*m._schur, m.D, np.exp(1j * w))
+    assert np.abs(out - ref).max() <= 1e-11 * np.abs(ref).max()
+    assert np.abs(m.freqresp(w) - ref).max() <= 1e-11 * np.abs(ref).max()
