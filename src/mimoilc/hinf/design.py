@@ -140,6 +140,7 @@ import warnings
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from mimoilc import _validate
 from mimoilc._compat import UNSET, renamed
@@ -422,9 +423,12 @@ def design_hinf(
     nrm = normalise(sp)
     gt, factor = split_integrators(nrm.normalised)
     _require_preview(gt, preview)
-    d = _design_routes(gt, preview, Q, tol=tol, weight_eps=weight_eps, rho=rho,
-                       max_iter=max_iter, reduce=reduce, gain_weight=gain_weight, n_scan=n_scan,
-                       n_refine=n_refine)
+    # small dense problems (tens of states): one BLAS thread is faster than many, and many
+    # oversubscribe a loaded machine (3-5 s instead of 0.4 s measured on 2 cores)
+    with threadpool_limits(limits=1, user_api="blas"):
+        d = _design_routes(gt, preview, Q, tol=tol, weight_eps=weight_eps, rho=rho,
+                           max_iter=max_iter, reduce=reduce, gain_weight=gain_weight,
+                           n_scan=n_scan, n_refine=n_refine)
     if factor.is_trivial and nrm.exponent == 0 and nrm.mantissa == 1.0:
         return d
     info = dict(d.info)
