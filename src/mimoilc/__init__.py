@@ -19,6 +19,7 @@ from mimoilc.analysis.criteria import (  # E3-E8
 from mimoilc.analysis.lifted import lifted_model, lifted_operator, lifted_preview, lifted_zero_phase
 from mimoilc.analysis.norms import NormResult, linf_norm  # verified L-infinity norms
 from mimoilc.analysis.qtuning import QTuning, limit_for_finite_trials, tune_q
+from mimoilc.analysis.robust import check_frfs, robust_criterion, tune_q_worst  # data_std box
 from mimoilc.analysis.trials import IlcProblem, TrialHistory, error_norm, run_trials  # E1, E2
 from mimoilc.core.closedloop import ClosedLoop, closed_loop  # S, SP (E1)
 from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter  # L = z^p Lbar, Q = q_c~ q_c
@@ -42,6 +43,13 @@ from mimoilc.errors import (  # typed errors
 )
 from mimoilc.hinf.convex import design_hinf_convex  # E11, convex, also from FRF data
 from mimoilc.hinf.design import HinfDesign, design_hinf  # E11, state space (SB10DD)
+from mimoilc.ident import (  # measured FRFs: excitation, estimation, files, fit
+    estimate_frf,
+    fit_frf,
+    multisine,
+    read_frf,
+    write_frf,
+)
 from mimoilc.inversion.mfd import RightMFD, right_mfd  # irreducible right MFD
 from mimoilc.inversion.mimo_zpetc import MimoZpetcDesign, design_mimo_zpetc  # E10
 from mimoilc.inversion.polymatrix import ExactPolyMatrix, PolyMatrix  # polynomial matrices (E10)
@@ -90,4 +98,6 @@ __all__ = [
     "OptionError", "ResourceError",
     "LtiLaw", "load_law", "save_law",
     "Campaign", "CampaignHistory", "CampaignStatus",
+    "multisine", "estimate_frf", "read_frf", "write_frf", "fit_frf",
+    "robust_criterion", "check_frfs", "tune_q_worst",
 ]
