@@ -66,7 +66,14 @@ class DesignError(MimoIlcError):
 
 
 class DivergenceError(MimoIlcError):
-    """An ILC design that does not converge, where convergence was required."""
+    """An ILC design that does not converge, where convergence was required.
+
+    Raised where a caller asked for convergence and a checked verdict says no: the command line
+    (``mimoilc design`` refuses to write a non-converging design unless ``--allow-nonconvergent``).
+    Functions that *report* convergence do not raise it: :func:`mimoilc.run_trials` stops a
+    diverging run and says so in its :class:`~mimoilc.TrialHistory` (``diverged``,
+    ``message``); the criteria return ``holds`` / ``converges`` verdicts.
+    """
 
 
 class OptionError(MimoIlcError):

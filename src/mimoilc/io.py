@@ -300,6 +300,15 @@ def load_plant(path) -> StateSpaceModel:
         Missing or non-numeric fields (text, MATLAB structs, complex matrices), unreadable file.
     ContinuousTimeError, SamplingTimeError, ShapeError, NonFiniteError, UnstableSystemError
         Invalid content (``Ts <= 0``, inconsistent shapes, NaN/inf, unstable closed loop).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> path = os.path.join(tempfile.mkdtemp(), "sp.npz")
+    >>> np.savez(path, A=[[0.5]], B=[[1.0]], C=[[0.5]], D=[[0.0]], Ts=1e-3)
+    >>> load_plant(path)
+    StateSpaceModel(p=1, q=1, n=1, Ts=0.001)
     """
     fields = load_fields(path)
     Ts = _sampling_time(fields, path)

@@ -16,6 +16,7 @@ from mimoilc import (
     ContinuousTimeError,
     DesignError,
     NonFiniteError,
+    OptionError,
     PreviewFilter,
     SamplingTimeError,
     ShapeError,
@@ -173,8 +174,20 @@ def test_zero_phase_to_model_is_causal_part():
 @pytest.mark.parametrize("order, wc", [(0, 0.3), (2.5, 0.3), (-1, 0.3), (2, 0.0), (2, np.pi),
                                        (2, -0.1), (2, np.nan), (2, 4.0)])
 def test_butterworth_argument_errors(order, wc):
-    with pytest.raises(ShapeError):
+    with pytest.raises((OptionError, NonFiniteError)):  # option values, not shapes
         ZeroPhaseFilter.butterworth(order, wc, 1, 1.0)
+
+
+def test_butterworth_cutoff_in_hz_is_the_same_filter():
+    Ts = 1e-3
+    a = ZeroPhaseFilter.butterworth(3, 2 * np.pi * 40.0 * Ts, 2, Ts)
+    b = ZeroPhaseFilter.butterworth(3, n_channels=2, Ts=Ts, cutoff_hz=40.0)
+    np.testing.assert_allclose(b.sos, a.sos, rtol=1e-14, atol=0)
+    assert b.cutoff_hz == pytest.approx(40.0, rel=1e-14)
+    with pytest.raises(OptionError):
+        ZeroPhaseFilter.butterworth(3, 0.3, 2, Ts, cutoff_hz=40.0)  # both
+    with pytest.raises(OptionError):
+        ZeroPhaseFilter.butterworth(3, n_channels=2, Ts=Ts, cutoff_hz=600.0)  # above Nyquist
 
 
 def test_zero_phase_validation():

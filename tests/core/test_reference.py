@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from mimoilc.core.reference import design_fourth_order, fourth_order_profile
-from mimoilc.errors import DesignError, NonFiniteError, SamplingTimeError, ShapeError
+from mimoilc.errors import DesignError, NonFiniteError, OptionError, SamplingTimeError, ShapeError
 from mimoilc.studies.printer.reference import PRINTER_MOVES, printer_reference
 
 TS = 1e-3
@@ -122,9 +122,9 @@ def test_zero_distance_is_rest():
 
 
 def test_bad_inputs():
-    with pytest.raises(DesignError):
+    with pytest.raises(OptionError):  # an option value, not a failed design
         design_fourth_order(0.3, -0.5, 3, 100, 5e3)
-    with pytest.raises(DesignError):
+    with pytest.raises(OptionError):
         design_fourth_order(0.3, 0.5, 3, 100, 0.0)
     with pytest.raises(NonFiniteError):
         design_fourth_order(float("nan"), 0.5, 3, 100, 5e3)

@@ -22,13 +22,14 @@ from mimoilc.analysis.criteria import (
     sigma_max,
 )
 from mimoilc.core.filters import ZeroPhaseFilter, butterworth_gain
+from mimoilc.core.result import DesignResult
 from mimoilc.errors import DesignError, OptionError, ShapeError
 
 __all__ = ["QTuning", "tune_q", "limit_for_finite_trials", "DEFAULT_MARGIN"]
 
 
-@dataclass(frozen=True, eq=False)
-class QTuning:
+@dataclass(frozen=True, eq=False, repr=False)
+class QTuning(DesignResult):
     """Result of :func:`tune_q`.
 
     Attributes
@@ -53,6 +54,8 @@ class QTuning:
     finite_spectral_radius : float or None
         Spectral radius of the lifted trial map ``Q_N (I - L_N SP_N)`` at the chosen cut-off.
     """
+
+    method_name = "q-tuning"
 
     filter: ZeroPhaseFilter
     order: int

@@ -208,6 +208,16 @@ def run_trials(problem: IlcProblem, L: PreviewFilter, Q: ZeroPhaseFilter | None 
     Returns
     -------
     TrialHistory
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc import IlcProblem, StateSpaceModel, design_zpetc, run_trials
+    >>> sp = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)
+    >>> r = np.sin(np.linspace(0.0, 2 * np.pi, 200))[:, None]
+    >>> h = run_trials(IlcProblem(sp, r), design_zpetc(sp).filter, None, 5)
+    >>> len(h.error_norm), bool(h.error_norm[-1] < 1e-2 * h.error_norm[0])  # trials 0..5
+    (6, True)
     """
     sp = problem.sp
     p, q = sp.shape

@@ -26,9 +26,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal
 
+from mimoilc import _validate
 from mimoilc.core.integrators import IntegratorFactor
 from mimoilc.core.systems import StateSpaceModel, as_model, check_signal
-from mimoilc.errors import DesignError, NonFiniteError, ShapeError
+from mimoilc.errors import DesignError, NonFiniteError, OptionError, ShapeError
 
 __all__ = ["PreviewFilter", "ZeroPhaseFilter", "DiagonalZeroPhaseFilter", "butterworth_gain"]
 
@@ -259,8 +260,9 @@ class ZeroPhaseFilter:
 
     # --------------------------------------------------------- constructors
     @staticmethod
-    def butterworth(order: int, cutoff: float, n_channels: int, Ts: float,
-                    passes: str = "forward-backward", squared: bool = False) -> ZeroPhaseFilter:
+    def butterworth(order: int, cutoff: float | None = None, n_channels: int | None = None,
+                    Ts: float | None = None, passes: str = "forward-backward",
+                    squared: bool = False, *, cutoff_hz: float | None = None) -> ZeroPhaseFilter:
         """Butterworth ``q_c = scipy.signal.butter(order, cutoff / pi)``.
 
         Parameters
@@ -269,21 +271,45 @@ class ZeroPhaseFilter:
             Order of the causal ``q_c`` (``>= 1``); ``Q`` has magnitude ``|q_c|^2`` and so is
             -6 dB at the cut-off.
         cutoff : float
-            Cut-off of ``q_c`` [rad/sample], in ``(0, pi)``.
+            Cut-off of ``q_c`` [rad/sample], in ``(0, pi)``; give it or ``cutoff_hz``.
         n_channels : int
+            Size of the identity (required).
         Ts : float
-            Sampling time [s].
+            Sampling time [s] (required).
         passes : {"forward-backward", "backward-forward"}
             Order of the passes on a finite trial (see the class).
         squared : bool
             Use the square of the prototype as the causal part (``Q = (q_c~ q_c)^2``); the
             returned filter keeps ``order`` and ``cutoff`` of the prototype and says
             ``is_squared``, so that it can be rebuilt exactly from these four properties.
+        cutoff_hz : float, optional
+            The cut-off in Hz instead (``cutoff = 2 pi cutoff_hz Ts``), below ``1 / (2 Ts)``.
+
+        Raises
+        ------
+        OptionError
+            Bad order or cut-off, both or neither of ``cutoff`` and ``cutoff_hz``, or
+            ``n_channels`` / ``Ts`` missing.
+
+        Examples
+        --------
+        >>> Q = ZeroPhaseFilter.butterworth(2, n_channels=2, Ts=1e-3, cutoff_hz=25.0)
+        >>> round(Q.cutoff, 6), round(Q.cutoff_hz, 6)
+        (0.15708, 25.0)
         """
-        if int(order) != order or order < 1:
-            raise ShapeError(f"Butterworth order must be an integer >= 1, got {order!r}")
-        if not np.isfinite(cutoff) or not 0 < cutoff < np.pi:
-            raise ShapeError(f"cut-off must be in (0, pi) rad/sample, got {cutoff!r}")
+        if n_channels is None or Ts is None:
+            raise OptionError("ZeroPhaseFilter.butterworth needs n_channels and Ts")
+        if (cutoff is None) == (cutoff_hz is None):
+            raise OptionError("give the Butterworth cut-off as cutoff [rad/sample] or cutoff_hz "
+                              f"[Hz], exactly one of them (got {cutoff!r}, {cutoff_hz!r})")
+        if cutoff is None:
+            cutoff = 2 * np.pi * _validate.positive(cutoff_hz, "cutoff_hz") * \
+                _validate.positive(Ts, "Ts")
+        order = _validate.integer(order, "Butterworth order", minimum=1)
+        cutoff = _validate.positive(cutoff, "cutoff")
+        if not cutoff < np.pi:
+            raise OptionError(f"cut-off must be in (0, pi) rad/sample (below the Nyquist "
+                              f"frequency), got {cutoff!r}")
         sos = scipy.signal.butter(int(order), cutoff / np.pi, output="sos")
         if squared:
             sos = np.vstack([sos, sos])

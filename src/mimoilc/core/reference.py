@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
+from mimoilc import _validate
 from mimoilc.errors import DesignError, NonFiniteError, SamplingTimeError, ShapeError
 
 __all__ = [
@@ -153,14 +154,6 @@ def _propagate(state, snap, dur):
     return np.array([_taylor(state, snap, dur, d) for d in range(4)])
 
 
-def _check_positive(**kw) -> None:
-    for name, v in kw.items():
-        if not np.isfinite(v):
-            raise NonFiniteError(f"{name} is NaN or inf")
-        if v <= 0:
-            raise DesignError(f"{name} must be > 0, got {v!r}")
-
-
 def design_fourth_order(distance: float, v_max: float, a_max: float, j_max: float,
                         s_max: float) -> FourthOrderProfile:
     """Segment durations of a time-optimal-by-level fourth-order move.
@@ -179,12 +172,13 @@ def design_fourth_order(distance: float, v_max: float, a_max: float, j_max: floa
 
     Raises
     ------
-    DesignError
+    OptionError
         A non-positive bound.
     NonFiniteError
         NaN or inf input.
     """
-    _check_positive(v_max=v_max, a_max=a_max, j_max=j_max, s_max=s_max)
+    v_max, a_max, j_max, s_max = (_validate.positive(v, n) for v, n in (
+        (v_max, "v_max"), (a_max, "a_max"), (j_max, "j_max"), (s_max, "s_max")))
     if not np.isfinite(distance):
         raise NonFiniteError("distance is NaN or inf")
     D = abs(float(distance))

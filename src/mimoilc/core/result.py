@@ -63,9 +63,14 @@ class DesignResult:
         out: dict[str, Any] = {"method": getattr(self, "method", None) or self.method_name}
         for f in dataclasses.fields(self):  # type: ignore[arg-type]
             v = getattr(self, f.name)
-            if f.name == "filter" and v is not None:
+            if f.name == "filter" and hasattr(v, "lbar"):  # a learning filter L = z^p Lbar
                 out["filter"] = {"preview": int(v.preview), "n_states": int(v.lbar.n_states),
                                  "shape": list(v.shape), "Ts": float(v.Ts)}
+                continue
+            if f.name == "filter" and hasattr(v, "scalar_response"):  # a robustness filter Q
+                out["filter"] = {"type": type(v).__name__, "order": v.order,
+                                 "cutoff": jsonable(v.cutoff), "n_channels": int(v.n_channels),
+                                 "Ts": float(v.Ts)}
                 continue
             if isinstance(v, np.ndarray) and v.size > 16:
                 out[f.name] = {"shape": list(v.shape), "dtype": str(v.dtype)}
@@ -88,7 +93,7 @@ class DesignResult:
     def __repr__(self) -> str:
         parts = []
         filt = getattr(self, "filter", None)
-        if filt is not None:
+        if hasattr(filt, "lbar"):
             parts.append(f"preview={filt.preview}, n_states={filt.lbar.n_states}")
         for name in ("gamma", "achieved_norm", "cutoff", "order"):
             v = getattr(self, name, None)

@@ -263,9 +263,9 @@ def _substitution(sp: StateSpaceModel, preview: int, Q: ZeroPhaseFilter, weight_
     if reduce:
         lbar = lbar.minimal()
     if solved.norm < lo * (1.0 - 1e-6):
-        warnings.warn(
+        warnings.warn(  # stacklevel: the caller of design_hinf (-> _design_routes -> here)
             f"SB10DD could not certify levels below {hi:.4g} (gamma / ||W|| = {hi / g_T1:.2g}); "
-            f"the filter achieves {solved.norm:.4g}", HinfAccuracyWarning, stacklevel=3)
+            f"the filter achieves {solved.norm:.4g}", HinfAccuracyWarning, stacklevel=4)
     true_n = verify_design(lbar, preview, sp.freqresp, Q, extra_poles)
     return make_design(
         lbar, preview, gamma=float(hi), achieved=true_n, weighted_norm=solved.norm,

@@ -13,6 +13,7 @@ import numpy as np
 
 from mimoilc.analysis.norms import NormResult, linf_norm
 from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
+from mimoilc.core.result import DesignResult
 from mimoilc.core.systems import StateSpaceModel, check_same_ts
 from mimoilc.errors import OptionError, ShapeError
 
@@ -80,8 +81,8 @@ class HinfRegularisation:
                     output_scaling=[float(x) for x in self.output_scaling], exact=self.exact)
 
 
-@dataclass(frozen=True, eq=False)
-class HinfDesign:
+@dataclass(frozen=True, eq=False, repr=False)
+class HinfDesign(DesignResult):
     """An H-infinity learning filter (E11) and what it achieves.
 
     Attributes
@@ -118,6 +119,8 @@ class HinfDesign:
     info : dict
         Method-specific extras (e.g. basis size, grid size, solver status).
     """
+
+    method_name = "hinf"
 
     filter: PreviewFilter
     gamma: float
