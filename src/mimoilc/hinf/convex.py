@@ -35,7 +35,7 @@ from mimoilc import _validate
 from mimoilc._compat import UNSET, renamed
 from mimoilc.analysis.norms import NormResult, linf_norm
 from mimoilc.core.filters import ZeroPhaseFilter
-from mimoilc.core.frf import FRF
+from mimoilc.core.frf import FRF, as_frf, is_frd
 from mimoilc.core.linalg import sigma_max
 from mimoilc.core.systems import StateSpaceModel, as_model, check_same_ts
 from mimoilc.errors import DesignError, NonFiniteError, OptionError, ShapeError, UnstableSystemError
@@ -346,6 +346,8 @@ def design_hinf_convex(
     """
     Q = renamed(Q, q, new_name="Q", old_name="q", where="design_hinf_convex")
     preview = _validate.preview(preview)
+    if is_frd(sp_or_frf):  # control.FrequencyResponseData: rad/s -> rad/sample with its dt
+        sp_or_frf = as_frf(sp_or_frf)
     if isinstance(sp_or_frf, FRF):
         frf = sp_or_frf
         model = None
