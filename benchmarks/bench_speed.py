@@ -1,0 +1,175 @@
+"""Speed goals on the printer (issue 12), each against the fastest realistic alternative in the
+same run.
+
+1. E3 on 10^5 frequencies (16-state SP, 58-state MIMO ZPETC L, 3rd-order Q): ``mimoilc.e3``
+   against python-control's vectorised ``frequency_response`` of the *same* SP and Lbar (the
+   preview as ``exp(j w p)``, Q as ``|q_c|^2``) plus numpy's batched SVD.
+2. Finite-trial verdict (norm and spectral radius of ``Q_N (I - L_N SP_N)``):
+   ``lifted_convergence(method="operator")`` at N = 2001 (O(N): recursions, Lanczos, a bound)
+   against the dense lifted matrices with ``numpy.linalg.norm`` and ``eigvals`` (the exact
+   alternative) at ``N_DENSE`` (the dense cost grows as N^3; at N = 2001 it takes minutes).
+3. One ILC trial (SP simulation, L, Q) at N = 2001 against ``control.forced_response``.
+4. H-infinity synthesis (printer, preview 3, the 3rd-order Q) with one BLAS thread (what
+   ``design_hinf`` does) against the default thread pool, measured as the machine is (on the
+   shared 2-core machine the other sessions keep both cores busy; set
+   ``MIMOILC_BENCH_BUSY=1`` to add a busy process per core).
+
+Medians of a few repeats; the machine is shared, so only ratios from the same run mean much.
+Prints a table and one ``RESULT {json}`` line per measurement (collected by ``run_all.py`` into
+``benchmarks/results.json``). Run: ``python benchmarks/bench_speed.py``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import warnings
+
+import numpy as np
+
+warnings.simplefilter("ignore")
+
+N_DENSE = int(os.environ.get("MIMOILC_BENCH_N_DENSE", "500"))
+
+
+def median_time(fn, repeat=3):
+    ts = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t)
+    return float(np.median(ts))
+
+
+def result(name, ours, alternative=None, alt_name=None, unit="s", **extra):
+    row = dict(name=name, mimoilc=ours, alternative=alternative, alternative_name=alt_name,
+               unit=unit, ratio=None if alternative is None else alternative / ours, **extra)
+    print("RESULT " + json.dumps(row))
+    return row
+
+
+def main() -> None:
+    import control
+
+    from mimoilc.analysis.criteria import e3, lifted_convergence
+    from mimoilc.analysis.qtuning import tune_q
+    from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
+    from mimoilc.studies.printer.study import printer_setup
+
+    su = printer_setup()
+    sp = su.sp_model
+    L = design_mimo_zpetc(sp).filter
+    Q = tune_q(su.frf_SP, L, 3).filter
+    print(f"printer: SP {sp.n_states} states, L {L.lbar.n_states} states (preview {L.preview}),"
+          f" Q order {Q.order}")
+
+    # ---- 1. E3 on 10^5 frequencies
+    w = np.linspace(0.0, np.pi, 100_000)
+    sp_c, lb_c = sp.to_control(), L.lbar.to_control()
+
+    def e3_control():
+        G = np.moveaxis(sp_c.frequency_response(w).complex, -1, 0)
+        Lw = np.exp(1j * w * L.preview)[:, None, None] * np.moveaxis(
+            lb_c.frequency_response(w).complex, -1, 0)
+        X = Q.scalar_response(w)[:, None, None] * (np.eye(2) - Lw @ G)
+        return np.linalg.svd(X, compute_uv=False)[:, 0]
+
+    ours = e3(sp, L, Q, w).values
+    ref = e3_control()
+    agree = float(np.max(np.abs(ours - ref)) / np.max(ref))
+    t_ours = median_time(lambda: e3(sp, L, Q, w))
+    t_ctrl = median_time(e3_control)
+    rows = [result("E3, printer, 10^5 frequencies", t_ours, t_ctrl,
+                   "python-control frequency_response + numpy batched SVD",
+                   max_relative_difference=agree)]
+
+    # ---- 2. finite-trial verdict
+    t0 = time.perf_counter()
+    lc = lifted_convergence(sp, L, Q, 2001, method="operator")
+    t_op = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    lc_small = lifted_convergence(sp, L, Q, N_DENSE, method="operator")
+    t_op_small = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    dense = lifted_convergence(sp, L, Q, N_DENSE, method="dense")
+    t_dense = time.perf_counter() - t0
+    rows.append(result("finite-trial verdict, printer, N = 2001 (operator)", t_op, None, None,
+                       norm=lc.norm, norm_bound=lc.norm_bound, bound=lc.bound,
+                       spectral_radius=lc.spectral_radius, verdict=lc.describe()))
+    rows.append(result(f"finite-trial verdict, printer, N = {N_DENSE}", t_op_small, t_dense,
+                       "dense lifted matrices, numpy norm + eigvals",
+                       norm_difference=abs(lc_small.norm - dense.norm),
+                       bound_holds=bool(lc_small.norm_bound is None
+                                        or lc_small.norm_bound >= dense.norm)))
+
+    # ---- 3. one ILC trial
+    prob = su.problem
+    e0 = prob.initial_error()
+    f = 1e-3 * np.random.default_rng(0).standard_normal(e0.shape)
+    spp = prob.sp
+    spp_c = spp.to_control()
+    p = L.preview
+
+    def trial_mimoilc():
+        return Q.apply(f + L.apply(e0 - spp.simulate(f)))
+
+    def trial_control():
+        y = np.atleast_2d(control.forced_response(spp_c, U=f.T).outputs).T
+        le = np.atleast_2d(control.forced_response(lb_c, U=(e0 - y).T).outputs).T
+        le = np.vstack([le[p:], np.zeros((p, le.shape[1]))])
+        return Q.apply(f + le)
+
+    a, b = trial_mimoilc(), trial_control()
+    rel = float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+    rows.append(result("one ILC trial, printer, N = 2001", median_time(trial_mimoilc, 5),
+                       median_time(trial_control, 3), "control.forced_response (SP and Lbar)",
+                       max_relative_difference=rel))
+
+    # ---- 4. H-infinity synthesis, loaded machine
+    import mimoilc.hinf.design as hd
+
+    busy = []
+    if os.environ.get("MIMOILC_BENCH_BUSY"):
+        import subprocess
+        import sys
+
+        busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    try:
+        t_lim = median_time(lambda: hd.design_hinf(sp, 3, Q))
+        limiter = hd.threadpool_limits
+
+        class _Default:  # the default thread pool: what the code did before
+            def __init__(self, *a, **k):
+                pass
+
+            def __enter__(self):
+                return self
+
+            def __exit__(self, *a):
+                return False
+
+        hd.threadpool_limits = _Default
+        try:
+            t_def = median_time(lambda: hd.design_hinf(sp, 3, Q))
+        finally:
+            hd.threadpool_limits = limiter
+    finally:
+        for b in busy:
+            b.kill()
+    rows.append(result("H-infinity synthesis, printer, preview 3, loaded machine", t_lim, t_def,
+                       "same code, default BLAS threads", busy_processes=len(busy)))
+
+    print()
+    print(f"{'what':58s} {'mimoilc':>10s} {'alternative':>12s} {'ratio':>7s}")
+    for r in rows:
+        alt = "" if r["alternative"] is None else f"{r['alternative']:10.3f} s"
+        ratio = "" if r["ratio"] is None else f"{r['ratio']:6.1f}x"
+        print(f"{r['name']:58s} {r['mimoilc']:8.3f} s {alt:>12s} {ratio:>7s}")
+    print(f"verdict at N = 2001: {lc.describe()}")
+    print(f"agreement: E3 {agree:.1e} relative; trial {rel:.1e} relative; operator vs dense norm "
+          f"at N = {N_DENSE}: {abs(lc_small.norm - dense.norm):.1e}")
+
+
+if __name__ == "__main__":
+    main()
