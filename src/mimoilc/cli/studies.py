@@ -6,6 +6,8 @@ import argparse
 import json
 import sys
 
+from mimoilc.core.result import jsonable
+
 __all__ = ["add_parsers"]
 
 
@@ -15,7 +17,7 @@ def cmd_example7(args) -> int:
     summary = run_example7(out_dir=args.out, n_trials=args.trials,
                            progress=None if args.json else print)
     if args.json:
-        print(json.dumps(summary))
+        print(json.dumps(jsonable(summary), allow_nan=False))
     return 0
 
 
@@ -26,7 +28,7 @@ def cmd_printer(args) -> int:
                                 progress=(lambda s: print(s, file=sys.stderr)) if args.json
                                 else print)
     if args.json:
-        print(json.dumps(summary))
+        print(json.dumps(jsonable(summary), allow_nan=False))
     return 0
 
 
