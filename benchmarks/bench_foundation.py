@@ -5,14 +5,16 @@ alternatives, printed as times and ratios.
    ``f+ = Q (f + L e)`` (L apply + Q apply), at N = 2001 up to N = 10^6, against
    * ``control.forced_response`` for the SP simulation (up to N = 2e5; it is a Python loop),
    * a lifted-matrix update ``f+ = Q_N (f + L_N (e0 - SP_N f))`` (N <= 2001: memory ~ (2N)^2).
-2. E3 on a 10^5-point grid (vectorised, one batched SVD) against a per-frequency Python loop that
-   evaluates SP and L with python-control (``sys(z)``) and ``numpy.linalg.svd``.
+2. E3 on a 10^5-point grid against python-control's vectorised ``frequency_response`` and numpy's
+   batched SVD of the same SP and Lbar (the fastest code a user would write; this replaced a
+   per-frequency Python loop, which nobody would write).
 
 Run: ``python benchmarks/bench_foundation.py`` (or ``python benchmarks/run_all.py``).
 """
 
 from __future__ import annotations
 
+import json
 import time
 
 import control
@@ -158,26 +160,26 @@ def bench_e3():
     _, hq = scipy.signal.freqz(Q.b, Q.a, worN=w)
     q2 = np.abs(hq) ** 2
 
-    def loop_e3(idx):
-        out = np.empty(idx.size)
-        eye = np.eye(2)
-        for m, i in enumerate(idx):
-            z = np.exp(1j * w[i])
-            G = sp_c(z)
-            Lz = z ** L.preview * lb_c(z)
-            out[m] = np.linalg.svd(q2[i] * (eye - Lz @ G), compute_uv=False)[0]
-        return out
+    def control_e3():
+        # the fastest code a user would write: python-control's vectorised frequency_response
+        # of the same SP and Lbar, the preview as exp(j w p), one batched SVD
+        G = np.moveaxis(sp_c.frequency_response(w).complex, -1, 0)
+        Lw = np.exp(1j * w * L.preview)[:, None, None] * np.moveaxis(
+            lb_c.frequency_response(w).complex, -1, 0)
+        return np.linalg.svd(q2[:, None, None] * (np.eye(2) - Lw @ G), compute_uv=False)[:, 0]
 
-    idx = np.arange(n)
-    t0 = time.perf_counter()
-    ref = loop_e3(idx)
-    t_loop = time.perf_counter() - t0
+    ref = control_e3()
+    t_ctrl = timeit(control_e3, 3)
     err = np.max(np.abs(ref - vals))
     assert err < 1e-6 * max(1.0, ref.max()), err
     print(f"E3 on a {n}-point grid (2x2 SP with {sp.n_states} states, L with "
-          f"{L.lbar.n_states}): vectorised {t_vec:.3f} s; per-frequency loop with python-control "
-          f"evaluation {t_loop:.2f} s; ratio {t_loop / t_vec:.0f}x; max |difference| {err:.1e}")
-
+          f"{L.lbar.n_states}): mimoilc {t_vec:.3f} s; python-control vectorised "
+          f"frequency_response + batched SVD {t_ctrl:.3f} s; ratio {t_ctrl / t_vec:.1f}x; "
+          f"max |difference| {err:.1e}")
+    print("RESULT " + json.dumps(dict(
+        name=f"E3, 2x2 {sp.n_states}-state SP, 10^5 frequencies", mimoilc=t_vec,
+        alternative=t_ctrl, alternative_name="python-control frequency_response + batched SVD",
+        unit="s", ratio=t_ctrl / t_vec, max_difference=float(err))))
 
 if __name__ == "__main__":
     import os
