@@ -53,3 +53,21 @@ def test_band_not_covered_refused():
     Q = mi.ZeroPhaseFilter.butterworth(4, 0.3, 1, TS)
     with pytest.raises(DesignError, match="not covered"):
         design_hinf_convex(frf, 3, Q, n_taps=10)
+
+
+@pytest.mark.slow
+def test_issue_printer_frf_design_is_flagged():
+    """The issue's command: hinf-convex on the printer's measured SP, preview 5, Q order 4 at
+    0.3229 rad/sample. The huge high-frequency gain of L is reported and flagged; no
+    finite-trial verdict is claimed."""
+    from mimoilc.studies.printer.study import printer_setup
+
+    su = printer_setup()
+    Q = mi.ZeroPhaseFilter.butterworth(4, 0.3229, 2, su.Ts)
+    d = design_hinf_convex(su.frf_SP, 5, Q)
+    i = d.info
+    assert i["finite_trial_checked"] is False and i["gain_block"] is True
+    wd = np.linspace(0, np.pi, 2049)
+    assert i["l_gain_max"] >= sigma_max(d.filter.freqresp(wd)).max() * (1 - 1e-9)
+    assert i["l_gain_max"] > 1e3 * i["inverse_gain"]
+    assert any("sigma_max(L)" in m for m in i["warnings"])
