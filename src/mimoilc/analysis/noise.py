@@ -409,7 +409,7 @@ def periodogram(x: np.ndarray, window: str = "hann") -> tuple[np.ndarray, np.nda
 
 
 def band_edges(n_bins: int, n_bands: int, skip: int = 1) -> list[slice]:
-    """``n_bands`` contiguous slices of the bins ``skip .. n_bins - 1`` (for band averages).
+    """``n_bands`` contiguous slices of the bins ``skip`` to ``n_bins - 1`` (for band averages).
 
     Parameters
     ----------

@@ -7,7 +7,7 @@ learning filter linearly in a fixed stable basis,
 
 with ``phi_0 = 1``, ``phi_k = z^-k`` (FIR taps, ``k < n_taps``) and optionally the states of a
 cascade of first/second-order sections with given stable poles (a fixed-pole basis in the spirit
-of Laguerre/Kautz functions: it spans every strictly proper filter with those poles). Then
+of Laguerre/Kautz functions: it spans every strictly proper filter with those poles). Then::
 
     min_Theta  max_{w_i in grid} sigma_max( |W(e^jw_i)| (e^-jw_i p I - Lbar(e^jw_i) SP(e^jw_i)) )
 

@@ -40,7 +40,7 @@ because ``P22 = 0`` and every plant block is stable, that is ``Lbar`` stable). `
 is not used: it ignores the sampling time.
 
 Exact reformulation of the singular problem (strictly proper ``SP``, ``D21 = 0``)
--------------------------------------------------------------------------------
+---------------------------------------------------------------------------------
 If the first ``d`` Markov parameters of ``SP`` vanish, ``SP = z^-d SP1`` with the proper
 ``SP1 = (A, B, C A^d, C A^(d-1) B)``. On the unit circle ``|z^-d| = 1`` and a scalar delay
 commutes with ``Lbar``, so
@@ -56,7 +56,7 @@ or ``p > q`` outputs) ``D21`` stays rank deficient and the stated regularisation
 tends to it as ``rho -> 0``.
 
 Weights with zeros on the unit circle (Butterworth): two-block route (default)
-----------------------------------------------------------------------------
+------------------------------------------------------------------------------
 A low-pass Butterworth ``q_c`` has all its zeros at ``z = -1``: ``W^-1`` is unstable, the
 ``X = W Lbar`` substitution is not one-to-one and the infimum of E11 is not attained (it needs
 ``Lbar`` unbounded near ``w = pi``, where ``Q = 0``). For the printer model the infimum is about

@@ -8,7 +8,7 @@ the all-pass
 
     psi(z) = B_u(z) / rev(B_u)(z),   rev(p)(z) = z^m p(1/z)  (roots 1/u, inside the circle),
 
-with ``|psi(e^{jw})| = 1`` and ``psi(1) = B_u(1) / B_u(1) = 1`` (exact at DC, no ``beta``), and
+with ``|psi(e^{jw})| = 1`` and ``psi(1) = B_u(1) / B_u(1) = 1`` (exact at DC, no ``beta``), and::
 
     |1 - psi| <= 2  everywhere  (no high-frequency amplification),
 

@@ -1,10 +1,11 @@
 """The industrial printer case study end to end (THEORY section 6; the source's Figures 6-11).
 
-Pipeline: surrogate true plant ``P`` and design model ``P^`` (:mod:`.model`), a simulated FRF
-measurement of ``P``, diagonal lead feedback (:mod:`.feedback`), the references
-(:mod:`.reference`), the five designs of the source's table (:data:`DESIGNS`, one step each), and
-trials on the *true* loop from ``f = 0``; each design is reported as a
-:class:`~mimoilc.studies.report.DesignRecord`.
+Pipeline: surrogate true plant ``P`` and design model ``P^``
+(:mod:`~mimoilc.studies.printer.model`), a simulated FRF measurement of ``P``, diagonal lead
+feedback (:mod:`~mimoilc.studies.printer.feedback`), the references
+(:mod:`~mimoilc.studies.printer.reference`), the five designs of the source's table
+(:data:`DESIGNS`, one step each), and trials on the *true* loop from ``f = 0``; each design is
+reported as a :class:`~mimoilc.studies.report.DesignRecord`.
 
 How each ``Q`` is derived (the source's rule, re-applied rather than copied): for each
 Butterworth order ``1..4`` the highest cut-off for which the design's criterion holds against
