@@ -59,6 +59,11 @@ def main(n_trials: int = 300) -> None:
         return law, tq, e3(mi.FRF.from_model(su.loop.SP, wd), Lt, tq.filter).max
 
     law, tq, e3i = frf_inverse(su.frf_SP)
+    # per-line contraction of the law on the true plant (Q = 1 there): spectral radius of I - L SP
+    G0 = su.loop.SP.freqresp(su.frf_SP.w)
+    rho = np.max(np.abs(np.linalg.eigvals(np.eye(2) - law.L @ G0)), axis=1)
+    print(f"frf-inverse per-line contraction on the true plant: max {rho.max():.3g} at "
+          f"{su.frf_SP.freq_hz[np.argmax(rho)]:.4g} Hz, median {np.median(rho):.3g}")
     ni, ei = run(law.update)
     rows.append(("frf-inverse, FRF 0.5-500 Hz", tq.cutoff_hz, e3i, ni, ei))
     fP = measured_frf(su.params_true, f_min_hz=0.05, n_freq=600)
