@@ -252,7 +252,7 @@ def e6(sp, L, Q=None, w=None) -> CriterionResult:
     """E6: ``sigma_max(Q (I - L diag(SP)))``: convergence when interaction is ignored.
 
     For diagonal ``L`` and ``Q`` this is ``max_i |Q_i (1 - L_i SP_ii)|``; sufficient only for
-    SISO (THEORY section 2). ``SP`` must be square.
+    SISO (theory pages: Multi-loop ILC). ``SP`` must be square.
     """
     w, G, Ld, Qd, Ts, kind = frequency_data(sp, L, Q, w)
     if G.shape[1] != G.shape[2]:
@@ -511,8 +511,8 @@ AUTO_DENSE_ORDER = 1000
 
 def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
                        n_samples: int, method: str = "auto") -> LiftedConvergence:
-    """Finite-``N`` check of E2: norm and spectral radius of ``Q_N (I - L_N SP_N)`` (THEORY
-    section 1).
+    """Finite-``N`` check of E2: norm and spectral radius of ``Q_N (I - L_N SP_N)`` (theory
+    pages: Finite trials).
 
     ``method="dense"`` forms the lifted matrices: exact, ``O((N q)^3)`` time and
     ``O((N q)^2)`` memory, refused (:class:`ResourceError`, with the estimate) above

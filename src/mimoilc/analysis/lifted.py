@@ -4,7 +4,7 @@ A trial of ``N`` samples of a ``c``-channel signal is stacked time-major, ``vec(
 u[k, i]`` (the row-major flattening of an ``(N, c)`` array), so a causal system becomes the block
 lower-triangular Toeplitz matrix of its Markov parameters. These matrices are the reference that
 the fast trial simulation (:mod:`mimoilc.trials`) is tested against, and they answer whether a
-design converges monotonically for a given ``N`` (THEORY section 1): ``||Q_N (I - L_N SP_N)||_2 < 1``.
+design converges monotonically for a given ``N`` (theory pages: Finite trials): ``||Q_N (I - L_N SP_N)||_2 < 1``.
 Memory grows as ``N^2``: intended for ``N`` up to a few thousand.
 """
 

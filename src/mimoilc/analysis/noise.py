@@ -1,5 +1,5 @@
 """Trial-varying disturbances and measurement noise at the error level, and the error floor
-they leave under learning (THEORY section 7).
+they leave under learning (theory pages: Measurements, uncertainty and noise).
 
 Model: in trial ``j`` the true error is ``e_j = S r - SP f_j + d_j`` and the law learns from the
 measured ``e_j + v_j``; ``d_j`` (a trial-varying part of the true error, e.g. a load disturbance

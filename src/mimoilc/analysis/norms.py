@@ -1,6 +1,6 @@
 """L-infinity norms on the unit circle, verified by a dense grid plus local refinement.
 
-The convergence condition E3 and the H-infinity cost E11 (THEORY sections 1 and 5) are
+The convergence condition E3 and the H-infinity cost E11 (theory pages: The ILC loop, H-infinity) are
 L-infinity norms, ``sup_{w in [0, pi]} sigma_max(G(e^{jw}))``, of objects that need not be causal
 or stable (a preview filter ``L`` is non-causal). This module computes them without relying on
 ``control.norm`` (which returns ``inf`` for poles close to the unit circle and needs a causal,

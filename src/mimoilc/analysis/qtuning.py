@@ -229,7 +229,7 @@ def _refine_at(wc, order, power, w, base, base_on):
 def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
                             margin: float = 0.0, n_bisect: int = 8,
                             passes: tuple = ("forward-backward", "backward-forward")) -> QTuning:
-    """Lower a tuned cut-off until the *finite-trial* iteration converges (THEORY section 1).
+    """Lower a tuned cut-off until the *finite-trial* iteration converges (theory pages: Finite trials).
 
     E3 is the long-trial limit. With a learning filter of large high-frequency gain the lifted
     map ``Q_N (I - L_N SP_N)`` can keep an eigenvalue outside the unit circle for every ``N``

@@ -201,7 +201,7 @@ def run_trials(problem: IlcProblem, L: PreviewFilter, Q: ZeroPhaseFilter | None 
         the last trial's signals are kept (arrays of length 1).
     noise : TrialNoise, optional
         Trial-varying disturbance ``d_j`` and measurement noise ``v_j`` at the error level
-        (:class:`mimoilc.analysis.noise.TrialNoise`, THEORY section 7): the true error is
+        (:class:`mimoilc.analysis.noise.TrialNoise`, theory pages: Measurements, uncertainty and noise): the true error is
         ``e_j = S r - SP f_j + d_j``, the law learns from the measured ``e_j + v_j``. The history's
         ``errors`` are the true errors, ``measured_errors`` the measured ones.
 

@@ -1,7 +1,7 @@
 """Diagonal lead feedback for a square plant, tuned per loop to a crossover frequency.
 
 Each loop ``i`` gets a discrete lead filter ``C_i`` designed on the diagonal element ``P_ii`` of
-the plant only (decentralised tuning, as on the printer of THEORY section 6, where the loops
+the plant only (decentralised tuning, as on the printer of the source, where the loops
 have crossovers of 6 Hz for ``x`` and 5.5 Hz for ``phi``):
 
     C_i(s) = k_i (1 + s / omega_z) / (1 + s / omega_p) [ / (1 + s / omega_lp) ]

@@ -1,6 +1,6 @@
 """Non-causal ILC filters on finite trials: preview filters ``L`` and zero-phase filters ``Q``.
 
-Both are applied between trials to stored signals (THEORY section 1, E2):
+Both are applied between trials to stored signals (E2; theory pages: The ILC loop):
 
 * :class:`PreviewFilter` ``L(z) = z^p Lbar(z)`` with a causal, proper ``Lbar`` and integer preview
   ``p >= 0``. Applied to a trial: run ``Lbar`` from zero state, then shift the output ``p``

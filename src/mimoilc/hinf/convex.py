@@ -1,6 +1,6 @@
 """Convex cross-check of the H-infinity learning filter (E11) on a frequency grid, also from FRF data.
 
-THEORY section 5 asks for a second, independent route to E11: parametrise the causal part of the
+A second, independent route to E11: parametrise the causal part of the
 learning filter linearly in a fixed stable basis,
 
     Lbar(z) = sum_k phi_k(z) Theta_k,     Theta_k in R^(q x p),
@@ -22,7 +22,7 @@ the FRF's own grid (data input, the only frequencies where ``SP`` is known).
 References
 ----------
 S. Boyd, C. Barratt, Linear Controller Design: Limits of Performance, Prentice Hall, 1991
-(convex design with fixed basis). THEORY.md section 5, E11; E3 for ``achieved_norm``.
+(convex design with fixed basis). E11 (theory pages: H-infinity); E3 for ``achieved_norm``.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ This module chooses the route and holds the single-block (``X = W Lbar``) route;
 route is :mod:`mimoilc.hinf.two_block`, the generalised plants :mod:`mimoilc.hinf.plant`, the
 result types :mod:`mimoilc.hinf.result` and the convex fallback :mod:`mimoilc.hinf.convex`.
 
-Implements THEORY section 5: for a robustness filter ``Q = q I`` designed first,
+Implements E11 (theory pages: H-infinity): for a robustness filter ``Q = q I`` designed first,
 
     (E11)  Lbar = argmin_{Lbar in RH-inf} || Q (z^-p I - Lbar SP) ||_inf,    L = z^p Lbar,
 
@@ -397,7 +397,7 @@ def design_hinf(
 
     References
     ----------
-    THEORY.md section 5, E11 (and E3 for ``achieved_norm``).
+    E11 (theory pages: H-infinity) (and E3 for ``achieved_norm``).
 
     Examples
     --------

@@ -1,4 +1,4 @@
-"""Generalised plants and weights of the H-infinity learning-filter problem (E11, THEORY section 5).
+"""Generalised plants and weights of the H-infinity learning-filter problem (E11; theory pages: H-infinity).
 
 The pieces :mod:`mimoilc.hinf` assembles and hands to SLICOT SB10DD: the causal weight ``W`` for a
 zero-phase ``Q = q_c(z) q_c(1/z) I`` (and its regularisations), the exact absorption of the delay

@@ -1,4 +1,4 @@
-"""Irreducible right matrix fraction descriptions ``G = N_R D_R^-1`` (THEORY section 4, step 1).
+"""Irreducible right matrix fraction descriptions ``G = N_R D_R^-1`` (theory pages: MIMO ZPETC, step 1).
 
 From a minimal realisation ``(A, B, C, D)``: ``(zI - A)^-1 B = E_R D_R^-1`` holds exactly when
 ``[D_R; E_R]`` lies in the right null space of the pencil ``[-B, zI - A]``; a *minimal

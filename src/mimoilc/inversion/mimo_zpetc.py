@@ -1,4 +1,4 @@
-"""Heuristic MIMO learning filter: ZPETC on the Smith form of a right MFD (THEORY section 4, E10).
+"""Heuristic MIMO learning filter: ZPETC on the Smith form of a right MFD (E10; theory pages: MIMO ZPETC).
 
 Reference: the source's MIMO ZPETC (a multivariable extension of M. Tomizuka, "Zero phase error
 tracking algorithm for digital control", J. Dyn. Sys., Meas., Control 109 (1987) 65-68).
@@ -38,7 +38,7 @@ large coefficients of ``U, V`` cancel exactly and only the denominator comes fro
 T diag(1 - phi_i) T^-1`` with ``T = D_R V``, and the conditioning of ``T`` multiplies the droop: on
 the printer's SP^ (generic Smith form ``diag(1, eps_2)``, both unstable zeros and all twelve
 stable ones in ``eps_2``, whose column of ``T`` must interpolate all fourteen zero directions) it
-is about ``1e13`` with the least-degree ``U, V`` (THEORY section 4 reports ``~50`` for sympy's).
+is about ``1e13`` with the least-degree ``U, V`` (the method's description reports ``~50`` for sympy's).
 
 Choice of ``U, V`` (only for ``zero_phase="per-factor"``: ``L G`` depends on it away from
 ``w = 0`` when ``G`` has unstable zeros). Default ``uv="least-degree"``: the Smith form's least-degree Euclidean pivoting followed by the
@@ -47,7 +47,7 @@ degree reduction of :func:`mimoilc.smith.reduce_uv`, on an MFD made canonical fi
 result does not depend on the realisation or the MFD route. Why: (i) ``L`` is assembled exactly,
 so large coefficients in ``U, V`` cost no accuracy, only degree; (ii) the degrees of ``U, V``
 set the McMillan degree and the preview of ``L``; (iii) the conditioning of ``T = D_R V`` that
-multiplies the zero-phase droop (THEORY section 4) was *not* improved by the alternative we
+multiplies the zero-phase droop (theory pages: MIMO ZPETC) was *not* improved by the alternative we
 tried. That alternative, ``uv="conditioned"``, uses the remaining freedom: with ``J`` the
 invariant factors that carry unstable zeros, ``I - L G = T[:, J] (I - Phi_J) T^-1[J, :]``; the
 operations ``V[:, J] += V[:, :i0] B`` (``B_kj`` a multiple of ``eps_j / eps_k``) and

@@ -1,6 +1,6 @@
 """Polynomial matrices in ``z``: a floating-point type and an exact-rational counterpart.
 
-The MIMO ZPETC filter (THEORY section 4, E10) is assembled from polynomial matrices: the
+The MIMO ZPETC filter (E10; theory pages: MIMO ZPETC) is assembled from polynomial matrices: the
 right matrix fraction ``G = N_R D_R^-1``, the unimodular ``U, V`` of the Smith form
 ``U N_R V = S`` and the learning filter ``L = D_R V L_S U``.
 

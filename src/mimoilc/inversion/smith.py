@@ -1,4 +1,4 @@
-"""Smith form ``U N V = S`` of a polynomial matrix in exact rational arithmetic (THEORY 4, step 2).
+"""Smith form ``U N V = S`` of a polynomial matrix in exact rational arithmetic (theory pages: MIMO ZPETC, step 2).
 
 Elementary-operation Smith algorithms are unstable in floating point (they pivot on powers of
 ``z``, and a rounding-level leading coefficient becomes a spurious root near infinity). Here

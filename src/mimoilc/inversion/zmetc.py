@@ -1,4 +1,4 @@
-"""ZMETC learning filters: the magnitude-matching sibling of ZPETC (THEORY sections 3 and 4).
+"""ZMETC learning filters: the magnitude-matching sibling of ZPETC (theory pages: SISO ZPETC and ZMETC).
 
 ZPETC (E9, E10) cancels the *phase* of the unstable zeros and keeps a zero-phase factor
 ``phi = |B_u|^2 / beta`` whose magnitude grows away from DC (for Example 7's zero at
@@ -15,7 +15,7 @@ with ``|psi(e^{jw})| = 1`` and ``psi(1) = B_u(1) / B_u(1) = 1`` (exact at DC, no
 at the price of the all-pass's phase lag (``|1 - psi| < 1`` only while its phase is below
 60 degrees).
 
-SISO (THEORY section 3). ``G = K B_s B_u / A`` (the factorisation of
+SISO (theory pages: SISO ZPETC and ZMETC). ``G = K B_s B_u / A`` (the factorisation of
 :func:`mimoilc.zpetc.design_zpetc`: ``B_s``, ``B_u`` monic, relative degree ``d + m`` above
 ``deg B_s``)::
 
@@ -155,7 +155,7 @@ class ZmetcDesign(DesignResult):
 
 
 def design_zmetc(model: Any, *, unstable_tol: float = 1e-9, circle_tol: float = 1e-6) -> ZmetcDesign:
-    """SISO ZMETC learning filter ``L = A / (K B_s z^m B_u(1/z))`` (THEORY section 3).
+    """SISO ZMETC learning filter ``L = A / (K B_s z^m B_u(1/z))`` (theory pages: SISO ZPETC and ZMETC).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""SISO ZPETC (E9) and multi-loop SISO ILC (THEORY sections 2-3).
+"""SISO ZPETC (E9) and multi-loop SISO ILC (theory pages: Multi-loop ILC, SISO ZPETC).
 
 Reference: M. Tomizuka, "Zero phase error tracking algorithm for digital control",
 J. Dyn. Sys., Meas., Control 109 (1987) 65-68.
@@ -179,7 +179,7 @@ def _zpetc_core(g: StateSpaceModel, unstable_tol: float) -> ZpetcDesign:
 
 @dataclass(frozen=True, eq=False, repr=False)
 class MultiloopZpetcDesign(DesignResult):
-    """Multi-loop (decentralised) SISO ZPETC: ``L = diag(L_1, ..., L_p)`` (THEORY section 2).
+    """Multi-loop (decentralised) SISO ZPETC: ``L = diag(L_1, ..., L_p)`` (theory pages: Multi-loop ILC).
 
     Attributes
     ----------

@@ -7,7 +7,7 @@ The update ``df = f_{j+1} - f_j`` minimises, for the design model ``G`` (``x+ = 
     e1 = e_j - G df,   f1 = f_j + df,
 
 with diagonal per-channel weights ``We`` (``p``), ``Wd`` and ``Wf`` (``q``). Setting the gradient
-to zero gives the lifted normal equations (THEORY section 7)::
+to zero gives the lifted normal equations (theory pages: Norm-optimal ILC)::
 
     (G' We G + Wd + Wf) df = G' We e_j - Wf f_j.
 

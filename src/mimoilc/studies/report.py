@@ -5,7 +5,7 @@ Both studies (the printer, Example 7) describe each design by a :class:`DesignRe
 filter in both units (``q_cutoff_hz`` and ``q_cutoff_rad_per_sample``), the criterion that was
 checked and where (``criterion_evaluated_on``; ``converges`` is that criterion's verdict), the
 trials, and the exact finite-trial verdict (spectral radius of the lifted trial map
-``Q_N (I - L_N SP_N)`` for ``N = FINITE_N``, THEORY section 1). A value that was not computed is
+``Q_N (I - L_N SP_N)`` for ``N = FINITE_N``, theory pages: Finite trials). A value that was not computed is
 ``None``.
 
 :class:`RunOutputs` writes every file of a run atomically (:func:`mimoilc._files.atomic_path`)

@@ -1,4 +1,4 @@
-"""The source's 2x2 numerical example (THEORY section 6): interaction that multi-loop ILC misses.
+"""The source's 2x2 numerical example (tutorial: Studies): interaction that multi-loop ILC misses.
 
     G(z) = [ k1 (z - 0.73) / (z (z - 0.97))    k2 (z - 0.97) / (z (z - 0.73)) ]
            [ k2 (z - 0.97) / (z (z - 0.73))    k1 (z - 0.73) / (z (z - 0.97)) ]
@@ -22,7 +22,7 @@ K1 = (1 - 0.97) / (1 - 0.73)
 K2 = (-1.0) * (-1 - 0.73) / (-1 - 0.97)
 
 #: Cut-off of the source's Butterworth Q as printed in our copy [rad/sample]; likely a misprint
-#: of 0.02 pi (THEORY section 6). Shown beside the derived value, never used.
+#: of 0.02 pi (tutorial: Studies). Shown beside the derived value, never used.
 PUBLISHED_CUTOFF = 0.2 * np.pi
 
 

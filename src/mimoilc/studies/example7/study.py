@@ -1,4 +1,4 @@
-"""The source's numerical example end to end (THEORY section 6; the source's Figures 2 and 3).
+"""The source's numerical example end to end (the source's Figures 2 and 3; tutorial: Studies).
 
 Designs, each with trial 0 at ``f = 0`` on ``G`` itself (``S = I``):
 

@@ -1,4 +1,4 @@
-"""The printer's decentralised lead feedback (THEORY section 6): 6.0 Hz on x, 5.5 Hz on phi."""
+"""The printer's decentralised lead feedback (the source's published bandwidths): 6.0 Hz on x, 5.5 Hz on phi."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from mimoilc.studies.printer.model import printer_plant
 __all__ = ["printer_feedback", "PRINTER_CROSSOVER_HZ", "PRINTER_PHASE_LEAD_DEG"]
 
 
-#: The printer's loop crossovers [Hz]: x and phi (THEORY section 6).
+#: The printer's loop crossovers [Hz]: x and phi (the source's published bandwidths).
 PRINTER_CROSSOVER_HZ = (6.0, 5.5)
 #: Phase lead of the printer's lead filters [deg].
 PRINTER_PHASE_LEAD_DEG = 50.0

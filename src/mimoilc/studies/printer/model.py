@@ -1,9 +1,9 @@
-"""First-principles surrogate of the Oce Arizona 550 GT flatbed printer (THEORY section 6).
+"""First-principles surrogate of the Oce Arizona 550 GT flatbed printer (the source's published facts; tutorial: Studies).
 
 The printer's parameters are not public; this module builds a documented 2x2 surrogate with the
 published properties: 12 continuous states, ``Ts = 1 ms``, inputs two motor currents [A],
 outputs the translation ``x`` [m] and the rotation ``phi`` [rad] of the gantry, and a loop delay
-of a tenth of a sample that puts two sampling zeros near ``z = -1.44`` (THEORY section 6).
+of a tenth of a sample that puts two sampling zeros near ``z = -1.44`` (the source's published facts).
 
 Mechanics (top view; the print direction is x, the gantry spans y)::
 
@@ -46,7 +46,7 @@ The flexible modes (about 35, 50, 72 and 113 Hz with the nominal parameters, see
 :func:`printer_modes`) mix drive-block, yaw and carriage motion and carry the strongest coupling.
 
 **Loop delay.** A computational delay ``tau`` (0.1 ms = 0.1 Ts) at the plant input, discretised
-exactly with the zero-order hold (:func:`zoh_with_input_delay`). THEORY: a ZOH double integrator
+exactly with the zero-order hold (:func:`zoh_with_input_delay`). A ZOH double integrator
 with input delay ``alpha Ts`` has sampling zeros at the roots of
 ``(1 - alpha)^2 z^2 + (1 + 2 alpha - 2 alpha^2) z + alpha^2``; for ``alpha = 0.1``, ``z = -1.448``.
 The discrete plant has ``12 + 2 = 14`` states (one state per input holds the previous sample's
@@ -54,7 +54,7 @@ input, which still acts during the first ``tau`` of each sample).
 
 References
 ----------
-THEORY.md section 6 (the published facts this surrogate reproduces; the machine's own
+The source (the published facts this surrogate reproduces; the machine's own
 parameters are not public). K. J. Astrom, P. Hagander, J. Sternby, "Zeros of sampled systems",
 Automatica 20(1), 31-38, 1984 (sampling zeros of a ZOH double integrator).
 """

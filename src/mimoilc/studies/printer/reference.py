@@ -1,4 +1,4 @@
-"""The printer's reference: out-and-back fourth-order moves in x and phi (THEORY section 6)."""
+"""The printer's reference: out-and-back fourth-order moves in x and phi (the source's published facts)."""
 
 from __future__ import annotations
 

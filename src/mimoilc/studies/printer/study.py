@@ -1,4 +1,4 @@
-"""The industrial printer case study end to end (THEORY section 6; the source's Figures 6-11).
+"""The industrial printer case study end to end (the source's Figures 6-11; tutorial: Studies).
 
 Pipeline: surrogate true plant ``P`` and design model ``P^``
 (:mod:`~mimoilc.studies.printer.model`), a simulated FRF measurement of ``P``, diagonal lead
@@ -19,7 +19,7 @@ the H-infinity filter is synthesised for it and the cut-off lowered in 5 % steps
 against the FRF with the synthesised filter.
 
 Every design also gets the exact finite-trial verdict: the spectral radius of the lifted trial map
-``Q_N (I - L_N SP_N)`` on the design model for ``N = FINITE_N`` (THEORY section 1).
+``Q_N (I - L_N SP_N)`` on the design model for ``N = FINITE_N`` (theory pages: Finite trials).
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ from mimoilc.studies.report import FINITE_N, RunOutputs, design_record
 __all__ = ["PUBLISHED", "PrinterSetup", "printer_setup", "select_q", "run_printer_study",
            "DESIGNS", "FINITE_N"]
 
-#: The source's table (THEORY section 6): Butterworth order, cut-off [Hz], preview.
+#: The source's table (its published values): Butterworth order, cut-off [Hz], preview.
 PUBLISHED = {
     "multiloop_ignoring": {"q_order": None, "q_cutoff_hz": None, "preview": "per loop"},
     "multiloop_robust": {"q_order": 1, "q_cutoff_hz": 35.0, "preview": "per loop"},
