@@ -188,3 +188,32 @@ def test_law_validation(siso_L):
     with pytest.raises(ShapeError):
         LtiLaw(siso_L).update(np.zeros((5, 1)), np.zeros((4, 1)), 0)
     assert issubclass(LtiLaw, LearningLaw)
+
+
+def test_cli_design_save_records_q_names_and_provenance(tmp_path, capsys):
+    import hashlib
+
+    from mimoilc.cli import main
+    from mimoilc.studies.example7.model import example7_plant
+
+    g = example7_plant()
+    plant = tmp_path / "ex7.npz"
+    np.savez(plant, A=g.A, B=g.B, C=g.C, D=g.D, Ts=g.Ts)
+    save = tmp_path / "law.mat"
+    code = main(["design", str(plant), "--method", "multiloop-zpetc", "--q-order", "2",
+                 "--q-tune", "--q-squared", "--q-passes", "backward-forward", "--save",
+                 str(save), "--f-names", "fx,fy", "--e-units", "m,m", "--json"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    res = json.loads(out)
+    law = load_law(save)
+    assert law.f_names == ("fx", "fy") and law.e_units == ("m", "m") and law.e_names == ()
+    assert law.Q.is_squared and law.Q.order == 2 and law.Q.passes == "backward-forward"
+    assert law.Q.cutoff == res["q_cutoff_rad_per_sample"]
+    assert law.provenance["plant_sha256"] == hashlib.sha256(plant.read_bytes()).hexdigest()
+    assert law.provenance["design_options"]["criterion"] == "E3"
+    assert law.method == "multiloop-zpetc"
+    code = main(["design", str(plant), "--method", "multiloop-zpetc", "--q-order", "2",
+                 "--q-tune", "--save", str(tmp_path / "x.npz"), "--f-names", "a"])
+    _, err = capsys.readouterr()
+    assert code == 2 and "--f-names needs 2" in err and not (tmp_path / "x.npz").exists()

@@ -260,6 +260,15 @@ def _failure(out: dict) -> str | None:
     return None
 
 
+def _names_option(text, n: int, option: str) -> tuple:
+    if not text:
+        return ()
+    names = tuple(x.strip() for x in text.split(","))
+    if len(names) != n or not all(names):
+        raise OptionError(f"--{option} needs {n} comma-separated non-empty names, got {text!r}")
+    return names
+
+
 def _fmt(x):
     from mimoilc.analysis.criteria import format_criterion
 
@@ -274,20 +283,27 @@ def cmd_design(args) -> int:
     save = _check_save_path(args, [args.plant])
     fields = load_fields(args.plant)
     frf = is_frf_file(fields)
-    if frf and args.method != "hinf-convex":
-        raise OptionError(f"{args.plant} holds an FRF: only --method hinf-convex designs "
-                          "from measured data; the other methods need a model")
+    if frf and args.method not in ("hinf-convex", "frf-inverse"):
+        raise OptionError(f"{args.plant} holds an FRF: only --method hinf-convex and "
+                          "frf-inverse design from measured data; the other methods need a "
+                          "model (mimoilc frf fit makes one)")
     g = load_frf(args.plant, fields) if frf else load_plant(args.plant)
     n_trial = _trial_length(args)
     if args.method == "norm-optimal":  # not LTI: a law for trials of N samples
         return design_norm_optimal_cli(args, g, save, n_trial)
+    if args.method == "frf-inverse":  # not LTI: from the FRF alone, applied by FFT
+        from mimoilc.cli.frf import design_frf_inverse_cli
+
+        return design_frf_inverse_cli(args, g, save, n_trial)
     crit = args.criterion.upper()
     margin = _validate.nonnegative(args.margin, "--margin")
     if margin >= 1:
         raise OptionError(f"--margin must be in [0, 1), got {margin:g}")
-    if frf and (args.q_tune or n_trial is not None):
-        raise OptionError("with an FRF give Q as --q-order N --q-cutoff WC (no --q-tune or "
-                          "--trial-length: they need a model)")
+    if frf and n_trial is not None:
+        raise OptionError("with an FRF there is no --trial-length (the exact trial map needs a "
+                          "model)")
+    if args.tune_on and not args.q_tune:
+        raise OptionError("--tune-on FRF ... needs --q-tune")
     if args.q_tune:
         if args.q_order is None or args.q_cutoff is not None:
             raise OptionError("--q-tune needs --q-order N and no --q-cutoff")
@@ -324,8 +340,14 @@ def cmd_design(args) -> int:
             f"1000-sample trial (sqrt(N))")
     Q = q_fixed
     if args.q_tune:
-        t = tune_q(g, L, args.q_order[0], criterion=crit, margin=margin,
-                   squared=bool(args.q_squared))
+        if args.tune_on:  # worst case over measured FRFs (robust with --uncertainty K)
+            from mimoilc.cli.frf import tune_on_frfs
+
+            t, tuned = tune_on_frfs(args, L, crit, margin)
+            out.update(tuned)
+        else:
+            t = tune_q(g, L, args.q_order[0], criterion=crit, margin=margin,
+                       squared=bool(args.q_squared))
         if n_trial is not None:
             out["q_cutoff_criterion_rad_per_sample"] = t.cutoff
             passes = PASSES if args.q_passes is None else (args.q_passes,)
@@ -359,7 +381,10 @@ def cmd_design(args) -> int:
                                                 "criterion_holds", "converges") if k in out}}
         from mimoilc.core.result import jsonable
 
-        save_law(save, LtiLaw(L, Q, args.method, provenance=jsonable(prov)))
+        names = {k: _names_option(getattr(args, k, None), n, k.replace("_", "-"))
+                 for k, n in (("f_names", L.shape[0]), ("f_units", L.shape[0]),
+                              ("e_names", L.shape[1]), ("e_units", L.shape[1]))}
+        save_law(save, LtiLaw(L, Q, args.method, provenance=jsonable(prov), **names))
         out["saved"] = str(save)
         lines.append(f"law saved to {save}")
     emit(out, args.json, lines)
@@ -373,6 +398,11 @@ def cmd_check(args) -> int:
     from mimoilc.io import is_frf_file, load_fields, load_frf, load_plant
     from mimoilc.learning import LtiLaw, load_law
 
+    if len(args.plant) > 1 or args.uncertainty is not None:  # several FRFs / uncertainty box
+        from mimoilc.cli.frf import check_many
+
+        return check_many(args)
+    args.plant = args.plant[0]
     fields = load_fields(args.plant)
     frf = is_frf_file(fields)
     target = load_frf(args.plant, fields) if frf else load_plant(args.plant)
@@ -436,7 +466,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("plant")
     p.add_argument("--method", required=True, choices=["multiloop-zpetc", "mimo-zpetc",
                                                           "mimo-zmetc", "hinf", "hinf-convex",
-                                                          "norm-optimal"])
+                                                          "norm-optimal", "frf-inverse"])
     p.add_argument("--preview", type=int, default=None, help="preview [samples] (hinf)")
     _add_q_options(p, tune=True)
     p.add_argument("--criterion", default="E3", choices=["E3", "E6", "E7", "E8"])
@@ -449,12 +479,23 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                    help="keep (and save) a design that fails its criterion or diverges on "
                         "the checked trial, exit 0")
     add_weight_options(p)
+    p.add_argument("--tune-on", nargs="+", default=None, metavar="FRF",
+                   help="with --q-tune: tune Q to the worst case over these measured FRFs")
+    p.add_argument("--uncertainty", type=float, default=None, metavar="K",
+                   help="with FRFs holding data_std: verdicts over the K-std box")
     p.add_argument("--save", default=None, help="write the law (L and Q) to this .npz/.mat file")
+    for k, what in (("f-names", "feedforward channel names"), ("f-units", "feedforward units"),
+                    ("e-names", "error channel names"), ("e-units", "error units")):
+        p.add_argument(f"--{k}", default=None, metavar="A,B,...",
+                       help=f"{what} recorded in the law file (comma-separated)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_design)
 
     p = sub.add_parser("check", help="convergence of a saved law on a model or FRF")
-    p.add_argument("plant", help="PLANT or FRF file")
+    p.add_argument("plant", nargs="+", help="PLANT or FRF file; several FRFs (positions, "
+                   "machines) give the worst case")
+    p.add_argument("--uncertainty", type=float, default=None, metavar="K",
+                   help="FRFs with data_std: E3 over the box of K standard deviations per entry")
     p.add_argument("--filter", required=True, metavar="LAW",
                    help="saved law or filter (.npz/.mat); its Q is used unless Q options "
                         "override it")
