@@ -120,3 +120,59 @@ def point_to_point_reference(Ts=1e-3, n_samples=1500):
     r1 = fourth_order_profile(0.02, 0.1, 2.0, 100.0, 1e4, Ts, n_samples, t_start=0.05)
     r2 = fourth_order_profile(-0.01, 0.1, 2.0, 100.0, 1e4, Ts, n_samples, t_start=0.1)
     return np.column_stack([r1, r2])
+
+
+# ------------------------------------------------------------------ E11 (H-infinity) test plants
+HINF_TS = 1e-3
+
+
+def siso_nmp(a, delay=0, Ts=HINF_TS):
+    """SP = z^-delay (1 - a z^-1): one zero at ``a`` (non-minimum phase for ``|a| > 1``)."""
+    if delay == 0:
+        return StateSpaceModel([[0.0]], [[1.0]], [[-a]], [[1.0]], Ts)
+    n = delay + 1
+    A = np.diag(np.ones(n - 1), -1)
+    B = np.zeros((n, 1))
+    B[0, 0] = 1.0
+    C = np.zeros((1, n))
+    C[0, delay - 1], C[0, delay] = 1.0, -a
+    return StateSpaceModel(A, B, C, [[0.0]], Ts)
+
+
+def rot(t):
+    """2 x 2 rotation by ``t`` [rad]."""
+    return np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
+
+
+def mimo_nmp(a1, a2, tu=0.3, tv=1.1, Ts=HINF_TS):
+    """2 x 2 ``U diag(1 - a1 z^-1, 1 - a2 z^-1) V^T`` with rotations U, V (zeros a1, a2)."""
+    U, V = rot(tu), rot(tv)
+    return StateSpaceModel(np.zeros((2, 2)), V.T, U @ np.diag([-a1, -a2]), U @ V.T, Ts)
+
+
+def first_order_q(c, n=1, Ts=HINF_TS):
+    """``Q = q_c~ q_c I_n`` with ``q_c = (1 - c) / (1 - c z^-1)``."""
+    from mimoilc import ZeroPhaseFilter
+
+    return ZeroPhaseFilter([1 - c], [1.0, -c], n, Ts)
+
+
+def w_first_order(c, z):
+    """W(z) = q_c(z)^2, q_c = (1 - c)/(1 - c z^-1)."""
+    return ((1 - c) / (1 - c / z)) ** 2
+
+
+def minphase_model(n, p, seed, radius=0.95):
+    """A random stable p x p drss model (python-control) whose transmission zeros all lie in
+    ``|z| < radius`` (Ts = 1)."""
+    import control
+
+    from mimoilc.core.systems import as_model
+
+    np.random.seed(seed)
+    while True:
+        s = control.drss(n, p, p)
+        s.dt = 1.0
+        g = as_model(s)
+        if g.minimal().n_states == n and np.all(np.abs(g.zeros()) < radius):
+            return g

@@ -36,6 +36,7 @@ bi-stable, so its optimum is exactly ``|W_eps(a)| |a|^-p``.
 
 import numpy as np
 import pytest
+from conftest import first_order_q, mimo_nmp, siso_nmp, w_first_order
 
 from mimoilc.core.filters import ZeroPhaseFilter
 from mimoilc.core.systems import StateSpaceModel
@@ -51,37 +52,6 @@ from mimoilc.hinf.design import design_hinf
 
 TS = 1e-3
 TOL = 1e-6
-
-
-def siso_nmp(a, delay=0):
-    """SP = z^-delay (1 - a z^-1)."""
-    if delay == 0:
-        return StateSpaceModel([[0.0]], [[1.0]], [[-a]], [[1.0]], TS)
-    n = delay + 1
-    A = np.diag(np.ones(n - 1), -1)
-    B = np.zeros((n, 1))
-    B[0, 0] = 1.0
-    C = np.zeros((1, n))
-    C[0, delay - 1], C[0, delay] = 1.0, -a
-    return StateSpaceModel(A, B, C, [[0.0]], TS)
-
-
-def rot(t):
-    return np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
-
-
-def mimo_nmp(a1, a2, tu=0.3, tv=1.1):
-    U, V = rot(tu), rot(tv)
-    return StateSpaceModel(np.zeros((2, 2)), V.T, U @ np.diag([-a1, -a2]), U @ V.T, TS)
-
-
-def first_order_q(c, n=1):
-    return ZeroPhaseFilter([1 - c], [1.0, -c], n, TS)
-
-
-def w_first_order(c, z):
-    """W(z) = q_c(z)^2, q_c = (1 - c)/(1 - c z^-1)."""
-    return ((1 - c) / (1 - c / z)) ** 2
 
 
 def check_design(d, gamma_ref, preview):

@@ -6,7 +6,7 @@ weighted error is the constant ``W(a) a^-p``, ``gamma_opt = |W(a)| |a|^-p``).
 
 import numpy as np
 import pytest
-from test_hinf import first_order_q, mimo_nmp, siso_nmp, w_first_order
+from conftest import first_order_q, mimo_nmp, siso_nmp, w_first_order
 
 from mimoilc.core.filters import ZeroPhaseFilter
 from mimoilc.core.frf import FRF
@@ -91,6 +91,7 @@ def test_design_from_frf_data():
     assert n == pytest.approx(ref, rel=1e-5)
 
 
+@pytest.mark.slow
 def test_cvxpy_and_direct_clarabel_backends_agree():
     for sp, n in ((siso_nmp(1.5), 1), (mimo_nmp(1.5, -2.5), 2)):
         kw = dict(n_taps=4, n_freq=40)
@@ -136,6 +137,7 @@ def test_convex_bad_inputs():
         design_hinf_convex(FRF(w, sp.freqresp(w), TS), 1, w=w[:10])
 
 
+@pytest.mark.slow
 def test_state_space_and_convex_agree_mimo_butterworth():
     """MIMO (rotated 2x2, two NMP zeros), Q from a 2nd-order Butterworth, preview 2.
 
@@ -167,6 +169,7 @@ def test_state_space_and_convex_agree_mimo_butterworth():
     assert ss.achieved_norm <= ss.gamma * (1 + 1e-6)
 
 
+@pytest.mark.slow
 def test_convex_butterworth_badly_scaled_plant():
     """14-state 2x2 plant, 4th-order Butterworth Q (the benchmark problem): solved after exact
     output scaling, objective normalisation and dropping |W| < 1e-12 max |W| (it used to stop

@@ -3,6 +3,7 @@
 import control
 import numpy as np
 import pytest
+from conftest import minphase_model
 
 from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.errors import (
@@ -15,17 +16,6 @@ from mimoilc.errors import (
 from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
 
 W = np.linspace(0.0, np.pi, 2001)  # up to Nyquist
-
-
-def _minphase(n, p, seed, radius=0.95):
-    """A random stable p x p drss model whose transmission zeros all lie in |z| < radius."""
-    np.random.seed(seed)
-    while True:
-        s = control.drss(n, p, p)
-        s.dt = 1.0
-        g = as_model(s)
-        if g.minimal().n_states == n and np.all(np.abs(g.zeros()) < radius):
-            return g
 
 
 def _example7():
@@ -47,7 +37,7 @@ def _sigma_err(L, G, w):
 # ------------------------------------------------------------------ minimum phase: L G = I
 @pytest.mark.parametrize("n,p,seed", [(12, 2, 0), (14, 2, 5), (9, 3, 1), (12, 3, 2)])
 def test_minimum_phase_inverse(n, p, seed):
-    g = _minphase(n, p, seed)
+    g = minphase_model(n, p, seed)
     d = design_mimo_zpetc(g)
     assert d.stable and d.filter.is_stable()
     assert d.unstable_zeros.size == 0
@@ -56,7 +46,7 @@ def test_minimum_phase_inverse(n, p, seed):
 
 
 def test_different_delays_cb_rank_deficient():
-    g0 = _minphase(10, 2, 3)
+    g0 = minphase_model(10, 2, 3)
     delays = StateSpaceModel.delay(1, 1, 1.0).append(StateSpaceModel.delay(2, 1, 1.0))
     g = (delays @ g0).minimal()
     assert np.linalg.matrix_rank(g.C @ g.B, tol=1e-10) < 2
@@ -67,7 +57,7 @@ def test_different_delays_cb_rank_deficient():
 
 
 def test_3x3_with_delays():
-    g0 = _minphase(9, 3, 4)
+    g0 = minphase_model(9, 3, 4)
     dl = StateSpaceModel.delay(1, 1, 1.0).append(StateSpaceModel.delay(3, 1, 1.0)).append(
         StateSpaceModel.gain([[1.0]], 1.0))
     g = (g0 @ dl).minimal()  # input delays 1, 3, 0
@@ -76,7 +66,7 @@ def test_3x3_with_delays():
 
 
 def test_mfd_routes_agree():
-    g = _minphase(8, 2, 6)
+    g = minphase_model(8, 2, 6)
     a = design_mimo_zpetc(g, mfd_method="toeplitz")
     b = design_mimo_zpetc(g, mfd_method="tb03ad")
     w = np.linspace(0, np.pi, 200)
@@ -87,7 +77,7 @@ def test_mfd_routes_agree():
 def test_zeros_from_smith_agree_with_ab08nd():
     from scipy.optimize import linear_sum_assignment
 
-    g = _minphase(12, 2, 7)
+    g = minphase_model(12, 2, 7)
     d = design_mimo_zpetc(g)
     a, b = d.zeros_from_smith, g.zeros()
     assert a.size == b.size

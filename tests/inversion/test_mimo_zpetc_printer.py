@@ -3,13 +3,16 @@ two unstable zeros near z = -1.44, poles near z = 1), and scaling invariance."""
 
 import numpy as np
 import pytest
+from conftest import minphase_model
 from scipy.optimize import linear_sum_assignment
-from test_mimo_zpetc import _minphase
 
 from mimoilc import analysis
 from mimoilc.core.filters import ZeroPhaseFilter
 from mimoilc.core.systems import StateSpaceModel
 from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
+
+#: the printer case-study regressions are slow (deselect with -m "not slow")
+pytestmark = pytest.mark.slow
 
 TS = 1e-3
 W = np.linspace(0.0, np.pi, 4001)
@@ -106,7 +109,7 @@ def test_per_factor_option_still_available(sp_hat):
 # ------------------------------------------------------------------ scaling invariance
 @pytest.mark.parametrize("c", [1e-3, 3.7, 2.0 ** 20])
 def test_scaling_invariance_minimum_phase(c):
-    g = _minphase(12, 2, 11)
+    g = minphase_model(12, 2, 11)
     gc = StateSpaceModel(g.A, g.B, c * g.C, c * g.D, g.Ts)
     d, dc = design_mimo_zpetc(g), design_mimo_zpetc(gc)
     w = np.linspace(0.0, np.pi, 400)

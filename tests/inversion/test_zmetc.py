@@ -4,7 +4,7 @@ psi = B_u / rev(B_u), so L G = psi I, |psi| = 1, psi(1) = 1 and sigma_max(I - L 
 import control
 import numpy as np
 import pytest
-from test_mimo_zpetc import _minphase
+from conftest import minphase_model
 
 from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.errors import (
@@ -111,7 +111,7 @@ def test_siso_refuses_bad_input():
 # ------------------------------------------------------------------ MIMO, minimum phase
 @pytest.mark.parametrize("n,p,seed", [(12, 2, 0), (9, 3, 1)])
 def test_mimo_minimum_phase_is_inverse(n, p, seed):
-    g = _minphase(n, p, seed)
+    g = minphase_model(n, p, seed)
     d, ref = design_mimo_zmetc(g), design_mimo_zpetc(g)
     assert d.unstable_zeros.size == 0 and d.allpass_zeros.size == 0
     assert np.max(d.lg_error(W)) <= 1e-8
@@ -183,6 +183,7 @@ def test_printer_sp_hat_allpass():
 
 
 # ------------------------------------------------------------------ finite trials vs ZPETC
+@pytest.mark.slow
 def test_example7_finite_trial_convergence_beats_zpetc():
     from mimoilc.analysis.criteria import lifted_convergence
     from mimoilc.core.filters import ZeroPhaseFilter

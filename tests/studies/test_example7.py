@@ -117,6 +117,7 @@ def test_published_cutoff_cannot_satisfy_e8(g, L):
     assert not h.diverged and h.error_norm[-1] < 0.05 * h.error_norm[0]
 
 
+@pytest.mark.slow
 def test_example7_study_complete(tmp_path):
     """The full study (multi-loop, MIMO ZPETC, H-inf): figures, summary and the source's claims.
 

@@ -14,6 +14,9 @@ import pytest
 
 from mimoilc.cli import main
 
+#: the printer case-study regressions are slow (deselect with -m "not slow")
+pytestmark = pytest.mark.slow
+
 NAMES = ["multiloop_ignoring", "multiloop_robust", "mimo_zpetc", "mimo_hinf", "mimo_hinf_comp"]
 N_TRIALS = 13
 

@@ -63,6 +63,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
 
+import control
 import numpy as np
 
 from mimoilc.core.frf import FRF
@@ -355,8 +356,6 @@ def continuous_plant(params: PrinterParameters | None = None):
     outputs ``[x, phi]`` [m, rad]. The loop delay is *not* included (multiply the response by
     ``exp(-j omega tau)`` for it); use it as the Bode reference of :func:`printer_plant`.
     """
-    import control
-
     A, B, C, D = _continuous_matrices(printer_parameters() if params is None else params)
     return control.ss(A, B, C, D, inputs=["i_x", "i_phi"], outputs=["x", "phi"])
 
