@@ -13,6 +13,9 @@ import pytest
 from mimoilc.core.filters import ZeroPhaseFilter
 from mimoilc.hinf.design import design_hinf
 
+#: the printer case-study regressions are slow (deselect with -m "not slow")
+pytestmark = pytest.mark.slow
+
 TS = 1e-3
 
 
