@@ -25,6 +25,7 @@ import numpy as np
 from mimoilc.analysis import criteria as analysis
 from mimoilc.analysis.qtuning import limit_for_finite_trials, tune_q
 from mimoilc.analysis.trials import IlcProblem, run_trials
+from mimoilc.core.result import jsonable
 from mimoilc.errors import DesignError
 from mimoilc.hinf.design import design_hinf
 from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
@@ -166,7 +167,7 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
     out = RunOutputs(out_dir, say) if out_dir is not None else None
     if norm_optimal:
         no = example7_norm_optimal(prob, g, w, no_designs, n_trials, out, say)
-        summary["norm_optimal"] = {k: v for k, v in no.items() if k != "table_markdown"}
+        summary["norm_optimal"] = jsonable({k: v for k, v in no.items() if k != "table_markdown"})
     if out is not None:
         wz = float(np.abs(np.log(zu[0]))) if zu.size else None
         with out.path("fig2_sigma_I_minus_LG.png") as tmp:

@@ -37,6 +37,7 @@ from mimoilc.analysis.trials import IlcProblem, run_trials
 from mimoilc.core.closedloop import closed_loop
 from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
 from mimoilc.core.frf import FRF
+from mimoilc.core.result import jsonable
 from mimoilc.errors import DesignError
 from mimoilc.hinf.design import design_hinf
 from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
@@ -306,7 +307,7 @@ def run_printer_study(out_dir="printer_out", n_trials: int = 30, n_samples: int 
     out = RunOutputs(out_dir, say) if out_dir is not None else None
     if norm_optimal:
         no = printer_norm_optimal(su, filters, hists, n_trials, out if figures else None, say)
-        summary["norm_optimal"] = {k: v for k, v in no.items() if k != "table_markdown"}
+        summary["norm_optimal"] = jsonable({k: v for k, v in no.items() if k != "table_markdown"})
     if out is not None:
         _write_outputs(out, su, designs, hists, filters, figures)
         summary["runtime_s"] = time.perf_counter() - t_start
