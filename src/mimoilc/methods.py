@@ -88,7 +88,13 @@ def register_method(name: str, *, accepts_frf: bool = False, needs_preview: bool
 
 
 def available_methods() -> tuple[str, ...]:
-    """Names of the registered design methods, in registration order."""
+    """Names of the registered design methods, in registration order.
+
+    Examples
+    --------
+    >>> "mimo-zpetc" in available_methods()
+    True
+    """
     return tuple(_REGISTRY)
 
 

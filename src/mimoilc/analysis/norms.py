@@ -114,6 +114,13 @@ def linf_norm(
     ------
     NonFiniteError
         The response is NaN somewhere on the grid (``inf`` is returned as the norm).
+
+    Examples
+    --------
+    >>> from mimoilc import StateSpaceModel
+    >>> r = linf_norm(StateSpaceModel.from_zpk([], [0.5], 1.0, 1e-3))
+    >>> round(r.norm, 6)   # 1 / (1 - 0.5), at w = 0
+    2.0
     """
     f, sys_poles = _as_response(sys)
     if w is None:

@@ -55,6 +55,12 @@ def error_norm(e: np.ndarray) -> float:
     Returns
     -------
     float
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> error_norm(np.array([[3.0, 0.0], [0.0, 4.0]]))
+    4.0
     """
     return float(np.linalg.norm(e, 2))
 

@@ -65,6 +65,15 @@ def closed_loop(P, C, *, stability_tol: float = 1e-9) -> ClosedLoop:
         Mismatched ``Ts`` or dimensions; ``I + D_P D_C`` singular (algebraic loop).
     UnstableSystemError
         The closed loop is not (internally) stable; the message gives the largest pole modulus.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import mimoilc as mi
+    >>> P = mi.StateSpaceModel.from_zpk([], [0.9], 0.1, 1e-3)
+    >>> loop = mi.closed_loop(P, mi.StateSpaceModel.gain(2.0, 1e-3))
+    >>> round(float(loop.SP.freqresp(np.array([0.0]))[0, 0, 0].real), 6)  # P(1) / (1 + 2 P(1))
+    0.333333
     """
     P = as_model(P)
     C = as_model(C)

@@ -488,6 +488,18 @@ def as_model(sys: Any, Ts: float | None = None) -> StateSpaceModel:
         Continuous-time model (``dt = 0``) or a model with unspecified sampling time.
     SamplingTimeError
         ``Ts`` given and different from the model's.
+
+    Examples
+    --------
+    >>> import control
+    >>> import mimoilc as mi
+    >>> m = mi.as_model(control.tf([0.5], [1.0, -0.5], 1e-3))
+    >>> m.shape, m.Ts, m.n_states
+    ((1, 1), 0.001, 1)
+    >>> mi.as_model(control.tf([1.0], [1.0, 1.0]))
+    Traceback (most recent call last):
+    ...
+    mimoilc.errors.ContinuousTimeError: ...
     """
     if isinstance(sys, StateSpaceModel):
         if Ts is not None:

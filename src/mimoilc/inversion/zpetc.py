@@ -130,6 +130,18 @@ def design_zpetc(model, *, unstable_tol: float = 1e-9) -> ZpetcDesign:
         Not SISO, or identically zero.
     UnstableSystemError
         Unstable ``G``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc import StateSpaceModel
+    >>> sp = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)
+    >>> d = design_zpetc(sp)
+    >>> d.filter.preview
+    1
+    >>> w = np.array([0.3])
+    >>> bool(np.allclose(d.filter.freqresp(w)[0] @ sp.freqresp(w)[0], 1.0))  # no unstable zeros
+    True
     """
     g = as_model(model)
     if g.shape != (1, 1):
