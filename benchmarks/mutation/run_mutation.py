@@ -66,7 +66,8 @@ REPORT = ROOT / "docs" / "mutation.md"
 
 #: module (relative to src/mimoilc) -> the fast tests that should notice a change in it
 TEST_MAP: dict[str, list[str]] = {
-    "core/filters.py": ["tests/core/test_filters.py", "tests/analysis/test_lifted_reference.py",
+    "core/filters.py": ["tests/core/test_filters.py", "tests/core/test_filters_paths.py",
+                        "tests/analysis/test_lifted_reference.py",
                         "tests/analysis/test_endpoints.py", "tests/analysis/test_lifted.py"],
     "core/systems.py": ["tests/core/test_systems.py", "tests/core/test_simulate_reference.py"],
     "core/frf.py": ["tests/core/test_frf.py", "tests/test_io_routes.py"],
@@ -76,22 +77,25 @@ TEST_MAP: dict[str, list[str]] = {
     "core/feedback.py": ["tests/core/test_feedback.py"],
     "analysis/trials.py": ["tests/analysis/test_trials.py",
                            "tests/analysis/test_trials_store_signals.py",
+                           "tests/analysis/test_trials_paths.py",
                            "tests/analysis/test_lifted_reference.py",
-                           "tests/analysis/test_trials_mutants.py"],
+                           "tests/analysis/test_noise.py"],
     "analysis/criteria.py": ["tests/analysis/test_analysis.py", "tests/analysis/test_endpoints.py",
-                             "tests/analysis/test_criteria_mutants.py"],
+                             "tests/analysis/test_criteria_paths.py"],
     "analysis/lifted.py": ["tests/analysis/test_lifted.py",
                            "tests/analysis/test_lifted_reference.py"],
     "analysis/norms.py": ["tests/analysis/test_norms.py"],
     "analysis/qtuning.py": ["tests/analysis/test_qtuning.py"],
-    "inversion/zpetc.py": ["tests/inversion/test_zpetc.py",
-                           "tests/inversion/test_zpetc_mutants.py"],
+    "inversion/zpetc.py": ["tests/inversion/test_zpetc.py", "tests/inversion/test_zpetc_paths.py"],
     "inversion/smith.py": ["tests/inversion/test_smith.py", "tests/inversion/test_smith_reduce.py"],
     "inversion/polymatrix.py": ["tests/inversion/test_polymatrix.py"],
     "inversion/mfd.py": ["tests/inversion/test_mfd.py"],
     "inversion/mimo_zpetc.py": ["tests/inversion/test_mimo_zpetc.py"],
     "inversion/zmetc.py": ["tests/inversion/test_zmetc.py"],
 }
+
+#: per module, the tests that failed before any mutation (deselected in that module's runs)
+BASELINE_FAILURES: dict[str, list[str]] = {}
 
 OPERATORS = ("cmp", "arith", "const", "slice", "sign", "return", "bool")
 
@@ -260,9 +264,24 @@ def preload() -> None:
     assert "mimoilc" not in sys.modules, "the parent must not import mimoilc"
 
 
-def start_tests(tests: list[str], copy_src: Path) -> int:
+class _FailedRecorder:
+    """pytest plugin: the node ids of failing tests, written to a file at the end."""
+
+    def __init__(self, path: str):
+        self.path, self.failed = path, []
+
+    def pytest_runtest_logreport(self, report):
+        if report.failed:
+            self.failed.append(report.nodeid)
+
+    def pytest_sessionfinish(self, session):
+        Path(self.path).write_text(json.dumps(sorted(set(self.failed))))
+
+
+def start_tests(tests: list[str], copy_src: Path, deselect=(), record: str | None = None) -> int:
     """Fork a child that runs ``tests`` (pytest, in-process) against the package in
-    ``copy_src``; returns its pid. Exit code 0 means every test passed."""
+    ``copy_src``; returns its pid. Exit code 0 means every test passed. With ``record`` the
+    run does not stop at the first failure and writes the failing node ids to that file."""
     pid = os.fork()
     if pid:
         return pid
@@ -274,8 +293,13 @@ def start_tests(tests: list[str], copy_src: Path) -> int:
         sys.path.insert(0, str(copy_src))
         import pytest
 
-        rc = pytest.main(["-x", "-q", "-p", "no:cacheprovider", "-m", "not slow",
-                          "--no-header", "-o", "addopts=", *tests])
+        args = ["-q", "-p", "no:cacheprovider", "-m", "not slow", "--no-header",
+                "-o", "addopts="]
+        args += [] if record else ["-x"]
+        for d in deselect:
+            args += ["--deselect", d]
+        plugins = [_FailedRecorder(record)] if record else []
+        rc = pytest.main(args + list(tests), plugins=plugins)
         os._exit(int(rc))
     except BaseException:
         os._exit(99)
@@ -306,8 +330,12 @@ def _tests_for(module: str) -> list[str]:
     return [t for t in TEST_MAP[module] if (ROOT / t).exists()]
 
 
+def _log(msg: str) -> None:
+    print(msg, flush=True)
+
+
 def campaign(mutants: list[Mutant], workers: int, timeout_factor: float,
-             log=print) -> list[Mutant]:
+             log=_log) -> list[Mutant]:
     """Run every mutant; up to ``workers`` forked test runs at a time, each with its own copy
     of ``src/`` in which exactly one module is mutated while it runs."""
     preload()
@@ -315,13 +343,21 @@ def campaign(mutants: list[Mutant], workers: int, timeout_factor: float,
     with tempfile.TemporaryDirectory(prefix="mimoilc-mut-") as tmp:
         copies = [_make_copy(Path(tmp) / f"w{i}") for i in range(workers)]
         # baseline: the unmutated subset must pass, and its time sets the timeout
-        budget = {}
+        # (tests that already fail on the unmutated tree, e.g. from someone's unfinished edit,
+        # are deselected for that module and listed in the results)
+        budget, deselect = {}, {}
         for mod in modules:
-            st, sec = wait_tests(start_tests(_tests_for(mod), copies[0]), timeout=1800)
-            if st != "pass":
-                raise SystemExit(f"baseline tests for {mod} do not pass ({st}); fix them first")
+            rec = str(Path(tmp) / "baseline.json")
+            st, sec = wait_tests(start_tests(_tests_for(mod), copies[0], record=rec),
+                                 timeout=1800)
+            deselect[mod] = json.loads(Path(rec).read_text()) if Path(rec).exists() else []
+            if st == "timeout" or (st != "pass" and not deselect[mod]):
+                raise SystemExit(f"baseline tests for {mod} do not run ({st}); fix them first")
+            BASELINE_FAILURES[mod] = deselect[mod]
             budget[mod] = timeout_factor * sec + 20.0
-            log(f"baseline {mod}: {sec:.1f} s -> timeout {budget[mod]:.0f} s per mutant")
+            log(f"baseline {mod}: {sec:.1f} s -> timeout {budget[mod]:.0f} s per mutant"
+                + (f"; deselected (failing before mutation): {deselect[mod]}"
+                   if deselect[mod] else ""))
         queue = list(mutants)
         running: dict[int, tuple[Mutant, int, str, float]] = {}  # worker -> job
         n_done = 0
@@ -340,8 +376,8 @@ def campaign(mutants: list[Mutant], workers: int, timeout_factor: float,
                     n_done += 1
                     continue
                 path.write_text(text)
-                running[w] = (m, start_tests(_tests_for(m.module), copies[w]), original,
-                              time.perf_counter())
+                running[w] = (m, start_tests(_tests_for(m.module), copies[w],
+                                             deselect[m.module]), original, time.perf_counter())
             for w, (m, pid, original, t0) in list(running.items()):
                 done, status = os.waitpid(pid, os.WNOHANG)
                 over = time.perf_counter() - t0 > budget[m.module]
@@ -394,6 +430,9 @@ def write_report(data: dict) -> None:
         rate = "-" if t["kill_rate"] is None else f"{100 * t['kill_rate']:.1f} %"
         info = data.get("runs", {}).get(mod, {})
         sample = info.get("sample_note", "all")
+        if info.get("deselected_failing_before"):
+            sample += "; deselected (failing before mutation): " + ", ".join(
+                f"`{t}`" for t in info["deselected_failing_before"])
         lines.append(f"| `{mod}` | {run} | {t['killed']} | {t['timeout']} | {t['survived']} | "
                      f"{rate} | {sample} |")
     lines += ["", "## Surviving mutants", ""]
@@ -471,7 +510,7 @@ def main(argv=None) -> int:
         for m in todo:
             print(f"{m.module}:{m.line} {m.operator}: {m.original!r} -> {m.mutated!r}")
         return 0
-    print(f"{len(todo)} mutants, {args.workers} workers")
+    print(f"{len(todo)} mutants, {args.workers} workers", flush=True)
     t0 = time.perf_counter()
     done = campaign(todo, args.workers, args.timeout_factor)
     key = {(m.module, m.index, m.variant) for m in done}
@@ -484,6 +523,8 @@ def main(argv=None) -> int:
     data["command"] = "python benchmarks/mutation/run_mutation.py " + " ".join(
         argv if argv is not None else sys.argv[1:])
     data["last_run_seconds"] = round(time.perf_counter() - t0, 1)
+    for mod, failing in BASELINE_FAILURES.items():
+        data["runs"].setdefault(mod, {})["deselected_failing_before"] = failing
     _save(data)
     write_report(data)
     for mod, t in sorted(summarise(data["mutants"]).items()):
