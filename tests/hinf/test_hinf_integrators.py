@@ -66,3 +66,9 @@ def test_hinf_learns_100x(stage, hinf, tuned_q):
 def test_preview_below_the_delay_is_refused(stage):
     with pytest.raises(mi.OptionError, match="at least 1 samples"):
         mi.design(stage.SP, "hinf", preview=0)
+
+
+def test_convex_preview_below_the_delay_is_refused():
+    sp = mi.StateSpaceModel.from_zpk([], [0.5, 0.2], 1.0, 1e-3)  # two samples of delay
+    with pytest.raises(mi.OptionError, match="at least 2 samples"):
+        mi.design(sp, "hinf-convex", preview=1)

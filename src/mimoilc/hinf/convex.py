@@ -46,7 +46,7 @@ from mimoilc.hinf.conic import (
     solve_clarabel,
     solve_cvxpy,
 )
-from mimoilc.hinf.plant import regularised_weight
+from mimoilc.hinf.plant import regularised_weight, require_preview
 from mimoilc.hinf.result import (
     HinfDesign,
     HinfRegularisation,
@@ -167,6 +167,7 @@ def design_hinf_convex(
     else:
         model = as_model(sp_or_frf)
         _validate.require_stable(model, "SP")
+        require_preview(model, preview)
         Ts = model.Ts
         grid = (np.linspace(0.0, np.pi, int(n_freq)) if w is None
                 else np.asarray(w, dtype=float))

@@ -158,6 +158,7 @@ from mimoilc.hinf.plant import (
     measurement_rho,
     poly_fr,
     regularised_weight,
+    require_preview,
     solve_sb10dd,
     weight_model,
 )
@@ -422,7 +423,7 @@ def design_hinf(
     # unit-free: design on a power-of-two normalised SP; integrating loops: E11 on G~ = D^-1 SP
     nrm = normalise(sp)
     gt, factor = split_integrators(nrm.normalised)
-    _require_preview(gt, preview)
+    require_preview(gt, preview)
     # small dense problems (tens of states): one BLAS thread is faster than many, and many
     # oversubscribe a loaded machine (3-5 s instead of 0.4 s measured on 2 cores)
     with threadpool_limits(limits=1, user_api="blas"):
@@ -440,21 +441,6 @@ def design_hinf(
     return dataclasses.replace(
         d, filter=rescale_filter(PreviewFilter.with_integrators(d.filter, factor),
                                  nrm.exponent, nrm.mantissa), info=info)
-
-
-def _require_preview(sp: StateSpaceModel, preview: int) -> None:
-    """Refuse a preview shorter than the delay of ``SP``: the optimum would be ``Lbar = 0``."""
-    n = sp.n_states
-    h = sp.markov(n + 1)
-    mags = np.max(np.abs(h), axis=(1, 2))
-    nz = np.flatnonzero(mags > 1e-12 * max(float(np.max(mags)), np.finfo(float).tiny))
-    delay = int(nz[0]) if nz.size else 0
-    if preview < delay:
-        raise OptionError(
-            f"preview {preview} is shorter than the plant's delay of {delay} samples: no "
-            f"learning filter with that preview can do better than L = 0 (E3 norm 1); use a "
-            f"preview of at least {delay} samples (--preview {delay})"
-        )
 
 
 def _design_routes(sp, preview, Q, *, tol, weight_eps, rho, max_iter, reduce, gain_weight,

@@ -19,7 +19,8 @@ from mimoilc.core.systems import StateSpaceModel
 from mimoilc.errors import DesignError, NonFiniteError, NotSquareError
 
 __all__ = [
-    "SB10DD_INFO", "regularised_weight", "weight_model", "markov_delay", "full_row_rank",
+    "SB10DD_INFO", "regularised_weight", "weight_model", "markov_delay", "require_preview",
+    "full_row_rank",
     "generalised_plant", "solve_sb10dd", "two_block_plant", "output_scaling", "mirror",
     "plant_variants", "poly_fr", "measurement_rho",
 ]
@@ -139,6 +140,33 @@ def markov_delay(sp: StateSpaceModel, max_d: int) -> tuple[int, StateSpaceModel]
         return 0, sp
     Cd = C @ np.linalg.matrix_power(A, d)
     return d, StateSpaceModel(A, B, Cd, mk[d], sp.Ts)
+
+
+def require_preview(sp: StateSpaceModel, preview: int) -> None:
+    """Refuse a preview shorter than the delay of ``SP`` (E11's optimum would be ``Lbar = 0``).
+
+    Parameters
+    ----------
+    sp : StateSpaceModel
+        Process sensitivity.
+    preview : int
+        Preview [samples].
+
+    Raises
+    ------
+    OptionError
+        ``preview < d``, ``d`` the number of leading zero Markov parameters; the message names
+        ``d`` as the minimum preview.
+    """
+    from mimoilc.errors import OptionError
+
+    delay, _ = markov_delay(sp, sp.n_states + 1)
+    if preview < delay:
+        raise OptionError(
+            f"preview {preview} is shorter than the plant's delay of {delay} samples: no "
+            f"learning filter with that preview can do better than L = 0 (E3 norm 1); use a "
+            f"preview of at least {delay} samples (--preview {delay})"
+        )
 
 
 def full_row_rank(D: np.ndarray, scale: float) -> bool:
