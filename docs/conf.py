@@ -24,9 +24,10 @@ extensions = [
 ]
 
 source_suffix = {".rst": "restructuredtext", ".md": "myst-nb"}
-exclude_patterns = ["_build", "ARCHITECTURE.md", "mutation.md", "**/.ipynb_checkpoints",
+exclude_patterns = ["_build", "_templates", "ARCHITECTURE.md", "mutation.md", "**/.ipynb_checkpoints",
                     "jupyter_execute"]
 master_doc = "index"
+templates_path = ["_templates"]
 
 # executed tutorials: run at every build, fail the build on an error in a cell
 nb_execution_mode = "force"
