@@ -163,9 +163,9 @@ def bench_e3():
     def control_e3():
         # the fastest code a user would write: python-control's vectorised frequency_response
         # of the same SP and Lbar, the preview as exp(j w p), one batched SVD
-        G = np.moveaxis(sp_c.frequency_response(w).complex, -1, 0)
+        G = np.moveaxis(sp_c.frequency_response(w / sp.Ts).complex, -1, 0)
         Lw = np.exp(1j * w * L.preview)[:, None, None] * np.moveaxis(
-            lb_c.frequency_response(w).complex, -1, 0)
+            lb_c.frequency_response(w / sp.Ts).complex, -1, 0)
         return np.linalg.svd(q2[:, None, None] * (np.eye(2) - Lw @ G), compute_uv=False)[:, 0]
 
     ref = control_e3()

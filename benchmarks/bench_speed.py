@@ -69,9 +69,9 @@ def main() -> None:
     sp_c, lb_c = sp.to_control(), L.lbar.to_control()
 
     def e3_control():
-        G = np.moveaxis(sp_c.frequency_response(w).complex, -1, 0)
+        G = np.moveaxis(sp_c.frequency_response(w / sp.Ts).complex, -1, 0)
         Lw = np.exp(1j * w * L.preview)[:, None, None] * np.moveaxis(
-            lb_c.frequency_response(w).complex, -1, 0)
+            lb_c.frequency_response(w / sp.Ts).complex, -1, 0)
         X = Q.scalar_response(w)[:, None, None] * (np.eye(2) - Lw @ G)
         return np.linalg.svd(X, compute_uv=False)[:, 0]
 
