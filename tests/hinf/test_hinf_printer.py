@@ -9,6 +9,8 @@ price of the gain block and of SB10DD's limited accuracy at ``gamma ~ 1e-5 ||W||
 
 import numpy as np
 import pytest
+import scipy.signal
+from conftest import direct_freqresp
 
 from mimoilc.core.filters import ZeroPhaseFilter
 from mimoilc.hinf.design import design_hinf
@@ -32,10 +34,20 @@ def test_printer_two_block_design(sp_hat, order, fc):
     d = design_hinf(sp_hat, 3, q)
     assert d.info["route"] == "two-block"
     assert d.regularisation.gain_weight > 0 and not d.regularisation.exact
-    # the reported level bounds the true E11 cost, and the two agree within a factor 1.5
-    assert d.achieved_norm <= d.gamma * (1 + 1e-6)
-    assert d.gamma <= 1.5 * d.achieved_norm
-    assert d.weighted_norm == d.gamma
+    # the true E11 cost, recomputed independently: one dense solve per frequency for SP and
+    # Lbar (conftest.direct_freqresp), |q_c|^2 from scipy's sosfreqz, on 40001 points plus the
+    # reported worst frequency; the dense grid is a lower bound of the supremum
+    w = np.unique(np.r_[np.linspace(0.0, np.pi, 40001), d.achieved_worst_w])
+    G = direct_freqresp(sp_hat.A, sp_hat.B, sp_hat.C, sp_hat.D, w)
+    lb = d.filter.lbar
+    LG = np.exp(1j * w * d.filter.preview)[:, None, None] * (
+        direct_freqresp(lb.A, lb.B, lb.C, lb.D, w) @ G)
+    qw = np.abs(scipy.signal.sosfreqz(q.sos, worN=w)[1]) ** 2
+    dense = np.max(np.linalg.svd(qw[:, None, None] * (np.eye(2) - LG), compute_uv=False))
+    assert dense <= d.achieved_norm * (1 + 1e-6)
+    assert dense >= d.achieved_norm * (1 - 1e-3)
+    # the reported level bounds that cost
+    assert dense <= d.gamma * (1 + 1e-6)
     # a meaningful design: far below ||Q|| = 1, E3 on the design model holds
     assert d.achieved_norm < 1e-3 and d.converges
     assert d.stable and d.filter.is_stable()

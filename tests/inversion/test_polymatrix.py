@@ -1,12 +1,11 @@
 """Tests of the polynomial matrix types (float and exact rational)."""
 
+import flint
 import numpy as np
 import pytest
 
 from mimoilc.errors import NonFiniteError, ShapeError
 from mimoilc.inversion.polymatrix import ExactPolyMatrix, PolyMatrix, fmpq_from_float, poly_to_float
-
-flint = pytest.importorskip("flint")
 
 
 def _rand(rng, d, p, q):

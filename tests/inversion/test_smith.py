@@ -1,6 +1,7 @@
 """Tests of the exact Smith form U N V = S (THEORY section 4, step 2)."""
 
 import control
+import flint
 import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
@@ -10,7 +11,6 @@ from mimoilc.inversion.mfd import right_mfd
 from mimoilc.inversion.polymatrix import ExactPolyMatrix, PolyMatrix
 from mimoilc.inversion.smith import smith_form, transmission_zeros_from_smith
 
-flint = pytest.importorskip("flint")
 fmpq_poly = flint.fmpq_poly
 
 
@@ -73,7 +73,7 @@ def test_smith_zeros_agree_with_ab08nd(n, p, seed):
 
 
 def test_invariant_factors_match_sympy():
-    sympy = pytest.importorskip("sympy")
+    import sympy  # a dependency of the test extra
     from sympy.matrices.normalforms import smith_normal_form
 
     z = sympy.symbols("z")
