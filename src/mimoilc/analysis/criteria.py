@@ -55,6 +55,15 @@ MAX_DENSE_LIFTED_ORDER = 4000
 def format_criterion(x: float) -> str:
     """A criterion value with the digits that matter near 1 (``0.9999997`` is not ``"1"``).
 
+    Parameters
+    ----------
+    x : float
+        The value (a criterion maximum, a spectral radius, a norm).
+
+    Returns
+    -------
+    str
+
     Examples
     --------
     >>> format_criterion(0.99999974)
@@ -266,6 +275,19 @@ def e7(sp, L, Q=None, w=None) -> CriterionResult:
     """E7: ``sigma_max(Q (I - L diag(SP)) - Q L SP_nd)``: the true MIMO condition (= E3).
 
     Written in the multi-loop form to show the interaction term ``Q L SP_nd`` explicitly.
+
+    Parameters
+    ----------
+    sp : model or FRF, p x q
+        Process sensitivity (design model, true plant or measurement).
+    L : PreviewFilter or model or FRF, q x p
+    Q : ZeroPhaseFilter or model or FRF, q x q, optional (``None`` = identity)
+    w : ndarray, optional
+        Grid [rad/sample]; an FRF's own grid by default, else :func:`default_grid`.
+
+    Returns
+    -------
+    CriterionResult
     """
     w, G, Ld, Qd, Ts, kind = frequency_data(sp, L, Q, w)
     if G.shape[1] != G.shape[2]:
@@ -307,6 +329,12 @@ def refined_curve(fn, w, *, n_peaks: int = 8, n_rounds: int = 3, n_points: int =
         ``fn(w) -> values``, vectorised over a 1-D grid [rad/sample].
     w : ndarray, shape (n,)
         Starting grid (strictly increasing, ``n >= 2``).
+    n_peaks : int
+        Local maxima refined per round (the largest ones).
+    n_rounds : int
+        Refinement rounds.
+    n_points : int
+        Points per refined pair of intervals (end points included).
 
     Returns
     -------
@@ -521,6 +549,22 @@ def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
     an upper bound on the norm, which is what a verdict rests on. ``"auto"`` (default) is dense
     for ``N q <=`` :data:`AUTO_DENSE_ORDER`, else the operator, falling back to dense when the
     operator's bound does not decide and the dense problem is allowed.
+
+    Parameters
+    ----------
+    sp : model, p x q
+        Process sensitivity of the check (a model: the trial map needs its time response).
+    L : PreviewFilter, q x p
+    Q : ZeroPhaseFilter, q x q, or None
+        ``None`` means ``Q = I``.
+    n_samples : int
+        Trial length ``N`` [samples].
+    method : {"auto", "dense", "operator"}
+        How the trial map is evaluated (see above).
+
+    Returns
+    -------
+    LiftedConvergence
 
     Examples
     --------

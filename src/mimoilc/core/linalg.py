@@ -13,14 +13,35 @@ __all__ = ["sigma_max", "default_grid", "enriched_grid"]
 
 
 def default_grid(n: int = 4000) -> np.ndarray:
-    """A grid on ``[0, pi]`` rad/sample, log-spaced below ``1e-2 pi`` and linear above."""
+    """A grid on ``[0, pi]`` rad/sample, log-spaced below ``1e-2 pi`` and linear above.
+
+    Parameters
+    ----------
+    n : int
+        Number of points (about; ``0`` and ``pi`` are both included).
+
+    Returns
+    -------
+    ndarray, shape (n + 1,)
+        Strictly increasing, from ``0`` to ``pi`` [rad/sample].
+    """
     lo = np.logspace(-5, -2, n // 4, endpoint=False) * np.pi
     hi = np.linspace(1e-2 * np.pi, np.pi, n - n // 4)
     return np.r_[0.0, lo, hi]
 
 
 def sigma_max(X: np.ndarray) -> np.ndarray:
-    """Largest singular value of each matrix of a ``(n_freq, m, k)`` stack, shape ``(n_freq,)``."""
+    """Largest singular value of each matrix of a ``(n_freq, m, k)`` stack, shape ``(n_freq,)``.
+
+    Parameters
+    ----------
+    X : ndarray, shape (n_freq, m, k)
+        Frequency response (complex).
+
+    Returns
+    -------
+    ndarray, shape (n_freq,)
+    """
     X = np.asarray(X)
     if X.ndim != 3:
         raise ShapeError(f"frequency response must be (n_freq, p, q); got {X.shape}")
