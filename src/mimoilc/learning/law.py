@@ -28,10 +28,10 @@ def register_law(cls: type[LearningLaw]) -> type[LearningLaw]:
 
 
 class LearningLaw(abc.ABC):
-    """Base of every learning law.
+    """Base of every learning law; subclasses provide the attributes below.
 
-    Attributes (provided by subclasses)
-    -----------------------------------
+    Attributes
+    ----------
     law_type : str
         The registered name of the type (class attribute).
     n_inputs : int
