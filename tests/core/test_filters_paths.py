@@ -76,6 +76,11 @@ def test_coefficients_are_normalised_and_checked(rng):
     x = rng.standard_normal((30, 1))
     np.testing.assert_allclose(q.apply(x)[:, 0],
                                _zero_phase_by_hand([0.2, 0.1], [1.0, -0.5], x[:, 0]), rtol=1e-12)
+    w = np.linspace(0.0, np.pi, 9)  # the b, a route of the responses
+    ref = scipy.signal.freqz([0.2, 0.1], [1.0, -0.5], w)[1]
+    np.testing.assert_allclose(q.causal_response(w), ref, rtol=1e-12)
+    np.testing.assert_allclose(q.scalar_response(w), np.abs(ref) ** 2, rtol=1e-12)
+    np.testing.assert_allclose(q.freqresp(w)[:, 0, 0], np.abs(ref) ** 2, rtol=1e-12)
     # a pure gain (b, a of size 1) scales by b^2 (both passes)
     g = ZeroPhaseFilter([3.0], [1.0], 1, TS)
     np.testing.assert_allclose(g.apply(x), 9.0 * x)
