@@ -129,3 +129,16 @@ def _design_kw(g, method, **kw):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return mi.design(g, method, **kw)
+
+
+def test_no_lapack_line_on_stdout(capfd):
+    # a 2-state 2x2 system on which SLICOT TB03AD makes LAPACK print "DORMQR parameter number 5
+    # had an illegal value" (issue 9 item 9): the line is captured, the MFD falls back to the
+    # Toeplitz route, and the filter is right (L G = I for this minimum-phase, biproper G)
+    rng = np.random.default_rng(47952)
+    g = random_stable_model(rng, int(rng.integers(2, 5)), 2, 2, radius=0.9)
+    d = mi.design(g, "mimo-zpetc")
+    assert "illegal value" not in capfd.readouterr().out
+    if d.unstable_zeros.size == 0:
+        np.testing.assert_allclose(d.lg(W), np.broadcast_to(np.eye(2), (W.size, 2, 2)),
+                                   atol=1e-8)
