@@ -50,6 +50,13 @@ def _real(x: Any, name: str) -> float:
 def positive(x: Any, name: str) -> float:
     """``float(x)`` if a finite number ``> 0``.
 
+    Parameters
+    ----------
+    x : object
+        The value.
+    name : str
+        Its name in the message.
+
     Examples
     --------
     >>> positive(1e-3, "Ts")
@@ -62,7 +69,15 @@ def positive(x: Any, name: str) -> float:
 
 
 def nonnegative(x: Any, name: str) -> float:
-    """``float(x)`` if a finite number ``>= 0``."""
+    """``float(x)`` if a finite number ``>= 0``.
+
+    Parameters
+    ----------
+    x : object
+        The value.
+    name : str
+        Its name in the message.
+    """
     v = _real(x, name)
     if v < 0:
         raise OptionError(f"{name} must be >= 0, got {x!r}")
@@ -72,6 +87,15 @@ def nonnegative(x: Any, name: str) -> float:
 def integer(x: Any, name: str, *, minimum: int | None = None,
             maximum: int | None = None) -> int:
     """``int(x)`` if ``x`` is an integral number within ``[minimum, maximum]``.
+
+    Parameters
+    ----------
+    x : object
+        The value.
+    name : str
+        Its name in the message.
+    minimum, maximum : int, optional
+        Inclusive bounds.
 
     Examples
     --------
@@ -95,12 +119,30 @@ def integer(x: Any, name: str, *, minimum: int | None = None,
 
 
 def preview(x: Any, name: str = "preview") -> int:
-    """A preview in samples: an integer ``>= 0``."""
+    """A preview in samples: an integer ``>= 0``.
+
+    Parameters
+    ----------
+    x : object
+        The preview [samples].
+    name : str
+        Its name in the message.
+    """
     return integer(x, name, minimum=0)
 
 
 def choice(x: Any, choices: Iterable[str], name: str) -> str:
-    """``x`` if it is one of ``choices`` (case-sensitive), else :class:`OptionError`."""
+    """``x`` if it is one of ``choices`` (case-sensitive), else :class:`OptionError`.
+
+    Parameters
+    ----------
+    x : object
+        The value.
+    choices : iterable of str
+        The allowed values.
+    name : str
+        Its name in the message.
+    """
     choices = tuple(choices)
     if x not in choices:
         raise OptionError(f"{name} must be one of {', '.join(map(repr, choices))}; got {x!r}")
@@ -108,7 +150,17 @@ def choice(x: Any, choices: Iterable[str], name: str) -> str:
 
 
 def finite_array(x: Any, name: str, *, dtype=float) -> np.ndarray:
-    """``np.asarray(x, dtype)`` refusing strings, objects, complex (for real dtype) and NaN/inf."""
+    """``np.asarray(x, dtype)`` refusing strings, objects, complex (for real dtype) and NaN/inf.
+
+    Parameters
+    ----------
+    x : array_like
+        The values.
+    name : str
+        Its name in the message.
+    dtype : numpy dtype
+        Target type (float by default).
+    """
     a = np.asarray(x)
     if a.dtype.kind in "USOV":
         raise OptionError(f"{name} must be numeric, got an array of {a.dtype}")
@@ -126,7 +178,15 @@ def finite_array(x: Any, name: str, *, dtype=float) -> np.ndarray:
 
 
 def require_stable(model: Any, what: str = "system") -> None:
-    """Raise :class:`UnstableSystemError` unless ``model`` (a ``StateSpaceModel``) is Schur stable."""
+    """Raise :class:`UnstableSystemError` unless ``model`` (a ``StateSpaceModel``) is Schur stable.
+
+    Parameters
+    ----------
+    model : StateSpaceModel
+        The system.
+    what : str
+        What it is, for the message.
+    """
     if not model.is_stable():
         raise UnstableSystemError(
             f"{what} is unstable (largest pole modulus {model.spectral_radius():.6g} >= 1): "
@@ -137,6 +197,17 @@ def require_stable(model: Any, what: str = "system") -> None:
 def require_size(size: float, limit: float, what: str, advice: str = "") -> None:
     """Refuse, before starting, work whose size (states, frequencies...) exceeds ``limit``
     because it would not finish in reasonable time; the message gives the size and the limit.
+
+    Parameters
+    ----------
+    size : float
+        The size of the work (states, frequencies...).
+    limit : float
+        The largest size that finishes in reasonable time.
+    what : str
+        What is measured, for the message.
+    advice : str
+        What the user can do instead.
 
     Examples
     --------
@@ -149,6 +220,15 @@ def require_size(size: float, limit: float, what: str, advice: str = "") -> None
 
 def require_memory(n_bytes: float, what: str, limit: float = MEMORY_LIMIT_BYTES) -> None:
     """Refuse, before allocating, work whose largest array would need ``n_bytes``.
+
+    Parameters
+    ----------
+    n_bytes : float
+        Estimated size of the largest allocation [bytes].
+    what : str
+        What would be allocated, for the message.
+    limit : float
+        Largest allowed [bytes] (:data:`MEMORY_LIMIT_BYTES`).
 
     Examples
     --------

@@ -56,6 +56,17 @@ def design_filter(g, method: str, preview: int | None, q=None):
 
     Returns ``(filter, extra_json_fields, notes)``; ``notes`` are one-line remarks for the user
     (for instance that ZPETC-type methods choose their own preview).
+
+    Parameters
+    ----------
+    g : StateSpaceModel or FRF
+        The plant ``SP`` (p x q).
+    method : str
+        A registered design method.
+    preview : int or None
+        ``--preview`` [samples].
+    q : ZeroPhaseFilter or None
+        The robustness filter (H-infinity).
     """
     from mimoilc.methods import design, method_spec
 
@@ -456,7 +467,13 @@ def _add_q_options(p, tune: bool) -> None:
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
-    """Add ``zeros``, ``design`` and ``check`` to the parser."""
+    """Add ``zeros``, ``design`` and ``check`` to the parser.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-parsers of ``mimoilc``.
+    """
     p = sub.add_parser("zeros", help="transmission zeros of a PLANT file")
     p.add_argument("plant")
     p.add_argument("--json", action="store_true")

@@ -167,6 +167,15 @@ def butterworth_gain(order: int, cutoff, w) -> np.ndarray:
     The digital Butterworth is the bilinear transform of the analogue one with the cut-off
     prewarped, so ``|q_c|^2 = 1 / (1 + (tan(w/2) / tan(cutoff/2))^(2 order))``. Broadcasts over
     ``cutoff`` and ``w`` (both [rad/sample]); used to scan many cut-offs at once.
+
+    Parameters
+    ----------
+    order : int
+        Butterworth order.
+    cutoff : array_like
+        Cut-off [rad/sample].
+    w : array_like
+        Frequencies [rad/sample].
     """
     w = np.asarray(w, dtype=float)
     cutoff = np.asarray(cutoff, dtype=float)

@@ -51,7 +51,17 @@ _LTI_FIELDS = FILTER_FIELDS | {"law_type", "schema_version", "method", "f_names"
 
 
 def file_sha256(path: str | os.PathLike) -> str:
-    """Hex SHA-256 of a file's bytes (the provenance of a law records its plant file's hash)."""
+    """Hex SHA-256 of a file's bytes (the provenance of a law records its plant file's hash).
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits.
+    """
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
@@ -102,6 +112,11 @@ def save_law(path: str | os.PathLike, law: LearningLaw) -> Path:
 
 def load_law(path: str | os.PathLike) -> LearningLaw:
     """Read a law file written by :func:`save_law` (or an old filter file: ``Q = I``).
+
+    Parameters
+    ----------
+    path : str or path-like
+        A ``.npz``, ``.mat`` (or ``.json``) law or filter file.
 
     Returns
     -------

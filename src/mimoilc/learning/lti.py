@@ -35,6 +35,16 @@ def describe_q(Q) -> dict[str, Any]:
     [rad/sample], ``q_squared``, ``q_passes``), ``"diagonal-butterworth"`` (lists of orders and
     cut-offs, one per channel) or ``"coefficients"`` (``q_b``, ``q_a`` of a causal ``q_c``).
 
+    Parameters
+    ----------
+    Q : ZeroPhaseFilter, DiagonalZeroPhaseFilter or None
+        The robustness filter (``None`` is ``Q = I``).
+
+    Returns
+    -------
+    dict
+        ``q_type`` and the properties of that type.
+
     Examples
     --------
     >>> describe_q(ZeroPhaseFilter.butterworth(2, 0.3, 1, 1e-3, squared=True))["q_squared"]
@@ -61,7 +71,21 @@ def describe_q(Q) -> dict[str, Any]:
 
 
 def q_from_description(d: dict[str, Any], n_channels: int, Ts: float):
-    """Inverse of :func:`describe_q` for a ``q x q`` filter with sampling time ``Ts``."""
+    """Inverse of :func:`describe_q` for a ``q x q`` filter with sampling time ``Ts``.
+
+    Parameters
+    ----------
+    d : dict
+        As returned by :func:`describe_q`.
+    n_channels : int
+        ``q``, the channels of the feedforward.
+    Ts : float
+        Sampling time [s].
+
+    Returns
+    -------
+    ZeroPhaseFilter, DiagonalZeroPhaseFilter or None
+    """
     kind = d.get("q_type", "identity")
     passes = d.get("q_passes", "forward-backward")
     if kind != "identity" and passes not in PASSES:
