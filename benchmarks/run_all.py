@@ -64,6 +64,7 @@ def main(argv=None) -> int:
             Path(tmp).write_text(json.dumps(
                 {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
                  "results": results}, indent=1) + "\n")
+        path.chmod(0o644)
         print(f"wrote {path}")
     if failed:
         print(f"failed: {', '.join(failed)}", file=sys.stderr)

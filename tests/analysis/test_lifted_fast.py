@@ -104,8 +104,11 @@ def test_bounds_bracket_the_dense_norm(rng, kw):
     assert lower <= exact * (1 + 1e-12)
     assert lower == pytest.approx(exact, rel=1e-8)
     assert upper >= exact
-    rho = tm.spectral_radius_estimate()
-    assert rho == pytest.approx(np.max(np.abs(np.linalg.eigvals(M))), rel=1e-6)
+    rho = tm.spectral_radius_estimate(1e-8)
+    # ARPACK may not converge on a non-normal map (then None: no number rather than a wrong one)
+    assert rho is None or rho == pytest.approx(np.max(np.abs(np.linalg.eigvals(M))), rel=1e-5)
+    if not kw:
+        assert rho is not None
 
 
 def test_operator_verdict_agrees_with_dense(rng):

@@ -29,6 +29,7 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 import scipy.sparse.linalg as sla
+from threadpoolctl import threadpool_limits
 
 from mimoilc.core.filters import PreviewFilter
 from mimoilc.core.systems import StateSpaceModel, as_model
@@ -184,8 +185,10 @@ class TrialMap:
             v = vt[0]
         return float(np.linalg.norm(op.matvec(v)) / np.linalg.norm(v)), v
 
-    def spectral_radius_estimate(self, tol: float = 1e-10) -> float | None:
-        """Arnoldi estimate of the spectral radius (``None`` if ARPACK does not converge).
+    def spectral_radius_estimate(self, tol: float = 1e-10,
+                                 max_restarts: int = 1000) -> float | None:
+        """Arnoldi estimate of the spectral radius (``None`` if ARPACK does not converge within
+        ``max_restarts`` restarts of 40 vectors).
 
         Not a certificate: for non-normal maps the computed eigenvalue can be far from exact.
         """
@@ -193,7 +196,7 @@ class TrialMap:
         n = op.shape[0]
         try:
             v0 = np.random.default_rng(1).standard_normal(n)
-            lam = sla.eigs(op, k=1, which="LM", tol=tol, v0=v0, maxiter=max(1000, 5 * n),
+            lam = sla.eigs(op, k=1, which="LM", tol=tol, v0=v0, maxiter=max_restarts,
                            ncv=min(n - 1, 40), return_eigenvectors=False)
         except sla.ArpackNoConvergence as exc:
             lam = exc.eigenvalues
@@ -402,7 +405,11 @@ def operator_verdict(sp, L: PreviewFilter, Q, n_samples: int,
         ``failure_probability`` (of the probabilistic bound, else 0), ``spectral_radius``
         (Arnoldi estimate or ``None``).
     """
-    tm = TrialMap(sp, L, Q, n_samples)
+    with threadpool_limits(limits=1, user_api="blas"):  # thin products: one thread is faster
+        return _operator_verdict(TrialMap(sp, L, Q, n_samples), failure_probability)
+
+
+def _operator_verdict(tm: TrialMap, failure_probability: float) -> dict:
     det = tm.norm_bound()
     if det is not None and det < 1.0:
         lower, _, _ = tm.lanczos_bound(target=np.inf)
