@@ -106,3 +106,24 @@ def test_refined_curve_finds_a_peak_between_grid_points():
     # fewer than 3 points: nothing to refine
     wr3, _ = refined_curve(fn, np.array([0.0, 1.0]))
     np.testing.assert_array_equal(wr3, [0.0, 1.0])
+
+
+def test_criterion_refines_between_grid_points_on_models_only():
+    # a lightly damped resonance at 1.0 rad/sample, off a 65-point grid: the refined maximum
+    # equals the peak of |1 + G| found by brute force on a fine grid around the resonance
+    from mimoilc import FRF
+
+    r, theta = 0.999, 1.0
+    sp = StateSpaceModel.from_zpk([], [r * np.exp(1j * theta), r * np.exp(-1j * theta)],
+                                  1e-3, TS)  # peak |G| ~ 1e-3 / ((1 - r) 2 sin theta) = 0.6
+    L = PreviewFilter(StateSpaceModel.gain(-1.0, TS), 0)  # E3 = |1 + G|
+    w = np.linspace(0.0, np.pi, 65)
+    plain = e3(sp, L, None, w)
+    ref = criteria.criterion("E3", sp, L, None, w)
+    dense = np.linspace(theta - 0.01, theta + 0.01, 200001)
+    true_max = np.max(np.abs(1 + sp.freqresp(dense)[:, 0, 0]))
+    assert plain.max < true_max - 0.02  # the grid misses the peak
+    assert ref.max == pytest.approx(true_max, rel=1e-3)
+    assert ref.w.size > w.size and ref.name == "E3" and ref.evaluated_on == "model"
+    frf = criteria.criterion("E3", FRF.from_model(sp, w), L, None)  # FRF: no refinement
+    assert frf.w.size == w.size and frf.max == pytest.approx(plain.max, rel=1e-12)

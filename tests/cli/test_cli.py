@@ -231,6 +231,29 @@ def test_example7_json(capsys, monkeypatch):
     assert rob["error_norm"][-1] < rob["error_norm"][0]
     assert set(res["designs"]) >= {"multiloop_q_identity", "multiloop_robust", "mimo_zpetc",
                                    "mimo_zmetc", "mimo_hinf_same_q"}
+    # independent checks of the numbers: trial 0 has f = 0 and S = I, so ||e_0||_2 is the
+    # reference's sigma_max; E3 of the multi-loop filter by one dense solve per frequency
+    from conftest import direct_freqresp
+
+    from mimoilc import default_grid, design_multiloop_zpetc
+    from mimoilc.studies.example7.model import example7_reference
+
+    r = example7_reference(res["N"])
+    for name in ("multiloop_q_identity", "multiloop_robust"):
+        assert res["designs"][name]["error_norm"][0] == pytest.approx(np.linalg.norm(r, 2),
+                                                                      rel=1e-12)
+    g = example7_plant()
+    L = design_multiloop_zpetc(g).filter
+    w = default_grid(6000)
+    G = direct_freqresp(g.A, g.B, g.C, g.D, w)
+    lb = L.lbar
+    Lw = np.exp(1j * w * L.preview)[:, None, None] * direct_freqresp(lb.A, lb.B, lb.C, lb.D, w)
+    base = np.linalg.svd(np.eye(2) - Lw @ G, compute_uv=False)[:, 0]
+    assert d["criterion_max"] == pytest.approx(base.max(), rel=1e-6)
+    b, a = scipy.signal.butter(2, rob["q_cutoff_rad_per_sample"] / np.pi)
+    qw = np.abs(scipy.signal.freqz(b, a, worN=w)[1]) ** 2
+    assert rob["criterion_max"] == pytest.approx(np.max(qw * base), rel=1e-6)
+    assert np.max(qw * base) < 1
 
 
 def _independent_e3(f, g, q_b_a, w):
