@@ -335,7 +335,7 @@ def _log(msg: str) -> None:
 
 
 def campaign(mutants: list[Mutant], workers: int, timeout_factor: float,
-             log=_log) -> list[Mutant]:
+             log=_log, checkpoint=None) -> list[Mutant]:
     """Run every mutant; up to ``workers`` forked test runs at a time, each with its own copy
     of ``src/`` in which exactly one module is mutated while it runs."""
     preload()
@@ -393,6 +393,8 @@ def campaign(mutants: list[Mutant], workers: int, timeout_factor: float,
                 (copies[w] / "mimoilc" / m.module).write_text(original)
                 del running[w]
                 n_done += 1
+                if checkpoint is not None:  # a killed or timed-out campaign keeps its results
+                    checkpoint([x for x in mutants if x.status != "pending"])
                 if m.status == "survived":
                     log(f"[{n_done}/{len(mutants)}] SURVIVED {m.module}:{m.line} {m.operator}: "
                         f"{m.original!r} -> {m.mutated!r}")
@@ -444,8 +446,9 @@ def write_report(data: dict) -> None:
         lines.append(f"- `{m['module']}:{m['line']}` ({m['operator']}): `{m['original']}` -> "
                      f"`{m['mutated']}`" + (f": {note}" if note else ""))
     lines += ["", "## Reproduce", "", "```", data.get("command", ""), "```", ""]
-    if data.get("extra_markdown"):
-        lines += [data["extra_markdown"], ""]
+    notes = RESULTS.parent / "notes.md"  # hand-written findings, kept across runs
+    if notes.exists():
+        lines += [notes.read_text().rstrip(), ""]
     REPORT.parent.mkdir(parents=True, exist_ok=True)
     tmp = REPORT.with_suffix(".md.tmp")
     tmp.write_text("\n".join(lines))
@@ -479,9 +482,14 @@ def main(argv=None) -> int:
     ap.add_argument("--survivors", action="store_true",
                     help="re-run only the survivors recorded in results.json")
     ap.add_argument("--list", action="store_true", help="print the mutants and exit")
+    ap.add_argument("--report", action="store_true",
+                    help="only rewrite docs/mutation.md from results.json")
     args = ap.parse_args(argv)
 
     data = _load()
+    if args.report:
+        write_report(data)
+        return 0
     if args.survivors:
         old = [Mutant(**m) for m in data["mutants"] if m["status"] == "survived"]
         # re-derive from the current source: a survivor whose code changed is dropped
@@ -512,19 +520,32 @@ def main(argv=None) -> int:
         return 0
     print(f"{len(todo)} mutants, {args.workers} workers", flush=True)
     t0 = time.perf_counter()
-    done = campaign(todo, args.workers, args.timeout_factor)
-    key = {(m.module, m.index, m.variant) for m in done}
-    if args.survivors:
-        keep = [m for m in data["mutants"] if (m["module"], m["index"], m["variant"]) not in key]
-    else:  # a fresh run of a module replaces that module's earlier results
-        mods = {m.module for m in done} | set(args.modules)
-        keep = [m for m in data["mutants"] if m["module"] not in mods]
-    data["mutants"] = keep + [asdict(m) for m in done]
-    data["command"] = "python benchmarks/mutation/run_mutation.py " + " ".join(
+    base = dict(data)
+    command = "python benchmarks/mutation/run_mutation.py " + " ".join(
         argv if argv is not None else sys.argv[1:])
-    data["last_run_seconds"] = round(time.perf_counter() - t0, 1)
-    for mod, failing in BASELINE_FAILURES.items():
-        data["runs"].setdefault(mod, {})["deselected_failing_before"] = failing
+
+    def merge(done: list[Mutant]) -> dict:
+        key = {(m.module, m.index, m.variant) for m in done}  # not yet run: old entry kept
+        if args.survivors:
+            keep = [m for m in base["mutants"]
+                    if (m["module"], m["index"], m["variant"]) not in key]
+        else:  # a fresh run of a module replaces that module's earlier results
+            mods = {m.module for m in todo}
+            keep = [m for m in base["mutants"] if m["module"] not in mods]
+        out = dict(base)
+        out["mutants"] = keep + [asdict(m) for m in done]
+        out["command"] = command
+        out["last_run_seconds"] = round(time.perf_counter() - t0, 1)
+        out["last_run_complete"] = len(done) == len(todo)
+        for mod, failing in BASELINE_FAILURES.items():
+            out["runs"].setdefault(mod, {})["deselected_failing_before"] = failing
+        return out
+
+    def checkpoint(done: list[Mutant]) -> None:
+        _save(merge(done))
+
+    done = campaign(todo, args.workers, args.timeout_factor, checkpoint=checkpoint)
+    data = merge([m for m in done if m.status != "pending"])
     _save(data)
     write_report(data)
     for mod, t in sorted(summarise(data["mutants"]).items()):
