@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mimoilc._compat import UNSET, renamed
 from mimoilc._validate import require_memory
 from mimoilc.analysis.lifted import lifted_operator
 from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
@@ -149,12 +150,15 @@ class CriterionResult:
                 f"w = {self.worst_w:.4g} rad/sample ({self.worst_hz:.4g} Hz)")
 
 
-def _check_grid(w) -> np.ndarray:
+def _check_grid(w, min_points: int = 2) -> np.ndarray:
     w = np.asarray(w)
     if w.dtype.kind not in "iuf":
         raise OptionError(f"frequency grid must be real numbers [rad/sample], got {w.dtype}")
     w = np.atleast_1d(w.astype(float))
-    if w.ndim != 1 or w.size < 2:
+    if w.ndim != 1 or w.size < min_points:
+        if min_points == 1:
+            raise OptionError("a frequency grid needs at least one frequency in [0, pi] "
+                              "rad/sample, got none")
         raise OptionError(f"a criterion needs a 1-D grid of at least 2 frequencies in [0, pi] "
                           f"rad/sample, got {w.size}: one point says nothing about convergence")
     if not np.all(np.isfinite(w)):
@@ -165,13 +169,13 @@ def _check_grid(w) -> np.ndarray:
     return w
 
 
-def _grid_and_sp(sp, w):
+def _grid_and_sp(sp, w, min_points: int = 2):
     if w is not None:
-        w = _check_grid(w)
+        w = _check_grid(w, min_points)
     if is_frd(sp):  # control.FrequencyResponseData: rad/s -> rad/sample with its dt
         sp = as_frf(sp)
     if isinstance(sp, FRF):
-        w = _check_grid(sp.w) if w is None else w
+        w = _check_grid(sp.w, min_points) if w is None else w
         return response_on(sp, w) + ("frf",)
     if w is None:
         w = default_grid()
@@ -186,7 +190,7 @@ def _filter_data(obj, w, Ts, n, name):
     return data
 
 
-def frequency_data(sp, L, Q, w):
+def frequency_data(sp, L, Q, w, min_points: int = 2):
     """``(w, SP, L, Q, Ts, kind)`` on one grid, with shapes and sampling times checked.
 
     For a learning filter with running sums (``L = L~ D^-1``, integrating loops, see
@@ -194,7 +198,7 @@ def frequency_data(sp, L, Q, w):
     ``(D^-1 SP, L~)``: every product ``L SP`` (and ``L diag(SP)``, ``D`` being diagonal) is then
     exact, also at ``w = 0`` where ``L`` is infinite and ``SP`` zero.
     """
-    w, G, Ts, kind = _grid_and_sp(sp, w)
+    w, G, Ts, kind = _grid_and_sp(sp, w, min_points)
     p, q = G.shape[1:]
     G, Ld = _factored_pair(sp, G, L, w, Ts, kind)
     if Ld.shape[1:] != (q, p):
@@ -251,6 +255,16 @@ def e3(sp, L, Q=None, w=None) -> CriterionResult:
     Q : ZeroPhaseFilter or model or FRF, q x q, optional (``None`` = identity)
     w : ndarray, optional
         Grid [rad/sample]; an FRF's own grid by default, else :func:`default_grid`.
+
+    Examples
+    --------
+    The exact inverse of ``SP = 0.5 / (z - 0.5)`` (preview 1) meets E3 with ``Q = I``:
+
+    >>> from mimoilc import StateSpaceModel, design_zpetc, e3
+    >>> sp = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)
+    >>> r = e3(sp, design_zpetc(sp).filter)
+    >>> r.holds, r.max < 1e-12
+    (True, True)
     """
     w, G, Ld, Qd, Ts, kind = frequency_data(sp, L, Q, w)
     q = G.shape[2]
@@ -262,6 +276,19 @@ def e6(sp, L, Q=None, w=None) -> CriterionResult:
 
     For diagonal ``L`` and ``Q`` this is ``max_i |Q_i (1 - L_i SP_ii)|``; sufficient only for
     SISO (theory pages: Multi-loop ILC). ``SP`` must be square.
+
+    Parameters
+    ----------
+    sp : model or FRF, p x q
+        Process sensitivity (design model, true plant or measurement).
+    L : PreviewFilter or model or FRF, q x p
+    Q : ZeroPhaseFilter or model or FRF, q x q, optional (``None`` = identity)
+    w : ndarray, optional
+        Grid [rad/sample]; an FRF's own grid by default, else :func:`default_grid`.
+
+    Returns
+    -------
+    CriterionResult
     """
     w, G, Ld, Qd, Ts, kind = frequency_data(sp, L, Q, w)
     if G.shape[1] != G.shape[2]:
@@ -298,11 +325,29 @@ def e7(sp, L, Q=None, w=None) -> CriterionResult:
     return CriterionResult("E7", w, sigma_max(X), Ts, kind)
 
 
-def e8(sp, L, q: ZeroPhaseFilter | None = None, w=None) -> CriterionResult:
+def e8(sp, L, Q: ZeroPhaseFilter | None = None, w=None, *, q=UNSET) -> CriterionResult:
     """E8: ``|q(e^{jw})| sigma_max(I - L SP)`` for a scalar robustness filter ``Q = q I``.
 
-    Robust by design: it bounds E3 whatever the structure of ``L``.
+    Robust by design: it bounds E3 whatever the structure of ``L``. ``q=`` is the deprecated
+    spelling of ``Q``.
+
+    Parameters
+    ----------
+    sp : model or FRF, p x q
+        Process sensitivity (design model, true plant or measurement).
+    L : PreviewFilter or model or FRF, q x p
+    Q : ZeroPhaseFilter, optional
+        The scalar robustness filter ``Q = q I``; ``None`` means ``Q = I``.
+    w : ndarray, optional
+        Grid [rad/sample]; an FRF's own grid by default, else :func:`default_grid`.
+    q : ZeroPhaseFilter, optional
+        Deprecated name of ``Q``.
+
+    Returns
+    -------
+    CriterionResult
     """
+    q = renamed(Q, q, new_name="Q", old_name="q", where="e8")
     w, G, Ld, _, Ts, kind = frequency_data(sp, L, None, w)
     qn = G.shape[2]
     base = sigma_max(np.eye(qn) - Ld @ G)
@@ -442,7 +487,7 @@ def fixed_points(sp, L, Q=None, s=None, w=None) -> FixedPoint:
         Sensitivity; ``None`` means ``S = I`` (maps ``S r`` instead of ``r``).
     w : ndarray, optional
     """
-    w, G, Ld, Qd, Ts, kind = frequency_data(sp, L, Q, w)
+    w, G, Ld, Qd, Ts, kind = frequency_data(sp, L, Q, w, min_points=1)
     p, q = G.shape[1:]
     Sd = _filter_data(s, w, Ts, p, "S")
     M = np.eye(q) - Qd @ (np.eye(q) - Ld @ G)
