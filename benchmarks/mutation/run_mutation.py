@@ -230,11 +230,22 @@ class _Apply(ast.NodeTransformer):
         return super().visit(node)
 
 
-def mutated_source(m: Mutant) -> str:
-    """The module's text with mutant ``m`` applied."""
-    tree = ast.parse((PKG / m.module).read_text())
-    target = list(ast.walk(tree))[m.index]
-    replacement = _variants(target)[m.variant][1]
+def mutated_source(m: Mutant, text: str | None = None) -> str:
+    """The module's text (``text``: the copy's, else the working tree's) with ``m`` applied.
+
+    Raises ``ValueError`` when the text no longer has the mutant's node (the module was
+    edited since the mutants were listed)."""
+    text = (PKG / m.module).read_text() if text is None else text
+    tree = ast.parse(text)
+    nodes = list(ast.walk(tree))
+    if m.index >= len(nodes):
+        raise ValueError("module changed")
+    target = nodes[m.index]
+    seg = ast.get_source_segment(text, target) or ast.unparse(target)
+    variants = _variants(target)
+    if " ".join(seg.split())[:120] != m.original or m.variant >= len(variants):
+        raise ValueError("module changed")
+    replacement = variants[m.variant][1]
     tree = _Apply(target, replacement).visit(tree)
     ast.fix_missing_locations(tree)
     return ast.unparse(tree)
@@ -369,9 +380,9 @@ def campaign(mutants: list[Mutant], workers: int, timeout_factor: float,
                 path = copies[w] / "mimoilc" / m.module
                 original = path.read_text()
                 try:
-                    text = mutated_source(m)
+                    text = mutated_source(m, original)
                     compile(text, str(path), "exec")
-                except (SyntaxError, ValueError):
+                except (SyntaxError, ValueError):  # not compilable, or module edited since
                     m.status = "error"
                     n_done += 1
                     continue
