@@ -33,17 +33,11 @@ LAYERS = {
 #: Known violations being removed by their owners (each entry must still be a violation: the
 #: test fails when one is fixed, so that the list only shrinks).
 KNOWN_CYCLES = [
-    # learning.campaign imports the package (inside a function) to register every law type
-    ["mimoilc.learning", "mimoilc.learning.campaign"],
-    # io <-> ident.frffile (FRF files), function-level imports both ways
-    ["mimoilc.ident.frffile", "mimoilc.io"],
-    # cli.design <-> cli.frf
-    ["mimoilc.cli.design", "mimoilc.cli.frf"],
     # the norm-optimal comparisons import their study's helpers, the studies import them
     ["mimoilc.studies.example7.norm_optimal", "mimoilc.studies.example7.study"],
     ["mimoilc.studies.printer.norm_optimal", "mimoilc.studies.printer.study"],
 ]
-KNOWN_OVERSIZE = {"mimoilc.analysis.criteria", "mimoilc.cli.design", "mimoilc.core.systems",
+KNOWN_OVERSIZE = {"mimoilc.analysis.criteria", "mimoilc.core.systems",
                   "mimoilc.io"}
 
 #: Imports a layer rule alone would allow but that the architecture forbids.

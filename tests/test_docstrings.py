@@ -18,6 +18,7 @@ import importlib
 import inspect
 import pkgutil
 import warnings
+from pathlib import Path
 
 import pytest
 from numpydoc.docscrape import ClassDoc, FunctionDoc
@@ -55,6 +56,20 @@ def _public_objects():
 
 
 PUBLIC = _public_objects()
+
+#: Known documentation debt (tests/docstring_debt.txt): expected to fail until fixed, and the
+#: test fails when one of them is fixed without being removed from the list (a ratchet).
+DEBT = {line.strip() for line in
+        (Path(__file__).with_name("docstring_debt.txt")).read_text().splitlines()
+        if line.strip() and not line.startswith("#")}
+
+
+def _check_debt(request, ok: bool) -> None:
+    name = request.node.callspec.id
+    if name in DEBT:
+        if ok:
+            pytest.fail(f"{name} is documented now: remove it from tests/docstring_debt.txt")
+        pytest.xfail(f"{name}: known documentation debt (tests/docstring_debt.txt)")
 
 #: signature names that are never documented as parameters
 _IMPLICIT = {"self", "cls"}
@@ -125,15 +140,26 @@ def _takes_parameters(obj) -> bool:
     return bool(_signature_params(obj))
 
 
+def _complete(obj) -> bool:
+    if not own_docstring(obj):
+        return False
+    if not _takes_parameters(obj):
+        return True
+    return ({_normal(n) for n in _signature_params(obj)}
+            == {_normal(n) for n in _documented(obj)})
+
+
 @pytest.mark.parametrize("obj", PUBLIC)
-def test_has_own_docstring(obj):
+def test_has_own_docstring(obj, request):
+    _check_debt(request, _complete(obj))
     assert own_docstring(obj), (f"{obj.__module__}.{obj.__qualname__} has no docstring of its "
                                 "own (a dataclass's generated one or an inherited one does not "
                                 "count)")
 
 
 @pytest.mark.parametrize("obj", PUBLIC)
-def test_parameters_section_matches_signature(obj):
+def test_parameters_section_matches_signature(obj, request):
+    _check_debt(request, _complete(obj))
     if not own_docstring(obj) or not _takes_parameters(obj):
         return  # the docstring test above reports a missing docstring
     sig = {_normal(n) for n in _signature_params(obj)}

@@ -47,7 +47,6 @@ from mimoilc.ident import (  # measured FRFs: excitation, estimation, files, fit
     estimate_frf,
     fit_frf,
     multisine,
-    read_frf,
     write_frf,
 )
 from mimoilc.inversion.mfd import RightMFD, right_mfd  # irreducible right MFD
@@ -66,7 +65,7 @@ from mimoilc.inversion.zpetc import (  # E9
     design_multiloop_zpetc,
     design_zpetc,
 )
-from mimoilc.io import load_filter, load_plant, save_filter
+from mimoilc.io import load_filter, load_plant, read_frf, save_filter
 from mimoilc.learning import (  # learning-law files, campaigns on the machine
     Campaign,
     CampaignHistory,

@@ -25,6 +25,7 @@ import numpy as np
 
 from mimoilc._files import atomic_path
 from mimoilc.core.filters import PreviewFilter
+from mimoilc.core.frf import FRF
 from mimoilc.core.systems import StateSpaceModel
 from mimoilc.errors import (
     ContinuousTimeError,
@@ -33,8 +34,9 @@ from mimoilc.errors import (
     NonFiniteError,
     SamplingTimeError,
 )
+from mimoilc.ident.frffile import csv_fields, frf_from_fields, normalise_frf_fields, read_frf_csv
 
-__all__ = ["load_fields", "load_plant", "load_filter", "save_filter", "load_frf", "is_frf_file",
+__all__ = ["read_frf", "load_fields", "load_plant", "load_filter", "save_filter", "load_frf", "is_frf_file",
            "prepare_output_dir", "filter_from_fields", "save_fields", "text_field", "warn_unknown_fields",
            "PLANT_FIELDS", "FRF_FIELDS", "FILTER_FIELDS"]
 
@@ -107,8 +109,6 @@ def load_fields(path) -> dict:
         raise FileFormatError(f"{path}: no such file")
     suffix = path.suffix.lower()
     if suffix == ".csv":  # FRF as CSV (freq_hz, re_ij, im_ij, std_ij; '# Ts = ...')
-        from mimoilc.ident.frffile import csv_fields
-
         return csv_fields(path)
     try:
         if suffix == ".npz":
@@ -354,10 +354,6 @@ def load_frf(path, fields: dict | None = None):
     ShapeError, NonFiniteError, SamplingTimeError
         Invalid content.
     """
-    from mimoilc.core.frf import FRF
-
-    from mimoilc.ident.frffile import normalise_frf_fields
-
     fields = normalise_frf_fields(load_fields(path) if fields is None else fields, path)
     Ts = _sampling_time(fields, path)
     warn_unknown_fields(fields, FRF_FIELDS, path)
@@ -509,3 +505,22 @@ def prepare_output_dir(path, progress=None) -> Path:
         progress(f"note: {path} already exists; files of the same name in it will be replaced")
     path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+def read_frf(path, Ts: float | None = None) -> FRF:
+    """An FRF from a ``.csv``, ``.mat``, ``.npz`` or ``.json`` file (``Ts`` if the file has none).
+
+    Parameters
+    ----------
+    path : path-like
+    Ts : float, optional
+        Sampling time [s] for files without one.
+
+    Raises
+    ------
+    FileFormatError, ShapeError, NonFiniteError
+        As :func:`read_frf_csv`.
+    """
+    if Path(path).suffix.lower() == ".csv":
+        return read_frf_csv(path, Ts)
+    return frf_from_fields(load_fields(path), Ts, path)

@@ -10,7 +10,8 @@ from conftest import naive_simulate, random_stable_model
 
 import mimoilc as mi
 from mimoilc.cli import main
-from mimoilc.ident.frffile import read_frf, read_signals_csv, write_frf, write_signals_csv
+from mimoilc.ident.frffile import read_signals_csv, write_frf, write_signals_csv
+from mimoilc.io import read_frf
 from mimoilc.learning.frf_inverse import design_frf_inverse
 from mimoilc.learning.lawfile import save_law
 

@@ -12,7 +12,8 @@ from mimoilc import FRF
 from mimoilc.analysis.criteria import e3
 from mimoilc.core.frf import as_frf
 from mimoilc.errors import ContinuousTimeError, FileFormatError, NonFiniteError, ShapeError
-from mimoilc.ident.frffile import read_frf, read_frf_csv, write_frf
+from mimoilc.ident.frffile import read_frf_csv, write_frf
+from mimoilc.io import read_frf
 
 TS = 1e-3
 

@@ -26,6 +26,8 @@ import numpy as np
 from mimoilc import _validate
 from mimoilc.cli._norm_optimal import add_weight_options, design_norm_optimal_cli
 from mimoilc.cli.common import emit, pairs
+from mimoilc.cli.frf import design_frf_inverse_cli
+from mimoilc.cli.qoptions import build_q, q_json, q_line
 from mimoilc.errors import DivergenceError, OptionError
 
 __all__ = ["add_parsers", "design_filter"]
@@ -74,6 +76,8 @@ def design_filter(g, method: str, preview: int | None, q=None):
     notes = []
     if spec.needs_preview and preview is None:
         raise OptionError(f"--method {method} needs --preview P (samples)")
+    if preview is not None:
+        _validate.preview(preview, "--preview")
     if preview is not None and not spec.uses_preview:
         notes.append(f"--preview {preview} ignored: {method} chooses its preview from the "
                      "plant's delay")
@@ -119,82 +123,6 @@ def _zero_fields(d) -> dict:
     return out
 
 
-def _build_q(args, n: int, Ts: float, base=None):
-    """The robustness filter from the Q options, each overriding one property of ``base``.
-
-    ``base`` is the law's Q (``check``) or ``None``; ``--q-order`` and ``--q-cutoff`` take one
-    value (``Q = q I``) or one per channel (diagonal ``Q``).
-    """
-    from mimoilc.learning.lti import describe_q, q_from_description
-
-    d = describe_q(base)
-    given = {k: getattr(args, k, None) for k in ("q_order", "q_cutoff", "q_passes", "q_squared")}
-    if all(v is None for v in given.values()):
-        return base
-    if d["q_type"] == "coefficients":
-        if given["q_order"] is None or given["q_cutoff"] is None:
-            raise OptionError("the law's Q is given by coefficients: give both --q-order and "
-                              "--q-cutoff to replace it")
-        d = {"q_type": "identity", "q_passes": d["q_passes"]}
-    if d["q_type"] == "identity":
-        if given["q_order"] is None or given["q_cutoff"] is None:
-            raise OptionError("Q = I here: give --q-order N and --q-cutoff WC to define a "
-                              "Butterworth Q (--q-passes / --q-squared alone modify one)")
-        d = {"q_type": "butterworth", "q_squared": False, "q_passes": "forward-backward"}
-    orders = given["q_order"] if given["q_order"] is not None else np.atleast_1d(d["q_order"])
-    cutoffs = given["q_cutoff"] if given["q_cutoff"] is not None else np.atleast_1d(d["q_cutoff"])
-    orders = [_validate.integer(o, "--q-order", minimum=1) for o in orders]
-    cutoffs = [_validate.positive(c, "--q-cutoff") for c in cutoffs]
-    for c in cutoffs:
-        if not c < np.pi:
-            raise OptionError(f"--q-cutoff must be in (0, pi) rad/sample, got {c:g} (a cut-off "
-                              f"in Hz is WC / (2 pi Ts))")
-    if given["q_passes"] is not None:
-        d["q_passes"] = given["q_passes"]
-    if given["q_squared"] is not None:
-        d["q_squared"] = bool(given["q_squared"])
-    if len(orders) == 1 and len(cutoffs) == 1:
-        d.update(q_type="butterworth", q_order=orders[0], q_cutoff=cutoffs[0])
-    else:
-        k = max(len(orders), len(cutoffs))
-        if k != n or len(orders) not in (1, n) or len(cutoffs) not in (1, n):
-            raise OptionError(f"a diagonal Q needs one --q-order and --q-cutoff per channel "
-                              f"({n}), or one of each; got {len(orders)} and {len(cutoffs)}")
-        d.update(q_type="diagonal-butterworth", q_order=orders * (n // len(orders)),
-                 q_cutoff=cutoffs * (n // len(cutoffs)))
-    return q_from_description(d, n, Ts)
-
-
-def _q_json(Q) -> dict:
-    from mimoilc.learning.lti import describe_q
-
-    d = describe_q(Q)
-    out = {"q_type": d["q_type"]}
-    if d["q_type"] in ("butterworth", "diagonal-butterworth"):
-        out.update(q_order=d["q_order"], q_cutoff_rad_per_sample=d["q_cutoff"],
-                   q_cutoff_hz=(np.asarray(d["q_cutoff"]) / (2 * np.pi * Q.Ts)).tolist(),
-                   q_squared=d["q_squared"])
-    if d["q_type"] != "identity":
-        out["q_passes"] = d["q_passes"]
-    return out
-
-
-def _q_line(Q) -> str:
-    j = _q_json(Q)
-    if j["q_type"] == "identity":
-        return "Q = I"
-    if j["q_type"] == "coefficients":
-        return f"Q: causal part from coefficients, passes {j['q_passes']}"
-    sq = " squared (Q = (q_c~ q_c)^2)" if j["q_squared"] else ""
-    if j["q_type"] == "butterworth":
-        return (f"Q: Butterworth order {j['q_order']}{sq}, cut-off "
-                f"{j['q_cutoff_rad_per_sample']:.6g} rad/sample ({j['q_cutoff_hz']:.6g} Hz), "
-                f"passes {j['q_passes']}")
-    return (f"Q: diagonal Butterworth, orders {j['q_order']}{sq}, cut-offs "
-            f"{[float(f'{c:.6g}') for c in j['q_cutoff_rad_per_sample']]} rad/sample, "
-            f"passes {j['q_passes']}")
-
-
 def verdict(target, L, Q, criterion: str, trial_length: int | None) -> tuple[dict, list[str]]:
     """The verdict fields and text lines of ``design`` and ``check`` (one implementation)."""
     from mimoilc.analysis import criteria
@@ -223,7 +151,9 @@ def verdict(target, L, Q, criterion: str, trial_length: int | None) -> tuple[dic
                          f"SP_N)||_2 = {criteria.format_criterion(lc.norm)}, spectral radius "
                          f"{criteria.format_criterion(lc.spectral_radius)} -> "
                          f"{'converges' if lc.converges else 'DIVERGES'}"
-                         f"{', monotonically' if lc.monotonic else ''}")
+                         + (", monotonically" if lc.monotonic else
+                            " (not monotonically: the norm exceeds 1, so the error can grow "
+                            "over the first trials)" if lc.converges else ""))
         else:  # O(N) operator: estimates and a bound; an undecided verdict says so
             lines.append(f"trials of {trial_length} samples (trial map as an operator): "
                          f"{lc.describe()}")
@@ -303,8 +233,6 @@ def cmd_design(args) -> int:
     if args.method == "norm-optimal":  # not LTI: a law for trials of N samples
         return design_norm_optimal_cli(args, g, save, n_trial)
     if args.method == "frf-inverse":  # not LTI: from the FRF alone, applied by FFT
-        from mimoilc.cli.frf import design_frf_inverse_cli
-
         return design_frf_inverse_cli(args, g, save, n_trial)
     crit = args.criterion.upper()
     margin = _validate.nonnegative(args.margin, "--margin")
@@ -327,7 +255,7 @@ def cmd_design(args) -> int:
         if args.q_order is None and (args.q_passes or args.q_squared is not None):
             raise OptionError("--q-passes / --q-squared need --q-order N and --q-cutoff WC "
                               "(or --q-tune)")
-        q_fixed = _build_q(args, g.shape[1], g.Ts)
+        q_fixed = build_q(args, g.shape[1], g.Ts)
     L, extra, notes = design_filter(g, args.method, args.preview, q_fixed)
     out = {"method": args.method, "preview": L.preview, "Ts": g.Ts, "stable": L.is_stable(),
            "n_states": L.lbar.n_states}
@@ -365,8 +293,8 @@ def cmd_design(args) -> int:
             t = limit_for_finite_trials(g, L, t, n_trial, margin=margin, passes=passes)
         Q = t.filter if (args.q_passes is None or n_trial is not None) \
             else t.filter.with_passes(args.q_passes)
-    out.update(_q_json(Q))
-    lines.append(_q_line(Q))
+    out.update(q_json(Q))
+    lines.append(q_line(Q))
     v, vlines = verdict(g, L, Q, crit, n_trial)
     out.update(v)
     lines += vlines
@@ -425,15 +353,15 @@ def cmd_check(args) -> int:
                           "evaluates LTI laws")
     L = law.L
     n_trial = _trial_length(args)
-    Q = _build_q(args, L.shape[0], L.Ts, law.Q)
+    Q = build_q(args, L.shape[0], L.Ts, law.Q)
     crit = args.criterion
     if crit is None:
         crit = str(law.provenance.get("design_options", {}).get("criterion") or "E3")
     crit = crit.upper()
     out = {"evaluated_on": "frf" if frf else "model", "Ts": L.Ts, "preview": L.preview,
            "method": law.method}
-    out.update(_q_json(Q))
-    lines = [_q_line(Q)]
+    out.update(q_json(Q))
+    lines = [q_line(Q)]
     v, vlines = verdict(target, L, Q, crit, n_trial)
     out.update(v)
     lines += vlines

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from mimoilc.cli.common import emit
+from mimoilc.cli.qoptions import build_q, q_json, q_line
 from mimoilc.errors import MimoIlcError
 
 __all__ = ["add_parsers"]
@@ -109,8 +110,7 @@ def cmd_estimate(args) -> int:
 
 def cmd_fit(args) -> int:
     from mimoilc.ident.fit import fit_frf
-    from mimoilc.ident.frffile import read_frf
-    from mimoilc.io import save_fields
+    from mimoilc.io import read_frf, save_fields
 
     if (args.order is None) == (not args.auto):
         raise MimoIlcError("give exactly one of --order N or --auto")
@@ -189,7 +189,7 @@ def _multi_check(frfs, names, Lof, Q, K, crit, q_tune, as_json) -> int:
 
 def cmd_check(args) -> int:
     from mimoilc.core.filters import ZeroPhaseFilter
-    from mimoilc.ident.frffile import read_frf
+    from mimoilc.io import read_frf
 
     frfs = [read_frf(p, args.Ts) for p in args.frf]
     Lof, Q = _law_parts(args.filter, frfs[0].w)
@@ -206,12 +206,11 @@ def cmd_check(args) -> int:
 
 def check_many(args) -> int:
     """``mimoilc check FRF1 FRF2 ... --filter LAW [--uncertainty K]`` (called by cli.design)."""
-    from mimoilc.cli.design import _build_q
-    from mimoilc.ident.frffile import read_frf
+    from mimoilc.io import read_frf
 
     frfs = [read_frf(p) for p in args.plant]
     Lof, Qlaw = _law_parts(args.filter, frfs[0].w)
-    Q = _build_q(args, frfs[0].shape[1], frfs[0].Ts, Qlaw)
+    Q = build_q(args, frfs[0].shape[1], frfs[0].Ts, Qlaw)
     if getattr(args, "trial_length", None) is not None:
         raise MimoIlcError("--trial-length needs a model, not measured FRFs")
     crit = (args.criterion or "E3").upper()
@@ -225,7 +224,7 @@ def tune_on_frfs(args, L, crit: str, margin: float):
     Returns ``(QTuning, extra_json_fields)``.
     """
     from mimoilc.analysis.robust import tune_q_worst
-    from mimoilc.ident.frffile import read_frf
+    from mimoilc.io import read_frf
 
     frfs = [read_frf(p) for p in args.tune_on]
     names = [str(p) for p in args.tune_on]
@@ -241,7 +240,6 @@ def design_frf_inverse_cli(args, g, save, n_trial) -> int:
     """``design FRF --method frf-inverse [Q options | --q-tune N] [--save LAW]``."""
     from mimoilc.analysis.qtuning import tune_q
     from mimoilc.analysis.robust import robust_criterion, tune_q_worst
-    from mimoilc.cli.design import _build_q, _q_json, _q_line
     from mimoilc.core.frf import FRF
     from mimoilc.learning.frf_inverse import design_frf_inverse
     from mimoilc.learning.lawfile import save_law
@@ -269,7 +267,7 @@ def design_frf_inverse_cli(args, g, save, n_trial) -> int:
                        squared=bool(args.q_squared))
         Q = t.filter
     else:
-        Q = _build_q(args, g.shape[1], g.Ts)
+        Q = build_q(args, g.shape[1], g.Ts)
     d = design_frf_inverse(g, Q)
     r = robust_criterion(g, d.law.filter_frf(), Q, K=K, criterion=crit)
     v = r.verdict
@@ -277,12 +275,12 @@ def design_frf_inverse_cli(args, g, save, n_trial) -> int:
            "band_hz": [float(g.freq_hz[0]), float(g.freq_hz[-1])],
            "noise_gain_max": d.l_gain_max, "noise_gain_worst_hz": d.l_gain_worst_hz,
            "finite_trial_checked": False}
-    out.update(_q_json(Q))
+    out.update(q_json(Q))
     out.update(r.as_dict())
     out.update({"criterion_max": v.max, "criterion_holds": v.holds})
     lines = [f"frf-inverse from measured FRF ({g.w.size} lines, {g.freq_hz[0]:.4g} to "
              f"{g.freq_hz[-1]:.4g} Hz; zero outside), applied by FFT; finite trials not checked",
-             _q_line(Q)] + r.describe().splitlines()
+             q_line(Q)] + r.describe().splitlines()
     lines.append(f"feedforward per unit of error/noise: sup sigma_max(Q L) = "
                  f"{d.l_gain_max:.4g} at {d.l_gain_worst_hz:.4g} Hz")
     if not v.holds and not args.allow_nonconvergent:

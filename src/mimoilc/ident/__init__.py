@@ -11,8 +11,8 @@
 from mimoilc.ident.estimate import FrfEstimate, NonPeriodicError, estimate_frf
 from mimoilc.ident.excitation import Excitation, excited_lines, multisine, orthogonal_matrix
 from mimoilc.ident.fit import FrfFit, fit_frf
-from mimoilc.ident.frffile import read_frf, read_frf_csv, write_frf, write_frf_csv
+from mimoilc.ident.frffile import read_frf_csv, write_frf, write_frf_csv
 
 __all__ = ["multisine", "Excitation", "excited_lines", "orthogonal_matrix", "estimate_frf",
-           "FrfEstimate", "NonPeriodicError", "fit_frf", "FrfFit", "read_frf", "read_frf_csv",
+           "FrfEstimate", "NonPeriodicError", "fit_frf", "FrfFit", "read_frf_csv",
            "write_frf", "write_frf_csv"]

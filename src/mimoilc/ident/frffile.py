@@ -31,10 +31,11 @@ import numpy as np
 
 from mimoilc._files import atomic_path
 from mimoilc.core.frf import FRF
+from mimoilc.core.systems import check_same_ts
 from mimoilc.errors import FileFormatError, MimoIlcError, NonFiniteError, ShapeError
 
-__all__ = ["read_frf_csv", "write_frf_csv", "csv_fields", "normalise_frf_fields", "write_frf",
-           "read_frf", "read_signals_csv", "write_signals_csv"]
+__all__ = ["frf_from_fields", "read_frf_csv", "write_frf_csv", "csv_fields", "normalise_frf_fields", "write_frf",
+           "read_signals_csv", "write_signals_csv"]
 
 _TS_RE = re.compile(r"^#\s*Ts\s*[=:]\s*([^\s#]+)", re.IGNORECASE)
 _COL_RE = re.compile(r"^(re|im|std)_(\d+)_?(\d+)?$")
@@ -219,12 +220,11 @@ def read_frf_csv(path, Ts: float | None = None) -> FRF:
     >>> read_frf_csv(p).data[:, 0, 0]
     array([1. +0.j , 0.5-0.5j])
     """
-    return _from_fields(csv_fields(path), Ts, path)
+    return frf_from_fields(csv_fields(path), Ts, path)
 
 
-def _from_fields(fields: dict, Ts, path) -> FRF:
-    from mimoilc.core.systems import check_same_ts
-
+def frf_from_fields(fields: dict, Ts, path) -> FRF:
+    """An FRF from the fields of an FRF file (``Ts`` where the fields have none)."""
     fields = normalise_frf_fields(fields, path)
     if "Ts" in fields:
         ts = float(np.asarray(fields["Ts"], dtype=float).ravel()[0])
@@ -260,27 +260,6 @@ def _from_fields(fields: dict, Ts, path) -> FRF:
         return FRF(np.minimum(w, np.pi), data, ts, None if sd is None else np.asarray(sd))
     except MimoIlcError as exc:
         raise type(exc)(f"{path}: {exc}") from None
-
-
-def read_frf(path, Ts: float | None = None) -> FRF:
-    """An FRF from a ``.csv``, ``.mat``, ``.npz`` or ``.json`` file (``Ts`` if the file has none).
-
-    Parameters
-    ----------
-    path : path-like
-    Ts : float, optional
-        Sampling time [s] for files without one.
-
-    Raises
-    ------
-    FileFormatError, ShapeError, NonFiniteError
-        As :func:`read_frf_csv`.
-    """
-    if Path(path).suffix.lower() == ".csv":
-        return read_frf_csv(path, Ts)
-    from mimoilc.io import load_fields
-
-    return _from_fields(load_fields(path), Ts, path)
 
 
 def _csv_text(frf: FRF, *, with_std: bool = True) -> str:

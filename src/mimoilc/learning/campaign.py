@@ -33,6 +33,11 @@ from typing import Any
 
 import numpy as np
 
+# every law type of the package registers itself when its module is imported
+import mimoilc.learning.frf_inverse  # noqa: F401, E402
+import mimoilc.learning.lti  # noqa: F401, E402
+import mimoilc.learning.norm_optimal  # noqa: F401, E402
+import mimoilc.learning.schedule  # noqa: F401, E402
 from mimoilc import _validate
 from mimoilc.errors import CampaignError, FileFormatError, ShapeError
 from mimoilc.learning.history import (
@@ -67,8 +72,6 @@ def law_from_bytes(b: bytes) -> LearningLaw:
     FileFormatError
         Unreadable bytes or an unknown law type.
     """
-    import mimoilc.learning  # noqa: F401  (registers every law type of the package)
-
     try:
         with np.load(io.BytesIO(b), allow_pickle=False) as z:
             fields = {k: np.asarray(z[k]) for k in z.files}
