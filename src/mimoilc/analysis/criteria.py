@@ -613,11 +613,17 @@ def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
 
     Examples
     --------
-    >>> from mimoilc import StateSpaceModel, PreviewFilter
+    >>> from mimoilc import StateSpaceModel, PreviewFilter, ZeroPhaseFilter
     >>> sp = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)
     >>> L = PreviewFilter(StateSpaceModel.gain(1.0, 1e-3), 1)
-    >>> lifted_convergence(sp, L, None, 100).converges
+    >>> Q = ZeroPhaseFilter.butterworth(2, 1.0, 1, 1e-3)
+    >>> lifted_convergence(sp, L, Q, 100).converges
     True
+
+    With ``Q = I`` and a preview the last sample never learns (eigenvalue exactly 1):
+
+    >>> float(lifted_convergence(sp, L, None, 100).spectral_radius)
+    1.0
     """
     from mimoilc._validate import integer
 
