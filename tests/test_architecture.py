@@ -32,11 +32,7 @@ LAYERS = {
 
 #: Known violations being removed by their owners (each entry must still be a violation: the
 #: test fails when one is fixed, so that the list only shrinks).
-KNOWN_CYCLES = [
-    # the norm-optimal comparisons import their study's helpers, the studies import them
-    ["mimoilc.studies.example7.norm_optimal", "mimoilc.studies.example7.study"],
-    ["mimoilc.studies.printer.norm_optimal", "mimoilc.studies.printer.study"],
-]
+KNOWN_CYCLES: list[list[str]] = []
 KNOWN_OVERSIZE = {"mimoilc.analysis.criteria", "mimoilc.core.systems",
                   "mimoilc.io"}
 

@@ -5,9 +5,7 @@ MIMO ZPETC (per invariant factor) beside the default common-factor one.
 ``L``, ``Q`` and trial history) and returns the comparison table of
 :mod:`mimoilc.studies.compare_norm_optimal` (robustness checked on the measured FRF of the true
 plant, norm-optimal matched to the MIMO ZPETC design's E3) plus the per-factor ZPETC report.
-Stand-alone (the designs it needs, without the full study)::
-
-    python -m mimoilc.studies.printer.norm_optimal --out DIR [--trials K]
+``mimoilc printer --out DIR`` runs it (summary key ``norm_optimal``).
 
 Per-factor ZPETC: ``design_mimo_zpetc(SP^, zero_phase="per-factor")``, ``Q`` by the study's rule
 (highest Butterworth cut-off, orders 1-4, for which E3 holds on the FRF). On this ``SP^`` the
@@ -20,23 +18,17 @@ numbers rather than inventing a percentage.
 
 from __future__ import annotations
 
-import argparse
-import json
-import sys
-from pathlib import Path
-
 import numpy as np
 
-from mimoilc._files import atomic_write_text
 from mimoilc.analysis.noise import TrialNoise, white_noise
 from mimoilc.analysis.trials import run_trials
 from mimoilc.core.linalg import sigma_max
-from mimoilc.core.result import jsonable
 from mimoilc.errors import DesignError
 from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
 from mimoilc.studies.compare_norm_optimal import compare_with_norm_optimal, table_markdown
+from mimoilc.studies.printer.qrule import select_q
 
-__all__ = ["printer_norm_optimal", "per_factor_zpetc_report", "main"]
+__all__ = ["printer_norm_optimal", "per_factor_zpetc_report"]
 
 #: Noise of the error-floor report: white measurement noise (encoder-like) and a white
 #: trial-varying part of the error, 0.5 um / 0.1 urad each.
@@ -56,8 +48,6 @@ def per_factor_zpetc_report(su, hinf_comp_norm: float | None, zpetc_norm: float 
     hinf_comp_norm, zpetc_norm : float or None
         Asymptotic error norms of the study's H-infinity (ZPETC's Q) and common-factor ZPETC.
     """
-    from mimoilc.studies.printer.study import select_q
-
     mz = design_mimo_zpetc(su.sp_model, zero_phase="per-factor")
     s = sigma_max(np.eye(2)[None] - mz.filter.freqresp(su.w) @ su.frf_SP.data)
     out = {"preview": int(mz.filter.preview), "n_states": int(mz.filter.lbar.n_states),
@@ -115,51 +105,3 @@ def printer_norm_optimal(su, filters: dict, hists: dict, n_trials: int, out_dir=
         su, norm.get(LABELS["mimo_hinf_comp"]), norm.get(LABELS["mimo_zpetc"]))
     out["table_markdown"] = table_markdown(out["table"])
     return out
-
-
-def main(argv=None) -> int:
-    """Stand-alone run: the printer designs the comparison needs, then the comparison.
-
-    Parameters
-    ----------
-    argv : list of str, optional
-        ``--out DIR [--trials K]`` (default: the process arguments).
-
-    Returns
-    -------
-    int
-        Exit code.
-    """
-    from mimoilc.studies.printer.study import DESIGNS, printer_setup
-
-    ap = argparse.ArgumentParser(prog="python -m mimoilc.studies.printer.norm_optimal",
-                                 description="printer: frequency-domain vs norm-optimal ILC")
-    ap.add_argument("--out", required=True, type=Path, metavar="DIR")
-    ap.add_argument("--trials", type=int, default=30)
-    args = ap.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
-    say = print
-    su = printer_setup(2001)
-    done = {"say": say}
-    filters, hists = {}, {}
-    for name, step in DESIGNS:
-        if name == "mimo_hinf":  # the Q-rule H-inf design is not needed here (slow)
-            continue
-        d = step(su, done)
-        if name == "multiloop_ignoring":
-            continue
-        filters[name] = (d.L, d.Q)
-        hists[name] = run_trials(su.problem, d.L, d.Q, args.trials)
-        say(f"{name}: {hists[name].message}")
-    res = printer_norm_optimal(su, filters, hists, args.trials, args.out, say)
-    atomic_write_text(args.out / "printer_norm_optimal.json",
-                      json.dumps(jsonable({k: v for k, v in res.items()
-                                           if k != "table_markdown"}), indent=1,
-                                 allow_nan=False))
-    atomic_write_text(args.out / "printer_norm_optimal.md", res["table_markdown"] + "\n")
-    print(res["table_markdown"])
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

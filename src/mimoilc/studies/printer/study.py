@@ -10,9 +10,9 @@ reported as a :class:`~mimoilc.studies.report.DesignRecord`.
 How each ``Q`` is derived (the source's rule, re-applied rather than copied): for each
 Butterworth order ``1..4`` the highest cut-off for which the design's criterion holds against
 the **measured FRF** of the true plant; among the orders whose cut-off is within
-``ORDER_TIE`` (5 %) of the best, the lowest order. The criteria are E6 on the design model for
-the multi-loop design ignoring interaction (``Q = I``, which ZPETC meets trivially), E8 for the
-robust multi-loop design, and E3 for the MIMO designs. For the H-infinity design the learning
+``ORDER_TIE`` (5 %) of the best, the lowest order (:mod:`~mimoilc.studies.printer.qrule`). The
+criteria are E6 on the design model for the multi-loop design ignoring interaction (``Q = I``,
+which ZPETC meets trivially), E8 for the robust multi-loop design, and E3 for the MIMO designs. For the H-infinity design the learning
 filter depends on ``Q``; its ``Q`` is first bounded by the model error (E3 with the exact
 inverse ``L = SP^^-1`` on the unit circle, the best any ``L`` can do against that error), then
 the H-infinity filter is synthesised for it and the cut-off lowered in 5 % steps until E3 holds
@@ -32,7 +32,6 @@ import numpy as np
 
 from mimoilc.analysis import criteria as analysis
 from mimoilc.analysis.criteria import CriterionResult
-from mimoilc.analysis.qtuning import tune_q
 from mimoilc.analysis.trials import IlcProblem, run_trials
 from mimoilc.core.closedloop import closed_loop
 from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
@@ -53,11 +52,12 @@ from mimoilc.studies.printer.model import (
     printer_plant,
 )
 from mimoilc.studies.printer.norm_optimal import printer_norm_optimal
+from mimoilc.studies.printer.qrule import ORDER_TIE, select_q
 from mimoilc.studies.printer.reference import printer_reference
 from mimoilc.studies.report import FINITE_N, RunOutputs, design_record
 
-__all__ = ["PUBLISHED", "PrinterSetup", "printer_setup", "select_q", "run_printer_study",
-           "DESIGNS", "FINITE_N"]
+__all__ = ["PUBLISHED", "PrinterSetup", "printer_setup", "select_q", "ORDER_TIE",
+           "run_printer_study", "DESIGNS", "FINITE_N"]
 
 #: The source's table (its published values): Butterworth order, cut-off [Hz], preview.
 PUBLISHED = {
@@ -67,7 +67,6 @@ PUBLISHED = {
     "mimo_hinf": {"q_order": 3, "q_cutoff_hz": 28.0, "preview": 3},
     "mimo_hinf_comp": {"q_order": 4, "q_cutoff_hz": 23.5, "preview": 3},
 }
-ORDER_TIE = 0.05
 HINF_PREVIEW = 3
 #: Level scan of the H-infinity synthesis in the study (see :func:`mimoilc.hinf.design_hinf`).
 HINF_OPTIONS = {"n_scan": 4, "n_refine": 1}
@@ -105,25 +104,6 @@ class PrinterSetup:
 def printer_setup(n_samples: int = 2001) -> PrinterSetup:
     """Build the surrogate, feedback, FRF and reference of the study."""
     return PrinterSetup(n_samples)
-
-
-def select_q(sp, L, *, criterion: str, orders=(1, 2, 3, 4), squared: bool = False,
-             margin: float = 0.0):
-    """The source's rule: highest cut-off per order; lowest order within ``ORDER_TIE`` of the best.
-
-    Returns the :class:`~mimoilc.qtuning.QTuning` of the chosen order and the per-order table.
-    """
-    table = {}
-    for n in orders:
-        try:
-            table[n] = tune_q(sp, L, n, criterion=criterion, squared=squared, margin=margin)
-        except DesignError:
-            continue
-    if not table:
-        raise DesignError(f"no Butterworth Q of order {orders} satisfies {criterion}")
-    best = max(t.cutoff for t in table.values())
-    chosen = min(n for n, t in table.items() if t.cutoff >= (1 - ORDER_TIE) * best)
-    return table[chosen], {n: t.cutoff_hz for n, t in table.items()}
 
 
 def _hinf_with_q_rule(setup: PrinterSetup, progress) -> tuple:
