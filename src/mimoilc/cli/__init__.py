@@ -22,29 +22,40 @@ internal error (a bug) prints one line ``mimoilc: internal error: ...`` and exit
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
+import warnings
 
-from mimoilc.cli import campaign as _campaign
-from mimoilc.cli import design as _design
-from mimoilc.cli import frf as _frf
-from mimoilc.cli import studies as _studies
-from mimoilc.cli import sweep as _sweep
 from mimoilc.errors import MimoIlcError
 
 __all__ = ["main", "build_parser", "COMMAND_MODULES"]
 
-#: The command modules, in the order their commands appear in ``mimoilc --help``.
-COMMAND_MODULES = [_design, _studies, _sweep, _campaign, _frf]
+#: The command modules (``mimoilc.cli.<name>``), in the order their commands appear in
+#: ``mimoilc --help``. They import numpy, scipy and the library (seconds on a loaded machine), so
+#: this package imports them only when :func:`build_parser` runs: :func:`main` is then already
+#: catching Ctrl-C, and start-up ends on one line instead of a traceback.
+COMMAND_MODULE_NAMES = ("design", "studies", "sweep", "campaign", "frf")
+
+
+def _command_modules() -> list:
+    return [importlib.import_module(f"{__name__}.{n}") for n in COMMAND_MODULE_NAMES]
+
+
+def __getattr__(name: str):
+    """``COMMAND_MODULES``, the command modules themselves, imported on first access."""
+    if name == "COMMAND_MODULES":
+        return _command_modules()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser (exposed for documentation and tests)."""
+    """The argument parser (exposed for documentation and tests); imports the command modules."""
     ap = argparse.ArgumentParser(prog="mimoilc",
                                  description="Multivariable iterative learning control design")
     ap.add_argument("--debug", action="store_true",
                     help="show the full Python traceback of an internal error")
     sub = ap.add_subparsers(dest="command", required=True)
-    for module in COMMAND_MODULES:
+    for module in _command_modules():
         module.add_parsers(sub)
     return ap
 
@@ -62,12 +73,10 @@ def main(argv=None) -> int:
     (one line ``mimoilc: error: ...``); 3 an internal error (one line, ``--debug`` shows the
     traceback); 130 interrupted (Ctrl-C).
     """
-    import warnings
-
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv  # accepted anywhere on the line
     argv = [a for a in argv if a != "--debug"]
-    try:
+    try:  # build_parser imports the library: Ctrl-C during start-up is caught here too
         args = build_parser().parse_args(argv)
     except KeyboardInterrupt:
         print("mimoilc: interrupted", file=sys.stderr)
