@@ -175,7 +175,7 @@ def test_collects_every_module_and_fails_on_a_missing_parameter():
     """The checks above can fail: a function with an undocumented parameter is caught."""
     assert len(PUBLIC) > 100
     modules = {p.values[0].__module__ for p in PUBLIC}
-    assert {"mimoilc.analysis.criteria", "mimoilc.inversion.smith", "mimoilc.io"} <= modules
+    assert {"mimoilc.analysis.criteria", "mimoilc.inversion.smith", "mimoilc.io.models"} <= modules
 
     def f(a, b=1):
         """Summary.
