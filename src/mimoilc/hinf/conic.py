@@ -17,7 +17,9 @@ import scipy.sparse as sps
 from mimoilc.core.systems import StateSpaceModel
 from mimoilc.errors import DesignError, NonFiniteError, OptionError, UnstableSystemError
 
-__all__ = ["basis_generator", "basis_response", "lbar_model", "solve_clarabel", "solve_cvxpy"]
+# basis_generator is public (re-exported by mimoilc.hinf); the rest are internals of
+# design_hinf_convex (importable, not part of the API).
+__all__ = ["basis_generator"]
 
 
 def basis_generator(n_taps: int, poles: Any = None) -> tuple[np.ndarray, np.ndarray]:
@@ -38,7 +40,20 @@ def basis_generator(n_taps: int, poles: Any = None) -> tuple[np.ndarray, np.ndar
     Returns
     -------
     A_b : ndarray, shape (n_b, n_b)
+        ``n_b = n_taps - 1 + len(poles)`` (a complex pole counts twice).
     B_b : ndarray, shape (n_b, 1)
+
+    Examples
+    --------
+    Two delay states and one pole at 0.5:
+
+    >>> A_b, B_b = basis_generator(3, [0.5])
+    >>> A_b
+    array([[0. , 0. , 0. ],
+           [1. , 0. , 0. ],
+           [0. , 0. , 0.5]])
+    >>> B_b.ravel()
+    array([1., 0., 1.])
     """
     if int(n_taps) != n_taps or n_taps < 1:
         raise OptionError(f"n_taps must be an integer >= 1, got {n_taps!r}")

@@ -18,12 +18,10 @@ from mimoilc.core.filters import ZeroPhaseFilter
 from mimoilc.core.systems import StateSpaceModel
 from mimoilc.errors import DesignError, NonFiniteError, NotSquareError
 
-__all__ = [
-    "SB10DD_INFO", "regularised_weight", "weight_model", "markov_delay", "require_preview",
-    "full_row_rank",
-    "generalised_plant", "solve_sb10dd", "two_block_plant", "output_scaling", "mirror",
-    "plant_variants", "poly_fr", "measurement_rho",
-]
+# The public part: the weight factorisation (re-exported by mimoilc.hinf) and ``mirror`` (used
+# by mimoilc.inversion.zmetc). The other functions are the internals of mimoilc.hinf (importable,
+# documented in their docstrings, not part of the API).
+__all__ = ["SB10DD_INFO", "regularised_weight", "mirror"]
 
 SB10DD_INFO = {
     1: "T2 has a zero on the unit circle (SB10DD A3)",
@@ -57,6 +55,7 @@ def regularised_weight(q: ZeroPhaseFilter, weight_eps: float):
     Parameters
     ----------
     q : ZeroPhaseFilter
+        The robustness filter ``Q = q_c~ q_c``.
     weight_eps : float
         Radial shift in ``(0, 1)``; unused when ``q_c`` has no zeros on the circle.
 
@@ -66,6 +65,18 @@ def regularised_weight(q: ZeroPhaseFilter, weight_eps: float):
         Coefficients in powers of ``z^-1`` of ``q_mp = b_mp / a`` and ``q_eps = b_eps / a``.
     n_moved : int
         Number of zeros of ``q_c`` on the unit circle (moved in ``q_eps``).
+
+    Examples
+    --------
+    A second-order Butterworth ``q_c`` has its two zeros at ``z = -1``; ``q_eps`` moves them to
+    radius ``1 - weight_eps``:
+
+    >>> import numpy as np
+    >>> from mimoilc.core.filters import ZeroPhaseFilter
+    >>> q = ZeroPhaseFilter.butterworth(2, 0.5, 1, 1.0)
+    >>> b_mp, b_eps, a, n_moved = regularised_weight(q, 1e-3)
+    >>> n_moved, np.abs(np.roots(b_eps)).round(4).tolist()
+    (2, [0.999, 0.999])
     """
     b = np.trim_zeros(np.asarray(q.b, dtype=float), "f")  # z^-k has magnitude 1
     a = np.asarray(q.a, dtype=float).copy()
@@ -294,7 +305,23 @@ def output_scaling(sp: StateSpaceModel, w: np.ndarray) -> np.ndarray:
 
 
 def mirror(c: np.ndarray) -> np.ndarray:
-    """Coefficients of ``c(-z^-1)``: the response mirrored about ``w = pi/2``."""
+    """Coefficients of ``c(-z^-1)``: the response mirrored about ``w = pi/2``.
+
+    Parameters
+    ----------
+    c : array_like, shape (n,)
+        Coefficients of a polynomial in ``z^-1`` (ascending powers).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        ``c_k (-1)^k``: the response at ``w`` of the result is that of ``c`` at ``pi - w``.
+
+    Examples
+    --------
+    >>> mirror([1.0, 0.5, 0.25])
+    array([ 1.  , -0.5 ,  0.25])
+    """
     c = np.asarray(c, dtype=float)
     return c * (-1.0) ** np.arange(c.size)
 

@@ -17,19 +17,29 @@ from mimoilc.core.result import DesignResult
 from mimoilc.core.systems import StateSpaceModel, check_same_ts
 from mimoilc.errors import OptionError, ShapeError
 
-__all__ = [
-    "HinfAccuracyWarning",
-    "HinfRegularisation",
-    "HinfDesign",
-    "make_design",
-    "robustness_filter",
-    "error_response",
-    "verify_design",
-]
+# The result types are public (re-exported by mimoilc.hinf); make_design, robustness_filter,
+# error_response and verify_design are internals of the two design routes (importable, not API).
+__all__ = ["HinfAccuracyWarning", "HinfRegularisation", "HinfDesign"]
 
 
 class HinfAccuracyWarning(UserWarning):
-    """The gamma iteration could not certify levels that the computed filter achieves."""
+    """The gamma iteration could not certify levels that the computed filter achieves.
+
+    Examples
+    --------
+    A :class:`UserWarning`; turn it into an error where an uncertified level is not acceptable:
+
+    >>> import warnings
+    >>> issubclass(HinfAccuracyWarning, UserWarning)
+    True
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("error", HinfAccuracyWarning)
+    ...     try:
+    ...         warnings.warn("level not certified", HinfAccuracyWarning)
+    ...     except HinfAccuracyWarning as w:
+    ...         print("refused:", w)
+    refused: level not certified
+    """
 
 
 # --------------------------------------------------------------------------- results
@@ -56,6 +66,16 @@ class HinfRegularisation:
         Diagonal ``D_o`` of the exact output scaling ``SP -> D_o SP`` (empty if not used).
     note : str
         Plain-language summary.
+
+    Examples
+    --------
+    The record of a design that needed no regularisation (``exact``: E11 was solved as stated):
+
+    >>> r = HinfRegularisation(delays_absorbed=1, effective_preview=1)
+    >>> r.exact, r.as_dict()["delays_absorbed"]
+    (True, 1)
+    >>> HinfRegularisation(weight_eps=1e-3, weight_zeros_moved=2).exact
+    False
     """
 
     delays_absorbed: int = 0
@@ -118,6 +138,18 @@ class HinfDesign(DesignResult):
         SB10DD calls (state space) or solver iterations (convex).
     info : dict
         Method-specific extras (e.g. basis size, grid size, solver status).
+
+    Examples
+    --------
+    Returned by :func:`mimoilc.design_hinf` (and :func:`mimoilc.design_hinf_convex`):
+
+    >>> from mimoilc import StateSpaceModel, design_hinf
+    >>> sp = StateSpaceModel([[0.0]], [[1.0]], [[-1.5]], [[1.0]], 1e-3)  # zero at z = 1.5
+    >>> d = design_hinf(sp, 2)
+    >>> d.method, d.preview, d.filter.shape, d.regularisation.exact
+    ('sb10dd', 2, (1, 1), True)
+    >>> round(d.achieved_norm, 4)     # E3 on the model: 1.5^-2
+    0.4444
     """
 
     method_name = "hinf"

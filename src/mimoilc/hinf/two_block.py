@@ -35,7 +35,8 @@ from mimoilc.hinf.plant import (
 )
 from mimoilc.hinf.result import HinfDesign, HinfRegularisation, make_design
 
-__all__ = ["TwoBlockProblem", "TwoBlockScan", "scan_levels", "design_two_block"]
+# Internals of mimoilc.hinf.design_hinf (its two-block route); importable, not part of the API.
+__all__: list[str] = []
 
 
 @dataclass(frozen=True)

@@ -51,7 +51,8 @@ from mimoilc.learning.history import (
 from mimoilc.learning.law import LAW_TYPES, LearningLaw
 from mimoilc.learning.store import CampaignStore, encode_array, now
 
-__all__ = ["Campaign", "law_to_bytes", "law_from_bytes"]
+# law_to_bytes / law_from_bytes are internals of the store (importable, not part of the API)
+__all__ = ["Campaign"]
 
 
 def law_to_bytes(law: LearningLaw) -> bytes:
@@ -113,7 +114,14 @@ def _clip(f: np.ndarray, lim: np.ndarray | None) -> tuple[np.ndarray, list[int]]
 class Campaign:
     """A learning campaign stored in a folder (``DIR/campaign.sqlite``).
 
-    Make one with :meth:`create`, reopen it (in any process) with :meth:`open`.
+    Make one with :meth:`create`, reopen it (in any process) with :meth:`open`; the constructor
+    is what both call.
+
+    Parameters
+    ----------
+    store : CampaignStore
+        The opened store of the campaign folder (:mod:`mimoilc.learning.store`); the settings
+        and the law are read from it.
 
     Examples
     --------

@@ -36,8 +36,9 @@ import numpy as np
 from mimoilc.analysis.trials import error_norm
 from mimoilc.core.result import jsonable
 
-__all__ = ["CampaignHistory", "CampaignStatus", "guard_check", "history_from_rows",
-           "status_from_rows", "signal_norms"]
+# The result types are public; guard_check, history_from_rows, status_from_rows and
+# signal_norms are what mimoilc.learning.campaign computes them with (importable, not API).
+__all__ = ["CampaignHistory", "CampaignStatus"]
 
 
 def signal_norms(e: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
@@ -100,6 +101,23 @@ class CampaignHistory:
     source : tuple of str
         Where each trial's feedforward came from (``"zeros"``, ``"initial"``, ``"law"``,
         ``"guard: best trial k"``, ...).
+
+    Examples
+    --------
+    :attr:`mimoilc.Campaign.history` of a campaign of three trials (a gain law ``L = 0.5`` on
+    the "machine" ``e = 1 - f``):
+
+    >>> import tempfile
+    >>> from mimoilc import Campaign, PreviewFilter, StateSpaceModel
+    >>> from mimoilc.learning import LtiLaw
+    >>> law = LtiLaw(PreviewFilter(StateSpaceModel.gain(0.5, 1e-3)))
+    >>> c = Campaign.create(tempfile.mkdtemp(), law, 4)
+    >>> _ = c.run(lambda f: 1.0 - f, 3)
+    >>> h = c.history
+    >>> h.n_trials, h.e.shape, h.source
+    (3, (3, 4, 1), ('zeros', 'law', 'law'))
+    >>> h.error_norm.tolist()
+    [2.0, 1.0, 0.5]
     """
 
     trial: np.ndarray
@@ -173,6 +191,22 @@ class CampaignStatus:
         The trial to run next: ``trial``, ``handed_out`` (bool), ``source`` (if handed out).
     settings : dict
         Trial length, channel counts, names, units, guard factor, limits.
+
+    Examples
+    --------
+    :meth:`mimoilc.Campaign.status` after three trials that each halved the error:
+
+    >>> import tempfile
+    >>> from mimoilc import Campaign, PreviewFilter, StateSpaceModel
+    >>> from mimoilc.learning import LtiLaw
+    >>> law = LtiLaw(PreviewFilter(StateSpaceModel.gain(0.5, 1e-3)))
+    >>> c = Campaign.create(tempfile.mkdtemp(), law, 4)
+    >>> _ = c.run(lambda f: 1.0 - f, 3)
+    >>> s = c.status()
+    >>> s.n_trials, s.best_trial, s.verdict
+    (3, 2, 'learning')
+    >>> s.as_dict()["error_norm"]
+    [2.0, 1.0, 0.5]
     """
 
     n_trials: int

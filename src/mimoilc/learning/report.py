@@ -36,9 +36,40 @@ def _label(names, units, i: int, sym: str) -> str:
 
 def plot_norms(history: CampaignHistory, path: str | os.PathLike, guard: float | None = None,
                names: dict | None = None) -> Path:
-    """``||e_j||_2`` and per-channel RMS over the trials (log scale), discarded trials and
-    guard trips marked; written atomically to ``path`` (PNG). ``names`` may hold the
-    campaign's ``e_names`` and ``e_units`` for the legend."""
+    """Figure of ``||e_j||_2`` and the per-channel RMS over the trials, written to a PNG.
+
+    Log scale; discarded trials and guard trips are marked. The file is written atomically.
+
+    Parameters
+    ----------
+    history : CampaignHistory
+        The campaign's trials (:attr:`mimoilc.Campaign.history`).
+    path : path-like
+        Output PNG.
+    guard : float, optional
+        The guard factor, shown in the legend of the tripped trials.
+    names : dict, optional
+        ``e_names`` and ``e_units`` (sequences of str) for the legend, as in the campaign's
+        settings.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from mimoilc import Campaign, PreviewFilter, StateSpaceModel
+    >>> from mimoilc.learning import LtiLaw
+    >>> law = LtiLaw(PreviewFilter(StateSpaceModel.gain(0.5, 1e-3)))
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> c = Campaign.create(folder, law, 4)
+    >>> _ = c.run(lambda f: 1.0 - f, 3)
+    >>> plot_norms(c.history, folder / "norms.png", guard=2.0).name
+    'norms.png'
+    """
     names = names or {}
     plt = _pyplot()
     fig, ax = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
@@ -72,8 +103,40 @@ def plot_norms(history: CampaignHistory, path: str | os.PathLike, guard: float |
 
 def plot_last_trial(history: CampaignHistory, path: str | os.PathLike, Ts: float,
                     names: dict | None = None) -> Path:
-    """The last recorded trial's error (one panel per error channel) and feedforward (one per
-    feedforward channel) against time [s]; written atomically to ``path`` (PNG)."""
+    """Figure of the last recorded trial's error and feedforward against time, written to a PNG.
+
+    One panel per error channel and one per feedforward channel; time in seconds. The file is
+    written atomically.
+
+    Parameters
+    ----------
+    history : CampaignHistory
+        The campaign's trials (:attr:`mimoilc.Campaign.history`); the last one is drawn.
+    path : path-like
+        Output PNG.
+    Ts : float
+        Sampling time [s].
+    names : dict, optional
+        ``e_names``, ``e_units``, ``f_names``, ``f_units`` (sequences of str) for the labels.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from mimoilc import Campaign, PreviewFilter, StateSpaceModel
+    >>> from mimoilc.learning import LtiLaw
+    >>> law = LtiLaw(PreviewFilter(StateSpaceModel.gain(0.5, 1e-3)))
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> c = Campaign.create(folder, law, 4)
+    >>> _ = c.run(lambda f: 1.0 - f, 3)
+    >>> plot_last_trial(c.history, folder / "last.png", 1e-3).name
+    'last.png'
+    """
     plt = _pyplot()
     names = names or {}
     e, f = history.e[-1], history.f[-1]
@@ -116,10 +179,42 @@ def export_campaign(path: str | os.PathLike, history: CampaignHistory, settings:
     (``law_law_type``, ``law_A``, ...), which :func:`mimoilc.load_law` style readers rebuild
     after removing the prefix.
 
+    Parameters
+    ----------
+    path : path-like
+        Output file, ``.npz`` or ``.mat`` (MATLAB, via :func:`scipy.io.savemat`).
+    history : CampaignHistory
+        The campaign's trials.
+    settings : dict
+        JSON-safe settings (:attr:`mimoilc.Campaign.settings`).
+    law_fields : dict
+        The law's fields (:meth:`mimoilc.learning.LearningLaw.to_fields`).
+
+    Returns
+    -------
+    Path
+        ``path``.
+
     Raises
     ------
     FileFormatError
         A suffix other than ``.npz`` or ``.mat``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from mimoilc import Campaign, PreviewFilter, StateSpaceModel
+    >>> from mimoilc.learning import LtiLaw
+    >>> law = LtiLaw(PreviewFilter(StateSpaceModel.gain(0.5, 1e-3)))
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> c = Campaign.create(folder, law, 4)
+    >>> _ = c.run(lambda f: 1.0 - f, 3)
+    >>> out = export_campaign(folder / "run.npz", c.history, c.settings, c.law.to_fields())
+    >>> import numpy as np
+    >>> with np.load(out) as z:
+    ...     z["e"].shape, z["error_norm"].tolist()
+    ((3, 4, 1), [2.0, 1.0, 0.5])
     """
     path = Path(path)
     suffix = path.suffix.lower()

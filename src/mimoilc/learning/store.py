@@ -42,7 +42,8 @@ import numpy as np
 
 from mimoilc.errors import CampaignBusyError, CampaignError, FileFormatError
 
-__all__ = ["CampaignStore", "encode_array", "decode_array", "STORE_NAME", "SCHEMA_VERSION"]
+# encode_array / decode_array are the store's blob format (importable, not part of the API)
+__all__ = ["CampaignStore", "STORE_NAME", "SCHEMA_VERSION"]
 
 #: File name of the store inside a campaign folder.
 STORE_NAME = "campaign.sqlite"
@@ -120,6 +121,26 @@ class CampaignStore:
     ------
     CampaignError
         No campaign at ``path``, or a store of another schema version.
+
+    Examples
+    --------
+    A campaign's store (:attr:`mimoilc.Campaign.store`), or one opened on its folder: the raw
+    trial rows behind the campaign's history and status.
+
+    >>> import tempfile
+    >>> from mimoilc import Campaign, PreviewFilter, StateSpaceModel
+    >>> from mimoilc.learning import LtiLaw
+    >>> folder = tempfile.mkdtemp()
+    >>> c = Campaign.create(folder, LtiLaw(PreviewFilter(StateSpaceModel.gain(0.5, 1e-3))), 4)
+    >>> _ = c.run(lambda f: 1.0 - f, 2)
+    >>> store = CampaignStore(folder)
+    >>> [(row["j"], row["error_norm"]) for row in store.trials(with_signals=False)]
+    [(0, 2.0), (1, 1.0), (2, None)]
+
+    (trial 2's feedforward is handed out, its error not recorded yet.)
+    >>> store.settings()["n_samples"]
+    4
+    >>> store.close()
     """
 
     def __init__(self, path: str | os.PathLike, timeout: float = 10.0) -> None:
