@@ -141,7 +141,7 @@ def test_old_filter_file_loads_with_identity_q(tmp_path, siso_L):
 def test_file_fields_are_documented(tmp_path, siso_L):
     law = LtiLaw(siso_L, ZeroPhaseFilter.butterworth(3, 0.2, 1, 1e-3, squared=True))
     raw = dict(np.load(save_law(tmp_path / "l.npz", law)))
-    assert str(raw["law_type"]) == "lti" and int(raw["schema_version"]) == 1
+    assert str(raw["law_type"]) == "lti" and int(raw["schema_version"]) == 2
     assert str(raw["q_type"]) == "butterworth" and float(raw["q_order"]) == 3
     assert float(raw["q_squared"]) == 1.0 and str(raw["q_passes"]) == "forward-backward"
     assert json.loads(str(raw["provenance"])) == {}

@@ -179,11 +179,12 @@ def cmd_report(args) -> int:
 
 @_guarded
 def cmd_export(args) -> int:
+    from mimoilc.learning.lawfile import law_fields
     from mimoilc.learning.report import export_campaign
 
     with _open(args) as c:
         h = c.history
-        path = export_campaign(args.out, h, c.settings, c.law.to_fields())
+        path = export_campaign(args.out, h, c.settings, law_fields(c.law))
     emit({"out": str(path), "n_trials": h.n_trials}, args.json,
          [f"{h.n_trials} trial(s) exported to {path}"])
     return 0

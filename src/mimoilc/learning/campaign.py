@@ -49,6 +49,7 @@ from mimoilc.learning.history import (
     status_from_rows,
 )
 from mimoilc.learning.law import LAW_TYPES, LearningLaw
+from mimoilc.learning.lawfile import law_fields, with_integrator_fields
 from mimoilc.learning.store import CampaignStore, encode_array, now
 
 # law_to_bytes / law_from_bytes are internals of the store (importable, not part of the API)
@@ -56,9 +57,11 @@ __all__ = ["Campaign"]
 
 
 def law_to_bytes(law: LearningLaw) -> bytes:
-    """The law's :meth:`~LearningLaw.to_fields` as the bytes of an ``.npz`` (exact)."""
+    """The law's file fields (:func:`~mimoilc.learning.lawfile.law_fields`: its
+    :meth:`~LearningLaw.to_fields` and an integrating loop's factor) as the bytes of an
+    ``.npz`` (exact)."""
     buf = io.BytesIO()
-    fields = {k: np.asarray(v) for k, v in law.to_fields().items()}
+    fields = {k: np.asarray(v) for k, v in law_fields(law).items()}
     if any(a.dtype.kind == "O" for a in fields.values()):
         raise ShapeError(f"{type(law).__name__}.to_fields() returned a non-array field")
     np.savez(buf, **fields)
@@ -82,7 +85,7 @@ def law_from_bytes(b: bytes) -> LearningLaw:
     if kind not in LAW_TYPES:
         raise FileFormatError(f"law type {kind!r} is not known to this mimoilc (known: "
                               f"{', '.join(sorted(LAW_TYPES)) or 'none'})")
-    return LAW_TYPES[kind].from_fields(fields)
+    return with_integrator_fields(LAW_TYPES[kind].from_fields(fields), fields, "stored law")
 
 
 def _names(law: LearningLaw, attr: str) -> list[str]:

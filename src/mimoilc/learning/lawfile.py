@@ -12,9 +12,14 @@ type-specific fields
     ``q_type``, ``q_order``, ``q_cutoff``, ``q_squared``, ``q_passes`` (the robustness filter,
     rebuilt exactly), ``method``, ``f_names``, ``f_units``, ``e_names``, ``e_units`` (JSON lists)
     and ``provenance`` (JSON: design options, ``plant_sha256`` of the plant file...).
+    For an integrating loop (``L = L~ D^-1``, :mod:`mimoilc.core.integrators`), also
+    ``integrator_multiplicity`` (``k_i`` per error channel) and ``Ltilde_A, Ltilde_B, Ltilde_C,
+    Ltilde_D`` (the causal part of ``L~``), so that criteria on a loaded law evaluate
+    ``L SP = L~ G~`` in factored form, exactly as on the design (schema version 2).
 
 A file without ``law_type`` holding ``A, B, C, D, Ts, preview`` (a filter file of earlier
-versions) loads as an LTI law with ``Q = I``.
+versions) loads as an LTI law with ``Q = I``; a schema-1 law file (no integrator fields) loads
+as before.
 
 Examples
 --------
@@ -29,23 +34,32 @@ True
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import os
 from pathlib import Path
 
 import numpy as np
 
-from mimoilc.errors import FileFormatError, ShapeError
+from mimoilc.core.filters import PreviewFilter
+from mimoilc.core.integrators import IntegratorFactor
+from mimoilc.core.systems import StateSpaceModel
+from mimoilc.errors import FileFormatError, MimoIlcError, ShapeError
 from mimoilc.io import FILTER_FIELDS, load_fields, save_fields, text_field, warn_unknown_fields
 from mimoilc.learning.law import LAW_TYPES, LearningLaw
 from mimoilc.learning.lti import LtiLaw
 
-__all__ = ["save_law", "load_law", "file_sha256", "SCHEMA_VERSION"]
+__all__ = ["save_law", "load_law", "file_sha256", "law_fields", "with_integrator_fields",
+           "SCHEMA_VERSION", "INTEGRATOR_FIELDS"]
 
 #: Version of the law-file layout written by :func:`save_law`.
-SCHEMA_VERSION = 1
+#: (1: L and Q; 2: adds the integrator factor of an integrating loop's law.)
+SCHEMA_VERSION = 2
 
-_LTI_FIELDS = FILTER_FIELDS | {"law_type", "schema_version", "method", "f_names", "f_units",
+#: Fields of the integrator factor ``L = L~ D^-1`` (present only for an integrating loop).
+INTEGRATOR_FIELDS = ("integrator_multiplicity", "Ltilde_A", "Ltilde_B", "Ltilde_C", "Ltilde_D")
+
+_LTI_FIELDS = FILTER_FIELDS | set(INTEGRATOR_FIELDS) | {"law_type", "schema_version", "method", "f_names", "f_units",
                                "e_names", "e_units", "provenance", "q_type", "q_order",
                                "q_cutoff", "q_squared", "q_passes", "q_b", "q_a"}
 
@@ -104,10 +118,99 @@ def save_law(path: str | os.PathLike, law: LearningLaw) -> Path:
     """
     if not isinstance(law, LearningLaw) or law.law_type not in LAW_TYPES:
         raise FileFormatError(f"not a registered learning law: {type(law).__name__}")
+    return save_fields(path, {k: _encode(v) for k, v in law_fields(law).items()})
+
+
+def law_fields(law: LearningLaw) -> dict:
+    """Every field of ``law``'s file: :meth:`~LearningLaw.to_fields`, ``law_type``,
+    ``schema_version`` and, for an LTI law of an integrating loop, the integrator factor.
+
+    Parameters
+    ----------
+    law : LearningLaw
+
+    Returns
+    -------
+    dict
+        Field name -> array or string (what :func:`save_law` writes).
+    """
     fields = dict(law.to_fields())
     fields["law_type"] = law.law_type
     fields["schema_version"] = SCHEMA_VERSION
-    return save_fields(path, {k: _encode(v) for k, v in fields.items()})
+    L = getattr(law, "L", None)
+    factor = getattr(L, "integrators", None)
+    if isinstance(law, LtiLaw) and factor is not None:
+        t = L.lbar_tilde
+        fields.update(integrator_multiplicity=np.asarray(factor.multiplicity, dtype=float),
+                      Ltilde_A=t.A, Ltilde_B=t.B, Ltilde_C=t.C, Ltilde_D=t.D)
+    return fields
+
+
+def with_integrator_fields(law: LearningLaw, fields: dict, path="law file") -> LearningLaw:
+    """``law`` with the integrator factor stored in ``fields`` attached to its ``L``.
+
+    Returns ``law`` unchanged when ``fields`` hold no integrator factor (schema-1 files, laws
+    of loops without integral action).
+
+    Parameters
+    ----------
+    law : LearningLaw
+        As read by the law type's ``from_fields``.
+    fields : dict
+        The file's fields.
+    path : str or path-like
+        For messages.
+
+    Returns
+    -------
+    LearningLaw
+
+    Raises
+    ------
+    FileFormatError
+        Incomplete or malformed integrator fields, or a factor that does not reproduce ``L``.
+    """
+    present = [k for k in INTEGRATOR_FIELDS if k in fields]
+    if not present:
+        return law
+    if len(present) != len(INTEGRATOR_FIELDS):
+        missing = [k for k in INTEGRATOR_FIELDS if k not in fields]
+        raise FileFormatError(f"{path}: incomplete integrator factor (missing "
+                              f"{', '.join(missing)})")
+    if not isinstance(law, LtiLaw):
+        raise FileFormatError(f"{path}: integrator fields in a {law.law_type!r} law")
+    L = law.L
+    q, p = L.shape
+    try:
+        k = np.asarray(fields["integrator_multiplicity"], dtype=float).ravel()
+        if k.size != p or not np.all(np.isfinite(k)) or np.any(k != np.round(k)) \
+                or np.any(k < 0):
+            raise FileFormatError(f"{path}: integrator_multiplicity must be {p} integers >= 0 "
+                                  f"(one per error channel), got {k.tolist()}")
+        A = np.asarray(fields["Ltilde_A"], dtype=float)
+        n = A.shape[0] if A.size else 0
+        A = A.reshape(n, n)
+        B = np.asarray(fields["Ltilde_B"], dtype=float).reshape(n, p)
+        C = np.asarray(fields["Ltilde_C"], dtype=float).reshape(q, n)
+        D = np.asarray(fields["Ltilde_D"], dtype=float).reshape(q, p)
+        tilde = StateSpaceModel(A, B, C, D, L.Ts)
+        factor = IntegratorFactor(tuple(int(x) for x in k), L.Ts)
+    except FileFormatError:
+        raise
+    except (ValueError, TypeError) as exc:
+        raise FileFormatError(f"{path}: malformed integrator factor ({exc})") from None
+    except MimoIlcError as exc:
+        raise FileFormatError(f"{path}: malformed integrator factor ({exc})") from None
+    if factor.is_trivial:
+        return law
+    # L~ D^-1 must be the stored L: compare the responses away from z = 1
+    w = np.array([0.05, 0.5, 1.5, 3.0])
+    rebuilt = (tilde @ factor.inverse_model()).freqresp(w)
+    have = L.lbar.freqresp(w)
+    if not np.allclose(rebuilt, have, rtol=1e-6, atol=1e-9 * max(np.max(np.abs(have)), 1e-300)):
+        raise FileFormatError(f"{path}: the stored integrator factor does not reproduce L "
+                              "(L~ D^-1 != L); the file was edited or damaged")
+    return dataclasses.replace(law, L=PreviewFilter(L.lbar, L.preview, factor, tilde))
 
 
 def load_law(path: str | os.PathLike) -> LearningLaw:
@@ -161,7 +264,7 @@ def load_law(path: str | os.PathLike) -> LearningLaw:
 
 def _from_fields(cls, fields, path) -> LearningLaw:
     try:
-        return cls.from_fields(fields)
+        return with_integrator_fields(cls.from_fields(fields), fields, path)
     except FileFormatError as exc:
         msg = str(exc)
         if msg.startswith("law file"):
