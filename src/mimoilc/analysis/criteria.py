@@ -1,4 +1,7 @@
-"""Convergence criteria (E3, E6, E7, E8) and fixed points (E4, E5), on models and FRF data.
+"""Convergence criteria (E3, E6, E7, E8) on models and FRF data.
+
+The fixed points (E4, E5: :mod:`~mimoilc.analysis.fixedpoint`) and the finite-trial verdict
+(:mod:`~mimoilc.analysis.finite_trial`) live in their own modules and are re-exported here.
 
 Every function takes the process sensitivity as a model *or* an :class:`~mimoilc.frf.FRF`
 (measured data); filters are evaluated on the same grid, and sampling times must agree.
@@ -15,19 +18,24 @@ running sums (integrating loops) ``L SP`` is evaluated in factored form (:func:`
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
 
 from mimoilc._compat import UNSET, renamed
-from mimoilc._validate import require_memory
-from mimoilc.analysis.lifted import lifted_operator
-from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
-from mimoilc.core.frf import FRF, as_frf, is_frd, response_on
-from mimoilc.core.integrators import IntegratorFactor, deflate, deflate_response
+from mimoilc.analysis.finite_trial import (  # re-exported: the finite-trial counterpart
+    AUTO_DENSE_ORDER,
+    MAX_DENSE_LIFTED_ORDER,
+    LiftedConvergence,
+    lifted_convergence,
+)
+from mimoilc.analysis.fixedpoint import FixedPoint, fixed_points, lifted_fixed_point
+from mimoilc.analysis.loopdata import frequency_data
+from mimoilc.core.filters import ZeroPhaseFilter
 from mimoilc.core.linalg import default_grid, sigma_max
 from mimoilc.core.systems import check_same_ts
-from mimoilc.errors import NonFiniteError, OptionError, ResourceError, ShapeError
+from mimoilc.errors import NonFiniteError, OptionError, ShapeError
 
 __all__ = [
     "CriterionResult",
@@ -40,17 +48,39 @@ __all__ = [
     "e7",
     "e8",
     "fixed_points",
+    "frequency_data",
     "lifted_convergence",
     "lifted_fixed_point",
     "criterion",
     "refined_curve",
     "format_criterion",
+    "AUTO_DENSE_ORDER",
+    "MAX_DENSE_LIFTED_ORDER",
 ]
 
+#: The parameters every frequency-domain criterion shares (numpydoc lines; ``%(sp_L)s`` and
+#: ``%(w)s`` in a docstring stand for them, see :func:`_shared_parameters`).
+_SHARED = {
+    "sp_L": """sp : model or FRF, p x q
+    Process sensitivity (design model, true plant or measurement).
+L : PreviewFilter or model or FRF, q x p
+    The learning filter.""",
+    "Q": """Q : ZeroPhaseFilter or model or FRF, q x q, optional
+    The robustness filter; ``None`` means ``Q = I``.""",
+    "w": """w : ndarray, optional
+    Grid [rad/sample]; an FRF's own grid by default, else :func:`default_grid`.""",
+}
 
-#: Largest ``N q`` of a dense finite-trial check (:func:`lifted_convergence`): beyond it the
-#: ``O((N q)^3)`` eigenvalue problem takes more than a few minutes.
-MAX_DENSE_LIFTED_ORDER = 4000
+
+def _shared_parameters(fn):
+    """Put the shared parameter lines (:data:`_SHARED`) in ``fn``'s docstring, indented like
+    the placeholder line they replace (one place to edit, every criterion documented)."""
+
+    def put(m):
+        return "\n".join(m.group(1) + line for line in _SHARED[m.group(2)].splitlines())
+
+    fn.__doc__ = re.sub(r"^([ \t]*)%\((\w+)\)s$", put, fn.__doc__, flags=re.M)
+    return fn
 
 
 def format_criterion(x: float) -> str:
@@ -150,111 +180,19 @@ class CriterionResult:
                 f"w = {self.worst_w:.4g} rad/sample ({self.worst_hz:.4g} Hz)")
 
 
-def _check_grid(w, min_points: int = 2) -> np.ndarray:
-    w = np.asarray(w)
-    if w.dtype.kind not in "iuf":
-        raise OptionError(f"frequency grid must be real numbers [rad/sample], got {w.dtype}")
-    w = np.atleast_1d(w.astype(float))
-    if w.ndim != 1 or w.size < min_points:
-        if min_points == 1:
-            raise OptionError("a frequency grid needs at least one frequency in [0, pi] "
-                              "rad/sample, got none")
-        raise OptionError(f"a criterion needs a 1-D grid of at least 2 frequencies in [0, pi] "
-                          f"rad/sample, got {w.size}: one point says nothing about convergence")
-    if not np.all(np.isfinite(w)):
-        raise NonFiniteError("frequency grid contains NaN or inf")
-    if w.min() < 0 or w.max() > np.pi * (1 + 1e-12):
-        raise OptionError(f"frequency grid must lie in [0, pi] rad/sample (w / (2 pi Ts) in Hz); "
-                          f"got [{w.min():.6g}, {w.max():.6g}]")
-    return w
-
-
-def _grid_and_sp(sp, w, min_points: int = 2):
-    if w is not None:
-        w = _check_grid(w, min_points)
-    if is_frd(sp):  # control.FrequencyResponseData: rad/s -> rad/sample with its dt
-        sp = as_frf(sp)
-    if isinstance(sp, FRF):
-        w = _check_grid(sp.w, min_points) if w is None else w
-        return response_on(sp, w) + ("frf",)
-    if w is None:
-        w = default_grid()
-    return response_on(sp, w) + ("model",)
-
-
-def _filter_data(obj, w, Ts, n, name):
-    if obj is None:
-        return np.broadcast_to(np.eye(n, dtype=complex), (len(w), n, n))
-    _, data, ts = response_on(obj, w)
-    check_same_ts(Ts, ts)
-    return data
-
-
-def frequency_data(sp, L, Q, w, min_points: int = 2):
-    """``(w, SP, L, Q, Ts, kind)`` on one grid, with shapes and sampling times checked.
-
-    For a learning filter with running sums (``L = L~ D^-1``, integrating loops, see
-    :mod:`mimoilc.core.integrators`) the pair is returned in factored form
-    ``(D^-1 SP, L~)``: every product ``L SP`` (and ``L diag(SP)``, ``D`` being diagonal) is then
-    exact, also at ``w = 0`` where ``L`` is infinite and ``SP`` zero.
-    """
-    w, G, Ts, kind = _grid_and_sp(sp, w, min_points)
-    p, q = G.shape[1:]
-    G, Ld = _factored_pair(sp, G, L, w, Ts, kind)
-    if Ld.shape[1:] != (q, p):
-        raise ShapeError(f"learning filter must be {q} x {p}, got {Ld.shape[1:]}")
-    Qd = _filter_data(Q, w, Ts, q, "Q")
-    if Qd.shape[1:] != (q, q):
-        raise ShapeError(f"robustness filter must be {q} x {q}, got {Qd.shape[1:]}")
-    return w, G, Ld, Qd, Ts, kind
-
-
-def _factored_pair(sp, G, L, w, Ts, kind):
-    """``(D^-1 SP, L D)`` on the grid for an integrating ``L``; ``(SP, L)`` otherwise.
-
-    A filter that integrates without saying so (a loaded file: poles of ``Lbar`` at ``z = 1``)
-    is evaluated at ``w = 0`` by the limit ``w -> 0`` (both factors at ``w = 1e-7``).
-    """
-    factor = getattr(L, "integrators", None)
-    if factor is not None:
-        check_same_ts(Ts, L.Ts)
-        if factor.n_channels != G.shape[1]:
-            raise ShapeError(f"learning filter must be {G.shape[2]} x {G.shape[1]}, got "
-                             f"{L.shape}")
-        Lt = L.tilde.freqresp(w)
-        if kind == "frf":
-            return deflate_response(G, w, factor), Lt
-        gt = deflate(sp, factor)
-        if gt is not None:
-            return gt.freqresp(w), Lt
-        with np.errstate(divide="ignore", invalid="ignore"):  # L SP unbounded at w = 0
-            Gt = G / factor.response(w)[:, :, None]
-        Gt[~np.isfinite(Gt)] = np.inf
-        return Gt, Lt
-    with np.errstate(divide="ignore", invalid="ignore"):
-        Ld = _filter_data(L, w, Ts, None, "L")
-    at0 = np.flatnonzero((w == 0.0) & ~np.all(np.isfinite(Ld), axis=(1, 2)))
-    if at0.size and isinstance(L, PreviewFilter):
-        if kind == "frf":
-            deflate_response(G, w, IntegratorFactor((1,) * G.shape[1], Ts))  # raises
-        eps = np.array([1e-7])
-        Ld, G = Ld.copy(), G.copy()
-        Ld[at0] = L.freqresp(eps)[0]
-        G[at0] = response_on(sp, eps)[1][0]
-    return G, Ld
-
-
+@_shared_parameters
 def e3(sp, L, Q=None, w=None) -> CriterionResult:
     """E3: ``sigma_max(Q (I - L SP))`` per frequency (sufficient for monotonic convergence).
 
     Parameters
     ----------
-    sp : model or FRF, p x q
-        Process sensitivity (design model, true plant or measurement).
-    L : PreviewFilter or model or FRF, q x p
-    Q : ZeroPhaseFilter or model or FRF, q x q, optional (``None`` = identity)
-    w : ndarray, optional
-        Grid [rad/sample]; an FRF's own grid by default, else :func:`default_grid`.
+    %(sp_L)s
+    %(Q)s
+    %(w)s
+
+    Returns
+    -------
+    CriterionResult
 
     Examples
     --------
@@ -271,6 +209,7 @@ def e3(sp, L, Q=None, w=None) -> CriterionResult:
     return CriterionResult("E3", w, sigma_max(Qd @ (np.eye(q) - Ld @ G)), Ts, kind)
 
 
+@_shared_parameters
 def e6(sp, L, Q=None, w=None) -> CriterionResult:
     """E6: ``sigma_max(Q (I - L diag(SP)))``: convergence when interaction is ignored.
 
@@ -279,16 +218,31 @@ def e6(sp, L, Q=None, w=None) -> CriterionResult:
 
     Parameters
     ----------
-    sp : model or FRF, p x q
-        Process sensitivity (design model, true plant or measurement).
-    L : PreviewFilter or model or FRF, q x p
-    Q : ZeroPhaseFilter or model or FRF, q x q, optional (``None`` = identity)
-    w : ndarray, optional
-        Grid [rad/sample]; an FRF's own grid by default, else :func:`default_grid`.
+    %(sp_L)s
+    %(Q)s
+    %(w)s
 
     Returns
     -------
     CriterionResult
+
+    Raises
+    ------
+    ShapeError
+        ``SP`` is not square.
+
+    Examples
+    --------
+    ``SP = [[g, 0.3 g], [0, g]]`` with the multi-loop inverse ``L = diag(g^-1)``: E6 sees no
+    error, E3 (here ``I - L SP = [[0, -0.3], [0, 0]]``) the coupling of 0.3:
+
+    >>> from mimoilc import StateSpaceModel, design_multiloop_zpetc, e3, e6
+    >>> g = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)
+    >>> sp = StateSpaceModel.from_blocks([[g, g.scaled(0.3)],
+    ...                                   [StateSpaceModel.gain(0.0, 1e-3), g]])
+    >>> L = design_multiloop_zpetc(sp).filter
+    >>> e6(sp, L).max < 1e-12, round(e3(sp, L).max, 12)
+    (True, 0.3)
     """
     w, G, Ld, Qd, Ts, kind = frequency_data(sp, L, Q, w)
     if G.shape[1] != G.shape[2]:
@@ -298,6 +252,7 @@ def e6(sp, L, Q=None, w=None) -> CriterionResult:
     return CriterionResult("E6", w, sigma_max(Qd @ (np.eye(q) - Ld @ Gd)), Ts, kind)
 
 
+@_shared_parameters
 def e7(sp, L, Q=None, w=None) -> CriterionResult:
     """E7: ``sigma_max(Q (I - L diag(SP)) - Q L SP_nd)``: the true MIMO condition (= E3).
 
@@ -305,16 +260,31 @@ def e7(sp, L, Q=None, w=None) -> CriterionResult:
 
     Parameters
     ----------
-    sp : model or FRF, p x q
-        Process sensitivity (design model, true plant or measurement).
-    L : PreviewFilter or model or FRF, q x p
-    Q : ZeroPhaseFilter or model or FRF, q x q, optional (``None`` = identity)
-    w : ndarray, optional
-        Grid [rad/sample]; an FRF's own grid by default, else :func:`default_grid`.
+    %(sp_L)s
+    %(Q)s
+    %(w)s
 
     Returns
     -------
     CriterionResult
+
+    Raises
+    ------
+    ShapeError
+        ``SP`` is not square.
+
+    Examples
+    --------
+    The same curve as E3, per frequency (the plant of :func:`e6`'s example):
+
+    >>> import numpy as np
+    >>> from mimoilc import StateSpaceModel, design_multiloop_zpetc, e3, e7
+    >>> g = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)
+    >>> sp = StateSpaceModel.from_blocks([[g, g.scaled(0.3)],
+    ...                                   [StateSpaceModel.gain(0.0, 1e-3), g]])
+    >>> L = design_multiloop_zpetc(sp).filter
+    >>> bool(np.allclose(e7(sp, L).values, e3(sp, L).values))
+    True
     """
     w, G, Ld, Qd, Ts, kind = frequency_data(sp, L, Q, w)
     if G.shape[1] != G.shape[2]:
@@ -325,6 +295,7 @@ def e7(sp, L, Q=None, w=None) -> CriterionResult:
     return CriterionResult("E7", w, sigma_max(X), Ts, kind)
 
 
+@_shared_parameters
 def e8(sp, L, Q: ZeroPhaseFilter | None = None, w=None, *, q=UNSET) -> CriterionResult:
     """E8: ``|q(e^{jw})| sigma_max(I - L SP)`` for a scalar robustness filter ``Q = q I``.
 
@@ -333,19 +304,34 @@ def e8(sp, L, Q: ZeroPhaseFilter | None = None, w=None, *, q=UNSET) -> Criterion
 
     Parameters
     ----------
-    sp : model or FRF, p x q
-        Process sensitivity (design model, true plant or measurement).
-    L : PreviewFilter or model or FRF, q x p
+    %(sp_L)s
     Q : ZeroPhaseFilter, optional
         The scalar robustness filter ``Q = q I``; ``None`` means ``Q = I``.
-    w : ndarray, optional
-        Grid [rad/sample]; an FRF's own grid by default, else :func:`default_grid`.
+    %(w)s
     q : ZeroPhaseFilter, optional
         Deprecated name of ``Q``.
 
     Returns
     -------
     CriterionResult
+
+    Raises
+    ------
+    ShapeError
+        ``Q`` is not a (scalar) :class:`~mimoilc.core.filters.ZeroPhaseFilter`.
+
+    Examples
+    --------
+    E8 is ``|q|`` times E3 without ``Q``:
+
+    >>> import numpy as np
+    >>> from mimoilc import PreviewFilter, StateSpaceModel, ZeroPhaseFilter, e3, e8
+    >>> sp = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)
+    >>> L = PreviewFilter(StateSpaceModel.gain(1.0, 1e-3))
+    >>> Q = ZeroPhaseFilter.butterworth(2, 0.5, 1, 1e-3)
+    >>> r8, r3 = e8(sp, L, Q), e3(sp, L)
+    >>> bool(np.allclose(r8.values, Q.scalar_response(r8.w) * r3.values))
+    True
     """
     q = renamed(Q, q, new_name="Q", old_name="q", where="e8")
     w, G, Ld, _, Ts, kind = frequency_data(sp, L, None, w)
@@ -452,241 +438,3 @@ def criterion(name: str, sp, L, Q=None, w=None, *, refine: bool = True) -> Crite
     return CriterionResult(first.name, wr, vr, first.Ts, first.evaluated_on)
 
 
-@dataclass(frozen=True, eq=False)
-class FixedPoint:
-    """Fixed points of the ILC loop in the frequency domain (E4, E5).
-
-    Attributes
-    ----------
-    w : ndarray, shape (n_freq,)
-    f_map : ndarray, shape (n_freq, q, p)
-        ``(I - Q (I - L SP))^-1 Q L S``: ``f_inf = f_map r`` (E4).
-    e_map : ndarray, shape (n_freq, p, p)
-        ``(I - SP (I - Q (I - L SP))^-1 Q L) S``: ``e_inf = e_map r`` (E5).
-    Ts : float
-    """
-
-    w: np.ndarray
-    f_map: np.ndarray
-    e_map: np.ndarray
-    Ts: float
-
-    def error_gain(self) -> np.ndarray:
-        """``sigma_max(e_map)`` per frequency: the worst-case asymptotic error per unit reference."""
-        return sigma_max(self.e_map)
-
-
-def fixed_points(sp, L, Q=None, s=None, w=None) -> FixedPoint:
-    """E4 and E5 on a grid, for a design that satisfies E3.
-
-    Parameters
-    ----------
-    sp : model or FRF, p x q
-    L, Q : filters (see :func:`e3`)
-    s : model or FRF, p x p, optional
-        Sensitivity; ``None`` means ``S = I`` (maps ``S r`` instead of ``r``).
-    w : ndarray, optional
-    """
-    w, G, Ld, Qd, Ts, kind = frequency_data(sp, L, Q, w, min_points=1)
-    p, q = G.shape[1:]
-    Sd = _filter_data(s, w, Ts, p, "S")
-    M = np.eye(q) - Qd @ (np.eye(q) - Ld @ G)
-    factor = getattr(L, "integrators", None)
-    if factor is not None:  # factored: G = D^-1 SP, Ld = L D; L S = Ld (D^-1 S)
-        dw = factor.response(w)[:, :, None]
-        st = None if s is None or kind == "frf" else deflate(s, factor)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            St = st.freqresp(w) if st is not None else Sd / dw
-            F = np.linalg.solve(M, Qd @ Ld @ St)
-            Einf = Sd - (dw * G) @ F
-        return FixedPoint(w, F, Einf, Ts)
-    F = np.linalg.solve(M, Qd @ Ld @ Sd)
-    Einf = (np.eye(p) - G @ np.linalg.solve(M, Qd @ Ld)) @ Sd
-    return FixedPoint(w, F, Einf, Ts)
-
-
-@dataclass(frozen=True, eq=False)
-class LiftedConvergence:
-    """Convergence facts for trials of ``N`` samples, each true or absent.
-
-    Attributes
-    ----------
-    n_samples : int
-    norm : float
-        ``||Q_N (I - L_N SP_N)||_2``: exact (``method == "dense"``) or the Lanczos estimate, which
-        is a certified lower bound (``method == "operator"``). Below 1 means monotonic
-        convergence of ``||f_j||_2`` (and of the error's distance to its limit) for this ``N``.
-    spectral_radius : float or None
-        Exact (dense) or the Arnoldi estimate (operator; not a certificate, ``None`` if ARPACK
-        did not converge). ``< 1`` iff the trial-to-trial iteration converges at all.
-    method : {"dense", "operator"}
-        Dense lifted matrices, or the ``O(N)`` operator (:mod:`mimoilc.analysis.trialmap`).
-    norm_bound : float or None
-        Upper bound on the norm: the norm itself (dense), a deterministic bound (symbol peak
-        plus the exact finite-rank edge correction) or a probabilistic Lanczos bound.
-    bound : {"exact", "deterministic", "probabilistic", "none"}
-    failure_probability : float
-        Probability that the probabilistic bound is wrong (0 otherwise).
-    """
-
-    n_samples: int
-    norm: float
-    spectral_radius: float | None
-    method: str = "dense"
-    norm_bound: float | None = None
-    bound: str = "exact"
-    failure_probability: float = 0.0
-
-    @property
-    def monotonic(self) -> bool | None:
-        """True if the norm is shown below 1, False if shown at or above 1, else ``None``."""
-        if self.method == "dense":
-            return self.norm < 1.0
-        if self.norm_bound is not None and self.norm_bound < 1.0:
-            return True
-        return False if self.norm >= 1.0 else None
-
-    @property
-    def converges(self) -> bool | None:
-        """True if the spectral radius is shown below 1 (dense: exact; operator: through the
-        norm bound), False if shown at or above 1 (dense only), else ``None`` (not certified)."""
-        if self.method == "dense":
-            return self.spectral_radius < 1.0
-        if self.norm_bound is not None and self.norm_bound < 1.0:
-            return True
-        return None
-
-    def describe(self) -> str:
-        """One line: norm (and bound), spectral radius, verdict."""
-        head = f"N = {self.n_samples}: ||Q_N (I - L_N SP_N)||_2 "
-        if self.method == "dense":
-            head += f"= {self.norm:.7g}, spectral radius {self.spectral_radius:.7g} (dense)"
-        else:
-            bound = ("no upper bound" if self.norm_bound is None else
-                     f"<= {self.norm_bound:.7g} ({self.bound}"
-                     + (f", failure probability {self.failure_probability:.0e})"
-                        if self.bound == "probabilistic" else ")"))
-            rho = ("not computed" if self.spectral_radius is None
-                   else f"about {self.spectral_radius:.7g} (Arnoldi estimate)")
-            head += f">= {self.norm:.7g}, {bound}; spectral radius {rho}"
-        verdict = {True: "converges", False: "diverges", None: "convergence not certified"}[
-            self.converges]
-        if self.monotonic:
-            verdict += ", monotonically"
-        elif self.monotonic is False and self.converges:
-            verdict += ", not monotonically"
-        return f"{head} -> {verdict}"
-
-
-#: ``N q`` up to which ``method="auto"`` uses the dense lifted matrices (exact, seconds).
-AUTO_DENSE_ORDER = 1000
-
-
-def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
-                       n_samples: int, method: str = "auto") -> LiftedConvergence:
-    """Finite-``N`` check of E2: norm and spectral radius of ``Q_N (I - L_N SP_N)`` (theory
-    pages: Finite trials).
-
-    ``method="dense"`` forms the lifted matrices: exact, ``O((N q)^3)`` time and
-    ``O((N q)^2)`` memory, refused (:class:`ResourceError`, with the estimate) above
-    :data:`MAX_DENSE_LIFTED_ORDER` or the memory limit. ``method="operator"`` never forms them
-    (:func:`mimoilc.analysis.trialmap.operator_verdict`, ``O(N)`` memory): Lanczos estimates plus
-    an upper bound on the norm, which is what a verdict rests on. ``"auto"`` (default) is dense
-    for ``N q <=`` :data:`AUTO_DENSE_ORDER`, else the operator, falling back to dense when the
-    operator's bound does not decide and the dense problem is allowed.
-
-    Parameters
-    ----------
-    sp : model, p x q
-        Process sensitivity of the check (a model: the trial map needs its time response).
-    L : PreviewFilter, q x p
-    Q : ZeroPhaseFilter, q x q, or None
-        ``None`` means ``Q = I``.
-    n_samples : int
-        Trial length ``N`` [samples].
-    method : {"auto", "dense", "operator"}
-        How the trial map is evaluated (see above).
-
-    Returns
-    -------
-    LiftedConvergence
-
-    Examples
-    --------
-    >>> from mimoilc import StateSpaceModel, PreviewFilter, ZeroPhaseFilter
-    >>> sp = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)
-    >>> L = PreviewFilter(StateSpaceModel.gain(1.0, 1e-3), 1)
-    >>> Q = ZeroPhaseFilter.butterworth(2, 1.0, 1, 1e-3)
-    >>> lifted_convergence(sp, L, Q, 100).converges
-    True
-
-    With ``Q = I`` and a preview the last sample never learns (eigenvalue exactly 1):
-
-    >>> float(lifted_convergence(sp, L, None, 100).spectral_radius)
-    1.0
-    """
-    from mimoilc._validate import integer
-
-    n_samples = integer(n_samples, "trial length", minimum=1)
-    if method not in ("auto", "dense", "operator"):
-        raise OptionError(f"method must be 'auto', 'dense' or 'operator', got {method!r}")
-    q = (L.shape[0] if hasattr(L, "shape") else 1)
-    n = n_samples * q
-    need = 6.0 * 8 * n * n
-    what = (f"the finite-trial check (N = {n_samples}, a {n} x {n} trial map, its SVD and "
-            "eigenvalues)")
-    try:
-        require_memory(need, what)
-        dense_ok = n <= MAX_DENSE_LIFTED_ORDER
-    except ResourceError:
-        dense_ok = False
-    if method == "operator" or (method == "auto" and n > AUTO_DENSE_ORDER
-                                and n_samples > L.preview):
-        from mimoilc.analysis.trialmap import operator_verdict
-
-        lc = LiftedConvergence(int(n_samples), method="operator", **operator_verdict(
-            sp, L, Q, n_samples))
-        if method == "operator" or lc.monotonic or not dense_ok:
-            return lc
-    require_memory(need, what)
-    if n > MAX_DENSE_LIFTED_ORDER:
-        raise ResourceError(
-            f"the finite-trial check of N = {n_samples} samples is a dense {n} x {n} eigenvalue "
-            f"problem (O(n^3), about {2.5e1 * n ** 3 / 1e10 / 60:.3g} min at 10 GFLOP/s); the "
-            f"limit is n = N q <= {MAX_DENSE_LIFTED_ORDER}: use a shorter --trial-length"
-        )
-    M = lifted_operator(sp, L, Q, n_samples)
-    norm = float(np.linalg.norm(M, 2))
-    return LiftedConvergence(int(n_samples), norm, float(np.max(np.abs(np.linalg.eigvals(M)))),
-                             "dense", norm, "exact", 0.0)
-
-
-def lifted_fixed_point(problem, L: PreviewFilter, Q: ZeroPhaseFilter | None):
-    """Exact fixed point of E2 for the problem's finite trial (lifted E4, E5).
-
-    ``f_inf = (I - Q_N (I - L_N SP_N))^-1 Q_N L_N S r`` and ``e_inf = S r - SP_N f_inf`` with the
-    lifted (block Toeplitz) operators of :mod:`mimoilc.lifted`; meaningful when the lifted map's
-    spectral radius is below 1 (:func:`lifted_convergence`). Cost ``O((N q)^3)``.
-
-    Parameters
-    ----------
-    problem : mimoilc.trials.IlcProblem
-    L, Q : filters
-
-    Returns
-    -------
-    (f_inf, e_inf) : ndarrays shaped (N, q) and (N, p)
-    """
-    from mimoilc.analysis.lifted import lifted_model, lifted_preview, lifted_zero_phase
-
-    sp = problem.sp
-    N = problem.n_samples
-    p, q = sp.shape
-    e0 = problem.initial_error()
-    SPn = lifted_model(sp, N)
-    Ln = lifted_preview(L, N)
-    Qn = np.eye(N * q) if Q is None else lifted_zero_phase(Q, N)
-    M = np.eye(N * q) - Qn @ (np.eye(N * q) - Ln @ SPn)
-    f = np.linalg.solve(M, Qn @ (Ln @ e0.ravel()))
-    e = e0.ravel() - SPn @ f
-    return f.reshape(N, q), e.reshape(N, p)

@@ -1,0 +1,177 @@
+"""The finite-trial verdict (E2 for trials of ``N`` samples): norm and spectral radius of the
+lifted trial map ``Q_N (I - L_N SP_N)``, dense (exact) or through the ``O(N)`` operator.
+
+:func:`lifted_convergence` is the finite-trial counterpart of the frequency-domain criteria of
+:mod:`~mimoilc.analysis.criteria`; its result :class:`LiftedConvergence` holds each verdict as
+true, false or absent (not certified).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mimoilc._validate import integer, require_memory
+from mimoilc.analysis.lifted import lifted_operator
+from mimoilc.analysis.trialmap import operator_verdict
+from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
+from mimoilc.errors import OptionError, ResourceError
+
+__all__ = ["LiftedConvergence", "lifted_convergence"]
+
+#: Largest ``N q`` of a dense finite-trial check (:func:`lifted_convergence`): beyond it the
+#: ``O((N q)^3)`` eigenvalue problem takes more than a few minutes.
+MAX_DENSE_LIFTED_ORDER = 4000
+
+
+@dataclass(frozen=True, eq=False)
+class LiftedConvergence:
+    """Convergence facts for trials of ``N`` samples, each true or absent.
+
+    Attributes
+    ----------
+    n_samples : int
+    norm : float
+        ``||Q_N (I - L_N SP_N)||_2``: exact (``method == "dense"``) or the Lanczos estimate, which
+        is a certified lower bound (``method == "operator"``). Below 1 means monotonic
+        convergence of ``||f_j||_2`` (and of the error's distance to its limit) for this ``N``.
+    spectral_radius : float or None
+        Exact (dense) or the Arnoldi estimate (operator; not a certificate, ``None`` if ARPACK
+        did not converge). ``< 1`` iff the trial-to-trial iteration converges at all.
+    method : {"dense", "operator"}
+        Dense lifted matrices, or the ``O(N)`` operator (:mod:`mimoilc.analysis.trialmap`).
+    norm_bound : float or None
+        Upper bound on the norm: the norm itself (dense), a deterministic bound (symbol peak
+        plus the exact finite-rank edge correction) or a probabilistic Lanczos bound.
+    bound : {"exact", "deterministic", "probabilistic", "none"}
+    failure_probability : float
+        Probability that the probabilistic bound is wrong (0 otherwise).
+    """
+
+    n_samples: int
+    norm: float
+    spectral_radius: float | None
+    method: str = "dense"
+    norm_bound: float | None = None
+    bound: str = "exact"
+    failure_probability: float = 0.0
+
+    @property
+    def monotonic(self) -> bool | None:
+        """True if the norm is shown below 1, False if shown at or above 1, else ``None``."""
+        if self.method == "dense":
+            return self.norm < 1.0
+        if self.norm_bound is not None and self.norm_bound < 1.0:
+            return True
+        return False if self.norm >= 1.0 else None
+
+    @property
+    def converges(self) -> bool | None:
+        """True if the spectral radius is shown below 1 (dense: exact; operator: through the
+        norm bound), False if shown at or above 1 (dense only), else ``None`` (not certified)."""
+        if self.method == "dense":
+            return self.spectral_radius < 1.0
+        if self.norm_bound is not None and self.norm_bound < 1.0:
+            return True
+        return None
+
+    def describe(self) -> str:
+        """One line: norm (and bound), spectral radius, verdict."""
+        head = f"N = {self.n_samples}: ||Q_N (I - L_N SP_N)||_2 "
+        if self.method == "dense":
+            head += f"= {self.norm:.7g}, spectral radius {self.spectral_radius:.7g} (dense)"
+        else:
+            bound = ("no upper bound" if self.norm_bound is None else
+                     f"<= {self.norm_bound:.7g} ({self.bound}"
+                     + (f", failure probability {self.failure_probability:.0e})"
+                        if self.bound == "probabilistic" else ")"))
+            rho = ("not computed" if self.spectral_radius is None
+                   else f"about {self.spectral_radius:.7g} (Arnoldi estimate)")
+            head += f">= {self.norm:.7g}, {bound}; spectral radius {rho}"
+        verdict = {True: "converges", False: "diverges", None: "convergence not certified"}[
+            self.converges]
+        if self.monotonic:
+            verdict += ", monotonically"
+        elif self.monotonic is False and self.converges:
+            verdict += ", not monotonically"
+        return f"{head} -> {verdict}"
+
+
+#: ``N q`` up to which ``method="auto"`` uses the dense lifted matrices (exact, seconds).
+AUTO_DENSE_ORDER = 1000
+
+
+def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
+                       n_samples: int, method: str = "auto") -> LiftedConvergence:
+    """Finite-``N`` check of E2: norm and spectral radius of ``Q_N (I - L_N SP_N)`` (theory
+    pages: Finite trials).
+
+    ``method="dense"`` forms the lifted matrices: exact, ``O((N q)^3)`` time and
+    ``O((N q)^2)`` memory, refused (:class:`ResourceError`, with the estimate) above
+    :data:`MAX_DENSE_LIFTED_ORDER` or the memory limit. ``method="operator"`` never forms them
+    (:func:`mimoilc.analysis.trialmap.operator_verdict`, ``O(N)`` memory): Lanczos estimates plus
+    an upper bound on the norm, which is what a verdict rests on. ``"auto"`` (default) is dense
+    for ``N q <=`` :data:`AUTO_DENSE_ORDER`, else the operator, falling back to dense when the
+    operator's bound does not decide and the dense problem is allowed.
+
+    Parameters
+    ----------
+    sp : model, p x q
+        Process sensitivity of the check (a model: the trial map needs its time response).
+    L : PreviewFilter, q x p
+    Q : ZeroPhaseFilter, q x q, or None
+        ``None`` means ``Q = I``.
+    n_samples : int
+        Trial length ``N`` [samples].
+    method : {"auto", "dense", "operator"}
+        How the trial map is evaluated (see above).
+
+    Returns
+    -------
+    LiftedConvergence
+
+    Examples
+    --------
+    >>> from mimoilc import StateSpaceModel, PreviewFilter, ZeroPhaseFilter
+    >>> sp = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)
+    >>> L = PreviewFilter(StateSpaceModel.gain(1.0, 1e-3), 1)
+    >>> Q = ZeroPhaseFilter.butterworth(2, 1.0, 1, 1e-3)
+    >>> lifted_convergence(sp, L, Q, 100).converges
+    True
+
+    With ``Q = I`` and a preview the last sample never learns (eigenvalue exactly 1):
+
+    >>> float(lifted_convergence(sp, L, None, 100).spectral_radius)
+    1.0
+    """
+    n_samples = integer(n_samples, "trial length", minimum=1)
+    if method not in ("auto", "dense", "operator"):
+        raise OptionError(f"method must be 'auto', 'dense' or 'operator', got {method!r}")
+    q = (L.shape[0] if hasattr(L, "shape") else 1)
+    n = n_samples * q
+    need = 6.0 * 8 * n * n
+    what = (f"the finite-trial check (N = {n_samples}, a {n} x {n} trial map, its SVD and "
+            "eigenvalues)")
+    try:
+        require_memory(need, what)
+        dense_ok = n <= MAX_DENSE_LIFTED_ORDER
+    except ResourceError:
+        dense_ok = False
+    if method == "operator" or (method == "auto" and n > AUTO_DENSE_ORDER
+                                and n_samples > L.preview):
+        lc = LiftedConvergence(int(n_samples), method="operator", **operator_verdict(
+            sp, L, Q, n_samples))
+        if method == "operator" or lc.monotonic or not dense_ok:
+            return lc
+    require_memory(need, what)
+    if n > MAX_DENSE_LIFTED_ORDER:
+        raise ResourceError(
+            f"the finite-trial check of N = {n_samples} samples is a dense {n} x {n} eigenvalue "
+            f"problem (O(n^3), about {2.5e1 * n ** 3 / 1e10 / 60:.3g} min at 10 GFLOP/s); the "
+            f"limit is n = N q <= {MAX_DENSE_LIFTED_ORDER}: use a shorter --trial-length"
+        )
+    M = lifted_operator(sp, L, Q, n_samples)
+    norm = float(np.linalg.norm(M, 2))
+    return LiftedConvergence(int(n_samples), norm, float(np.max(np.abs(np.linalg.eigvals(M)))),
+                             "dense", norm, "exact", 0.0)
