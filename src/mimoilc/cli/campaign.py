@@ -35,6 +35,23 @@ def smooth_move(n_samples: int, n_channels: int) -> np.ndarray:
 
     ``r(x) = 35 x^4 - 84 x^5 + 70 x^6 - 20 x^7`` for ``x = k / (0.6 (N - 1))`` over the first
     60 % of the trial (velocity, acceleration and jerk start and end at zero), then held at 1.
+
+    Parameters
+    ----------
+    n_samples : int
+        Trial length ``N`` [samples].
+    n_channels : int
+        Number of channels ``n`` (the same move on each).
+
+    Returns
+    -------
+    ndarray, shape (n_samples, n_channels)
+
+    Examples
+    --------
+    >>> r = smooth_move(11, 2)
+    >>> r.shape, r[[0, 3, 6, 10], 0].round(4).tolist()
+    ((11, 2), [0.0, 0.5, 1.0, 1.0])
     """
     k = np.arange(n_samples, dtype=float)
     x = np.clip(k / max(0.6 * (n_samples - 1), 1.0), 0.0, 1.0)
@@ -258,7 +275,22 @@ def cmd_simulate(args) -> int:
 
 # ----------------------------------------------------------------------------- parsers
 def add_parsers(sub) -> None:
-    """Add ``campaign`` and its sub-commands to the ``mimoilc`` parser."""
+    """Add ``campaign`` and its sub-commands to the ``mimoilc`` parser.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-parsers of ``mimoilc``.
+
+    Examples
+    --------
+    >>> import argparse
+    >>> parser = argparse.ArgumentParser(prog="mimoilc")
+    >>> add_parsers(parser.add_subparsers(dest="command"))
+    >>> args = parser.parse_args(["campaign", "status", "run1", "--json"])
+    >>> args.campaign_command, str(args.dir), args.json
+    ('status', 'run1', True)
+    """
     p = sub.add_parser("campaign", help="learn trial by trial on a machine (or a model)",
                        description="Trial-by-trial learning: init, then next / record per trial.")
     csub = p.add_subparsers(dest="campaign_command", required=True)

@@ -33,7 +33,22 @@ def cmd_printer(args) -> int:
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
-    """Add ``example7`` and ``printer`` to the parser."""
+    """Add ``example7`` and ``printer`` to the parser.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-parsers of ``mimoilc``.
+
+    Examples
+    --------
+    >>> import argparse
+    >>> parser = argparse.ArgumentParser(prog="mimoilc")
+    >>> add_parsers(parser.add_subparsers(dest="command"))
+    >>> args = parser.parse_args(["printer", "--trials", "5"])
+    >>> args.command, args.out, args.trials
+    ('printer', 'printer_out', 5)
+    """
     p = sub.add_parser("example7", help="the source's 2x2 numerical example")
     p.add_argument("--out", default=None, help="folder for figures, data and summary.json")
     p.add_argument("--trials", type=int, default=30)

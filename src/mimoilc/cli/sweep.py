@@ -176,7 +176,23 @@ def _monte_carlo(args) -> int:
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
-    """Add ``sweep`` to the parser."""
+    """Add ``sweep`` to the parser.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-parsers of ``mimoilc``.
+
+    Examples
+    --------
+    >>> import argparse
+    >>> parser = argparse.ArgumentParser(prog="mimoilc")
+    >>> add_parsers(parser.add_subparsers(dest="command"))
+    >>> args = parser.parse_args(["sweep", "machines/", "--method", "mimo-zpetc", "--q-order",
+    ...                           "2", "--q-tune", "--out", "fleet.csv"])
+    >>> args.inputs, args.method, args.q_order, args.q_tune, args.scheduler
+    (['machines/'], 'mimo-zpetc', 2, True, 'synchronous')
+    """
     p = sub.add_parser("sweep", help="design and certify many plants (serially or on Dask)")
     p.add_argument("inputs", nargs="*", metavar="INPUT",
                    help="plant, loop or FRF files, directories or glob patterns")

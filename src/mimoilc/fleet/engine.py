@@ -42,8 +42,9 @@ from threadpoolctl import threadpool_limits
 
 from mimoilc import _validate
 
-__all__ = ["SCHEDULERS", "TaskFailure", "run_tasks", "chunk_indices", "dask_available",
-           "overhead_fraction"]
+# chunk_indices, dask_available and overhead_fraction are helpers of run_tasks and of the
+# benchmarks (importable, not part of the API)
+__all__ = ["SCHEDULERS", "TaskFailure", "run_tasks"]
 
 #: The named schedulers (an address ``tcp://HOST:PORT`` is accepted too).
 SCHEDULERS = ("synchronous", "threads", "processes")
@@ -59,6 +60,14 @@ class TaskFailure:
         Position of the item in the input list.
     reason : str
         What went wrong, as Dask reported it.
+
+    Examples
+    --------
+    :func:`run_tasks` returns one in place of a result that was lost; check for it:
+
+    >>> results = [1.0, TaskFailure(1, "worker died"), 3.0]
+    >>> [r.index for r in results if isinstance(r, TaskFailure)]
+    [1]
     """
 
     index: int

@@ -49,6 +49,18 @@ class RobustLaw(DesignResult):
         Member name -> its own highest admissible cut-off [rad/sample] (``None`` if none).
     member_max : dict
         Member name -> the criterion's maximum with the robust Q (all ``< 1 - margin``).
+
+    Examples
+    --------
+    Returned by :func:`robust_q`; here a filter designed on the nominal plant, checked on a
+    member whose gain is 20 % lower:
+
+    >>> import mimoilc as mi
+    >>> sp = mi.StateSpaceModel([[0.5]], [[1.0]], [[0.5]], [[0.0]], 1e-3)
+    >>> L = mi.design(sp, "mimo-zpetc").filter
+    >>> law = robust_q([("nominal", sp), ("light", sp.scaled(0.8))], L, 2)
+    >>> law.order, law.criterion, round(law.member_max["light"], 3)
+    (2, 'E3', 0.2)
     """
 
     filter: PreviewFilter

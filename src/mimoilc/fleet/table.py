@@ -81,6 +81,15 @@ class SweepSpec:
         with an ``SP`` input it is the trial-0 error; ``n_trials`` trials are simulated.
     n_trials : int
         Trials to simulate with ``reference``.
+
+    Examples
+    --------
+    MIMO ZPETC on every input, Q of order 2 tuned to E3, and the finite-trial verdict for
+    trials of 50 samples:
+
+    >>> spec = SweepSpec("mimo-zpetc", q_order=2, q_tune=True, trial_length=50)
+    >>> spec.criterion, spec.n_trials
+    ('E3', 10)
     """
 
     method: str
@@ -116,6 +125,16 @@ def expand_inputs(inputs: list[str]) -> list[str]:
     A directory contributes its ``.npz``, ``.mat`` and ``.json`` files sorted by name; a pattern
     its matches sorted by name; a plain name is kept even if it does not exist (its row then
     says so).
+
+    Parameters
+    ----------
+    inputs : list of str
+        File names, directories and glob patterns, as given on the command line.
+
+    Returns
+    -------
+    list of str
+        The files, in the order given, each once.
 
     Examples
     --------
@@ -167,6 +186,20 @@ def sweep_row(job: tuple[str, SweepSpec]) -> dict[str, Any]:
     dict
         One value per :data:`COLUMNS` entry (``None`` where not computed); a refused input has
         its message in ``"error"``.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> folder = tempfile.mkdtemp()
+    >>> plant = os.path.join(folder, "sp.npz")
+    >>> np.savez(plant, A=[[0.5]], B=[[1.0]], C=[[0.5]], D=[[0.0]], Ts=1e-3)
+    >>> spec = SweepSpec("mimo-zpetc", q_order=2, q_tune=True, trial_length=50)
+    >>> row = sweep_row((plant, spec))
+    >>> row["error"], row["criterion_holds"], row["finite_trial_converges"], row["q_cutoff_hz"]
+    ('', True, True, 499.5)
+    >>> sweep_row((os.path.join(folder, "missing.npz"), spec))["error"]
+    'FileFormatError: .../missing.npz: no such file'
     """
     path, spec = job
     row: dict[str, Any] = dict.fromkeys(COLUMNS)
@@ -277,6 +310,13 @@ def write_table(rows: list[dict[str, Any]], path: str | os.PathLike) -> Path:
 
     Parquet needs ``pyarrow`` (the ``mimoilc[parquet]`` extra).
 
+    Parameters
+    ----------
+    rows : list of dict
+        Rows of :func:`sweep` (the :data:`COLUMNS` are written, in that order).
+    path : path-like
+        Output file; its suffix chooses the format.
+
     Returns
     -------
     Path
@@ -286,6 +326,18 @@ def write_table(rows: list[dict[str, Any]], path: str | os.PathLike) -> Path:
     ------
     OptionError
         Another suffix, or Parquet without pyarrow.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> folder = tempfile.mkdtemp()
+    >>> plant = os.path.join(folder, "sp.npz")
+    >>> np.savez(plant, A=[[0.5]], B=[[1.0]], C=[[0.5]], D=[[0.0]], Ts=1e-3)
+    >>> spec = SweepSpec("mimo-zpetc", q_order=2, q_tune=True, trial_length=50)
+    >>> out = write_table(sweep([plant], spec), os.path.join(folder, "fleet.csv"))
+    >>> open(out).read().splitlines()[0].split(",")[:4]
+    ['input', 'method', 'preview', 'q_order']
     """
     path = Path(path)
     suffix = path.suffix.lower()
@@ -338,6 +390,19 @@ def summarise(rows: list[dict[str, Any]], spec: SweepSpec) -> dict[str, Any]:
         ``n_criterion_holds``, ``n_finite_trial_checked``, ``n_finite_trial_converges``, ``worst``
         (input and value of the largest criterion maximum), ``q_cutoff_hz`` and
         ``final_error_norm`` quantiles, ``refused`` (input -> message), ``spec``.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> folder = tempfile.mkdtemp()
+    >>> plant = os.path.join(folder, "sp.npz")
+    >>> np.savez(plant, A=[[0.5]], B=[[1.0]], C=[[0.5]], D=[[0.0]], Ts=1e-3)
+    >>> spec = SweepSpec("mimo-zpetc", q_order=2, q_tune=True, trial_length=50)
+    >>> rows = sweep([plant, os.path.join(folder, "missing.npz")], spec)
+    >>> s = summarise(rows, spec)
+    >>> s["n_inputs"], s["n_designed"], s["n_refused"], s["n_criterion_holds"]
+    (2, 1, 1, 1)
     """
     ok = [r for r in rows if not r["error"]]
     missing = [r for r in rows if r["error"].startswith("missing:")]
