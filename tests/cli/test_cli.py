@@ -197,12 +197,12 @@ def test_argument_errors_exit_2_and_name_the_argument(capsys, argv, phrase):
 
 
 def test_os_error_is_one_line_exit_2(capsys, monkeypatch, ex7_file):
-    import mimoilc.io
+    import mimoilc.cli.design
 
     def full_disk(path):
         raise OSError(28, "No space left on device", str(path))
 
-    monkeypatch.setattr(mimoilc.io, "load_fields", full_disk)
+    monkeypatch.setattr(mimoilc.cli.design, "load_fields", full_disk)
     code, out, err = run(capsys, "design", ex7_file, "--method", "multiloop-zpetc")
     _assert_clean_failure(code, out, err)
     assert "No space left on device" in err

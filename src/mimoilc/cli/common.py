@@ -6,6 +6,8 @@ import json
 
 import numpy as np
 
+from mimoilc.core.result import jsonable
+
 __all__ = ["pairs", "emit"]
 
 
@@ -17,8 +19,6 @@ def pairs(z) -> list:
 def emit(obj: dict, as_json: bool, text_lines: list[str]) -> None:
     """Print ``obj`` as one JSON object (``--json``) or the text lines."""
     if as_json:
-        from mimoilc.core.result import jsonable
-
         print(json.dumps(jsonable(obj), allow_nan=False))  # NaN/inf become null, never NaN
     else:
         print("\n".join(text_lines))

@@ -23,12 +23,19 @@ from pathlib import Path
 
 import numpy as np
 
-from mimoilc import _validate
+from mimoilc import __version__, _validate
+from mimoilc.analysis import criteria
+from mimoilc.analysis.qtuning import limit_for_finite_trials, tune_q
 from mimoilc.cli._norm_optimal import add_weight_options, design_norm_optimal_cli
 from mimoilc.cli.common import emit, pairs
-from mimoilc.cli.frf import design_frf_inverse_cli
+from mimoilc.cli.frf import check_many, design_frf_inverse_cli, tune_on_frfs
 from mimoilc.cli.qoptions import build_q, q_json, q_line
+from mimoilc.core.result import jsonable
 from mimoilc.errors import DivergenceError, OptionError
+from mimoilc.io import is_frf_file, load_fields, load_frf, load_plant
+from mimoilc.learning import LtiLaw, load_law, save_law
+from mimoilc.learning.lawfile import file_sha256
+from mimoilc.methods import design, method_spec
 
 __all__ = ["add_parsers", "design_filter"]
 
@@ -37,8 +44,6 @@ PASSES = ("forward-backward", "backward-forward")
 
 # ----------------------------------------------------------------------------- zeros
 def cmd_zeros(args) -> int:
-    from mimoilc.io import load_plant
-
     g = load_plant(args.plant)
     z = g.zeros()
     zu = z[np.abs(z) >= 1.0 - 1e-9]
@@ -70,8 +75,6 @@ def design_filter(g, method: str, preview: int | None, q=None):
     q : ZeroPhaseFilter or None
         The robustness filter (H-infinity).
     """
-    from mimoilc.methods import design, method_spec
-
     spec = method_spec(method)
     notes = []
     if spec.needs_preview and preview is None:
@@ -125,8 +128,6 @@ def _zero_fields(d) -> dict:
 
 def verdict(target, L, Q, criterion: str, trial_length: int | None) -> tuple[dict, list[str]]:
     """The verdict fields and text lines of ``design`` and ``check`` (one implementation)."""
-    from mimoilc.analysis import criteria
-
     if criterion == "E8" and Q is not None and not hasattr(Q, "scalar_response"):
         raise OptionError("E8 needs a scalar Q = q I; use E3 with a diagonal Q")
     if criterion in ("E6", "E7") and target.shape[0] != target.shape[1]:
@@ -211,16 +212,11 @@ def _names_option(text, n: int, option: str) -> tuple:
 
 
 def _fmt(x):
-    from mimoilc.analysis.criteria import format_criterion
-
-    return format_criterion(x)
+    return criteria.format_criterion(x)
 
 
 # ----------------------------------------------------------------------------- design
 def cmd_design(args) -> int:
-    from mimoilc.analysis.qtuning import limit_for_finite_trials, tune_q
-    from mimoilc.io import is_frf_file, load_fields, load_frf, load_plant
-
     save = _check_save_path(args, [args.plant])
     fields = load_fields(args.plant)
     frf = is_frf_file(fields)
@@ -280,8 +276,6 @@ def cmd_design(args) -> int:
     Q = q_fixed
     if args.q_tune:
         if args.tune_on:  # worst case over measured FRFs (robust with --uncertainty K)
-            from mimoilc.cli.frf import tune_on_frfs
-
             t, tuned = tune_on_frfs(args, L, crit, margin)
             out.update(tuned)
         else:
@@ -305,10 +299,6 @@ def cmd_design(args) -> int:
         raise DivergenceError(f"{fail}: the design does not converge; nothing written "
                               "(--allow-nonconvergent to keep it anyway)")
     if save is not None:
-        from mimoilc import __version__
-        from mimoilc.learning import LtiLaw, save_law
-        from mimoilc.learning.lawfile import file_sha256
-
         options = {"method": args.method, "preview": args.preview,
                    "q_order": args.q_order, "q_cutoff": args.q_cutoff, "q_tune": args.q_tune,
                    "q_squared": args.q_squared, "q_passes": args.q_passes, "criterion": crit,
@@ -318,8 +308,6 @@ def cmd_design(args) -> int:
                 "plant_sha256": file_sha256(args.plant), "mimoilc_version": __version__,
                 "verdict": {k: out[k] for k in ("criterion", "criterion_max",
                                                 "criterion_holds", "converges") if k in out}}
-        from mimoilc.core.result import jsonable
-
         names = {k: _names_option(getattr(args, k, None), n, k.replace("_", "-"))
                  for k, n in (("f_names", L.shape[0]), ("f_units", L.shape[0]),
                               ("e_names", L.shape[1]), ("e_units", L.shape[1]))}
@@ -333,13 +321,7 @@ def cmd_design(args) -> int:
 # ----------------------------------------------------------------------------- check
 def cmd_check(args) -> int:
     """The criterion (and E3/E6) of a saved law on a model or a measured FRF."""
-    from mimoilc.analysis import criteria
-    from mimoilc.io import is_frf_file, load_fields, load_frf, load_plant
-    from mimoilc.learning import LtiLaw, load_law
-
     if len(args.plant) > 1 or args.uncertainty is not None:  # several FRFs / uncertainty box
-        from mimoilc.cli.frf import check_many
-
         return check_many(args)
     args.plant = args.plant[0]
     fields = load_fields(args.plant)
