@@ -58,8 +58,9 @@ __all__ = [
     "MAX_DENSE_LIFTED_ORDER",
 ]
 
-#: The parameters every frequency-domain criterion shares (numpydoc lines; ``%(sp_L)s`` and
-#: ``%(w)s`` in a docstring stand for them, see :func:`_shared_parameters`).
+#: The numpydoc lines the frequency-domain criteria share (``%(sp_L)s``, ``%(Q)s``, ``%(w)s``,
+#: all three as ``%(sp_L_Q_w)s``, and ``%(square_result)s`` in a docstring stand for them, see
+#: :func:`_shared_parameters`).
 _SHARED = {
     "sp_L": """sp : model or FRF, p x q
     Process sensitivity (design model, true plant or measurement).
@@ -69,7 +70,18 @@ L : PreviewFilter or model or FRF, q x p
     The robustness filter; ``None`` means ``Q = I``.""",
     "w": """w : ndarray, optional
     Grid [rad/sample]; an FRF's own grid by default, else :func:`default_grid`.""",
+    "square_result": """Returns
+-------
+CriterionResult
+
+Raises
+------
+ShapeError
+    ``SP`` is not square.""",
 }
+
+
+_SHARED["sp_L_Q_w"] = "\n".join(_SHARED[k] for k in ("sp_L", "Q", "w"))
 
 
 def _shared_parameters(fn):
@@ -77,7 +89,8 @@ def _shared_parameters(fn):
     the placeholder line they replace (one place to edit, every criterion documented)."""
 
     def put(m):
-        return "\n".join(m.group(1) + line for line in _SHARED[m.group(2)].splitlines())
+        lines = _SHARED[m.group(2)].splitlines()
+        return "\n".join(m.group(1) + line if line else "" for line in lines)
 
     fn.__doc__ = re.sub(r"^([ \t]*)%\((\w+)\)s$", put, fn.__doc__, flags=re.M)
     return fn
@@ -186,9 +199,7 @@ def e3(sp, L, Q=None, w=None) -> CriterionResult:
 
     Parameters
     ----------
-    %(sp_L)s
-    %(Q)s
-    %(w)s
+    %(sp_L_Q_w)s
 
     Returns
     -------
@@ -209,6 +220,14 @@ def e3(sp, L, Q=None, w=None) -> CriterionResult:
     return CriterionResult("E3", w, sigma_max(Qd @ (np.eye(q) - Ld @ G)), Ts, kind)
 
 
+def _diagonal_part(G: np.ndarray, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """``diag(SP)`` per frequency (same shape as ``G``) and the identity, for a square ``SP``."""
+    if G.shape[1] != G.shape[2]:
+        raise ShapeError(f"{name} needs a square SP")
+    eye = np.eye(G.shape[2])
+    return np.einsum("fii->fi", G)[:, :, None] * eye, eye
+
+
 @_shared_parameters
 def e6(sp, L, Q=None, w=None) -> CriterionResult:
     """E6: ``sigma_max(Q (I - L diag(SP)))``: convergence when interaction is ignored.
@@ -218,18 +237,9 @@ def e6(sp, L, Q=None, w=None) -> CriterionResult:
 
     Parameters
     ----------
-    %(sp_L)s
-    %(Q)s
-    %(w)s
+    %(sp_L_Q_w)s
 
-    Returns
-    -------
-    CriterionResult
-
-    Raises
-    ------
-    ShapeError
-        ``SP`` is not square.
+    %(square_result)s
 
     Examples
     --------
@@ -245,11 +255,8 @@ def e6(sp, L, Q=None, w=None) -> CriterionResult:
     (True, 0.3)
     """
     w, G, Ld, Qd, Ts, kind = frequency_data(sp, L, Q, w)
-    if G.shape[1] != G.shape[2]:
-        raise ShapeError("E6 needs a square SP")
-    q = G.shape[2]
-    Gd = np.einsum("fii->fi", G)[:, :, None] * np.eye(q)
-    return CriterionResult("E6", w, sigma_max(Qd @ (np.eye(q) - Ld @ Gd)), Ts, kind)
+    Gd, eye = _diagonal_part(G, "E6")
+    return CriterionResult("E6", w, sigma_max(Qd @ (eye - Ld @ Gd)), Ts, kind)
 
 
 @_shared_parameters
@@ -260,38 +267,24 @@ def e7(sp, L, Q=None, w=None) -> CriterionResult:
 
     Parameters
     ----------
-    %(sp_L)s
-    %(Q)s
-    %(w)s
+    %(sp_L_Q_w)s
 
-    Returns
-    -------
-    CriterionResult
-
-    Raises
-    ------
-    ShapeError
-        ``SP`` is not square.
+    %(square_result)s
 
     Examples
     --------
-    The same curve as E3, per frequency (the plant of :func:`e6`'s example):
+    The same curve as E3, per frequency (a static coupled ``SP``, ``L = 0.5 I``):
 
     >>> import numpy as np
-    >>> from mimoilc import StateSpaceModel, design_multiloop_zpetc, e3, e7
-    >>> g = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)
-    >>> sp = StateSpaceModel.from_blocks([[g, g.scaled(0.3)],
-    ...                                   [StateSpaceModel.gain(0.0, 1e-3), g]])
-    >>> L = design_multiloop_zpetc(sp).filter
+    >>> from mimoilc import PreviewFilter, StateSpaceModel, e3, e7
+    >>> sp = StateSpaceModel.gain([[1.0, 0.2], [0.1, 1.0]], 1.0)
+    >>> L = PreviewFilter(StateSpaceModel.gain(0.5 * np.eye(2), 1.0))
     >>> bool(np.allclose(e7(sp, L).values, e3(sp, L).values))
     True
     """
     w, G, Ld, Qd, Ts, kind = frequency_data(sp, L, Q, w)
-    if G.shape[1] != G.shape[2]:
-        raise ShapeError("E7 needs a square SP")
-    q = G.shape[2]
-    Gd = np.einsum("fii->fi", G)[:, :, None] * np.eye(q)
-    X = Qd @ (np.eye(q) - Ld @ Gd) - Qd @ Ld @ (G - Gd)
+    Gd, eye = _diagonal_part(G, "E7")
+    X = Qd @ (eye - Ld @ Gd) - Qd @ Ld @ (G - Gd)
     return CriterionResult("E7", w, sigma_max(X), Ts, kind)
 
 
