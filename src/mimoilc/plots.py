@@ -37,16 +37,43 @@ def _finish(plt, fig, ax, path, xlabel, ylabel, title) -> Path:
 
 def plot_curves(path, freq, curves: dict, *, xlabel="frequency [Hz]", ylabel="",
                 title="", logy=True, hline=None, vlines=None, ylim=None) -> Path:
-    """Several curves over frequency (log x axis).
+    """Several curves over frequency (log x axis), written to a PNG.
 
     Parameters
     ----------
+    path : str or Path
+        The PNG to write.
     freq : ndarray, shape (n_freq,)
-    curves : dict label -> ndarray (n_freq,)
+        Frequencies, in the unit of ``xlabel`` (Hz by default); points at ``freq <= 0`` are
+        not drawn (log axis).
+    curves : dict
+        Label -> ndarray, shape (n_freq,).
+    xlabel, ylabel, title : str
+        Axis labels (with units) and title.
+    logy : bool
+        Log y axis (else linear).
     hline : float, optional
         A reference level (e.g. 1 for a convergence criterion).
-    vlines : dict label -> frequency, optional
+    vlines : dict, optional
+        Label -> frequency of a vertical marker line.
     ylim : (float, float), optional
+        y axis limits.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> folder = tempfile.mkdtemp()
+    >>> f = np.logspace(-1, 2, 50)
+    >>> out = plot_curves(os.path.join(folder, "e3.png"), f, {"E3": 0.5 + 0 * f}, hline=1.0,
+    ...                   ylabel="sigma_max", title="E3")
+    >>> out.name, out.stat().st_size > 0
+    ('e3.png', True)
     """
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4.2))
@@ -63,7 +90,34 @@ def plot_curves(path, freq, curves: dict, *, xlabel="frequency [Hz]", ylabel="",
 
 
 def plot_trial_norms(path, norms: dict, *, ylabel="||e_j||_2", title="") -> Path:
-    """Error norm over trials for several designs (log y); a diverged run simply ends early."""
+    """Error norm over trials for several designs (log y), written to a PNG.
+
+    A diverged run simply ends early (give the norms it has).
+
+    Parameters
+    ----------
+    path : str or Path
+        The PNG to write.
+    norms : dict
+        Label -> sequence of ``||e_j||_2``, trial 0 first (lengths may differ).
+    ylabel, title : str
+        y axis label and title.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> folder = tempfile.mkdtemp()
+    >>> out = plot_trial_norms(os.path.join(folder, "norms.png"),
+    ...                        {"halving": 0.5 ** np.arange(10), "diverged": [1.0, 3.0, 9.0]})
+    >>> out.name
+    'norms.png'
+    """
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for label, y in norms.items():
@@ -73,14 +127,36 @@ def plot_trial_norms(path, norms: dict, *, ylabel="||e_j||_2", title="") -> Path
 
 
 def plot_signals(path, t, signals: dict, *, ylabels=(), title="") -> Path:
-    """Time signals, one subplot per channel.
+    """Time signals, one subplot per channel, written to a PNG.
 
     Parameters
     ----------
+    path : str or Path
+        The PNG to write.
     t : ndarray, shape (N,)
         Time [s].
-    signals : dict label -> ndarray (N, n_channels)
-    ylabels : sequence of str, one per channel (with units)
+    signals : dict
+        Label -> ndarray, shape (N, n_channels) (the same channels for every label).
+    ylabels : sequence of str
+        One per channel (with units); ``"channel k"`` where missing.
+    title : str
+        Title of the first panel.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> folder = tempfile.mkdtemp()
+    >>> t = np.arange(100) * 1e-3
+    >>> e = np.column_stack([np.sin(20 * t), np.cos(20 * t)])
+    >>> plot_signals(os.path.join(folder, "e.png"), t, {"trial 0": e, "trial 5": 0.1 * e},
+    ...              ylabels=("x [m]", "phi [rad]")).name
+    'e.png'
     """
     plt = _plt()
     n_ch = next(iter(signals.values())).shape[1]
@@ -102,12 +178,41 @@ def plot_signals(path, t, signals: dict, *, ylabels=(), title="") -> Path:
 
 def plot_bode(path, freq, responses: dict, *, in_names=(), out_names=(), title="",
               mag_unit="") -> Path:
-    """Bode magnitude (log-log) and phase of MIMO responses, one column per input/output pair.
+    """Bode magnitude (log-log) and phase of MIMO responses, written to a PNG.
+
+    One column per input, a magnitude and a phase row per output.
 
     Parameters
     ----------
-    freq : ndarray, shape (n_freq,) [Hz]
-    responses : dict label -> ndarray (n_freq, p, q) complex
+    path : str or Path
+        The PNG to write.
+    freq : ndarray, shape (n_freq,)
+        Frequencies [Hz]; points at ``freq <= 0`` are not drawn.
+    responses : dict
+        Label -> complex ndarray, shape (n_freq, p, q) (the same shape for every label).
+    in_names, out_names : sequence of str
+        Names of the inputs and outputs (numbers where missing).
+    title : str
+        Figure title.
+    mag_unit : str
+        Unit of the magnitude axis, e.g. ``"[m/N]"``.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> folder = tempfile.mkdtemp()
+    >>> from mimoilc import StateSpaceModel
+    >>> sp = StateSpaceModel([[0.5]], [[1.0]], [[0.5]], [[0.0]], 1e-3)
+    >>> f = np.logspace(0, 2.6, 80)                        # Hz
+    >>> H = sp.freqresp(2 * np.pi * f * sp.Ts)             # rad/sample
+    >>> plot_bode(os.path.join(folder, "sp.png"), f, {"SP": H}, mag_unit="[m/N]").name
+    'sp.png'
     """
     plt = _plt()
     first = next(iter(responses.values()))
@@ -163,6 +268,16 @@ def plot_distribution(path, samples: dict, *, xlabel: str = "", threshold: float
     Returns
     -------
     Path
+        ``path``.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> folder = tempfile.mkdtemp()
+    >>> rho = {"ZPETC": [0.2, 0.5, 0.9, None], "H-infinity": [0.3, 0.4, 1.2]}
+    >>> plot_distribution(os.path.join(folder, "rho.png"), rho, xlabel="spectral radius").name
+    'rho.png'
     """
     from mimoilc._files import atomic_path
 

@@ -16,7 +16,8 @@ import scipy.signal
 
 from mimoilc.errors import ContinuousTimeError, ImproperSystemError, ShapeError
 
-__all__ = ["foreign_matrices", "zpk_sections", "root_units"]
+# Helpers of mimoilc.core.systems (as_model, StateSpaceModel.from_zpk); importable, not API.
+__all__: list[str] = []
 
 
 def foreign_matrices(sys: Any):

@@ -40,7 +40,35 @@ def evaluate_modal(lam: np.ndarray, CV: np.ndarray, VB: np.ndarray, D: np.ndarra
 
 def evaluate_schur(T: np.ndarray, Zb: np.ndarray, CZ: np.ndarray, D: np.ndarray,
                    z: np.ndarray) -> np.ndarray:
-    """``D + C Z (zI - T)^-1 Z^H B`` by a triangular solve per point, shape ``(n_z, p, q)``."""
+    """``D + C Z (zI - T)^-1 Z^H B`` by a triangular solve per point, shape ``(n_z, p, q)``.
+
+    Parameters
+    ----------
+    T, Zb, CZ : ndarray of complex, shapes (n, n), (n, q), (p, n)
+        The complex Schur form ``A = Z T Z^H`` with ``Zb = Z^H B`` and ``CZ = C Z``
+        (:func:`mimoilc.core.simulate.schur_form`).
+    D : ndarray, shape (p, q)
+    z : ndarray of complex, shape (n_z,)
+        Evaluation points (``e^{jw}`` on the unit circle for a frequency response).
+
+    Returns
+    -------
+    ndarray of complex, shape (n_z, p, q)
+
+    Examples
+    --------
+    Against ``C (zI - A)^-1 B + D`` solved directly:
+
+    >>> import numpy as np
+    >>> A = np.array([[0.5, 0.1], [0.0, 0.2]])
+    >>> B, C, D = np.array([[1.0], [0.5]]), np.array([[1.0, 0.0]]), np.zeros((1, 1))
+    >>> from mimoilc.core.simulate import schur_form
+    >>> z = np.exp(1j * np.array([0.0, 0.5]))
+    >>> H = evaluate_schur(*schur_form(A, B, C), D, z)
+    >>> ref = [C @ np.linalg.solve(zk * np.eye(2) - A, B) + D for zk in z]
+    >>> H.shape, bool(np.allclose(H, ref))
+    ((2, 1, 1), True)
+    """
     p, q = D.shape
     n = T.shape[0]
     out = np.broadcast_to(D.astype(complex), (z.size, p, q)).copy()

@@ -20,7 +20,31 @@ SIM_BLOCK = 16
 
 
 def schur_form(A: np.ndarray, B: np.ndarray, C: np.ndarray):
-    """Complex Schur form ``A = Z T Z^H``; returns ``(T, Z^H B, C Z)``."""
+    """Complex Schur form ``A = Z T Z^H``; returns ``(T, Z^H B, C Z)``.
+
+    Parameters
+    ----------
+    A, B, C : ndarray, shapes (n, n), (n, q), (p, n)
+        Real state-space matrices, ``n >= 1``.
+
+    Returns
+    -------
+    T : ndarray of complex, shape (n, n)
+        Upper triangular, the eigenvalues of ``A`` on its diagonal.
+    Zb : ndarray of complex, shape (n, q)
+        ``Z^H B``.
+    CZ : ndarray of complex, shape (p, n)
+        ``C Z``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A = np.array([[0.5, 0.1], [0.0, 0.2]])
+    >>> B, C, D = np.array([[1.0], [0.5]]), np.array([[1.0, 0.0]]), np.zeros((1, 1))
+    >>> T, Zb, CZ = schur_form(A, B, C)
+    >>> sorted(np.diag(T).real.round(6).tolist()), bool(np.allclose(np.triu(T), T))
+    ([0.2, 0.5], True)
+    """
     T, Z = scipy.linalg.schur(A.astype(complex), output="complex")
     return T, Z.conj().T @ B, C @ Z
 
@@ -30,6 +54,32 @@ def simulate_schur(T: np.ndarray, Zb: np.ndarray, CZ: np.ndarray, D: np.ndarray,
     """Response ``y`` (shape ``(N, p)``) to ``u`` (shape ``(N, q)``) from zero initial state.
 
     ``(T, Zb, CZ)`` is the output of :func:`schur_form`; ``n = T.shape[0] >= 1``.
+
+    Parameters
+    ----------
+    T, Zb, CZ : ndarray of complex, shapes (n, n), (n, q), (p, n)
+        From :func:`schur_form`.
+    D : ndarray, shape (p, q)
+        Feedthrough.
+    u : ndarray, shape (N, q)
+        Input samples.
+
+    Returns
+    -------
+    ndarray, shape (N, p)
+        The real output ``y``.
+
+    Examples
+    --------
+    The impulse response ``D, C B, C A B, ...``:
+
+    >>> import numpy as np
+    >>> A = np.array([[0.5, 0.1], [0.0, 0.2]])
+    >>> B, C, D = np.array([[1.0], [0.5]]), np.array([[1.0, 0.0]]), np.zeros((1, 1))
+    >>> u = np.zeros((4, 1))
+    >>> u[0] = 1.0
+    >>> simulate_schur(*schur_form(A, B, C), D, u).ravel().round(6).tolist()
+    [0.0, 1.0, 0.55, 0.285]
     """
     y = u @ D.T
     n = T.shape[0]
