@@ -33,7 +33,7 @@ LAYERS = {
 #: Known violations being removed by their owners (each entry must still be a violation: the
 #: test fails when one is fixed, so that the list only shrinks).
 KNOWN_CYCLES: list[list[str]] = []
-KNOWN_OVERSIZE = {"mimoilc.core.systems"}
+KNOWN_OVERSIZE: set[str] = set()
 
 #: Imports a layer rule alone would allow but that the architecture forbids.
 FORBIDDEN = [

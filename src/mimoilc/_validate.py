@@ -16,7 +16,14 @@ from typing import Any
 
 import numpy as np
 
-from mimoilc.errors import NonFiniteError, OptionError, ResourceError, UnstableSystemError
+from mimoilc.errors import (
+    NonFiniteError,
+    OptionError,
+    ResourceError,
+    SamplingTimeError,
+    ShapeError,
+    UnstableSystemError,
+)
 
 __all__ = [
     "positive",
@@ -28,6 +35,8 @@ __all__ = [
     "require_stable",
     "require_memory",
     "require_size",
+    "check_same_ts",
+    "check_signal",
     "MEMORY_LIMIT_BYTES",
 ]
 
@@ -239,3 +248,65 @@ def require_memory(n_bytes: float, what: str, limit: float = MEMORY_LIMIT_BYTES)
             f"{what} would need about {n_bytes / 2**30:.3g} GiB of memory "
             f"(limit {limit / 2**30:.3g} GiB)"
         )
+
+
+def check_same_ts(*ts: float, rtol: float = 1e-9) -> float:
+    """Return the common sampling time of ``ts``, or raise :class:`SamplingTimeError`.
+
+    Parameters
+    ----------
+    *ts : float
+        Sampling times [s]; ``None`` entries are ignored.
+    rtol : float
+        Relative tolerance of "equal".
+
+    Returns
+    -------
+    float
+        The common sampling time [s].
+    """
+    vals = [float(t) for t in ts if t is not None]
+    if not vals:
+        raise SamplingTimeError("no sampling time given")
+    for t in vals[1:]:
+        if abs(t - vals[0]) > rtol * max(abs(t), abs(vals[0])):
+            raise SamplingTimeError(f"Sampling time mismatch: {vals[0]:g} s vs {t:g} s")
+    return vals[0]
+
+
+def check_signal(u: Any, n_channels: int, name: str = "signal") -> np.ndarray:
+    """Validate a trial signal and return it as a float array shaped ``(n_samples, n_channels)``.
+
+    A 1-D array is accepted only when ``n_channels == 1``.
+
+    Parameters
+    ----------
+    u : array_like, shape (n_samples, n_channels)
+    n_channels : int
+        Expected number of channels.
+    name : str
+        What the signal is, for the error message.
+
+    Returns
+    -------
+    ndarray, shape (n_samples, n_channels)
+
+    Raises
+    ------
+    ShapeError
+        Wrong number of channels or dimensions, or no samples.
+    NonFiniteError
+        NaN or inf in the signal.
+    """
+    u = np.asarray(u, dtype=float)
+    if u.ndim == 1 and n_channels == 1:
+        u = u[:, None]
+    if u.ndim != 2 or u.shape[1] != n_channels:
+        raise ShapeError(
+            f"{name} must be shaped (n_samples, {n_channels}); got {u.shape}"
+        )
+    if u.shape[0] == 0:
+        raise ShapeError(f"{name} has no samples")
+    if not np.all(np.isfinite(u)):
+        raise NonFiniteError(f"{name} contains NaN or inf")
+    return u

@@ -21,6 +21,7 @@ import scipy.linalg
 import scipy.signal
 from slycot import ab08nd, tb01pd
 
+from mimoilc._validate import check_same_ts, check_signal  # re-exported (their old home)
 from mimoilc.core.convert import foreign_matrices, zpk_sections
 from mimoilc.core.evaluate import evaluate_modal, evaluate_schur, modal_form
 from mimoilc.core.simulate import schur_form, simulate_schur
@@ -33,68 +34,6 @@ def _frozen(x: np.ndarray) -> np.ndarray:
     x = np.array(x, dtype=float, copy=True)
     x.setflags(write=False)
     return x
-
-
-def check_same_ts(*ts: float, rtol: float = 1e-9) -> float:
-    """Return the common sampling time of ``ts``, or raise :class:`SamplingTimeError`.
-
-    Parameters
-    ----------
-    *ts : float
-        Sampling times [s]; ``None`` entries are ignored.
-    rtol : float
-        Relative tolerance of "equal".
-
-    Returns
-    -------
-    float
-        The common sampling time [s].
-    """
-    vals = [float(t) for t in ts if t is not None]
-    if not vals:
-        raise SamplingTimeError("no sampling time given")
-    for t in vals[1:]:
-        if abs(t - vals[0]) > rtol * max(abs(t), abs(vals[0])):
-            raise SamplingTimeError(f"Sampling time mismatch: {vals[0]:g} s vs {t:g} s")
-    return vals[0]
-
-
-def check_signal(u: Any, n_channels: int, name: str = "signal") -> np.ndarray:
-    """Validate a trial signal and return it as a float array shaped ``(n_samples, n_channels)``.
-
-    A 1-D array is accepted only when ``n_channels == 1``.
-
-    Parameters
-    ----------
-    u : array_like, shape (n_samples, n_channels)
-    n_channels : int
-        Expected number of channels.
-    name : str
-        What the signal is, for the error message.
-
-    Returns
-    -------
-    ndarray, shape (n_samples, n_channels)
-
-    Raises
-    ------
-    ShapeError
-        Wrong number of channels or dimensions, or no samples.
-    NonFiniteError
-        NaN or inf in the signal.
-    """
-    u = np.asarray(u, dtype=float)
-    if u.ndim == 1 and n_channels == 1:
-        u = u[:, None]
-    if u.ndim != 2 or u.shape[1] != n_channels:
-        raise ShapeError(
-            f"{name} must be shaped (n_samples, {n_channels}); got {u.shape}"
-        )
-    if u.shape[0] == 0:
-        raise ShapeError(f"{name} has no samples")
-    if not np.all(np.isfinite(u)):
-        raise NonFiniteError(f"{name} contains NaN or inf")
-    return u
 
 
 @dataclass(frozen=True, eq=False)
