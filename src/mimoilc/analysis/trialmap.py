@@ -31,6 +31,7 @@ import scipy.signal
 import scipy.sparse.linalg as sla
 from threadpoolctl import threadpool_limits
 
+from mimoilc.analysis._toeplitz import BlockToeplitz, DiagonalToeplitz
 from mimoilc.core.filters import PreviewFilter
 from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.errors import ShapeError
@@ -51,7 +52,7 @@ def _schur_run(A, B, U, x0=None, keep_states=False):
     if n == 0:
         return (np.zeros((N, 0, m)) if keep_states else None), np.zeros((0, m))
     T, Z = scipy.linalg.schur(A.astype(complex), output="complex")
-    V = np.einsum("nq,kqm->nkm", Z.conj().T @ B, U)  # (n, N, m)
+    V = ((Z.conj().T @ B) @ np.moveaxis(U, 1, 0).reshape(B.shape[1], N * m)).reshape(n, N, m)
     z0 = np.zeros((n, m), dtype=complex) if x0 is None else Z.conj().T @ x0
     X = np.empty((n, N, m), dtype=complex)  # x[0..N-1]
     zN = np.empty((n, m), dtype=complex)
@@ -71,11 +72,39 @@ def _schur_run(A, B, U, x0=None, keep_states=False):
     return np.moveaxis(np.tensordot(Z, X, axes=(1, 0)).real, 0, 1), xN
 
 
-def _ss_run(sys, U, x0=None):
-    """Outputs ``(N, n_out, m)`` and final state of ``sys = (A, B, C, D)`` on a batch ``U``."""
+def _small_run(sys, U, x0=None):
+    """Outputs ``(N, n_out, m)`` and final state of a small ``sys = (A, B, C, D)`` on ``U``.
+
+    ``U`` is ``(N, n_in, m)``, ``x0`` ``(n, m)`` or ``None``. The powers ``A^k`` (``k <= N``)
+    come from the Schur recursion, the zero-state response from an FFT convolution with the
+    Markov parameters: ``O(N n^2 + N log N)``, no loop over samples.
+    """
     A, B, C, D = sys
-    Xs, xN = _schur_run(A, B, U, x0, keep_states=True)
-    return np.matmul(C, Xs) + np.matmul(D, U), xN
+    N, _, m = U.shape
+    n = A.shape[0]
+    if n == 0:
+        return np.matmul(D, U), np.zeros((0, m))
+    P, AN = _schur_run(A, np.zeros((n, 1)), np.zeros((N, 1, n)), np.eye(n), keep_states=True)
+    CP = np.matmul(C, P)  # (N, n_out, n): C A^k
+    h = np.empty((N, C.shape[0], B.shape[1]))
+    h[0] = D
+    h[1:] = np.matmul(CP[:-1], B)
+    y = BlockToeplitz(h)(U)
+    # sum_k A^(N-1-k) B u[k] as one product over (k, input)
+    xN = np.moveaxis(np.matmul(P[::-1], B), 1, 0).reshape(n, -1) @ U.reshape(-1, m)
+    if x0 is not None:
+        y += np.matmul(CP, x0)
+        xN += AN @ x0
+    return y, xN
+
+
+def _q_impulse(Q, q, N):
+    """Impulse response ``(N, q)`` of the causal part ``q_c`` of each channel of ``Q``."""
+    imp = np.zeros((N, 1))
+    imp[0] = 1.0
+    if hasattr(Q, "channels"):
+        return np.hstack([ch.causal_filter(imp.copy()) for ch in Q.channels])
+    return np.repeat(Q.causal_filter(imp), q, axis=1)
 
 
 def _qc_realisation(Q, q):
@@ -125,7 +154,8 @@ class TrialMap:
     (100, 100)
     """
 
-    def __init__(self, sp, L: PreviewFilter, Q, n_samples: int) -> None:
+    def __init__(self, sp, L: PreviewFilter, Q, n_samples: int, *,
+                 g_markov: np.ndarray | None = None) -> None:
         self.sp = as_model(sp)
         self.L = L
         self.Q = Q
@@ -135,28 +165,71 @@ class TrialMap:
             raise ShapeError(f"learning filter must be {self.q} x {self.sp.n_outputs}")
         if self.N <= L.preview:
             raise ShapeError("the trial must be longer than the preview")
-        self._spT = StateSpaceModel(self.sp.A.T, self.sp.C.T, self.sp.B.T, self.sp.D.T,
-                                    self.sp.Ts)
-        lb = L.lbar
-        self._lbT = StateSpaceModel(lb.A.T, lb.C.T, lb.B.T, lb.D.T, lb.Ts)
+        if g_markov is None:
+            g_markov = self.g_markov(self.sp, L, self.N)
+        g_markov = np.asarray(g_markov, dtype=float)
+        if g_markov.shape != (self.N, self.q, self.q):
+            raise ShapeError(f"g_markov must be shaped ({self.N}, {self.q}, {self.q})")
+        self._hG = g_markov
+        self._G = BlockToeplitz(g_markov)
+        self._T = None if Q is None else DiagonalToeplitz(_q_impulse(Q, self.q, self.N))
+
+    @staticmethod
+    def g_markov(sp, L: PreviewFilter, n_samples: int) -> np.ndarray:
+        """Markov parameters ``(N, q, q)`` of ``G = Lbar SP``: ``Lbar`` simulated on the impulse
+        responses of ``SP`` (``2 q`` simulations; reusable for every ``Q``)."""
+        h_sp = as_model(sp).markov(int(n_samples))  # (N, p, q)
+        return np.stack([L.lbar.simulate(h_sp[:, :, j]) for j in range(h_sp.shape[2])],
+                        axis=2)
+
+    def with_q(self, Q) -> TrialMap:
+        """The same loop with another ``Q`` (the Markov parameters of ``G`` are reused)."""
+        return TrialMap(self.sp, self.L, Q, self.N, g_markov=self._hG)
 
     # ------------------------------------------------------------ application
-    def _q(self, x):
-        return x if self.Q is None else self.Q.apply(x)
+    def _qn(self, v):
+        """``Q_N v``: ``T^T T v`` (forward-backward) or ``T T^T v`` (backward-forward)."""
+        T = self._T
+        if T is None:
+            return v
+        if self.Q.passes == "backward-forward":
+            return T(T.transpose_apply(v))
+        return T.transpose_apply(T(v))
+
+    def _a(self, x):
+        """``(I - L_N SP_N) x = x - S_p G_N x`` (``S_p``: the preview's shift, zero padded)."""
+        g = self._G(x)
+        out = x.copy()
+        p = self.L.preview
+        out[: self.N - p] -= g[p:]
+        return out
+
+    def _a_adjoint(self, z):
+        """``(I - L_N SP_N)^T z = z - G_N^T S_p^T z``."""
+        p = self.L.preview
+        s = np.zeros_like(z)
+        s[p:] = z[: self.N - p]
+        return z - self._G.transpose_apply(s)
+
+    @staticmethod
+    def _batch(fn, x, q):
+        x = np.asarray(x, dtype=float)
+        if x.ndim == 2:
+            return fn(x.reshape(x.shape[0], q, 1))[:, :, 0]
+        return fn(x)
 
     def apply(self, x: np.ndarray) -> np.ndarray:
-        """``M x`` for ``x`` shaped ``(N, q)``: two simulations and the two passes of ``Q``."""
-        return self._q(x - self.L.apply(self.sp.simulate(x)))
+        """``M x`` for ``x`` shaped ``(N, q)`` (or ``(N, q, m)``: ``m`` columns at once).
+
+        FFT products with the lower-triangular Toeplitz matrices of ``G = Lbar SP`` and ``q_c``
+        (exact finite-``N`` convolutions, ``O(N log N)``), the preview as a shift.
+        """
+        return self._batch(lambda v: self._qn(self._a(v)), x, self.q)
 
     def apply_adjoint(self, y: np.ndarray) -> np.ndarray:
-        """``M^T y`` = ``(I - SP_N^T L_N^T) Q_N y`` (``Q_N`` is symmetric): transposed systems
-        run backward in time, the preview shift reversed."""
-        z = self._q(y)
-        p = self.L.preview
-        s = np.zeros((self.N, z.shape[1]))
-        s[p:] = z[: self.N - p]
-        s = self._lbT.simulate(s[::-1])[::-1]
-        return z - self._spT.simulate(s[::-1])[::-1]
+        """``M^T y`` = ``(I - SP_N^T L_N^T) Q_N y`` (``Q_N`` is symmetric): the transposed
+        Toeplitz products on time-reversed signals, the preview shift reversed."""
+        return self._batch(lambda v: self._a_adjoint(self._qn(v)), y, self.q)
 
     def operator(self) -> sla.LinearOperator:
         """``scipy.sparse.linalg.LinearOperator`` of shape ``(N q, N q)`` with the adjoint."""
@@ -186,7 +259,7 @@ class TrialMap:
         return float(np.linalg.norm(op.matvec(v)) / np.linalg.norm(v)), v
 
     def spectral_radius_estimate(self, tol: float = 1e-10,
-                                 max_restarts: int = 1000) -> float | None:
+                                 max_restarts: int = 100) -> float | None:
         """Arnoldi estimate of the spectral radius (``None`` if ARPACK does not converge within
         ``max_restarts`` restarts of 40 vectors).
 
@@ -308,7 +381,7 @@ class TrialMap:
         for j in range(p):  # suffix: v[N-p+j] = -C_G A_G^j s_G (no zero padding in P X P)
             Uδ[N + j, :, p * q: p * q + nG] = -CAj
             CAj = CAj @ AG
-        Wδ, sδ = _ss_run(qs, Uδ)
+        Wδ, sδ = _small_run(qs, Uδ)
         sigma = np.zeros((nq + nG, r))
         sigma[:nq] = sδ
         sigma[:nq, p * q + nG:] += np.eye(nq)
@@ -318,7 +391,7 @@ class TrialMap:
         At = np.block([[Aq, -Bq @ CG], [np.zeros((nG, nq)), AG]])
         Ct = np.hstack([Cq, -Dq @ CG])
         xi = _stein(Aq, At, Bq @ Ct) @ sigma if nq else np.zeros((0, r))
-        Y, _ = _ss_run(qs, Wδ[p:][::-1], xi)
+        Y, _ = _small_run(qs, Wδ[p:][::-1], xi)
         R = Y[::-1].reshape(N * q, r)
         # --- F: the edge quantities as functionals of x
         Ft = np.zeros((N, q, r))
@@ -335,17 +408,8 @@ class TrialMap:
         Ft[:, :, p * q: p * q + nG] = _gramian_columns(AG, BG, N)
         if nq:
             Fq = _gramian_columns(Aq, Bq, N)  # x -> state of q_c at N, for the input v_M
-            for c in range(nq):
-                Ft[:, :, p * q + nG + c] = self._y_adjoint(Fq[:, :, c])
+            Ft[:, :, p * q + nG:] = self._a_adjoint(Fq)
         return R, Ft.reshape(N * q, r)
-
-    def _y_adjoint(self, z):
-        """``(I - L_N SP_N)^T z`` for ``z`` shaped ``(N, q)``."""
-        p = self.L.preview
-        s = np.zeros_like(z)
-        s[p:] = z[: self.N - p]
-        s = self._lbT.simulate(s[::-1])[::-1]
-        return z - self._spT.simulate(s[::-1])[::-1]
 
     def edge_norm(self) -> float:
         """``||M - P X P||_2`` (exact up to rounding; thin QR of both factors)."""
@@ -383,10 +447,18 @@ def _gramian_columns(A, B, N):
 
 
 def _stein(A1, A2, C):
-    """``Z`` with ``Z = A1 Z A2 + C`` (small; Kronecker form)."""
+    """``Z`` with ``Z = A1 Z A2 + C`` (``A1`` small): complex Schur form of ``A1``, then one
+    linear solve of ``A2``'s size per row (Bartels-Stewart)."""
     n1, n2 = C.shape
-    K = np.eye(n1 * n2) - np.kron(A2.T, A1)
-    return np.linalg.solve(K, C.reshape(-1, order="F")).reshape((n1, n2), order="F")
+    T, U = scipy.linalg.schur(A1.astype(complex), output="complex")
+    Cu = U.conj().T @ C
+    Y = np.zeros((n1, n2), dtype=complex)
+    eye = np.eye(n2)
+    for i in range(n1 - 1, -1, -1):
+        rhs = Cu[i] + (T[i, i + 1:] @ Y[i + 1:]) @ A2
+        # y_i (I - T_ii A2) = rhs
+        Y[i] = np.linalg.solve((eye - T[i, i] * A2).T, rhs)
+    return (U @ Y).real
 
 
 def operator_verdict(sp, L: PreviewFilter, Q, n_samples: int,
