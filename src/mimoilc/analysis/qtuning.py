@@ -21,6 +21,7 @@ from mimoilc.analysis.criteria import (
     refined_curve,
     sigma_max,
 )
+from mimoilc.analysis.lifted import lifted_model, lifted_preview, lifted_zero_phase
 from mimoilc.core.filters import ZeroPhaseFilter, butterworth_gain
 from mimoilc.core.result import DesignResult
 from mimoilc.errors import DesignError, OptionError, ShapeError
@@ -269,8 +270,6 @@ def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
     DesignError
         When even a cut-off 1000 times lower does not make the finite-trial map converge.
     """
-    from mimoilc.analysis.lifted import lifted_model, lifted_preview, lifted_zero_phase
-
     squared = tuning.squared
     q = tuning.filter.n_channels
     Ts = tuning.filter.Ts

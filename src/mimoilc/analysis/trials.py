@@ -17,7 +17,7 @@ import numpy as np
 from mimoilc.core.closedloop import ClosedLoop
 from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
 from mimoilc.core.systems import StateSpaceModel, as_model, check_same_ts, check_signal
-from mimoilc.errors import ShapeError
+from mimoilc.errors import ShapeError, UnstableSystemError
 
 __all__ = ["IlcProblem", "TrialHistory", "run_trials", "error_norm", "ilc_update"]
 
@@ -88,8 +88,6 @@ class IlcProblem:
         sp = as_model(self.sp)
         object.__setattr__(self, "sp", sp)
         if not sp.is_stable():
-            from mimoilc.errors import UnstableSystemError
-
             raise UnstableSystemError(
                 f"process sensitivity is unstable (spectral radius {sp.spectral_radius():.6g}); "
                 "the feedback loop does not stabilise the plant"
