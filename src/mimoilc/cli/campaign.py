@@ -122,6 +122,8 @@ def cmd_next(args) -> int:
     from mimoilc.learning.signals import SIGNAL_SUFFIXES, write_signal
 
     out_path = Path(args.out)
+    if out_path.is_dir():
+        raise MimoIlcError(f"{out_path}: is a folder; give a file name, e.g. {out_path / 'ff.csv'}")
     if out_path.suffix.lower() not in SIGNAL_SUFFIXES:  # refuse before anything is handed out
         raise MimoIlcError(f"{out_path}: unsupported signal file type {out_path.suffix!r} "
                            f"(use {', '.join(SIGNAL_SUFFIXES)})")
@@ -199,6 +201,9 @@ def cmd_export(args) -> int:
     from mimoilc.learning.lawfile import law_fields
     from mimoilc.learning.report import export_campaign
 
+    if Path(args.out).is_dir():
+        raise MimoIlcError(f"{args.out}: is a folder; give a file name, e.g. "
+                           f"{Path(args.out) / 'campaign.mat'}")
     with _open(args) as c:
         h = c.history
         path = export_campaign(args.out, h, c.settings, law_fields(c.law))

@@ -334,7 +334,8 @@ class Campaign:
             if pend["handed_out_at"] is None:
                 raise CampaignError(f"no feedforward handed out for trial {j}: run campaign "
                                     "next (next_feedforward) before recording its error")
-            guard = guard_check(rows[:-1], norm, rms, self.guard)
+            guard = guard_check(rows[:-1], norm, rms, self.guard,
+                                clipped=any(pend["f_clipped"] or []))
             raw = np.asarray(self.law.update(pend["f"], e, j), dtype=float)
             if raw.shape != (self.n_samples, self.n_inputs) or not np.all(np.isfinite(raw)):
                 raise CampaignError(f"the law's update for trial {j} gave "

@@ -17,7 +17,16 @@ best trial
 guard
     Trial ``j`` trips the guard when its error norm exceeds ``guard x`` the best earlier
     trial's, or one channel's RMS exceeds ``guard x`` the smallest RMS of that channel in the
-    earlier (usable) trials.
+    earlier (usable) trials. Exception: when trial ``j``'s feedforward was clipped by the
+    actuator limits and its error norm is not above the best trial's, a channel above its
+    threshold is reported (``channels_exempt``) but does not trip the guard. Clipping changes
+    the feedforward the law computed, so the coupling it would have cancelled reaches the other
+    channels: a channel with a small error can double while the trial is the best so far
+    overall. Tripping there would hand out the best trial's feedforward, whose update gives the
+    same clipped feedforward again, and the campaign would alternate between the two without
+    learning. A clipped feedforward is bounded by the limits, so this exemption cannot let a
+    channel run away; a trial that is worse overall than the best one still trips on any
+    channel.
 verdict
     ``"not started"`` (nothing recorded), ``"first trial"`` (one usable trial: nothing to
     compare), ``"diverging"`` (the last usable trial tripped the guard), ``"learning"`` (its
@@ -57,27 +66,57 @@ def _best(rows: list[dict]) -> dict | None:
     return min(cands, key=lambda r: (r["error_norm"], r["j"]))
 
 
-def guard_check(rows: list[dict], norm: float, rms: np.ndarray, factor: float) -> dict[str, Any]:
+def guard_check(rows: list[dict], norm: float, rms: np.ndarray, factor: float,
+                clipped: bool = False) -> dict[str, Any]:
     """The guard's outcome for a new trial with ``norm`` and ``rms`` after the earlier ``rows``.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The store's earlier trial rows.
+    norm : float
+        The new trial's error norm.
+    rms : ndarray, shape (p,)
+        Its per-channel RMS.
+    factor : float
+        The guard factor.
+    clipped : bool
+        The new trial's feedforward was clipped by the actuator limits (see the module
+        docstring: channel exceedances are then exempt while the trial is the best overall).
 
     Returns
     -------
     dict
         ``tripped`` (bool), ``overall`` (bool: the error norm exceeded the threshold),
-        ``channels`` (error channels whose RMS exceeded theirs), ``best_trial``,
-        ``threshold`` (``factor x`` the best trial's error norm), ``factor``.
+        ``channels`` (error channels whose RMS exceeded theirs and trip), ``channels_exempt``
+        (channels above theirs that do not trip: clipped feedforward, best trial overall),
+        ``channel_rms`` and ``channel_threshold`` (per channel), ``best_trial``,
+        ``best_error_norm``, ``threshold`` (``factor x`` the best trial's error norm),
+        ``factor``.
     """
     best = _best(rows)
     if best is None:
-        return {"tripped": False, "overall": False, "channels": [], "best_trial": None,
-                "threshold": None, "factor": factor}
+        return {"tripped": False, "overall": False, "channels": [], "channels_exempt": [],
+                "best_trial": None, "threshold": None, "factor": factor}
     prev = [r for r in _usable(rows) if not (r["guard"] or {}).get("tripped")]
     best_rms = np.min(np.array([r["rms"] for r in prev]), axis=0)
     overall = bool(norm > factor * best["error_norm"])
-    channels = [int(c) for c in np.flatnonzero(rms > factor * best_rms)]
+    above = [int(c) for c in np.flatnonzero(rms > factor * best_rms)]
+    exempt = above if (clipped and norm <= best["error_norm"]) else []
+    channels = [c for c in above if c not in exempt]
     return {"tripped": overall or bool(channels), "overall": overall, "channels": channels,
-            "best_trial": int(best["j"]), "threshold": factor * best["error_norm"],
-            "factor": factor}
+            "channels_exempt": exempt, "channel_rms": [float(x) for x in rms],
+            "channel_threshold": [float(factor * x) for x in best_rms],
+            "best_trial": int(best["j"]), "best_error_norm": float(best["error_norm"]),
+            "threshold": factor * best["error_norm"], "factor": factor}
+
+
+def _channel_text(g: dict, chans: list[int]) -> str:
+    """``channel 1 RMS 0.0533 > 0.016`` for each channel (numbers when the row has them)."""
+    if "channel_rms" not in g:  # stored by an earlier version: no per-channel numbers
+        return f"RMS of channel(s) {', '.join(map(str, chans))} above {g['factor']:g} x their best"
+    return ", ".join(f"channel {c} RMS {g['channel_rms'][c]:.6g} > {g['factor']:g} x its best "
+                     f"= {g['channel_threshold'][c]:.6g}" for c in chans)
 
 
 @dataclass(frozen=True, eq=False)
@@ -187,6 +226,10 @@ class CampaignStatus:
     clipping : tuple of dict
         One per handed-out feedforward that the limits clipped: ``trial`` and
         ``samples_clipped`` per input channel.
+    guard_exempt : tuple of dict
+        One per trial whose feedforward was clipped and that was the best overall while
+        channels exceeded their guard threshold (not a trip): ``trial``, ``channels``,
+        ``channel_rms``, ``channel_threshold``.
     next_trial : dict
         The trial to run next: ``trial``, ``handed_out`` (bool), ``source`` (if handed out).
     settings : dict
@@ -222,6 +265,7 @@ class CampaignStatus:
     clipping: tuple
     next_trial: dict
     settings: dict
+    guard_exempt: tuple = ()
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-safe dict of every field."""
@@ -251,6 +295,10 @@ class CampaignStatus:
                 [f"channel {c}" for c in g["channels"]]
             lines.append(f"guard: trial {g['trial']} above {s['guard']:g} x best trial "
                          f"{g['best_trial']} ({', '.join(what)})")
+        for x in self.guard_exempt:
+            lines.append(f"guard: trial {x['trial']} not tripped although channel(s) "
+                         f"{', '.join(map(str, x['channels']))} exceeded {s['guard']:g} x their "
+                         "best: its feedforward was clipped and it is the best trial overall")
         nt = self.next_trial
         lines.append(f"next: trial {nt['trial']}, "
                      + (f"handed out ({nt['source']})" if nt["handed_out"] else
@@ -273,20 +321,34 @@ def _verdict(rows: list[dict]) -> tuple[str, str]:
             parts.append(f"||e_{last['j']}||_2 = {last['error_norm']:.6g} > "
                          f"{g['factor']:g} x ||e_{g['best_trial']}||_2 = {g['threshold']:.6g}")
         if g["channels"]:
-            parts.append(f"RMS of channel(s) {', '.join(map(str, g['channels']))} above "
-                         f"{g['factor']:g} x their best")
+            parts.append(_channel_text(g, g["channels"]))
         return "diverging", "; ".join(parts)
+    note = ""
+    if g.get("channels_exempt"):
+        note = (f"; {_channel_text(g, g['channels_exempt'])}, not a guard trip: the "
+                "feedforward was clipped and the trial is the best overall")
     if len(use) == 1:
         return "first trial", f"||e_{last['j']}||_2 = {last['error_norm']:.6g}, nothing to " \
                               "compare with yet"
     earlier = [r for r in use[:-1] if not (r["guard"] or {}).get("tripped")]
     if not earlier:
         return "first trial", f"||e_{last['j']}||_2 = {last['error_norm']:.6g}, no earlier " \
-                              "trial within the guard to compare with"
+                              "trial within the guard to compare with" + note
     prev = earlier[-1]
     a, b = last["error_norm"], prev["error_norm"]
-    rel = f"||e_{last['j']}||_2 = {a:.6g} {'<' if a < b else '>='} ||e_{prev['j']}||_2 = {b:.6g}"
-    return ("learning" if a < b else "not improving"), rel
+    sa, sb = distinct_digits(a, b)
+    rel = f"||e_{last['j']}||_2 = {sa} {'<' if a < b else '>='} ||e_{prev['j']}||_2 = {sb}"
+    return ("learning" if a < b else "not improving"), rel + note
+
+
+def distinct_digits(a: float, b: float, digits: int = 6) -> tuple[str, str]:
+    """``a`` and ``b`` printed with ``digits`` significant digits, or more until they differ
+    (up to 17, which tells any two different float64 apart)."""
+    for d in range(digits, 18):
+        sa, sb = f"{a:.{d}g}", f"{b:.{d}g}"
+        if sa != sb or a == b:
+            return sa, sb
+    return sa, sb
 
 
 def status_from_rows(rows: list[dict], settings: dict) -> CampaignStatus:
@@ -294,13 +356,18 @@ def status_from_rows(rows: list[dict], settings: dict) -> CampaignStatus:
     rec = [r for r in rows if r["recorded_at"] is not None]
     best = _best(rows)
     verdict, reason = _verdict(rows)
-    events = []
+    events, exempt = [], []
     for r in rec:
         g = r["guard"] or {}
         if g.get("tripped"):
             events.append({"trial": r["j"], "overall": g["overall"], "channels": g["channels"],
                            "error_norm": r["error_norm"], "threshold": g["threshold"],
                            "best_trial": g["best_trial"]})
+        if g.get("channels_exempt"):
+            exempt.append({"trial": r["j"], "channels": g["channels_exempt"],
+                           "channel_rms": [g["channel_rms"][c] for c in g["channels_exempt"]],
+                           "channel_threshold": [g["channel_threshold"][c]
+                                                 for c in g["channels_exempt"]]})
     clipping = [{"trial": r["j"], "samples_clipped": r["f_clipped"]} for r in rows
                 if r["handed_out_at"] is not None and any(r["f_clipped"] or [])]
     pend = rows[-1]
@@ -319,5 +386,6 @@ def status_from_rows(rows: list[dict], settings: dict) -> CampaignStatus:
         best_trial=None if best is None else int(best["j"]),
         verdict=verdict, verdict_reason=reason,
         discarded=tuple(int(r["j"]) for r in rec if r["discarded"]),
-        guard_events=tuple(events), clipping=tuple(clipping), next_trial=nxt,
+        guard_events=tuple(events), guard_exempt=tuple(exempt), clipping=tuple(clipping),
+        next_trial=nxt,
         settings=keep)

@@ -162,8 +162,12 @@ def read_signal(path: str | os.PathLike, n_samples: int, n_channels: int, *, kin
     [[0.5, 1.0], [-2.0, 0.003]]
     """
     path = Path(path)
+    if path.is_dir():
+        raise FileFormatError(f"{path}: is a folder; give the signal file itself "
+                              f"({', '.join(SIGNAL_SUFFIXES)})")
     if not path.is_file():
-        raise FileFormatError(f"{path}: no such file")
+        raise FileFormatError(f"{path}: no such file" if not path.exists() else
+                              f"{path}: not a regular file")
     suffix = path.suffix.lower()
     if suffix not in SIGNAL_SUFFIXES:
         raise FileFormatError(f"{path}: unsupported signal file type {suffix!r} (use "

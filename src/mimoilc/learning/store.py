@@ -32,6 +32,7 @@ import contextlib
 import datetime
 import json
 import os
+import re
 import sqlite3
 import struct
 from collections.abc import Iterator
@@ -107,6 +108,52 @@ def now() -> str:
     return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="microseconds")
 
 
+def _alive(pid: int) -> bool:
+    """True unless process ``pid`` certainly does not exist (any doubt counts as alive)."""
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (OSError, OverflowError, ValueError):  # no permission (it exists), or no such call
+        return True
+    return True
+
+
+def remove_stale_temporaries(file: Path) -> list[Path]:
+    """Delete the temporary stores ``.NAME.PID.tmp*`` that a killed ``create`` left behind.
+
+    :meth:`CampaignStore.create` builds the store under ``.campaign.sqlite.PID.tmp`` and links
+    it into place; a process killed in between (``SIGKILL``, power cut) leaves that file (and
+    its ``-wal``/``-shm``). Only files of processes that no longer run are removed, so a
+    ``create`` running at the same time in another process is never disturbed.
+
+    Parameters
+    ----------
+    file : Path
+        The store file (``DIR/campaign.sqlite``).
+
+    Returns
+    -------
+    list of Path
+        The files removed.
+    """
+    removed = []
+    pattern = re.compile(rf"^\.{re.escape(file.name)}\.(\d+)\.tmp(-wal|-shm|-journal)?$")
+    try:
+        names = os.listdir(file.parent)
+    except OSError:
+        return removed
+    for name in names:
+        m = pattern.match(name)
+        if m and not _alive(int(m.group(1))):
+            with contextlib.suppress(OSError):
+                os.unlink(file.parent / name)
+                removed.append(file.parent / name)
+    return removed
+
+
 class CampaignStore:
     """A connection to one campaign's SQLite file.
 
@@ -146,8 +193,10 @@ class CampaignStore:
     def __init__(self, path: str | os.PathLike, timeout: float = 10.0) -> None:
         self.file = self.file_of(path)
         if not self.file.is_file():
-            raise CampaignError(f"{path}: no campaign here (no {STORE_NAME}; create one with "
-                                "campaign init)")
+            left = remove_stale_temporaries(self.file) if self.file.parent.is_dir() else []
+            raise CampaignError(f"{path}: no campaign here (no {STORE_NAME}"
+                                + ("; the files of an interrupted campaign init were removed"
+                                   if left else "") + "; create one with campaign init)")
         self.timeout = float(timeout)
         self._con = self._connect(self.file, self.timeout)
         try:
@@ -193,6 +242,7 @@ class CampaignStore:
             raise CampaignError(f"{path}: a campaign exists already (remove {file} to start "
                                 "over)")
         file.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale_temporaries(file)
         tmp = file.with_name(f".{file.name}.{os.getpid()}.tmp")
         for extra in ("", "-wal", "-shm", "-journal"):
             with contextlib.suppress(FileNotFoundError):
