@@ -68,7 +68,8 @@ REPORT = ROOT / "docs" / "mutation.md"
 TEST_MAP: dict[str, list[str]] = {
     "core/filters.py": ["tests/core/test_filters.py", "tests/core/test_filters_paths.py",
                         "tests/analysis/test_lifted_reference.py",
-                        "tests/analysis/test_endpoints.py", "tests/analysis/test_lifted.py"],
+                        "tests/analysis/test_endpoints.py", "tests/analysis/test_lifted.py",
+                        "tests/core/test_mutation_kills_filters.py"],
     "core/systems.py": ["tests/core/test_systems.py", "tests/core/test_simulate_reference.py"],
     "core/frf.py": ["tests/core/test_frf.py", "tests/test_io_routes.py"],
     "core/closedloop.py": ["tests/core/test_closedloop.py"],
