@@ -40,7 +40,6 @@ The update is ``f_{j+1} = Q (f_j + L e_j)`` (E2) with an optional zero-phase ``Q
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -53,8 +52,9 @@ from mimoilc.core.linalg import sigma_max
 from mimoilc.core.result import DesignResult
 from mimoilc.core.systems import check_signal
 from mimoilc.errors import FileFormatError, MimoIlcError, OptionError, ShapeError
-from mimoilc.learning.law import LearningLaw, register_law
-from mimoilc.learning.lti import describe_q, q_from_description
+from mimoilc.io import text_field
+from mimoilc.learning.law import LearningLaw, json_fields, read_json_fields, register_law
+from mimoilc.learning.lti import q_fields, q_from_fields
 
 __all__ = ["FrfInverseLaw", "FrfInverseDesign", "regularised_inverse", "design_frf_inverse"]
 
@@ -195,17 +195,9 @@ class FrfInverseLaw(LearningLaw):
         out: dict[str, Any] = {"law_type": self.law_type, "Ts": self.Ts, "w": self.w,
                                "L_re": self.L.real, "L_im": self.L.imag,
                                "pad": -1.0 if self.pad is None else float(self.pad),
-                               "method": self.method,
-                               "provenance": json.dumps(self.provenance, sort_keys=True)}
-        d = describe_q(self.Q)
-        out["q_type"] = d["q_type"]
-        for k in ("q_order", "q_cutoff", "q_b", "q_a"):
-            if k in d:
-                out[k] = np.asarray(d[k], dtype=float)
-        if "q_squared" in d:
-            out["q_squared"] = float(d["q_squared"])
-        if "q_passes" in d:
-            out["q_passes"] = d["q_passes"]
+                               "method": self.method}
+        out.update(json_fields(self, names=False))
+        out.update(q_fields(self.Q))
         return out
 
     @classmethod
@@ -227,20 +219,9 @@ class FrfInverseLaw(LearningLaw):
                                                                            dtype=float)
             w = np.asarray(fields["w"], dtype=float).ravel()
             pad = float(np.asarray(fields.get("pad", -1.0), dtype=float).ravel()[0])
-            d: dict[str, Any] = {"q_type": _text(fields.get("q_type", "identity"))}
-            for k in ("q_order", "q_cutoff", "q_b", "q_a"):
-                if k in fields:
-                    v = np.asarray(fields[k], dtype=float).ravel()
-                    d[k] = float(v[0]) if d["q_type"] == "butterworth" and k in (
-                        "q_order", "q_cutoff") else v.tolist()
-            if "q_order" in d and d["q_type"] == "butterworth":
-                d["q_order"] = int(d["q_order"])
-            if "q_squared" in fields:
-                d["q_squared"] = bool(np.asarray(fields["q_squared"], dtype=float).ravel()[0])
-            d["q_passes"] = _text(fields.get("q_passes", "forward-backward"))
-            Q = q_from_description(d, L.shape[1], Ts)
-            prov = json.loads(_text(fields.get("provenance", "{}")))
-            method = _text(fields.get("method", "frf-inverse"))
+            Q = q_from_fields(fields, L.shape[1], Ts, "frf-inverse law")
+            prov = read_json_fields(fields, "frf-inverse law", names=False)["provenance"]
+            method = text_field(fields, "method", "frf-inverse")
             return cls(w, L, Ts, Q, None if pad < 0 else int(pad), method, prov)
         except FileFormatError:
             raise
@@ -250,15 +231,6 @@ class FrfInverseLaw(LearningLaw):
     def __repr__(self) -> str:
         return (f"FrfInverseLaw({self.n_inputs}x{self.n_outputs}, {self.w.size} lines, "
                 f"Q={'I' if self.Q is None else 'butterworth'})")
-
-
-def _text(v) -> str:
-    if isinstance(v, str):
-        return v
-    a = np.asarray(v)
-    if a.dtype.kind in "US":
-        return str(a.ravel()[0]) if a.size else ""
-    raise FileFormatError(f"expected a text field, got {a.dtype}")
 
 
 @dataclass(frozen=True, eq=False, repr=False)

@@ -11,11 +11,19 @@ error (E2 for the LTI law ``f_{j+1} = Q (f_j + L e_j)``). Every law type registe
 from __future__ import annotations
 
 import abc
+import json
 from typing import Any, ClassVar
 
 import numpy as np
 
-__all__ = ["LearningLaw", "LAW_TYPES", "register_law"]
+from mimoilc.errors import FileFormatError, ShapeError
+from mimoilc.io import text_field
+
+__all__ = ["LearningLaw", "LAW_TYPES", "register_law", "channel_names", "json_fields",
+           "read_json_fields", "CHANNEL_FIELDS"]
+
+#: The per-channel name and unit fields a law records (JSON lists in its file).
+CHANNEL_FIELDS = ("f_names", "f_units", "e_names", "e_units")
 
 #: ``law_type`` name -> class, filled by :func:`register_law`.
 LAW_TYPES: dict[str, type[LearningLaw]] = {}
@@ -89,3 +97,100 @@ class LearningLaw(abc.ABC):
     @abc.abstractmethod
     def from_fields(cls, fields: dict[str, Any]) -> LearningLaw:
         """Inverse of :meth:`to_fields`."""
+
+
+def channel_names(x, n: int, what: str) -> tuple[str, ...]:
+    """Channel names or units as a tuple of ``n`` strings (or none).
+
+    Parameters
+    ----------
+    x : iterable of str or None
+        The names (empty or ``None``: no names).
+    n : int
+        Number of channels.
+    what : str
+        The field, for the message.
+
+    Returns
+    -------
+    tuple of str
+
+    Raises
+    ------
+    ShapeError
+        Names given, but not ``n`` of them.
+
+    Examples
+    --------
+    >>> channel_names(["x", "y"], 2, "f_names")
+    ('x', 'y')
+    """
+    t = tuple(str(v) for v in (x or ()))
+    if t and len(t) != n:
+        raise ShapeError(f"{what}: {len(t)} given for {n} channels")
+    return t
+
+
+def json_fields(law: Any, names: bool = True) -> dict[str, str]:
+    """The JSON text fields of a law file: ``provenance`` and (with ``names``) the channel
+    names and units (:data:`CHANNEL_FIELDS`).
+
+    Parameters
+    ----------
+    law : LearningLaw
+        A law with a ``provenance`` dict (and, with ``names``, the attributes of
+        :data:`CHANNEL_FIELDS`).
+    names : bool
+        Include the channel names and units.
+
+    Returns
+    -------
+    dict
+        Field name -> JSON text.
+    """
+    out = {"provenance": json.dumps(law.provenance, sort_keys=True)}
+    if names:
+        out.update({k: json.dumps(list(getattr(law, k))) for k in CHANNEL_FIELDS})
+    return out
+
+
+def read_json_fields(fields: dict[str, Any], what: str, names: bool = True) -> dict[str, Any]:
+    """Inverse of :func:`json_fields`: keyword arguments of a law's constructor.
+
+    Absent or empty fields give their defaults (no names, an empty provenance).
+
+    Parameters
+    ----------
+    fields : dict
+        The fields read from a law file.
+    what : str
+        The law, for the message (``"law file"``, ``"norm-optimal law"``).
+    names : bool
+        Read the channel names and units too.
+
+    Returns
+    -------
+    dict
+        ``provenance`` (a dict) and, with ``names``, the lists of :data:`CHANNEL_FIELDS`.
+
+    Raises
+    ------
+    FileFormatError
+        A field that is not text or not valid JSON, or a provenance that is not an object.
+
+    Examples
+    --------
+    >>> read_json_fields({"f_names": '["x"]'}, "law file")["f_names"]
+    ['x']
+    """
+    keys = (CHANNEL_FIELDS if names else ()) + ("provenance",)
+    out: dict[str, Any] = {}
+    for k in keys:
+        txt = text_field(fields, k, None)
+        try:
+            out[k] = json.loads(txt) if txt else ({} if k == "provenance" else [])
+        except ValueError:
+            raise FileFormatError(f"{what}: field {k!r} is not valid JSON") from None
+    if not isinstance(out["provenance"], dict):
+        raise FileFormatError(f"{what}: provenance must be a JSON object")
+    return out

@@ -21,9 +21,15 @@ from mimoilc.core.filters import DiagonalZeroPhaseFilter, PreviewFilter, ZeroPha
 from mimoilc.core.systems import check_same_ts, check_signal
 from mimoilc.errors import FileFormatError, MimoIlcError, ShapeError
 from mimoilc.io import filter_from_fields, text_field
-from mimoilc.learning.law import LearningLaw, register_law
+from mimoilc.learning.law import (
+    LearningLaw,
+    channel_names,
+    json_fields,
+    read_json_fields,
+    register_law,
+)
 
-__all__ = ["LtiLaw", "describe_q", "q_from_description"]
+__all__ = ["LtiLaw", "describe_q", "q_from_description", "q_fields", "q_from_fields"]
 
 PASSES = ("forward-backward", "backward-forward")
 
@@ -110,11 +116,84 @@ def q_from_description(d: dict[str, Any], n_channels: int, Ts: float):
                           "diagonal-butterworth or coefficients)")
 
 
-def _names(x, n: int, what: str) -> tuple[str, ...]:
-    t = tuple(str(v) for v in (x or ()))
-    if t and len(t) != n:
-        raise ShapeError(f"{what}: {len(t)} given for {n} channels")
-    return t
+def q_fields(Q) -> dict[str, Any]:
+    """The ``q_*`` fields of a law file for ``Q`` (:func:`describe_q`, numbers as arrays).
+
+    Parameters
+    ----------
+    Q : ZeroPhaseFilter, DiagonalZeroPhaseFilter or None
+        The robustness filter (``None`` is ``Q = I``).
+
+    Returns
+    -------
+    dict
+        ``q_type`` and, as the type needs, ``q_order``, ``q_cutoff``, ``q_b``, ``q_a`` (float
+        arrays), ``q_squared`` (0.0 or 1.0) and ``q_passes``.
+
+    Examples
+    --------
+    >>> q_fields(None)
+    {'q_type': 'identity'}
+    """
+    d = describe_q(Q)
+    out: dict[str, Any] = {"q_type": d["q_type"]}
+    for k in ("q_order", "q_cutoff", "q_b", "q_a"):
+        if k in d:
+            out[k] = np.asarray(d[k], dtype=float)
+    if "q_squared" in d:
+        out["q_squared"] = float(d["q_squared"])
+    if "q_passes" in d:
+        out["q_passes"] = d["q_passes"]
+    return out
+
+
+def q_from_fields(fields: dict[str, Any], n_channels: int, Ts: float, what: str):
+    """Inverse of :func:`q_fields`: the robustness filter a law file describes (``Q = I``
+    without ``q_*`` fields).
+
+    Parameters
+    ----------
+    fields : dict
+        The fields read from a law file.
+    n_channels : int
+        ``q``, the channels of the feedforward.
+    Ts : float
+        Sampling time [s].
+    what : str
+        The law, for the message (``"law file"``, ``"frf-inverse law"``).
+
+    Returns
+    -------
+    ZeroPhaseFilter, DiagonalZeroPhaseFilter or None
+
+    Raises
+    ------
+    FileFormatError
+        Malformed ``q_*`` fields or a ``Q`` they do not describe.
+
+    Examples
+    --------
+    >>> q = ZeroPhaseFilter.butterworth(2, 0.3, 1, 1e-3)
+    >>> q_from_fields(q_fields(q), 1, 1e-3, "law file").cutoff
+    0.3
+    """
+    d: dict[str, Any] = {"q_type": text_field(fields, "q_type", "identity")}
+    try:
+        for k in ("q_order", "q_cutoff", "q_b", "q_a"):
+            if k in fields:
+                v = np.asarray(fields[k], dtype=float).ravel()
+                scalar = d["q_type"] == "butterworth" and k in ("q_order", "q_cutoff")
+                d[k] = float(v[0]) if scalar else v.tolist()
+        if "q_squared" in fields:
+            d["q_squared"] = bool(np.asarray(fields["q_squared"], dtype=float).ravel()[0])
+        d["q_passes"] = text_field(fields, "q_passes", "forward-backward")
+        return q_from_description(d, n_channels, Ts)
+    except FileFormatError:
+        raise
+    except MimoIlcError as exc:  # before ValueError: the typed errors are ValueErrors too
+        raise FileFormatError(f"{what}: invalid Q: {exc}") from None
+    except (KeyError, IndexError, TypeError, ValueError) as exc:
+        raise FileFormatError(f"{what}: malformed Q fields ({exc})") from None
 
 
 @register_law
@@ -167,10 +246,10 @@ class LtiLaw(LearningLaw):
             if self.Q.n_channels != q:
                 raise ShapeError(f"Q must be {q} x {q} (as many channels as f), got "
                                  f"{self.Q.n_channels} x {self.Q.n_channels}")
-        object.__setattr__(self, "f_names", _names(self.f_names, q, "f_names"))
-        object.__setattr__(self, "f_units", _names(self.f_units, q, "f_units"))
-        object.__setattr__(self, "e_names", _names(self.e_names, p, "e_names"))
-        object.__setattr__(self, "e_units", _names(self.e_units, p, "e_units"))
+        object.__setattr__(self, "f_names", channel_names(self.f_names, q, "f_names"))
+        object.__setattr__(self, "f_units", channel_names(self.f_units, q, "f_units"))
+        object.__setattr__(self, "e_names", channel_names(self.e_names, p, "e_names"))
+        object.__setattr__(self, "e_units", channel_names(self.e_units, p, "e_units"))
         object.__setattr__(self, "method", str(self.method or ""))
         try:
             json.dumps(self.provenance)
@@ -227,20 +306,8 @@ class LtiLaw(LearningLaw):
         out: dict[str, Any] = {"law_type": self.law_type}
         out.update(self.L.to_npz_dict())
         out["method"] = self.method
-        for k in ("f_names", "f_units", "e_names", "e_units"):
-            out[k] = json.dumps(list(getattr(self, k)))
-        out["provenance"] = json.dumps(self.provenance, sort_keys=True)
-        d = describe_q(self.Q)
-        out["q_type"] = d["q_type"]
-        if d["q_type"] in ("butterworth", "diagonal-butterworth"):
-            out["q_order"] = np.asarray(d["q_order"], dtype=float)
-            out["q_cutoff"] = np.asarray(d["q_cutoff"], dtype=float)
-            out["q_squared"] = float(d["q_squared"])
-        if d["q_type"] == "coefficients":
-            out["q_b"] = np.asarray(d["q_b"], dtype=float)
-            out["q_a"] = np.asarray(d["q_a"], dtype=float)
-        if d["q_type"] != "identity":
-            out["q_passes"] = d["q_passes"]
+        out.update(json_fields(self))
+        out.update(q_fields(self.Q))
         return out
 
     @classmethod
@@ -253,40 +320,10 @@ class LtiLaw(LearningLaw):
             Missing or malformed fields.
         """
         L = filter_from_fields(fields, "law file")
-        q, _ = L.shape
-        d: dict[str, Any] = {"q_type": text_field(fields, "q_type", "identity")}
+        Q = q_from_fields(fields, L.shape[0], L.Ts, "law file")
+        kw = read_json_fields(fields, "law file")
         try:
-            for k in ("q_order", "q_cutoff", "q_b", "q_a"):
-                if k in fields:
-                    v = np.asarray(fields[k], dtype=float).ravel()
-                    d[k] = v.tolist() if (d["q_type"] != "butterworth" or k in ("q_b", "q_a")) \
-                        else float(v[0])
-            if "q_squared" in fields:
-                d["q_squared"] = bool(np.asarray(fields["q_squared"], dtype=float).ravel()[0])
-            d["q_passes"] = text_field(fields, "q_passes", "forward-backward")
-            Q = q_from_description(d, q, L.Ts)
-        except (KeyError, IndexError, TypeError) as exc:
-            raise FileFormatError(f"law file: malformed Q fields ({exc})") from None
-        except MimoIlcError as exc:
-            raise FileFormatError(f"law file: invalid Q: {exc}") from None
-        kw: dict[str, Any] = {}
-        for k in ("f_names", "f_units", "e_names", "e_units"):
-            kw[k] = _json_field(fields, k, [])
-        prov = _json_field(fields, "provenance", {})
-        if not isinstance(prov, dict):
-            raise FileFormatError("law file: provenance must be a JSON object")
-        try:
-            return cls(L, Q, text_field(fields, "method", ""), provenance=prov, **kw)
+            return cls(L, Q, text_field(fields, "method", ""), **kw)
         except ShapeError as exc:
             raise FileFormatError(f"law file: {exc}") from None
-
-
-def _json_field(fields: dict, key: str, default):
-    txt = text_field(fields, key, None)
-    if txt is None or txt == "":
-        return default
-    try:
-        return json.loads(txt)
-    except ValueError:
-        raise FileFormatError(f"law file: field {key!r} is not valid JSON") from None
 

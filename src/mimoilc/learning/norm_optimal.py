@@ -84,7 +84,14 @@ from mimoilc import _validate
 from mimoilc.analysis.lifted import lifted_model
 from mimoilc.core.systems import StateSpaceModel, as_model, check_signal
 from mimoilc.errors import FileFormatError, OptionError, ShapeError
-from mimoilc.learning.law import LearningLaw, register_law
+from mimoilc.io import text_field
+from mimoilc.learning.law import (
+    LearningLaw,
+    channel_names,
+    json_fields,
+    read_json_fields,
+    register_law,
+)
 
 __all__ = ["channel_weights", "lifted_update", "RiccatiSolver", "NormOptimalLaw",
            "LIFTED_DEFAULT_MAX_SAMPLES"]
@@ -359,8 +366,10 @@ class NormOptimalLaw(LearningLaw):
             sp, weight_error, weight_change, weight_input)
         self.solver = _validate.choice(solver, ("riccati", "lifted"), "solver")
         p, q = sp.shape
-        self.f_names, self.f_units = _names(f_names, q, "f_names"), _names(f_units, q, "f_units")
-        self.e_names, self.e_units = _names(e_names, p, "e_names"), _names(e_units, p, "e_units")
+        self.f_names = channel_names(f_names, q, "f_names")
+        self.f_units = channel_names(f_units, q, "f_units")
+        self.e_names = channel_names(e_names, p, "e_names")
+        self.e_units = channel_names(e_units, p, "e_units")
         self.provenance = dict(provenance or {})
         try:
             json.dumps(self.provenance)
@@ -422,10 +431,8 @@ class NormOptimalLaw(LearningLaw):
                                "weight_error": self.weight_error,
                                "weight_change": self.weight_change,
                                "weight_input": self.weight_input, "solver": self.solver,
-                               "method": "norm-optimal",
-                               "provenance": json.dumps(self.provenance, sort_keys=True)}
-        for k in ("f_names", "f_units", "e_names", "e_units"):
-            out[k] = json.dumps(list(getattr(self, k)))
+                               "method": "norm-optimal"}
+        out.update(json_fields(self))
         return out
 
     @classmethod
@@ -448,11 +455,10 @@ class NormOptimalLaw(LearningLaw):
             n = float(np.asarray(fields["n_samples"], dtype=float).ravel()[0])
             ws = [np.asarray(fields[k], dtype=float).ravel()
                   for k in ("weight_error", "weight_change", "weight_input")]
-            extra = {}
-            for k in ("f_names", "f_units", "e_names", "e_units", "provenance"):
-                if k in fields:
-                    extra[k] = json.loads(_text(fields[k]))
-            solver = _text(fields["solver"]) if "solver" in fields else "riccati"
+            extra = read_json_fields(fields, "norm-optimal law")
+            solver = text_field(fields, "solver", "riccati")
+        except FileFormatError:
+            raise
         except (TypeError, ValueError) as exc:
             raise FileFormatError(f"norm-optimal law: malformed field ({exc})") from None
         return cls(sp, n, *ws, solver=solver, **extra)
@@ -463,17 +469,3 @@ class NormOptimalLaw(LearningLaw):
                 f"Wf={self.weight_input.tolist()})")
 
 
-def _text(v) -> str:
-    if isinstance(v, str):
-        return v
-    a = np.asarray(v)
-    if a.dtype.kind in "US":
-        return str(a.ravel()[0]) if a.size else ""
-    raise FileFormatError(f"expected a text field, got {a.dtype}")
-
-
-def _names(x, n: int, what: str) -> tuple[str, ...]:
-    t = tuple(str(v) for v in (x or ()))
-    if t and len(t) != n:
-        raise ShapeError(f"{what}: {len(t)} given for {n} channels")
-    return t
