@@ -45,7 +45,7 @@ def test_schur_evaluation_defective_matches_direct_solve(rng):
     """Delay chain (Jordan block at 0) in series with a random model: the Schur route."""
     g = random_stable_model(rng, 8, 2, 2, radius=0.9)
     m = StateSpaceModel.delay(5, 2, 1e-3) @ g
-    assert m._modal is None  # the modal form refuses this A
+    # (freqresp takes the block-modal route here; the Schur route is called directly)
     w = np.r_[0.0, np.geomspace(1e-4, np.pi, 301)]
     ref = direct_freqresp(m.A, m.B, m.C, m.D, w)
     out = evaluate_schur(*m._schur, m.D, np.exp(1j * w))
