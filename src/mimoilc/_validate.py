@@ -44,15 +44,32 @@ __all__ = [
 MEMORY_LIMIT_BYTES = 8 * 2**30
 
 
-def _real(x: Any, name: str) -> float:
-    if isinstance(x, (bool, np.bool_)) or isinstance(x, (str, bytes)):
-        raise OptionError(f"{name} must be a number, got {x!r}")
+def _number(x: Any, name: str, *, integral: bool = False) -> float | int:
+    """The one parsing path of a scalar option: a finite real (``integral``: an integer, exact
+    for Python and numpy integers, else a float with no fractional part)."""
+    if isinstance(x, (bool, np.bool_, str, bytes)):
+        raise OptionError(f"{name} must be {'an integer' if integral else 'a number'}, got {x!r}")
+    if integral and isinstance(x, numbers.Integral):
+        return int(x)
     try:
         v = float(x)
     except (TypeError, ValueError):
         raise OptionError(f"{name} must be a number, got {x!r}") from None
     if not np.isfinite(v):
         raise NonFiniteError(f"{name} must be finite, got {x!r}")
+    if integral:
+        if v != int(v):
+            raise OptionError(f"{name} must be an integer, got {x!r}")
+        return int(v)
+    return v
+
+
+def _bounded(v, x: Any, name: str, low=None, high=None, *, strict: bool = False):
+    """``v`` (parsed from ``x``) if ``low <= v <= high`` (``low < v`` with ``strict``)."""
+    if low is not None and (v <= low if strict else v < low):
+        raise OptionError(f"{name} must be {'>' if strict else '>='} {low}, got {x!r}")
+    if high is not None and v > high:
+        raise OptionError(f"{name} must be <= {high}, got {x!r}")
     return v
 
 
@@ -71,10 +88,7 @@ def positive(x: Any, name: str) -> float:
     >>> positive(1e-3, "Ts")
     0.001
     """
-    v = _real(x, name)
-    if v <= 0:
-        raise OptionError(f"{name} must be > 0, got {x!r}")
-    return v
+    return _bounded(_number(x, name), x, name, 0, strict=True)
 
 
 def nonnegative(x: Any, name: str) -> float:
@@ -87,10 +101,7 @@ def nonnegative(x: Any, name: str) -> float:
     name : str
         Its name in the message.
     """
-    v = _real(x, name)
-    if v < 0:
-        raise OptionError(f"{name} must be >= 0, got {x!r}")
-    return v
+    return _bounded(_number(x, name), x, name, 0)
 
 
 def integer(x: Any, name: str, *, minimum: int | None = None,
@@ -111,20 +122,7 @@ def integer(x: Any, name: str, *, minimum: int | None = None,
     >>> integer(3.0, "order", minimum=1)
     3
     """
-    if isinstance(x, (bool, np.bool_, str, bytes)):
-        raise OptionError(f"{name} must be an integer, got {x!r}")
-    if isinstance(x, numbers.Integral):
-        v = int(x)
-    else:
-        f = _real(x, name)
-        if f != int(f):
-            raise OptionError(f"{name} must be an integer, got {x!r}")
-        v = int(f)
-    if minimum is not None and v < minimum:
-        raise OptionError(f"{name} must be >= {minimum}, got {x!r}")
-    if maximum is not None and v > maximum:
-        raise OptionError(f"{name} must be <= {maximum}, got {x!r}")
-    return v
+    return _bounded(_number(x, name, integral=True), x, name, minimum, maximum)
 
 
 def preview(x: Any, name: str = "preview") -> int:
