@@ -10,10 +10,14 @@ e.g. delay chains) are handled exactly.
 from __future__ import annotations
 
 import numpy as np
+import scipy.fft
 import scipy.linalg
 import scipy.signal
 
-__all__ = ["SIM_BLOCK", "schur_form", "simulate_schur"]
+from mimoilc.core.evaluate import _one_blas_thread
+
+__all__ = ["SIM_BLOCK", "schur_form", "simulate_schur", "simulate_modal", "first_order",
+           "impulse_response", "FFT_MIN_SAMPLES"]
 
 #: States per block in :func:`simulate_schur` (coupling between blocks: one product).
 SIM_BLOCK = 16
@@ -98,4 +102,172 @@ def simulate_schur(T: np.ndarray, Zb: np.ndarray, CZ: np.ndarray, D: np.ndarray,
                 v = v + np.einsum("k,kn->n", T[i, i + 1:hi], X[i + 1:hi])
             X[i] = scipy.signal.lfilter([0.0, 1.0], [1.0, -T[i, i]], v)
     y += np.einsum("pn,nk->kp", CZ, X).real
+    return y
+
+
+def first_order(lam: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """``1 / (z - lam_i)`` applied to each row block of ``X`` from zero state.
+
+    ``x[k] = lam x[k - 1] + u[k - 1]`` (strictly proper: one sample of delay); at ``lam = 0``
+    a pure shift. One ``scipy.signal.lfilter`` call per pole, all its rows at once.
+
+    Parameters
+    ----------
+    lam : ndarray of complex, shape (m,)
+        Poles; row block ``i`` of ``X`` is filtered with ``lam[i]``.
+    X : ndarray of complex, shape (m, r, N)
+
+    Returns
+    -------
+    ndarray of complex, shape (m, r, N)
+    """
+    out = np.empty(X.shape, dtype=complex)
+    for i, a in enumerate(lam):
+        if a == 0:
+            out[i, :, 0] = 0.0
+            out[i, :, 1:] = X[i, :, :-1]
+        else:
+            out[i] = scipy.signal.lfilter([0.0, 1.0], [1.0, -a], X[i], axis=-1)
+    return out
+
+
+def _conjugate_weights(form) -> np.ndarray:
+    """Per column of the form: ``2`` for one of a conjugate pair of first-order terms (poles
+    exactly conjugate, coefficients to ``1e-12``: ``W phi u + conj(W) conj(phi u) =
+    2 Re(W phi u)`` for real ``u``), ``0`` for its partner, ``1`` otherwise."""
+    weight = np.ones(form.n_columns)
+    lam, W = form.lam, form.W
+    referenced = set(form.pairs.ravel().tolist())
+    free = [i for i in range(lam.size) if lam[i].imag > 0 and i not in referenced]
+    partners = {}
+    for j in range(lam.size):
+        if lam[j].imag < 0 and j not in referenced:
+            partners.setdefault(complex(lam[j].conjugate()), []).append(j)
+    for i in free:
+        for j in partners.get(complex(lam[i]), []):
+            if weight[j] == 1 and (np.abs(W[j] - W[i].conj()).max()
+                                   <= 1e-12 * np.abs(W[i]).max()):
+                weight[i], weight[j] = 2.0, 0.0
+                break
+    return weight
+
+
+def _term_responses(form, uc: np.ndarray, N: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(weight, cols)``: every scalar function of the form applied to the rows of ``uc``
+    (shape ``(r, N)``), ``cols`` shaped ``(n_columns, r, N)`` (unused columns left empty)."""
+    r = uc.shape[0]
+    n1, n2 = form.lam.size, form.pairs.shape[0]
+    cols = np.empty((form.n_columns, r, N), dtype=complex)
+    weight = _conjugate_weights(form)
+    keep = np.flatnonzero(weight[:n1] > 0)
+    if keep.size:
+        cols[keep] = first_order(form.lam[keep], np.broadcast_to(uc, (keep.size, r, N)))
+    if n2:
+        cols[n1:n1 + n2] = first_order(form.lam[form.pairs[:, 0]], cols[form.pairs[:, 1]])
+    k = n1 + n2
+    for mu, K in form.powers:
+        x = uc[None]
+        for j in range(K):
+            x = first_order(np.array([mu]), x)
+            cols[k + j] = x[0]
+        k += K
+    return weight, cols
+
+
+#: Trials at least this long are simulated by FFT convolution with the cached impulse response
+#: (stable models, cache below 64 MB); shorter ones by the recursions.
+FFT_MIN_SAMPLES = 256
+
+
+def _is_stable(form) -> bool:
+    poles = [np.abs(form.lam)] + [np.abs([mu]) for mu, _ in form.powers] + \
+        [np.abs(np.diag(Tb)) for Tb, _, _ in form.solves]
+    return bool(np.concatenate(poles + [np.zeros(1)]).max() < 1.0)
+
+
+def impulse_response(form, D: np.ndarray, N: int) -> np.ndarray:
+    """Markov parameters ``h[0] = D``, ``h[k] = C A^(k-1) B`` from the form, shape ``(N, p, q)``.
+
+    Parameters
+    ----------
+    form : mimoilc.core.evaluate.ModalForm
+    D : ndarray, shape (p, q)
+    N : int
+        Number of samples, ``>= 1``.
+
+    Returns
+    -------
+    ndarray, shape (N, p, q)
+    """
+    p, q = D.shape
+    delta = np.zeros((1, N), dtype=complex)
+    delta[0, 0] = 1.0
+    weight, cols = _term_responses(form, delta, N)
+    used = np.flatnonzero(weight > 0)
+    W = weight[used, None] * form.W[used]  # (columns, p q)
+    with _one_blas_thread():
+        h = (cols[used, 0].T @ W).real.reshape(N, p, q)
+    h[0] += D
+    for Tb, Bb, Cb in form.solves:
+        for j in range(q):
+            e = np.zeros((N, q))
+            e[0, j] = 1.0
+            h[:, :, j] += simulate_schur(Tb, Bb, Cb, np.zeros((p, q)), e)
+    return h
+
+
+def _fft_simulate(form, D: np.ndarray, u: np.ndarray) -> np.ndarray:
+    N = u.shape[0]
+    nfft = scipy.fft.next_fast_len(2 * N - 1, real=True)
+    cache = form.__dict__.setdefault("_impulse_cache", {})
+    if cache.get("key") != (N, nfft):  # one entry: the trial length of the campaign
+        h = impulse_response(form, D, N)
+        cache.clear()
+        cache.update(key=(N, nfft), H=scipy.fft.rfft(h, n=nfft, axis=0))
+    U = scipy.fft.rfft(u, n=nfft, axis=0)  # (f, q)
+    Y = np.einsum("fpq,fq->fp", cache["H"], U)
+    return scipy.fft.irfft(Y, n=nfft, axis=0)[:N]
+
+
+def simulate_modal(form, D: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Response ``y`` (shape ``(N, p)``) to ``u`` (shape ``(N, q)``) from zero state, by the
+    sum-of-terms form of :func:`mimoilc.core.evaluate.modal_form`.
+
+    Every scalar function of the form is a cascade of first-order filters ``1 / (z - lam)``
+    (``1 / (z - a)(z - b)`` = two, ``(z - mu)^-k`` = ``k``; at ``mu = 0`` each is a one-sample
+    delay), applied to every input channel at once by :func:`first_order`; blocks the form
+    solves per point are simulated by :func:`simulate_schur`. ``y = D u + sum_j W_j (phi_j u)``.
+
+    For a stable model and ``N >= FFT_MIN_SAMPLES`` the same terms give the impulse response
+    (:func:`impulse_response`, cached on the form for the last trial length) and ``y`` is its
+    convolution with ``u`` by FFT (``O(N log N)``, rounding relative to ``|h| |u|``): repeated
+    trials of one length (an ILC campaign) then cost a few FFTs each.
+
+    Parameters
+    ----------
+    form : mimoilc.core.evaluate.ModalForm
+    D : ndarray, shape (p, q)
+    u : ndarray, shape (N, q)
+
+    Returns
+    -------
+    ndarray, shape (N, p)
+    """
+    p, q = D.shape
+    N = u.shape[0]
+    if N == 0:
+        return u @ D.T
+    nfft = 2 * N
+    if (N >= FFT_MIN_SAMPLES and nfft * p * q <= 2**22 and form.n_columns * N <= 2**24
+            and _is_stable(form)):
+        return _fft_simulate(form, D, u)
+    y = u @ D.T
+    uc = np.ascontiguousarray(u.T, dtype=complex)  # (q, N)
+    weight, cols = _term_responses(form, uc, N)
+    used = np.flatnonzero(weight > 0)
+    W = (weight[used, None] * form.W[used]).reshape(-1, p, q).transpose(1, 0, 2).reshape(p, -1)
+    with _one_blas_thread():
+        y += (W @ cols[used].reshape(-1, N)).real.T
+    for Tb, Bb, Cb in form.solves:
+        y += simulate_schur(Tb, Bb, Cb, np.zeros((p, q)), u)
     return y

@@ -24,7 +24,7 @@ from slycot import ab08nd, tb01pd
 from mimoilc._validate import check_same_ts, check_signal  # re-exported (their old home)
 from mimoilc.core.convert import foreign_matrices, zpk_sections
 from mimoilc.core.evaluate import evaluate_modal, evaluate_schur, modal_form
-from mimoilc.core.simulate import schur_form, simulate_schur
+from mimoilc.core.simulate import schur_form, simulate_modal, simulate_schur
 from mimoilc.errors import ContinuousTimeError, NonFiniteError, SamplingTimeError, ShapeError
 
 __all__ = ["StateSpaceModel", "as_model", "check_same_ts", "check_signal"]
@@ -221,10 +221,10 @@ class StateSpaceModel:
     def simulate(self, u: Any) -> np.ndarray:
         """Response to the input ``u`` from zero initial state, exact up to rounding.
 
-        Uses the complex Schur form ``A = Z T Z^H``: the triangular recursion is solved state by
-        state from the last, each as a first-order filter (``scipy.signal.lfilter``), so the cost
-        is ``n`` filter calls plus ``O(n^2 N)`` vector operations and no Python loop over samples.
-        Jordan blocks (repeated poles, e.g. delay chains) are handled exactly.
+        With the (block-)modal form of :meth:`evaluate` the response is a sum of first-order
+        filters (one ``scipy.signal.lfilter`` call per pole, conjugate pairs once); otherwise the
+        complex Schur form ``A = Z T Z^H`` is solved state by state from the last. No Python
+        loop over samples; Jordan blocks (repeated poles, e.g. delay chains) are handled exactly.
 
         Parameters
         ----------
@@ -238,6 +238,9 @@ class StateSpaceModel:
         u = check_signal(u, self.n_inputs, "input")
         if self.n_states == 0:
             return u @ self.D.T
+        modal = self._modal
+        if modal is not None:
+            return simulate_modal(modal, self.D, u)
         return simulate_schur(*self._schur, self.D, u)
 
     @functools.cached_property
