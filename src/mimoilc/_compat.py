@@ -26,6 +26,29 @@ def renamed(new: Any, old: Any, *, new_name: str, old_name: str, where: str,
     Returns ``new`` unless only the old keyword was given; then warns (``DeprecationWarning``)
     and returns ``old``. Giving both raises :class:`~mimoilc.errors.OptionError`.
 
+    Parameters
+    ----------
+    new : object
+        The value of the new keyword (``default`` or :data:`UNSET` when not given).
+    old : object
+        The value of the old keyword; :data:`UNSET` (its default) when not given.
+    new_name, old_name : str
+        The two spellings, for the messages.
+    where : str
+        The function's name, for the messages.
+    default : object
+        The new keyword's default (``new is default`` means "not given").
+
+    Returns
+    -------
+    object
+        The value to use.
+
+    Raises
+    ------
+    OptionError
+        Both keywords given.
+
     Examples
     --------
     >>> import warnings

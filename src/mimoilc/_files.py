@@ -23,6 +23,18 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     pick a format by extension (``np.savez``, ``scipy.io.savemat``, matplotlib) behave as for
     ``path``. On any exception the temporary file is removed and ``path`` is untouched.
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write (its folder must exist).
+    suffix : str, optional
+        Suffix of the temporary name (default: ``path``'s suffix).
+
+    Yields
+    ------
+    Path
+        The temporary path to write to.
+
     Examples
     --------
     >>> import numpy as np, tempfile, os
@@ -48,7 +60,23 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically (fsync before the rename)."""
+    """Write ``data`` to ``path`` atomically (fsync before the rename).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write (its folder must exist); replaced only once ``data`` is on disk.
+    data : bytes
+        The content.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> path = os.path.join(tempfile.mkdtemp(), "blob.bin")
+    >>> atomic_write_bytes(path, b"\\x00\\x01")
+    >>> open(path, "rb").read()
+    b'\\x00\\x01'
+    """
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
             fh.write(data)
@@ -57,5 +85,21 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` (UTF-8) to ``path`` atomically."""
+    """Write ``text`` (UTF-8) to ``path`` atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write (its folder must exist).
+    text : str
+        The content, encoded as UTF-8.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> path = os.path.join(tempfile.mkdtemp(), "note.txt")
+    >>> atomic_write_text(path, "E3 max 0.4444\\n")
+    >>> open(path, encoding="utf-8").read()
+    'E3 max 0.4444\\n'
+    """
     atomic_write_bytes(path, text.encode("utf-8"))

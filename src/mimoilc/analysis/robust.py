@@ -92,6 +92,19 @@ class RobustResult:
         See :func:`coverage_probability` (joint over all entries of all lines, union bound).
     n_entries : int or None
         Number of uncertain entries the joint statement covers.
+
+    Examples
+    --------
+    Returned by :func:`robust_criterion`; the robust curve adds ``sigma_max(L) delta``:
+
+    >>> import numpy as np
+    >>> from mimoilc import FRF, PreviewFilter, StateSpaceModel
+    >>> a = FRF([0.1, 0.2], [1.0, 1.0], 1e-3, data_std=[0.01, 0.01])
+    >>> b = FRF([0.1, 0.2], [1.2, 0.9], 1e-3, data_std=[0.01, 0.01])
+    >>> L = PreviewFilter(StateSpaceModel.gain(0.5, 1e-3), 0)
+    >>> r = robust_criterion(a, L, K=3.0)
+    >>> r.delta.tolist(), r.nominal.max, round(r.robust.max, 6), r.verdict is r.robust
+    ([0.03, 0.03], 0.5, 0.515, True)
     """
 
     nominal: CriterionResult
@@ -217,6 +230,19 @@ class MultiResult:
     names : list of str
     worst_index : int
         The FRF with the largest (robust when available) criterion.
+
+    Examples
+    --------
+    Returned by :func:`check_frfs` and :func:`tune_q_worst`:
+
+    >>> import numpy as np
+    >>> from mimoilc import FRF, PreviewFilter, StateSpaceModel
+    >>> a = FRF([0.1, 0.2], [1.0, 1.0], 1e-3, data_std=[0.01, 0.01])
+    >>> b = FRF([0.1, 0.2], [1.2, 0.9], 1e-3, data_std=[0.01, 0.01])
+    >>> L = PreviewFilter(StateSpaceModel.gain(0.5, 1e-3), 0)
+    >>> m = check_frfs([a, b], L, K=3.0, names=["position 1", "position 2"])
+    >>> m.names[m.worst_index], round(m.worst.robust.max, 6), m.holds
+    ('position 2', 0.565, True)
     """
 
     results: list
@@ -262,6 +288,19 @@ def check_frfs(frfs, L, Q=None, *, K: float | None = None, criterion: str = "E3"
     ------
     OptionError
         An empty set, or names of another length.
+
+    Examples
+    --------
+    One measurement per machine position; the worst is ``|1 - 0.5 * 1.2| + 0.5 * 3 * 0.01``:
+
+    >>> import numpy as np
+    >>> from mimoilc import FRF, PreviewFilter, StateSpaceModel
+    >>> a = FRF([0.1, 0.2], [1.0, 1.0], 1e-3, data_std=[0.01, 0.01])
+    >>> b = FRF([0.1, 0.2], [1.2, 0.9], 1e-3, data_std=[0.01, 0.01])
+    >>> L = PreviewFilter(StateSpaceModel.gain(0.5, 1e-3), 0)
+    >>> m = check_frfs([a, b], L, K=3.0, names=["position 1", "position 2"])
+    >>> m.as_dict()["worst_frf"], round(m.as_dict()["worst_max"], 6), m.holds
+    ('position 2', 0.565, True)
     """
     frfs = [_as_frf(f) for f in frfs]
     if not frfs:
@@ -314,6 +353,22 @@ def tune_q_worst(frfs, L, order: int, *, K: float | None = None, criterion: str 
     DesignError
         No cut-off in the range makes the criterion hold on all FRFs; the message names the FRF
         and frequency of the violation.
+
+    Examples
+    --------
+    A second measurement whose gain grows with frequency (2.5 times the model's at Nyquist)
+    limits Q; E3 then holds on both:
+
+    >>> import numpy as np
+    >>> import mimoilc as mi
+    >>> sp = mi.StateSpaceModel([[0.5]], [[1.0]], [[0.5]], [[0.0]], 1e-3)
+    >>> L = mi.design(sp, "mimo-zpetc").filter
+    >>> w = np.linspace(0.01, 3.1, 300)
+    >>> f1 = mi.FRF.from_model(sp, w)
+    >>> f2 = mi.FRF(w, f1.data * (1 + 1.5 * w / np.pi)[:, None, None], 1e-3)
+    >>> t, m = tune_q_worst([f1, f2], L, 2, names=["nominal", "resonant"])
+    >>> round(t.cutoff / np.pi, 3), m.names[m.worst_index], m.holds
+    (0.844, 'resonant', True)
     """
     crit = str(criterion).upper()
     if crit not in ("E3", "E6", "E7", "E8"):

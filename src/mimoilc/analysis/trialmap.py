@@ -469,6 +469,19 @@ def operator_verdict(sp, L: PreviewFilter, Q, n_samples: int,
     does not show ``||M|| < 1``, the probabilistic Lanczos bound of
     :meth:`TrialMap.lanczos_bound`. The estimates are always computed.
 
+    Parameters
+    ----------
+    sp : StateSpaceModel
+        ``SP`` (p x q), stable.
+    L : PreviewFilter
+        The learning filter (q x p).
+    Q : ZeroPhaseFilter or None
+        The robustness filter; ``None`` means ``Q = I``.
+    n_samples : int
+        Trial length ``N`` [samples].
+    failure_probability : float
+        Probability that the probabilistic bound is wrong, in ``(0, 1)``.
+
     Returns
     -------
     dict
@@ -476,6 +489,19 @@ def operator_verdict(sp, L: PreviewFilter, Q, n_samples: int,
         ``None``), ``bound`` (``"deterministic"``, ``"probabilistic"`` or ``"none"``),
         ``failure_probability`` (of the probabilistic bound, else 0), ``spectral_radius``
         (Arnoldi estimate or ``None``).
+
+    Examples
+    --------
+    The facts :func:`mimoilc.lifted_convergence` reports for long trials, here for
+    ``N = 200``:
+
+    >>> import mimoilc as mi
+    >>> sp = mi.StateSpaceModel([[0.5]], [[1.0]], [[0.5]], [[0.0]], 1e-3)
+    >>> L = mi.design(sp, "mimo-zpetc").filter
+    >>> Q = mi.ZeroPhaseFilter.butterworth(2, 0.3, 1, 1e-3)
+    >>> v = operator_verdict(sp, L, Q, 200)
+    >>> v["bound"], v["norm_bound"] < 1
+    ('deterministic', True)
     """
     with threadpool_limits(limits=1, user_api="blas"):  # thin products: one thread is faster
         return _operator_verdict(TrialMap(sp, L, Q, n_samples), failure_probability)

@@ -60,12 +60,27 @@ def csv_fields(path) -> dict:
     ----------
     path : path-like
 
+    Returns
+    -------
+    dict
+        ``freq_hz`` (n_freq,) [Hz], complex ``data`` (n_freq, p, q), ``data_std`` when the
+        file has ``std_ij`` columns, ``Ts`` [s] when it has a ``# Ts`` line.
+
     Raises
     ------
     FileFormatError
         No header, unknown or missing columns, unparsable numbers, ragged rows.
     NonFiniteError
         NaN or inf in the numbers.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> p = os.path.join(tempfile.mkdtemp(), "g.csv")
+    >>> _ = open(p, "w").write("# Ts = 0.001\\nfreq_hz, re_11, im_11\\n10, 1, 0\\n20, 0.5, -0.5\\n")
+    >>> f = csv_fields(p)
+    >>> sorted(f), f["data"].shape, float(f["Ts"])
+    (['Ts', 'data', 'freq_hz'], (2, 1, 1), 0.001)
     """
     path = Path(path)
     try:
@@ -171,6 +186,24 @@ def normalise_frf_fields(fields: dict, path="FRF") -> dict:
         Fields of a file (:func:`mimoilc.io.load_fields`).
     path : str
         For messages.
+
+    Returns
+    -------
+    dict
+        A copy of ``fields`` with ``data`` (n_freq, p, q) and ``freq_hz`` [Hz] in place of the
+        ``frd`` parts (unchanged when there are none, or when ``data`` is already there).
+
+    Examples
+    --------
+    A 1x1 ``frd`` saved from MATLAB (``ResponseData`` is ``(p, q, n_freq)``, ``Frequency`` in
+    rad/s):
+
+    >>> import numpy as np
+    >>> parts = {"ResponseData": np.ones((1, 1, 2)), "Frequency": 2 * np.pi * np.array([10.0, 20.0]),
+    ...          "Ts": 1e-3}
+    >>> out = normalise_frf_fields(parts)
+    >>> out["data"].shape, out["freq_hz"].tolist()
+    ((2, 1, 1), [10.0, 20.0])
     """
     out = dict(fields)
     resp = next((k for k in ("ResponseData", "R") if k in fields), None)
@@ -224,7 +257,40 @@ def read_frf_csv(path, Ts: float | None = None) -> FRF:
 
 
 def frf_from_fields(fields: dict, Ts, path) -> FRF:
-    """An FRF from the fields of an FRF file (``Ts`` where the fields have none)."""
+    """An FRF from the fields of an FRF file (``Ts`` where the fields have none).
+
+    Parameters
+    ----------
+    fields : dict
+        Fields of an FRF file (module notes): ``data`` (or ``data_re``, ``data_im``), ``w``
+        [rad/sample] or ``freq_hz`` [Hz], optional ``Ts``, ``data_std``; MATLAB ``frd`` parts
+        are mapped first (:func:`normalise_frf_fields`).
+    Ts : float or None
+        Sampling time [s] when the fields have none (must agree with ``fields["Ts"]``
+        otherwise).
+    path : str or path-like
+        For messages.
+
+    Returns
+    -------
+    FRF
+
+    Raises
+    ------
+    FileFormatError
+        Missing data, grid or sampling time.
+    SamplingTimeError
+        ``Ts`` disagrees with the file's.
+    ShapeError, NonFiniteError
+        Bad grid or values.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> frf = frf_from_fields({"freq_hz": [10.0, 20.0], "data": np.ones((2, 1, 1))}, 1e-3, "g")
+    >>> frf.freq_hz.round(6).tolist(), frf.Ts
+    ([10.0, 20.0], 0.001)
+    """
     fields = normalise_frf_fields(fields, path)
     if "Ts" in fields:
         ts = float(np.asarray(fields["Ts"], dtype=float).ravel()[0])
@@ -289,6 +355,24 @@ def write_frf_csv(path, frf: FRF) -> Path:
     ----------
     path : path-like
     frf : FRF
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> from mimoilc import FRF
+    >>> frf = FRF(np.array([0.1, 0.2]), np.ones((2, 1, 1), complex), 1e-3)
+    >>> folder = tempfile.mkdtemp()
+    >>> out = write_frf_csv(os.path.join(folder, "g.csv"), frf)
+    >>> open(out).read().splitlines()[:2]
+    ['# Ts = 0.001', 'freq_hz, re_11, im_11']
+    >>> bool(np.allclose(read_frf_csv(out).data, frf.data))
+    True
     """
     path = Path(path)
     with atomic_path(path) as tmp:
@@ -312,10 +396,28 @@ def write_frf(path, frf: FRF, *, dropped_w=None, dropped_reason=None) -> Path:
     dropped_reason : sequence of str, optional
         Why, per dropped line.
 
+    Returns
+    -------
+    Path
+        ``path``.
+
     Raises
     ------
     FileFormatError
         Another suffix.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> from mimoilc import FRF
+    >>> frf = FRF(np.array([0.1, 0.2]), np.ones((2, 1, 1), complex), 1e-3)
+    >>> folder = tempfile.mkdtemp()
+    >>> from mimoilc import read_frf
+    >>> out = write_frf(os.path.join(folder, "g.npz"), frf)
+    >>> back = read_frf(out)
+    >>> bool(np.allclose(back.w, frf.w)), bool(np.allclose(back.data, frf.data))
+    (True, True)
     """
     path = Path(path)
     suf = path.suffix.lower()
@@ -364,6 +466,15 @@ def read_signals_csv(path, name: str = "signal") -> np.ndarray:
         Missing file, ragged rows, text in the numbers.
     NonFiniteError
         NaN or inf.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> p = os.path.join(tempfile.mkdtemp(), "u.csv")
+    >>> _ = open(p, "w").write("# logged at 1 kHz\\nu1, u2\\n0.0, 1.0\\n0.5, 1.5\\n")
+    >>> read_signals_csv(p, "feedforward")
+    array([[0. , 1. ],
+           [0.5, 1.5]])
     """
     path = Path(path)
     if not path.is_file():
@@ -409,6 +520,22 @@ def write_signals_csv(path, x: np.ndarray, names) -> Path:
     x : ndarray, shape (n_samples, n_channels)
     names : sequence of str
         Column names.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> p = os.path.join(tempfile.mkdtemp(), "f.csv")
+    >>> out = write_signals_csv(p, np.array([[0.0, 1.0], [0.5, 1.5]]), ["f1", "f2"])
+    >>> open(out).read().splitlines()
+    ['f1, f2', '0.0, 1.0', '0.5, 1.5']
+    >>> read_signals_csv(out).shape
+    (2, 2)
     """
     path = Path(path)
     x = np.atleast_2d(np.asarray(x, dtype=float))

@@ -75,6 +75,14 @@ def file_sha256(path: str | os.PathLike) -> str:
     -------
     str
         64 hexadecimal digits.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> path = os.path.join(tempfile.mkdtemp(), "empty.npz")
+    >>> _ = open(path, "wb").close()
+    >>> file_sha256(path)                  # the SHA-256 of zero bytes
+    'e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855'
     """
     h = hashlib.sha256()
     with open(path, "rb") as fh:
@@ -115,6 +123,16 @@ def save_law(path: str | os.PathLike, law: LearningLaw) -> Path:
         Another suffix, an unregistered law type, or content the writer refuses.
     OSError
         Folder missing or not writable, disk full.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from mimoilc import PreviewFilter, StateSpaceModel
+    >>> from mimoilc.learning import LtiLaw
+    >>> law = LtiLaw(PreviewFilter(StateSpaceModel.gain(0.5, 1e-3)))
+    >>> path = save_law(os.path.join(tempfile.mkdtemp(), "law.npz"), law)
+    >>> path.name, load_law(path).law_type
+    ('law.npz', 'lti')
     """
     if not isinstance(law, LearningLaw) or law.law_type not in LAW_TYPES:
         raise FileFormatError(f"not a registered learning law: {type(law).__name__}")
@@ -122,8 +140,10 @@ def save_law(path: str | os.PathLike, law: LearningLaw) -> Path:
 
 
 def law_fields(law: LearningLaw) -> dict:
-    """Every field of ``law``'s file: :meth:`~LearningLaw.to_fields`, ``law_type``,
-    ``schema_version`` and, for an LTI law of an integrating loop, the integrator factor.
+    """Every field of ``law``'s file, as :func:`save_law` writes them.
+
+    :meth:`~LearningLaw.to_fields`, ``law_type``, ``schema_version`` and, for an LTI law of an
+    integrating loop, the integrator factor.
 
     Parameters
     ----------
@@ -133,6 +153,16 @@ def law_fields(law: LearningLaw) -> dict:
     -------
     dict
         Field name -> array or string (what :func:`save_law` writes).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from mimoilc import PreviewFilter, StateSpaceModel
+    >>> from mimoilc.learning import LtiLaw
+    >>> law = LtiLaw(PreviewFilter(StateSpaceModel.gain(0.5, 1e-3)))
+    >>> f = law_fields(law)
+    >>> f["law_type"], f["schema_version"] == SCHEMA_VERSION
+    ('lti', True)
     """
     fields = dict(law.to_fields())
     fields["law_type"] = law.law_type
@@ -231,6 +261,18 @@ def load_law(path: str | os.PathLike) -> LearningLaw:
     FileFormatError
         Unreadable file, unknown ``law_type``, a newer ``schema_version``, missing or malformed
         fields.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from mimoilc import PreviewFilter, StateSpaceModel
+    >>> from mimoilc.learning import LtiLaw
+    >>> law = LtiLaw(PreviewFilter(StateSpaceModel.gain(0.5, 1e-3)))
+    >>> import numpy as np
+    >>> path = save_law(os.path.join(tempfile.mkdtemp(), "law.mat"), law)   # MATLAB file
+    >>> back = load_law(path)
+    >>> type(back).__name__, back.update(np.zeros((3, 1)), np.ones((3, 1)), 0).ravel().tolist()
+    ('LtiLaw', [0.5, 0.5, 0.5])
     """
     fields = load_fields(path)
     try:
