@@ -127,3 +127,30 @@ def test_criterion_refines_between_grid_points_on_models_only():
     assert ref.w.size > w.size and ref.name == "E3" and ref.evaluated_on == "model"
     frf = criteria.criterion("E3", FRF.from_model(sp, w), L, None)  # FRF: no refinement
     assert frf.w.size == w.size and frf.max == pytest.approx(plain.max, rel=1e-12)
+
+
+def test_criteria_re_exports_the_split_modules():
+    """Every name that lived in criteria is still importable from it, the same object."""
+    from mimoilc.analysis import finite_trial, fixedpoint, loopdata
+
+    for mod, names in ((finite_trial, ("LiftedConvergence", "lifted_convergence",
+                                       "MAX_DENSE_LIFTED_ORDER", "AUTO_DENSE_ORDER")),
+                       (fixedpoint, ("FixedPoint", "fixed_points", "lifted_fixed_point")),
+                       (loopdata, ("frequency_data",))):
+        for n in names:
+            assert getattr(criteria, n) is getattr(mod, n), n
+
+
+def test_shared_parameter_docs_are_filled_in():
+    for fn in (criteria.e3, criteria.e6, criteria.e7, criteria.e8):
+        assert "%(" not in fn.__doc__
+        assert "    sp : model or FRF, p x q\n" in fn.__doc__
+        assert "    w : ndarray, optional\n" in fn.__doc__
+
+
+@pytest.mark.parametrize("fn", [criteria.e6, criteria.e7])
+def test_interaction_criteria_refuse_a_non_square_sp(fn):
+    sp = StateSpaceModel.gain([[1.0, 0.5]], TS)  # 1 x 2
+    L = PreviewFilter(StateSpaceModel.gain([[1.0], [0.0]], TS))
+    with pytest.raises(MimoIlcError, match=fn.__name__.upper() + " needs a square SP"):
+        fn(sp, L)

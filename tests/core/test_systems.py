@@ -308,3 +308,15 @@ def test_model_is_immutable():
         g.Ts = 2.0
     assert g.is_stable() and not StateSpaceModel([[1.0]], [[1.0]], [[1.0]], [[0.0]],
                                                  1.0).is_stable()
+
+
+def test_checks_moved_to_the_validation_layer_are_still_in_systems():
+    from mimoilc import _validate
+    from mimoilc.core import systems
+
+    assert systems.check_same_ts is _validate.check_same_ts
+    assert systems.check_signal is _validate.check_signal
+    assert systems.check_same_ts(1e-3, None, 1e-3 * (1 + 1e-12)) == 1e-3
+    with pytest.raises(SamplingTimeError):
+        systems.check_same_ts(1e-3, 2e-3)
+    assert systems.check_signal(np.arange(3.0), 1).shape == (3, 1)
