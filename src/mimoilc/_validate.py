@@ -11,6 +11,7 @@ for dimensions, :class:`~mimoilc.errors.NonFiniteError` for NaN/inf,
 from __future__ import annotations
 
 import numbers
+import os
 from collections.abc import Iterable
 from typing import Any
 
@@ -38,10 +39,46 @@ __all__ = [
     "check_same_ts",
     "check_signal",
     "MEMORY_LIMIT_BYTES",
+    "MEMORY_LIMIT_VARIABLE",
+    "memory_limit",
+    "require_exact_states",
+    "MAX_EXACT_STATES",
+    "MAX_HINF_STATES",
+    "MAX_CONVEX_FREQUENCIES",
 ]
 
-#: Largest single allocation mimoilc plans before refusing (bytes); 8 GiB.
+#: Largest single allocation mimoilc plans before refusing (bytes); 8 GiB. The environment
+#: variable :data:`MEMORY_LIMIT_VARIABLE` (in GiB) raises or lowers it (:func:`memory_limit`).
 MEMORY_LIMIT_BYTES = 8 * 2**30
+#: Name of the environment variable that sets the memory limit [GiB].
+MEMORY_LIMIT_VARIABLE = "MIMOILC_MEMORY_LIMIT_GIB"
+
+
+def memory_limit() -> float:
+    """The memory limit [bytes]: ``$MIMOILC_MEMORY_LIMIT_GIB`` GiB if set, else 8 GiB.
+
+    Raises
+    ------
+    OptionError
+        The variable is set but is not a positive number.
+
+    Examples
+    --------
+    >>> import os
+    >>> memory_limit() == float(os.environ.get("MIMOILC_MEMORY_LIMIT_GIB", 8)) * 2**30
+    True
+    """
+    text = os.environ.get(MEMORY_LIMIT_VARIABLE, "").strip()
+    if not text:
+        return float(MEMORY_LIMIT_BYTES)
+    try:
+        gib = float(text)
+    except ValueError:
+        gib = float("nan")
+    if not (np.isfinite(gib) and gib > 0):
+        raise OptionError(f"{MEMORY_LIMIT_VARIABLE} must be a positive number of GiB, "
+                          f"got {text!r}")
+    return gib * 2**30
 
 
 def _number(x: Any, name: str, *, integral: bool = False) -> float | int:
@@ -225,8 +262,45 @@ def require_size(size: float, limit: float, what: str, advice: str = "") -> None
                             + (f"; {advice}" if advice else ""))
 
 
-def require_memory(n_bytes: float, what: str, limit: float = MEMORY_LIMIT_BYTES) -> None:
+#: Bounded work: sizes beyond which a design would run for many minutes or hours; the design
+#: functions refuse them up front (:class:`~mimoilc.errors.ResourceError`, limit in the message).
+MAX_EXACT_STATES = 150  # MIMO ZPETC/ZMETC: exact polynomial (Smith) form, coefficient growth
+MAX_HINF_STATES = 160  # generalised plant of SB10DD: O(n^3) per gamma iteration
+MAX_CONVEX_FREQUENCIES = 4000  # hinf-convex: one conic constraint block per frequency
+
+
+def require_exact_states(model: Any, what: str) -> None:
+    """Refuse a system the exact (Smith-form) MIMO inversions cannot take: no states (a static
+    gain needs no design), or more than :data:`MAX_EXACT_STATES` states.
+
+    Parameters
+    ----------
+    model : StateSpaceModel
+        ``SP``.
+    what : str
+        The design, for the message.
+
+    Raises
+    ------
+    OptionError
+        ``SP`` has no states or no inputs/outputs.
+    ResourceError
+        More states than :data:`MAX_EXACT_STATES`.
+    """
+    if 0 in tuple(model.shape):
+        raise OptionError(f"{what}: SP is empty ({model.shape[0]} outputs, {model.shape[1]} "
+                          "inputs)")
+    if model.n_states == 0:
+        raise OptionError(f"{what}: SP has no states (a static gain); a static L = SP^-1 "
+                          "needs no design")
+    require_size(model.n_states, MAX_EXACT_STATES, f"{what}: states of SP",
+                 "reduce the model (balanced truncation) before the design")
+
+
+def require_memory(n_bytes: float, what: str, limit: float | None = None) -> None:
     """Refuse, before allocating, work whose largest array would need ``n_bytes``.
+
+    The message states the estimate, the limit and how to raise the limit.
 
     Parameters
     ----------
@@ -234,17 +308,30 @@ def require_memory(n_bytes: float, what: str, limit: float = MEMORY_LIMIT_BYTES)
         Estimated size of the largest allocation [bytes].
     what : str
         What would be allocated, for the message.
-    limit : float
-        Largest allowed [bytes] (:data:`MEMORY_LIMIT_BYTES`).
+    limit : float, optional
+        Largest allowed [bytes]; default :func:`memory_limit` (8 GiB, or
+        ``$MIMOILC_MEMORY_LIMIT_GIB``).
+
+    Raises
+    ------
+    ResourceError
+        ``n_bytes > limit``.
 
     Examples
     --------
     >>> require_memory(1e6, "a small matrix")
+    >>> require_memory(1e12, "a big matrix", limit=2**30)
+    Traceback (most recent call last):
+    ...
+    mimoilc.errors.ResourceError: a big matrix would need about 931 GiB of memory (estimate), more than the limit of 1 GiB (set the environment variable MIMOILC_MEMORY_LIMIT_GIB to raise it on a machine with more memory)
     """
+    if limit is None:
+        limit = memory_limit()
     if n_bytes > limit:
         raise ResourceError(
-            f"{what} would need about {n_bytes / 2**30:.3g} GiB of memory "
-            f"(limit {limit / 2**30:.3g} GiB)"
+            f"{what} would need about {n_bytes / 2**30:.3g} GiB of memory (estimate), more "
+            f"than the limit of {limit / 2**30:.3g} GiB (set the environment variable "
+            f"{MEMORY_LIMIT_VARIABLE} to raise it on a machine with more memory)"
         )
 
 

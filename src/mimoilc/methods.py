@@ -163,16 +163,12 @@ def design(sp: Any, method: str, *, preview: int | None = None,
     return spec.function(sp, preview=preview, Q=Q, **options)
 
 
-#: Bounded work: sizes beyond which a design would run for many minutes or hours; refused
-#: up front (:class:`~mimoilc.errors.ResourceError`, the limit in the message).
-MAX_HINF_STATES = 160  # generalised plant of SB10DD: O(n^3) per gamma iteration
-MAX_CONVEX_FREQUENCIES = 4000  # hinf-convex: one conic constraint block per frequency
-MAX_MIMO_ZPETC_STATES = 150  # exact polynomial (Smith) form: coefficient growth with degree
-
-
-def _hinf_size(sp, preview: int, Q) -> int:
-    q_states = 0 if Q is None else 2 * (len(getattr(Q, "a", [1])) - 1) * sp.shape[1]
-    return int(sp.n_states + preview * sp.shape[0] + q_states)
+#: Bounded work: sizes beyond which a design would run for many minutes or hours; the design
+#: functions themselves refuse them up front (:class:`~mimoilc.errors.ResourceError`, the limit
+#: in the message), so a direct call is guarded as a call through :func:`design`.
+MAX_HINF_STATES = _validate.MAX_HINF_STATES
+MAX_CONVEX_FREQUENCIES = _validate.MAX_CONVEX_FREQUENCIES
+MAX_MIMO_ZPETC_STATES = _validate.MAX_EXACT_STATES
 
 
 @register_method("multiloop-zpetc", uses_preview=False,
@@ -184,11 +180,6 @@ def _multiloop(sp, *, preview, Q, **options):
 @register_method("mimo-zpetc", uses_preview=False,
                  description="MIMO ZPETC from the exact Smith form (E10)")
 def _mimo_zpetc(sp, *, preview, Q, **options):
-    if sp.n_states == 0:
-        raise OptionError("SP has no states (a static gain): MIMO ZPETC needs a dynamic "
-                          "system; a static L = SP^-1 needs no design")
-    _validate.require_size(sp.n_states, MAX_MIMO_ZPETC_STATES, "mimo-zpetc: states of SP",
-                           "reduce the model (balanced truncation) before the design")
     return design_mimo_zpetc(sp, **options)
 
 
@@ -201,28 +192,12 @@ def _mimo_zmetc(sp, *, preview, Q, **options):
 @register_method("hinf", needs_preview=True,
                  description="H-infinity with preview (E11), SLICOT SB10DD")
 def _hinf(sp, *, preview, Q, **options):
-    _validate.require_size(
-        _hinf_size(sp, preview, Q), MAX_HINF_STATES,
-        f"hinf: the generalised plant for preview {preview} on a {sp.n_states}-state "
-        f"{sp.shape[0]}x{sp.shape[1]} SP has about n = n_SP + preview p + n_Q states "
-        "(SB10DD costs O(n^3) per iteration: minutes at 130)",
-        "use a shorter --preview or reduce the model")
     return design_hinf(sp, preview, Q, **options)
 
 
 @register_method("hinf-convex", needs_preview=True, accepts_frf=True,
                  description="H-infinity with preview (E11), convex, from a model or FRF")
 def _hinf_convex(sp, *, preview, Q, **options):
-    if options.get("w") is not None:
-        n_freq = len(options["w"])
-    elif isinstance(sp, FRF):
-        n_freq = sp.w.size
-    else:
-        n_freq = int(options.get("n_freq", 400))
-    _validate.require_size(n_freq, MAX_CONVEX_FREQUENCIES,
-                           "hinf-convex: frequencies of the convex program (one constraint "
-                           "block each)", "thin the FRF (every k-th frequency) or give a "
-                           "coarser grid")
     return design_hinf_convex(sp, preview, Q, **options)
 
 

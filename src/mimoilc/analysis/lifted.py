@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mimoilc._validate import require_memory
+from mimoilc._validate import integer, require_memory
 from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
 from mimoilc.core.systems import as_model
 
@@ -43,6 +43,16 @@ def toeplitz_from_markov(h: np.ndarray) -> np.ndarray:
     return blocks.transpose(0, 2, 1, 3).reshape(N * p, N * q)
 
 
+def _require_lifted(n_samples, rows: int, cols: int, what: str, copies: float = 3.0) -> int:
+    """``n_samples`` as an int >= 1, refusing (before any work) a dense ``N rows x N cols``
+    lifted matrix that would not fit in memory (``copies`` matrices of it at once)."""
+    N = integer(n_samples, "n_samples", minimum=1)
+    require_memory(copies * 8.0 * N * N * rows * cols,
+                   f"{what}: the dense lifted matrix of a {N}-sample trial ({N * rows} x "
+                   f"{N * cols}; use the O(N) trial map for long trials)")
+    return N
+
+
 def lifted_model(model, n_samples: int) -> np.ndarray:
     """Lifted matrix ``(N p, N q)`` of a causal model over ``N`` samples from zero state.
 
@@ -57,6 +67,7 @@ def lifted_model(model, n_samples: int) -> np.ndarray:
     ndarray, shape (N p, N q)
     """
     m = as_model(model)
+    n_samples = _require_lifted(n_samples, m.shape[0], m.shape[1], "lifted_model")
     return toeplitz_from_markov(m.markov(n_samples))
 
 
@@ -98,6 +109,7 @@ def lifted_zero_phase(Q: ZeroPhaseFilter, n_samples: int) -> np.ndarray:
     -------
     ndarray, shape (N n, N n)
     """
+    _require_lifted(n_samples, Q.n_channels, Q.n_channels, "lifted_zero_phase")
     if hasattr(Q, "channels"):  # diagonal Q: one SISO filter per channel
         n = Q.n_channels
         out = np.zeros((n_samples * n, n_samples * n))
@@ -136,6 +148,8 @@ def lifted_operator(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None, n_samples: 
     ndarray, shape (N q, N q)
     """
     sp = as_model(sp)
+    # SP_N, L_N, the product, Q_N and the result: about 5 matrices of N q x N q
+    _require_lifted(n_samples, sp.shape[1], sp.shape[1], "lifted_operator", copies=5.0)
     SPn = lifted_model(sp, n_samples)
     Ln = lifted_preview(L, n_samples)
     M = np.eye(SPn.shape[1]) - Ln @ SPn

@@ -37,7 +37,7 @@ from mimoilc.learning import LtiLaw, load_law, save_law
 from mimoilc.learning.lawfile import file_sha256
 from mimoilc.methods import design, method_spec
 
-__all__ = ["add_parsers", "design_filter"]
+__all__ = ["add_parsers", "design_filter", "finite_trial_bytes"]
 
 PASSES = ("forward-backward", "backward-forward")
 
@@ -126,6 +126,38 @@ def _zero_fields(d) -> dict:
     return out
 
 
+def finite_trial_bytes(target, L, Q, trial_length: int) -> float:
+    """Memory [bytes] of the O(N) finite-trial check, estimated before it starts.
+
+    The trial-map operator keeps a few hundred vectors of ``N q`` samples (its Lanczos basis
+    and ARPACK work space, about 130 per channel measured) and complex state sequences of
+    ``SP``, ``Lbar`` and ``Q`` (``N n`` per input channel); the estimate is their sum.
+
+    Parameters
+    ----------
+    target : StateSpaceModel
+        ``SP`` (p x q).
+    L : PreviewFilter
+        The learning filter (q x p).
+    Q : ZeroPhaseFilter or None
+        The robustness filter.
+    trial_length : int
+        ``N`` [samples].
+    """
+    p, q = target.shape
+    order = 0 if Q is None else np.max(np.atleast_1d(getattr(Q, "order", 0) or 0))
+    n_q = 2 * int(order) * q
+    n_x = target.n_states + L.lbar.n_states + n_q
+    return 8.0 * trial_length * (130.0 * q + 4.0 * n_x * max(p, q))
+
+
+def _require_trial_memory(target, L, Q, trial_length: int) -> None:
+    _validate.require_memory(
+        finite_trial_bytes(target, L, Q, trial_length),
+        f"the finite-trial check of N = {trial_length} samples (the trial map applied by "
+        "recursions, its Lanczos basis and state sequences)")
+
+
 def verdict(target, L, Q, criterion: str, trial_length: int | None) -> tuple[dict, list[str]]:
     """The verdict fields and text lines of ``design`` and ``check`` (one implementation)."""
     if criterion == "E8" and Q is not None and not hasattr(Q, "scalar_response"):
@@ -140,6 +172,7 @@ def verdict(target, L, Q, criterion: str, trial_length: int | None) -> tuple[dic
     if trial_length is not None:
         if res.evaluated_on == "frf":
             raise OptionError("--trial-length needs a model (the lifted trial map), not an FRF")
+        _require_trial_memory(target, L, Q, trial_length)
         lc = criteria.lifted_convergence(target, L, Q, trial_length)
         out.update({"trial_length": trial_length, "finite_trial_norm": lc.norm,
                     "finite_trial_spectral_radius": lc.spectral_radius,
@@ -274,6 +307,8 @@ def cmd_design(args) -> int:
             f"white measurement noise by {L.integrators.noise_gain(1000):.4g} at the end of a "
             f"1000-sample trial (sqrt(N))")
     Q = q_fixed
+    if n_trial is not None and not frf:  # before --q-tune runs finite-trial checks too
+        _require_trial_memory(g, L, Q, n_trial)
     if args.q_tune:
         if args.tune_on:  # worst case over measured FRFs (robust with --uncertainty K)
             t, tuned = tune_on_frfs(args, L, crit, margin)

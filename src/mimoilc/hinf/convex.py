@@ -59,6 +59,14 @@ from mimoilc.hinf.result import (
 __all__ = ["basis_generator", "design_hinf_convex"]
 
 
+def _require_n_freq(n: int) -> None:
+    """Bounded work: refuse more design frequencies than the conic program can take."""
+    _validate.require_size(n, _validate.MAX_CONVEX_FREQUENCIES,
+                           "hinf-convex: frequencies of the convex program (one constraint "
+                           "block each)", "thin the FRF (every k-th frequency) or give a "
+                           "coarser grid")
+
+
 def design_hinf_convex(
     sp_or_frf: Any,
     preview: int,
@@ -169,6 +177,8 @@ def design_hinf_convex(
         _validate.require_stable(model, "SP")
         require_preview(model, preview)
         Ts = model.Ts
+        if w is None:
+            _require_n_freq(_validate.integer(n_freq, "n_freq", minimum=2))
         grid = (np.linspace(0.0, np.pi, int(n_freq)) if w is None
                 else np.asarray(w, dtype=float))
         p_out, q_in = model.shape
@@ -176,6 +186,7 @@ def design_hinf_convex(
     grid = np.atleast_1d(grid)
     if grid.ndim != 1 or grid.size == 0:
         raise ShapeError("design grid must be a non-empty 1-D array")
+    _require_n_freq(grid.size)
     if not np.all(np.isfinite(grid)):
         raise NonFiniteError("design grid contains NaN or inf")
     if grid.min() < 0 or grid.max() > np.pi * (1 + 1e-12):

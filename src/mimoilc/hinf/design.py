@@ -414,6 +414,7 @@ def design_hinf(
     preview = _validate.preview(preview)
     p_out, q_in = sp.shape
     Q = robustness_filter(Q, q_in, sp.Ts)
+    require_hinf_size(sp, preview, Q)  # bounded work, before any
     tol = _validate.positive(tol, "tol")
     max_iter = _validate.integer(max_iter, "max_iter", minimum=1)
     if weight_eps is not None:
@@ -441,6 +442,41 @@ def design_hinf(
     return dataclasses.replace(
         d, filter=rescale_filter(PreviewFilter.with_integrators(d.filter, factor),
                                  nrm.exponent, nrm.mantissa), info=info)
+
+
+def hinf_size(sp, preview: int, Q) -> int:
+    """States of the generalised plant of E11: about ``n_SP + preview p + n_Q``.
+
+    Parameters
+    ----------
+    sp : StateSpaceModel, p x q
+    preview : int
+        Preview [samples].
+    Q : ZeroPhaseFilter or None
+        Robustness filter (``None``: ``Q = I``).
+    """
+    q_states = 0 if Q is None else 2 * (len(getattr(Q, "a", [1])) - 1) * sp.shape[1]
+    return int(sp.n_states + preview * sp.shape[0] + q_states)
+
+
+def require_hinf_size(sp, preview: int, Q) -> None:
+    """Refuse (:class:`~mimoilc.errors.ResourceError`) a generalised plant larger than
+    :data:`mimoilc._validate.MAX_HINF_STATES` states, before any work.
+
+    Parameters
+    ----------
+    sp : StateSpaceModel, p x q
+    preview : int
+        Preview [samples].
+    Q : ZeroPhaseFilter or None
+        Robustness filter.
+    """
+    _validate.require_size(
+        hinf_size(sp, preview, Q), _validate.MAX_HINF_STATES,
+        f"hinf: the generalised plant for preview {preview} on a {sp.n_states}-state "
+        f"{sp.shape[0]}x{sp.shape[1]} SP has about n = n_SP + preview p + n_Q states "
+        "(SB10DD costs O(n^3) per iteration: minutes at 130)",
+        "use a shorter --preview or reduce the model")
 
 
 def _design_routes(sp, preview, Q, *, tol, weight_eps, rho, max_iter, reduce, gain_weight,

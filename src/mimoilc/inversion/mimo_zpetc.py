@@ -76,11 +76,12 @@ from typing import Any
 import numpy as np
 from flint import fmpq_poly
 
+from mimoilc import _validate
 from mimoilc.core.filters import PreviewFilter
 from mimoilc.core.integrators import zero_report
 from mimoilc.core.result import DesignResult
 from mimoilc.core.scaling import rescale_filter, scaled_model
-from mimoilc.core.systems import StateSpaceModel
+from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.errors import OptionError
 from mimoilc.inversion.factorise import (
     InvariantFactorSplit,
@@ -383,6 +384,8 @@ def design_mimo_zpetc(
         raise OptionError(f"zero_phase must be 'common' or 'per-factor', got {zero_phase!r}")
     if uv not in ("conditioned", "least-degree"):
         raise OptionError(f"uv must be 'least-degree' or 'conditioned', got {uv!r}")
+    model = as_model(model)
+    _validate.require_exact_states(model, "MIMO ZPETC (E10)")  # bounded work, before any
     # unit-free, on G~ = D^-1 SP / 2^e (zeros at z = 1 inverted; factorise does both)
     fx = factorise(model, what="MIMO ZPETC (E10)", mfd_method=mfd_method, mfd_tol=mfd_tol,
                     unstable_tol=unstable_tol, r_infinity=r_infinity, coef_tol=coef_tol, dps=dps)

@@ -53,6 +53,7 @@ from typing import Any
 
 import numpy as np
 
+from mimoilc import _validate
 from mimoilc.core.filters import PreviewFilter
 from mimoilc.core.integrators import IntegratorFactor, split_integrators, zero_report
 from mimoilc.core.result import DesignResult
@@ -324,6 +325,8 @@ def design_mimo_zmetc(
     """
     if mfd_method not in ("auto", "toeplitz", "tb03ad"):
         raise OptionError(f"unknown MFD method {mfd_method!r}; use 'auto', 'toeplitz' or 'tb03ad'")
+    model = as_model(model)
+    _validate.require_exact_states(model, "MIMO ZMETC")  # bounded work, before any
     # unit-free, on G~ = D^-1 SP / 2^e (zeros at z = 1 inverted; factorise does both)
     fx = factorise(model, what="MIMO ZMETC", mfd_method=mfd_method, mfd_tol=mfd_tol,
                     unstable_tol=unstable_tol, r_infinity=r_infinity, coef_tol=coef_tol, dps=dps)
