@@ -41,7 +41,10 @@ myst_heading_anchors = 3
 autosummary_generate = True
 autodoc_typehints = "none"
 autodoc_default_options = {"members": False}
-numpydoc_show_class_members = False
+# classes: numpydoc's summary tables of the public methods and properties (linking to their
+# entries, which autodoc :members: writes on the same page; see the module template)
+numpydoc_show_class_members = True
+numpydoc_show_inherited_class_members = True
 numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
 numpydoc_validation_checks: set[str] = set()
@@ -52,3 +55,25 @@ html_theme_options = {"description": "Multivariable iterative learning control",
                       "fixed_sidebar": True}
 nitpicky = False
 suppress_warnings = ["mystnb.unknown_mime_type"]
+
+
+def _skip_non_public(app, what, name, obj, skip, options):
+    """The API pages list what a module exports: a module-level function or class that is not
+    in its module's ``__all__`` (an internal helper) is left out. Methods are not affected."""
+    import importlib
+
+    modname = getattr(obj, "__module__", None)
+    if not modname or not str(modname).startswith("mimoilc") or getattr(obj, "__qualname__", "") != name:
+        return None
+    try:
+        mod = importlib.import_module(modname)
+    except ImportError:
+        return None
+    public = getattr(mod, "__all__", None)
+    if public is not None and getattr(mod, name, None) is obj and name not in public:
+        return True
+    return None
+
+
+def setup(app):
+    app.connect("autodoc-skip-member", _skip_non_public)
