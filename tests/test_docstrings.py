@@ -1,6 +1,10 @@
 """Every public object has its own docstring, and a numpydoc Parameters section for every
 parameter it takes; every parameter the section names exists.
 
+Every public object also opens with a one-line summary and has an ``Examples`` section (run as
+doctests by tests/test_doctests.py); the objects that do not yet are listed in
+tests/example_debt.txt, with the same ratchet.
+
 "Public" means every name in ``__all__`` of every module under ``src/mimoilc`` (so new modules
 are covered as soon as they exist). The docstring must be the object's *own*: not the one a
 dataclass generates from its fields (``"Name(a: int, ...)"``), not one inherited from a base
@@ -169,6 +173,51 @@ def test_parameters_section_matches_signature(obj, request):
     name = f"{obj.__module__}.{obj.__qualname__}"
     assert not unknown, f"{name} documents parameters it does not take: {unknown}"
     assert not undocumented, f"{name} has no Parameters entry for: {undocumented}"
+
+
+#: Public objects without an executed example yet (tests/example_debt.txt): the same ratchet.
+EXAMPLE_DEBT = {line.strip() for line in
+                (Path(__file__).with_name("example_debt.txt")).read_text().splitlines()
+                if line.strip() and not line.startswith("#")}
+
+
+def one_line_summary(doc: str | None) -> bool:
+    """The docstring opens with a one-line summary: one non-empty line, then a blank line or
+    nothing (numpydoc's short summary; a summary wrapped over two lines is not one)."""
+    if not doc:
+        return False
+    lines = inspect.cleandoc(doc).splitlines()
+    return bool(lines and lines[0].strip()) and (len(lines) == 1 or not lines[1].strip())
+
+
+def has_example(doc: str | None) -> bool:
+    """An ``Examples`` section with at least one ``>>>`` line (run by tests/test_doctests.py)."""
+    if not doc:
+        return False
+    text = inspect.cleandoc(doc)
+    head = text.find("Examples\n--------")
+    return head >= 0 and ">>>" in text[head:]
+
+
+@pytest.mark.parametrize("obj", PUBLIC)
+def test_summary_line_and_example(obj, request):
+    """Every public object opens with a one-line summary and shows how it is used."""
+    name = request.node.callspec.id
+    doc = own_docstring(obj)
+    ok = one_line_summary(doc) and has_example(doc)
+    if name in EXAMPLE_DEBT:
+        if ok:
+            pytest.fail(f"{name} has its summary and example now: remove it from "
+                        "tests/example_debt.txt")
+        pytest.xfail(f"{name}: known example debt (tests/example_debt.txt)")
+    assert one_line_summary(doc), f"{name}: the docstring does not open with a one-line summary"
+    assert has_example(doc), f"{name}: no Examples section with a >>> line"
+
+
+def test_summary_and_example_checks_can_fail():
+    assert one_line_summary("Summary.\n\nMore.") and not one_line_summary("Two\nlines.\n")
+    assert has_example("S.\n\nExamples\n--------\n>>> 1 + 1\n2\n")
+    assert not has_example("S.\n\nNotes\n-----\n>>> 1\n")   # not in an Examples section
 
 
 def test_collects_every_module_and_fails_on_a_missing_parameter():

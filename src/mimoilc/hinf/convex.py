@@ -160,6 +160,17 @@ def design_hinf_convex(
         evaluated off its own grid.
     DesignError
         The solver fails.
+
+    Examples
+    --------
+    The convex route reaches the closed-form optimum ``|a|^-p = 1.5^-2`` of a zero at
+    ``z = 1.5`` with preview 2 (as :func:`mimoilc.design_hinf` does):
+
+    >>> from mimoilc import StateSpaceModel
+    >>> sp = StateSpaceModel([[0.0]], [[1.0]], [[-1.5]], [[1.0]], 1e-3)
+    >>> d = design_hinf_convex(sp, 2)
+    >>> d.method, round(d.gamma, 4), round(d.achieved_norm, 4), d.stable
+    ('convex', 0.4444, 0.4444, True)
     """
     Q = renamed(Q, q, new_name="Q", old_name="q", where="design_hinf_convex")
     preview = _validate.preview(preview)
