@@ -9,12 +9,17 @@ cut-off then costs one vectorised magnitude evaluation. The highest cut-off for 
 
 from __future__ import annotations
 
+import contextlib
+import sys
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import threadpool_limits
+from tqdm import tqdm
 
 from mimoilc import _validate
 from mimoilc.analysis.criteria import (
+    MAX_DENSE_LIFTED_ORDER,
     CriterionResult,
     format_criterion,
     frequency_data,
@@ -22,9 +27,10 @@ from mimoilc.analysis.criteria import (
     sigma_max,
 )
 from mimoilc.analysis.lifted import lifted_model, lifted_preview, lifted_zero_phase
+from mimoilc.analysis.trialmap import TrialMap
 from mimoilc.core.filters import ZeroPhaseFilter, butterworth_gain
 from mimoilc.core.result import DesignResult
-from mimoilc.errors import DesignError, OptionError, ShapeError
+from mimoilc.errors import DesignError, OptionError, ResourceError, ShapeError
 
 __all__ = ["QTuning", "tune_q", "limit_for_finite_trials", "DEFAULT_MARGIN"]
 
@@ -270,31 +276,47 @@ def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
     DesignError
         When even a cut-off 1000 times lower does not make the finite-trial map converge.
     """
-    squared = tuning.squared
-    q = tuning.filter.n_channels
-    Ts = tuning.filter.Ts
-    # I - L_N SP_N once; each candidate Q costs one product and one eigenvalue problem
-    A = np.eye(n_samples * q) - lifted_preview(L, n_samples) @ lifted_model(model, n_samples)
-
-    def rho(wc):
-        # both orders of the zero-phase passes (same |Q|, edge correction at either end of the
-        # trial); the better one is kept, forward-backward on a tie
-        best = None
-        for order_of_passes in passes:
-            qf = _make(tuning.order, wc, q, Ts, squared, order_of_passes)
-            r = float(np.max(np.abs(np.linalg.eigvals(lifted_zero_phase(qf, n_samples) @ A))))
-            if best is None or r < best[1] - 1e-12:
-                best = (qf, r)
-        return best
-
-    bound = 1.0 - margin
     passes = tuple(_validate.choice(x, ("forward-backward", "backward-forward"), "passes")
                    for x in passes)
-    qf, r = rho(tuning.cutoff)
-    if r < bound:  # qf: the tuned Q, possibly with the passes in the other order
-        return QTuning(qf, tuning.order, tuning.cutoff, tuning.criterion,
+    n_samples = _validate.integer(n_samples, "trial length", minimum=L.preview + 1)
+    bound = 1.0 - margin
+    with threadpool_limits(limits=1, user_api="blas"), \
+            _progress(f"finite-trial Q search, N = {n_samples}") as tick:
+        search = _FiniteTrialSearch(model, L, tuning, n_samples, passes, bound, tick)
+        found = None
+        try:
+            found = _bisect(search.fast, tuning, n_samples, n_bisect, bound)
+        except DesignError:
+            if not search.dense_ok:
+                raise
+        if search.dense_ok:
+            exact = None if found is None else search.verify(found)
+            if exact is None:  # the estimates misled the search: repeat it exactly
+                found = _bisect(search.exact, tuning, n_samples, n_bisect, bound)
+            else:  # the exact radius (and the exactly better pass order) at the found cut-off
+                found = (*exact, *found[2:])
+    best_q, best_r, best_wc, _, tuned_kept = found
+    if tuned_kept:  # the tuned Q, possibly with the passes in the other order
+        return QTuning(best_q, tuning.order, tuning.cutoff, tuning.criterion,
                        tuning.margin, tuning.scan_cutoffs, tuning.scan_max,
-                       tuning.limited_by_nyquist, int(n_samples), float(r))
+                       tuning.limited_by_nyquist, int(n_samples), float(best_r))
+    crit = CriterionResult(tuning.criterion.name, tuning.criterion.w,
+                           best_q.scalar_response(tuning.criterion.w)
+                           * _base_from(tuning), tuning.criterion.Ts,
+                           tuning.criterion.evaluated_on)
+    return QTuning(best_q, tuning.order, float(best_wc), crit, tuning.margin,
+                   tuning.scan_cutoffs, tuning.scan_max, False, int(n_samples), float(best_r))
+
+
+def _bisect(rho, tuning, n_samples, n_bisect, bound):
+    """The halving-then-bisection search with ``rho(wc) -> (Q, spectral radius)``.
+
+    Returns ``(Q, rho, wc, hi, tuned_kept)``: ``hi`` is the last failing cut-off above ``wc``
+    (``None`` when the tuned cut-off is kept).
+    """
+    qf, r = rho(tuning.cutoff)
+    if r < bound:
+        return qf, r, tuning.cutoff, None, True
     hi, lo = tuning.cutoff, tuning.cutoff
     while True:
         lo = lo / 2
@@ -315,12 +337,99 @@ def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
             lo, best_q, best_r, best_wc = mid, qm, rm, mid
         else:
             hi = mid
-    crit = CriterionResult(tuning.criterion.name, tuning.criterion.w,
-                           best_q.scalar_response(tuning.criterion.w)
-                           * _base_from(tuning), tuning.criterion.Ts,
-                           tuning.criterion.evaluated_on)
-    return QTuning(best_q, tuning.order, float(best_wc), crit, tuning.margin,
-                   tuning.scan_cutoffs, tuning.scan_max, False, int(n_samples), float(best_r))
+    return best_q, best_r, best_wc, hi, False
+
+
+class _FiniteTrialSearch:
+    """Spectral radii of ``Q_N (I - L_N SP_N)`` for candidate cut-offs, both pass orders.
+
+    ``fast``: Arnoldi estimates on the ``O(N)`` operator (:mod:`mimoilc.analysis.trialmap`,
+    the Markov parameters of ``Lbar SP`` computed once). Where the dense problem is allowed
+    (``N q <=`` :data:`~mimoilc.analysis.criteria.MAX_DENSE_LIFTED_ORDER`) they only guide the
+    search, whose outcome :meth:`verify` checks with exact eigenvalues; beyond it a candidate
+    converges only if the operator's deterministic norm bound is below ``bound`` (certified,
+    conservative) and its reported radius is the Arnoldi estimate (or the bound). ``exact``:
+    dense eigenvalues (``I - L_N SP_N`` formed once), ``O((N q)^3)`` per call.
+    """
+
+    def __init__(self, model, L, tuning, n_samples, passes, bound, tick):
+        self.model, self.L, self.N, self.passes, self.bound = model, L, n_samples, passes, bound
+        self.order, self.squared = tuning.order, tuning.squared
+        self.q, self.Ts = tuning.filter.n_channels, tuning.filter.Ts
+        self.tick = tick
+        n = n_samples * self.q
+        try:
+            _validate.require_memory(6.0 * 8 * n * n, "the dense finite-trial check")
+            self.dense_ok = n <= MAX_DENSE_LIFTED_ORDER
+        except ResourceError:
+            self.dense_ok = False
+        self._A = None
+        self._base = None
+
+    def _filters(self, wc):
+        return [(x, _make(self.order, wc, self.q, self.Ts, self.squared, x)) for x in self.passes]
+
+    @staticmethod
+    def _pick(rs):
+        best = None  # the better pass order, the first listed (forward-backward) on a tie
+        for qf, r in rs:
+            if best is None or r < best[1] - 1e-12:
+                best = (qf, r)
+        return best
+
+    def fast(self, wc):
+        if self._base is None:
+            self._base = TrialMap(self.model, self.L, None, self.N)
+        out = []
+        for x, qf in self._filters(wc):
+            tm = self._base.with_q(qf)
+            r = tm.spectral_radius_estimate(1e-8)
+            if not self.dense_ok:
+                nb = tm.norm_bound() if x == "forward-backward" else None
+                certified = nb is not None and nb < self.bound
+                r = (nb if r is None else min(r, nb)) if certified else np.inf
+            elif r is None:
+                r = self._exact_one(qf)
+            out.append((qf, r))
+        self.tick()
+        return self._pick(out)
+
+    def _exact_one(self, qf):
+        if self._A is None:
+            self._A = (np.eye(self.N * self.q)
+                       - lifted_preview(self.L, self.N) @ lifted_model(self.model, self.N))
+        M = lifted_zero_phase(qf, self.N) @ self._A
+        return float(np.max(np.abs(np.linalg.eigvals(M))))
+
+    def exact(self, wc):
+        best = self._pick([(qf, self._exact_one(qf)) for _, qf in self._filters(wc)])
+        self.tick()
+        return best
+
+    def verify(self, found):
+        """``(Q, exact spectral radius)`` at the fast search's cut-off (the better pass order by
+        exact eigenvalues), or ``None`` if exact eigenvalues contradict the search (that cut-off
+        does not converge, or the failing cut-off above it does)."""
+        _, _, wc, hi, _ = found
+        qe, re = self.exact(wc)
+        if re >= self.bound:
+            return None
+        if hi is not None and self.exact(hi)[1] < self.bound:
+            return None
+        return qe, re
+
+
+@contextlib.contextmanager
+def _progress(desc):
+    """A tqdm counter on stderr when it is a terminal (else nothing); yields ``tick()``."""
+    if not sys.stderr.isatty():
+        yield lambda: None
+        return
+    bar = tqdm(desc=desc, unit="cut-off", file=sys.stderr, leave=False)
+    try:
+        yield bar.update
+    finally:
+        bar.close()
 
 
 def _base_from(tuning: QTuning) -> np.ndarray:

@@ -259,7 +259,7 @@ class TrialMap:
         return float(np.linalg.norm(op.matvec(v)) / np.linalg.norm(v)), v
 
     def spectral_radius_estimate(self, tol: float = 1e-10,
-                                 max_restarts: int = 100) -> float | None:
+                                 max_restarts: int = 20) -> float | None:
         """Arnoldi estimate of the spectral radius (``None`` if ARPACK does not converge within
         ``max_restarts`` restarts of 40 vectors).
 
