@@ -80,7 +80,9 @@ def _robust_law(args, files: list[str], rows: list[dict]) -> dict:
                                                  "criterion": args.criterion}))
     return {"robust_law": str(args.robust_law), "nominal": nominal,
             "q_order": law.order, "q_cutoff_rad_per_sample": law.cutoff,
-            "q_cutoff_hz": float(law.Q.cutoff_hz), "limiting_input": law.limiting,
+            "q_cutoff_hz": float(law.Q.cutoff_hz),
+            "limiting_input": None if law.at_search_top else law.limiting,
+            "q_cutoff_at_search_top": law.at_search_top,
             "criterion": law.criterion,
             "worst_member_max": max(law.member_max.values())}
 
@@ -95,6 +97,18 @@ def cmd_sweep(args) -> int:
     out = Path(args.out)
     if out.suffix.lower() not in (".csv", ".parquet"):
         raise OptionError(f"--out must end in .csv or .parquet, got {out.name!r}")
+    # refuse before the sweep runs (minutes), not when its table is written
+    for what, path in (("--out", out), ("--robust-law", args.robust_law)):
+        if path is None:
+            continue
+        path = Path(path)
+        if path.is_dir():
+            raise OptionError(f"{what} {path}: is a folder; give a file name")
+        if not path.parent.is_dir():
+            raise OptionError(f"{what} {path}: folder {path.parent} does not exist")
+    if args.robust_law and Path(args.robust_law).suffix.lower() not in (".npz", ".mat"):
+        raise OptionError(f"--robust-law must end in .npz or .mat, got "
+                          f"{Path(args.robust_law).name!r}")
     files = expand_inputs(args.inputs)
     if not files:
         raise OptionError("no input files found in " + " ".join(args.inputs))
@@ -123,9 +137,13 @@ def cmd_sweep(args) -> int:
     for k, v in list(summary["refused"].items())[:10]:
         lines.append(f"refused {k}: {v}")
     if "robust_law" in summary:
+        lim = summary["limiting_input"]
         lines.append(f"robust law: Q order {summary['q_order']}, cut-off "
-                     f"{summary['q_cutoff_hz']:.6g} Hz, limited by {summary['limiting_input']}"
-                     f"; saved to {summary['robust_law']}")
+                     f"{summary['q_cutoff_hz']:.6g} Hz, "
+                     + (f"limited by {lim}" if lim is not None else
+                        "limited by no input (the top of the searched range, 0.999 pi)")
+                     + f"; {summary['criterion']} at most {summary['worst_member_max']:.7g} on "
+                     f"the inputs; saved to {summary['robust_law']}")
     lines.append(f"table written to {out}")
     emit(jsonable(summary), args.json, lines)
     return 0

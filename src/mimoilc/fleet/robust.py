@@ -15,6 +15,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from mimoilc import _validate
 from mimoilc.analysis import criteria
 from mimoilc.analysis.qtuning import DEFAULT_MARGIN, tune_q
@@ -25,6 +27,9 @@ from mimoilc.errors import DesignError
 __all__ = ["RobustLaw", "robust_q"]
 
 _CRITERIA = {"E3": criteria.e3, "E6": criteria.e6, "E7": criteria.e7, "E8": criteria.e8}
+
+#: The highest cut-off :func:`mimoilc.tune_q` searches [rad/sample].
+TOP_CUTOFF = 0.999 * np.pi
 
 
 @dataclass(frozen=True, repr=False)
@@ -44,11 +49,15 @@ class RobustLaw(DesignResult):
     criterion : str
         The criterion verified on every member.
     limiting : str
-        Name of the member with the lowest admissible cut-off.
+        Name of the member with the lowest admissible cut-off (see ``at_search_top``).
     member_cutoffs : dict
         Member name -> its own highest admissible cut-off [rad/sample] (``None`` if none).
     member_max : dict
-        Member name -> the criterion's maximum with the robust Q (all ``< 1 - margin``).
+        Member name -> the criterion's maximum with the robust Q (all ``< 1 - margin``),
+        verified as ``design`` and ``check`` do (refined between grid points on models).
+    at_search_top : bool
+        Every member admits the top of the searched range (:data:`TOP_CUTOFF`): no member
+        limits the law, ``limiting`` is then only the first of them.
 
     Examples
     --------
@@ -71,6 +80,7 @@ class RobustLaw(DesignResult):
     limiting: str
     member_cutoffs: dict
     member_max: dict
+    at_search_top: bool = False
     method_name = "robust-q"
 
 
@@ -129,13 +139,14 @@ def robust_q(members: Sequence[tuple[str, Any]], L: PreviewFilter, order: int, *
                           + ", ".join(bad[:5]) + (" ..." if len(bad) > 5 else ""))
     limiting = min(cut, key=lambda n: cut[n])
     wc = cut[limiting]
-    fn = _CRITERIA[criterion]
+    at_top = bool(wc >= TOP_CUTOFF * (1 - 1e-9))  # the search's ceiling: no member limits it
     n_ch = L.shape[0]
     for _ in range(max_steps + 1):
         Q = ZeroPhaseFilter.butterworth(order, wc, n_ch, L.Ts)
-        mx = {name: float(fn(sp, L, Q).max) for name, sp in members}
+        # verified as design and check verify: refined between grid points on models
+        mx = {name: float(criteria.criterion(criterion, sp, L, Q).max) for name, sp in members}
         if max(mx.values()) < 1.0 - margin:
-            return RobustLaw(L, Q, float(wc), order, criterion, limiting, cut, mx)
+            return RobustLaw(L, Q, float(wc), order, criterion, limiting, cut, mx, at_top)
         wc *= 0.99
     raise DesignError(f"{criterion} still fails on some member after lowering the cut-off "
                       f"{max_steps} times (last maximum {max(mx.values()):.7g})")
