@@ -282,6 +282,10 @@ def test_design_mimo_zpetc_json_and_saved_filter(capsys, ex7_file, tmp_path):
         assert key in res
     assert res["method"] == "mimo-zpetc" and res["stable"] and res["criterion_max"] < 1
     f = np.load(save)
+    # the reported E3 is that of the saved L with the tuned Q (dense grid, written out here)
+    crit = _independent_e3(f, example7_plant(), scipy.signal.butter(
+        res["q_order"], res["q_cutoff_rad_per_sample"] / np.pi), np.linspace(0, np.pi, 4001))
+    assert crit.max() == pytest.approx(res["criterion_max"], rel=1e-3)
     w = np.linspace(1e-4, 0.02, 50)
     # below the zero's frequency (0.0975 rad/sample) L G ~ I with Q = I
     assert _independent_e3(f, example7_plant(), None, w).max() < 0.05
@@ -308,6 +312,7 @@ def test_design_hinf_needs_preview(capsys, ex7_file, tmp_path):
     save = tmp_path / "never.npz"
     code, out, err = run(capsys, "design", ex7_file, "--method", "hinf", "--save", str(save))
     _assert_clean_failure(code, out, err)
+    assert "needs --preview" in err  # the cause, not only the prefix
     assert not save.exists()
 
 
@@ -388,6 +393,7 @@ def test_frf_file_refusals(capsys, ex7_frf_file, tmp_path):
     np.savez(bad, w=w, Ts=1.0, data_re=np.zeros((w.size, 2, 2)))  # data_im missing
     code, out, err = run(capsys, "design", str(bad), "--method", "hinf-convex", "--preview", "2")
     _assert_clean_failure(code, out, err)
+    assert "data_im" in err  # the missing field is named
 
 
 def _lifted_from_powers(A, B, C, D, N, shift=0):
