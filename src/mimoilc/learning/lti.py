@@ -121,8 +121,8 @@ def q_fields(Q) -> dict[str, Any]:
 
     Parameters
     ----------
-    Q : ZeroPhaseFilter, DiagonalZeroPhaseFilter or None
-        The robustness filter (``None`` is ``Q = I``).
+    Q : ZeroPhaseFilter or DiagonalZeroPhaseFilter, q x q, or None
+        What the law file records (``None``: ``Q = I``, only ``q_type``).
 
     Returns
     -------
