@@ -8,7 +8,10 @@ same run.
    ``lifted_convergence(method="operator")`` at N = 2001 (O(N): recursions, Lanczos, a bound)
    against the dense lifted matrices with ``numpy.linalg.norm`` and ``eigvals`` (the exact
    alternative) at ``N_DENSE`` (the dense cost grows as N^3; at N = 2001 it takes minutes).
-3. One ILC trial (SP simulation, L, Q) at N = 2001 against ``control.forced_response``.
+3. One ILC trial (SP simulation, L, Q) at N = 2001 against ``control.forced_response``: the
+   median of repeated trials (what a campaign pays per trial: the impulse responses of SP and
+   Lbar are cached for the trial length) and, reported beside it, the first trial with fresh
+   models. E3 likewise reports its first call (forms computed) beside the median.
 4. H-infinity synthesis (printer, preview 3, the 3rd-order Q) with one BLAS thread (what
    ``design_hinf`` does) against the default thread pool, measured as the machine is (on the
    shared 2-core machine the other sessions keep both cores busy; set
@@ -21,6 +24,7 @@ Prints a table and one ``RESULT {json}`` line per measurement (collected by ``ru
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import time
@@ -31,6 +35,21 @@ import numpy as np
 warnings.simplefilter("ignore")
 
 N_DENSE = int(os.environ.get("MIMOILC_BENCH_N_DENSE", "500"))
+
+
+def _fresh(m):
+    """The same model without its cached forms (what a first call pays for)."""
+    from mimoilc import StateSpaceModel
+
+    return StateSpaceModel(m.A, m.B, m.C, m.D, m.Ts)
+
+
+def _route(m):
+    """Which evaluation route ``core.evaluate`` chose for a model."""
+    f = m._modal
+    if f is None:
+        return "Schur"
+    return "block-modal" if (f.powers or f.pairs.size or f.solves) else "modal"
 
 
 def median_time(fn, repeat=3):
@@ -75,14 +94,19 @@ def main() -> None:
         X = Q.scalar_response(w)[:, None, None] * (np.eye(2) - Lw @ G)
         return np.linalg.svd(X, compute_uv=False)[:, 0]
 
-    ours = e3(sp, L, Q, w).values
+    # cold: fresh models, so the first call includes the (block-)modal forms of SP and Lbar
+    sp_f, L_f = _fresh(sp), dataclasses.replace(L, lbar=_fresh(L.lbar))
+    t0 = time.perf_counter()
+    ours = e3(sp_f, L_f, Q, w).values
+    t_cold = time.perf_counter() - t0
     ref = e3_control()
     agree = float(np.max(np.abs(ours - ref)) / np.max(ref))
     t_ours = median_time(lambda: e3(sp, L, Q, w))
     t_ctrl = median_time(e3_control)
     rows = [result("E3, printer, 10^5 frequencies", t_ours, t_ctrl,
                    "python-control frequency_response + numpy batched SVD",
-                   max_relative_difference=agree)]
+                   max_relative_difference=agree, mimoilc_first_call=t_cold,
+                   lbar_route=_route(L.lbar), sp_route=_route(sp))]
 
     # ---- 2. finite-trial verdict
     t0 = time.perf_counter()
@@ -120,11 +144,19 @@ def main() -> None:
         le = np.vstack([le[p:], np.zeros((p, le.shape[1]))])
         return Q.apply(f + le)
 
-    a, b = trial_mimoilc(), trial_control()
+    # first trial with fresh models: includes the forms and the impulse responses that the
+    # following trials of the same length reuse
+    spp_keep, L_keep = spp, L
+    spp, L = _fresh(spp_keep), dataclasses.replace(L_keep, lbar=_fresh(L_keep.lbar))
+    t0 = time.perf_counter()
+    a = trial_mimoilc()
+    t_first = time.perf_counter() - t0
+    spp, L = spp_keep, L_keep
+    b = trial_control()
     rel = float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
     rows.append(result("one ILC trial, printer, N = 2001", median_time(trial_mimoilc, 5),
                        median_time(trial_control, 3), "control.forced_response (SP and Lbar)",
-                       max_relative_difference=rel))
+                       max_relative_difference=rel, mimoilc_first_trial=t_first))
 
     # ---- 4. H-infinity synthesis, loaded machine
     import mimoilc.hinf.design as hd

@@ -51,3 +51,31 @@ def test_schur_evaluation_defective_matches_direct_solve(rng):
     out = evaluate_schur(*m._schur, m.D, np.exp(1j * w))
     assert np.abs(out - ref).max() <= 1e-11 * np.abs(ref).max()
     assert np.abs(m.freqresp(w) - ref).max() <= 1e-11 * np.abs(ref).max()
+
+
+@pytest.mark.parametrize("scale", [1e-120, 1.0, 1e120])
+@pytest.mark.parametrize("with_q", [False, True])
+def test_loop_sigma_max_matches_svd_of_the_product(rng, scale, with_q):
+    def c(*shape):
+        return rng.standard_normal(shape) + 1j * rng.standard_normal(shape)
+
+    n = 3000
+    L, G = c(n, 2, 2), c(n, 2, 2)
+    Q = c(n, 2, 2) * scale if with_q else None
+    X = np.eye(2) - L @ G
+    if with_q:
+        X = Q @ X
+    ref = np.linalg.svd(X, compute_uv=False)[:, 0]
+    from mimoilc.core.linalg import loop_sigma_max
+
+    assert np.allclose(loop_sigma_max(Q, L, G), ref, rtol=1e-12, atol=0)
+
+
+def test_loop_sigma_max_other_shapes(rng):
+    from mimoilc.core.linalg import loop_sigma_max
+
+    L = rng.standard_normal((40, 3, 2)) + 0j
+    G = rng.standard_normal((40, 2, 3)) + 0j
+    Q = rng.standard_normal((40, 3, 3)) + 0j
+    ref = np.linalg.svd(Q @ (np.eye(3) - L @ G), compute_uv=False)[:, 0]
+    assert np.allclose(loop_sigma_max(Q, L, G), ref, rtol=1e-13)

@@ -33,7 +33,7 @@ from mimoilc.analysis.finite_trial import (  # re-exported: the finite-trial cou
 from mimoilc.analysis.fixedpoint import FixedPoint, fixed_points, lifted_fixed_point
 from mimoilc.analysis.loopdata import frequency_data
 from mimoilc.core.filters import ZeroPhaseFilter
-from mimoilc.core.linalg import default_grid, sigma_max
+from mimoilc.core.linalg import default_grid, loop_sigma_max, sigma_max
 from mimoilc.core.systems import check_same_ts
 from mimoilc.errors import NonFiniteError, OptionError, ShapeError
 
@@ -216,8 +216,7 @@ def e3(sp, L, Q=None, w=None) -> CriterionResult:
     (True, True)
     """
     w, G, Ld, Qd, Ts, kind = frequency_data(sp, L, Q, w)
-    q = G.shape[2]
-    return CriterionResult("E3", w, sigma_max(Qd @ (np.eye(q) - Ld @ G)), Ts, kind)
+    return CriterionResult("E3", w, loop_sigma_max(Qd, Ld, G), Ts, kind)
 
 
 def _diagonal_part(G: np.ndarray, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -328,8 +327,7 @@ def e8(sp, L, Q: ZeroPhaseFilter | None = None, w=None, *, q=UNSET) -> Criterion
     """
     q = renamed(Q, q, new_name="Q", old_name="q", where="e8")
     w, G, Ld, _, Ts, kind = frequency_data(sp, L, None, w)
-    qn = G.shape[2]
-    base = sigma_max(np.eye(qn) - Ld @ G)
+    base = loop_sigma_max(None, Ld, G)
     if q is not None:
         if not isinstance(q, ZeroPhaseFilter):
             raise ShapeError("E8 needs a scalar zero-phase filter Q = q I (ZeroPhaseFilter)")

@@ -9,7 +9,7 @@ import numpy as np
 
 from mimoilc.errors import ShapeError
 
-__all__ = ["sigma_max", "default_grid", "enriched_grid"]
+__all__ = ["sigma_max", "loop_sigma_max", "default_grid", "enriched_grid"]
 
 
 def default_grid(n: int = 4000) -> np.ndarray:
@@ -52,23 +52,82 @@ def sigma_max(X: np.ndarray) -> np.ndarray:
     return np.linalg.svd(X, compute_uv=False)[:, 0]
 
 
+def loop_sigma_max(Qd: np.ndarray | None, Ld: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """``sigma_max(Q (I - L G))`` per frequency (E3; E8 with ``Q = None``), shape ``(n_freq,)``.
+
+    For 2x2 loops the products are written out entry by entry on the frequency axis and the
+    closed form of :func:`sigma_max` is applied to the four entries: no stacked ``(n, 2, 2)``
+    temporaries or batched matrix products. Other shapes use the plain expression.
+
+    Parameters
+    ----------
+    Qd : ndarray, shape (n_freq, q, q), or None
+        Robustness filter response; ``None`` for the identity.
+    Ld : ndarray, shape (n_freq, q, p)
+        Learning filter response.
+    G : ndarray, shape (n_freq, p, q)
+        Process sensitivity response.
+
+    Returns
+    -------
+    ndarray, shape (n_freq,)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> L = np.broadcast_to(np.eye(2) * 0.5, (3, 2, 2))
+    >>> loop_sigma_max(None, L, np.broadcast_to(np.eye(2), (3, 2, 2)))
+    array([0.5, 0.5, 0.5])
+    """
+    Ld, G = np.asarray(Ld), np.asarray(G)
+    q = G.shape[2]
+    if not (Ld.shape[1:] == G.shape[1:] == (2, 2) and (Qd is None or Qd.shape[1:] == (2, 2))):
+        X = np.eye(q) - Ld @ G
+        return sigma_max(X if Qd is None else Qd @ X)
+    l00, l01, l10, l11 = Ld[:, 0, 0], Ld[:, 0, 1], Ld[:, 1, 0], Ld[:, 1, 1]
+    g00, g01, g10, g11 = G[:, 0, 0], G[:, 0, 1], G[:, 1, 0], G[:, 1, 1]
+    m00 = 1.0 - (l00 * g00 + l01 * g10)
+    m01 = -(l00 * g01 + l01 * g11)
+    m10 = -(l10 * g00 + l11 * g10)
+    m11 = 1.0 - (l10 * g01 + l11 * g11)
+    if Qd is not None:
+        q00, q01, q10, q11 = Qd[:, 0, 0], Qd[:, 0, 1], Qd[:, 1, 0], Qd[:, 1, 1]
+        m00, m01, m10, m11 = (q00 * m00 + q01 * m10, q00 * m01 + q01 * m11,
+                              q10 * m00 + q11 * m10, q10 * m01 + q11 * m11)
+    out = _sigma2(m00, m01, m10, m11)
+    if out is None:  # squares out of range: the scaled stacked route
+        return sigma_max(np.stack([np.stack([m00, m01], -1), np.stack([m10, m11], -1)], -2))
+    return out
+
+
+def _sigma2(a, b, c, d):
+    """Closed-form ``sigma_max`` of ``[[a, b], [c, d]]`` entry arrays; ``None`` when the
+    squares of finite entries overflow or lose digits (the caller rescales)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        r1 = a.real**2 + a.imag**2 + b.real**2 + b.imag**2
+        r2 = c.real**2 + c.imag**2 + d.real**2 + d.imag**2
+        tot = r1 + r2
+        if tot.size and not (tot.max() <= 1e200 and tot[tot > 0].min(initial=1.0) >= 1e-200):
+            if all(np.isfinite(v).all() for v in (a, b, c, d)):
+                return None
+            # non-finite entries (a pole on the grid): inf/nan out where they are
+        x = a * np.conj(c) + b * np.conj(d)
+        disc = np.sqrt((r1 - r2) ** 2 + 4.0 * (x.real**2 + x.imag**2))
+        return np.sqrt(0.5 * (tot + disc))
+
+
 def _sigma_max_2x2(X: np.ndarray) -> np.ndarray:
     """Closed form for 2x2 blocks: ``sigma_max^2 = (f + sqrt(f^2 - 4 |det|^2)) / 2`` with
     ``f = ||X||_F^2`` (no cancellation for the largest root; ``f^2 - 4|det|^2`` is written as
     ``(|a|^2 + |b|^2 - |c|^2 - |d|^2)^2 + 4 |a conj(c) + b conj(d)|^2`` (rows ``(a, b)``,
     ``(c, d)``), a sum of squares, so no rounding makes it negative)."""
-    flat = np.abs(X.reshape(X.shape[0], -1).view(float) if np.iscomplexobj(X)
-                  else X.reshape(X.shape[0], -1))
-    scale = flat.max(axis=1)
-    if scale.size and (scale.max() > 1e100 or 0 < scale[scale > 0].min(initial=1.0) < 1e-100):
-        scale = np.where(scale > 0, scale, 1.0)  # squares would overflow or underflow
+    X = np.asarray(X, dtype=complex)
+    out = _sigma2(X[:, 0, 0], X[:, 0, 1], X[:, 1, 0], X[:, 1, 1])
+    if out is None:  # squares would overflow or underflow: scale each matrix
+        scale = np.abs(X.reshape(X.shape[0], -1).view(float)).max(axis=1)
+        scale = np.where(scale > 0, scale, 1.0)
         return scale * _sigma_max_2x2(X / scale[:, None, None])
-    a, b, c, d = X[:, 0, 0], X[:, 0, 1], X[:, 1, 0], X[:, 1, 1]
-    r1 = a.real**2 + a.imag**2 + b.real**2 + b.imag**2
-    r2 = c.real**2 + c.imag**2 + d.real**2 + d.imag**2
-    x = a * c.conj() + b * d.conj()
-    disc = np.sqrt((r1 - r2) ** 2 + 4.0 * (x.real**2 + x.imag**2))
-    return np.sqrt(0.5 * (r1 + r2 + disc))
+    return out
 
 
 def enriched_grid(n_grid: int = 2000, poles: np.ndarray | None = None) -> np.ndarray:
