@@ -64,7 +64,8 @@ def check_design(d, gamma_ref, preview):
     # the filter achieves the reported gamma within the bisection tolerance
     assert d.achieved_norm <= d.gamma * (1 + 1e-9)
     assert d.achieved_norm == pytest.approx(d.gamma, rel=20 * TOL)
-    assert d.weighted_norm == pytest.approx(d.gamma, rel=20 * TOL)
+    # (the two-block route sets weighted_norm = gamma: compare with the closed form instead)
+    assert d.weighted_norm == pytest.approx(gamma_ref, rel=20 * TOL)
     lo, hi = d.gamma_bounds
     # SB10DD may reject levels a hair above the optimum (ill-conditioned Riccati there)
     assert lo <= gamma_ref * (1 + 1e-7) and hi / lo - 1 <= TOL * 1.0001
