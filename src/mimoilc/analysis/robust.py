@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mimoilc.analysis.criteria import CriterionResult, frequency_data
+from mimoilc.analysis.criteria import CriterionResult, format_criterion, frequency_data
 from mimoilc.analysis.qtuning import QTuning, _make
 from mimoilc.core.filters import ZeroPhaseFilter, butterworth_gain
 from mimoilc.core.frf import FRF, as_frf, is_frd
@@ -135,17 +135,18 @@ class RobustResult:
         return out
 
     def describe(self) -> str:
-        """One or two lines with the verdicts and the coverage statement."""
+        """One or two lines with the verdicts and the coverage statement; the numbers carry the
+        digits that matter (a bound of ``0.9999996`` is not printed as ``1``)."""
         lines = [self.nominal.describe() + " (estimate)"]
         if self.robust is not None:
             r = self.robust
             holds = ("holds for every plant in the box" if r.holds
                      else "not shown for the whole box")
             lines.append(
-                f"{r.name} over the {self.K:g}-std box: bound {r.max:.6g} at {r.worst_hz:.4g} Hz"
-                f" -> {holds}; each entry is inside its disk with probability "
-                f"{self.coverage_entry:.6g}, all {self.n_entries} entries jointly with at "
-                f"least {self.coverage_joint:.6g} (union bound)")
+                f"{r.name} over the {self.K:g}-std box: bound {format_criterion(r.max)} at "
+                f"{r.worst_hz:.4g} Hz -> {holds}; each entry is inside its disk with probability "
+                f"{format_criterion(self.coverage_entry)}, all {self.n_entries} entries jointly "
+                f"with at least {format_criterion(self.coverage_joint)} (union bound)")
         return "\n".join(lines)
 
 

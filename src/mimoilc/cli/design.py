@@ -58,7 +58,7 @@ def cmd_zeros(args) -> int:
 
 
 # ----------------------------------------------------------------------------- helpers
-def design_filter(g, method: str, preview: int | None, q=None):
+def design_filter(g, method: str, preview: int | None, q=None, trial_length: int | None = None):
     """Run a design method through :func:`mimoilc.methods.design`.
 
     Returns ``(filter, extra_json_fields, notes)``; ``notes`` are one-line remarks for the user
@@ -74,6 +74,9 @@ def design_filter(g, method: str, preview: int | None, q=None):
         ``--preview`` [samples].
     q : ZeroPhaseFilter or None
         The robustness filter (H-infinity).
+    trial_length : int or None
+        ``--trial-length`` [samples]: the running sums' noise gain is quoted for it (else for
+        :data:`NOISE_GAIN_SAMPLES` samples).
     """
     spec = method_spec(method)
     notes = []
@@ -107,18 +110,76 @@ def design_filter(g, method: str, preview: int | None, q=None):
             notes += list(info.get("warnings", []))
     else:
         extra = {}
-    extra.update(_zero_fields(d))
+    extra.update(_zero_fields(d, trial_length))
     return d.filter, extra, notes
 
 
-def _zero_fields(d) -> dict:
+#: Trial length [samples] the running sums' noise gain is quoted for without ``--trial-length``.
+NOISE_GAIN_SAMPLES = 1000
+
+
+#: Keys of the design's zero reports whose values are lists of zeros as ``[re, im]`` pairs.
+_ZERO_LIST_KEYS = frozenset(["zeros", "stable", "unstable", "unstable_zeros", "compensated",
+                             "inverted"])
+
+
+def one_value_per_zero(fields, reference, rtol: float = 1e-9):
+    """``fields`` with every reported zero replaced by the plant's own value of that zero.
+
+    The design routes compute a zero again (from a loop's polynomial, the Smith form...), so one
+    zero of ``SP`` would print as two numbers that differ in the last digits (``-1.0000000000000027``
+    beside ``-0.9999999999967989``). A zero within ``rtol (1 + |z|)`` of a transmission zero of
+    ``SP`` is reported as that zero; others (a loop's zero that ``SP`` does not have) are kept.
+
+    Parameters
+    ----------
+    fields : dict
+        JSON fields of the design (nested dicts and lists; zeros as ``[re, im]`` pairs under
+        the keys of the zero reports).
+    reference : array_like of complex
+        The transmission zeros of ``SP`` (:meth:`StateSpaceModel.zeros`).
+    rtol : float
+        Relative tolerance of a match.
+
+    Returns
+    -------
+    dict
+        A copy of ``fields``.
+    """
+    ref = np.asarray(reference, dtype=complex).ravel()
+
+    def snap(pair):
+        if ref.size == 0 or not (isinstance(pair, list) and len(pair) == 2):
+            return pair
+        z = complex(pair[0], pair[1])
+        i = int(np.argmin(np.abs(ref - z)))
+        if abs(ref[i] - z) <= rtol * (1.0 + abs(z)):
+            return [float(ref[i].real), float(ref[i].imag)]
+        return pair
+
+    def walk(x, key=None):
+        if isinstance(x, dict):
+            return {k: walk(v, k) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            if key in _ZERO_LIST_KEYS and all(isinstance(v, list) and len(v) == 2 for v in x):
+                return [snap(list(v)) for v in x]
+            return [walk(v, key) for v in x]
+        return x
+
+    return walk(fields)
+
+
+def _zero_fields(d, trial_length: int | None = None) -> dict:
     """``inverted_zeros`` / ``compensated_zeros`` of the design and the noise gain of the running
     sums it carries for integrating loops (zeros of ``SP`` at ``z = 1``, issue 10 item 6)."""
     out = d.zero_report() if hasattr(d, "zero_report") else {}
     factor = getattr(d.filter, "integrators", None)
     if factor is not None:
         out["integrators"] = factor.as_dict()
-        out["integrator_noise_gain_1000_samples"] = factor.noise_gain(1000)
+        out["integrator_noise_gain_1000_samples"] = factor.noise_gain(NOISE_GAIN_SAMPLES)
+        n = NOISE_GAIN_SAMPLES if trial_length is None else int(trial_length)
+        out["integrator_noise_gain_samples"] = n  # the trial length when given
+        out["integrator_noise_gain"] = factor.noise_gain(n)
         if not hasattr(d, "zero_report"):  # H-infinity: E11 solved on G~, D^-1 appended
             out["inverted_zeros"] = {"at_z_1_per_channel": list(factor.multiplicity),
                                      "how": d.info.get("reformulation", "") if hasattr(d, "info")
@@ -285,14 +346,15 @@ def cmd_design(args) -> int:
             raise OptionError("--q-passes / --q-squared need --q-order N and --q-cutoff WC "
                               "(or --q-tune)")
         q_fixed = build_q(args, g.shape[1], g.Ts)
-    L, extra, notes = design_filter(g, args.method, args.preview, q_fixed)
+    L, extra, notes = design_filter(g, args.method, args.preview, q_fixed, n_trial)
     out = {"method": args.method, "preview": L.preview, "Ts": g.Ts, "stable": L.is_stable(),
            "n_states": L.lbar.n_states}
     if frf:
         out.update({"designed_from": "frf", "n_freq": int(g.w.size)})
+        out.update(extra)
     else:
         out["unstable_zeros"] = pairs(g.unstable_zeros())
-    out.update(extra)
+        out.update(one_value_per_zero(jsonable(extra), g.zeros()))
     stable_text = "stable" if out["stable"] else "UNSTABLE"
     if L.integrators is not None:  # poles at z = 1 (running sums): say what is stable
         out["stable_apart_from_integrators"] = L.tilde.is_stable()
@@ -301,11 +363,14 @@ def cmd_design(args) -> int:
     lines = [f"{args.method}: preview {L.preview} samples, {L.lbar.n_states} states, "
              f"{stable_text}, Ts = {g.Ts:g} s"]
     if L.integrators is not None:
+        n_noise = NOISE_GAIN_SAMPLES if n_trial is None else n_trial
         lines.append(
             f"integral action: zeros of SP at z = 1 inverted exactly in channels "
             f"{list(L.integrators.channels)} (L = L~ / (1 - z^-1)); the running sum raises "
-            f"white measurement noise by {L.integrators.noise_gain(1000):.4g} at the end of a "
-            f"1000-sample trial (sqrt(N))")
+            f"white measurement noise by {L.integrators.noise_gain(n_noise):.4g} at the end of a "
+            f"{n_noise}-sample trial (sqrt(N) for one running sum"
+            + ("" if n_trial is not None else "; --trial-length N quotes it for your trials")
+            + ")")
     Q = q_fixed
     if n_trial is not None and not frf:  # before --q-tune runs finite-trial checks too
         _require_trial_memory(g, L, Q, n_trial)

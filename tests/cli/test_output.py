@@ -1,0 +1,88 @@
+"""What ``design``/``check`` print: numbers with the digits that matter, one value per zero, the
+running-sum noise gain for the user's trial length, reasons for JSON nulls, FRF verdicts that
+say what they assume, ``--ts`` for FRF files without one."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from mimoilc import FRF, PreviewFilter, StateSpaceModel, robust_criterion
+from mimoilc.cli import main
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def strict_json(text):
+    def bad(c):
+        raise AssertionError(f"invalid JSON constant {c}")
+
+    return json.loads(text, parse_constant=bad)
+
+
+def _save(path, g):
+    np.savez(path, A=g.A, B=g.B, C=g.C, D=g.D, Ts=g.Ts)
+    return path
+
+
+# ----------------------------------------------------------------------- item 7: noise gain
+def test_running_sum_noise_gain_uses_the_trial_length(tmp_path, capsys):
+    g = _save(tmp_path / "int.npz", StateSpaceModel.from_zpk([1.0], [0.5, 0.2], 1.0, 1e-3))
+    common = ("design", g, "--method", "multiloop-zpetc", "--q-order", "2", "--q-cutoff", "0.5")
+    code, out, err = run(capsys, *common, "--trial-length", "400")
+    assert code == 0, err
+    line = next(x for x in out.splitlines() if x.startswith("integral action"))
+    assert "by 20 at the end of a 400-sample trial" in line  # sqrt(400), one running sum
+    code, out, err = run(capsys, *common, "--trial-length", "400", "--json")
+    d = strict_json(out)
+    assert d["integrator_noise_gain_samples"] == 400
+    assert d["integrator_noise_gain"] == pytest.approx(np.sqrt(400))
+    code, out, err = run(capsys, *common)  # no trial length: quoted for 1000 samples, said so
+    line = next(x for x in out.splitlines() if x.startswith("integral action"))
+    assert "1000-sample trial" in line and "--trial-length" in line
+
+
+# ----------------------------------------------------------------------- item 8: one value
+@pytest.mark.parametrize("method", ["multiloop-zpetc", "mimo-zpetc"])
+def test_each_zero_is_reported_with_one_value(tmp_path, capsys, method):
+    g = StateSpaceModel.from_zpk([-1.0, 0.3], [0.5, 0.2, 0.6], 1.0, 1e-3)
+    code, out, err = run(capsys, "design", _save(tmp_path / "g.npz", g), "--method", method,
+                         "--json", "--allow-nonconvergent")
+    assert code == 0, err
+    d = strict_json(out)
+    reported = []
+
+    def collect(x, key=None):
+        if isinstance(x, dict):
+            for k, v in x.items():
+                collect(v, k)
+        elif isinstance(x, list) and key in ("zeros", "stable", "unstable_zeros") and x and \
+                all(isinstance(v, list) and len(v) == 2 for v in x):
+            reported.extend(complex(*v) for v in x)
+        elif isinstance(x, list):
+            for v in x:
+                collect(v, key)
+
+    collect(d)
+    near_minus_one = {z for z in reported if abs(z + 1) < 1e-6}
+    assert len(near_minus_one) == 1, reported  # the zero at -1 printed once, one value
+    assert abs(next(iter(near_minus_one)) + 1) < 1e-9
+
+
+# ----------------------------------------------------------------------- item 9: digits
+def test_robust_describe_prints_the_digits_that_matter():
+    # |1 - L G| + |L| K std = 0.5 + 0.5 * 3 * s = 0.9999996 for s = 0.99999920 / 3
+    s = (0.9999996 - 0.5) / 1.5
+    frf = FRF([0.1, 0.2], [1.0, 1.0], 1e-3, data_std=[s, s])
+    L = PreviewFilter(StateSpaceModel.gain(0.5, 1e-3), 0)
+    r = robust_criterion(frf, L, K=3.0)
+    assert r.robust.max == pytest.approx(0.9999996, abs=1e-12)
+    text = r.describe()
+    assert "bound 0.9999996 " in text and "bound 1 " not in text
+    assert "holds for every plant in the box" in text
