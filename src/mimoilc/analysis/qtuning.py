@@ -340,6 +340,11 @@ def _bisect(rho, tuning, n_samples, n_bisect, bound):
     return best_q, best_r, best_wc, hi, False
 
 
+#: ``N q`` from which :func:`limit_for_finite_trials` searches on Arnoldi estimates (below it
+#: dense eigenvalues cost less than the Krylov iterations).
+GUIDED_FROM = 400
+
+
 class _FiniteTrialSearch:
     """Spectral radii of ``Q_N (I - L_N SP_N)`` for candidate cut-offs, both pass orders.
 
@@ -378,6 +383,8 @@ class _FiniteTrialSearch:
         return best
 
     def fast(self, wc):
+        if self.dense_ok and self.N * self.q <= GUIDED_FROM:  # dense eigenvalues are quicker
+            return self.exact(wc)
         if self._base is None:
             self._base = TrialMap(self.model, self.L, None, self.N)
         out = []

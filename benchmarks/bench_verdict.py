@@ -1,0 +1,135 @@
+"""Finite-trial verdicts (issue 12): norm and spectral radius of ``Q_N (I - L_N SP_N)``.
+
+1. The printer (16-state SP, 58-state MIMO ZPETC ``L``, preview 3, 3rd-order Butterworth Q):
+   ``lifted_convergence(method="operator")`` at N = 2001, and at ``N_DENSE`` against the dense
+   lifted matrices (``numpy.linalg.norm(M, 2)`` and ``eigvals``, one BLAS thread for both: the
+   exact alternative) in the same run, with the numbers compared.
+2. A 4-state SISO loop at N = 10^5 (operator only; the dense matrix would be 80 GB): seconds
+   per sample and peak memory.
+3. ``limit_for_finite_trials`` on Example 7 (multi-loop ZPETC, E8-tuned 2nd-order Q, margin
+   0.05) at N = 300: the estimate-guided search with exact verification against the exact
+   (dense) search alone, same cut-off required.
+
+The machine is shared: only the ratios of one run mean much. Prints ``RESULT {json}`` lines for
+``run_all.py``. Run: ``python benchmarks/bench_verdict.py`` (``MIMOILC_BENCH_QUICK=1`` skips
+part 2).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import sys
+import time
+import warnings
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+warnings.simplefilter("ignore")
+
+N_DENSE = int(os.environ.get("MIMOILC_BENCH_N_DENSE", "500"))
+
+
+def timed(fn):
+    t = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t, out
+
+
+def result(name, ours, alternative=None, alt_name=None, **extra):
+    row = dict(name=name, mimoilc=ours, alternative=alternative, alternative_name=alt_name,
+               unit="s", ratio=None if alternative is None else alternative / ours, **extra)
+    print("RESULT " + json.dumps(row), flush=True)
+    return row
+
+
+def printer():
+    from mimoilc.analysis.criteria import lifted_convergence
+    from mimoilc.analysis.lifted import lifted_operator
+    from mimoilc.analysis.qtuning import tune_q
+    from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
+    from mimoilc.studies.printer.study import printer_setup
+
+    su = printer_setup()
+    sp = su.sp_model
+    L = design_mimo_zpetc(sp).filter
+    Q = tune_q(su.frf_SP, L, 3).filter
+    t_op, lc = timed(lambda: lifted_convergence(sp, L, Q, 2001, method="operator"))
+    result("finite-trial verdict, printer, N = 2001 (operator)", t_op, norm=lc.norm,
+           norm_bound=lc.norm_bound, bound=lc.bound, spectral_radius=lc.spectral_radius,
+           verdict=lc.describe())
+    print(lc.describe())
+    t_small, small = timed(lambda: lifted_convergence(sp, L, Q, N_DENSE, method="operator"))
+
+    def dense():
+        with threadpool_limits(limits=1, user_api="blas"):
+            M = lifted_operator(sp, L, Q, N_DENSE)
+            return np.linalg.norm(M, 2), np.max(np.abs(np.linalg.eigvals(M)))
+
+    t_dense, (norm, rho) = timed(dense)
+    result(f"finite-trial verdict, printer, N = {N_DENSE}", t_small, t_dense,
+           "dense lifted matrix, numpy norm + eigvals (1 BLAS thread)",
+           norm_relative_difference=abs(small.norm - norm) / norm,
+           bound_holds=bool(small.norm_bound is None or small.norm_bound >= norm),
+           spectral_radius_relative_difference=(None if small.spectral_radius is None else
+                                                abs(small.spectral_radius - rho) / rho))
+    print(f"N = {N_DENSE}: operator {small.describe()}\n  dense: norm {norm:.7g}, "
+          f"spectral radius {rho:.7g}")
+
+
+def long_trial():
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
+    from conftest import random_stable_model
+
+    from mimoilc import PreviewFilter, StateSpaceModel, ZeroPhaseFilter
+    from mimoilc.analysis.criteria import lifted_convergence
+
+    rng = np.random.default_rng(3)
+    sp = random_stable_model(rng, 4, 1, 1, radius=0.5)
+    L = PreviewFilter(StateSpaceModel.gain(0.5 / abs(sp.D[0, 0]) if sp.D[0, 0] else 0.5,
+                                           1e-3), 1)
+    Q = ZeroPhaseFilter.butterworth(1, 0.3, 1, 1e-3)
+    N = 100_000
+    t, lc = timed(lambda: lifted_convergence(sp, L, Q, N, method="operator"))
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3
+    result("finite-trial verdict, 4-state SISO loop, N = 10^5 (operator)", t,
+           us_per_sample=t / N * 1e6, peak_rss_mb=rss, verdict=lc.describe())
+    print(f"N = 10^5: {t:.3g} s ({t / N * 1e6:.3g} us per sample), peak RSS {rss:.0f} MB; "
+          f"{lc.describe()}")
+
+
+def q_search():
+    from mimoilc import design_multiloop_zpetc, tune_q
+    from mimoilc.analysis import qtuning
+    from mimoilc.studies.example7.model import example7_plant
+
+    g = example7_plant()
+    L = design_multiloop_zpetc(g).filter
+    t = tune_q(g, L, 2, criterion="E8")
+    N = 300
+    t_fast, fast = timed(lambda: qtuning.limit_for_finite_trials(g, L, t, N, margin=0.05))
+    passes = ("forward-backward", "backward-forward")
+
+    def exact():
+        with threadpool_limits(limits=1, user_api="blas"):
+            s = qtuning._FiniteTrialSearch(g, L, t, N, passes, 0.95, lambda: None)
+            return qtuning._bisect(s.exact, t, N, 8, 0.95)
+
+    t_exact, ex = timed(exact)
+    result("limit_for_finite_trials, Example 7, N = 300", t_fast, t_exact,
+           "exact (dense eigenvalues) search, 1 BLAS thread",
+           same_cutoff=bool(fast.cutoff == ex[2]),
+           spectral_radius_difference=abs(fast.finite_spectral_radius - ex[1]))
+
+
+def main() -> None:
+    printer()
+    if os.environ.get("MIMOILC_BENCH_QUICK") != "1":
+        long_trial()
+    q_search()
+
+
+if __name__ == "__main__":
+    main()
