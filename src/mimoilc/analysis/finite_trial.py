@@ -104,8 +104,9 @@ AUTO_DENSE_ORDER = 1000
 
 def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
                        n_samples: int, method: str = "auto") -> LiftedConvergence:
-    """Finite-``N`` check of E2: norm and spectral radius of ``Q_N (I - L_N SP_N)`` (theory
-    pages: Finite trials).
+    """Finite-``N`` check of E2: norm and spectral radius of ``Q_N (I - L_N SP_N)``.
+
+    Theory pages: Finite trials.
 
     ``method="dense"`` forms the lifted matrices: exact, ``O((N q)^3)`` time and
     ``O((N q)^2)`` memory, refused (:class:`ResourceError`, with the estimate) above

@@ -132,8 +132,9 @@ def channel_names(x, n: int, what: str) -> tuple[str, ...]:
 
 
 def json_fields(law: Any, names: bool = True) -> dict[str, str]:
-    """The JSON text fields of a law file: ``provenance`` and (with ``names``) the channel
-    names and units (:data:`CHANNEL_FIELDS`).
+    """The JSON text fields of a law file: ``provenance`` and the channel names and units.
+
+    The names and units are those of :data:`CHANNEL_FIELDS` (with ``names``).
 
     Parameters
     ----------
@@ -147,6 +148,16 @@ def json_fields(law: Any, names: bool = True) -> dict[str, str]:
     -------
     dict
         Field name -> JSON text.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> law = SimpleNamespace(provenance={"by": "me"}, f_names=("x",), f_units=("m",),
+    ...                       e_names=(), e_units=())
+    >>> json_fields(law)["f_names"], json_fields(law, names=False)
+    ('["x"]', {'provenance': '{"by": "me"}'})
+    >>> read_json_fields(json_fields(law), "law file")["provenance"]
+    {'by': 'me'}
     """
     out = {"provenance": json.dumps(law.provenance, sort_keys=True)}
     if names:

@@ -148,8 +148,9 @@ def q_fields(Q) -> dict[str, Any]:
 
 
 def q_from_fields(fields: dict[str, Any], n_channels: int, Ts: float, what: str):
-    """Inverse of :func:`q_fields`: the robustness filter a law file describes (``Q = I``
-    without ``q_*`` fields).
+    """Inverse of :func:`q_fields`: the robustness filter a law file describes.
+
+    Without ``q_*`` fields the filter is ``Q = I`` (``None``).
 
     Parameters
     ----------
