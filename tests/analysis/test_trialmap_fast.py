@@ -21,7 +21,7 @@ from mimoilc import (
     tune_q,
 )
 from mimoilc.analysis import qtuning, trialmap
-from mimoilc.analysis._toeplitz import BlockToeplitz, DiagonalToeplitz
+from mimoilc.analysis._toeplitz import BlockToeplitz
 from mimoilc.analysis.lifted import lifted_operator, lifted_zero_phase, toeplitz_from_markov
 from mimoilc.analysis.trialmap import TrialMap
 from mimoilc.errors import ShapeError
@@ -39,17 +39,6 @@ def test_block_toeplitz_products_are_the_dense_ones(rng, N, p, q, m):
     assert np.allclose(T(x), dense, atol=1e-12 * np.abs(h).sum() * np.abs(x).max())
     denseT = (H.T @ y.reshape(N * p, m)).reshape(N, q, m)
     assert np.allclose(T.transpose_apply(y), denseT, atol=1e-12 * np.abs(h).sum() * 10)
-
-
-def test_diagonal_toeplitz_filters_each_channel(rng):
-    N, c = 50, 3
-    h = rng.standard_normal((N, c))
-    x = rng.standard_normal((N, c, 2))
-    D = DiagonalToeplitz(h)
-    for i in range(c):
-        Ti = toeplitz_from_markov(h[:, i, None, None])
-        assert np.allclose(D(x)[:, i], Ti @ x[:, i], atol=1e-11)
-        assert np.allclose(D.transpose_apply(x)[:, i], Ti.T @ x[:, i], atol=1e-11)
 
 
 def test_small_run_is_the_state_recursion(rng):

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.fft
 
-__all__ = ["BlockToeplitz", "DiagonalToeplitz"]
+__all__ = ["BlockToeplitz"]
 
 
 class BlockToeplitz:
@@ -48,25 +48,3 @@ class BlockToeplitz:
 
     def transpose_apply(self, y: np.ndarray) -> np.ndarray:
         return self._conv(self.HT, y[::-1])[::-1]
-
-
-class DiagonalToeplitz:
-    """Block-diagonal lower-triangular Toeplitz: channel ``i`` filtered by its own SISO kernel.
-
-    ``h`` is shaped ``(N, c)`` (kernel of each of ``c`` channels); signals are ``(N, c, m)``.
-    """
-
-    def __init__(self, h: np.ndarray) -> None:
-        h = np.asarray(h, dtype=float)
-        self.N = h.shape[0]
-        self.nfft = scipy.fft.next_fast_len(2 * self.N - 1, real=True)
-        self.H = scipy.fft.rfft(np.ascontiguousarray(h.T), n=self.nfft,
-                                axis=-1)[:, None, :]  # (c, 1, F)
-
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        X = scipy.fft.rfft(np.ascontiguousarray(np.moveaxis(x, 0, -1)), n=self.nfft, axis=-1)
-        y = scipy.fft.irfft(self.H * X, n=self.nfft, axis=-1)[..., : self.N]
-        return np.moveaxis(y, -1, 0)
-
-    def transpose_apply(self, y: np.ndarray) -> np.ndarray:
-        return self(y[::-1])[::-1]

@@ -31,7 +31,7 @@ import scipy.signal
 import scipy.sparse.linalg as sla
 from threadpoolctl import threadpool_limits
 
-from mimoilc.analysis._toeplitz import BlockToeplitz, DiagonalToeplitz
+from mimoilc.analysis._toeplitz import BlockToeplitz
 from mimoilc.core.filters import PreviewFilter
 from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.errors import ShapeError
@@ -96,15 +96,6 @@ def _small_run(sys, U, x0=None):
         y += np.matmul(CP, x0)
         xN += AN @ x0
     return y, xN
-
-
-def _q_impulse(Q, q, N):
-    """Impulse response ``(N, q)`` of the causal part ``q_c`` of each channel of ``Q``."""
-    imp = np.zeros((N, 1))
-    imp[0] = 1.0
-    if hasattr(Q, "channels"):
-        return np.hstack([ch.causal_filter(imp.copy()) for ch in Q.channels])
-    return np.repeat(Q.causal_filter(imp), q, axis=1)
 
 
 def _qc_realisation(Q, q):
@@ -172,7 +163,6 @@ class TrialMap:
             raise ShapeError(f"g_markov must be shaped ({self.N}, {self.q}, {self.q})")
         self._hG = g_markov
         self._G = BlockToeplitz(g_markov)
-        self._T = None if Q is None else DiagonalToeplitz(_q_impulse(Q, self.q, self.N))
 
     @staticmethod
     def g_markov(sp, L: PreviewFilter, n_samples: int) -> np.ndarray:
@@ -187,14 +177,23 @@ class TrialMap:
         return TrialMap(self.sp, self.L, Q, self.N, g_markov=self._hG)
 
     # ------------------------------------------------------------ application
+    def _causal(self, v):
+        """``T v``: ``q_c`` of each channel from zero state (second-order sections, ``O(N)``)."""
+        if hasattr(self.Q, "channels"):
+            out = np.empty_like(v)
+            for i, ch in enumerate(self.Q.channels):
+                out[:, i] = ch.causal_filter(v[:, i])
+            return out
+        return self.Q.causal_filter(v)
+
     def _qn(self, v):
-        """``Q_N v``: ``T^T T v`` (forward-backward) or ``T T^T v`` (backward-forward)."""
-        T = self._T
-        if T is None:
+        """``Q_N v``: ``T^T T v`` (forward-backward) or ``T T^T v`` (backward-forward); ``T^T``
+        is ``T`` on the time-reversed signal."""
+        if self.Q is None:
             return v
         if self.Q.passes == "backward-forward":
-            return T(T.transpose_apply(v))
-        return T.transpose_apply(T(v))
+            return self._causal(self._causal(v[::-1])[::-1])
+        return self._causal(self._causal(v)[::-1])[::-1]
 
     def _a(self, x):
         """``(I - L_N SP_N) x = x - S_p G_N x`` (``S_p``: the preview's shift, zero padded)."""
@@ -259,7 +258,7 @@ class TrialMap:
         return float(np.linalg.norm(op.matvec(v)) / np.linalg.norm(v)), v
 
     def spectral_radius_estimate(self, tol: float = 1e-10,
-                                 max_restarts: int = 20) -> float | None:
+                                 max_restarts: int = 10) -> float | None:
         """Arnoldi estimate of the spectral radius (``None`` if ARPACK does not converge within
         ``max_restarts`` restarts of 40 vectors).
 
