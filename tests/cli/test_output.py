@@ -86,3 +86,57 @@ def test_robust_describe_prints_the_digits_that_matter():
     text = r.describe()
     assert "bound 0.9999996 " in text and "bound 1 " not in text
     assert "holds for every plant in the box" in text
+
+
+# ----------------------------------------------------------------------- items 4 and 10: FRFs
+@pytest.fixture
+def frf_and_law(tmp_path, capsys):
+    g = StateSpaceModel(np.diag([0.5, 0.3]), np.eye(2), np.eye(2), np.zeros((2, 2)), 1e-3)
+    plant = _save(tmp_path / "g.npz", g)
+    law = tmp_path / "L.npz"
+    assert main(["design", str(plant), "--method", "mimo-zpetc", "--save", str(law)]) == 0
+    capsys.readouterr()
+    w = np.linspace(0.01, 3.1, 50)
+    from mimoilc.ident import write_frf
+
+    write_frf(tmp_path / "f.csv", FRF(w, g.freqresp(w), g.Ts))
+    text = (tmp_path / "f.csv").read_text().splitlines()
+    assert text[0].startswith("# Ts")
+    (tmp_path / "nots.csv").write_text("\n".join(text[1:]) + "\n")
+    return tmp_path, plant, law
+
+
+def test_check_on_an_frf_says_it_assumes_stability(frf_and_law, capsys):
+    d, plant, law = frf_and_law
+    code, out, err = run(capsys, "check", d / "f.csv", "--filter", law)
+    assert code == 0, err
+    assert "cannot show stability" in out and "only if the measured loop" in out
+    verdicts = [x for x in out.splitlines() if not x.startswith("note:")]
+    assert not any("converge" in x or "stable" in x for x in verdicts), verdicts
+    code, out, err = run(capsys, "check", d / "f.csv", "--filter", law, "--json")
+    res = strict_json(out)
+    assert res["stability_checked"] is False and "only if the measured loop" in res["assumes"]
+    assert "converges" not in res
+    code, out, err = run(capsys, "check", plant, "--filter", law, "--json")
+    res = strict_json(out)
+    assert res["stability_checked"] is True and "assumes" not in res
+
+
+def test_check_csv_without_ts_takes_ts_from_the_command_line(frf_and_law, capsys):
+    d, plant, law = frf_and_law
+    code, out, err = run(capsys, "check", d / "nots.csv", "--filter", law)
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert "no sampling time" in err and "--ts" in err
+    code, out, err = run(capsys, "check", d / "nots.csv", "--filter", law, "--ts", "1e-3",
+                         "--json")
+    assert code == 0, err
+    with_ts = strict_json(out)
+    code, out, err = run(capsys, "check", d / "f.csv", "--filter", law, "--json")
+    reference = strict_json(out)  # the same data with its '# Ts' line: the same verdict
+    assert with_ts["criterion_max"] == pytest.approx(reference["criterion_max"], rel=1e-12)
+    assert with_ts["Ts"] == reference["Ts"] == 1e-3
+    for argv, phrase in (((d / "f.csv", "--ts", "2e-3"), "--ts gives 0.002"),
+                         ((d / "nots.csv", "--ts", "-1"), "--ts must be > 0"),
+                         ((plant, "--ts", "1e-3"), "holds a model")):
+        code, out, err = run(capsys, "check", argv[0], "--filter", law, *argv[1:])
+        assert code == 2 and out == "" and phrase in err and len(err.strip().splitlines()) == 1

@@ -8,6 +8,10 @@ Verdicts (JSON fields):
 ``finite_trial_*`` and ``converges``
     Only with ``--trial-length N``: the exact trial map for trials of N samples;
     ``converges`` is ``finite_trial_converges`` (spectral radius < 1) and is absent otherwise.
+``stability_checked`` and ``assumes``
+    ``true`` on a model (an unstable ``SP`` is refused); ``false`` on an FRF, which cannot show
+    stability: ``assumes`` (and a ``note:`` line of the text) says that the verdict holds only
+    if the measured loop is stable.
 
 ``design`` exits 2 and writes nothing when the criterion fails or the checked finite trial
 diverges, unless ``--allow-nonconvergent``. ``design`` and ``check`` of the same law on the same
@@ -212,6 +216,11 @@ def finite_trial_bytes(target, L, Q, trial_length: int) -> float:
     return 8.0 * trial_length * (130.0 * q + 4.0 * n_x * max(p, q))
 
 
+#: What a verdict on an FRF assumes (said in the text and in JSON ``assumes``).
+FRF_ASSUMPTION = ("an FRF cannot show stability: this verdict holds only if the measured loop "
+                  "(SP) is stable; check its poles on a model or on the machine")
+
+
 def _require_trial_memory(target, L, Q, trial_length: int) -> None:
     _validate.require_memory(
         finite_trial_bytes(target, L, Q, trial_length),
@@ -230,6 +239,11 @@ def verdict(target, L, Q, criterion: str, trial_length: int | None) -> tuple[dic
            "criterion_worst_hz": res.worst_hz, "criterion_holds": res.holds,
            "criterion_evaluated_on": res.evaluated_on, "criterion_n_freq": int(res.w.size)}
     lines = [res.describe()]
+    if res.evaluated_on == "frf":  # measured data: stability is assumed, never shown
+        out.update({"stability_checked": False, "assumes": FRF_ASSUMPTION})
+        lines.append(f"note: {FRF_ASSUMPTION}")
+    else:
+        out["stability_checked"] = True  # SP is refused unless stable (require_stable)
     if trial_length is not None:
         if res.evaluated_on == "frf":
             raise OptionError("--trial-length needs a model (the lifted trial map), not an FRF")
@@ -419,6 +433,42 @@ def cmd_design(args) -> int:
 
 
 # ----------------------------------------------------------------------------- check
+def frf_sampling_time(fields: dict, ts, path) -> dict:
+    """The FRF fields with ``Ts`` from ``--ts`` when the file has none (CSV without a ``# Ts``
+    line, a ``.mat``/``.npz``/``.json`` without the field); refused when neither gives one or
+    when both do and disagree.
+
+    Parameters
+    ----------
+    fields : dict
+        The FRF file's fields (:func:`mimoilc.io.load_fields`).
+    ts : float or None
+        ``--ts`` [s].
+    path : str
+        The file, for messages.
+
+    Returns
+    -------
+    dict
+    """
+    if ts is None:
+        if "Ts" not in fields:
+            raise OptionError(f"{path}: the FRF has no sampling time (no '# Ts = ...' line or "
+                              "Ts field); give it with --ts SECONDS")
+        return fields
+    ts = _validate.positive(ts, "--ts")
+    if "Ts" in fields:
+        try:
+            file_ts = float(np.asarray(fields["Ts"], dtype=float).ravel()[0])
+        except (TypeError, ValueError, IndexError):
+            file_ts = None
+        if file_ts is None or not np.isclose(file_ts, ts, rtol=1e-9, atol=0.0):
+            raise OptionError(f"{path}: the file gives Ts = {fields['Ts']!s:.40} s, --ts gives "
+                              f"{ts:g} s; drop --ts (or correct the file)")
+        return fields
+    return {**fields, "Ts": np.asarray(ts)}
+
+
 def cmd_check(args) -> int:
     """The criterion (and E3/E6) of a saved law on a model or a measured FRF."""
     if len(args.plant) > 1 or args.uncertainty is not None:  # several FRFs / uncertainty box
@@ -426,6 +476,11 @@ def cmd_check(args) -> int:
     args.plant = args.plant[0]
     fields = load_fields(args.plant)
     frf = is_frf_file(fields)
+    if frf:
+        fields = frf_sampling_time(fields, args.ts, args.plant)
+    elif args.ts is not None:
+        raise OptionError(f"--ts is for FRF files without a sampling time; {args.plant} holds "
+                          "a model (its Ts field is used)")
     target = load_frf(args.plant, fields) if frf else load_plant(args.plant)
     if not frf:
         _validate.require_stable(target, f"{args.plant}: the plant (process sensitivity SP)")
@@ -530,5 +585,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--criterion", default=None, choices=["E3", "E6", "E7", "E8"],
                    help="the criterion of the verdict (default: the law's, else E3)")
     p.add_argument("--trial-length", type=int, default=None, metavar="N")
+    p.add_argument("--ts", type=float, default=None, metavar="SECONDS",
+                   help="sampling time [s] of an FRF file that has none (a CSV without a "
+                        "'# Ts = ...' line)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_check)
