@@ -9,6 +9,8 @@ search of :func:`mimoilc.limit_for_finite_trials`.
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 import pytest
 from conftest import random_stable_model
@@ -20,7 +22,7 @@ from mimoilc import (
     limit_for_finite_trials,
     tune_q,
 )
-from mimoilc.analysis import qtuning, trialmap
+from mimoilc.analysis import _toeplitz, qtuning, trialmap
 from mimoilc.analysis._toeplitz import BlockToeplitz
 from mimoilc.analysis.lifted import lifted_operator, lifted_zero_phase, toeplitz_from_markov
 from mimoilc.analysis.trialmap import TrialMap
@@ -47,7 +49,7 @@ def test_small_run_is_the_state_recursion(rng):
     B, C, D = (rng.standard_normal(s) for s in [(n, ni), (no, n), (no, ni)])
     U = rng.standard_normal((N, ni, m))
     x0 = rng.standard_normal((n, m))
-    y, xN = trialmap._small_run((A, B, C, D), U, x0)
+    y, xN = _toeplitz._small_run((A, B, C, D), U, x0)
     x = x0.copy()
     for k in range(N):  # naive loop
         assert np.allclose(y[k], C @ x + D @ U[k], atol=1e-12)
@@ -59,7 +61,7 @@ def test_stein_solution(rng):
     A1 = 0.7 * np.linalg.qr(rng.standard_normal((3, 3)))[0]
     A2 = 0.9 * np.linalg.qr(rng.standard_normal((5, 5)))[0]
     C = rng.standard_normal((3, 5))
-    Z = trialmap._stein(A1, A2, C)
+    Z = _toeplitz._stein(A1, A2, C)
     assert np.allclose(Z, A1 @ Z @ A2 + C, atol=1e-12)
 
 
@@ -152,3 +154,22 @@ def test_dense_q_products_unchanged_by_the_search(example7):
     s = qtuning._FiniteTrialSearch(g, L, t, 30, ("forward-backward",), 0.95, lambda: None)
     M = lifted_zero_phase(qf, 30) @ (lifted_operator(g, L, None, 30))
     assert s._exact_one(qf) == pytest.approx(np.max(np.abs(np.linalg.eigvals(M))), rel=1e-10)
+
+
+def test_predicted_cost_counts_the_edge_rank(rng):
+    sp, L = _loop(rng)
+    Q = ZeroPhaseFilter.butterworth(3, 0.5, 2, 1e-3)
+    c = trialmap.predicted_cost(sp, L, Q, 1000)
+    R, _ = TrialMap(sp, L, Q, 1000).edge_factors()
+    assert c["edge_rank"] == R.shape[1]
+    assert c["memory"] >= 2 * R.nbytes
+
+
+def test_long_verdict_shows_its_stages_on_a_terminal(rng, monkeypatch, capsys):
+    sp, L = _loop(rng)
+    Q = ZeroPhaseFilter.butterworth(2, 0.5, 2, 1e-3)
+    monkeypatch.setattr(trialmap, "PROGRESS_FROM", 0)
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    trialmap.operator_verdict(sp, L, Q, 200)
+    err = capsys.readouterr().err
+    assert "finite-trial verdict N = 200" in err and "MiB" in err

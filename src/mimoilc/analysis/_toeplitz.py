@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.fft
+import scipy.linalg
+import scipy.signal
 
-__all__ = ["BlockToeplitz"]
+__all__ = ["BlockToeplitz"]  # and the private helpers of mimoilc.analysis.trialmap
 
 
 class BlockToeplitz:
@@ -48,3 +50,111 @@ class BlockToeplitz:
 
     def transpose_apply(self, y: np.ndarray) -> np.ndarray:
         return self._conv(self.HT, y[::-1])[::-1]
+
+
+def _schur_run(A, B, U, x0=None, keep_states=False):
+    """States of ``x[k+1] = A x[k] + B u[k]`` for a batch of inputs.
+
+    ``U`` is ``(N, n_in, m)`` (``m`` independent columns), ``x0`` ``(n, m)`` or ``None``. Returns
+    ``(X, x_N)``: ``X`` the states ``x[0..N-1]``, shape ``(N, n, m)`` (real part; only when
+    ``keep_states``, else ``None``) and ``x_N`` ``(n, m)``. Complex Schur form, one first-order
+    filter per state (exact up to rounding, Jordan blocks included).
+    """
+    N, _, m = U.shape
+    n = A.shape[0]
+    if n == 0:
+        return (np.zeros((N, 0, m)) if keep_states else None), np.zeros((0, m))
+    T, Z = scipy.linalg.schur(A.astype(complex), output="complex")
+    V = ((Z.conj().T @ B) @ np.moveaxis(U, 1, 0).reshape(B.shape[1], N * m)).reshape(n, N, m)
+    z0 = np.zeros((n, m), dtype=complex) if x0 is None else Z.conj().T @ x0
+    X = np.empty((n, N, m), dtype=complex)  # x[0..N-1]
+    zN = np.empty((n, m), dtype=complex)
+    for i in range(n - 1, -1, -1):
+        v = V[i]
+        if i < n - 1:
+            v = v + (T[i, i + 1:] @ X[i + 1:].reshape(n - i - 1, -1)).reshape(N, m)
+        # x[k+1] = t x[k] + v[k]: lfilter([1], [1, -t]) with initial condition t x[0]
+        out = scipy.signal.lfilter([1.0], [1.0, -T[i, i]], v, axis=0,
+                                   zi=(T[i, i] * z0[i])[None, :])[0]
+        X[i, 0] = z0[i]
+        X[i, 1:] = out[:-1]
+        zN[i] = out[-1]
+    xN = (Z @ zN).real
+    if not keep_states:
+        return None, xN
+    return np.moveaxis(np.tensordot(Z, X, axes=(1, 0)).real, 0, 1), xN
+
+
+def _small_run(sys, U, x0=None):
+    """Outputs ``(N, n_out, m)`` and final state of a small ``sys = (A, B, C, D)`` on ``U``.
+
+    ``U`` is ``(N, n_in, m)``, ``x0`` ``(n, m)`` or ``None``. The powers ``A^k`` (``k <= N``)
+    come from the Schur recursion, the zero-state response from an FFT convolution with the
+    Markov parameters: ``O(N n^2 + N log N)``, no loop over samples.
+    """
+    A, B, C, D = sys
+    N, _, m = U.shape
+    n = A.shape[0]
+    if n == 0:
+        return np.matmul(D, U), np.zeros((0, m))
+    P, AN = _schur_run(A, np.zeros((n, 1)), np.zeros((N, 1, n)), np.eye(n), keep_states=True)
+    CP = np.matmul(C, P)  # (N, n_out, n): C A^k
+    h = np.empty((N, C.shape[0], B.shape[1]))
+    h[0] = D
+    h[1:] = np.matmul(CP[:-1], B)
+    y = BlockToeplitz(h)(U)
+    # sum_k A^(N-1-k) B u[k] as one product over (k, input)
+    xN = np.moveaxis(np.matmul(P[::-1], B), 1, 0).reshape(n, -1) @ U.reshape(-1, m)
+    if x0 is not None:
+        y += np.matmul(CP, x0)
+        xN += AN @ x0
+    return y, xN
+
+
+def _qc_realisation(Q, q):
+    """Block-diagonal ``(A, B, C, D)`` of the causal part ``q_c I`` (or ``diag(q_i)``)."""
+    if Q is None:
+        return (np.zeros((0, 0)), np.zeros((0, q)), np.zeros((q, 0)), np.eye(q))
+    channels = Q.channels if hasattr(Q, "channels") else [Q] * Q.n_channels
+    blocks = []
+    for ch in channels:
+        sos = ch.sos if ch.sos is not None else scipy.signal.tf2sos(ch.b, ch.a)
+        A = np.zeros((0, 0))
+        B = np.zeros((0, 1))
+        C = np.zeros((1, 0))
+        D = np.ones((1, 1))
+        for sec in sos:  # cascade of second-order sections, each realised on its own
+            a2, b2, c2, d2 = scipy.signal.tf2ss(sec[:3], sec[3:])
+            n1 = A.shape[0]
+            A = np.block([[A, np.zeros((n1, a2.shape[0]))], [b2 @ C, a2]])
+            B = np.vstack([B, b2 @ D])
+            C = np.hstack([d2 @ C, c2])
+            D = d2 @ D
+        blocks.append((A, B, C, D))
+    return tuple(scipy.linalg.block_diag(*[b[i] for b in blocks]) for i in range(4))
+
+
+def _gramian_columns(A, B, N):
+    """``out[k] = (A^(N-1-k) B)^T``-arranged: ``out[k, j, i] = (A^(N-1-k) B)[i, j]``, shape
+    ``(N, q, n)``: the functional ``x -> x_N = sum_k A^(N-1-k) B x[k]`` (state at ``N``)."""
+    n, q = B.shape
+    if n == 0:
+        return np.zeros((N, q, 0))
+    X, _ = _schur_run(A, np.zeros((n, 1)), np.zeros((N, 1, q)), B, keep_states=True)
+    # X[j] = A^j B, (N, n, q); column block k needs j = N - 1 - k
+    return np.transpose(X[::-1], (0, 2, 1))
+
+
+def _stein(A1, A2, C):
+    """``Z`` with ``Z = A1 Z A2 + C`` (``A1`` small): complex Schur form of ``A1``, then one
+    linear solve of ``A2``'s size per row (Bartels-Stewart)."""
+    n1, n2 = C.shape
+    T, U = scipy.linalg.schur(A1.astype(complex), output="complex")
+    Cu = U.conj().T @ C
+    Y = np.zeros((n1, n2), dtype=complex)
+    eye = np.eye(n2)
+    for i in range(n1 - 1, -1, -1):
+        rhs = Cu[i] + (T[i, i + 1:] @ Y[i + 1:]) @ A2
+        # y_i (I - T_ii A2) = rhs
+        Y[i] = np.linalg.solve((eye - T[i, i] * A2).T, rhs)
+    return (U @ Y).real

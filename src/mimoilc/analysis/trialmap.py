@@ -1,9 +1,11 @@
 """The finite-trial map ``Q_N (I - L_N SP_N)`` of E2 as an ``O(N)`` operator, with a certified
 upper bound on its norm.
 
-The lifted matrices of :mod:`mimoilc.analysis.lifted` are never formed: the map and its adjoint
-are applied by the filters' recursions (``SP`` and ``Lbar`` simulated, ``Q`` run forward and
-backward), so one application costs ``O(N)`` time and memory. The norm's *estimate* comes from
+The lifted matrices of :mod:`mimoilc.analysis.lifted` are never formed: the Markov parameters
+of ``G = Lbar SP`` are computed once (``2 q`` simulations), ``G_N`` is applied as an FFT
+convolution (exact for ``N`` samples, ``O(N log N)``), the preview as a shift and ``Q`` by its
+second-order sections forward and backward, so one application of the map or its adjoint costs
+microseconds per sample and ``O(N)`` memory (:func:`predicted_cost`). The norm's *estimate* comes from
 Lanczos (``scipy.sparse.linalg.svds``: a lower bound, with a witness vector), the spectral
 radius's estimate from Arnoldi (``scipy.sparse.linalg.eigs``). Neither certifies anything by
 itself, so the structure gives an upper bound:
@@ -25,100 +27,28 @@ spectral radius is below the norm. Implemented for the forward-backward pass ord
 
 from __future__ import annotations
 
+import contextlib
+import sys
+
 import numpy as np
 import scipy.linalg
 import scipy.signal
 import scipy.sparse.linalg as sla
 from threadpoolctl import threadpool_limits
+from tqdm import tqdm
 
-from mimoilc.analysis._toeplitz import BlockToeplitz
+from mimoilc.analysis._toeplitz import (
+    BlockToeplitz,
+    _gramian_columns,
+    _qc_realisation,
+    _small_run,
+    _stein,
+)
 from mimoilc.core.filters import PreviewFilter
 from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.errors import ShapeError
 
-__all__ = ["TrialMap", "operator_verdict"]
-
-
-def _schur_run(A, B, U, x0=None, keep_states=False):
-    """States of ``x[k+1] = A x[k] + B u[k]`` for a batch of inputs.
-
-    ``U`` is ``(N, n_in, m)`` (``m`` independent columns), ``x0`` ``(n, m)`` or ``None``. Returns
-    ``(X, x_N)``: ``X`` the states ``x[0..N-1]``, shape ``(N, n, m)`` (real part; only when
-    ``keep_states``, else ``None``) and ``x_N`` ``(n, m)``. Complex Schur form, one first-order
-    filter per state (exact up to rounding, Jordan blocks included).
-    """
-    N, _, m = U.shape
-    n = A.shape[0]
-    if n == 0:
-        return (np.zeros((N, 0, m)) if keep_states else None), np.zeros((0, m))
-    T, Z = scipy.linalg.schur(A.astype(complex), output="complex")
-    V = ((Z.conj().T @ B) @ np.moveaxis(U, 1, 0).reshape(B.shape[1], N * m)).reshape(n, N, m)
-    z0 = np.zeros((n, m), dtype=complex) if x0 is None else Z.conj().T @ x0
-    X = np.empty((n, N, m), dtype=complex)  # x[0..N-1]
-    zN = np.empty((n, m), dtype=complex)
-    for i in range(n - 1, -1, -1):
-        v = V[i]
-        if i < n - 1:
-            v = v + (T[i, i + 1:] @ X[i + 1:].reshape(n - i - 1, -1)).reshape(N, m)
-        # x[k+1] = t x[k] + v[k]: lfilter([1], [1, -t]) with initial condition t x[0]
-        out = scipy.signal.lfilter([1.0], [1.0, -T[i, i]], v, axis=0,
-                                   zi=(T[i, i] * z0[i])[None, :])[0]
-        X[i, 0] = z0[i]
-        X[i, 1:] = out[:-1]
-        zN[i] = out[-1]
-    xN = (Z @ zN).real
-    if not keep_states:
-        return None, xN
-    return np.moveaxis(np.tensordot(Z, X, axes=(1, 0)).real, 0, 1), xN
-
-
-def _small_run(sys, U, x0=None):
-    """Outputs ``(N, n_out, m)`` and final state of a small ``sys = (A, B, C, D)`` on ``U``.
-
-    ``U`` is ``(N, n_in, m)``, ``x0`` ``(n, m)`` or ``None``. The powers ``A^k`` (``k <= N``)
-    come from the Schur recursion, the zero-state response from an FFT convolution with the
-    Markov parameters: ``O(N n^2 + N log N)``, no loop over samples.
-    """
-    A, B, C, D = sys
-    N, _, m = U.shape
-    n = A.shape[0]
-    if n == 0:
-        return np.matmul(D, U), np.zeros((0, m))
-    P, AN = _schur_run(A, np.zeros((n, 1)), np.zeros((N, 1, n)), np.eye(n), keep_states=True)
-    CP = np.matmul(C, P)  # (N, n_out, n): C A^k
-    h = np.empty((N, C.shape[0], B.shape[1]))
-    h[0] = D
-    h[1:] = np.matmul(CP[:-1], B)
-    y = BlockToeplitz(h)(U)
-    # sum_k A^(N-1-k) B u[k] as one product over (k, input)
-    xN = np.moveaxis(np.matmul(P[::-1], B), 1, 0).reshape(n, -1) @ U.reshape(-1, m)
-    if x0 is not None:
-        y += np.matmul(CP, x0)
-        xN += AN @ x0
-    return y, xN
-
-
-def _qc_realisation(Q, q):
-    """Block-diagonal ``(A, B, C, D)`` of the causal part ``q_c I`` (or ``diag(q_i)``)."""
-    if Q is None:
-        return (np.zeros((0, 0)), np.zeros((0, q)), np.zeros((q, 0)), np.eye(q))
-    channels = Q.channels if hasattr(Q, "channels") else [Q] * Q.n_channels
-    blocks = []
-    for ch in channels:
-        sos = ch.sos if ch.sos is not None else scipy.signal.tf2sos(ch.b, ch.a)
-        A = np.zeros((0, 0))
-        B = np.zeros((0, 1))
-        C = np.zeros((1, 0))
-        D = np.ones((1, 1))
-        for sec in sos:  # cascade of second-order sections, each realised on its own
-            a2, b2, c2, d2 = scipy.signal.tf2ss(sec[:3], sec[3:])
-            n1 = A.shape[0]
-            A = np.block([[A, np.zeros((n1, a2.shape[0]))], [b2 @ C, a2]])
-            B = np.vstack([B, b2 @ D])
-            C = np.hstack([d2 @ C, c2])
-            D = d2 @ D
-        blocks.append((A, B, C, D))
-    return tuple(scipy.linalg.block_diag(*[b[i] for b in blocks]) for i in range(4))
+__all__ = ["TrialMap", "operator_verdict", "predicted_cost"]
 
 
 class TrialMap:
@@ -434,32 +364,6 @@ def _as_tuple(m: StateSpaceModel):
     return m.A, m.B, m.C, m.D
 
 
-def _gramian_columns(A, B, N):
-    """``out[k] = (A^(N-1-k) B)^T``-arranged: ``out[k, j, i] = (A^(N-1-k) B)[i, j]``, shape
-    ``(N, q, n)``: the functional ``x -> x_N = sum_k A^(N-1-k) B x[k]`` (state at ``N``)."""
-    n, q = B.shape
-    if n == 0:
-        return np.zeros((N, q, 0))
-    X, _ = _schur_run(A, np.zeros((n, 1)), np.zeros((N, 1, q)), B, keep_states=True)
-    # X[j] = A^j B, (N, n, q); column block k needs j = N - 1 - k
-    return np.transpose(X[::-1], (0, 2, 1))
-
-
-def _stein(A1, A2, C):
-    """``Z`` with ``Z = A1 Z A2 + C`` (``A1`` small): complex Schur form of ``A1``, then one
-    linear solve of ``A2``'s size per row (Bartels-Stewart)."""
-    n1, n2 = C.shape
-    T, U = scipy.linalg.schur(A1.astype(complex), output="complex")
-    Cu = U.conj().T @ C
-    Y = np.zeros((n1, n2), dtype=complex)
-    eye = np.eye(n2)
-    for i in range(n1 - 1, -1, -1):
-        rhs = Cu[i] + (T[i, i + 1:] @ Y[i + 1:]) @ A2
-        # y_i (I - T_ii A2) = rhs
-        Y[i] = np.linalg.solve((eye - T[i, i] * A2).T, rhs)
-    return (U @ Y).real
-
-
 def operator_verdict(sp, L: PreviewFilter, Q, n_samples: int,
                      failure_probability: float = 1e-10) -> dict:
     """Norm and spectral radius facts of the finite-trial map without forming it.
@@ -503,11 +407,54 @@ def operator_verdict(sp, L: PreviewFilter, Q, n_samples: int,
     ('deterministic', True)
     """
     with threadpool_limits(limits=1, user_api="blas"):  # thin products: one thread is faster
-        return _operator_verdict(TrialMap(sp, L, Q, n_samples), failure_probability)
+        with _stages(sp, L, Q, n_samples) as stage:
+            tm = TrialMap(sp, L, Q, n_samples)
+            stage("symbol peak and edge correction")
+            return _operator_verdict(tm, failure_probability, stage)
 
 
-def _operator_verdict(tm: TrialMap, failure_probability: float) -> dict:
+def predicted_cost(sp, L: PreviewFilter, Q, n_samples: int) -> dict:
+    """Predicted work of :func:`operator_verdict`: ``applications`` of the map (at most),
+    ``edge_rank`` ``r`` and the largest arrays in bytes (``memory``: the edge factors, two
+    ``N q x r`` matrices, and the Lanczos basis of at most 300 vectors of ``N q``).
+
+    One application is ``O(N log N)``: about ``1e-7 N q^2`` s plus the ``q_c`` recursions
+    on an idle core (microseconds per sample); the symbol peak costs ``O(n^3)`` in the state
+    count ``n`` of ``q_c^2 (z^-p I - Lbar SP)``, independent of ``N``.
+    """
+    sp = as_model(sp)
+    q, N = sp.n_inputs, int(n_samples)
+    nq = 0 if Q is None else _qc_realisation(Q, q)[0].shape[0]
+    r = L.preview * q + sp.n_states + L.lbar.n_states + nq
+    lanczos = min(300, int(4e8 // (8 * N * q)))
+    return dict(applications=2 * lanczos + 40 * 11 + 2 * nq, edge_rank=r,
+                memory=8.0 * N * q * (2 * r + lanczos))
+
+
+#: Trial length from which :func:`operator_verdict` shows its stages on a terminal (stderr).
+PROGRESS_FROM = 20000
+
+
+@contextlib.contextmanager
+def _stages(sp, L, Q, n_samples):
+    """A tqdm bar over the verdict's stages on a terminal for long trials."""
+    if int(n_samples) < PROGRESS_FROM or not sys.stderr.isatty():
+        yield lambda name: None
+        return
+    c = predicted_cost(sp, L, Q, n_samples)
+    bar = tqdm(total=4, file=sys.stderr, leave=False, unit="stage",
+               desc=f"finite-trial verdict N = {n_samples} (<= {c['applications']} "
+                    f"applications, {c['memory'] / 2**20:.0f} MiB): Markov parameters")
+    try:
+        yield lambda name: (bar.update(), bar.set_description_str(
+            bar.desc.rsplit(": ", 1)[0] + f": {name}"))
+    finally:
+        bar.close()
+
+
+def _operator_verdict(tm: TrialMap, failure_probability: float, stage=lambda name: None) -> dict:
     det = tm.norm_bound()
+    stage("Lanczos")
     if det is not None and det < 1.0:
         lower, _, _ = tm.lanczos_bound(target=np.inf)
         bound, kind, fp = det, "deterministic", 0.0
@@ -519,5 +466,8 @@ def _operator_verdict(tm: TrialMap, failure_probability: float) -> dict:
             bound, kind, fp = upper, "probabilistic", float(failure_probability)
         else:
             bound, kind, fp = None, "none", 0.0
+    stage("Arnoldi")
+    rho = tm.spectral_radius_estimate(1e-8)
+    stage("done")
     return dict(norm=lower, norm_bound=None if bound is None else float(bound), bound=kind,
-                failure_probability=fp, spectral_radius=tm.spectral_radius_estimate(1e-8))
+                failure_probability=fp, spectral_radius=rho)
