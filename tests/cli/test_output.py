@@ -140,3 +140,49 @@ def test_check_csv_without_ts_takes_ts_from_the_command_line(frf_and_law, capsys
                          ((plant, "--ts", "1e-3"), "holds a model")):
         code, out, err = run(capsys, "check", argv[0], "--filter", law, *argv[1:])
         assert code == 2 and out == "" and phrase in err and len(err.strip().splitlines()) == 1
+
+
+# ----------------------------------------------------------------------- item 3: null reasons
+def _nulls_have_reasons(obj, path="$"):
+    """Every null reached from a dict field has a ``<field>_reason`` sibling (a string)."""
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            if k.endswith("_reason"):
+                continue
+            if _holds_null(v):
+                assert isinstance(obj.get(f"{k}_reason"), str), f"{path}.{k}: null, no reason"
+            _nulls_have_reasons(v, f"{path}.{k}")
+    elif isinstance(obj, list):
+        for i, v in enumerate(obj):
+            _nulls_have_reasons(v, f"{path}[{i}]")
+
+
+def _holds_null(v):
+    if v is None:
+        return True
+    return isinstance(v, list) and any(_holds_null(x) for x in v if not isinstance(x, dict))
+
+
+@pytest.mark.parametrize("value, kind", [
+    (float("nan"), "NaN"), (float("inf"), "+inf"), (-np.inf, "-inf"),
+    (np.array([1.0, np.nan, 3.0]), "1 of 3 entries"), (np.array([[1.0, np.inf], [0, 0]]), "+inf"),
+    (complex(np.nan, 1.0), "NaN"), ([1.0, float("-inf")], "-inf"),
+])
+def test_jsonable_nulls_carry_a_reason(value, kind):
+    from mimoilc.core.result import jsonable
+
+    obj = {"x": value, "nested": {"y": value, "ok": 1.0}, "items": [{"z": value}]}
+    text = json.dumps(jsonable(obj), allow_nan=False)  # valid JSON, no NaN
+    back = strict_json(text)
+    _nulls_have_reasons(back)
+    assert kind in back["x_reason"] and kind in back["nested"]["y_reason"]
+    assert kind in back["items"][0]["z_reason"]
+    assert "ok_reason" not in back["nested"]  # finite values get no reason
+
+
+def test_a_callers_reason_is_kept():
+    from mimoilc.core.result import jsonable
+
+    d = jsonable({"e3": float("inf"), "e3_reason": "L SP has a pole on the unit circle"})
+    assert d == {"e3": None, "e3_reason": "L SP has a pole on the unit circle"}
+    assert jsonable({"a": 1.0, "b": [1.0, 2.0]}) == {"a": 1.0, "b": [1.0, 2.0]}

@@ -169,7 +169,9 @@ def test_json_never_has_nan(capsys):
 
     emit({"x": float("nan"), "y": [1.0, float("inf")]}, True, [])
     out, _ = capsys.readouterr()
-    assert strict_json(out) == {"x": None, "y": [1.0, None]}
+    d = strict_json(out)
+    assert d["x"] is None and d["y"] == [1.0, None]
+    assert d["x_reason"].startswith("NaN") and "+inf" in d["y_reason"]  # each null says why
 
 
 # ----------------------------------------------------------------------- lost outputs

@@ -14,19 +14,101 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["DesignResult", "jsonable"]
+__all__ = ["DesignResult", "jsonable", "null_reason", "REASON_SUFFIX"]
+
+
+#: Suffix of the sibling field that says why a field is (or holds) JSON ``null``.
+REASON_SUFFIX = "_reason"
+
+
+def _scalar_reason(v: float) -> str:
+    if math.isnan(v):
+        return "NaN: undefined (the quantity has no value here)"
+    return f"{'+' if v > 0 else '-'}inf: unbounded"
+
+
+def null_reason(x: Any) -> str | None:
+    """Why :func:`jsonable` turns (part of) ``x`` into ``null``, or ``None`` if it does not.
+
+    A non-finite number gives its kind (``NaN: undefined``, ``+inf: unbounded``); an array or
+    list of numbers with non-finite entries gives their count, kinds and first positions.
+    Nested objects (dicts) carry their own reasons.
+
+    Parameters
+    ----------
+    x : object
+        A value :func:`jsonable` converts.
+
+    Returns
+    -------
+    str or None
+
+    Examples
+    --------
+    >>> null_reason(float("inf"))
+    '+inf: unbounded'
+    >>> null_reason(np.array([1.0, np.nan, np.nan]))
+    '2 of 3 entries are null: NaN: undefined (the quantity has no value here), at [1, 2]'
+    >>> null_reason(0.5) is None
+    True
+    """
+    if isinstance(x, (bool, np.bool_, int, np.integer, str)) or x is None:
+        return None
+    if isinstance(x, (float, np.floating)):
+        return None if math.isfinite(float(x)) else _scalar_reason(float(x))
+    if isinstance(x, (complex, np.complexfloating)):
+        bad = [float(v) for v in (np.real(x), np.imag(x)) if not math.isfinite(float(v))]
+        return None if not bad else _scalar_reason(bad[0])
+    if isinstance(x, (list, tuple, np.ndarray)):
+        try:
+            a = np.asarray(x)
+        except (ValueError, TypeError):
+            return None
+        if a.dtype.kind not in "fc" or a.size == 0:
+            return None
+        flat = a.ravel()
+        bad_mask = ~(np.isfinite(flat.real) & np.isfinite(flat.imag)) if a.dtype.kind == "c" \
+            else ~np.isfinite(flat)
+        idx = np.flatnonzero(bad_mask)
+        if idx.size == 0:
+            return None
+        kinds = []
+        vals = flat[idx].real if a.dtype.kind == "c" else flat[idx]
+        if np.any(np.isnan(vals)) or a.dtype.kind == "c":
+            kinds.append(_scalar_reason(float("nan")))
+        kinds += sorted({_scalar_reason(float(v)) for v in vals if np.isinf(v)})
+        where = [list(np.unravel_index(i, a.shape)) if a.ndim > 1 else int(i)
+                 for i in idx[:5]]
+        where_text = ", ".join(str(w) for w in where) + (", ..." if idx.size > 5 else "")
+        return (f"{idx.size} of {a.size} entries are null: {'; '.join(kinds)}, "
+                f"at [{where_text}]")
+    return None
 
 
 def jsonable(x: Any) -> Any:
     """``x`` made JSON-safe: arrays to lists, complex to ``[re, im]``, NaN/inf to ``None``.
 
+    A ``null`` always carries its reason: in a dict, a field ``key`` that is (or holds) a
+    non-finite number gets a sibling field ``key_reason`` (:func:`null_reason`), unless the
+    caller already gave one (a more specific reason is kept).
+
     Examples
     --------
     >>> jsonable({"a": np.array([1.0, np.nan]), "z": 1 + 2j})
-    {'a': [1.0, None], 'z': [1.0, 2.0]}
+    {'a': [1.0, None], 'z': [1.0, 2.0], 'a_reason': '1 of 2 entries are null: NaN: undefined \
+(the quantity has no value here), at [1]'}
+    >>> jsonable({"e3": float("inf"), "e3_reason": "pole of L SP on the unit circle"})
+    {'e3': None, 'e3_reason': 'pole of L SP on the unit circle'}
     """
     if isinstance(x, dict):
-        return {str(k): jsonable(v) for k, v in x.items()}
+        out = {str(k): jsonable(v) for k, v in x.items()}
+        for k, v in x.items():
+            key = f"{k}{REASON_SUFFIX}"
+            if key not in out and not isinstance(v, dict):
+                reason = null_reason(v)
+                if reason is not None:
+                    out[key] = reason
+        return out
     if isinstance(x, (list, tuple)):
         return [jsonable(v) for v in x]
     if isinstance(x, np.ndarray):
