@@ -82,3 +82,19 @@ def test_unwritable_outputs_are_refused_before_the_sweep(tmp_path, monkeypatch, 
 
 def test_robust_module_exports():
     assert robust_mod.TOP_CUTOFF == 0.999 * np.pi
+
+
+def test_no_dask_notice_is_a_line_of_its_own(tmp_path, monkeypatch):
+    from mimoilc.fleet import engine
+
+    monkeypatch.setattr(engine, "dask_available", lambda: False)
+    for k in range(2):
+        g = _stage(1.0 + 0.01 * k)
+        np.savez(tmp_path / f"m{k}.npz", A=g.A, B=g.B, C=g.C, D=g.D, Ts=TS)
+    rc, out, err = _cli("sweep", tmp_path, "--method", "mimo-zpetc", "--q-order", 2,
+                        "--q-cutoff", 1.0, "--scheduler", "processes", "--out",
+                        tmp_path / "t.csv")
+    assert rc == 0, err
+    lines = [seg.strip() for ln in err.split("\n") for seg in ln.split("\r")]
+    assert any(seg.startswith("mimoilc: dask.distributed is not installed") and
+               seg.endswith("running the sweep serially in this process") for seg in lines), err

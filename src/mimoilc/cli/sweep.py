@@ -41,7 +41,13 @@ def _progress(total: int, what: str):
 
 
 def _notice(msg: str) -> None:
-    print(f"mimoilc: {msg}", file=sys.stderr)
+    """One line on stderr, on a line of its own even while a progress bar is drawn."""
+    try:
+        from tqdm import tqdm
+    except ImportError:  # pragma: no cover - tqdm is a dependency
+        print(f"mimoilc: {msg}", file=sys.stderr)
+        return
+    tqdm.write(f"mimoilc: {msg}", file=sys.stderr)
 
 
 def _spec(args) -> SweepSpec:
