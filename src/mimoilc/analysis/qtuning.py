@@ -254,6 +254,19 @@ def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
     converges next to a higher one, at most ``wc 2^(2^-n_bisect)`` (0.27 % higher for the
     default ``n_bisect = 8``), that does not; higher cut-offs beyond it may converge again.
 
+    Cost: for ``N q <=`` :data:`GUIDED_FROM` every candidate is decided by dense eigenvalues.
+    Above it the search runs on Arnoldi estimates of the ``O(N)`` trial map
+    (:class:`~mimoilc.analysis.trialmap.TrialMap`, ``Lbar SP``'s Markov parameters computed
+    once) and its outcome is verified with exact eigenvalues: the returned cut-off (both pass
+    orders, the exact radius is reported) and the failing cut-off above it, 2 to 4 dense
+    problems of ``O((N q)^3)`` instead of 2 per candidate; if the exact values contradict the
+    estimates the search is repeated exactly. Beyond the dense size
+    (:data:`~mimoilc.analysis.criteria.MAX_DENSE_LIFTED_ORDER` or the memory limit) a cut-off
+    is accepted only when the deterministic norm bound of the trial map is below
+    ``1 - margin`` (certified, conservative: monotonic convergence, forward-backward passes
+    only) and ``finite_spectral_radius`` is then the Arnoldi estimate (or that bound). On a
+    terminal a counter of the checked cut-offs runs on stderr.
+
     Parameters
     ----------
     model : StateSpaceModel
