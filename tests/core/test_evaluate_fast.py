@@ -125,3 +125,26 @@ def test_chunks_do_not_change_the_result(rng):
     w = np.linspace(0, np.pi, 30_001)  # several chunks
     full = g.freqresp(w)
     np.testing.assert_allclose(full[::1000], g.freqresp(w[::1000]), rtol=1e-14, atol=0)
+
+
+@pytest.mark.slow
+def test_printer_learning_filter_block_modal_against_direct_solves():
+    """The 58-state MIMO ZPETC ``Lbar`` of the printer (34 exact zero poles, |C| up to 1e7):
+    block-modal after the a posteriori check; norm-wise within ``CHECK_RTOL`` of dense solves
+    per frequency, and E3 on those responses within 1e-3 of E3 from dense solves."""
+    from mimoilc.analysis.criteria import e3
+    from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
+    from mimoilc.studies.printer.study import printer_setup
+
+    sp = printer_setup().sp_model
+    L = design_mimo_zpetc(sp).filter
+    lb = L.lbar
+    form = lb._modal
+    assert form is not None and form.powers
+    w = np.r_[0.0, np.geomspace(1e-4, np.pi, 300)]
+    ref = direct_freqresp(lb.A, lb.B, lb.C, lb.D, w)
+    assert np.abs(lb.freqresp(w) - ref).max() <= ev.CHECK_RTOL * np.abs(ref).max()
+    Lref = np.exp(1j * w * L.preview)[:, None, None] * ref
+    G = direct_freqresp(sp.A, sp.B, sp.C, sp.D, w)
+    e3_ref = np.linalg.svd(np.eye(2) - Lref @ G, compute_uv=False)[:, 0]
+    assert abs(e3(sp, L, None, w).max - e3_ref.max()) <= 1e-3 * e3_ref.max()
