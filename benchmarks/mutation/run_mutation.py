@@ -64,6 +64,10 @@ PKG = SRC / "mimoilc"
 RESULTS = ROOT / "benchmarks" / "mutation" / "results.json"
 REPORT = ROOT / "docs" / "mutation.md"
 
+_CRITERIA_TESTS = ["tests/analysis/test_analysis.py", "tests/analysis/test_endpoints.py",
+                   "tests/analysis/test_criteria_paths.py",
+                   "tests/analysis/test_mutation_kills_criteria.py"]
+
 #: module (relative to src/mimoilc) -> the fast tests that should notice a change in it
 TEST_MAP: dict[str, list[str]] = {
     "core/filters.py": ["tests/core/test_filters.py", "tests/core/test_filters_paths.py",
@@ -81,8 +85,11 @@ TEST_MAP: dict[str, list[str]] = {
                            "tests/analysis/test_trials_paths.py",
                            "tests/analysis/test_lifted_reference.py",
                            "tests/analysis/test_noise.py"],
-    "analysis/criteria.py": ["tests/analysis/test_analysis.py", "tests/analysis/test_endpoints.py",
-                             "tests/analysis/test_criteria_paths.py"],
+    "analysis/criteria.py": _CRITERIA_TESTS,
+    # criteria.py was split (frequency data, fixed points, finite trials): same tests
+    "analysis/loopdata.py": _CRITERIA_TESTS,
+    "analysis/fixedpoint.py": _CRITERIA_TESTS,
+    "analysis/finite_trial.py": _CRITERIA_TESTS,
     "analysis/lifted.py": ["tests/analysis/test_lifted.py",
                            "tests/analysis/test_lifted_reference.py"],
     "analysis/norms.py": ["tests/analysis/test_norms.py"],

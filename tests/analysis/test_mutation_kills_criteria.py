@@ -1,0 +1,148 @@
+"""Criteria behaviours that the mutation campaign (docs/mutation.md) showed untested.
+
+An integrating loop ``SP = 0.8 (z - 1) / ((z - 0.55)(z - 0.2))`` (the "true" plant) with the ZPETC
+of the design model ``G = (z - 1) / ((z - 0.5)(z - 0.2))``: ``L = L~ / (1 - z^-1)``. E3 at
+``w = 0`` is the limit ``|1 - L~(1) P~(1)|`` with ``P~ = P / (1 - z^-1)``; by hand
+``L~(1) = 1 / G~(1) = 0.5 * 0.8 = 0.4`` and ``P~(1) = 0.8 / (0.45 * 0.8)``, so
+``E3(0) = |1 - 0.4 * 0.8 / 0.36| = 1 / 9``. Away from ``w = 0`` the reference is
+``|1 - L(e^{jw}) P(e^{jw})|`` from the two responses written out (``direct_freqresp``).
+"""
+
+import numpy as np
+import pytest
+from conftest import direct_freqresp
+
+from mimoilc import StateSpaceModel, design_zpetc
+from mimoilc.analysis.criteria import e3, e6
+from mimoilc.analysis.finite_trial import lifted_convergence
+from mimoilc.core.filters import PreviewFilter
+from mimoilc.core.frf import FRF
+from mimoilc.errors import DesignError
+
+TS = 1e-3
+W = np.r_[0.0, np.linspace(0.01, np.pi, 40)]
+E3_AT_0 = 1.0 / 9.0
+
+
+@pytest.fixture(scope="module")
+def loop():
+    g = StateSpaceModel.from_zpk([1.0], [0.5, 0.2], 1.0, TS)
+    p = StateSpaceModel.from_zpk([1.0], [0.55, 0.2], 0.8, TS)
+    return g, p, design_zpetc(g)
+
+
+def reference_e3(L, p, w):
+    """``|1 - L P|`` per frequency (``w > 0``), both responses by dense solves."""
+    lb = L.lbar
+    z = np.exp(1j * w)
+    lr = z ** L.preview * direct_freqresp(lb.A, lb.B, lb.C, lb.D, w)[:, 0, 0]
+    pr = direct_freqresp(p.A, p.B, p.C, p.D, w)[:, 0, 0]
+    return np.abs(1 - lr * pr)
+
+
+def test_e3_of_an_integrating_filter_on_a_model_includes_w0(loop):
+    g, p, d = loop
+    assert d.integrators == 1
+    r = e3(p, d.filter, None, W)
+    assert np.all(np.isfinite(r.values))
+    assert r.values[0] == pytest.approx(E3_AT_0, rel=1e-9)
+    np.testing.assert_allclose(r.values[1:], reference_e3(d.filter, p, W[1:]), rtol=1e-7)
+    # on the design model itself L G = 1: E3 = 0 everywhere, w = 0 included
+    np.testing.assert_allclose(e3(g, d.filter, None, W).values, 0.0, atol=1e-9)
+
+
+def test_e6_of_an_integrating_filter_at_w0(loop):
+    """E6 of a SISO loop is E3 (``diag(SP) = SP``)."""
+    _, p, d = loop
+    assert e6(p, d.filter, None, W).values[0] == pytest.approx(E3_AT_0, rel=1e-9)
+
+
+def test_undeclared_integrating_filter_evaluated_by_its_limit_at_w0(loop):
+    """The same ``L`` without its factor (as a loaded file has it: a pole of ``Lbar`` at 1):
+    ``w = 0`` is the limit ``w -> 0``, equal to the factored value to ``O(1e-7)``."""
+    _, p, d = loop
+    plain = PreviewFilter(d.filter.lbar, d.filter.preview)
+    assert plain.integrators is None
+    r = e3(p, plain, None, W)
+    assert r.values[0] == pytest.approx(E3_AT_0, abs=1e-5)
+    np.testing.assert_allclose(r.values[1:], reference_e3(d.filter, p, W[1:]), rtol=1e-6)
+
+
+def test_integrating_filter_on_frf_refuses_w0_and_matches_model_elsewhere(loop):
+    _, p, d = loop
+    frf0 = FRF(W, p.freqresp(W), TS)
+    with pytest.raises(DesignError, match="w = 0"):
+        e3(frf0, d.filter)
+    plain = PreviewFilter(d.filter.lbar, d.filter.preview)
+    with pytest.raises(DesignError, match="w = 0"):
+        e3(frf0, plain)
+    frf = FRF(W[1:], p.freqresp(W[1:]), TS)
+    np.testing.assert_allclose(e3(frf, d.filter).values, reference_e3(d.filter, p, W[1:]),
+                               rtol=1e-7)
+
+
+def test_dense_finite_trial_verdict_is_exact():
+    """Dense: the norm is exact, so its bound is itself and no failure probability."""
+    sp = StateSpaceModel.from_zpk([], [0.5], 0.5, TS)
+    L = PreviewFilter(StateSpaceModel.gain(1.0, TS), 1)
+    lc = lifted_convergence(sp, L, None, 30, method="dense")
+    assert lc.method == "dense" and lc.bound == "exact"
+    assert lc.failure_probability == 0.0
+    assert lc.norm_bound == lc.norm
+    # the lifted map by hand: SP's Markov parameters h_k = 0.5 ** k (k >= 1); L = z: shift up
+    n = 30
+    T = np.array([[0.5 ** (i - j) if i > j else 0.0 for j in range(n)] for i in range(n)])
+    S = np.eye(n, k=1)  # (L e)[k] = e[k + 1], last sample padded with zero
+    M = np.eye(n) - S @ T
+    assert lc.norm == pytest.approx(np.linalg.norm(M, 2), rel=1e-10)
+    assert lc.spectral_radius == pytest.approx(np.max(np.abs(np.linalg.eigvals(M))), rel=1e-8)
+
+
+# ----------------------------------------------------------------- verdict and refinement
+def test_holds_is_strict_at_exactly_one():
+    """E3 (and every criterion) is ``sup < 1``: a maximum of exactly 1 fails."""
+    from mimoilc.analysis.criteria import CriterionResult
+
+    r = CriterionResult("E3", np.array([0.0, 1.0]), np.array([0.5, 1.0]), TS, "model")
+    assert r.max == 1.0 and r.holds is False and r.margin == 0.0
+    assert "fails" in r.describe()
+    assert CriterionResult("E3", np.array([0.0, 1.0]), np.array([0.5, np.nextafter(1, 0)]),
+                           TS, "model").holds is True
+
+
+def test_criterion_result_refuses_an_empty_grid():
+    from mimoilc.analysis.criteria import CriterionResult
+    from mimoilc.errors import OptionError
+
+    with pytest.raises(OptionError, match="empty frequency grid"):
+        CriterionResult("E3", np.array([]), np.array([]), TS, "model")
+
+
+@pytest.mark.parametrize("peak", [0.45, 0.55])
+def test_refined_curve_finds_a_peak_on_either_side_of_the_grid_maximum(peak):
+    """A narrow peak between grid points, left or right of the largest grid value (at 0.5):
+    both neighbouring intervals are refined, so the closed-form maximum 1 at ``peak`` is found."""
+    from mimoilc.analysis.criteria import refined_curve
+
+    def fn(w):
+        return np.exp(-((np.asarray(w) - peak) / 0.1) ** 2)
+
+    w0 = np.linspace(0.0, 1.0, 5)
+    assert w0[np.argmax(fn(w0))] == 0.5 and fn(w0).max() < 0.8
+    w, v = refined_curve(fn, w0)
+    assert np.all(np.diff(w) > 0)
+    np.testing.assert_allclose(v, fn(w), rtol=1e-15)  # values belong to their frequencies
+    assert v.max() == pytest.approx(1.0, abs=1e-4)
+    assert w[np.argmax(v)] == pytest.approx(peak, abs=2e-3)
+
+
+def test_refined_curve_refines_a_three_point_grid():
+    """Three points are enough to refine (the peak at 0.3 lies between 0 and 0.5)."""
+    from mimoilc.analysis.criteria import refined_curve
+
+    def fn(w):
+        return 1.0 - (np.asarray(w) - 0.3) ** 2
+
+    w, v = refined_curve(fn, np.array([0.0, 0.5, 1.0]))
+    assert w.size > 3
+    assert v.max() == pytest.approx(1.0, abs=1e-5)
