@@ -157,8 +157,9 @@ def test_trial_shorter_than_preview_refused(rng):
 def test_long_trial_memory_is_linear():
     """A long trial on a small loop through the operator path: nothing N x N is allocated.
 
-    N = 3000 keeps the suite's time bounded (the operator path costs about 25 ms per sample on
-    this loop today, see the speed issue); N = 10^5 is measured in benchmarks/bench_speed.py."""
+    N = 3000 keeps the suite's time bounded (an application of the map costs well under a
+    microsecond per sample; the verdict's Arnoldi iterations dominate); N = 10^5 is measured in
+    benchmarks/bench_verdict.py."""
     rng = np.random.default_rng(3)
     sp = random_stable_model(rng, 4, 1, 1, radius=0.5)
     L = PreviewFilter(StateSpaceModel.gain(0.1 / abs(sp.D[0, 0]) if sp.D[0, 0] else 0.1,
