@@ -146,3 +146,63 @@ def test_refined_curve_refines_a_three_point_grid():
     w, v = refined_curve(fn, np.array([0.0, 0.5, 1.0]))
     assert w.size > 3
     assert v.max() == pytest.approx(1.0, abs=1e-5)
+
+
+# ----------------------------------------------------- grids, shapes, memory estimates
+def test_grid_lengths_and_their_messages(loop):
+    from mimoilc.analysis.criteria import fixed_points
+    from mimoilc.errors import OptionError
+
+    _, p, d = loop
+    w2 = np.array([0.3, 1.0])  # two points are enough for a criterion
+    np.testing.assert_allclose(e3(p, d.filter, None, w2).values, reference_e3(d.filter, p, w2),
+                               rtol=1e-7)
+    with pytest.raises(OptionError, match="at least 2 frequencies"):
+        e3(p, d.filter, None, np.array([0.3]))
+    with pytest.raises(OptionError, match="at least one frequency"):
+        fixed_points(p, d.filter, None, w=np.array([]))
+
+
+def _wide_loop():
+    """``SP`` 1 x 2 (two inputs, one output; both entries vanish at ``z = 1``) and an
+    integrating ``L`` 2 x 1 (``L = L~ / (1 - z^-1)``, ``L~`` two first-order sections)."""
+    from mimoilc.core.integrators import IntegratorFactor
+
+    g1 = StateSpaceModel.from_zpk([1.0], [0.5, 0.2], 1.0, TS)
+    g2 = StateSpaceModel.from_zpk([1.0], [0.6, 0.3], 0.5, TS)
+    sp = StateSpaceModel(  # [g1 g2]: block-diagonal states, outputs summed
+        np.block([[g1.A, np.zeros((2, 2))], [np.zeros((2, 2)), g2.A]]),
+        np.block([[g1.B, np.zeros((2, 1))], [np.zeros((2, 1)), g2.B]]),
+        np.hstack([g1.C, g2.C]), np.hstack([g1.D, g2.D]), TS)
+    lt = StateSpaceModel(np.diag([0.3, -0.2]), np.array([[1.0], [1.0]]), np.diag([0.2, 0.1]),
+                         np.array([[0.1], [0.05]]), TS)
+    L = PreviewFilter.with_integrators(PreviewFilter(lt, 1), IntegratorFactor((1,), TS))
+    return sp, L
+
+
+def test_integrating_filter_on_a_wide_plant():
+    """The factor has one channel per output of ``SP`` (``p = 1``), not per input (``q = 2``);
+    E3 = ``sigma_max(I_2 - L SP)`` written out per frequency."""
+    sp, L = _wide_loop()
+    assert sp.shape == (1, 2) and L.shape == (2, 1)
+    w = np.linspace(0.05, np.pi, 30)
+    z = np.exp(1j * w)
+    lr = (z / (1 - 1 / z))[:, None, None] * direct_freqresp(
+        L.lbar_tilde.A, L.lbar_tilde.B, L.lbar_tilde.C, L.lbar_tilde.D, w)
+    spr = direct_freqresp(sp.A, sp.B, sp.C, sp.D, w)
+    ref = np.linalg.svd(np.eye(2) - lr @ spr, compute_uv=False)[:, 0]
+    np.testing.assert_allclose(e3(sp, L, None, w).values, ref, rtol=1e-8)
+
+
+def test_finite_trial_memory_estimate_counts_n_q(monkeypatch):
+    """The dense check of ``N = 100`` samples with ``L`` 2 x 1 is a ``200 x 200`` problem
+    (``N q``, ``q`` = outputs of ``L``), ``6 x 8 n^2 = 1.92e6`` bytes: refused under a 1.5e6-byte
+    limit, accepted under 2.5e6."""
+    from mimoilc.errors import ResourceError
+
+    sp, L = _wide_loop()
+    monkeypatch.setenv("MIMOILC_MEMORY_LIMIT_GIB", str(1.5e6 / 2 ** 30))
+    with pytest.raises(ResourceError, match="N = 100, a 200 x 200"):
+        lifted_convergence(sp, L, None, 100, method="dense")
+    monkeypatch.setenv("MIMOILC_MEMORY_LIMIT_GIB", str(2.5e6 / 2 ** 30))
+    assert lifted_convergence(sp, L, None, 100, method="dense").method == "dense"
