@@ -70,7 +70,8 @@ loop's row of ``G`` is refused.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import dataclasses
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -78,13 +79,12 @@ from flint import fmpq_poly
 
 from mimoilc import _validate
 from mimoilc.core.filters import PreviewFilter
-from mimoilc.core.integrators import zero_report
-from mimoilc.core.result import DesignResult
-from mimoilc.core.scaling import rescale_filter, scaled_model
-from mimoilc.core.systems import StateSpaceModel, as_model
+from mimoilc.core.scaling import rescale_filter
 from mimoilc.errors import OptionError
 from mimoilc.inversion.factorise import (
     InvariantFactorSplit,
+    SmithDesign,
+    _to_model,
     eps_r_inverse,
     factorise,
     finish,
@@ -92,10 +92,9 @@ from mimoilc.inversion.factorise import (
     realise,
     rev,
     scaled,
+    smith_fields,
     zero_phase_factor,
-    zero_sets,
 )
-from mimoilc.inversion.mfd import RightMFD
 from mimoilc.inversion.polymatrix import ExactPolyMatrix, PolyMatrix, fmpq_from_float, poly_to_float
 from mimoilc.inversion.smith import SmithForm
 
@@ -103,8 +102,11 @@ __all__ = ["MimoZpetcDesign", "InvariantFactorSplit", "design_mimo_zpetc"]
 
 
 @dataclass(frozen=True, eq=False, repr=False)
-class MimoZpetcDesign(DesignResult):
+class MimoZpetcDesign(SmithDesign):
     """A MIMO ZPETC learning filter (E10) and what it achieved.
+
+    The fields shared with ZMETC, ``lg``, ``lg_error`` and ``zero_report`` come from
+    :class:`mimoilc.inversion.factorise.SmithDesign`.
 
     Attributes
     ----------
@@ -150,23 +152,15 @@ class MimoZpetcDesign(DesignResult):
 
     method_name = "mimo-zpetc"
 
-    filter: PreviewFilter
-    preview: int
-    stable: bool
-    unstable_zeros: np.ndarray
-    zeros_from_smith: np.ndarray
-    zeros_ab08nd: np.ndarray
-    invariant_factors: list
-    splits: tuple
-    smith_residual: float
-    smith_exact: bool
-    uv_coefficient_bits: int
-    uv_choice: str
-    mfd: RightMFD
-    smith: SmithForm = field(repr=False)
-    model: StateSpaceModel = field(repr=False)
+    uv_coefficient_bits: int = 0
+    uv_choice: str = "least-degree"
     lg_error_max: float = float("nan")
     zero_phase: str = "common"
+
+    @property
+    def compensation(self) -> str:
+        """How the unstable zeros are compensated (for :meth:`zero_report`)."""
+        return f"zero phase (E10, {self.zero_phase}): L G = D_R V (L_S S) V^-1 D_R^-1"
 
     def zero_phase_bound(self, w: Any) -> np.ndarray:
         """``|1 - phi_r(e^{jw})|`` with ``phi_r = |eps_ru(e^{jw})|^2 / beta_r`` the zero-phase factor
@@ -179,23 +173,6 @@ class MimoZpetcDesign(DesignResult):
         w = np.atleast_1d(np.asarray(w, dtype=float))
         z = np.exp(1j * w)
         return np.abs(1.0 - zero_phase_factor(nested_splits(self.splits)[-1], z))
-
-    def lg(self, w: Any) -> np.ndarray:
-        """``L(e^{jw}) G(e^{jw})``, shape ``(n_freq, q, q)``; for an integrating loop the
-        factored product ``L~ G~`` (``model`` is ``G~``), exact also at ``w = 0``."""
-        w = np.atleast_1d(np.asarray(w, dtype=float))
-        return self.filter.tilde.freqresp(w) @ self.model.freqresp(w)
-
-    def zero_report(self) -> dict:
-        """Which zeros were inverted and which compensated, and how (JSON-ready)."""
-        return zero_report(self.filter.integrators, self.unstable_zeros,
-                           f"zero phase (E10, {self.zero_phase}): L G = D_R V (L_S S) V^-1 D_R^-1")
-
-    def lg_error(self, w: Any) -> np.ndarray:
-        """``sigma_max(I - L G)`` on the grid ``w`` [rad/sample], shape ``(n_freq,)``."""
-        X = self.lg(w)
-        E = np.eye(X.shape[1]) - X
-        return np.linalg.norm(E, ord=2, axis=(1, 2))
 
     def designed_lg_error(self, w: Any) -> np.ndarray:
         """``sigma_max(I - L G)`` predicted from the factors, ``D_R V (L_S S - I) V^-1 D_R^-1``,
@@ -384,14 +361,14 @@ def design_mimo_zpetc(
         raise OptionError(f"zero_phase must be 'common' or 'per-factor', got {zero_phase!r}")
     if uv not in ("conditioned", "least-degree"):
         raise OptionError(f"uv must be 'least-degree' or 'conditioned', got {uv!r}")
-    model = as_model(model)
+    model = _to_model(model)  # improper transfer functions refused first
     _validate.require_exact_states(model, "MIMO ZPETC (E10)")  # bounded work, before any
     # unit-free, on G~ = D^-1 SP / 2^e (zeros at z = 1 inverted; factorise does both)
     fx = factorise(model, what="MIMO ZPETC (E10)", mfd_method=mfd_method, mfd_tol=mfd_tol,
                     unstable_tol=unstable_tol, r_infinity=r_infinity, coef_tol=coef_tol, dps=dps)
     g, mfd, sf, p = fx.g, fx.mfd, fx.sf, fx.g.n_outputs
     eps_s, eps_u, d_cum, betas, unstable = fx.eps_s, fx.eps_u, fx.d_cum, fx.betas, fx.unstable
-    splits, split_objs, Ts = fx.splits, fx.split_objs, g.Ts
+    Ts = g.Ts
     # U, V choice
     i0 = next((i for i in range(p) if eps_u[i].degree() > 0), p)
     uv_used = "least-degree"
@@ -430,25 +407,11 @@ def design_mimo_zpetc(
     stable = filt.is_stable()
     filt = rescale_filter(PreviewFilter.with_integrators(filt, fx.factor), fx.exponent,
                           fx.mantissa)
-    zu_all, zeros_smith = zero_sets(splits)
-    design = MimoZpetcDesign(
-        filter=filt,
-        preview=preview,
-        stable=stable,
-        unstable_zeros=zu_all,
-        zeros_from_smith=zeros_smith,
-        zeros_ab08nd=g.zeros(),
-        invariant_factors=sf.invariant_factors_float(),
-        splits=split_objs,
-        smith_residual=sf.float_residual(),
-        smith_exact=sf.is_exact(),
-        uv_coefficient_bits=sf.coefficient_bits(),
-        uv_choice=uv_used,
-        mfd=mfd,
-        smith=sf,
-        model=scaled_model(g, fx.exponent, fx.mantissa),
-        zero_phase=zero_phase,
-    )
+    if sf is not fx.sf:  # the conditioned U, V
+        fx = dataclasses.replace(fx, sf=sf)
+    design = MimoZpetcDesign(**smith_fields(fx, filt, preview, stable),
+                             uv_coefficient_bits=sf.coefficient_bits(), uv_choice=uv_used,
+                             zero_phase=zero_phase)
     wg = np.linspace(0.0, np.pi, 1024)
     object.__setattr__(design, "lg_error_max", float(np.max(design.lg_error(wg))))
     return design

@@ -55,22 +55,22 @@ import numpy as np
 
 from mimoilc import _validate
 from mimoilc.core.filters import PreviewFilter
-from mimoilc.core.integrators import IntegratorFactor, split_integrators, zero_report
+from mimoilc.core.integrators import IntegratorFactor, split_integrators
 from mimoilc.core.result import DesignResult
-from mimoilc.core.scaling import rescale_filter, scaled_model
+from mimoilc.core.scaling import rescale_filter
 from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.errors import DesignError, OptionError
 from mimoilc.inversion.factorise import (
+    SmithDesign,
+    _to_model,
     eps_r_inverse,
     factorise,
     finish,
     nested_splits,
     realise,
     rev,
-    zero_sets,
+    smith_fields,
 )
-from mimoilc.inversion.mfd import RightMFD
-from mimoilc.inversion.smith import SmithForm
 from mimoilc.inversion.zpetc import design_zpetc
 
 __all__ = ["ZmetcDesign", "MimoZmetcDesign", "allpass_response", "design_zmetc",
@@ -196,8 +196,11 @@ def design_zmetc(model: Any, *, unstable_tol: float = 1e-9, circle_tol: float = 
 
 
 @dataclass(frozen=True, eq=False, repr=False)
-class MimoZmetcDesign(DesignResult):
+class MimoZmetcDesign(SmithDesign):
     """A MIMO ZMETC learning filter ``L = psi_r G^-1`` and what it achieved.
+
+    The fields shared with MIMO ZPETC, ``lg``, ``lg_error`` and ``zero_report`` come from
+    :class:`mimoilc.inversion.factorise.SmithDesign`.
 
     Attributes
     ----------
@@ -228,21 +231,9 @@ class MimoZmetcDesign(DesignResult):
     """
 
     method_name = "mimo-zmetc"
+    compensation = "magnitude matching: mirrored into the all-pass psi_r, L G = psi_r I"
 
-    filter: PreviewFilter
-    preview: int
-    stable: bool
-    unstable_zeros: np.ndarray
-    allpass_zeros: np.ndarray
-    zeros_from_smith: np.ndarray
-    zeros_ab08nd: np.ndarray
-    invariant_factors: list
-    splits: tuple
-    smith_residual: float
-    smith_exact: bool
-    mfd: RightMFD
-    smith: SmithForm = field(repr=False)
-    model: StateSpaceModel = field(repr=False)
+    allpass_zeros: np.ndarray = field(default_factory=lambda: np.zeros(0, complex))
     lg_error_max: float = float("nan")
 
     def allpass(self, w: Any) -> np.ndarray:
@@ -252,22 +243,6 @@ class MimoZmetcDesign(DesignResult):
     def designed_lg_error(self, w: Any) -> np.ndarray:
         """``|1 - psi_r(e^{jw})|`` (``= sigma_max(I - L G)`` by design, ``<= 2``)."""
         return np.abs(1.0 - self.allpass(w))
-
-    def lg(self, w: Any) -> np.ndarray:
-        """``L(e^{jw}) G(e^{jw})`` from the realisations, shape ``(n_freq, p, p)``; for an
-        integrating loop the factored product ``L~ G~`` (``model`` is ``G~``)."""
-        w = np.atleast_1d(np.asarray(w, dtype=float))
-        return self.filter.tilde.freqresp(w) @ self.model.freqresp(w)
-
-    def zero_report(self) -> dict:
-        """Which zeros were inverted and which compensated, and how (JSON-ready)."""
-        return zero_report(self.filter.integrators, self.unstable_zeros,
-                           "magnitude matching: mirrored into the all-pass psi_r, L G = psi_r I")
-
-    def lg_error(self, w: Any) -> np.ndarray:
-        """``sigma_max(I - L G)`` on the grid ``w`` [rad/sample], shape ``(n_freq,)``."""
-        X = self.lg(w)
-        return np.linalg.norm(np.eye(X.shape[1]) - X, ord=2, axis=(1, 2))
 
 
 def design_mimo_zmetc(
@@ -325,12 +300,12 @@ def design_mimo_zmetc(
     """
     if mfd_method not in ("auto", "toeplitz", "tb03ad"):
         raise OptionError(f"unknown MFD method {mfd_method!r}; use 'auto', 'toeplitz' or 'tb03ad'")
-    model = as_model(model)
+    model = _to_model(model)  # improper transfer functions refused first
     _validate.require_exact_states(model, "MIMO ZMETC")  # bounded work, before any
     # unit-free, on G~ = D^-1 SP / 2^e (zeros at z = 1 inverted; factorise does both)
     fx = factorise(model, what="MIMO ZMETC", mfd_method=mfd_method, mfd_tol=mfd_tol,
                     unstable_tol=unstable_tol, r_infinity=r_infinity, coef_tol=coef_tol, dps=dps)
-    g, sf = fx.g, fx.sf
+    g = fx.g
     zu_r = nested_splits(fx.split_objs)[-1][0]
     _refuse_on_circle(zu_r, circle_tol)
     # L = psi_r eps_r^-1 D_R M with eps_r = z^{d_r} eps_rs eps_ru: P = D_R M exact, A = z^{d_r} s
@@ -340,23 +315,8 @@ def design_mimo_zmetc(
     stable = filt.is_stable()
     filt = rescale_filter(PreviewFilter.with_integrators(filt, fx.factor), fx.exponent,
                           fx.mantissa)
-    zu_all, zeros_smith = zero_sets(fx.splits)
-    design = MimoZmetcDesign(
-        filter=filt,
-        preview=preview,
-        stable=stable,
-        unstable_zeros=zu_all,
-        allpass_zeros=np.sort_complex(np.asarray(zu_r, dtype=complex)),
-        zeros_from_smith=zeros_smith,
-        zeros_ab08nd=g.zeros(),
-        invariant_factors=sf.invariant_factors_float(),
-        splits=fx.split_objs,
-        smith_residual=sf.float_residual(),
-        smith_exact=sf.is_exact(),
-        mfd=fx.mfd,
-        smith=sf,
-        model=scaled_model(g, fx.exponent, fx.mantissa),
-    )
+    design = MimoZmetcDesign(**smith_fields(fx, filt, preview, stable),
+                             allpass_zeros=np.sort_complex(np.asarray(zu_r, dtype=complex)))
     wg = np.linspace(0.0, np.pi, 1024)
     object.__setattr__(design, "lg_error_max", float(np.max(design.lg_error(wg))))
     return design
