@@ -46,6 +46,10 @@ from mimoilc.core.frf import FRF
 from mimoilc.core.linalg import sigma_max
 from mimoilc.errors import MimoIlcError, OptionError, ShapeError
 
+#: A first period that differs from the last this many times more than the second-last does
+#: means the output is still settling (a note says so).
+SETTLING_RATIO = 3.0
+
 __all__ = ["NonPeriodicError", "FrfEstimate", "estimate_frf"]
 
 
@@ -216,6 +220,7 @@ def estimate_frf(experiments, period: int, Ts: float, *, transient_periods: int 
     U, Y, spreads, uspread, nvar = [], [], [], 0.0, []
     q = p = None
     M = None
+    settling: list = []
     for k, exp in enumerate(experiments, 1):
         if len(exp) != 2:
             raise ShapeError(f"experiment {k} must be a pair (u, y)")
@@ -243,6 +248,12 @@ def estimate_frf(experiments, period: int, Ts: float, *, transient_periods: int 
         nvar.append(np.mean((yr - ym) ** 2, axis=(0, 1)) * Mk / (Mk - 1))
         rm = np.sqrt(np.mean((ym - ym.mean(axis=0)) ** 2))
         spreads.append(rs / rm if rm > 0 else np.inf)
+        if Mk >= 3:  # a transient left in the periods used: their differences shrink
+            dev = np.sqrt(np.mean((yr[:-1] - yr[-1]) ** 2, axis=(1, 2)))   # (Mk - 1,)
+            if dev[-1] > 0 and dev[0] > SETTLING_RATIO * dev[-1]:
+                settling.append((k, float(dev[0]), float(dev[-1])))
+            elif dev[-1] == 0 and dev[0] > 0:
+                settling.append((k, float(dev[0]), 0.0))
     n_exp = len(experiments)
     if n_exp < q:
         raise OptionError(f"{q} inputs need at least {q} experiments (linearly independent "
@@ -310,6 +321,12 @@ def estimate_frf(experiments, period: int, Ts: float, *, transient_periods: int 
     s_one = np.sqrt(s2 * M) / period                      # (n, p, E)
     noise = np.sqrt(np.mean(s_one ** 2, axis=(0, 2)))
     notes = []
+    if settling:
+        k, first, last = max(settling, key=lambda t: t[1] / max(t[2], 1e-300))
+        notes.append(f"the output is still settling in the periods used (experiment {k}: its "
+                     f"RMS difference from the last period falls from {first:.3g} in the first "
+                     f"to {last:.3g} in the second-last): the transient inflates noise_rms and "
+                     f"data_std; raise --transient-periods (now {K})")
     un_level = un_ratio = None
     if unexc.size:
         yl = np.abs(Yb[unexc]) / period                   # averaged output there (n_u, p, E)
