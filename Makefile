@@ -22,7 +22,7 @@ test: install
 	$(PY) -m pytest tests
 
 docs: install
-	$(PY) -m sphinx -W --keep-going -b html docs docs/_build/html
+	$(PY) -m sphinx -W --keep-going -j auto -b html docs docs/_build/html
 
 bench: install
 	$(PY) benchmarks/run_all.py

@@ -29,8 +29,13 @@ exclude_patterns = ["_build", "_templates", "ARCHITECTURE.md", "mutation.md", "*
 master_doc = "index"
 templates_path = ["_templates"]
 
-# executed tutorials: run at every build, fail the build on an error in a cell
-nb_execution_mode = "force"
+# executed tutorials: fail the build on an error in a cell. A tutorial is executed in every
+# fresh build folder (CI, tests/test_docs_build.py) and again whenever its code *or the library*
+# changed: jupyter-cache keys the outputs on the notebook's code, and the cache lives in a folder
+# named after a digest of every file under src/mimoilc (set in setup() below), so outputs shown
+# are always those of the current code with the current library. ``make docs -j auto`` executes
+# the tutorials in parallel.
+nb_execution_mode = "cache"
 nb_execution_timeout = 600
 nb_execution_raise_on_error = True
 nb_merge_streams = True
@@ -75,5 +80,27 @@ def _skip_non_public(app, what, name, obj, skip, options):
     return None
 
 
+def _library_digest() -> str:
+    """SHA-256 (16 hex digits) of the names and bytes of every file under src/mimoilc."""
+    import hashlib
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parent.parent / "src" / "mimoilc"
+    h = hashlib.sha256()
+    for p in sorted(src.rglob("*.py")):
+        h.update(p.relative_to(src).as_posix().encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _execution_cache(app, config):
+    """The tutorials' execution cache: ``<build>/.jupyter_cache/<library digest>``."""
+    from pathlib import Path
+
+    config.nb_execution_cache_path = str(
+        Path(app.outdir).resolve().parent / ".jupyter_cache" / _library_digest())
+
+
 def setup(app):
     app.connect("autodoc-skip-member", _skip_non_public)
+    app.connect("config-inited", _execution_cache)

@@ -1,12 +1,19 @@
 """The documentation builds from the checkout with warnings as errors, tutorials executed,
-and every internal link resolves (Sphinx's ``-W`` turns unresolved references into errors)."""
+and every internal link resolves (Sphinx's ``-W`` turns unresolved references into errors; the
+built pages' relative links and anchors are then checked file by file, no network).
+
+The build runs with ``-j auto``: the tutorials execute in parallel processes. In the fresh
+build folder every tutorial is executed (conf.py: jupyter-cache, keyed on the code, in a folder
+named after the library's digest)."""
 
 from __future__ import annotations
 
 import re
 import subprocess
 import sys
+from html.parser import HTMLParser
 from pathlib import Path
+from urllib.parse import unquote, urlsplit
 
 import pytest
 
@@ -17,13 +24,72 @@ pytest.importorskip("sphinx")
 pytest.importorskip("myst_nb")
 
 
+class _Links(HTMLParser):
+    """The ``href``/``src`` targets and the ``id`` anchors of one HTML page."""
+
+    def __init__(self):
+        super().__init__()
+        self.targets: list[str] = []
+        self.ids: set[str] = set()
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if a.get("id"):
+            self.ids.add(a["id"])
+        if tag == "a" and a.get("name"):
+            self.ids.add(a["name"])
+        for key in ("href", "src"):
+            if a.get(key) and not (tag == "link" and key == "href" and "stylesheet" not in
+                                   (a.get("rel") or "")):
+                self.targets.append(a[key])
+
+
+def _parse(page: Path) -> _Links:
+    p = _Links()
+    p.feed(page.read_text(encoding="utf-8"))
+    return p
+
+
+def broken_links(out: Path) -> list[str]:
+    """Relative links of the built site whose file or ``#anchor`` does not exist."""
+    parsed: dict[Path, _Links] = {}
+
+    def get(page: Path) -> _Links:
+        if page not in parsed:
+            parsed[page] = _parse(page)
+        return parsed[page]
+
+    broken = []
+    for page in sorted(out.rglob("*.html")):
+        for target in get(page).targets:
+            u = urlsplit(target)
+            if u.scheme or u.netloc or target.startswith(("mailto:", "javascript:")):
+                continue  # external: not checked (no network)
+            dest = page if not u.path else (page.parent / unquote(u.path)).resolve()
+            if dest.is_dir():
+                dest = dest / "index.html"
+            if not dest.exists():
+                broken.append(f"{page.relative_to(out)}: {target} (no such file)")
+            elif u.fragment and dest.suffix == ".html" and unquote(u.fragment) not in get(dest).ids:
+                broken.append(f"{page.relative_to(out)}: {target} (no such anchor)")
+    return broken
+
+
+def test_broken_links_finds_a_missing_page_and_anchor(tmp_path):
+    (tmp_path / "a.html").write_text('<p id="x"></p><a href="b.html">b</a>'
+                                     '<a href="a.html#x">x</a><a href="#y">y</a>'
+                                     '<a href="https://example.org/">ext</a>', encoding="utf-8")
+    assert broken_links(tmp_path) == ["a.html: b.html (no such file)",
+                                      "a.html: #y (no such anchor)"]
+
+
 @pytest.mark.slow
 def test_docs_build_without_warnings(tmp_path):
     if not (DOCS / "conf.py").exists():
         pytest.skip("no docs/ in this tree (installed package only)")
     out = tmp_path / "html"
     proc = subprocess.run(
-        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
+        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-j", "auto", "-b", "html",
          "-d", str(tmp_path / "doctrees"), str(DOCS), str(out)],
         capture_output=True, text=True, timeout=1500)
     assert proc.returncode == 0, proc.stderr[-4000:]
@@ -52,6 +118,9 @@ def test_docs_build_without_warnings(tmp_path):
         assert page.exists(), f"no API page for {mod}"
         html = page.read_text(encoding="utf-8")
         assert 'class="autosummary' in html or 'class="py ' in html, f"API page of {mod} is empty"
+    # every relative link and anchor of the built site resolves
+    broken = broken_links(out)
+    assert not broken, "\n".join(broken[:20])
     # no page cites the spec outside the repository
     for page in out.rglob("*.html"):
         assert "THEORY.md" not in page.read_text(encoding="utf-8"), page.name
