@@ -375,16 +375,18 @@ def evaluate_schur(T: np.ndarray, Zb: np.ndarray, CZ: np.ndarray, D: np.ndarray,
     n = T.shape[0]
     out = np.broadcast_to(D.astype(complex), (z.size, p, q)).copy()
     chunk = max(1, 2_000_000 // (n * q))
-    for s in range(0, z.size, chunk):
-        zz = z[s:s + chunk]
-        nz = zz.size
-        # states x (inputs, points): the points contiguous, so the coupling to the later
-        # states is one matrix-vector product per state
-        X = np.empty((n, q, nz), dtype=complex)
-        for i in range(n - 1, -1, -1):
-            rhs = np.broadcast_to(Zb[i][:, None], (q, nz))
-            if i < n - 1:
-                rhs = rhs + (T[i, i + 1:] @ X[i + 1:].reshape(n - i - 1, q * nz)).reshape(q, nz)
-            X[i] = rhs / (zz - T[i, i])[None, :]
-        out[s:s + chunk] += (CZ @ X.reshape(n, q * nz)).reshape(p, q, nz).transpose(2, 0, 1)
+    with _one_blas_thread():  # n small products per chunk: thread wake-ups would dominate
+        for s in range(0, z.size, chunk):
+            zz = z[s:s + chunk]
+            nz = zz.size
+            # states x (inputs, points): the points contiguous, so the coupling to the later
+            # states is one matrix-vector product per state
+            X = np.empty((n, q, nz), dtype=complex)
+            for i in range(n - 1, -1, -1):
+                rhs = np.broadcast_to(Zb[i][:, None], (q, nz))
+                if i < n - 1:
+                    rhs = rhs + (T[i, i + 1:] @ X[i + 1:].reshape(n - i - 1, q * nz)
+                                 ).reshape(q, nz)
+                X[i] = rhs / (zz - T[i, i])[None, :]
+            out[s:s + chunk] += (CZ @ X.reshape(n, q * nz)).reshape(p, q, nz).transpose(2, 0, 1)
     return out

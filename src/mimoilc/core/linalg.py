@@ -94,26 +94,29 @@ def loop_sigma_max(Qd: np.ndarray | None, Ld: np.ndarray, G: np.ndarray) -> np.n
         q00, q01, q10, q11 = Qd[:, 0, 0], Qd[:, 0, 1], Qd[:, 1, 0], Qd[:, 1, 1]
         m00, m01, m10, m11 = (q00 * m00 + q01 * m10, q00 * m01 + q01 * m11,
                               q10 * m00 + q11 * m10, q10 * m01 + q11 * m11)
-    out = _sigma2(m00, m01, m10, m11)
-    if out is None:  # squares out of range: the scaled stacked route
-        return sigma_max(np.stack([np.stack([m00, m01], -1), np.stack([m10, m11], -1)], -2))
-    return out
+    return _sigma2(m00, m01, m10, m11)
 
 
 def _sigma2(a, b, c, d):
-    """Closed-form ``sigma_max`` of ``[[a, b], [c, d]]`` entry arrays; ``None`` when the
-    squares of finite entries overflow or lose digits (the caller rescales)."""
+    """Closed-form ``sigma_max`` of ``[[a, b], [c, d]]`` entry arrays. Rows whose squares
+    overflow or lose digits (finite entries beyond ``1e+-100``) are recomputed scaled by
+    their largest entry."""
     with np.errstate(over="ignore", invalid="ignore"):
         r1 = a.real**2 + a.imag**2 + b.real**2 + b.imag**2
         r2 = c.real**2 + c.imag**2 + d.real**2 + d.imag**2
         tot = r1 + r2
-        if tot.size and not (tot.max() <= 1e200 and tot[tot > 0].min(initial=1.0) >= 1e-200):
-            if all(np.isfinite(v).all() for v in (a, b, c, d)):
-                return None
-            # non-finite entries (a pole on the grid): inf/nan out where they are
         x = a * np.conj(c) + b * np.conj(d)
         disc = np.sqrt((r1 - r2) ** 2 + 4.0 * (x.real**2 + x.imag**2))
-        return np.sqrt(0.5 * (tot + disc))
+        out = np.sqrt(0.5 * (tot + disc))
+        if tot.size and not (tot.max() <= 1e200 and tot[tot > 0].min(initial=1.0) >= 1e-200):
+            bad = ~((tot <= 1e200) & ((tot >= 1e-200) | (tot == 0)))
+            bad &= np.isfinite(a) & np.isfinite(b) & np.isfinite(c) & np.isfinite(d)
+            if np.any(bad):
+                e = [np.asarray(v)[bad] for v in (a, b, c, d)]
+                scale = np.max([np.maximum(np.abs(v.real), np.abs(v.imag)) for v in e], axis=0)
+                scale = np.where(scale > 0, scale, 1.0)
+                out[bad] = scale * _sigma2(*(v / scale for v in e))
+    return out
 
 
 def _sigma_max_2x2(X: np.ndarray) -> np.ndarray:
@@ -122,12 +125,7 @@ def _sigma_max_2x2(X: np.ndarray) -> np.ndarray:
     ``(|a|^2 + |b|^2 - |c|^2 - |d|^2)^2 + 4 |a conj(c) + b conj(d)|^2`` (rows ``(a, b)``,
     ``(c, d)``), a sum of squares, so no rounding makes it negative)."""
     X = np.asarray(X, dtype=complex)
-    out = _sigma2(X[:, 0, 0], X[:, 0, 1], X[:, 1, 0], X[:, 1, 1])
-    if out is None:  # squares would overflow or underflow: scale each matrix
-        scale = np.abs(X.reshape(X.shape[0], -1).view(float)).max(axis=1)
-        scale = np.where(scale > 0, scale, 1.0)
-        return scale * _sigma_max_2x2(X / scale[:, None, None])
-    return out
+    return _sigma2(X[:, 0, 0], X[:, 0, 1], X[:, 1, 0], X[:, 1, 1])
 
 
 def enriched_grid(n_grid: int = 2000, poles: np.ndarray | None = None) -> np.ndarray:
