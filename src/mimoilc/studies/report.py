@@ -124,7 +124,9 @@ def design_record(L, Q, crit, hist, *, finite_model=None, finite_n: int | None =
     Parameters
     ----------
     L : PreviewFilter
+        The learning filter.
     Q : ZeroPhaseFilter or None
+        The robustness filter (``None``: ``Q = I``).
     crit : CriterionResult
         The criterion reported (for instance E3 on the measured FRF).
     hist : TrialHistory
@@ -136,9 +138,16 @@ def design_record(L, Q, crit, hist, *, finite_model=None, finite_n: int | None =
         An already computed finite-trial verdict (reused, not recomputed).
     fixed_point_model : StateSpaceModel, optional
         With ``w``: the largest gain of the frequency-domain fixed point E5 when ``crit`` holds.
+    w : ndarray, optional
+        Frequency grid [rad/sample] of that fixed point.
     lifted_problem : IlcProblem, optional
         The exact finite-trial fixed point's error norm, when the trials did not diverge.
     published, extra : dict, optional
+        The source's values; design-specific values merged into the JSON.
+
+    Returns
+    -------
+    DesignRecord
     """
     norms = [float(x) for x in hist.error_norm]
     diverged_at = hist.first_trial_above(1.0)

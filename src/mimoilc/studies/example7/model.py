@@ -27,7 +27,25 @@ PUBLISHED_CUTOFF = 0.2 * np.pi
 
 
 def example7_plant(Ts: float = 1.0) -> StateSpaceModel:
-    """``G`` of the example as a minimal discrete state-space model (``Ts`` defaults to 1 s)."""
+    """``G`` of the example as a minimal discrete state-space model.
+
+    Parameters
+    ----------
+    Ts : float
+        Sample time [s] (1 s in the source).
+
+    Returns
+    -------
+    StateSpaceModel
+        ``2 x 2``, four states.
+
+    Examples
+    --------
+    >>> from mimoilc.studies.example7.model import example7_plant
+    >>> G = example7_plant()
+    >>> G.shape, round(float(G.freqresp([0.0])[0, 0, 0].real), 12)
+    ((2, 2), 1.0)
+    """
     def elem(k, zero, pole):
         return StateSpaceModel.from_zpk([zero], [0.0, pole], k, Ts)
 
@@ -41,6 +59,22 @@ def example7_reference(n_samples: int = 1000) -> np.ndarray:
 
     Channel 1 is a raised-cosine rise to 1 and back; channel 2 the same move, half as large and
     later, so that both the sum and the difference directions of ``G`` are excited.
+
+    Parameters
+    ----------
+    n_samples : int
+        Samples per trial.
+
+    Returns
+    -------
+    ndarray, shape (n_samples, 2)
+
+    Examples
+    --------
+    >>> from mimoilc.studies.example7.model import example7_reference
+    >>> r = example7_reference(1000)
+    >>> r.shape, round(float(r[:, 0].max()), 6), round(float(r[:, 1].max()), 6)
+    ((1000, 2), 1.0, 0.5)
     """
     t = np.arange(n_samples) / n_samples
 

@@ -63,6 +63,19 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
     (:mod:`mimoilc.studies.example7.norm_optimal`; summary key ``norm_optimal``, figures
     ``example7_no_*.png``).
 
+    Parameters
+    ----------
+    out_dir : path or None
+        Output folder; ``None`` writes nothing.
+    n_trials : int
+        Trials after trial 0.
+    n_samples : int
+        Samples per trial.
+    progress : callable or None
+        Receives one line per step.
+    norm_optimal : bool
+        Also run the norm-optimal comparison.
+
     Returns
     -------
     dict

@@ -334,6 +334,11 @@ def _continuous_matrices(p: PrinterParameters):
 def printer_modes(params: PrinterParameters | None = None):
     """Natural frequencies and damping ratios of the flexible modes (delay-free, continuous).
 
+    Parameters
+    ----------
+    params : PrinterParameters, optional
+        Default: :func:`printer_parameters`.
+
     Returns
     -------
     freq_hz : ndarray, shape (4,)
@@ -355,6 +360,23 @@ def continuous_plant(params: PrinterParameters | None = None):
     States ``[q, q']`` with ``q = [x1, x2, x_g, phi_g, x_c, w_b]``; inputs ``[i_x, i_phi]`` [A];
     outputs ``[x, phi]`` [m, rad]. The loop delay is *not* included (multiply the response by
     ``exp(-j omega tau)`` for it); use it as the Bode reference of :func:`printer_plant`.
+
+    Parameters
+    ----------
+    params : PrinterParameters, optional
+        Default: :func:`printer_parameters`.
+
+    Returns
+    -------
+    control.StateSpace
+        12 states, inputs ``i_x, i_phi``, outputs ``x, phi``.
+
+    Examples
+    --------
+    >>> from mimoilc.studies.printer.model import continuous_plant
+    >>> sys = continuous_plant()
+    >>> sys.nstates, sys.ninputs, sys.noutputs
+    (12, 2, 2)
     """
     A, B, C, D = _continuous_matrices(printer_parameters() if params is None else params)
     return control.ss(A, B, C, D, inputs=["i_x", "i_phi"], outputs=["x", "phi"])

@@ -61,6 +61,16 @@ DEFAULT_SPREAD: dict[str, float] = {
 def load_spread(path: str) -> dict[str, float]:
     """A spread file: JSON object of parameter name -> relative standard deviation (>= 0).
 
+    Parameters
+    ----------
+    path : str or Path
+        The JSON file.
+
+    Returns
+    -------
+    dict
+        Parameter name -> relative standard deviation [-].
+
     Raises
     ------
     OptionError

@@ -75,7 +75,13 @@ TRIAL_SHOWN = 12
 
 
 class PrinterSetup:
-    """Everything the designs need: true and model loops, FRF, reference, grid."""
+    """Everything the designs need: true and model loops, FRF, reference, grid.
+
+    Parameters
+    ----------
+    n_samples : int
+        Samples per trial of the reference.
+    """
 
     def __init__(self, n_samples: int = 2001):
         self.params_true = printer_parameters()
@@ -102,7 +108,17 @@ class PrinterSetup:
 
 
 def printer_setup(n_samples: int = 2001) -> PrinterSetup:
-    """Build the surrogate, feedback, FRF and reference of the study."""
+    """Build the surrogate, feedback, FRF and reference of the study.
+
+    Parameters
+    ----------
+    n_samples : int
+        Samples per trial of the reference (2001 in the source).
+
+    Returns
+    -------
+    PrinterSetup
+    """
     return PrinterSetup(n_samples)
 
 
