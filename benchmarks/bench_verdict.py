@@ -4,10 +4,10 @@
    ``lifted_convergence(method="operator")`` at N = 2001, and at ``N_DENSE`` against the dense
    lifted matrices (``numpy.linalg.norm(M, 2)`` and ``eigvals``, one BLAS thread for both: the
    exact alternative) in the same run, with the numbers compared.
-2. A 4-state SISO loop at N = 10^5 (operator only; the dense matrix would be 80 GB): seconds
+2. A 4-state SISO loop (ZPETC inverse, preview 2, Butterworth Q) at N = 10^5 (operator only; the dense matrix would be 80 GB): seconds
    per sample and peak memory.
 3. ``limit_for_finite_trials`` on Example 7 (multi-loop ZPETC, E8-tuned 2nd-order Q, margin
-   0.05) at N = 300: the estimate-guided search with exact verification against the exact
+   0.05) at N = 600: the estimate-guided search with exact verification against the exact
    (dense) search alone, same cut-off required.
 
 The machine is shared: only the ratios of one run mean much. Prints ``RESULT {json}`` lines for
@@ -83,14 +83,13 @@ def long_trial():
     sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
     from conftest import random_stable_model
 
-    from mimoilc import PreviewFilter, StateSpaceModel, ZeroPhaseFilter
+    import mimoilc as mi
     from mimoilc.analysis.criteria import lifted_convergence
 
     rng = np.random.default_rng(3)
     sp = random_stable_model(rng, 4, 1, 1, radius=0.5)
-    L = PreviewFilter(StateSpaceModel.gain(0.5 / abs(sp.D[0, 0]) if sp.D[0, 0] else 0.5,
-                                           1e-3), 1)
-    Q = ZeroPhaseFilter.butterworth(1, 0.3, 1, 1e-3)
+    L = mi.design(sp, "mimo-zpetc").filter  # ZPETC inverse, preview 2
+    Q = mi.ZeroPhaseFilter.butterworth(2, 0.3, 1, sp.Ts)
     N = 100_000
     t, lc = timed(lambda: lifted_convergence(sp, L, Q, N, method="operator"))
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3
@@ -108,7 +107,7 @@ def q_search():
     g = example7_plant()
     L = design_multiloop_zpetc(g).filter
     t = tune_q(g, L, 2, criterion="E8")
-    N = 300
+    N = 600
     t_fast, fast = timed(lambda: qtuning.limit_for_finite_trials(g, L, t, N, margin=0.05))
     passes = ("forward-backward", "backward-forward")
 
@@ -118,7 +117,7 @@ def q_search():
             return qtuning._bisect(s.exact, t, N, 8, 0.95)
 
     t_exact, ex = timed(exact)
-    result("limit_for_finite_trials, Example 7, N = 300", t_fast, t_exact,
+    result(f"limit_for_finite_trials, Example 7, N = {N}", t_fast, t_exact,
            "exact (dense eigenvalues) search, 1 BLAS thread",
            same_cutoff=bool(fast.cutoff == ex[2]),
            spectral_radius_difference=abs(fast.finite_spectral_radius - ex[1]))

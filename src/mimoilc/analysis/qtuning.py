@@ -355,7 +355,7 @@ def _bisect(rho, tuning, n_samples, n_bisect, bound):
 
 #: ``N q`` from which :func:`limit_for_finite_trials` searches on Arnoldi estimates (below it
 #: dense eigenvalues cost less than the Krylov iterations).
-GUIDED_FROM = 400
+GUIDED_FROM = 1000
 
 
 class _FiniteTrialSearch:
