@@ -177,7 +177,7 @@ def law_fields(law: LearningLaw) -> dict:
 
 
 def with_integrator_fields(law: LearningLaw, fields: dict, path="law file") -> LearningLaw:
-    """``law`` with the integrator factor stored in ``fields`` attached to its ``L``.
+    """Attach the integrator factor stored in ``fields`` to the ``L`` of ``law``.
 
     Returns ``law`` unchanged when ``fields`` hold no integrator factor (schema-1 files, laws
     of loops without integral action).
@@ -199,6 +199,15 @@ def with_integrator_fields(law: LearningLaw, fields: dict, path="law file") -> L
     ------
     FileFormatError
         Incomplete or malformed integrator fields, or a factor that does not reproduce ``L``.
+
+    Examples
+    --------
+    A law of a loop without integral action has no factor to attach:
+
+    >>> from mimoilc import PreviewFilter, StateSpaceModel
+    >>> law = LtiLaw(PreviewFilter(StateSpaceModel.gain(0.5, 1e-3)))
+    >>> with_integrator_fields(law, law_fields(law)) is law
+    True
     """
     present = [k for k in INTEGRATOR_FIELDS if k in fields]
     if not present:
