@@ -226,22 +226,37 @@ def save_fields(path, fields: dict) -> Path:
     FileFormatError
         Another suffix, or the writer refused the content.
     OSError
-        The folder is missing or not writable, the disk is full.
+        The folder is missing or not writable, the disk is full, the file size limit is hit; the
+        message names ``path`` and says that an existing file was left unchanged.
     """
     path = Path(path)
     suf = _suffix(path)
     if path.is_dir():
         raise FileFormatError(f"{path}: is a folder")
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as fh:
-            if suf == ".mat":
-                try:
+    existed = path.exists()
+    try:
+        with atomic_path(path) as tmp:
+            with open(tmp, "wb") as fh:
+                if suf == ".mat":
                     scipy.io.savemat(fh, fields)
-                except (TypeError, ValueError) as exc:
-                    raise FileFormatError(f"{path}: cannot write as .mat ({exc})") from None
-            else:
-                np.savez(fh, **fields)
+                else:
+                    np.savez(fh, **fields)
+    except (TypeError, ValueError) as exc:  # the writer refused the content
+        raise FileFormatError(f"{path}: cannot write as {suf} ({_one_line(exc)}); "
+                              + _kept(existed)) from None
+    except OSError as exc:
+        raise OSError(exc.errno, f"{path}: cannot write ({exc.strerror or _one_line(exc)}); "
+                      + _kept(existed)) from None
     return path
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def _kept(existed: bool) -> str:
+    return "the existing file is unchanged" if existed else "nothing written"
 
 
 def prepare_output_dir(path, progress=None) -> Path:
