@@ -196,13 +196,41 @@ def test_integrating_filter_on_a_wide_plant():
 
 def test_finite_trial_memory_estimate_counts_n_q(monkeypatch):
     """The dense check of ``N = 100`` samples with ``L`` 2 x 1 is a ``200 x 200`` problem
-    (``N q``, ``q`` = outputs of ``L``), ``6 x 8 n^2 = 1.92e6`` bytes: refused under a 1.5e6-byte
-    limit, accepted under 2.5e6."""
+    (``N q``, ``q`` = outputs of ``L``), six ``n x n`` float64 arrays ``6 x 8 n^2 = 1.92e6``
+    bytes: refused under a 1.85e6-byte limit, accepted under 2.0e6."""
     from mimoilc.errors import ResourceError
 
     sp, L = _wide_loop()
-    monkeypatch.setenv("MIMOILC_MEMORY_LIMIT_GIB", str(1.5e6 / 2 ** 30))
+    monkeypatch.setenv("MIMOILC_MEMORY_LIMIT_GIB", str(1.85e6 / 2 ** 30))
     with pytest.raises(ResourceError, match="N = 100, a 200 x 200"):
         lifted_convergence(sp, L, None, 100, method="dense")
-    monkeypatch.setenv("MIMOILC_MEMORY_LIMIT_GIB", str(2.5e6 / 2 ** 30))
+    monkeypatch.setenv("MIMOILC_MEMORY_LIMIT_GIB", str(2.0e6 / 2 ** 30))
     assert lifted_convergence(sp, L, None, 100, method="dense").method == "dense"
+
+
+def test_operator_verdict_at_a_norm_of_exactly_one_is_not_monotonic():
+    """Operator method: ``norm`` is a certified lower bound, so ``norm = 1`` shows ``>= 1``."""
+    from mimoilc.analysis.finite_trial import LiftedConvergence
+
+    lc = LiftedConvergence(100, 1.0, None, method="operator", norm_bound=None, bound="none")
+    assert lc.monotonic is False
+    assert LiftedConvergence(100, 0.99, None, method="operator", norm_bound=None,
+                             bound="none").monotonic is None
+
+
+def test_auto_falls_back_to_dense_only_when_allowed(monkeypatch):
+    """``N`` above the automatic dense order (lowered to 50 here to keep the test fast),
+    ``Q = I`` and a preview: the operator cannot show monotonic convergence (the last sample
+    never learns: eigenvalue exactly 1), so ``auto`` falls back to the dense check when memory
+    allows it, else keeps the operator's verdict (not certified)."""
+    from mimoilc.analysis import finite_trial
+
+    monkeypatch.setattr(finite_trial, "AUTO_DENSE_ORDER", 50)
+    sp = StateSpaceModel.from_zpk([], [0.5], 0.5, TS)
+    L = PreviewFilter(StateSpaceModel.gain(1.0, TS), 1)
+    lc = lifted_convergence(sp, L, None, 101)
+    assert lc.method == "dense"
+    assert lc.spectral_radius == pytest.approx(1.0, abs=1e-12) and lc.converges is False
+    monkeypatch.setenv("MIMOILC_MEMORY_LIMIT_GIB", str(1e5 / 2 ** 30))  # dense needs 4.9e5
+    lc = lifted_convergence(sp, L, None, 101)
+    assert lc.method == "operator" and lc.monotonic is not True
