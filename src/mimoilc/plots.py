@@ -2,6 +2,11 @@
 
 Every function writes one PNG and returns its path. Frequency axes are logarithmic (as in the
 ILC literature); error norms over trials are on a log scale.
+
+Speed: the layout is fixed margins (``Figure.subplots_adjust``), not ``tight_layout``, which
+draws every tick label once more only to measure it; minor ticks of log axes carry no labels;
+curves with more points than the figure has pixel columns are thinned (:func:`_thin`, keeping
+each column's extremes, so no peak the eye could see is lost).
 """
 
 from __future__ import annotations
@@ -22,6 +27,35 @@ def _plt():
     return plt
 
 
+#: Points per curve above which :func:`_thin` keeps only each pixel column's extremes.
+MAX_POINTS = 1600
+
+
+def _thin(x: np.ndarray, *ys: np.ndarray, n_cols: int = MAX_POINTS // 2):
+    """``x`` and ``ys`` reduced to the first, min and max and last point of each of ``n_cols``
+    equal slices (the envelope a line plot shows), unchanged if already short."""
+    x = np.asarray(x)
+    if x.size <= 2 * n_cols:
+        return (x,) + tuple(np.asarray(y) for y in ys)
+    edges = np.linspace(0, x.size, n_cols + 1).astype(int)
+    keep = [np.array([0, x.size - 1])]
+    for y in ys:
+        y = np.asarray(y)
+        for a, b in zip(edges[:-1], edges[1:]):
+            seg = y[a:b]
+            keep.append(np.array([a, a + int(np.argmin(seg)), a + int(np.argmax(seg)), b - 1]))
+    idx = np.unique(np.concatenate(keep))
+    return (x[idx],) + tuple(np.asarray(y)[idx] for y in ys)
+
+
+def _quiet_minor(ax) -> None:
+    """No labels on minor ticks (log axes label them when a decade is short)."""
+    from matplotlib.ticker import NullFormatter
+
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.yaxis.set_minor_formatter(NullFormatter())
+
+
 def _finish(plt, fig, ax, path, xlabel, ylabel, title) -> Path:
     """Labels, grid, legend; write the PNG and close the figure."""
     ax.set_xlabel(xlabel)
@@ -29,7 +63,8 @@ def _finish(plt, fig, ax, path, xlabel, ylabel, title) -> Path:
     ax.set_title(title)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
+    _quiet_minor(ax)
+    fig.subplots_adjust(left=0.14, right=0.97, bottom=0.12, top=0.91)
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return Path(path)
@@ -79,7 +114,7 @@ def plot_curves(path, freq, curves: dict, *, xlabel="frequency [Hz]", ylabel="",
     fig, ax = plt.subplots(figsize=(7, 4.2))
     m = freq > 0
     for label, y in curves.items():
-        (ax.loglog if logy else ax.semilogx)(freq[m], np.asarray(y)[m], label=label)
+        (ax.loglog if logy else ax.semilogx)(*_thin(freq[m], np.asarray(y)[m]), label=label)
     if hline is not None:
         ax.axhline(hline, color="k", ls="--", lw=0.8, label=f"level {hline:g}")
     for label, f in (vlines or {}).items():
@@ -163,14 +198,16 @@ def plot_signals(path, t, signals: dict, *, ylabels=(), title="") -> Path:
     fig, axes = plt.subplots(n_ch, 1, figsize=(7, 2.4 * n_ch + 0.6), sharex=True, squeeze=False)
     for label, y in signals.items():
         for c in range(n_ch):
-            axes[c, 0].plot(t, y[:, c], label=label, lw=1.0)
+            axes[c, 0].plot(*_thin(t, y[:, c]), label=label, lw=1.0)
     for c in range(n_ch):
         axes[c, 0].set_ylabel(ylabels[c] if c < len(ylabels) else f"channel {c + 1}")
         axes[c, 0].grid(True, alpha=0.3)
         axes[c, 0].legend(fontsize=7)
     axes[-1, 0].set_xlabel("time [s]")
     axes[0, 0].set_title(title)
-    fig.tight_layout()
+    h = 2.4 * n_ch + 0.6
+    fig.subplots_adjust(left=0.16, right=0.97, bottom=0.45 / h + 0.02, top=1 - 0.35 / h,
+                        hspace=0.12)
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return Path(path)
@@ -224,9 +261,9 @@ def plot_bode(path, freq, responses: dict, *, in_names=(), out_names=(), title="
         for i in range(p):
             for j in range(q):
                 h = H[m, i, j]
-                axes[2 * i, j].loglog(freq[m], np.abs(h), label=label, lw=1.0)
-                axes[2 * i + 1, j].semilogx(freq[m], np.degrees(np.unwrap(np.angle(h))),
-                                            label=label, lw=1.0)
+                f, mag, ph = _thin(freq[m], np.abs(h), np.degrees(np.unwrap(np.angle(h))))
+                axes[2 * i, j].loglog(f, mag, label=label, lw=1.0)
+                axes[2 * i + 1, j].semilogx(f, ph, label=label, lw=1.0)
     for i in range(p):
         for j in range(q):
             name = (f"{out_names[i] if i < len(out_names) else i + 1} / "
@@ -236,11 +273,14 @@ def plot_bode(path, freq, responses: dict, *, in_names=(), out_names=(), title="
             axes[2 * i + 1, j].set_ylabel("phase [deg]")
             for a in (axes[2 * i, j], axes[2 * i + 1, j]):
                 a.grid(True, which="both", alpha=0.3)
+                _quiet_minor(a)
     axes[0, 0].legend(fontsize=7)
     for j in range(q):
         axes[-1, j].set_xlabel("frequency [Hz]")
     fig.suptitle(title)
-    fig.tight_layout()
+    h = 2.6 * 2 * p
+    fig.subplots_adjust(left=0.75 / (4.2 * q) + 0.04, right=0.98, bottom=0.5 / h + 0.01,
+                        top=1 - 0.8 / h, wspace=0.3, hspace=0.35)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)

@@ -20,6 +20,7 @@ from flint import fmpq_poly
 from mimoilc import _validate
 from mimoilc.core.filters import PreviewFilter
 from mimoilc.core.integrators import IntegratorFactor, split_integrators, zero_report
+from mimoilc.core.linalg import sigma_max
 from mimoilc.core.result import DesignResult
 from mimoilc.core.scaling import normalise, scaled_model
 from mimoilc.core.systems import StateSpaceModel, as_model
@@ -144,7 +145,7 @@ class SmithDesign(DesignResult):
     def lg_error(self, w: Any) -> np.ndarray:
         """``sigma_max(I - L G)`` on the grid ``w`` [rad/sample], shape ``(n_freq,)``."""
         X = self.lg(w)
-        return np.linalg.norm(np.eye(X.shape[1]) - X, ord=2, axis=(1, 2))
+        return sigma_max(np.eye(X.shape[1]) - X)
 
     def zero_report(self) -> dict:
         """Which zeros were inverted and which compensated, and how (JSON-ready)."""
@@ -803,12 +804,14 @@ def finish(full: StateSpaceModel, preview: int, minimal: bool) -> PreviewFilter:
     lbar = full
     wchk = np.linspace(0.0, np.pi, 257)
     if minimal:
-        ref = full.freqresp(wchk)
-        scale = max(np.max(np.abs(ref)), 1e-300)
+        ref = scale = None  # the reference response only once a reduction needs checking
         for tol in (1e-10, 1e-12, None):
             red = full.minimal(tol=tol)
             if red.n_states >= lbar.n_states:
                 continue
+            if ref is None:
+                ref = full.freqresp(wchk)
+                scale = max(np.max(np.abs(ref)), 1e-300)
             if np.max(np.abs(red.freqresp(wchk) - ref)) / scale < 1e-10:
                 lbar = red
                 break
