@@ -26,6 +26,18 @@ class BlockToeplitz:
     ``H_N @ x`` for ``x`` shaped ``(N, q, m)`` (``m`` columns) is :meth:`__call__`, ``H_N^T @ y``
     (``y`` shaped ``(N, p, m)``) is :meth:`transpose_apply`. The FFTs run along contiguous
     rows (time last internally).
+
+    Parameters
+    ----------
+    h : ndarray, shape (N, p, q)
+        Markov parameters ``h[k]`` (response at sample ``k`` to a unit impulse at 0).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> T = BlockToeplitz(np.array([1.0, 0.5, 0.25])[:, None, None])
+    >>> T(np.array([1.0, 1.0, 1.0])[:, None, None]).ravel().round(12).tolist()
+    [1.0, 1.5, 1.75]
     """
 
     def __init__(self, h: np.ndarray) -> None:

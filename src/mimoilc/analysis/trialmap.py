@@ -64,6 +64,8 @@ class TrialMap:
     Q : ZeroPhaseFilter or DiagonalZeroPhaseFilter or None
     n_samples : int
         Trial length ``N`` (``> preview``).
+    g_markov : ndarray, shape (N, q, q), optional
+        Markov parameters of ``G = Lbar SP`` (:meth:`g_markov`), when already computed.
 
     Examples
     --------
@@ -414,13 +416,35 @@ def operator_verdict(sp, L: PreviewFilter, Q, n_samples: int,
 
 
 def predicted_cost(sp, L: PreviewFilter, Q, n_samples: int) -> dict:
-    """Predicted work of :func:`operator_verdict`: ``applications`` of the map (at most),
-    ``edge_rank`` ``r`` and the largest arrays in bytes (``memory``: the edge factors, two
-    ``N q x r`` matrices, and the Lanczos basis of at most 300 vectors of ``N q``).
+    """Predicted work of :func:`operator_verdict`, before doing it.
 
-    One application is ``O(N log N)``: about ``1e-7 N q^2`` s plus the ``q_c`` recursions
-    on an idle core (microseconds per sample); the symbol peak costs ``O(n^3)`` in the state
-    count ``n`` of ``q_c^2 (z^-p I - Lbar SP)``, independent of ``N``.
+    One application of the map is ``O(N log N)`` (an FFT convolution with ``q^2`` kernels and
+    the ``q_c`` recursions: below a microsecond per sample on an idle core); the symbol peak
+    costs ``O(n^3)`` in the state count ``n`` of ``q_c^2 (z^-p I - Lbar SP)``, independent
+    of ``N``.
+
+    Parameters
+    ----------
+    sp : model, p x q
+    L : PreviewFilter, q x p
+    Q : ZeroPhaseFilter or DiagonalZeroPhaseFilter or None
+    n_samples : int
+        Trial length ``N``.
+
+    Returns
+    -------
+    dict
+        ``applications`` (at most, Lanczos plus Arnoldi), ``edge_rank`` ``r`` and ``memory``
+        [bytes] of the largest arrays (the edge factors, two ``N q x r`` matrices, and the
+        Lanczos basis of at most 300 vectors of ``N q``).
+
+    Examples
+    --------
+    >>> from mimoilc import StateSpaceModel, PreviewFilter
+    >>> sp = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)
+    >>> predicted_cost(sp, PreviewFilter(StateSpaceModel.gain(1.0, 1e-3), 1), None,
+    ...                100_000)["edge_rank"]
+    2
     """
     sp = as_model(sp)
     q, N = sp.n_inputs, int(n_samples)
