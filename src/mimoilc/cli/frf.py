@@ -9,7 +9,7 @@
     mimoilc frf fit FRF --order N | --auto [--max-order N] --out PLANT.npz [--plot FIG.png]
                        [--Ts TS] [--json]
     mimoilc frf check FRF [FRF ...] --filter LAW [--uncertainty K] [--criterion E3|E6|E8]
-                       [--q-order N --q-cutoff WC | --q-tune N] [--Ts TS] [--json]
+                       [--q-order N --q-cutoff WC | --q-tune N [--margin M]] [--Ts TS] [--json]
 
 Signals are CSV files (one row per sample, one column per channel, an optional header line).
 Errors print ``mimoilc: error: ...`` and exit 2; no output file is written then.
@@ -150,15 +150,29 @@ def _law_parts(path, frf_grid):
     return (lambda f: law.L), getattr(law, "Q", None)
 
 
-def _multi_check(frfs, names, Lof, Q, K, crit, q_tune, as_json) -> int:
+def _vs_one(x: float) -> str:
+    """``x`` with 6 significant digits, or more until it is not printed as 1 (unless it is)."""
+    for d in range(6, 18):
+        txt = f"{x:.{d}g}"
+        if float(txt) != 1.0 or x == 1.0:
+            return txt
+    return txt
+
+
+def _multi_check(frfs, names, Lof, Q, K, crit, q_tune, as_json, margin=None) -> int:
     """Robust / worst-case verdicts on a set of FRFs (``frf check`` and ``check F1 F2 ...``)."""
+    from mimoilc.analysis.qtuning import DEFAULT_MARGIN
     from mimoilc.analysis.robust import MultiResult, robust_criterion, tune_q_worst
 
     Ls = [Lof(f) for f in frfs]
     if q_tune is not None:
         if any(L is not Ls[0] for L in Ls):
             raise MimoIlcError("Q tuning with an frf-inverse law needs FRFs on one grid")
-        t, multi = tune_q_worst(frfs, Ls[0], q_tune, K=K, criterion=crit, names=names)
+        margin = DEFAULT_MARGIN if margin is None else margin
+        if not (np.isfinite(margin) and 0 <= margin < 1):
+            raise MimoIlcError(f"--margin must be in [0, 1), got {margin:g}")
+        t, multi = tune_q_worst(frfs, Ls[0], q_tune, K=K, criterion=crit, names=names,
+                                margin=margin)
         Q = t.filter
     else:
         res = [robust_criterion(f, L, Q, K=K, criterion=crit) for f, L in zip(frfs, Ls)]
@@ -180,7 +194,7 @@ def _multi_check(frfs, names, Lof, Q, K, crit, q_tune, as_json) -> int:
         lines.append(f"Q tuned to the worst case: Butterworth order {q_tune}, cut-off "
                      f"{Q.cutoff:.6g} rad/sample ({Q.cutoff_hz:.6g} Hz)")
     lines.append(f"worst case: {names[multi.worst_index]} at {v.worst_hz:.4g} Hz, "
-                 f"{v.name} {'bound ' if multi.worst.robust is not None else ''}{v.max:.6g}"
+                 f"{v.name} {'bound ' if multi.worst.robust is not None else ''}{_vs_one(v.max)}"
                  f" -> {'holds on all' if multi.holds else 'not shown for all'} "
                  "(measured lines only; finite trials not checked)")
     emit(out, as_json, lines)
@@ -200,8 +214,10 @@ def cmd_check(args) -> int:
     if args.q_order is not None:
         Q = ZeroPhaseFilter.butterworth(args.q_order, args.q_cutoff, frfs[0].shape[1],
                                         frfs[0].Ts)
+    if args.margin is not None and args.q_tune is None:
+        raise MimoIlcError("--margin applies to --q-tune N")
     return _multi_check(frfs, [str(p) for p in args.frf], Lof, Q, args.uncertainty,
-                        args.criterion.upper(), args.q_tune, args.json)
+                        args.criterion.upper(), args.q_tune, args.json, args.margin)
 
 
 def check_many(args) -> int:
@@ -353,6 +369,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--q-cutoff", type=float, default=None, help="[rad/sample]")
     e.add_argument("--q-tune", type=int, default=None, metavar="N",
                    help="tune a Butterworth Q of order N to the worst case")
+    e.add_argument("--margin", type=float, default=None, metavar="M",
+                   help="with --q-tune: keep the worst case below 1 - M (default 1e-3, as "
+                        "design --q-tune)")
     e.add_argument("--Ts", type=float, default=None, help="for CSV files without '# Ts'")
     e.add_argument("--json", action="store_true")
     e.set_defaults(func=cmd_check)
