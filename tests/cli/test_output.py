@@ -186,3 +186,22 @@ def test_a_callers_reason_is_kept():
     d = jsonable({"e3": float("inf"), "e3_reason": "L SP has a pole on the unit circle"})
     assert d == {"e3": None, "e3_reason": "L SP has a pole on the unit circle"}
     assert jsonable({"a": 1.0, "b": [1.0, 2.0]}) == {"a": 1.0, "b": [1.0, 2.0]}
+
+
+# ----------------------------------------------------------------------- hostile inputs
+@pytest.mark.parametrize("argv, phrase", [
+    (("zeros", "EMPTY"), "the system is empty (D is 0 x 0)"),
+    (("design", "EMPTY", "--method", "mimo-zpetc"), "the system is empty"),
+    (("design", "PLANT", "--method", "mimo-zpetc", "--q-order", "100000", "--q-cutoff", "1"),
+     "--q-order must be <= 20"),
+    (("design", "PLANT", "--method", "mimo-zpetc", "--q-order", "50", "--q-tune"),
+     "--q-order must be <= 20"),
+])
+def test_hostile_inputs_are_one_line_errors(tmp_path, capsys, argv, phrase):
+    np.savez(tmp_path / "empty.npz", A=np.zeros((0, 0)), B=np.zeros((0, 0)), C=np.zeros((0, 0)),
+             D=np.zeros((0, 0)), Ts=1e-3)
+    plant = _save(tmp_path / "g.npz", StateSpaceModel([[0.5]], [[1.0]], [[1.0]], [[0.0]], 1e-3))
+    names = {"EMPTY": tmp_path / "empty.npz", "PLANT": plant}
+    code, out, err = run(capsys, *[names.get(a, a) for a in argv])
+    assert code == 2 and out == "", err
+    assert len(err.strip().splitlines()) == 1 and phrase in err, err

@@ -33,7 +33,7 @@ from mimoilc.analysis.qtuning import limit_for_finite_trials, tune_q
 from mimoilc.cli._norm_optimal import add_weight_options, design_norm_optimal_cli
 from mimoilc.cli.common import emit, pairs
 from mimoilc.cli.frf import check_many, design_frf_inverse_cli, tune_on_frfs
-from mimoilc.cli.qoptions import build_q, q_json, q_line
+from mimoilc.cli.qoptions import build_q, q_json, q_line, q_order
 from mimoilc.core.result import jsonable
 from mimoilc.errors import DivergenceError, OptionError
 from mimoilc.io import is_frf_file, load_fields, load_frf, load_plant
@@ -352,6 +352,7 @@ def cmd_design(args) -> int:
             raise OptionError("--q-tune needs --q-order N and no --q-cutoff")
         if len(args.q_order) != 1:
             raise OptionError("--q-tune tunes a scalar Q = q I: give one --q-order")
+        q_order(args.q_order[0])
         q_fixed = None
     else:
         if (args.q_order is None) != (args.q_cutoff is None):

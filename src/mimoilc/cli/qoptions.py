@@ -10,7 +10,22 @@ from mimoilc import _validate
 from mimoilc.errors import OptionError
 from mimoilc.learning.lti import describe_q, q_from_description
 
-__all__ = ["build_q", "q_json", "q_line"]
+__all__ = ["build_q", "q_json", "q_line", "q_order", "MAX_Q_ORDER"]
+
+#: Highest Butterworth order of ``q_c`` the options accept (beyond it the prototype's
+#: coefficients overflow or lose every digit; orders 1-4 are the usual ones).
+MAX_Q_ORDER = 20
+
+
+def q_order(x) -> int:
+    """``--q-order`` as an integer in ``[1, MAX_Q_ORDER]`` (:class:`OptionError` otherwise).
+
+    Parameters
+    ----------
+    x : object
+        The option's value.
+    """
+    return _validate.integer(x, "--q-order", minimum=1, maximum=MAX_Q_ORDER)
 
 
 def build_q(args, n: int, Ts: float, base=None):
@@ -35,7 +50,7 @@ def build_q(args, n: int, Ts: float, base=None):
         d = {"q_type": "butterworth", "q_squared": False, "q_passes": "forward-backward"}
     orders = given["q_order"] if given["q_order"] is not None else np.atleast_1d(d["q_order"])
     cutoffs = given["q_cutoff"] if given["q_cutoff"] is not None else np.atleast_1d(d["q_cutoff"])
-    orders = [_validate.integer(o, "--q-order", minimum=1) for o in orders]
+    orders = [q_order(o) for o in orders]
     cutoffs = [_validate.positive(c, "--q-cutoff") for c in cutoffs]
     for c in cutoffs:
         if not c < np.pi:

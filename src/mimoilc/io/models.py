@@ -19,7 +19,7 @@ import numpy as np
 from mimoilc.core.closedloop import closed_loop
 from mimoilc.core.filters import PreviewFilter
 from mimoilc.core.systems import StateSpaceModel
-from mimoilc.errors import FileFormatError, MimoIlcError
+from mimoilc.errors import FileFormatError, MimoIlcError, ShapeError
 from mimoilc.io.fields import (
     _real_array,
     _sampling_time,
@@ -46,11 +46,15 @@ def _model(fields: dict, prefix: str, Ts: float, path) -> StateSpaceModel:
         raise FileFormatError(f"{path}: missing field(s) {', '.join(missing)}")
     mats = [_real_array(fields, n, path) for n in names]
     try:
-        return StateSpaceModel(*mats, Ts=Ts)
+        m = StateSpaceModel(*mats, Ts=Ts)
     except MimoIlcError as exc:
         raise type(exc)(f"{path}: {exc}") from None
     except (TypeError, ValueError) as exc:
         raise FileFormatError(f"{path}: {exc}") from None
+    if 0 in tuple(m.shape):  # an empty D (and B, C): nothing to design for or to apply
+        raise ShapeError(f"{path}: the system is empty ({prefix}D is {m.shape[0]} x "
+                         f"{m.shape[1]}); it needs at least one output and one input")
+    return m
 
 
 def load_loop(path):
