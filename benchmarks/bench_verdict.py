@@ -7,8 +7,9 @@
 2. A 4-state SISO loop (ZPETC inverse, preview 2, Butterworth Q) at N = 10^5 (operator only; the dense matrix would be 80 GB): seconds
    per sample and peak memory.
 3. ``limit_for_finite_trials`` on Example 7 (multi-loop ZPETC, E8-tuned 2nd-order Q, margin
-   0.05) at N = 600: the estimate-guided search with exact verification against the exact
-   (dense) search alone, same cut-off required.
+   0.05) at N = 600: the estimate-guided search with exact verification (forced at this
+   size) against the exact (dense) search alone, same cut-off required. Near this size the two
+   cost the same per cut-off (the guided search wins only above ``qtuning.GUIDED_FROM``).
 
 The machine is shared: only the ratios of one run mean much. Prints ``RESULT {json}`` lines for
 ``run_all.py``. Run: ``python benchmarks/bench_verdict.py`` (``MIMOILC_BENCH_QUICK=1`` skips
@@ -108,6 +109,7 @@ def q_search():
     L = design_multiloop_zpetc(g).filter
     t = tune_q(g, L, 2, criterion="E8")
     N = 600
+    qtuning.GUIDED_FROM = 0  # the estimate-guided path at this size (default: from N q = 1600)
     t_fast, fast = timed(lambda: qtuning.limit_for_finite_trials(g, L, t, N, margin=0.05))
     passes = ("forward-backward", "backward-forward")
 

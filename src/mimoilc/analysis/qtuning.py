@@ -354,8 +354,9 @@ def _bisect(rho, tuning, n_samples, n_bisect, bound):
 
 
 #: ``N q`` from which :func:`limit_for_finite_trials` searches on Arnoldi estimates (below it
-#: dense eigenvalues cost less than the Krylov iterations).
-GUIDED_FROM = 1000
+#: dense eigenvalues cost less than the Krylov iterations: measured on Example 7, equal cost
+#: per cut-off at ``N q = 1200``).
+GUIDED_FROM = 1600
 
 
 class _FiniteTrialSearch:
