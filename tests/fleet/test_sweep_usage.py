@@ -98,3 +98,17 @@ def test_no_dask_notice_is_a_line_of_its_own(tmp_path, monkeypatch):
     lines = [seg.strip() for ln in err.split("\n") for seg in ln.split("\r")]
     assert any(seg.startswith("mimoilc: dask.distributed is not installed") and
                seg.endswith("running the sweep serially in this process") for seg in lines), err
+
+
+@pytest.mark.parametrize("method", ["frf-inverse", "norm-optimal"])
+def test_laws_without_an_lti_filter_are_refused_in_one_line(tmp_path, method):
+    """A sweep judges LTI learning filters with E3-E8; the FFT and Riccati laws have no
+    such filter (this used to end in 'internal error: AttributeError')."""
+    plant = tmp_path / "sp.npz"
+    np.savez(plant, A=[[0.5]], B=[[1.0]], C=[[0.5]], D=[[0.0]], Ts=TS)
+    rc, out, err = _cli("sweep", plant, "--method", method, "--out", tmp_path / "rows.csv")
+    assert rc == 2 and out == ""
+    assert err.count("\n") == 1 and "not an LTI learning filter" in err
+    assert "internal error" not in err and not (tmp_path / "rows.csv").exists()
+    with pytest.raises(mi.OptionError, match="mimo-zpetc"):
+        mi.fleet.table.SweepSpec(method)

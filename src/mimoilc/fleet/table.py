@@ -39,7 +39,7 @@ from mimoilc.core.filters import ZeroPhaseFilter
 from mimoilc.errors import MimoIlcError, OptionError
 from mimoilc.fleet.engine import TaskFailure, run_tasks
 from mimoilc.io import is_frf_file, load_fields, load_frf, load_loop
-from mimoilc.methods import design, method_spec
+from mimoilc.methods import available_methods, design, method_spec
 
 __all__ = ["COLUMNS", "SweepSpec", "expand_inputs", "sweep_row", "sweep", "summarise",
            "write_table"]
@@ -104,7 +104,12 @@ class SweepSpec:
     n_trials: int = 10
 
     def __post_init__(self) -> None:
-        method_spec(self.method)
+        if not method_spec(self.method).lti:
+            raise OptionError(
+                f"method {self.method!r} is not an LTI learning filter (its law is applied "
+                "by FFT or a Riccati sweep), so a sweep cannot judge it with E3-E8: design it "
+                "per machine with `mimoilc design` (methods a sweep takes: "
+                + ", ".join(m for m in available_methods() if method_spec(m).lti) + ")")
         _validate.choice(self.criterion, _CRITERIA, "criterion")
         if self.q_order is None and (self.q_cutoff is not None or self.q_tune):
             raise OptionError("a Q cut-off or Q tuning needs a Q order")
