@@ -52,6 +52,17 @@ def _route(m):
     return "block-modal" if (f.powers or f.pairs.size or f.solves) else "modal"
 
 
+def interleaved_times(fn_a, fn_b, repeat=3):
+    """Medians of ``fn_a`` and ``fn_b`` timed alternately (``repeat`` times each)."""
+    ta, tb = [], []
+    for _ in range(repeat):
+        for fn, ts in ((fn_a, ta), (fn_b, tb)):
+            t = time.perf_counter()
+            fn()
+            ts.append(time.perf_counter() - t)
+    return float(np.median(ta)), float(np.median(tb))
+
+
 def median_time(fn, repeat=3):
     ts = []
     for _ in range(repeat):
@@ -101,8 +112,9 @@ def main() -> None:
     t_cold = time.perf_counter() - t0
     ref = e3_control()
     agree = float(np.max(np.abs(ours - ref)) / np.max(ref))
-    t_ours = median_time(lambda: e3(sp, L, Q, w))
-    t_ctrl = median_time(e3_control)
+    # interleaved (ours, alternative, ours, ...): the load of the shared machine drifts over
+    # the minutes the alternative takes, and the ratio should compare like with like
+    t_ours, t_ctrl = interleaved_times(lambda: e3(sp, L, Q, w), e3_control)
     rows = [result("E3, printer, 10^5 frequencies", t_ours, t_ctrl,
                    "python-control frequency_response + numpy batched SVD",
                    max_relative_difference=agree, mimoilc_first_call=t_cold,
@@ -154,8 +166,9 @@ def main() -> None:
     spp, L = spp_keep, L_keep
     b = trial_control()
     rel = float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
-    rows.append(result("one ILC trial, printer, N = 2001", median_time(trial_mimoilc, 5),
-                       median_time(trial_control, 3), "control.forced_response (SP and Lbar)",
+    t_trial, t_trial_ctrl = interleaved_times(trial_mimoilc, trial_control, 5)
+    rows.append(result("one ILC trial, printer, N = 2001", t_trial,
+                       t_trial_ctrl, "control.forced_response (SP and Lbar)",
                        max_relative_difference=rel, mimoilc_first_trial=t_first))
 
     # ---- 4. H-infinity synthesis, loaded machine
