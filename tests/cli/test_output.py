@@ -205,3 +205,17 @@ def test_hostile_inputs_are_one_line_errors(tmp_path, capsys, argv, phrase):
     code, out, err = run(capsys, *[names.get(a, a) for a in argv])
     assert code == 2 and out == "", err
     assert len(err.strip().splitlines()) == 1 and phrase in err, err
+
+
+def test_device_and_mismatched_law_are_named(tmp_path, capsys):
+    code, out, err = run(capsys, "zeros", "/dev/null")
+    assert code == 2 and "not a regular file" in err and "no such file" not in err
+    big = _save(tmp_path / "g2.npz", StateSpaceModel(np.diag([0.5, 0.3]), np.eye(2), np.eye(2),
+                                                     np.zeros((2, 2)), 1e-3))
+    small = _save(tmp_path / "g1.npz", StateSpaceModel([[0.5]], [[1.0]], [[1.0]], [[0.0]], 1e-3))
+    law = tmp_path / "L.npz"
+    assert main(["design", str(big), "--method", "mimo-zpetc", "--save", str(law)]) == 0
+    capsys.readouterr()
+    code, out, err = run(capsys, "check", small, "--filter", law)
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert "L is 2 x 2" in err and "needs a 1 x 1 L" in err

@@ -490,6 +490,11 @@ def cmd_check(args) -> int:
         raise OptionError(f"{args.filter}: a {law.law_type!r} law has no LTI L; check "
                           "evaluates LTI laws")
     L = law.L
+    if tuple(L.shape) != (target.shape[1], target.shape[0]):
+        raise OptionError(f"{args.filter}: the law's L is {L.shape[0]} x {L.shape[1]} (inputs x "
+                          f"errors) but {args.plant} is {target.shape[0]} x {target.shape[1]} "
+                          f"(errors x inputs): it needs a {target.shape[1]} x {target.shape[0]} "
+                          "L")
     n_trial = _trial_length(args)
     Q = build_q(args, L.shape[0], L.Ts, law.Q)
     crit = args.criterion

@@ -79,6 +79,9 @@ def load_fields(path) -> dict:
     if path.is_dir():
         raise FileFormatError(f"{path}: is a folder, not a file")
     if not path.is_file():
+        if path.exists():  # a device, a pipe, a socket
+            raise FileFormatError(f"{path}: not a regular file (a device, pipe or socket); "
+                                  "give a .npz, .mat, .json or .csv file")
         raise FileFormatError(f"{path}: no such file")
     suffix = path.suffix.lower()
     if suffix == ".csv":  # FRF as CSV (freq_hz, re_ij, im_ij, std_ij; '# Ts = ...')
