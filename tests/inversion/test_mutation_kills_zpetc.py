@@ -96,3 +96,18 @@ def test_bu1_small_but_above_tolerance_normalised_at_dc():
     lg = d.filter.freqresp(w)[:, 0, 0] * g.freqresp(w)[:, 0, 0]
     assert lg[0] == pytest.approx(1.0, rel=1e-5)
     assert lg[1].real == pytest.approx(bu_mag2(d.unstable_zeros, 1.0)[0] / delta ** 2, rel=1e-5)
+
+
+@pytest.mark.parametrize("k", [3e-7, 1.0, 4e5])
+def test_gain_is_the_first_nonzero_markov_parameter(k):
+    """``K`` of E9 (``ZpetcDesign.gain``): the first nonzero ``C A^(i-1) B`` of the plant, from
+    powers of ``A``, in the plant's own units (the design runs on a normalised copy)."""
+    g = StateSpaceModel.from_zpk([0.3, -2.0], [0.5, 0.2, -0.4, 0.1], k, TS)
+    d = design_zpetc(g)
+    h = [float(g.D[0, 0])] + [float((g.C @ np.linalg.matrix_power(g.A, i - 1) @ g.B)[0, 0])
+                              for i in range(1, 6)]
+    first = next(x for x in h if abs(x) > 1e-12 * k)
+    assert h.index(first) == 2 and first == pytest.approx(k, rel=1e-9)  # relative degree 2
+    assert d.gain == pytest.approx(first, rel=1e-9)
+    # d = deg A - deg B_s - deg B_u = 4 - 1 - 1, preview d + m = 3
+    assert d.delay == 2 and d.preview == 3
