@@ -111,3 +111,15 @@ def test_gain_is_the_first_nonzero_markov_parameter(k):
     assert d.gain == pytest.approx(first, rel=1e-9)
     # d = deg A - deg B_s - deg B_u = 4 - 1 - 1, preview d + m = 3
     assert d.delay == 2 and d.preview == 3
+
+
+@pytest.mark.parametrize("k", [3e-7, 4e5])
+def test_multiloop_loop_gains_in_plant_units(k):
+    """Each loop's ``K`` is the first nonzero Markov parameter of ``SP_ii`` (powers of ``A``),
+    although the loops are designed on a commonly normalised copy."""
+    g0 = StateSpaceModel.from_zpk([0.3], [0.5, 0.2], k, TS)
+    g1 = StateSpaceModel.from_zpk([], [0.6], 3 * k, TS)
+    d = design_multiloop_zpetc(g0.append(g1))
+    for g, lp, ref in ((g0, d.loops[0], k), (g1, d.loops[1], 3 * k)):
+        assert float((g.C @ g.B)[0, 0]) == pytest.approx(ref, rel=1e-12)  # relative degree 1
+        assert lp.gain == pytest.approx(ref, rel=1e-9)
