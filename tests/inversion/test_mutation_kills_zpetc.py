@@ -123,3 +123,22 @@ def test_multiloop_loop_gains_in_plant_units(k):
     for g, lp, ref in ((g0, d.loops[0], k), (g1, d.loops[1], 3 * k)):
         assert float((g.C @ g.B)[0, 0]) == pytest.approx(ref, rel=1e-12)  # relative degree 1
         assert lp.gain == pytest.approx(ref, rel=1e-9)
+
+
+def test_multiloop_noise_gain_is_the_largest_loop_running_sum():
+    """One running sum in loop 0: unit white noise summed over ``N`` samples has standard
+    deviation ``sqrt(N)`` at the end (closed form); loop 1 has none (gain 1)."""
+    g0 = StateSpaceModel.from_zpk([1.0], [0.5, 0.2], 1.0, TS)
+    g1 = StateSpaceModel.from_zpk([], [0.5], 0.5, TS)
+    d = design_multiloop_zpetc(g0.append(g1))
+    assert d.noise_gain(100) == pytest.approx(10.0, rel=1e-12)
+    assert [lp.noise_gain(100) for lp in d.loops] == pytest.approx([10.0, 1.0], rel=1e-12)
+
+
+def test_identically_zero_plant_is_refused():
+    from mimoilc.errors import MimoIlcError
+
+    g = StateSpaceModel(np.array([[0.5]]), np.array([[1.0]]), np.array([[0.0]]),
+                        np.array([[0.0]]), TS)
+    with pytest.raises(MimoIlcError, match="zero"):
+        design_zpetc(g)
