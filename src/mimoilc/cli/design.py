@@ -30,6 +30,12 @@ import numpy as np
 from mimoilc import __version__, _validate
 from mimoilc.analysis import criteria
 from mimoilc.analysis.qtuning import limit_for_finite_trials, tune_q
+from mimoilc.cli._checks import (
+    FRF_ASSUMPTION,
+    frf_sampling_time,
+    one_value_per_zero,
+    require_trial_memory,
+)
 from mimoilc.cli._norm_optimal import add_weight_options, design_norm_optimal_cli
 from mimoilc.cli.common import emit, pairs
 from mimoilc.cli.frf import check_many, design_frf_inverse_cli, tune_on_frfs
@@ -41,7 +47,7 @@ from mimoilc.learning import LtiLaw, load_law, save_law
 from mimoilc.learning.lawfile import file_sha256
 from mimoilc.methods import design, method_spec
 
-__all__ = ["add_parsers", "design_filter", "finite_trial_bytes"]
+__all__ = ["add_parsers", "design_filter"]
 
 PASSES = ("forward-backward", "backward-forward")
 
@@ -122,57 +128,6 @@ def design_filter(g, method: str, preview: int | None, q=None, trial_length: int
 NOISE_GAIN_SAMPLES = 1000
 
 
-#: Keys of the design's zero reports whose values are lists of zeros as ``[re, im]`` pairs.
-_ZERO_LIST_KEYS = frozenset(["zeros", "stable", "unstable", "unstable_zeros", "compensated",
-                             "inverted"])
-
-
-def one_value_per_zero(fields, reference, rtol: float = 1e-9):
-    """``fields`` with every reported zero replaced by the plant's own value of that zero.
-
-    The design routes compute a zero again (from a loop's polynomial, the Smith form...), so one
-    zero of ``SP`` would print as two numbers that differ in the last digits (``-1.0000000000000027``
-    beside ``-0.9999999999967989``). A zero within ``rtol (1 + |z|)`` of a transmission zero of
-    ``SP`` is reported as that zero; others (a loop's zero that ``SP`` does not have) are kept.
-
-    Parameters
-    ----------
-    fields : dict
-        JSON fields of the design (nested dicts and lists; zeros as ``[re, im]`` pairs under
-        the keys of the zero reports).
-    reference : array_like of complex
-        The transmission zeros of ``SP`` (:meth:`StateSpaceModel.zeros`).
-    rtol : float
-        Relative tolerance of a match.
-
-    Returns
-    -------
-    dict
-        A copy of ``fields``.
-    """
-    ref = np.asarray(reference, dtype=complex).ravel()
-
-    def snap(pair):
-        if ref.size == 0 or not (isinstance(pair, list) and len(pair) == 2):
-            return pair
-        z = complex(pair[0], pair[1])
-        i = int(np.argmin(np.abs(ref - z)))
-        if abs(ref[i] - z) <= rtol * (1.0 + abs(z)):
-            return [float(ref[i].real), float(ref[i].imag)]
-        return pair
-
-    def walk(x, key=None):
-        if isinstance(x, dict):
-            return {k: walk(v, k) for k, v in x.items()}
-        if isinstance(x, (list, tuple)):
-            if key in _ZERO_LIST_KEYS and all(isinstance(v, list) and len(v) == 2 for v in x):
-                return [snap(list(v)) for v in x]
-            return [walk(v, key) for v in x]
-        return x
-
-    return walk(fields)
-
-
 def _zero_fields(d, trial_length: int | None = None) -> dict:
     """``inverted_zeros`` / ``compensated_zeros`` of the design and the noise gain of the running
     sums it carries for integrating loops (zeros of ``SP`` at ``z = 1``, issue 10 item 6)."""
@@ -189,43 +144,6 @@ def _zero_fields(d, trial_length: int | None = None) -> dict:
                                      "how": d.info.get("reformulation", "") if hasattr(d, "info")
                                      else ""}
     return out
-
-
-def finite_trial_bytes(target, L, Q, trial_length: int) -> float:
-    """Memory [bytes] of the O(N) finite-trial check, estimated before it starts.
-
-    The trial-map operator keeps a few hundred vectors of ``N q`` samples (its Lanczos basis
-    and ARPACK work space, about 130 per channel measured) and complex state sequences of
-    ``SP``, ``Lbar`` and ``Q`` (``N n`` per input channel); the estimate is their sum.
-
-    Parameters
-    ----------
-    target : StateSpaceModel
-        ``SP`` (p x q).
-    L : PreviewFilter
-        The learning filter (q x p).
-    Q : ZeroPhaseFilter or None
-        The robustness filter.
-    trial_length : int
-        ``N`` [samples].
-    """
-    p, q = target.shape
-    order = 0 if Q is None else np.max(np.atleast_1d(getattr(Q, "order", 0) or 0))
-    n_q = 2 * int(order) * q
-    n_x = target.n_states + L.lbar.n_states + n_q
-    return 8.0 * trial_length * (130.0 * q + 4.0 * n_x * max(p, q))
-
-
-#: What a verdict on an FRF assumes (said in the text and in JSON ``assumes``).
-FRF_ASSUMPTION = ("an FRF cannot show stability: this verdict holds only if the measured loop "
-                  "(SP) is stable; check its poles on a model or on the machine")
-
-
-def _require_trial_memory(target, L, Q, trial_length: int) -> None:
-    _validate.require_memory(
-        finite_trial_bytes(target, L, Q, trial_length),
-        f"the finite-trial check of N = {trial_length} samples (the trial map applied by "
-        "recursions, its Lanczos basis and state sequences)")
 
 
 def verdict(target, L, Q, criterion: str, trial_length: int | None) -> tuple[dict, list[str]]:
@@ -247,7 +165,7 @@ def verdict(target, L, Q, criterion: str, trial_length: int | None) -> tuple[dic
     if trial_length is not None:
         if res.evaluated_on == "frf":
             raise OptionError("--trial-length needs a model (the lifted trial map), not an FRF")
-        _require_trial_memory(target, L, Q, trial_length)
+        require_trial_memory(target, L, Q, trial_length)
         lc = criteria.lifted_convergence(target, L, Q, trial_length)
         out.update({"trial_length": trial_length, "finite_trial_norm": lc.norm,
                     "finite_trial_spectral_radius": lc.spectral_radius,
@@ -388,7 +306,7 @@ def cmd_design(args) -> int:
             + ")")
     Q = q_fixed
     if n_trial is not None and not frf:  # before --q-tune runs finite-trial checks too
-        _require_trial_memory(g, L, Q, n_trial)
+        require_trial_memory(g, L, Q, n_trial)
     if args.q_tune:
         if args.tune_on:  # worst case over measured FRFs (robust with --uncertainty K)
             t, tuned = tune_on_frfs(args, L, crit, margin)
@@ -434,42 +352,6 @@ def cmd_design(args) -> int:
 
 
 # ----------------------------------------------------------------------------- check
-def frf_sampling_time(fields: dict, ts, path) -> dict:
-    """The FRF fields with ``Ts`` from ``--ts`` when the file has none (CSV without a ``# Ts``
-    line, a ``.mat``/``.npz``/``.json`` without the field); refused when neither gives one or
-    when both do and disagree.
-
-    Parameters
-    ----------
-    fields : dict
-        The FRF file's fields (:func:`mimoilc.io.load_fields`).
-    ts : float or None
-        ``--ts`` [s].
-    path : str
-        The file, for messages.
-
-    Returns
-    -------
-    dict
-    """
-    if ts is None:
-        if "Ts" not in fields:
-            raise OptionError(f"{path}: the FRF has no sampling time (no '# Ts = ...' line or "
-                              "Ts field); give it with --ts SECONDS")
-        return fields
-    ts = _validate.positive(ts, "--ts")
-    if "Ts" in fields:
-        try:
-            file_ts = float(np.asarray(fields["Ts"], dtype=float).ravel()[0])
-        except (TypeError, ValueError, IndexError):
-            file_ts = None
-        if file_ts is None or not np.isclose(file_ts, ts, rtol=1e-9, atol=0.0):
-            raise OptionError(f"{path}: the file gives Ts = {fields['Ts']!s:.40} s, --ts gives "
-                              f"{ts:g} s; drop --ts (or correct the file)")
-        return fields
-    return {**fields, "Ts": np.asarray(ts)}
-
-
 def cmd_check(args) -> int:
     """The criterion (and E3/E6) of a saved law on a model or a measured FRF."""
     if len(args.plant) > 1 or args.uncertainty is not None:  # several FRFs / uncertainty box

@@ -24,6 +24,11 @@ def q_order(x) -> int:
     ----------
     x : object
         The option's value.
+
+    Examples
+    --------
+    >>> q_order(2)
+    2
     """
     return _validate.integer(x, "--q-order", minimum=1, maximum=MAX_Q_ORDER)
 

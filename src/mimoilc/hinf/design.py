@@ -444,21 +444,6 @@ def design_hinf(
                                  nrm.exponent, nrm.mantissa), info=info)
 
 
-def hinf_size(sp, preview: int, Q) -> int:
-    """States of the generalised plant of E11: about ``n_SP + preview p + n_Q``.
-
-    Parameters
-    ----------
-    sp : StateSpaceModel, p x q
-    preview : int
-        Preview [samples].
-    Q : ZeroPhaseFilter or None
-        Robustness filter (``None``: ``Q = I``).
-    """
-    q_states = 0 if Q is None else 2 * (len(getattr(Q, "a", [1])) - 1) * sp.shape[1]
-    return int(sp.n_states + preview * sp.shape[0] + q_states)
-
-
 def require_hinf_size(sp, preview: int, Q) -> None:
     """Refuse (:class:`~mimoilc.errors.ResourceError`) a generalised plant larger than
     :data:`mimoilc._validate.MAX_HINF_STATES` states, before any work.
@@ -471,8 +456,9 @@ def require_hinf_size(sp, preview: int, Q) -> None:
     Q : ZeroPhaseFilter or None
         Robustness filter.
     """
+    q_states = 0 if Q is None else 2 * (len(getattr(Q, "a", [1])) - 1) * sp.shape[1]
     _validate.require_size(
-        hinf_size(sp, preview, Q), _validate.MAX_HINF_STATES,
+        int(sp.n_states + preview * sp.shape[0] + q_states), _validate.MAX_HINF_STATES,
         f"hinf: the generalised plant for preview {preview} on a {sp.n_states}-state "
         f"{sp.shape[0]}x{sp.shape[1]} SP has about n = n_SP + preview p + n_Q states "
         "(SB10DD costs O(n^3) per iteration: minutes at 130)",

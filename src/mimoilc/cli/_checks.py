@@ -1,0 +1,172 @@
+"""Checks shared by ``design`` and ``check``: the memory of the finite-trial check, one value
+per reported zero, the sampling time of an FRF file, what a verdict on an FRF assumes."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mimoilc import _validate
+from mimoilc.errors import OptionError
+
+__all__ = ["finite_trial_bytes", "require_trial_memory", "one_value_per_zero",
+           "frf_sampling_time", "FRF_ASSUMPTION"]
+
+
+def finite_trial_bytes(target, L, Q, trial_length: int) -> float:
+    """Memory [bytes] of the O(N) finite-trial check, estimated before it starts.
+
+    The trial-map operator keeps a few hundred vectors of ``N q`` samples (its Lanczos basis
+    and ARPACK work space, about 130 per channel measured) and complex state sequences of
+    ``SP``, ``Lbar`` and ``Q`` (``N n`` per input channel); the estimate is their sum.
+
+    Parameters
+    ----------
+    target : StateSpaceModel
+        ``SP`` (p x q).
+    L : PreviewFilter
+        The learning filter (q x p).
+    Q : ZeroPhaseFilter or None
+        The robustness filter.
+    trial_length : int
+        ``N`` [samples].
+
+    Examples
+    --------
+    >>> from mimoilc import PreviewFilter, StateSpaceModel
+    >>> sp = StateSpaceModel([[0.5]], [[1.0]], [[1.0]], [[0.0]], 1e-3)
+    >>> L = PreviewFilter(StateSpaceModel.gain(1.0, 1e-3), 1)
+    >>> finite_trial_bytes(sp, L, None, 1000) == 8.0 * 1000 * (130 + 4 * 1)
+    True
+    """
+    p, q = target.shape
+    order = 0 if Q is None else np.max(np.atleast_1d(getattr(Q, "order", 0) or 0))
+    n_q = 2 * int(order) * q
+    n_x = target.n_states + L.lbar.n_states + n_q
+    return 8.0 * trial_length * (130.0 * q + 4.0 * n_x * max(p, q))
+
+
+#: What a verdict on an FRF assumes (said in the text and in JSON ``assumes``).
+FRF_ASSUMPTION = ("an FRF cannot show stability: this verdict holds only if the measured loop "
+                  "(SP) is stable; check its poles on a model or on the machine")
+
+
+def require_trial_memory(target, L, Q, trial_length: int) -> None:
+    """Refuse a finite-trial check that would not fit in memory, before it starts.
+
+    :class:`~mimoilc.errors.ResourceError` with the estimate of :func:`finite_trial_bytes`.
+
+    Parameters
+    ----------
+    target, L, Q, trial_length
+        As :func:`finite_trial_bytes`.
+
+    Examples
+    --------
+    >>> from mimoilc import PreviewFilter, StateSpaceModel
+    >>> sp = StateSpaceModel([[0.5]], [[1.0]], [[1.0]], [[0.0]], 1e-3)
+    >>> L = PreviewFilter(StateSpaceModel.gain(1.0, 1e-3), 1)
+    >>> require_trial_memory(sp, L, None, 1000)  # 4 MB: accepted
+    """
+    _validate.require_memory(
+        finite_trial_bytes(target, L, Q, trial_length),
+        f"the finite-trial check of N = {trial_length} samples (the trial map applied by "
+        "recursions, its Lanczos basis and state sequences)")
+
+
+#: Keys of the design's zero reports whose values are lists of zeros as ``[re, im]`` pairs.
+_ZERO_LIST_KEYS = frozenset(["zeros", "stable", "unstable", "unstable_zeros", "compensated",
+                             "inverted"])
+
+
+def one_value_per_zero(fields, reference, rtol: float = 1e-9):
+    """``fields`` with every reported zero replaced by the plant's own value of that zero.
+
+    The design routes compute a zero again (from a loop's polynomial, the Smith form...), so one
+    zero of ``SP`` would print as two numbers that differ in the last digits (``-1.0000000000000027``
+    beside ``-0.9999999999967989``). A zero within ``rtol (1 + |z|)`` of a transmission zero of
+    ``SP`` is reported as that zero; others (a loop's zero that ``SP`` does not have) are kept.
+
+    Parameters
+    ----------
+    fields : dict
+        JSON fields of the design (nested dicts and lists; zeros as ``[re, im]`` pairs under
+        the keys of the zero reports).
+    reference : array_like of complex
+        The transmission zeros of ``SP`` (:meth:`StateSpaceModel.zeros`).
+    rtol : float
+        Relative tolerance of a match.
+
+    Returns
+    -------
+    dict
+        A copy of ``fields``.
+
+    Examples
+    --------
+    >>> one_value_per_zero({"zeros": [[-1.0000000000027, 0.0], [0.2, 0.0]]}, [-1.0])
+    {'zeros': [[-1.0, 0.0], [0.2, 0.0]]}
+    """
+    ref = np.asarray(reference, dtype=complex).ravel()
+
+    def snap(pair):
+        if ref.size == 0 or not (isinstance(pair, list) and len(pair) == 2):
+            return pair
+        z = complex(pair[0], pair[1])
+        i = int(np.argmin(np.abs(ref - z)))
+        if abs(ref[i] - z) <= rtol * (1.0 + abs(z)):
+            return [float(ref[i].real), float(ref[i].imag)]
+        return pair
+
+    def walk(x, key=None):
+        if isinstance(x, dict):
+            return {k: walk(v, k) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            if key in _ZERO_LIST_KEYS and all(isinstance(v, list) and len(v) == 2 for v in x):
+                return [snap(list(v)) for v in x]
+            return [walk(v, key) for v in x]
+        return x
+
+    return walk(fields)
+
+
+def frf_sampling_time(fields: dict, ts, path) -> dict:
+    """The FRF fields with ``Ts`` from ``--ts`` when the file has none.
+
+    For a CSV without a ``# Ts`` line, a ``.mat``/``.npz``/``.json`` without the field; refused
+    when neither gives a sampling time or when both do and disagree.
+
+    Parameters
+    ----------
+    fields : dict
+        The FRF file's fields (:func:`mimoilc.io.load_fields`).
+    ts : float or None
+        ``--ts`` [s].
+    path : str
+        The file, for messages.
+
+    Returns
+    -------
+    dict
+
+    Examples
+    --------
+    >>> fields = frf_sampling_time({"freq_hz": [1.0], "data": [1.0]}, 1e-3, "f.csv")
+    >>> float(fields["Ts"])
+    0.001
+    """
+    if ts is None:
+        if "Ts" not in fields:
+            raise OptionError(f"{path}: the FRF has no sampling time (no '# Ts = ...' line or "
+                              "Ts field); give it with --ts SECONDS")
+        return fields
+    ts = _validate.positive(ts, "--ts")
+    if "Ts" in fields:
+        try:
+            file_ts = float(np.asarray(fields["Ts"], dtype=float).ravel()[0])
+        except (TypeError, ValueError, IndexError):
+            file_ts = None
+        if file_ts is None or not np.isclose(file_ts, ts, rtol=1e-9, atol=0.0):
+            raise OptionError(f"{path}: the file gives Ts = {fields['Ts']!s:.40} s, --ts gives "
+                              f"{ts:g} s; drop --ts (or correct the file)")
+        return fields
+    return {**fields, "Ts": np.asarray(ts)}
