@@ -69,15 +69,13 @@ def main():
 
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        run_printer_study(out_dir=f"{tmp}/five", progress=None, norm_optimal=False)
-        t_five = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        run_printer_study(out_dir=f"{tmp}/all", progress=None, norm_optimal=True)
+        summary = run_printer_study(out_dir=f"{tmp}/all", progress=None, norm_optimal=True)
         t_all = time.perf_counter() - t0
-    print(f"printer study, five designs with figures: {t_five:.1f} s; with the norm-optimal "
-          f"comparison: {t_all:.1f} s (the comparison: {t_all - t_five:.1f} s)")
+    t_five, t_no = summary["five_designs_runtime_s"], summary["norm_optimal_runtime_s"]
+    print(f"printer study: {t_all:.1f} s in all; the source's five designs with figures "
+          f"{t_five:.1f} s, the norm-optimal comparison {t_no:.1f} s (the study's own clocks)")
     result("mimoilc printer, five designs with figures", t_five)
-    result("mimoilc printer, norm-optimal comparison (added design)", t_all - t_five)
+    result("mimoilc printer, norm-optimal comparison (added design)", t_no)
 
 
 if __name__ == "__main__":

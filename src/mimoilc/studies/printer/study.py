@@ -301,17 +301,23 @@ def run_printer_study(out_dir="printer_out", n_trials: int = 30, n_samples: int 
     say("comparison: " + ", ".join(f"{k} = {v if not isinstance(v, float) else round(v, 2)}"
                                   for k, v in comparison.items()))
     out = RunOutputs(out_dir, say) if out_dir is not None else None
+    t_added = 0.0  # designs added after the source's five report their own time
     if norm_optimal:
+        t0 = time.perf_counter()
         no = printer_norm_optimal(su, filters, hists, n_trials, out if figures else None, say)
         summary["norm_optimal"] = jsonable({k: v for k, v in no.items() if k != "table_markdown"})
+        t_added = time.perf_counter() - t0
+        summary["norm_optimal_runtime_s"] = t_added
     if out is not None:
         _write_outputs(out, su, designs, hists, filters, figures)
-        summary["runtime_s"] = time.perf_counter() - t_start
+    summary["runtime_s"] = time.perf_counter() - t_start
+    summary["five_designs_runtime_s"] = summary["runtime_s"] - t_added
+    if out is not None:
         out.write_manifest(summary)
         say("outputs: " + ", ".join(summary["outputs"]))
-    else:
-        summary["runtime_s"] = time.perf_counter() - t_start
-    say(f"done in {summary['runtime_s']:.1f} s")
+    say(f"done in {summary['runtime_s']:.1f} s (the source's five designs with figures "
+        f"{summary['five_designs_runtime_s']:.1f} s"
+        + (f", norm-optimal comparison {t_added:.1f} s)" if norm_optimal else ")"))
     return summary
 
 
