@@ -118,3 +118,17 @@ def test_check_with_a_huge_trial_is_refused_with_the_estimate(tmp_path, capsys, 
     code = main(["check", str(g), "--filter", str(law), "--trial-length", "1000"])
     out, err = capsys.readouterr()
     assert code == 2 and "limit of 0.0001 GiB" in err
+
+
+def test_a_direct_long_trial_check_is_refused_before_allocating(monkeypatch):
+    """``lifted_convergence`` called directly (not through the CLI) with N = 10^8 refuses with
+    the memory estimate and the limit instead of growing until the machine swaps."""
+    from mimoilc.analysis.finite_trial import finite_trial_bytes, lifted_convergence
+    sp = StateSpaceModel([[0.5]], [[1.0]], [[1.0]], [[0.0]], 1e-3)
+    L = PreviewFilter(StateSpaceModel.gain(1.0, 1e-3), 1)
+    monkeypatch.setenv("MIMOILC_MEMORY_LIMIT_GIB", "1")
+    need = finite_trial_bytes(sp, L, None, 10**8)
+    assert need > 2**30  # 130 vectors of 10^8 doubles: about 100 GB
+    with pytest.raises(ResourceError, match="MIMOILC_MEMORY_LIMIT_GIB") as e:
+        lifted_convergence(sp, L, None, 10**8)
+    assert "GiB" in str(e.value) or "GB" in str(e.value)

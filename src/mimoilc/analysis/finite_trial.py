@@ -18,7 +18,7 @@ from mimoilc.analysis.trialmap import operator_verdict
 from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
 from mimoilc.errors import OptionError, ResourceError
 
-__all__ = ["LiftedConvergence", "lifted_convergence"]
+__all__ = ["LiftedConvergence", "lifted_convergence", "finite_trial_bytes", "require_trial_memory"]
 
 #: Largest ``N q`` of a dense finite-trial check (:func:`lifted_convergence`): beyond it the
 #: ``O((N q)^3)`` eigenvalue problem takes more than a few minutes.
@@ -161,6 +161,7 @@ def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
         dense_ok = False
     if method == "operator" or (method == "auto" and n > AUTO_DENSE_ORDER
                                 and n_samples > L.preview):
+        require_trial_memory(sp, L, Q, n_samples)
         lc = LiftedConvergence(int(n_samples), method="operator", **operator_verdict(
             sp, L, Q, n_samples))
         if method == "operator" or lc.monotonic or not dense_ok:
@@ -176,3 +177,59 @@ def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
     norm = float(np.linalg.norm(M, 2))
     return LiftedConvergence(int(n_samples), norm, float(np.max(np.abs(np.linalg.eigvals(M)))),
                              "dense", norm, "exact", 0.0)
+
+
+def finite_trial_bytes(target, L, Q, trial_length: int) -> float:
+    """Memory [bytes] of the O(N) finite-trial check, estimated before it starts.
+
+    The trial-map operator keeps a few hundred vectors of ``N q`` samples (its Lanczos basis
+    and ARPACK work space, about 130 per channel measured) and complex state sequences of
+    ``SP``, ``Lbar`` and ``Q`` (``N n`` per input channel); the estimate is their sum.
+
+    Parameters
+    ----------
+    target : StateSpaceModel
+        ``SP`` (p x q).
+    L : PreviewFilter
+        The learning filter (q x p).
+    Q : ZeroPhaseFilter or None
+        The robustness filter.
+    trial_length : int
+        ``N`` [samples].
+
+    Examples
+    --------
+    >>> from mimoilc import PreviewFilter, StateSpaceModel
+    >>> sp = StateSpaceModel([[0.5]], [[1.0]], [[1.0]], [[0.0]], 1e-3)
+    >>> L = PreviewFilter(StateSpaceModel.gain(1.0, 1e-3), 1)
+    >>> finite_trial_bytes(sp, L, None, 1000) == 8.0 * 1000 * (130 + 4 * 1)
+    True
+    """
+    p, q = target.shape
+    order = 0 if Q is None else np.max(np.atleast_1d(getattr(Q, "order", 0) or 0))
+    n_q = 2 * int(order) * q
+    n_x = target.n_states + L.lbar.n_states + n_q
+    return 8.0 * trial_length * (130.0 * q + 4.0 * n_x * max(p, q))
+
+
+def require_trial_memory(target, L, Q, trial_length: int) -> None:
+    """Refuse a finite-trial check that would not fit in memory, before it starts.
+
+    :class:`~mimoilc.errors.ResourceError` with the estimate of :func:`finite_trial_bytes`.
+
+    Parameters
+    ----------
+    target, L, Q, trial_length
+        As :func:`finite_trial_bytes`.
+
+    Examples
+    --------
+    >>> from mimoilc import PreviewFilter, StateSpaceModel
+    >>> sp = StateSpaceModel([[0.5]], [[1.0]], [[1.0]], [[0.0]], 1e-3)
+    >>> L = PreviewFilter(StateSpaceModel.gain(1.0, 1e-3), 1)
+    >>> require_trial_memory(sp, L, None, 1000)  # 4 MB: accepted
+    """
+    require_memory(
+        finite_trial_bytes(target, L, Q, trial_length),
+        f"the finite-trial check of N = {trial_length} samples (the trial map applied by "
+        "recursions, its Lanczos basis and state sequences)")

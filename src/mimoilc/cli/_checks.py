@@ -6,71 +6,18 @@ from __future__ import annotations
 import numpy as np
 
 from mimoilc import _validate
+
+# the memory estimate of the finite-trial check lives with the check (re-exported here)
+from mimoilc.analysis.finite_trial import finite_trial_bytes, require_trial_memory
 from mimoilc.errors import OptionError
 
 __all__ = ["finite_trial_bytes", "require_trial_memory", "one_value_per_zero",
            "frf_sampling_time", "FRF_ASSUMPTION"]
 
 
-def finite_trial_bytes(target, L, Q, trial_length: int) -> float:
-    """Memory [bytes] of the O(N) finite-trial check, estimated before it starts.
-
-    The trial-map operator keeps a few hundred vectors of ``N q`` samples (its Lanczos basis
-    and ARPACK work space, about 130 per channel measured) and complex state sequences of
-    ``SP``, ``Lbar`` and ``Q`` (``N n`` per input channel); the estimate is their sum.
-
-    Parameters
-    ----------
-    target : StateSpaceModel
-        ``SP`` (p x q).
-    L : PreviewFilter
-        The learning filter (q x p).
-    Q : ZeroPhaseFilter or None
-        The robustness filter.
-    trial_length : int
-        ``N`` [samples].
-
-    Examples
-    --------
-    >>> from mimoilc import PreviewFilter, StateSpaceModel
-    >>> sp = StateSpaceModel([[0.5]], [[1.0]], [[1.0]], [[0.0]], 1e-3)
-    >>> L = PreviewFilter(StateSpaceModel.gain(1.0, 1e-3), 1)
-    >>> finite_trial_bytes(sp, L, None, 1000) == 8.0 * 1000 * (130 + 4 * 1)
-    True
-    """
-    p, q = target.shape
-    order = 0 if Q is None else np.max(np.atleast_1d(getattr(Q, "order", 0) or 0))
-    n_q = 2 * int(order) * q
-    n_x = target.n_states + L.lbar.n_states + n_q
-    return 8.0 * trial_length * (130.0 * q + 4.0 * n_x * max(p, q))
-
-
 #: What a verdict on an FRF assumes (said in the text and in JSON ``assumes``).
 FRF_ASSUMPTION = ("an FRF cannot show stability: this verdict holds only if the measured loop "
                   "(SP) is stable; check its poles on a model or on the machine")
-
-
-def require_trial_memory(target, L, Q, trial_length: int) -> None:
-    """Refuse a finite-trial check that would not fit in memory, before it starts.
-
-    :class:`~mimoilc.errors.ResourceError` with the estimate of :func:`finite_trial_bytes`.
-
-    Parameters
-    ----------
-    target, L, Q, trial_length
-        As :func:`finite_trial_bytes`.
-
-    Examples
-    --------
-    >>> from mimoilc import PreviewFilter, StateSpaceModel
-    >>> sp = StateSpaceModel([[0.5]], [[1.0]], [[1.0]], [[0.0]], 1e-3)
-    >>> L = PreviewFilter(StateSpaceModel.gain(1.0, 1e-3), 1)
-    >>> require_trial_memory(sp, L, None, 1000)  # 4 MB: accepted
-    """
-    _validate.require_memory(
-        finite_trial_bytes(target, L, Q, trial_length),
-        f"the finite-trial check of N = {trial_length} samples (the trial map applied by "
-        "recursions, its Lanczos basis and state sequences)")
 
 
 #: Keys of the design's zero reports whose values are lists of zeros as ``[re, im]`` pairs.
