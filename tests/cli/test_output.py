@@ -142,6 +142,26 @@ def test_check_csv_without_ts_takes_ts_from_the_command_line(frf_and_law, capsys
         assert code == 2 and out == "" and phrase in err and len(err.strip().splitlines()) == 1
 
 
+def test_check_of_several_frfs_takes_ts_and_says_what_it_assumes(frf_and_law, capsys):
+    """``check F1 F2 ...`` (the worst case over FRFs) honours ``--ts`` like the one-file check
+    and carries the same stability note (it used to ignore --ts without a word)."""
+    d, plant, law = frf_and_law
+    code, out, err = run(capsys, "check", d / "nots.csv", d / "f.csv", "--filter", law)
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert "nots.csv" in err and "no sampling time" in err
+    code, out, err = run(capsys, "check", d / "nots.csv", d / "f.csv", "--filter", law,
+                         "--ts", "1e-3", "--json")
+    assert code == 0, err
+    res = strict_json(out)
+    assert res["stability_checked"] is False and "only if the measured loop" in res["assumes"]
+    maxima = [f["nominal_max"] for f in res["frfs"]]
+    assert maxima[0] == pytest.approx(maxima[1], rel=1e-12)  # the same data, Ts from --ts
+    code, out, err = run(capsys, "check", d / "f.csv", d / "f.csv", "--filter", law)
+    assert code == 0 and "note: an FRF cannot show stability" in out
+    code, out, err = run(capsys, "check", plant, d / "f.csv", "--filter", law)
+    assert code == 2 and "holds a model" in err and len(err.strip().splitlines()) == 1
+
+
 # ----------------------------------------------------------------------- item 3: null reasons
 def _nulls_have_reasons(obj, path="$"):
     """Every null reached from a dict field has a ``<field>_reason`` sibling (a string)."""

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mimoilc.cli._checks import FRF_ASSUMPTION, frf_sampling_time
 from mimoilc.cli.common import emit
 from mimoilc.cli.qoptions import build_q, q_json, q_line
 from mimoilc.errors import MimoIlcError
@@ -183,6 +184,7 @@ def _multi_check(frfs, names, Lof, Q, K, crit, q_tune, as_json, margin=None) -> 
                     "q_order": Q.order})
     out["scope"] = ("long-trial criterion on the measured lines only; finite trials not "
                     "checked")
+    out.update({"stability_checked": False, "assumes": FRF_ASSUMPTION})
     lines = []
     for n, r in zip(names, multi.results):
         lines.append(f"{n}:")
@@ -197,6 +199,7 @@ def _multi_check(frfs, names, Lof, Q, K, crit, q_tune, as_json, margin=None) -> 
                  f"{v.name} {'bound ' if multi.worst.robust is not None else ''}{_vs_one(v.max)}"
                  f" -> {'holds on all' if multi.holds else 'not shown for all'} "
                  "(measured lines only; finite trials not checked)")
+    lines.append(f"note: {FRF_ASSUMPTION}")
     emit(out, as_json, lines)
     return 0
 
@@ -222,9 +225,15 @@ def cmd_check(args) -> int:
 
 def check_many(args) -> int:
     """``mimoilc check FRF1 FRF2 ... --filter LAW [--uncertainty K]`` (called by cli.design)."""
-    from mimoilc.io import read_frf
+    from mimoilc.io import is_frf_file, load_fields, load_frf
 
-    frfs = [read_frf(p) for p in args.plant]
+    frfs = []
+    for p in args.plant:
+        fields = load_fields(p)
+        if not is_frf_file(fields):
+            raise MimoIlcError(f"{p} holds a model: checking several files (or --uncertainty) "
+                               "takes measured FRFs; check a model on its own")
+        frfs.append(load_frf(p, frf_sampling_time(fields, getattr(args, "ts", None), p)))
     Lof, Qlaw = _law_parts(args.filter, frfs[0].w)
     Q = build_q(args, frfs[0].shape[1], frfs[0].Ts, Qlaw)
     if getattr(args, "trial_length", None) is not None:
