@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mimoilc._files import atomic_path
+
 __all__ = ["plot_curves", "plot_trial_norms", "plot_signals", "plot_bode", "plot_distribution"]
 
 
@@ -319,7 +321,6 @@ def plot_distribution(path, samples: dict, *, xlabel: str = "", threshold: float
     >>> plot_distribution(os.path.join(folder, "rho.png"), rho, xlabel="spectral radius").name
     'rho.png'
     """
-    from mimoilc._files import atomic_path
 
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4))

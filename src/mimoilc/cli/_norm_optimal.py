@@ -11,7 +11,11 @@ import os
 import sys
 
 from mimoilc.cli.common import emit
+from mimoilc.core.result import jsonable
 from mimoilc.errors import OptionError
+from mimoilc.learning.lawfile import file_sha256, save_law
+from mimoilc.learning.norm_optimal import NormOptimalLaw
+from mimoilc.learning.norm_optimal_design import design_norm_optimal
 
 __all__ = ["add_weight_options", "design_norm_optimal_cli"]
 
@@ -56,10 +60,6 @@ def design_norm_optimal_cli(args, g, save, n_trial) -> int:
         Exit code 0 (errors raise a typed error that the CLI turns into exit 2).
     """
     from mimoilc import __version__
-    from mimoilc.core.result import jsonable
-    from mimoilc.learning.lawfile import file_sha256, save_law
-    from mimoilc.learning.norm_optimal import NormOptimalLaw
-    from mimoilc.learning.norm_optimal_design import design_norm_optimal
 
     if n_trial is None:
         raise OptionError("--method norm-optimal needs --trial-length N (the law is made for "

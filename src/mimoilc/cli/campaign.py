@@ -23,9 +23,17 @@ from pathlib import Path
 
 import numpy as np
 
+from mimoilc.analysis.noise import noise_from_options
+from mimoilc.analysis.trials import IlcProblem
 from mimoilc.cli.common import emit
 from mimoilc.core.result import jsonable
-from mimoilc.errors import CampaignError, MimoIlcError
+from mimoilc.core.systems import check_same_ts
+from mimoilc.errors import CampaignError, MimoIlcError, ShapeError
+from mimoilc.io import load_loop, prepare_output_dir
+from mimoilc.learning.campaign import Campaign
+from mimoilc.learning.lawfile import file_sha256, law_fields, load_law
+from mimoilc.learning.report import export_campaign, plot_last_trial, plot_norms
+from mimoilc.learning.signals import SIGNAL_SUFFIXES, read_signal, write_signal
 
 __all__ = ["add_parsers", "smooth_move"]
 
@@ -73,7 +81,6 @@ def _guarded(fn):
 
 
 def _open(args):
-    from mimoilc.learning.campaign import Campaign
 
     return Campaign.open(args.dir)
 
@@ -86,9 +93,6 @@ def _labels(c, kind: str) -> dict:
 # ----------------------------------------------------------------------------- commands
 @_guarded
 def cmd_init(args) -> int:
-    from mimoilc.learning.campaign import Campaign
-    from mimoilc.learning.lawfile import file_sha256, load_law
-    from mimoilc.learning.signals import read_signal
 
     law = load_law(args.law)
     if args.trial_length < 1:
@@ -119,7 +123,6 @@ def cmd_init(args) -> int:
 
 @_guarded
 def cmd_next(args) -> int:
-    from mimoilc.learning.signals import SIGNAL_SUFFIXES, write_signal
 
     out_path = Path(args.out)
     if out_path.is_dir():
@@ -151,7 +154,6 @@ def cmd_next(args) -> int:
 
 @_guarded
 def cmd_record(args) -> int:
-    from mimoilc.learning.signals import read_signal
 
     with _open(args) as c:
         e = read_signal(args.error, c.n_samples, c.n_outputs, kind="e", **_labels(c, "e"))
@@ -181,8 +183,6 @@ def cmd_status(args) -> int:
 
 @_guarded
 def cmd_report(args) -> int:
-    from mimoilc.io import prepare_output_dir
-    from mimoilc.learning.report import plot_last_trial, plot_norms
 
     with _open(args) as c:
         h = c.history
@@ -198,8 +198,6 @@ def cmd_report(args) -> int:
 
 @_guarded
 def cmd_export(args) -> int:
-    from mimoilc.learning.lawfile import law_fields
-    from mimoilc.learning.report import export_campaign
 
     if Path(args.out).is_dir():
         raise MimoIlcError(f"{args.out}: is a folder; give a file name, e.g. "
@@ -228,12 +226,6 @@ def cmd_discard(args) -> int:
 def cmd_simulate(args) -> int:
     from tqdm import tqdm
 
-    from mimoilc.analysis.noise import noise_from_options
-    from mimoilc.analysis.trials import IlcProblem
-    from mimoilc.core.systems import check_same_ts
-    from mimoilc.errors import ShapeError
-    from mimoilc.io import load_loop
-    from mimoilc.learning.signals import read_signal
 
     if args.trials < 0:
         raise MimoIlcError("--trials must be >= 0")

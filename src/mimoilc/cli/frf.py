@@ -22,10 +22,22 @@ from pathlib import Path
 
 import numpy as np
 
+from mimoilc._files import atomic_write_text
+from mimoilc.analysis.qtuning import DEFAULT_MARGIN, tune_q
+from mimoilc.analysis.robust import MultiResult, robust_criterion, tune_q_worst
 from mimoilc.cli._checks import FRF_ASSUMPTION, frf_sampling_time
 from mimoilc.cli.common import emit
 from mimoilc.cli.qoptions import build_q, q_json, q_line
+from mimoilc.core.filters import ZeroPhaseFilter
+from mimoilc.core.frf import FRF
 from mimoilc.errors import MimoIlcError
+from mimoilc.ident.estimate import estimate_frf
+from mimoilc.ident.excitation import multisine
+from mimoilc.ident.fit import fit_frf
+from mimoilc.ident.frffile import read_signals_csv, write_frf, write_signals_csv
+from mimoilc.io import is_frf_file, load_fields, load_frf, read_frf, save_fields
+from mimoilc.learning.frf_inverse import FrfInverseLaw, design_frf_inverse
+from mimoilc.learning.lawfile import load_law, save_law
 
 __all__ = ["add_parsers"]
 
@@ -38,9 +50,6 @@ def _out_dir(path) -> Path:
 
 
 def cmd_excite(args) -> int:
-    from mimoilc._files import atomic_write_text
-    from mimoilc.ident.excitation import multisine
-    from mimoilc.ident.frffile import write_signals_csv
 
     ex = multisine(args.Ts, args.channels, args.period, args.periods,
                    band=None if args.band is None else tuple(args.band),
@@ -72,8 +81,6 @@ def cmd_excite(args) -> int:
 
 
 def cmd_estimate(args) -> int:
-    from mimoilc.ident.estimate import estimate_frf
-    from mimoilc.ident.frffile import read_signals_csv, write_frf
 
     if not args.experiment:
         raise MimoIlcError("give at least one --experiment U.csv Y.csv")
@@ -110,8 +117,6 @@ def cmd_estimate(args) -> int:
 
 
 def cmd_fit(args) -> int:
-    from mimoilc.ident.fit import fit_frf
-    from mimoilc.io import read_frf, save_fields
 
     if (args.order is None) == (not args.auto):
         raise MimoIlcError("give exactly one of --order N or --auto")
@@ -139,9 +144,6 @@ def cmd_fit(args) -> int:
 
 def _law_parts(path, frf_grid):
     """``(L_for_criteria, Q)`` of a law file; an frf-inverse law is evaluated on the grid."""
-    from mimoilc.core.frf import FRF
-    from mimoilc.learning.frf_inverse import FrfInverseLaw
-    from mimoilc.learning.lawfile import load_law
 
     law = load_law(path)
     if isinstance(law, FrfInverseLaw):
@@ -162,8 +164,6 @@ def _vs_one(x: float) -> str:
 
 def _multi_check(frfs, names, Lof, Q, K, crit, q_tune, as_json, margin=None) -> int:
     """Robust / worst-case verdicts on a set of FRFs (``frf check`` and ``check F1 F2 ...``)."""
-    from mimoilc.analysis.qtuning import DEFAULT_MARGIN
-    from mimoilc.analysis.robust import MultiResult, robust_criterion, tune_q_worst
 
     Ls = [Lof(f) for f in frfs]
     if q_tune is not None:
@@ -205,8 +205,6 @@ def _multi_check(frfs, names, Lof, Q, K, crit, q_tune, as_json, margin=None) -> 
 
 
 def cmd_check(args) -> int:
-    from mimoilc.core.filters import ZeroPhaseFilter
-    from mimoilc.io import read_frf
 
     frfs = [read_frf(p, args.Ts) for p in args.frf]
     Lof, Q = _law_parts(args.filter, frfs[0].w)
@@ -225,7 +223,6 @@ def cmd_check(args) -> int:
 
 def check_many(args) -> int:
     """``mimoilc check FRF1 FRF2 ... --filter LAW [--uncertainty K]`` (called by cli.design)."""
-    from mimoilc.io import is_frf_file, load_fields, load_frf
 
     frfs = []
     for p in args.plant:
@@ -248,8 +245,6 @@ def tune_on_frfs(args, L, crit: str, margin: float):
 
     Returns ``(QTuning, extra_json_fields)``.
     """
-    from mimoilc.analysis.robust import tune_q_worst
-    from mimoilc.io import read_frf
 
     frfs = [read_frf(p) for p in args.tune_on]
     names = [str(p) for p in args.tune_on]
@@ -263,11 +258,6 @@ def tune_on_frfs(args, L, crit: str, margin: float):
 
 def design_frf_inverse_cli(args, g, save, n_trial) -> int:
     """``design FRF --method frf-inverse [Q options | --q-tune N] [--save LAW]``."""
-    from mimoilc.analysis.qtuning import tune_q
-    from mimoilc.analysis.robust import robust_criterion, tune_q_worst
-    from mimoilc.core.frf import FRF
-    from mimoilc.learning.frf_inverse import design_frf_inverse
-    from mimoilc.learning.lawfile import save_law
 
     if not isinstance(g, FRF):
         raise MimoIlcError("--method frf-inverse designs from a measured FRF file, not a model")

@@ -24,6 +24,8 @@ from mimoilc.fleet.engine import SCHEDULERS
 from mimoilc.fleet.robust import robust_q
 from mimoilc.fleet.table import SweepSpec, expand_inputs, summarise, sweep, write_table
 from mimoilc.io import is_frf_file, load_fields, load_frf, load_loop
+from mimoilc.learning.lawfile import save_law
+from mimoilc.learning.lti import LtiLaw
 from mimoilc.methods import available_methods, design, method_spec
 
 __all__ = ["add_parsers"]
@@ -67,8 +69,6 @@ def _target(path: str):
 
 def _robust_law(args, files: list[str], rows: list[dict]) -> dict:
     """Tune one Q over every designed input and save the law (L from the nominal input)."""
-    from mimoilc.learning.lawfile import save_law
-    from mimoilc.learning.lti import LtiLaw
 
     if args.q_order is None:
         raise OptionError("--robust-law needs --q-order N (the order of the robust Q)")

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from mimoilc.core.systems import StateSpaceModel, as_model, check_same_ts
-from mimoilc.errors import NonFiniteError, ShapeError
+from mimoilc.errors import ContinuousTimeError, NonFiniteError, ShapeError
 
 __all__ = ["FRF", "response_on", "as_frf", "is_frd"]
 
@@ -212,7 +212,6 @@ def as_frf(obj: Any, Ts: float | None = None) -> FRF:
         return obj
     if not is_frd(obj):
         raise ShapeError(f"cannot interpret {type(obj).__name__} as an FRF")
-    from mimoilc.errors import ContinuousTimeError
 
     dt = getattr(obj, "dt", None)
     dt = None if dt is None or dt is True or dt == 0 else float(dt)

@@ -16,7 +16,7 @@ from slycot.exceptions import SlycotError
 
 from mimoilc.core.filters import ZeroPhaseFilter
 from mimoilc.core.systems import StateSpaceModel
-from mimoilc.errors import DesignError, NonFiniteError, NotSquareError
+from mimoilc.errors import DesignError, NonFiniteError, NotSquareError, OptionError
 
 # The public part: the weight factorisation (re-exported by mimoilc.hinf) and ``mirror`` (used
 # by mimoilc.inversion.zmetc). The other functions are the internals of mimoilc.hinf (importable,
@@ -169,7 +169,6 @@ def require_preview(sp: StateSpaceModel, preview: int) -> None:
         ``preview < d``, ``d`` the number of leading zero Markov parameters; the message names
         ``d`` as the minimum preview.
     """
-    from mimoilc.errors import OptionError
 
     delay, _ = markov_delay(sp, sp.n_states + 1)
     if preview < delay:

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mimoilc import _validate
+from mimoilc._files import atomic_path
 from mimoilc.core.frf import FRF, as_frf, is_frd
 from mimoilc.core.systems import StateSpaceModel
 from mimoilc.errors import DesignError, OptionError
@@ -241,7 +242,6 @@ class FrfFit:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from mimoilc._files import atomic_path
 
         f = self.w / (2 * np.pi * self.Ts)
         fig, ax = plt.subplots(figsize=(7, 4))
