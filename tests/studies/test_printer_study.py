@@ -251,3 +251,10 @@ def test_existing_output_folder_is_announced_not_wiped(tmp_path):
     prepare_output_dir(tmp_path, said.append)
     assert said and "already exists" in said[0]
     assert keep.read_text() == "mine"
+
+
+def test_the_study_prints_no_numerical_warnings(study):
+    """A warning line on the demo is noise a user cannot act on (one was scipy's
+    ``matrix_balance`` casting LAPACK's unused permutation output; now silenced at the call)."""
+    _, _, err = study
+    assert "warning:" not in err, err

@@ -167,7 +167,10 @@ def _clusters(d: np.ndarray) -> list[np.ndarray]:
 
 def _block_modal_form(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> ModalForm | None:
     n = A.shape[0]
-    Ab, (s, _) = scipy.linalg.matrix_balance(A, permute=False, scale=True, separate=True)
+    # with permute=False scipy casts LAPACK's unused permutation output to int, which can warn
+    # "invalid value encountered in cast"; only the scaling is used here
+    with np.errstate(invalid="ignore"):
+        Ab, (s, _) = scipy.linalg.matrix_balance(A, permute=False, scale=True, separate=True)
     T, Z = scipy.linalg.schur(Ab.astype(complex), output="complex")
     groups = _clusters(np.diag(T))
     # eigenvalues near an exact zero cluster (a delay chain) join it: decoupling them from a
