@@ -149,7 +149,7 @@ def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
     n_samples = integer(n_samples, "trial length", minimum=1)
     if method not in ("auto", "dense", "operator"):
         raise OptionError(f"method must be 'auto', 'dense' or 'operator', got {method!r}")
-    q = (L.shape[0] if hasattr(L, "shape") else 1)
+    q = L.shape[0]  # a PreviewFilter (validated by the callers and lifted_operator)
     n = n_samples * q
     need = 6.0 * 8 * n * n
     what = (f"the finite-trial check (N = {n_samples}, a {n} x {n} trial map, its SVD and "
