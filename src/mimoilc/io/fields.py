@@ -24,7 +24,13 @@ __all__ = ["load_fields", "save_fields", "text_field", "warn_unknown_fields",
 
 
 class UnknownFieldWarning(UserWarning):
-    """A file holds a field mimoilc does not use (it is ignored)."""
+    """A file holds a field mimoilc does not use (it is ignored).
+
+    Examples
+    --------
+    >>> issubclass(UnknownFieldWarning, UserWarning)
+    True
+    """
 
 
 def warn_unknown_fields(fields: dict, known, path) -> None:
@@ -38,6 +44,16 @@ def warn_unknown_fields(fields: dict, known, path) -> None:
         The field names the caller uses.
     path : str or os.PathLike
         The file (for the message).
+
+    Examples
+    --------
+    >>> import warnings
+    >>> from mimoilc.errors import MimoIlcError
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     warn_unknown_fields({"Ts": 1.0, "gain": 2.0}, {"Ts"}, "plant.npz")
+    >>> caught[0].category is UnknownFieldWarning, str(caught[0].message)
+    (True, "plant.npz: ignoring unknown field(s) 'gain'")
     """
     extra = sorted(k for k in fields if k not in known)
     if extra:
@@ -74,6 +90,22 @@ def load_fields(path) -> dict:
     ------
     FileFormatError
         Missing, unreadable or unsupported file, or a folder.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import numpy as np
+    >>> from mimoilc.errors import FileFormatError, MimoIlcError
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = save_fields(folder / "f.npz", {"Ts": 0.001, "A": np.eye(2)})
+    >>> fields = load_fields(folder / "f.npz")
+    >>> sorted(fields), fields["A"].shape
+    (['A', 'Ts'], (2, 2))
+    >>> try:
+    ...     load_fields(folder / "missing.npz")
+    ... except FileFormatError as exc:
+    ...     print(issubclass(FileFormatError, MimoIlcError), str(exc).endswith("no such file"))
+    True True
     """
     path = Path(path)
     if path.is_dir():
@@ -175,8 +207,9 @@ def _sampling_time(fields: dict, path) -> float:
 
 
 def text_field(fields: dict, key: str, default=None):
-    """Field ``key`` as a Python string (``.npz`` 0-d string array, ``.mat`` char array, JSON
-    string), or ``default`` if absent.
+    """Field ``key`` as a Python string, or ``default`` if absent.
+
+    Reads a ``.npz`` 0-d string array, a ``.mat`` char array or a JSON string.
 
     Parameters
     ----------
@@ -186,6 +219,20 @@ def text_field(fields: dict, key: str, default=None):
         Field name.
     default : str, optional
         Returned when the field is absent.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> text_field({"name": np.asarray("zpetc")}, "name")
+    'zpetc'
+    >>> text_field({}, "name", default="none")
+    'none'
+    >>> from mimoilc.errors import FileFormatError
+    >>> try:
+    ...     text_field({"name": np.ones(2)}, "name")
+    ... except FileFormatError as exc:
+    ...     print(exc)
+    field 'name' must be text, got float64
     """
     if key not in fields:
         return default
@@ -210,9 +257,10 @@ def _suffix(path: Path) -> str:
 
 
 def save_fields(path, fields: dict) -> Path:
-    """Write named arrays/strings to ``path`` (``.npz`` or ``.mat`` by suffix, any case),
-    atomically: a temporary file in the same folder renamed onto ``path``, so a failed write
-    leaves the old file as it was. The file is written exactly at ``path`` (no suffix added).
+    """Write named arrays and strings to ``path`` atomically (``.npz`` or ``.mat``).
+
+    The format follows the suffix (any case). The write is atomic: a temporary file in the
+    same folder renamed onto ``path``, so a failed write leaves the old file as it was. The file is written exactly at ``path`` (no suffix added).
 
     Parameters
     ----------
@@ -231,6 +279,21 @@ def save_fields(path, fields: dict) -> Path:
     OSError
         The folder is missing or not writable, the disk is full, the file size limit is hit; the
         message names ``path`` and says that an existing file was left unchanged.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import numpy as np
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> path = save_fields(folder / "law.MAT", {"Ts": 0.01, "D": np.array([[2.0]])})
+    >>> path.name, load_fields(path)["D"].tolist()
+    ('law.MAT', [[2.0]])
+    >>> from mimoilc.errors import FileFormatError
+    >>> try:
+    ...     save_fields(folder / "law.txt", {})
+    ... except FileFormatError as exc:
+    ...     print(exc.__class__.__name__, (folder / "law.txt").exists())
+    FileFormatError False
     """
     path = Path(path)
     suf = _suffix(path)
@@ -278,6 +341,19 @@ def prepare_output_dir(path, progress=None) -> Path:
     Returns
     -------
     pathlib.Path
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> out = prepare_output_dir(folder / "run" / "a")
+    >>> out.is_dir()
+    True
+    >>> _ = (out / "old.json").write_text("{}")
+    >>> notes = []
+    >>> _ = prepare_output_dir(out, progress=notes.append)
+    >>> len(notes), (out / "old.json").exists()
+    (1, True)
     """
     path = Path(path)
     if path.exists() and not path.is_dir():
