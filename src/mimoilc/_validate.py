@@ -137,6 +137,15 @@ def nonnegative(x: Any, name: str) -> float:
         The value.
     name : str
         Its name in the message.
+
+    Examples
+    --------
+    >>> nonnegative(0, "damping")
+    0.0
+    >>> nonnegative(-1, "damping")
+    Traceback (most recent call last):
+    ...
+    mimoilc.errors.OptionError: damping must be >= 0, got -1
     """
     return _bounded(_number(x, name), x, name, 0)
 
@@ -171,6 +180,15 @@ def preview(x: Any, name: str = "preview") -> int:
         The preview [samples].
     name : str
         Its name in the message.
+
+    Examples
+    --------
+    >>> preview(4.0)
+    4
+    >>> preview(2.5)
+    Traceback (most recent call last):
+    ...
+    mimoilc.errors.OptionError: preview must be an integer, got 2.5
     """
     return integer(x, name, minimum=0)
 
@@ -186,6 +204,15 @@ def choice(x: Any, choices: Iterable[str], name: str) -> str:
         The allowed values.
     name : str
         Its name in the message.
+
+    Examples
+    --------
+    >>> choice("zoh", ["zoh", "tustin"], "method")
+    'zoh'
+    >>> choice("ZOH", ["zoh", "tustin"], "method")
+    Traceback (most recent call last):
+    ...
+    mimoilc.errors.OptionError: method must be one of 'zoh', 'tustin'; got 'ZOH'
     """
     choices = tuple(choices)
     if x not in choices:
@@ -204,6 +231,15 @@ def finite_array(x: Any, name: str, *, dtype=float) -> np.ndarray:
         Its name in the message.
     dtype : numpy dtype
         Target type (float by default).
+
+    Examples
+    --------
+    >>> finite_array([1, 2], "w")
+    array([1., 2.])
+    >>> finite_array([1.0, float("nan")], "w")
+    Traceback (most recent call last):
+    ...
+    mimoilc.errors.NonFiniteError: w contains NaN or inf
     """
     a = np.asarray(x)
     if a.dtype.kind in "USOV":
@@ -230,6 +266,15 @@ def require_stable(model: Any, what: str = "system") -> None:
         The system.
     what : str
         What it is, for the message.
+
+    Examples
+    --------
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> require_stable(StateSpaceModel.from_zpk([], [0.5], 1.0, 1e-3), "P")
+    >>> require_stable(StateSpaceModel.from_zpk([], [1.5], 1.0, 1e-3), "P")
+    Traceback (most recent call last):
+    ...
+    mimoilc.errors.UnstableSystemError: P is unstable (largest pole modulus 1.5 >= 1): ...
     """
     if not model.is_stable():
         raise UnstableSystemError(
@@ -239,8 +284,10 @@ def require_stable(model: Any, what: str = "system") -> None:
 
 
 def require_size(size: float, limit: float, what: str, advice: str = "") -> None:
-    """Refuse, before starting, work whose size (states, frequencies...) exceeds ``limit``
-    because it would not finish in reasonable time; the message gives the size and the limit.
+    """Refuse, before starting, work whose size exceeds ``limit`` (:class:`ResourceError`).
+
+    Work bigger than ``limit`` (states, frequencies...) would not finish in reasonable time;
+    the message gives the size and the limit.
 
     Parameters
     ----------
@@ -256,6 +303,10 @@ def require_size(size: float, limit: float, what: str, advice: str = "") -> None
     Examples
     --------
     >>> require_size(100, 160, "generalised plant states")
+    >>> require_size(200, 160, "generalised plant states", "reduce the model")
+    Traceback (most recent call last):
+    ...
+    mimoilc.errors.ResourceError: generalised plant states: 200 exceeds the limit of 160; reduce the model
     """
     if size > limit:
         raise ResourceError(f"{what}: {size:g} exceeds the limit of {limit:g}"
@@ -270,8 +321,10 @@ MAX_CONVEX_FREQUENCIES = 4000  # hinf-convex: one conic constraint block per fre
 
 
 def require_exact_states(model: Any, what: str) -> None:
-    """Refuse a system the exact (Smith-form) MIMO inversions cannot take: no states (a static
-    gain needs no design), or more than :data:`MAX_EXACT_STATES` states.
+    """Refuse a system the exact (Smith-form) MIMO inversions cannot take.
+
+    That is a system with no states (a static gain needs no design), no inputs or outputs, or
+    more than :data:`MAX_EXACT_STATES` states.
 
     Parameters
     ----------
@@ -286,6 +339,15 @@ def require_exact_states(model: Any, what: str) -> None:
         ``SP`` has no states or no inputs/outputs.
     ResourceError
         More states than :data:`MAX_EXACT_STATES`.
+
+    Examples
+    --------
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> require_exact_states(StateSpaceModel.from_zpk([], [0.5], 1.0, 1e-3), "MIMO ZPETC")
+    >>> require_exact_states(StateSpaceModel.gain(2.0, 1e-3), "MIMO ZPETC")
+    Traceback (most recent call last):
+    ...
+    mimoilc.errors.OptionError: MIMO ZPETC: SP has no states (a static gain); ...
     """
     if 0 in tuple(model.shape):
         raise OptionError(f"{what}: SP is empty ({model.shape[0]} outputs, {model.shape[1]} "
@@ -349,6 +411,20 @@ def check_same_ts(*ts: float, rtol: float = 1e-9) -> float:
     -------
     float
         The common sampling time [s].
+
+    Raises
+    ------
+    SamplingTimeError
+        No sampling time given, or two that differ by more than ``rtol``.
+
+    Examples
+    --------
+    >>> check_same_ts(1e-3, None, 1e-3)
+    0.001
+    >>> check_same_ts(1e-3, 2e-3)
+    Traceback (most recent call last):
+    ...
+    mimoilc.errors.SamplingTimeError: Sampling time mismatch: 0.001 s vs 0.002 s
     """
     vals = [float(t) for t in ts if t is not None]
     if not vals:
@@ -382,6 +458,15 @@ def check_signal(u: Any, n_channels: int, name: str = "signal") -> np.ndarray:
         Wrong number of channels or dimensions, or no samples.
     NonFiniteError
         NaN or inf in the signal.
+
+    Examples
+    --------
+    >>> check_signal([1.0, 2.0, 3.0], 1).shape
+    (3, 1)
+    >>> check_signal([[1.0, 2.0]], 3, "u")
+    Traceback (most recent call last):
+    ...
+    mimoilc.errors.ShapeError: u must be shaped (n_samples, 3); got (1, 2)
     """
     u = np.asarray(u, dtype=float)
     if u.ndim == 1 and n_channels == 1:
