@@ -31,6 +31,14 @@ def is_frf_file(fields: dict) -> bool:
     ----------
     fields : dict
         The fields read from a file (:func:`load_fields`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> is_frf_file({"w": np.ones(3), "data": np.ones((3, 1, 1)), "Ts": 1.0})
+    True
+    >>> is_frf_file({"A": np.eye(1), "B": np.ones((1, 1)), "Ts": 1.0})
+    False
     """
     if "ResponseData" in fields and "Frequency" in fields:  # MATLAB frd parts
         return True
@@ -57,6 +65,24 @@ def load_frf(path, fields: dict | None = None):
         Missing grid, data or ``Ts``.
     ShapeError, NonFiniteError, SamplingTimeError
         Invalid content.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> path = os.path.join(tempfile.mkdtemp(), "frf.npz")
+    >>> w = np.array([0.1, 0.2, 0.4])
+    >>> np.savez(path, Ts=0.001, w=w, data=(1 / (1 + 1j * w)).reshape(3, 1, 1))
+    >>> frf = load_frf(path)
+    >>> frf.data.shape, bool(np.allclose(frf.data[:, 0, 0], 1 / (1 + 1j * w)))
+    ((3, 1, 1), True)
+    >>> from mimoilc.errors import FileFormatError, MimoIlcError
+    >>> np.savez(path, Ts=0.001, w=w)
+    >>> try:
+    ...     load_frf(path)
+    ... except FileFormatError as exc:
+    ...     print(issubclass(FileFormatError, MimoIlcError), str(exc).endswith("data_im)"))
+    True True
     """
     fields = normalise_frf_fields(load_fields(path) if fields is None else fields, path)
     Ts = _sampling_time(fields, path)
@@ -94,6 +120,16 @@ def read_frf(path, Ts: float | None = None) -> FRF:
     ------
     FileFormatError, ShapeError, NonFiniteError
         As :func:`read_frf_csv`.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> path = os.path.join(tempfile.mkdtemp(), "frf.npz")
+    >>> np.savez(path, Ts=0.001, freq_hz=[10.0, 100.0], data=np.full((2, 1, 1), 2.0 + 0j))
+    >>> frf = read_frf(path)
+    >>> frf.w.round(6).tolist(), frf.data[:, 0, 0].real.tolist()
+    ([0.062832, 0.628319], [2.0, 2.0])
     """
     if Path(path).suffix.lower() == ".csv":
         return read_frf_csv(path, Ts)

@@ -58,8 +58,10 @@ def _model(fields: dict, prefix: str, Ts: float, path) -> StateSpaceModel:
 
 
 def load_loop(path):
-    """``(SP, S)`` from a PLANT file: ``S`` is the loop's sensitivity for a loop file (plant and
-    controller) and ``None`` for a file that holds ``SP`` itself.
+    """``(SP, S)`` from a PLANT file, with ``S`` the loop's sensitivity or ``None``.
+
+    ``S`` is the loop's sensitivity for a loop file (plant and controller) and ``None`` for a
+    file that holds ``SP`` itself.
 
     Use it where the reference matters: with a loop file a reference ``r`` gives the trial-0
     error ``S r``; with an ``SP`` file the reference *is* the trial-0 error (``S = I``), as in
@@ -144,6 +146,21 @@ def filter_from_fields(fields: dict, path) -> PreviewFilter:
     Returns
     -------
     PreviewFilter
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> fields = {"A": np.array([[0.5]]), "B": np.array([[1.0]]), "C": np.array([[1.0]]),
+    ...           "D": np.array([[0.0]]), "Ts": np.array(0.001), "preview": np.array(2)}
+    >>> L = filter_from_fields(fields, "law.npz")
+    >>> L.preview, L.lbar.Ts
+    (2, 0.001)
+    >>> from mimoilc.errors import FileFormatError, MimoIlcError
+    >>> try:
+    ...     filter_from_fields({**fields, "preview": np.array(-1)}, "law.npz")
+    ... except FileFormatError as exc:
+    ...     print(issubclass(FileFormatError, MimoIlcError), exc)
+    True law.npz: preview must be an integer >= 0, got -1
     """
     for k in ("Ts", "preview"):
         if k not in fields:
@@ -167,6 +184,17 @@ def load_filter(path) -> PreviewFilter:
     Returns
     -------
     PreviewFilter
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from mimoilc.core.filters import PreviewFilter
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> L = PreviewFilter(StateSpaceModel([[0.5]], [[1.0]], [[1.0]], [[0.0]], 0.001), 2)
+    >>> path = save_filter(os.path.join(tempfile.mkdtemp(), "L.npz"), L)
+    >>> back = load_filter(path)
+    >>> back.preview, back.lbar.A.tolist(), back.lbar.Ts
+    (2, [[0.5]], 0.001)
     """
     return filter_from_fields(load_fields(path), path)
 
@@ -183,6 +211,17 @@ def save_filter(path, L: PreviewFilter) -> Path:
     Returns
     -------
     pathlib.Path
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from mimoilc.core.filters import PreviewFilter
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> L = PreviewFilter(StateSpaceModel([[0.0]], [[1.0]], [[0.25]], [[2.0]], 0.01), 1)
+    >>> path = save_filter(os.path.join(tempfile.mkdtemp(), "L.mat"), L)
+    >>> back = load_filter(path)
+    >>> back.preview, back.lbar.D.tolist(), back.lbar.C.tolist()
+    (1, [[2.0]], [[0.25]])
     """
     data = {k: np.asarray(v, dtype=float) for k, v in L.to_npz_dict().items()}
     return save_fields(path, data)
