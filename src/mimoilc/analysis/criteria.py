@@ -139,6 +139,23 @@ class CriterionResult:
         Sampling time [s].
     evaluated_on : str
         ``"model"`` or ``"frf"``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc.analysis.criteria import CriterionResult
+    >>> r = CriterionResult("E3", np.array([0.1, 0.2]), np.array([0.5, 0.9]), 1e-3, "model")
+    >>> r.max, r.worst_w, r.holds
+    (0.9, 0.2, True)
+
+    A value that is not finite (a pole on the unit circle) is refused:
+
+    >>> from mimoilc.errors import MimoIlcError, NonFiniteError
+    >>> try:
+    ...     CriterionResult("E3", np.array([0.0]), np.array([np.inf]), 1e-3, "model")
+    ... except NonFiniteError as exc:
+    ...     print(isinstance(exc, MimoIlcError))
+    True
     """
 
     name: str
@@ -362,6 +379,16 @@ def refined_curve(fn, w, *, n_peaks: int = 8, n_rounds: int = 3, n_points: int =
     -------
     (w, values) : ndarrays
         The merged, sorted grid and the curve on it.
+
+    Examples
+    --------
+    A peak at 0.123 between the points of a 5-point grid is found to within 1e-3:
+
+    >>> import numpy as np
+    >>> from mimoilc.analysis.criteria import refined_curve
+    >>> w, v = refined_curve(lambda w: -(w - 0.123) ** 2, np.linspace(0.0, 1.0, 5))
+    >>> bool(abs(w[np.argmax(v)] - 0.123) < 1e-3), bool(np.all(np.diff(w) > 0))
+    (True, True)
     """
     w = np.asarray(w, dtype=float)
     v = np.asarray(fn(w), dtype=float)

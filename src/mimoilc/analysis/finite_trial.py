@@ -47,6 +47,18 @@ class LiftedConvergence:
     bound : {"exact", "deterministic", "probabilistic", "none"}
     failure_probability : float
         Probability that the probabilistic bound is wrong (0 otherwise).
+
+    Examples
+    --------
+    >>> from mimoilc.analysis.finite_trial import LiftedConvergence
+    >>> lc = LiftedConvergence(100, norm=0.5, spectral_radius=0.4)
+    >>> lc.monotonic, lc.converges
+    (True, True)
+
+    An operator estimate without an upper bound certifies nothing:
+
+    >>> LiftedConvergence(100, 0.9, None, "operator", None, "none").converges is None
+    True
     """
 
     n_samples: int

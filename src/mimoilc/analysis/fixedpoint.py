@@ -34,6 +34,19 @@ class FixedPoint:
     e_map : ndarray, shape (n_freq, p, p)
         ``(I - SP (I - Q (I - L SP))^-1 Q L) S``: ``e_inf = e_map r`` (E5).
     Ts : float
+
+    Examples
+    --------
+    With ``Q = I`` the asymptotic error is zero at every frequency (E5):
+
+    >>> import numpy as np
+    >>> from mimoilc import PreviewFilter, StateSpaceModel
+    >>> from mimoilc.analysis.fixedpoint import fixed_points
+    >>> sp = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)
+    >>> L = PreviewFilter(StateSpaceModel.gain(1.0, 1e-3))
+    >>> fp = fixed_points(sp, L, None, w=np.array([0.1, 1.0]))
+    >>> fp.e_map.shape, bool(np.all(fp.error_gain() < 1e-12))
+    ((2, 1, 1), True)
     """
 
     w: np.ndarray

@@ -32,6 +32,15 @@ def toeplitz_from_markov(h: np.ndarray) -> np.ndarray:
     -------
     ndarray, shape (N p, N q)
         ``M[k p + i, l q + j] = h[k - l, i, j]`` for ``k >= l``, zero above the diagonal.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc.analysis.lifted import toeplitz_from_markov
+    >>> toeplitz_from_markov(np.array([1.0, 2.0, 3.0])[:, None, None])
+    array([[1., 0., 0.],
+           [2., 1., 0.],
+           [3., 2., 1.]])
     """
     N, p, q = h.shape
     # the index arrays, the gathered blocks and the reshaped copy: about 3 matrices of N p x N q
@@ -65,6 +74,17 @@ def lifted_model(model, n_samples: int) -> np.ndarray:
     Returns
     -------
     ndarray, shape (N p, N q)
+
+    Examples
+    --------
+    The first column is the impulse response of ``0.5 / (z - 0.5)``: ``0, 0.5, 0.25``:
+
+    >>> from mimoilc import StateSpaceModel
+    >>> from mimoilc.analysis.lifted import lifted_model
+    >>> lifted_model(StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3), 3)
+    array([[0.  , 0.  , 0.  ],
+           [0.5 , 0.  , 0.  ],
+           [0.25, 0.5 , 0.  ]])
     """
     m = as_model(model)
     n_samples = _require_lifted(n_samples, m.shape[0], m.shape[1], "lifted_model")
@@ -83,6 +103,17 @@ def lifted_preview(L: PreviewFilter, n_samples: int) -> np.ndarray:
     Returns
     -------
     ndarray, shape (N q, N p)
+
+    Examples
+    --------
+    One sample of preview shifts the gain above the diagonal; the last output sample is zero:
+
+    >>> from mimoilc import PreviewFilter, StateSpaceModel
+    >>> from mimoilc.analysis.lifted import lifted_preview
+    >>> lifted_preview(PreviewFilter(StateSpaceModel.gain(2.0, 1e-3), 1), 3)
+    array([[0., 2., 0.],
+           [0., 0., 2.],
+           [0., 0., 0.]])
     """
     M = lifted_model(L.lbar, n_samples)
     nq = L.lbar.n_outputs
@@ -108,6 +139,17 @@ def lifted_zero_phase(Q: ZeroPhaseFilter, n_samples: int) -> np.ndarray:
     Returns
     -------
     ndarray, shape (N n, N n)
+
+    Examples
+    --------
+    A zero-phase filter is symmetric in the lifted domain:
+
+    >>> import numpy as np
+    >>> from mimoilc import ZeroPhaseFilter
+    >>> from mimoilc.analysis.lifted import lifted_zero_phase
+    >>> Qn = lifted_zero_phase(ZeroPhaseFilter.butterworth(2, 0.5, 1, 1e-3), 4)
+    >>> Qn.shape, bool(np.allclose(Qn, Qn.T))
+    ((4, 4), True)
     """
     _require_lifted(n_samples, Q.n_channels, Q.n_channels, "lifted_zero_phase")
     if hasattr(Q, "channels"):  # diagonal Q: one SISO filter per channel
@@ -146,6 +188,20 @@ def lifted_operator(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None, n_samples: 
     Returns
     -------
     ndarray, shape (N q, N q)
+
+    Examples
+    --------
+    With ``Q = I`` and one sample of preview the last sample never learns (its row is
+    ``e_N``):
+
+    >>> from mimoilc import PreviewFilter, StateSpaceModel
+    >>> from mimoilc.analysis.lifted import lifted_operator
+    >>> sp = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)
+    >>> L = PreviewFilter(StateSpaceModel.gain(2.0, 1e-3), 1)
+    >>> lifted_operator(sp, L, None, 3)
+    array([[ 0. ,  0. ,  0. ],
+           [-0.5,  0. ,  0. ],
+           [ 0. ,  0. ,  1. ]])
     """
     sp = as_model(sp)
     # SP_N, L_N, the product, Q_N and the result: about 5 matrices of N q x N q

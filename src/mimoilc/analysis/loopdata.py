@@ -95,6 +95,26 @@ def frequency_data(sp, L, Q, w, min_points: int = 2):
         A grid that is not real, too short, outside ``[0, pi]`` or not finite.
     ShapeError
         Filters whose shapes do not fit ``SP``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc import PreviewFilter, StateSpaceModel
+    >>> from mimoilc.analysis.loopdata import frequency_data
+    >>> sp = StateSpaceModel.gain([[1.0, 0.2], [0.1, 1.0]], 1.0)
+    >>> L = PreviewFilter(StateSpaceModel.gain(0.5 * np.eye(2), 1.0))
+    >>> w, G, Ld, Qd, Ts, kind = frequency_data(sp, L, None, np.array([0.0, 1.0, 2.0]))
+    >>> G.shape, Ld.shape, bool(np.allclose(Qd, np.eye(2))), kind
+    ((3, 2, 2), (3, 2, 2), True, 'model')
+
+    A learning filter of the wrong shape is refused:
+
+    >>> from mimoilc.errors import MimoIlcError, ShapeError
+    >>> try:
+    ...     frequency_data(sp, PreviewFilter(StateSpaceModel.gain(np.ones((3, 2)), 1.0)), None, None)
+    ... except ShapeError as exc:
+    ...     print(exc, isinstance(exc, MimoIlcError))
+    learning filter must be 2 x 2, got (3, 2) True
     """
     w, G, Ts, kind = _grid_and_sp(sp, w, min_points)
     p, q = G.shape[1:]
