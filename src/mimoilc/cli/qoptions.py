@@ -38,6 +38,45 @@ def build_q(args, n: int, Ts: float, base=None):
 
     ``base`` is the law's Q (``check``) or ``None``; ``--q-order`` and ``--q-cutoff`` take one
     value (``Q = q I``) or one per channel (diagonal ``Q``).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options; absent ``q_order``, ``q_cutoff``, ``q_passes``, ``q_squared`` count
+        as not given.
+    n : int
+        Channels of the feedforward (``Q`` is ``n x n``).
+    Ts : float
+        Sampling time [s].
+    base : ZeroPhaseFilter, DiagonalZeroPhaseFilter or None, optional
+        The Q the options modify (``None``: ``Q = I``).
+
+    Returns
+    -------
+    ZeroPhaseFilter, DiagonalZeroPhaseFilter or None
+        ``base`` itself when no Q option is given.
+
+    Raises
+    ------
+    OptionError
+        An order outside ``[1, MAX_Q_ORDER]``, a cut-off outside ``(0, pi)`` rad/sample, or an
+        incomplete set of options.
+
+    Examples
+    --------
+    >>> from argparse import Namespace
+    >>> args = Namespace(q_order=[2], q_cutoff=[0.5], q_passes=None, q_squared=None)
+    >>> Q = build_q(args, 1, 0.001)
+    >>> q_json(Q)["q_order"], q_json(Q)["q_cutoff_rad_per_sample"]
+    (2, 0.5)
+    >>> build_q(Namespace(), 2, 0.001) is None
+    True
+    >>> from mimoilc.errors import MimoIlcError, OptionError
+    >>> try:
+    ...     build_q(Namespace(q_order=[2], q_cutoff=[4.0]), 1, 0.001)
+    ... except OptionError as exc:
+    ...     print(issubclass(OptionError, MimoIlcError), str(exc)[:41])
+    True --q-cutoff must be in (0, pi) rad/sample
     """
     d = describe_q(base)
     given = {k: getattr(args, k, None) for k in ("q_order", "q_cutoff", "q_passes", "q_squared")}
@@ -78,6 +117,28 @@ def build_q(args, n: int, Ts: float, base=None):
 
 
 def q_json(Q) -> dict:
+    """The JSON description of a Q: its type and, for a Butterworth Q, order and cut-off.
+
+    Parameters
+    ----------
+    Q : ZeroPhaseFilter, DiagonalZeroPhaseFilter or None
+        The robustness filter (``None``: ``Q = I``).
+
+    Returns
+    -------
+    dict
+        ``q_type``; for a Butterworth Q also ``q_order``, ``q_cutoff_rad_per_sample``,
+        ``q_cutoff_hz`` (``wc / (2 pi Ts)``) and ``q_squared``; ``q_passes`` unless ``Q = I``.
+
+    Examples
+    --------
+    >>> from argparse import Namespace
+    >>> Q = build_q(Namespace(q_order=[1], q_cutoff=[0.2 * 3.141592653589793]), 1, 0.001)
+    >>> round(q_json(Q)["q_cutoff_hz"], 9)
+    100.0
+    >>> q_json(None)
+    {'q_type': 'identity'}
+    """
     d = describe_q(Q)
     out = {"q_type": d["q_type"]}
     if d["q_type"] in ("butterworth", "diagonal-butterworth"):
@@ -90,6 +151,25 @@ def q_json(Q) -> dict:
 
 
 def q_line(Q) -> str:
+    """One line of text describing a Q for the commands' text output.
+
+    Parameters
+    ----------
+    Q : ZeroPhaseFilter, DiagonalZeroPhaseFilter or None
+        The robustness filter (``None``: ``Q = I``).
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> q_line(None)
+    'Q = I'
+    >>> from argparse import Namespace
+    >>> q_line(build_q(Namespace(q_order=[2], q_cutoff=[0.5]), 1, 0.001))
+    'Q: Butterworth order 2, cut-off 0.5 rad/sample (79.5775 Hz), passes forward-backward'
+    """
     j = q_json(Q)
     if j["q_type"] == "identity":
         return "Q = I"
