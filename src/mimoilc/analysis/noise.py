@@ -51,6 +51,21 @@ class NoiseSource:
     shaping : StateSpaceModel, optional
         Stable ``H`` (``p x m``) that colours the white noise (e.g. ``S`` or ``SP`` of the loop
         for a disturbance entering at the plant output or input); ``None``: white, ``p = m``.
+
+    Examples
+    --------
+    >>> src = NoiseSource(np.array([0.1, 0.2]))
+    >>> src.n_channels, src.spectrum([0.0]).real.round(12).tolist()
+    (2, [[[0.01, 0.0], [0.0, 0.04]]])
+
+    A negative standard deviation is refused:
+
+    >>> from mimoilc.errors import MimoIlcError, OptionError
+    >>> try:
+    ...     NoiseSource(np.array([-1.0]))
+    ... except OptionError as exc:
+    ...     print(exc, isinstance(exc, MimoIlcError))
+    noise std must be >= 0, got [-1.0] True
     """
 
     std: np.ndarray
@@ -145,6 +160,15 @@ def coloured_noise(shaping: Any, std: Any = 1.0) -> NoiseSource:
     Returns
     -------
     NoiseSource
+
+    Examples
+    --------
+    ``H = 0.5 / (z - 0.5)`` has ``H(1) = 1``, so the spectrum at DC is ``std^2``:
+
+    >>> from mimoilc import StateSpaceModel
+    >>> c = coloured_noise(StateSpaceModel.from_zpk([], [0.5], 0.5, 1.0), 2.0)
+    >>> c.n_channels, round(float(c.spectrum([0.0])[0, 0, 0].real), 12)
+    (1, 4.0)
     """
     return NoiseSource(np.atleast_1d(np.asarray(std, float)), as_model(shaping))
 
@@ -213,6 +237,29 @@ def noise_from_options(measurement_std: Any, disturbance_std: Any, through: str,
         The loop's ``SP`` and ``S`` (``s`` may be ``None`` for an SP file: then ``"S"`` is
         refused).
     seed : int
+
+    Returns
+    -------
+    TrialNoise or None
+
+    Examples
+    --------
+    >>> from mimoilc import StateSpaceModel
+    >>> sp = StateSpaceModel.from_zpk([], [0.5], 0.5, 1.0)
+    >>> tn = noise_from_options(0.1, None, "white", sp, None, 0)
+    >>> tn.measurement.std.tolist(), tn.disturbance is None
+    ([0.1], True)
+    >>> noise_from_options(None, None, "white", sp, None, 0) is None
+    True
+
+    A disturbance through ``S`` without ``S`` is refused:
+
+    >>> from mimoilc.errors import MimoIlcError, OptionError
+    >>> try:
+    ...     noise_from_options(None, 1.0, "S", sp, None, 0)
+    ... except OptionError as exc:
+    ...     print(isinstance(exc, MimoIlcError))
+    True
     """
     _validate.choice(through, ("white", "S", "SP"), "disturbance filter")
     sp = as_model(sp)
@@ -253,6 +300,17 @@ def lti_maps(sp: Any, L: Any, Q: Any, w: np.ndarray) -> tuple[np.ndarray, np.nda
     -------
     A : ndarray, shape (n_freq, q, q)
     B : ndarray, shape (n_freq, q, p)
+
+    Examples
+    --------
+    ``L = z`` inverts ``SP = 0.5 / (z - 0.5)`` at DC (``SP(1) = 1``), so ``A(0) = 0``:
+
+    >>> from mimoilc import PreviewFilter, StateSpaceModel
+    >>> sp = StateSpaceModel.from_zpk([], [0.5], 0.5, 1.0)
+    >>> A, B = lti_maps(sp, PreviewFilter(StateSpaceModel.gain(1.0, 1.0), 1), None,
+    ...                 np.array([0.0, 1.0]))
+    >>> A.shape, B.shape, bool(abs(A[0, 0, 0]) < 1e-12)
+    ((2, 1, 1), (2, 1, 1), True)
     """
     G = as_model(sp).freqresp(w)
     Lw = L.freqresp(w)
@@ -282,6 +340,19 @@ class NoiseFloor:
     rms_true, rms_no_learning : ndarray, shape (p,)
         RMS of the noise part of the true error with and without learning (integral of the
         spectrum over the grid, trapezoidal; ``w`` should cover ``[0, pi]``).
+
+    Examples
+    --------
+    ``SP = 1``, ``L = 0.5``, white measurement noise of variance 1: ``A = 0.5`` and the true
+    error's floor is ``|B|^2 / (1 - |A|^2) = 1/3`` at every frequency:
+
+    >>> from mimoilc import PreviewFilter, StateSpaceModel
+    >>> sp = StateSpaceModel.gain(1.0, 1e-3)
+    >>> L = PreviewFilter(StateSpaceModel.gain(0.5, 1e-3))
+    >>> w = np.linspace(0, np.pi, 5)
+    >>> fl = stationary_floor(sp, *lti_maps(sp, L, None, w), TrialNoise(white_noise(1.0, 1)), w)
+    >>> fl.true.shape, bool(np.allclose(fl.true, 1 / 3)), fl.as_dict()["stationary"]
+    ((5, 1), True, True)
     """
 
     w: np.ndarray
@@ -386,9 +457,10 @@ def stationary_floor(sp: Any, A: np.ndarray, B: np.ndarray, noise: TrialNoise,
 
 
 def periodogram(x: np.ndarray, window: str = "hann") -> tuple[np.ndarray, np.ndarray]:
-    """Windowed periodogram ``|sum_t h_t x_t e^{-jw t}|^2 / sum_t h_t^2`` on the DFT bins in
-    ``[0, pi]``, an estimate of ``Phi(w)`` (unbiased for white noise; the Hann window keeps the
-    leakage from strong bands small for coloured noise).
+    """Windowed periodogram on the DFT bins in ``[0, pi]``, an estimate of ``Phi(w)``.
+
+    ``|sum_t h_t x_t e^{-jw t}|^2 / sum_t h_t^2``: unbiased for white noise; the Hann window
+    keeps the leakage from strong bands small for coloured noise.
 
     Parameters
     ----------
@@ -400,6 +472,14 @@ def periodogram(x: np.ndarray, window: str = "hann") -> tuple[np.ndarray, np.nda
     w : ndarray, shape (N // 2 + 1,)
         Bin frequencies [rad/sample].
     P : ndarray, shape (..., N // 2 + 1, p)
+
+    Examples
+    --------
+    A constant has all its power in the DC bin (``N`` with the rectangular window):
+
+    >>> w, P = periodogram(np.ones((8, 1)), "rectangular")
+    >>> w.size, P[:, 0].round(12).tolist()
+    (5, [8.0, 0.0, 0.0, 0.0, 0.0])
     """
     N = x.shape[-2]
     _validate.choice(window, ("hann", "rectangular"), "window")
@@ -421,6 +501,11 @@ def band_edges(n_bins: int, n_bands: int, skip: int = 1) -> list[slice]:
     Returns
     -------
     list of slice
+
+    Examples
+    --------
+    >>> [(int(b.start), int(b.stop)) for b in band_edges(10, 3)]
+    [(1, 4), (4, 7), (7, 10)]
     """
     e = np.linspace(skip, n_bins, n_bands + 1).astype(int)
     return [slice(a, b) for a, b in zip(e[:-1], e[1:], strict=True)]
