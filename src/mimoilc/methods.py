@@ -60,6 +60,12 @@ class MethodSpec:
         Whether the result carries an LTI filter ``L = z^p Lbar`` (``result.filter``).
     description : str
         One line for help texts.
+
+    Examples
+    --------
+    >>> spec = method_spec("hinf")
+    >>> spec.needs_preview, spec.accepts_frf, spec.lti
+    (True, False, True)
     """
 
     name: str
@@ -77,7 +83,33 @@ _REGISTRY: dict[str, MethodSpec] = {}
 def register_method(name: str, *, accepts_frf: bool = False, needs_preview: bool = False,
                     uses_preview: bool = True, lti: bool = True,
                     description: str = "") -> Callable:
-    """Decorator: register ``fn(sp, *, preview, Q, **options)`` as design method ``name``."""
+    """Decorator: register ``fn(sp, *, preview, Q, **options)`` as design method ``name``.
+
+    Parameters
+    ----------
+    name : str
+        The method's name in :func:`design` and ``mimoilc design --method``.
+    accepts_frf, needs_preview, uses_preview, lti : bool
+        The method's properties (see :class:`MethodSpec`).
+    description : str
+        One line for help texts.
+
+    Returns
+    -------
+    callable
+        The decorator; it registers ``fn`` and returns it unchanged.
+
+    Examples
+    --------
+    >>> @register_method("example-inverse", accepts_frf=True, description="demo")
+    ... def _example(sp, *, preview, Q, **options):
+    ...     return None
+    >>> method_spec("example-inverse").function is _example
+    True
+    >>> "example-inverse" in available_methods()
+    True
+    >>> del _REGISTRY["example-inverse"]   # leave the registry as it was
+    """
 
     def deco(fn: Callable) -> Callable:
         _REGISTRY[name] = MethodSpec(name, fn, accepts_frf, needs_preview, uses_preview, lti,
@@ -99,7 +131,31 @@ def available_methods() -> tuple[str, ...]:
 
 
 def method_spec(name: str) -> MethodSpec:
-    """The :class:`MethodSpec` of ``name`` (:class:`~mimoilc.errors.OptionError` if unknown)."""
+    """The :class:`MethodSpec` of ``name`` (:class:`~mimoilc.errors.OptionError` if unknown).
+
+    Parameters
+    ----------
+    name : str
+        A registered method (:func:`available_methods`).
+
+    Returns
+    -------
+    MethodSpec
+
+    Raises
+    ------
+    OptionError
+        ``name`` is not registered.
+
+    Examples
+    --------
+    >>> method_spec("mimo-zpetc").uses_preview
+    False
+    >>> method_spec("zpetc")
+    Traceback (most recent call last):
+    ...
+    mimoilc.errors.OptionError: method must be one of 'multiloop-zpetc', 'mimo-zpetc', ...; got 'zpetc'
+    """
     _validate.choice(name, _REGISTRY, "method")
     return _REGISTRY[name]
 
