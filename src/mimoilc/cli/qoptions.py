@@ -75,8 +75,8 @@ def build_q(args, n: int, Ts: float, base=None):
     >>> try:
     ...     build_q(Namespace(q_order=[2], q_cutoff=[4.0]), 1, 0.001)
     ... except OptionError as exc:
-    ...     print(issubclass(OptionError, MimoIlcError), str(exc)[:41])
-    True --q-cutoff must be in (0, pi) rad/sample
+    ...     print(issubclass(OptionError, MimoIlcError), str(exc)[:47])
+    True --q-cutoff must be in (0, pi) rad/sample, got 4
     """
     d = describe_q(base)
     given = {k: getattr(args, k, None) for k in ("q_order", "q_cutoff", "q_passes", "q_squared")}
