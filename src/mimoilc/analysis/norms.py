@@ -50,6 +50,16 @@ class NormResult:
         Frequency [rad/sample] of the supremum, in ``[0, pi]``.
     n_evaluations : int
         Number of frequency points evaluated (grid plus refinement).
+
+    Examples
+    --------
+    ``0.5 / (z - 0.5)`` peaks at DC with gain 1; the result unpacks as ``(norm, worst_w)``:
+
+    >>> from mimoilc import StateSpaceModel
+    >>> from mimoilc.analysis.norms import linf_norm
+    >>> norm, worst_w = linf_norm(StateSpaceModel.from_zpk([], [0.5], 0.5, 1.0))
+    >>> round(norm, 9), worst_w
+    (1.0, 0.0)
     """
 
     norm: float
@@ -209,6 +219,15 @@ def hamiltonian_check(model: StateSpaceModel, gamma: float, tol: float = 1e-8) -
     -------
     bool
         True if the norm is certified below ``gamma``.
+
+    Examples
+    --------
+    ``||0.5 / (z - 0.5)||_Linf = 1``:
+
+    >>> from mimoilc import StateSpaceModel
+    >>> g = StateSpaceModel.from_zpk([], [0.5], 0.5, 1.0)
+    >>> hamiltonian_check(g, 1.01), hamiltonian_check(g, 0.99)
+    (True, False)
     """
     if model.n_states == 0:
         return bool(np.linalg.norm(model.D, 2) < gamma)

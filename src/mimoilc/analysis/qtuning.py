@@ -60,6 +60,20 @@ class QTuning(DesignResult):
         Trial length of the finite-trial check (:func:`limit_for_finite_trials`), if made.
     finite_spectral_radius : float or None
         Spectral radius of the lifted trial map ``Q_N (I - L_N SP_N)`` at the chosen cut-off.
+
+    Examples
+    --------
+    The order, cut-off and form rebuild the tuned filter:
+
+    >>> import numpy as np
+    >>> from mimoilc import PreviewFilter, StateSpaceModel, ZeroPhaseFilter, tune_q
+    >>> g = StateSpaceModel.from_zpk([], [0.5], 0.5, 1.0)
+    >>> t = tune_q(g, PreviewFilter(StateSpaceModel.gain(1.0, 1.0)), 2)
+    >>> q = ZeroPhaseFilter.butterworth(t.order, t.cutoff, 1, 1.0, t.filter.passes,
+    ...                                 t.filter.is_squared)
+    >>> w = np.linspace(0, np.pi, 7)
+    >>> bool(np.allclose(q.freqresp(w), t.filter.freqresp(w))), t.finite_n is None
+    (True, True)
     """
 
     method_name = "q-tuning"
@@ -288,6 +302,18 @@ def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
     ------
     DesignError
         When even a cut-off 1000 times lower does not make the finite-trial map converge.
+
+    Examples
+    --------
+    A cut-off whose finite-trial map already converges is kept:
+
+    >>> from mimoilc import PreviewFilter, StateSpaceModel, tune_q
+    >>> g = StateSpaceModel.from_zpk([], [0.5], 0.5, 1.0)
+    >>> L = PreviewFilter(StateSpaceModel.gain(1.0, 1.0))
+    >>> t = tune_q(g, L, 2)
+    >>> f = limit_for_finite_trials(g, L, t, 50)
+    >>> f.cutoff == t.cutoff, f.finite_n, f.finite_spectral_radius < 1
+    (True, 50, True)
     """
     passes = tuple(_validate.choice(x, ("forward-backward", "backward-forward"), "passes")
                    for x in passes)
