@@ -383,3 +383,23 @@ def test_degenerate_library_inputs_are_typed_errors():
         e3(integ, L)
     with pytest.raises(OptionError, match="max_iter"):
         design_hinf(g, 2, max_iter=0)
+
+
+@pytest.mark.parametrize("argv, phrase", [
+    (["design", "PLANT", "--method", "mimo-zpetc", "--q-order", "2", "--q-cutoff", "abc"],
+     "invalid float value: 'abc'"),
+    (["design", "PLANT", "--method", "hinf", "--preview", "1e9"], "invalid int value: '1e9'"),
+    (["design", "PLANT"], "required: --method"),
+    (["campaign", "nosuch"], "invalid choice: 'nosuch'"),
+    (["frf", "estimate"], "required: --Ts"),
+    (["nosuch"], "invalid choice: 'nosuch'"),
+])
+def test_argument_errors_are_one_line_exit_2(capsys, tmp_path, ex7_file, argv, phrase):
+    """argparse's default prints the usage block before the message; ours is one line that
+    names the cause and where the help is."""
+    argv = [str(ex7_file) if a == "PLANT" else a for a in argv]
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    out, err = capsys.readouterr()
+    assert e.value.code == 2 and out == ""
+    assert len(err.strip().splitlines()) == 1 and phrase in err and "--help" in err, err

@@ -48,9 +48,20 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (``prog: error: ...``) and exit 2.
+
+    argparse's default prints the whole usage block before the message; sub-command parsers
+    made by ``add_subparsers`` inherit this class.
+    """
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests); imports the command modules."""
-    ap = argparse.ArgumentParser(prog="mimoilc",
+    ap = _Parser(prog="mimoilc",
                                  description="Multivariable iterative learning control design")
     ap.add_argument("--debug", action="store_true",
                     help="show the full Python traceback of an internal error")
