@@ -39,6 +39,16 @@ def ilc_update(f: np.ndarray, e: np.ndarray, L: PreviewFilter,
     Returns
     -------
     ndarray, shape (N, q)
+
+    Examples
+    --------
+    ``L = 2 z`` (one sample of preview): ``f_1[k] = 2 e_0[k + 1]``, zero-padded at the end:
+
+    >>> import numpy as np
+    >>> from mimoilc import PreviewFilter, StateSpaceModel
+    >>> L = PreviewFilter(StateSpaceModel.gain(2.0, 1e-3), 1)
+    >>> ilc_update(np.zeros((3, 1)), np.array([[1.0], [2.0], [3.0]]), L)[:, 0].tolist()
+    [4.0, 6.0, 0.0]
     """
     upd = f + L.apply(e)
     return Q.apply(upd) if Q is not None else upd
@@ -78,6 +88,26 @@ class IlcProblem:
     s : StateSpaceModel, optional
         True sensitivity ``S`` (p x p). ``None`` means ``S = I``: the reference then *is* the
         trial-0 error ``e_0 = S r`` (convenient when only ``SP`` is known).
+
+    Examples
+    --------
+    E1 with ``S = I``: a unit feedforward against a unit reference leaves ``1 - SP 1``,
+    which for ``SP = 0.5 / (z - 0.5)`` is ``2^-k``:
+
+    >>> import numpy as np
+    >>> from mimoilc import IlcProblem, StateSpaceModel
+    >>> p = IlcProblem(StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3), np.ones((4, 1)))
+    >>> p.n_samples, p.error(np.ones((4, 1)))[:, 0].tolist()
+    (4, [1.0, 0.5, 0.25, 0.125])
+
+    An unstable ``SP`` is refused:
+
+    >>> from mimoilc.errors import MimoIlcError, UnstableSystemError
+    >>> try:
+    ...     IlcProblem(StateSpaceModel.from_zpk([], [2.0], 1.0, 1e-3), np.ones((4, 1)))
+    ... except UnstableSystemError as exc:
+    ...     print(isinstance(exc, MimoIlcError))
+    True
     """
 
     sp: StateSpaceModel
@@ -148,6 +178,15 @@ class TrialHistory:
     measured_errors : ndarray, shape (n_run, N, p), or None
         With a noise model: the measured errors ``e_j + v_j`` the law learnt from (``errors``
         are then the true ones, ``d_j`` included); ``None`` without one.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc import IlcProblem, PreviewFilter, StateSpaceModel, run_trials
+    >>> p = IlcProblem(StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3), np.ones((4, 1)))
+    >>> h = run_trials(p, PreviewFilter(StateSpaceModel.gain(0.5, 1e-3)), None, 3)
+    >>> h.n_trials, h.errors.shape, h.diverged, h.message
+    (4, (4, 4, 1), False, 'completed 3 trials')
     """
 
     errors: np.ndarray
