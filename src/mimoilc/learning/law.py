@@ -30,7 +30,14 @@ LAW_TYPES: dict[str, type[LearningLaw]] = {}
 
 
 def register_law(cls: type[LearningLaw]) -> type[LearningLaw]:
-    """Class decorator: make ``cls`` readable from law files under ``cls.law_type``."""
+    """Class decorator: make ``cls`` readable from law files under ``cls.law_type``.
+
+    Examples
+    --------
+    >>> lti = LAW_TYPES["lti"]
+    >>> lti.law_type, register_law(lti) is lti
+    ('lti', True)
+    """
     LAW_TYPES[cls.law_type] = cls
     return cls
 

@@ -122,6 +122,19 @@ def channel_weights(w: Any, n: int, name: str, *, allow_zero: bool = True) -> np
     ------
     OptionError
         A wrong count, a negative value (or zero when ``allow_zero`` is False).
+
+    Examples
+    --------
+    >>> channel_weights(0.5, 3, "--weight-error")
+    array([0.5, 0.5, 0.5])
+    >>> channel_weights([1, 2], 2, "--weight-error")
+    array([1., 2.])
+    >>> from mimoilc.errors import MimoIlcError, OptionError
+    >>> try:
+    ...     channel_weights([1, 2], 3, "--weight-error")
+    ... except OptionError as exc:
+    ...     print(issubclass(OptionError, MimoIlcError))
+    True
     """
     a = np.atleast_1d(_validate.finite_array(w, name)).ravel()
     if a.size == 1:
@@ -182,6 +195,17 @@ def lifted_update(sp: Any, f: np.ndarray, e: np.ndarray, weight_error: Any = 1.0
     ------
     ResourceError
         When the dense matrices would exceed the memory limit.
+
+    Examples
+    --------
+    A static unit gain (``G = I``) with ``We = Wd = 1``, ``Wf = 0`` gives ``df = e / 2``:
+
+    >>> import numpy as np
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> g = StateSpaceModel([[0.0]], [[0.0]], [[0.0]], [[1.0]], 0.001)
+    >>> e = np.arange(4.0).reshape(4, 1)
+    >>> lifted_update(g, np.zeros((4, 1)), e).ravel()
+    array([0. , 0.5, 1. , 1.5])
     """
     sp = as_model(sp)
     p, q = sp.shape

@@ -57,6 +57,16 @@ def change_weight_basis(sp: StateSpaceModel, weight_error: np.ndarray) -> np.nda
     Returns
     -------
     ndarray, shape (q,)
+
+    Examples
+    --------
+    A static gain 2 with ``We = 1``: ``||SP||_inf^2 = 4``.
+
+    >>> import numpy as np
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> sp = StateSpaceModel([[0.0]], [[0.0]], [[0.0]], [[2.0]], 0.001)
+    >>> change_weight_basis(sp, np.array([1.0]))
+    array([4.])
     """
     sw = np.sqrt(weight_error)
     out = []
@@ -86,6 +96,19 @@ def frequency_contraction(sp: StateSpaceModel, weight_error, weight_change, weig
         Frequencies [rad/sample].
     c : ndarray, shape (n_freq,)
         ``sigma_max(Wd^{1/2} (SP^H We SP + Wd + Wf)^-1 Wd^{1/2})`` at each frequency.
+
+    Examples
+    --------
+    A static unit gain with ``We = Wd = 1``, ``Wf = 0``: ``c = 1 / (1 + 1) = 0.5`` at every
+    frequency.
+
+    >>> import numpy as np
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> sp = StateSpaceModel([[0.0]], [[0.0]], [[0.0]], [[1.0]], 0.001)
+    >>> one, zero = np.array([1.0]), np.array([0.0])
+    >>> w, c = frequency_contraction(sp, one, one, zero, w=np.array([0.1, 1.0]))
+    >>> c
+    array([0.5, 0.5])
     """
     w = enriched_grid(2000, sp.poles()) if w is None else np.asarray(w, float)
     G = sp.freqresp(w)

@@ -229,6 +229,18 @@ def write_signal(path: str | os.PathLike, x: np.ndarray, *, kind: str = "f", nam
     ------
     FileFormatError
         Unsupported suffix.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> path = os.path.join(tempfile.mkdtemp(), "f.csv")
+    >>> x = np.array([[1.0, 2.0], [3.0, 4.0]])
+    >>> _ = write_signal(path, x, names=("x", "y"), units=("N", "N"))
+    >>> open(path).readline().strip()
+    'x [N],y [N]'
+    >>> bool(np.array_equal(read_signal(path, 2, 2), x))
+    True
     """
     path = Path(path)
     suffix = path.suffix.lower()
