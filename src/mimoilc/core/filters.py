@@ -51,6 +51,18 @@ class PreviewFilter:
         form.
     lbar_tilde : StateSpaceModel, optional
         The causal part of ``L~`` (``lbar = lbar_tilde D^-1``), with ``integrators``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> L = PreviewFilter(StateSpaceModel.gain(2.0, 1e-3), preview=1)   # L(z) = 2 z
+    >>> bool(np.allclose(L.freqresp([0.5])[0, 0, 0], 2 * np.exp(0.5j)))
+    True
+    >>> PreviewFilter(StateSpaceModel.gain(2.0, 1e-3), preview=-1)
+    Traceback (most recent call last):
+    ...
+    mimoilc.errors.ShapeError: preview must be an integer >= 0, got -1
     """
 
     lbar: StateSpaceModel
@@ -176,6 +188,16 @@ def butterworth_gain(order: int, cutoff, w) -> np.ndarray:
         Cut-off [rad/sample].
     w : array_like
         Frequencies [rad/sample].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from scipy.signal import butter, freqz
+    >>> w = np.array([0.0, 0.2 * np.pi, 1.0])
+    >>> g = butterworth_gain(2, 0.2 * np.pi, w)   # 1 at DC, 1/2 at the cut-off
+    >>> b, a = butter(2, 0.2)
+    >>> bool(np.allclose(g, np.abs(freqz(b, a, w)[1]) ** 2)), float(g[1])
+    (True, 0.5)
     """
     w = np.asarray(w, dtype=float)
     cutoff = np.asarray(cutoff, dtype=float)
@@ -217,6 +239,14 @@ class ZeroPhaseFilter:
         True when the causal part is the *square* of the Butterworth prototype of ``order``
         and ``cutoff`` (``q_c = butter^2``, so ``Q = (q_c~ q_c)`` has magnitude ``|butter|^4``;
         :meth:`squared`, ``butterworth(..., squared=True)``). ``order`` stays the prototype's.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> Q = ZeroPhaseFilter.butterworth(2, n_channels=2, Ts=1e-3, cutoff_hz=25.0)
+    >>> H = Q.freqresp([0.0, Q.cutoff])   # zero phase: real, 1 at DC, 1/2 at the cut-off
+    >>> H.shape, bool(np.allclose(H[:, 0, 0], [1.0, 0.5])), bool(np.allclose(H[:, 0, 1], 0))
+    ((2, 2, 2), True, True)
     """
 
     b: np.ndarray

@@ -36,6 +36,12 @@ class FRF:
     data_std : array_like, shape (n_freq, p, q), optional
         Standard deviation of each entry's complex error ``sqrt(E|data - true|^2)`` (real,
         ``>= 0``), for example from :func:`mimoilc.ident.estimate_frf`; ``None`` when unknown.
+
+    Examples
+    --------
+    >>> f = FRF([0.1, 0.2], [1.0, 2.0], Ts=1e-3)   # SISO data: shape (n_freq, 1, 1)
+    >>> f.data.shape, f.Ts
+    ((2, 1, 1), 0.001)
     """
 
     w: np.ndarray
@@ -172,6 +178,12 @@ def is_frd(obj: Any) -> bool:
     Parameters
     ----------
     obj : object
+
+    Examples
+    --------
+    >>> import control
+    >>> is_frd(control.frd([1.0, 2.0], [0.1, 0.2])), is_frd(FRF([0.1], [1.0], Ts=1e-3))
+    (True, False)
     """
     return type(obj).__name__ == "FrequencyResponseData" and \
         type(obj).__module__.split(".")[0] == "control"
@@ -251,6 +263,14 @@ def response_on(obj: Any, w: np.ndarray | None = None, Ts: float | None = None):
     Returns
     -------
     (w, data, Ts) : data shaped (n_freq, p, q)
+
+    Examples
+    --------
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> P = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)   # 0.5 / (z - 0.5): DC gain 1
+    >>> w, data, Ts = response_on(P, [0.0, 1.0])
+    >>> data.shape, complex(data[0, 0, 0]), Ts
+    ((2, 1, 1), (1+0j), 0.001)
     """
     if is_frd(obj):
         obj = as_frf(obj, Ts)

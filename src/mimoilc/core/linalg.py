@@ -24,6 +24,13 @@ def default_grid(n: int = 4000) -> np.ndarray:
     -------
     ndarray, shape (n + 1,)
         Strictly increasing, from ``0`` to ``pi`` [rad/sample].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> w = default_grid(100)
+    >>> float(w[0]), float(w[-1]) == np.pi, bool(np.all(np.diff(w) > 0))
+    (0.0, True, True)
     """
     lo = np.logspace(-5, -2, n // 4, endpoint=False) * np.pi
     hi = np.linspace(1e-2 * np.pi, np.pi, n - n // 4)
@@ -41,6 +48,12 @@ def sigma_max(X: np.ndarray) -> np.ndarray:
     Returns
     -------
     ndarray, shape (n_freq,)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> sigma_max(np.array([np.diag([3.0, 4.0]), [[3.0, 4.0], [0.0, 0.0]]]))   # 4 and |(3, 4)|
+    array([4., 5.])
     """
     X = np.asarray(X)
     if X.ndim != 3:
@@ -143,6 +156,13 @@ def enriched_grid(n_grid: int = 2000, poles: np.ndarray | None = None) -> np.nda
     -------
     ndarray, shape (n,)
         Sorted, unique.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> w = enriched_grid(200, np.array([0.99 * np.exp(0.3j)]))   # a resonance at 0.3 rad/sample
+    >>> float(w[0]), float(w[-1]) == np.pi, w.size > 200
+    (0.0, True, True)
     """
     parts = [np.linspace(0.0, np.pi, int(n_grid)), np.geomspace(1e-6, 1e-1, 200)]
     if poles is not None and np.size(poles):

@@ -126,6 +126,14 @@ def rescale_filter(filt, exponent: int, mantissa: float = 1.0):
     DesignError
         When the scaled filter is not representable in double precision (overflow to inf or
         underflow of its largest coefficients below the normal range).
+
+    Examples
+    --------
+    >>> from mimoilc.core.filters import PreviewFilter
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> L = rescale_filter(PreviewFilter(StateSpaceModel.gain(8.0, 1e-3), 2), 2)   # 8 / 2^2
+    >>> float(L.lbar.D[0, 0]), L.preview
+    (2.0, 2)
     """
     from mimoilc.core.filters import PreviewFilter
 
@@ -160,6 +168,14 @@ def scaled_model(model: StateSpaceModel, exponent: int, mantissa: float = 1.0
     Returns
     -------
     StateSpaceModel
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> P = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)   # DC gain 1
+    >>> complex(scaled_model(P, 3, 1.5).freqresp([0.0])[0, 0, 0])   # 1.5 * 2^3
+    (12+0j)
     """
     if exponent == 0 and mantissa == 1.0:
         return model

@@ -53,6 +53,19 @@ class StateSpaceModel:
     ------
     ShapeError, NonFiniteError, SamplingTimeError
         On inconsistent shapes, NaN/inf entries or ``Ts <= 0``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> P = StateSpaceModel(A=[[0.5]], B=[[1.0]], C=[[0.5]], D=[[0.0]], Ts=1e-3)
+    >>> P.shape, P.n_states, P.is_stable()
+    ((1, 1), 1, True)
+    >>> complex(P.freqresp([0.0])[0, 0, 0])   # DC gain 0.5 / (1 - 0.5)
+    (1+0j)
+    >>> StateSpaceModel(A=[[0.5]], B=[[1.0]], C=[[1.0]], D=[[0.0]], Ts=0.0)
+    Traceback (most recent call last):
+    ...
+    mimoilc.errors.ContinuousTimeError: Ts = 0 denotes a continuous-time model; ...
     """
 
     A: np.ndarray
