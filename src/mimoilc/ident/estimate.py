@@ -54,7 +54,23 @@ __all__ = ["NonPeriodicError", "FrfEstimate", "estimate_frf"]
 
 
 class NonPeriodicError(MimoIlcError):
-    """Data that does not repeat with the given period (wrong period, drift, random input)."""
+    """Data that does not repeat with the given period (wrong period, drift, random input).
+
+    Examples
+    --------
+    A random (non-periodic) input is refused by :func:`estimate_frf`:
+
+    >>> import numpy as np
+    >>> from mimoilc import StateSpaceModel
+    >>> from mimoilc.errors import MimoIlcError
+    >>> g = StateSpaceModel([[0.5]], [[1.0]], [[1.0]], [[0.0]], 1e-3)
+    >>> u = np.random.default_rng(0).standard_normal((256, 1))
+    >>> try:
+    ...     estimate_frf([(u, g.simulate(u))], 64, 1e-3)
+    ... except NonPeriodicError as exc:
+    ...     print(isinstance(exc, MimoIlcError))
+    True
+    """
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,6 +109,20 @@ class FrfEstimate:
         Largest over experiments of ``rms(period - mean period) / rms(mean period)`` of the output.
     negated : bool
     notes : list of str
+
+    Examples
+    --------
+    Four periods, the first dropped as transient: three are averaged; noise-free data give
+    the model's response on every excited line:
+
+    >>> import numpy as np
+    >>> from mimoilc import StateSpaceModel
+    >>> from mimoilc.ident import multisine
+    >>> g = StateSpaceModel([[0.5]], [[1.0]], [[1.0]], [[0.0]], 1e-3)
+    >>> ex = multisine(1e-3, 1, 64, 4, band=(20.0, 400.0))
+    >>> est = estimate_frf([(ex.u[0], g.simulate(ex.u[0]))], 64, 1e-3)
+    >>> est.n_periods_used, bool(np.array_equal(est.lines, ex.lines)), est.dropped_w.size
+    (3, True, 0)
     """
 
     frf: FRF

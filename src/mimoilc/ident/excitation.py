@@ -89,6 +89,25 @@ def excited_lines(period: int, Ts: float, band: tuple[float, float] | None = Non
     ------
     OptionError
         A band outside ``[0, 1 / (2 Ts)]``, reversed, or holding no line.
+
+    Examples
+    --------
+    A 16-sample period at 1 kHz has lines every 62.5 Hz:
+
+    >>> lines, det = excited_lines(16, 1e-3, (100.0, 300.0))
+    >>> lines.tolist(), det.tolist()
+    ([2, 3, 4], [])
+    >>> [a.tolist() for a in excited_lines(16, 1.0, detection_every=2)]
+    [[1, 3, 5, 7], [2, 4, 6]]
+
+    A reversed band is refused:
+
+    >>> from mimoilc.errors import MimoIlcError, OptionError
+    >>> try:
+    ...     excited_lines(16, 1e-3, (300.0, 100.0))
+    ... except OptionError as exc:
+    ...     print(exc, isinstance(exc, MimoIlcError))
+    band must have f1 < f2, got 300 >= 100 Hz True
     """
     period = _validate.integer(period, "period", minimum=4)
     Ts = _validate.positive(Ts, "Ts")
@@ -142,6 +161,14 @@ class Excitation:
         ``"random"`` or ``"schroeder"``.
     rms : ndarray, shape (q,)
         RMS value of each channel (every experiment has the same).
+
+    Examples
+    --------
+    >>> ex = multisine(1e-3, 1, 64, 4, band=(20.0, 400.0))
+    >>> ex.u.shape, ex.T_kind, bool(np.allclose(ex.freq_hz, ex.lines / (64 * 1e-3)))
+    ((1, 256, 1), 'hadamard', True)
+    >>> bool(np.allclose(np.sqrt(np.mean(ex.u[0] ** 2, axis=0)), ex.rms))
+    True
     """
 
     u: np.ndarray
