@@ -91,6 +91,18 @@ def q_from_description(d: dict[str, Any], n_channels: int, Ts: float):
     Returns
     -------
     ZeroPhaseFilter, DiagonalZeroPhaseFilter or None
+
+    Examples
+    --------
+    The round trip with :func:`describe_q`:
+
+    >>> d = {"q_type": "butterworth", "q_order": 2, "q_cutoff": 0.5, "q_squared": False,
+    ...      "q_passes": "forward-backward"}
+    >>> Q = q_from_description(d, 1, 0.001)
+    >>> describe_q(Q) == d, Q.Ts
+    (True, 0.001)
+    >>> q_from_description({"q_type": "identity"}, 2, 0.001) is None
+    True
     """
     kind = d.get("q_type", "identity")
     passes = d.get("q_passes", "forward-backward")

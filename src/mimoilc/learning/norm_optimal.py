@@ -238,6 +238,20 @@ class RiccatiSolver:
         Diagonals of ``We`` (p), ``Wd`` (q), ``Wf`` (q).
     rtol : float
         Relative change of ``K_t`` and ``P_t`` below which the gains count as stationary.
+
+    Examples
+    --------
+    The O(N) update equals the dense lifted solution (:func:`lifted_update`) on a short trial:
+
+    >>> import numpy as np
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> sp = StateSpaceModel([[0.5]], [[1.0]], [[1.0]], [[0.0]], 0.001)
+    >>> solver = RiccatiSolver(sp, 20, np.array([1.0]), np.array([0.1]), np.array([0.0]))
+    >>> rng = np.random.default_rng(0)
+    >>> f, e = rng.standard_normal((20, 1)), rng.standard_normal((20, 1))
+    >>> df = solver.update(f, e)
+    >>> df.shape, bool(np.allclose(df, lifted_update(sp, f, e, 1.0, 0.1, 0.0), atol=1e-10))
+    ((20, 1), True)
     """
 
     def __init__(self, sp: StateSpaceModel, n_samples: int, weight_error, weight_change,
