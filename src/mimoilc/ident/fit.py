@@ -122,6 +122,18 @@ def vector_fit(frf: FRF, order: int, *, n_iter: int = 20, r_max: float = 0.9999,
     -------
     (StateSpaceModel, poles)
         The model (``order * q`` states) and the common poles.
+
+    Examples
+    --------
+    Exact data of a second-order model give back its poles ``0.5 +- 0.2j``:
+
+    >>> import numpy as np
+    >>> from mimoilc import FRF, StateSpaceModel
+    >>> g = StateSpaceModel([[0.5, 0.2], [-0.2, 0.5]], [[1.0], [0.0]], [[1.0, 0.0]], [[0.0]],
+    ...                     1e-3)
+    >>> model, poles = vector_fit(FRF.from_model(g, np.linspace(0.01, 3.0, 100)), 2)
+    >>> model.n_states, np.sort_complex(poles).round(9).tolist()
+    (2, [(0.5-0.2j), (0.5+0.2j)])
     """
     order = _validate.integer(order, "order", minimum=1)
     H = frf.data
@@ -207,6 +219,16 @@ class FrfFit:
     Ts : float
     tried : list of (int, float)
         ``(order, max rel_error)`` of every order tried.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc import FRF, StateSpaceModel
+    >>> g = StateSpaceModel([[0.5, 0.2], [-0.2, 0.5]], [[1.0], [0.0]], [[1.0, 0.0]], [[0.0]],
+    ...                     1e-3)
+    >>> fit = fit_frf(FRF.from_model(g, np.linspace(0.01, 3.0, 100)), 2)
+    >>> fit.order, fit.model.n_states, fit.summary()["stable"], fit.rel_std is None
+    (2, 2, True, True)
     """
 
     model: StateSpaceModel
