@@ -109,6 +109,17 @@ class FrfInverseLaw(LearningLaw):
     method : str
     provenance : dict
         Design options (``rel``, ``abs``, ``alpha``) and the FRF's origin.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc.core.frf import FRF
+    >>> w = np.linspace(0.1, 3.0, 8)
+    >>> law = design_frf_inverse(FRF(w, np.full((8, 1, 1), 2.0 + 0j), 0.001)).law
+    >>> isinstance(law, FrfInverseLaw), law.n_inputs, law.n_outputs, law.Ts
+    (True, 1, 1, 0.001)
+    >>> law.update(np.zeros((16, 1)), np.ones((16, 1)), 0).shape
+    (16, 1)
     """
 
     w: np.ndarray
@@ -251,6 +262,20 @@ class FrfInverseDesign(DesignResult):
         finite-trial convergence is not checked here.
     method : str
         ``"frf-inverse"``.
+
+    Examples
+    --------
+    A measured gain of 2 on every line: the regularised inverse is close to ``1 / 2``, so the
+    nominal E3 is close to 0; the finite-trial check is never claimed.
+
+    >>> import numpy as np
+    >>> from mimoilc.core.frf import FRF
+    >>> w = np.linspace(0.1, 3.0, 8)
+    >>> res = design_frf_inverse(FRF(w, np.full((8, 1, 1), 2.0 + 0j), 0.001))
+    >>> isinstance(res, FrfInverseDesign), res.e3_max < 1e-3, round(res.l_gain_max, 3)
+    (True, True, 0.5)
+    >>> res.finite_trial_checked, res.filter is None
+    (False, True)
     """
 
     law: FrfInverseLaw

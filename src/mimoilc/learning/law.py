@@ -57,6 +57,18 @@ class LearningLaw(abc.ABC):
         Sampling time [s].
     n_samples : int or None
         The trial length the law was made for, or ``None`` if it works for any length.
+
+    Examples
+    --------
+    Every registered law type is a subclass; the base itself is abstract:
+
+    >>> all(issubclass(cls, LearningLaw) for cls in LAW_TYPES.values())
+    True
+    >>> try:
+    ...     LearningLaw()
+    ... except TypeError:
+    ...     print("abstract")
+    abstract
     """
 
     law_type: ClassVar[str] = ""

@@ -148,6 +148,19 @@ class NormOptimalDesign(DesignResult):
         ``"norm-optimal"``.
     filter : None
         No LTI filter (the law is not LTI).
+
+    Examples
+    --------
+    On a static unit gain the default ``Wd`` is ``0.1 * 1`` (``change_ratio``), so the
+    contraction is ``0.1 / (1 + 0.1) = 1 / 11`` at every frequency:
+
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> from mimoilc.learning.norm_optimal_design import design_norm_optimal
+    >>> res = design_norm_optimal(StateSpaceModel([[0.0]], [[0.0]], [[0.0]], [[1.0]], 0.001), 4)
+    >>> isinstance(res, NormOptimalDesign), round(res.contraction_slowest * 11, 12)
+    (True, 1.0)
+    >>> round(res.contraction_lifted * 11, 12), res.filter is None
+    (1.0, True)
     """
 
     law: Any

@@ -50,6 +50,20 @@ class ScheduledLaw(LearningLaw):
         ``g_j = 1 / (1 + (j - start) / scale)`` after ``start`` [trials].
     floor : float
         Lowest gain (``0``: none; a positive floor keeps tracking slow changes).
+
+    Examples
+    --------
+    On a static unit gain with ``We = Wd = 1`` the base step is ``e / 2``; with ``start=0`` and
+    ``scale=1`` trial 1 takes half of it (``g_1 = 1 / 2``):
+
+    >>> import numpy as np
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> from mimoilc.learning.norm_optimal import NormOptimalLaw
+    >>> base = NormOptimalLaw(StateSpaceModel([[0.0]], [[0.0]], [[0.0]], [[1.0]], 0.001), 4)
+    >>> law = ScheduledLaw(base, start=0, scale=1.0)
+    >>> f, e = np.zeros((4, 1)), np.arange(4.0).reshape(4, 1)
+    >>> law.update(f, e, 0).ravel(), law.update(f, e, 1).ravel()
+    (array([0. , 0.5, 1. , 1.5]), array([0.  , 0.25, 0.5 , 0.75]))
     """
 
     law_type = "scheduled"
