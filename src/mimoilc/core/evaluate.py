@@ -75,6 +75,15 @@ class ModalForm:
         Blocks evaluated by a triangular solve per point.
     cond : float
         Condition number of the basis transformation (``1`` for unitary).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A, B = np.array([[0.5, 0.1], [0.0, 0.2]]), np.array([[1.0], [0.5]])
+    >>> C, D = np.array([[1.0, 0.0]]), np.zeros((1, 1))
+    >>> form = modal_form(A, B, C)
+    >>> isinstance(form, ModalForm), sorted(form.lam.real.round(6).tolist())   # the poles of A
+    (True, [0.2, 0.5])
     """
 
     lam: np.ndarray
@@ -126,6 +135,14 @@ def modal_form(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> ModalForm | None:
     ModalForm or None
         ``None`` when no basis with condition number at most :data:`MAX_BASIS_COND` was
         found.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A, B = np.array([[0.5, 0.1], [0.0, 0.2]]), np.array([[1.0], [0.5]])
+    >>> C, D = np.array([[1.0, 0.0]]), np.zeros((1, 1))
+    >>> modal_form(A, B, C).lam.shape   # two distinct poles: diagonal form
+    (2,)
     """
     try:
         lam, V = np.linalg.eig(A)
@@ -306,6 +323,17 @@ def evaluate_modal(form: ModalForm, D: np.ndarray, z: np.ndarray) -> np.ndarray:
     Returns
     -------
     ndarray of complex, shape (n_z, p, q)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A, B = np.array([[0.5, 0.1], [0.0, 0.2]]), np.array([[1.0], [0.5]])
+    >>> C, D = np.array([[1.0, 0.0]]), np.zeros((1, 1))
+    >>> z = np.exp(1j * np.array([0.0, 0.5]))
+    >>> H = evaluate_modal(modal_form(A, B, C), D, z)
+    >>> ref = [C @ np.linalg.solve(zk * np.eye(2) - A, B) + D for zk in z]
+    >>> H.shape, bool(np.allclose(H, ref))
+    ((2, 1, 1), True)
     """
     p, q = D.shape
     z = np.asarray(z, dtype=complex).ravel()

@@ -453,15 +453,26 @@ class ZeroPhaseFilter:
 
 @dataclass(frozen=True, eq=False)
 class DiagonalZeroPhaseFilter:
-    """Diagonal zero-phase filter ``Q = diag(q_1~ q_1, ..., q_n~ q_n)``: one SISO
-    :class:`ZeroPhaseFilter` per channel (for instance one Butterworth order and cut-off per
-    channel). It has the interface of :class:`ZeroPhaseFilter` that the trial simulation, the
+    """Diagonal zero-phase filter ``Q = diag(q_1~ q_1, ..., q_n~ q_n)``.
+
+    One SISO :class:`ZeroPhaseFilter` per channel (for instance one Butterworth order and
+    cut-off per channel). It has the interface of :class:`ZeroPhaseFilter` that the trial simulation, the
     criteria E3/E6/E7 and the lifted operators use; E8 and Q tuning need a scalar ``Q = q I``.
 
     Parameters
     ----------
     channels : tuple of ZeroPhaseFilter
         One single-channel filter per channel, same ``Ts`` and ``passes``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> Q = DiagonalZeroPhaseFilter.butterworth([2, 4], [0.3, 0.6], Ts=1e-3)
+    >>> H = Q.freqresp([0.0, 0.3, 0.6])   # each channel: 1 at DC, 1/2 at its own cut-off
+    >>> H.shape, bool(np.allclose(H[:, 0, 0], [1.0, 0.5, butterworth_gain(2, 0.3, 0.6)]))
+    ((3, 2, 2), True)
+    >>> bool(np.allclose(H[:, 1, 1], [1.0, butterworth_gain(4, 0.6, 0.3), 0.5]))
+    True
     """
 
     channels: tuple

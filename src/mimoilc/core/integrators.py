@@ -39,8 +39,9 @@ ZERO_AT_ONE_RTOL = 1e-9
 
 
 def running_sum_noise_gain(n_samples: int, order: int = 1) -> float:
-    """Standard deviation at sample ``N - 1`` of ``(1 - z^-1)^-order`` applied to unit white
-    noise from zero state: ``sqrt(sum_{j < N} C(j + order - 1, order - 1)^2)``.
+    """Standard deviation at sample ``N - 1`` of ``(1 - z^-1)^-order`` on unit white noise.
+
+    From zero state it is ``sqrt(sum_{j < N} C(j + order - 1, order - 1)^2)``.
 
     ``sqrt(N)`` for a single running sum (a random walk).
 
@@ -81,6 +82,15 @@ class IntegratorFactor:
         ``k_i >= 0`` per channel (length ``p``); ``0`` for a loop without integral action.
     Ts : float
         Sampling time [s].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> F = IntegratorFactor((1, 0), Ts=1e-3)   # a running sum in loop 1, none in loop 2
+    >>> F.response([np.pi]).real   # d_1 = 1 - e^{-j pi} = 2, d_2 = 1
+    array([[2., 1.]])
+    >>> F.is_trivial, F.noise_gain(100)   # sqrt(100) for one running sum
+    (False, 10.0)
     """
 
     multiplicity: tuple
@@ -254,8 +264,9 @@ def deflate(model, factor: IntegratorFactor, *, rtol: float = 1e-6) -> StateSpac
 
 
 def deflate_response(data: np.ndarray, w: np.ndarray, factor: IntegratorFactor) -> np.ndarray:
-    """``D^-1 M`` on a grid for frequency data ``M`` (``(n_freq, p, k)``): rows divided by
-    ``d_i(e^{jw})``. ``w = 0`` has no value from data alone and is refused.
+    """``D^-1 M`` on a grid for frequency data ``M`` (``(n_freq, p, k)``), ``w = 0`` refused.
+
+    Row ``i`` is divided by ``d_i(e^{jw})``; ``w = 0`` has no value from data alone.
 
     Parameters
     ----------
@@ -273,6 +284,17 @@ def deflate_response(data: np.ndarray, w: np.ndarray, factor: IntegratorFactor) 
     ------
     DesignError
         ``w = 0`` on the grid while ``D`` is not trivial.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> F = IntegratorFactor((1, 0), Ts=1e-3)
+    >>> deflate_response(np.ones((1, 2, 1)), np.array([np.pi]), F)[0, :, 0].real   # rows / (2, 1)
+    array([0.5, 1. ])
+    >>> deflate_response(np.ones((1, 2, 1)), np.array([0.0]), F)
+    Traceback (most recent call last):
+    ...
+    mimoilc.errors.DesignError: ...
     """
     if factor.is_trivial:
         return data

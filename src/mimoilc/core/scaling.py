@@ -50,6 +50,13 @@ class Normalised:
         In ``[0.5, 2)``: the peak gain is divided out exactly (not rounded to a power of two), so
         that ``SP`` and ``k SP`` give the same ``SP_n`` to rounding for every ``k`` (a design
         whose optimum is not unique, such as H-infinity, then returns the same filter).
+
+    Examples
+    --------
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> n = normalise(StateSpaceModel.from_zpk([], [0.5], 1000.0, 1e-3))   # DC gain 2000
+    >>> n.exponent, n.mantissa, n.scale   # 2000 = 0.9765625 * 2^11
+    (11, 0.9765625, 2000.0)
     """
 
     normalised: StateSpaceModel

@@ -120,6 +120,13 @@ def first_order(lam: np.ndarray, X: np.ndarray) -> np.ndarray:
     Returns
     -------
     ndarray of complex, shape (m, r, N)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> X = np.zeros((1, 1, 4)); X[0, 0, 0] = 1.0   # a unit impulse
+    >>> first_order(np.array([0.5]), X)[0, 0].real   # one sample late, then 0.5^k
+    array([0.  , 1.  , 0.5 , 0.25])
     """
     out = np.empty(X.shape, dtype=complex)
     for i, a in enumerate(lam):
@@ -198,6 +205,17 @@ def impulse_response(form, D: np.ndarray, N: int) -> np.ndarray:
     Returns
     -------
     ndarray, shape (N, p, q)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc.core.evaluate import modal_form
+    >>> A, B = np.array([[0.5, 0.1], [0.0, 0.2]]), np.array([[1.0], [0.5]])
+    >>> C, D = np.array([[1.0, 0.0]]), np.zeros((1, 1))
+    >>> h = impulse_response(modal_form(A, B, C), D, 4)
+    >>> ref = [D] + [C @ np.linalg.matrix_power(A, k - 1) @ B for k in range(1, 4)]
+    >>> h.shape, bool(np.allclose(h, ref))
+    ((4, 1, 1), True)
     """
     p, q = D.shape
     delta = np.zeros((1, N), dtype=complex)
@@ -230,8 +248,9 @@ def _fft_simulate(form, D: np.ndarray, u: np.ndarray) -> np.ndarray:
 
 
 def simulate_modal(form, D: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Response ``y`` (shape ``(N, p)``) to ``u`` (shape ``(N, q)``) from zero state, by the
-    sum-of-terms form of :func:`mimoilc.core.evaluate.modal_form`.
+    """Response ``y`` (``(N, p)``) to ``u`` (``(N, q)``) from zero state, by the modal form.
+
+    The form is the sum-of-terms form of :func:`mimoilc.core.evaluate.modal_form`.
 
     Every scalar function of the form is a cascade of first-order filters ``1 / (z - lam)``
     (``1 / (z - a)(z - b)`` = two, ``(z - mu)^-k`` = ``k``; at ``mu = 0`` each is a one-sample
@@ -252,6 +271,17 @@ def simulate_modal(form, D: np.ndarray, u: np.ndarray) -> np.ndarray:
     Returns
     -------
     ndarray, shape (N, p)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc.core.evaluate import modal_form
+    >>> A, B = np.array([[0.5, 0.1], [0.0, 0.2]]), np.array([[1.0], [0.5]])
+    >>> C, D = np.array([[1.0, 0.0]]), np.zeros((1, 1))
+    >>> u = np.zeros((4, 1)); u[0] = 1.0   # impulse: y is the impulse response
+    >>> y = simulate_modal(modal_form(A, B, C), D, u)
+    >>> y.shape, bool(np.allclose(y[:, 0], impulse_response(modal_form(A, B, C), D, 4)[:, 0, 0]))
+    ((4, 1), True)
     """
     p, q = D.shape
     N = u.shape[0]
