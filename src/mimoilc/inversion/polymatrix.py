@@ -35,6 +35,15 @@ def fmpq_from_float(x: float):
     Parameters
     ----------
     x : float
+
+    Examples
+    --------
+    The float 0.1 is not one tenth:
+
+    >>> fmpq_from_float(0.5), fmpq_from_float(0.1)
+    (1/2, 3602879701896397/36028797018963968)
+    >>> fmpq_from_float(0.1).q == 2 ** 55
+    True
     """
     from flint import fmpq
 
@@ -49,6 +58,12 @@ def poly_from_float(c: Iterable[float]):
     ----------
     c : iterable of float
         Coefficients in ascending powers.
+
+    Examples
+    --------
+    >>> f = poly_from_float([0.5, 0.25])
+    >>> f, poly_to_float(f).tolist()
+    (1/4*x + 1/2, [0.5, 0.25])
     """
     from flint import fmpq_poly
 
@@ -64,6 +79,13 @@ def poly_to_float(f) -> np.ndarray:
     Parameters
     ----------
     f : flint.fmpq_poly
+
+    Examples
+    --------
+    >>> poly_to_float(poly_from_float([1.0, -0.5, 2.0])).tolist()
+    [1.0, -0.5, 2.0]
+    >>> poly_to_float(poly_from_float([])).tolist()
+    [0.0]
     """
     cs = f.coeffs()
     if not cs:
@@ -77,6 +99,14 @@ def poly_bits(f) -> int:
     Parameters
     ----------
     f : flint.fmpq_poly
+
+    Examples
+    --------
+    ``1/4 z + 1/2``: the largest is the denominator 4 (3 bits); the float 0.1 is
+    ``3602879701896397 / 2^55`` (56 bits):
+
+    >>> poly_bits(poly_from_float([0.5, 0.25])), poly_bits(poly_from_float([0.1]))
+    (3, 56)
     """
     bits = 0
     for c in f.coeffs():
@@ -101,6 +131,24 @@ class PolyMatrix:
         ``coeffs`` is not 3-D or has no coefficient.
     NonFiniteError
         NaN or inf coefficients.
+
+    Examples
+    --------
+    ``diag(1 + 2 z, 1 + z)``; the trailing zero coefficient is dropped:
+
+    >>> P = PolyMatrix(np.array([[[1.0, 0.0], [0.0, 1.0]], [[2.0, 0.0], [0.0, 1.0]],
+    ...                          [[0.0, 0.0], [0.0, 0.0]]]))
+    >>> P.degree, P.shape, np.round(P.det(), 12).tolist()
+    (1, (2, 2), [1.0, 3.0, 2.0])
+
+    Coefficients that are not shaped ``(d + 1, p, q)`` are refused:
+
+    >>> from mimoilc.errors import MimoIlcError, ShapeError
+    >>> try:
+    ...     PolyMatrix(np.ones((2, 2)))
+    ... except ShapeError as exc:
+    ...     print(isinstance(exc, MimoIlcError))
+    True
     """
 
     coeffs: np.ndarray
@@ -300,6 +348,17 @@ class ExactPolyMatrix:
     ----------
     entries : sequence of sequences of fmpq_poly
         Row-major entries, ``p`` rows of ``q`` polynomials.
+
+    Examples
+    --------
+    ``diag(1 + 2 z, 1 + z)`` (coefficient lists in ascending powers): its determinant, and a
+    round trip through floats:
+
+    >>> E = ExactPolyMatrix.from_rows([[[1, 2], [0]], [[0], [1, 1]]])
+    >>> E.shape, E.det()
+    ((2, 2), 2*x^2 + 3*x + 1)
+    >>> E.to_float().to_exact().equals(E)
+    True
     """
 
     entries: tuple
