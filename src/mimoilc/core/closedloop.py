@@ -36,6 +36,17 @@ class ClosedLoop:
         Process sensitivity ``(I + P C)^-1 P``, p x q, minimal.
     closed_loop_poles : ndarray
         Poles of the full interconnection (internal stability).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import mimoilc as mi
+    >>> P = mi.StateSpaceModel.from_zpk([], [0.9], 0.1, 1e-3)   # 0.1 / (z - 0.9)
+    >>> loop = mi.closed_loop(P, mi.StateSpaceModel.gain(2.0, 1e-3))
+    >>> np.round(loop.closed_loop_poles.real, 9)   # z - 0.9 + 2 * 0.1 = 0
+    array([0.7])
+    >>> round(float(loop.S.freqresp([0.0])[0, 0, 0].real), 9)   # S(1) = 1 / (1 + 2 P(1)) = 1/3
+    0.333333333
     """
 
     P: StateSpaceModel

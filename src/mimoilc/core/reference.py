@@ -56,6 +56,14 @@ class FourthOrderProfile:
         Peak snap ``s_p`` [unit/s^4] (positive; the sign of the move is in ``distance``).
     jerk, acceleration, velocity : float
         Peak jerk [unit/s^3], acceleration [unit/s^2] and velocity [unit/s] reached (positive).
+
+    Examples
+    --------
+    >>> p = design_fourth_order(0.1, v_max=1.0, a_max=10.0, j_max=1000.0, s_max=1e5)
+    >>> p.duration == 8 * p.t_s + 4 * p.t_j + 2 * p.t_a + p.t_v
+    True
+    >>> p.velocity <= 1.0, round(p.acceleration, 9), round(p.jerk, 6)   # a and j at their bounds
+    (True, 10.0, 1000.0)
     """
 
     distance: float
@@ -176,6 +184,16 @@ def design_fourth_order(distance: float, v_max: float, a_max: float, j_max: floa
         A non-positive bound.
     NonFiniteError
         NaN or inf input.
+
+    Examples
+    --------
+    >>> p = design_fourth_order(0.1, 1.0, 10.0, 1000.0, 1e5)
+    >>> round(p.t_s, 9), p.t_j, p.t_v   # no constant-jerk or constant-velocity segment
+    (0.01, 0.0, 0.0)
+    >>> design_fourth_order(0.1, -1.0, 10.0, 1000.0, 1e5)
+    Traceback (most recent call last):
+    ...
+    mimoilc.errors.OptionError: v_max must be > 0, got -1.0
     """
     v_max, a_max, j_max, s_max = (_validate.positive(v, n) for v, n in (
         (v_max, "v_max"), (a_max, "a_max"), (j_max, "j_max"), (s_max, "s_max")))
@@ -255,6 +273,15 @@ def fourth_order_profile(distance: float, v_max: float, a_max: float, j_max: flo
     DesignError
         A non-positive bound, a negative start, or a move that does not end within the trial
         (``t_start + duration > (n_samples - 1) Ts``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = fourth_order_profile(0.1, 1.0, 10.0, 1000.0, 1e5, Ts=1e-3, n_samples=300)
+    >>> x.shape, float(x[0]), float(x[-1])   # at rest at 0, then at the distance
+    ((300,), 0.0, 0.1)
+    >>> bool(np.all(np.diff(x) >= 0)), bool(np.max(np.diff(x)) / 1e-3 <= 1.0)   # |v| <= v_max
+    (True, True)
     """
     if not np.isfinite(Ts) or Ts <= 0:
         raise SamplingTimeError(f"sampling time must be > 0, got {Ts!r}")
