@@ -59,6 +59,21 @@ class RightMFD:
         ``"toeplitz"`` or ``"tb03ad"``.
     Ts : float
         Sampling time [s].
+
+    Examples
+    --------
+    Two first-order channels with poles at 0.5: ``det D_R = (z - 0.5)^2``, and ``N D^-1``
+    reproduces the model:
+
+    >>> from mimoilc import StateSpaceModel
+    >>> g = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)
+    >>> sp = StateSpaceModel.from_blocks([[g, g.scaled(0.3)],
+    ...                                   [StateSpaceModel.gain(0.0, 1e-3), g]])
+    >>> mfd = right_mfd(sp)
+    >>> mfd.column_degrees.tolist(), mfd.det_degree(), np.round(mfd.D.det(), 12).tolist()
+    ([1, 1], 2, [0.25, -1.0, 1.0])
+    >>> mfd.check(sp) < 1e-12
+    True
     """
 
     N: PolyMatrix
@@ -111,6 +126,15 @@ def controllability_indices(A: np.ndarray, B: np.ndarray, tol: float | None = No
     ndarray of int, shape (q,)
         ``mu_1 >= mu_2 >= ... >= mu_q`` (zeros for dependent inputs). Their sum is the
         dimension of the controllable subspace.
+
+    Examples
+    --------
+    The first input reaches two modes, the second one:
+
+    >>> A = np.diag([0.5, 0.4, 0.3])
+    >>> B = np.array([[1.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    >>> controllability_indices(A, B).tolist()
+    [2, 1]
     """
     n, q = B.shape
     scale = max(np.linalg.norm(A, 2), np.linalg.norm(B, 2), 1.0)
@@ -334,6 +358,25 @@ def right_mfd(model: Any, *, method: str = "toeplitz", normalise: bool = True) -
         Unknown ``method``.
     DesignError
         The computed fraction is not column reduced or does not have the McMillan degree.
+
+    Examples
+    --------
+    >>> from mimoilc import StateSpaceModel
+    >>> g = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)
+    >>> sp = StateSpaceModel.from_blocks([[g, g.scaled(0.3)],
+    ...                                   [StateSpaceModel.gain(0.0, 1e-3), g]])
+    >>> mfd = right_mfd(sp)
+    >>> mfd.mcmillan_degree, mfd.det_degree(), mfd.check(sp) < 1e-12
+    (2, 2, True)
+
+    An unknown method is refused:
+
+    >>> from mimoilc.errors import MimoIlcError, ShapeError
+    >>> try:
+    ...     right_mfd(sp, method="lu")
+    ... except ShapeError as exc:
+    ...     print(isinstance(exc, MimoIlcError))
+    True
     """
     sys = as_model(model).minimal()
     A, B, C, D = sys.A, sys.B, sys.C, sys.D
