@@ -63,6 +63,17 @@ class SmithForm:
         ``eps_1 | eps_2 | ... | eps_r``, monic.
     rank : int
         Normal rank ``r``.
+
+    Examples
+    --------
+    ``[[z, 1], [0, z - 2]]`` has ``S = diag(1, z (z - 2))``:
+
+    >>> from mimoilc.inversion.polymatrix import ExactPolyMatrix
+    >>> sf = smith_form(ExactPolyMatrix.from_rows([[[0, 1], [1]], [[0], [-2, 1]]]))
+    >>> sf.invariant_factors, sf.rank
+    ((1, x^2 + (-2)*x), 2)
+    >>> sf.is_exact(), sf.is_unimodular(), sf.divisibility_holds()
+    (True, True, True)
     """
 
     N: ExactPolyMatrix
@@ -149,6 +160,15 @@ def smith_form(N: ExactPolyMatrix | PolyMatrix) -> SmithForm:
     -------
     SmithForm
         With ``U N V = S`` holding exactly.
+
+    Examples
+    --------
+    ``diag(2 z - 1, 2 z - 1)`` has the monic invariant factors ``z - 1/2`` twice:
+
+    >>> from mimoilc.inversion.polymatrix import ExactPolyMatrix
+    >>> sf = smith_form(ExactPolyMatrix.from_rows([[[-1, 2], [0]], [[0], [-1, 2]]]))
+    >>> sf.invariant_factors, sf.is_exact()
+    ((x + (-1/2), x + (-1/2)), True)
     """
     if isinstance(N, PolyMatrix):
         N = N.to_exact()
@@ -293,6 +313,15 @@ def transmission_zeros_from_smith(sf: SmithForm, dps: int = 40) -> np.ndarray:
     Returns
     -------
     ndarray of complex, shape (sum deg eps_i,)
+
+    Examples
+    --------
+    The zeros of ``[[z, 1], [0, z - 2]]`` are 0 and 2:
+
+    >>> from mimoilc.inversion.polymatrix import ExactPolyMatrix
+    >>> sf = smith_form(ExactPolyMatrix.from_rows([[[0, 1], [1]], [[0], [-2, 1]]]))
+    >>> transmission_zeros_from_smith(sf).tolist()
+    [0j, (2+0j)]
     """
     out = []
     for e in sf.invariant_factors:
