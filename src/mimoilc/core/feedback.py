@@ -84,6 +84,20 @@ def lead_filter(plant_ii: Any, crossover_hz: float, phase_lead_deg: float = 50.0
         Bad crossover, phase lead or low-pass, or a plant with zero gain at the crossover.
     NotSquareError
         ``plant_ii`` not SISO.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> P = StateSpaceModel.from_zpk([-1.0], [1.0, 0.99], 1e-4, 1e-3)   # an integrating stage
+    >>> Cf = lead_filter(P, crossover_hz=10.0, phase_lead_deg=50.0)
+    >>> wd = 2 * np.pi * 10.0 * 1e-3   # 10 Hz in rad/sample
+    >>> round(abs(P.freqresp([wd])[0, 0, 0] * Cf.freqresp([wd])[0, 0, 0]), 9)   # unit loop gain
+    1.0
+    >>> lead_filter(P, crossover_hz=600.0)   # above the Nyquist frequency (500 Hz)
+    Traceback (most recent call last):
+    ...
+    mimoilc.errors.DesignError: crossover 600 Hz is not below the Nyquist frequency 500 Hz
     """
     import control
 
@@ -134,6 +148,19 @@ def lead_controller(plant: Any, crossover_hz: Sequence[float] = (6.0, 5.5),
         Wrong number of crossovers, phase leads or low-passes.
     DesignError
         See :func:`lead_filter`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> P = StateSpaceModel.from_zpk([-1.0], [1.0, 0.99], 1e-4, 1e-3)   # an integrating stage
+    >>> Z = StateSpaceModel.gain(0.0, 1e-3)
+    >>> P2 = StateSpaceModel.from_blocks([[P, Z], [Z, P]])
+    >>> K = lead_controller(P2, crossover_hz=(10.0, 5.0), phase_lead_deg=45.0)
+    >>> K.shape, K.n_states   # diagonal, one state per loop
+    ((2, 2), 2)
+    >>> loop_properties(P2, K, n_grid=2000).crossover_hz   # each loop crosses where asked
+    array([10.,  5.])
     """
     P = as_model(plant)
     p, q = P.shape
@@ -173,6 +200,17 @@ class LoopProperties:
         ``max_w |1 / (1 + P_ii C_i)|`` per loop [-].
     mimo_sensitivity_peak : float
         ``max_w sigma_max((I + P C)^-1)`` [-] (interaction included).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> P = StateSpaceModel.from_zpk([-1.0], [1.0, 0.99], 1e-4, 1e-3)   # an integrating stage
+    >>> lp = loop_properties(P, lead_filter(P, 10.0, 50.0), n_grid=2000)
+    >>> isinstance(lp, LoopProperties), lp.crossover_hz, len(lp.all_crossings_hz)
+    (True, array([10.]), 1)
+    >>> bool(lp.sensitivity_peak[0] >= 1.0)   # |S| peaks above 1 (Bode's integral)
+    True
     """
 
     crossover_hz: np.ndarray
@@ -198,6 +236,17 @@ def loop_properties(plant: Any, controller: Any, n_grid: int = 20000) -> LoopPro
     Returns
     -------
     LoopProperties
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> P = StateSpaceModel.from_zpk([-1.0], [1.0, 0.99], 1e-4, 1e-3)   # an integrating stage
+    >>> lp = loop_properties(P, lead_filter(P, 10.0, 50.0), n_grid=2000)
+    >>> lp.crossover_hz, bool(0 < lp.phase_margin_deg[0] < 90)
+    (array([10.]), True)
+    >>> bool(np.isclose(lp.mimo_sensitivity_peak, lp.sensitivity_peak[0]))   # SISO: the same
+    True
     """
     from scipy.optimize import brentq
 
