@@ -60,7 +60,15 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser (exposed for documentation and tests); imports the command modules."""
+    """The argument parser (exposed for documentation and tests); imports the command modules.
+
+    Examples
+    --------
+    >>> ap = build_parser()
+    >>> args = ap.parse_args(["design", "sp.npz", "--method", "norm-optimal"])
+    >>> args.command, args.method
+    ('design', 'norm-optimal')
+    """
     ap = _Parser(prog="mimoilc",
                                  description="Multivariable iterative learning control design")
     ap.add_argument("--debug", action="store_true",
@@ -83,6 +91,23 @@ def main(argv=None) -> int:
     Exit status: 0 success; 2 bad input, a refused or non-converging design, an OS error
     (one line ``mimoilc: error: ...``); 3 an internal error (one line, ``--debug`` shows the
     traceback); 130 interrupted (Ctrl-C).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit status.
+
+    Examples
+    --------
+    A refused input is one line on stderr and exit status 2 (no traceback):
+
+    >>> main(["design", "no-such-plant.npz", "--method", "mimo-zpetc"])
+    2
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv  # accepted anywhere on the line

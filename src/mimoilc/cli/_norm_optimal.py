@@ -27,6 +27,14 @@ def add_weight_options(p) -> None:
     ----------
     p : argparse.ArgumentParser
         The ``design`` sub-parser.
+
+    Examples
+    --------
+    >>> import argparse
+    >>> p = argparse.ArgumentParser()
+    >>> add_weight_options(p)
+    >>> p.parse_args(["--weight-error", "1", "2", "--weight-change", "0.5"]).weight_error
+    [1.0, 2.0]
     """
     p.add_argument("--weight-error", type=float, nargs="+", default=None, metavar="W",
                    help="norm-optimal: We per error channel (default 1)")
@@ -58,6 +66,22 @@ def design_norm_optimal_cli(args, g, save, n_trial) -> int:
     -------
     int
         Exit code 0 (errors raise a typed error that the CLI turns into exit 2).
+
+    Examples
+    --------
+    On a static unit gain the default ``Wd = 0.1`` gives the contraction ``0.1 / 1.1 = 1 / 11``:
+
+    >>> import contextlib, io, json
+    >>> from mimoilc.cli import build_parser
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> args = build_parser().parse_args(["design", "sp.npz", "--method", "norm-optimal",
+    ...                                   "--trial-length", "4", "--json"])
+    >>> g = StateSpaceModel([[0.0]], [[0.0]], [[0.0]], [[1.0]], 0.001)
+    >>> out = io.StringIO()
+    >>> with contextlib.redirect_stdout(out):
+    ...     code = design_norm_optimal_cli(args, g, None, 4)
+    >>> code, round(json.loads(out.getvalue())["contraction_slowest"] * 11, 12)
+    (0, 1.0)
     """
     from mimoilc import __version__
 

@@ -87,6 +87,16 @@ def design_filter(g, method: str, preview: int | None, q=None, trial_length: int
     trial_length : int or None
         ``--trial-length`` [samples]: the running sums' noise gain is quoted for it (else for
         :data:`NOISE_GAIN_SAMPLES` samples).
+
+    Examples
+    --------
+    A pure delay ``z^-1`` is inverted exactly by a preview of one sample:
+
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> g = StateSpaceModel([[0.0]], [[1.0]], [[1.0]], [[0.0]], 0.001)
+    >>> L, extra, notes = design_filter(g, "mimo-zpetc", None)
+    >>> L.preview, L.lbar.D.tolist(), extra["smith_residual"]
+    (1, [[1.0]], 0.0)
     """
     spec = method_spec(method)
     notes = []
@@ -426,6 +436,15 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     ----------
     sub : argparse._SubParsersAction
         The sub-parsers of ``mimoilc``.
+
+    Examples
+    --------
+    The full parser (:func:`mimoilc.cli.build_parser`) routes ``check`` to this module:
+
+    >>> from mimoilc.cli import build_parser
+    >>> args = build_parser().parse_args(["check", "sp.npz", "--filter", "law.npz"])
+    >>> args.command, args.func.__module__
+    ('check', 'mimoilc.cli.design')
     """
     p = sub.add_parser("zeros", help="transmission zeros of a PLANT file")
     p.add_argument("plant")

@@ -316,6 +316,15 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     ----------
     sub : argparse._SubParsersAction
         The top-level sub-parsers of ``mimoilc``.
+
+    Examples
+    --------
+    The full parser (:func:`mimoilc.cli.build_parser`) routes ``frf check`` to this module:
+
+    >>> from mimoilc.cli import build_parser
+    >>> args = build_parser().parse_args(["frf", "check", "frf.npz", "--filter", "law.npz"])
+    >>> args.command, args.func.__name__, args.func.__module__
+    ('frf', 'cmd_check', 'mimoilc.cli.frf')
     """
     p = sub.add_parser("frf", help="measured FRFs: excitation, estimation, fit, robust check")
     fs = p.add_subparsers(dest="frf_command", required=True)
