@@ -241,6 +241,21 @@ def deflate(model, factor: IntegratorFactor, *, rtol: float = 1e-6) -> StateSpac
     Returns
     -------
     StateSpaceModel or None
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> M = StateSpaceModel.from_zpk([1.0], [0.5], 1.0, 1e-3)   # (z - 1) / (z - 0.5)
+    >>> F = IntegratorFactor((1,), Ts=1e-3)
+    >>> g = deflate(M, F)   # (z - 1) / (z - 0.5) / (1 - z^-1) = z / (z - 0.5): 2 at z = 1
+    >>> complex(g.freqresp([0.0])[0, 0, 0])
+    (2+0j)
+    >>> w = 0.3
+    >>> bool(np.isclose(g.freqresp([w])[0, 0, 0], M.freqresp([w])[0, 0, 0] / (1 - np.exp(-1j * w))))
+    True
+    >>> deflate(StateSpaceModel.from_zpk([], [0.5], 1.0, 1e-3), F) is None   # no zero at z = 1
+    True
     """
     g = as_model(model)
     if factor.n_channels != g.n_outputs:
@@ -319,6 +334,12 @@ def zero_report(factor: IntegratorFactor | None, compensated, how: str) -> dict:
         Zeros on or outside the unit circle that the design compensates.
     how : str
         How they are compensated (e.g. ``"zero phase (E10)"``).
+
+    Examples
+    --------
+    >>> r = zero_report(IntegratorFactor((1, 0), Ts=1e-3), [-1.0], "zero phase (E10)")
+    >>> r["inverted_zeros"]["at_z_1_per_channel"], r["compensated_zeros"]["zeros"]
+    ([1, 0], [(-1+0j)])
     """
     k = (0,) if factor is None else factor.multiplicity
     return {

@@ -92,6 +92,17 @@ def jsonable(x: Any) -> Any:
     non-finite number gets a sibling field ``key_reason`` (:func:`null_reason`), unless the
     caller already gave one (a more specific reason is kept).
 
+    Parameters
+    ----------
+    x : object
+        A value: dict, list, tuple, ndarray, number, ``None``, str, or an object with an
+        ``as_dict()`` method; anything else becomes ``str(x)``.
+
+    Returns
+    -------
+    object
+        The same structure made of dicts, lists, floats, ints, bools, str and ``None``.
+
     Examples
     --------
     >>> jsonable({"a": np.array([1.0, np.nan]), "z": 1 + 2j})
@@ -135,6 +146,22 @@ class DesignResult:
     Subclasses list their fields as dataclass fields; :meth:`as_dict` turns the scalar and small
     fields into JSON-safe values (large arrays and model objects are summarised by shape),
     :meth:`summary` prints them one per line and ``repr`` stays one short line.
+
+    Examples
+    --------
+    >>> import dataclasses
+    >>> @dataclasses.dataclass(frozen=True, repr=False)
+    ... class Gain(DesignResult):
+    ...     method_name = "gain"
+    ...     gain: float
+    ...     poles: np.ndarray
+    >>> Gain(0.5, np.array([0.2, 0.5])).as_dict()   # JSON-safe values
+    {'method': 'gain', 'gain': 0.5, 'poles': [0.2, 0.5]}
+    >>> r = Gain(0.5, np.zeros(20))
+    >>> r.as_dict()["poles"]   # more than 16 entries: summarised by shape
+    {'shape': [20], 'dtype': 'float64'}
+    >>> print(r.summary().splitlines()[0])
+    Gain (gain)
     """
 
     #: Name of the design method (as registered in :mod:`mimoilc.methods`).
