@@ -148,6 +148,21 @@ class MimoZpetcDesign(SmithDesign):
         ``max_w sigma_max(I - L G)`` on a 1024-point grid of ``[0, pi]``.
     zero_phase : {"common", "per-factor"}
         The zero-phase factorisation used (``design_mimo_zpetc``'s default: ``"common"``).
+
+    Examples
+    --------
+    With ``zero_phase="common"`` the bound of :meth:`zero_phase_bound` is attained:
+
+    >>> import numpy as np
+    >>> from mimoilc import StateSpaceModel
+    >>> def tf(zeros, poles, k):
+    ...     return StateSpaceModel.from_zpk(zeros, poles, k, 1e-3)
+    >>> G = StateSpaceModel.from_blocks([[tf([2.0], [0.5, 0.3], 1.0), tf([], [0.6], 0.3)],
+    ...                                  [tf([], [0.4], 0.2), tf([], [0.7], 1.0)]])
+    >>> d = design_mimo_zpetc(G)
+    >>> w = np.linspace(0, np.pi, 9)
+    >>> d.preview, bool(np.allclose(d.lg_error(w), d.zero_phase_bound(w)))
+    (2, True)
     """
 
     method_name = "mimo-zpetc"

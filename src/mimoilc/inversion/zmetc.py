@@ -78,8 +78,9 @@ __all__ = ["ZmetcDesign", "MimoZmetcDesign", "allpass_response", "design_zmetc",
 
 
 def allpass_response(unstable_zeros: Any, w: Any) -> np.ndarray:
-    """``psi(e^{jw}) = prod_u (z - u) / (1 - u z)`` for a conjugate-closed set of zeros,
-    shape ``(n_freq,)`` (``1`` for no zeros).
+    """All-pass ``psi(e^{jw}) = prod_u (z - u) / (1 - u z)``, shape ``(n_freq,)``.
+
+    ``u`` is a conjugate-closed set of zeros; ``psi = 1`` for no zeros.
 
     Parameters
     ----------
@@ -87,6 +88,19 @@ def allpass_response(unstable_zeros: Any, w: Any) -> np.ndarray:
         The zeros ``u`` (``|u| > 1``), closed under conjugation.
     w : array_like, shape (n_freq,)
         Grid [rad/sample].
+
+    Returns
+    -------
+    ndarray of complex, shape (n_freq,)
+
+    Examples
+    --------
+    ``|psi| = 1``; for ``u = 2``: ``psi(1) = 1``, ``psi(-1) = -1``:
+
+    >>> import numpy as np
+    >>> psi = allpass_response([2.0], [0.0, 1.0, np.pi])
+    >>> np.abs(psi).round(12).tolist(), psi[[0, 2]].real.round(12).tolist()
+    ([1.0, 1.0, 1.0], [1.0, -1.0])
     """
     w = np.atleast_1d(np.asarray(w, dtype=float))
     z = np.exp(1j * w)
@@ -127,6 +141,15 @@ class ZmetcDesign(DesignResult):
         ``Lbar`` is Schur stable (checked).
     model : StateSpaceModel
         The (minimal) design model.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc import StateSpaceModel
+    >>> d = design_zmetc(StateSpaceModel.from_zpk([2.0], [0.5, 0.3], 1.0, 1e-3))
+    >>> w = np.linspace(0, np.pi, 9)
+    >>> bool(np.allclose(d.lg(w), d.allpass(w))), bool(np.allclose(np.abs(d.lg(w)), 1.0))
+    (True, True)
     """
 
     method_name = "zmetc"
@@ -177,6 +200,24 @@ def design_zmetc(model: Any, *, unstable_tol: float = 1e-9, circle_tol: float = 
         Unstable ``G``.
     DesignError
         A zero on the unit circle.
+
+    Examples
+    --------
+    The unstable zero at 2 is mirrored, not given preview: the preview is the delay (1):
+
+    >>> from mimoilc import StateSpaceModel
+    >>> d = design_zmetc(StateSpaceModel.from_zpk([2.0], [0.5, 0.3], 1.0, 1e-3))
+    >>> d.preview, d.stable, d.unstable_zeros.real.round(9).tolist()
+    (1, True, [2.0])
+
+    A zero on the unit circle cannot be mirrored:
+
+    >>> from mimoilc.errors import DesignError, MimoIlcError
+    >>> try:
+    ...     design_zmetc(StateSpaceModel.from_zpk([-1.0], [0.5, 0.3], 1.0, 1e-3))
+    ... except DesignError as exc:
+    ...     print(isinstance(exc, MimoIlcError))
+    True
     """
     z = design_zpetc(model, unstable_tol=unstable_tol)  # the factorisation G = K B_s B_u / A
     g = split_integrators(as_model(model))[0].minimal()  # G~: zeros at z = 1 are inverted
@@ -228,6 +269,21 @@ class MimoZmetcDesign(SmithDesign):
         The (minimal) design model ``G``.
     lg_error_max : float
         ``max_w sigma_max(I - L G)`` on a 1024-point grid of ``[0, pi]`` (``<= 2`` up to rounding).
+
+    Examples
+    --------
+    ``sigma_max(I - L G) = |1 - psi_r|`` by design:
+
+    >>> import numpy as np
+    >>> from mimoilc import StateSpaceModel
+    >>> def tf(zeros, poles, k):
+    ...     return StateSpaceModel.from_zpk(zeros, poles, k, 1e-3)
+    >>> G = StateSpaceModel.from_blocks([[tf([2.0], [0.5, 0.3], 1.0), tf([], [0.6], 0.3)],
+    ...                                  [tf([], [0.4], 0.2), tf([], [0.7], 1.0)]])
+    >>> d = design_mimo_zmetc(G)
+    >>> w = np.linspace(0, np.pi, 9)
+    >>> bool(np.allclose(d.lg_error(w), d.designed_lg_error(w)))
+    True
     """
 
     method_name = "mimo-zmetc"
@@ -297,6 +353,20 @@ def design_mimo_zmetc(
         Unknown ``mfd_method``.
     DesignError
         Normal-rank-deficient ``G``, a zero on the unit circle, or a failed internal check.
+
+    Examples
+    --------
+    One unstable transmission zero (near 2.09), mirrored into ``psi_r``; the preview stays
+    the delay:
+
+    >>> from mimoilc import StateSpaceModel
+    >>> def tf(zeros, poles, k):
+    ...     return StateSpaceModel.from_zpk(zeros, poles, k, 1e-3)
+    >>> G = StateSpaceModel.from_blocks([[tf([2.0], [0.5, 0.3], 1.0), tf([], [0.6], 0.3)],
+    ...                                  [tf([], [0.4], 0.2), tf([], [0.7], 1.0)]])
+    >>> d = design_mimo_zmetc(G)
+    >>> d.preview, d.stable, d.allpass_zeros.real.round(4).tolist()
+    (1, True, [2.0945])
     """
     if mfd_method not in ("auto", "toeplitz", "tb03ad"):
         raise OptionError(f"unknown MFD method {mfd_method!r}; use 'auto', 'toeplitz' or 'tb03ad'")

@@ -76,6 +76,22 @@ class ZpetcDesign(DesignResult):
         ``0`` normally; another frequency [rad/sample] if ``B_u(1) = 0``.
     integrators : int
         ``k``: zeros at ``z = 1`` inverted exactly (``L`` carries ``k`` running sums).
+
+    Examples
+    --------
+    The unstable zero at 2 adds one sample of preview to the delay; ``L G`` is real (zero
+    phase) and 1 at DC:
+
+    >>> import numpy as np
+    >>> from mimoilc import StateSpaceModel
+    >>> g = StateSpaceModel.from_zpk([2.0], [0.5, 0.3], 1.0, 1e-3)
+    >>> d = design_zpetc(g)
+    >>> d.delay, d.preview, d.unstable_zeros.real.round(9).tolist()
+    (1, 2, [2.0])
+    >>> w = np.linspace(0, np.pi, 9)
+    >>> lg = (d.filter.freqresp(w) @ g.freqresp(w))[:, 0, 0]
+    >>> bool(np.allclose(lg.imag, 0.0)), bool(np.isclose(lg[0].real, 1.0))
+    (True, True)
     """
 
     method_name = "zpetc"
@@ -200,6 +216,18 @@ class MultiloopZpetcDesign(DesignResult):
         the difference as a delay in their causal part, so each ``L_i`` is unchanged).
     loops : tuple of ZpetcDesign
         The per-loop designs on ``SP_ii``.
+
+    Examples
+    --------
+    The second loop has an unstable zero (one more sample of preview); ``L`` carries the
+    largest:
+
+    >>> from mimoilc import StateSpaceModel
+    >>> g1 = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)
+    >>> g2 = StateSpaceModel.from_zpk([2.0], [0.5, 0.3], 1.0, 1e-3)
+    >>> d = design_multiloop_zpetc(g1.append(g2))
+    >>> d.loop_previews, d.preview, len(d.loops)
+    ((1, 2), 2, 2)
     """
 
     method_name = "multiloop-zpetc"
