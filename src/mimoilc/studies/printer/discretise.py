@@ -48,6 +48,15 @@ def zoh_with_input_delay(A: Any, B: Any, C: Any, D: Any, Ts: float,
         ``Ts <= 0``.
     DesignError
         Negative delay, or nonzero ``D`` together with a delay.
+
+    Examples
+    --------
+    An integrator with half a sample of delay: the held previous input is one extra state and the
+    input splits evenly, ``Gamma_0 = Gamma_1 = Ts / 2``:
+
+    >>> g = zoh_with_input_delay([[0.0]], [[1.0]], [[1.0]], [[0.0]], 1.0, 0.5)
+    >>> g.A.tolist(), g.B.tolist()
+    ([[1.0, 0.5], [0.0, 0.0]], [[0.5], [1.0]])
     """
     A = np.atleast_2d(np.asarray(A, dtype=float))
     B = np.atleast_2d(np.asarray(B, dtype=float))

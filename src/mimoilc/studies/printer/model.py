@@ -151,6 +151,12 @@ class PrinterParameters:
         friction or delay, or a carriage outside the span.
     NonFiniteError
         A NaN or inf parameter.
+
+    Examples
+    --------
+    >>> p = PrinterParameters()
+    >>> p == printer_parameters(), p.motor_constant_2 < p.motor_constant_1
+    (True, True)
     """
 
     span: float = 2.5
@@ -244,7 +250,13 @@ PERTURBATIONS: dict[str, float] = {
 
 
 def printer_parameters() -> PrinterParameters:
-    """Parameters of the "true" printer ``P`` (the class defaults)."""
+    """Parameters of the "true" printer ``P`` (the class defaults).
+
+    Examples
+    --------
+    >>> printer_parameters() == PrinterParameters()
+    True
+    """
     return PrinterParameters()
 
 
@@ -265,6 +277,14 @@ def perturbed_parameters(true: PrinterParameters | None = None) -> PrinterParame
     Returns
     -------
     PrinterParameters
+
+    Examples
+    --------
+    >>> true, model = printer_parameters(), perturbed_parameters()
+    >>> model.motor_constant_2 == true.motor_constant_1, round(model.gantry_mass / true.gantry_mass, 12)
+    (True, 1.1)
+    >>> model.span == true.span, model.loop_delay == true.loop_delay
+    (True, True)
     """
     p = printer_parameters() if true is None else true
     changes = {name: factor * getattr(p, name) for name, factor in PERTURBATIONS.items()}
@@ -289,6 +309,15 @@ def mechanical_matrices(params: PrinterParameters | None = None):
         Generalised forces per unit input current ``[i_x, i_phi]`` [N/A].
     C_q : ndarray, shape (2, 6)
         Outputs ``[x, phi]`` from the coordinates.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> M, D, K, B_q, C_q = mechanical_matrices()
+    >>> M.shape, B_q.shape, C_q.shape
+    ((6, 6), (6, 2), (2, 6))
+    >>> bool(np.allclose(M, M.T) and np.allclose(K, K.T) and np.allclose(D, D.T))
+    True
     """
     p = printer_parameters() if params is None else params
     L, yc = p.span, p.carriage_offset
@@ -345,6 +374,13 @@ def printer_modes(params: PrinterParameters | None = None):
         Undamped natural frequencies [Hz], ascending.
     damping : ndarray, shape (4,)
         Damping ratios [-].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> freq_hz, zeta = printer_modes()
+    >>> freq_hz.shape, bool(np.all(np.diff(freq_hz) > 0)), bool(np.all((zeta > 0) & (zeta < 1)))
+    ((4,), True, True)
     """
     A, _, _, _ = _continuous_matrices(printer_parameters() if params is None else params)
     ev = np.linalg.eigvals(A)
@@ -403,6 +439,13 @@ def printer_plant(params: PrinterParameters | None = None, Ts: float = 1e-3) -> 
     ------
     SamplingTimeError
         ``Ts <= 0``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> P = printer_plant()
+    >>> P, bool(np.all(P.D == 0))
+    (StateSpaceModel(p=2, q=2, n=14, Ts=0.001), True)
     """
     p = printer_parameters() if params is None else params
     A, B, C, D = _continuous_matrices(p)
@@ -445,6 +488,12 @@ def measured_frf(params: PrinterParameters | None = None, *, n_freq: int = 400,
         ``n_freq < 2`` or a grid outside ``(0, 1 / (2 Ts)]``.
     DesignError
         ``noise < 0``.
+
+    Examples
+    --------
+    >>> frf = measured_frf(n_freq=5)
+    >>> frf.data.shape, frf.Ts
+    ((5, 2, 2), 0.001)
     """
     if int(n_freq) != n_freq or n_freq < 2:
         raise ShapeError(f"n_freq must be an integer >= 2, got {n_freq!r}")
