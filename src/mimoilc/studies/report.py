@@ -201,6 +201,19 @@ class RunOutputs:
         first (only plain file names inside the folder; nothing else is touched).
     say : callable
         Receives notes (an existing folder, files removed).
+
+    Examples
+    --------
+    A run records each file it writes; ``summary.json`` comes last and names them all:
+
+    >>> import json, tempfile
+    >>> out = RunOutputs(tempfile.mkdtemp(), say=print)
+    >>> with out.path("e.csv") as tmp:
+    ...     _ = tmp.write_text("1,2")
+    >>> out.write_manifest({"study": "demo"})["manifest"]
+    ['e.csv', 'summary.json']
+    >>> json.loads((out.dir / "summary.json").read_text())["study"]
+    'demo'
     """
 
     MANIFEST = "summary.json"

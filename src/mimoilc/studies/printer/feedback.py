@@ -30,6 +30,11 @@ def printer_feedback(plant: Any = None) -> StateSpaceModel:
     -------
     StateSpaceModel
         2x2 diagonal, 2 states: ``lead_controller(plant, (6.0, 5.5), 50.0)``.
+
+    Examples
+    --------
+    >>> printer_feedback()
+    StateSpaceModel(p=2, q=2, n=2, Ts=0.001)
     """
     if plant is None:
         plant = printer_plant()

@@ -45,6 +45,18 @@ def printer_reference(Ts: float = 1e-3, n_samples: int = 2001) -> np.ndarray:
     ------
     DesignError
         A trial too short for both moves.
+
+    Examples
+    --------
+    >>> r = printer_reference()
+    >>> r.shape, r[0].tolist(), r[-1].tolist()
+    ((2001, 2), [0.0, 0.0], [0.0, 0.0])
+    >>> from mimoilc.errors import DesignError, MimoIlcError
+    >>> try:
+    ...     printer_reference(n_samples=101)
+    ... except DesignError as exc:
+    ...     print(issubclass(DesignError, MimoIlcError), "lengthen the trial" in str(exc))
+    True True
     """
     cols = []
     for axis in ("x", "phi"):
