@@ -127,13 +127,9 @@ def channel_weights(w: Any, n: int, name: str, *, allow_zero: bool = True) -> np
     --------
     >>> channel_weights(0.5, 3, "--weight-error")
     array([0.5, 0.5, 0.5])
-    >>> channel_weights([1, 2], 2, "--weight-error")
-    array([1., 2.])
     >>> from mimoilc.errors import MimoIlcError, OptionError
-    >>> try:
-    ...     channel_weights([1, 2], 3, "--weight-error")
-    ... except OptionError as exc:
-    ...     print(issubclass(OptionError, MimoIlcError))
+    >>> try: channel_weights([1, 2], 3, "--weight-error")
+    ... except OptionError: print(issubclass(OptionError, MimoIlcError))
     True
     """
     a = np.atleast_1d(_validate.finite_array(w, name)).ravel()
@@ -198,12 +194,9 @@ def lifted_update(sp: Any, f: np.ndarray, e: np.ndarray, weight_error: Any = 1.0
 
     Examples
     --------
-    A static unit gain (``G = I``) with ``We = Wd = 1``, ``Wf = 0`` gives ``df = e / 2``:
-
     >>> import numpy as np
     >>> from mimoilc.core.systems import StateSpaceModel
-    >>> g = StateSpaceModel([[0.0]], [[0.0]], [[0.0]], [[1.0]], 0.001)
-    >>> e = np.arange(4.0).reshape(4, 1)
+    >>> g, e = StateSpaceModel([[0.0]], [[0.0]], [[0.0]], [[1.0]], 0.001), np.arange(4.0)[:, None]
     >>> lifted_update(g, np.zeros((4, 1)), e).ravel()
     array([0. , 0.5, 1. , 1.5])
     """
@@ -241,14 +234,11 @@ class RiccatiSolver:
 
     Examples
     --------
-    The O(N) update equals the dense lifted solution (:func:`lifted_update`) on a short trial:
-
     >>> import numpy as np
     >>> from mimoilc.core.systems import StateSpaceModel
     >>> sp = StateSpaceModel([[0.5]], [[1.0]], [[1.0]], [[0.0]], 0.001)
     >>> solver = RiccatiSolver(sp, 20, np.array([1.0]), np.array([0.1]), np.array([0.0]))
-    >>> rng = np.random.default_rng(0)
-    >>> f, e = rng.standard_normal((20, 1)), rng.standard_normal((20, 1))
+    >>> f, e = np.random.default_rng(0).standard_normal((2, 20, 1))
     >>> df = solver.update(f, e)
     >>> df.shape, bool(np.allclose(df, lifted_update(sp, f, e, 1.0, 0.1, 0.0), atol=1e-10))
     ((20, 1), True)

@@ -64,6 +64,16 @@ def norm_optimal_e3(G_model: np.ndarray, G_check: np.ndarray, we, wd, wf) -> np.
     Returns
     -------
     ndarray, shape (n_freq,)
+
+    Examples
+    --------
+    A unit gain checked on itself with ``We = Wd = 1``, ``Wf = 0``: ``1 - 1 / 2 = 0.5``:
+
+    >>> import numpy as np
+    >>> G = np.ones((3, 1, 1), dtype=complex)
+    >>> one, zero = np.array([1.0]), np.array([0.0])
+    >>> norm_optimal_e3(G, G, one, one, zero)
+    array([0.5, 0.5, 0.5])
     """
     GH = np.conj(np.swapaxes(G_model, 1, 2)) * we[None, None, :]
     M = GH @ G_model + np.diag(wd + wf)[None]

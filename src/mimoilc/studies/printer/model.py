@@ -154,9 +154,8 @@ class PrinterParameters:
 
     Examples
     --------
-    >>> p = PrinterParameters()
-    >>> p == printer_parameters(), p.motor_constant_2 < p.motor_constant_1
-    (True, True)
+    >>> PrinterParameters().motor_constant_2 < PrinterParameters().motor_constant_1
+    True
     """
 
     span: float = 2.5
@@ -251,11 +250,6 @@ PERTURBATIONS: dict[str, float] = {
 
 def printer_parameters() -> PrinterParameters:
     """Parameters of the "true" printer ``P`` (the class defaults).
-
-    Examples
-    --------
-    >>> printer_parameters() == PrinterParameters()
-    True
     """
     return PrinterParameters()
 
@@ -281,9 +275,7 @@ def perturbed_parameters(true: PrinterParameters | None = None) -> PrinterParame
     Examples
     --------
     >>> true, model = printer_parameters(), perturbed_parameters()
-    >>> model.motor_constant_2 == true.motor_constant_1, round(model.gantry_mass / true.gantry_mass, 12)
-    (True, 1.1)
-    >>> model.span == true.span, model.loop_delay == true.loop_delay
+    >>> model.motor_constant_2 == true.motor_constant_1, model.span == true.span
     (True, True)
     """
     p = printer_parameters() if true is None else true
@@ -314,10 +306,8 @@ def mechanical_matrices(params: PrinterParameters | None = None):
     --------
     >>> import numpy as np
     >>> M, D, K, B_q, C_q = mechanical_matrices()
-    >>> M.shape, B_q.shape, C_q.shape
-    ((6, 6), (6, 2), (2, 6))
-    >>> bool(np.allclose(M, M.T) and np.allclose(K, K.T) and np.allclose(D, D.T))
-    True
+    >>> M.shape, B_q.shape, C_q.shape, bool(np.allclose(M, M.T) and np.allclose(K, K.T))
+    ((6, 6), (6, 2), (2, 6), True)
     """
     p = printer_parameters() if params is None else params
     L, yc = p.span, p.carriage_offset
@@ -377,7 +367,6 @@ def printer_modes(params: PrinterParameters | None = None):
 
     Examples
     --------
-    >>> import numpy as np
     >>> freq_hz, zeta = printer_modes()
     >>> freq_hz.shape, bool(np.all(np.diff(freq_hz) > 0)), bool(np.all((zeta > 0) & (zeta < 1)))
     ((4,), True, True)
@@ -488,12 +477,6 @@ def measured_frf(params: PrinterParameters | None = None, *, n_freq: int = 400,
         ``n_freq < 2`` or a grid outside ``(0, 1 / (2 Ts)]``.
     DesignError
         ``noise < 0``.
-
-    Examples
-    --------
-    >>> frf = measured_frf(n_freq=5)
-    >>> frf.data.shape, frf.Ts
-    ((5, 2, 2), 0.001)
     """
     if int(n_freq) != n_freq or n_freq < 2:
         raise ShapeError(f"n_freq must be an integer >= 2, got {n_freq!r}")

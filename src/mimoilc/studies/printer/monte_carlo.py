@@ -76,6 +76,23 @@ def load_spread(path: str) -> dict[str, float]:
     OptionError
         Not a JSON object, an unknown parameter name (the message lists the known ones), or a
         negative or non-numeric deviation.
+
+    Examples
+    --------
+    >>> import json, os, tempfile
+    >>> path = os.path.join(tempfile.mkdtemp(), "spread.json")
+    >>> with open(path, "w") as fh:
+    ...     json.dump({"gantry_mass": 0.05}, fh)
+    >>> load_spread(path)
+    {'gantry_mass': 0.05}
+    >>> from mimoilc.errors import MimoIlcError, OptionError
+    >>> with open(path, "w") as fh:
+    ...     json.dump({"gantry_mass": -0.05}, fh)
+    >>> try:
+    ...     load_spread(path)
+    ... except OptionError as exc:
+    ...     print(issubclass(OptionError, MimoIlcError))
+    True
     """
     try:
         with open(path, encoding="utf-8") as fh:

@@ -28,7 +28,7 @@ from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
 from mimoilc.studies.compare_norm_optimal import compare_with_norm_optimal, table_markdown
 from mimoilc.studies.printer.qrule import select_q
 
-__all__ = ["printer_norm_optimal", "per_factor_zpetc_report"]
+__all__ = ["printer_norm_optimal"]
 
 #: Noise of the error-floor report: white measurement noise (encoder-like) and a white
 #: trial-varying part of the error, 0.5 um / 0.1 urad each.
