@@ -239,3 +239,21 @@ def test_device_and_mismatched_law_are_named(tmp_path, capsys):
     code, out, err = run(capsys, "check", small, "--filter", law)
     assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
     assert "L is 2 x 2" in err and "needs a 1 x 1 L" in err
+
+
+def test_design_result_as_dict_gives_each_null_its_reason():
+    """``DesignResult.as_dict`` (used by every design's JSON) puts a reason beside every null,
+    as ``jsonable`` does; it used to drop non-finite fields to null silently."""
+    import dataclasses
+
+    from mimoilc.core.result import DesignResult
+
+    @dataclasses.dataclass(frozen=True)
+    class R(DesignResult):
+        x: float
+        y: object
+
+    d = R(float("nan"), np.array([1.0, np.inf])).as_dict()
+    strict_json(json.dumps(d, allow_nan=False))
+    assert d["x"] is None and "NaN" in d["x_reason"]
+    assert d["y"] == [1.0, None] and "inf" in d["y_reason"]

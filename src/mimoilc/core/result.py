@@ -168,7 +168,11 @@ class DesignResult:
     method_name: str = ""
 
     def as_dict(self) -> dict:
-        """The result's fields as a JSON-safe dict (arrays with more than 16 entries summarised)."""
+        """The result's fields as a JSON-safe dict (arrays with more than 16 entries summarised).
+
+        A field that is not finite becomes ``null`` with a ``<field>_reason`` beside it (as
+        :func:`jsonable` does everywhere).
+        """
         out: dict[str, Any] = {"method": getattr(self, "method", None) or self.method_name}
         for f in dataclasses.fields(self):  # type: ignore[arg-type]
             v = getattr(self, f.name)
@@ -178,7 +182,7 @@ class DesignResult:
                 continue
             if f.name == "filter" and hasattr(v, "scalar_response"):  # a robustness filter Q
                 out["filter"] = {"type": type(v).__name__, "order": v.order,
-                                 "cutoff": jsonable(v.cutoff), "n_channels": int(v.n_channels),
+                                 "cutoff": v.cutoff, "n_channels": int(v.n_channels),
                                  "Ts": float(v.Ts)}
                 continue
             if isinstance(v, np.ndarray) and v.size > 16:
@@ -187,8 +191,8 @@ class DesignResult:
             if hasattr(v, "A") and hasattr(v, "Ts") and not isinstance(v, np.ndarray):
                 out[f.name] = {"type": type(v).__name__}
                 continue
-            out[f.name] = jsonable(v)
-        return out
+            out[f.name] = v
+        return jsonable(out)  # one pass, so every null gets its '<key>_reason' sibling
 
     def summary(self) -> str:
         """A few lines a person reads: the method and each field of :meth:`as_dict`."""
