@@ -231,6 +231,7 @@ def test_auto_falls_back_to_dense_only_when_allowed(monkeypatch):
     lc = lifted_convergence(sp, L, None, 101)
     assert lc.method == "dense"
     assert lc.spectral_radius == pytest.approx(1.0, abs=1e-12) and lc.converges is False
-    monkeypatch.setenv("MIMOILC_MEMORY_LIMIT_GIB", str(1e5 / 2 ** 30))  # dense needs 4.9e5
+    # dense needs 4.9e5 bytes, the operator about 1.1e5 (refused below that, tests/cli/test_guards)
+    monkeypatch.setenv("MIMOILC_MEMORY_LIMIT_GIB", str(2e5 / 2 ** 30))
     lc = lifted_convergence(sp, L, None, 101)
     assert lc.method == "operator" and lc.monotonic is not True

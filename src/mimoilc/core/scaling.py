@@ -114,7 +114,7 @@ def normalise(model) -> Normalised:
 
 
 def rescale_filter(filt, exponent: int, mantissa: float = 1.0):
-    """``L / (mantissa 2^exponent)`` for a :class:`~mimoilc.core.filters.PreviewFilter`.
+    """``L / (mantissa 2^exponent)`` for a :class:`~mimoilc.core.preview.PreviewFilter`.
 
     Parameters
     ----------

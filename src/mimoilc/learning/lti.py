@@ -1,6 +1,6 @@
 """The LTI learning law ``f_{j+1} = Q (f_j + L e_j)`` (E2) with everything a law file records.
 
-``L = z^p Lbar`` is a :class:`~mimoilc.core.filters.PreviewFilter` (``q x p``: errors to
+``L = z^p Lbar`` is a :class:`~mimoilc.core.preview.PreviewFilter` (``q x p``: errors to
 feedforward); ``Q`` a zero-phase :class:`~mimoilc.core.filters.ZeroPhaseFilter` ``q_c~ q_c I``
 (Butterworth prototype order and cut-off, squared or not, pass order), a
 :class:`~mimoilc.core.filters.DiagonalZeroPhaseFilter` (one order and cut-off per channel), or
