@@ -139,7 +139,7 @@ def test_example7_study_complete(tmp_path):
     d = s["designs"]
     assert d["multiloop_q_identity"]["diverged_at_trial"] is not None
     for name in ("multiloop_robust", "mimo_zpetc"):
-        assert d[name]["converges"]
+        assert d[name]["criterion_holds"]
         assert d[name]["finite_trial_spectral_radius"] < 1
         assert d[name]["q_cutoff_rad_per_sample"] <= d[name][
             "q_cutoff_e_criterion_rad_per_sample"] * (1 + 1e-12)

@@ -43,7 +43,7 @@ def test_summary_fields(study):
     assert set(NAMES) <= set(s["designs"])
     for name in NAMES:
         d = s["designs"][name]
-        for key in ("q_order", "q_cutoff_hz", "preview", "criterion_max", "converges",
+        for key in ("q_order", "q_cutoff_hz", "preview", "criterion_max", "criterion_holds",
                     "error_norm", "asymptotic_error_norm", "diverged_at_trial"):
             assert key in d, (name, key)
         assert len(d["error_norm"]) == N_TRIALS + 1
@@ -80,14 +80,14 @@ def test_verdicts_agree_with_simulation(study):
     d = s["designs"]
     # multi-loop ignoring interaction: meets E6 on the model, fails E3, diverges on P
     assert d["multiloop_ignoring"]["E6_max"] < 1
-    assert not d["multiloop_ignoring"]["converges"]
+    assert not d["multiloop_ignoring"]["criterion_holds"]
     assert d["multiloop_ignoring"]["diverged_at_trial"] is not None
     for name in NAMES:
-        if d[name]["converges"]:  # E3 on the FRF holds: sufficient for convergence
+        if d[name]["criterion_holds"]:  # E3 on the FRF holds: sufficient for convergence
             assert d[name]["diverged_at_trial"] is None, name
             e = np.array(d[name]["error_norm"])
             assert e[-1] < 0.05 * e[0], name
-    assert d["mimo_zpetc"]["converges"] and d["multiloop_robust"]["converges"]
+    assert d["mimo_zpetc"]["criterion_holds"] and d["multiloop_robust"]["criterion_holds"]
 
 
 def test_trial_zero_has_no_feedforward(study):
@@ -190,7 +190,7 @@ def test_multiloop_criteria_recomputed_with_python_control(study, setup):
     assert d["multiloop_ignoring"]["criterion_worst_w"] == pytest.approx(w[np.argmax(e3_ign)])
     assert d["multiloop_ignoring"]["criterion_worst_hz"] == pytest.approx(
         w[np.argmax(e3_ign)] / (2 * np.pi * Ts))
-    assert d["multiloop_ignoring"]["converges"] is bool(e3_ign.max() < 1)
+    assert d["multiloop_ignoring"]["criterion_holds"] is bool(e3_ign.max() < 1)
     # E6 on the design model: max_i |1 - L_ii SP^_ii| (Q = I), E6 <= 1 for ZPETC by design
     G = _control_response(su.sp_model, w, Ts)
     e6 = np.max(np.abs(1 - np.einsum("kii->ki", Lr) * np.einsum("kii->ki", G)), axis=1)
@@ -200,7 +200,7 @@ def test_multiloop_criteria_recomputed_with_python_control(study, setup):
     q = _butter_q(rob["q_order"], rob["q_cutoff_rad_per_sample"], w)
     e3_rob = q * e3_ign
     assert rob["criterion_max"] == pytest.approx(e3_rob.max(), rel=1e-8)
-    assert rob["converges"] is bool(e3_rob.max() < 1) and rob["converges"]
+    assert rob["criterion_holds"] is bool(e3_rob.max() < 1) and rob["criterion_holds"]
     assert rob["q_cutoff_hz"] == pytest.approx(rob["q_cutoff_rad_per_sample"] / (2 * np.pi * Ts))
 
 

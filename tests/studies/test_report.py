@@ -41,7 +41,7 @@ def test_record_has_both_units_and_the_finite_trial_verdict():
     assert d["finite_trial_spectral_radius"] == pytest.approx(ref, rel=1e-9)
     assert d["gamma"] == 0.5
     assert d["error_norm"] == [float(x) for x in h.error_norm]
-    assert d["converges"] == bool(c.max < 1)
+    assert d["criterion_holds"] == bool(c.max < 1)
     assert set(d) >= set(DesignRecord.__dataclass_fields__) - {"extra"}
 
 

@@ -3,7 +3,7 @@
 Both studies (the printer, Example 7) describe each design by a :class:`DesignRecord` built by
 :func:`design_record`, so their ``summary.json`` files share the same keys: the robustness
 filter in both units (``q_cutoff_hz`` and ``q_cutoff_rad_per_sample``), the criterion that was
-checked and where (``criterion_evaluated_on``; ``converges`` is that criterion's verdict), the
+checked and where (``criterion_evaluated_on``; ``criterion_holds`` is its verdict), the
 trials, and the exact finite-trial verdict (spectral radius of the lifted trial map
 ``Q_N (I - L_N SP_N)`` for ``N = FINITE_N``, theory pages: Finite trials). A value that was not computed is
 ``None``.
@@ -55,9 +55,10 @@ class DesignRecord:
     criterion, criterion_evaluated_on, criterion_max, criterion_worst_w, criterion_worst_hz
         The convergence criterion checked (E3, E6, E7 or E8), on what (``"model"`` or
         ``"frf"``), its maximum and where [rad/sample], [Hz].
-    converges : bool
+    criterion_holds : bool
         ``criterion_max < 1``: the criterion's verdict (sufficient for convergence of long
-        trials), not a claim about the simulated trials.
+        trials), not a claim about the simulated or the finite trials (the same key as in
+        ``mimoilc design --json``; the finite-trial verdict is ``finite_trial_spectral_radius``).
     error_norm : list of float
         ``||e_j||_2 = sigma_max(E_j)`` of trials ``0 .. n_trials``.
     asymptotic_error_norm : float or None
@@ -95,7 +96,7 @@ class DesignRecord:
     criterion_max: float
     criterion_worst_w: float
     criterion_worst_hz: float
-    converges: bool
+    criterion_holds: bool
     error_norm: list
     asymptotic_error_norm: float | None
     asymptotic_error_norm_lifted: float | None
@@ -175,7 +176,7 @@ def design_record(L, Q, crit, hist, *, finite_model=None, finite_n: int | None =
         criterion_max=crit.max,
         criterion_worst_w=crit.worst_w,
         criterion_worst_hz=crit.worst_hz,
-        converges=bool(crit.holds),
+        criterion_holds=bool(crit.holds),
         error_norm=norms,
         asymptotic_error_norm=None if diverged_at is not None else norms[-1],
         asymptotic_error_norm_lifted=e_lifted,
