@@ -82,6 +82,22 @@ class DesignRecord:
         The source's values for this design, where it gives them.
     extra : dict
         Design-specific values (e.g. ``gamma``, ``loop_previews``), merged into the JSON.
+
+    Examples
+    --------
+    Built by :func:`design_record`; :meth:`as_dict` merges the extras and is strict JSON:
+
+    >>> import json
+    >>> import numpy as np
+    >>> import mimoilc as mi
+    >>> sp = mi.StateSpaceModel([[0.5]], [[1.0]], [[0.5]], [[0.0]], 1e-3)
+    >>> L = mi.design(sp, "multiloop-zpetc").filter
+    >>> hist = mi.run_trials(mi.IlcProblem(sp, np.ones((20, 1))), L, None, 2)
+    >>> rec = design_record(L, None, mi.e3(sp, L), hist, extra={"gamma": float("nan")})
+    >>> d = rec.as_dict()
+    >>> d["gamma"], d["gamma_reason"][:4], d["q_order"], "q_order_reason" in d  # Q = I: no order
+    (None, 'NaN:', None, False)
+    >>> _ = json.dumps(d, allow_nan=False)
     """
 
     preview: int
@@ -149,6 +165,24 @@ def design_record(L, Q, crit, hist, *, finite_model=None, finite_n: int | None =
     Returns
     -------
     DesignRecord
+
+    Examples
+    --------
+    A first-order plant inverted exactly (E9): E3 is zero and the error vanishes after one
+    trial, but with a preview and ``Q = I`` the last sample of a finite trial never learns, so
+    the lifted map has the eigenvalue 1 (theory pages: Finite trials):
+
+    >>> import numpy as np
+    >>> import mimoilc as mi
+    >>> sp = mi.StateSpaceModel([[0.5]], [[1.0]], [[0.5]], [[0.0]], 1e-3)
+    >>> L = mi.design(sp, "multiloop-zpetc").filter
+    >>> r = np.sin(np.linspace(0.0, np.pi, 50))[:, None]
+    >>> hist = mi.run_trials(mi.IlcProblem(sp, r), L, None, 3)
+    >>> rec = design_record(L, None, mi.e3(sp, L), hist, finite_model=sp)
+    >>> rec.criterion_holds, rec.preview, rec.diverged_at_trial, rec.finite_trial_n
+    (True, 1, None, 200)
+    >>> rec.error_norm[1] < 1e-12 * rec.error_norm[0], round(rec.finite_trial_spectral_radius, 9)
+    (True, 1.0)
     """
     norms = [float(x) for x in hist.error_norm]
     diverged_at = hist.first_trial_above(1.0)
