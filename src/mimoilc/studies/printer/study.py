@@ -81,6 +81,17 @@ class PrinterSetup:
     ----------
     n_samples : int
         Samples per trial of the reference.
+
+    Examples
+    --------
+    The design model's loop differs from the true one (perturbed parameters), the feedback is
+    the same:
+
+    >>> s = PrinterSetup()
+    >>> s.loop.SP.shape, s.sp_model.shape, s.C is not None
+    ((2, 2), (2, 2), True)
+    >>> bool(s.P.A.shape == s.P_model.A.shape and abs(s.P.A - s.P_model.A).max() > 0)
+    True
     """
 
     def __init__(self, n_samples: int = 2001):
@@ -118,6 +129,20 @@ def printer_setup(n_samples: int = 2001) -> PrinterSetup:
     Returns
     -------
     PrinterSetup
+
+    Examples
+    --------
+    The measured ``SP`` (from the measured ``P`` and the known controller) agrees with the true
+    loop's ``SP`` up to the measurement noise, a few percent of its peak:
+
+    >>> import numpy as np
+    >>> s = printer_setup()
+    >>> s.reference.shape, s.Ts
+    ((2001, 2), 0.001)
+    >>> sp = s.loop.SP.freqresp(s.w)
+    >>> rel = np.max(np.abs(s.frf_SP.data - sp)) / np.max(np.abs(sp))
+    >>> bool(0 < rel < 0.05)
+    True
     """
     return PrinterSetup(n_samples)
 
