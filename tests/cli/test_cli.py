@@ -224,10 +224,11 @@ def test_example7_json(capsys, monkeypatch):
     zu = res["unstable_zeros"]
     assert len(zu) == 1 and abs(zu[0][0] - 1.1025) < 1e-3
     d = res["designs"]["multiloop_q_identity"]
-    assert d["E6_max"] < 1 and d["criterion_max"] > 1 and not d["converges"]
+    assert d["E6_max"] < 1 and d["criterion_max"] > 1 and not d["criterion_holds"]
+    assert "converges" not in d  # the study's key for the criterion is criterion_holds
     assert len(d["error_norm"]) == 6
     rob = res["designs"]["multiloop_robust"]
-    assert rob["converges"] and rob["q_order"] == 2
+    assert rob["criterion_holds"] and rob["q_order"] == 2
     assert rob["error_norm"][-1] < rob["error_norm"][0]
     assert set(res["designs"]) >= {"multiloop_q_identity", "multiloop_robust", "mimo_zpetc",
                                    "mimo_zmetc", "mimo_hinf_same_q"}
