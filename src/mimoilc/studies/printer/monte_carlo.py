@@ -2,7 +2,7 @@
 
 A fleet of printers is built to one drawing, but every machine differs a little. This module
 draws ``K`` surrogate machines around the nominal (true) parameters of
-:class:`~mimoilc.studies.printer.model.PrinterParameters` — each listed parameter multiplied by
+:class:`~mimoilc.studies.printer.parameters.PrinterParameters` — each listed parameter multiplied by
 ``exp(sigma z)`` with ``z`` standard normal (log-normal, so masses and stiffnesses stay positive;
 ``sigma`` is the relative standard deviation for small spreads) — closes each with the study's
 lead feedback (tuned once on the nominal machine, as a production line would ship it), and
