@@ -3,8 +3,9 @@
 The result fields shared by MIMO ZPETC and ZMETC (:class:`SmithDesign`, :func:`smith_fields`),
 the zero-phase factors of the nested invariant factors (:func:`nested_splits`,
 :func:`zero_phase_factor`, :func:`zero_sets`), the exact numerator ``eps_r G^-1``
-(:func:`eps_r_inverse`, :func:`rev`, :func:`scaled`) and the realisation of
-``L = P(z) / (z^K s(z))`` as ``z^preview Lbar`` (:func:`realise`, :func:`finish`). Split from
+(:func:`eps_r_inverse`, :func:`rev`, :func:`scaled`); the realisation of
+``L = P(z) / (z^K s(z))`` as ``z^preview Lbar`` lives in :mod:`mimoilc.inversion.realise`
+(:func:`realise_filter`, :func:`realise`, :func:`finish`, re-exported here). Split from
 :mod:`mimoilc.inversion.factorise` (steps 1-3), which re-exports these names.
 """
 
@@ -22,13 +23,13 @@ from mimoilc.core.linalg import sigma_max
 from mimoilc.core.result import DesignResult
 from mimoilc.core.scaling import scaled_model
 from mimoilc.core.systems import StateSpaceModel
-from mimoilc.errors import DesignError
 from mimoilc.inversion.mfd import RightMFD
-from mimoilc.inversion.polymatrix import ExactPolyMatrix, poly_to_float
-from mimoilc.inversion.smith import SmithForm, poly_roots
+from mimoilc.inversion.polymatrix import ExactPolyMatrix
+from mimoilc.inversion.realise import finish, realise, realise_filter
+from mimoilc.inversion.smith import SmithForm
 
 __all__ = ["SmithDesign", "smith_fields", "nested_splits", "zero_phase_factor", "zero_sets", "realise", "finish", "rev",
-           "eps_r_inverse", "scaled"]
+           "eps_r_inverse", "scaled", "realise_filter"]
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -62,6 +63,10 @@ class SmithDesign(DesignResult):
         The exact Smith form used.
     model : StateSpaceModel
         The (minimal) design model ``G``; ``G~ = D^-1 G`` for an integrating loop.
+    realisation : str
+        How ``Lbar`` was realised (:func:`mimoilc.inversion.realise.realise_filter`): the
+        route (balanced in extended precision, or the shift register as fallback), its state
+        count and its error against the exact rational ``Lbar`` on the check grid.
 
     Examples
     --------
@@ -85,6 +90,7 @@ class SmithDesign(DesignResult):
     mfd: RightMFD
     smith: SmithForm = field(repr=False)
     model: StateSpaceModel = field(repr=False)
+    realisation: str = ""
 
     #: How the compensated (unstable) zeros are handled, for :meth:`zero_report`.
     compensation = ""
@@ -105,7 +111,8 @@ class SmithDesign(DesignResult):
         return zero_report(self.filter.integrators, self.unstable_zeros, self.compensation)
 
 
-def smith_fields(fx, filt: PreviewFilter, preview: int, stable: bool) -> dict:
+def smith_fields(fx, filt: PreviewFilter, preview: int, stable: bool,
+                 realisation: str = "") -> dict:
     """The :class:`SmithDesign` fields of a design built on ``fx`` (keyword arguments).
 
     Parameters
@@ -118,12 +125,15 @@ def smith_fields(fx, filt: PreviewFilter, preview: int, stable: bool) -> dict:
         Its preview [samples].
     stable : bool
         Whether ``Lbar`` was checked stable.
+    realisation : str
+        The route note of :func:`realise_filter`.
 
     Returns
     -------
     dict
         ``filter, preview, stable, unstable_zeros, zeros_from_smith, zeros_ab08nd,
-        invariant_factors, splits, smith_residual, smith_exact, mfd, smith, model``.
+        invariant_factors, splits, smith_residual, smith_exact, mfd, smith, model,
+        realisation``.
 
     Examples
     --------
@@ -143,7 +153,8 @@ def smith_fields(fx, filt: PreviewFilter, preview: int, stable: bool) -> dict:
                 zeros_from_smith=zeros_smith, zeros_ab08nd=fx.g.zeros(),
                 invariant_factors=sf.invariant_factors_float(), splits=fx.split_objs,
                 smith_residual=sf.float_residual(), smith_exact=sf.is_exact(), mfd=fx.mfd,
-                smith=sf, model=scaled_model(fx.g, fx.exponent, fx.mantissa))
+                smith=sf, model=scaled_model(fx.g, fx.exponent, fx.mantissa),
+                realisation=realisation)
 
 
 def nested_splits(splits):
@@ -206,100 +217,6 @@ def zero_phase_factor(item, z):
     if zu.size == 0:
         return np.ones(z.size)
     return np.abs(np.prod(z[:, None] - zu[None, :], axis=1)) ** 2 / s.beta
-
-
-# ------------------------------------------------------------------------------- realisation
-def _sections(roots: np.ndarray, Ts: float) -> StateSpaceModel:
-    """``prod_r z / (z - r)`` as a cascade of real first/second-order sections."""
-    out = StateSpaceModel.gain(1.0, Ts)
-    used = np.zeros(roots.size, dtype=bool)
-    order = np.argsort(-np.abs(roots.imag))
-    for i in order:
-        if used[i]:
-            continue
-        r = roots[i]
-        used[i] = True
-        if abs(r.imag) > 1e-12 * max(1.0, abs(r)):
-            # conjugate partner
-            cand = [k for k in range(roots.size) if not used[k]]
-            k = min(cand, key=lambda t: abs(roots[t] - np.conj(r)))
-            used[k] = True
-            a1, a2 = -2.0 * r.real, abs(r) ** 2
-            sec = StateSpaceModel([[-a1, -a2], [1.0, 0.0]], [[1.0], [0.0]], [[-a1, -a2]], [[1.0]], Ts)
-        else:
-            x = float(r.real)
-            sec = StateSpaceModel([[x]], [[1.0]], [[x]], [[1.0]], Ts)
-        out = sec @ out
-    return out
-
-
-def _fir(P: np.ndarray, Ts: float) -> StateSpaceModel:
-    """``sum_k P_k z^(k - N)`` (``P`` shaped ``(N + 1, q, p)``) as a shift register on the inputs."""
-    N = P.shape[0] - 1
-    q, p = P.shape[1:]
-    if N == 0:
-        return StateSpaceModel.gain(P[0], Ts)
-    A = np.kron(np.eye(N, k=-1), np.eye(p))
-    B = np.zeros((N * p, p))
-    B[:p] = np.eye(p)
-    C = np.hstack([P[N - j] for j in range(1, N + 1)])
-    return StateSpaceModel(A, B, C, P[N], Ts)
-
-
-def realise(P_exact: ExactPolyMatrix, s_poly, K: int, Ts: float, dps: int):
-    """``L = P / (z^K s)`` as ``z^preview Lbar``, not reduced.
-
-    ``Lbar`` is an FIR shift register in series with first/second-order sections of the roots
-    of ``s``.
-
-    Parameters
-    ----------
-    P_exact : ExactPolyMatrix
-        Numerator ``P(z)``, shape ``(q, p)``, exact rational coefficients.
-    s_poly : fmpq_poly
-        The stable part ``s`` of the denominator (``s(0) != 0``).
-    K : int
-        Power of ``z`` in the denominator.
-    Ts : float
-        Sample time [s].
-    dps : int
-        Decimal digits of the root isolation of ``s``.
-
-    Returns
-    -------
-    Lbar : StateSpaceModel
-        The causal part (not reduced; see :func:`finish`).
-    preview : int
-        ``max(0, deg P - K - deg s)`` [samples].
-
-    Examples
-    --------
-    >>> from flint import fmpq_poly
-    >>> from mimoilc.inversion.factorise import realise
-    >>> from mimoilc.inversion.polymatrix import ExactPolyMatrix
-    >>> P = ExactPolyMatrix.from_rows([[fmpq_poly([0, 0, 1])]])  # z^2
-    >>> lbar, preview = realise(P, fmpq_poly([-1, 2]), 0, 1.0, 30)  # z^2 / (2 z - 1)
-    >>> preview, round(float(lbar.freqresp([0.0])[0, 0, 0].real), 12)
-    (1, 1.0)
-    """
-    Pf = P_exact.to_float().coeffs  # (deg P + 1, q, p)
-    deg_s = s_poly.degree()
-    lc = poly_to_float(s_poly)[-1]
-    deg_A = K + deg_s
-    deg_P = Pf.shape[0] - 1
-    preview = max(0, deg_P - deg_A)
-    Ntot = preview + deg_A
-    Pp = np.zeros((Ntot + 1,) + Pf.shape[1:])
-    Pp[: deg_P + 1] = Pf / lc
-    fir = _fir(Pp, Ts)
-    roots = np.array(poly_roots(s_poly, dps), dtype=complex)
-    sec = _sections(roots, Ts)
-    q = Pf.shape[1]
-    iir = sec
-    for _ in range(q - 1):
-        iir = iir.append(sec)
-    full = iir @ fir
-    return full, preview
 
 
 def rev(f):
@@ -381,64 +298,6 @@ def scaled(P: ExactPolyMatrix, f) -> ExactPolyMatrix:
     """
     rows, cols = P.shape
     return ExactPolyMatrix.from_rows([[P[i, j] * f for j in range(cols)] for i in range(rows)])
-
-
-def finish(full: StateSpaceModel, preview: int, minimal: bool) -> PreviewFilter:
-    """``z^preview Lbar``, checked stable, with ``Lbar`` optionally reduced.
-
-    A reduction is kept only if it agrees with ``full`` to ``1e-10`` relative on a 257-point
-    grid.
-
-    Parameters
-    ----------
-    full : StateSpaceModel
-        ``Lbar`` from :func:`realise`.
-    preview : int
-        Preview [samples].
-    minimal : bool
-        Try TB01PD reductions.
-
-    Returns
-    -------
-    PreviewFilter
-
-    Raises
-    ------
-    DesignError
-        ``Lbar`` has a pole on or outside the unit circle.
-
-    Examples
-    --------
-    >>> from mimoilc import StateSpaceModel
-    >>> from mimoilc.inversion.factorise import finish
-    >>> lbar = StateSpaceModel.from_zpk([], [0.5], 1.0, 1.0)
-    >>> finish(lbar, 2, True).preview
-    2
-    """
-    lbar = full
-    wchk = np.linspace(0.0, np.pi, 257)
-    if minimal:
-        ref = scale = None  # the reference response only once a reduction needs checking
-        for tol in (1e-10, 1e-12, None):
-            red = full.minimal(tol=tol)
-            if red.n_states >= lbar.n_states:
-                continue
-            if ref is None:
-                ref = full.freqresp(wchk)
-                scale = max(np.max(np.abs(ref)), 1e-300)
-            if np.max(np.abs(red.freqresp(wchk) - ref)) / scale < 1e-10:
-                lbar = red
-                break
-    filt = PreviewFilter(lbar, preview)
-    stable = filt.is_stable()
-    if not stable:
-        raise DesignError(
-            f"the causal part of L has a pole of modulus {lbar.spectral_radius():.6g} >= 1 "
-            "(it should only have the stable zeros of G, for ZMETC the mirrored unstable ones, "
-            "and 0 as poles)"
-        )
-
-    return filt
 
 
 def zero_sets(splits) -> tuple:

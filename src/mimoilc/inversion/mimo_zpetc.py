@@ -87,15 +87,14 @@ from mimoilc.inversion.factorise import (
     _to_model,
     eps_r_inverse,
     factorise,
-    finish,
     nested_splits,
-    realise,
     rev,
     scaled,
     smith_fields,
     zero_phase_factor,
 )
 from mimoilc.inversion.polymatrix import ExactPolyMatrix, PolyMatrix, fmpq_from_float, poly_to_float
+from mimoilc.inversion.realise import realise_filter
 from mimoilc.inversion.smith import SmithForm
 
 __all__ = ["MimoZpetcDesign", "InvariantFactorSplit", "design_mimo_zpetc"]
@@ -416,15 +415,13 @@ def design_mimo_zpetc(
             [[diag[i] if i == j else fmpq_poly([]) for j in range(p)] for i in range(p)]
         )
         P_exact = D_ex @ sf.V @ Lmid @ sf.U
-    full, preview = realise(P_exact, eps_s[-1], K, Ts, dps)
-
-    filt = finish(full, preview, minimal)
+    filt, preview, realisation = realise_filter(P_exact, eps_s[-1], K, Ts, dps, minimal)
     stable = filt.is_stable()
     filt = rescale_filter(PreviewFilter.with_integrators(filt, fx.factor), fx.exponent,
                           fx.mantissa)
     if sf is not fx.sf:  # the conditioned U, V
         fx = dataclasses.replace(fx, sf=sf)
-    design = MimoZpetcDesign(**smith_fields(fx, filt, preview, stable),
+    design = MimoZpetcDesign(**smith_fields(fx, filt, preview, stable, realisation),
                              uv_coefficient_bits=sf.coefficient_bits(), uv_choice=uv_used,
                              zero_phase=zero_phase)
     wg = np.linspace(0.0, np.pi, 1024)

@@ -65,12 +65,11 @@ from mimoilc.inversion.factorise import (
     _to_model,
     eps_r_inverse,
     factorise,
-    finish,
     nested_splits,
-    realise,
     rev,
     smith_fields,
 )
+from mimoilc.inversion.realise import realise_filter
 from mimoilc.inversion.zpetc import design_zpetc
 
 __all__ = ["ZmetcDesign", "MimoZmetcDesign", "allpass_response", "design_zmetc",
@@ -380,12 +379,12 @@ def design_mimo_zmetc(
     _refuse_on_circle(zu_r, circle_tol)
     # L = psi_r eps_r^-1 D_R M with eps_r = z^{d_r} eps_rs eps_ru: P = D_R M exact, A = z^{d_r} s
     s_poly = fx.eps_s[-1] * rev(fx.eps_u[-1])
-    full, preview = realise(eps_r_inverse(fx), s_poly, fx.d_cum[-1], g.Ts, dps)
-    filt = finish(full, preview, minimal)
+    filt, preview, realisation = realise_filter(eps_r_inverse(fx), s_poly, fx.d_cum[-1], g.Ts,
+                                                dps, minimal)
     stable = filt.is_stable()
     filt = rescale_filter(PreviewFilter.with_integrators(filt, fx.factor), fx.exponent,
                           fx.mantissa)
-    design = MimoZmetcDesign(**smith_fields(fx, filt, preview, stable),
+    design = MimoZmetcDesign(**smith_fields(fx, filt, preview, stable, realisation),
                              allpass_zeros=np.sort_complex(np.asarray(zu_r, dtype=complex)))
     wg = np.linspace(0.0, np.pi, 1024)
     object.__setattr__(design, "lg_error_max", float(np.max(design.lg_error(wg))))
