@@ -189,6 +189,31 @@ def compare_with_norm_optimal(problem, sp_model, w: np.ndarray, G_check: np.ndar
     dict
         ``table`` (one row per design, norm-optimal last), ``norm_optimal`` (weights, E3,
         predicted contraction), ``figures`` (file names).
+
+    Examples
+    --------
+    Example 7 (no model error, so the default weights): norm-optimal ILC's long-trial E3 is
+    0.4439 (the README's), equal to its slowest predicted contraction per trial, and after 10
+    trials its error is below that of the robust multi-loop design it is compared with:
+
+    >>> import numpy as np
+    >>> import mimoilc as mi
+    >>> from mimoilc.studies.example7 import example7_plant, example7_reference
+    >>> g = example7_plant()
+    >>> problem = mi.IlcProblem(g, example7_reference(200))
+    >>> w = np.linspace(0, np.pi, 1000)
+    >>> L = mi.design_multiloop_zpetc(g).filter
+    >>> Q = mi.tune_q(g, L, 2, criterion="E8", w=w).filter
+    >>> hist = mi.run_trials(problem, L, Q, 10)
+    >>> out = compare_with_norm_optimal(problem, g, w, g.freqresp(w), {"ml": (L, Q, hist)}, 10,
+    ...                                 reference="ml", match=False, say=lambda line: None)
+    >>> ml, no = out["table"]
+    >>> no["design"], round(no["e3_on_check"], 4)
+    ('norm-optimal', 0.4439)
+    >>> round(out["norm_optimal"]["predicted_contraction_slowest"], 4), ml["e3_on_check"] < 1
+    (0.4439, True)
+    >>> no["asymptotic_error_norm"] < ml["asymptotic_error_norm"], out["figures"]
+    (True, [])
     """
     labels = dict(labels or {})
     N = problem.n_samples

@@ -48,6 +48,34 @@ def example7_norm_optimal(problem, g, w, designs: dict, n_trials: int, out_dir=N
     -------
     dict
         ``table``, ``norm_optimal``, ``figures``, ``table_markdown``.
+
+    Examples
+    --------
+    Against MIMO ZPETC (``Q = q^2 I`` tuned to E3, applied backward then forward so that the
+    finite trial converges): norm-optimal ILC ends lower, and what is left of its error sits at
+    the trial's start, not at its end (the README's edge RMS columns):
+
+    >>> import numpy as np
+    >>> import mimoilc as mi
+    >>> from mimoilc.studies.example7 import example7_plant, example7_reference
+    >>> g = example7_plant()
+    >>> problem = mi.IlcProblem(g, example7_reference(200))
+    >>> w = np.linspace(0, np.pi, 1000)
+    >>> L = mi.design_mimo_zpetc(g).filter
+    >>> t = mi.tune_q(g, L, 2, criterion="E3", w=w, squared=True)
+    >>> Q = t.filter.with_passes("backward-forward")
+    >>> hist = mi.run_trials(problem, L, Q, 10)
+    >>> out = example7_norm_optimal(problem, g, w, {"mimo_zpetc": (L, Q, hist)}, 10,
+    ...                             say=lambda line: None)
+    >>> out["model_error"]
+    'none: Example 7 designs and runs on the same G (E3 on G)'
+    >>> zp, no = out["table"]
+    >>> zp["design"], zp["e3_on_check"] < 1, no["design"], round(no["e3_on_check"], 4)
+    ('MIMO ZPETC (E10)', True, 'norm-optimal (default)', 0.4439)
+    >>> no["asymptotic_error_norm"] < zp["asymptotic_error_norm"]
+    True
+    >>> no["edge_rms_ratio_start"] > 1 > no["edge_rms_ratio_end"]
+    True
     """
     out = compare_with_norm_optimal(problem, g, w, g.freqresp(w), designs, n_trials,
                                     reference="mimo_zpetc", match=False, out_dir=out_dir,

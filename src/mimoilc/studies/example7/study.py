@@ -43,9 +43,12 @@ Q_ORDER = 2
 FINITE_MARGIN = 0.05
 
 
-def _tune(g, L, criterion, w, squared=False):
-    """Highest cut-off meeting the criterion, then lowered until the finite-trial map converges."""
+def _tune(g, L, criterion, w, squared=False, finite_trial=True):
+    """Highest cut-off meeting the criterion, then lowered until the finite-trial map converges
+    (without ``finite_trial``: the criterion's cut-off, not checked on a finite trial)."""
     t = tune_q(g, L, Q_ORDER, criterion=criterion, w=w, squared=squared)
+    if not finite_trial:
+        return t, t
     return t, limit_for_finite_trials(g, L, t, FINITE_N, margin=FINITE_MARGIN)
 
 
@@ -56,7 +59,7 @@ def _tuning_fields(freq, finite):
 
 
 def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progress=print,
-                 norm_optimal: bool = True) -> dict:
+                 norm_optimal: bool = True, finite_trial: bool = True) -> dict:
     """Run the example; write figures, data and ``summary.json`` to ``out_dir`` if given.
 
     With ``norm_optimal`` the designs are also compared with norm-optimal ILC
@@ -75,11 +78,34 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
         Receives one line per step.
     norm_optimal : bool
         Also run the norm-optimal comparison.
+    finite_trial : bool
+        Check every tuned cut-off on the lifted map of ``N = FINITE_N`` samples and lower it
+        until that converges (most of the run time). ``False`` keeps the criterion's cut-offs
+        (``finite_trial_n`` and ``finite_trial_spectral_radius`` are then ``None``).
 
     Returns
     -------
     dict
         The summary (also written as ``summary.json``).
+
+    Examples
+    --------
+    A short run without the finite-trial check: the unstable transmission zero at ``z =
+    1.1025`` (``ln z = 0.0311 pi``), multi-loop ZPETC with ``Q = I`` meeting E6 to rounding but
+    failing E3 by a factor of ten, and the derived cut-offs in units of ``pi`` rad/sample (the
+    README's "E-criterion cut-off" column):
+
+    >>> import numpy as np
+    >>> s = run_example7(n_trials=2, n_samples=200, progress=None, norm_optimal=False,
+    ...                  finite_trial=False)
+    >>> [round(re, 5) for re, im in s["unstable_zeros"]], round(s["unstable_zero_w_over_pi"][0], 4)
+    ([1.1025], 0.0311)
+    >>> d = s["designs"]["multiloop_q_identity"]
+    >>> d["E6_max"] < 1e-12, d["criterion"], round(d["criterion_max"], 1), d["criterion_holds"]
+    (True, 'E3', 10.2, False)
+    >>> {k: round(d["q_cutoff_rad_per_sample"] / np.pi, 4) for k, d in s["designs"].items()
+    ...  if d["q_cutoff_rad_per_sample"] is not None}
+    {'multiloop_robust': 0.0469, 'mimo_zpetc': 0.0545, 'mimo_zmetc': 0.0417, 'mimo_hinf_same_q': 0.0545}
     """
     say = progress or (lambda s: None)
     g = example7_plant()
@@ -111,7 +137,7 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
         L_ml, None, c3, h, fixed_point_model=g, w=w, extra={"E6_max": c6.max}).as_dict()
     say(f"multi-loop ZPETC, Q = I: {c6.describe()}; {c3.describe()}; {h.message}")
 
-    t8_freq, t8 = _tune(g, L_ml, "E8", w)
+    t8_freq, t8 = _tune(g, L_ml, "E8", w, finite_trial=finite_trial)
     q8 = t8.filter
     c8 = analysis.e3(g, L_ml, q8, w)
     h8 = run_trials(prob, L_ml, q8, n_trials)
@@ -149,7 +175,7 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
                                 ("mimo_zmetc", "MIMO ZMETC (beyond the source)",
                                  design_mimo_zmetc)):
         L_m = design(g).filter
-        t_freq, t = _tune(g, L_m, "E3", w, squared=True)
+        t_freq, t = _tune(g, L_m, "E3", w, squared=True, finite_trial=finite_trial)
         cm = analysis.e3(g, L_m, t.filter, w)
         hm = run_trials(prob, L_m, t.filter, n_trials)
         record(name, label, L_m, t.filter, cm, hm, _tuning_fields(t_freq, t),
@@ -173,7 +199,7 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
         no_designs["mimo_hinf_same_q"] = (hd.filter, qm, hh)
         record("mimo_hinf_same_q", f"H-inf, preview {preview} (E11)", hd.filter, qm, ch, hh,
                {"gamma": float(hd.gamma), "achieved_norm": float(hd.achieved_norm)},
-               {"finite_model": g})
+               {"finite_model": g if finite_trial else None})
         say(f"H-inf (same Q, preview {preview}): gamma {hd.gamma:.4g}; {ch.describe()}; "
             f"{hh.message}")
 

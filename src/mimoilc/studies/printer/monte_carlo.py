@@ -177,6 +177,20 @@ class MonteCarloResult:
         Machine index -> why it could not be evaluated (e.g. an unstable closed loop).
     robust_limiting : int or None
         Index of the machine that limits the robust law's cut-off.
+
+    Examples
+    --------
+    A result of two machines, the second of which could not be evaluated: its entries are
+    ``None`` and the reason is kept; :meth:`as_dict` is plain JSON (``None`` is ``null``):
+
+    >>> import json
+    >>> law = {"q_order": 3, "q_cutoff_hz": 15.7, "n_evaluated": 1,
+    ...        "fraction_finite_trial_converges": 1.0, "fraction_e3_holds": 1.0,
+    ...        "spectral_radius": [0.008, None], "e3_max": [0.93, None]}
+    >>> r = MonteCarloResult({"mimo-zpetc": law}, 2, 200, 1, {"gantry_mass": 0.03},
+    ...                      {1: "DesignError: the closed loop is unstable"}, 0)
+    >>> json.dumps(r.as_dict()["laws"]["mimo-zpetc"]["e3_max"]), r.failures[1]
+    ('[0.93, null]', 'DesignError: the closed loop is unstable')
     """
 
     laws: dict
@@ -233,6 +247,24 @@ def printer_monte_carlo(n_machines: int, seed: int = 0, *, spread: dict | None =
     Returns
     -------
     MonteCarloResult
+
+    Examples
+    --------
+    Two machines and a short finite trial: the laws tuned on the nominal design model do not
+    meet E3 on the drawn machines (the multi-loop one was tuned with E8, the MIMO one on the
+    model, which has no model error, up to 431 Hz), although their trials of 20 samples
+    converge; the robust ``Q`` meets E3 on every machine, by construction:
+
+    >>> r = printer_monte_carlo(2, seed=1, trial_length=20)
+    >>> for name, d in r.laws.items():
+    ...     print(f"{name:38s} {d['q_cutoff_hz']:5.1f} Hz  E3 holds on "
+    ...           f"{d['fraction_e3_holds']:.0%}, N = 20 converges on "
+    ...           f"{d['fraction_finite_trial_converges']:.0%}")
+    multiloop-zpetc (E8, nominal)           17.2 Hz  E3 holds on 0%, N = 20 converges on 100%
+    mimo-zpetc (E3, nominal)               431.5 Hz  E3 holds on 0%, N = 20 converges on 100%
+    mimo-zpetc (E3, robust over the draws)  15.7 Hz  E3 holds on 100%, N = 20 converges on 100%
+    >>> r.n_machines, r.failures, r.robust_limiting in (0, 1)
+    (2, {}, True)
     """
     N = _validate.integer(trial_length, "trial_length", minimum=2)
     draws = draw_parameters(n_machines, seed, spread)

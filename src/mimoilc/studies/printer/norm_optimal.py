@@ -94,6 +94,27 @@ def printer_norm_optimal(su, filters: dict, hists: dict, n_trials: int, out_dir=
     -------
     dict
         ``table``, ``norm_optimal``, ``figures``, ``per_factor_zpetc`` and ``table_markdown``.
+
+    Examples
+    --------
+    With the study's MIMO ZPETC design only (two trials): matching its E3 on the measured FRF
+    needs an input weight ``Wf > 0``; MIMO ZPETC raises the noise floor 341-fold at 19.6 Hz;
+    and the per-factor ZPETC admits no ``Q`` (the README's numbers):
+
+    >>> import mimoilc as mi
+    >>> from mimoilc.studies.printer.study import printer_setup, select_q
+    >>> su = printer_setup()
+    >>> L = mi.design_mimo_zpetc(su.sp_model).filter
+    >>> Q = select_q(su.frf_SP, L, criterion="E3")[0].filter
+    >>> hists = {"mimo_zpetc": mi.run_trials(su.problem, L, Q, 2)}
+    >>> out = printer_norm_optimal(su, {"mimo_zpetc": (L, Q)}, hists, 2, say=lambda line: None)
+    >>> zp, no = out["table"]
+    >>> no["e3_on_check"] <= zp["e3_on_check"] < 1, bool(all(out["norm_optimal"]["weight_input"] > 0))
+    (True, True)
+    >>> round(zp["noise_max_amplification"]), round(zp["noise_max_amplification_hz"], 1)
+    (341, 19.6)
+    >>> out["per_factor_zpetc"]["q_rule"]
+    'no Butterworth Q of order (1, 2, 3, 4) satisfies E3 (on the measured FRF)'
     """
     designs = {k: (*filters[k], hists[k]) for k in LABELS if k in filters and k in hists}
     out = compare_with_norm_optimal(

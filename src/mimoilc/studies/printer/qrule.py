@@ -46,6 +46,21 @@ def select_q(sp, L, *, criterion: str, orders=(1, 2, 3, 4), squared: bool = Fals
     ------
     DesignError
         No order has a cut-off for which the criterion holds.
+
+    Examples
+    --------
+    The printer's MIMO ZPETC filter against the measured FRF: the 4th order reaches the highest
+    cut-off, but the 3rd is within 5 % of it and is chosen (the README's 3rd order, 17.7 Hz):
+
+    >>> from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
+    >>> from mimoilc.studies.printer.study import printer_setup
+    >>> s = printer_setup()
+    >>> L = design_mimo_zpetc(s.sp_model).filter
+    >>> t, per_order = select_q(s.frf_SP, L, criterion="E3")
+    >>> {n: round(hz, 1) for n, hz in per_order.items()}
+    {1: 14.0, 2: 16.7, 3: 17.7, 4: 18.2}
+    >>> t.order, round(t.cutoff_hz, 1), t.criterion.holds
+    (3, 17.7, True)
     """
     table = {}
     for n in orders:

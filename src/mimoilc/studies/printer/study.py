@@ -257,7 +257,8 @@ DESIGNS = (
 
 
 def run_printer_study(out_dir="printer_out", n_trials: int = 30, n_samples: int = 2001,
-                      progress=print, figures: bool = True, norm_optimal: bool = True) -> dict:
+                      progress=print, figures: bool = True, norm_optimal: bool = True,
+                      finite_trial: bool = True) -> dict:
     """Run the five designs on the surrogate printer; write figures, CSV and ``summary.json``.
 
     Parameters
@@ -277,12 +278,41 @@ def run_printer_study(out_dir="printer_out", n_trials: int = 30, n_samples: int 
         Also compare with norm-optimal ILC and the per-factor MIMO ZPETC
         (:mod:`mimoilc.studies.printer.norm_optimal`; summary key ``norm_optimal``, figures
         ``printer_no_*.png``).
+    finite_trial : bool
+        The exact finite-trial verdict of every design (lifted map for ``N = FINITE_N`` on the
+        design model; most of the run time without figures). ``False`` leaves
+        ``finite_trial_spectral_radius`` ``None``.
 
     Returns
     -------
     dict
         The summary (also ``summary.json``); one :class:`~mimoilc.studies.report.DesignRecord`
         per design under ``designs``.
+
+    Examples
+    --------
+    A short run (two trials, no figures, no finite-trial verdict): the unstable sampling zeros
+    of ``SP^``, and each design's ``Q`` by the source's rule with its criterion on the measured
+    FRF, as in the README's table (ignoring interaction fails E3 by a factor of 8; H-infinity
+    with MIMO ZPETC's ``Q`` just misses it):
+
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> s = run_printer_study(tempfile.mkdtemp(), n_trials=2, progress=None, figures=False,
+    ...                       norm_optimal=False, finite_trial=False)
+    >>> [round(re, 3) for re, im in s["sp_model_unstable_zeros"]]
+    [-1.439, -1.439]
+    >>> for name, d in s["designs"].items():
+    ...     q = "I" if d["q_order"] is None else f"{d['q_order']}, {d['q_cutoff_hz']:.1f} Hz"
+    ...     e3 = "< 1" if d["criterion_holds"] else f"{d['criterion_max']:.4g}"
+    ...     print(f"{name:18s} Q {q:11s} {d['criterion']} {e3}")
+    multiloop_ignoring Q I           E3 8.224
+    multiloop_robust   Q 4, 16.3 Hz  E3 < 1
+    mimo_zpetc         Q 3, 17.7 Hz  E3 < 1
+    mimo_hinf          Q 3, 17.7 Hz  E3 < 1
+    mimo_hinf_comp     Q 3, 17.7 Hz  E3 1.007
+    >>> sorted(Path(p).name for p in s["outputs"])
+    ['error_norms.csv', 'summary.json']
     """
     say = progress or (lambda s: None)
     t_start = time.perf_counter()
@@ -296,7 +326,8 @@ def run_printer_study(out_dir="printer_out", n_trials: int = 30, n_samples: int 
     for name, step in DESIGNS:
         d = step(su, done)
         h = run_trials(su.problem, d.L, d.Q, n_trials)
-        designs[name] = design_record(d.L, d.Q, d.crit, h, finite_model=sp_hat,
+        designs[name] = design_record(d.L, d.Q, d.crit, h,
+                                      finite_model=sp_hat if finite_trial else None,
                                       published=PUBLISHED[name], extra=d.extra).as_dict()
         hists[name], filters[name] = h, (d.L, d.Q)
         say(f"{name}: {d.note}; {h.message}")
