@@ -34,6 +34,24 @@ def naive_simulate(A, B, C, D, u):
     return y
 
 
+def jordan_model(rng, blocks, p, q, Ts=1e-3, rotate=True, coupling=1.0):
+    """A model with defective eigenvalues: ``A = S J S^T`` (``S`` a random orthogonal matrix;
+    ``A = J`` without ``rotate``), ``J`` block diagonal of Jordan blocks ``(eigenvalue, size)``
+    with ``coupling`` on the superdiagonal of each block; ``B``, ``C``, ``D`` standard normal."""
+    n = sum(size for _, size in blocks)
+    J = np.zeros((n, n))
+    k = 0
+    for lam, size in blocks:
+        J[k:k + size, k:k + size] = lam * np.eye(size) + coupling * np.eye(size, k=1)
+        k += size
+    A = J
+    if rotate:
+        S = np.linalg.qr(rng.standard_normal((n, n)))[0]
+        A = S @ J @ S.T
+    return StateSpaceModel(A, rng.standard_normal((n, q)), rng.standard_normal((p, n)),
+                           rng.standard_normal((p, q)), Ts)
+
+
 def direct_freqresp(A, B, C, D, w):
     """``C (e^{jw} I - A)^-1 B + D`` by one dense solve per frequency (no Hessenberg form)."""
     n = A.shape[0]

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import direct_freqresp, random_stable_model
+from conftest import jordan_model as _jordan
 
 from mimoilc import StateSpaceModel
 from mimoilc.core import evaluate as ev
@@ -23,21 +24,6 @@ W = np.r_[0.0, np.geomspace(1e-4, np.pi, 401)]
 def _rel_err(m, w=W):
     ref = direct_freqresp(m.A, m.B, m.C, m.D, w)
     return np.abs(m.freqresp(w) - ref).max() / np.abs(ref).max()
-
-
-def _jordan(rng, blocks, p, q, rotate=True, coupling=1.0):
-    n = sum(size for _, size in blocks)
-    J = np.zeros((n, n))
-    k = 0
-    for lam, size in blocks:
-        J[k:k + size, k:k + size] = lam * np.eye(size) + coupling * np.eye(size, k=1)
-        k += size
-    A = J
-    if rotate:
-        S = np.linalg.qr(rng.standard_normal((n, n)))[0]
-        A = S @ J @ S.T
-    return StateSpaceModel(A, rng.standard_normal((n, q)), rng.standard_normal((p, n)),
-                           rng.standard_normal((p, q)), 1e-3)
 
 
 @pytest.mark.parametrize("n, p, q", [(1, 1, 1), (14, 2, 2), (40, 3, 2), (60, 2, 3)])

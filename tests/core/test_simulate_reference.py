@@ -11,27 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import naive_simulate, random_stable_model
+from conftest import jordan_model, naive_simulate, random_stable_model
 
 from mimoilc import StateSpaceModel
 from mimoilc.core import simulate as simulate_module
-
-
-def _jordan_model(rng, blocks, p, q, Ts=1e-3, orthogonal=True, coupling=1.0):
-    """``A = S J S^T`` (``S`` orthogonal) or ``A = J``, ``J`` block diagonal of Jordan blocks
-    ``(eigenvalue, size)`` with ``coupling`` on the superdiagonal of each block."""
-    n = sum(size for _, size in blocks)
-    J = np.zeros((n, n))
-    k = 0
-    for lam, size in blocks:
-        J[k:k + size, k:k + size] = lam * np.eye(size) + coupling * np.eye(size, k=1)
-        k += size
-    A = J
-    if orthogonal:
-        S = np.linalg.qr(rng.standard_normal((n, n)))[0]
-        A = S @ J @ S.T
-    return StateSpaceModel(A, rng.standard_normal((n, q)), rng.standard_normal((p, n)),
-                           rng.standard_normal((p, q)), Ts)
 
 
 def _check(m, u):
@@ -55,8 +38,8 @@ def test_random_mimo_matches_naive_recursion(rng, n):
 def test_jordan_blocks_across_block_boundaries(rng):
     # A = J itself (exactly defective, already triangular): a 20-state Jordan block straddles
     # the 16-state block boundary, then a 12-state one and two equal 6-state ones: 44 states
-    m = _jordan_model(rng, [(0.8, 20), (0.7, 12), (-0.5, 6), (-0.5, 6)], 2, 2,
-                      orthogonal=False, coupling=0.3)
+    m = jordan_model(rng, [(0.8, 20), (0.7, 12), (-0.5, 6), (-0.5, 6)], 2, 2,
+                      rotate=False, coupling=0.3)
     assert m.n_states == 44
     _check(m, rng.standard_normal((300, 2)))
 
@@ -64,7 +47,7 @@ def test_jordan_blocks_across_block_boundaries(rng):
 def test_rotated_jordan_blocks(rng):
     # orthogonal similarity of Jordan blocks of size 6 (eigenvalue sensitivity eps^(1/6) stays
     # small): 36 states in three Schur blocks, full coupling between them
-    m = _jordan_model(rng, [(0.9, 6), (0.6, 6), (0.6, 6), (-0.7, 6), (0.2, 6), (0.0, 6)], 3, 2)
+    m = jordan_model(rng, [(0.9, 6), (0.6, 6), (0.6, 6), (-0.7, 6), (0.2, 6), (0.0, 6)], 3, 2)
     assert m.n_states == 36
     _check(m, rng.standard_normal((300, 2)))
 
