@@ -69,7 +69,6 @@ def smooth_move(n_samples: int, n_channels: int) -> np.ndarray:
 
 def _guarded(fn):
     """Turn SQLite failures (a damaged or foreign file) into one-line errors."""
-
     @functools.wraps(fn)
     def run(args):
         try:

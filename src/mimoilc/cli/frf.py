@@ -144,7 +144,6 @@ def cmd_fit(args) -> int:
 
 def _law_parts(path, frf_grid):
     """``(L_for_criteria, Q)`` of a law file; an frf-inverse law is evaluated on the grid."""
-
     law = load_law(path)
     if isinstance(law, FrfInverseLaw):
         return (lambda f: FRF(f.w, law.response(f.w), f.Ts)), law.Q
@@ -164,7 +163,6 @@ def _vs_one(x: float) -> str:
 
 def _multi_check(frfs, names, Lof, Q, K, crit, q_tune, as_json, margin=None) -> int:
     """Robust / worst-case verdicts on a set of FRFs (``frf check`` and ``check F1 F2 ...``)."""
-
     Ls = [Lof(f) for f in frfs]
     if q_tune is not None:
         if any(L is not Ls[0] for L in Ls):
@@ -223,7 +221,6 @@ def cmd_check(args) -> int:
 
 def check_many(args) -> int:
     """``mimoilc check FRF1 FRF2 ... --filter LAW [--uncertainty K]`` (called by cli.design)."""
-
     frfs = []
     for p in args.plant:
         fields = load_fields(p)
@@ -245,7 +242,6 @@ def tune_on_frfs(args, L, crit: str, margin: float):
 
     Returns ``(QTuning, extra_json_fields)``.
     """
-
     frfs = [read_frf(p) for p in args.tune_on]
     names = [str(p) for p in args.tune_on]
     t, multi = tune_q_worst(frfs, L, args.q_order[0], K=args.uncertainty, criterion=crit,
@@ -258,7 +254,6 @@ def tune_on_frfs(args, L, crit: str, margin: float):
 
 def design_frf_inverse_cli(args, g, save, n_trial) -> int:
     """``design FRF --method frf-inverse [Q options | --q-tune N] [--save LAW]``."""
-
     if not isinstance(g, FRF):
         raise MimoIlcError("--method frf-inverse designs from a measured FRF file, not a model")
     if n_trial is not None or args.preview is not None:

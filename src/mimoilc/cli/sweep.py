@@ -69,7 +69,6 @@ def _target(path: str):
 
 def _robust_law(args, files: list[str], rows: list[dict]) -> dict:
     """Tune one Q over every designed input and save the law (L from the nominal input)."""
-
     if args.q_order is None:
         raise OptionError("--robust-law needs --q-order N (the order of the robust Q)")
     good = [r["input"] for r in rows if not r["error"]]
