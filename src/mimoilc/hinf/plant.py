@@ -234,12 +234,55 @@ def solve_sb10dd(A, B, C, D, m1: int, ncon: int, nmeas: int, gamma: float):
     Ak, Bk, Ck, Dk = out[1], out[2], out[3], out[4]
     if not all(np.all(np.isfinite(x)) for x in (Ak, Bk, Ck, Dk)):
         return -2
-    B2 = B[:, m1:]
-    C2 = C[C.shape[0] - nmeas:, :]
-    Acl = np.block([[A + B2 @ Dk @ C2, B2 @ Ck], [Bk @ C2, Ak]])
-    if Acl.size and np.max(np.abs(np.linalg.eigvals(Acl))) >= 1.0 - 1e-10:
+    if not closed_loop_stable(A, B, C, D, m1, nmeas, (Ak, Bk, Ck, Dk)):
         return -3  # not Schur stable
     return Ak, Bk, Ck, Dk
+
+
+#: Spectral radius a closed loop must stay below to count as Schur stable.
+STABILITY_RADIUS = 1.0 - 1e-10
+
+
+def p22_vanishes(A: np.ndarray, B2: np.ndarray, C2: np.ndarray, D22: np.ndarray) -> bool:
+    """``P22(z) = C2 (zI - A)^-1 B2 + D22`` is identically zero, exactly (structural zeros).
+
+    True when ``D22 = 0`` and ``C2 A^k B2 = 0`` for ``k < n`` (Cayley-Hamilton), each product
+    exactly zero: the E11 plants have it because ``y`` reads only the states of ``SP1``, which
+    ``u`` does not drive. A realisation that mixes the states (a minimal one) gives rounding
+    instead of zeros, and ``False``.
+    """
+    if np.any(D22 != 0.0):
+        return False
+    P = B2
+    for _ in range(A.shape[0]):
+        if np.any(C2 @ P != 0.0):
+            return False
+        P = A @ P
+        if not np.any(P != 0.0):
+            break
+    return True
+
+
+def closed_loop_stable(A, B, C, D, m1: int, nmeas: int, K) -> bool:
+    """The closed loop of the generalised plant ``(A, B, C, D)`` and ``K = (Ak, Bk, Ck, Dk)``
+    is Schur stable (spectral radius below :data:`STABILITY_RADIUS`).
+
+    When ``P22 = 0`` (:func:`p22_vanishes`), ``det(zI - Acl) = det(zI - A) det(zI - Ak)``:
+    the closed-loop poles are those of the plant and of ``K``, two eigenvalue problems of half
+    the size of ``Acl``. Only when their radius is within ``1e-6`` of the limit (or ``P22`` is
+    not structurally zero) is the closed-loop matrix ``Acl`` formed and its eigenvalues used,
+    so the verdict near the circle is that of the full matrix.
+    """
+    Ak, Bk, Ck, Dk = K
+    B2 = B[:, m1:]
+    C2 = C[C.shape[0] - nmeas:, :]
+    if p22_vanishes(A, B2, C2, D[D.shape[0] - nmeas:, m1:]):
+        r = max((float(np.max(np.abs(np.linalg.eigvals(M)))) for M in (A, Ak) if M.size),
+                default=0.0)
+        if r < STABILITY_RADIUS - 1e-6:
+            return True
+    Acl = np.block([[A + B2 @ Dk @ C2, B2 @ Ck], [Bk @ C2, Ak]])
+    return not (Acl.size and np.max(np.abs(np.linalg.eigvals(Acl))) >= STABILITY_RADIUS)
 
 
 def _delay_chain(q: int, p_eff: int):
