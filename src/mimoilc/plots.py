@@ -11,6 +11,7 @@ each column's extremes, so no peak the eye could see is lost).
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -35,19 +36,28 @@ MAX_POINTS = 1600
 
 def _thin(x: np.ndarray, *ys: np.ndarray, n_cols: int = MAX_POINTS // 2):
     """``x`` and ``ys`` reduced to the first, min and max and last point of each of ``n_cols``
-    equal slices (the envelope a line plot shows), unchanged if already short."""
+    equal slices (the envelope a line plot shows), unchanged if already short.
+
+    Vectorised: the slices (lengths differ by at most one) are the rows of one padded index
+    array, so the cost is a few array passes, not a Python loop over the columns.
+    """
     x = np.asarray(x)
+    ys = tuple(np.asarray(y) for y in ys)
     if x.size <= 2 * n_cols:
-        return (x,) + tuple(np.asarray(y) for y in ys)
+        return (x,) + ys
     edges = np.linspace(0, x.size, n_cols + 1).astype(int)
-    keep = [np.array([0, x.size - 1])]
+    start, length = edges[:-1], np.diff(edges)
+    offs = np.arange(length.max())
+    idx = start[:, None] + offs[None, :]
+    pad = offs[None, :] >= length[:, None]
+    idx[pad] = (start[:, None] + length[:, None] - 1).repeat(offs.size, axis=1)[pad]
+    rows = np.arange(n_cols)
+    keep = [np.array([0, x.size - 1]), start, edges[1:] - 1]
     for y in ys:
-        y = np.asarray(y)
-        for a, b in zip(edges[:-1], edges[1:]):
-            seg = y[a:b]
-            keep.append(np.array([a, a + int(np.argmin(seg)), a + int(np.argmax(seg)), b - 1]))
-    idx = np.unique(np.concatenate(keep))
-    return (x[idx],) + tuple(np.asarray(y)[idx] for y in ys)
+        seg = y[idx]  # padding repeats each slice's last point: extremes unchanged
+        keep += [idx[rows, np.argmin(seg, axis=1)], idx[rows, np.argmax(seg, axis=1)]]
+    keep = np.unique(np.concatenate(keep))
+    return (x[keep],) + tuple(y[keep] for y in ys)
 
 
 def _quiet_minor(ax) -> None:
@@ -58,14 +68,94 @@ def _quiet_minor(ax) -> None:
     ax.yaxis.set_minor_formatter(NullFormatter())
 
 
+def _minor_marks(*axs) -> None:
+    """Draw the (unlabelled) minor ticks and grid lines of ``axs`` as two artists per axis.
+
+    Call it last, when the limits are final, with all the axes that share an axis (shared
+    axes share their locators). matplotlib draws every minor tick as its own ``Tick`` (five
+    artists, created one by one: a log axis has eight a decade, most of a Bode figure's
+    drawing time); here the same marks and lines, styled by the axis' own minor-tick template,
+    are one marker line and one grid line (segments split by NaN) per axis, and the minor
+    locators become ``NullLocator``. Minor ticks with labels are left alone.
+    """
+    from matplotlib.lines import Line2D
+    from matplotlib.ticker import NullFormatter, NullLocator
+
+    todo = []
+    for ax in axs:
+        for axis, which in ((ax.xaxis, "x"), (ax.yaxis, "y")):
+            if (isinstance(axis.get_minor_locator(), NullLocator)
+                    or not isinstance(axis.get_minor_formatter(), NullFormatter)):
+                continue
+            locs = np.asarray(axis.get_minorticklocs(), dtype=float)  # without the major ones
+            lo, hi = sorted(axis.get_view_interval())
+            tr = axis.get_transform()
+            a, b = tr.transform([lo, hi])
+            with np.errstate(all="ignore"):
+                t = tr.transform(locs) if locs.size else locs
+            tol = (b - a) * 1e-10  # matplotlib's own "inside the view" test
+            todo.append((ax, axis, which, locs[np.isfinite(t) & (t >= a - tol) & (t <= b + tol)]))
+    for ax, axis, which, locs in todo:
+        axis.set_minor_locator(NullLocator())
+        if not locs.size:
+            continue
+        tpl = axis.get_minor_ticks(1)[0]  # the styled template matplotlib would copy
+        transform = ax.get_xaxis_transform if which == "x" else ax.get_yaxis_transform
+        parts = []
+        if tpl.tick1line.get_visible():
+            mark = Line2D([], [])
+            mark.update_from(tpl.tick1line)
+            zeros = np.zeros_like(locs)
+            mark.set_data((locs, zeros) if which == "x" else (zeros, locs))
+            mark.set_transform(transform("tick1"))
+            mark.set_clip_on(False)
+            parts.append(mark)
+        if tpl.gridline.get_visible():
+            grid = Line2D([], [])
+            grid.update_from(tpl.gridline)
+            seg = np.column_stack([locs, locs, np.full_like(locs, np.nan)]).ravel()
+            span = np.tile([0.0, 1.0, np.nan], locs.size)
+            grid.set_data((seg, span) if which == "x" else (span, seg))
+            grid.set_transform(transform("grid"))
+            grid.set_clip_path(ax.patch)
+            parts.append(grid)
+        ax.add_artist(_group_class()(parts, axis.get_zorder()))
+
+
+@functools.cache
+def _group_class():
+    from matplotlib.artist import Artist
+
+    class Group(Artist):
+        """Draws its lines in order; not a Line2D, so a legend's "best" place ignores it as
+        it ignores ticks and grid lines."""
+
+        def __init__(self, parts, zorder):
+            super().__init__()
+            self._parts = parts
+            self.set_zorder(zorder)
+
+        def set_figure(self, fig):
+            super().set_figure(fig)
+            for p in self._parts:
+                p.set_figure(fig)
+
+        def draw(self, renderer):
+            for p in self._parts:
+                p.draw(renderer)
+
+    return Group
+
+
 def _finish(plt, fig, ax, path, xlabel, ylabel, title) -> Path:
     """Labels, grid, legend; write the PNG and close the figure."""
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
-    ax.set_title(title)
+    ax.set_title(title, y=1.0)  # a fixed y: matplotlib does not measure the ticks for it
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     _quiet_minor(ax)
+    _minor_marks(ax)
     fig.subplots_adjust(left=0.14, right=0.97, bottom=0.12, top=0.91)
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -206,7 +296,7 @@ def plot_signals(path, t, signals: dict, *, ylabels=(), title="") -> Path:
         axes[c, 0].grid(True, alpha=0.3)
         axes[c, 0].legend(fontsize=7)
     axes[-1, 0].set_xlabel("time [s]")
-    axes[0, 0].set_title(title)
+    axes[0, 0].set_title(title, y=1.0)
     h = 2.4 * n_ch + 0.6
     fig.subplots_adjust(left=0.16, right=0.97, bottom=0.45 / h + 0.02, top=1 - 0.35 / h,
                         hspace=0.12)
@@ -270,13 +360,14 @@ def plot_bode(path, freq, responses: dict, *, in_names=(), out_names=(), title="
         for j in range(q):
             name = (f"{out_names[i] if i < len(out_names) else i + 1} / "
                     f"{in_names[j] if j < len(in_names) else j + 1}")
-            axes[2 * i, j].set_title(name, fontsize=9)
+            axes[2 * i, j].set_title(name, fontsize=9, y=1.0)
             axes[2 * i, j].set_ylabel(f"magnitude {mag_unit}".strip())
             axes[2 * i + 1, j].set_ylabel("phase [deg]")
             for a in (axes[2 * i, j], axes[2 * i + 1, j]):
                 a.grid(True, which="both", alpha=0.3)
                 _quiet_minor(a)
     axes[0, 0].legend(fontsize=7)
+    _minor_marks(*axes.flat)
     for j in range(q):
         axes[-1, j].set_xlabel("frequency [Hz]")
     fig.suptitle(title)

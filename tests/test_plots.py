@@ -1,0 +1,105 @@
+"""The figures' speed-ups draw what matplotlib would: the envelope thinning against a naive loop,
+the batched minor ticks against matplotlib's own minor ticks (positions and pixels)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mimoilc import plots
+
+matplotlib = pytest.importorskip("matplotlib")
+matplotlib.use("Agg")
+
+
+def _thin_naive(x, *ys, n_cols):
+    """The envelope one slice at a time (the definition)."""
+    x = np.asarray(x)
+    if x.size <= 2 * n_cols:
+        return (x,) + tuple(np.asarray(y) for y in ys)
+    edges = np.linspace(0, x.size, n_cols + 1).astype(int)
+    keep = [0, x.size - 1]
+    for y in ys:
+        for a, b in zip(edges[:-1], edges[1:]):
+            seg = np.asarray(y)[a:b]
+            keep += [a, a + int(np.argmin(seg)), a + int(np.argmax(seg)), b - 1]
+    idx = np.unique(keep)
+    return (x[idx],) + tuple(np.asarray(y)[idx] for y in ys)
+
+
+@pytest.mark.parametrize("n", [10, 1601, 2001, 4999, 20000])
+def test_thin_keeps_each_slices_extremes_like_the_naive_loop(n):
+    rng = np.random.default_rng(n)
+    x = np.arange(n) * 1e-3
+    y1 = np.cumsum(rng.standard_normal(n))
+    y2 = np.sin(x * 50) + 0.01 * rng.standard_normal(n)
+    y2[n // 3] = np.nan if n > 100 else y2[n // 3]  # argmin/argmax pick a NaN first
+    y1[n // 2: n // 2 + 5] = y1[n // 2]  # ties: the first occurrence
+    got = plots._thin(x, y1, y2, n_cols=800)
+    want = _thin_naive(x, y1, y2, n_cols=800)
+    assert len(got) == 3
+    for g, w in zip(got, want):
+        np.testing.assert_array_equal(g, w)
+    if n > 4000:
+        assert got[0].size < n  # something was dropped
+        assert np.nanmax(got[1]) == np.nanmax(y1) and np.nanmin(got[2]) == np.nanmin(y2)
+
+
+def _minor_locs_matplotlib_draws(ax):
+    """Minor tick positions matplotlib itself would draw (its Axis._update_ticks)."""
+    out = []
+    for axis in (ax.xaxis, ax.yaxis):
+        ticks = axis._update_ticks()
+        minor = {t.get_loc() for t in ticks if t in axis.minorTicks}
+        out.append(np.sort(np.asarray(sorted(minor), dtype=float)))
+    return out
+
+
+def _figure(logy=True):
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 1, sharex=True)
+    f = np.logspace(-0.3, 2.7, 200)
+    axes[0].loglog(f, 1 / f ** 2)
+    (axes[1].loglog if logy else axes[1].semilogx)(f, np.sin(f))
+    for a in axes:
+        a.grid(True, which="both", alpha=0.3)
+        plots._quiet_minor(a)
+    fig.canvas.draw()  # final limits
+    return plt, fig, axes
+
+
+def test_minor_marks_are_at_matplotlibs_minor_tick_positions():
+    plt, fig, axes = _figure()
+    want = [_minor_locs_matplotlib_draws(a) for a in axes]
+    plots._minor_marks(*axes)
+    for a, (wx, wy) in zip(axes, want):
+        assert wx.size > 10 and wy.size > 5
+        gx, gy = [c._parts for c in a.get_children() if hasattr(c, "_parts")]
+        np.testing.assert_allclose(np.sort(gx[0].get_xdata()), wx)  # tick marks
+        np.testing.assert_allclose(np.sort(gy[0].get_ydata()), wy)
+        grid_x = gx[1].get_xdata()
+        np.testing.assert_allclose(np.sort(grid_x[np.isfinite(grid_x)][::2]), wx)
+        # matplotlib no longer draws minor ticks of its own (no double marks)
+        for axis in (a.xaxis, a.yaxis):
+            assert not [t for t in axis._update_ticks() if t in axis.minorTicks]
+    plt.close(fig)
+
+
+def test_minor_marks_render_the_same_pixels(tmp_path):
+    from PIL import Image
+
+    images = []
+    for batched in (False, True):
+        plt, fig, axes = _figure(logy=False)
+        if batched:
+            plots._minor_marks(*axes)
+        path = tmp_path / f"{batched}.png"
+        fig.savefig(path, dpi=80)
+        plt.close(fig)
+        images.append(np.asarray(Image.open(path).convert("RGB"), dtype=int))
+    a, b = images
+    assert a.shape == b.shape
+    differ = np.abs(a - b).max(axis=2)
+    # anti-aliasing may round a level differently where lines cross; nothing visible moves
+    assert differ.max() <= 2, differ.max()
