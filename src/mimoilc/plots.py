@@ -205,8 +205,11 @@ def plot_curves(path, freq, curves: dict, *, xlabel="frequency [Hz]", ylabel="",
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4.2))
     m = freq > 0
+    if curves:  # set each scale once (every loglog call would set it, and its ticks, anew)
+        ax.set_xscale("log")
+        ax.set_yscale("log" if logy else "linear")
     for label, y in curves.items():
-        (ax.loglog if logy else ax.semilogx)(*_thin(freq[m], np.asarray(y)[m]), label=label)
+        ax.plot(*_thin(freq[m], np.asarray(y)[m]), label=label)
     if hline is not None:
         ax.axhline(hline, color="k", ls="--", lw=0.8, label=f"level {hline:g}")
     for label, f in (vlines or {}).items():
@@ -247,9 +250,11 @@ def plot_trial_norms(path, norms: dict, *, ylabel="||e_j||_2", title="") -> Path
     """
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4.2))
+    if norms:
+        ax.set_yscale("log")
     for label, y in norms.items():
         y = np.asarray(y, dtype=float)
-        ax.semilogy(np.arange(y.size), y, "o-", ms=3, label=label)
+        ax.plot(np.arange(y.size), y, "o-", ms=3, label=label)
     return _finish(plt, fig, ax, path, "trial j [-]", ylabel, title)
 
 
@@ -349,13 +354,17 @@ def plot_bode(path, freq, responses: dict, *, in_names=(), out_names=(), title="
     fig, axes = plt.subplots(2 * p, q, figsize=(4.2 * q, 2.6 * 2 * p), sharex=True,
                              squeeze=False)
     m = freq > 0
+    axes[0, 0].set_xscale("log")  # shared by all; each scale set once, not per curve
+    for i in range(p):
+        for j in range(q):
+            axes[2 * i, j].set_yscale("log")
     for label, H in responses.items():
         for i in range(p):
             for j in range(q):
                 h = H[m, i, j]
                 f, mag, ph = _thin(freq[m], np.abs(h), np.degrees(np.unwrap(np.angle(h))))
-                axes[2 * i, j].loglog(f, mag, label=label, lw=1.0)
-                axes[2 * i + 1, j].semilogx(f, ph, label=label, lw=1.0)
+                axes[2 * i, j].plot(f, mag, label=label, lw=1.0)
+                axes[2 * i + 1, j].plot(f, ph, label=label, lw=1.0)
     for i in range(p):
         for j in range(q):
             name = (f"{out_names[i] if i < len(out_names) else i + 1} / "
