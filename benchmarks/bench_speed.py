@@ -12,10 +12,10 @@ same run.
    median of repeated trials (what a campaign pays per trial: the impulse responses of SP and
    Lbar are cached for the trial length) and, reported beside it, the first trial with fresh
    models. E3 likewise reports its first call (forms computed) beside the median.
-4. H-infinity synthesis (printer, preview 3, the 3rd-order Q) with one BLAS thread (what
-   ``design_hinf`` does) against the default thread pool, measured as the machine is (on the
-   shared 2-core machine the other sessions keep both cores busy; set
-   ``MIMOILC_BENCH_BUSY=1`` to add a busy process per core).
+4. H-infinity synthesis (printer, preview 3, the 3rd-order Q): the default level scan and the
+   printer study's (``HINF_OPTIONS``), wall and CPU time, with one BLAS thread (what
+   ``design_hinf`` does) against the default thread pool, measured as the machine is and, with
+   ``MIMOILC_BENCH_BUSY=1``, again in the same run with a busy process per core.
 
 Medians of a few repeats; the machine is shared, so only ratios from the same run mean much.
 Prints a table and one ``RESULT {json}`` line per measurement (collected by ``run_all.py`` into
@@ -77,6 +77,56 @@ def result(name, ours, alternative=None, alt_name=None, unit="s", **extra):
                unit=unit, ratio=None if alternative is None else alternative / ours, **extra)
     print("RESULT " + json.dumps(row))
     return row
+
+
+def hinf_rows(sp, Q) -> list:
+    """Part 4: ``design_hinf(sp, 3, Q)`` (default level scan) and the printer study's call (its
+    ``HINF_OPTIONS``), wall and CPU time, one BLAS thread against the default pool; as the
+    machine is and, with ``MIMOILC_BENCH_BUSY=1``, again in the same run with one busy process
+    per core (``while True: pass``)."""
+    import contextlib
+    import subprocess
+    import sys
+
+    import mimoilc.hinf.design as hd
+    from mimoilc.studies.printer.study import HINF_OPTIONS
+
+    def timed(kw, repeat=3):
+        walls, cpus, d = [], [], None
+        for _ in range(repeat):
+            t, c = time.perf_counter(), time.process_time()
+            d = hd.design_hinf(sp, 3, Q, **kw)
+            walls.append(time.perf_counter() - t)
+            cpus.append(time.process_time() - c)
+        return float(np.median(walls)), float(np.median(cpus)), d
+
+    hd.design_hinf(sp, 3, Q)  # warm: imports, the BLAS controller
+    out = []
+    for n_busy in (0, 2) if os.environ.get("MIMOILC_BENCH_BUSY") else (0,):
+        busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"])
+                for _ in range(n_busy)]
+        try:
+            time.sleep(0.2 * n_busy)  # let the busy processes start
+            for label, kw in (("default scan", {}), ("the study's scan", HINF_OPTIONS)):
+                wall, cpu, d = timed(kw)
+                alt = None
+                if not kw:  # the default thread pool: what the code did before the limit
+                    limiter = hd.blas_one_thread
+                    hd.blas_one_thread = contextlib.nullcontext
+                    try:
+                        alt = timed(kw, repeat=1 if n_busy else 3)[0]
+                    finally:
+                        hd.blas_one_thread = limiter
+                out.append(result(
+                    f"H-infinity synthesis, printer, preview 3, {label}, {n_busy} busy "
+                    "processes", wall, alt, None if alt is None else "same code, default BLAS "
+                    "threads", cpu_time=cpu, busy_processes=n_busy, options=kw,
+                    sb10dd_calls=d.n_iterations, gamma=d.gamma))
+        finally:
+            for b in busy:
+                b.kill()
+                b.wait()
+    return out
 
 
 def main() -> None:
@@ -171,39 +221,8 @@ def main() -> None:
                        t_trial_ctrl, "control.forced_response (SP and Lbar)",
                        max_relative_difference=rel, mimoilc_first_trial=t_first))
 
-    # ---- 4. H-infinity synthesis, loaded machine
-    import mimoilc.hinf.design as hd
-
-    busy = []
-    if os.environ.get("MIMOILC_BENCH_BUSY"):
-        import subprocess
-        import sys
-
-        busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
-    try:
-        t_lim = median_time(lambda: hd.design_hinf(sp, 3, Q))
-        limiter = hd.threadpool_limits
-
-        class _Default:  # the default thread pool: what the code did before
-            def __init__(self, *a, **k):
-                pass
-
-            def __enter__(self):
-                return self
-
-            def __exit__(self, *a):
-                return False
-
-        hd.threadpool_limits = _Default
-        try:
-            t_def = median_time(lambda: hd.design_hinf(sp, 3, Q))
-        finally:
-            hd.threadpool_limits = limiter
-    finally:
-        for b in busy:
-            b.kill()
-    rows.append(result("H-infinity synthesis, printer, preview 3, loaded machine", t_lim, t_def,
-                       "same code, default BLAS threads", busy_processes=len(busy)))
+    # ---- 4. H-infinity synthesis, as the machine is and (MIMOILC_BENCH_BUSY=1) loaded
+    rows += hinf_rows(sp, Q)
 
     print()
     print(f"{'what':58s} {'mimoilc':>10s} {'alternative':>12s} {'ratio':>7s}")

@@ -221,8 +221,12 @@ def generalised_plant(sp1: StateSpaceModel, p_eff: int, W: StateSpaceModel, rho:
     return A, B, C, D, q + nv
 
 
-def solve_sb10dd(A, B, C, D, m1: int, ncon: int, nmeas: int, gamma: float):
-    """One SB10DD call; ``(Ak, Bk, Ck, Dk)`` if feasible and Schur stable, else the info code."""
+def solve_sb10dd(A, B, C, D, m1: int, ncon: int, nmeas: int, gamma: float,
+                 p22_zero: bool | None = None):
+    """One SB10DD call; ``(Ak, Bk, Ck, Dk)`` if feasible and Schur stable, else the info code.
+
+    ``p22_zero``: the caller's :func:`p22_vanishes` of this plant (computed here if ``None``).
+    """
     n = A.shape[0]
     try:
         out = sb10dd(n, m1 + ncon, C.shape[0], ncon, nmeas, gamma,
@@ -234,7 +238,7 @@ def solve_sb10dd(A, B, C, D, m1: int, ncon: int, nmeas: int, gamma: float):
     Ak, Bk, Ck, Dk = out[1], out[2], out[3], out[4]
     if not all(np.all(np.isfinite(x)) for x in (Ak, Bk, Ck, Dk)):
         return -2
-    if not closed_loop_stable(A, B, C, D, m1, nmeas, (Ak, Bk, Ck, Dk)):
+    if not closed_loop_stable(A, B, C, D, m1, nmeas, (Ak, Bk, Ck, Dk), p22_zero):
         return -3  # not Schur stable
     return Ak, Bk, Ck, Dk
 
@@ -263,7 +267,8 @@ def p22_vanishes(A: np.ndarray, B2: np.ndarray, C2: np.ndarray, D22: np.ndarray)
     return True
 
 
-def closed_loop_stable(A, B, C, D, m1: int, nmeas: int, K) -> bool:
+def closed_loop_stable(A, B, C, D, m1: int, nmeas: int, K, p22_zero: bool | None = None
+                       ) -> bool:
     """The closed loop of the generalised plant ``(A, B, C, D)`` and ``K = (Ak, Bk, Ck, Dk)``
     is Schur stable (spectral radius below :data:`STABILITY_RADIUS`).
 
@@ -271,12 +276,15 @@ def closed_loop_stable(A, B, C, D, m1: int, nmeas: int, K) -> bool:
     the closed-loop poles are those of the plant and of ``K``, two eigenvalue problems of half
     the size of ``Acl``. Only when their radius is within ``1e-6`` of the limit (or ``P22`` is
     not structurally zero) is the closed-loop matrix ``Acl`` formed and its eigenvalues used,
-    so the verdict near the circle is that of the full matrix.
+    so the verdict near the circle is that of the full matrix. ``p22_zero`` is
+    :func:`p22_vanishes` of the plant if the caller knows it (computed if ``None``).
     """
     Ak, Bk, Ck, Dk = K
     B2 = B[:, m1:]
     C2 = C[C.shape[0] - nmeas:, :]
-    if p22_vanishes(A, B2, C2, D[D.shape[0] - nmeas:, m1:]):
+    if p22_zero is None:
+        p22_zero = p22_vanishes(A, B2, C2, D[D.shape[0] - nmeas:, m1:])
+    if p22_zero:
         r = max((float(np.max(np.abs(np.linalg.eigvals(M)))) for M in (A, Ak) if M.size),
                 default=0.0)
         if r < STABILITY_RADIUS - 1e-6:

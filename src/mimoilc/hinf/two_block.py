@@ -30,6 +30,7 @@ from mimoilc.hinf.plant import (
     measurement_rho,
     mirror,
     output_scaling,
+    p22_vanishes,
     plant_variants,
     poly_fr,
     solve_sb10dd,
@@ -178,6 +179,7 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
     zrows = slice(q_in, 2 * q_in)  # rows of the gain block z2 (scale c g)
     n_calls = 0
     tried: dict[tuple, Any] = {}
+    p22: dict[str, bool] = {}
 
     def attempt(g, variant):
         nonlocal n_calls
@@ -189,12 +191,14 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
         if variant not in plants:
             plants[variant] = lazy[variant]()
         A, B, C, D = plants[variant]
+        if variant not in p22:  # the y rows and u columns do not depend on the level
+            p22[variant] = p22_vanishes(A, B[:, m1:], C[zrows.stop:], D[zrows.stop:, m1:])
         C = C.copy()
         D = D.copy()
         C[zrows] *= gain_weight * g
         D[zrows] *= gain_weight * g
         n_calls += 1
-        res = solve_sb10dd(A, B, C, D, m1, q_in, p_out, g)
+        res = solve_sb10dd(A, B, C, D, m1, q_in, p_out, g, p22_zero=p22[variant])
         if isinstance(res, tuple):
             K = StateSpaceModel(*res, Ts)
             try:
