@@ -110,7 +110,14 @@ def test_chunks_do_not_change_the_result(rng):
     g = StateSpaceModel.delay(4, 2, 1e-3) @ random_stable_model(rng, 10, 2, 2, radius=0.9)
     w = np.linspace(0, np.pi, 30_001)  # several chunks
     full = g.freqresp(w)
-    np.testing.assert_allclose(full[::1000], g.freqresp(w[::1000]), rtol=1e-14, atol=0)
+    # the same scalar functions and coefficients; only the BLAS summation order of a narrow
+    # chunk may differ: a few ulps of the largest term (this form's coefficients are 1e4
+    # times its response: basis condition ~4e10)
+    part = g.freqresp(w[::1000])
+    assert np.abs(full[::1000] - part).max() <= 64 * np.finfo(float).eps * np.abs(
+        g._modal.W).max()
+    ref = direct_freqresp(g.A, g.B, g.C, g.D, w[::1000])
+    assert np.abs(full[::1000] - ref).max() <= 1e-11 * np.abs(ref).max()
 
 
 @pytest.mark.slow

@@ -31,9 +31,9 @@ from mimoilc.analysis.finite_trial import (  # re-exported: the finite-trial cou
     lifted_convergence,
 )
 from mimoilc.analysis.fixedpoint import FixedPoint, fixed_points, lifted_fixed_point
-from mimoilc.analysis.loopdata import frequency_data
+from mimoilc.analysis.loopdata import frequency_data, loop_entries
 from mimoilc.core.filters import ZeroPhaseFilter
-from mimoilc.core.linalg import default_grid, loop_sigma_max, sigma_max
+from mimoilc.core.linalg import default_grid, loop_sigma_entries, loop_sigma_max, sigma_max
 from mimoilc.core.systems import check_same_ts
 from mimoilc.errors import NonFiniteError, OptionError, ShapeError
 
@@ -232,6 +232,11 @@ def e3(sp, L, Q=None, w=None) -> CriterionResult:
     >>> r.holds, r.max < 1e-12
     (True, True)
     """
+    fast = loop_entries(sp, L, Q, w)
+    if fast is not None:
+        w, G, Le, qgain, Ts = fast
+        return CriterionResult("E3", w, loop_sigma_entries(qgain, Le, G, sp.shape), Ts,
+                               "model")
     w, G, Ld, Qd, Ts, kind = frequency_data(sp, L, Q, w)
     return CriterionResult("E3", w, loop_sigma_max(Qd, Ld, G), Ts, kind)
 
@@ -343,8 +348,13 @@ def e8(sp, L, Q: ZeroPhaseFilter | None = None, w=None, *, q=UNSET) -> Criterion
     True
     """
     q = renamed(Q, q, new_name="Q", old_name="q", where="e8")
-    w, G, Ld, _, Ts, kind = frequency_data(sp, L, None, w)
-    base = loop_sigma_max(None, Ld, G)
+    fast = loop_entries(sp, L, None, w)
+    if fast is not None:
+        w, G, Le, _, Ts = fast
+        base, kind = loop_sigma_entries(None, Le, G, sp.shape), "model"
+    else:
+        w, G, Ld, _, Ts, kind = frequency_data(sp, L, None, w)
+        base = loop_sigma_max(None, Ld, G)
     if q is not None:
         if not isinstance(q, ZeroPhaseFilter):
             raise ShapeError("E8 needs a scalar zero-phase filter Q = q I (ZeroPhaseFilter)")

@@ -11,14 +11,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from mimoilc.core.filters import PreviewFilter
+from mimoilc.core.evaluate import response_entries, unit_points
+from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
 from mimoilc.core.frf import FRF, as_frf, is_frd, response_on
 from mimoilc.core.integrators import IntegratorFactor, deflate, deflate_response
 from mimoilc.core.linalg import default_grid
-from mimoilc.core.systems import check_same_ts
+from mimoilc.core.systems import StateSpaceModel, check_same_ts
 from mimoilc.errors import NonFiniteError, OptionError, ShapeError
 
-__all__ = ["frequency_data"]
+__all__ = ["frequency_data", "loop_entries"]
 
 
 def _check_grid(w, min_points: int = 2) -> np.ndarray:
@@ -160,3 +161,65 @@ def _factored_pair(sp, G, L, w, Ts, kind):
         Ld[at0] = L.freqresp(eps)[0]
         G[at0] = response_on(sp, eps)[1][0]
     return G, Ld
+
+
+def loop_entries(sp, L, Q, w):
+    """The fast route of the criteria: ``SP`` and ``L`` entry by entry on one shared
+    ``e^{jw}``, ``Q`` as its scalar gain; ``None`` when it does not apply.
+
+    It applies to a model ``SP``, a :class:`~mimoilc.core.filters.PreviewFilter` without
+    running sums whose ``Lbar`` is a model, and ``Q`` either ``None`` or a scalar
+    :class:`~mimoilc.core.filters.ZeroPhaseFilter` (``Q = q I``), with ``L`` finite on the
+    grid; everything else (FRFs, integrating filters, matrix ``Q``) takes
+    :func:`frequency_data`. The unit-circle points are computed once and shared by ``SP``,
+    ``Lbar``, the preview and ``Q`` (:func:`mimoilc.core.evaluate.response_entries`).
+
+    Parameters
+    ----------
+    sp, L, Q, w
+        As for :func:`frequency_data` (``w=None``: the default grid).
+
+    Returns
+    -------
+    tuple or None
+        ``(w, G, Le, qgain, Ts)``: the grid, ``SP`` and ``L = z^p Lbar`` as entries
+        ``(p q, n_freq)`` and ``(q p, n_freq)`` (row ``i n + j`` is entry ``(i, j)``), ``|q|^2``
+        on the grid (``None`` for ``Q = I``) and the sampling time [s].
+
+    Raises
+    ------
+    OptionError, NonFiniteError
+        A bad grid (as :func:`frequency_data`).
+    """
+    if not (isinstance(sp, StateSpaceModel) and isinstance(L, PreviewFilter)
+            and L.integrators is None and isinstance(L.lbar, StateSpaceModel)
+            and (Q is None or isinstance(Q, ZeroPhaseFilter))):
+        return None
+    p, q = sp.shape
+    if L.shape != (q, p) or (Q is not None and Q.n_channels != q):
+        return None  # frequency_data raises the shape error
+    check_same_ts(sp.Ts, L.Ts)
+    if Q is not None:
+        check_same_ts(sp.Ts, Q.Ts)
+    w = default_grid() if w is None else _check_grid(w)
+    z = unit_points(w)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        Le = response_entries(L.lbar, z, unit=True)
+        if not np.all(np.isfinite(Le)):
+            return None  # poles on the circle (w = 0 of an integrating filter): the limit
+        if L.preview:
+            Le *= _power(z, L.preview)
+    G = response_entries(sp, z, unit=True)
+    qgain = None if Q is None else Q.gain_on_circle(z)
+    return w, G, Le, qgain, sp.Ts
+
+
+def _power(z: np.ndarray, k: int) -> np.ndarray:
+    """``z^k`` for ``|z| = 1``: repeated products for small ``k`` (a few ulps), else
+    ``e^{j k w}`` from the angle."""
+    if k <= 8:
+        out = z.copy()
+        for _ in range(k - 1):
+            out *= z
+        return out
+    return unit_points(k * np.angle(z))

@@ -36,8 +36,11 @@ import scipy.linalg
 import threadpoolctl
 from scipy.linalg import lapack
 
-__all__ = ["MAX_BASIS_COND", "MAX_CHECKED_COND", "CHECK_RTOL", "CLUSTER_TOL", "NEAR_ZERO", "ModalForm", "modal_form", "evaluate_modal",
-           "evaluate_schur"]
+from mimoilc.core.modal_sum import SumPlan, evaluate_sum, sum_plan
+
+__all__ = ["MAX_BASIS_COND", "MAX_CHECKED_COND", "CHECK_RTOL", "CLUSTER_TOL", "NEAR_ZERO",
+           "ModalForm", "modal_form", "evaluate_modal", "modal_entries", "response_entries",
+           "unit_points", "evaluate_schur"]
 
 #: Largest condition number of the (block-)eigenvector basis the modal routes accept.
 MAX_BASIS_COND = 1e6
@@ -75,6 +78,10 @@ class ModalForm:
         Blocks evaluated by a triangular solve per point.
     cond : float
         Condition number of the basis transformation (``1`` for unitary).
+    series : list of (int, T, B, C)
+        Power sums that truncate a convergent series (a cluster near 0 that is not
+        nilpotent): index into ``powers`` and the cluster's triangular block. The series holds
+        on and outside the unit circle; points inside use the block's triangular solve.
 
     Examples
     --------
@@ -92,6 +99,7 @@ class ModalForm:
     W: np.ndarray
     solves: list = field(default_factory=list)
     cond: float = 1.0
+    series: list = field(default_factory=list)
 
     def __iter__(self):
         """Unpacks to itself alone: ``evaluate_modal(*form, D, z)`` (the tuple-era call) works."""
@@ -200,6 +208,15 @@ def _block_modal_form(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> ModalForm 
             merged = np.concatenate([groups[zero[0]]] + [groups[k] for k in near])
             groups = [g for k, g in enumerate(groups) if k not in near and k != zero[0]]
             groups.append(merged)
+    else:
+        # no exact zero cluster, but several eigenvalues near 0 (e.g. a balanced truncation of
+        # an FIR part): one cluster, summed as a series in 1/z (decoupled one by one they give
+        # an ill-conditioned basis)
+        near = [k for k, g in enumerate(groups) if np.abs(np.diag(T)[g]).max() <= NEAR_ZERO]
+        if sum(groups[k].size for k in near) > 1:
+            merged = np.concatenate([groups[k] for k in near])
+            groups = [g for k, g in enumerate(groups) if k not in near]
+            groups.append(merged)
     order = np.concatenate(groups)
     cur = list(range(n))
     for j, lab in enumerate(order):  # make every cluster contiguous (exact diagonal moves)
@@ -227,7 +244,7 @@ def _block_modal_form(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> ModalForm 
     cond = float(np.linalg.cond(S))
     if not cond <= MAX_CHECKED_COND:
         return None
-    lam, res, pairs, pair_w, powers, pow_w, solves = [], [], [], [], [], [], []
+    lam, res, pairs, pair_w, powers, pow_w, solves, series = [], [], [], [], [], [], [], []
     for a, b in zip(bounds[:-1], bounds[1:]):
         Tb, Bb, Cb = T[a:b, a:b], Bt[a:b], Ct[:, a:b]
         d = np.diag(Tb)
@@ -239,19 +256,23 @@ def _block_modal_form(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> ModalForm 
             if m == 2:
                 pairs.append((k, k + 1))
                 pair_w.append(Tb[0, 1] * np.outer(Cb[:, 0], Bb[1]).ravel())
-        elif np.all(d == d[0]) or (d[0] == 0 and np.abs(d).max() <= NEAR_ZERO):
-            Ms = _power_series(Tb - d[0] * np.eye(m), Bb, Cb)
+        elif np.all(d == d[0]) or np.abs(d).max() <= NEAR_ZERO:
+            mu = d[0] if np.all(d == d[0]) else 0.0
+            N = Tb - mu * np.eye(m)
+            Ms = _power_series(N, Bb, Cb)
             if Ms is None:
                 return None
             if Ms:
-                powers.append((complex(d[0]), len(Ms)))
+                if np.any(np.tril(N)):  # a truncated series: valid for |z - mu| >= 1 only
+                    series.append((len(powers), Tb.copy(), Bb.copy(), Cb.copy()))
+                powers.append((complex(mu), len(Ms)))
                 pow_w.extend(Ms)
         else:
             solves.append((Tb.copy(), Bb.copy(), Cb.copy()))
     pq = B.shape[1] * C.shape[0]
     W = np.array(res + pair_w + pow_w, dtype=complex).reshape(-1, pq)
     form = ModalForm(np.array(lam, dtype=complex), np.array(pairs, dtype=int).reshape(-1, 2),
-                     powers, W, solves, cond)
+                     powers, W, solves, cond, series)
     if cond > MAX_BASIS_COND and not _agrees_with_schur(form, A, B, C):
         return None
     return form
@@ -310,8 +331,79 @@ def _power_series(N: np.ndarray, B: np.ndarray, C: np.ndarray, tol: float = 1e-1
     return Ms if exact else None
 
 
-def evaluate_modal(form: ModalForm, D: np.ndarray, z: np.ndarray) -> np.ndarray:
+def unit_points(w: np.ndarray) -> np.ndarray:
+    """``e^{jw}`` as ``cos w + j sin w`` (the same numbers as ``numpy.exp(1j w)`` to rounding,
+    several times faster), shape ``(n,)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> w = np.array([0.0, 0.5, np.pi])
+    >>> bool(np.allclose(unit_points(w), np.exp(1j * w), rtol=0, atol=1e-15))
+    True
+    """
+    w = np.asarray(w, dtype=float).ravel()
+    z = np.empty(w.size, dtype=complex)
+    np.cos(w, out=z.real)
+    np.sin(w, out=z.imag)
+    return z
+
+
+def _plan(form: ModalForm, inside: bool = False) -> SumPlan:
+    """The compiled :class:`~mimoilc.core.modal_sum.SumPlan` of a form (cached on it); with
+    ``inside`` the truncated series of ``form.series`` are left out."""
+    name = "_sum_plan_inside" if inside else "_sum_plan"
+    key = (id(form.W), form.W.shape)
+    cached = form.__dict__.get(name)
+    if cached is None or cached[0] != key:
+        skip = {i for i, *_ in form.series} if inside else set()
+        cached = (key, sum_plan(form, skip))
+        form.__dict__[name] = cached
+    return cached[1]
+
+
+def modal_entries(form: ModalForm, D: np.ndarray, z: np.ndarray,
+                  unit: bool = False) -> np.ndarray:
+    """``C (zI - A)^-1 B + D`` entry by entry, shape ``(p q, n_z)`` (row ``i q + j`` is entry
+    ``(i, j)``; each row contiguous over the points).
+
+    Parameters
+    ----------
+    form : ModalForm
+    D : ndarray, shape (p, q)
+    z : ndarray of complex, shape (n_z,)
+    unit : bool
+        True when every ``|z| = 1`` (e.g. :func:`unit_points`).
+
+    Returns
+    -------
+    ndarray of complex, shape (p q, n_z)
+    """
+    p, q = D.shape
+    z = np.asarray(z, dtype=complex).ravel()
+    d = np.asarray(D).ravel()
+    with _one_blas_thread():
+        out = evaluate_sum(_plan(form), d, z, unit)
+        inside = np.flatnonzero(np.abs(z) < 1.0) if form.series and not unit else []
+        if len(inside):  # truncated series do not hold there: the clusters' solves instead
+            zi = z[inside]
+            part = evaluate_sum(_plan(form, inside=True), d, zi, False)
+            for _, Tb, Bb, Cb in form.series:
+                part += evaluate_schur(Tb, Bb, Cb, np.zeros((p, q)), zi).reshape(
+                    zi.size, p * q).T
+            out[:, inside] = part
+    for Tb, Bb, Cb in form.solves:
+        out += evaluate_schur(Tb, Bb, Cb, np.zeros((p, q)), z).reshape(z.size, p * q).T
+    return out
+
+
+def evaluate_modal(form: ModalForm, D: np.ndarray, z: np.ndarray,
+                   unit: bool = False) -> np.ndarray:
     """``C (zI - A)^-1 B + D`` at the points ``z`` from a :class:`ModalForm`, ``(n_z, p, q)``.
+
+    The scalar functions are evaluated as contiguous rows over the points and combined with
+    the coefficients in one matrix product per chunk (:mod:`mimoilc.core.modal_sum`); the
+    result is a view with the points on the first axis.
 
     Parameters
     ----------
@@ -319,6 +411,8 @@ def evaluate_modal(form: ModalForm, D: np.ndarray, z: np.ndarray) -> np.ndarray:
         From :func:`modal_form`.
     D : ndarray, shape (p, q)
     z : ndarray of complex, shape (n_z,)
+    unit : bool
+        True when every ``|z| = 1`` (a frequency response): ``1/z`` is ``conj(z)``.
 
     Returns
     -------
@@ -336,39 +430,33 @@ def evaluate_modal(form: ModalForm, D: np.ndarray, z: np.ndarray) -> np.ndarray:
     ((2, 1, 1), True)
     """
     p, q = D.shape
+    out = modal_entries(form, D, z, unit)
+    return out.T.reshape(out.shape[1], p, q)
+
+
+def response_entries(model, z: np.ndarray, unit: bool = False) -> np.ndarray:
+    """Entries ``(p q, n_z)`` of a state-space model's response at ``z`` (modal or Schur
+    route, as :meth:`~mimoilc.core.systems.StateSpaceModel.evaluate` chooses).
+
+    Parameters
+    ----------
+    model : StateSpaceModel
+    z : ndarray of complex, shape (n_z,)
+    unit : bool
+        True when every ``|z| = 1``.
+
+    Returns
+    -------
+    ndarray of complex, shape (p q, n_z)
+    """
     z = np.asarray(z, dtype=complex).ravel()
-    out = np.empty((z.size, p * q), dtype=complex)
-    n1 = form.lam.size
-    ncol = form.n_columns
-    chunk = max(256, 2**18 // max(ncol, 1))
-    # column-major: every scalar function of the points is one contiguous column
-    R = np.empty((ncol, min(chunk, z.size)), dtype=complex).T
-    d = D.astype(complex).ravel()
-    with np.errstate(divide="ignore", invalid="ignore"), _one_blas_thread():
-        for s in range(0, z.size, chunk):
-            zz = z[s:s + chunk]
-            r = R[:zz.size]
-            np.subtract(zz[:, None], form.lam[None, :], out=r[:, :n1])
-            np.reciprocal(r[:, :n1], out=r[:, :n1])
-            k = n1
-            for i, j in form.pairs:
-                np.multiply(r[:, i], r[:, j], out=r[:, k])
-                k += 1
-            for mu, K in form.powers:
-                np.subtract(zz, mu, out=r[:, k])
-                np.reciprocal(r[:, k], out=r[:, k])
-                for j in range(1, K):
-                    np.multiply(r[:, k + j - 1], r[:, k], out=r[:, k + j])
-                k += K
-            if ncol:
-                np.matmul(r, form.W, out=out[s:s + chunk])
-                out[s:s + chunk] += d
-            else:
-                out[s:s + chunk] = d
-    out = out.reshape(z.size, p, q)
-    for Tb, Bb, Cb in form.solves:
-        out += evaluate_schur(Tb, Bb, Cb, np.zeros((p, q)), z)
-    return out
+    p, q = model.D.shape
+    if model.n_states == 0:
+        return np.repeat(model.D.astype(complex).reshape(p * q, 1), z.size, axis=1)
+    form = model._modal
+    if form is not None:
+        return modal_entries(form, model.D, z, unit)
+    return evaluate_schur(*model._schur, model.D, z).reshape(z.size, p * q).T
 
 
 def evaluate_schur(T: np.ndarray, Zb: np.ndarray, CZ: np.ndarray, D: np.ndarray,

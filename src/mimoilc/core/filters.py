@@ -27,6 +27,7 @@ import numpy as np
 import scipy.signal
 
 from mimoilc import _validate
+from mimoilc.core.evaluate import unit_points
 from mimoilc.core.preview import PreviewFilter  # L has its own module; importable from here too
 from mimoilc.core.systems import StateSpaceModel, as_model, check_signal
 from mimoilc.errors import DesignError, NonFiniteError, OptionError, ShapeError
@@ -65,6 +66,21 @@ def butterworth_gain(order: int, cutoff, w) -> np.ndarray:
     with np.errstate(divide="ignore", over="ignore"):
         ratio = np.tan(np.minimum(w, np.pi) / 2) / np.tan(cutoff / 2)
         return 1.0 / (1.0 + ratio ** (2 * int(order)))
+
+
+def _poly_gain(c: np.ndarray, zc: np.ndarray) -> np.ndarray:
+    """``|sum_k c[k] zc^k|^2`` by Horner's rule in place (the operations of
+    ``numpy.polyval``), ``zc = e^{-jw}``."""
+    if c.size < 2:
+        return np.full(zc.size, float(c[0]) ** 2 if c.size else 0.0)
+    y = np.multiply(zc, c[-1])
+    for k in range(c.size - 2, 0, -1):
+        y += c[k]
+        y *= zc
+    y += c[0]
+    v = y.view(float)
+    v *= v
+    return v[0::2] + v[1::2]
 
 
 def _poly_response(c: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -255,7 +271,41 @@ class ZeroPhaseFilter:
     # --------------------------------------------------------- responses
     def scalar_response(self, w) -> np.ndarray:
         """``|q_c(e^{jw})|^2`` (real, non-negative), shape ``(n_freq,)``."""
-        return np.abs(self.causal_response(w)) ** 2
+        return self.gain_on_circle(unit_points(np.atleast_1d(np.asarray(w, dtype=float))))
+
+    def gain_on_circle(self, z) -> np.ndarray:
+        """``|q_c(z)|^2`` at points ``z = e^{jw}`` of the unit circle, shape ``(n,)``.
+
+        Each second-order section (or the polynomials ``b, a``) is evaluated in ``conj(z) =
+        z^-1`` by Horner's rule in place (the operations of ``numpy.polyval``); the squared
+        magnitudes are divided, no complex division.
+
+        Parameters
+        ----------
+        z : ndarray of complex, shape (n,)
+            Points with ``|z| = 1`` (e.g. :func:`mimoilc.core.evaluate.unit_points`).
+
+        Returns
+        -------
+        ndarray of float, shape (n,)
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> Q = ZeroPhaseFilter.butterworth(3, 0.4, 1, 1.0)
+        >>> w = np.array([0.0, 0.4, 2.0])
+        >>> ref = np.abs(scipy.signal.sosfreqz(Q.sos, w)[1]) ** 2
+        >>> bool(np.allclose(Q.gain_on_circle(np.exp(1j * w)), ref, rtol=1e-12, atol=0))
+        True
+        """
+        zc = np.conj(np.asarray(z, dtype=complex).ravel())
+        if self.sos is None:
+            return _poly_gain(self.b, zc) / _poly_gain(self.a, zc)
+        out = np.ones(zc.size)
+        for sec in self.sos:
+            out *= _poly_gain(np.trim_zeros(sec[:3], "b"), zc)
+            out /= _poly_gain(np.trim_zeros(sec[3:], "b"), zc)
+        return out
 
     def causal_response(self, w) -> np.ndarray:
         """``q_c(e^{jw})`` (complex), shape ``(n_freq,)``."""

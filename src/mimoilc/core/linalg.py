@@ -9,7 +9,8 @@ import numpy as np
 
 from mimoilc.errors import ShapeError
 
-__all__ = ["sigma_max", "loop_sigma_max", "default_grid", "enriched_grid"]
+__all__ = ["sigma_max", "loop_sigma_max", "loop_sigma_entries", "default_grid",
+           "enriched_grid"]
 
 
 def default_grid(n: int = 4000) -> np.ndarray:
@@ -108,6 +109,63 @@ def loop_sigma_max(Qd: np.ndarray | None, Ld: np.ndarray, G: np.ndarray) -> np.n
         m00, m01, m10, m11 = (q00 * m00 + q01 * m10, q00 * m01 + q01 * m11,
                               q10 * m00 + q11 * m10, q10 * m01 + q11 * m11)
     return _sigma2(m00, m01, m10, m11)
+
+
+def loop_sigma_entries(qgain: np.ndarray | None, Le: np.ndarray, G: np.ndarray,
+                       shape: tuple[int, int]) -> np.ndarray:
+    """``|q|^2 sigma_max(I - L SP)`` from entry rows (E3 with ``Q = q I``; E8), ``(n_freq,)``.
+
+    The entry layout of :func:`mimoilc.core.evaluate.response_entries`: one contiguous row
+    per entry, so the 2x2 loop is a few vectorised products per entry and the closed form of
+    :func:`sigma_max`; ``Q = q I`` is a non-negative real scalar, so it multiplies
+    ``sigma_max`` (no matrix product).
+
+    Parameters
+    ----------
+    qgain : ndarray, shape (n_freq,), or None
+        ``|q_c|^2 >= 0`` per frequency; ``None`` for ``Q = I``.
+    Le : ndarray of complex, shape (q p, n_freq)
+        Learning filter entries (row ``i p + j`` is ``L_ij``).
+    G : ndarray of complex, shape (p q, n_freq)
+        Process sensitivity entries (row ``i q + j`` is ``SP_ij``).
+    shape : (int, int)
+        ``(p, q)`` of ``SP``.
+
+    Returns
+    -------
+    ndarray, shape (n_freq,)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> G = np.array([[1.0], [0.2], [0.0], [1.0]]) * np.ones((1, 3))   # [[1, 0.2], [0, 1]]
+    >>> L = np.array([[1.0], [0.0], [0.0], [1.0]]) * np.ones((1, 3))   # I
+    >>> loop_sigma_entries(None, L.astype(complex), G.astype(complex), (2, 2))
+    array([0.2, 0.2, 0.2])
+    """
+    p, q = shape
+    nz = G.shape[1]
+    if (p, q) == (2, 2):
+        l00, l01, l10, l11 = Le
+        g00, g01, g10, g11 = G
+        m00 = l00 * g00
+        m00 += l01 * g10
+        m00 -= 1.0
+        m01 = l00 * g01
+        m01 += l01 * g11
+        m10 = l10 * g00
+        m10 += l11 * g10
+        m11 = l10 * g01
+        m11 += l11 * g11
+        m11 -= 1.0
+        out = _sigma2(m00, m01, m10, m11)  # sigma_max(-X) = sigma_max(X)
+    else:
+        Ld = Le.T.reshape(nz, q, p)
+        X = np.eye(q) - Ld @ G.T.reshape(nz, p, q)
+        out = sigma_max(X)
+    if qgain is not None:
+        out *= qgain
+    return out
 
 
 def _sigma2(a, b, c, d):

@@ -190,7 +190,9 @@ class StateSpaceModel:
     def freqresp(self, w: Any) -> np.ndarray:
         """Frequency response ``G(e^{jw})`` on the grid ``w`` [rad/sample].
 
-        Vectorised over frequency: one batched LU solve of ``(e^{jw} I - A) X = B``.
+        Vectorised over frequency: the (block-)modal sum of :mod:`mimoilc.core.evaluate`
+        (points on the unit circle, so ``1/z = conj(z)``), else a triangular solve per point
+        on the complex Schur form.
 
         Parameters
         ----------
@@ -206,7 +208,11 @@ class StateSpaceModel:
             raise ShapeError(f"frequency grid must be 1-D, got shape {w.shape}")
         if not np.all(np.isfinite(w)):
             raise NonFiniteError("frequency grid contains NaN or inf")
-        z = np.exp(1j * w)
+        z = np.empty(w.size, dtype=complex)  # e^{jw}: cos and sin are faster than exp
+        np.cos(w, out=z.real)
+        np.sin(w, out=z.imag)
+        if self.n_states and self._modal is not None:
+            return evaluate_modal(self._modal, self.D, z, unit=True)
         return self.evaluate(z)
 
     def evaluate(self, z: Any) -> np.ndarray:
