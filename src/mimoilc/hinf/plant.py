@@ -222,10 +222,11 @@ def generalised_plant(sp1: StateSpaceModel, p_eff: int, W: StateSpaceModel, rho:
 
 
 def solve_sb10dd(A, B, C, D, m1: int, ncon: int, nmeas: int, gamma: float,
-                 p22_zero: bool | None = None):
+                 p22_zero: bool | None = None, plant_radius: float | None = None):
     """One SB10DD call; ``(Ak, Bk, Ck, Dk)`` if feasible and Schur stable, else the info code.
 
-    ``p22_zero``: the caller's :func:`p22_vanishes` of this plant (computed here if ``None``).
+    ``p22_zero``, ``plant_radius``: the caller's :func:`p22_vanishes` and spectral radius of
+    ``A`` for this plant (computed here if ``None``; a level scan reuses them).
     """
     n = A.shape[0]
     try:
@@ -238,13 +239,19 @@ def solve_sb10dd(A, B, C, D, m1: int, ncon: int, nmeas: int, gamma: float,
     Ak, Bk, Ck, Dk = out[1], out[2], out[3], out[4]
     if not all(np.all(np.isfinite(x)) for x in (Ak, Bk, Ck, Dk)):
         return -2
-    if not closed_loop_stable(A, B, C, D, m1, nmeas, (Ak, Bk, Ck, Dk), p22_zero):
+    if not closed_loop_stable(A, B, C, D, m1, nmeas, (Ak, Bk, Ck, Dk), p22_zero,
+                              plant_radius):
         return -3  # not Schur stable
     return Ak, Bk, Ck, Dk
 
 
 #: Spectral radius a closed loop must stay below to count as Schur stable.
 STABILITY_RADIUS = 1.0 - 1e-10
+
+
+def spectral_radius(A: np.ndarray) -> float:
+    """``max |eig(A)|`` (0 for an empty matrix)."""
+    return float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
 
 
 def p22_vanishes(A: np.ndarray, B2: np.ndarray, C2: np.ndarray, D22: np.ndarray) -> bool:
@@ -267,8 +274,8 @@ def p22_vanishes(A: np.ndarray, B2: np.ndarray, C2: np.ndarray, D22: np.ndarray)
     return True
 
 
-def closed_loop_stable(A, B, C, D, m1: int, nmeas: int, K, p22_zero: bool | None = None
-                       ) -> bool:
+def closed_loop_stable(A, B, C, D, m1: int, nmeas: int, K, p22_zero: bool | None = None,
+                       plant_radius: float | None = None) -> bool:
     """The closed loop of the generalised plant ``(A, B, C, D)`` and ``K = (Ak, Bk, Ck, Dk)``
     is Schur stable (spectral radius below :data:`STABILITY_RADIUS`).
 
@@ -276,8 +283,9 @@ def closed_loop_stable(A, B, C, D, m1: int, nmeas: int, K, p22_zero: bool | None
     the closed-loop poles are those of the plant and of ``K``, two eigenvalue problems of half
     the size of ``Acl``. Only when their radius is within ``1e-6`` of the limit (or ``P22`` is
     not structurally zero) is the closed-loop matrix ``Acl`` formed and its eigenvalues used,
-    so the verdict near the circle is that of the full matrix. ``p22_zero`` is
-    :func:`p22_vanishes` of the plant if the caller knows it (computed if ``None``).
+    so the verdict near the circle is that of the full matrix. ``p22_zero`` and
+    ``plant_radius`` (:func:`p22_vanishes`, :func:`spectral_radius` of ``A``) are computed if
+    ``None``.
     """
     Ak, Bk, Ck, Dk = K
     B2 = B[:, m1:]
@@ -285,8 +293,8 @@ def closed_loop_stable(A, B, C, D, m1: int, nmeas: int, K, p22_zero: bool | None
     if p22_zero is None:
         p22_zero = p22_vanishes(A, B2, C2, D[D.shape[0] - nmeas:, m1:])
     if p22_zero:
-        r = max((float(np.max(np.abs(np.linalg.eigvals(M)))) for M in (A, Ak) if M.size),
-                default=0.0)
+        r = max(spectral_radius(A) if plant_radius is None else plant_radius,
+                spectral_radius(Ak))
         if r < STABILITY_RADIUS - 1e-6:
             return True
     Acl = np.block([[A + B2 @ Dk @ C2, B2 @ Ck], [Bk @ C2, Ak]])

@@ -34,6 +34,7 @@ from mimoilc.hinf.plant import (
     plant_variants,
     poly_fr,
     solve_sb10dd,
+    spectral_radius,
     weight_model,
 )
 from mimoilc.hinf.result import HinfDesign, HinfRegularisation, make_design
@@ -131,6 +132,20 @@ def _stack_rho(F, G, lb_fr, Wf, rho, g, gain_weight, Vf):
     return np.concatenate([top, bot], axis=1)
 
 
+def _sigma_max_two_columns(M: np.ndarray) -> np.ndarray:
+    """Largest singular value of each ``(m, 2)`` matrix of a stack, shape ``(n,)``.
+
+    ``sigma_max^2`` is the largest eigenvalue of the 2x2 Gram matrix ``[[a, b], [b*, d]]``,
+    ``(a + d) / 2 + sqrt(((a - d) / 2)^2 + |b|^2)`` (a sum of non-negative terms: no
+    cancellation for the largest root); a batched SVD of the 4x2 stacks costs ten times more.
+    """
+    c0, c1 = M[:, :, 0], M[:, :, 1]
+    a = np.sum(c0.real ** 2 + c0.imag ** 2, axis=1)
+    d = np.sum(c1.real ** 2 + c1.imag ** 2, axis=1)
+    b = np.sum(np.conj(c0) * c1, axis=1)
+    return np.sqrt(0.5 * (a + d) + np.sqrt((0.5 * (a - d)) ** 2 + b.real ** 2 + b.imag ** 2))
+
+
 def controller_response(K: StateSpaceModel, z: np.ndarray) -> np.ndarray:
     """``K(z)`` of an SB10DD controller by the backward-stable Schur route, ``(n_z, q, p)``.
 
@@ -173,13 +188,13 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
         G = (gain_weight * g) * Vf[:, None, None] * LS
         M = (_stack_rho(F, G, lb_fr, Wf, rho, g, gain_weight, Vf) if rho
              else np.concatenate([F, G], axis=1))
-        return float(np.max(sigma_max(M)))
+        return float(np.max(_sigma_max_two_columns(M) if M.shape[2] == 2 else sigma_max(M)))
 
     plants, lazy, m1 = plant_variants(sp1, p_eff, W, V, rho)
     zrows = slice(q_in, 2 * q_in)  # rows of the gain block z2 (scale c g)
     n_calls = 0
     tried: dict[tuple, Any] = {}
-    p22: dict[str, bool] = {}
+    p22: dict[str, tuple] = {}  # variant -> (P22 = 0 structurally, spectral radius of A)
 
     def attempt(g, variant):
         nonlocal n_calls
@@ -191,14 +206,15 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
         if variant not in plants:
             plants[variant] = lazy[variant]()
         A, B, C, D = plants[variant]
-        if variant not in p22:  # the y rows and u columns do not depend on the level
-            p22[variant] = p22_vanishes(A, B[:, m1:], C[zrows.stop:], D[zrows.stop:, m1:])
+        if variant not in p22:  # A, the y rows and the u columns do not depend on the level
+            p22[variant] = (p22_vanishes(A, B[:, m1:], C[zrows.stop:], D[zrows.stop:, m1:]),
+                            spectral_radius(A))
         C = C.copy()
         D = D.copy()
         C[zrows] *= gain_weight * g
         D[zrows] *= gain_weight * g
         n_calls += 1
-        res = solve_sb10dd(A, B, C, D, m1, q_in, p_out, g, p22_zero=p22[variant])
+        res = solve_sb10dd(A, B, C, D, m1, q_in, p_out, g, *p22[variant])
         if isinstance(res, tuple):
             K = StateSpaceModel(*res, Ts)
             try:
