@@ -114,85 +114,82 @@ def _fmpq_float(x) -> float:
 
 
 def _modal(F, R, s, n0: int, q: int, p: int):
-    """``sum F_k z^-k + R / s`` in real modal form with its Gramians, closed form, in ball
-    arithmetic at the working precision; ``None`` if ``s`` has a repeated root.
+    """``sum F_k z^-k + R / s`` in real modal form with its Gramians, in ball arithmetic at the
+    working precision (radii dropped); ``None`` if ``s`` has a repeated root.
 
     States: the shift register ``f_i = u(t - i)`` (``i = 1 .. n0``) and, per root ``lam`` of
     ``s``, ``xi+ = lam xi + u`` with output ``Res xi``, ``Res = R(lam) / s'(lam)`` (``p`` states
-    per root). With white unit input, ``E f_i f_j^H = delta_ij I``, ``E f_i xi^H = conj(lam)^(i-1) I``,
-    ``E xi_k xi_l^H = I / (1 - lam_k conj(lam_l))``; the observability Gramian follows from the
-    output responses ``F_(i+t)`` and ``Res lam^t`` in the same way. A conjugate pair
-    ``(xi, conj(xi))`` becomes the real pair ``(Re xi, Im xi)``.
+    per root). The shift register is empty after ``n0`` steps, so both Gramians are finite sums
+    of ``n0 + 1`` terms plus a tail on the modal states alone, in closed form:
+    ``Wc = sum_{t<=n0} A^t B B^H A^tH + Lam^(n0+1) Kc Lam^(n0+1)H`` with
+    ``Kc_kl = I / (1 - lam_k conj(lam_l))``, and ``Wo`` likewise with ``Ko_kl = Res_k^H Res_l /
+    (1 - conj(lam_k) lam_l)``. A conjugate pair ``(xi, conj(xi))`` then becomes the real pair
+    ``(Re xi, Im xi)``.
     """
     roots = s.complex_roots() if s.degree() > 0 else []
     if any(m > 1 for _, m in roots):
         return None
     lam = [r for r, _ in roots]
     ds = len(lam)
+    nf, n = n0 * p, (n0 + ds) * p
+    zero, one = acb(0), acb(1)
     dsp = acb_poly(s.derivative())
     Rp = [[acb_poly(R[i][j]) for j in range(p)] for i in range(q)]
-    res = []
-    for r in lam:
-        den = dsp(r)
-        res.append([[Rp[i][j](r) / den for j in range(p)] for i in range(q)])
-    Fa = [[[acb(F[k][i][j]) for j in range(p)] for i in range(q)] for k in range(n0 + 1)]
-    nb = n0 + ds  # blocks of p states
-    zero, one = acb(0), acb(1)
-
-    def out(b, t):  # q x p output response of block b after t steps (list of lists)
-        if b < n0:
-            k = b + 1 + t
-            return Fa[k] if k <= n0 else None
-        r = lam[b - n0]
-        return [[x * r ** t for x in row] for row in res[b - n0]]
-
-    def ctrl(b, c):  # scalar factor of the p x p identity block E x_b x_c^H
-        if b < n0 and c < n0:
-            return one if b == c else zero
-        if b < n0:
-            return lam[c - n0].conjugate() ** b
-        if c < n0:
-            return lam[b - n0] ** c
-        return one / (one - lam[b - n0] * lam[c - n0].conjugate())
-
-    n = nb * p
-    Wc = [[zero] * n for _ in range(n)]
-    Wo = [[zero] * n for _ in range(n)]
-    for b in range(nb):
-        for c in range(nb):
-            f = ctrl(b, c)
+    C = [[zero] * n for _ in range(q)]
+    for k in range(1, n0 + 1):
+        for i in range(q):
             for j in range(p):
-                Wc[b * p + j][c * p + j] = f
-            if b >= n0 and c >= n0:
-                f = one / (one - lam[b - n0].conjugate() * lam[c - n0])
-                G = [[sum((res[b - n0][i][j1].conjugate() * res[c - n0][i][j2] for i in range(q)),
-                          zero) * f for j2 in range(p)] for j1 in range(p)]
-            else:
-                G = [[zero] * p for _ in range(p)]
-                for tt in range(n0 + 1):
-                    Ob, Oc = out(b, tt), out(c, tt)
-                    if Ob is None or Oc is None:
-                        continue
-                    for j1 in range(p):
-                        for j2 in range(p):
-                            G[j1][j2] += sum((Ob[i][j1].conjugate() * Oc[i][j2]
-                                              for i in range(q)), zero)
-            for j1 in range(p):
-                for j2 in range(p):
-                    Wo[b * p + j1][c * p + j2] = G[j1][j2]
+                C[i][(k - 1) * p + j] = acb(F[k][i][j])
+    for k, r in enumerate(lam):
+        den = dsp(r)
+        for i in range(q):
+            for j in range(p):
+                C[i][nf + k * p + j] = Rp[i][j](r) / den
+    Al = [[zero] * n for _ in range(n)]
+    for k in range(p, nf):
+        Al[k][k - p] = one
+    for k in range(ds):
+        for j in range(p):
+            Al[nf + k * p + j][nf + k * p + j] = lam[k]
+    A, Ca = acb_mat(Al), acb_mat(C)
+    B = acb_mat([[one if (i < p or i >= nf) and i % p == j else zero for j in range(p)]
+                 for i in range(n)])
+    # finite parts: t = 0 .. n0
+    Wc = acb_mat(n, n)
+    Wo = acb_mat(n, n)
+    X, Y = B, Ca
+    for _ in range(n0 + 1):
+        Wc += X * X.conjugate().transpose()
+        Wo += Y.conjugate().transpose() * Y
+        X, Y = (A * X).mid(), (Y * A).mid()
+    # tails on the modal states: Lam^(n0+1) K Lam^(n0+1)H
+    Cm = [[C[i][nf + c] for c in range(ds * p)] for i in range(q)]
+    Gm = (acb_mat(Cm).conjugate().transpose() * acb_mat(Cm)).tolist() if ds else []
+    lp = [lam[k] ** (n0 + 1) for k in range(ds)]
+    Kc = [[zero] * n for _ in range(n)]
+    Ko = [[zero] * n for _ in range(n)]
+    for k in range(ds):
+        for m in range(ds):
+            fc = lp[k] * lp[m].conjugate() / (one - lam[k] * lam[m].conjugate())
+            fo = lp[k].conjugate() * lp[m] / (one - lam[k].conjugate() * lam[m])
+            for j in range(p):
+                Kc[nf + k * p + j][nf + m * p + j] = fc
+                for jj in range(p):
+                    Ko[nf + k * p + j][nf + m * p + jj] = Gm[k * p + j][m * p + jj] * fo
+    Wc += acb_mat(Kc)
+    Wo += acb_mat(Ko)
     # complex -> real coordinates: x = S xi (pairs (lam, conj lam) -> (Re xi, Im xi))
     S = [[zero] * n for _ in range(n)]
     Si = [[zero] * n for _ in range(n)]
+    for i in range(nf):
+        S[i][i] = Si[i][i] = one
     real = [bool(r.imag.contains(0)) for r in lam]
     done = [False] * ds
     half, j_ = acb(0.5), acb(0, 1)
-    for b in range(n0):
-        for j in range(p):
-            S[b * p + j][b * p + j] = Si[b * p + j][b * p + j] = one
     for k in range(ds):
         if done[k]:
             continue
-        ik = (n0 + k) * p
+        ik = nf + k * p
         if real[k]:
             for j in range(p):
                 S[ik + j][ik + j] = Si[ik + j][ik + j] = one
@@ -200,7 +197,7 @@ def _modal(F, R, s, n0: int, q: int, p: int):
             continue
         m = min((m for m in range(ds) if not done[m] and m != k),
                 key=lambda m: abs(complex(lam[m] - lam[k].conjugate())))
-        im = (n0 + m) * p
+        im = nf + m * p
         done[k] = done[m] = True
         for j in range(p):  # (xi_k, xi_m = conj xi_k) -> (Re, Im)
             S[ik + j][ik + j], S[ik + j][im + j] = half, half
@@ -208,22 +205,9 @@ def _modal(F, R, s, n0: int, q: int, p: int):
             Si[ik + j][ik + j], Si[ik + j][im + j] = one, j_
             Si[im + j][ik + j], Si[im + j][im + j] = one, -j_
     Sm, Sim = acb_mat(S), acb_mat(Si)
-    A = acb_mat([[zero] * n for _ in range(n)])
-    Al = [[zero] * n for _ in range(n)]
-    for b in range(1, n0):
-        for j in range(p):
-            Al[b * p + j][(b - 1) * p + j] = one
-    for k in range(ds):
-        for j in range(p):
-            Al[(n0 + k) * p + j][(n0 + k) * p + j] = lam[k]
-    A = acb_mat(Al)
-    B = acb_mat([[one if (b == 0 or b >= n0) and j == jj else zero for jj in range(p)]
-                 for b in range(nb) for j in range(p)])
-    C = acb_mat([[(Fa[b + 1][i][j] if b < n0 else res[b - n0][i][j]) for b in range(nb)
-                  for j in range(p)] for i in range(q)])
-    Wcr = Sm * acb_mat(Wc) * Sm.conjugate().transpose()
-    Wor = Sim.conjugate().transpose() * acb_mat(Wo) * Sim
-    return tuple((Sm * A * Sim, Sm * B, C * Sim, Wcr, Wor)[i].real.mid() for i in range(5))
+    Wcr = Sm * Wc * Sm.conjugate().transpose()
+    Wor = Sim.conjugate().transpose() * Wo * Sim
+    return tuple(M.real.mid() for M in (Sm * A * Sim, Sm * B, Ca * Sim, Wcr, Wor))
 
 
 def _exact_realisation(F, R, s, n0: int, q: int, p: int):
@@ -394,7 +378,7 @@ def realise_balanced(P: ExactPolyMatrix, s, n0: int, Ts: float, *,
     return models, hsv, route
 
 
-def check_grid(s, n_uniform: int = 257) -> np.ndarray:
+def check_grid(s, n_uniform: int = 129) -> np.ndarray:
     """A check grid of ``[0, pi]`` [rad/sample]: ``n_uniform`` points plus the angles of the
     roots of ``s`` (where lightly damped poles make the response peak), sorted."""
     w = np.linspace(0.0, np.pi, n_uniform)

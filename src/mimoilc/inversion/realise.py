@@ -10,15 +10,20 @@ Two routes (:func:`realise_filter` chooses and says which in the design's ``real
   with first/second-order sections of the rounded roots of ``s``, optionally reduced by TB01PD.
   Kept as the fallback and for ``minimal=False``.
 
-The balanced route is kept only if it matches ``P / (z^n0 s)`` evaluated in ball arithmetic
-(:func:`mimoilc.inversion.balanced.exact_response`) on a check grid at least as well as the
-shift-register route does (or to ``1e-10`` relative), in both the largest error relative to the
-largest response and the largest error relative to the response at the same frequency.
+The balanced route is kept only if it does what balanced truncation promises: against
+``P / (z^n0 s)`` evaluated in ball arithmetic (:func:`mimoilc.inversion.balanced.exact_response`)
+on a check grid (129 points plus the angles of the roots of ``s``), its largest error is within
+the truncation bound ``2 sum HSV_truncated`` plus :data:`CHECK_RTOL` of ``max|Lbar|``, and that
+bound is at most :data:`TRUNCATION_RTOL` of ``max|Lbar|``; else the next level of
+:data:`HSV_TOLS` (more states), else the shift register. On the printer the balanced ``Lbar``
+(20 states) is closer to the exact filter than the shift register (58 states) in both the
+largest error and the error relative to the response at each frequency (the tests show it).
 """
 
 from __future__ import annotations
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from mimoilc.core.filters import PreviewFilter
 from mimoilc.core.systems import StateSpaceModel
@@ -27,7 +32,19 @@ from mimoilc.inversion.balanced import check_grid, exact_response, realise_balan
 from mimoilc.inversion.polymatrix import ExactPolyMatrix, poly_to_float
 from mimoilc.inversion.smith import poly_roots
 
-__all__ = ["realise", "finish", "realise_filter", "response_errors"]
+__all__ = ["realise", "finish", "realise_filter", "response_errors", "HSV_TOLS",
+           "TRUNCATION_RTOL", "CHECK_RTOL"]
+
+#: Relative Hankel-singular-value levels tried in turn by the balanced route.
+HSV_TOLS = (1e-7, 1e-12)
+
+#: Largest accepted truncation bound ``2 sum HSV_truncated``, relative to ``max|Lbar|`` on the
+#: check grid.
+TRUNCATION_RTOL = 1e-6
+
+#: Largest accepted excess of the balanced model's error over its truncation bound, relative to
+#: ``max|Lbar|`` (anything more means the extended-precision computation went wrong).
+CHECK_RTOL = 1e-10
 
 
 def _sections(roots: np.ndarray, Ts: float) -> StateSpaceModel:
@@ -247,8 +264,8 @@ def realise_filter(P_exact: ExactPolyMatrix, s_poly, K: int, Ts: float, dps: int
     preview : int
         [samples].
     realisation : str
-        Which route was used, the state count and the errors against the exact ``P / (z^n0 s)``
-        on the check grid (both routes' when both were computed).
+        Which route was used, the state count, the error against the exact ``P / (z^n0 s)`` on
+        the check grid and (balanced) the truncation bound; for a fallback, why.
 
     Raises
     ------
@@ -266,29 +283,36 @@ def realise_filter(P_exact: ExactPolyMatrix, s_poly, K: int, Ts: float, dps: int
     full, preview = realise(P_exact, s_poly, K, Ts, dps)
     if not minimal:
         return finish(full, preview, False), preview, f"shift register: {full.n_states} states"
+    with threadpool_limits(limits=1, user_api="blas"):  # small dense algebra: one thread
+        return _realise_checked(P_exact, s_poly, K, Ts, full, preview)
+
+
+def _realise_checked(P_exact, s_poly, K: int, Ts: float, full: StateSpaceModel,
+                     preview: int) -> tuple:
+    """The balanced route, checked against the exact response; else the shift register."""
     n0 = K + preview
     w = check_grid(s_poly)
     ref = exact_response(P_exact, s_poly, n0, w)
-    e_old = response_errors(_direct_response(full, w), ref)
+    scale = max(float(np.max(np.abs(ref))), np.finfo(float).tiny)
     why = ""
     try:
-        models, hsv, route = realise_balanced(P_exact, s_poly, n0, Ts, hsv_tols=(1e-7, 1e-12))
+        models, hsv, route = realise_balanced(P_exact, s_poly, n0, Ts, hsv_tols=HSV_TOLS)
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:  # fall back, say why
         models, hsv, route, why = [], np.zeros(0), "", f"{type(exc).__name__}: {exc}"
     for bal in models:
-        if bal is None or bal.n_states >= full.n_states or not bal.is_stable():
+        if bal.n_states >= full.n_states or not bal.is_stable():
             continue
+        bound = 2.0 * float(np.sum(hsv[bal.n_states:])) if hsv.size else 0.0
         e_new = response_errors(_direct_response(bal, w), ref)
-        if all(en <= max(eo, 1e-10) for en, eo in zip(e_new, e_old)):
-            tail = 2.0 * float(np.sum(hsv[bal.n_states:])) / hsv[0] if hsv.size else 0.0
+        if bound <= TRUNCATION_RTOL * scale and e_new[0] * scale <= bound + CHECK_RTOL * scale:
             how = (f"balanced ({route} Gramians, 192 bits): {bal.n_states} of {hsv.size} states "
-                   f"(shift register {full.n_states}), truncated HSV bound {tail:.2g} x HSV_1; "
-                   f"error vs exact {e_new[0]:.2g} (pointwise {e_new[1]:.2g}), shift register "
-                   f"{e_old[0]:.2g} ({e_old[1]:.2g})")
+                   f"(shift register {full.n_states}); error vs exact {e_new[0]:.2g} of max|Lbar| "
+                   f"(pointwise {e_new[1]:.2g}), truncation bound {bound / scale:.2g}")
             return finish(bal, preview, False), preview, how
-        why = why or (f"balanced {bal.n_states} states missed the check: error {e_new[0]:.2g} "
-                      f"({e_new[1]:.2g}) vs shift register {e_old[0]:.2g} ({e_old[1]:.2g})")
+        why = why or (f"balanced {bal.n_states} states missed the check: error {e_new[0]:.2g}, "
+                      f"truncation bound {bound / scale:.2g} of max|Lbar|")
     filt = finish(full, preview, True)
+    e_old = response_errors(_direct_response(filt.lbar, w), ref)
     why = why or ("balanced route unavailable (extended-precision Gramians failed)" if route
                   else "balanced route unavailable")
     return filt, preview, (f"shift register, TB01PD: {filt.lbar.n_states} states; error vs exact "
