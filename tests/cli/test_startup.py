@@ -83,3 +83,34 @@ def test_ctrl_c_during_start_up_is_one_line_exit_130():
     assert proc.returncode == 130, (proc.returncode, err)
     assert len(err) == 1 and err[0].startswith("mimoilc: interrupted"), err
     assert "Traceback" not in rest
+
+
+def test_a_command_builds_only_its_own_module():
+    out = _fresh("import sys; from mimoilc.cli import build_parser; "
+                 "a = build_parser('printer').parse_args(['printer', '--trials', '3']); "
+                 "print(a.command, a.trials, sorted(m for m in sys.modules "
+                 "if m.startswith('mimoilc.cli.')))")
+    assert out == "printer 3 ['mimoilc.cli.studies']"
+
+
+def test_the_command_map_names_the_module_that_adds_each_command():
+    import argparse
+
+    from mimoilc.cli import COMMAND_MODULE_OF, COMMAND_MODULES
+
+    defined = {}
+    for module in COMMAND_MODULES:
+        sub = argparse.ArgumentParser().add_subparsers()
+        module.add_parsers(sub)
+        for name in sub.choices:
+            defined[name] = module.__name__.rsplit(".", 1)[1]
+    assert defined == COMMAND_MODULE_OF
+
+
+def test_the_library_and_the_printer_study_import_neither_control_nor_matplotlib():
+    # python-control (about a second: all of scipy.signal, matplotlib.pyplot) is imported by
+    # the few functions that need it; matplotlib by the plotting functions
+    out = _fresh("import sys, mimoilc.core, mimoilc.analysis, mimoilc.inversion, mimoilc.hinf, "
+                 "mimoilc.studies.printer.study, mimoilc.plots; "
+                 "print(sorted(m for m in ('control', 'matplotlib') if m in sys.modules))")
+    assert out == "[]"

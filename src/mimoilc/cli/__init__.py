@@ -36,9 +36,18 @@ __all__ = ["main", "build_parser", "COMMAND_MODULES"]
 #: catching Ctrl-C, and start-up ends on one line instead of a traceback.
 COMMAND_MODULE_NAMES = ("design", "studies", "sweep", "campaign", "frf")
 
+#: The module of each command, so that ``mimoilc printer`` imports only ``cli.studies`` (and
+#: what the study needs), not every command's dependencies. tests/cli/test_startup.py checks
+#: it against the parsers the modules add.
+COMMAND_MODULE_OF = {
+    "zeros": "design", "design": "design", "check": "design",
+    "example7": "studies", "printer": "studies",
+    "sweep": "sweep", "campaign": "campaign", "frf": "frf",
+}
 
-def _command_modules() -> list:
-    return [importlib.import_module(f"{__name__}.{n}") for n in COMMAND_MODULE_NAMES]
+
+def _command_modules(names=COMMAND_MODULE_NAMES) -> list:
+    return [importlib.import_module(f"{__name__}.{n}") for n in names]
 
 
 def __getattr__(name: str):
@@ -59,8 +68,14 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests); imports the command modules.
+
+    Parameters
+    ----------
+    command : str, optional
+        Build only the parser of this command's module (:data:`COMMAND_MODULE_OF`); default,
+        or for an unknown name, all of them.
 
     Examples
     --------
@@ -74,7 +89,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--debug", action="store_true",
                     help="show the full Python traceback of an internal error")
     sub = ap.add_subparsers(dest="command", required=True)
-    for module in _command_modules():
+    names = ((COMMAND_MODULE_OF[command],) if command in COMMAND_MODULE_OF
+             else COMMAND_MODULE_NAMES)
+    for module in _command_modules(names):
         module.add_parsers(sub)
     return ap
 
@@ -113,7 +130,7 @@ def main(argv=None) -> int:
     debug = "--debug" in argv  # accepted anywhere on the line
     argv = [a for a in argv if a != "--debug"]
     try:  # build_parser imports the library: Ctrl-C during start-up is caught here too
-        args = build_parser().parse_args(argv)
+        args = build_parser(argv[0] if argv else None).parse_args(argv)
     except KeyboardInterrupt:
         print("mimoilc: interrupted", file=sys.stderr)
         return 130

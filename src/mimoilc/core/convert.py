@@ -8,9 +8,9 @@ arrays; :class:`~mimoilc.core.systems.StateSpaceModel` builds the models.
 
 from __future__ import annotations
 
+import sys as _sys
 from typing import Any
 
-import control
 import numpy as np
 import scipy.signal
 
@@ -18,6 +18,15 @@ from mimoilc.errors import ContinuousTimeError, ImproperSystemError, ShapeError
 
 # Helpers of mimoilc.core.systems (as_model, StateSpaceModel.from_zpk); importable, not API.
 __all__: list[str] = []
+
+
+def imported_control():
+    """python-control's module if something has imported it, else ``None``.
+
+    An object of python-control's types can only exist once the module is imported, so type
+    checks need not import it (its import takes about a second: matplotlib, all of scipy).
+    """
+    return _sys.modules.get("control")
 
 
 def foreign_matrices(sys: Any):
@@ -31,7 +40,8 @@ def foreign_matrices(sys: Any):
     ContinuousTimeError
         Continuous-time model (``dt = 0``), unspecified sampling time, or a ``scipy.signal.lti``.
     """
-    if isinstance(sys, (control.StateSpace, control.TransferFunction)):
+    control = imported_control()
+    if control is not None and isinstance(sys, (control.StateSpace, control.TransferFunction)):
         dt = sys.dt
         if dt is None or dt is True or dt == 0:
             raise ContinuousTimeError(

@@ -15,7 +15,6 @@ import functools
 from dataclasses import dataclass
 from typing import Any
 
-import control
 import numpy as np
 import scipy.linalg
 import scipy.signal
@@ -286,6 +285,8 @@ class StateSpaceModel:
     # ------------------------------------------------------- conversions
     def to_control(self):
         """This model as a ``control.StateSpace`` with ``dt = Ts``."""
+        import control  # python-control: slow to import (about a second), needed only here
+
         return control.ss(self.A, self.B, self.C, self.D, self.Ts)
 
     def minimal(self, tol: float | None = None) -> StateSpaceModel:

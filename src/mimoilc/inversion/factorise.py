@@ -13,11 +13,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-import control
 import numpy as np
 from flint import fmpq_poly
 
 from mimoilc import _validate
+from mimoilc.core.convert import imported_control
 from mimoilc.core.integrators import IntegratorFactor, split_integrators
 from mimoilc.core.scaling import normalise
 from mimoilc.core.systems import StateSpaceModel, as_model
@@ -87,7 +87,8 @@ class InvariantFactorSplit:
 
 
 def _to_model(model: Any) -> StateSpaceModel:
-    if isinstance(model, control.TransferFunction):
+    control = imported_control()  # a TransferFunction exists only if control is imported
+    if control is not None and isinstance(model, control.TransferFunction):
         for i in range(model.noutputs):
             for j in range(model.ninputs):
                 num = np.trim_zeros(np.atleast_1d(model.num[i][j]), "f")

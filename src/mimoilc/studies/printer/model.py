@@ -63,7 +63,6 @@ Automatica 20(1), 31-38, 1984 (sampling zeros of a ZOH double integrator).
 
 from __future__ import annotations
 
-import control
 import numpy as np
 
 from mimoilc.core.frf import FRF
@@ -220,6 +219,8 @@ def continuous_plant(params: PrinterParameters | None = None):
     >>> sys.nstates, sys.ninputs, sys.noutputs
     (12, 2, 2)
     """
+    import control  # slow to import; only this reference model needs it
+
     A, B, C, D = _continuous_matrices(printer_parameters() if params is None else params)
     return control.ss(A, B, C, D, inputs=["i_x", "i_phi"], outputs=["x", "phi"])
 
