@@ -136,14 +136,15 @@ def _sigma_max_two_columns(M: np.ndarray) -> np.ndarray:
     """Largest singular value of each ``(m, 2)`` matrix of a stack, shape ``(n,)``.
 
     ``sigma_max^2`` is the largest eigenvalue of the 2x2 Gram matrix ``[[a, b], [b*, d]]``,
-    ``(a + d) / 2 + sqrt(((a - d) / 2)^2 + |b|^2)`` (a sum of non-negative terms: no
-    cancellation for the largest root); a batched SVD of the 4x2 stacks costs ten times more.
+    ``(a + d) / 2 + hypot((a - d) / 2, |b|)`` (a sum of non-negative terms: no cancellation
+    for the largest root; ``hypot`` does not square the squares); a batched SVD of the 4x2
+    stacks costs ten times more.
     """
     c0, c1 = M[:, :, 0], M[:, :, 1]
     a = np.sum(c0.real ** 2 + c0.imag ** 2, axis=1)
     d = np.sum(c1.real ** 2 + c1.imag ** 2, axis=1)
-    b = np.sum(np.conj(c0) * c1, axis=1)
-    return np.sqrt(0.5 * (a + d) + np.sqrt((0.5 * (a - d)) ** 2 + b.real ** 2 + b.imag ** 2))
+    b = np.abs(np.sum(np.conj(c0) * c1, axis=1))
+    return np.sqrt(0.5 * (a + d) + np.hypot(0.5 * (a - d), b))
 
 
 def controller_response(K: StateSpaceModel, z: np.ndarray) -> np.ndarray:

@@ -1,0 +1,147 @@
+"""The shortcuts of the SB10DD level scan (issue 12), each against the direct computation.
+
+- closed-loop stability from the poles of the plant and of ``K`` when ``P22 = 0``
+  (``det(zI - Acl) = det(zI - A) det(zI - Ak)``) against the eigenvalues of the full ``Acl``;
+- the controller response by the Schur route against a dense solve per frequency;
+- the closed-form ``sigma_max`` of ``(m, 2)`` stacks against numpy's SVD;
+- the one-thread BLAS limit of ``design_hinf`` (threadpoolctl's own report).
+"""
+
+import numpy as np
+import pytest
+from conftest import direct_freqresp
+from threadpoolctl import threadpool_info
+
+from mimoilc.core.filters import ZeroPhaseFilter
+from mimoilc.core.systems import StateSpaceModel
+from mimoilc.hinf import design as H
+from mimoilc.hinf.plant import (
+    closed_loop_stable,
+    markov_delay,
+    p22_vanishes,
+    plant_variants,
+    spectral_radius,
+    weight_model,
+)
+from mimoilc.hinf.two_block import _sigma_max_two_columns, controller_response
+
+TS = 1e-3
+
+
+def _acl_radius(A, B, C, D, m1, nmeas, K):
+    """Spectral radius of the closed-loop matrix, formed in full (the direct computation)."""
+    Ak, Bk, Ck, Dk = K
+    B2, C2 = B[:, m1:], C[C.shape[0] - nmeas:, :]
+    Acl = np.block([[A + B2 @ Dk @ C2, B2 @ Ck], [Bk @ C2, Ak]])
+    return float(np.max(np.abs(np.linalg.eigvals(Acl))))
+
+
+@pytest.fixture(scope="module")
+def two_block():
+    """A 2x2 two-block generalised plant as the scan builds it (preview 2, 2nd-order q)."""
+    rng = np.random.default_rng(4)
+    n = 6
+    A = np.diag(rng.uniform(-0.8, 0.8, n)) + 0.05 * rng.standard_normal((n, n))
+    sp = StateSpaceModel(A, rng.standard_normal((n, 2)), rng.standard_normal((2, n)),
+                         np.zeros((2, 2)), TS)
+    d, sp1 = markov_delay(sp, 2)
+    q = ZeroPhaseFilter.butterworth(2, 0.3, 2, TS)
+    b = np.asarray(q.b, float)
+    a = np.asarray(q.a, float)
+    W = weight_model(b, a, 2, TS)
+    V = weight_model(b * (-1.0) ** np.arange(b.size), a * (-1.0) ** np.arange(a.size), 2, TS)
+    plants, lazy, m1 = plant_variants(sp1, 2 - d, W, V, 0.0)
+    return plants["plain"], lazy, m1
+
+
+def test_p22_structure_of_the_e11_plants(two_block):
+    (A, B, C, D), lazy, m1 = two_block
+    assert p22_vanishes(A, B[:, m1:], C[4:], D[4:, m1:])
+    # and the transfer P22 really vanishes (dense solves at a few points)
+    for z in np.exp(1j * np.array([0.1, 1.0, 3.0])):
+        P22 = C[4:] @ np.linalg.solve(z * np.eye(A.shape[0]) - A, B[:, m1:]) + D[4:, m1:]
+        assert np.max(np.abs(P22)) == 0.0
+    # a feedthrough or a coupling from u to y is detected
+    D2 = D.copy()
+    D2[4, m1] = 1e-300
+    assert not p22_vanishes(A, B[:, m1:], C[4:], D2[4:, m1:])
+    B2 = B.copy()
+    B2[0, m1] = 1.0  # u now drives a state of SP1, which y reads
+    assert not p22_vanishes(A, B2[:, m1:], C[4:], D[4:, m1:])
+
+
+@pytest.mark.parametrize("radius", [0.5, 0.99, 1.0 - 1e-12, 1.05])
+def test_closed_loop_stability_matches_the_full_matrix(two_block, radius):
+    (A, B, C, D), _, m1 = two_block
+    rng = np.random.default_rng(1)
+    nk = 5
+    Ak = rng.standard_normal((nk, nk))
+    Ak *= radius / spectral_radius(Ak)
+    K = (Ak, rng.standard_normal((nk, 2)), rng.standard_normal((2, nk)),
+         rng.standard_normal((2, 2)))
+    full = _acl_radius(A, B, C, D, m1, 2, K) < 1.0 - 1e-10
+    assert closed_loop_stable(A, B, C, D, m1, 2, K) == full
+    assert closed_loop_stable(A, B, C, D, m1, 2, K, True, spectral_radius(A)) == full
+    assert full == (radius < 1.0 - 1e-10)  # the test's premise: the poles are those of A, Ak
+
+
+def test_closed_loop_stability_without_the_structure_uses_acl(two_block):
+    """With ``u`` coupled into ``y`` the shortcut does not apply; the verdict is that of
+    ``Acl`` (here unstable although ``A`` and ``Ak`` are both stable)."""
+    (A, B, C, D), _, m1 = two_block
+    B2 = B.copy()
+    B2[:, m1:] += 0.5  # u drives every state
+    nk = 2
+    K = (0.1 * np.eye(nk), np.ones((nk, 2)), np.ones((2, nk)), 40.0 * np.eye(2))
+    assert not p22_vanishes(A, B2[:, m1:], C[4:], D[4:, m1:])
+    full = _acl_radius(A, B2, C, D, m1, 2, K) < 1.0 - 1e-10
+    assert closed_loop_stable(A, B2, C, D, m1, 2, K) == full
+    assert spectral_radius(A) < 1 and spectral_radius(K[0]) < 1 and not full
+
+
+def test_controller_response_against_dense_solves():
+    rng = np.random.default_rng(2)
+    n = 9
+    A = 0.3 * rng.standard_normal((n, n))
+    K = StateSpaceModel(A, rng.standard_normal((n, 2)), rng.standard_normal((3, n)),
+                        rng.standard_normal((3, 2)), TS)
+    w = np.linspace(0.0, np.pi, 37)
+    got = controller_response(K, np.exp(1j * w))
+    ref = direct_freqresp(K.A, K.B, K.C, K.D, w)
+    assert got.shape == (37, 3, 2)
+    assert np.max(np.abs(got - ref)) <= 1e-11 * np.max(np.abs(ref))
+    static = StateSpaceModel.gain(np.array([[2.0, 0.0]]), TS)
+    assert np.array_equal(controller_response(static, np.exp(1j * w)),
+                          np.broadcast_to(np.array([[2.0, 0.0]], complex), (37, 1, 2)))
+
+
+@pytest.mark.parametrize("m", [1, 2, 4, 7])
+def test_sigma_max_two_columns_against_svd(m):
+    rng = np.random.default_rng(m)
+    M = rng.standard_normal((200, m, 2)) + 1j * rng.standard_normal((200, m, 2))
+    M[0] = 0.0
+    M[1, :, 1] = 3.0 * M[1, :, 0]  # rank one
+    M[2] *= 1e-150  # tiny, no underflow to a wrong value
+    ref = np.linalg.svd(M, compute_uv=False)[:, 0]
+    got = _sigma_max_two_columns(M)
+    assert got[0] == 0.0
+    assert np.max(np.abs(got[1:] - ref[1:]) / ref[1:]) <= 1e-14
+
+
+def test_design_runs_on_one_blas_thread(monkeypatch):
+    """Inside ``design_hinf`` every BLAS threadpoolctl finds runs one thread (the limit that
+    keeps a loaded machine from oversubscribing); it is restored afterwards."""
+    seen = []
+    before = {i["filepath"]: i["num_threads"] for i in threadpool_info()}
+    real = H._design_routes
+
+    def spy(*a, **k):
+        seen.extend(i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas")
+        return real(*a, **k)
+
+    monkeypatch.setattr(H, "_design_routes", spy)
+    sp = StateSpaceModel([[0.0]], [[1.0]], [[-1.5]], [[1.0]], TS)
+    d = H.design_hinf(sp, 2)
+    assert seen and set(seen) == {1}
+    assert {i["filepath"]: i["num_threads"] for i in threadpool_info()} == before
+    assert abs(d.gamma - 1.5 ** -2) <= 1e-5
