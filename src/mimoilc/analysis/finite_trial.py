@@ -8,13 +8,15 @@ true, false or absent (not certified).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from mimoilc._validate import integer, require_memory
 from mimoilc.analysis.lifted import lifted_operator
-from mimoilc.analysis.trialmap import operator_verdict
+from mimoilc.analysis.radius import dense_radius, stein_certificate, structure_radius
+from mimoilc.analysis.trialmap import TrialMap, _operator_verdict
 from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
 from mimoilc.errors import OptionError, ResourceError
 
@@ -37,8 +39,9 @@ class LiftedConvergence:
         is a certified lower bound (``method == "operator"``). Below 1 means monotonic
         convergence of ``||f_j||_2`` (and of the error's distance to its limit) for this ``N``.
     spectral_radius : float or None
-        Exact (dense) or the Arnoldi estimate (operator; not a certificate, ``None`` if ARPACK
-        did not converge). ``< 1`` iff the trial-to-trial iteration converges at all.
+        Exact (dense eigenvalues or structure) or the Arnoldi estimate (``radius_check`` says
+        which; ``None`` if ARPACK did not converge or only a bound is known). ``< 1`` iff the
+        trial-to-trial iteration converges at all.
     method : {"dense", "operator"}
         Dense lifted matrices, or the ``O(N)`` operator (:mod:`mimoilc.analysis.trialmap`).
     norm_bound : float or None
@@ -47,6 +50,18 @@ class LiftedConvergence:
     bound : {"exact", "deterministic", "probabilistic", "none"}
     failure_probability : float
         Probability that the probabilistic bound is wrong (0 otherwise).
+    radius_check : {"exact", "structure", "bound", "estimate"}
+        What the spectral radius rests on: dense eigenvalues, the structure of the map
+        (:func:`~mimoilc.analysis.radius.structure_radius`), a proved bound ``radius_below``
+        (the norm bound or a Stein certificate, :func:`~mimoilc.analysis.radius.stein_certificate`;
+        the value itself is then the Arnoldi estimate) or the estimate alone (no verdict).
+        Default: ``"exact"`` for dense, ``"estimate"`` for the operator.
+    radius_below : float or None
+        Proved: spectral radius ``< radius_below``.
+    radius_at_least : float or None
+        Proved: spectral radius ``>= radius_at_least``.
+    radius_note : str
+        How the structure or the certificate gave the facts.
 
     Examples
     --------
@@ -68,6 +83,15 @@ class LiftedConvergence:
     norm_bound: float | None = None
     bound: str = "exact"
     failure_probability: float = 0.0
+    radius_check: str | None = None
+    radius_below: float | None = None
+    radius_at_least: float | None = None
+    radius_note: str = ""
+
+    def __post_init__(self):
+        if self.radius_check is None:
+            object.__setattr__(self, "radius_check",
+                               "exact" if self.method == "dense" else "estimate")
 
     @property
     def monotonic(self) -> bool | None:
@@ -80,11 +104,16 @@ class LiftedConvergence:
 
     @property
     def converges(self) -> bool | None:
-        """True if the spectral radius is shown below 1 (dense: exact; operator: through the
-        norm bound), False if shown at or above 1 (dense only), else ``None`` (not certified)."""
-        if self.method == "dense":
+        """True if the spectral radius is shown below 1 (exact eigenvalues, structure, the norm
+        bound or a Stein certificate), False if shown at or above 1, else ``None`` (not
+        certified: an Arnoldi estimate alone decides nothing)."""
+        if self.radius_check in ("exact", "structure") and self.spectral_radius is not None:
             return self.spectral_radius < 1.0
+        if self.radius_at_least is not None and self.radius_at_least >= 1.0:
+            return False
         if self.norm_bound is not None and self.norm_bound < 1.0:
+            return True
+        if self.radius_below is not None and self.radius_below <= 1.0:
             return True
         return None
 
@@ -98,9 +127,7 @@ class LiftedConvergence:
                      f"<= {self.norm_bound:.7g} ({self.bound}"
                      + (f", failure probability {self.failure_probability:.0e})"
                         if self.bound == "probabilistic" else ")"))
-            rho = ("not computed" if self.spectral_radius is None
-                   else f"about {self.spectral_radius:.7g} (Arnoldi estimate)")
-            head += f">= {self.norm:.7g}, {bound}; spectral radius {rho}"
+            head += f">= {self.norm:.7g}, {bound}; spectral radius {self._radius_text()}"
         verdict = {True: "converges", False: "diverges", None: "convergence not certified"}[
             self.converges]
         if self.monotonic:
@@ -108,6 +135,19 @@ class LiftedConvergence:
         elif self.monotonic is False and self.converges:
             verdict += ", not monotonically"
         return f"{head} -> {verdict}"
+
+    def _radius_text(self) -> str:
+        r = self.spectral_radius
+        est = "not computed" if r is None else f"about {r:.7g} (Arnoldi estimate)"
+        if self.radius_check == "exact":
+            return f"{r:.7g} (exact: dense eigenvalues)"
+        if self.radius_check == "structure":
+            head = (f"{r:.7g}" if r is not None else f">= {self.radius_at_least:.7g}")
+            return f"{head} (exact by structure: {self.radius_note})"
+        if self.radius_check == "bound" and self.radius_below is not None:
+            why = self.radius_note or "proved"
+            return f"< {self.radius_below:.7g} ({why}), {est}"
+        return est + ("" if r is None else ", not a certificate")
 
 
 #: ``N q`` up to which ``method="auto"`` uses the dense lifted matrices (exact, seconds).
@@ -174,9 +214,12 @@ def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
     if method == "operator" or (method == "auto" and n > AUTO_DENSE_ORDER
                                 and n_samples > L.preview):
         require_trial_memory(sp, L, Q, n_samples)
-        lc = LiftedConvergence(int(n_samples), method="operator", **operator_verdict(
-            sp, L, Q, n_samples))
-        if method == "operator" or lc.monotonic or not dense_ok:
+        with threadpool_limits(limits=1, user_api="blas"):  # thin products: one thread
+            tm = TrialMap(sp, L, Q, n_samples)
+            lc = LiftedConvergence(int(n_samples), method="operator",
+                                   **_operator_verdict(tm, 1e-10))
+            lc = settle_radius(lc, tm, dense=method == "auto" and dense_ok)
+        if lc is not None:
             return lc
     require_memory(need, what)
     if n > MAX_DENSE_LIFTED_ORDER:
@@ -189,6 +232,61 @@ def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
     norm = float(np.linalg.norm(M, 2))
     return LiftedConvergence(int(n_samples), norm, float(np.max(np.abs(np.linalg.eigvals(M)))),
                              "dense", norm, "exact", 0.0)
+
+
+def settle_radius(lc: LiftedConvergence, tm: TrialMap, dense: bool) -> LiftedConvergence | None:
+    """The operator's facts with the spectral radius decided where a proof is available.
+
+    In order: the norm bound below 1; the structure of a map with ``Q = I``
+    (:func:`~mimoilc.analysis.radius.structure_radius`); a Stein certificate of
+    ``rho < 1`` (:func:`~mimoilc.analysis.radius.stein_certificate`); with ``dense``, the
+    exact eigenvalues (the norm facts stay the operator's when they decide monotonicity, else
+    ``None`` is returned: the caller computes the dense map, norm included). Otherwise the
+    radius stays an estimate and ``converges`` is ``None``.
+
+    Parameters
+    ----------
+    lc : LiftedConvergence
+        Operator facts (:func:`~mimoilc.analysis.trialmap.operator_verdict`).
+    tm : TrialMap
+        The same map.
+    dense : bool
+        Whether the dense eigenvalue problem is allowed.
+
+    Returns
+    -------
+    LiftedConvergence or None
+
+    Examples
+    --------
+    With ``Q = I`` and a preview, the last samples never learn: 1 is an eigenvalue.
+
+    >>> from mimoilc import PreviewFilter, StateSpaceModel
+    >>> from mimoilc.analysis.trialmap import TrialMap
+    >>> sp = StateSpaceModel.from_zpk([], [0.5], 0.5, 1.0)
+    >>> tm = TrialMap(sp, PreviewFilter(StateSpaceModel.gain(1.0, 1.0), 1), None, 40)
+    >>> lc = settle_radius(LiftedConvergence(40, 1.0, 0.9, "operator", None, "none"), tm, False)
+    >>> lc.converges, lc.radius_check, lc.radius_at_least
+    (False, 'structure', 1.0)
+    """
+    if lc.norm_bound is not None and lc.norm_bound < 1.0:
+        return replace(lc, radius_check="bound", radius_below=lc.norm_bound,
+                       radius_note="at most the norm bound")
+    st = structure_radius(tm)
+    if st is not None:
+        return replace(lc, spectral_radius=st["spectral_radius"], radius_check="structure",
+                       radius_at_least=st["at_least"], radius_note=st["note"])
+    cert = stein_certificate(tm, 1.0)
+    if cert is not None:
+        return replace(lc, radius_check="bound", radius_below=1.0,
+                       radius_note=f"Stein certificate, window {cert.window} samples, margin "
+                                   f"{cert.margin:.2g}")
+    if not dense:
+        return lc
+    if lc.monotonic is None:  # the norm is undecided too: the full dense check
+        return None
+    return replace(lc, spectral_radius=dense_radius(tm), radius_check="exact",
+                   radius_note="dense eigenvalues")
 
 
 def finite_trial_bytes(target, L, Q, trial_length: int) -> float:

@@ -10,12 +10,10 @@ cut-off then costs one vectorised magnitude evaluation. The highest cut-off for 
 from __future__ import annotations
 
 import contextlib
-import sys
 from dataclasses import dataclass
 
 import numpy as np
 from threadpoolctl import threadpool_limits
-from tqdm import tqdm
 
 from mimoilc import _validate
 from mimoilc.analysis.criteria import (
@@ -26,11 +24,10 @@ from mimoilc.analysis.criteria import (
     refined_curve,
     sigma_max,
 )
-from mimoilc.analysis.lifted import lifted_model, lifted_preview, lifted_zero_phase
-from mimoilc.analysis.trialmap import TrialMap
+from mimoilc.analysis.qsearch import _bisect, _FiniteTrialSearch, _progress
 from mimoilc.core.filters import ZeroPhaseFilter, butterworth_gain
 from mimoilc.core.result import DesignResult
-from mimoilc.errors import DesignError, OptionError, ResourceError, ShapeError
+from mimoilc.errors import DesignError, OptionError, ShapeError
 
 __all__ = ["QTuning", "tune_q", "limit_for_finite_trials", "DEFAULT_MARGIN"]
 
@@ -59,7 +56,14 @@ class QTuning(DesignResult):
     finite_n : int or None
         Trial length of the finite-trial check (:func:`limit_for_finite_trials`), if made.
     finite_spectral_radius : float or None
-        Spectral radius of the lifted trial map ``Q_N (I - L_N SP_N)`` at the chosen cut-off.
+        Spectral radius of the lifted trial map ``Q_N (I - L_N SP_N)`` at the chosen cut-off:
+        exact when ``finite_check == "exact"``, else the Arnoldi estimate.
+    finite_check : {"exact", "bound"} or None
+        What showed that the finite-trial map converges: dense eigenvalues, or a proved bound
+        ``finite_radius_below`` (the norm bound, or a Stein certificate of
+        :func:`~mimoilc.analysis.radius.stein_certificate`).
+    finite_radius_below : float or None
+        With ``finite_check == "bound"``: the spectral radius is proved below this.
 
     Examples
     --------
@@ -88,6 +92,8 @@ class QTuning(DesignResult):
     limited_by_nyquist: bool
     finite_n: int | None = None
     finite_spectral_radius: float | None = None
+    finite_check: str | None = None
+    finite_radius_below: float | None = None
 
     @property
     def cutoff_hz(self) -> float:
@@ -268,17 +274,19 @@ def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
     converges next to a higher one, at most ``wc 2^(2^-n_bisect)`` (0.27 % higher for the
     default ``n_bisect = 8``), that does not; higher cut-offs beyond it may converge again.
 
-    Cost: for ``N q <=`` :data:`GUIDED_FROM` every candidate is decided by dense eigenvalues.
-    Above it the search runs on Arnoldi estimates of the ``O(N)`` trial map
-    (:class:`~mimoilc.analysis.trialmap.TrialMap`, ``Lbar SP``'s Markov parameters computed
-    once) and its outcome is verified with exact eigenvalues: the returned cut-off (both pass
-    orders, the exact radius is reported) and the failing cut-off above it, 2 to 4 dense
-    problems of ``O((N q)^3)`` instead of 2 per candidate; if the exact values contradict the
-    estimates the search is repeated exactly. Beyond the dense size
-    (:data:`~mimoilc.analysis.criteria.MAX_DENSE_LIFTED_ORDER` or the memory limit) a cut-off
-    is accepted only when the deterministic norm bound of the trial map is below
-    ``1 - margin`` (certified, conservative: monotonic convergence, forward-backward passes
-    only) and ``finite_spectral_radius`` is then the Arnoldi estimate (or that bound). On a
+    Cost: for ``N q <=`` :data:`GUIDED_FROM` every candidate is decided by dense eigenvalues
+    (``finite_check == "exact"``). Above it the search runs on Arnoldi estimates of the
+    ``O(N)`` trial map (:class:`~mimoilc.analysis.trialmap.TrialMap`, ``Lbar SP``'s Markov
+    parameters computed once and reused for every ``Q``), which only guide it: the returned
+    cut-off is then *proved* to converge, by the first of the deterministic norm bound below
+    ``1 - margin``, a Stein certificate of ``rho < 1 - margin``
+    (:func:`~mimoilc.analysis.radius.stein_certificate`; both for forward-backward passes,
+    ``finite_check == "bound"``, the reported radius is the Arnoldi estimate) or, up to the
+    dense size (:data:`~mimoilc.analysis.criteria.MAX_DENSE_LIFTED_ORDER` and the memory
+    limit), dense eigenvalues (``"exact"``); the pass order is the better one by the
+    estimates. If no proof is found for the cut-off the estimates chose, the search is
+    repeated with every candidate proved (or refused). The failing cut-off above the returned
+    one is then known from the estimates only (from the proofs on a repeated search). On a
     terminal a counter of the checked cut-offs runs on stderr.
 
     Parameters
@@ -321,162 +329,39 @@ def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
     bound = 1.0 - margin
     with threadpool_limits(limits=1, user_api="blas"), \
             _progress(f"finite-trial Q search, N = {n_samples}") as tick:
-        search = _FiniteTrialSearch(model, L, tuning, n_samples, passes, bound, tick)
-        found = None
-        try:
-            found = _bisect(search.fast, tuning, n_samples, n_bisect, bound)
-        except DesignError:
-            if not search.dense_ok:
-                raise
-        if search.dense_ok:
-            exact = None if found is None else search.verify(found)
-            if exact is None:  # the estimates misled the search: repeat it exactly
-                found = _bisect(search.exact, tuning, n_samples, n_bisect, bound)
-            else:  # the exact radius (and the exactly better pass order) at the found cut-off
-                found = (*exact, *found[2:])
+        search = _FiniteTrialSearch(model, L, tuning, n_samples, passes, bound, tick,
+                                    dense_limit=MAX_DENSE_LIFTED_ORDER, guided_from=GUIDED_FROM)
+        if search.exact_mode:
+            found = _bisect(search.exact, tuning, n_samples, n_bisect, bound)
+        else:
+            found = None
+            with contextlib.suppress(DesignError):  # estimates only guide: proofs decide
+                found = _bisect(search.fast, tuning, n_samples, n_bisect, bound)
+            proved = None if found is None else search.verify(found)
+            if proved is None:  # no proof for the estimates' choice: search on proofs
+                found = _bisect(search.certified, tuning, n_samples, n_bisect, bound)
+            else:
+                found = (*proved, *found[2:])
     best_q, best_r, best_wc, _, tuned_kept = found
+    check, below = search.facts.get(id(best_q), ("exact", None))
+    fin = dict(finite_n=int(n_samples), finite_spectral_radius=float(best_r),
+               finite_check=check, finite_radius_below=below)
     if tuned_kept:  # the tuned Q, possibly with the passes in the other order
         return QTuning(best_q, tuning.order, tuning.cutoff, tuning.criterion,
                        tuning.margin, tuning.scan_cutoffs, tuning.scan_max,
-                       tuning.limited_by_nyquist, int(n_samples), float(best_r))
+                       tuning.limited_by_nyquist, **fin)
     crit = CriterionResult(tuning.criterion.name, tuning.criterion.w,
                            best_q.scalar_response(tuning.criterion.w)
                            * _base_from(tuning), tuning.criterion.Ts,
                            tuning.criterion.evaluated_on)
     return QTuning(best_q, tuning.order, float(best_wc), crit, tuning.margin,
-                   tuning.scan_cutoffs, tuning.scan_max, False, int(n_samples), float(best_r))
+                   tuning.scan_cutoffs, tuning.scan_max, False, **fin)
 
 
-def _bisect(rho, tuning, n_samples, n_bisect, bound):
-    """The halving-then-bisection search with ``rho(wc) -> (Q, spectral radius)``.
-
-    Returns ``(Q, rho, wc, hi, tuned_kept)``: ``hi`` is the last failing cut-off above ``wc``
-    (``None`` when the tuned cut-off is kept).
-    """
-    qf, r = rho(tuning.cutoff)
-    if r < bound:
-        return qf, r, tuning.cutoff, None, True
-    hi, lo = tuning.cutoff, tuning.cutoff
-    while True:
-        lo = lo / 2
-        if lo < tuning.cutoff / 1000:
-            raise DesignError(
-                f"the finite-trial map (N = {n_samples}) does not converge for any cut-off down "
-                f"to {lo:.3g} rad/sample (spectral radius {r:.4g} at {tuning.cutoff:.4g})"
-            )
-        ql, rl = rho(lo)
-        if rl < bound:
-            break
-        hi = lo
-    best_q, best_r, best_wc = ql, rl, lo
-    for _ in range(n_bisect):
-        mid = np.sqrt(lo * hi)
-        qm, rm = rho(mid)
-        if rm < bound:
-            lo, best_q, best_r, best_wc = mid, qm, rm, mid
-        else:
-            hi = mid
-    return best_q, best_r, best_wc, hi, False
-
-
-#: ``N q`` from which :func:`limit_for_finite_trials` searches on Arnoldi estimates (below it
-#: dense eigenvalues cost less than the Krylov iterations: measured on Example 7, equal cost
-#: per cut-off at ``N q = 1200``).
-GUIDED_FROM = 1600
-
-
-class _FiniteTrialSearch:
-    """Spectral radii of ``Q_N (I - L_N SP_N)`` for candidate cut-offs, both pass orders.
-
-    ``fast``: Arnoldi estimates on the ``O(N)`` operator (:mod:`mimoilc.analysis.trialmap`,
-    the Markov parameters of ``Lbar SP`` computed once). Where the dense problem is allowed
-    (``N q <=`` :data:`~mimoilc.analysis.criteria.MAX_DENSE_LIFTED_ORDER`) they only guide the
-    search, whose outcome :meth:`verify` checks with exact eigenvalues; beyond it a candidate
-    converges only if the operator's deterministic norm bound is below ``bound`` (certified,
-    conservative) and its reported radius is the Arnoldi estimate (or the bound). ``exact``:
-    dense eigenvalues (``I - L_N SP_N`` formed once), ``O((N q)^3)`` per call.
-    """
-
-    def __init__(self, model, L, tuning, n_samples, passes, bound, tick):
-        self.model, self.L, self.N, self.passes, self.bound = model, L, n_samples, passes, bound
-        self.order, self.squared = tuning.order, tuning.squared
-        self.q, self.Ts = tuning.filter.n_channels, tuning.filter.Ts
-        self.tick = tick
-        n = n_samples * self.q
-        try:
-            _validate.require_memory(6.0 * 8 * n * n, "the dense finite-trial check")
-            self.dense_ok = n <= MAX_DENSE_LIFTED_ORDER
-        except ResourceError:
-            self.dense_ok = False
-        self._A = None
-        self._base = None
-
-    def _filters(self, wc):
-        return [(x, _make(self.order, wc, self.q, self.Ts, self.squared, x)) for x in self.passes]
-
-    @staticmethod
-    def _pick(rs):
-        best = None  # the better pass order, the first listed (forward-backward) on a tie
-        for qf, r in rs:
-            if best is None or r < best[1] - 1e-12:
-                best = (qf, r)
-        return best
-
-    def fast(self, wc):
-        if self.dense_ok and self.N * self.q <= GUIDED_FROM:  # dense eigenvalues are quicker
-            return self.exact(wc)
-        if self._base is None:
-            self._base = TrialMap(self.model, self.L, None, self.N)
-        out = []
-        for x, qf in self._filters(wc):
-            tm = self._base.with_q(qf)
-            r = tm.spectral_radius_estimate(1e-8)
-            if not self.dense_ok:
-                nb = tm.norm_bound() if x == "forward-backward" else None
-                certified = nb is not None and nb < self.bound
-                r = (nb if r is None else min(r, nb)) if certified else np.inf
-            elif r is None:
-                r = self._exact_one(qf)
-            out.append((qf, r))
-        self.tick()
-        return self._pick(out)
-
-    def _exact_one(self, qf):
-        if self._A is None:
-            self._A = (np.eye(self.N * self.q)
-                       - lifted_preview(self.L, self.N) @ lifted_model(self.model, self.N))
-        M = lifted_zero_phase(qf, self.N) @ self._A
-        return float(np.max(np.abs(np.linalg.eigvals(M))))
-
-    def exact(self, wc):
-        best = self._pick([(qf, self._exact_one(qf)) for _, qf in self._filters(wc)])
-        self.tick()
-        return best
-
-    def verify(self, found):
-        """``(Q, exact spectral radius)`` at the fast search's cut-off (the better pass order by
-        exact eigenvalues), or ``None`` if exact eigenvalues contradict the search (that cut-off
-        does not converge, or the failing cut-off above it does)."""
-        _, _, wc, hi, _ = found
-        qe, re = self.exact(wc)
-        if re >= self.bound:
-            return None
-        if hi is not None and self.exact(hi)[1] < self.bound:
-            return None
-        return qe, re
-
-
-@contextlib.contextmanager
-def _progress(desc):
-    """A tqdm counter on stderr when it is a terminal (else nothing); yields ``tick()``."""
-    if not sys.stderr.isatty():
-        yield lambda: None
-        return
-    bar = tqdm(desc=desc, unit="cut-off", file=sys.stderr, leave=False)
-    try:
-        yield bar.update
-    finally:
-        bar.close()
+#: ``N q`` from which :func:`limit_for_finite_trials` searches on Arnoldi estimates and proves
+#: the outcome (below it dense eigenvalues per candidate cost less: measured on Example 7, a
+#: dense ``N q = 600`` problem takes about as long as the estimates of a whole search).
+GUIDED_FROM = 600
 
 
 def _base_from(tuning: QTuning) -> np.ndarray:

@@ -1,0 +1,187 @@
+"""The cut-off search of :func:`mimoilc.analysis.qtuning.limit_for_finite_trials`: spectral
+radii of the finite-trial map ``Q_N (I - L_N SP_N)`` (E2) for candidate cut-offs, by dense
+eigenvalues, by Arnoldi estimates that only guide, and by proofs
+(:mod:`mimoilc.analysis.radius`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+
+import numpy as np
+from tqdm import tqdm
+
+from mimoilc import _validate
+from mimoilc.analysis.lifted import lifted_model, lifted_preview, lifted_zero_phase
+from mimoilc.analysis.radius import dense_radius, stein_certificate
+from mimoilc.analysis.trialmap import TrialMap
+from mimoilc.core.filters import ZeroPhaseFilter
+from mimoilc.errors import DesignError, ResourceError
+
+__all__: list[str] = []  # private helpers of mimoilc.analysis.qtuning
+
+#: Largest ``N q`` of a dense check (the value of
+#: :data:`mimoilc.analysis.criteria.MAX_DENSE_LIFTED_ORDER`, passed in by the caller).
+_DENSE_DEFAULT = 4000
+
+
+def _make(order, wc, n, Ts, squared, passes="forward-backward"):
+    return ZeroPhaseFilter.butterworth(order, wc, n, Ts, passes, squared)
+
+
+def _bisect(rho, tuning, n_samples, n_bisect, bound):
+    """The halving-then-bisection search with ``rho(wc) -> (Q, spectral radius)``.
+
+    Returns ``(Q, rho, wc, hi, tuned_kept)``: ``hi`` is the last failing cut-off above ``wc``
+    (``None`` when the tuned cut-off is kept).
+    """
+    qf, r = rho(tuning.cutoff)
+    if r < bound:
+        return qf, r, tuning.cutoff, None, True
+    hi, lo = tuning.cutoff, tuning.cutoff
+    while True:
+        lo = lo / 2
+        if lo < tuning.cutoff / 1000:
+            raise DesignError(
+                f"the finite-trial map (N = {n_samples}) does not converge for any cut-off down "
+                f"to {lo:.3g} rad/sample (spectral radius {r:.4g} at {tuning.cutoff:.4g})"
+            )
+        ql, rl = rho(lo)
+        if rl < bound:
+            break
+        hi = lo
+    best_q, best_r, best_wc = ql, rl, lo
+    for _ in range(n_bisect):
+        mid = np.sqrt(lo * hi)
+        qm, rm = rho(mid)
+        if rm < bound:
+            lo, best_q, best_r, best_wc = mid, qm, rm, mid
+        else:
+            hi = mid
+    return best_q, best_r, best_wc, hi, False
+
+
+class _FiniteTrialSearch:
+    """Spectral radii of ``Q_N (I - L_N SP_N)`` for candidate cut-offs, both pass orders.
+
+    ``exact``: dense eigenvalues (``I - L_N SP_N`` formed once), ``O((N q)^3)`` per call.
+    ``fast``: Arnoldi estimates on the ``O(N)`` operator (:mod:`mimoilc.analysis.trialmap`, the
+    Markov parameters of ``Lbar SP`` computed once), which prove nothing. :meth:`prove`: a
+    proof that a ``Q`` converges (norm bound, Stein certificate, dense eigenvalues where
+    allowed); :meth:`verify` proves the fast search's outcome, :meth:`certified` decides a
+    candidate by proofs only. ``facts[id(Q)]`` is ``(finite_check, radius_below)``.
+    """
+
+    def __init__(self, model, L, tuning, n_samples, passes, bound, tick, *,
+                 dense_limit=_DENSE_DEFAULT, guided_from=600):
+        self.model, self.L, self.N, self.passes, self.bound = model, L, n_samples, passes, bound
+        self.order, self.squared = tuning.order, tuning.squared
+        self.q, self.Ts = tuning.filter.n_channels, tuning.filter.Ts
+        self.tick = tick
+        n = n_samples * self.q
+        try:
+            _validate.require_memory(6.0 * 8 * n * n, "the dense finite-trial check")
+            self.dense_ok = n <= dense_limit
+        except ResourceError:
+            self.dense_ok = False
+        self.exact_mode = self.dense_ok and n <= guided_from
+        self._A = None
+        self._base = None
+        self.facts = {}
+        self._estimates = {}
+
+    def _filters(self, wc):
+        return [(x, _make(self.order, wc, self.q, self.Ts, self.squared, x)) for x in self.passes]
+
+    @staticmethod
+    def _pick(rs):
+        best = None  # the better pass order, the first listed (forward-backward) on a tie
+        for qf, r in rs:
+            if best is None or r < best[1] - 1e-12:
+                best = (qf, r)
+        return best
+
+    def _map(self, qf):
+        if self._base is None:
+            self._base = TrialMap(self.model, self.L, None, self.N)
+        return self._base.with_q(qf)
+
+    def _estimate(self, qf):
+        tm = self._map(qf)
+        r = tm.spectral_radius_estimate(1e-8)
+        # ARPACK did not converge (clustered top eigenvalues, typically near 1): unknown counts
+        # as failing, so the search goes lower; only proofs accept a cut-off
+        r = np.inf if r is None else float(r)
+        self._estimates[id(qf)] = r
+        return r
+
+    def fast(self, wc):
+        out = [(qf, self._estimate(qf)) for _, qf in self._filters(wc)]
+        self.tick()
+        return self._pick(out)
+
+    def prove(self, qf):
+        """Spectral radius of a ``Q`` shown to converge (``< bound``), or ``None``."""
+        tm = self._map(qf)
+        est = self._estimates.get(id(qf))
+        if est is None:
+            est = self._estimate(qf)
+        if qf.passes == "forward-backward":
+            nb = tm.norm_bound()
+            if nb < self.bound:
+                self.facts[id(qf)] = ("bound", float(nb))
+                return float(min(est, nb))
+            if est < self.bound and stein_certificate(tm, self.bound) is not None:
+                self.facts[id(qf)] = ("bound", float(self.bound))
+                return est
+        if self.dense_ok:
+            r = dense_radius(tm)
+            if r < self.bound:
+                self.facts[id(qf)] = ("exact", None)
+                return r
+        return None
+
+    def certified(self, wc):
+        out = []
+        for _, qf in self._filters(wc):
+            r = self.prove(qf)
+            out.append((qf, np.inf if r is None else r))
+        self.tick()
+        return self._pick(out)
+
+    def verify(self, found):
+        """``(Q, spectral radius)`` at the fast search's cut-off, proved to converge (the
+        estimates' pass order first), or ``None`` when no proof is found."""
+        qf0, _, wc, _, _ = found
+        order = [qf0] + [qf for _, qf in self._filters(wc) if qf.passes != qf0.passes]
+        for qf in order:
+            r = self.prove(qf)
+            if r is not None:
+                return qf, r
+        return None
+
+    def _exact_one(self, qf):
+        if self._A is None:
+            self._A = (np.eye(self.N * self.q)
+                       - lifted_preview(self.L, self.N) @ lifted_model(self.model, self.N))
+        M = lifted_zero_phase(qf, self.N) @ self._A
+        return float(np.max(np.abs(np.linalg.eigvals(M))))
+
+    def exact(self, wc):
+        best = self._pick([(qf, self._exact_one(qf)) for _, qf in self._filters(wc)])
+        self.tick()
+        return best
+
+
+@contextlib.contextmanager
+def _progress(desc):
+    """A tqdm counter on stderr when it is a terminal (else nothing); yields ``tick()``."""
+    if not sys.stderr.isatty():
+        yield lambda: None
+        return
+    bar = tqdm(desc=desc, unit="cut-off", file=sys.stderr, leave=False)
+    try:
+        yield bar.update
+    finally:
+        bar.close()
