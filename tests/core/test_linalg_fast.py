@@ -1,6 +1,6 @@
 """Fast paths of the frequency-domain linear algebra against direct computations.
 
-``sigma_max`` of 2x2 blocks (closed form) against ``numpy.linalg.svd``; the Schur-form
+``sigma_max`` of 2x2 and 3x3 blocks (closed forms) against ``numpy.linalg.svd``; the Schur-form
 evaluation (defective ``A``: delay chains, repeated poles) against one dense solve per frequency
 (``direct_freqresp`` in conftest).
 """
@@ -39,6 +39,51 @@ def test_sigma_max_2x2_rank_deficient_and_structured(rng):
 def test_sigma_max_other_shapes_unchanged(rng):
     X = rng.standard_normal((50, 3, 2)) + 1j * rng.standard_normal((50, 3, 2))
     assert np.allclose(sigma_max(X), np.linalg.svd(X, compute_uv=False)[:, 0], rtol=1e-14)
+
+
+def _with_singular_values(rng, sv):
+    """``U diag(sv) V`` with random unitary ``U, V`` per row of ``sv`` (shape (n, 3))."""
+    def unitary():
+        g = rng.standard_normal((sv.shape[0], 3, 3)) + 1j * rng.standard_normal((sv.shape[0], 3, 3))
+        return np.linalg.qr(g)[0]
+    return unitary() @ (sv[:, :, None] * np.eye(3)) @ unitary()
+
+
+@pytest.mark.parametrize("case", ["random", "ill-conditioned", "rank 1", "rank 2",
+                                  "equal top two", "close top two", "all close",
+                                  "near identity", "huge", "tiny"])
+def test_sigma_max_3x3_closed_form_matches_svd(rng, case):
+    """The trigonometric closed form (with its SVD fallback where ``arccos`` loses digits)
+    against ``numpy.linalg.svd``: relative 1e-12 on every row."""
+    n = 3000
+    one, u = np.ones(n), rng.uniform(0.0, 1.0, n)
+    cplx = rng.standard_normal((n, 3, 3)) + 1j * rng.standard_normal((n, 3, 3))
+    X = {
+        "random": lambda: cplx,
+        "ill-conditioned": lambda: _with_singular_values(
+            rng, np.c_[one, 10.0 ** rng.uniform(-12, 0, n), 10.0 ** rng.uniform(-16, -8, n)]),
+        "rank 1": lambda: _with_singular_values(rng, np.c_[one, 0 * one, 0 * one]),
+        "rank 2": lambda: _with_singular_values(rng, np.c_[one, u, 0 * one]),
+        "equal top two": lambda: _with_singular_values(rng, np.c_[one, one, u]),
+        "close top two": lambda: _with_singular_values(
+            rng, np.c_[one, 1 - 10.0 ** rng.uniform(-14, -2, n), u]),
+        "all close": lambda: _with_singular_values(
+            rng, np.c_[one, 1 - 10.0 ** rng.uniform(-15, -3, n),
+                       1 - 10.0 ** rng.uniform(-15, -3, n)]),
+        "near identity": lambda: np.eye(3) - 10.0 ** rng.uniform(-10, -1, (n, 1, 1)) * cplx,
+        "huge": lambda: 1e150 * cplx,
+        "tiny": lambda: 1e-160 * cplx,
+    }[case]()
+    ref = np.linalg.svd(X, compute_uv=False)[:, 0]
+    np.testing.assert_allclose(sigma_max(X), ref, rtol=1e-12, atol=0)
+
+
+def test_sigma_max_3x3_zero_and_non_finite_rows():
+    X = np.zeros((3, 3, 3), dtype=complex)
+    X[1] = np.diag([2.0, -7.0j, 1.0])
+    X[2, 0, 0] = np.nan
+    out = sigma_max(X)
+    assert out[0] == 0.0 and out[1] == pytest.approx(7.0, rel=1e-15) and np.isnan(out[2])
 
 
 def test_schur_evaluation_defective_matches_direct_solve(rng):

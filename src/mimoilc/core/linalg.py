@@ -63,6 +63,8 @@ def sigma_max(X: np.ndarray) -> np.ndarray:
         return np.sqrt(np.sum(np.abs(X) ** 2, axis=(1, 2)))
     if X.shape[1:] == (2, 2):
         return _sigma_max_2x2(X)
+    if X.shape[1:] == (3, 3):
+        return _sigma_max_3x3(X)
     return np.linalg.svd(X, compute_uv=False)[:, 0]
 
 
@@ -197,6 +199,63 @@ def _sigma_max_2x2(X: np.ndarray) -> np.ndarray:
     ``(c, d)``), a sum of squares, so no rounding makes it negative)."""
     X = np.asarray(X, dtype=complex)
     return _sigma2(X[:, 0, 0], X[:, 0, 1], X[:, 1, 0], X[:, 1, 1])
+
+
+#: Rows of the 3x3 closed form whose two largest singular values are this close (``1 + r``,
+#: see :func:`_sigma_max_3x3`) are recomputed by SVD: there ``arccos`` amplifies rounding.
+CLOSED_FORM_3X3_GAP = 1e-6
+
+
+def _abs2(x):
+    return x.real * x.real + x.imag * x.imag
+
+
+def _sigma_max_3x3(X: np.ndarray) -> np.ndarray:
+    """Closed form for 3x3 blocks: the largest eigenvalue of the Hermitian ``M = X^H X`` by the
+    trigonometric solution of its characteristic cubic,
+    ``lambda_max = m + 2 p cos(arccos(r) / 3)`` with ``m = tr M / 3``,
+    ``p = sqrt(||M - m I||_F^2 / 6)``, ``r = det((M - m I) / p) / 2`` (each matrix scaled by
+    its largest entry first, so the squares neither overflow nor underflow).
+
+    ``arccos`` is ill-conditioned at ``r = -1`` (two equal largest singular values): rows with
+    ``1 + r`` below :data:`CLOSED_FORM_3X3_GAP` (plus the rounding of ``r`` when the three
+    eigenvalues nearly coincide) are recomputed by ``numpy.linalg.svd``; so are rows that are
+    not finite. Accuracy: relative ``1e-12`` against SVD (``tests/core/test_linalg_fast.py``).
+    """
+    X = np.asarray(X, dtype=complex)
+    n = X.shape[0]
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        v = X.reshape(n, 9).view(float)
+        scale = np.abs(v).max(axis=1)
+        scale = np.where(scale > 0, scale, 1.0)
+        Y = X * (1.0 / scale)[:, None, None]
+        c0, c1, c2 = Y[:, :, 0], Y[:, :, 1], Y[:, :, 2]  # columns (n, 3)
+        m00 = _abs2(c0).sum(axis=1)
+        m11 = _abs2(c1).sum(axis=1)
+        m22 = _abs2(c2).sum(axis=1)
+        m01 = (np.conj(c0) * c1).sum(axis=1)
+        m02 = (np.conj(c0) * c2).sum(axis=1)
+        m12 = (np.conj(c1) * c2).sum(axis=1)
+        m = (m00 + m11 + m22) / 3.0
+        a, b, c = m00 - m, m11 - m, m22 - m
+        off = _abs2(m01) + _abs2(m02) + _abs2(m12)
+        p = np.sqrt((a * a + b * b + c * c + 2.0 * off) / 6.0)
+        pinv = np.where(p > 0, 1.0 / p, 0.0)
+        a, b, c = a * pinv, b * pinv, c * pinv
+        x01, x02, x12 = m01 * pinv, m02 * pinv, m12 * pinv
+        det = (a * b * c + 2.0 * (x01 * x12 * np.conj(x02)).real
+               - a * _abs2(x12) - b * _abs2(x02) - c * _abs2(x01))
+        r = np.clip(0.5 * det, -1.0, 1.0)
+        lam = m + 2.0 * p * np.cos(np.arccos(r) / 3.0)
+        out = scale * np.sqrt(np.maximum(lam, 0.0))
+        # rounding of r: about eps * m / p (the shift by m cancels when p << m)
+        gap = CLOSED_FORM_3X3_GAP + 1e3 * np.finfo(float).eps * m * pinv
+        bad = ~np.isfinite(out) | ((1.0 + r < gap) & (p > 1e-12 * m))
+    if np.any(bad):
+        idx = np.flatnonzero(bad & np.all(np.isfinite(X.reshape(n, 9)), axis=1))
+        if idx.size:
+            out[idx] = np.linalg.svd(X[idx], compute_uv=False)[:, 0]
+    return out
 
 
 def enriched_grid(n_grid: int = 2000, poles: np.ndarray | None = None) -> np.ndarray:
