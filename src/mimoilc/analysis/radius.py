@@ -65,6 +65,13 @@ class SteinCertificate:
         Rounding allowance both margins had to exceed.
     symbol_peak : float
         ``s``, the certified upper bound on ``||X||_inf``.
+
+    Examples
+    --------
+    >>> from mimoilc.analysis.radius import SteinCertificate
+    >>> c = SteinCertificate(0.99, 32, 0.05, 0.5, 1e-8, 0.9)
+    >>> c.margin > c.guard and c.p_margin > c.guard
+    True
     """
 
     level: float
@@ -228,7 +235,10 @@ def structure_radius(tm) -> dict | None:
 def dense_radius(tm) -> float:
     """Exact spectral radius: dense eigenvalues of ``M``, its columns formed by the operator.
 
-    ``O((N q)^2)`` memory and ``O((N q)^3)`` time; the callers check the size first.
+    ``O((N q)^2)`` memory and ``O((N q)^3)`` time; the callers check the size first. Exact up
+    to rounding, which the eigenvalues of a strongly non-normal map amplify: a triangular
+    Toeplitz map (``Q = I``, no preview) has one eigenvalue of multiplicity ``N q``, which
+    dense eigenvalues spread over a circle; :func:`structure_radius` gives it exactly.
 
     Parameters
     ----------
@@ -240,12 +250,19 @@ def dense_radius(tm) -> float:
 
     Examples
     --------
-    >>> from mimoilc import PreviewFilter, StateSpaceModel
+    The dense lifted matrix's eigenvalues (:func:`mimoilc.analysis.lifted.lifted_operator`):
+
+    >>> import numpy as np
+    >>> from mimoilc import PreviewFilter, StateSpaceModel, ZeroPhaseFilter
+    >>> from mimoilc.analysis.lifted import lifted_operator
     >>> from mimoilc.analysis.trialmap import TrialMap
-    >>> sp = StateSpaceModel([[0.5]], [[1.0]], [[1.0]], [[1.0]], 1.0)
-    >>> tm = TrialMap(sp, PreviewFilter(StateSpaceModel.gain(0.5, 1.0)), None, 20)
-    >>> round(dense_radius(tm), 12)
-    0.5
+    >>> sp = StateSpaceModel.from_zpk([], [0.5], 0.5, 1.0)
+    >>> L = PreviewFilter(StateSpaceModel.gain(1.0, 1.0), 1)
+    >>> Q = ZeroPhaseFilter.butterworth(2, 1.0, 1, 1.0)
+    >>> M = lifted_operator(sp, L, Q, 30)
+    >>> r = dense_radius(TrialMap(sp, L, Q, 30))
+    >>> bool(abs(r - np.max(np.abs(np.linalg.eigvals(M)))) < 1e-12)
+    True
     """
     n = tm.N * tm.q
     M = tm.apply(np.eye(n).reshape(tm.N, tm.q, n)).reshape(n, n)

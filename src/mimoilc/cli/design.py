@@ -182,7 +182,9 @@ def verdict(target, L, Q, criterion: str, trial_length: int | None) -> tuple[dic
                     "finite_trial_monotonic": lc.monotonic,
                     "finite_trial_converges": lc.converges, "converges": lc.converges})
         out.update({"finite_trial_method": lc.method, "finite_trial_norm_bound": lc.norm_bound,
-                    "finite_trial_bound": lc.bound})
+                    "finite_trial_bound": lc.bound,
+                    "finite_trial_radius_check": lc.radius_check,
+                    "finite_trial_radius_below": lc.radius_below})
         if lc.method == "dense":
             lines.append(f"trials of {trial_length} samples (exact trial map): ||Q_N (I - L_N "
                          f"SP_N)||_2 = {criteria.format_criterion(lc.norm)}, spectral radius "
@@ -328,6 +330,7 @@ def cmd_design(args) -> int:
             out["q_cutoff_criterion_rad_per_sample"] = t.cutoff
             passes = PASSES if args.q_passes is None else (args.q_passes,)
             t = limit_for_finite_trials(g, L, t, n_trial, margin=margin, passes=passes)
+            out["q_finite_check"] = t.finite_check  # "exact" (dense) or "bound" (proved)
         Q = t.filter if (args.q_passes is None or n_trial is not None) \
             else t.filter.with_passes(args.q_passes)
     out.update(q_json(Q))
