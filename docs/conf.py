@@ -94,13 +94,61 @@ def _library_digest() -> str:
 
 
 def _execution_cache(app, config):
-    """The tutorials' execution cache: ``<build>/.jupyter_cache/<library digest>``."""
+    """The tutorials' execution cache: ``<build>/.jupyter_cache/<library digest>``.
+
+    The caches of other digests (an older library) can never be used again: they are removed,
+    so the build folder keeps one cache instead of one per library change."""
+    import re
+    import shutil
     from pathlib import Path
 
-    config.nb_execution_cache_path = str(
-        Path(app.outdir).resolve().parent / ".jupyter_cache" / _library_digest())
+    root = Path(app.outdir).resolve().parent / ".jupyter_cache"
+    digest = _library_digest()
+    if root.is_dir():
+        for old in root.iterdir():
+            if old.is_dir() and old.name != digest and re.fullmatch(r"[0-9a-f]{16}", old.name):
+                shutil.rmtree(old, ignore_errors=True)
+    config.nb_execution_cache_path = str(root / digest)
+
+
+def _execute_in_parallel(app):
+    """Execute the tutorials that are not in the cache yet, one process per core, before the
+    pages are read (builder-inited).
+
+    Sphinx's parallel read hands consecutive pages to one process, so the tutorials (all under
+    ``tutorials/``) would otherwise execute one after the other. Here jupyter-cache's
+    ``local-parallel`` executor runs them at the same time, each in its own folder as myst-nb
+    does, and caches the outputs; myst-nb then finds every one in the cache (keyed on the code)
+    and executes nothing. A tutorial that fails here is not cached: myst-nb executes it again
+    while reading and fails the build with its error, as without this step.
+    """
+    import logging
+    from pathlib import Path
+
+    from jupyter_cache import get_cache
+    from jupyter_cache.executors import load_executor
+    from sphinx.util.matching import Matcher
+
+    if app.config.nb_execution_mode != "cache":
+        return
+    src = Path(app.srcdir)
+    excluded = Matcher(app.config.exclude_patterns)
+    notebooks = [p for p in sorted(src.rglob("*.md"))
+                 if not excluded(p.relative_to(src).as_posix())
+                 and "```{code-cell}" in p.read_text(encoding="utf-8")]
+    if not notebooks:
+        return
+    cache = get_cache(app.config.nb_execution_cache_path)
+    uris = [cache.add_nb_to_project(str(p), read_data={"name": "myst_nb_md",
+                                                        "type": "plugin"}).uri
+            for p in notebooks]
+    log = logging.getLogger("mimoilc.docs.execute")  # a plain logger: the executor reads .level
+    log.setLevel(logging.WARNING)
+    load_executor("local-parallel", cache=cache, logger=log).run_and_cache(
+        filter_uris=uris, timeout=app.config.nb_execution_timeout, allow_errors=False)
 
 
 def setup(app):
     app.connect("autodoc-skip-member", _skip_non_public)
     app.connect("config-inited", _execution_cache)
+    app.connect("builder-inited", _execute_in_parallel)

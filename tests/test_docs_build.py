@@ -3,8 +3,9 @@ and every internal link resolves (Sphinx's ``-W`` turns unresolved references in
 built pages' relative links and anchors are then checked file by file, no network).
 
 The build runs with ``-j auto``: the tutorials execute in parallel processes. In the fresh
-build folder every tutorial is executed (conf.py: jupyter-cache, keyed on the code, in a folder
-named after the library's digest)."""
+build folder every tutorial is executed once (conf.py: jupyter-cache, keyed on the code, in a
+folder named after the library's digest, under the build's temporary folder; a build removes
+the caches of older digests)."""
 
 from __future__ import annotations
 
@@ -81,6 +82,27 @@ def test_broken_links_finds_a_missing_page_and_anchor(tmp_path):
                                      '<a href="https://example.org/">ext</a>', encoding="utf-8")
     assert broken_links(tmp_path) == ["a.html: b.html (no such file)",
                                       "a.html: #y (no such anchor)"]
+
+
+def test_execution_cache_keeps_only_the_current_library(tmp_path):
+    """conf.py puts the tutorials' cache in ``<build>/.jupyter_cache/<digest>`` and removes the
+    caches of other digests (they can never be used again), nothing else in that folder."""
+    import importlib.util
+    from types import SimpleNamespace
+
+    spec = importlib.util.spec_from_file_location("_docs_conf", DOCS / "conf.py")
+    conf = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(conf)
+    root = tmp_path / ".jupyter_cache"
+    stale, other = root / "0123456789abcdef", root / "notes"
+    stale.mkdir(parents=True)
+    other.mkdir()
+    config = SimpleNamespace()
+    conf._execution_cache(SimpleNamespace(outdir=str(tmp_path / "html")), config)
+    digest = conf._library_digest()
+    assert config.nb_execution_cache_path == str((root / digest).resolve())
+    assert re.fullmatch(r"[0-9a-f]{16}", digest) and digest != stale.name
+    assert not stale.exists() and other.is_dir()
 
 
 @pytest.mark.slow
