@@ -379,8 +379,28 @@ def realise_balanced(P: ExactPolyMatrix, s, n0: int, Ts: float, *,
 
 
 def check_grid(s, n_uniform: int = 129) -> np.ndarray:
-    """A check grid of ``[0, pi]`` [rad/sample]: ``n_uniform`` points plus the angles of the
-    roots of ``s`` (where lightly damped poles make the response peak), sorted."""
+    """A check grid of ``[0, pi]``: uniform points plus the angles of the roots of ``s``.
+
+    The angles are where lightly damped poles make the response peak.
+
+    Parameters
+    ----------
+    s : fmpq_poly
+        The denominator.
+    n_uniform : int
+        Number of uniformly spaced points.
+
+    Returns
+    -------
+    ndarray, shape (n_freq,)
+        Sorted frequencies [rad/sample].
+
+    Examples
+    --------
+    >>> from flint import fmpq_poly
+    >>> check_grid(fmpq_poly([1, 0, 1]) * fmpq_poly([4, 0, 1]), 3).round(4).tolist()
+    [0.0, 1.5708, 3.1416]
+    """
     w = np.linspace(0.0, np.pi, n_uniform)
     if s.degree() > 0:
         r = np.roots(poly_to_float(s)[::-1])

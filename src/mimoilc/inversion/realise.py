@@ -13,9 +13,12 @@ Two routes (:func:`realise_filter` chooses and says which in the design's ``real
 The balanced route is kept only if it does what balanced truncation promises: against
 ``P / (z^n0 s)`` evaluated in ball arithmetic (:func:`mimoilc.inversion.balanced.exact_response`)
 on a check grid (129 points plus the angles of the roots of ``s``), its largest error is within
-the truncation bound ``2 sum HSV_truncated`` plus :data:`CHECK_RTOL` of ``max|Lbar|``, and that
-bound is at most :data:`TRUNCATION_RTOL` of ``max|Lbar|``; else the next level of
-:data:`HSV_TOLS` (more states), else the shift register. On the printer the balanced ``Lbar``
+the truncation bound ``2 sum HSV_truncated`` plus :data:`CHECK_RTOL` of ``max|Lbar|``; and when
+the truncation bound itself exceeds :data:`CHECK_RTOL` (states of the exact filter were really
+dropped), the bound is at most :data:`TRUNCATION_RTOL` of ``max|Lbar|`` and the model is no
+further from the exact filter than the shift register is (largest error and error relative to
+the response at each frequency). Else the next level of :data:`HSV_TOLS` (more states), else the
+shift register. On the printer the balanced ``Lbar``
 (20 states) is closer to the exact filter than the shift register (58 states) in both the
 largest error and the error relative to the response at each frequency (the tests show it).
 """
@@ -36,7 +39,7 @@ __all__ = ["realise", "finish", "realise_filter", "response_errors", "HSV_TOLS",
            "TRUNCATION_RTOL", "CHECK_RTOL"]
 
 #: Relative Hankel-singular-value levels tried in turn by the balanced route.
-HSV_TOLS = (1e-7, 1e-12)
+HSV_TOLS = (1e-7, 1e-10, 1e-13)
 
 #: Largest accepted truncation bound ``2 sum HSV_truncated``, relative to ``max|Lbar|`` on the
 #: check grid.
@@ -299,15 +302,24 @@ def _realise_checked(P_exact, s_poly, K: int, Ts: float, full: StateSpaceModel,
         models, hsv, route = realise_balanced(P_exact, s_poly, n0, Ts, hsv_tols=HSV_TOLS)
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:  # fall back, say why
         models, hsv, route, why = [], np.zeros(0), "", f"{type(exc).__name__}: {exc}"
+    e_old = None  # the shift register's error, computed only when a truncation needs it
     for bal in models:
         if bal.n_states >= full.n_states or not bal.is_stable():
             continue
         bound = 2.0 * float(np.sum(hsv[bal.n_states:])) if hsv.size else 0.0
         e_new = response_errors(_direct_response(bal, w), ref)
-        if bound <= TRUNCATION_RTOL * scale and e_new[0] * scale <= bound + CHECK_RTOL * scale:
+        ok = e_new[0] * scale <= bound + CHECK_RTOL * scale  # what balanced truncation promises
+        if ok and bound > CHECK_RTOL * scale:  # a real truncation: no worse than the old route
+            if e_old is None:
+                e_old = response_errors(_direct_response(full, w), ref)
+            ok = bound <= TRUNCATION_RTOL * scale and all(
+                en <= max(eo, CHECK_RTOL) for en, eo in zip(e_new, e_old))
+        if ok:
             how = (f"balanced ({route} Gramians, 192 bits): {bal.n_states} of {hsv.size} states "
                    f"(shift register {full.n_states}); error vs exact {e_new[0]:.2g} of max|Lbar| "
-                   f"(pointwise {e_new[1]:.2g}), truncation bound {bound / scale:.2g}")
+                   f"(pointwise {e_new[1]:.2g}), truncation bound {bound / scale:.2g}"
+                   + ("" if e_old is None else
+                      f"; shift register {e_old[0]:.2g} (pointwise {e_old[1]:.2g})"))
             return finish(bal, preview, False), preview, how
         why = why or (f"balanced {bal.n_states} states missed the check: error {e_new[0]:.2g}, "
                       f"truncation bound {bound / scale:.2g} of max|Lbar|")

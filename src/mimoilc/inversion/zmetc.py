@@ -266,6 +266,8 @@ class MimoZmetcDesign(SmithDesign):
     smith : SmithForm
     model : StateSpaceModel
         The (minimal) design model ``G``.
+    realisation : str
+        How ``Lbar`` was realised (:func:`mimoilc.inversion.realise.realise_filter`).
     lg_error_max : float
         ``max_w sigma_max(I - L G)`` on a 1024-point grid of ``[0, pi]`` (``<= 2`` up to rounding).
 
