@@ -69,10 +69,10 @@ def _figure(logy=True):
     return plt, fig, axes
 
 
-def test_minor_marks_are_at_matplotlibs_minor_tick_positions():
+def test_lean_ticks_are_at_matplotlibs_minor_tick_positions():
     plt, fig, axes = _figure()
     want = [_minor_locs_matplotlib_draws(a) for a in axes]
-    plots._minor_marks(*axes)
+    plots._lean_ticks(*axes)
     for a, (wx, wy) in zip(axes, want):
         assert wx.size > 10 and wy.size > 5
         gx, gy = [c._parts for c in a.get_children() if hasattr(c, "_parts")]
@@ -86,14 +86,14 @@ def test_minor_marks_are_at_matplotlibs_minor_tick_positions():
     plt.close(fig)
 
 
-def test_minor_marks_render_the_same_pixels(tmp_path):
+def test_lean_ticks_render_the_same_pixels(tmp_path):
     from PIL import Image
 
     images = []
     for batched in (False, True):
         plt, fig, axes = _figure(logy=False)
         if batched:
-            plots._minor_marks(*axes)
+            plots._lean_ticks(*axes)
         path = tmp_path / f"{batched}.png"
         fig.savefig(path, dpi=80)
         plt.close(fig)

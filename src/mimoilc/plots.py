@@ -18,16 +18,35 @@ import numpy as np
 
 from mimoilc._files import atomic_path
 
-__all__ = ["plot_curves", "plot_trial_norms", "plot_signals", "plot_bode", "plot_distribution"]
+__all__ = ["plot_curves", "plot_trial_norms", "plot_signals", "plot_bode", "plot_distribution",
+           "import_matplotlib"]
 
 
-def _plt():
+def import_matplotlib():
+    """Import matplotlib with its file backend (Agg), as every plotting function does first.
+
+    The import takes a good part of a second; a caller that times its steps calls this where
+    the figures it draws are accounted for.
+
+    Returns
+    -------
+    module
+        ``matplotlib.pyplot``.
+
+    Examples
+    --------
+    >>> import_matplotlib().get_backend().lower()
+    'agg'
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     return plt
+
+
+_plt = import_matplotlib
 
 
 #: Points per curve above which :func:`_thin` keeps only each pixel column's extremes.
@@ -68,33 +87,37 @@ def _quiet_minor(ax) -> None:
     ax.yaxis.set_minor_formatter(NullFormatter())
 
 
-def _minor_marks(*axs) -> None:
-    """Draw the (unlabelled) minor ticks and grid lines of ``axs`` as two artists per axis.
+def _lean_ticks(*axs) -> None:
+    """The same ticks and grid lines on ``axs``, with far fewer matplotlib objects.
 
     Call it last, when the limits are final, with all the axes that share an axis (shared
-    axes share their locators). matplotlib draws every minor tick as its own ``Tick`` (five
-    artists, created one by one: a log axis has eight a decade, most of a Bode figure's
-    drawing time); here the same marks and lines, styled by the axis' own minor-tick template,
-    are one marker line and one grid line (segments split by NaN) per axis, and the minor
-    locators become ``NullLocator``. Minor ticks with labels are left alone.
+    axes share their locators). matplotlib draws every tick as its own ``Tick`` (five artists,
+    created one by one, most of a Bode figure's drawing time): a log axis has eight minor
+    ticks a decade, and every locator also returns locations outside the view, which get a
+    ``Tick`` that is never drawn. Here the major locators become a ``FixedLocator`` of the
+    drawn locations, and the (unlabelled) minor ticks, styled by the axis' own minor-tick
+    template, become one marker line and one grid line (segments split by NaN) per axis, the
+    minor locators a ``NullLocator``. Minor ticks with labels are left alone.
     """
     from matplotlib.lines import Line2D
-    from matplotlib.ticker import NullFormatter, NullLocator
+    from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator
 
-    todo = []
+    todo, major = [], []
     for ax in axs:
         for axis, which in ((ax.xaxis, "x"), (ax.yaxis, "y")):
+            loc = axis.get_major_locator()
+            if not isinstance(loc, (NullLocator, FixedLocator)):
+                # matplotlib makes a Tick for every location its locator returns, also those
+                # outside the view that it never draws: keep only the drawn ones
+                major.append((axis, _in_view(axis, axis.get_majorticklocs())))
             if (isinstance(axis.get_minor_locator(), NullLocator)
                     or not isinstance(axis.get_minor_formatter(), NullFormatter)):
                 continue
-            locs = np.asarray(axis.get_minorticklocs(), dtype=float)  # without the major ones
-            lo, hi = sorted(axis.get_view_interval())
-            tr = axis.get_transform()
-            a, b = tr.transform([lo, hi])
-            with np.errstate(all="ignore"):
-                t = tr.transform(locs) if locs.size else locs
-            tol = (b - a) * 1e-10  # matplotlib's own "inside the view" test
-            todo.append((ax, axis, which, locs[np.isfinite(t) & (t >= a - tol) & (t <= b + tol)]))
+            # the minor locations matplotlib would draw (without those of major ticks)
+            todo.append((ax, axis, which, _in_view(axis, axis.get_minorticklocs())))
+    for axis, locs in major:
+        if locs.size >= 2:  # (a linear formatter's decimals need two locations)
+            axis.set_major_locator(FixedLocator(locs))
     for ax, axis, which, locs in todo:
         axis.set_minor_locator(NullLocator())
         if not locs.size:
@@ -120,6 +143,21 @@ def _minor_marks(*axs) -> None:
             grid.set_clip_path(ax.patch)
             parts.append(grid)
         ax.add_artist(_group_class()(parts, axis.get_zorder()))
+
+
+def _in_view(axis, locs) -> np.ndarray:
+    """The ``locs`` inside ``axis``' view, by matplotlib's own test (in the axis' scale, with a
+    relative tolerance of 1e-10)."""
+    locs = np.asarray(locs, dtype=float)
+    lo, hi = sorted(axis.get_view_interval())
+    tr = axis.get_transform()
+    a, b = tr.transform([lo, hi])
+    if not locs.size:
+        return locs
+    with np.errstate(all="ignore"):
+        t = tr.transform(locs)
+    tol = (b - a) * 1e-10
+    return locs[np.isfinite(t) & (t >= a - tol) & (t <= b + tol)]
 
 
 @functools.cache
@@ -155,8 +193,8 @@ def _finish(plt, fig, ax, path, xlabel, ylabel, title) -> Path:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     _quiet_minor(ax)
-    _minor_marks(ax)
     fig.subplots_adjust(left=0.14, right=0.97, bottom=0.12, top=0.91)
+    _lean_ticks(ax)  # after the layout: the number of ticks depends on the axes' size
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return Path(path)
@@ -305,6 +343,7 @@ def plot_signals(path, t, signals: dict, *, ylabels=(), title="") -> Path:
     h = 2.4 * n_ch + 0.6
     fig.subplots_adjust(left=0.16, right=0.97, bottom=0.45 / h + 0.02, top=1 - 0.35 / h,
                         hspace=0.12)
+    _lean_ticks(*axes.flat)  # after the layout: the number of ticks depends on the axes' size
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return Path(path)
@@ -376,13 +415,13 @@ def plot_bode(path, freq, responses: dict, *, in_names=(), out_names=(), title="
                 a.grid(True, which="both", alpha=0.3)
                 _quiet_minor(a)
     axes[0, 0].legend(fontsize=7)
-    _minor_marks(*axes.flat)
     for j in range(q):
         axes[-1, j].set_xlabel("frequency [Hz]")
     fig.suptitle(title)
     h = 2.6 * 2 * p
     fig.subplots_adjust(left=0.75 / (4.2 * q) + 0.04, right=0.98, bottom=0.5 / h + 0.01,
                         top=1 - 0.8 / h, wspace=0.3, hspace=0.35)
+    _lean_ticks(*axes.flat)  # after the layout: the number of ticks depends on the axes' size
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
