@@ -143,6 +143,9 @@ class MimoZpetcDesign(SmithDesign):
         The exact Smith form used (with the final ``U, V``).
     model : StateSpaceModel
         The (minimal) design model ``G``; ``G~ = D^-1 G`` for an integrating loop.
+    realisation : str
+        How ``Lbar`` was realised (:func:`mimoilc.inversion.realise.realise_filter`): balanced in
+        extended precision, or the shift register as fallback, with its error check.
     lg_error_max : float
         ``max_w sigma_max(I - L G)`` on a 1024-point grid of ``[0, pi]``.
     zero_phase : {"common", "per-factor"}
