@@ -3,9 +3,10 @@
 Two routes (:func:`realise_filter` chooses and says which in the design's ``realisation``):
 
 - *balanced* (the default with ``minimal=True``): the exact rational ``Lbar`` balanced and
-  truncated in extended precision (:func:`mimoilc.inversion.balanced.realise_balanced`): minimal
-  up to the Hankel singular values below ``1e-7`` of the largest, ``|A| <= 1``, ``B`` and ``C``
-  of the size of the square roots of the Hankel singular values;
+  truncated in extended precision (:func:`mimoilc.inversion.balanced.realise_balanced`): the
+  states with Hankel singular values below ``1e-7`` (else ``1e-10``, ``1e-13``) of the largest
+  dropped, ``|A| <= 1``, ``B`` and ``C`` of the size of the square roots of the Hankel singular
+  values;
 - *shift register* (:func:`realise`, :func:`finish`): an FIR shift register on ``P`` in series
   with first/second-order sections of the rounded roots of ``s``, optionally reduced by TB01PD.
   Kept as the fallback and for ``minimal=False``.
@@ -18,9 +19,9 @@ the truncation bound itself exceeds :data:`CHECK_RTOL` (states of the exact filt
 dropped), the bound is at most :data:`TRUNCATION_RTOL` of ``max|Lbar|`` and the model is no
 further from the exact filter than the shift register is (largest error and error relative to
 the response at each frequency). Else the next level of :data:`HSV_TOLS` (more states), else the
-shift register. On the printer the balanced ``Lbar``
-(20 states) is closer to the exact filter than the shift register (58 states) in both the
-largest error and the error relative to the response at each frequency (the tests show it).
+shift register. On the printer the balanced ``Lbar`` (20 states, the ``1e-7`` level) is closer to
+the exact filter than the shift register (58 states): ``1.7e-8`` against ``8.5e-8`` of
+``max|Lbar|``, ``4.4e-7`` against ``4e-6`` relative to the response at each frequency.
 """
 
 from __future__ import annotations
