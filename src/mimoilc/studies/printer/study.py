@@ -41,7 +41,7 @@ from mimoilc.errors import DesignError
 from mimoilc.hinf.design import design_hinf
 from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
 from mimoilc.inversion.zpetc import design_multiloop_zpetc
-from mimoilc.plots import plot_bode, plot_curves, plot_signals, plot_trial_norms
+from mimoilc.plots import import_matplotlib, plot_bode, plot_curves, plot_signals, plot_trial_norms
 from mimoilc.studies.printer.feedback import printer_feedback
 from mimoilc.studies.printer.model import (
     INPUT_NAMES,
@@ -51,7 +51,6 @@ from mimoilc.studies.printer.model import (
     printer_parameters,
     printer_plant,
 )
-from mimoilc.studies.printer.norm_optimal import printer_norm_optimal
 from mimoilc.studies.printer.qrule import ORDER_TIE, select_q
 from mimoilc.studies.printer.reference import printer_reference
 from mimoilc.studies.report import FINITE_N, RunOutputs, design_record
@@ -357,15 +356,23 @@ def run_printer_study(out_dir="printer_out", n_trials: int = 30, n_samples: int 
     say("comparison: " + ", ".join(f"{k} = {v if not isinstance(v, float) else round(v, 2)}"
                                   for k, v in comparison.items()))
     out = RunOutputs(out_dir, say) if out_dir is not None else None
+    if figures and out is not None:
+        import_matplotlib()  # the five designs' figures need it: not the comparison's time
     t_added = 0.0  # designs added after the source's five report their own time
     if norm_optimal:
         t0 = time.perf_counter()
+        # imported here: only this comparison needs the learning package (its import is timed)
+        from mimoilc.studies.printer.norm_optimal import printer_norm_optimal
+
         no = printer_norm_optimal(su, filters, hists, n_trials, out if figures else None, say)
         summary["norm_optimal"] = jsonable({k: v for k, v in no.items() if k != "table_markdown"})
         t_added = time.perf_counter() - t0
         summary["norm_optimal_runtime_s"] = t_added
     if out is not None:
+        t0 = time.perf_counter()
         _write_outputs(out, su, designs, hists, filters, figures)
+        if figures:
+            summary["figures_runtime_s"] = time.perf_counter() - t0  # and the CSV (a few ms)
     summary["runtime_s"] = time.perf_counter() - t_start
     summary["five_designs_runtime_s"] = summary["runtime_s"] - t_added
     if out is not None:
