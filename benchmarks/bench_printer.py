@@ -1,92 +1,103 @@
-"""Benchmark of the printer case study (`mimoilc printer`): total time and where it goes.
+"""Benchmark of ``mimoilc printer`` end to end: the whole command, as a user runs it.
 
-The obvious alternative for the dominant repeated work, the trial simulation, is
-``control.forced_response``; one ILC trial of the MIMO ZPETC design is timed both ways in the same
-run (same SP, L, Q, N = 2001) and the ratio printed, together with the study's total time with and
-without figures. Run: ``python benchmarks/bench_printer.py``.
+The command runs as a subprocess (``python -m mimoilc printer --out TMP --json``; a fresh
+interpreter each time, so start-up is included), three times in a row, never in parallel; the
+wall clock of each run is measured here and the study's own clocks are read from its JSON
+summary. Printed: the median wall time and its split
+
+* start-up: the wall time outside the study (interpreter, imports, argument parsing, exit),
+* the source's five designs (setup, designs, trials, finite-trial verdicts),
+* their figures and CSV,
+* the norm-optimal comparison (a design added later: it reports its own time and is not part
+  of the goal),
+
+and the goal of issue 12: the command without the norm-optimal comparison in at most 5 s.
+The CPU time of the runs (user + system, all threads) and the load average are printed too:
+on a shared machine the wall clock includes waiting for a core.
+
+Run: ``python benchmarks/bench_printer.py`` (about a minute at low load). The last line is a
+``RESULT {json}`` row that ``benchmarks/run_all.py`` collects into ``results.json``.
 """
 
 from __future__ import annotations
 
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
 import time
-import warnings
 
-import numpy as np
-
-warnings.simplefilter("ignore")
+GOAL_S = 5.0
+RUNS = 3
 
 
-def _best(fn, repeat=3):
-    best = np.inf
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
+def _one_run(out_dir: str) -> dict:
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "mimoilc", "printer", "--out", out_dir,
+                           "--json"], capture_output=True, text=True,
+                          env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode != 0:
+        sys.stderr.write(proc.stderr)
+        raise SystemExit(f"mimoilc printer failed with exit status {proc.returncode}")
+    s = json.loads(proc.stdout)
+    study = s["runtime_s"]
+    no = s.get("norm_optimal_runtime_s", 0.0)
+    figs = s.get("figures_runtime_s", 0.0)
+    return {
+        "wall": wall,
+        "startup": wall - study,
+        "designs": study - no - figs,
+        "figures": figs,
+        "norm_optimal": no,
+        "five_designs_end_to_end": wall - no,
+        "cpu": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
+    }
 
 
 def main() -> None:
-    import control
-
-    from mimoilc.analysis.qtuning import tune_q
-    from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
-    from mimoilc.studies.printer.study import printer_setup, run_printer_study
-
-    t0 = time.perf_counter()
-    su = printer_setup()
-    t_setup = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    md = design_mimo_zpetc(su.sp_model)
-    t_design = time.perf_counter() - t0
-    L = md.filter
-    Q = tune_q(su.frf_SP, L, 3).filter
-    sp = su.problem.sp
-    e0 = su.problem.initial_error()
-    f = 1e-3 * np.random.default_rng(0).standard_normal(e0.shape)
-
-    def trial_mimoilc():
-        e = e0 - sp.simulate(f)
-        return Q.apply(f + L.apply(e))
-
-    sp_c = sp.to_control()
-    lb_c = L.lbar.to_control()
-    p = L.preview
-
-    def trial_control():
-        y = control.forced_response(sp_c, U=f.T).outputs
-        e = e0 - np.atleast_2d(y).T
-        le = np.atleast_2d(control.forced_response(lb_c, U=e.T).outputs).T
-        le = np.vstack([le[p:], np.zeros((p, le.shape[1]))])
-        return Q.apply(f + le)
-
-    a, b = trial_mimoilc(), trial_control()
-    # L's realisation (58 states, |A| entries up to 1e7) is sensitive: both the Schur recursion
-    # and forced_response's plain recursion differ from an 80-bit recursion by about 1e-8
-    # relative on L alone; after the whole update the two differ by about 1e-5 of the peak
-    rel = float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
-    assert rel < 1e-3, rel
-    t_ours = _best(trial_mimoilc)
-    t_ctrl = _best(trial_control)
-
-    t0 = time.perf_counter()
-    run_printer_study(None, 30, progress=None)
-    t_study = time.perf_counter() - t0
-    import tempfile
-
+    load = os.getloadavg()[0]
+    runs = []
     with tempfile.TemporaryDirectory() as d:
-        t0 = time.perf_counter()
-        run_printer_study(d, 30, progress=None)
-        t_fig = time.perf_counter() - t0
-
-    print("printer case study (2x2, P 14 states, SP 16 states, N = 2001, 5 designs x 31 trials)")
-    print(f"  setup (surrogate, feedback, FRF, reference): {t_setup:8.3f} s")
-    print(f"  MIMO ZPETC design (E10, exact Smith form):  {t_design:8.3f} s "
-          f"(L: {L.lbar.n_states} states, preview {L.preview})")
-    print(f"  one ILC trial, mimoilc:                     {t_ours * 1e3:8.2f} ms")
-    print(f"  one ILC trial, control.forced_response:     {t_ctrl * 1e3:8.2f} ms "
-          f"(ratio {t_ctrl / t_ours:5.1f}x; max relative difference {rel:.1e})")
-    print(f"  whole study without figures:                {t_study:8.2f} s")
-    print(f"  whole study with figures, CSV, JSON:        {t_fig:8.2f} s")
+        for k in range(RUNS):
+            runs.append(_one_run(os.path.join(d, f"run{k}")))
+    # the run with the median goal time, so that its split adds up
+    med = sorted(runs, key=lambda r: r["five_designs_end_to_end"])[len(runs) // 2]
+    ok = med["five_designs_end_to_end"] <= GOAL_S
+    print(f"mimoilc printer end to end (subprocess, wall clock, the median of {RUNS} runs; "
+          f"load average {load:.2f} at the start, {os.cpu_count()} cores)")
+    print(f"  whole command:                         {med['wall']:7.2f} s "
+          f"(CPU {med['cpu']:.2f} s)")
+    print(f"  start-up (interpreter, imports, exit): {med['startup']:7.2f} s")
+    print(f"  the five designs (setup, trials, ...): {med['designs']:7.2f} s")
+    print(f"  their figures and CSV:                 {med['figures']:7.2f} s")
+    print(f"  norm-optimal comparison (own time):    {med['norm_optimal']:7.2f} s")
+    print(f"  without the norm-optimal comparison:   {med['five_designs_end_to_end']:7.2f} s "
+          f"(goal <= {GOAL_S:g} s: {'met' if ok else 'not met'})")
+    print("  runs (wall s): " + ", ".join(f"{r['wall']:.2f}" for r in runs))
+    print("RESULT " + json.dumps({
+        "name": "mimoilc printer end to end, five designs with figures (without the "
+                "norm-optimal comparison)",
+        "mimoilc": med["five_designs_end_to_end"],
+        "alternative": None,
+        "alternative_name": None,
+        "unit": "s",
+        "ratio": None,
+        "goal_s": GOAL_S,
+        "goal_met": ok,
+        "wall_whole_command": med["wall"],
+        "startup": med["startup"],
+        "designs": med["designs"],
+        "figures": med["figures"],
+        "norm_optimal": med["norm_optimal"],
+        "cpu": med["cpu"],
+        "runs": RUNS,
+        "load_average": load,
+    }))
 
 
 if __name__ == "__main__":
