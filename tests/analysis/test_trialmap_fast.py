@@ -134,17 +134,20 @@ def test_misleading_estimates_are_caught_by_the_exact_check(example7, monkeypatc
 
 
 def test_beyond_the_dense_size_only_certified_bounds_accept(example7, monkeypatch):
-    """Without the dense check a cut-off is accepted only on the deterministic norm bound: the
-    returned Q makes the dense map's norm (hence its spectral radius) smaller than 1 - margin."""
+    """Without the dense check a cut-off is accepted only on a proof (the deterministic norm
+    bound or a Stein certificate): the returned Q makes the dense map's spectral radius smaller
+    than 1 - margin."""
     g, L, t = example7
     N, margin = 60, 0.25
     monkeypatch.setattr(qtuning, "MAX_DENSE_LIFTED_ORDER", 0)
     res = limit_for_finite_trials(g, L, t, N, margin=margin, n_bisect=4,
                                   passes=("forward-backward",))
     M = lifted_operator(g, L, res.filter, N)
-    assert np.linalg.norm(M, 2) < 1 - margin
+    rho = np.max(np.abs(np.linalg.eigvals(M)))
+    assert res.finite_check == "bound" and rho < res.finite_radius_below <= 1 - margin
     assert res.filter.passes == "forward-backward"
-    assert res.finite_spectral_radius >= np.max(np.abs(np.linalg.eigvals(M))) * (1 - 1e-6)
+    if np.linalg.norm(M, 2) >= 1 - margin:  # not the norm bound: the reported radius is the
+        assert res.finite_spectral_radius == pytest.approx(rho, rel=1e-6)  # estimate
 
 
 def test_dense_q_products_unchanged_by_the_search(example7):
