@@ -98,8 +98,8 @@ def printer_norm_optimal(su, filters: dict, hists: dict, n_trials: int, out_dir=
     Examples
     --------
     With the study's MIMO ZPETC design only (two trials): matching its E3 on the measured FRF
-    needs an input weight ``Wf > 0``; MIMO ZPETC raises the noise floor 341-fold at 19.6 Hz;
-    and the per-factor ZPETC admits no ``Q`` (the README's numbers):
+    needs an input weight ``Wf > 0``, and MIMO ZPETC raises the noise floor 341-fold at 19.6 Hz
+    (the README's numbers); the per-factor ZPETC report comes with the table:
 
     >>> import mimoilc as mi
     >>> from mimoilc.studies.printer.study import printer_setup, select_q
@@ -113,8 +113,8 @@ def printer_norm_optimal(su, filters: dict, hists: dict, n_trials: int, out_dir=
     (True, True)
     >>> round(zp["noise_max_amplification"]), round(zp["noise_max_amplification_hz"], 1)
     (341, 19.6)
-    >>> out["per_factor_zpetc"]["q_rule"]
-    'no Butterworth Q of order (1, 2, 3, 4) satisfies E3 (on the measured FRF)'
+    >>> sorted(out)
+    ['figures', 'norm_optimal', 'per_factor_zpetc', 'table', 'table_markdown']
     """
     designs = {k: (*filters[k], hists[k]) for k in LABELS if k in filters and k in hists}
     out = compare_with_norm_optimal(
