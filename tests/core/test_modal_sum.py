@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.linalg
 import scipy.signal
 from conftest import direct_freqresp, random_stable_model
 
@@ -116,3 +117,52 @@ def test_q_gain_of_plain_coefficients():
     ref = np.abs(scipy.signal.freqz(Q.b, Q.a, worN=w)[1]) ** 2
     np.testing.assert_allclose(Q.gain_on_circle(np.exp(1j * w)), ref, rtol=1e-11)
     assert np.allclose(ZeroPhaseFilter.identity(2, 1e-3).gain_on_circle(np.exp(1j * w)), 1.0)
+
+
+def _flint_freqresp(m, w, prec=128):
+    """``C (e^{jw} I - A)^-1 B + D`` solved in ``prec``-bit ball arithmetic, rounded."""
+    import flint
+
+    old = flint.ctx.prec
+    flint.ctx.prec = prec
+    try:
+        def mat(M):
+            return flint.acb_mat([[flint.acb(float(x)) for x in row] for row in M])
+
+        A, B, C, D = (mat(x) for x in (m.A, m.B, m.C, m.D))
+        n = m.n_states
+        eye = flint.acb_mat([[1 if i == j else 0 for j in range(n)] for i in range(n)])
+        out = []
+        for wk in w:
+            H = C * (eye * flint.acb(0, float(wk)).exp() - A).solve(B) + D
+            out.append([[complex(float(e.real.mid()), float(e.imag.mid())) for e in row]
+                        for row in H.tolist()])
+    finally:
+        flint.ctx.prec = old
+    return np.array(out)
+
+
+def test_moderately_conditioned_basis_gets_extended_precision_residues(rng):
+    """Close, coupled pole pairs (basis condition ~700): residues from the extended-precision
+    decomposition; per frequency the response is then within 2e-13 of the exact one (the
+    double-precision decomposition of this model errs by 6.5e-13: residues lose the digits the
+    condition costs), and conjugate poles and residues stay exact pairs (the simulation pairs
+    them)."""
+    blocks = []
+    for r, t in ((0.99, 0.05), (0.95, 0.4), (0.9, 1.2)):
+        lam = r * np.exp(1j * t)
+        R = np.array([[lam.real, lam.imag], [-lam.imag, lam.real]])
+        blocks.append(np.block([[R, 0.3 * np.eye(2)], [np.zeros((2, 2)), R * (1 + 1e-3)]]))
+    A = scipy.linalg.block_diag(*blocks)
+    S = np.linalg.qr(rng.standard_normal((12, 12)))[0]
+    m = StateSpaceModel(S @ A @ S.T, rng.standard_normal((12, 2)), rng.standard_normal((2, 12)),
+                        rng.standard_normal((2, 2)), 1e-3)
+    form = m._modal
+    assert ev.REFINE_COND < form.cond <= ev.MAX_BASIS_COND and not form.powers
+    w = np.r_[0.0, np.geomspace(1e-3, np.pi, 60), 0.05, 0.4, 1.2]
+    exact = _flint_freqresp(m, w)
+    err = np.abs(m.freqresp(w) - exact).max(axis=(1, 2)) / np.abs(exact).max(axis=(1, 2))
+    assert err.max() <= 2e-13
+    upper = np.sort_complex(form.lam[form.lam.imag > 0])
+    lower = np.sort_complex(np.conj(form.lam[form.lam.imag < 0]))
+    np.testing.assert_array_equal(upper, lower)

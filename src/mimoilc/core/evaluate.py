@@ -5,7 +5,8 @@ Three routes, tried in this order when a model is first evaluated (the form is c
 
 1. **Modal**: a well-conditioned eigenvector basis of ``A`` (condition number at most
    :data:`MAX_BASIS_COND`) gives ``C V diag(1/(z - lambda)) V^-1 B``, a sum of first-order
-   terms.
+   terms. Above :data:`REFINE_COND` (small models) the residues come from an
+   extended-precision decomposition, so they do not lose the digits the condition costs.
 2. **Block-modal**: otherwise ``A`` is balanced (exact power-of-two scaling), brought to complex
    Schur form, its eigenvalues are grouped into clusters (equal or within a relative
    :data:`CLUSTER_TOL`), the clusters are made contiguous (LAPACK ``ztrexc``, which moves
@@ -36,9 +37,10 @@ import scipy.linalg
 import threadpoolctl
 from scipy.linalg import lapack
 
-from mimoilc.core.modal_sum import SumPlan, evaluate_sum, sum_plan
+from mimoilc.core.modal_sum import SumPlan, evaluate_sum, extended_modal, sum_plan
 
 __all__ = ["MAX_BASIS_COND", "MAX_CHECKED_COND", "CHECK_RTOL", "CLUSTER_TOL", "NEAR_ZERO",
+           "REFINE_COND", "REFINE_MAX_STATES",
            "ModalForm", "modal_form", "evaluate_modal", "modal_entries", "response_entries",
            "unit_points", "evaluate_schur"]
 
@@ -51,6 +53,14 @@ MAX_CHECKED_COND = 1e12
 
 #: Relative agreement with the Schur route that the a posteriori check demands.
 CHECK_RTOL = 1e-6
+
+#: Diagonal forms with a basis condition above this (and at most :data:`REFINE_MAX_STATES`
+#: states) get their residues from an extended-precision eigen-decomposition
+#: (:func:`~mimoilc.core.modal_sum.extended_modal`).
+REFINE_COND = 10.0
+
+#: Largest state dimension refined (the extended-precision decomposition costs ~n^3).
+REFINE_MAX_STATES = 24
 
 #: Eigenvalues closer than this (relative to ``max(1, |lambda|)``) form one cluster.
 CLUSTER_TOL = 1e-5
@@ -158,14 +168,37 @@ def modal_form(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> ModalForm | None:
         if c <= MAX_BASIS_COND:
             CV = C @ V
             VB = np.linalg.solve(V, B.astype(complex))
-            return ModalForm(lam, np.zeros((0, 2), dtype=int), [], _residues(CV, VB), [],
+            form = ModalForm(lam, np.zeros((0, 2), dtype=int), [], _residues(CV, VB), [],
                              float(c))
+            if c > REFINE_COND and A.shape[0] <= REFINE_MAX_STATES:
+                form = _refined(form, A, B, C)
+            return form
     except np.linalg.LinAlgError:
         pass
     try:
         return _block_modal_form(A, B, C)
     except (np.linalg.LinAlgError, ValueError):
         return None
+
+
+def _refined(form: ModalForm, A, B, C) -> ModalForm:
+    """``form`` with its poles and residues from :func:`~mimoilc.core.modal_sum.extended_modal`
+    (double precision residues where the basis condition costs digits), if the two agree to
+    the accuracy the condition number allows on the unit circle; else ``form`` unchanged."""
+    ext = extended_modal(A, B, C)
+    if ext is None:
+        return form
+    lam, W = ext
+    better = ModalForm(lam, form.pairs, [], W, [], form.cond)
+    z = np.exp(1j * np.unique(np.r_[np.linspace(0.0, np.pi, 16), np.abs(np.angle(lam))]))
+    D0 = np.zeros((C.shape[0], B.shape[1]))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        a, b = evaluate_modal(better, D0, z), evaluate_modal(form, D0, z)
+    scale = np.abs(a).max()
+    if np.all(np.isfinite(a)) and np.abs(a - b).max() <= 1e3 * np.finfo(float).eps * \
+            form.cond * max(scale, np.finfo(float).tiny):
+        return better
+    return form
 
 
 def _clusters(d: np.ndarray) -> list[np.ndarray]:

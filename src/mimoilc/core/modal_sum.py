@@ -19,6 +19,11 @@ elementwise operation runs over a contiguous row of points:
 
 The result is ``(p q, n_z)``: one contiguous row per entry, what the loop products of the
 criteria (:func:`mimoilc.core.linalg.loop_sigma_max`) consume without transposing.
+Diagonal forms whose eigenvector basis is not well conditioned lose ``log10(cond)`` digits in
+their residues; :func:`extended_modal` recomputes the eigen-decomposition in extended precision
+(python-flint's ``acb_mat.eig`` at :data:`EXTENDED_PREC` bits) so that the residues are correct
+to double precision.
+
 Tests: ``tests/core/test_modal_sum.py`` (against one dense solve per point).
 """
 
@@ -26,9 +31,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import flint
 import numpy as np
 
-__all__ = ["SumPlan", "sum_plan", "evaluate_sum"]
+__all__ = ["SumPlan", "sum_plan", "evaluate_sum", "extended_modal", "EXTENDED_PREC"]
+
+#: Working precision [bits] of :func:`extended_modal`.
+EXTENDED_PREC = 128
 
 
 @dataclass
@@ -211,3 +220,86 @@ def evaluate_sum(plan: SumPlan, d: np.ndarray, z: np.ndarray, unit: bool = False
                 np.matmul(plan.Wr, P[kc:].view(float), out=tr)
                 o += tr.view(complex)
     return out
+
+
+def _acb_mat(M: np.ndarray):
+    M = np.asarray(M)
+    return flint.acb_mat([[flint.acb(complex(x)) for x in row] for row in M])
+
+
+def _to_complex(M) -> np.ndarray:
+    return np.array([[complex(float(e.real.mid()), float(e.imag.mid())) for e in row]
+                     for row in M.tolist()], dtype=complex)
+
+
+def extended_modal(A: np.ndarray, B: np.ndarray, C: np.ndarray):
+    """Poles and residues ``(lambda, W)`` from an eigen-decomposition in extended precision,
+    rounded to double (``W`` row ``i`` is ``(C V)[:, i] (V^-1 B)[i, :]`` flattened); ``None``
+    if it fails. For a real system the poles and residues are made exactly conjugate-symmetric
+    (real residues for real poles), as in the exact decomposition.
+
+    ``C V (zI - Lambda)^-1 V^-1 B`` is exact for the computed basis ``V`` up to the
+    residual ``V^-1 A V - Lambda`` (about ``2^-EXTENDED_PREC cond(V)``), so the rounded
+    residues are accurate to double precision for bases far worse conditioned than the double
+    computation tolerates. Cost: about ``(n / 16)^3 * 0.1`` s.
+
+    Parameters
+    ----------
+    A, B, C : ndarray, shapes (n, n), (n, q), (p, n)
+
+    Returns
+    -------
+    (lam, W) or None
+        ndarray of complex, shapes (n,), (n, p q).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A = np.array([[0.5, 1e3], [0.0, 0.5 + 1e-6]])   # eigenvector basis condition ~1e18
+    >>> lam, W = extended_modal(A, np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]]))
+    >>> i = int(np.argmin(lam.real))   # the pole at 0.5: residue 1e3 / (0.5 - (0.5 + 1e-6))
+    >>> exact = 1e3 / (0.5 - (0.5 + 1e-6))
+    >>> bool(abs(W[i, 0] - exact) <= 1e-12 * abs(exact))
+    True
+    """
+    old = flint.ctx.prec
+    flint.ctx.prec = EXTENDED_PREC
+    try:
+        E, R = _acb_mat(A).eig(right=True, algorithm="approx")
+        CV = _acb_mat(C) * R
+        VB = R.solve(_acb_mat(B))
+        lam = np.array([complex(float(e.real.mid()), float(e.imag.mid())) for e in E])
+        CV, VB = _to_complex(CV), _to_complex(VB)
+    except (ValueError, ZeroDivisionError, ArithmeticError):
+        return None
+    finally:
+        flint.ctx.prec = old
+    if not (np.all(np.isfinite(lam)) and np.all(np.isfinite(CV)) and np.all(np.isfinite(VB))):
+        return None
+    W = (CV.T[:, :, None] * VB[:, None, :]).reshape(lam.size, -1)
+    if not any(np.iscomplexobj(M) for M in (A, B, C)):
+        return _conjugate_symmetric(lam, W)
+    return lam, W
+
+
+def _conjugate_symmetric(lam: np.ndarray, W: np.ndarray):
+    """For a real system: real poles get real residues and complex poles exact conjugate
+    partners (poles and residues), as the exact decomposition has them (the extended-precision
+    values differ from that by rounding only); ``None`` if the poles do not pair up."""
+    lam, W = lam.copy(), W.copy()
+    scale = np.maximum(1.0, np.abs(lam))
+    real = np.abs(lam.imag) <= 1e-13 * scale
+    lam[real] = lam[real].real
+    W[real] = W[real].real
+    upper = np.flatnonzero(~real & (lam.imag > 0))
+    lower = list(np.flatnonzero(~real & (lam.imag < 0)))
+    if len(upper) != len(lower):
+        return None
+    for i in upper:
+        d = np.abs(lam[lower] - np.conj(lam[i]))
+        k = int(np.argmin(d))
+        if d[k] > 1e-12 * scale[i]:
+            return None
+        j = lower.pop(k)
+        lam[j], W[j] = np.conj(lam[i]), np.conj(W[i])
+    return lam, W
