@@ -1,9 +1,9 @@
 """Benchmark of ``mimoilc printer`` end to end: the whole command, as a user runs it.
 
-The command runs as a subprocess (``python -m mimoilc printer --out TMP --json``; a fresh
-interpreter each time, so start-up is included), three times in a row, never in parallel; the
-wall clock of each run is measured here and the study's own clocks are read from its JSON
-summary. Printed: the median wall time and its split
+The command runs as a subprocess (what the ``mimoilc`` console script runs, with ``printer
+--out TMP --json``: a fresh interpreter each time, so start-up is included), three times in a
+row, never in parallel; the wall clock of each run is measured here and the study's own clocks
+are read from its JSON summary. Printed: the run with the median time and its split
 
 * start-up: the wall time outside the study (interpreter, imports, argument parsing, exit),
 * the source's five designs (setup, designs, trials, finite-trial verdicts),
@@ -31,13 +31,15 @@ import time
 
 GOAL_S = 5.0
 RUNS = 3
+#: what the ``mimoilc`` console script runs
+ENTRY = "import sys; from mimoilc.cli import main; sys.exit(main())"
 
 
 def _one_run(out_dir: str) -> dict:
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "mimoilc", "printer", "--out", out_dir,
-                           "--json"], capture_output=True, text=True,
+    proc = subprocess.run([sys.executable, "-c", ENTRY, "printer", "--out", out_dir, "--json"],
+                          capture_output=True, text=True,
                           env={**os.environ, "PYTHONWARNINGS": "ignore"})
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
