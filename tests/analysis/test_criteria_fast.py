@@ -64,3 +64,25 @@ def test_other_inputs_take_the_general_route(rng):
     Li = PreviewFilter(integ @ L.lbar, 1)
     assert loop_entries(sp, Li, None, W) is None  # infinite at w = 0: the limit route
     assert np.isfinite(e3(sp, Li, None, W).values).all()
+
+
+@pytest.mark.parametrize("p", [2, 3])
+@pytest.mark.parametrize("with_q", [False, True])
+def test_e6_e7_fast_route_match_direct_solves_and_svd(rng, p, with_q):
+    """E6 (``I - L diag(SP)``) and E7 (the multi-loop form of E3) on the fast route against
+    dense solves and per-frequency SVD; E7 equals E3."""
+    from mimoilc import e6, e7
+
+    sp = random_stable_model(rng, 8, p, p, radius=0.97)
+    L = PreviewFilter(random_stable_model(rng, 5, p, p, radius=0.8), 2)
+    Q = ZeroPhaseFilter.butterworth(3, 0.3, p, 1e-3) if with_q else None
+    G = direct_freqresp(sp.A, sp.B, sp.C, sp.D, W)
+    lb = L.lbar
+    Lw = np.exp(2j * W)[:, None, None] * direct_freqresp(lb.A, lb.B, lb.C, lb.D, W)
+    q = 1.0 if Q is None else np.abs(scipy.signal.sosfreqz(Q.sos, W)[1]) ** 2
+    Gd = np.einsum("fii->fi", G)[:, :, None] * np.eye(p)
+    ref6 = q * np.linalg.svd(np.eye(p) - Lw @ Gd, compute_uv=False)[:, 0]
+    got6 = e6(sp, L, Q, W)
+    assert np.abs(got6.values - ref6).max() <= 1e-9 * ref6.max()
+    ref3 = _reference(sp, L, Q, W)
+    assert np.abs(e7(sp, L, Q, W).values - ref3).max() <= 1e-9 * ref3.max()

@@ -241,6 +241,21 @@ def e3(sp, L, Q=None, w=None) -> CriterionResult:
     return CriterionResult("E3", w, loop_sigma_max(Qd, Ld, G), Ts, kind)
 
 
+def _square_entries(sp, L, Q, w):
+    """The fast route's data (:func:`~mimoilc.analysis.loopdata.loop_entries`) as stacked
+    ``(n_freq, p, p)`` views, for a square ``SP``; ``None`` otherwise."""
+    fast = loop_entries(sp, L, Q, w)
+    if fast is None or sp.shape[0] != sp.shape[1]:
+        return None
+    w, G, Le, qgain, Ts = fast
+    p = sp.shape[0]
+    return w, G.T.reshape(-1, p, p), Le.T.reshape(-1, p, p), qgain, Ts
+
+
+def _scaled(values: np.ndarray, qgain) -> np.ndarray:
+    return values if qgain is None else values * qgain
+
+
 def _diagonal_part(G: np.ndarray, name: str) -> tuple[np.ndarray, np.ndarray]:
     """``diag(SP)`` per frequency (same shape as ``G``) and the identity, for a square ``SP``."""
     if G.shape[1] != G.shape[2]:
@@ -275,6 +290,11 @@ def e6(sp, L, Q=None, w=None) -> CriterionResult:
     >>> e6(sp, L).max < 1e-12, round(e3(sp, L).max, 12)
     (True, 0.3)
     """
+    fast = _square_entries(sp, L, Q, w)
+    if fast is not None:
+        w, G, Ld, qgain, Ts = fast
+        Gd, eye = _diagonal_part(G, "E6")
+        return CriterionResult("E6", w, _scaled(sigma_max(eye - Ld @ Gd), qgain), Ts, "model")
     w, G, Ld, Qd, Ts, kind = frequency_data(sp, L, Q, w)
     Gd, eye = _diagonal_part(G, "E6")
     return CriterionResult("E6", w, sigma_max(Qd @ (eye - Ld @ Gd)), Ts, kind)
@@ -303,6 +323,12 @@ def e7(sp, L, Q=None, w=None) -> CriterionResult:
     >>> bool(np.allclose(e7(sp, L).values, e3(sp, L).values))
     True
     """
+    fast = _square_entries(sp, L, Q, w)
+    if fast is not None:  # Q = q I: sigma_max(q X) = q sigma_max(X)
+        w, G, Ld, qgain, Ts = fast
+        Gd, eye = _diagonal_part(G, "E7")
+        X = (eye - Ld @ Gd) - Ld @ (G - Gd)
+        return CriterionResult("E7", w, _scaled(sigma_max(X), qgain), Ts, "model")
     w, G, Ld, Qd, Ts, kind = frequency_data(sp, L, Q, w)
     Gd, eye = _diagonal_part(G, "E7")
     X = Qd @ (eye - Ld @ Gd) - Qd @ Ld @ (G - Gd)
