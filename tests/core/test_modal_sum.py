@@ -91,6 +91,12 @@ def test_near_zero_cluster_is_a_series_and_exact_inside_the_circle(seed):
     assert form is not None and form.series and form.cond <= 1e3
     ref = direct_freqresp(m.A, m.B, m.C, m.D, W)
     assert np.abs(m.freqresp(W) - ref).max() <= 1e-11 * np.abs(ref).max()
+    # coefficients from the extended-precision split: per frequency within 1e-13 of the
+    # exact response (ball arithmetic)
+    w = W[::10]
+    exact = _flint_freqresp(m, w)
+    err = np.abs(m.freqresp(w) - exact).max(axis=(1, 2)) / np.abs(exact).max(axis=(1, 2))
+    assert err.max() <= 1e-13
     # inside the unit circle the truncated series does not hold: the cluster's solve instead
     z = np.r_[0.5, 0.3j, -0.2 + 0.1j, 1.5, np.exp(0.4j)]
     exact = _solve(m, z)

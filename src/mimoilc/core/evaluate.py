@@ -37,7 +37,13 @@ import scipy.linalg
 import threadpoolctl
 from scipy.linalg import lapack
 
-from mimoilc.core.modal_sum import SumPlan, evaluate_sum, extended_modal, sum_plan
+from mimoilc.core.modal_sum import (
+    SumPlan,
+    evaluate_sum,
+    extended_modal,
+    extended_split,
+    sum_plan,
+)
 
 __all__ = ["MAX_BASIS_COND", "MAX_CHECKED_COND", "CHECK_RTOL", "CLUSTER_TOL", "NEAR_ZERO",
            "REFINE_COND", "REFINE_MAX_STATES",
@@ -176,9 +182,33 @@ def modal_form(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> ModalForm | None:
     except np.linalg.LinAlgError:
         pass
     try:
-        return _block_modal_form(A, B, C)
+        form = _block_modal_form(A, B, C)
     except (np.linalg.LinAlgError, ValueError):
         return None
+    if (form is not None and A.shape[0] <= REFINE_MAX_STATES and len(form.series) == 1
+            and len(form.powers) == 1 and not form.pairs.size and not form.solves):
+        form = _refined_series(form, A, B, C)
+    return form
+
+
+def _refined_series(form: ModalForm, A, B, C) -> ModalForm:
+    """A block-modal form of simple modes plus one near-zero series cluster, with its residues
+    and series coefficients from :func:`~mimoilc.core.modal_sum.extended_split` (the cluster's
+    triangular block kept for points inside the circle), if the two agree on the unit circle to
+    :data:`CHECK_RTOL`; else ``form`` unchanged."""
+    ext = extended_split(A, B, C, NEAR_ZERO, max_terms=4 * A.shape[0] + 16)
+    if ext is None or ext[0].size != form.lam.size:
+        return form
+    lam, W, Ms = ext
+    better = ModalForm(lam, form.pairs, [(0j, len(Ms))], np.vstack([W, Ms]), [], form.cond,
+                       [(0,) + tuple(form.series[0][1:])])
+    z = np.exp(1j * np.unique(np.r_[np.linspace(0.0, np.pi, 32), np.abs(np.angle(lam))]))
+    D0 = np.zeros((C.shape[0], B.shape[1]))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        a, b = evaluate_modal(better, D0, z, unit=True), evaluate_modal(form, D0, z, unit=True)
+    if np.all(np.isfinite(a)) and np.abs(a - b).max() <= CHECK_RTOL * np.abs(a).max():
+        return better
+    return form
 
 
 def _refined(form: ModalForm, A, B, C) -> ModalForm:

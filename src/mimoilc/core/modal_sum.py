@@ -34,7 +34,8 @@ from dataclasses import dataclass
 import flint
 import numpy as np
 
-__all__ = ["SumPlan", "sum_plan", "evaluate_sum", "extended_modal", "EXTENDED_PREC"]
+__all__ = ["SumPlan", "sum_plan", "evaluate_sum", "extended_modal", "extended_split",
+           "EXTENDED_PREC"]
 
 #: Working precision [bits] of :func:`extended_modal`.
 EXTENDED_PREC = 128
@@ -303,3 +304,80 @@ def _conjugate_symmetric(lam: np.ndarray, W: np.ndarray):
         j = lower.pop(k)
         lam[j], W[j] = np.conj(lam[i]), np.conj(W[i])
     return lam, W
+
+
+def extended_split(A: np.ndarray, B: np.ndarray, C: np.ndarray, radius: float,
+                   max_terms: int):
+    """The eigenvalues outside ``radius`` as simple modes and those inside as one series in
+    ``1/z``, all coefficients computed in extended precision and rounded; ``None`` if it fails.
+
+    With the spectral projector ``P`` onto the invariant subspace of the eigenvalues inside
+    ``radius`` (``P = V_f (V^-1)_f``, from the extended-precision eigenvectors),
+    ``C (zI - A)^-1 B = sum_slow W_i / (z - lambda_i) + sum_k C A^k P B z^-(k+1)``; the series
+    converges on the unit circle like ``radius^k`` (after the transient of a non-normal
+    cluster) and is cut once the terms stay below ``1e-17`` of their sum.
+
+    Parameters
+    ----------
+    A, B, C : ndarray, shapes (n, n), (n, q), (p, n)
+    radius : float
+        Eigenvalues with ``|lambda| <= radius`` form the series.
+    max_terms : int
+        At most this many series terms (``None`` if more are needed).
+
+    Returns
+    -------
+    (lam, W, M) or None
+        Slow poles ``(k,)``, their residues ``(k, p q)`` and the series coefficients
+        ``(K, p q)`` (real for a real system).
+    """
+    old = flint.ctx.prec
+    flint.ctx.prec = EXTENDED_PREC
+    try:
+        Am, Bm, Cm = _acb_mat(A), _acb_mat(B), _acb_mat(C)
+        E, R = Am.eig(right=True, algorithm="approx")
+        lam = np.array([complex(float(e.real.mid()), float(e.imag.mid())) for e in E])
+        fast = np.abs(lam) <= radius
+        if fast.sum() < 2:
+            return None
+        n = lam.size
+        RB = R.solve(Bm)
+        CR = _to_complex(Cm * R)
+        RBc = _to_complex(RB)
+        # P B = R_f (R^-1 B)_f: zero the slow rows of R^-1 B
+        mask = flint.acb_mat([[1 if (i == j and fast[i]) else 0 for j in range(n)]
+                              for i in range(n)])
+        X = R * (mask * RB)
+        Ms, total, small = [], 0.0, 0
+        cnorm = float(np.abs(C).sum(axis=1).max())
+        while len(Ms) < max_terms:
+            M = _to_complex(Cm * X).ravel()
+            Ms.append(M)
+            total += float(np.abs(M).max())
+            xn = float(np.abs(_to_complex(X)).max()) * X.nrows()
+            small = small + 1 if cnorm * xn <= 1e-17 * max(total, 1e-300) else 0
+            if small >= 3:
+                break
+            X = Am * X
+        else:
+            return None
+    except (ValueError, ZeroDivisionError, ArithmeticError):
+        return None
+    finally:
+        flint.ctx.prec = old
+    Ms = Ms[:len(Ms) - small] if small and len(Ms) > small else Ms
+    slow = ~fast
+    W = (CR[:, slow].T[:, :, None] * RBc[slow][:, None, :]).reshape(int(slow.sum()), -1)
+    M = np.array(Ms)
+    real = not any(np.iscomplexobj(x) for x in (A, B, C))
+    if real:
+        sym = _conjugate_symmetric(lam[slow], W)
+        if sym is None:
+            return None
+        lam_s, W = sym
+        M = M.real.astype(complex)
+    else:
+        lam_s = lam[slow]
+    if not (np.all(np.isfinite(W)) and np.all(np.isfinite(M))):
+        return None
+    return lam_s, W, M
