@@ -29,6 +29,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from mimoilc.analysis import criteria as analysis
 from mimoilc.analysis.criteria import CriterionResult
@@ -313,6 +314,14 @@ def run_printer_study(out_dir="printer_out", n_trials: int = 30, n_samples: int 
     >>> sorted(Path(p).name for p in s["outputs"])
     ['error_norms.csv', 'summary.json']
     """
+    # the study's linear algebra is small (16..60 states): one BLAS thread is faster than
+    # several competing for the cores (the numbers are the same to the last digit or two)
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _run(out_dir, n_trials, n_samples, progress, figures, norm_optimal, finite_trial)
+
+
+def _run(out_dir, n_trials, n_samples, progress, figures, norm_optimal, finite_trial) -> dict:
+    """:func:`run_printer_study`'s steps."""
     say = progress or (lambda s: None)
     t_start = time.perf_counter()
     su = printer_setup(n_samples)
