@@ -12,6 +12,7 @@ each column's extremes, so no peak the eye could see is lost).
 from __future__ import annotations
 
 import functools
+import os
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +50,10 @@ def import_matplotlib():
 _plt = import_matplotlib
 
 
+#: PNG encoder options: zlib level 3 instead of 6 encodes a figure in about two thirds of the
+#: time, for files about 7 % larger (lossless either way: the same pixels).
+PNG_OPTIONS = {"compress_level": 3}
+
 #: Points per curve above which :func:`_thin` keeps only each pixel column's extremes.
 MAX_POINTS = 1600
 
@@ -77,6 +82,12 @@ def _thin(x: np.ndarray, *ys: np.ndarray, n_cols: int = MAX_POINTS // 2):
         keep += [idx[rows, np.argmin(seg, axis=1)], idx[rows, np.argmax(seg, axis=1)]]
     keep = np.unique(np.concatenate(keep))
     return (x[keep],) + tuple(y[keep] for y in ys)
+
+
+def _savefig(fig, path, dpi: int) -> None:
+    """``fig.savefig`` with :data:`PNG_OPTIONS` for a PNG (other formats as matplotlib does)."""
+    png = Path(os.fspath(path)).suffix.lower() in ("", ".png")
+    fig.savefig(path, dpi=dpi, **({"pil_kwargs": dict(PNG_OPTIONS)} if png else {}))
 
 
 def _quiet_minor(ax) -> None:
@@ -195,7 +206,7 @@ def _finish(plt, fig, ax, path, xlabel, ylabel, title) -> Path:
     _quiet_minor(ax)
     fig.subplots_adjust(left=0.14, right=0.97, bottom=0.12, top=0.91)
     _lean_ticks(ax)  # after the layout: the number of ticks depends on the axes' size
-    fig.savefig(path, dpi=120)
+    _savefig(fig, path, 120)
     plt.close(fig)
     return Path(path)
 
@@ -344,7 +355,7 @@ def plot_signals(path, t, signals: dict, *, ylabels=(), title="") -> Path:
     fig.subplots_adjust(left=0.16, right=0.97, bottom=0.45 / h + 0.02, top=1 - 0.35 / h,
                         hspace=0.12)
     _lean_ticks(*axes.flat)  # after the layout: the number of ticks depends on the axes' size
-    fig.savefig(path, dpi=120)
+    _savefig(fig, path, 120)
     plt.close(fig)
     return Path(path)
 
@@ -422,7 +433,7 @@ def plot_bode(path, freq, responses: dict, *, in_names=(), out_names=(), title="
     fig.subplots_adjust(left=0.75 / (4.2 * q) + 0.04, right=0.98, bottom=0.5 / h + 0.01,
                         top=1 - 0.8 / h, wspace=0.3, hspace=0.35)
     _lean_ticks(*axes.flat)  # after the layout: the number of ticks depends on the axes' size
-    fig.savefig(path, dpi=110)
+    _savefig(fig, path, 110)
     plt.close(fig)
     return Path(path)
 
