@@ -164,8 +164,9 @@ def _factored_pair(sp, G, L, w, Ts, kind):
 
 
 def loop_entries(sp, L, Q, w):
-    """The fast route of the criteria: ``SP`` and ``L`` entry by entry on one shared
-    ``e^{jw}``, ``Q`` as its scalar gain; ``None`` when it does not apply.
+    """The criteria's fast route: ``SP`` and ``L`` entry by entry on one ``e^{jw}``, ``Q`` a gain.
+
+    ``None`` when it does not apply.
 
     It applies to a model ``SP``, a :class:`~mimoilc.core.filters.PreviewFilter` without
     running sums whose ``Lbar`` is a model, and ``Q`` either ``None`` or a scalar
@@ -190,6 +191,16 @@ def loop_entries(sp, L, Q, w):
     ------
     OptionError, NonFiniteError
         A bad grid (as :func:`frequency_data`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc import PreviewFilter, StateSpaceModel
+    >>> sp = StateSpaceModel.from_zpk([], [0.5], 0.5, 1.0)      # DC gain 1
+    >>> L = PreviewFilter(StateSpaceModel.gain(0.5, 1.0), 1)     # 0.5 z
+    >>> w, G, Le, qgain, Ts = loop_entries(sp, L, None, np.array([0.0, 1.0]))
+    >>> G.shape, complex(G[0, 0]), complex(Le[0, 0]), qgain is None
+    ((1, 2), (1+0j), (0.5+0j), True)
     """
     if not (isinstance(sp, StateSpaceModel) and isinstance(L, PreviewFilter)
             and L.integrators is None and isinstance(L.lbar, StateSpaceModel)

@@ -29,20 +29,20 @@ dense solve per point (``tests/core/test_evaluate_fast.py``).
 
 from __future__ import annotations
 
-import contextlib
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
-import threadpoolctl
 from scipy.linalg import lapack
 
-from mimoilc.core.modal_sum import (
+from mimoilc.core.extended import extended_modal, extended_split
+from mimoilc.core.modal_sum import (  # evaluate_schur, unit_points: re-exported (their old home)
     SumPlan,
+    _one_blas_thread,
+    evaluate_schur,
     evaluate_sum,
-    extended_modal,
-    extended_split,
     sum_plan,
+    unit_points,
 )
 
 __all__ = ["MAX_BASIS_COND", "MAX_CHECKED_COND", "CHECK_RTOL", "CLUSTER_TOL", "NEAR_ZERO",
@@ -60,9 +60,7 @@ MAX_CHECKED_COND = 1e12
 #: Relative agreement with the Schur route that the a posteriori check demands.
 CHECK_RTOL = 1e-6
 
-#: Diagonal forms with a basis condition above this (and at most :data:`REFINE_MAX_STATES`
-#: states) get their residues from an extended-precision eigen-decomposition
-#: (:func:`~mimoilc.core.modal_sum.extended_modal`).
+#: Diagonal forms with a basis condition above this get extended-precision residues.
 REFINE_COND = 10.0
 
 #: Largest state dimension refined (the extended-precision decomposition costs ~n^3).
@@ -71,8 +69,7 @@ REFINE_MAX_STATES = 24
 #: Eigenvalues closer than this (relative to ``max(1, |lambda|)``) form one cluster.
 CLUSTER_TOL = 1e-5
 
-#: Eigenvalues within this radius join an exact zero cluster (a delay chain), evaluated as a
-#: convergent series in ``1/z`` (valid on and outside the unit circle).
+#: Eigenvalues within this radius form one cluster summed as a series in ``1/z``.
 NEAR_ZERO = 0.02
 
 
@@ -127,20 +124,6 @@ class ModalForm:
         return self.W.shape[0]
 
 
-_CONTROLLER = []
-
-
-def _one_blas_thread():
-    """One BLAS thread for the tall-skinny products (a threaded ``zgemm`` of this shape is
-    slower, more so on a loaded machine); a no-op context if threadpoolctl fails."""
-    try:
-        if not _CONTROLLER:
-            _CONTROLLER.append(threadpoolctl.ThreadpoolController())
-        return _CONTROLLER[0].limit(limits=1, user_api="blas")
-    except Exception:  # pragma: no cover - threadpoolctl cannot inspect the libraries
-        return contextlib.nullcontext()
-
-
 def _residues(CV: np.ndarray, VB: np.ndarray) -> np.ndarray:
     """Rank-one coefficient rows ``CV[:, i] VB[i, :]``, flattened to ``(n, p q)``."""
     return (CV.T[:, :, None] * VB[:, None, :]).reshape(CV.shape[1], -1)
@@ -168,67 +151,61 @@ def modal_form(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> ModalForm | None:
     >>> modal_form(A, B, C).lam.shape   # two distinct poles: diagonal form
     (2,)
     """
+    form = None
     try:
         lam, V = np.linalg.eig(A)
         c = np.linalg.cond(V)
         if c <= MAX_BASIS_COND:
-            CV = C @ V
             VB = np.linalg.solve(V, B.astype(complex))
-            form = ModalForm(lam, np.zeros((0, 2), dtype=int), [], _residues(CV, VB), [],
+            form = ModalForm(lam, np.zeros((0, 2), dtype=int), [], _residues(C @ V, VB), [],
                              float(c))
-            if c > REFINE_COND and A.shape[0] <= REFINE_MAX_STATES:
-                form = _refined(form, A, B, C)
-            return form
     except np.linalg.LinAlgError:
         pass
-    try:
-        form = _block_modal_form(A, B, C)
-    except (np.linalg.LinAlgError, ValueError):
-        return None
-    if (form is not None and A.shape[0] <= REFINE_MAX_STATES and len(form.series) == 1
-            and len(form.powers) == 1 and not form.pairs.size and not form.solves):
-        form = _refined_series(form, A, B, C)
+    if form is None:
+        try:
+            form = _block_modal_form(A, B, C)
+        except (np.linalg.LinAlgError, ValueError):
+            return None
+    if form is not None and A.shape[0] <= REFINE_MAX_STATES:
+        form = _extended(form, A, B, C)
     return form
 
 
-def _refined_series(form: ModalForm, A, B, C) -> ModalForm:
-    """A block-modal form of simple modes plus one near-zero series cluster, with its residues
-    and series coefficients from :func:`~mimoilc.core.modal_sum.extended_split` (the cluster's
-    triangular block kept for points inside the circle), if the two agree on the unit circle to
-    :data:`CHECK_RTOL`; else ``form`` unchanged."""
-    ext = extended_split(A, B, C, NEAR_ZERO, max_terms=4 * A.shape[0] + 16)
-    if ext is None or ext[0].size != form.lam.size:
+def _extended(form: ModalForm, A, B, C) -> ModalForm:
+    """``form`` with poles, residues and series coefficients from an extended-precision
+    decomposition (:mod:`mimoilc.core.extended`) where one applies (simple modes only, basis
+    condition above :data:`REFINE_COND`; or simple modes plus one near-zero series cluster,
+    whose triangular block is kept for points inside the circle) and agrees with ``form`` on
+    the unit circle; else ``form`` unchanged."""
+    simple = not form.pairs.size and not form.solves
+    if simple and not form.powers and form.cond > REFINE_COND:
+        ext = extended_modal(A, B, C)
+        if ext is None:
+            return form
+        better = ModalForm(ext[0], form.pairs, [], ext[1], [], form.cond)
+        rtol = 1e3 * np.finfo(float).eps * form.cond
+    elif simple and len(form.series) == 1 and len(form.powers) == 1:
+        ext = extended_split(A, B, C, NEAR_ZERO, max_terms=4 * A.shape[0] + 16)
+        if ext is None or ext[0].size != form.lam.size:
+            return form
+        lam, W, Ms = ext
+        better = ModalForm(lam, form.pairs, [(0j, len(Ms))], np.vstack([W, Ms]), [],
+                           form.cond, [(0,) + tuple(form.series[0][1:])])
+        rtol = CHECK_RTOL
+    else:
         return form
-    lam, W, Ms = ext
-    better = ModalForm(lam, form.pairs, [(0j, len(Ms))], np.vstack([W, Ms]), [], form.cond,
-                       [(0,) + tuple(form.series[0][1:])])
-    z = np.exp(1j * np.unique(np.r_[np.linspace(0.0, np.pi, 32), np.abs(np.angle(lam))]))
-    D0 = np.zeros((C.shape[0], B.shape[1]))
+    return better if _agree(better, form, rtol) else form
+
+
+def _agree(better: ModalForm, form: ModalForm, rtol: float) -> bool:
+    """The two forms agree on the unit circle (32 points and the poles' angles) to ``rtol``
+    of the largest response there."""
+    z = np.exp(1j * np.unique(np.r_[np.linspace(0.0, np.pi, 32), np.abs(np.angle(better.lam))]))
+    D0 = np.zeros((1, better.W.shape[1]))
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         a, b = evaluate_modal(better, D0, z, unit=True), evaluate_modal(form, D0, z, unit=True)
-    if np.all(np.isfinite(a)) and np.abs(a - b).max() <= CHECK_RTOL * np.abs(a).max():
-        return better
-    return form
-
-
-def _refined(form: ModalForm, A, B, C) -> ModalForm:
-    """``form`` with its poles and residues from :func:`~mimoilc.core.modal_sum.extended_modal`
-    (double precision residues where the basis condition costs digits), if the two agree to
-    the accuracy the condition number allows on the unit circle; else ``form`` unchanged."""
-    ext = extended_modal(A, B, C)
-    if ext is None:
-        return form
-    lam, W = ext
-    better = ModalForm(lam, form.pairs, [], W, [], form.cond)
-    z = np.exp(1j * np.unique(np.r_[np.linspace(0.0, np.pi, 16), np.abs(np.angle(lam))]))
-    D0 = np.zeros((C.shape[0], B.shape[1]))
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        a, b = evaluate_modal(better, D0, z), evaluate_modal(form, D0, z)
-    scale = np.abs(a).max()
-    if np.all(np.isfinite(a)) and np.abs(a - b).max() <= 1e3 * np.finfo(float).eps * \
-            form.cond * max(scale, np.finfo(float).tiny):
-        return better
-    return form
+    return bool(np.all(np.isfinite(a))
+                and np.abs(a - b).max() <= rtol * max(np.abs(a).max(), np.finfo(float).tiny))
 
 
 def _clusters(d: np.ndarray) -> list[np.ndarray]:
@@ -394,27 +371,8 @@ def _power_series(N: np.ndarray, B: np.ndarray, C: np.ndarray, tol: float = 1e-1
     return Ms if exact else None
 
 
-def unit_points(w: np.ndarray) -> np.ndarray:
-    """``e^{jw}`` as ``cos w + j sin w`` (the same numbers as ``numpy.exp(1j w)`` to rounding,
-    several times faster), shape ``(n,)``.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> w = np.array([0.0, 0.5, np.pi])
-    >>> bool(np.allclose(unit_points(w), np.exp(1j * w), rtol=0, atol=1e-15))
-    True
-    """
-    w = np.asarray(w, dtype=float).ravel()
-    z = np.empty(w.size, dtype=complex)
-    np.cos(w, out=z.real)
-    np.sin(w, out=z.imag)
-    return z
-
-
 def _plan(form: ModalForm, inside: bool = False) -> SumPlan:
-    """The compiled :class:`~mimoilc.core.modal_sum.SumPlan` of a form (cached on it); with
-    ``inside`` the truncated series of ``form.series`` are left out."""
+    """The form's :class:`~mimoilc.core.modal_sum.SumPlan` (cached; ``inside``: no series)."""
     name = "_sum_plan_inside" if inside else "_sum_plan"
     key = (id(form.W), form.W.shape)
     cached = form.__dict__.get(name)
@@ -427,8 +385,9 @@ def _plan(form: ModalForm, inside: bool = False) -> SumPlan:
 
 def modal_entries(form: ModalForm, D: np.ndarray, z: np.ndarray,
                   unit: bool = False) -> np.ndarray:
-    """``C (zI - A)^-1 B + D`` entry by entry, shape ``(p q, n_z)`` (row ``i q + j`` is entry
-    ``(i, j)``; each row contiguous over the points).
+    """``C (zI - A)^-1 B + D`` entry by entry, shape ``(p q, n_z)``.
+
+    Row ``i q + j`` is entry ``(i, j)``; each row is contiguous over the points.
 
     Parameters
     ----------
@@ -441,6 +400,17 @@ def modal_entries(form: ModalForm, D: np.ndarray, z: np.ndarray,
     Returns
     -------
     ndarray of complex, shape (p q, n_z)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A, B = np.array([[0.5, 0.1], [0.0, 0.2]]), np.eye(2)
+    >>> C, D = np.eye(2), np.zeros((2, 2))
+    >>> z = np.exp(1j * np.array([0.0, 0.5]))
+    >>> H = modal_entries(modal_form(A, B, C), D, z, unit=True)
+    >>> ref = np.array([np.linalg.solve(zk * np.eye(2) - A, B) for zk in z])
+    >>> H.shape, bool(np.allclose(H.T.reshape(2, 2, 2), ref))
+    ((4, 2), True)
     """
     p, q = D.shape
     z = np.asarray(z, dtype=complex).ravel()
@@ -464,9 +434,7 @@ def evaluate_modal(form: ModalForm, D: np.ndarray, z: np.ndarray,
                    unit: bool = False) -> np.ndarray:
     """``C (zI - A)^-1 B + D`` at the points ``z`` from a :class:`ModalForm`, ``(n_z, p, q)``.
 
-    The scalar functions are evaluated as contiguous rows over the points and combined with
-    the coefficients in one matrix product per chunk (:mod:`mimoilc.core.modal_sum`); the
-    result is a view with the points on the first axis.
+    :func:`modal_entries` viewed with the points on the first axis.
 
     Parameters
     ----------
@@ -498,8 +466,10 @@ def evaluate_modal(form: ModalForm, D: np.ndarray, z: np.ndarray,
 
 
 def response_entries(model, z: np.ndarray, unit: bool = False) -> np.ndarray:
-    """Entries ``(p q, n_z)`` of a state-space model's response at ``z`` (modal or Schur
-    route, as :meth:`~mimoilc.core.systems.StateSpaceModel.evaluate` chooses).
+    """Entries ``(p q, n_z)`` of a state-space model's response at ``z``.
+
+    The route of :meth:`~mimoilc.core.systems.StateSpaceModel.evaluate`, the layout of
+    :func:`modal_entries`.
 
     Parameters
     ----------
@@ -511,6 +481,14 @@ def response_entries(model, z: np.ndarray, unit: bool = False) -> np.ndarray:
     Returns
     -------
     ndarray of complex, shape (p q, n_z)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc import StateSpaceModel
+    >>> P = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)   # 0.5 / (z - 0.5): DC gain 1
+    >>> response_entries(P, np.array([1.0 + 0j, -1.0 + 0j]), unit=True).round(12)
+    array([[ 1.        +0.j, -0.33333333+0.j]])
     """
     z = np.asarray(z, dtype=complex).ravel()
     p, q = model.D.shape
@@ -520,55 +498,3 @@ def response_entries(model, z: np.ndarray, unit: bool = False) -> np.ndarray:
     if form is not None:
         return modal_entries(form, model.D, z, unit)
     return evaluate_schur(*model._schur, model.D, z).reshape(z.size, p * q).T
-
-
-def evaluate_schur(T: np.ndarray, Zb: np.ndarray, CZ: np.ndarray, D: np.ndarray,
-                   z: np.ndarray) -> np.ndarray:
-    """``D + C Z (zI - T)^-1 Z^H B`` by a triangular solve per point, shape ``(n_z, p, q)``.
-
-    Parameters
-    ----------
-    T, Zb, CZ : ndarray of complex, shapes (n, n), (n, q), (p, n)
-        The complex Schur form ``A = Z T Z^H`` with ``Zb = Z^H B`` and ``CZ = C Z``
-        (:func:`mimoilc.core.simulate.schur_form`).
-    D : ndarray, shape (p, q)
-    z : ndarray of complex, shape (n_z,)
-        Evaluation points (``e^{jw}`` on the unit circle for a frequency response).
-
-    Returns
-    -------
-    ndarray of complex, shape (n_z, p, q)
-
-    Examples
-    --------
-    Against ``C (zI - A)^-1 B + D`` solved directly:
-
-    >>> import numpy as np
-    >>> A = np.array([[0.5, 0.1], [0.0, 0.2]])
-    >>> B, C, D = np.array([[1.0], [0.5]]), np.array([[1.0, 0.0]]), np.zeros((1, 1))
-    >>> from mimoilc.core.simulate import schur_form
-    >>> z = np.exp(1j * np.array([0.0, 0.5]))
-    >>> H = evaluate_schur(*schur_form(A, B, C), D, z)
-    >>> ref = [C @ np.linalg.solve(zk * np.eye(2) - A, B) + D for zk in z]
-    >>> H.shape, bool(np.allclose(H, ref))
-    ((2, 1, 1), True)
-    """
-    p, q = D.shape
-    n = T.shape[0]
-    out = np.broadcast_to(D.astype(complex), (z.size, p, q)).copy()
-    chunk = max(1, 2_000_000 // (n * q))
-    with _one_blas_thread():  # n small products per chunk: thread wake-ups would dominate
-        for s in range(0, z.size, chunk):
-            zz = z[s:s + chunk]
-            nz = zz.size
-            # states x (inputs, points): the points contiguous, so the coupling to the later
-            # states is one matrix-vector product per state
-            X = np.empty((n, q, nz), dtype=complex)
-            for i in range(n - 1, -1, -1):
-                rhs = np.broadcast_to(Zb[i][:, None], (q, nz))
-                if i < n - 1:
-                    rhs = rhs + (T[i, i + 1:] @ X[i + 1:].reshape(n - i - 1, q * nz)
-                                 ).reshape(q, nz)
-                X[i] = rhs / (zz - T[i, i])[None, :]
-            out[s:s + chunk] += (CZ @ X.reshape(n, q * nz)).reshape(p, q, nz).transpose(2, 0, 1)
-    return out

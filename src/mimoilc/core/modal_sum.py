@@ -19,31 +19,33 @@ elementwise operation runs over a contiguous row of points:
 
 The result is ``(p q, n_z)``: one contiguous row per entry, what the loop products of the
 criteria (:func:`mimoilc.core.linalg.loop_sigma_max`) consume without transposing.
-Diagonal forms whose eigenvector basis is not well conditioned lose ``log10(cond)`` digits in
-their residues; :func:`extended_modal` recomputes the eigen-decomposition in extended precision
-(python-flint's ``acb_mat.eig`` at :data:`EXTENDED_PREC` bits) so that the residues are correct
-to double precision.
-
 Tests: ``tests/core/test_modal_sum.py`` (against one dense solve per point).
 """
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
-import flint
 import numpy as np
+import threadpoolctl
 
-__all__ = ["SumPlan", "sum_plan", "evaluate_sum", "extended_modal", "extended_split",
-           "EXTENDED_PREC"]
-
-#: Working precision [bits] of :func:`extended_modal`.
-EXTENDED_PREC = 128
+__all__ = ["SumPlan", "sum_plan", "evaluate_sum", "evaluate_schur", "unit_points"]
 
 
 @dataclass
 class SumPlan:
     """A compiled :class:`~mimoilc.core.evaluate.ModalForm` (see the module docstring).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc.core.evaluate import ModalForm
+    >>> form = ModalForm(np.array([0.5, 0.2j, -0.2j]), np.zeros((0, 2), int), [],
+    ...                  np.array([[1.0 + 0j], [1.0j], [-1.0j]]))
+    >>> plan = sum_plan(form)   # the real pole with a real coefficient: the real product
+    >>> plan.lam_r.tolist(), plan.lam_c.size, plan.n_functions
+    ([0.5], 2, 3)
 
     Attributes
     ----------
@@ -85,6 +87,9 @@ def _real_term(lam: complex, W: np.ndarray) -> bool:
 def sum_plan(form, skip_powers=frozenset()) -> SumPlan:
     """Compile a modal form (``lam, pairs, powers, W``) into a :class:`SumPlan`.
 
+    Products keep their factors as the first ``2 n_pairs`` complex modes; terms whose
+    coefficient row is exactly zero are left out (trailing zero powers too).
+
     Parameters
     ----------
     form : ModalForm
@@ -95,6 +100,15 @@ def sum_plan(form, skip_powers=frozenset()) -> SumPlan:
     Returns
     -------
     SumPlan
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc.core.evaluate import ModalForm
+    >>> form = ModalForm(np.array([0.5]), np.zeros((0, 2), int), [(0j, 3)],
+    ...                  np.array([[2.0], [1.0], [0.0], [0.0]]))   # 2/(z-0.5) + 1/z
+    >>> sum_plan(form).powers_r   # the zero powers z^-2, z^-3 are not evaluated
+    [(0j, 1)]
     """
     lam = np.asarray(form.lam, dtype=complex)
     W = np.asarray(form.W, dtype=complex)
@@ -169,6 +183,17 @@ def evaluate_sum(plan: SumPlan, d: np.ndarray, z: np.ndarray, unit: bool = False
     Returns
     -------
     ndarray of complex, shape (p q, n_z)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc.core.evaluate import ModalForm
+    >>> form = ModalForm(np.array([0.5]), np.zeros((0, 2), int), [(0j, 1)],
+    ...                  np.array([[2.0], [1.0]]))                  # 2/(z-0.5) + 1/z
+    >>> z = np.exp(1j * np.array([0.0, 1.0]))
+    >>> H = evaluate_sum(sum_plan(form), np.array([3.0]), z, unit=True)
+    >>> bool(np.allclose(H[0], 3 + 2 / (z - 0.5) + 1 / z))
+    True
     """
     z = np.ascontiguousarray(z, dtype=complex).ravel()
     pq = d.size
@@ -223,161 +248,95 @@ def evaluate_sum(plan: SumPlan, d: np.ndarray, z: np.ndarray, unit: bool = False
     return out
 
 
-def _acb_mat(M: np.ndarray):
-    M = np.asarray(M)
-    return flint.acb_mat([[flint.acb(complex(x)) for x in row] for row in M])
+_CONTROLLER = []
 
 
-def _to_complex(M) -> np.ndarray:
-    return np.array([[complex(float(e.real.mid()), float(e.imag.mid())) for e in row]
-                     for row in M.tolist()], dtype=complex)
+def _one_blas_thread():
+    """One BLAS thread for the tall-skinny products (a threaded ``zgemm`` of this shape is
+    slower, more so on a loaded machine); a no-op context if threadpoolctl fails."""
+    try:
+        if not _CONTROLLER:
+            _CONTROLLER.append(threadpoolctl.ThreadpoolController())
+        return _CONTROLLER[0].limit(limits=1, user_api="blas")
+    except Exception:  # pragma: no cover - threadpoolctl cannot inspect the libraries
+        return contextlib.nullcontext()
 
 
-def extended_modal(A: np.ndarray, B: np.ndarray, C: np.ndarray):
-    """Poles and residues ``(lambda, W)`` from an eigen-decomposition in extended precision,
-    rounded to double (``W`` row ``i`` is ``(C V)[:, i] (V^-1 B)[i, :]`` flattened); ``None``
-    if it fails. For a real system the poles and residues are made exactly conjugate-symmetric
-    (real residues for real poles), as in the exact decomposition.
+def unit_points(w: np.ndarray) -> np.ndarray:
+    """``e^{jw}`` as ``cos w + j sin w``, shape ``(n,)``.
 
-    ``C V (zI - Lambda)^-1 V^-1 B`` is exact for the computed basis ``V`` up to the
-    residual ``V^-1 A V - Lambda`` (about ``2^-EXTENDED_PREC cond(V)``), so the rounded
-    residues are accurate to double precision for bases far worse conditioned than the double
-    computation tolerates. Cost: about ``(n / 16)^3 * 0.1`` s.
+    The same numbers as ``numpy.exp(1j w)`` to rounding, several times faster.
 
     Parameters
     ----------
-    A, B, C : ndarray, shapes (n, n), (n, q), (p, n)
+    w : array_like, shape (n,)
+        Frequencies [rad/sample].
 
     Returns
     -------
-    (lam, W) or None
-        ndarray of complex, shapes (n,), (n, p q).
+    ndarray of complex, shape (n,)
 
     Examples
     --------
     >>> import numpy as np
-    >>> A = np.array([[0.5, 1e3], [0.0, 0.5 + 1e-6]])   # eigenvector basis condition ~1e18
-    >>> lam, W = extended_modal(A, np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]]))
-    >>> i = int(np.argmin(lam.real))   # the pole at 0.5: residue 1e3 / (0.5 - (0.5 + 1e-6))
-    >>> exact = 1e3 / (0.5 - (0.5 + 1e-6))
-    >>> bool(abs(W[i, 0] - exact) <= 1e-12 * abs(exact))
+    >>> w = np.array([0.0, 0.5, np.pi])
+    >>> bool(np.allclose(unit_points(w), np.exp(1j * w), rtol=0, atol=1e-15))
     True
     """
-    old = flint.ctx.prec
-    flint.ctx.prec = EXTENDED_PREC
-    try:
-        E, R = _acb_mat(A).eig(right=True, algorithm="approx")
-        CV = _acb_mat(C) * R
-        VB = R.solve(_acb_mat(B))
-        lam = np.array([complex(float(e.real.mid()), float(e.imag.mid())) for e in E])
-        CV, VB = _to_complex(CV), _to_complex(VB)
-    except (ValueError, ZeroDivisionError, ArithmeticError):
-        return None
-    finally:
-        flint.ctx.prec = old
-    if not (np.all(np.isfinite(lam)) and np.all(np.isfinite(CV)) and np.all(np.isfinite(VB))):
-        return None
-    W = (CV.T[:, :, None] * VB[:, None, :]).reshape(lam.size, -1)
-    if not any(np.iscomplexobj(M) for M in (A, B, C)):
-        return _conjugate_symmetric(lam, W)
-    return lam, W
+    w = np.asarray(w, dtype=float).ravel()
+    z = np.empty(w.size, dtype=complex)
+    np.cos(w, out=z.real)
+    np.sin(w, out=z.imag)
+    return z
 
 
-def _conjugate_symmetric(lam: np.ndarray, W: np.ndarray):
-    """For a real system: real poles get real residues and complex poles exact conjugate
-    partners (poles and residues), as the exact decomposition has them (the extended-precision
-    values differ from that by rounding only); ``None`` if the poles do not pair up."""
-    lam, W = lam.copy(), W.copy()
-    scale = np.maximum(1.0, np.abs(lam))
-    real = np.abs(lam.imag) <= 1e-13 * scale
-    lam[real] = lam[real].real
-    W[real] = W[real].real
-    upper = np.flatnonzero(~real & (lam.imag > 0))
-    lower = list(np.flatnonzero(~real & (lam.imag < 0)))
-    if len(upper) != len(lower):
-        return None
-    for i in upper:
-        d = np.abs(lam[lower] - np.conj(lam[i]))
-        k = int(np.argmin(d))
-        if d[k] > 1e-12 * scale[i]:
-            return None
-        j = lower.pop(k)
-        lam[j], W[j] = np.conj(lam[i]), np.conj(W[i])
-    return lam, W
-
-
-def extended_split(A: np.ndarray, B: np.ndarray, C: np.ndarray, radius: float,
-                   max_terms: int):
-    """The eigenvalues outside ``radius`` as simple modes and those inside as one series in
-    ``1/z``, all coefficients computed in extended precision and rounded; ``None`` if it fails.
-
-    With the spectral projector ``P`` onto the invariant subspace of the eigenvalues inside
-    ``radius`` (``P = V_f (V^-1)_f``, from the extended-precision eigenvectors),
-    ``C (zI - A)^-1 B = sum_slow W_i / (z - lambda_i) + sum_k C A^k P B z^-(k+1)``; the series
-    converges on the unit circle like ``radius^k`` (after the transient of a non-normal
-    cluster) and is cut once the terms stay below ``1e-17`` of their sum.
+def evaluate_schur(T: np.ndarray, Zb: np.ndarray, CZ: np.ndarray, D: np.ndarray,
+                   z: np.ndarray) -> np.ndarray:
+    """``D + C Z (zI - T)^-1 Z^H B`` by a triangular solve per point, shape ``(n_z, p, q)``.
 
     Parameters
     ----------
-    A, B, C : ndarray, shapes (n, n), (n, q), (p, n)
-    radius : float
-        Eigenvalues with ``|lambda| <= radius`` form the series.
-    max_terms : int
-        At most this many series terms (``None`` if more are needed).
+    T, Zb, CZ : ndarray of complex, shapes (n, n), (n, q), (p, n)
+        The complex Schur form ``A = Z T Z^H`` with ``Zb = Z^H B`` and ``CZ = C Z``
+        (:func:`mimoilc.core.simulate.schur_form`).
+    D : ndarray, shape (p, q)
+    z : ndarray of complex, shape (n_z,)
+        Evaluation points (``e^{jw}`` on the unit circle for a frequency response).
 
     Returns
     -------
-    (lam, W, M) or None
-        Slow poles ``(k,)``, their residues ``(k, p q)`` and the series coefficients
-        ``(K, p q)`` (real for a real system).
+    ndarray of complex, shape (n_z, p, q)
+
+    Examples
+    --------
+    Against ``C (zI - A)^-1 B + D`` solved directly:
+
+    >>> import numpy as np
+    >>> A = np.array([[0.5, 0.1], [0.0, 0.2]])
+    >>> B, C, D = np.array([[1.0], [0.5]]), np.array([[1.0, 0.0]]), np.zeros((1, 1))
+    >>> from mimoilc.core.simulate import schur_form
+    >>> z = np.exp(1j * np.array([0.0, 0.5]))
+    >>> H = evaluate_schur(*schur_form(A, B, C), D, z)
+    >>> ref = [C @ np.linalg.solve(zk * np.eye(2) - A, B) + D for zk in z]
+    >>> H.shape, bool(np.allclose(H, ref))
+    ((2, 1, 1), True)
     """
-    old = flint.ctx.prec
-    flint.ctx.prec = EXTENDED_PREC
-    try:
-        Am, Bm, Cm = _acb_mat(A), _acb_mat(B), _acb_mat(C)
-        E, R = Am.eig(right=True, algorithm="approx")
-        lam = np.array([complex(float(e.real.mid()), float(e.imag.mid())) for e in E])
-        fast = np.abs(lam) <= radius
-        if fast.sum() < 2:
-            return None
-        n = lam.size
-        RB = R.solve(Bm)
-        CR = _to_complex(Cm * R)
-        RBc = _to_complex(RB)
-        # P B = R_f (R^-1 B)_f: zero the slow rows of R^-1 B
-        mask = flint.acb_mat([[1 if (i == j and fast[i]) else 0 for j in range(n)]
-                              for i in range(n)])
-        X = R * (mask * RB)
-        Ms, total, small = [], 0.0, 0
-        cnorm = float(np.abs(C).sum(axis=1).max())
-        while len(Ms) < max_terms:
-            M = _to_complex(Cm * X).ravel()
-            Ms.append(M)
-            total += float(np.abs(M).max())
-            xn = float(np.abs(_to_complex(X)).max()) * X.nrows()
-            small = small + 1 if cnorm * xn <= 1e-17 * max(total, 1e-300) else 0
-            if small >= 3:
-                break
-            X = Am * X
-        else:
-            return None
-    except (ValueError, ZeroDivisionError, ArithmeticError):
-        return None
-    finally:
-        flint.ctx.prec = old
-    Ms = Ms[:len(Ms) - small] if small and len(Ms) > small else Ms
-    slow = ~fast
-    W = (CR[:, slow].T[:, :, None] * RBc[slow][:, None, :]).reshape(int(slow.sum()), -1)
-    M = np.array(Ms)
-    real = not any(np.iscomplexobj(x) for x in (A, B, C))
-    if real:
-        sym = _conjugate_symmetric(lam[slow], W)
-        if sym is None:
-            return None
-        lam_s, W = sym
-        M = M.real.astype(complex)
-    else:
-        lam_s = lam[slow]
-    if not (np.all(np.isfinite(W)) and np.all(np.isfinite(M))):
-        return None
-    return lam_s, W, M
+    p, q = D.shape
+    n = T.shape[0]
+    out = np.broadcast_to(D.astype(complex), (z.size, p, q)).copy()
+    chunk = max(1, 2_000_000 // (n * q))
+    with _one_blas_thread():  # n small products per chunk: thread wake-ups would dominate
+        for s in range(0, z.size, chunk):
+            zz = z[s:s + chunk]
+            nz = zz.size
+            # states x (inputs, points): the points contiguous, so the coupling to the later
+            # states is one matrix-vector product per state
+            X = np.empty((n, q, nz), dtype=complex)
+            for i in range(n - 1, -1, -1):
+                rhs = np.broadcast_to(Zb[i][:, None], (q, nz))
+                if i < n - 1:
+                    rhs = rhs + (T[i, i + 1:] @ X[i + 1:].reshape(n - i - 1, q * nz)
+                                 ).reshape(q, nz)
+                X[i] = rhs / (zz - T[i, i])[None, :]
+            out[s:s + chunk] += (CZ @ X.reshape(n, q * nz)).reshape(p, q, nz).transpose(2, 0, 1)
+    return out
