@@ -3,7 +3,9 @@ same run.
 
 1. E3 on 10^5 frequencies (16-state SP, 58-state MIMO ZPETC L, 3rd-order Q): ``mimoilc.e3``
    against python-control's vectorised ``frequency_response`` of the *same* SP and Lbar (the
-   preview as ``exp(j w p)``, Q as ``|q_c|^2``) plus numpy's batched SVD.
+   preview as ``exp(j w p)``, Q as ``|q_c|^2``) plus numpy's batched SVD; both against a
+   128-bit reference on 200 frequencies (``reference_error_*``). ``MIMOILC_BENCH_ONLY_E3=1``
+   runs this part alone.
 2. Finite-trial verdict (norm and spectral radius of ``Q_N (I - L_N SP_N)``):
    ``lifted_convergence(method="operator")`` at N = 2001 (O(N): recursions, Lanczos, a bound)
    against the dense lifted matrices with ``numpy.linalg.norm`` and ``eigvals`` (the exact
@@ -129,23 +131,50 @@ def hinf_rows(sp, Q) -> list:
     return out
 
 
-def main() -> None:
-    import control
+def _acb_mat(M):
+    import flint
 
-    from mimoilc.analysis.criteria import e3, lifted_convergence
-    from mimoilc.analysis.qtuning import tune_q
-    from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
-    from mimoilc.studies.printer.study import printer_setup
+    return flint.acb_mat([[flint.acb(float(x)) for x in row] for row in np.asarray(M)])
 
-    su = printer_setup()
-    sp = su.sp_model
-    L = design_mimo_zpetc(sp).filter
-    Q = tune_q(su.frf_SP, L, 3).filter
-    print(f"printer: SP {sp.n_states} states, L {L.lbar.n_states} states (preview {L.preview}),"
-          f" Q order {Q.order}")
 
-    # ---- 1. E3 on 10^5 frequencies
-    w = np.linspace(0.0, np.pi, 100_000)
+def reference_e3(sp, L, Q, w, prec=128):
+    """E3 from ``prec``-bit ball arithmetic (python-flint): ``(zI - A) x = B`` solved per
+    frequency for ``SP`` and ``Lbar``, ``I - z^p Lbar SP`` formed in the same precision and
+    rounded; the 2x2 SVD and ``|q_c|^2`` (``scipy.signal.sosfreqz``) in double. Exact for the
+    stored double-precision matrices to far below the errors compared."""
+    import flint
+    import scipy.signal
+
+    old = flint.ctx.prec
+    flint.ctx.prec = prec
+    try:
+        mats = []
+        for m in (sp, L.lbar):
+            n = m.n_states
+            eye = flint.acb_mat([[1 if i == j else 0 for j in range(n)] for i in range(n)])
+            mats.append((_acb_mat(m.A), _acb_mat(m.B), _acb_mat(m.C), _acb_mat(m.D), eye))
+        q = sp.shape[1]
+        eye_q = flint.acb_mat([[1 if i == j else 0 for j in range(q)] for i in range(q)])
+        X = np.empty((len(w), q, q), dtype=complex)
+        for k, wk in enumerate(w):
+            z = flint.acb(0, float(wk)).exp()
+            G, Lb = (C * (eye * z - A).solve(B) + D for A, B, C, D, eye in mats)
+            M = eye_q - Lb * G * z ** L.preview
+            X[k] = [[complex(float(e.real.mid()), float(e.imag.mid())) for e in row]
+                    for row in M.tolist()]
+    finally:
+        flint.ctx.prec = old
+    gain = np.abs(scipy.signal.sosfreqz(Q.sos, w)[1]) ** 2
+    return gain * np.linalg.svd(X, compute_uv=False)[:, 0]
+
+
+def e3_rows(sp, L, Q, w):
+    """Part 1: E3 against python-control + batched SVD, interleaved, with both checked against
+    :func:`reference_e3` on 200 frequencies (the 100 where the two differ most and 100 evenly
+    spread): ``reference_error_*`` norm-wise (relative to the reference curve's maximum),
+    ``*_pointwise`` the largest relative error at one frequency (E3 spans many decades)."""
+    from mimoilc.analysis.criteria import e3
+
     sp_c, lb_c = sp.to_control(), L.lbar.to_control()
 
     def e3_control():
@@ -160,15 +189,60 @@ def main() -> None:
     t0 = time.perf_counter()
     ours = e3(sp_f, L_f, Q, w).values
     t_cold = time.perf_counter() - t0
-    ref = e3_control()
-    agree = float(np.max(np.abs(ours - ref)) / np.max(ref))
+    ctrl = e3_control()
+    diff = np.abs(ours - ctrl)
+    agree = float(np.max(diff) / np.max(ctrl))
+    idx = np.unique(np.r_[np.argsort(diff)[-100:], np.linspace(0, w.size - 1, 100).astype(int)])
+    exact = reference_e3(sp, L, Q, w[idx])
+
+    def errors(v):
+        err = np.abs(v[idx] - exact)
+        return float(err.max() / exact.max()), float(np.max(err / exact))
+
+    err_ours, err_ours_pt = errors(ours)
+    err_ctrl, err_ctrl_pt = errors(ctrl)
+    cpu = []
+
+    def ours_timed():
+        c = time.process_time()
+        e3(sp, L, Q, w)
+        cpu.append(time.process_time() - c)
+
     # interleaved (ours, alternative, ours, ...): the load of the shared machine drifts over
     # the minutes the alternative takes, and the ratio should compare like with like
-    t_ours, t_ctrl = interleaved_times(lambda: e3(sp, L, Q, w), e3_control)
-    rows = [result("E3, printer, 10^5 frequencies", t_ours, t_ctrl,
-                   "python-control frequency_response + numpy batched SVD",
-                   max_relative_difference=agree, mimoilc_first_call=t_cold,
-                   lbar_route=_route(L.lbar), sp_route=_route(sp))]
+    t_ours, t_ctrl = interleaved_times(ours_timed, e3_control)
+    row = result("E3, printer, 10^5 frequencies", t_ours, t_ctrl,
+                 "python-control frequency_response + numpy batched SVD",
+                 max_relative_difference=agree, mimoilc_first_call=t_cold,
+                 mimoilc_cpu_time=float(np.median(cpu)),
+                 reference="128-bit ball arithmetic (python-flint), 200 frequencies",
+                 reference_error_mimoilc=err_ours, reference_error_control=err_ctrl,
+                 reference_error_mimoilc_pointwise=err_ours_pt,
+                 reference_error_control_pointwise=err_ctrl_pt,
+                 lbar_states=L.lbar.n_states, lbar_route=_route(L.lbar), sp_route=_route(sp))
+    return [row], agree
+
+
+def main() -> None:
+    import control
+
+    from mimoilc.analysis.criteria import lifted_convergence
+    from mimoilc.analysis.qtuning import tune_q
+    from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
+    from mimoilc.studies.printer.study import printer_setup
+
+    su = printer_setup()
+    sp = su.sp_model
+    L = design_mimo_zpetc(sp).filter
+    Q = tune_q(su.frf_SP, L, 3).filter
+    print(f"printer: SP {sp.n_states} states, L {L.lbar.n_states} states (preview {L.preview}),"
+          f" Q order {Q.order}")
+
+    # ---- 1. E3 on 10^5 frequencies
+    w = np.linspace(0.0, np.pi, 100_000)
+    rows, agree = e3_rows(sp, L, Q, w)
+    if os.environ.get("MIMOILC_BENCH_ONLY_E3"):
+        return
 
     # ---- 2. finite-trial verdict
     t0 = time.perf_counter()
@@ -194,7 +268,7 @@ def main() -> None:
     e0 = prob.initial_error()
     f = 1e-3 * np.random.default_rng(0).standard_normal(e0.shape)
     spp = prob.sp
-    spp_c = spp.to_control()
+    spp_c, lb_c = spp.to_control(), L.lbar.to_control()
     p = L.preview
 
     def trial_mimoilc():
