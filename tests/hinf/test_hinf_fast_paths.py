@@ -2,14 +2,12 @@
 
 - closed-loop stability from the poles of the plant and of ``K`` when ``P22 = 0``
   (``det(zI - Acl) = det(zI - A) det(zI - Ak)``) against the eigenvalues of the full ``Acl``;
-- the controller response by the Schur route against a dense solve per frequency;
 - the closed-form ``sigma_max`` of ``(m, 2)`` stacks against numpy's SVD;
 - the one-thread BLAS limit of ``design_hinf`` (threadpoolctl's own report).
 """
 
 import numpy as np
 import pytest
-from conftest import direct_freqresp
 from threadpoolctl import threadpool_info
 
 from mimoilc.core.filters import ZeroPhaseFilter
@@ -23,7 +21,7 @@ from mimoilc.hinf.plant import (
     spectral_radius,
     weight_model,
 )
-from mimoilc.hinf.two_block import _sigma_max_two_columns, controller_response
+from mimoilc.hinf.two_block import _sigma_max_two_columns
 
 TS = 1e-3
 
@@ -97,22 +95,6 @@ def test_closed_loop_stability_without_the_structure_uses_acl(two_block):
     full = _acl_radius(A, B2, C, D, m1, 2, K) < 1.0 - 1e-10
     assert closed_loop_stable(A, B2, C, D, m1, 2, K) == full
     assert spectral_radius(A) < 1 and spectral_radius(K[0]) < 1 and not full
-
-
-def test_controller_response_against_dense_solves():
-    rng = np.random.default_rng(2)
-    n = 9
-    A = 0.3 * rng.standard_normal((n, n))
-    K = StateSpaceModel(A, rng.standard_normal((n, 2)), rng.standard_normal((3, n)),
-                        rng.standard_normal((3, 2)), TS)
-    w = np.linspace(0.0, np.pi, 37)
-    got = controller_response(K, np.exp(1j * w))
-    ref = direct_freqresp(K.A, K.B, K.C, K.D, w)
-    assert got.shape == (37, 3, 2)
-    assert np.max(np.abs(got - ref)) <= 1e-11 * np.max(np.abs(ref))
-    static = StateSpaceModel.gain(np.array([[2.0, 0.0]]), TS)
-    assert np.array_equal(controller_response(static, np.exp(1j * w)),
-                          np.broadcast_to(np.array([[2.0, 0.0]], complex), (37, 1, 2)))
 
 
 @pytest.mark.parametrize("m", [1, 2, 4, 7])

@@ -18,10 +18,8 @@ from typing import Any
 import numpy as np
 
 from mimoilc.analysis.norms import linf_norm
-from mimoilc.core.evaluate import evaluate_schur
 from mimoilc.core.filters import ZeroPhaseFilter
 from mimoilc.core.linalg import enriched_grid, sigma_max
-from mimoilc.core.simulate import schur_form
 from mimoilc.core.systems import StateSpaceModel
 from mimoilc.errors import DesignError, NonFiniteError
 from mimoilc.hinf.plant import (
@@ -147,18 +145,6 @@ def _sigma_max_two_columns(M: np.ndarray) -> np.ndarray:
     return np.sqrt(0.5 * (a + d) + np.hypot(0.5 * (a - d), b))
 
 
-def controller_response(K: StateSpaceModel, z: np.ndarray) -> np.ndarray:
-    """``K(z)`` of an SB10DD controller by the backward-stable Schur route, ``(n_z, q, p)``.
-
-    What ``K.freqresp`` falls back to for these controllers: their modal forms are refused
-    (the weight ``W = q_mp^2`` and the plant give ``A_K`` clustered, nearly defective
-    eigenvalues), and building and refusing one costs more than the Schur route itself.
-    """
-    if K.n_states == 0:
-        return np.broadcast_to(K.D.astype(complex), (z.size,) + K.shape).copy()
-    return evaluate_schur(*schur_form(K.A, K.B, K.C), K.D, z)
-
-
 def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
     """E11 with unit-circle zeros in ``q_c``: two-block problem, verified level scan."""
     sp, preview, b_mp, a_q = pr.sp, pr.preview, pr.b_mp, pr.a_q
@@ -177,7 +163,6 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
     # screening grid for the scan (uniform + log near 0 + pole-enriched); the kept filter is
     # re-verified on a dense grid with local refinement in design_two_block
     wv = enriched_grid(256, extra_poles)
-    zv = np.exp(1j * wv)
     Wf = (poly_fr(b_mp, wv) / poly_fr(a_q, wv)) ** 2
     Vf = (poly_fr(mirror(b_mp), wv) / poly_fr(mirror(a_q), wv)) ** 2
     S1 = sp1.freqresp(wv)
@@ -219,7 +204,7 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
         if isinstance(res, tuple):
             K = StateSpaceModel(*res, Ts)
             try:
-                s = stacked(controller_response(K, zv), g)
+                s = stacked(K.freqresp(wv), g)
             except (NonFiniteError, np.linalg.LinAlgError):
                 s = np.inf
             out = (K, s) if s <= g * (1 + pr.tol) else None
