@@ -7,9 +7,13 @@
 2. A 4-state SISO loop (ZPETC inverse, preview 2, Butterworth Q) at N = 10^5 (operator only; the dense matrix would be 80 GB): seconds
    per sample and peak memory.
 3. ``limit_for_finite_trials`` on Example 7 (multi-loop ZPETC, E8-tuned 2nd-order Q, margin
-   0.05) at N = 600: the estimate-guided search with exact verification (forced at this
-   size) against the exact (dense) search alone, same cut-off required. Near this size the two
-   cost the same per cut-off (the guided search wins only above ``qtuning.GUIDED_FROM``).
+   0.05) at N = 600: the estimate-guided search with a proof of its outcome (forced at this
+   size) against the exact (dense) search alone, same cut-off required (the guided search is
+   the default above ``qtuning.GUIDED_FROM``).
+4. ``limit_for_finite_trials`` at N = 1000 on the printer's design model with MIMO ZPETC (the
+   ``design --q-tune --trial-length 1000`` search): estimates guide, a proof (norm bound or Stein
+   certificate) accepts, against the previous route (the same search verified by 2-4 dense
+   eigenvalue problems of size 2000) in the same run.
 
 The machine is shared: only the ratios of one run mean much. Prints ``RESULT {json}`` lines for
 ``run_all.py``. Run: ``python benchmarks/bench_verdict.py`` (``MIMOILC_BENCH_QUICK=1`` skips
@@ -125,11 +129,48 @@ def q_search():
            spectral_radius_difference=abs(fast.finite_spectral_radius - ex[1]))
 
 
+def q_tune_printer():
+    """``limit_for_finite_trials`` at N = 1000 on the printer's design model with MIMO ZPETC
+    (what ``design --q-tune --trial-length 1000`` runs), against the previous route in the same
+    run: the same estimate-guided search, its outcome verified by dense eigenvalues (both pass
+    orders at the returned cut-off and at the failing one above it)."""
+    from mimoilc.analysis import qsearch
+    from mimoilc.analysis.qtuning import limit_for_finite_trials, tune_q
+    from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
+    from mimoilc.studies.printer.study import printer_setup
+
+    sp = printer_setup().sp_model
+    L = design_mimo_zpetc(sp).filter
+    t = tune_q(sp, L, 3)
+    N, margin = 1000, 1e-3
+    t_new, new = timed(lambda: limit_for_finite_trials(sp, L, t, N, margin=margin))
+
+    def previous():
+        with threadpool_limits(limits=1, user_api="blas"):
+            s = qsearch._FiniteTrialSearch(sp, L, t, N, ("forward-backward", "backward-forward"),
+                                           1 - margin, lambda: None)
+            q, _, wc, hi, _ = qsearch._bisect(s.fast, t, N, 8, 1 - margin)
+            exact = s.exact(wc)
+            if hi is not None:
+                s.exact(hi)
+            return wc, exact
+
+    t_old, (wc_old, (q_old, r_old)) = timed(previous)
+    result(f"design --q-tune --trial-length {N} (limit_for_finite_trials), printer, MIMO ZPETC",
+           t_new, t_old, "estimate-guided search verified by dense eigenvalues (previous route, "
+           "1 BLAS thread)", same_cutoff=bool(new.cutoff == wc_old), finite_check=new.finite_check,
+           radius_below=new.finite_radius_below, radius_estimate=new.finite_spectral_radius,
+           exact_radius_previous=r_old, same_passes=bool(new.filter.passes == q_old.passes))
+    print(f"q-tune N = {N}: {t_new:.3g} s ({new.finite_check}, cut-off {new.cutoff:.6g}), previous "
+          f"route {t_old:.3g} s (cut-off {wc_old:.6g}, exact radius {r_old:.7g})")
+
+
 def main() -> None:
     printer()
     if os.environ.get("MIMOILC_BENCH_QUICK") != "1":
         long_trial()
     q_search()
+    q_tune_printer()
 
 
 if __name__ == "__main__":

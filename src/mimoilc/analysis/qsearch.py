@@ -109,9 +109,10 @@ class _FiniteTrialSearch:
 
     def _estimate(self, qf):
         tm = self._map(qf)
-        r = tm.spectral_radius_estimate(1e-8)
-        # ARPACK did not converge (clustered top eigenvalues, typically near 1): unknown counts
-        # as failing, so the search goes lower; only proofs accept a cut-off
+        r = tm.spectral_radius_estimate(1e-8, max_restarts=3)
+        if r is None:  # clustered top eigenvalues: seek six at once
+            r = tm.spectral_radius_estimate(1e-8, k=6)
+        # still unknown: counts as failing, so the search goes lower; proofs accept a cut-off
         r = np.inf if r is None else float(r)
         self._estimates[id(qf)] = r
         return r

@@ -189,19 +189,22 @@ class TrialMap:
             v = vt[0]
         return float(np.linalg.norm(op.matvec(v)) / np.linalg.norm(v)), v
 
-    def spectral_radius_estimate(self, tol: float = 1e-10,
-                                 max_restarts: int = 10) -> float | None:
+    def spectral_radius_estimate(self, tol: float = 1e-10, max_restarts: int = 10,
+                                 k: int = 1) -> float | None:
         """Arnoldi estimate of the spectral radius (``None`` if ARPACK does not converge within
-        ``max_restarts`` restarts of 40 vectors).
+        ``max_restarts`` restarts of ``max(40, 12 k + 8)`` vectors).
 
+        ``k`` eigenvalues of largest modulus are sought at once (``k = 6`` helps with clustered
+        top eigenvalues, at several times the cost).
         Not a certificate: for non-normal maps the computed eigenvalue can be far from exact.
         """
         op = self.operator()
         n = op.shape[0]
+        k = int(max(1, min(k, n - 3)))
         try:
             v0 = np.random.default_rng(1).standard_normal(n)
-            lam = sla.eigs(op, k=1, which="LM", tol=tol, v0=v0, maxiter=max_restarts,
-                           ncv=min(n - 1, 40), return_eigenvectors=False)
+            lam = sla.eigs(op, k=k, which="LM", tol=tol, v0=v0, maxiter=max_restarts,
+                           ncv=min(n - 1, max(40, 12 * k + 8)), return_eigenvectors=False)
         except sla.ArpackNoConvergence as exc:
             lam = exc.eigenvalues
             if lam is None or np.size(lam) == 0:
