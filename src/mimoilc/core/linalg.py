@@ -181,7 +181,8 @@ def _sigma2(a, b, c, d):
         x = a * np.conj(c) + b * np.conj(d)
         disc = np.sqrt((r1 - r2) ** 2 + 4.0 * (x.real**2 + x.imag**2))
         out = np.sqrt(0.5 * (tot + disc))
-        if tot.size and not (tot.max() <= 1e200 and tot[tot > 0].min(initial=1.0) >= 1e-200):
+        if tot.size and not (tot.max() <= 1e200 and tot.min() >= 1e-200) and not (
+                tot.max() <= 1e200 and tot[tot > 0].min(initial=1.0) >= 1e-200):
             bad = ~((tot <= 1e200) & ((tot >= 1e-200) | (tot == 0)))
             bad &= np.isfinite(a) & np.isfinite(b) & np.isfinite(c) & np.isfinite(d)
             if np.any(bad):
