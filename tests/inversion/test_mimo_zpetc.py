@@ -35,14 +35,16 @@ def _sigma_err(L, G, w):
 
 
 # ------------------------------------------------------------------ minimum phase: L G = I
+@pytest.mark.parametrize("route", ["auto", "smith"])
 @pytest.mark.parametrize("n,p,seed", [(12, 2, 0), (14, 2, 5), (9, 3, 1), (12, 3, 2)])
-def test_minimum_phase_inverse(n, p, seed):
+def test_minimum_phase_inverse(n, p, seed, route):
     g = minphase_model(n, p, seed)
-    d = design_mimo_zpetc(g)
+    d = design_mimo_zpetc(g, route=route)
     assert d.stable and d.filter.is_stable()
     assert d.unstable_zeros.size == 0
     assert np.max(_sigma_err(d.filter, g, W)) <= 1e-8
-    assert d.smith_exact
+    assert d.route == ("state-space" if route == "auto" else "smith")
+    assert d.smith_exact or route == "auto"  # no Smith form on the state-space route
 
 
 def test_different_delays_cb_rank_deficient():
@@ -50,7 +52,7 @@ def test_different_delays_cb_rank_deficient():
     delays = StateSpaceModel.delay(1, 1, 1.0).append(StateSpaceModel.delay(2, 1, 1.0))
     g = (delays @ g0).minimal()
     assert np.linalg.matrix_rank(g.C @ g.B, tol=1e-10) < 2
-    d = design_mimo_zpetc(g)
+    d = design_mimo_zpetc(g, route="smith")
     assert d.preview >= 2
     assert np.max(_sigma_err(d.filter, g, W)) <= 1e-8
     assert np.all(np.abs(d.zeros_from_smith) < 1.0)
@@ -67,8 +69,8 @@ def test_3x3_with_delays():
 
 def test_mfd_routes_agree():
     g = minphase_model(8, 2, 6)
-    a = design_mimo_zpetc(g, mfd_method="toeplitz")
-    b = design_mimo_zpetc(g, mfd_method="tb03ad")
+    a = design_mimo_zpetc(g, mfd_method="toeplitz", route="smith")
+    b = design_mimo_zpetc(g, mfd_method="tb03ad", route="smith")
     w = np.linspace(0, np.pi, 200)
     La, Lb = a.filter.freqresp(w), b.filter.freqresp(w)
     assert np.max(np.abs(La - Lb)) <= 1e-7 * np.max(np.abs(La))
@@ -78,7 +80,7 @@ def test_zeros_from_smith_agree_with_ab08nd():
     from scipy.optimize import linear_sum_assignment
 
     g = minphase_model(12, 2, 7)
-    d = design_mimo_zpetc(g)
+    d = design_mimo_zpetc(g, route="smith")
     a, b = d.zeros_from_smith, g.zeros()
     assert a.size == b.size
     C = np.abs(a[:, None] - b[None, :])

@@ -95,8 +95,8 @@ def design_filter(g, method: str, preview: int | None, q=None, trial_length: int
     >>> from mimoilc.core.systems import StateSpaceModel
     >>> g = StateSpaceModel([[0.0]], [[1.0]], [[1.0]], [[0.0]], 0.001)
     >>> L, extra, notes = design_filter(g, "mimo-zpetc", None)
-    >>> L.preview, L.lbar.D.tolist(), extra["smith_residual"]
-    (1, [[1.0]], 0.0)
+    >>> L.preview, L.lbar.D.tolist(), extra["route"]
+    (1, [[1.0]], 'state-space')
     """
     spec = method_spec(method)
     notes = []
@@ -114,7 +114,7 @@ def design_filter(g, method: str, preview: int | None, q=None, trial_length: int
     if method == "multiloop-zpetc":
         extra = {"loop_previews": list(d.loop_previews)}
     elif method == "mimo-zpetc":
-        extra = {"smith_residual": float(d.smith_residual),
+        extra = {"route": d.route, "smith_residual": float(d.smith_residual),
                  "uv_coefficient_bits": int(d.uv_coefficient_bits)}
     elif method in ("hinf-convex", "hinf"):
         extra = {"gamma": float(d.gamma), "achieved_norm": float(d.achieved_norm)}

@@ -3,7 +3,15 @@
 Reference: the source's MIMO ZPETC (a multivariable extension of M. Tomizuka, "Zero phase error
 tracking algorithm for digital control", J. Dyn. Sys., Meas., Control 109 (1987) 65-68).
 
-Steps, for a stable, square ``G = SP^`` (``p x p``):
+Routes. Without zeros on, outside or near the unit circle (``|z| >= 1 - ss_margin``) the filter
+is the exact inverse ``L = G^-1 = z^p Lbar`` (``L_S S = I`` below), unique for the least preview
+``p``, so the default ``route="auto"`` computes it in state space
+(:func:`mimoilc.inversion.ss_inverse.state_space_inverse`: preview from the zeros at infinity,
+delayed left inverse, balanced minimal ``Lbar``, checked ``L G = I`` on the unit circle), and
+falls back to the Smith form below when that check fails (``notes`` says so). The Smith route
+serves every plant with unstable or near-circle zeros (and ``route="smith"``).
+
+Steps of the Smith route, for a stable, square ``G = SP^`` (``p x p``):
 
 1. irreducible right MFD ``G = N_R D_R^-1`` (:func:`mimoilc.mfd.right_mfd`);
 2. Smith form ``U N_R V = S = diag(eps_i)``, exactly, on the float coefficients of ``N_R``
@@ -76,14 +84,16 @@ from typing import Any
 
 import numpy as np
 from flint import fmpq_poly
+from threadpoolctl import ThreadpoolController
 
 from mimoilc import _validate
 from mimoilc.core.filters import PreviewFilter
-from mimoilc.core.scaling import rescale_filter
-from mimoilc.errors import OptionError
+from mimoilc.core.scaling import normalise, rescale_filter, scaled_model
+from mimoilc.errors import DesignError, OptionError
 from mimoilc.inversion.factorise import (
     InvariantFactorSplit,
     SmithDesign,
+    _check_normal_rank,
     _to_model,
     eps_r_inverse,
     factorise,
@@ -96,6 +106,7 @@ from mimoilc.inversion.factorise import (
 from mimoilc.inversion.polymatrix import ExactPolyMatrix, PolyMatrix, fmpq_from_float, poly_to_float
 from mimoilc.inversion.realise import realise_filter
 from mimoilc.inversion.smith import SmithForm
+from mimoilc.inversion.ss_inverse import state_space_inverse
 
 __all__ = ["MimoZpetcDesign", "InvariantFactorSplit", "design_mimo_zpetc"]
 
@@ -150,6 +161,12 @@ class MimoZpetcDesign(SmithDesign):
         ``max_w sigma_max(I - L G)`` on a 1024-point grid of ``[0, pi]``.
     zero_phase : {"common", "per-factor"}
         The zero-phase factorisation used (``design_mimo_zpetc``'s default: ``"common"``).
+    route : {"smith", "state-space"}
+        How ``L`` was computed (module docstring). On the state-space route there is no MFD or
+        Smith form: ``mfd``, ``smith`` are ``None``, ``invariant_factors``, ``splits`` and
+        ``zeros_from_smith`` empty, ``smith_residual`` NaN, ``smith_exact`` false.
+    notes : tuple of str
+        Why the route was taken (e.g. a failed state-space check and the fallback).
 
     Examples
     --------
@@ -173,6 +190,8 @@ class MimoZpetcDesign(SmithDesign):
     uv_choice: str = "least-degree"
     lg_error_max: float = float("nan")
     zero_phase: str = "common"
+    route: str = "smith"
+    notes: tuple = ()
 
     @property
     def compensation(self) -> str:
@@ -188,6 +207,8 @@ class MimoZpetcDesign(SmithDesign):
         ``max_i |1 - phi_i|``), attained exactly by ``zero_phase="common"`` (``L G = phi_r I``).
         """
         w = np.atleast_1d(np.asarray(w, dtype=float))
+        if not self.splits:  # the state-space route: no unstable zero, phi_r = 1
+            return np.zeros(w.size)
         z = np.exp(1j * w)
         return np.abs(1.0 - zero_phase_factor(nested_splits(self.splits)[-1], z))
 
@@ -196,7 +217,7 @@ class MimoZpetcDesign(SmithDesign):
         evaluated without the state-space realisation, shape ``(n_freq,)``."""
         w = np.atleast_1d(np.asarray(w, dtype=float))
         z = np.exp(1j * w)
-        if self.zero_phase == "common":
+        if self.zero_phase == "common" or self.route == "state-space":
             return self.zero_phase_bound(w)
         T = (self.mfd.D @ self.smith.V.to_float()).evaluate(z)
         phi = np.stack([zero_phase_factor(s, z) for s in nested_splits(self.splits)], axis=1)
@@ -303,6 +324,8 @@ def design_mimo_zpetc(
     coef_tol: float = 1e-13,
     minimal: bool = True,
     dps: int = 50,
+    route: str = "auto",
+    ss_margin: float = 1e-6,
 ) -> MimoZpetcDesign:
     """MIMO ZPETC learning filter ``L = D_R V L_S U`` (E10) for a stable square system.
 
@@ -342,6 +365,14 @@ def design_mimo_zpetc(
         to ``1e-10`` relative on a 257-point grid of the unit circle.
     dps : int
         Decimal digits for the root isolation of the invariant factors.
+    route : {"auto", "state-space", "smith"}
+        ``"auto"``: the state-space inverse when no zero has ``|z| >= 1 - ss_margin`` (falling
+        back to the Smith route if its check fails, said in ``notes``), else the Smith route.
+        ``"state-space"`` raises :class:`DesignError` where ``"auto"`` would fall back. The MFD,
+        Smith-form and ``uv`` options apply to the Smith route only.
+    ss_margin : float
+        Zeros with ``|z| >= 1 - ss_margin`` (on, outside or near the unit circle) send the design to
+        the Smith route, where ``unstable_tol`` decides which of them are compensated.
 
     Returns
     -------
@@ -378,8 +409,19 @@ def design_mimo_zpetc(
         raise OptionError(f"zero_phase must be 'common' or 'per-factor', got {zero_phase!r}")
     if uv not in ("conditioned", "least-degree"):
         raise OptionError(f"uv must be 'least-degree' or 'conditioned', got {uv!r}")
+    if route not in ("auto", "state-space", "smith"):
+        raise OptionError(f"route must be 'auto', 'state-space' or 'smith', got {route!r}")
     model = _to_model(model)  # improper transfer functions refused first
     _validate.require_exact_states(model, "MIMO ZPETC (E10)")  # bounded work, before any
+    notes: tuple = ()
+    if route != "smith":
+        with _one_blas_thread():  # small dense algebra: threads only oversubscribe
+            ss, why = _state_space_design(model, zero_phase, ss_margin)
+        if ss is not None:
+            return ss
+        if route == "state-space":
+            raise DesignError(f"MIMO ZPETC (E10), state-space route: {why}")
+        notes = (why,)
     # unit-free, on G~ = D^-1 SP / 2^e (zeros at z = 1 inverted; factorise does both)
     fx = factorise(model, what="MIMO ZPETC (E10)", mfd_method=mfd_method, mfd_tol=mfd_tol,
                     unstable_tol=unstable_tol, r_infinity=r_infinity, coef_tol=coef_tol, dps=dps)
@@ -426,7 +468,54 @@ def design_mimo_zpetc(
         fx = dataclasses.replace(fx, sf=sf)
     design = MimoZpetcDesign(**smith_fields(fx, filt, preview, stable, realisation),
                              uv_coefficient_bits=sf.coefficient_bits(), uv_choice=uv_used,
-                             zero_phase=zero_phase)
+                             zero_phase=zero_phase, route="smith", notes=notes)
     wg = np.linspace(0.0, np.pi, 1024)
     object.__setattr__(design, "lg_error_max", float(np.max(design.lg_error(wg))))
     return design
+
+
+_BLAS: list = []
+
+
+def _one_blas_thread():
+    """A context limiting BLAS to one thread (the controller is built once: it costs ~10 ms)."""
+    if not _BLAS:
+        _BLAS.append(ThreadpoolController())
+    return _BLAS[0].limit(limits=1, user_api="blas")
+
+
+def _state_space_design(model, zero_phase: str, ss_margin: float):
+    """The design by the state-space inverse, or ``(None, why not)`` (module docstring).
+
+    Square-ness, stability and normal rank are checked as on the Smith route (same errors).
+    """
+    if model.n_outputs != model.n_inputs:
+        return None, "not square: the Smith route refuses it"
+    _validate.require_stable(model)
+    nrm = normalise(model)  # unit-free, as on the Smith route
+    g = nrm.normalised.minimal()
+    _check_normal_rank(g)
+    zeros = g.zeros()
+    if zeros.size and np.max(np.abs(zeros)) >= 1.0 - ss_margin:
+        return None, (f"G has a zero of modulus {np.max(np.abs(zeros)):.6g} >= 1 - {ss_margin:g} "
+                      "(on, outside or near the unit circle): designed by the Smith route")
+    inv = state_space_inverse(g)
+    if not inv.ok:
+        return None, (f"the state-space inverse failed its check ({inv.reason}): designed by "
+                      "the Smith route")
+    filt = rescale_filter(PreviewFilter(inv.lbar, inv.preview), nrm.exponent, nrm.mantissa)
+    note = (f"state-space route: exact inverse, preview {inv.preview} from the zeros at infinity "
+            f"{list(inv.infinite_zero_orders)}, {inv.realisation} Lbar of {inv.lbar.n_states} "
+            f"states; max sigma(I - L G) = {inv.lg_error:.2e} (accepted <= {inv.tolerance:.2e}, "
+            f"cond G <= {inv.condition:.3g})")
+    empty = np.zeros(0, dtype=complex)
+    design = MimoZpetcDesign(
+        filter=filt, preview=inv.preview, stable=filt.is_stable(), unstable_zeros=empty,
+        zeros_from_smith=empty, zeros_ab08nd=zeros, invariant_factors=[], splits=(),
+        smith_residual=float("nan"), smith_exact=False, mfd=None, smith=None,
+        model=scaled_model(g, nrm.exponent, nrm.mantissa), uv_coefficient_bits=0,
+        uv_choice="none", zero_phase=zero_phase, route="state-space", notes=(note,),
+        realisation=inv.realisation)
+    wg = np.linspace(0.0, np.pi, 1024)
+    object.__setattr__(design, "lg_error_max", float(np.max(design.lg_error(wg))))
+    return design, ""
