@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mimoilc.core.evaluate import unit_points
 from mimoilc.core.integrators import IntegratorFactor
 from mimoilc.core.systems import StateSpaceModel, as_model, check_signal
 from mimoilc.errors import ShapeError
@@ -97,7 +98,10 @@ class PreviewFilter:
     def freqresp(self, w) -> np.ndarray:
         """``L(e^{jw}) = e^{j w p} Lbar(e^{jw})``, shape ``(n_freq, n_out, n_in)``."""
         w = np.atleast_1d(np.asarray(w, dtype=float))
-        return np.exp(1j * w * self.preview)[:, None, None] * self.lbar.freqresp(w)
+        H = self.lbar.freqresp(w)
+        if self.preview == 0:
+            return H
+        return unit_points(self.preview * w)[:, None, None] * H
 
     def apply(self, e) -> np.ndarray:
         """Apply ``L`` to a finite trial signal, zero state, zero padding of the last ``p`` samples.
