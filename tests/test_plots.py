@@ -45,13 +45,14 @@ def test_thin_keeps_each_slices_extremes_like_the_naive_loop(n):
         assert np.nanmax(got[1]) == np.nanmax(y1) and np.nanmin(got[2]) == np.nanmin(y2)
 
 
-def _minor_locs_matplotlib_draws(ax):
-    """Minor tick positions matplotlib itself would draw (its Axis._update_ticks)."""
+def _locs_matplotlib_draws(ax, which="minor"):
+    """Tick positions matplotlib itself would draw (its Axis._update_ticks)."""
     out = []
     for axis in (ax.xaxis, ax.yaxis):
         ticks = axis._update_ticks()
-        minor = {t.get_loc() for t in ticks if t in axis.minorTicks}
-        out.append(np.sort(np.asarray(sorted(minor), dtype=float)))
+        pool = axis.minorTicks if which == "minor" else axis.majorTicks
+        locs = {t.get_loc() for t in ticks if t in pool}
+        out.append(np.sort(np.asarray(sorted(locs), dtype=float)))
     return out
 
 
@@ -71,8 +72,15 @@ def _figure(logy=True):
 
 def test_lean_ticks_are_at_matplotlibs_minor_tick_positions():
     plt, fig, axes = _figure()
-    want = [_minor_locs_matplotlib_draws(a) for a in axes]
+    want = [_locs_matplotlib_draws(a) for a in axes]
+    want_major = [_locs_matplotlib_draws(a, "major") for a in axes]
+    created = [len(a.xaxis.majorTicks) + len(a.yaxis.majorTicks) for a in axes]
     plots._lean_ticks(*axes)
+    # the major ticks: the same drawn locations, and no Tick made for an undrawn one
+    for a, (wx, wy) in zip(axes, want_major):
+        np.testing.assert_array_equal(np.sort(a.xaxis.get_majorticklocs()), wx)
+        np.testing.assert_array_equal(np.sort(a.yaxis.get_majorticklocs()), wy)
+    assert sum(wx.size + wy.size for wx, wy in want_major) < sum(created)
     for a, (wx, wy) in zip(axes, want):
         assert wx.size > 10 and wy.size > 5
         gx, gy = [c._parts for c in a.get_children() if hasattr(c, "_parts")]
