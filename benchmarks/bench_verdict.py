@@ -113,7 +113,7 @@ def q_search():
     L = design_multiloop_zpetc(g).filter
     t = tune_q(g, L, 2, criterion="E8")
     N = 600
-    qtuning.GUIDED_FROM = 0  # the estimate-guided path at this size (default: from N q = 1600)
+    qtuning.GUIDED_FROM = 0  # the estimate-guided path (the default above qtuning.GUIDED_FROM)
     t_fast, fast = timed(lambda: qtuning.limit_for_finite_trials(g, L, t, N, margin=0.05))
     passes = ("forward-backward", "backward-forward")
 

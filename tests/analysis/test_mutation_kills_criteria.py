@@ -221,17 +221,23 @@ def test_operator_verdict_at_a_norm_of_exactly_one_is_not_monotonic():
 def test_auto_falls_back_to_dense_only_when_allowed(monkeypatch):
     """``N`` above the automatic dense order (lowered to 50 here to keep the test fast),
     ``Q = I`` and a preview: the operator cannot show monotonic convergence (the last sample
-    never learns: eigenvalue exactly 1), so ``auto`` falls back to the dense check when memory
-    allows it, else keeps the operator's verdict (not certified)."""
+    never learns: eigenvalue exactly 1). The structure gives the eigenvalues exactly (no dense
+    matrix, whatever the memory); without it (forced), ``auto`` falls back to the dense
+    eigenvalues when memory allows them, else keeps the operator's verdict (not certified)."""
     from mimoilc.analysis import finite_trial
 
     monkeypatch.setattr(finite_trial, "AUTO_DENSE_ORDER", 50)
     sp = StateSpaceModel.from_zpk([], [0.5], 0.5, TS)
     L = PreviewFilter(StateSpaceModel.gain(1.0, TS), 1)
     lc = lifted_convergence(sp, L, None, 101)
-    assert lc.method == "dense"
-    assert lc.spectral_radius == pytest.approx(1.0, abs=1e-12) and lc.converges is False
+    assert lc.method == "operator" and lc.radius_check == "structure"
+    assert lc.spectral_radius == 1.0 and lc.converges is False
+    monkeypatch.setattr(finite_trial, "structure_radius", lambda tm: None)
+    lc = lifted_convergence(sp, L, None, 101)
+    assert lc.radius_check == "exact" and lc.converges is False
+    assert lc.spectral_radius == pytest.approx(1.0, abs=1e-12)
     # dense needs 4.9e5 bytes, the operator about 1.1e5 (refused below that, tests/cli/test_guards)
     monkeypatch.setenv("MIMOILC_MEMORY_LIMIT_GIB", str(2e5 / 2 ** 30))
     lc = lifted_convergence(sp, L, None, 101)
     assert lc.method == "operator" and lc.monotonic is not True
+    assert lc.radius_check == "estimate" and lc.converges is None

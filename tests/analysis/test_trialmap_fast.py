@@ -126,7 +126,7 @@ def test_misleading_estimates_are_caught_by_the_exact_check(example7, monkeypatc
     g, L, t = example7
     N, margin = 60, 0.25
     monkeypatch.setattr(qtuning, "GUIDED_FROM", 0)
-    monkeypatch.setattr(TrialMap, "spectral_radius_estimate", lambda self, tol=0: 0.0)
+    monkeypatch.setattr(TrialMap, "spectral_radius_estimate", lambda self, tol=0, **kw: 0.0)
     res = limit_for_finite_trials(g, L, t, N, margin=margin, n_bisect=5)
     _, _, wc_ex, _, _ = _exact_search(g, L, t, N, margin)
     assert res.cutoff == wc_ex < t.cutoff

@@ -74,7 +74,7 @@ class _FiniteTrialSearch:
     """
 
     def __init__(self, model, L, tuning, n_samples, passes, bound, tick, *,
-                 dense_limit=_DENSE_DEFAULT, guided_from=600):
+                 dense_limit=_DENSE_DEFAULT, guided_from=200):
         self.model, self.L, self.N, self.passes, self.bound = model, L, n_samples, passes, bound
         self.order, self.squared = tuning.order, tuning.squared
         self.q, self.Ts = tuning.filter.n_channels, tuning.filter.Ts

@@ -359,9 +359,9 @@ def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
 
 
 #: ``N q`` from which :func:`limit_for_finite_trials` searches on Arnoldi estimates and proves
-#: the outcome (below it dense eigenvalues per candidate cost less: measured on Example 7, a
-#: dense ``N q = 600`` problem takes about as long as the estimates of a whole search).
-GUIDED_FROM = 600
+#: the outcome (below it dense eigenvalues per candidate cost less; measured on Example 7 at
+#: ``N q = 400``: 5.5 s guided against 23 s dense per candidate, same cut-offs).
+GUIDED_FROM = 200
 
 
 def _base_from(tuning: QTuning) -> np.ndarray:
