@@ -6,7 +6,10 @@ ILC literature); error norms over trials are on a log scale.
 Speed: the layout is fixed margins (``Figure.subplots_adjust``), not ``tight_layout``, which
 draws every tick label once more only to measure it; minor ticks of log axes carry no labels;
 curves with more points than the figure has pixel columns are thinned (:func:`_thin`, keeping
-each column's extremes, so no peak the eye could see is lost).
+each column's extremes, so no peak the eye could see is lost); the ticks and grid lines are
+drawn with far fewer matplotlib objects (:func:`_lean_ticks`: the same pixels); titles sit at
+a fixed height (matplotlib would measure the tick labels to place them); PNGs are encoded at
+zlib level 3. The printer study's figures are pixel-identical to matplotlib's default path.
 """
 
 from __future__ import annotations
