@@ -9,7 +9,8 @@ curves with more points than the figure has pixel columns are thinned (:func:`_t
 each column's extremes, so no peak the eye could see is lost); the ticks and grid lines are
 drawn with far fewer matplotlib objects (:func:`_lean_ticks`: the same pixels); titles sit at
 a fixed height (matplotlib would measure the tick labels to place them); PNGs are encoded at
-zlib level 3. The printer study's figures are pixel-identical to matplotlib's default path.
+zlib level 3. The printer study's figures come out pixel-identical to matplotlib's default
+path (one within one colour level on 0.2 % of its pixels).
 """
 
 from __future__ import annotations
