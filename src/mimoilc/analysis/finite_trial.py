@@ -164,9 +164,13 @@ def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
     ``O((N q)^2)`` memory, refused (:class:`ResourceError`, with the estimate) above
     :data:`MAX_DENSE_LIFTED_ORDER` or the memory limit. ``method="operator"`` never forms them
     (:func:`mimoilc.analysis.trialmap.operator_verdict`, ``O(N)`` memory): Lanczos estimates plus
-    an upper bound on the norm, which is what a verdict rests on. ``"auto"`` (default) is dense
-    for ``N q <=`` :data:`AUTO_DENSE_ORDER`, else the operator, falling back to dense when the
-    operator's bound does not decide and the dense problem is allowed.
+    an upper bound on the norm; the spectral radius is then decided only by a proof
+    (:func:`settle_radius`: the norm bound, the structure of a ``Q = I`` map, a Stein
+    certificate), else it stays an Arnoldi estimate and ``converges`` is ``None``
+    (``radius_check`` says which). ``"auto"`` (default) is dense for ``N q <=``
+    :data:`AUTO_DENSE_ORDER`, else the operator, falling back to dense eigenvalues (and the
+    dense norm if the operator did not decide it) when no proof is found and the dense problem
+    is allowed.
 
     Parameters
     ----------
