@@ -5,8 +5,10 @@ The command runs as a subprocess (what the ``mimoilc`` console script runs, with
 row, never in parallel; the wall clock of each run is measured here and the study's own clocks
 are read from its JSON summary. Printed: the run with the median time and its split
 
-* start-up: the wall time outside the study (interpreter, imports, argument parsing, exit),
-* the source's five designs (setup, designs, trials, finite-trial verdicts),
+* start-up: the wall time outside the study (interpreter, imports, argument parsing, exit:
+  numpy, scipy with scipy.stats, which scipy.signal imports, and the library),
+* the source's five designs (setup, designs, trials, finite-trial verdicts; python-control and
+  with it matplotlib are imported here, by the lead filter's discretisation),
 * their figures and CSV,
 * the norm-optimal comparison (a design added later: it reports its own time and is not part
   of the goal),
