@@ -28,9 +28,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from flint import fmpq_poly
 
 from mimoilc.errors import DesignError, ShapeError
-from mimoilc.inversion.polymatrix import ExactPolyMatrix, PolyMatrix, poly_bits, poly_to_float
+from mimoilc.inversion.polymatrix import (
+    ExactPolyMatrix,
+    PolyMatrix,
+    fmpq_from_float,
+    poly_bits,
+    poly_to_float,
+)
 
 __all__ = ["SmithForm", "smith_form", "transmission_zeros_from_smith"]
 
@@ -355,3 +362,86 @@ def check_square_full_rank(sf: SmithForm) -> None:
         raise ShapeError(f"expected a square matrix, got {p} x {q}")
     if sf.rank < p:
         raise DesignError(f"normal rank {sf.rank} < {p}: the system is not invertible")
+
+
+# ------------------------------------------------------------------------------- U, V choice
+def _condition_uv(sf: SmithForm, D_R: PolyMatrix, i0: int, w: np.ndarray, weight: np.ndarray,
+                  degree: int, n_pass: int = 3) -> SmithForm:
+    """Least-squares choice of ``B, C`` (:mod:`mimoilc.inversion.mimo_zpetc`, ``uv="conditioned"``) of polynomial degree ``<= degree``.
+
+    Alternating passes: ``B`` minimises ``sum_w weight(w) ||Y(w)||_F^2 ||X'(w)||_F^2`` with ``Y``
+    fixed, then ``C`` minimises ``sum_w weight(w) ||X(w)||_F^2 ||Y'(w)||_F^2`` with ``X`` fixed;
+    each pass is a linear least-squares problem in the (real) polynomial coefficients, and each
+    update is applied to ``U, V`` exactly.
+    """
+    p = sf.rank
+    eps = sf.invariant_factors
+    J = list(range(i0, p))
+    K = list(range(i0))
+    z = np.exp(1j * w)
+    Uex = [list(r) for r in sf.U.entries]
+    Vex = [list(r) for r in sf.V.entries]
+
+    def T_of(Vrows):
+        return (D_R @ ExactPolyMatrix.from_rows(Vrows).to_float()).evaluate(z)
+
+    for _ in range(n_pass):
+        # ---- B: X' = X + sum_{k in K, j in J, l} b_kjl z^l (eps_j/eps_k) T[:, k] e_j^T
+        T = T_of(Vex)
+        Ti = np.linalg.inv(T)
+        X = T[:, :, J]
+        wy = np.sqrt(weight * np.sum(np.abs(Ti[:, J, :]) ** 2, axis=(1, 2)))[:, None, None]
+        basis, idx = [], []
+        for k in K:
+            for b, j in enumerate(J):
+                rz = np.polyval(poly_to_float(eps[j] // eps[k])[::-1], z)
+                for l in range(degree + 1):
+                    Bm = np.zeros_like(X)
+                    Bm[:, :, b] = (z ** l * rz)[:, None] * T[:, :, k]
+                    basis.append((wy * Bm).ravel())
+                    idx.append((k, j, l))
+        coef = _real_lstsq(np.array(basis).T, -(wy * X).ravel())
+        for (k, j, l), c in zip(idx, coef):
+            cq = fmpq_from_float(float(c))
+            if cq == 0:
+                continue
+            bkj = fmpq_poly([0] * l + [cq])
+            full = bkj * (eps[j] // eps[k])
+            for m in range(len(Vex)):  # V[:, j] += V[:, k] * full
+                Vex[m][j] = Vex[m][j] + Vex[m][k] * full
+            Uex[k] = [a - bkj * bb for a, bb in zip(Uex[k], Uex[j])]  # U[k] -= b U[j]
+        # ---- C: Y' = Y - C Y1 with Y = T^-1[J], Y1 = T^-1[K]
+        T = T_of(Vex)
+        Ti = np.linalg.inv(T)
+        Y = Ti[:, J, :]
+        wx = np.sqrt(weight * np.sum(np.abs(T[:, :, J]) ** 2, axis=(1, 2)))[:, None, None]
+        basis, idx = [], []
+        for a, j in enumerate(J):
+            for k in K:
+                for l in range(degree + 1):
+                    Cm = np.zeros_like(Y)
+                    Cm[:, a, :] = -(z ** l)[:, None] * Ti[:, k, :]
+                    basis.append((wx * Cm).ravel())
+                    idx.append((j, k, l))
+        coef = _real_lstsq(np.array(basis).T, -(wx * Y).ravel())
+        for (j, k, l), c in zip(idx, coef):
+            cq = fmpq_from_float(float(c))
+            if cq == 0:
+                continue
+            cjk = fmpq_poly([0] * l + [cq])
+            for m in range(len(Vex)):  # V[:, k] += V[:, j] c
+                Vex[m][k] = Vex[m][k] + Vex[m][j] * cjk
+            ratio = eps[j] // eps[k]
+            Uex[j] = [a - cjk * ratio * bb for a, bb in zip(Uex[j], Uex[k])]
+    return SmithForm(sf.N, ExactPolyMatrix.from_rows(Uex), ExactPolyMatrix.from_rows(Vex),
+                     sf.invariant_factors, sf.rank)
+
+
+def _real_lstsq(Mc: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Real least squares ``min ||Mc x - rhs||`` for complex ``Mc, rhs`` and real ``x``."""
+    A = np.vstack([Mc.real, Mc.imag])
+    b = np.r_[rhs.real, rhs.imag]
+    scale = np.linalg.norm(A, axis=0)
+    scale[scale == 0] = 1.0
+    x = np.linalg.lstsq(A / scale, b, rcond=1e-12)[0] / scale
+    return x

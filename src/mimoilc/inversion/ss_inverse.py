@@ -211,8 +211,9 @@ def _reduced(full: StateSpaceModel, w: np.ndarray) -> tuple[StateSpaceModel, str
 
 def state_space_inverse(g: StateSpaceModel, *, rcond: float = 1e-10,
                         n_check: int = 1024) -> StateSpaceInverse:
-    """``G^-1 = z^p Lbar`` of a square minimum-phase plant from its realisation (E10 with
-    ``L_S S = I``; module docstring), checked.
+    """The exact inverse ``G^-1 = z^p Lbar`` of a minimum-phase plant, checked (E10).
+
+    E10 with ``L_S S = I``, computed from the realisation (module docstring).
 
     Parameters
     ----------
