@@ -44,8 +44,11 @@ def _bisect(rho, tuning, n_samples, n_bisect, bound):
         lo = lo / 2
         if lo < tuning.cutoff / 1000:
             raise DesignError(
-                f"the finite-trial map (N = {n_samples}) does not converge for any cut-off down "
-                f"to {lo:.3g} rad/sample (spectral radius {r:.4g} at {tuning.cutoff:.4g})"
+                f"the finite-trial map (N = {n_samples}) is not shown to converge with spectral "
+                f"radius below {bound:.7g} for any cut-off down to {lo:.3g} rad/sample "
+                + (f"(spectral radius {r:.4g} at {tuning.cutoff:.4g})" if np.isfinite(r) else
+                   "(no proof found: no dense eigenvalues at this size, and neither the norm "
+                   "bound nor a Stein certificate shows it)")
             )
         ql, rl = rho(lo)
         if rl < bound:
