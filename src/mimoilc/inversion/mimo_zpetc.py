@@ -196,6 +196,8 @@ class MimoZpetcDesign(SmithDesign):
     @property
     def compensation(self) -> str:
         """How the unstable zeros are compensated (for :meth:`zero_report`)."""
+        if self.route == "state-space":
+            return "none: no zero on or outside the unit circle, L = G^-1 (state-space route)"
         return f"zero phase (E10, {self.zero_phase}): L G = D_R V (L_S S) V^-1 D_R^-1"
 
     def zero_phase_bound(self, w: Any) -> np.ndarray:
