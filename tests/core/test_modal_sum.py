@@ -172,3 +172,14 @@ def test_moderately_conditioned_basis_gets_extended_precision_residues(rng):
     upper = np.sort_complex(form.lam[form.lam.imag > 0])
     lower = np.sort_complex(np.conj(form.lam[form.lam.imag < 0]))
     np.testing.assert_array_equal(upper, lower)
+
+
+def test_only_near_zero_eigenvalues_keep_a_valid_form(rng):
+    """Every eigenvalue in the near-zero cluster (no slow modes): the extended split has no
+    residues to compute; the form still evaluates exactly."""
+    n = 5
+    A = np.diag(rng.uniform(-0.01, 0.01, n)) + 0.5 * np.triu(rng.standard_normal((n, n)), 1)
+    m = StateSpaceModel(A, rng.standard_normal((n, 2)), rng.standard_normal((1, n)),
+                        np.zeros((1, 2)), 1e-3)
+    ref = direct_freqresp(m.A, m.B, m.C, m.D, W)
+    assert np.abs(m.freqresp(W) - ref).max() <= 1e-11 * np.abs(ref).max()

@@ -167,16 +167,17 @@ def modal_form(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> ModalForm | None:
         except (np.linalg.LinAlgError, ValueError):
             return None
     if form is not None and A.shape[0] <= REFINE_MAX_STATES:
-        form = _extended(form, A, B, C)
+        try:
+            form = _extended(form, A, B, C)
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError):  # the double form stands
+            pass
     return form
 
 
 def _extended(form: ModalForm, A, B, C) -> ModalForm:
-    """``form`` with poles, residues and series coefficients from an extended-precision
-    decomposition (:mod:`mimoilc.core.extended`) where one applies (simple modes only, basis
-    condition above :data:`REFINE_COND`; or simple modes plus one near-zero series cluster,
-    whose triangular block is kept for points inside the circle) and agrees with ``form`` on
-    the unit circle; else ``form`` unchanged."""
+    """``form`` with extended-precision coefficients (:mod:`mimoilc.core.extended`) for simple
+    modes (basis condition above :data:`REFINE_COND`) or simple modes plus one near-zero series
+    (its block kept for points inside the circle), if they agree with ``form``; else ``form``."""
     simple = not form.pairs.size and not form.solves
     if simple and not form.powers and form.cond > REFINE_COND:
         ext = extended_modal(A, B, C)
@@ -377,8 +378,7 @@ def _plan(form: ModalForm, inside: bool = False) -> SumPlan:
     key = (id(form.W), form.W.shape)
     cached = form.__dict__.get(name)
     if cached is None or cached[0] != key:
-        skip = {i for i, *_ in form.series} if inside else set()
-        cached = (key, sum_plan(form, skip))
+        cached = (key, sum_plan(form, {i for i, *_ in form.series} if inside else set()))
         form.__dict__[name] = cached
     return cached[1]
 

@@ -178,7 +178,8 @@ def extended_split(A: np.ndarray, B: np.ndarray, C: np.ndarray, radius: float,
         flint.ctx.prec = old
     Ms = Ms[:len(Ms) - small] if small and len(Ms) > small else Ms
     slow = ~fast
-    W = (CR[:, slow].T[:, :, None] * RBc[slow][:, None, :]).reshape(int(slow.sum()), -1)
+    W = (CR[:, slow].T[:, :, None] * RBc[slow][:, None, :]).reshape(
+        int(slow.sum()), C.shape[0] * B.shape[1])
     M = np.array(Ms)
     real = not any(np.iscomplexobj(x) for x in (A, B, C))
     if real:
