@@ -75,7 +75,10 @@ def extended_modal(A: np.ndarray, B: np.ndarray, C: np.ndarray):
         flint.ctx.prec = old
     if not (np.all(np.isfinite(lam)) and np.all(np.isfinite(CV)) and np.all(np.isfinite(VB))):
         return None
-    W = (CV.T[:, :, None] * VB[:, None, :]).reshape(lam.size, -1)
+    with np.errstate(invalid="ignore", over="ignore"):
+        W = (CV.T[:, :, None] * VB[:, None, :]).reshape(lam.size, -1)
+    if not np.all(np.isfinite(W)):
+        return None
     if not any(np.iscomplexobj(M) for M in (A, B, C)):
         return _conjugate_symmetric(lam, W)
     return lam, W
@@ -178,8 +181,9 @@ def extended_split(A: np.ndarray, B: np.ndarray, C: np.ndarray, radius: float,
         flint.ctx.prec = old
     Ms = Ms[:len(Ms) - small] if small and len(Ms) > small else Ms
     slow = ~fast
-    W = (CR[:, slow].T[:, :, None] * RBc[slow][:, None, :]).reshape(
-        int(slow.sum()), C.shape[0] * B.shape[1])
+    with np.errstate(invalid="ignore", over="ignore"):  # non-finite: refused below
+        W = (CR[:, slow].T[:, :, None] * RBc[slow][:, None, :]).reshape(
+            int(slow.sum()), C.shape[0] * B.shape[1])
     M = np.array(Ms)
     real = not any(np.iscomplexobj(x) for x in (A, B, C))
     if real:
