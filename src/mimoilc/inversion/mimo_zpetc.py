@@ -411,13 +411,13 @@ def _state_space_design(model, zero_phase: str, ss_margin: float):
     if model.n_outputs != model.n_inputs:
         return None, "not square: the Smith route refuses it"
     _validate.require_stable(model)
-    nrm = normalise(model)  # unit-free, as on the Smith route
-    g = nrm.normalised.minimal()
-    _check_normal_rank(g)
-    zeros = g.zeros()
+    zeros = model.zeros()  # first: ~1 ms, so a plant for the Smith route pays almost nothing
     if zeros.size and np.max(np.abs(zeros)) >= 1.0 - ss_margin:
         return None, (f"G has a zero of modulus {np.max(np.abs(zeros)):.6g} >= 1 - {ss_margin:g} "
                       "(on, outside or near the unit circle): designed by the Smith route")
+    nrm = normalise(model)  # unit-free, as on the Smith route
+    g = nrm.normalised.minimal()
+    _check_normal_rank(g)
     inv = state_space_inverse(g)
     if not inv.ok:
         return None, (f"the state-space inverse failed its check ({inv.reason}): designed by "
