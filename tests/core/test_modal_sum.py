@@ -148,12 +148,18 @@ def _flint_freqresp(m, w, prec=128):
     return np.array(out)
 
 
-def test_moderately_conditioned_basis_gets_extended_precision_residues(rng):
-    """Close, coupled pole pairs (basis condition ~700): residues from the extended-precision
-    decomposition; per frequency the response is then within 2e-13 of the exact one (the
-    double-precision decomposition of this model errs by 6.5e-13: residues lose the digits the
-    condition costs), and conjugate poles and residues stay exact pairs (the simulation pairs
-    them)."""
+@pytest.mark.parametrize("refine_cond", [10.0, None])
+def test_moderately_conditioned_basis_gets_extended_precision_residues(rng, monkeypatch,
+                                                                        refine_cond):
+    """Close, coupled pole pairs (basis condition ~700). With the refinement threshold lowered
+    below that condition, the residues come from the extended-precision decomposition and per
+    frequency the response is within 2e-13 of the exact one; at the default threshold (above
+    700: the refinement costs about 0.1 s per model, paid by every design that builds small
+    models) the double-precision decomposition errs by about 6.5e-13 (residues lose the digits
+    the condition costs), within 1e-12. Conjugate poles and residues stay exact pairs (the
+    simulation pairs them)."""
+    if refine_cond is not None:
+        monkeypatch.setattr(ev, "REFINE_COND", refine_cond)
     blocks = []
     for r, t in ((0.99, 0.05), (0.95, 0.4), (0.9, 1.2)):
         lam = r * np.exp(1j * t)
@@ -164,11 +170,12 @@ def test_moderately_conditioned_basis_gets_extended_precision_residues(rng):
     m = StateSpaceModel(S @ A @ S.T, rng.standard_normal((12, 2)), rng.standard_normal((2, 12)),
                         rng.standard_normal((2, 2)), 1e-3)
     form = m._modal
-    assert ev.REFINE_COND < form.cond <= ev.MAX_BASIS_COND and not form.powers
+    assert (ev.REFINE_COND < form.cond) == (refine_cond is not None)
+    assert form.cond <= ev.MAX_BASIS_COND and not form.powers
     w = np.r_[0.0, np.geomspace(1e-3, np.pi, 60), 0.05, 0.4, 1.2]
     exact = _flint_freqresp(m, w)
     err = np.abs(m.freqresp(w) - exact).max(axis=(1, 2)) / np.abs(exact).max(axis=(1, 2))
-    assert err.max() <= 2e-13
+    assert err.max() <= (2e-13 if refine_cond is not None else 1e-12)
     upper = np.sort_complex(form.lam[form.lam.imag > 0])
     lower = np.sort_complex(np.conj(form.lam[form.lam.imag < 0]))
     np.testing.assert_array_equal(upper, lower)

@@ -60,8 +60,10 @@ MAX_CHECKED_COND = 1e12
 #: Relative agreement with the Schur route that the a posteriori check demands.
 CHECK_RTOL = 1e-6
 
-#: Diagonal forms with a basis condition above this get extended-precision residues.
-REFINE_COND = 10.0
+#: Diagonal forms (and forms with one near-zero series) with a basis condition above this get
+#: extended-precision coefficients. Below it double precision loses at most 4 digits, and the
+#: refinement (about 0.1 s per model) would be paid by every design that builds small models.
+REFINE_COND = 1e4
 
 #: Largest state dimension refined (the extended-precision decomposition costs ~n^3).
 REFINE_MAX_STATES = 24
@@ -185,7 +187,7 @@ def _extended(form: ModalForm, A, B, C) -> ModalForm:
             return form
         better = ModalForm(ext[0], form.pairs, [], ext[1], [], form.cond)
         rtol = 1e3 * np.finfo(float).eps * form.cond
-    elif simple and len(form.series) == 1 and len(form.powers) == 1:
+    elif simple and len(form.series) == 1 and len(form.powers) == 1 and form.cond > REFINE_COND:
         ext = extended_split(A, B, C, NEAR_ZERO, max_terms=4 * A.shape[0] + 16)
         if ext is None or ext[0].size != form.lam.size:
             return form
