@@ -87,10 +87,14 @@ def poly_to_float(f) -> np.ndarray:
     >>> poly_to_float(poly_from_float([])).tolist()
     [0.0]
     """
-    cs = f.coeffs()
+    # from the common-denominator form: the same rational per coefficient, hence the same
+    # correctly rounded float, without reducing each coefficient (a gcd per coefficient is what
+    # made ``coeffs()`` slow on thousand-bit U, V)
+    cs = f.numer().coeffs()
     if not cs:
         return np.zeros(1)
-    return np.array([int(c.p) / int(c.q) for c in cs], dtype=float)
+    d = int(f.denom())
+    return np.array([int(c) / d for c in cs], dtype=float)
 
 
 def poly_bits(f) -> int:
