@@ -46,8 +46,7 @@ from mimoilc.core.modal_sum import (  # evaluate_schur, unit_points: re-exported
 )
 
 __all__ = ["MAX_BASIS_COND", "MAX_CHECKED_COND", "CHECK_RTOL", "CLUSTER_TOL", "NEAR_ZERO",
-           "REFINE_COND", "REFINE_MAX_STATES",
-           "ModalForm", "modal_form", "evaluate_modal", "modal_entries", "response_entries",
+           "REFINE_COND", "REFINE_MAX_STATES", "ModalForm", "modal_form", "evaluate_modal", "modal_entries", "response_entries",
            "unit_points", "evaluate_schur"]
 
 #: Largest condition number of the (block-)eigenvector basis the modal routes accept.
@@ -60,9 +59,8 @@ MAX_CHECKED_COND = 1e12
 #: Relative agreement with the Schur route that the a posteriori check demands.
 CHECK_RTOL = 1e-6
 
-#: Diagonal forms (and forms with one near-zero series) with a basis condition above this get
-#: extended-precision coefficients. Below it double precision loses at most 4 digits, and the
-#: refinement (about 0.1 s per model) would be paid by every design that builds small models.
+#: Forms (diagonal, or with one near-zero series) with a basis condition above this get extended-
+#: precision coefficients (below: at most 4 digits lost; refining costs ~0.1 s per model).
 REFINE_COND = 1e4
 
 #: Largest state dimension refined (the extended-precision decomposition costs ~n^3).
