@@ -46,8 +46,8 @@ from mimoilc.core.modal_sum import (  # evaluate_schur, unit_points: re-exported
 )
 
 __all__ = ["MAX_BASIS_COND", "MAX_CHECKED_COND", "CHECK_RTOL", "CLUSTER_TOL", "NEAR_ZERO",
-           "REFINE_COND", "REFINE_MAX_STATES", "ModalForm", "modal_form", "evaluate_modal", "modal_entries", "response_entries",
-           "unit_points", "evaluate_schur"]
+           "REFINE_COND", "REFINE_MAX_STATES", "ModalForm", "modal_form", "evaluate_modal",
+           "modal_entries", "response_entries", "unit_points", "evaluate_schur"]
 
 #: Largest condition number of the (block-)eigenvector basis the modal routes accept.
 MAX_BASIS_COND = 1e6
