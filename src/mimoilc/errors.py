@@ -171,15 +171,15 @@ class DesignError(MimoIlcError):
 
     Examples
     --------
-    A 2 x 2 plant whose determinant vanishes at z = 1 in no single loop cannot be inverted by
-    the MIMO ZPETC (E10):
+    A 2 x 2 plant with two equal rows (its determinant vanishes at every z) cannot be inverted
+    by the MIMO ZPETC (E10):
 
     >>> import mimoilc as mi
     >>> P = mi.StateSpaceModel.from_zpk([], [0.5], 1.0, 1e-3)
     >>> mi.design_mimo_zpetc(mi.StateSpaceModel.from_blocks([[P, P], [P, P]]))
     Traceback (most recent call last):
     ...
-    mimoilc.errors.DesignError: MIMO ZPETC (E10): SP has a transmission zero at z = 1 ...
+    mimoilc.errors.DesignError: G has normal rank < 2 ...
     >>> issubclass(DesignError, MimoIlcError)
     True
     """

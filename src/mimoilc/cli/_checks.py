@@ -1,5 +1,6 @@
 """Checks shared by ``design`` and ``check``: the memory of the finite-trial check, one value
-per reported zero, the sampling time of an FRF file, what a verdict on an FRF assumes."""
+per reported zero, the sampling time of an FRF file, what a verdict on an FRF assumes, and the
+zero and running-sum fields of a design's report."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from mimoilc.analysis.finite_trial import finite_trial_bytes, require_trial_memo
 from mimoilc.errors import OptionError
 
 __all__ = ["finite_trial_bytes", "require_trial_memory", "one_value_per_zero",
-           "frf_sampling_time", "FRF_ASSUMPTION"]
+           "frf_sampling_time", "FRF_ASSUMPTION", "NOISE_GAIN_SAMPLES"]
 
 
 #: What a verdict on an FRF assumes (said in the text and in JSON ``assumes``).
@@ -117,3 +118,25 @@ def frf_sampling_time(fields: dict, ts, path) -> dict:
                               f"{ts:g} s; drop --ts (or correct the file)")
         return fields
     return {**fields, "Ts": np.asarray(ts)}
+
+
+#: Trial length [samples] the running sums' noise gain is quoted for without ``--trial-length``.
+NOISE_GAIN_SAMPLES = 1000
+
+
+def _zero_fields(d, trial_length: int | None = None) -> dict:
+    """``inverted_zeros`` / ``compensated_zeros`` of the design and the noise gain of the running
+    sums it carries for integrating loops (zeros of ``SP`` at ``z = 1``, issue 10 item 6)."""
+    out = d.zero_report() if hasattr(d, "zero_report") else {}
+    factor = getattr(d.filter, "integrators", None)
+    if factor is not None:
+        out["integrators"] = factor.as_dict()
+        out["integrator_noise_gain_1000_samples"] = factor.noise_gain(NOISE_GAIN_SAMPLES)
+        n = NOISE_GAIN_SAMPLES if trial_length is None else int(trial_length)
+        out["integrator_noise_gain_samples"] = n  # the trial length when given
+        out["integrator_noise_gain"] = factor.noise_gain(n)
+        if not hasattr(d, "zero_report"):  # H-infinity: E11 solved on G~, D^-1 appended
+            out["inverted_zeros"] = {"at_z_1_per_channel": list(factor.multiplicity),
+                                     "how": d.info.get("reformulation", "") if hasattr(d, "info")
+                                     else ""}
+    return out

@@ -32,6 +32,8 @@ from mimoilc.analysis import criteria
 from mimoilc.analysis.qtuning import limit_for_finite_trials, tune_q
 from mimoilc.cli._checks import (
     FRF_ASSUMPTION,
+    NOISE_GAIN_SAMPLES,
+    _zero_fields,
     frf_sampling_time,
     one_value_per_zero,
     require_trial_memory,
@@ -132,28 +134,6 @@ def design_filter(g, method: str, preview: int | None, q=None, trial_length: int
         extra = {}
     extra.update(_zero_fields(d, trial_length))
     return d.filter, extra, notes
-
-
-#: Trial length [samples] the running sums' noise gain is quoted for without ``--trial-length``.
-NOISE_GAIN_SAMPLES = 1000
-
-
-def _zero_fields(d, trial_length: int | None = None) -> dict:
-    """``inverted_zeros`` / ``compensated_zeros`` of the design and the noise gain of the running
-    sums it carries for integrating loops (zeros of ``SP`` at ``z = 1``, issue 10 item 6)."""
-    out = d.zero_report() if hasattr(d, "zero_report") else {}
-    factor = getattr(d.filter, "integrators", None)
-    if factor is not None:
-        out["integrators"] = factor.as_dict()
-        out["integrator_noise_gain_1000_samples"] = factor.noise_gain(NOISE_GAIN_SAMPLES)
-        n = NOISE_GAIN_SAMPLES if trial_length is None else int(trial_length)
-        out["integrator_noise_gain_samples"] = n  # the trial length when given
-        out["integrator_noise_gain"] = factor.noise_gain(n)
-        if not hasattr(d, "zero_report"):  # H-infinity: E11 solved on G~, D^-1 appended
-            out["inverted_zeros"] = {"at_z_1_per_channel": list(factor.multiplicity),
-                                     "how": d.info.get("reformulation", "") if hasattr(d, "info")
-                                     else ""}
-    return out
 
 
 def verdict(target, L, Q, criterion: str, trial_length: int | None) -> tuple[dict, list[str]]:

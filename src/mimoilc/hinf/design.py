@@ -140,7 +140,6 @@ import warnings
 from typing import Any
 
 import numpy as np
-from threadpoolctl import ThreadpoolController
 
 from mimoilc import _validate
 from mimoilc._compat import UNSET, renamed
@@ -151,6 +150,7 @@ from mimoilc.core.scaling import normalise, rescale_filter
 from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.errors import DesignError, OptionError
 from mimoilc.hinf.convex import design_hinf_convex
+from mimoilc.hinf.limits import blas_one_thread, require_hinf_size
 from mimoilc.hinf.plant import (
     SB10DD_INFO,
     generalised_plant,
@@ -442,42 +442,6 @@ def design_hinf(
     return dataclasses.replace(
         d, filter=rescale_filter(PreviewFilter.with_integrators(d.filter, factor),
                                  nrm.exponent, nrm.mantissa), info=info)
-
-
-_BLAS_CONTROLLER: list = []
-
-
-def blas_one_thread():
-    """Context limiting every loaded BLAS (numpy's, scipy's, slycot's) to one thread.
-
-    The controller is built once: building one inspects every loaded library (about 4 ms),
-    entering its limit costs about 0.05 ms. Built at the first design, when slycot's BLAS is
-    loaded (``mimoilc.hinf.plant`` imports slycot).
-    """
-    if not _BLAS_CONTROLLER:
-        _BLAS_CONTROLLER.append(ThreadpoolController())
-    return _BLAS_CONTROLLER[0].limit(limits=1, user_api="blas")
-
-
-def require_hinf_size(sp, preview: int, Q) -> None:
-    """Refuse (:class:`~mimoilc.errors.ResourceError`) a generalised plant larger than
-    :data:`mimoilc._validate.MAX_HINF_STATES` states, before any work.
-
-    Parameters
-    ----------
-    sp : StateSpaceModel, p x q
-    preview : int
-        Preview [samples].
-    Q : ZeroPhaseFilter or None
-        Robustness filter.
-    """
-    q_states = 0 if Q is None else 2 * (len(getattr(Q, "a", [1])) - 1) * sp.shape[1]
-    _validate.require_size(
-        int(sp.n_states + preview * sp.shape[0] + q_states), _validate.MAX_HINF_STATES,
-        f"hinf: the generalised plant for preview {preview} on a {sp.n_states}-state "
-        f"{sp.shape[0]}x{sp.shape[1]} SP has about n = n_SP + preview p + n_Q states "
-        "(SB10DD costs O(n^3) per iteration: minutes at 130)",
-        "use a shorter --preview or reduce the model")
 
 
 def _design_routes(sp, preview, Q, *, tol, weight_eps, rho, max_iter, reduce, gain_weight,
