@@ -1,6 +1,7 @@
 """Run every ``benchmarks/bench_*.py`` in turn (each in its own Python process) and print its output.
 
-Usage: ``python benchmarks/run_all.py [NAME_FILTER]``; exits non-zero if any benchmark failed.
+Usage: ``python benchmarks/run_all.py [NAME_FILTER ...]`` (scripts whose name contains any filter);
+exits non-zero if any benchmark failed.
 Lines ``RESULT {json}`` printed by a benchmark are collected into ``benchmarks/results.json``
 (written atomically, beside the printed output); ``python benchmarks/run_all.py --readme``
 prints the README's speed table from that file.
@@ -37,7 +38,7 @@ def main(argv=None) -> int:
     if argv and argv[0] == "--readme":
         print(readme_table(here / "results.json"))
         return 0
-    scripts = sorted(p for p in here.glob("bench_*.py") if not argv or argv[0] in p.name)
+    scripts = sorted(p for p in here.glob("bench_*.py") if not argv or any(a in p.name for a in argv))
     if not scripts:
         print("no benchmarks found", file=sys.stderr)
         return 1

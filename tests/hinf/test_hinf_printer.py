@@ -44,10 +44,14 @@ def test_printer_two_block_design(sp_hat, order, fc):
         direct_freqresp(lb.A, lb.B, lb.C, lb.D, w) @ G)
     qw = np.abs(scipy.signal.sosfreqz(q.sos, worN=w)[1]) ** 2
     dense = np.max(np.linalg.svd(qw[:, None, None] * (np.eye(2) - LG), compute_uv=False))
-    assert dense <= d.achieved_norm * (1 + 1e-6)
+    # the cost (about 3e-7 to 5e-7) is what is left of I - L SP with |L SP| about 1: responses
+    # good to ~1e-11 relative make it good to ~1e-11 absolute, so the tolerance has an absolute
+    # part (1e-10, 2e-4 of the cost) beside the relative one
+    slack = 1e-10
+    assert dense <= d.achieved_norm * (1 + 1e-6) + slack
     assert dense >= d.achieved_norm * (1 - 1e-3)
     # the reported level bounds that cost
-    assert dense <= d.gamma * (1 + 1e-6)
+    assert dense <= d.gamma * (1 + 1e-6) + slack
     # a meaningful design: far below ||Q|| = 1, E3 on the design model holds
     assert d.achieved_norm < 1e-3 and d.converges
     assert d.stable and d.filter.is_stable()

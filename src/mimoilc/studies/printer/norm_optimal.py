@@ -11,9 +11,9 @@ Per-factor ZPETC: ``design_mimo_zpetc(SP^, zero_phase="per-factor")``, ``Q`` by 
 (highest Butterworth cut-off, orders 1-4, for which E3 holds on the FRF). On this ``SP^`` the
 per-factor filter's error ``sigma_max(I - L SP)`` is multiplied by the conditioning of
 ``T = D_R V`` (about ``1e13`` with our least-degree ``U, V``; see
-:mod:`mimoilc.inversion.mimo_zpetc`), so no Butterworth ``Q`` meets E3 and the H-infinity
-comparison against it cannot be made with a converging filter: the report says so with the
-numbers rather than inventing a percentage.
+:mod:`mimoilc.inversion.mimo_zpetc`), so no Butterworth ``Q`` with its cut-off inside the FRF's
+band meets E3 and the H-infinity comparison against it cannot be made with a learning filter:
+the report says so with the numbers rather than inventing a percentage.
 """
 
 from __future__ import annotations
@@ -66,9 +66,17 @@ def per_factor_zpetc_report(su, hinf_comp_norm: float | None, zpetc_norm: float 
     out["hinf_vs_common_factor_reduction_percent"] = (
         None if (hinf_comp_norm is None or zpetc_norm is None)
         else 100.0 * (1 - hinf_comp_norm / zpetc_norm))
+    lowest_hz = float(np.min(su.w[su.w > 0])) / (2 * np.pi * su.sp_model.Ts)
+    if "q_cutoff_hz" not in out:
+        why = "no Q meets E3"
+    elif out["q_cutoff_hz"] < lowest_hz:
+        why = (f"the only Q meeting E3 has its cut-off at {out['q_cutoff_hz']:.3g} Hz, below the "
+               f"FRF's lowest line ({lowest_hz:.3g} Hz), so it learns nothing there")
+    else:
+        why = f"the Q meeting E3 has its cut-off at {out['q_cutoff_hz']:.3g} Hz"
     out["source_12_percent_is_against"] = (
         "the per-factor (textbook) MIMO ZPETC, which the source built with sympy's U, V; with our "
-        "U, V that filter is unusable on this SP^ (no Q meets E3), so the 12 % cannot be "
+        f"U, V that filter is unusable on this SP^ ({why}), so the 12 % cannot be "
         "reproduced against it here: our reproduction compares against the common-factor "
         "ZPETC (hinf_vs_common_factor_reduction_percent)")
     return out
