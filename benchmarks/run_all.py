@@ -20,7 +20,11 @@ def readme_table(path: Path) -> str:
     """Markdown table of ``results.json`` (the README's speed section)."""
     data = json.loads(path.read_text())
     out = ["| what | mimoilc | alternative (same run) | ratio |", "|---|---|---|---|"]
+    seen = set()
     for r in data["results"]:
+        if r["name"] in seen:  # two scripts measure the same thing: the first row stands
+            continue
+        seen.add(r["name"])
         alt = "" if r.get("alternative") is None else (
             f"{r['alternative_name']}: {_fmt(r['alternative'])}")
         ratio = "" if r.get("ratio") is None else f"{r['ratio']:.1f}x"
