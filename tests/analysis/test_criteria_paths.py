@@ -32,7 +32,11 @@ def test_dense_verdicts_follow_the_numbers():
     assert lc.describe().endswith("converges, not monotonically")
     lc = LiftedConvergence(10, 1.0, 1.0)  # exactly 1: neither (strict inequalities)
     assert lc.monotonic is False and lc.converges is False
-    assert lc.describe().endswith("diverges")
+    assert lc.describe().endswith("does not converge")  # bounded, but it never converges
+    lc = LiftedConvergence(10, 1.5, 1.2)
+    assert lc.converges is False and lc.describe().endswith("diverges")
+    lc = LiftedConvergence(10, 0.9, 1.0)  # norm < 1 but radius 1 (rounding): not "monotonically"
+    assert lc.converges is False and lc.describe().endswith("does not converge")
 
 
 def test_operator_verdicts_rest_on_the_bound():

@@ -128,9 +128,12 @@ class LiftedConvergence:
                      + (f", failure probability {self.failure_probability:.0e})"
                         if self.bound == "probabilistic" else ")"))
             head += f">= {self.norm:.7g}, {bound}; spectral radius {self._radius_text()}"
-        verdict = {True: "converges", False: "diverges", None: "convergence not certified"}[
-            self.converges]
-        if self.monotonic:
+        # "diverges" only where a radius above 1 was found; an eigenvalue 1 (a preview with
+        # Q = I: the last samples never learn) keeps the error bounded but never converges
+        diverges = self.spectral_radius is not None and self.spectral_radius > 1.0
+        verdict = {True: "converges", False: "diverges" if diverges else "does not converge",
+                   None: "convergence not certified"}[self.converges]
+        if self.monotonic and self.converges:
             verdict += ", monotonically"
         elif self.monotonic is False and self.converges:
             verdict += ", not monotonically"

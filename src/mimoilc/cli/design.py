@@ -164,13 +164,21 @@ def verdict(target, L, Q, criterion: str, trial_length: int | None) -> tuple[dic
         out.update({"finite_trial_method": lc.method, "finite_trial_norm_bound": lc.norm_bound,
                     "finite_trial_bound": lc.bound,
                     "finite_trial_radius_check": lc.radius_check,
-                    "finite_trial_radius_below": lc.radius_below})
+                    "finite_trial_radius_below": lc.radius_below,
+                    "finite_trial_radius_at_least": lc.radius_at_least,
+                    "finite_trial_radius_note": lc.radius_note})
+        reasons = {"finite_trial_spectral_radius": lc.radius_note or "not computed",
+                   "finite_trial_norm_bound": "no upper bound was found",
+                   "finite_trial_radius_below": "no upper bound on the radius was shown",
+                   "finite_trial_radius_at_least": "no lower bound on the radius was shown",
+                   "finite_trial_radius_note": "nothing to note"}
+        out.update({f"{k}_reason": why for k, why in reasons.items() if out.get(k, 0) is None})
         if lc.method == "dense":
             lines.append(f"trials of {trial_length} samples (exact trial map): ||Q_N (I - L_N "
                          f"SP_N)||_2 = {criteria.format_criterion(lc.norm)}, spectral radius "
                          f"{criteria.format_criterion(lc.spectral_radius)} -> "
-                         f"{'converges' if lc.converges else 'DIVERGES'}"
-                         + (", monotonically" if lc.monotonic else
+                         f"{'converges' if lc.converges else 'DIVERGES' if lc.spectral_radius > 1 else 'DOES NOT CONVERGE'}"
+                         + (", monotonically" if lc.monotonic and lc.converges else
                             " (not monotonically: the norm exceeds 1, so the error can grow "
                             "over the first trials)" if lc.converges else ""))
         else:  # O(N) operator: estimates and a bound; an undecided verdict says so
@@ -215,8 +223,12 @@ def _failure(out: dict) -> str | None:
                 f"(norm >= {_fmt(out['finite_trial_norm'])}, bound "
                 f"{out.get('finite_trial_norm_bound')})")
     if "finite_trial_converges" in out and not out["finite_trial_converges"]:
-        return (f"trials of {out['trial_length']} samples diverge (spectral radius "
-                f"{_fmt(out['finite_trial_spectral_radius'])})")
+        r = out["finite_trial_spectral_radius"]
+        if r is None:  # shown >= 1 by structure (an eigenvalue 1), not computed
+            return (f"trials of {out['trial_length']} samples do not converge (spectral radius "
+                    f">= 1: {out.get('finite_trial_radius_note') or 'by structure'})")
+        return (f"trials of {out['trial_length']} samples "
+                f"{'diverge' if r > 1 else 'do not converge'} (spectral radius {_fmt(r)})")
     return None
 
 
