@@ -177,7 +177,8 @@ def verdict(target, L, Q, criterion: str, trial_length: int | None) -> tuple[dic
             lines.append(f"trials of {trial_length} samples (exact trial map): ||Q_N (I - L_N "
                          f"SP_N)||_2 = {criteria.format_criterion(lc.norm)}, spectral radius "
                          f"{criteria.format_criterion(lc.spectral_radius)} -> "
-                         f"{'converges' if lc.converges else 'DIVERGES' if lc.spectral_radius > 1 else 'DOES NOT CONVERGE'}"
+                         + ("converges" if lc.converges else "DIVERGES"
+                            if lc.spectral_radius > 1 else "DOES NOT CONVERGE")
                          + (", monotonically" if lc.monotonic and lc.converges else
                             " (not monotonically: the norm exceeds 1, so the error can grow "
                             "over the first trials)" if lc.converges else ""))
