@@ -11,13 +11,13 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from mimoilc._validate import integer, require_memory
 from mimoilc.analysis.lifted import lifted_operator
 from mimoilc.analysis.radius import dense_radius, stein_certificate, structure_radius
 from mimoilc.analysis.trialmap import TrialMap, _operator_verdict
 from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
+from mimoilc.core.threads import one_blas_thread
 from mimoilc.errors import OptionError, ResourceError
 
 __all__ = ["LiftedConvergence", "lifted_convergence", "finite_trial_bytes", "require_trial_memory"]
@@ -221,7 +221,7 @@ def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
     if method == "operator" or (method == "auto" and n > AUTO_DENSE_ORDER
                                 and n_samples > L.preview):
         require_trial_memory(sp, L, Q, n_samples)
-        with threadpool_limits(limits=1, user_api="blas"):  # thin products: one thread
+        with one_blas_thread():  # thin products: one thread
             tm = TrialMap(sp, L, Q, n_samples)
             lc = LiftedConvergence(int(n_samples), method="operator",
                                    **_operator_verdict(tm, 1e-10))

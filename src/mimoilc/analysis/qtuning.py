@@ -13,7 +13,6 @@ import contextlib
 from dataclasses import dataclass
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from mimoilc import _validate
 from mimoilc.analysis.criteria import (
@@ -27,6 +26,7 @@ from mimoilc.analysis.criteria import (
 from mimoilc.analysis.qsearch import _bisect, _FiniteTrialSearch, _progress
 from mimoilc.core.filters import ZeroPhaseFilter, butterworth_gain
 from mimoilc.core.result import DesignResult
+from mimoilc.core.threads import one_blas_thread
 from mimoilc.errors import DesignError, OptionError, ShapeError
 
 __all__ = ["QTuning", "tune_q", "limit_for_finite_trials", "DEFAULT_MARGIN"]
@@ -327,7 +327,7 @@ def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
                    for x in passes)
     n_samples = _validate.integer(n_samples, "trial length", minimum=L.preview + 1)
     bound = 1.0 - margin
-    with threadpool_limits(limits=1, user_api="blas"), \
+    with one_blas_thread(), \
             _progress(f"finite-trial Q search, N = {n_samples}") as tick:
         search = _FiniteTrialSearch(model, L, tuning, n_samples, passes, bound, tick,
                                     dense_limit=MAX_DENSE_LIFTED_ORDER, guided_from=GUIDED_FROM)

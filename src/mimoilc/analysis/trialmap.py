@@ -34,7 +34,6 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 import scipy.sparse.linalg as sla
-from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from mimoilc.analysis._toeplitz import (
@@ -46,6 +45,7 @@ from mimoilc.analysis._toeplitz import (
 )
 from mimoilc.core.filters import PreviewFilter
 from mimoilc.core.systems import StateSpaceModel, as_model
+from mimoilc.core.threads import one_blas_thread
 from mimoilc.errors import ShapeError
 
 __all__ = ["TrialMap", "operator_verdict", "predicted_cost"]
@@ -411,7 +411,7 @@ def operator_verdict(sp, L: PreviewFilter, Q, n_samples: int,
     >>> v["bound"], v["norm_bound"] < 1
     ('deterministic', True)
     """
-    with threadpool_limits(limits=1, user_api="blas"):  # thin products: one thread is faster
+    with one_blas_thread():  # thin products: one thread is faster
         with _stages(sp, L, Q, n_samples) as stage:
             tm = TrialMap(sp, L, Q, n_samples)
             stage("symbol peak and edge correction")

@@ -84,11 +84,11 @@ from typing import Any
 
 import numpy as np
 from flint import fmpq_poly
-from threadpoolctl import ThreadpoolController
 
 from mimoilc import _validate
 from mimoilc.core.filters import PreviewFilter
 from mimoilc.core.scaling import normalise, rescale_filter, scaled_model
+from mimoilc.core.threads import one_blas_thread
 from mimoilc.errors import DesignError, OptionError
 from mimoilc.inversion.factorise import (
     InvariantFactorSplit,
@@ -393,14 +393,7 @@ def design_mimo_zpetc(
     return design
 
 
-_BLAS: list = []
-
-
-def _one_blas_thread():
-    """A context limiting BLAS to one thread (the controller is built once: it costs ~10 ms)."""
-    if not _BLAS:
-        _BLAS.append(ThreadpoolController())
-    return _BLAS[0].limit(limits=1, user_api="blas")
+_one_blas_thread = one_blas_thread  # the shared limiter (mimoilc.core.threads)
 
 
 def _state_space_design(model, zero_phase: str, ss_margin: float):

@@ -27,10 +27,10 @@ the exact filter than the shift register (58 states): ``1.7e-8`` against ``8.5e-
 from __future__ import annotations
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from mimoilc.core.filters import PreviewFilter
 from mimoilc.core.systems import StateSpaceModel
+from mimoilc.core.threads import one_blas_thread
 from mimoilc.errors import DesignError
 from mimoilc.inversion.balanced import check_grid, exact_response, realise_balanced
 from mimoilc.inversion.polymatrix import ExactPolyMatrix, poly_to_float
@@ -287,7 +287,7 @@ def realise_filter(P_exact: ExactPolyMatrix, s_poly, K: int, Ts: float, dps: int
     full, preview = realise(P_exact, s_poly, K, Ts, dps)
     if not minimal:
         return finish(full, preview, False), preview, f"shift register: {full.n_states} states"
-    with threadpool_limits(limits=1, user_api="blas"):  # small dense algebra: one thread
+    with one_blas_thread():  # small dense algebra: one thread
         return _realise_checked(P_exact, s_poly, K, Ts, full, preview)
 
 
