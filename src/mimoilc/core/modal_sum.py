@@ -24,11 +24,11 @@ Tests: ``tests/core/test_modal_sum.py`` (against one dense solve per point).
 
 from __future__ import annotations
 
-import contextlib
 from dataclasses import dataclass
 
 import numpy as np
-import threadpoolctl
+
+from mimoilc.core.threads import one_blas_thread
 
 __all__ = ["SumPlan", "sum_plan", "evaluate_sum", "evaluate_schur", "unit_points"]
 
@@ -248,18 +248,9 @@ def evaluate_sum(plan: SumPlan, d: np.ndarray, z: np.ndarray, unit: bool = False
     return out
 
 
-_CONTROLLER = []
-
-
-def _one_blas_thread():
-    """One BLAS thread for the tall-skinny products (a threaded ``zgemm`` of this shape is
-    slower, more so on a loaded machine); a no-op context if threadpoolctl fails."""
-    try:
-        if not _CONTROLLER:
-            _CONTROLLER.append(threadpoolctl.ThreadpoolController())
-        return _CONTROLLER[0].limit(limits=1, user_api="blas")
-    except Exception:  # pragma: no cover - threadpoolctl cannot inspect the libraries
-        return contextlib.nullcontext()
+#: One BLAS thread for the tall-skinny products (a threaded ``zgemm`` of this shape is slower,
+#: more so on a loaded machine): the shared limiter, under its old name (evaluate imports it).
+_one_blas_thread = one_blas_thread
 
 
 def unit_points(w: np.ndarray) -> np.ndarray:

@@ -8,21 +8,17 @@ per iteration, so :func:`require_hinf_size` refuses plants that cannot finish be
 
 from __future__ import annotations
 
-from threadpoolctl import ThreadpoolController
-
 from mimoilc import _validate
+from mimoilc.core.threads import one_blas_thread
 
 __all__ = ["blas_one_thread", "require_hinf_size"]
-
-_BLAS_CONTROLLER: list = []
-
 
 def blas_one_thread():
     """Context limiting every loaded BLAS (numpy's, scipy's, slycot's) to one thread.
 
-    The controller is built once: building one inspects every loaded library (about 4 ms),
-    entering its limit costs about 0.05 ms. Built at the first design, when slycot's BLAS is
-    loaded (``mimoilc.hinf.plant`` imports slycot).
+    The shared limiter :func:`mimoilc.core.threads.one_blas_thread`: the libraries are
+    inspected again after new extension modules were imported (so slycot's BLAS is limited
+    too), entering it otherwise costs microseconds.
 
     Examples
     --------
@@ -31,9 +27,7 @@ def blas_one_thread():
     ...     print(all(i["num_threads"] == 1 for i in threadpool_info() if i["user_api"] == "blas"))
     True
     """
-    if not _BLAS_CONTROLLER:
-        _BLAS_CONTROLLER.append(ThreadpoolController())
-    return _BLAS_CONTROLLER[0].limit(limits=1, user_api="blas")
+    return one_blas_thread()
 
 
 def require_hinf_size(sp, preview: int, Q) -> None:
