@@ -32,7 +32,6 @@ import sys
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 import scipy.sparse.linalg as sla
 from tqdm import tqdm
 
@@ -98,11 +97,10 @@ class TrialMap:
 
     @staticmethod
     def g_markov(sp, L: PreviewFilter, n_samples: int) -> np.ndarray:
-        """Markov parameters ``(N, q, q)`` of ``G = Lbar SP``: ``Lbar`` simulated on the impulse
-        responses of ``SP`` (``2 q`` simulations; reusable for every ``Q``)."""
-        h_sp = as_model(sp).markov(int(n_samples))  # (N, p, q)
-        return np.stack([L.lbar.simulate(h_sp[:, :, j]) for j in range(h_sp.shape[2])],
-                        axis=2)
+        """Markov parameters ``(N, q, q)`` of ``G = Lbar SP`` (``q`` simulations of the product,
+        factored for an integrating ``L``: :meth:`PreviewFilter.causal_product`; reusable for
+        every ``Q``)."""
+        return L.causal_product(sp).markov(int(n_samples))  # factored if L integrates
 
     def with_q(self, Q) -> TrialMap:
         """The same loop with another ``Q`` (the Markov parameters of ``G`` are reused)."""
@@ -270,14 +268,14 @@ class TrialMap:
     # ------------------------------------------------------------ certified bound
     def _g(self):
         """``G = Lbar SP`` (q x q), ``(A, B, C, D)``."""
-        return _as_tuple(self.L.lbar @ self.sp)
+        return _as_tuple(self.L.causal_product(self.sp))
 
     def symbol_model(self) -> StateSpaceModel:
         """Causal system with the singular values of ``Q (I - L SP)`` on the unit circle:
         ``q_c^2 (z^-p I - Lbar SP)`` (``Q = |q_c|^2``, ``z^p`` unitary there)."""
         Ts = self.sp.Ts
         inner = StateSpaceModel.delay(self.L.preview, self.q, Ts).parallel(
-            self.L.lbar @ self.sp, -1.0)
+            self.L.causal_product(self.sp), -1.0)
         if self.Q is None:
             return inner
         qc = StateSpaceModel(*_qc_realisation(self.Q, self.q), Ts)

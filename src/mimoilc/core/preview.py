@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mimoilc.core.evaluate import unit_points
-from mimoilc.core.integrators import IntegratorFactor
+from mimoilc.core.integrators import IntegratorFactor, deflate
 from mimoilc.core.systems import StateSpaceModel, as_model, check_signal
 from mimoilc.errors import ShapeError
 
@@ -123,6 +123,39 @@ class PreviewFilter:
         if p < y.shape[0]:
             out[: y.shape[0] - p] = y[p:]
         return out
+
+    def causal_product(self, model) -> StateSpaceModel:
+        """``Lbar M`` as one causal model, in factored form ``Lbar~ (D^-1 M)`` for ``L = L~ D^-1``.
+
+        For an integrating loop's filter the running sums ``D^-1`` meet the zeros of ``M`` at
+        ``z = 1`` (``M = SP`` of the same loop): the product is formed from ``D^-1 M``
+        (:func:`mimoilc.core.integrators.deflate`, exact), so it is stable, with no pole at
+        ``z = 1`` cancelled only in exact arithmetic. Without running sums, or when a row of
+        ``M`` does not vanish at ``z = 1``, it is ``Lbar @ M``.
+
+        Parameters
+        ----------
+        model : model, shape (n_in, k)
+
+        Returns
+        -------
+        StateSpaceModel, shape (n_out, k)
+
+        Examples
+        --------
+        >>> from mimoilc.core.integrators import IntegratorFactor, deflate
+        >>> sp = StateSpaceModel.from_zpk([1.0], [0.5], 1.0, 1e-3)       # (z - 1) / (z - 0.5)
+        >>> tilde = PreviewFilter(StateSpaceModel.gain(0.5, 1e-3), 0)
+        >>> L = PreviewFilter.with_integrators(tilde, IntegratorFactor((1,), Ts=1e-3))
+        >>> bool(L.lbar.is_stable()), bool(L.causal_product(sp).is_stable())
+        (False, True)
+        """
+        model = as_model(model)
+        if self.integrators is not None:
+            tilde = deflate(model, self.integrators)
+            if tilde is not None:
+                return self.lbar_tilde @ tilde
+        return self.lbar @ model
 
     def is_stable(self) -> bool:
         """True if ``Lbar`` has all poles strictly inside the unit circle."""

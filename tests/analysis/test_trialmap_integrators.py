@@ -1,0 +1,61 @@
+"""The finite-trial operator of an integrating loop (``L = L~ D^-1``, ``SP = D G~``).
+
+Its product ``Lbar SP`` is formed in factored form (``PreviewFilter.causal_product``), so the
+certified norm bound is finite (it was ``inf``: the product's realisation kept the running sums'
+poles at ``z = 1``, cancelled only in exact arithmetic) and the search does not fall back on dense
+eigenvalues. References: the dense lifted matrices of :mod:`mimoilc.analysis.lifted`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import direct_freqresp
+
+from mimoilc import ZeroPhaseFilter, design
+from mimoilc.analysis.lifted import lifted_operator
+from mimoilc.analysis.trialmap import TrialMap
+from mimoilc.core.integrators import deflate
+
+
+@pytest.fixture(scope="module")
+def pid_law(pid_stage):
+    sp = pid_stage.SP
+    law = design(sp, "multiloop-zpetc").filter
+    assert law.integrators is not None and not law.lbar.is_stable()  # running sums in Lbar
+    return sp, law
+
+
+def _fr(m, w):
+    return direct_freqresp(m.A, m.B, m.C, m.D, w)
+
+
+def test_causal_product_is_stable_and_the_same_operator(pid_law):
+    sp, L = pid_law
+    G = L.causal_product(sp)
+    assert G.is_stable()
+    assert G.n_states == L.lbar_tilde.n_states + sp.n_states   # D^-1 SP: same A, no new states
+    w = np.array([1e-3, 0.05, 0.4, 2.0])
+    factored = _fr(L.lbar_tilde, w) @ _fr(deflate(sp, L.integrators), w)
+    assert np.allclose(_fr(G, w), factored, rtol=0, atol=1e-6)  # L~ has poles near z = 1
+    # the unfactored product agrees up to SP(1) ~ 1e-14 (rounding of the closed loop) times |L|
+    direct = _fr(L.lbar, w) @ _fr(sp, w)
+    assert np.allclose(_fr(G, w), direct, rtol=0, atol=1e-6)
+    unstable = L.lbar @ sp
+    assert not unstable.is_stable()          # what the bound used to be computed on
+
+
+@pytest.mark.parametrize("N", [40, 120])
+def test_operator_and_bound_against_dense_lifted(pid_law, N):
+    sp, L = pid_law
+    Q = ZeroPhaseFilter.butterworth(2, 0.1, 2, sp.Ts)
+    tm = TrialMap(sp, L, Q, N)
+    M = lifted_operator(sp, L, Q, N)        # dense, with the running sums as lower-triangular ones
+    X = np.random.default_rng(0).standard_normal((N * 2, 3))
+    assert np.allclose(tm.apply(X.reshape(N, 2, 3)).reshape(N * 2, 3), M @ X,
+                       atol=1e-10 * np.abs(M).max() * N)
+    nb = tm.norm_bound()
+    exact = np.linalg.norm(M, 2)
+    assert np.isfinite(nb)
+    assert exact <= nb * (1 + 1e-9)
+    assert nb < 2.0                    # was inf: the unfactored product has poles at z = 1
