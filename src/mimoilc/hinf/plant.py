@@ -79,7 +79,9 @@ def regularised_weight(q: ZeroPhaseFilter, weight_eps: float):
     (2, [0.999, 0.999])
     """
     b = np.trim_zeros(np.asarray(q.b, dtype=float), "f")  # z^-k has magnitude 1
-    a = np.asarray(q.a, dtype=float).copy()
+    # trailing zero coefficients (powers of z^-1) are no poles: dropped, exactly, so that a
+    # Butterworth denominator stored with a trailing zero gives no extra (cancelled) states
+    a = np.trim_zeros(np.asarray(q.a, dtype=float), "b").copy()
     b = np.trim_zeros(b, "b")
     gain = b[0]
     core, k_m1 = _deflate(b / gain, -1.0)
@@ -113,9 +115,20 @@ def _siso_ss(b: np.ndarray, a: np.ndarray, Ts: float) -> StateSpaceModel:
     if n == 1:
         return StateSpaceModel.gain(np.array([[bb[0] / aa[0]]]), Ts)
     sos = scipy.signal.tf2sos(bb, aa)
+    # odd order: a section with two zeros over one pole and one with one zero over two poles
+    # share a pole and a zero at z = 0 (a cancelled state); swapping their numerators is exact
+    # and leaves a first-order section
+    i2 = [k for k, s in enumerate(sos) if s[5] == 0.0 and s[2] != 0.0]
+    i1 = [k for k, s in enumerate(sos) if s[2] == 0.0 and s[5] != 0.0]
+    if i2 and i1:
+        sos = sos.copy()
+        sos[[i2[0], i1[0]], :3] = sos[[i1[0], i2[0]], :3]
     out = None
     for sec in sos:
-        A, B, C, D = scipy.signal.tf2ss(sec[:3], sec[3:])
+        num, den = sec[:3], sec[3:]
+        if num[2] == 0.0 and den[2] == 0.0:  # a first-order section: one state
+            num, den = num[:2], den[:2]
+        A, B, C, D = scipy.signal.tf2ss(num, den)
         m = StateSpaceModel(A, B, C, D, Ts)
         out = m if out is None else m @ out
     return out

@@ -20,6 +20,7 @@ import numpy as np
 from mimoilc.analysis.norms import linf_norm
 from mimoilc.core.filters import ZeroPhaseFilter
 from mimoilc.core.linalg import enriched_grid, sigma_max
+from mimoilc.core.modal_sum import evaluate_schur
 from mimoilc.core.systems import StateSpaceModel
 from mimoilc.errors import DesignError, NonFiniteError
 from mimoilc.hinf.plant import (
@@ -95,7 +96,8 @@ class TwoBlockScan:
     Attributes
     ----------
     lbars : list of (StateSpaceModel, float, str)
-        Up to three candidates ``(Lbar, level, realisation)``, best screening norm first.
+        Up to three candidates ``(Lbar, level, realisation)``: the kept one (:func:`choose`)
+        first, then the next-best screening norms.
     do : ndarray, shape (p,)
         Output scaling ``D_o``.
     d_abs, p_eff : int
@@ -145,8 +147,71 @@ def _sigma_max_two_columns(M: np.ndarray) -> np.ndarray:
     return np.sqrt(0.5 * (a + d) + np.hypot(0.5 * (a - d), b))
 
 
+#: Screening norms within this relative distance of the smallest one are ties, and the largest
+#: of the tied levels is kept (its Riccati equations are the best conditioned). A change of the
+#: plant by 1e-12 relative moves the screening norms of SB10DD's controllers by up to ~1e-3
+#: relative (ill-conditioned Riccati equations at small levels), their evaluation error is
+#: ~1e-4 relative: the band is well above both, so the kept level does not depend on them.
+SCREEN_TIE = 0.05
+
+
+def _screen_response(lb: StateSpaceModel, w: np.ndarray, reduced: bool):
+    """``Lbar`` on the screening grid ``w`` plus points near its own lightly damped poles.
+
+    A triangular solve per point on the complex Schur form of the *minimal* realisation
+    (TB01PD, well scaled; ``reduced``: ``lb`` is minimal already). SB10DD's controller lives in
+    the generalised plant's coordinates (entries up to ~1e6 on the printer): its Schur and modal
+    forms lose ~1e-5 of the response, more than the stacked norm being compared (~1e-8 of
+    responses of size 1); the minimal realisation's entries are of order 10 and its response
+    agrees with dense solves to ~1e-12 relative (``tests/hinf/test_hinf_fast_paths.py``). The
+    points near the poles (:func:`mimoilc.core.linalg.enriched_grid`'s rule) catch the peaks of
+    controllers at small levels, which fall between the points of a fixed grid.
+
+    Returns
+    -------
+    w_all : ndarray, shape (n,)
+        ``w`` followed by the added points [rad/sample].
+    response : ndarray of complex, shape (n, q, p)
+    """
+    m = lb if (reduced or lb.n_states == 0) else lb.minimal()
+    if m.n_states == 0:
+        return w, np.broadcast_to(m.D.astype(complex), (w.size,) + m.shape).copy()
+    T, Zb, CZ = m._schur
+    extra = enriched_grid(0, np.diag(T))[200:]  # drop the 200 log points near 0 (in w)
+    extra = extra[~np.isin(extra, w)]
+    w_all = np.r_[w, extra]
+    return w_all, evaluate_schur(T, Zb, CZ, m.D, np.exp(1j * w_all))
+
+
+#: Stacked norms below this fraction of ``||W||_inf`` count as equal: they are within ~100x of
+#: the evaluation error of ``I - Lbar SP`` (~1e-10 with responses of size 1 on the printer),
+#: so their order says nothing about the filters.
+SCREEN_FLOOR = 1e-8
+
+
+def choose(cands: list, floor: float = 0.0) -> tuple:
+    """The kept candidate ``(s, g, variant, lbar)`` of the scan.
+
+    The smallest screening norm ``s`` wins, where norms below ``floor`` count as ``floor``
+    (:data:`SCREEN_FLOOR`) and norms within :data:`SCREEN_TIE` relative of the winner are ties;
+    ties are broken by the largest level ``g`` (its Riccati equations are the best conditioned).
+    """
+    ref = max(min(c[0] for c in cands), floor)
+    return max((c for c in cands if c[0] <= ref * (1.0 + SCREEN_TIE)), key=lambda c: c[1])
+
+
 def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
-    """E11 with unit-circle zeros in ``q_c``: two-block problem, verified level scan."""
+    """E11 with unit-circle zeros in ``q_c``: two-block problem, verified level scan.
+
+    The levels ``g_top 10^-k`` (``k < n_scan``) are tried from the smallest upwards (the
+    verified norm of SB10DD's central controller grows with the level: the smallest accepted
+    level is usually the best) until an accepted level is worse than the best one by more than
+    :data:`SCREEN_TIE`; then ``n_refine`` rounds try ``g0 / step`` around the best level ``g0``
+    (``step = 10^(1/2^r)``), and ``g0 * step`` only when the lower one is rejected or not
+    better. A level counts when SB10DD returns a Schur-stable closed loop whose stacked norm on
+    the screening grid (of the filter that will be returned, :func:`_screen_response`) is
+    ``<= g (1 + tol)``; :func:`choose` keeps one.
+    """
     sp, preview, b_mp, a_q = pr.sp, pr.preview, pr.b_mp, pr.a_q
     gain_weight, n_scan, n_refine = pr.gain_weight, pr.n_scan, pr.n_refine
     p_out, q_in = sp.shape
@@ -165,14 +230,21 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
     wv = enriched_grid(256, extra_poles)
     Wf = (poly_fr(b_mp, wv) / poly_fr(a_q, wv)) ** 2
     Vf = (poly_fr(mirror(b_mp), wv) / poly_fr(mirror(a_q), wv)) ** 2
-    S1 = sp1.freqresp(wv)
-    zp = np.exp(-1j * wv * p_eff)[:, None, None] * np.eye(q_in)
+    base = (Wf, Vf, sp1.freqresp(wv))
 
-    def stacked(lb_fr, g):
-        LS = lb_fr @ S1
-        F = Wf[:, None, None] * (zp - LS)
-        G = (gain_weight * g) * Vf[:, None, None] * LS
-        M = (_stack_rho(F, G, lb_fr, Wf, rho, g, gain_weight, Vf) if rho
+    def stacked(w_all, lb_fr, g):
+        n0 = wv.size
+        we = w_all[n0:]  # the points near the controller's poles
+        Wx, Vx, Sx = base
+        if we.size:
+            Wx = np.r_[Wx, (poly_fr(b_mp, we) / poly_fr(a_q, we)) ** 2]
+            Vx = np.r_[Vx, (poly_fr(mirror(b_mp), we) / poly_fr(mirror(a_q), we)) ** 2]
+            Sx = np.concatenate([Sx, sp1.freqresp(we)])
+        zp = np.exp(-1j * w_all * p_eff)[:, None, None] * np.eye(q_in)
+        LS = lb_fr @ Sx
+        F = Wx[:, None, None] * (zp - LS)
+        G = (gain_weight * g) * Vx[:, None, None] * LS
+        M = (_stack_rho(F, G, lb_fr, Wx, rho, g, gain_weight, Vx) if rho
              else np.concatenate([F, G], axis=1))
         return float(np.max(_sigma_max_two_columns(M) if M.shape[2] == 2 else sigma_max(M)))
 
@@ -183,6 +255,7 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
     p22: dict[str, tuple] = {}  # variant -> (P22 = 0 structurally, spectral radius of A)
 
     def attempt(g, variant):
+        """``(s, lbar)`` if level ``g`` counts (docstring), else ``None``."""
         nonlocal n_calls
         key = (variant, float(g))
         if key in tried:
@@ -201,42 +274,46 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
         D[zrows] *= gain_weight * g
         n_calls += 1
         res = solve_sb10dd(A, B, C, D, m1, q_in, p_out, g, *p22[variant])
+        out = None
         if isinstance(res, tuple):
-            K = StateSpaceModel(*res, Ts)
+            Ak, Bk, Ck, Dk = res
+            lb = StateSpaceModel(Ak, Bk * do[None, :], Ck, Dk * do[None, :], Ts)  # Lbar' D_o
             try:
-                s = stacked(K.freqresp(wv), g)
-            except (NonFiniteError, np.linalg.LinAlgError):
+                if pr.reduce:
+                    lb = lb.minimal()
+                w_all, lb_fr = _screen_response(lb, wv, pr.reduce)
+                s = stacked(w_all, lb_fr / do[None, None, :], g)
+            except (NonFiniteError, np.linalg.LinAlgError, ValueError):
                 s = np.inf
-            out = (K, s) if s <= g * (1 + pr.tol) else None
-        else:
-            if res in (1, 2, 3, 4):
-                raise DesignError(f"SB10DD: {SB10DD_INFO[res]} (info={res})")
-            out = None
+            if s <= g * (1 + pr.tol):
+                out = (s, lb)
+        elif res in (1, 2, 3, 4):
+            raise DesignError(f"SB10DD: {SB10DD_INFO[res]} (info={res})")
         tried[key] = out
         return out
 
     g_top = 1.02 * float(np.max(np.abs(Wf)))
-    cands = []  # (verified screening level s, g, variant, K)
+    floor = SCREEN_FLOOR * g_top / 1.02
+    cands = []  # (verified screening level s, g, variant, lbar)
 
-    def scan(levels, variant, early_stop=True):
-        misses = 0
-        for g in levels:
-            r = attempt(g, variant)
-            if r is not None:
-                cands.append((r[1], g, variant, r[0]))
-                misses = 0
-            else:
-                misses += 1
-                # levels far below the smallest accepted one are rarely certified by SB10DD
-                if early_stop and cands and misses >= 2:
-                    break
+    def add(g, variant):
+        r = attempt(g, variant)
+        if r is not None:
+            cands.append((r[0], g, variant, r[1]))
+        return r
+
+    def scan(levels, variant):
+        for g in np.sort(levels):  # smallest first
+            r = add(g, variant)
+            if r is not None and r[0] > max(choose(cands, floor)[0], floor) * (1.0 + SCREEN_TIE):
+                break  # accepted but worse: the levels above are worse still
 
     scan(g_top * np.logspace(0.0, -float(n_scan - 1), n_scan), "plain")
     routes = ["plain"]
     if not cands:
         # nothing certified: levels above ||W|| (Lbar = 0 is feasible there, and SB10DD's
         # central controller is often much better than the level), then other realisations
-        scan(g_top * np.array([np.sqrt(10.0), 10.0]), "plain", early_stop=False)
+        scan(g_top * np.array([np.sqrt(10.0), 10.0]), "plain")
         for variant in ("balanced", "minimal"):
             if cands:
                 break
@@ -247,29 +324,34 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
         raise DesignError(f"SB10DD found no admissible controller between "
                           f"{g_top * 10.0 ** -(n_scan - 1):.3g} and {10 * g_top:.3g} "
                           f"(realisations: {', '.join(routes)})")
-    # local refinement around the best level (the oracle is not monotone at small gamma)
-    best = min(cands, key=lambda c: c[0])
+    # local refinement around the kept level (the oracle is not monotone at small gamma)
     step = 10.0
     for _ in range(n_refine):
         step = np.sqrt(step)
-        g0, variant = best[1], best[2]
-        for g in (g0 / step, g0 * step):
-            r = attempt(g, variant)
-            if r is not None:
-                cands.append((r[1], g, variant, r[0]))
-        best = min(cands, key=lambda c: c[0])
-    cands.sort(key=lambda c: c[0])
+        best = choose(cands, floor)
+        # at the floor, a lower level can only tie (and lose the tie): try the upper one only
+        r = None if best[0] <= floor else add(best[1] / step, best[2])
+        if r is None or choose(cands, floor) is best:
+            add(best[1] * step, best[2])
+    best = choose(cands, floor)
+    rest = sorted((c for c in cands if c is not best), key=lambda c: c[0])
     rejected = [k[1] for k, r in tried.items() if r is None and k[1] < best[1]]
     lo = max(rejected) if rejected else 0.0
-    lbars = []
-    for _s_c, g_c, variant, K in cands[:3]:  # best first; the caller verifies densely
-        lb = StateSpaceModel(K.A, K.B * do[None, :], K.C, K.D * do[None, :], Ts)  # Lbar' D_o
-        if pr.reduce:
-            lb = lb.minimal()
-        lbars.append((lb, g_c, variant))
+    lbars = [(lb, g_c, variant) for _s, g_c, variant, lb in [best] + rest[:2]]
     return TwoBlockScan(lbars=lbars, do=do, d_abs=d_abs, p_eff=p_eff, rho=rho,
                         n_calls=n_calls, lo=lo, extra_poles=extra_poles,
                         n_states_plant=sp1.n_states + q_in * p_eff + W.n_states + V.n_states)
+
+
+def _accurate_response(lbar: StateSpaceModel, w: np.ndarray) -> np.ndarray:
+    """``Lbar(e^jw)`` by the Schur route: what ``I - Lbar SP`` at ~1e-9 needs.
+
+    The modal form of the scan's filters loses ~1e-8 near ``w = 0`` (where ``Lbar SP ~ I``
+    cancels), the Schur route ~1e-10 (against dense solves, ``tests/hinf``).
+    """
+    if lbar.n_states == 0:
+        return np.broadcast_to(lbar.D.astype(complex), (w.size,) + lbar.shape).copy()
+    return evaluate_schur(*lbar._schur, lbar.D, np.exp(1j * w))
 
 
 def _responses(pr: TwoBlockProblem, r: TwoBlockScan, lbar: StateSpaceModel, c2: float):
@@ -282,7 +364,7 @@ def _responses(pr: TwoBlockProblem, r: TwoBlockScan, lbar: StateSpaceModel, c2: 
         key = ww.tobytes()
         if key not in cache:
             cache.clear()
-            lb = lbar.freqresp(ww)
+            lb = _accurate_response(lbar, ww)
             cache[key] = (lb, lb @ sp.freqresp(ww))
         return cache[key]
 
