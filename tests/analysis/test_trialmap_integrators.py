@@ -59,3 +59,31 @@ def test_operator_and_bound_against_dense_lifted(pid_law, N):
     assert np.isfinite(nb)
     assert exact <= nb * (1 + 1e-9)
     assert nb < 2.0                    # was inf: the unfactored product has poles at z = 1
+
+
+def test_failed_estimates_are_decided_by_the_certified_bound(pid_law, monkeypatch):
+    """Arnoldi that never converges (clustered spectra, as on this loop at N = 1000): a
+    forward-backward Q whose certified norm bound is below 1 - margin is accepted on that bound,
+    without dense eigenvalues, and the dense map agrees."""
+    from mimoilc.analysis import qsearch, qtuning
+
+    sp, L = pid_law
+    t = qtuning.tune_q(sp, L, 2)
+    N, margin = 80, 0.05
+    monkeypatch.setattr(qtuning, "GUIDED_FROM", 0)
+    monkeypatch.setattr(qtuning, "MAX_DENSE_LIFTED_ORDER", 0)
+    monkeypatch.setattr(TrialMap, "spectral_radius_estimate", lambda self, tol=0, **kw: None)
+
+    def no_dense(tm):
+        raise AssertionError("dense eigenvalues were used")
+
+    monkeypatch.setattr(qsearch, "dense_radius", no_dense)
+    monkeypatch.setattr(qsearch._FiniteTrialSearch, "certified",  # the fast search decides
+                        lambda self, wc: no_dense(None))
+    res = qtuning.limit_for_finite_trials(sp, L, t, N, margin=margin, n_bisect=3,
+                                          passes=("forward-backward",))
+    M = lifted_operator(sp, L, res.filter, N)
+    assert res.finite_check == "bound"
+    assert np.linalg.norm(M, 2) <= res.finite_radius_below * (1 + 1e-9)
+    assert res.finite_radius_below < 1 - margin
+    assert np.max(np.abs(np.linalg.eigvals(M))) < 1 - margin

@@ -93,6 +93,7 @@ class _FiniteTrialSearch:
         self._base = None
         self.facts = {}
         self._estimates = {}
+        self._bounds = {}
 
     def _filters(self, wc):
         return [(x, _make(self.order, wc, self.q, self.Ts, self.squared, x)) for x in self.passes]
@@ -115,10 +116,18 @@ class _FiniteTrialSearch:
         r = tm.spectral_radius_estimate(1e-8, max_restarts=3)
         if r is None:  # clustered top eigenvalues: seek six at once
             r = tm.spectral_radius_estimate(1e-8, k=6)
+        if r is None and qf.passes == "forward-backward" and self._norm_bound(qf) < self.bound:
+            r = self._norm_bound(qf)  # no estimate, but the certified bound decides it
         # still unknown: counts as failing, so the search goes lower; proofs accept a cut-off
         r = np.inf if r is None else float(r)
         self._estimates[id(qf)] = r
         return r
+
+    def _norm_bound(self, qf):
+        """The certified norm bound of a forward-backward ``Q``'s map (computed once)."""
+        if id(qf) not in self._bounds:
+            self._bounds[id(qf)] = self._map(qf).norm_bound()
+        return self._bounds[id(qf)]
 
     def fast(self, wc):
         out = [(qf, self._estimate(qf)) for _, qf in self._filters(wc)]
@@ -132,7 +141,7 @@ class _FiniteTrialSearch:
         if est is None:
             est = self._estimate(qf)
         if qf.passes == "forward-backward":
-            nb = tm.norm_bound()
+            nb = self._norm_bound(qf)
             if nb < self.bound:
                 self.facts[id(qf)] = ("bound", float(nb))
                 return float(min(est, nb))
