@@ -177,8 +177,8 @@ def _two_by_two(zero=2.0):
 
 def test_design_reports_route_and_matches_old_route():
     G = _two_by_two()
-    d = design_mimo_zpetc(G)
-    old = design_mimo_zpetc(G, minimal=False)
+    d = design_mimo_zpetc(G, route="smith")
+    old = design_mimo_zpetc(G, route="smith", minimal=False)
     assert d.realisation.startswith("balanced")
     assert old.realisation.startswith("shift register")
     assert d.filter.lbar.n_states < old.filter.lbar.n_states
@@ -191,7 +191,7 @@ def test_design_reports_route_and_matches_old_route():
 
 def test_fallback_when_balanced_route_fails(monkeypatch):
     monkeypatch.setattr(rl, "realise_balanced", lambda *a, **k: ([], np.zeros(0), "modal"))
-    d = design_mimo_zpetc(_two_by_two())
+    d = design_mimo_zpetc(_two_by_two(), route="smith")
     assert d.realisation.startswith("shift register, TB01PD")
     assert "unavailable" in d.realisation
     np.testing.assert_allclose(d.lg_error(W), d.zero_phase_bound(W), atol=1e-9)
@@ -205,7 +205,7 @@ def test_fallback_when_balanced_route_misses_the_check(monkeypatch):
         return [StateSpaceModel(m.A, m.B, 1.001 * m.C, m.D, m.Ts) for m in models], hsv, route
 
     monkeypatch.setattr(rl, "realise_balanced", spoilt)
-    d = design_mimo_zpetc(_two_by_two())
+    d = design_mimo_zpetc(_two_by_two(), route="smith")
     assert d.realisation.startswith("shift register") and "missed the check" in d.realisation
 
 
@@ -241,7 +241,8 @@ def printer_parts():
     mp.setattr(mz, "factorise", fx)
     try:
         sp = printer_setup().sp_model
-        cap["design"] = design_mimo_zpetc(sp)
+        cap["design"] = design_mimo_zpetc(sp, route="smith")
+        cap["sp"] = sp
     finally:
         mp.undo()
     return cap
@@ -279,3 +280,21 @@ def test_printer_lg_is_the_smith_form_target(printer_parts):
     w = np.linspace(0.0, np.pi, 4001)
     # L G = phi_r I (common zero-phase factor): sigma_max(I - L G) = |1 - phi_r|
     np.testing.assert_allclose(d.lg_error(w), d.zero_phase_bound(w), atol=2e-6)
+
+
+@pytest.mark.slow
+def test_printer_state_space_route_against_the_exact_smith_target(printer_parts):
+    """The state-space route's ``Lbar`` against ``phi_r D_R N_R^-1`` evaluated exactly from the
+    Smith form (ball arithmetic): closer than the Smith route's own balanced ``Lbar``."""
+    c = printer_parts
+    P, fx, d = c["P"], c["fx"], c["design"]
+    ss = design_mimo_zpetc(c["sp"])
+    assert ss.route == "state-space" and ss.preview == d.preview
+    u = fx.eps_u[-1]
+    Pu = ExactPolyMatrix.from_rows([[P[i, j] * u for j in range(2)] for i in range(2)])
+    w = check_grid(c["s"], 2049)
+    ex_true = exact_response(Pu, fx.eps[-1], d.preview + u.degree(), w)
+    scale = 2.0 ** fx.exponent * fx.mantissa  # the designs' Lbar are rescaled by 1 / scale
+    e_ss = rl.response_errors(_resp(ss.filter.lbar, w) * scale, ex_true)
+    e_sm = rl.response_errors(_resp(d.filter.lbar, w) * scale, ex_true)
+    assert e_ss[0] <= max(e_sm[0], 1e-9) and e_ss[1] <= max(e_sm[1], 1e-9)

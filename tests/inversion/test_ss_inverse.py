@@ -161,14 +161,27 @@ def _with_zero(z0):
     return StateSpaceModel.from_blocks([[g1, c], [c.scaled(0.0), g2]]).minimal()
 
 
-@pytest.mark.parametrize("z0", [1.5, -1.2, 1.0 - 1e-8])
-def test_unstable_or_near_circle_zero_goes_to_smith(z0):
+@pytest.mark.parametrize("z0", [1.0 - 1e-8, 1.0 - 1e-7])
+def test_near_circle_zero_goes_to_smith(z0):
+    """A zero in ``[1 - ss_margin, 1 - unstable_tol)``: inverted (not compensated), with a pole
+    of ``L`` that close to the unit circle: the Smith route's exact assembly does it."""
     g = _with_zero(z0)
     d = design_mimo_zpetc(g)
     assert d.route == "smith" and "Smith route" in d.notes[0]
     assert d.smith is not None
     with pytest.raises(DesignError, match="state-space route"):
         design_mimo_zpetc(g, route="state-space")
+
+
+@pytest.mark.parametrize("z0", [1.5, -1.2])
+def test_unstable_zero_goes_to_the_zero_phase_state_space_route(z0):
+    g = _with_zero(z0)
+    d = design_mimo_zpetc(g)
+    ref = design_mimo_zpetc(g, route="smith", minimal=False)
+    assert d.route == "state-space" and "phi_r G^-1" in d.notes[0]
+    assert d.preview == ref.preview
+    La, Lb = d.filter.freqresp(W), ref.filter.freqresp(W)
+    assert np.max(np.abs(La - Lb)) <= 1e-8 * np.max(np.abs(Lb))
 
 
 def test_stable_zero_goes_to_state_space():
@@ -198,12 +211,17 @@ def test_bad_route_refused():
         design_mimo_zpetc(PLANTS["drss 2x2, 12 states"], route="fast")
 
 
-def test_printer_stays_on_the_smith_route():
+def test_printer_takes_the_state_space_route():
+    """The printer's SP^ (two zeros near -1.44, 8e-5 apart): ``L = phi_r G^-1`` by the
+    state-space route, the Smith route's filter to within that route's realisation error."""
     from mimoilc.studies.printer.study import printer_setup
 
     sp = printer_setup().sp_model
     d = design_mimo_zpetc(sp)
-    ref = design_mimo_zpetc(sp, route="smith")
-    assert d.route == "smith" and d.unstable_zeros.size == 2
-    assert d.preview == ref.preview
-    np.testing.assert_array_equal(d.filter.freqresp(W), ref.filter.freqresp(W))
+    ref = design_mimo_zpetc(sp, route="smith", minimal=False)
+    assert d.route == "state-space" and d.unstable_zeros.size == 2
+    assert d.preview == ref.preview == 3
+    La, Lb = d.filter.freqresp(W), ref.filter.freqresp(W)
+    assert np.max(np.abs(La - Lb)) <= 1e-6 * np.max(np.abs(Lb))
+    np.testing.assert_allclose(np.sort_complex(d.unstable_zeros),
+                               np.sort_complex(ref.unstable_zeros), rtol=1e-9)

@@ -107,6 +107,7 @@ from mimoilc.inversion.polymatrix import ExactPolyMatrix
 from mimoilc.inversion.realise import realise_filter
 from mimoilc.inversion.smith import _condition_uv, _real_lstsq  # noqa: F401  (test_uv_conditioning)
 from mimoilc.inversion.ss_inverse import state_space_inverse
+from mimoilc.inversion.ss_zpetc import state_space_zpetc, zero_phase_values
 
 __all__ = ["MimoZpetcDesign", "InvariantFactorSplit", "design_mimo_zpetc"]
 
@@ -167,6 +168,9 @@ class MimoZpetcDesign(SmithDesign):
         ``zeros_from_smith`` empty, ``smith_residual`` NaN, ``smith_exact`` false.
     notes : tuple of str
         Why the route was taken (e.g. a failed state-space check and the fallback).
+    zero_phase_beta : float
+        ``beta_r`` of ``phi_r`` on the state-space route with unstable zeros (NaN otherwise; the
+        Smith route keeps it in ``splits``).
 
     Examples
     --------
@@ -192,10 +196,14 @@ class MimoZpetcDesign(SmithDesign):
     zero_phase: str = "common"
     route: str = "smith"
     notes: tuple = ()
+    zero_phase_beta: float = float("nan")
 
     @property
     def compensation(self) -> str:
         """How the unstable zeros are compensated (for :meth:`zero_report`)."""
+        if self.route == "state-space" and self.unstable_zeros.size:
+            return ("zero phase (E10, common): L G = phi_r I, phi_r = |f(z)|^2 / beta with f "
+                    "the unstable zeros' polynomial (state-space route)")
         if self.route == "state-space":
             return "none: no zero on or outside the unit circle, L = G^-1 (state-space route)"
         return f"zero phase (E10, {self.zero_phase}): L G = D_R V (L_S S) V^-1 D_R^-1"
@@ -209,9 +217,9 @@ class MimoZpetcDesign(SmithDesign):
         ``max_i |1 - phi_i|``), attained exactly by ``zero_phase="common"`` (``L G = phi_r I``).
         """
         w = np.atleast_1d(np.asarray(w, dtype=float))
-        if not self.splits:  # the state-space route: no unstable zero, phi_r = 1
-            return np.zeros(w.size)
         z = np.exp(1j * w)
+        if self.route == "state-space":  # phi_r from the compensated zeros (none: phi_r = 1)
+            return np.abs(1.0 - zero_phase_values(self.unstable_zeros, self.zero_phase_beta, z))
         return np.abs(1.0 - zero_phase_factor(nested_splits(self.splits)[-1], z))
 
     def designed_lg_error(self, w: Any) -> np.ndarray:
@@ -335,7 +343,7 @@ def design_mimo_zpetc(
     notes: tuple = ()
     if route != "smith":
         with _one_blas_thread():  # small dense algebra: threads only oversubscribe
-            ss, why = _state_space_design(model, zero_phase, ss_margin)
+            ss, why = _state_space_design(model, zero_phase, ss_margin, unstable_tol)
         if ss is not None:
             return ss
         if route == "state-space":
@@ -396,38 +404,66 @@ def design_mimo_zpetc(
 _one_blas_thread = one_blas_thread  # the shared limiter (mimoilc.core.threads)
 
 
-def _state_space_design(model, zero_phase: str, ss_margin: float):
-    """The design by the state-space inverse, or ``(None, why not)`` (module docstring).
+def _state_space_design(model, zero_phase: str, ss_margin: float, unstable_tol: float):
+    """The design by a state-space route, or ``(None, why not)`` (module docstring).
 
-    Square-ness, stability and normal rank are checked as on the Smith route (same errors).
+    No zero with ``|z| >= 1 - ss_margin``: the exact inverse
+    (:func:`mimoilc.inversion.ss_inverse.state_space_inverse`). Zeros with ``|z| >= 1 -
+    unstable_tol`` (none near ``z = 1``, none in between) and ``zero_phase="common"``:
+    ``L = phi_r G^-1`` (:func:`mimoilc.inversion.ss_zpetc.state_space_zpetc`). Square-ness,
+    stability and normal rank are checked as on the Smith route (same errors).
     """
     if model.n_outputs != model.n_inputs:
         return None, "not square: the Smith route refuses it"
     _validate.require_stable(model)
     zeros = model.zeros()  # first: ~1 ms, so a plant for the Smith route pays almost nothing
-    if zeros.size and np.max(np.abs(zeros)) >= 1.0 - ss_margin:
-        return None, (f"G has a zero of modulus {np.max(np.abs(zeros)):.6g} >= 1 - {ss_margin:g} "
-                      "(on, outside or near the unit circle): designed by the Smith route")
+    mag = np.abs(zeros)
+    unstable = mag >= 1.0 - unstable_tol
+    near = (mag >= 1.0 - ss_margin) & ~unstable
+    if np.any(near):
+        return None, (f"G has a zero of modulus {np.max(mag[near]):.6g} in [1 - {ss_margin:g}, "
+                      f"1 - {unstable_tol:g}) (near the unit circle): designed by the Smith route")
+    if np.any(unstable) and zero_phase != "common":
+        return None, ("zero_phase='per-factor' depends on the Smith form's U, V: designed by the "
+                      "Smith route")
+    if np.any(np.abs(zeros - 1.0) <= ss_margin):
+        return None, ("G has a zero at z = 1 (integral action is inverted by running sums on "
+                      "the Smith route): designed by the Smith route")
     nrm = normalise(model)  # unit-free, as on the Smith route
     g = nrm.normalised.minimal()
     _check_normal_rank(g)
-    inv = state_space_inverse(g)
-    if not inv.ok:
-        return None, (f"the state-space inverse failed its check ({inv.reason}): designed by "
-                      "the Smith route")
-    filt = rescale_filter(PreviewFilter(inv.lbar, inv.preview), nrm.exponent, nrm.mantissa)
-    note = (f"state-space route: exact inverse, preview {inv.preview} from the zeros at infinity "
-            f"{list(inv.infinite_zero_orders)}, {inv.realisation} Lbar of {inv.lbar.n_states} "
-            f"states; max sigma(I - L G) = {inv.lg_error:.2e} (accepted <= {inv.tolerance:.2e}, "
-            f"cond G <= {inv.condition:.3g})")
+    if not np.any(unstable):
+        inv = state_space_inverse(g)
+        if not inv.ok:
+            return None, (f"the state-space inverse failed its check ({inv.reason}): designed "
+                          "by the Smith route")
+        lbar, preview, zu, beta = inv.lbar, inv.preview, np.zeros(0, dtype=complex), np.nan
+        how = inv.realisation
+        note = (f"state-space route: exact inverse, preview {inv.preview} from the zeros at "
+                f"infinity {list(inv.infinite_zero_orders)}, {inv.realisation} Lbar of "
+                f"{inv.lbar.n_states} states; max sigma(I - L G) = {inv.lg_error:.2e} (accepted "
+                f"<= {inv.tolerance:.2e}, cond G <= {inv.condition:.3g})")
+    else:
+        zp = state_space_zpetc(g, unstable_tol=unstable_tol)
+        if not zp.ok:
+            return None, (f"the state-space zero-phase route failed its check ({zp.reason}): "
+                          "designed by the Smith route")
+        lbar, preview, zu, beta = zp.lbar, zp.preview, zp.unstable_zeros, zp.beta
+        how = zp.realisation
+        note = (f"state-space route: L = phi_r G^-1 (common zero phase), preview "
+                f"{zp.inverse_preview} + {zu.size} unstable zeros, {zp.realisation} Lbar of "
+                f"{lbar.n_states} states; max sigma(L G - phi_r I) / max phi_r = "
+                f"{zp.lg_error:.2e} (accepted <= {zp.tolerance:.2e}, cond G <= "
+                f"{zp.condition:.3g})")
+    filt = rescale_filter(PreviewFilter(lbar, preview), nrm.exponent, nrm.mantissa)
     empty = np.zeros(0, dtype=complex)
     design = MimoZpetcDesign(
-        filter=filt, preview=inv.preview, stable=filt.is_stable(), unstable_zeros=empty,
+        filter=filt, preview=preview, stable=filt.is_stable(), unstable_zeros=zu,
         zeros_from_smith=empty, zeros_ab08nd=zeros, invariant_factors=[], splits=(),
         smith_residual=float("nan"), smith_exact=False, mfd=None, smith=None,
         model=scaled_model(g, nrm.exponent, nrm.mantissa), uv_coefficient_bits=0,
         uv_choice="none", zero_phase=zero_phase, route="state-space", notes=(note,),
-        realisation=inv.realisation)
+        realisation=how, zero_phase_beta=float(beta))
     wg = np.linspace(0.0, np.pi, 1024)
     object.__setattr__(design, "lg_error_max", float(np.max(design.lg_error(wg))))
     return design, ""
