@@ -1,105 +1,184 @@
-"""Benchmark: E11 synthesis time, state space (SB10DD gamma iteration) against the convex route.
+"""Benchmark: H-infinity synthesis (E11) on the printer, idle and with both cores kept busy.
 
-Problem: a random stable 2x2 process sensitivity with 14 states (``control.drss``, seed fixed,
-poles scaled into |z| <= 0.98, strictly proper), Ts = 1 ms, Q a 4th-order zero-phase Butterworth
-with cut-off 23.5 Hz, preview 3 (the printer's H-infinity comparison setting, THEORY section 6).
-Run: ``python benchmarks/bench_hinf.py``. Prints times and ratios; nothing is asserted.
+Issue 12's goal: the printer design (preview 3, the study's 3rd-order ``Q``, two-block route)
+in <= 0.5 s while another process keeps both cores busy. The problem is the one the printer
+study solves (``mimoilc printer``, design ``mimo_hinf``): the design model's ``SP``, the ``Q``
+of the source's rule (``select_q`` on the FRF with the exact inverse), preview 3; measured with
+the study's level scan (``HINF_OPTIONS``) and with ``design_hinf``'s default scan.
 
-Last run (shared machine, OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1):
+Each case is timed as the machine is ("idle": nothing started by the benchmark) and again in the
+same run while the benchmark itself keeps both cores busy: two ``multiprocessing`` workers
+(spawned, one BLAS thread each) multiply 300x300 matrices in a loop until an event tells them to
+stop; they are joined (terminated after 5 s if need be) in a ``finally`` block, so they never
+outlive the benchmark. Reported per case: median wall time and median CPU time of this process
+over the repeats (CPU time is what the synthesis costs; wall time what a user waits), the load
+average when the case ran, the SB10DD calls and ``gamma``. The alternative in the same run is the
+same synthesis with the default BLAS thread pool (what the code did before it limited BLAS to
+one thread), which oversubscribes a loaded machine.
 
-    state space (SB10DD), Q Butterworth     759 ms  gamma 3.64544e-07  achieved 2.87353e-07   9 calls  Lbar 50 states
-    convex (40 FIR taps, 200 freq), Q     2847 ms  gamma 9.03068e-09  achieved 8.99686e-09  (148 freq kept)
-    state space (SB10DD), Q = I            154 ms  gamma 0.461812     achieved 0.461812     27 calls  Lbar 17 states
-    convex (60 FIR taps, 200 freq), Q = I 6867 ms  gamma 0.461812     achieved 0.461812
+Optional (``MIMOILC_BENCH_HINF_CONVEX=1``): the older comparison of the state-space route with
+the convex route on a random 2x2, 14-state plant (several seconds).
 
-Before the robustness/speed changes, on the same machine and load: 1515 ms, gamma 4.88e-07,
-15 SB10DD calls (the 9 s quoted earlier was measured under heavier machine load). The changes:
-W realised as q_mp cascaded with itself (no double/4-fold roots from np.roots), early stop of the
-downward level scan, a 256-point screening grid for the scan and one dense verification of the
-kept filter with Lbar SP shared between the solved and the true E11 norms.
-The convex route now solves the Butterworth problem (exact output scaling, normalised objective,
-|W| < 1e-12 max |W| dropped); its FIR filter reaches a lower E11 cost than the two-block
-state-space design, which also bounds the gain of L SP where Q ~ 0 (a different problem).
+Run: ``python benchmarks/bench_hinf.py``. Prints a table and one ``RESULT {json}`` line per
+measurement (collected by ``run_all.py``); nothing is asserted.
 """
 
 from __future__ import annotations
 
+import contextlib
+import json
+import multiprocessing as mp
+import os
 import time
 import warnings
 
 import numpy as np
 
+N_BUSY = 2  # both cores of the machine the goal is stated for
 
-def make_problem(seed: int = 3):
+
+def _busy(stop) -> None:
+    """Worker: numpy work on one BLAS thread until ``stop`` is set."""
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"  # before numpy is imported in the spawned child
+    os.environ["OMP_NUM_THREADS"] = "1"
+    os.environ["MKL_NUM_THREADS"] = "1"
+    import numpy
+
+    a = numpy.random.default_rng(0).standard_normal((300, 300)) / 300.0
+    b = a.copy()
+    while not stop.is_set():
+        for _ in range(20):
+            b = a @ b
+            b /= numpy.max(numpy.abs(b)) or 1.0
+
+
+@contextlib.contextmanager
+def busy_cores(n: int):
+    """Keep ``n`` cores busy (spawned workers) for the duration of the block; always stopped."""
+    if n == 0:
+        yield
+        return
+    ctx = mp.get_context("spawn")
+    stop = ctx.Event()
+    procs = [ctx.Process(target=_busy, args=(stop,), daemon=True) for _ in range(n)]
+    try:
+        for p in procs:
+            p.start()
+        time.sleep(1.0)  # spawned interpreters import numpy first
+        yield
+    finally:
+        stop.set()
+        for p in procs:
+            p.join(timeout=5.0)
+            if p.is_alive():
+                p.terminate()
+                p.join(timeout=5.0)
+
+
+def printer_problem():
+    """The printer study's H-infinity problem: ``(SP model, Q)`` (``Q`` by the source's rule)."""
+    from mimoilc.core.filters import ZeroPhaseFilter
+    from mimoilc.core.frf import FRF
+    from mimoilc.studies.printer.study import printer_setup, select_q
+
+    su = printer_setup()
+    sp = su.sp_model
+    inv = FRF(su.w, np.linalg.inv(sp.freqresp(su.w)), su.Ts)
+    t0, _ = select_q(su.frf_SP, inv, criterion="E3")
+    q = ZeroPhaseFilter.butterworth(t0.order, t0.cutoff, 2, su.Ts)
+    return sp, q
+
+
+def timed(fn, repeat: int):
+    walls, cpus, out = [], [], None
+    for _ in range(repeat):
+        t, c = time.perf_counter(), time.process_time()
+        out = fn()
+        walls.append(time.perf_counter() - t)
+        cpus.append(time.process_time() - c)
+    return float(np.median(walls)), float(np.median(cpus)), out
+
+
+def result(name, ours, alternative=None, alt_name=None, unit="s", **extra):
+    row = dict(name=name, mimoilc=ours, alternative=alternative, alternative_name=alt_name,
+               unit=unit, ratio=None if alternative is None else alternative / ours, **extra)
+    print("RESULT " + json.dumps(row))
+    return row
+
+
+def printer_rows(repeat: int = 5) -> list:
+    import mimoilc.hinf.design as hd
+    from mimoilc.studies.printer.study import HINF_OPTIONS
+
+    sp, q = printer_problem()
+    print(f"printer: SP {sp.n_states} states {sp.shape}, Q order {q.order}, "
+          f"{q.cutoff_hz:.2f} Hz, preview 3")
+    hd.design_hinf(sp, 3, q, **HINF_OPTIONS)  # warm: imports, the BLAS limiter
+    rows = []
+    for n_busy in (0, N_BUSY):
+        with busy_cores(n_busy):
+            for label, kw in (("the study's scan", HINF_OPTIONS), ("default scan", {})):
+                load = os.getloadavg()[0]
+                wall, cpu, d = timed(lambda kw=kw: hd.design_hinf(sp, 3, q, **kw), repeat)
+                limiter = hd.blas_one_thread  # the alternative: the default BLAS thread pool
+                hd.blas_one_thread = contextlib.nullcontext
+                try:
+                    alt_wall, alt_cpu, _ = timed(lambda kw=kw: hd.design_hinf(sp, 3, q, **kw), 3)
+                finally:
+                    hd.blas_one_thread = limiter
+                state = "idle" if n_busy == 0 else f"{n_busy} cores kept busy"
+                rows.append(result(
+                    f"H-infinity synthesis, printer, preview 3, {label}, {state}", wall,
+                    alt_wall, "same code, default BLAS threads", cpu_time=cpu,
+                    alternative_cpu_time=alt_cpu, busy_processes=n_busy,
+                    load_average_1min=load, options=kw, sb10dd_calls=d.n_iterations,
+                    gamma=d.gamma, achieved_norm=d.achieved_norm,
+                    sb10dd_level=d.info.get("sb10dd_level")))
+    print()
+    print(f"{'case':80s} {'wall':>8s} {'CPU':>8s} {'threads':>9s} {'load':>5s} "
+          f"{'calls':>5s}  gamma")
+    for r in rows:
+        print(f"{r['name']:80s} {r['mimoilc']:6.3f} s {r['cpu_time']:6.3f} s "
+              f"{r['alternative']:7.3f} s {r['load_average_1min']:5.2f} {r['sb10dd_calls']:5d}"
+              f"  {r['gamma']:.4g}")
+    return rows
+
+
+def convex_rows() -> None:
+    """The state-space route against the convex route on a random plant (optional)."""
     import control
 
     from mimoilc.core.filters import ZeroPhaseFilter
     from mimoilc.core.systems import StateSpaceModel
+    from mimoilc.errors import DesignError
+    from mimoilc.hinf.convex import design_hinf_convex
+    from mimoilc.hinf.design import HinfAccuracyWarning, design_hinf
 
     Ts = 1e-3
-    np.random.seed(seed)
+    np.random.seed(3)
     s = control.drss(14, 2, 2, strictly_proper=True)
     A = s.A * (0.98 / max(1e-12, np.max(np.abs(np.linalg.eigvals(s.A)))))
     sp = StateSpaceModel(A, s.B, s.C, s.D, Ts)
     q = ZeroPhaseFilter.butterworth(4, 2 * np.pi * 23.5 * Ts, 2, Ts)
-    return sp, q
-
-
-def best_of(fn, n):
-    times, out = [], None
-    for _ in range(n):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
+    for label, Q, taps in (("Q Butterworth", q, 40), ("Q = I", None, 60)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", HinfAccuracyWarning)
+            t_ss, _, d_ss = timed(lambda Q=Q: design_hinf(sp, 3, Q), 3)
+        try:
+            t_cv, _, d_cv = timed(lambda Q=Q, taps=taps: design_hinf_convex(
+                sp, 3, Q, n_taps=taps, n_freq=200), 1)
+        except DesignError as exc:
+            print(f"convex route, {label}, failed: {exc}")
+            continue
+        print(f"random 2x2, 14 states, {label}: state space {t_ss * 1e3:.0f} ms "
+              f"(achieved {d_ss.achieved_norm:.4g}), convex {t_cv * 1e3:.0f} ms "
+              f"(achieved {d_cv.achieved_norm:.4g})")
 
 
 def main() -> None:
-    from mimoilc.hinf.convex import design_hinf_convex
-    from mimoilc.hinf.design import HinfAccuracyWarning, design_hinf
-
-    sp, q = make_problem()
-    p = 3
-    print(f"SP: {sp}, unstable zeros {np.round(sp.unstable_zeros(), 3)}")
-    print(f"Q: 4th-order Butterworth, cut-off {q.cutoff_hz:.1f} Hz; preview {p}")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", HinfAccuracyWarning)
-        t_ss, d_ss = best_of(lambda: design_hinf(sp, p, q, tol=1e-6), 2)
-        t_ss_i, d_ss_i = best_of(lambda: design_hinf(sp, p, None, tol=1e-6), 5)
-    from mimoilc.errors import DesignError
-
-    try:
-        t_cv, d_cv = best_of(lambda: design_hinf_convex(sp, p, q, n_taps=40, n_freq=200), 1)
-    except DesignError as exc:  # gamma ~ 1e-7 ||W||: interior-point solver loses accuracy
-        t_cv, d_cv = float("nan"), None
-        print(f"convex route with the Butterworth Q failed: {exc}")
-    try:
-        t_cv_i, d_cv_i = best_of(
-            lambda: design_hinf_convex(sp, p, None, n_taps=60, n_freq=200), 1)
-    except DesignError as exc:
-        t_cv_i, d_cv_i = float("nan"), None
-        print(f"convex route with Q = I failed: {exc}")
-
-    def row(name, t, d):
-        if d is None:
-            print(f"{name:<34s}   (failed)")
-            return
-        print(f"{name:<34s} {t * 1e3:9.1f} ms  gamma {d.gamma:.6g}  achieved {d.achieved_norm:.6g}"
-              f"  n_iter {d.n_iterations}  Lbar states {d.lbar.n_states}")
-
-    print()
-    row("state space (SB10DD), Q Butterworth", t_ss, d_ss)
-    row("convex (40 FIR taps, 200 freq), Q", t_cv, d_cv)
-    row("state space (SB10DD), Q = I", t_ss_i, d_ss_i)
-    row("convex (60 FIR taps, 200 freq), Q = I", t_cv_i, d_cv_i)
-    print()
-    print(f"time ratio convex / state space, Q Butterworth: {t_cv / t_ss:8.1f}")
-    print(f"time ratio convex / state space, Q = I:         {t_cv_i / t_ss_i:8.1f}")
-    if d_cv_i is not None:
-        print(f"achieved-norm ratio convex / state space, Q = I: "
-              f"{d_cv_i.achieved_norm / d_ss_i.achieved_norm:.6f}")
-    print(f"SB10DD solver-limited (gamma << ||W||): {d_ss.info['solver_limited']} "
-          f"(gamma {d_ss.gamma:.3g}, verified weighted norm {d_ss.weighted_norm:.3g})")
+    printer_rows()
+    if os.environ.get("MIMOILC_BENCH_HINF_CONVEX"):
+        convex_rows()
 
 
 if __name__ == "__main__":

@@ -363,7 +363,8 @@ def _responses(pr: TwoBlockProblem, r: TwoBlockScan, lbar: StateSpaceModel, c2: 
     def parts(ww):
         key = ww.tobytes()
         if key not in cache:
-            cache.clear()
+            if len(cache) > 64:  # the solved and the true norm share their first grid
+                cache.clear()
             lb = _accurate_response(lbar, ww)
             cache[key] = (lb, lb @ sp.freqresp(ww))
         return cache[key]
