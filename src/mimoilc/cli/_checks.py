@@ -1,19 +1,21 @@
 """Checks shared by ``design`` and ``check``: the memory of the finite-trial check, one value
-per reported zero, the sampling time of an FRF file, what a verdict on an FRF assumes, and the
-zero and running-sum fields of a design's report."""
+per reported zero, the sampling time of an FRF file, what a verdict on an FRF assumes, the
+zero and running-sum fields of a design's report, and where E6 applies (a diagonal ``L``)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from mimoilc import _validate
+from mimoilc.analysis import criteria
 
 # the memory estimate of the finite-trial check lives with the check (re-exported here)
 from mimoilc.analysis.finite_trial import finite_trial_bytes, require_trial_memory
 from mimoilc.errors import OptionError
 
 __all__ = ["finite_trial_bytes", "require_trial_memory", "one_value_per_zero",
-           "frf_sampling_time", "FRF_ASSUMPTION", "NOISE_GAIN_SAMPLES"]
+           "frf_sampling_time", "FRF_ASSUMPTION", "NOISE_GAIN_SAMPLES", "is_diagonal_law",
+           "require_criterion_applies", "e6_report", "E6_NOT_DIAGONAL"]
 
 
 #: What a verdict on an FRF assumes (said in the text and in JSON ``assumes``).
@@ -140,3 +142,126 @@ def _zero_fields(d, trial_length: int | None = None) -> dict:
                                      "how": d.info.get("reformulation", "") if hasattr(d, "info")
                                      else ""}
     return out
+
+
+#: Why E6 is no verdict for a non-diagonal L (text and JSON ``E6_note``).
+E6_NOT_DIAGONAL = ("E6 ignores interaction: it is the multi-loop criterion of a diagonal L; "
+                   "this L is not diagonal, so E3 is its condition")
+
+
+def is_diagonal_law(L, rtol: float = 1e-9) -> bool:
+    """Whether ``L`` is diagonal (a multi-loop law): its off-diagonal responses vanish.
+
+    Checked on 17 frequencies spread over ``(0, pi)`` (a non-zero rational entry of the
+    filter's order cannot vanish at all of them), relative to the largest ``|L|`` there.
+
+    Parameters
+    ----------
+    L : PreviewFilter, q x p
+
+    rtol : float
+        Off-diagonal entries at most ``rtol max |L|`` count as zero.
+
+    Returns
+    -------
+    bool
+        False for a non-square ``L``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc.core.preview import PreviewFilter
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> diag = StateSpaceModel(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((2, 0)),
+    ...                        np.diag([2.0, 3.0]), 1.0)
+    >>> full = StateSpaceModel(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((2, 0)),
+    ...                        np.array([[2.0, 0.1], [0.0, 3.0]]), 1.0)
+    >>> is_diagonal_law(PreviewFilter(diag, 1)), is_diagonal_law(PreviewFilter(full, 1))
+    (True, False)
+    """
+    n_out, n_in = L.shape
+    if n_out != n_in:
+        return False
+    if n_out == 1:
+        return True
+    w = np.pi * (np.arange(1, 18) / 18.0) ** 1.3  # irregular: no accidental symmetry
+    H = np.abs(L.freqresp(w))
+    off = H * (1.0 - np.eye(n_out))
+    return bool(np.max(off) <= rtol * max(float(np.max(H)), np.finfo(float).tiny))
+
+
+def require_criterion_applies(criterion: str, L) -> None:
+    """Refuse E6 as the verdict of a non-diagonal ``L`` (:data:`E6_NOT_DIAGONAL`), before work.
+
+    Parameters
+    ----------
+    criterion : str
+        ``"E3"``, ``"E6"``, ``"E7"`` or ``"E8"``.
+    L : PreviewFilter
+
+    Raises
+    ------
+    OptionError
+        ``criterion`` is E6 and ``L`` is not diagonal.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc.core.preview import PreviewFilter
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> full = StateSpaceModel(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((2, 0)),
+    ...                        np.array([[2.0, 0.1], [0.0, 3.0]]), 1.0)
+    >>> require_criterion_applies("E6", PreviewFilter(full, 1))
+    Traceback (most recent call last):
+    ...
+    mimoilc.errors.OptionError: --criterion E6 is not a verdict for this L: E6 ignores interaction...
+    """
+    if str(criterion).upper() == "E6" and not is_diagonal_law(L):
+        raise OptionError(f"--criterion E6 is not a verdict for this L: {E6_NOT_DIAGONAL}; "
+                          "use E3 (or E7, the same condition)")
+
+
+def e6_report(target, L, Q, criterion: str) -> tuple[dict, list[str]]:
+    """E6 beside the verdict of ``check``: a verdict line for a diagonal ``L``, else informative.
+
+    For a non-diagonal ``L`` (MIMO ZPETC, H-infinity) E6 is not a condition of anything, so it
+    is printed without "holds"/"fails" and JSON says ``E6_applies: false`` with ``E6_note``.
+
+    Parameters
+    ----------
+    target : StateSpaceModel or FRF, p x p
+        ``SP`` (a non-square one gets no E6: empty results).
+    L : PreviewFilter
+    Q : ZeroPhaseFilter or None
+    criterion : str
+        The verdict's criterion (its line is not repeated).
+
+    Returns
+    -------
+    fields : dict
+        ``E6_max``, ``E6_worst_w``, ``E6_applies`` (and ``E6_note`` when it does not apply).
+    lines : list of str
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc.core.preview import PreviewFilter
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> g = StateSpaceModel(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((2, 0)),
+    ...                     np.array([[1.0, 0.5], [0.0, 1.0]]), 1.0)
+    >>> L = PreviewFilter(StateSpaceModel(np.zeros((0, 0)), np.zeros((0, 2)),
+    ...                   np.zeros((2, 0)), np.array([[1.0, -0.5], [0.0, 1.0]]), 1.0), 0)
+    >>> fields, lines = e6_report(g, L, None, "E3")
+    >>> fields["E6_applies"], lines[0]
+    (False, 'E6 max 0.5 at w = 0 rad/sample (0 Hz): informative only, not a promise (E6 ignores...')
+    """
+    if target.shape[0] != target.shape[1]:
+        return {}, []
+    r6 = criteria.criterion("E6", target, L, Q)
+    out = {"E6_max": r6.max, "E6_worst_w": r6.worst_w, "E6_applies": is_diagonal_law(L)}
+    if out["E6_applies"]:
+        return out, ([] if criterion == "E6" else [r6.describe()])
+    out["E6_note"] = E6_NOT_DIAGONAL
+    return out, [f"E6 max {criteria.format_criterion(r6.max)} at w = {r6.worst_w:.4g} "
+                 f"rad/sample ({r6.worst_hz:.4g} Hz): informative only, not a promise "
+                 f"({E6_NOT_DIAGONAL})"]

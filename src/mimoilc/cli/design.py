@@ -34,8 +34,10 @@ from mimoilc.cli._checks import (
     FRF_ASSUMPTION,
     NOISE_GAIN_SAMPLES,
     _zero_fields,
+    e6_report,
     frf_sampling_time,
     one_value_per_zero,
+    require_criterion_applies,
     require_trial_memory,
 )
 from mimoilc.cli._norm_optimal import add_weight_options, design_norm_optimal_cli
@@ -142,6 +144,7 @@ def verdict(target, L, Q, criterion: str, trial_length: int | None) -> tuple[dic
         raise OptionError("E8 needs a scalar Q = q I; use E3 with a diagonal Q")
     if criterion in ("E6", "E7") and target.shape[0] != target.shape[1]:
         raise OptionError(f"{criterion} needs a square plant; use E3")
+    require_criterion_applies(criterion, L)  # E6 only for a diagonal (multi-loop) L
     res = criteria.criterion(criterion, target, L, Q)
     out = {"criterion": res.name, "criterion_max": res.max, "criterion_worst_w": res.worst_w,
            "criterion_worst_hz": res.worst_hz, "criterion_holds": res.holds,
@@ -285,6 +288,7 @@ def cmd_design(args) -> int:
                               "(or --q-tune)")
         q_fixed = build_q(args, g.shape[1], g.Ts)
     L, extra, notes = design_filter(g, args.method, args.preview, q_fixed, n_trial)
+    require_criterion_applies(crit, L)  # before --q-tune works for a criterion that is none
     out = {"method": args.method, "preview": L.preview, "Ts": g.Ts, "stable": L.is_stable(),
            "n_states": L.lbar.n_states}
     if frf:
@@ -400,13 +404,9 @@ def cmd_check(args) -> int:
     out.update({"E3_max": r3.max, "E3_worst_w": r3.worst_w, "E3_worst_hz": r3.worst_hz})
     if crit != "E3":
         lines.append(r3.describe())
-    p, qq = target.shape
-    if p == qq:
-        r6 = criteria.criterion("E6", target, L, Q)
-        out.update({"E6_max": r6.max, "E6_worst_w": r6.worst_w})
-        if crit != "E6":
-            lines.append(r6.describe())
-    emit(out, args.json, lines)
+    e6, e6_lines = e6_report(target, L, Q, crit)  # informative only for a non-diagonal L
+    out.update(e6)
+    emit(out, args.json, lines + e6_lines)
     return 0
 
 
