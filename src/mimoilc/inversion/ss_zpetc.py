@@ -52,8 +52,9 @@ import numpy as np
 from scipy.linalg import schur, solve_sylvester
 
 from mimoilc.core.linalg import sigma_max
+from mimoilc.core.modal_sum import evaluate_schur
+from mimoilc.core.simulate import schur_form
 from mimoilc.core.systems import StateSpaceModel
-from mimoilc.inversion.realise import _direct_response
 from mimoilc.inversion.ss_inverse import _delayed_inverse, _reduced, inverse_preview
 
 __all__ = ["StateSpaceZpetc", "state_space_zpetc", "zero_phase_normalisation", "zero_phase_values"]
@@ -176,6 +177,14 @@ def zero_phase_normalisation(f: np.ndarray) -> tuple[float, float]:
         if abs(v) > 1e-8 * size:
             return v * v, w
     return float(abs(np.polyval(f[::-1], 1j)) ** 2), float(np.pi / 2)
+
+
+def _schur_response(m: StateSpaceModel, z: np.ndarray) -> np.ndarray:
+    """``C (zI - A)^-1 B + D`` by triangular solves on the Schur form (backward stable, also for
+    the nilpotent blocks of delays, where a modal evaluation loses digits), ``(n_z, p, q)``."""
+    if m.n_states == 0:
+        return np.broadcast_to(m.D, (z.size,) + m.D.shape).astype(complex)
+    return evaluate_schur(*schur_form(m.A, m.B, m.C), m.D, z)
 
 
 def _split(full: StateSpaceModel, unstable_tol: float):
@@ -314,12 +323,12 @@ def state_space_zpetc(g: StateSpaceModel, *, unstable_tol: float = 1e-9,
     if big.n_states and not big.is_stable():
         return fail(f"Lbar has a pole of modulus {big.spectral_radius():.6g} >= 1", zeros=lam)
     lbar, how = _reduced(big, w[::4])
-    Gf = _direct_response(g, w)  # one LU solve per frequency: exact also for defective A
+    Gf = _schur_response(g, z)
     s = np.linalg.svd(Gf, compute_uv=False)
     cond = float(np.max(s[:, 0] / np.maximum(s[:, -1], np.finfo(float).tiny)))
     tol = max(1e-7, 1e-11 * cond)
     phi = zero_phase_values(lam, beta, z)
-    X = (z ** (p + m))[:, None, None] * (_direct_response(lbar, w) @ Gf)
+    X = (z ** (p + m))[:, None, None] * (_schur_response(lbar, z) @ Gf)
     err = float(np.max(sigma_max(X - phi[:, None, None] * np.eye(m_ch))) / np.max(phi))
     args = dict(zeros=lam, beta=beta, wn=wn, err=err, tol=tol, cond=cond, how=how,
                 nfull=big.n_states)
