@@ -276,17 +276,17 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
         res = solve_sb10dd(A, B, C, D, m1, q_in, p_out, g, *p22[variant])
         out = None
         if isinstance(res, tuple):
-            Ak, Bk, Ck, Dk = res
-            lb = StateSpaceModel(Ak, Bk * do[None, :], Ck, Dk * do[None, :], Ts)  # Lbar' D_o
+            K = StateSpaceModel(*res, Ts)  # Lbar' of the scaled problem
             try:
-                if pr.reduce:
-                    lb = lb.minimal()
-                w_all, lb_fr = _screen_response(lb, wv, pr.reduce)
-                s = stacked(w_all, lb_fr / do[None, None, :], g)
+                if pr.reduce:  # before D_o: the reduction does not depend on output units
+                    K = K.minimal()
+                w_all, k_fr = _screen_response(K, wv, pr.reduce)
+                s = stacked(w_all, k_fr, g)
             except (NonFiniteError, np.linalg.LinAlgError, ValueError):
                 s = np.inf
             if s <= g * (1 + pr.tol):
-                out = (s, lb)
+                out = (s, StateSpaceModel(K.A, K.B * do[None, :], K.C, K.D * do[None, :],
+                                          Ts))  # Lbar = Lbar' D_o
         elif res in (1, 2, 3, 4):
             raise DesignError(f"SB10DD: {SB10DD_INFO[res]} (info={res})")
         tried[key] = out
