@@ -24,6 +24,7 @@ Every design also gets the exact finite-trial verdict: the spectral radius of th
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import time
 from dataclasses import dataclass
@@ -42,11 +43,15 @@ from mimoilc.errors import DesignError
 from mimoilc.hinf.design import design_hinf
 from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
 from mimoilc.inversion.zpetc import design_multiloop_zpetc
-from mimoilc.plots import import_matplotlib, plot_bode, plot_curves, plot_signals, plot_trial_norms
+from mimoilc.studies._render import FigureRenderer, StagedFiles
 from mimoilc.studies.printer.feedback import printer_feedback
+from mimoilc.studies.printer.figures import (
+    FIGURES,
+    comparison_figures,
+    setup_figures,
+    trial_figures,
+)
 from mimoilc.studies.printer.model import (
-    INPUT_NAMES,
-    OUTPUT_NAMES,
     measured_frf,
     perturbed_parameters,
     printer_parameters,
@@ -71,7 +76,6 @@ HINF_PREVIEW = 3
 #: Level scan of the H-infinity synthesis in the study (see :func:`mimoilc.hinf.design_hinf`).
 HINF_OPTIONS = {"n_scan": 4, "n_refine": 1}
 HINF_MAX_STEPS = 6
-TRIAL_SHOWN = 12
 
 
 class PrinterSetup:
@@ -254,6 +258,11 @@ DESIGNS = (
     ("mimo_hinf", _mimo_hinf),
     ("mimo_hinf_comp", _mimo_hinf_comp),
 )
+#: The order the designs are computed in: ``mimo_hinf_comp`` (it needs only ``mimo_zpetc``'s
+#: ``Q``) before ``mimo_hinf``, so that the figures comparing it with MIMO ZPETC are drawn while
+#: ``mimo_hinf``'s ``Q`` rule runs; the lines, the summary and the CSV keep :data:`DESIGNS`' order.
+COMPUTE_ORDER = ("multiloop_ignoring", "multiloop_robust", "mimo_zpetc", "mimo_hinf_comp",
+                 "mimo_hinf")
 
 
 def run_printer_study(out_dir="printer_out", n_trials: int = 30, n_samples: int = 2001,
@@ -321,25 +330,109 @@ def run_printer_study(out_dir="printer_out", n_trials: int = 30, n_samples: int 
 
 
 def _run(out_dir, n_trials, n_samples, progress, figures, norm_optimal, finite_trial) -> dict:
-    """:func:`run_printer_study`'s steps."""
+    """:func:`run_printer_study`'s steps; each figure goes to the renderer as soon as its data
+    is known, so that it is drawn (in a worker process) while the next design is computed."""
     say = progress or (lambda s: None)
     t_start = time.perf_counter()
-    su = printer_setup(n_samples)
-    sp_hat = su.sp_model
-    zu = sp_hat.unstable_zeros()
-    say(f"printer surrogate: P {su.P.n_states} states, Ts = {su.Ts:g} s, N = {n_samples}; "
-        f"SP^ unstable zeros {np.round(zu, 4)}")
-    designs, hists, filters = {}, {}, {}
-    done = {"say": say}
-    for name, step in DESIGNS:
-        d = step(su, done)
-        h = run_trials(su.problem, d.L, d.Q, n_trials)
-        designs[name] = design_record(d.L, d.Q, d.crit, h,
-                                      finite_model=sp_hat if finite_trial else None,
-                                      published=PUBLISHED[name], extra=d.extra).as_dict()
-        hists[name], filters[name] = h, (d.L, d.Q)
-        say(f"{name}: {d.note}; {h.message}")
+    draw = figures and out_dir is not None
+    clock = _Clock()
+    with FigureRenderer(enabled=draw) as fig:
+        su = printer_setup(n_samples)
+        sp_hat = su.sp_model
+        zu = sp_hat.unstable_zeros()
+        say(f"printer surrogate: P {su.P.n_states} states, Ts = {su.Ts:g} s, N = {n_samples}; "
+            f"SP^ unstable zeros {np.round(zu, 4)}")
+        drawn = []
+        if draw:
+            with clock:
+                drawn += setup_figures(fig, su)
+        steps, done, ran, said = dict(DESIGNS), {"say": say}, {}, set()
+        for name in COMPUTE_ORDER:
+            d = steps[name](su, done)
+            ran[name] = (d, run_trials(su.problem, d.L, d.Q, n_trials))
+            for k, _ in DESIGNS:  # one line per design, in the table's order
+                if k not in ran:
+                    break
+                if k not in said:
+                    say(f"{k}: {ran[k][0].note}; {ran[k][1].message}")
+                    said.add(k)
+            if draw:
+                with clock:
+                    fig.poll()
+                    if name == "mimo_hinf_comp":
+                        drawn += comparison_figures(fig, su, {k: (v[0].L, v[0].Q) for k, v
+                                                              in ran.items()}, d.crit)
+        hists = {k: ran[k][1] for k, _ in DESIGNS}
+        filters = {k: (ran[k][0].L, ran[k][0].Q) for k, _ in DESIGNS}
+        if draw:
+            with clock:
+                drawn += trial_figures(fig, su, hists)
+        designs = {}
+        for name, _ in DESIGNS:  # the finite-trial verdicts, while the last figures are drawn
+            d, h = ran[name]
+            designs[name] = design_record(d.L, d.Q, d.crit, h,
+                                          finite_model=sp_hat if finite_trial else None,
+                                          published=PUBLISHED[name], extra=d.extra).as_dict()
+        summary = _summary(su, zu, designs, n_samples, n_trials)
+        say("comparison: " + ", ".join(f"{k} = {v if not isinstance(v, float) else round(v, 2)}"
+                                      for k, v in summary["comparison"].items()))
+        out = RunOutputs(out_dir, say) if out_dir is not None else None
+        with StagedFiles(out, fig) if out is not None else contextlib.nullcontext() as staged:
+            if out is not None:
+                with clock:
+                    _stage_csv(staged, designs)
+                    if draw:
+                        fig.wait()
+                        for name in drawn:
+                            staged.copy(name, fig.scratch(name))
+                if draw:
+                    summary["figures_runtime_s"] = clock.total  # and the CSV (a few ms)
+                    summary["figures_drawing_cpu_s"] = fig.drawing_cpu_s
+                    summary["figures_drawn_in_worker"] = fig.in_worker
+            t_added = 0.0  # designs added after the source's five report their own time
+            if norm_optimal:
+                t0 = time.perf_counter()
+                # imported here: only this comparison needs the learning package (its import
+                # is timed)
+                from mimoilc.studies.printer.norm_optimal import printer_norm_optimal
 
+                with fig.handing_over():
+                    no = printer_norm_optimal(su, filters, hists, n_trials,
+                                              staged if draw else None, say)
+                if draw:
+                    fig.wait()
+                summary["norm_optimal"] = jsonable({k: v for k, v in no.items()
+                                                    if k != "table_markdown"})
+                t_added = time.perf_counter() - t0
+                summary["norm_optimal_runtime_s"] = t_added
+            if out is not None:
+                staged.commit(order=list(summary.get("norm_optimal", {}).get("figures", []))
+                              + ["error_norms.csv"] + [n for n in FIGURES if n in drawn])
+        summary["runtime_s"] = time.perf_counter() - t_start
+        summary["five_designs_runtime_s"] = summary["runtime_s"] - t_added
+        if out is not None:
+            out.write_manifest(summary)
+            say("outputs: " + ", ".join(summary["outputs"]))
+    say(f"done in {summary['runtime_s']:.1f} s (the source's five designs with figures "
+        f"{summary['five_designs_runtime_s']:.1f} s"
+        + (f", norm-optimal comparison {t_added:.1f} s)" if norm_optimal else ")"))
+    return summary
+
+
+class _Clock:
+    """Adds up the wall time of the ``with`` blocks it times (the figures' share of the run)."""
+
+    def __init__(self):
+        self.total = 0.0
+
+    def __enter__(self):
+        self._t0 = time.perf_counter()
+
+    def __exit__(self, *exc):
+        self.total += time.perf_counter() - self._t0
+
+
+def _summary(su: PrinterSetup, zu, designs: dict, n_samples: int, n_trials: int) -> dict:
     a_z = designs["mimo_zpetc"]["asymptotic_error_norm"]
     a_c = designs["mimo_hinf_comp"]["asymptotic_error_norm"]
     a_r = designs["multiloop_robust"]["asymptotic_error_norm"]
@@ -351,7 +444,7 @@ def _run(out_dir, n_trials, n_samples, progress, figures, norm_optimal, finite_t
         "mimo_zpetc_beats_multiloop_robust": None if (a_z is None or a_r is None) else a_z < a_r,
         "mimo_hinf_beats_multiloop_robust": None if (a_h is None or a_r is None) else a_h < a_r,
     }
-    summary = {
+    return {
         "Ts": su.Ts,
         "N": n_samples,
         "n_trials": n_trials,
@@ -362,39 +455,10 @@ def _run(out_dir, n_trials, n_samples, progress, figures, norm_optimal, finite_t
         "criteria_evaluated_on": "measured FRF of the true plant (multi-loop E6: design model)",
         "asymptotic_error_norm_definition": "||e||_2 = sigma_max(E) of the last trial",
     }
-    say("comparison: " + ", ".join(f"{k} = {v if not isinstance(v, float) else round(v, 2)}"
-                                  for k, v in comparison.items()))
-    out = RunOutputs(out_dir, say) if out_dir is not None else None
-    if figures and out is not None:
-        import_matplotlib()  # the five designs' figures need it: not the comparison's time
-    t_added = 0.0  # designs added after the source's five report their own time
-    if norm_optimal:
-        t0 = time.perf_counter()
-        # imported here: only this comparison needs the learning package (its import is timed)
-        from mimoilc.studies.printer.norm_optimal import printer_norm_optimal
-
-        no = printer_norm_optimal(su, filters, hists, n_trials, out if figures else None, say)
-        summary["norm_optimal"] = jsonable({k: v for k, v in no.items() if k != "table_markdown"})
-        t_added = time.perf_counter() - t0
-        summary["norm_optimal_runtime_s"] = t_added
-    if out is not None:
-        t0 = time.perf_counter()
-        _write_outputs(out, su, designs, hists, filters, figures)
-        if figures:
-            summary["figures_runtime_s"] = time.perf_counter() - t0  # and the CSV (a few ms)
-    summary["runtime_s"] = time.perf_counter() - t_start
-    summary["five_designs_runtime_s"] = summary["runtime_s"] - t_added
-    if out is not None:
-        out.write_manifest(summary)
-        say("outputs: " + ", ".join(summary["outputs"]))
-    say(f"done in {summary['runtime_s']:.1f} s (the source's five designs with figures "
-        f"{summary['five_designs_runtime_s']:.1f} s"
-        + (f", norm-optimal comparison {t_added:.1f} s)" if norm_optimal else ")"))
-    return summary
 
 
-def _write_outputs(out: RunOutputs, su: PrinterSetup, designs, hists, filters, figures):
-    with out.path("error_norms.csv") as tmp, open(tmp, "w", newline="") as fh:
+def _stage_csv(staged, designs: dict) -> None:
+    with staged.path("error_norms.csv") as tmp, open(tmp, "w", newline="") as fh:
         wr = csv.writer(fh)
         names = list(designs)
         wr.writerow(["trial"] + names)
@@ -402,62 +466,3 @@ def _write_outputs(out: RunOutputs, su: PrinterSetup, designs, hists, filters, f
         for j in range(n):
             wr.writerow([j] + [designs[k]["error_norm"][j] if j < len(designs[k]["error_norm"])
                                else "" for k in names])
-    if figures:
-        _figures(out, su, designs, hists, filters)
-
-
-def _figures(out: RunOutputs, su: PrinterSetup, designs, hists, filters):
-    w = su.w
-    fhz = w / (2 * np.pi * su.Ts)
-    _save(out, "fig6_bode_frf_P_Phat.png", plot_bode, fhz, {
-        "FRF measurement": su.frf_P.data, "P (true)": su.P.freqresp(w),
-        "P^ (design model)": su.P_model.freqresp(w)},
-        in_names=INPUT_NAMES, out_names=OUTPUT_NAMES, mag_unit="[output/input]",
-        title="Printer: FRF, true plant P and design model P^")
-    sp_hat = su.sp_model.freqresp(w)
-    resp = {"SP^ (design model)": sp_hat}
-    for name, label in (("mimo_zpetc", "L^-1, MIMO ZPETC"), ("mimo_hinf_comp", "L^-1, H-inf")):
-        Lf = filters[name][0].freqresp(w)
-        resp[label] = np.linalg.inv(Lf)
-    _save(out, "fig7_bode_Linv_vs_SPhat.png", plot_bode, fhz, resp,
-          in_names=tuple("f" + n[1:] for n in INPUT_NAMES),
-          out_names=OUTPUT_NAMES, mag_unit="[output/input]",
-          title="Inverse learning filters against SP^")
-    t = np.arange(su.reference.shape[0]) * su.Ts
-    _save(out, "fig8_references.png", plot_signals, t, {"reference": su.reference},
-          ylabels=("x [m]", "phi [rad]"),
-          title="Fourth-order references")
-    labels = {"multiloop_ignoring": "multi-loop, Q = I (E6)",
-              "multiloop_robust": "multi-loop, robust (E8)",
-              "mimo_zpetc": "MIMO ZPETC (E10)", "mimo_hinf": "MIMO H-inf (E11)",
-              "mimo_hinf_comp": "MIMO H-inf, ZPETC's Q"}
-    _save(out, "fig9_error_norms.png", plot_trial_norms,
-          {labels[k]: designs[k]["error_norm"] for k in designs}, ylabel="||e_j||_2 = sigma_max(E_j) [m, rad]",
-          title="Error norm over trials (true plant)")
-    shown, wild = {}, {}
-    for k, h in hists.items():
-        if h.n_trials > TRIAL_SHOWN:
-            (wild if designs[k]["diverged_at_trial"] is not None else shown)[labels[k]] = \
-                h.errors[TRIAL_SHOWN]
-    if shown:
-        _save(out, "fig10_errors_trial12.png", plot_signals, t, shown,
-              ylabels=("e_x [m]", "e_phi [rad]"),
-              title=f"Errors of trial {TRIAL_SHOWN} (converging designs)")
-    if wild:
-        _save(out, "fig10b_errors_trial12_diverging.png", plot_signals, t, wild,
-              ylabels=("e_x [m]", "e_phi [rad]"),
-              title=f"Errors of trial {TRIAL_SHOWN} (diverging design)")
-    curves = {}
-    for k in ("mimo_zpetc", "mimo_hinf_comp"):
-        L, Q = filters[k]
-        curves[labels[k]] = analysis.e3(su.frf_SP, L, Q).values
-    _save(out, "fig11_zpetc_vs_hinf_same_q.png", plot_curves, fhz, curves,
-          ylabel="sigma_max(Q (I - L SP)) [-] on the FRF",
-          title="ZPETC against H-inf with the same Q (E3)", hline=1.0,
-          ylim=(1e-8, 10.0))
-
-
-def _save(out: RunOutputs, name: str, plot, *args, **kwargs) -> None:
-    """Draw one figure into ``name`` of the run's folder, atomically."""
-    with out.path(name) as tmp:
-        plot(tmp, *args, **kwargs)

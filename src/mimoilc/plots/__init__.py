@@ -15,13 +15,21 @@ path (one within one colour level on 0.2 % of its pixels).
 
 from __future__ import annotations
 
+import contextvars
 import functools
-import os
 from pathlib import Path
 
 import numpy as np
 
 from mimoilc._files import atomic_path
+from mimoilc.plots._speed import (  # noqa: F401 - PNG_OPTIONS, MAX_POINTS, _thin: tests, users
+    MAX_POINTS,
+    PNG_OPTIONS,
+    _lean_ticks,
+    _quiet_minor,
+    _savefig,
+    _thin,
+)
 
 __all__ = ["plot_curves", "plot_trial_norms", "plot_signals", "plot_bode", "plot_distribution",
            "import_matplotlib"]
@@ -53,151 +61,25 @@ def import_matplotlib():
 
 _plt = import_matplotlib
 
-
-#: PNG encoder options: zlib level 3 instead of 6 encodes a figure in about two thirds of the
-#: time, for files about 7 % larger (lossless either way: the same pixels).
-PNG_OPTIONS = {"compress_level": 3}
-
-#: Points per curve above which :func:`_thin` keeps only each pixel column's extremes.
-MAX_POINTS = 1600
+#: Set by a case study's figure renderer (:mod:`mimoilc.studies._render`): a callable
+#: ``(plot, path, args, kwargs) -> bool`` that may take a figure over (draw it in its worker
+#: process into ``path``, a temporary file it handed out); ``None``: draw here.
+_HANDOVER: contextvars.ContextVar = contextvars.ContextVar("mimoilc_plots_handover",
+                                                           default=None)
 
 
-def _thin(x: np.ndarray, *ys: np.ndarray, n_cols: int = MAX_POINTS // 2):
-    """``x`` and ``ys`` reduced to the first, min and max and last point of each of ``n_cols``
-    equal slices (the envelope a line plot shows), unchanged if already short.
+def _may_hand_over(plot):
+    """Let an active renderer take ``plot``'s figure over (see :data:`_HANDOVER`)."""
 
-    Vectorised: the slices (lengths differ by at most one) are the rows of one padded index
-    array, so the cost is a few array passes, not a Python loop over the columns.
-    """
-    x = np.asarray(x)
-    ys = tuple(np.asarray(y) for y in ys)
-    if x.size <= 2 * n_cols:
-        return (x,) + ys
-    edges = np.linspace(0, x.size, n_cols + 1).astype(int)
-    start, length = edges[:-1], np.diff(edges)
-    offs = np.arange(length.max())
-    idx = start[:, None] + offs[None, :]
-    pad = offs[None, :] >= length[:, None]
-    idx[pad] = (start[:, None] + length[:, None] - 1).repeat(offs.size, axis=1)[pad]
-    rows = np.arange(n_cols)
-    keep = [np.array([0, x.size - 1]), start, edges[1:] - 1]
-    for y in ys:
-        seg = y[idx]  # padding repeats each slice's last point: extremes unchanged
-        keep += [idx[rows, np.argmin(seg, axis=1)], idx[rows, np.argmax(seg, axis=1)]]
-    keep = np.unique(np.concatenate(keep))
-    return (x[keep],) + tuple(y[keep] for y in ys)
+    @functools.wraps(plot)
+    def wrapper(path, *args, **kwargs):
+        handover = _HANDOVER.get()
+        if handover is not None and handover(wrapper, path, args, kwargs):
+            return Path(path)
+        return plot(path, *args, **kwargs)
 
+    return wrapper
 
-def _savefig(fig, path, dpi: int) -> None:
-    """``fig.savefig`` with :data:`PNG_OPTIONS` for a PNG (other formats as matplotlib does)."""
-    png = Path(os.fspath(path)).suffix.lower() in ("", ".png")
-    fig.savefig(path, dpi=dpi, **({"pil_kwargs": dict(PNG_OPTIONS)} if png else {}))
-
-
-def _quiet_minor(ax) -> None:
-    """No labels on minor ticks (log axes label them when a decade is short)."""
-    from matplotlib.ticker import NullFormatter
-
-    ax.xaxis.set_minor_formatter(NullFormatter())
-    ax.yaxis.set_minor_formatter(NullFormatter())
-
-
-def _lean_ticks(*axs) -> None:
-    """The same ticks and grid lines on ``axs``, with far fewer matplotlib objects.
-
-    Call it last, when the limits are final, with all the axes that share an axis (shared
-    axes share their locators). matplotlib draws every tick as its own ``Tick`` (five artists,
-    created one by one, most of a Bode figure's drawing time): a log axis has eight minor
-    ticks a decade, and every locator also returns locations outside the view, which get a
-    ``Tick`` that is never drawn. Here the major locators become a ``FixedLocator`` of the
-    drawn locations, and the (unlabelled) minor ticks, styled by the axis' own minor-tick
-    template, become one marker line and one grid line (segments split by NaN) per axis, the
-    minor locators a ``NullLocator``. Minor ticks with labels are left alone.
-    """
-    from matplotlib.lines import Line2D
-    from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator
-
-    todo, major = [], []
-    for ax in axs:
-        for axis, which in ((ax.xaxis, "x"), (ax.yaxis, "y")):
-            loc = axis.get_major_locator()
-            if not isinstance(loc, (NullLocator, FixedLocator)):
-                # matplotlib makes a Tick for every location its locator returns, also those
-                # outside the view that it never draws: keep only the drawn ones
-                major.append((axis, _in_view(axis, axis.get_majorticklocs())))
-            if (isinstance(axis.get_minor_locator(), NullLocator)
-                    or not isinstance(axis.get_minor_formatter(), NullFormatter)):
-                continue
-            # the minor locations matplotlib would draw (without those of major ticks)
-            todo.append((ax, axis, which, _in_view(axis, axis.get_minorticklocs())))
-    for axis, locs in major:
-        if locs.size >= 2:  # (a linear formatter's decimals need two locations)
-            axis.set_major_locator(FixedLocator(locs))
-    for ax, axis, which, locs in todo:
-        axis.set_minor_locator(NullLocator())
-        if not locs.size:
-            continue
-        tpl = axis.get_minor_ticks(1)[0]  # the styled template matplotlib would copy
-        transform = ax.get_xaxis_transform if which == "x" else ax.get_yaxis_transform
-        parts = []
-        if tpl.tick1line.get_visible():
-            mark = Line2D([], [])
-            mark.update_from(tpl.tick1line)
-            zeros = np.zeros_like(locs)
-            mark.set_data((locs, zeros) if which == "x" else (zeros, locs))
-            mark.set_transform(transform("tick1"))
-            mark.set_clip_on(False)
-            parts.append(mark)
-        if tpl.gridline.get_visible():
-            grid = Line2D([], [])
-            grid.update_from(tpl.gridline)
-            seg = np.column_stack([locs, locs, np.full_like(locs, np.nan)]).ravel()
-            span = np.tile([0.0, 1.0, np.nan], locs.size)
-            grid.set_data((seg, span) if which == "x" else (span, seg))
-            grid.set_transform(transform("grid"))
-            grid.set_clip_path(ax.patch)
-            parts.append(grid)
-        ax.add_artist(_group_class()(parts, axis.get_zorder()))
-
-
-def _in_view(axis, locs) -> np.ndarray:
-    """The ``locs`` inside ``axis``' view, by matplotlib's own test (in the axis' scale, with a
-    relative tolerance of 1e-10)."""
-    locs = np.asarray(locs, dtype=float)
-    lo, hi = sorted(axis.get_view_interval())
-    tr = axis.get_transform()
-    a, b = tr.transform([lo, hi])
-    if not locs.size:
-        return locs
-    with np.errstate(all="ignore"):
-        t = tr.transform(locs)
-    tol = (b - a) * 1e-10
-    return locs[np.isfinite(t) & (t >= a - tol) & (t <= b + tol)]
-
-
-@functools.cache
-def _group_class():
-    from matplotlib.artist import Artist
-
-    class Group(Artist):
-        """Draws its lines in order; not a Line2D, so a legend's "best" place ignores it as
-        it ignores ticks and grid lines."""
-
-        def __init__(self, parts, zorder):
-            super().__init__()
-            self._parts = parts
-            self.set_zorder(zorder)
-
-        def set_figure(self, fig):
-            super().set_figure(fig)
-            for p in self._parts:
-                p.set_figure(fig)
-
-        def draw(self, renderer):
-            for p in self._parts:
-                p.draw(renderer)
-
-    return Group
 
 
 def _finish(plt, fig, ax, path, xlabel, ylabel, title) -> Path:
@@ -215,6 +97,7 @@ def _finish(plt, fig, ax, path, xlabel, ylabel, title) -> Path:
     return Path(path)
 
 
+@_may_hand_over
 def plot_curves(path, freq, curves: dict, *, xlabel="frequency [Hz]", ylabel="",
                 title="", logy=True, hline=None, vlines=None, ylim=None) -> Path:
     """Several curves over frequency (log x axis), written to a PNG.
@@ -272,6 +155,7 @@ def plot_curves(path, freq, curves: dict, *, xlabel="frequency [Hz]", ylabel="",
     return _finish(plt, fig, ax, path, xlabel, ylabel, title)
 
 
+@_may_hand_over
 def plot_trial_norms(path, norms: dict, *, ylabel="||e_j||_2", title="") -> Path:
     """Error norm over trials for several designs (log y), written to a PNG.
 
@@ -311,6 +195,7 @@ def plot_trial_norms(path, norms: dict, *, ylabel="||e_j||_2", title="") -> Path
     return _finish(plt, fig, ax, path, "trial j [-]", ylabel, title)
 
 
+@_may_hand_over
 def plot_signals(path, t, signals: dict, *, ylabels=(), title="") -> Path:
     """Time signals, one subplot per channel, written to a PNG.
 
@@ -364,6 +249,7 @@ def plot_signals(path, t, signals: dict, *, ylabels=(), title="") -> Path:
     return Path(path)
 
 
+@_may_hand_over
 def plot_bode(path, freq, responses: dict, *, in_names=(), out_names=(), title="",
               mag_unit="") -> Path:
     """Bode magnitude (log-log) and phase of MIMO responses, written to a PNG.
