@@ -26,9 +26,12 @@ def sp_hat():
     return printer_setup().sp_model
 
 
-@pytest.fixture(scope="module")
-def design(sp_hat):
-    return design_mimo_zpetc(sp_hat)
+@pytest.fixture(scope="module", params=["auto", "smith"])
+def design(sp_hat, request):
+    """The default design (the state-space route, L = phi_r G^-1) and the Smith route's."""
+    d = design_mimo_zpetc(sp_hat, route=request.param)
+    assert d.route == ("state-space" if request.param == "auto" else "smith")
+    return d
 
 
 def test_design_succeeds_stable_small_preview(design):
@@ -36,7 +39,8 @@ def test_design_succeeds_stable_small_preview(design):
     assert design.filter.lbar.spectral_radius() < 1.0
     # L = phi_r N_R^-1: preview = deg(D_R adj N_R) - deg eps_r + deg eps_ru = 15 - 14 + 2
     assert design.preview == 3
-    assert design.smith_exact
+    if design.route == "smith":
+        assert design.smith_exact
 
 
 @pytest.mark.parametrize("method", ["toeplitz", "tb03ad"])
@@ -57,6 +61,8 @@ def test_unstable_zeros_match_ab08nd(design):
     C = np.abs(zu[:, None] - ref[None, :])
     r, c = linear_sum_assignment(C)
     assert np.max(C[r, c]) < 1e-7
+    if design.route != "smith":
+        return
     # all finite zeros
     a, b = design.zeros_from_smith, design.zeros_ab08nd
     assert a.size == b.size
