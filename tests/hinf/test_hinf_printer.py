@@ -4,7 +4,7 @@ Regression test of the two-block route of :func:`mimoilc.hinf.design_hinf` for B
 weights (unit-circle zeros of ``q_c``): the reported ``gamma`` is the verified norm of the
 solved closed loop ``[W (z^-p I - Lbar SP); c gamma V L SP]``, so the true E11 cost
 (``achieved_norm``, first block alone) can never exceed it; the gap between the two is the
-price of the gain block and of SB10DD's limited accuracy at ``gamma ~ 1e-5 ||W||``.
+price of the gain block.
 """
 
 import numpy as np
@@ -44,9 +44,9 @@ def test_printer_two_block_design(sp_hat, order, fc):
         direct_freqresp(lb.A, lb.B, lb.C, lb.D, w) @ G)
     qw = np.abs(scipy.signal.sosfreqz(q.sos, worN=w)[1]) ** 2
     dense = np.max(np.linalg.svd(qw[:, None, None] * (np.eye(2) - LG), compute_uv=False))
-    # the cost (about 3e-7 to 5e-7) is what is left of I - L SP with |L SP| about 1: responses
+    # the cost (about 2e-8 to 4e-7) is what is left of I - L SP with |L SP| about 1: responses
     # good to ~1e-11 relative make it good to ~1e-11 absolute, so the tolerance has an absolute
-    # part (1e-10, 2e-4 of the cost) beside the relative one
+    # part (1e-10, at most 5e-3 of the cost) beside the relative one
     slack = 1e-10
     assert dense <= d.achieved_norm * (1 + 1e-6) + slack
     assert dense >= d.achieved_norm * (1 - 1e-3)

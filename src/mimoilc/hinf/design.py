@@ -77,13 +77,21 @@ Before that, ``SP`` is replaced by ``D_o SP`` with ``D_o`` the diagonal of inver
 norms (exact: ``Q (z^-p I - Lbar' D_o SP)`` is E11 for ``Lbar = Lbar' D_o``; ``L SP`` and the
 cost are unchanged).
 
-SB10DD's admissibility tests are unreliable at levels ``1e-5 ||W||`` (it rejects levels above
-levels it accepts, and returns "admissible" controllers that miss the level). A level therefore
-counts only if SB10DD returns a controller, the closed loop is Schur stable *and* the stacked
-norm verified on a (256-point, pole-enriched) screening grid is ``<= g``. The levels
-``||W|| 10^-k`` (``k < n_scan``) are scanned downwards (stopping after two rejections below an
-accepted level), then refined around the best one; the best candidates are re-verified on a
-dense grid with refinement and the first whose dense norm is ``<= g`` is kept. If no level is
+SB10DD's admissibility tests are unreliable at small levels (it may reject levels above levels
+it accepts, and return "admissible" controllers that miss the level). A level therefore counts
+only if SB10DD returns a controller, the closed loop is Schur stable *and* the stacked norm of
+the filter that will be returned (minimal realisation, evaluated by the Schur route, which is
+accurate to ~1e-12 relative; SB10DD's controller in the plant's coordinates loses ~1e-5) on a
+256-point screening grid enriched near the poles of ``SP``, of the weight and of the filter is
+``<= g``. The verified norm of the central controller grows with the level, so the levels
+``||W|| 10^-k`` (``k < n_scan``) are tried from the smallest upwards until an accepted level is
+worse than the best one, then ``n_refine`` rounds try the neighbours of the kept level. The
+kept level follows a stated rule (``mimoilc.hinf.two_block.choose``): the smallest screening
+norm, where norms below ``1e-8 ||W||`` count as equal (they are within ~100x of the evaluation
+error of ``I - Lbar SP``) and norms within 5 % are ties, broken by the largest level (the best
+conditioned Riccati equations); so the choice does not move with rounding (a plant perturbed
+at 1e-12 relative, other units: the same level, ``tests/hinf/test_hinf_scan_robust.py``). The
+kept filter is re-verified on a dense grid with refinement (Schur route again). If no level is
 certified, levels above ``||W||`` (``Lbar = 0`` is feasible there) and two other exact
 realisations of the same generalised plant (diagonally balanced, minimal) are scanned; if that
 fails too, the fallback uses the substitution route (``weight_eps = 1e-2``, then ``1e-1``)
@@ -357,7 +365,8 @@ def design_hinf(
         ``c > 0`` of the two-block route: the second block ``c gamma V L SP`` bounds
         ``|V L SP| <= 1 / c``.
     n_scan, n_refine : int
-        Two-block route: decades scanned below ``||W||_inf`` and local refinement rounds.
+        Two-block route: decades scanned below ``||W||_inf`` (from the smallest level upwards)
+        and local refinement rounds around the kept level (module docstring).
     q : ZeroPhaseFilter, optional
         Deprecated spelling of ``Q``.
 
