@@ -19,8 +19,8 @@ Plants with unstable zeros (``nonminphase``): ``A, B`` of a ``control.drss`` mod
 states, ``D = I + 0.3 R`` and ``C = D K`` with ``K`` placing ``eig(A - B K)`` (the zeros of
 ``G``, SciPy ``place_poles``) at the given unstable zeros and random stable ones in ``|z| < 0.9``,
 then a one-sample delay per input: 30 states, strictly proper, zeros known exactly (no search).
-The Smith route is run on the one-zero plant (about 10 s); on the two-zero plant it takes about
-200 s and is run only with ``--smith-two`` (the table says when it was not run). Times are CPU
+The Smith route runs on both (about 8 s and 46 s of CPU time; ``--no-smith-two`` skips the
+second, and the table then says it was not run). Times are CPU
 seconds of this process (``time.process_time``, best of the repeats) and wall seconds: on a
 shared machine compare CPU. The printer's design (two zeros near -1.44) now takes the
 state-space route too; its Smith-route time is printed beside it.
@@ -151,7 +151,7 @@ def main():
 
 def nonminphase_plants(w):
     """4x4, 30 states, one and two unstable zeros: state-space route vs Smith route."""
-    smith_two = "--smith-two" in sys.argv
+    smith_two = "--no-smith-two" not in sys.argv
     print(f"\n{'p':>2} {'n':>3} {'unstable zeros':>22} {'cpu_ss':>7} {'wall_ss':>7} "
           f"{'cpu_smith':>9} {'wall_smith':>10} {'smith/ss cpu':>12} {'err-bound ss':>12} "
           f"{'|dL|':>8} {'preview':>7} {'n_Lbar':>6}", flush=True)
@@ -168,12 +168,12 @@ def nonminphase_plants(w):
             sm = f"{c_sm:9.2f} {t_sm:10.2f} {c_sm / c_ss:12.0f}"
         else:
             t_sm = c_sm = None
-            dL, sm = f"{'-':>8}", f"{'not run (~200 s; --smith-two)':>33}"
+            dL, sm = f"{'-':>8}", f"{'not run (--no-smith-two)':>33}"
         print(f"{4:>2} {30:>3} {zs:>22} {c_ss:7.3f} {t_ss:7.3f} {sm} {gap:12.1e} {dL} "
               f"{d.preview:>7d} {d.filter.lbar.n_states:>6d}", flush=True)
         result(f"MIMO ZPETC design, 4x4, 30 states, {len(zeros)} unstable zero(s) (state-space "
                "route)", t_ss, t_sm, "Smith-form route (exact)" if run_smith else
-               "Smith-form route: not run (about 200 s; --smith-two)", c_ss, c_sm)
+               "Smith-form route: not run (--no-smith-two)", c_ss, c_sm)
 
 
 if __name__ == "__main__":

@@ -202,3 +202,12 @@ def test_normalisation_rule():
     assert zero_phase_normalisation(np.array([-2.0, 1.0])) == (1.0, 0.0)
     beta, wn = zero_phase_normalisation(np.array([-1.0, 0.0, 1.0]))  # z^2 - 1: f(1) = f(-1) = 0
     assert wn == pytest.approx(np.pi / 2) and beta == pytest.approx(4.0)
+
+
+def test_memory_estimated_before_allocating(monkeypatch):
+    from mimoilc.errors import ResourceError
+
+    monkeypatch.setenv("MIMOILC_MEMORY_LIMIT_GIB", "1e-6")
+    g, _ = PLANTS["2x2, one real zero"]
+    with pytest.raises(ResourceError, match="state-space MIMO ZPETC"):
+        state_space_zpetc(g)

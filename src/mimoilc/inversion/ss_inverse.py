@@ -44,10 +44,36 @@ from dataclasses import dataclass
 import numpy as np
 from slycot import ab08nd, ab09ad
 
+from mimoilc import _validate
 from mimoilc.core.linalg import sigma_max
 from mimoilc.core.systems import StateSpaceModel
 
-__all__ = ["StateSpaceInverse", "inverse_preview", "state_space_inverse"]
+__all__ = ["StateSpaceInverse", "inverse_preview", "state_space_inverse", "inverse_memory"]
+
+
+def inverse_memory(n: int, m: int, p: int, n_check: int) -> float:
+    """Bytes of the largest arrays of the delayed left inverse and its check (an estimate).
+
+    ``T_p`` and its pseudo-inverse (``((p + 1) m)^2`` each, three copies in the SVD), the
+    ``n + p m``-state realisation and its Schur form, and the responses on the check grid.
+
+    Parameters
+    ----------
+    n, m, p, n_check : int
+        States, channels, preview, check points.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> inverse_memory(30, 4, 1, 1024) < 1e7
+    True
+    """
+    k = (p + 1) * m
+    N = n + p * m
+    return 8.0 * (4 * k * k + 4 * N * N) + 16.0 * n_check * (6 * m * m + 2 * N * m)
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -232,6 +258,11 @@ def state_space_inverse(g: StateSpaceModel, *, rcond: float = 1e-10,
         ``ok`` false (with ``reason``) when ``K T_p = E`` has no solution, ``Lbar`` is unstable,
         its feedthrough vanishes, or ``I - z^p Lbar G`` exceeds the tolerance.
 
+    Raises
+    ------
+    ResourceError
+        The arrays would exceed the memory limit (:func:`inverse_memory`, estimated first).
+
     Examples
     --------
     A 2 x 2 plant with ``D = 0`` and ``CB`` invertible: preview 1, and ``Lbar`` has as many
@@ -247,13 +278,15 @@ def state_space_inverse(g: StateSpaceModel, *, rcond: float = 1e-10,
     (True, 1, 3, True)
     """
     m = g.n_outputs
+    p, orders = inverse_preview(g)
+    _validate.require_memory(inverse_memory(g.n_states, m, p, int(n_check)),
+                             "the state-space inverse (E10)")
     w = np.linspace(0.0, np.pi, int(n_check))
     z = np.exp(1j * w)
     Gf = g.freqresp(w)
     s = np.linalg.svd(Gf, compute_uv=False)
     condition = float(np.max(s[:, 0] / np.maximum(s[:, -1], np.finfo(float).tiny)))
     tolerance = max(1e-7, 1e-11 * condition)
-    p, orders = inverse_preview(g)
     full, residual = _delayed_inverse(g, p, rcond)
 
     def result(lbar, ok, reason, err=float("nan"), how="full"):

@@ -51,11 +51,17 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import schur, solve_sylvester
 
+from mimoilc import _validate
 from mimoilc.core.linalg import sigma_max
 from mimoilc.core.modal_sum import evaluate_schur
 from mimoilc.core.simulate import schur_form
 from mimoilc.core.systems import StateSpaceModel
-from mimoilc.inversion.ss_inverse import _delayed_inverse, _reduced, inverse_preview
+from mimoilc.inversion.ss_inverse import (
+    _delayed_inverse,
+    _reduced,
+    inverse_memory,
+    inverse_preview,
+)
 
 __all__ = ["StateSpaceZpetc", "state_space_zpetc", "zero_phase_normalisation", "zero_phase_values"]
 
@@ -270,6 +276,11 @@ def state_space_zpetc(g: StateSpaceModel, *, unstable_tol: float = 1e-9,
     StateSpaceZpetc
         ``ok`` false, with ``reason``, when a step or the check fails.
 
+    Raises
+    ------
+    ResourceError
+        The arrays would exceed the memory limit (estimated before any is allocated).
+
     Examples
     --------
     ``G = (z - 2) / ((z - 0.5) (z - 0.2))``: ``L G = |e^jw - 2|^2``, preview ``1 + 1``.
@@ -284,6 +295,9 @@ def state_space_zpetc(g: StateSpaceModel, *, unstable_tol: float = 1e-9,
     z = np.exp(1j * w)
     empty = np.zeros(0, dtype=complex)
     p, _ = inverse_preview(g)
+    # the inverse's arrays, and the assembled Lbar (at most n + p m + 2 n m states)
+    _validate.require_memory(inverse_memory(g.n_states * (1 + 2 * m_ch), m_ch, p, int(n_check)),
+                             "the state-space MIMO ZPETC (E10)")
 
     def fail(reason, lbar=None, zeros=empty, beta=float("nan"), wn=0.0, err=float("nan"),
              tol=float("nan"), cond=float("nan"), how="full", nfull=0):
