@@ -15,7 +15,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.fft
 import scipy.linalg
-import scipy.signal
+
+from mimoilc.core.recursions import first_order
+from mimoilc.core.sections import sos_ss, tf2sos
 
 __all__ = ["BlockToeplitz"]  # and the private helpers of mimoilc.analysis.trialmap
 
@@ -85,9 +87,8 @@ def _schur_run(A, B, U, x0=None, keep_states=False):
         v = V[i]
         if i < n - 1:
             v = v + (T[i, i + 1:] @ X[i + 1:].reshape(n - i - 1, -1)).reshape(N, m)
-        # x[k+1] = t x[k] + v[k]: lfilter([1], [1, -t]) with initial condition t x[0]
-        out = scipy.signal.lfilter([1.0], [1.0, -T[i, i]], v, axis=0,
-                                   zi=(T[i, i] * z0[i])[None, :])[0]
+        # x[k+1] = t x[k] + v[k] from x[0] = z0: out[k] = x[k+1] (a banded triangular solve)
+        out = first_order(T[i, i], v, x0=z0[i], axis=0)
         X[i, 0] = z0[i]
         X[i, 1:] = out[:-1]
         zN[i] = out[-1]
@@ -130,19 +131,8 @@ def _qc_realisation(Q, q):
     channels = Q.channels if hasattr(Q, "channels") else [Q] * Q.n_channels
     blocks = []
     for ch in channels:
-        sos = ch.sos if ch.sos is not None else scipy.signal.tf2sos(ch.b, ch.a)
-        A = np.zeros((0, 0))
-        B = np.zeros((0, 1))
-        C = np.zeros((1, 0))
-        D = np.ones((1, 1))
-        for sec in sos:  # cascade of second-order sections, each realised on its own
-            a2, b2, c2, d2 = scipy.signal.tf2ss(sec[:3], sec[3:])
-            n1 = A.shape[0]
-            A = np.block([[A, np.zeros((n1, a2.shape[0]))], [b2 @ C, a2]])
-            B = np.vstack([B, b2 @ D])
-            C = np.hstack([d2 @ C, c2])
-            D = d2 @ D
-        blocks.append((A, B, C, D))
+        sos = ch.sos if ch.sos is not None else tf2sos(ch.b, ch.a)
+        blocks.append(sos_ss(sos))  # sections realised on their own, in series
     return tuple(scipy.linalg.block_diag(*[b[i] for b in blocks]) for i in range(4))
 
 

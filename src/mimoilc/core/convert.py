@@ -12,7 +12,6 @@ import sys as _sys
 from typing import Any
 
 import numpy as np
-import scipy.signal
 
 from mimoilc.errors import ContinuousTimeError, ImproperSystemError, ShapeError
 
@@ -27,6 +26,12 @@ def imported_control():
     checks need not import it (its import takes about a second: matplotlib, all of scipy).
     """
     return _sys.modules.get("control")
+
+
+def imported_scipy_signal():
+    """``scipy.signal`` if something has imported it, else ``None`` (as :func:`imported_control`:
+    its import takes over a second, and a ``dlti``/``lti`` object cannot exist without it)."""
+    return _sys.modules.get("scipy.signal")
 
 
 def foreign_matrices(sys: Any):
@@ -51,13 +56,16 @@ def foreign_matrices(sys: Any):
         is_tf = isinstance(sys, control.TransferFunction)
         ss = control.ss(sys) if is_tf else sys
         return ss.A, ss.B, ss.C, ss.D, float(dt), is_tf
-    if isinstance(sys, scipy.signal.dlti):
+    signal = imported_scipy_signal()
+    if signal is None:
+        return None
+    if isinstance(sys, signal.dlti):
         ss = sys.to_ss()
         dt = sys.dt
         if dt is None or dt is True or dt == 0:
             raise ContinuousTimeError(f"scipy dlti has dt={dt!r}; give an explicit sampling time")
         return ss.A, ss.B, ss.C, ss.D, float(dt), False
-    if isinstance(sys, scipy.signal.lti):
+    if isinstance(sys, signal.lti):
         raise ContinuousTimeError("continuous-time scipy.signal.lti given; mimoilc needs dlti")
     return None
 

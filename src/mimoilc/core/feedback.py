@@ -9,7 +9,9 @@ have crossovers of 6 Hz for ``x`` and 5.5 Hz for ``phi``):
     beta = (1 + sin phi_lead) / (1 - sin phi_lead)
 
 so the maximum phase lead ``phi_lead`` sits at the crossover ``omega_c``. The filter is
-discretised with the Tustin transform prewarped at ``omega_c`` (``control.sample_system``),
+discretised with the Tustin transform prewarped at ``omega_c`` (in closed form, factor by
+factor: ``s = omega_c / tan(omega_c Ts / 2) (z - 1) / (z + 1)``; what
+``control.sample_system(C, Ts, "tustin", prewarp_frequency=omega_c)`` computes),
 and ``k_i`` is then set so that ``|P_ii(e^{j omega_c Ts}) C_i(e^{j omega_c Ts})| = 1`` exactly on
 the discrete model. An optional first-order low-pass at ``lowpass_hz`` can be added.
 
@@ -28,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from mimoilc.core.sections import tf2ss
 from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.errors import DesignError, NotSquareError, ShapeError
 
@@ -39,23 +42,37 @@ __all__ = [
 ]
 
 
-def _lead_tf(crossover_hz: float, phase_lead_deg: float, lowpass_hz: float | None):
-    import control
+def _tustin_factor(c: float, d: float, K: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(c s + 1) / (d s + 1)`` under ``s = K (z - 1) / (z + 1)``: ``(b, a)`` in powers of
+    ``z^-1`` with ``a[0] = 1`` (closed form of the first-order bilinear transform)."""
+    den = d * K + 1.0
+    return np.array([c * K + 1.0, 1.0 - c * K]) / den, np.array([1.0, (1.0 - d * K) / den])
 
+
+def _lead_discrete(crossover_hz: float, phase_lead_deg: float, lowpass_hz: float | None,
+                   Ts: float):
+    """``(b, a)`` of the lead filter (and low-pass) discretised by Tustin prewarped at the
+    crossover, in powers of ``z^-1``; and the crossover ``omega_c`` [rad/s]."""
     if not np.isfinite(crossover_hz) or crossover_hz <= 0:
         raise DesignError(f"crossover frequency must be > 0 Hz, got {crossover_hz!r}")
     if not (0 < phase_lead_deg < 90):
         raise DesignError(f"phase lead must be in (0, 90) degrees, got {phase_lead_deg!r}")
+    if lowpass_hz is not None and (not np.isfinite(lowpass_hz) or lowpass_hz <= 0):
+        raise DesignError(f"low-pass cut-off must be > 0 Hz, got {lowpass_hz!r}")
     wc = 2 * np.pi * crossover_hz
+    if wc * Ts >= np.pi:
+        raise DesignError(
+            f"crossover {crossover_hz:g} Hz is not below the Nyquist frequency {0.5 / Ts:g} Hz"
+        )
     s = np.sin(np.radians(phase_lead_deg))
     beta = (1 + s) / (1 - s)
     wz, wp = wc / np.sqrt(beta), wc * np.sqrt(beta)
-    C = control.tf([1 / wz, 1.0], [1 / wp, 1.0])
+    K = wc / np.tan(wc * Ts / 2)  # prewarped: the s = j wc of C(s) lands on z = e^{j wc Ts}
+    b, a = _tustin_factor(1 / wz, 1 / wp, K)
     if lowpass_hz is not None:
-        if not np.isfinite(lowpass_hz) or lowpass_hz <= 0:
-            raise DesignError(f"low-pass cut-off must be > 0 Hz, got {lowpass_hz!r}")
-        C = C * control.tf([1.0], [1 / (2 * np.pi * lowpass_hz), 1.0])
-    return C, wc
+        b2, a2 = _tustin_factor(0.0, 1 / (2 * np.pi * lowpass_hz), K)
+        b, a = np.convolve(b, b2), np.convolve(a, a2)
+    return b, a, wc
 
 
 def lead_filter(plant_ii: Any, crossover_hz: float, phase_lead_deg: float = 50.0,
@@ -99,18 +116,12 @@ def lead_filter(plant_ii: Any, crossover_hz: float, phase_lead_deg: float = 50.0
     ...
     mimoilc.errors.DesignError: crossover 600 Hz is not below the Nyquist frequency 500 Hz
     """
-    import control
-
     P = as_model(plant_ii)
     if P.shape != (1, 1):
         raise NotSquareError(f"lead_filter needs a SISO plant element, got shape {P.shape}")
-    C, wc = _lead_tf(float(crossover_hz), float(phase_lead_deg), lowpass_hz)
+    b, a, wc = _lead_discrete(float(crossover_hz), float(phase_lead_deg), lowpass_hz, P.Ts)
     wd = wc * P.Ts
-    if wd >= np.pi:
-        raise DesignError(
-            f"crossover {crossover_hz:g} Hz is not below the Nyquist frequency {0.5 / P.Ts:g} Hz"
-        )
-    Cd = as_model(control.ss(control.sample_system(C, P.Ts, "tustin", prewarp_frequency=wc)))
+    Cd = StateSpaceModel(*tf2ss(b, a), P.Ts)  # controllable canonical form
     g = abs(P.freqresp([wd])[0, 0, 0] * Cd.freqresp([wd])[0, 0, 0])
     if not np.isfinite(g) or g == 0:
         raise DesignError(f"plant has no finite nonzero gain at {crossover_hz:g} Hz")

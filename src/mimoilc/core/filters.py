@@ -24,12 +24,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal
 
 from mimoilc import _validate
 from mimoilc.core.evaluate import unit_points
 from mimoilc.core.preview import PreviewFilter  # L has its own module; importable from here too
-from mimoilc.core.systems import StateSpaceModel, as_model, check_signal
+from mimoilc.core.recursions import iir_filter, sos_filter
+from mimoilc.core.sections import butter_sos, sos2tf, sos_ss, tf2ss
+from mimoilc.core.systems import StateSpaceModel, check_signal
 from mimoilc.errors import DesignError, NonFiniteError, OptionError, ShapeError
 
 __all__ = ["PreviewFilter", "ZeroPhaseFilter", "DiagonalZeroPhaseFilter", "butterworth_gain"]
@@ -149,7 +150,7 @@ class ZeroPhaseFilter:
             sos = sos.copy()
             sos.setflags(write=False)
             object.__setattr__(self, "sos", sos)
-            b, a = scipy.signal.sos2tf(sos)
+            b, a = sos2tf(sos)
             object.__setattr__(self, "b", b)
             object.__setattr__(self, "a", a)
         b = np.atleast_1d(np.asarray(self.b, dtype=float))
@@ -226,7 +227,7 @@ class ZeroPhaseFilter:
         if not cutoff < np.pi:
             raise OptionError(f"cut-off must be in (0, pi) rad/sample (below the Nyquist "
                               f"frequency), got {cutoff!r}")
-        sos = scipy.signal.butter(int(order), cutoff / np.pi, output="sos")
+        sos = butter_sos(int(order), cutoff / np.pi)  # = scipy.signal.butter(..., output="sos")
         if squared:
             sos = np.vstack([sos, sos])
         return ZeroPhaseFilter(None, None, n_channels, Ts, int(order), float(cutoff), sos, passes,
@@ -294,6 +295,7 @@ class ZeroPhaseFilter:
         >>> import numpy as np
         >>> Q = ZeroPhaseFilter.butterworth(3, 0.4, 1, 1.0)
         >>> w = np.array([0.0, 0.4, 2.0])
+        >>> import scipy.signal
         >>> ref = np.abs(scipy.signal.sosfreqz(Q.sos, w)[1]) ** 2
         >>> bool(np.allclose(Q.gain_on_circle(np.exp(1j * w)), ref, rtol=1e-12, atol=0))
         True
@@ -341,21 +343,34 @@ class ZeroPhaseFilter:
         return self._backward(self.causal_filter(x))
 
     def causal_filter(self, x: np.ndarray) -> np.ndarray:
-        """One forward pass of ``q_c`` from zero state along axis 0 (second-order sections)."""
+        """One forward pass of ``q_c`` from zero state along axis 0 (second-order sections).
+
+        Each section (or ``b, a``) is a banded triangular solve (:mod:`mimoilc.core.recursions`),
+        equal to ``scipy.signal.sosfilt``/``lfilter`` to rounding.
+        """
         if self.sos is not None:
-            return scipy.signal.sosfilt(np.array(self.sos), x, axis=0)  # needs a writable copy
-        return scipy.signal.lfilter(self.b, self.a, x, axis=0)
+            return sos_filter(self.sos, x, axis=0)
+        return iir_filter(self.b, self.a, x, axis=0)
 
     def _backward(self, y: np.ndarray) -> np.ndarray:
         return self.causal_filter(y[::-1])[::-1]
 
     def to_model(self) -> StateSpaceModel:
-        """The causal ``q_c I`` as a state-space model (the weight ``W`` of E11 is ``q_c^2 I``)."""
-        import control
+        """The causal ``q_c I`` as a state-space model (the weight ``W`` of E11 is ``q_c^2 I``).
 
-        tf = control.tf(np.r_[self.b, np.zeros(max(0, self.a.size - self.b.size))],
-                        np.r_[self.a, np.zeros(max(0, self.b.size - self.a.size))], self.Ts)
-        siso = as_model(tf)
+        Second-order sections are realised one by one and connected in series
+        (:func:`mimoilc.core.sections.sos_ss`); ``b, a`` by the controllable canonical form,
+        made minimal.
+        """
+        if self.sos is not None:
+            siso = StateSpaceModel(*sos_ss(self.sos), self.Ts)
+        elif self.a.size == 1 and self.b.size == 1:
+            siso = StateSpaceModel.gain(self.b[0] / self.a[0], self.Ts)
+        else:
+            n = max(self.a.size, self.b.size)
+            siso = StateSpaceModel(*tf2ss(np.r_[self.b, np.zeros(n - self.b.size)],
+                                          np.r_[self.a, np.zeros(n - self.a.size)]),
+                                   self.Ts).minimal()
         out = siso
         for _ in range(self.n_channels - 1):
             out = out.append(siso)

@@ -2,7 +2,8 @@
 
 :meth:`mimoilc.core.systems.StateSpaceModel.simulate` delegates here. With ``A = Z T Z^H``
 (``T`` upper triangular), the states ``x~ = Z^H x`` obey a triangular recursion solved state by
-state from the last, each as a first-order filter (``scipy.signal.lfilter``): ``n`` filter calls
+state from the last, each as a first-order recursion (:func:`mimoilc.core.recursions.first_order`,
+a banded triangular solve in LAPACK): ``n`` calls
 plus ``O(n^2 N)`` vector operations, no Python loop over samples; Jordan blocks (repeated poles,
 e.g. delay chains) are handled exactly.
 """
@@ -12,9 +13,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.fft
 import scipy.linalg
-import scipy.signal
 
 from mimoilc.core.evaluate import _one_blas_thread
+from mimoilc.core.recursions import first_order as _recursion
 
 __all__ = ["SIM_BLOCK", "schur_form", "simulate_schur", "simulate_modal", "first_order",
            "impulse_response", "FFT_MIN_SAMPLES"]
@@ -100,7 +101,8 @@ def simulate_schur(T: np.ndarray, Zb: np.ndarray, CZ: np.ndarray, D: np.ndarray,
             v = V[i]
             if i < hi - 1:
                 v = v + np.einsum("k,kn->n", T[i, i + 1:hi], X[i + 1:hi])
-            X[i] = scipy.signal.lfilter([0.0, 1.0], [1.0, -T[i, i]], v)
+            X[i, 0] = 0.0  # x[k] = t x[k-1] + v[k-1]: the recursion, one sample late
+            X[i, 1:] = _recursion(T[i, i], v)[:-1]
     y += np.einsum("pn,nk->kp", CZ, X).real
     return y
 
@@ -109,7 +111,8 @@ def first_order(lam: np.ndarray, X: np.ndarray) -> np.ndarray:
     """``1 / (z - lam_i)`` applied to each row block of ``X`` from zero state.
 
     ``x[k] = lam x[k - 1] + u[k - 1]`` (strictly proper: one sample of delay); at ``lam = 0``
-    a pure shift. One ``scipy.signal.lfilter`` call per pole, all its rows at once.
+    a pure shift. One banded triangular solve per pole (:func:`mimoilc.core.recursions.first_order`),
+    all its rows at once.
 
     Parameters
     ----------
@@ -134,7 +137,8 @@ def first_order(lam: np.ndarray, X: np.ndarray) -> np.ndarray:
             out[i, :, 0] = 0.0
             out[i, :, 1:] = X[i, :, :-1]
         else:
-            out[i] = scipy.signal.lfilter([0.0, 1.0], [1.0, -a], X[i], axis=-1)
+            out[i, :, 0] = 0.0
+            out[i, :, 1:] = _recursion(a, X[i])[:, :-1]
     return out
 
 

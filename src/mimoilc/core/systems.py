@@ -17,12 +17,12 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 from slycot import ab08nd, tb01pd
 
 from mimoilc._validate import check_same_ts, check_signal  # re-exported (their old home)
 from mimoilc.core.convert import foreign_matrices, zpk_sections
 from mimoilc.core.evaluate import evaluate_modal, evaluate_schur, modal_form
+from mimoilc.core.sections import tf2ss
 from mimoilc.core.simulate import schur_form, simulate_modal, simulate_schur
 from mimoilc.errors import ContinuousTimeError, NonFiniteError, SamplingTimeError, ShapeError
 
@@ -240,7 +240,7 @@ class StateSpaceModel:
         """Response to the input ``u`` from zero initial state, exact up to rounding.
 
         With the (block-)modal form of :meth:`evaluate` the response is a sum of first-order
-        filters (one ``scipy.signal.lfilter`` call per pole, conjugate pairs once); otherwise the
+        recursions (one banded triangular solve per pole, conjugate pairs once); otherwise the
         complex Schur form ``A = Z T Z^H`` is solved state by state from the last. No Python
         loop over samples; Jordan blocks (repeated poles, e.g. delay chains) are handled exactly.
 
@@ -404,12 +404,13 @@ class StateSpaceModel:
         """SISO ``gain * prod(z - zeros) / prod(z - poles)`` as a cascade of real sections.
 
         Avoids expanding high-order polynomials: conjugate roots are paired into second-order
-        sections, each realised with at most two states (``scipy.signal.tf2ss``) and connected in
+        sections, each realised with at most two states (controllable canonical form,
+        :func:`mimoilc.core.sections.tf2ss`) and connected in
         series. Needs ``len(zeros) <= len(poles)`` (proper).
         """
         out = None
         for num, den in zpk_sections(zeros, poles, gain):
-            sec = (StateSpaceModel(*scipy.signal.tf2ss(num, den), Ts) if den.size > 1
+            sec = (StateSpaceModel(*tf2ss(num, den), Ts) if den.size > 1
                    else StateSpaceModel.gain(num[0] / den[0], Ts))
             out = sec if out is None else sec @ out
         return out
@@ -480,6 +481,4 @@ def as_model(sys: Any, Ts: float | None = None) -> StateSpaceModel:
         if Ts is not None:
             check_same_ts(model.Ts, Ts)
         return model
-    if isinstance(sys, scipy.signal.lti):
-        raise ContinuousTimeError("continuous-time scipy.signal.lti given; mimoilc needs dlti")
     raise ShapeError(f"cannot interpret {type(sys).__name__} as a discrete-time model")

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 from slycot import sb10dd
 from slycot.exceptions import SlycotError
 
 from mimoilc.core.filters import ZeroPhaseFilter
+from mimoilc.core.sections import tf2sos, tf2ss
 from mimoilc.core.systems import StateSpaceModel
 from mimoilc.errors import DesignError, NonFiniteError, NotSquareError, OptionError
 
@@ -114,7 +114,7 @@ def _siso_ss(b: np.ndarray, a: np.ndarray, Ts: float) -> StateSpaceModel:
     aa = np.r_[a, np.zeros(n - a.size)]
     if n == 1:
         return StateSpaceModel.gain(np.array([[bb[0] / aa[0]]]), Ts)
-    sos = scipy.signal.tf2sos(bb, aa)
+    sos = tf2sos(bb, aa)
     # odd order: a section with two zeros over one pole and one with one zero over two poles
     # share a pole and a zero at z = 0 (a cancelled state); swapping their numerators is exact
     # and leaves a first-order section
@@ -128,7 +128,7 @@ def _siso_ss(b: np.ndarray, a: np.ndarray, Ts: float) -> StateSpaceModel:
         num, den = sec[:3], sec[3:]
         if num[2] == 0.0 and den[2] == 0.0:  # a first-order section: one state
             num, den = num[:2], den[:2]
-        A, B, C, D = scipy.signal.tf2ss(num, den)
+        A, B, C, D = tf2ss(num, den)
         m = StateSpaceModel(A, B, C, D, Ts)
         out = m if out is None else m @ out
     return out
