@@ -211,3 +211,41 @@ def test_memory_estimated_before_allocating(monkeypatch):
     g, _ = PLANTS["2x2, one real zero"]
     with pytest.raises(ResourceError, match="state-space MIMO ZPETC"):
         state_space_zpetc(g)
+
+
+def _integrating(g):
+    """``SP = D G`` with a running-sum zero ``1 - z^-1`` in every output channel."""
+    k = g.n_outputs
+    d = StateSpaceModel([[0.0]], [[1.0]], [[-1.0]], [[1.0]], 1.0)  # (z - 1) / z
+    D = d
+    for _ in range(k - 1):
+        D = D.append(d)
+    return D @ g
+
+
+@pytest.mark.parametrize("name", ["2x2, one real zero", "2x2, complex pair",
+                                  "3x3, two real zeros"])
+def test_integrating_loops_inverted_by_running_sums(name):
+    g, zeros = PLANTS[name]
+    sp = _integrating(g)
+    d = design_mimo_zpetc(sp)
+    ref = design_mimo_zpetc(sp, route="smith", minimal=False)
+    assert d.route == "state-space", d.notes
+    assert d.filter.integrators.multiplicity == (1,) * g.n_outputs
+    assert d.preview == ref.preview
+    Lt, Lr = d.filter.tilde.freqresp(W), ref.filter.tilde.freqresp(W)
+    assert _rel(Lt, Lr) <= 1e-8
+    # L~ = z^preview-scaled phi G^-1 of the plant without the running sums (G~ = z G / z)
+    np.testing.assert_allclose(np.sort_complex(d.unstable_zeros), np.sort_complex(zeros),
+                               atol=1e-7)
+    np.testing.assert_allclose(d.lg_error(W), d.zero_phase_bound(W), atol=1e-8)
+
+
+def test_pid_stage_same_filter_as_smith(pid_stage):
+    """Two integrating loops, a sampling zero at -1 (on the circle, compensated)."""
+    d = design_mimo_zpetc(pid_stage.SP)
+    ref = design_mimo_zpetc(pid_stage.SP, route="smith", minimal=False)
+    assert d.route == "state-space" and ref.route == "smith"
+    assert d.filter.integrators.multiplicity == ref.filter.integrators.multiplicity == (1, 1)
+    assert d.preview == ref.preview
+    assert _rel(d.filter.tilde.freqresp(W), ref.filter.tilde.freqresp(W)) <= 1e-8

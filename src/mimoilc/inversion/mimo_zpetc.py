@@ -92,6 +92,7 @@ from flint import fmpq_poly
 
 from mimoilc import _validate
 from mimoilc.core.filters import PreviewFilter
+from mimoilc.core.integrators import split_integrators
 from mimoilc.core.scaling import normalise, rescale_filter, scaled_model
 from mimoilc.core.threads import one_blas_thread
 from mimoilc.errors import DesignError, OptionError
@@ -99,6 +100,7 @@ from mimoilc.inversion.factorise import (
     InvariantFactorSplit,
     SmithDesign,
     _check_normal_rank,
+    _refuse_unaligned_zero_at_one,
     _to_model,
     eps_r_inverse,
     factorise,
@@ -417,14 +419,24 @@ def _state_space_design(model, zero_phase: str, ss_margin: float, unstable_tol: 
 
     No zero with ``|z| >= 1 - ss_margin``: the exact inverse
     (:func:`mimoilc.inversion.ss_inverse.state_space_inverse`). Zeros with ``|z| >= 1 -
-    unstable_tol`` (none near ``z = 1``, none in between) and ``zero_phase="common"``:
-    ``L = phi_r G^-1`` (:func:`mimoilc.inversion.ss_zpetc.state_space_zpetc`). Square-ness,
-    stability and normal rank are checked as on the Smith route (same errors).
+    unstable_tol`` (none in between) and ``zero_phase="common"``: ``L = phi_r G^-1``
+    (:func:`mimoilc.inversion.ss_zpetc.state_space_zpetc`). Zeros at ``z = 1`` of integrating
+    loops are inverted by running sums as on the Smith route (``SP = D G~``, ``L = L~ D^-1``).
+    Square-ness, stability, normal rank and unaligned zeros at ``z = 1`` are checked as on the
+    Smith route (same errors).
     """
     if model.n_outputs != model.n_inputs:
         return None, "not square: the Smith route refuses it"
     _validate.require_stable(model)
     zeros = model.zeros()  # first: ~1 ms, so a plant for the Smith route pays almost nothing
+    at_one = np.abs(zeros - 1.0) <= ss_margin
+    nrm, g, factor = None, None, None
+    if np.any(at_one):  # integrating loops: SP = D G~, as on the Smith route
+        nrm = normalise(model)
+        g, factor = split_integrators(nrm.normalised)
+        _refuse_unaligned_zero_at_one(g, "MIMO ZPETC (E10)")
+        g = g.minimal()
+        zeros = g.zeros()
     mag = np.abs(zeros)
     unstable = mag >= 1.0 - unstable_tol
     near = (mag >= 1.0 - ss_margin) & ~unstable
@@ -435,10 +447,10 @@ def _state_space_design(model, zero_phase: str, ss_margin: float, unstable_tol: 
         return None, ("zero_phase='per-factor' depends on the Smith form's U, V: designed by the "
                       "Smith route")
     if np.any(np.abs(zeros - 1.0) <= ss_margin):
-        return None, ("G has a zero at z = 1 (integral action is inverted by running sums on "
-                      "the Smith route): designed by the Smith route")
-    nrm = normalise(model)  # unit-free, as on the Smith route
-    g = nrm.normalised.minimal()
+        return None, "G~ has a zero at z = 1 left: designed by the Smith route"
+    if nrm is None:
+        nrm = normalise(model)  # unit-free, as on the Smith route
+        g = nrm.normalised.minimal()
     _check_normal_rank(g)
     if not np.any(unstable):
         inv = state_space_inverse(g)
@@ -463,7 +475,8 @@ def _state_space_design(model, zero_phase: str, ss_margin: float, unstable_tol: 
                 f"{lbar.n_states} states; max sigma(L G - phi_r I) / max phi_r = "
                 f"{zp.lg_error:.2e} (accepted <= {zp.tolerance:.2e}, cond G <= "
                 f"{zp.condition:.3g})")
-    filt = rescale_filter(PreviewFilter(lbar, preview), nrm.exponent, nrm.mantissa)
+    filt = rescale_filter(PreviewFilter.with_integrators(PreviewFilter(lbar, preview), factor),
+                          nrm.exponent, nrm.mantissa)
     empty = np.zeros(0, dtype=complex)
     design = MimoZpetcDesign(
         filter=filt, preview=preview, stable=filt.is_stable(), unstable_zeros=zu,
