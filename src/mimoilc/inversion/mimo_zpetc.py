@@ -13,8 +13,10 @@ outside the unit circle (``|z| >= 1 - unstable_tol``) and the default common zer
 filter ``L = phi_r G^-1`` does not depend on ``U, V`` either, and ``"auto"`` computes it in
 state space too (:func:`mimoilc.inversion.ss_zpetc.state_space_zpetc`: the unstable poles of
 ``z^-p G^-1`` split off and cancelled exactly by the FIR ``z^-m f(z)``, checked ``L G = phi_r I``).
-The Smith route serves the rest (and ``route="smith"``): ``zero_phase="per-factor"``, repeated
-unstable zeros, zeros at ``z = 1`` or in ``[1 - ss_margin, 1 - unstable_tol)``, a failed check.
+Both state-space routes invert the zeros at ``z = 1`` of integrating loops by running sums, as
+the Smith route does. The Smith route serves the rest (and ``route="smith"``):
+``zero_phase="per-factor"``, repeated unstable zeros, zeros in ``[1 - ss_margin, 1 -
+unstable_tol)``, a failed check.
 
 Steps of the Smith route, for a stable, square ``G = SP^`` (``p x p``):
 
@@ -302,9 +304,9 @@ def design_mimo_zpetc(
     route : {"auto", "state-space", "smith"}
         ``"auto"``: the state-space inverse when no zero has ``|z| >= 1 - ss_margin``, the
         state-space ``L = phi_r G^-1`` when the zeros with ``|z| >= 1 - ss_margin`` all have
-        ``|z| >= 1 - unstable_tol`` (none at ``z = 1``, none repeated) and ``zero_phase`` is
-        ``"common"``, each falling back to the Smith route if its check fails (said in
-        ``notes``); else the Smith route.
+        ``|z| >= 1 - unstable_tol`` (none repeated) and ``zero_phase`` is ``"common"`` (zeros
+        at ``z = 1`` of integrating loops inverted first), each falling back to the Smith route
+        if its check fails (said in ``notes``); else the Smith route.
         ``"state-space"`` raises :class:`DesignError` where ``"auto"`` would fall back. The MFD,
         Smith-form and ``uv`` options apply to the Smith route only.
     ss_margin : float
