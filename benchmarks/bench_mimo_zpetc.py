@@ -125,8 +125,11 @@ def main():
                    "multi-loop ZPETC (no interaction inverted)")
 
     nonminphase_plants(w)
+    printer(w)
 
-    # the printer case study's design model SP^ (2x2, 16 states, two zeros near -1.44)
+
+def printer(w):
+    """The printer case study's design model SP^ (2x2, 16 states, two zeros near -1.44)."""
     from mimoilc.studies.printer.study import printer_setup
 
     sp = printer_setup().sp_model

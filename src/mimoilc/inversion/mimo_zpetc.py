@@ -355,7 +355,8 @@ def design_mimo_zpetc(
     notes: tuple = ()
     if route != "smith":
         with _one_blas_thread():  # small dense algebra: threads only oversubscribe
-            ss, why = _state_space_design(model, zero_phase, ss_margin, unstable_tol)
+            ss, why = _state_space_design(model, zero_phase, ss_margin, unstable_tol,
+                                          r_infinity)
         if ss is not None:
             return ss
         if route == "state-space":
@@ -416,7 +417,8 @@ def design_mimo_zpetc(
 _one_blas_thread = one_blas_thread  # the shared limiter (mimoilc.core.threads)
 
 
-def _state_space_design(model, zero_phase: str, ss_margin: float, unstable_tol: float):
+def _state_space_design(model, zero_phase: str, ss_margin: float, unstable_tol: float,
+                        r_infinity: float):
     """The design by a state-space route, or ``(None, why not)`` (module docstring).
 
     No zero with ``|z| >= 1 - ss_margin``: the exact inverse
@@ -445,6 +447,8 @@ def _state_space_design(model, zero_phase: str, ss_margin: float, unstable_tol: 
     if np.any(near):
         return None, (f"G has a zero of modulus {np.max(mag[near]):.6g} in [1 - {ss_margin:g}, "
                       f"1 - {unstable_tol:g}) (near the unit circle): designed by the Smith route")
+    if np.any(mag > r_infinity):  # the Smith route takes them for zeros at infinity
+        return None, f"G has a zero of modulus {np.max(mag):.3g} > {r_infinity:g}: Smith route"
     if np.any(unstable) and zero_phase != "common":
         return None, ("zero_phase='per-factor' depends on the Smith form's U, V: designed by the "
                       "Smith route")
