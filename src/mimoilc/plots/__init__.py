@@ -29,10 +29,11 @@ from mimoilc.plots._speed import (  # noqa: F401 - PNG_OPTIONS, MAX_POINTS, _thi
     _quiet_minor,
     _savefig,
     _thin,
+    warm_up,
 )
 
 __all__ = ["plot_curves", "plot_trial_norms", "plot_signals", "plot_bode", "plot_distribution",
-           "import_matplotlib"]
+           "import_matplotlib", "warm_up"]
 
 
 def import_matplotlib():

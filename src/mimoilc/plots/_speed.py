@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__: list[str] = []
+__all__ = ["warm_up"]
 
 #: PNG encoder options: zlib level 3 instead of 6 encodes a figure in about two thirds of the
 #: time, for files about 7 % larger (lossless either way: the same pixels).
@@ -50,9 +50,63 @@ def _thin(x: np.ndarray, *ys: np.ndarray, n_cols: int = MAX_POINTS // 2):
 
 
 def _savefig(fig, path, dpi: int) -> None:
-    """``fig.savefig`` with :data:`PNG_OPTIONS` for a PNG (other formats as matplotlib does)."""
+    """``fig.savefig`` with :data:`PNG_OPTIONS` for a PNG (other formats as matplotlib does).
+
+    For a PNG the Agg renderer is made here, at the saving ``dpi`` (the one ``savefig`` would
+    make and then reuses), and given the process' one mathtext parser (:func:`_mathtext`).
+    """
     png = Path(os.fspath(path)).suffix.lower() in ("", ".png")
+    canvas = fig.canvas
+    if png and hasattr(canvas, "get_renderer"):
+        if fig.dpi != dpi:
+            fig.set_dpi(dpi)
+        key = (*canvas.get_width_height(physical=True), fig.dpi)
+        renderer = _RENDERERS.get(key)
+        if renderer is not None and getattr(canvas, "_lastKey", None) is None:
+            canvas.renderer, canvas._lastKey = renderer, key
+        renderer = canvas.get_renderer()
+        if hasattr(renderer, "mathtext_parser"):
+            renderer.mathtext_parser = _mathtext()
+        if len(_RENDERERS) < 8:
+            _RENDERERS.setdefault(key, renderer)
     fig.savefig(path, dpi=dpi, **({"pil_kwargs": dict(PNG_OPTIONS)} if png else {}))
+
+
+#: One Agg renderer per (width, height, dpi), shared by the figures of that size: matplotlib
+#: caches text extents per renderer, so tick and axis labels that recur are measured once.
+_RENDERERS: dict = {}
+
+
+@functools.cache
+def _mathtext():
+    """One mathtext parser for every figure of the process.
+
+    matplotlib gives each renderer (each figure) its own parser, whose cache of parsed
+    expressions dies with the figure: every log axis' tick labels (``10^{-3}``, in mathtext) were
+    parsed anew for every figure, about a third of a Bode figure's drawing time. Shared, each
+    label is parsed once per size and dpi (the parser's cache holds 50).
+    """
+    from matplotlib.mathtext import MathTextParser
+
+    return MathTextParser("path")
+
+
+def warm_up() -> None:
+    """Load now what the first figure would load (mathtext grammar, default font).
+
+    A worker process waiting for its first figure calls it: the grammar, the font and a
+    log-axis tick label at both dpis the figures use are then ready.
+
+    Examples
+    --------
+    >>> warm_up()
+    """
+    import matplotlib as mpl
+    from matplotlib.font_manager import FontProperties
+
+    prop = FontProperties(size=mpl.rcParams["xtick.labelsize"])
+    for dpi in (110, 120):
+        _mathtext().parse(r"$\mathdefault{10^{0}}$", dpi, prop)
 
 
 def _quiet_minor(ax) -> None:

@@ -77,6 +77,7 @@ def _worker(jobs, results, parent_pid: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process' to handle
     try:
         plots.import_matplotlib()
+        plots.warm_up()  # while the main process computes the first figure's data
     except BaseException as exc:  # noqa: BLE001 - reported to the main process
         results.send(("failed", None, _portable(exc), traceback.format_exc()))
         return
@@ -253,7 +254,7 @@ class FigureRenderer:
         if not self.enabled or self._closed:
             raise RuntimeError("FigureRenderer: drawing on a renderer that is off or closed")
         name = getattr(plot, "__name__", "")
-        if name not in plots.__all__ or getattr(plots, name) is not plot:
+        if not name.startswith("plot_") or getattr(plots, name, None) is not plot:
             raise TypeError(f"FigureRenderer draws mimoilc.plots functions, not {plot!r}")
         target = Path(target)
         path = self.scratch(target.name) if target.name == str(target) else target
