@@ -205,10 +205,11 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
 
     The levels ``g_top 10^-k`` (``k < n_scan``) are tried from the smallest upwards (the
     verified norm of SB10DD's central controller grows with the level: the smallest accepted
-    level is usually the best) until an accepted level is worse than the best one by more than
-    :data:`SCREEN_TIE`; then ``n_refine`` rounds try ``g0 / step`` around the best level ``g0``
-    (``step = 10^(1/2^r)``), and ``g0 * step`` only when the lower one is rejected or not
-    better. A level counts when SB10DD returns a Schur-stable closed loop whose stacked norm on
+    level is usually the best) until an accepted level is worse than the kept one by more than
+    :data:`SCREEN_TIE` (norms below :data:`SCREEN_FLOOR` count as equal); then ``n_refine``
+    rounds try ``g0 / step`` around the kept level ``g0`` (``step = 10^(1/2^r)``; not at the
+    floor), and ``g0 * step`` when the lower one is rejected, not better or not tried.
+    A level counts when SB10DD returns a Schur-stable closed loop whose stacked norm on
     the screening grid (of the filter that will be returned, :func:`_screen_response`) is
     ``<= g (1 + tol)``; :func:`choose` keeps one.
     """
@@ -297,8 +298,9 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
     cands = []  # (verified screening level s, g, variant, lbar)
 
     def add(g, variant):
+        new = (variant, float(g)) not in tried
         r = attempt(g, variant)
-        if r is not None:
+        if r is not None and new:
             cands.append((r[0], g, variant, r[1]))
         return r
 
@@ -440,6 +442,8 @@ def design_two_block(pr: TwoBlockProblem) -> HinfDesign:
                   n_states_plant=r.n_states_plant,
                   n_states_lbar=lbar.n_states, weight_norm=1.0, sb10dd_level=float(g_lvl),
                   worst_w_solved=solved.worst_w, unit_circle_zeros=pr.n_circle,
-                  lbar_peak_gain=linf_norm(lbar, n_grid=256, n_peaks=2, xtol=1e-6).norm,
+                  lbar_peak_gain=linf_norm(  # Schur route: no modal form to build
+                      lambda ww: _accurate_response(lbar, ww), n_grid=256, n_peaks=2, xtol=1e-6,
+                      poles=np.diag(lbar._schur[0]) if lbar.n_states else None).norm,
                   solver_limited=bool(r.lo > 0 and g_lvl / r.lo > 1.5)),
     )
