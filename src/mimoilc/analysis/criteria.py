@@ -35,6 +35,7 @@ from mimoilc.analysis.loopdata import frequency_data, loop_entries
 from mimoilc.core.filters import ZeroPhaseFilter
 from mimoilc.core.linalg import default_grid, loop_sigma_entries, loop_sigma_max, sigma_max
 from mimoilc.core.systems import check_same_ts
+from mimoilc.core.unit_sum import loop_sigma_models
 from mimoilc.errors import NonFiniteError, OptionError, ShapeError
 
 __all__ = [
@@ -232,6 +233,8 @@ def e3(sp, L, Q=None, w=None) -> CriterionResult:
     >>> r.holds, r.max < 1e-12
     (True, True)
     """
+    if (fused := loop_sigma_models(sp, L, Q, w)) is not None:  # SP, Lbar, Q, loop: one pass
+        return CriterionResult("E3", *fused, sp.Ts, "model")
     fast = loop_entries(sp, L, Q, w)
     if fast is not None:
         w, G, Le, qgain, Ts = fast
@@ -374,8 +377,9 @@ def e8(sp, L, Q: ZeroPhaseFilter | None = None, w=None, *, q=UNSET) -> Criterion
     True
     """
     q = renamed(Q, q, new_name="Q", old_name="q", where="e8")
-    fast = loop_entries(sp, L, None, w)
-    if fast is not None:
+    if (fused := loop_sigma_models(sp, L, None, w)) is not None:
+        (w, base), Ts, kind = fused, sp.Ts, "model"
+    elif (fast := loop_entries(sp, L, None, w)) is not None:
         w, G, Le, _, Ts = fast
         base, kind = loop_sigma_entries(None, Le, G, sp.shape), "model"
     else:

@@ -38,7 +38,9 @@ from scipy.linalg import lapack
 from mimoilc.core.extended import extended_modal, extended_split
 from mimoilc.core.modal_sum import (  # evaluate_schur, unit_points: re-exported (their old home)
     SumPlan,
+    _clusters,
     _one_blas_thread,
+    _power_series,
     evaluate_schur,
     evaluate_sum,
     sum_plan,
@@ -46,7 +48,8 @@ from mimoilc.core.modal_sum import (  # evaluate_schur, unit_points: re-exported
 )
 
 __all__ = ["MAX_BASIS_COND", "MAX_CHECKED_COND", "CHECK_RTOL", "CLUSTER_TOL", "NEAR_ZERO",
-           "REFINE_COND", "REFINE_MAX_STATES", "ModalForm", "modal_form", "evaluate_modal",
+           "REFINE_COND", "REFINE_MAX_STATES", "REFINE_LONG_COND", "REFINE_MIN_POINTS",
+           "long_grid_form", "ModalForm", "modal_form", "evaluate_modal",
            "modal_entries", "response_entries", "unit_points", "evaluate_schur"]
 
 #: Largest condition number of the (block-)eigenvector basis the modal routes accept.
@@ -62,6 +65,13 @@ CHECK_RTOL = 1e-6
 #: Forms (diagonal, or with one near-zero series) with a basis condition above this get extended-
 #: precision coefficients (below: at most 4 digits lost; refining costs ~0.1 s per model).
 REFINE_COND = 1e4
+
+#: On grids of at least :data:`REFINE_MIN_POINTS` points (evaluating them costs about what
+#: refining does), forms with a basis condition above this are refined too (:func:`long_grid_form`).
+REFINE_LONG_COND = 10.0
+
+#: See :data:`REFINE_LONG_COND`.
+REFINE_MIN_POINTS = 20_000
 
 #: Largest state dimension refined (the extended-precision decomposition costs ~n^3).
 REFINE_MAX_STATES = 24
@@ -174,18 +184,58 @@ def modal_form(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> ModalForm | None:
     return form
 
 
-def _extended(form: ModalForm, A, B, C) -> ModalForm:
+def long_grid_form(model, n_points: int) -> ModalForm | None:
+    """``model``'s (block-)modal form for an evaluation at ``n_points`` points.
+
+    On at least :data:`REFINE_MIN_POINTS` points a small form with basis condition between
+    :data:`REFINE_LONG_COND` and :data:`REFINE_COND` gets extended-precision coefficients (as
+    above :data:`REFINE_COND` always; computed once and cached on the form; the double form if
+    the refinement fails or disagrees). Shorter grids keep the double form, so a value does
+    not depend on what was evaluated before.
+
+    Parameters
+    ----------
+    model : StateSpaceModel
+    n_points : int
+
+    Returns
+    -------
+    ModalForm or None
+
+    Examples
+    --------
+    >>> from mimoilc import StateSpaceModel
+    >>> m = StateSpaceModel.from_zpk([], [0.5], 0.5, 1.0)
+    >>> long_grid_form(m, 10**5) is m._modal   # basis condition 1: nothing to refine
+    True
+    """
+    form = model._modal
+    if (form is None or n_points < REFINE_MIN_POINTS or model.n_states > REFINE_MAX_STATES
+            or not REFINE_LONG_COND < form.cond <= REFINE_COND):
+        return form
+    better = form.__dict__.get("_long_grid")
+    if better is None:
+        try:
+            better = _extended(form, model.A, model.B, model.C, REFINE_LONG_COND)
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+            better = form
+        form.__dict__["_long_grid"] = better
+    return better
+
+
+def _extended(form: ModalForm, A, B, C, threshold: float | None = None) -> ModalForm:
     """``form`` with extended-precision coefficients (:mod:`mimoilc.core.extended`) for simple
     modes (basis condition above :data:`REFINE_COND`) or simple modes plus one near-zero series
     (its block kept for points inside the circle), if they agree with ``form``; else ``form``."""
+    threshold = REFINE_COND if threshold is None else threshold
     simple = not form.pairs.size and not form.solves
-    if simple and not form.powers and form.cond > REFINE_COND:
+    if simple and not form.powers and form.cond > threshold:
         ext = extended_modal(A, B, C)
         if ext is None:
             return form
         better = ModalForm(ext[0], form.pairs, [], ext[1], [], form.cond)
         rtol = 1e3 * np.finfo(float).eps * form.cond
-    elif simple and len(form.series) == 1 and len(form.powers) == 1 and form.cond > REFINE_COND:
+    elif simple and len(form.series) == 1 and len(form.powers) == 1 and form.cond > threshold:
         ext = extended_split(A, B, C, NEAR_ZERO, max_terms=4 * A.shape[0] + 16)
         if ext is None or ext[0].size != form.lam.size:
             return form
@@ -209,28 +259,6 @@ def _agree(better: ModalForm, form: ModalForm, rtol: float) -> bool:
                 and np.abs(a - b).max() <= rtol * max(np.abs(a).max(), np.finfo(float).tiny))
 
 
-def _clusters(d: np.ndarray) -> list[np.ndarray]:
-    """Indices of ``d`` grouped into clusters (single linkage within :data:`CLUSTER_TOL`)."""
-    n = d.size
-    parent = np.arange(n)
-
-    def find(i):
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    scale = np.maximum(1.0, np.abs(d))
-    close = np.abs(d[:, None] - d[None, :]) <= CLUSTER_TOL * np.maximum(scale[:, None],
-                                                                         scale[None, :])
-    for i, j in zip(*np.nonzero(np.triu(close, 1))):
-        ri, rj = find(i), find(j)
-        if ri != rj:
-            parent[max(ri, rj)] = min(ri, rj)
-    roots = np.array([find(i) for i in range(n)])
-    return [np.flatnonzero(roots == r) for r in dict.fromkeys(roots)]
-
-
 def _block_modal_form(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> ModalForm | None:
     n = A.shape[0]
     # with permute=False scipy casts LAPACK's unused permutation output to int, which can warn
@@ -238,7 +266,7 @@ def _block_modal_form(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> ModalForm 
     with np.errstate(invalid="ignore"):
         Ab, (s, _) = scipy.linalg.matrix_balance(A, permute=False, scale=True, separate=True)
     T, Z = scipy.linalg.schur(Ab.astype(complex), output="complex")
-    groups = _clusters(np.diag(T))
+    groups = _clusters(np.diag(T), CLUSTER_TOL)
     # eigenvalues near an exact zero cluster (a delay chain) join it: decoupling them from a
     # long nilpotent chain is ill-conditioned (its resolvent at lambda grows as lambda^-m)
     zero = [k for k, g in enumerate(groups) if g.size > 1 and np.all(np.diag(T)[g] == 0)]
@@ -338,38 +366,6 @@ def _agrees_with_schur(form: ModalForm, A: np.ndarray, B: np.ndarray, C: np.ndar
     scale = np.abs(ref[ok]).max()
     return bool(np.all(np.isfinite(got[ok]))
                 and np.abs(got[ok] - ref[ok]).max() <= CHECK_RTOL * scale)
-
-
-def _power_series(N: np.ndarray, B: np.ndarray, C: np.ndarray, tol: float = 1e-16):
-    """Coefficients ``C N^k B`` (flattened) of ``C ((z - mu) I - N)^-1 B = sum_k C N^k B
-    (z - mu)^-(k+1)``, truncated where the tail is below ``tol`` of their sum for
-    ``|z - mu| >= 1``; ``None`` if that needs more than ``4 n + 16`` terms.
-
-    Exact (finite) when ``N`` is strictly upper triangular. Otherwise the tail is bounded by
-    writing ``k = m K + r``: ``||C N^k B|| <= ||C N^r|| delta^m ||B||`` with
-    ``delta = ||N^K||_2 < 1``, so the tail after ``K`` terms is at most
-    ``delta / (1 - delta) ||B|| sum_(r < K) ||C N^r||``.
-    """
-    n = N.shape[0]
-    exact = not np.any(np.tril(N))
-    Ms, P, CP = [], B, C
-    total, c_sum, NK = 0.0, 0.0, np.eye(n, dtype=complex)
-    bnorm = np.linalg.norm(B, 2)
-    while len(Ms) < 4 * n + 16:
-        if exact and not np.any(P != 0):
-            return Ms
-        M = C @ P
-        Ms.append(M.ravel())
-        total += np.linalg.norm(M, 2)
-        c_sum += np.linalg.norm(CP, 2)
-        P = N @ P
-        CP = CP @ N
-        NK = NK @ N
-        if not exact:
-            delta = np.linalg.norm(NK, 2)
-            if delta < 0.5 and delta / (1 - delta) * bnorm * c_sum <= tol * total:
-                return Ms
-    return Ms if exact else None
 
 
 def _plan(form: ModalForm, inside: bool = False) -> SumPlan:
@@ -494,7 +490,7 @@ def response_entries(model, z: np.ndarray, unit: bool = False) -> np.ndarray:
     p, q = model.D.shape
     if model.n_states == 0:
         return np.repeat(model.D.astype(complex).reshape(p * q, 1), z.size, axis=1)
-    form = model._modal
+    form = long_grid_form(model, z.size)
     if form is not None:
         return modal_entries(form, model.D, z, unit)
     return evaluate_schur(*model._schur, model.D, z).reshape(z.size, p * q).T

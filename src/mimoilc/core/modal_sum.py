@@ -248,6 +248,61 @@ def evaluate_sum(plan: SumPlan, d: np.ndarray, z: np.ndarray, unit: bool = False
     return out
 
 
+def _clusters(d: np.ndarray, tol: float) -> list[np.ndarray]:
+    """Indices of ``d`` grouped into clusters (single linkage: within ``tol`` relative to
+    ``max(1, |d|)``; :data:`mimoilc.core.evaluate.CLUSTER_TOL`)."""
+    n = d.size
+    parent = np.arange(n)
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    scale = np.maximum(1.0, np.abs(d))
+    close = np.abs(d[:, None] - d[None, :]) <= tol * np.maximum(scale[:, None],
+                                                                         scale[None, :])
+    for i, j in zip(*np.nonzero(np.triu(close, 1))):
+        ri, rj = find(i), find(j)
+        if ri != rj:
+            parent[max(ri, rj)] = min(ri, rj)
+    roots = np.array([find(i) for i in range(n)])
+    return [np.flatnonzero(roots == r) for r in dict.fromkeys(roots)]
+
+
+def _power_series(N: np.ndarray, B: np.ndarray, C: np.ndarray, tol: float = 1e-16):
+    """Coefficients ``C N^k B`` (flattened) of ``C ((z - mu) I - N)^-1 B = sum_k C N^k B
+    (z - mu)^-(k+1)``, truncated where the tail is below ``tol`` of their sum for
+    ``|z - mu| >= 1``; ``None`` if that needs more than ``4 n + 16`` terms.
+
+    Exact (finite) when ``N`` is strictly upper triangular. Otherwise the tail is bounded by
+    writing ``k = m K + r``: ``||C N^k B|| <= ||C N^r|| delta^m ||B||`` with
+    ``delta = ||N^K||_2 < 1``, so the tail after ``K`` terms is at most
+    ``delta / (1 - delta) ||B|| sum_(r < K) ||C N^r||``.
+    """
+    n = N.shape[0]
+    exact = not np.any(np.tril(N))
+    Ms, P, CP = [], B, C
+    total, c_sum, NK = 0.0, 0.0, np.eye(n, dtype=complex)
+    bnorm = np.linalg.norm(B, 2)
+    while len(Ms) < 4 * n + 16:
+        if exact and not np.any(P != 0):
+            return Ms
+        M = C @ P
+        Ms.append(M.ravel())
+        total += np.linalg.norm(M, 2)
+        c_sum += np.linalg.norm(CP, 2)
+        P = N @ P
+        CP = CP @ N
+        NK = NK @ N
+        if not exact:
+            delta = np.linalg.norm(NK, 2)
+            if delta < 0.5 and delta / (1 - delta) * bnorm * c_sum <= tol * total:
+                return Ms
+    return Ms if exact else None
+
+
 #: One BLAS thread for the tall-skinny products (a threaded ``zgemm`` of this shape is slower,
 #: more so on a loaded machine): the shared limiter, under its old name (evaluate imports it).
 _one_blas_thread = one_blas_thread
