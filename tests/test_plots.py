@@ -111,3 +111,35 @@ def test_lean_ticks_render_the_same_pixels(tmp_path):
     differ = np.abs(a - b).max(axis=2)
     # anti-aliasing may round a level differently where lines cross; nothing visible moves
     assert differ.max() <= 2, differ.max()
+
+
+def _log_figure(decades=(-8, 1)):
+    """A log-log figure drawn with plain matplotlib (its own renderer and mathtext parser)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7, 4.2))
+    ax = fig.subplots()
+    f = np.logspace(-1, 2.7, 300)
+    ax.loglog(f, np.logspace(*decades, 300), label="E3")
+    ax.set_title("mathtext tick labels")
+    ax.legend()
+    return fig
+
+
+def test_shared_mathtext_and_renderers_draw_the_same_pixels(tmp_path):
+    """The process-wide mathtext parser and per-size renderers of ``_savefig`` change nothing:
+    the same figure saved cold (matplotlib's default path), after other figures that filled the
+    caches, and again, has the same pixels."""
+    from matplotlib.image import imread
+
+    fig = _log_figure()
+    fig.savefig(tmp_path / "default.png", dpi=120)  # matplotlib alone
+    for k, decades in enumerate([(-8, 1), (-3, 2), (-8, 1)]):
+        plots._savefig(_log_figure(decades), tmp_path / f"shared{k}.png", 120)
+    plots._savefig(_log_figure(), tmp_path / "other_dpi.png", 110)  # another renderer
+    ref = imread(tmp_path / "default.png")
+    assert np.array_equal(imread(tmp_path / "shared0.png"), ref)
+    assert np.array_equal(imread(tmp_path / "shared2.png"), ref)
+    assert not np.array_equal(imread(tmp_path / "shared1.png"), ref)  # the test can fail
+    assert imread(tmp_path / "other_dpi.png").shape[:2] == (462, 770)
+    assert plots._speed._mathtext()._parse_cached.cache_info().hits > 0

@@ -218,3 +218,25 @@ def test_sigint_leaves_no_orphan_and_no_partial_output(tmp_path, after):
     assert not out.exists() or os.listdir(out) == []
     time.sleep(0.2)
     assert [k for k in kids if os.path.exists(f"/proc/{k}")] == []
+
+
+@pytest.mark.slow
+def test_the_printer_study_writes_the_same_files_in_both_ways(tmp_path, monkeypatch):
+    """``mimoilc printer``'s files (the norm-optimal figures handed over too): the worker and
+    the in-process path write the same names, in the same order, with the same pixels."""
+    from mimoilc.studies.printer.study import run_printer_study
+
+    runs = {}
+    for worker in (True, False):
+        monkeypatch.setattr(_render, "USE_WORKER", worker)
+        s = run_printer_study(tmp_path / str(worker), n_trials=13, progress=None)
+        assert s["figures_drawn_in_worker"] is (worker and LINUX)
+        runs[worker] = s
+    assert runs[True]["manifest"] == runs[False]["manifest"]
+    pngs = [n for n in runs[True]["manifest"] if n.endswith(".png")]
+    assert len(pngs) == 10 and "fig6_bode_frf_P_Phat.png" in pngs
+    for name in pngs:
+        a, b = imread(tmp_path / "True" / name), imread(tmp_path / "False" / name)
+        assert a.shape == b.shape and np.array_equal(a, b), name
+    assert sorted(os.listdir(tmp_path / "True")) == sorted(runs[True]["manifest"])
+    assert multiprocessing.active_children() == []
