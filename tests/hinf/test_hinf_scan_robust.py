@@ -149,6 +149,18 @@ def _perturbed(sp, rel, seed):
 
 
 @pytest.mark.slow
+def test_default_scan_robust(printer):
+    """The default scan (9 decades, 3 refinement rounds) keeps a level near the floor's edge:
+    still the same one for a plant perturbed at 1e-12 relative."""
+    sp, q, _ = printer
+    d0 = design_hinf(sp, 3, q)
+    d = design_hinf(_perturbed(sp, 1e-12, 11), 3, q)
+    assert d.info["sb10dd_level"] == d0.info["sb10dd_level"]
+    assert abs(d.gamma - d0.gamma) <= 1e-2 * d0.gamma
+    assert d0.info["certified"] and d0.achieved_norm <= d0.gamma * (1 + 1e-6)
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("change", ["perturbed 1e-12", "units x1000", "output 1 in mm"])
 def test_level_and_gamma_robust(printer, change):
     sp, q, d0 = printer
