@@ -102,27 +102,37 @@ def first_order(a, v, x0=None, axis: int = -1) -> np.ndarray:
     return _from_rows(_band_solve(band, rows), shape, axis)
 
 
+def _degree(c: np.ndarray) -> int:
+    """Index of the last nonzero coefficient (``-1`` if none); short arrays, no temporaries."""
+    n = c.size - 1
+    while n >= 0 and c[n] == 0:
+        n -= 1
+    return n
+
+
 def _fir(b: np.ndarray, rows: np.ndarray) -> np.ndarray:
     """``sum_j b[j] x[k - j]`` (zero before the start) of every row: a strided sum."""
-    if b.size == 0:
+    nb = _degree(b) + 1
+    if nb == 0:
         return np.zeros_like(rows)
-    out = rows * b[0]
+    out = np.multiply(rows, b[0])
     N = rows.shape[1]
-    for j in range(1, min(b.size, N)):
+    tmp = np.empty_like(out) if nb > 1 else None
+    for j in range(1, min(nb, N)):
         if b[j] != 0:
-            out[:, j:] += b[j] * rows[:, :N - j]
+            t = np.multiply(rows[:, :N - j], b[j], out=tmp[:, :N - j])
+            out[:, j:] += t
     return out
 
 
 def _all_pole(a: np.ndarray, rows: np.ndarray) -> np.ndarray:
     """Solve ``a(z^-1) y = rows`` (``a[0] = 1``) in place by one banded triangular solve."""
-    a = np.trim_zeros(a, "b")
-    kd = a.size - 1
-    if kd == 0:
+    kd = _degree(a)
+    if kd <= 0:
         return rows
-    N = rows.shape[1]
-    band = np.zeros((kd + 1, N), dtype=rows.dtype)
-    band[:, :] = a[:, None]
+    band = np.empty((kd + 1, rows.shape[1]), dtype=rows.dtype)
+    for i in range(kd + 1):
+        band[i] = a[i]
     return _band_solve(band, rows)
 
 
@@ -228,5 +238,5 @@ def sos_filter(sos, x, axis: int = -1) -> np.ndarray:
     rows, shape, axis = _as_rows(x, axis, dtype)
     for sec in sos:
         b, a = _normalised(sec[:3], sec[3:])
-        rows = _all_pole(a.astype(dtype), _fir(np.trim_zeros(b.astype(dtype), "b"), rows))
+        rows = _all_pole(a, _fir(b, rows))
     return _from_rows(rows, shape, axis)
