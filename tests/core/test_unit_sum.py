@@ -249,3 +249,15 @@ def _inverse_ish(sp):
     ``I`` at low frequencies."""
     K = np.linalg.inv(_solve(sp, [0.0])[0].real)
     return np.array([[0.5]]), np.ones((1, 2)) * 1e-3, np.ones((2, 1)) * 1e-3, K
+
+
+def test_threads_give_the_single_thread_values(rng, monkeypatch):
+    """A long grid split between threads: the same numbers as one thread (each point is
+    computed by the same operations whichever thread and chunk it falls in)."""
+    sp, L, Q = _loop(rng, 2)
+    w = np.linspace(0.0, np.pi, max(us.THREAD_MIN_POINTS, 3 * us.CHUNK) + 17)
+    plans = [us.unit_plan_of(m, w.size) for m in (sp, L.lbar)]
+    split = us.loop_sigma_unit(*plans, sp.shape, L.preview, Q, w)
+    monkeypatch.setattr(us, "THREADS", 1)
+    one = us.loop_sigma_unit(*plans, sp.shape, L.preview, Q, w)
+    np.testing.assert_array_equal(split, one)

@@ -1,25 +1,30 @@
-"""Modal sums on the unit circle without complex division, fused with E3's loop (E3, E8).
+"""E3 and E8 of models on the unit circle in one chunked pass (the criteria's fast route).
 
-On ``z = e^{jw} = c + j s`` a first-order term is ``1/(z - lambda) = (x - j y) / d`` with
-``x = c - Re lambda``, ``y = s - Im lambda`` and ``d = x^2 + y^2`` formed from the differences
-(never as ``1 + |lambda|^2 - 2 Re(z conj lambda)``, which cancels for lightly damped poles):
-real operations on contiguous rows instead of numpy's complex reciprocal. Exact conjugate
-pairs share ``x`` and ``x^2``, real modes share ``s^2``. A :class:`UnitPlan` is a
-:class:`~mimoilc.core.modal_sum.SumPlan` laid out for that (products of two modes and powers
-in ``1/z = conj(z)`` by complex products, ``D`` as a row of ones), so each chunk of a few
-thousand frequencies is elementwise work in cache and one matrix product.
+:func:`loop_sigma_unit` evaluates ``|q_c|^2 sigma_max(I - z^p Lbar SP)`` on ``z = e^{jw}``
+chunk by chunk (:data:`CHUNK` frequencies, so every temporary stays in cache): one ``e^{jw}``
+for ``SP``, ``Lbar``, the preview and ``Q``; each model as the modal sum of a
+:class:`UnitPlan` (a :class:`~mimoilc.core.modal_sum.SumPlan` with ``D`` as a row of ones: one
+matrix product per chunk); since ``|z^p| = 1``, ``sigma_max(I - z^p X) = sigma_max(X -
+conj(z)^p I)``, so the preview changes the diagonal only; for 2x2 loops the closed-form
+``sigma_max`` in place (the SVD where squares would overflow), other shapes by
+:func:`~mimoilc.core.linalg.loop_sigma_entries`; ``|q_c|^2`` by the operations of
+:meth:`~mimoilc.core.filters.ZeroPhaseFilter.gain_on_circle`, per chunk. Grids of at least
+:data:`THREAD_MIN_POINTS` frequencies are split between :data:`THREADS` threads (numpy releases
+the GIL; the BLAS stays single-threaded).
 
-:func:`loop_sigma_unit` evaluates ``|q_c|^2 sigma_max(I - z^p Lbar SP)`` chunk by chunk from
-one ``cos w, sin w``; since ``|z^p| = 1``, ``sigma_max(I - z^p X) = sigma_max(X - conj(z)^p
-I)``, so the preview changes the diagonal only; for 2x2 loops the closed-form ``sigma_max``
-is applied in place, other shapes go to :func:`~mimoilc.core.linalg.loop_sigma_entries`.
-:func:`loop_sigma_models` is the criteria's entry (``None`` where it does not apply).
-Tests: ``tests/core/test_unit_sum.py`` (direct solves per frequency, python-control, 128-bit
-ball arithmetic).
+Measured and not used: first-order terms as ``conj(z - lambda) / |z - lambda|^2`` in real
+arithmetic (from the differences ``cos w - Re lambda``, ``sin w - Im lambda``; conjugate pairs
+sharing ``cos w - Re lambda``) took 11.6-12.4 ms for 10 modes on 10^5 frequencies against
+8.7-8.9 ms for numpy's complex subtraction and reciprocal (numpy 2.4, AVX-512), and 12.0-12.5
+against 10.9-11.1 ms for 6 conjugate pairs. :func:`loop_sigma_models` is the criteria's entry
+(``None`` where the route does not apply). Tests: ``tests/core/test_unit_sum.py`` (dense
+solves per frequency, python-control, 128-bit ball arithmetic).
 """
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,31 +33,33 @@ from mimoilc._validate import check_same_ts
 from mimoilc.core.evaluate import _plan, long_grid_form
 from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
 from mimoilc.core.linalg import default_grid, loop_sigma_entries
-from mimoilc.core.modal_sum import SumPlan, _one_blas_thread
+from mimoilc.core.modal_sum import SumPlan, _one_blas_thread, unit_points
 from mimoilc.core.systems import StateSpaceModel
 
-__all__ = ["UnitPlan", "unit_plan", "unit_plan_of", "loop_sigma_unit",
-           "loop_sigma_models", "CHUNK"]
+__all__ = ["UnitPlan", "unit_plan", "unit_plan_of", "loop_sigma_unit", "loop_sigma_models",
+           "CHUNK", "THREADS", "THREAD_MIN_POINTS"]
 
-#: Frequencies per chunk of the fused evaluation.
+#: Frequencies per chunk.
 CHUNK = 2048
+
+#: Threads for a long grid (at most the CPUs this process may use; 1: no threads).
+THREADS = 2
+
+#: Grids shorter than this are evaluated in the calling thread.
+THREAD_MIN_POINTS = 50_000
 
 
 @dataclass
 class UnitPlan:
-    """A :class:`~mimoilc.core.modal_sum.SumPlan` and ``D`` laid out for the unit circle.
+    """A :class:`~mimoilc.core.modal_sum.SumPlan` and ``D`` as one coefficient matrix.
 
     Attributes
     ----------
-    a, b : ndarray of float, shape (m,)
-        Real and imaginary parts of the simple modes, in the order: the factors of the
-        products (``2 n_pairs``, as in the sum plan), other modes without an exact partner,
-        ``n_conj`` modes with ``b > 0`` and then their exact conjugates (same order), and
-        ``n_real`` modes with ``b = 0``.
+    lam : ndarray of complex, shape (m,)
+        Simple modes ``1/(z - lam)`` (the first ``2 n_pairs`` are the factors of the
+        products, as in the sum plan).
     n_pairs : int
         Products ``1 / ((z - a)(z - b))`` of the first ``2 n_pairs`` modes.
-    n_conj, n_real : int
-        Exact conjugate pairs and real modes (they share work: ``Re z - a``, ``(Im z)^2``).
     powers : list of (complex, int)
         ``(mu, K)``: the functions ``(z - mu)^-k``, ``k = 1..K``.
     W : ndarray of complex, shape (p q, n_functions + 1)
@@ -64,18 +71,14 @@ class UnitPlan:
     >>> import numpy as np
     >>> from mimoilc.core.evaluate import ModalForm
     >>> from mimoilc.core.modal_sum import sum_plan
-    >>> form = ModalForm(np.array([0.5 + 0.1j, 0.5 - 0.1j, 0.2]), np.zeros((0, 2), int), [],
-    ...                  np.array([[1.0 + 1j], [1.0 - 1j], [2.0]]))
-    >>> up = unit_plan(sum_plan(form), np.array([3.0]))
-    >>> up.n_conj, up.n_real, up.W.tolist()   # residues (pair, real), then D
-    (1, 1, [[(1+1j), (1-1j), (2+0j), (3+0j)]])
+    >>> form = ModalForm(np.array([0.5 + 0.1j, 0.2]), np.zeros((0, 2), int), [],
+    ...                  np.array([[1.0 + 1j], [2.0]]))
+    >>> unit_plan(sum_plan(form), np.array([3.0])).W.tolist()   # residues, then D
+    [[(1+1j), (2+0j), (3+0j)]]
     """
 
-    a: np.ndarray
-    b: np.ndarray
+    lam: np.ndarray
     n_pairs: int
-    n_conj: int
-    n_real: int
     powers: list
     W: np.ndarray
 
@@ -83,28 +86,6 @@ class UnitPlan:
     def n_functions(self) -> int:
         """Scalar functions per point."""
         return self.W.shape[1] - 1
-
-    @property
-    def n_entries(self) -> int:  # p q
-        return self.W.shape[0]
-
-
-def _mode_order(lam: np.ndarray, first: int):
-    """Indices of ``lam[first:]`` (offset by ``first``) as (others, upper, lower, real): exact
-    conjugate partners (equal real parts, opposite imaginary parts) and exactly real modes."""
-    rest = list(range(first, lam.size))
-    real = [i for i in rest if lam[i].imag == 0]
-    lower = {}
-    for i in rest:
-        if lam[i].imag < 0:
-            lower.setdefault(complex(np.conj(lam[i])), []).append(i)
-    upper, low = [], []
-    for i in rest:
-        if lam[i].imag > 0 and lower.get(complex(lam[i])):
-            upper.append(i)
-            low.append(lower[complex(lam[i])].pop())
-    used = set(real) | set(upper) | set(low)
-    return [i for i in rest if i not in used], upper, low, real
 
 
 def unit_plan(plan: SumPlan, d: np.ndarray) -> UnitPlan:
@@ -127,23 +108,16 @@ def unit_plan(plan: SumPlan, d: np.ndarray) -> UnitPlan:
     >>> form = ModalForm(np.array([0.5]), np.zeros((0, 2), int), [(0j, 2)],
     ...                  np.array([[2.0], [1.0], [0.5]]))     # 2/(z-0.5) + 1/z + 0.5/z^2
     >>> up = unit_plan(sum_plan(form), np.zeros(1))
-    >>> up.a.tolist(), up.powers, up.n_functions
-    ([0.5], [(0j, 2)], 3)
+    >>> up.lam.tolist(), up.powers, up.n_functions
+    ([(0.5+0j)], [(0j, 2)], 3)
     """
     d = np.asarray(d, dtype=complex).ravel()
     kc = plan.Wc.shape[1]
     n_pc = sum(K for _, K in plan.powers_c)
     n1c, n1r = plan.lam_c.size, plan.lam_r.size
-    lam = np.concatenate([plan.lam_c, plan.lam_r.astype(complex)])
-    Wsimple = np.concatenate([plan.Wc[:, :n1c], plan.Wr[:, :n1r]], axis=1).astype(complex)
-    others, upper, lower, real = _mode_order(lam, 2 * plan.n_pairs)
-    order = list(range(2 * plan.n_pairs)) + others + upper + lower + real
-    W = np.concatenate([Wsimple[:, order], plan.Wc[:, n1c:n1c + plan.n_pairs],
+    W = np.concatenate([plan.Wc[:, :n1c], plan.Wr[:, :n1r], plan.Wc[:, n1c:n1c + plan.n_pairs],
                         plan.Wc[:, kc - n_pc:], plan.Wr[:, n1r:], d[:, None]], axis=1)
-    lam = lam[order]
-    b = lam.imag.copy()
-    b[len(order) - len(real):] = 0.0
-    return UnitPlan(np.ascontiguousarray(lam.real), b, plan.n_pairs, len(upper), len(real),
+    return UnitPlan(np.concatenate([plan.lam_c, plan.lam_r.astype(complex)]), plan.n_pairs,
                     list(plan.powers_c) + list(plan.powers_r),
                     np.ascontiguousarray(W, dtype=complex))
 
@@ -166,14 +140,12 @@ def unit_plan_of(model, n_points: int = 0) -> UnitPlan | None:
     Examples
     --------
     >>> from mimoilc import StateSpaceModel
-    >>> up = unit_plan_of(StateSpaceModel.from_zpk([], [0.5], 0.5, 1.0))
-    >>> up.a.tolist(), up.n_entries
-    ([0.5], 1)
+    >>> unit_plan_of(StateSpaceModel.from_zpk([], [0.5], 0.5, 1.0)).lam.tolist()
+    [(0.5+0j)]
     """
     d = np.asarray(model.D, dtype=complex).ravel()
     if model.n_states == 0:
-        e = np.zeros(0)
-        return UnitPlan(e, e, 0, 0, 0, [], d[:, None].copy())
+        return UnitPlan(np.zeros(0, complex), 0, [], d[:, None].copy())
     form = long_grid_form(model, n_points)
     if form is None or form.solves:
         return None
@@ -185,109 +157,39 @@ def unit_plan_of(model, n_points: int = 0) -> UnitPlan | None:
     return cached[1]
 
 
-class _Work:
-    """Work arrays of one chunk size for :func:`_basis`."""
-
-    def __init__(self, up: UnitPlan, m: int):
-        self.Phi = np.empty((up.W.shape[1], m), dtype=complex)
-        self.real = np.empty((4, max(up.a.size, 1), m))
-
-
-def _simple(a, b, c, s, out, x, y, t):
-    """``out = 1/(z - (a + j b))`` for every mode (rows) and point (columns) at
-    ``z = c + j s``: ``conj(z - lambda) / d`` with ``d = (c - a)^2 + (s - b)^2`` from the
-    differences (``x, y, t``: real work arrays of ``out``'s shape)."""
-    np.subtract(c, a[:, None], out=x)
-    np.subtract(b[:, None], s, out=y)
-    np.multiply(x, x, out=t)
-    x2 = out.real  # scratch
-    np.multiply(y, y, out=x2)
-    t += x2
-    np.divide(x, t, out=out.real)
-    np.divide(y, t, out=out.imag)
-
-
-def _conjugate(a, b, c, s, up_out, lo_out, work):
-    """:func:`_simple` for the modes ``a + j b`` and ``a - j b`` at once: ``c - a`` and its
-    square are shared."""
-    x, t, y, d = work
-    np.subtract(c, a[:, None], out=x)
-    np.multiply(x, x, out=t)
-    for sign, out in ((1.0, up_out), (-1.0, lo_out)):
-        np.subtract(sign * b[:, None], s, out=y)
-        np.multiply(y, y, out=d)
-        d += t
-        np.divide(x, d, out=out.real)
-        np.divide(y, d, out=out.imag)
-
-
-def _real_modes(a, c, s2, ns, out, x, t):
-    """:func:`_simple` for real modes (``s2 = s^2``, ``ns = -s`` shared)."""
-    np.subtract(c, a[:, None], out=x)
-    np.multiply(x, x, out=t)
-    t += s2
-    np.divide(x, t, out=out.real)
-    np.divide(ns, t, out=out.imag)
-
-
-def _basis(up: UnitPlan, c: np.ndarray, s: np.ndarray, zc: np.ndarray, work: _Work,
-           s2: np.ndarray):
-    """The functions at ``z = c + j s`` (``zc = conj(z) = c - j s``, ``s2 = s^2``) and a row of
-    ones, shape ``(n_functions + 1, m)`` (a view into ``work``)."""
-    m = c.size
-    Phi = work.Phi[:, :m]
-    nf = up.n_functions
+def _basis(up: UnitPlan, z: np.ndarray, zc: np.ndarray, Phi: np.ndarray) -> np.ndarray:
+    """The functions at the points ``z`` (``zc = conj(z) = 1/z``) and a row of ones, written
+    into ``Phi[:, :m]`` (returned)."""
+    m = z.size
+    Phi = Phi[:, :m]
+    nf, m1, npair = up.n_functions, up.lam.size, up.n_pairs
     Phi[nf] = 1.0
-    m1 = up.a.size
-    n_gen = m1 - 2 * up.n_conj - up.n_real
-    R = work.real[:, :, :m]
-    if n_gen:
-        _simple(up.a[:n_gen], up.b[:n_gen], c, s, Phi[:n_gen], *R[:3, :n_gen])
-    k = n_gen
-    if up.n_conj:
-        kp = up.n_conj
-        _conjugate(up.a[k:k + kp], up.b[k:k + kp], c, s, Phi[k:k + kp],
-                   Phi[k + kp:k + 2 * kp], R[:, :kp])
-        k += 2 * kp
-    if up.n_real:
-        _real_modes(up.a[k:m1], c, s2, zc.imag, Phi[k:m1], *R[:2, :up.n_real])
+    if m1:
+        np.subtract(z, up.lam[:, None], out=Phi[:m1])
+        np.reciprocal(Phi[:m1], out=Phi[:m1])
     k = m1
-    npair = up.n_pairs
     if npair:
         np.multiply(Phi[:npair], Phi[npair:2 * npair], out=Phi[k:k + npair])
         k += npair
     for mu, K in up.powers:
-        if mu == 0:  # 1/z = conj(z) on the circle
+        if mu == 0:
             Phi[k] = zc
         else:
-            _simple(np.array([mu.real]), np.array([mu.imag]), c, s, Phi[k:k + 1],
-                    *R[:3, :1])
+            np.subtract(z, mu, out=Phi[k])
+            np.reciprocal(Phi[k], out=Phi[k])
         for j in range(k + 1, k + K):
             np.multiply(Phi[j - 1], Phi[k], out=Phi[j])
         k += K
     return Phi
 
 
-def _points(c, s):  # conj(z) (complex) and s^2 for a chunk
-    zc = np.empty(c.size, dtype=complex)
-    zc.real = c
-    np.negative(s, out=zc.imag)
-    return zc, s * s
-
-
-def _unit_entries(up: UnitPlan, w: np.ndarray, chunk: int = CHUNK) -> np.ndarray:
-    """``C (zI - A)^-1 B + D`` entry by entry at ``z = e^{jw}``, ``(p q, n)`` (complex): the
-    plan alone, what the tests compare with dense solves."""
-    w = np.ascontiguousarray(w, dtype=float).ravel()
-    out = np.empty((up.W.shape[0], w.size), dtype=complex)
-    work = _Work(up, min(chunk, w.size))
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"), _one_blas_thread():
-        for s0 in range(0, w.size, chunk):
-            ww = w[s0:s0 + chunk]
-            c, s = np.cos(ww), np.sin(ww)
-            zc, s2 = _points(c, s)
-            out[:, s0:s0 + ww.size] = up.W @ _basis(up, c, s, zc, work, s2)
-    return out
+def _unit_entries(up: UnitPlan, w: np.ndarray) -> np.ndarray:
+    """``C (zI - A)^-1 B + D`` entry by entry at ``z = e^{jw}``, ``(p q, n)``: the plan alone,
+    what the tests compare with dense solves."""
+    z = unit_points(w)
+    Phi = np.empty((up.W.shape[1], z.size), dtype=complex)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        return up.W @ _basis(up, z, np.conj(z), Phi)
 
 
 def _power(z: np.ndarray, k: int) -> np.ndarray:
@@ -302,20 +204,86 @@ def _power(z: np.ndarray, k: int) -> np.ndarray:
         for _ in range(k - 1):
             out *= z
         return out
-    ang = k * np.angle(z)
-    out = np.empty(z.size, dtype=complex)
-    np.cos(ang, out=out.real)
-    np.sin(ang, out=out.imag)
+    return unit_points(k * np.angle(z))
+
+
+def _sections(Q) -> list:
+    """``Q``'s polynomials in ``z^-1`` as (numerators, denominators), trimmed, in the order
+    of :meth:`~mimoilc.core.filters.ZeroPhaseFilter.gain_on_circle`; ``[]`` for ``Q = None``."""
+    if Q is None:
+        return []
+    if Q.sos is None:
+        return [(np.asarray(Q.b, float), np.asarray(Q.a, float))]
+    return [(np.trim_zeros(sec[:3], "b"), np.trim_zeros(sec[3:], "b")) for sec in Q.sos]
+
+
+def _poly_gain(c: np.ndarray, zc: np.ndarray) -> np.ndarray:
+    """``|sum_k c[k] zc^k|^2``: the operations of ``core.filters._poly_gain`` (Horner)."""
+    if c.size < 2:
+        return np.full(zc.size, float(c[0]) ** 2 if c.size else 0.0)
+    y = np.multiply(zc, c[-1])
+    for k in range(c.size - 2, 0, -1):
+        y += c[k]
+        y *= zc
+    y += c[0]
+    v = y.view(float)
+    v *= v
+    return v[0::2] + v[1::2]
+
+
+def _gain(sections: list, zc: np.ndarray) -> np.ndarray:
+    """``|q_c|^2`` from :func:`_sections` (as ``gain_on_circle``)."""
+    out = np.ones(zc.size)
+    for num, den in sections:
+        out *= _poly_gain(num, zc)
+        out /= _poly_gain(den, zc)
     return out
 
 
+def _run(sp_plan, lbar_plan, shape, preview, sections, z, out):
+    """:func:`loop_sigma_unit` on the points ``z`` into ``out`` (one thread's share)."""
+    m0 = min(CHUNK, z.size)
+    P1 = np.empty((sp_plan.W.shape[1], m0), dtype=complex)
+    P2 = np.empty((lbar_plan.W.shape[1], m0), dtype=complex)
+    G = np.empty((sp_plan.W.shape[0], m0), dtype=complex)
+    Le = np.empty((lbar_plan.W.shape[0], m0), dtype=complex)
+    loop = np.empty((2, 4, m0), dtype=complex)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for s0 in range(0, z.size, CHUNK):
+            zz = z[s0:s0 + CHUNK]
+            m = zz.size
+            zc = np.conj(zz)
+            g, le = G[:, :m], Le[:, :m]
+            np.matmul(sp_plan.W, _basis(sp_plan, zz, zc, P1), out=g)
+            np.matmul(lbar_plan.W, _basis(lbar_plan, zz, zc, P2), out=le)
+            gain = _gain(sections, zc) if sections else None
+            if shape == (2, 2):
+                val = _sigma_2x2(le, g, _power(zc, preview), loop)
+                if gain is not None:
+                    val *= gain
+            else:
+                if preview:
+                    le *= _power(zz, preview)
+                val = loop_sigma_entries(gain, le, g, shape)
+            out[s0:s0 + m] = val
+
+
+_POOL = []
+
+
+def _threads(n: int) -> int:
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        cpus = os.cpu_count() or 1
+    return max(1, min(THREADS, cpus, n // CHUNK)) if n >= THREAD_MIN_POINTS else 1
+
+
 def loop_sigma_unit(sp_plan: UnitPlan, lbar_plan: UnitPlan, shape: tuple[int, int],
-                    preview: int, Q, w: np.ndarray, chunk: int = CHUNK) -> np.ndarray:
+                    preview: int, Q, w: np.ndarray) -> np.ndarray:
     """``|q_c|^2 sigma_max(I - z^p Lbar SP)`` on ``z = e^{jw}`` (E3; E8 without ``Q``), fused.
 
-    ``SP``, ``L = z^p Lbar``, ``|q_c|^2`` and the loop (the closed forms of
-    :func:`mimoilc.core.linalg.loop_sigma_entries`) are evaluated chunk by chunk from one
-    ``cos w``, ``sin w`` (see the module docstring), so no temporary grows with the grid.
+    See the module docstring.
 
     Parameters
     ----------
@@ -326,12 +294,9 @@ def loop_sigma_unit(sp_plan: UnitPlan, lbar_plan: UnitPlan, shape: tuple[int, in
     preview : int
         ``p`` of ``L = z^p Lbar``.
     Q : ZeroPhaseFilter or None
-        ``Q = q I`` (its :meth:`~mimoilc.core.filters.ZeroPhaseFilter.gain_on_circle`);
-        ``None`` for ``Q = I``.
+        ``Q = q I``; ``None`` for ``Q = I``.
     w : ndarray of float, shape (n,)
         Frequencies [rad/sample].
-    chunk : int
-        Frequencies per chunk.
 
     Returns
     -------
@@ -350,37 +315,21 @@ def loop_sigma_unit(sp_plan: UnitPlan, lbar_plan: UnitPlan, shape: tuple[int, in
     >>> bool(loop_sigma_unit(*plans, (1, 1), 1, None, np.linspace(0, np.pi, 5)).max() < 1e-15)
     True
     """
-    w = np.ascontiguousarray(w, dtype=float).ravel()
-    out = np.empty(w.size)
-    m0 = min(chunk, w.size)
-    work_sp, work_l = _Work(sp_plan, m0), _Work(lbar_plan, m0)
-    G = np.empty((sp_plan.n_entries, m0), dtype=complex)
-    Le = np.empty((lbar_plan.n_entries, m0), dtype=complex)
-    loop = np.empty((2, 4, m0), dtype=complex)
-    C, S = np.cos(w), np.sin(w)
-    gain = None
-    if Q is not None:  # one call over the grid (its per-call set-up is not per chunk)
-        z = np.empty(w.size, dtype=complex)
-        z.real, z.imag = C, S
-        gain = Q.gain_on_circle(z)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"), _one_blas_thread():
-        for s0 in range(0, w.size, chunk):
-            c, s = C[s0:s0 + chunk], S[s0:s0 + chunk]
-            m = c.size
-            zc, s2 = _points(c, s)
-            z = np.conj(zc)
-            g, le = G[:, :m], Le[:, :m]
-            np.matmul(sp_plan.W, _basis(sp_plan, c, s, zc, work_sp, s2), out=g)
-            np.matmul(lbar_plan.W, _basis(lbar_plan, c, s, zc, work_l, s2), out=le)
-            if shape == (2, 2):
-                out[s0:s0 + m] = _sigma_2x2(le, g, _power(zc, preview), loop)
-                if gain is not None:
-                    out[s0:s0 + m] *= gain[s0:s0 + m]
-                continue
-            if preview:
-                le *= _power(z, preview)
-            out[s0:s0 + m] = loop_sigma_entries(None if gain is None else gain[s0:s0 + m],
-                                                le, g, shape)
+    z = unit_points(np.ascontiguousarray(w, dtype=float).ravel())
+    out = np.empty(z.size)
+    args = (sp_plan, lbar_plan, shape, preview, _sections(Q))
+    n = _threads(z.size)
+    with _one_blas_thread():
+        if n == 1:
+            _run(*args, z, out)
+            return out
+        if not _POOL or _POOL[0][0] != os.getpid():  # a forked child gets its own threads
+            _POOL[:] = [(os.getpid(), ThreadPoolExecutor(THREADS, "mimoilc-e3"))]
+        edges = np.linspace(0, z.size, n + 1).astype(int)
+        jobs = [_POOL[0][1].submit(_run, *args, z[a:b], out[a:b])
+                for a, b in zip(edges[:-1], edges[1:])]
+        for job in jobs:
+            job.result()
     return out
 
 
