@@ -95,6 +95,29 @@ def test_screen_response_against_dense_solves(printer, monkeypatch):
         assert np.max(np.abs(got - ref_k)) <= 1e-6 * scale
 
 
+def test_schur_few_points_against_dense_solves():
+    from mimoilc.core.modal_sum import evaluate_schur
+
+    rng = np.random.default_rng(5)
+    n = 30
+    A = rng.standard_normal((n, n))
+    A *= 0.97 / np.max(np.abs(np.linalg.eigvals(A)))
+    B, C, D = rng.standard_normal((n, 2)), rng.standard_normal((3, n)), rng.standard_normal((3, 2))
+    m = StateSpaceModel(A, B, C, D, TS)
+    w = np.r_[0.0, np.sort(rng.uniform(0.0, np.pi, 40)), np.pi]
+    z = np.exp(1j * w)
+    got = TB._schur_few_points(*m._schur, m.D, z)
+    ref = direct_freqresp(A, B, C, D, w)
+    assert got.shape == ref.shape == (w.size, 3, 2)
+    assert np.max(np.abs(got - ref)) <= 1e-11 * np.max(np.abs(ref))
+    assert np.max(np.abs(got - evaluate_schur(*m._schur, m.D, z))) <= 1e-12 * np.max(np.abs(ref))
+    # the route used for few and for many points
+    for k in (41, 600):
+        ww = np.linspace(0.0, np.pi, k)
+        assert np.allclose(TB._accurate_response(m, ww), direct_freqresp(A, B, C, D, ww),
+                           rtol=0, atol=1e-11 * np.max(np.abs(ref)))
+
+
 def _stacked_dense(d, sp, q, w, response):
     """``[W (z^-p I - Lbar SP); c g V Lbar SP]`` and ``Q (I - L SP)`` on ``w`` from responses."""
     lb = d.filter.lbar
