@@ -234,7 +234,10 @@ def test_auto_falls_back_to_dense_only_when_allowed(monkeypatch):
     assert lc.spectral_radius == 1.0 and lc.converges is False
     monkeypatch.setattr(finite_trial, "structure_radius", lambda tm: None)
     lc = lifted_convergence(sp, L, None, 101)
-    assert lc.radius_check == "exact" and lc.converges is False
+    # dense eigenvalues alone cannot decide an eigenvalue 1: the dense map's structure does
+    # (triangular, or the identity row exactly zero outside its diagonal entry)
+    assert lc.radius_check in ("structure", "dense") and lc.converges is False
+    assert lc.radius_at_least == 1.0
     assert lc.spectral_radius == pytest.approx(1.0, abs=1e-12)
     # dense needs 4.9e5 bytes, the operator about 1.1e5 (refused below that, tests/cli/test_guards)
     monkeypatch.setenv("MIMOILC_MEMORY_LIMIT_GIB", str(2e5 / 2 ** 30))

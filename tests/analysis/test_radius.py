@@ -93,14 +93,15 @@ def test_without_a_proof_the_operator_gives_no_verdict(nonmonotone, monkeypatch)
     assert "not a certificate" in text and "convergence not certified" in text
 
 
-def test_auto_falls_back_to_exact_eigenvalues_and_says_so(nonmonotone, monkeypatch):
+def test_auto_falls_back_to_dense_eigenvalues_and_says_so(nonmonotone, monkeypatch):
     sp, L, Q, norm, rho = nonmonotone
     monkeypatch.setattr(finite_trial, "AUTO_DENSE_ORDER", 0)  # the operator route at this N
     monkeypatch.setattr(finite_trial, "stein_certificate", lambda tm, level: None)
     lc = lifted_convergence(sp, L, Q, N)
-    assert lc.method == "operator" and lc.radius_check == "exact"
+    assert lc.method == "operator" and lc.radius_check == "dense"
     assert lc.spectral_radius == pytest.approx(rho, rel=1e-9) and lc.converges is True
-    assert "exact: dense eigenvalues" in lc.describe()
+    assert 0 <= lc.radius_error < 1 - rho and lc.radius_below <= 1  # decided with its accuracy
+    assert "dense eigenvalues, accurate to" in lc.describe() and "exact" not in lc.describe()
     assert dense_radius(TrialMap(sp, L, Q, N)) == pytest.approx(rho, rel=1e-9)
 
 
@@ -183,7 +184,7 @@ def test_q_search_returns_a_proved_cut_off(monkeypatch):
     res = limit_for_finite_trials(sp, L, t, N, margin=1e-3)
     norm, rho = _dense(sp, L, res.filter, N)
     assert rho < 1 - 1e-3
-    assert res.finite_check in ("bound", "exact")
+    assert res.finite_check in ("bound", "dense")
     if res.finite_check == "bound":
         assert res.finite_radius_below <= 1 - 1e-3
         assert res.finite_spectral_radius == pytest.approx(rho, rel=1e-6)

@@ -77,7 +77,7 @@ def test_failed_estimates_are_decided_by_the_certified_bound(pid_law, monkeypatc
     def no_dense(tm):
         raise AssertionError("dense eigenvalues were used")
 
-    monkeypatch.setattr(qsearch, "dense_radius", no_dense)
+    monkeypatch.setattr(qsearch, "dense_radius_facts", lambda M, block=1: no_dense(None))
     monkeypatch.setattr(qsearch._FiniteTrialSearch, "certified",  # the fast search decides
                         lambda self, wc: no_dense(None))
     res = qtuning.limit_for_finite_trials(sp, L, t, N, margin=margin, n_bisect=3,

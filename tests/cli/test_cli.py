@@ -416,7 +416,7 @@ def _lifted_from_powers(A, B, C, D, N, shift=0):
 
 
 def test_check_trial_length_uses_q(capsys, ex7_file, tmp_path):
-    """`check --trial-length N` with a Q from the options: the exact trial map includes Q
+    """`check --trial-length N` with a Q from the options: the dense trial map includes Q
     (and differs from the Q = I verdict of the same law)."""
     save = tmp_path / "L.npz"
     code, _, err = run(capsys, "design", ex7_file, "--method", "multiloop-zpetc", "--save",
@@ -446,9 +446,19 @@ def test_check_trial_length_uses_q(capsys, ex7_file, tmp_path):
         res = results[label]
         assert res["trial_length"] == N
         assert res["finite_trial_norm"] == pytest.approx(np.linalg.norm(M, 2), rel=1e-9)
-        # the trial map is far from normal: its eigenvalues move by ~1e-3 under rounding-level
-        # changes of M (two equal-to-5e-16 builds differ by 0.14 % for Q = I), the norm does not
-        assert res["finite_trial_spectral_radius"] == pytest.approx(
-            np.max(np.abs(np.linalg.eigvals(M))), rel=1e-2)
-        assert res["finite_trial_converges"] == (res["finite_trial_spectral_radius"] < 1)
+        if label == "I":
+            # Q = I, SP strictly proper: M is exactly block lower-triangular, so its eigenvalues
+            # are those of its 2 x 2 diagonal blocks (dense eigenvalues of this far-from-normal
+            # map are off by 20 %: 9.66 against 7.90)
+            assert all(not np.any(M[2 * k:2 * k + 2, 2 * k + 2:]) for k in range(N))
+            exact = max(np.max(np.abs(np.linalg.eigvals(M[2 * k:2 * k + 2, 2 * k:2 * k + 2])))
+                        for k in range(N))
+            assert res["finite_trial_radius_check"] == "structure"
+            assert res["finite_trial_spectral_radius"] == pytest.approx(exact, rel=1e-9)
+        else:  # dense eigenvalues, with the accuracy they state
+            assert res["finite_trial_radius_check"] == "dense"
+            assert res["finite_trial_spectral_radius"] == pytest.approx(
+                np.max(np.abs(np.linalg.eigvals(M))), rel=1e-2)
+        if res["finite_trial_converges"] is not None:
+            assert res["finite_trial_converges"] == (res["finite_trial_spectral_radius"] < 1)
     assert results["q"]["finite_trial_norm"] < 0.5 * results["I"]["finite_trial_norm"]

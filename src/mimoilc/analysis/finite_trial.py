@@ -1,5 +1,5 @@
 """The finite-trial verdict (E2 for trials of ``N`` samples): norm and spectral radius of the
-lifted trial map ``Q_N (I - L_N SP_N)``, dense (exact) or through the ``O(N)`` operator.
+lifted trial map ``Q_N (I - L_N SP_N)``, dense or through the ``O(N)`` operator.
 
 :func:`lifted_convergence` is the finite-trial counterpart of the frequency-domain criteria of
 :mod:`~mimoilc.analysis.criteria`; its result :class:`LiftedConvergence` holds each verdict as
@@ -14,7 +14,12 @@ import numpy as np
 
 from mimoilc._validate import integer, require_memory
 from mimoilc.analysis.lifted import lifted_operator
-from mimoilc.analysis.radius import dense_radius, stein_certificate, structure_radius
+from mimoilc.analysis.radius import (
+    dense_map,
+    dense_radius_facts,
+    stein_certificate,
+    structure_radius,
+)
 from mimoilc.analysis.trialmap import TrialMap, _operator_verdict
 from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
 from mimoilc.core.threads import one_blas_thread
@@ -35,13 +40,15 @@ class LiftedConvergence:
     ----------
     n_samples : int
     norm : float
-        ``||Q_N (I - L_N SP_N)||_2``: exact (``method == "dense"``) or the Lanczos estimate, which
-        is a certified lower bound (``method == "operator"``). Below 1 means monotonic
+        ``||Q_N (I - L_N SP_N)||_2``: the dense SVD's, exact to rounding (``method ==
+        "dense"``: a singular value is perfectly conditioned), or the Lanczos estimate, which is a
+        certified lower bound (``method == "operator"``). Below 1 means monotonic
         convergence of ``||f_j||_2`` (and of the error's distance to its limit) for this ``N``.
     spectral_radius : float or None
-        Exact (dense eigenvalues or structure) or the Arnoldi estimate (``radius_check`` says
-        which; ``None`` if ARPACK did not converge or only a bound is known). ``< 1`` iff the
-        trial-to-trial iteration converges at all.
+        Exact by structure, the largest modulus of the dense eigenvalues (accurate to
+        ``radius_error``, which can be large for a non-normal map) or the Arnoldi estimate
+        (``radius_check`` says which; ``None`` if ARPACK did not converge or only a bound is
+        known). The true radius ``< 1`` iff the trial-to-trial iteration converges at all.
     method : {"dense", "operator"}
         Dense lifted matrices, or the ``O(N)`` operator (:mod:`mimoilc.analysis.trialmap`).
     norm_bound : float or None
@@ -50,18 +57,25 @@ class LiftedConvergence:
     bound : {"exact", "deterministic", "probabilistic", "none"}
     failure_probability : float
         Probability that the probabilistic bound is wrong (0 otherwise).
-    radius_check : {"exact", "structure", "bound", "estimate"}
-        What the spectral radius rests on: dense eigenvalues, the structure of the map
-        (:func:`~mimoilc.analysis.radius.structure_radius`), a proved bound ``radius_below``
-        (the norm bound or a Stein certificate, :func:`~mimoilc.analysis.radius.stein_certificate`;
-        the value itself is then the Arnoldi estimate) or the estimate alone (no verdict).
-        Default: ``"exact"`` for dense, ``"estimate"`` for the operator.
+    radius_check : {"dense", "structure", "bound", "estimate"}
+        What the spectral radius rests on: dense eigenvalues with their accuracy
+        ``radius_error`` (:func:`~mimoilc.analysis.radius.dense_radius_facts`: they decide
+        only when no eigenvalue is within ``radius_error`` of the unit circle), the structure
+        of the map (:func:`~mimoilc.analysis.radius.structure_radius`, exact), a proved bound
+        ``radius_below`` (the norm bound or a Stein certificate,
+        :func:`~mimoilc.analysis.radius.stein_certificate`; the value itself is then the
+        Arnoldi estimate) or the estimate alone (no verdict). Default: ``"dense"`` for dense,
+        ``"estimate"`` for the operator. (Results saved before this version say ``"exact"``
+        for dense eigenvalues.)
     radius_below : float or None
         Proved: spectral radius ``< radius_below``.
     radius_at_least : float or None
         Proved: spectral radius ``>= radius_at_least``.
     radius_note : str
-        How the structure or the certificate gave the facts.
+        How the structure, the certificate or the dense eigenvalues gave the facts.
+    radius_error : float or None
+        Accuracy of a dense ``spectral_radius`` (``inf``: unknown), else ``None`` (a dense
+        result built without it is taken at its value, as results saved before it were).
 
     Examples
     --------
@@ -87,28 +101,32 @@ class LiftedConvergence:
     radius_below: float | None = None
     radius_at_least: float | None = None
     radius_note: str = ""
+    radius_error: float | None = None
 
     def __post_init__(self):
         if self.radius_check is None:
             object.__setattr__(self, "radius_check",
-                               "exact" if self.method == "dense" else "estimate")
+                               "dense" if self.method == "dense" else "estimate")
+        if self.method == "dense" and self.norm_bound is None:
+            object.__setattr__(self, "norm_bound", self.norm)
 
     @property
     def monotonic(self) -> bool | None:
         """True if the norm is shown below 1, False if shown at or above 1, else ``None``."""
-        if self.method == "dense":
-            return self.norm < 1.0
         if self.norm_bound is not None and self.norm_bound < 1.0:
             return True
         return False if self.norm >= 1.0 else None
 
     @property
     def converges(self) -> bool | None:
-        """True if the spectral radius is shown below 1 (exact eigenvalues, structure, the norm
-        bound or a Stein certificate), False if shown at or above 1, else ``None`` (not
-        certified: an Arnoldi estimate alone decides nothing)."""
-        if self.radius_check in ("exact", "structure") and self.spectral_radius is not None:
-            return self.spectral_radius < 1.0
+        """True if the spectral radius is shown below 1 (structure, the norm bound, a Stein
+        certificate or dense eigenvalues far enough from the unit circle for their accuracy),
+        False if shown at or above 1, else ``None`` (not certified: an Arnoldi estimate, or
+        dense eigenvalues within their accuracy of the circle, decide nothing)."""
+        if self.spectral_radius is not None and (
+                self.radius_check in ("exact", "structure")
+                or (self.radius_check == "dense" and self.radius_error is None)):
+            return self.spectral_radius < 1.0  # exact, or a value given without its accuracy
         if self.radius_at_least is not None and self.radius_at_least >= 1.0:
             return False
         if self.norm_bound is not None and self.norm_bound < 1.0:
@@ -121,7 +139,7 @@ class LiftedConvergence:
         """One line: norm (and bound), spectral radius, verdict."""
         head = f"N = {self.n_samples}: ||Q_N (I - L_N SP_N)||_2 "
         if self.method == "dense":
-            head += f"= {self.norm:.7g}, spectral radius {self.spectral_radius:.7g} (dense)"
+            head += f"= {self.norm:.7g}, spectral radius {self._radius_text()}"
         else:
             bound = ("no upper bound" if self.norm_bound is None else
                      f"<= {self.norm_bound:.7g} ({self.bound}"
@@ -142,8 +160,10 @@ class LiftedConvergence:
     def _radius_text(self) -> str:
         r = self.spectral_radius
         est = "not computed" if r is None else f"about {r:.7g} (Arnoldi estimate)"
-        if self.radius_check == "exact":
-            return f"{r:.7g} (exact: dense eigenvalues)"
+        if self.radius_check in ("dense", "exact"):  # "exact": built before the accuracy
+            why = self.radius_note or "dense eigenvalues"
+            return f"{r:.7g} ({why}" + (": too close to 1 to decide)" if self.converges is None
+                                        else ")")
         if self.radius_check == "structure":
             head = (f"{r:.7g}" if r is not None else f">= {self.radius_at_least:.7g}")
             return f"{head} (exact by structure: {self.radius_note})"
@@ -153,7 +173,7 @@ class LiftedConvergence:
         return est + ("" if r is None else ", not a certificate")
 
 
-#: ``N q`` up to which ``method="auto"`` uses the dense lifted matrices (exact, seconds).
+#: ``N q`` up to which ``method="auto"`` uses the dense lifted matrices (seconds).
 AUTO_DENSE_ORDER = 1000
 
 
@@ -163,7 +183,9 @@ def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
 
     Theory pages: Finite trials.
 
-    ``method="dense"`` forms the lifted matrices: exact, ``O((N q)^3)`` time and
+    ``method="dense"`` forms the lifted matrices (the map exact to rounding; its eigenvalues
+    decide only with their accuracy, :func:`~mimoilc.analysis.radius.dense_radius_facts`, so
+    a radius within that accuracy of 1 is no verdict): ``O((N q)^3)`` time and
     ``O((N q)^2)`` memory, refused (:class:`ResourceError`, with the estimate) above
     :data:`MAX_DENSE_LIFTED_ORDER` or the memory limit. ``method="operator"`` never forms them
     (:func:`mimoilc.analysis.trialmap.operator_verdict`, ``O(N)`` memory): Lanczos estimates plus
@@ -173,7 +195,8 @@ def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
     (``radius_check`` says which). ``"auto"`` (default) is dense for ``N q <=``
     :data:`AUTO_DENSE_ORDER`, else the operator, falling back to dense eigenvalues (and the
     dense norm if the operator did not decide it) when no proof is found and the dense problem
-    is allowed.
+    is allowed. With ``Q = I`` the structure decides first (an eigenvalue exactly 1 with a
+    preview: the last samples never learn).
 
     Parameters
     ----------
@@ -237,8 +260,27 @@ def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
         )
     M = lifted_operator(sp, L, Q, n_samples)
     norm = float(np.linalg.norm(M, 2))
-    return LiftedConvergence(int(n_samples), norm, float(np.max(np.abs(np.linalg.eigvals(M)))),
-                             "dense", norm, "exact", 0.0)
+    lc = LiftedConvergence(int(n_samples), norm, None, "dense", norm, "exact", 0.0)
+    return replace(lc, **_dense_facts(M, q, TrialMap(sp, L, None, n_samples)
+                                      if Q is None else None))
+
+
+def _dense_facts(M, q: int, tm_identity=None) -> dict:
+    """The radius fields of a dense map (structure of a ``Q = I`` map first, if given)."""
+    f = dense_radius_facts(M, q)
+    st = None if tm_identity is None or f["check"] == "structure" else \
+        structure_radius(tm_identity)
+    if st is not None and st["spectral_radius"] is not None:
+        return dict(spectral_radius=st["spectral_radius"], radius_check="structure",
+                    radius_at_least=st["at_least"], radius_note=st["note"], radius_error=0.0)
+    if f["check"] == "structure":
+        return dict(spectral_radius=f["spectral_radius"], radius_check="structure",
+                    radius_at_least=f["at_least"], radius_note=f["note"], radius_error=0.0)
+    at_least = f["at_least"] if st is None else max(st["at_least"], f["at_least"] or 0.0)
+    note = f["note"] if st is None else f"{st['note']}; {f['note']}"
+    return dict(spectral_radius=f["spectral_radius"], radius_check="dense",
+                radius_below=f["below"], radius_at_least=at_least, radius_note=note,
+                radius_error=f["error"])
 
 
 def settle_radius(lc: LiftedConvergence, tm: TrialMap, dense: bool) -> LiftedConvergence | None:
@@ -247,7 +289,8 @@ def settle_radius(lc: LiftedConvergence, tm: TrialMap, dense: bool) -> LiftedCon
     In order: the norm bound below 1; the structure of a map with ``Q = I``
     (:func:`~mimoilc.analysis.radius.structure_radius`); a Stein certificate of
     ``rho < 1`` (:func:`~mimoilc.analysis.radius.stein_certificate`); with ``dense``, the
-    exact eigenvalues (the norm facts stay the operator's when they decide monotonicity, else
+    dense eigenvalues with their accuracy (the norm facts stay the operator's when they decide
+    monotonicity, else
     ``None`` is returned: the caller computes the dense map, norm included). Otherwise the
     radius stays an estimate and ``converges`` is ``None``.
 
@@ -292,8 +335,7 @@ def settle_radius(lc: LiftedConvergence, tm: TrialMap, dense: bool) -> LiftedCon
         return lc
     if lc.monotonic is None:  # the norm is undecided too: the full dense check
         return None
-    return replace(lc, spectral_radius=dense_radius(tm), radius_check="exact",
-                   radius_note="dense eigenvalues")
+    return replace(lc, **_dense_facts(dense_map(tm), tm.q))
 
 
 def finite_trial_bytes(target, L, Q, trial_length: int) -> float:

@@ -14,7 +14,7 @@ from tqdm import tqdm
 
 from mimoilc import _validate
 from mimoilc.analysis.lifted import lifted_model, lifted_preview, lifted_zero_phase
-from mimoilc.analysis.radius import dense_radius, stein_certificate
+from mimoilc.analysis.radius import dense_map, dense_radius_facts, stein_certificate
 from mimoilc.analysis.trialmap import TrialMap
 from mimoilc.core.filters import ZeroPhaseFilter
 from mimoilc.errors import DesignError, ResourceError
@@ -149,10 +149,13 @@ class _FiniteTrialSearch:
                 self.facts[id(qf)] = ("bound", float(self.bound))
                 return est
         if self.dense_ok:
-            r = dense_radius(tm)
-            if r < self.bound:
-                self.facts[id(qf)] = ("exact", None)
-                return r
+            f = dense_radius_facts(dense_map(tm), self.q)  # decides only with its accuracy
+            if f["check"] == "structure" and f["spectral_radius"] < self.bound:
+                self.facts[id(qf)] = ("structure", None)
+                return f["spectral_radius"]
+            if f["below"] is not None and f["below"] <= self.bound:
+                self.facts[id(qf)] = ("dense", f["below"])
+                return f["spectral_radius"]
         return None
 
     def certified(self, wc):

@@ -23,7 +23,9 @@ from mimoilc.analysis.criteria import (
     refined_curve,
     sigma_max,
 )
+from mimoilc.analysis.lifted import lifted_operator
 from mimoilc.analysis.qsearch import _bisect, _FiniteTrialSearch, _progress
+from mimoilc.analysis.radius import dense_radius_facts
 from mimoilc.core.filters import ZeroPhaseFilter, butterworth_gain
 from mimoilc.core.result import DesignResult
 from mimoilc.core.threads import one_blas_thread
@@ -57,13 +59,19 @@ class QTuning(DesignResult):
         Trial length of the finite-trial check (:func:`limit_for_finite_trials`), if made.
     finite_spectral_radius : float or None
         Spectral radius of the lifted trial map ``Q_N (I - L_N SP_N)`` at the chosen cut-off:
-        exact when ``finite_check == "exact"``, else the Arnoldi estimate.
-    finite_check : {"exact", "bound"} or None
-        What showed that the finite-trial map converges: dense eigenvalues, or a proved bound
+        the largest dense eigenvalue modulus when ``finite_check`` is ``"dense"`` (exact when
+        ``"structure"``), else the Arnoldi estimate.
+    finite_check : {"dense", "structure", "bound"} or None
+        What showed that the finite-trial map converges: dense eigenvalues with their accuracy
+        (:func:`~mimoilc.analysis.radius.dense_radius_facts`: radius plus accuracy below
+        ``finite_radius_below``), the structure of the map, or a proved bound
         ``finite_radius_below`` (the norm bound, or a Stein certificate of
-        :func:`~mimoilc.analysis.radius.stein_certificate`).
+        :func:`~mimoilc.analysis.radius.stein_certificate`). When the dense eigenvalues of
+        the chosen cut-off are too inaccurate to show convergence, ``"dense"`` with
+        ``finite_radius_below >= 1`` (the verdict of ``lifted_convergence`` then says "not
+        certified").
     finite_radius_below : float or None
-        With ``finite_check == "bound"``: the spectral radius is proved below this.
+        The spectral radius is shown below this (``"bound"``, ``"dense"``).
 
     Examples
     --------
@@ -275,7 +283,7 @@ def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
     default ``n_bisect = 8``), that does not; higher cut-offs beyond it may converge again.
 
     Cost: for ``N q <=`` :data:`GUIDED_FROM` every candidate is decided by dense eigenvalues
-    (``finite_check == "exact"``). Above it the search runs on Arnoldi estimates of the
+    (``finite_check == "dense"``, with the accuracy of the chosen one's eigenvalues). Above it the search runs on Arnoldi estimates of the
     ``O(N)`` trial map (:class:`~mimoilc.analysis.trialmap.TrialMap`, ``Lbar SP``'s Markov
     parameters computed once and reused for every ``Q``), which only guide it: the returned
     cut-off is then *proved* to converge, by the first of the deterministic norm bound below
@@ -283,7 +291,7 @@ def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
     (:func:`~mimoilc.analysis.radius.stein_certificate`; both for forward-backward passes,
     ``finite_check == "bound"``, the reported radius is the Arnoldi estimate) or, up to the
     dense size (:data:`~mimoilc.analysis.criteria.MAX_DENSE_LIFTED_ORDER` and the memory
-    limit), dense eigenvalues (``"exact"``); the pass order is the better one by the
+    limit), dense eigenvalues within their accuracy (``"dense"``); the pass order is the better one by the
     estimates. If no proof is found for the cut-off the estimates chose, the search is
     repeated with every candidate proved (or refused). The failing cut-off above the returned
     one is then known from the estimates only (from the proofs on a repeated search). On a
@@ -343,7 +351,10 @@ def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
             else:
                 found = (*proved, *found[2:])
     best_q, best_r, best_wc, _, tuned_kept = found
-    check, below = search.facts.get(id(best_q), ("exact", None))
+    if id(best_q) not in search.facts:  # exact mode: the chosen Q's accuracy, stated
+        f = dense_radius_facts(lifted_operator(model, L, best_q, n_samples), L.shape[0])
+        search.facts[id(best_q)] = (f["check"], f["below"])
+    check, below = search.facts[id(best_q)]
     fin = dict(finite_n=int(n_samples), finite_spectral_radius=float(best_r),
                finite_check=check, finite_radius_below=below)
     if tuned_kept:  # the tuned Q, possibly with the passes in the other order

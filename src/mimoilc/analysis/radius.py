@@ -41,7 +41,8 @@ import scipy.linalg
 from mimoilc._validate import require_memory
 from mimoilc.errors import ResourceError
 
-__all__ = ["SteinCertificate", "stein_certificate", "structure_radius", "dense_radius"]
+__all__ = ["SteinCertificate", "stein_certificate", "structure_radius", "dense_radius",
+           "dense_radius_facts"]
 
 #: Windows ``K`` (samples at each end of the trial) tried in turn by :func:`stein_certificate`.
 WINDOWS = (32, 64, 128)
@@ -232,13 +233,21 @@ def structure_radius(tm) -> dict | None:
                      "never learn)")
 
 
-def dense_radius(tm) -> float:
-    """Exact spectral radius: dense eigenvalues of ``M``, its columns formed by the operator.
+def dense_map(tm) -> np.ndarray:
+    """The dense ``(N q) x (N q)`` matrix of a :class:`~mimoilc.analysis.trialmap.TrialMap`."""
+    n = tm.N * tm.q
+    return tm.apply(np.eye(n).reshape(tm.N, tm.q, n)).reshape(n, n)
 
-    ``O((N q)^2)`` memory and ``O((N q)^3)`` time; the callers check the size first. Exact up
-    to rounding, which the eigenvalues of a strongly non-normal map amplify: a triangular
-    Toeplitz map (``Q = I``, no preview) has one eigenvalue of multiplicity ``N q``, which
-    dense eigenvalues spread over a circle; :func:`structure_radius` gives it exactly.
+
+def dense_radius(tm) -> float:
+    """The largest modulus of the computed (dense) eigenvalues of ``M``, without accuracy.
+
+    ``O((N q)^2)`` memory and ``O((N q)^3)`` time; the callers check the size first. Not the
+    exact spectral radius: the eigenvalues of a strongly non-normal map are far more sensitive
+    than rounding (a triangular Toeplitz map with ``Q = I`` and no preview has one eigenvalue
+    of multiplicity ``N q``, which dense eigenvalues spread over a circle: true radius 0.5,
+    computed 0.575 at ``N = 20``). :func:`dense_radius_facts` states the accuracy and what it
+    decides; :func:`structure_radius` gives such maps exactly.
 
     Parameters
     ----------
@@ -264,6 +273,114 @@ def dense_radius(tm) -> float:
     >>> bool(abs(r - np.max(np.abs(np.linalg.eigvals(M)))) < 1e-12)
     True
     """
-    n = tm.N * tm.q
-    M = tm.apply(np.eye(n).reshape(tm.N, tm.q, n)).reshape(n, n)
+    M = dense_map(tm)
     return float(np.max(np.abs(scipy.linalg.eigvals(M, overwrite_a=True, check_finite=False))))
+
+
+def dense_radius_facts(M, block: int = 1) -> dict:
+    """The spectral radius of a dense map with the accuracy of its computed eigenvalues.
+
+    A block-triangular ``M`` (exact zeros above, or below, its ``block x block`` diagonal
+    blocks: ``Q = I`` maps of causal loops) has the eigenvalues of its diagonal blocks: for
+    ``block = 1`` its diagonal entries, exactly (``check == "structure"``). Otherwise the
+    computed eigenvalues are the exact ones of some ``M + E`` with ``||E||_2 <= delta =
+    n eps ||M||_F`` (the backward stability of the QR algorithm), and by the Bauer-Fike theorem
+    every eigenvalue of ``M`` lies within ``error = kappa(V) delta`` of a computed one
+    (``kappa(V)``: condition number of the computed eigenvector matrix; infinite for a
+    numerically defective map), so ``rho(M) <= r + error`` (``below``). The discs of radius
+    ``error`` around the computed eigenvalues contain the true ones, component by component:
+    if none meets the unit circle, the count outside it is the true count, so ``r > 1 + error``
+    proves ``rho > 1`` (``at_least = 1``) and ``r < 1 - error`` proves ``rho < 1``; a verdict
+    with a disc across the circle is undecided (neither bound decides). First order in the
+    rounding of the eigenvector matrix: a stated accuracy, not interval arithmetic.
+
+    Parameters
+    ----------
+    M : ndarray, shape (n, n)
+        The trial map (e.g. :func:`mimoilc.analysis.lifted.lifted_operator`).
+    block : int
+        Block size ``q`` of the lifted map (for the triangular test).
+
+    Returns
+    -------
+    dict
+        ``spectral_radius`` (largest computed modulus), ``error`` (its accuracy; 0 for the
+        structure, ``inf`` when unknown), ``below`` (``rho(M) < below``), ``at_least``
+        (``rho(M) >= at_least``, or ``None``), ``check`` (``"structure"`` or ``"dense"``),
+        ``note`` (the accuracy in words).
+
+    Examples
+    --------
+    A lower-triangular Toeplitz map: the diagonal gives the radius exactly. With rounding
+    errors of ``1e-16`` above the diagonal (what an FFT convolution leaves) the dense
+    eigenvalues of this Jordan-like map spread to radius 0.64, and the facts say they decide
+    nothing:
+
+    >>> import numpy as np, scipy.linalg
+    >>> M = scipy.linalg.toeplitz(np.r_[0.5, -np.ones(19)], np.r_[0.5, np.zeros(19)])
+    >>> f = dense_radius_facts(M)
+    >>> f["spectral_radius"], f["check"], f["error"]
+    (0.5, 'structure', 0.0)
+    >>> f = dense_radius_facts(M + 1e-16 * np.triu(np.ones((20, 20)), 1))
+    >>> round(f["spectral_radius"], 2), f["check"], f["below"] > 1, f["at_least"]
+    (0.64, 'dense', True, None)
+
+    A normal map is accurate to rounding:
+
+    >>> f = dense_radius_facts(np.diag([0.3, -0.8]) + 1e-3 * np.array([[0, 1], [1, 0]]))
+    >>> f["check"], f["error"] < 1e-13, f["below"] < 1
+    ('dense', True, True)
+    """
+    M = np.asarray(M, dtype=float)
+    n = M.shape[0]
+    q = max(int(block), 1)
+    if n % q == 0:
+        blk = np.arange(n) // q
+        above = blk[:, None] < blk[None, :]
+        for mask in (above, above.T):
+            if not np.any(M[mask]):
+                d = np.concatenate([np.linalg.eigvals(M[k:k + q, k:k + q])
+                                    for k in range(0, n, q)])
+                r = float(np.max(np.abs(d)))
+                return dict(spectral_radius=r, error=0.0, below=None, at_least=r,
+                            check="structure",
+                            note="block triangular: the eigenvalues of its diagonal blocks")
+    exact_low, k_iso = _isolated_blocks(M, q)
+    lam, V = scipy.linalg.eig(M, check_finite=False)
+    r = float(np.max(np.abs(lam)))
+    delta = n * np.finfo(float).eps * float(np.linalg.norm(M))
+    sv = np.linalg.svd(V, compute_uv=False)
+    kappa = float(sv[0] / sv[-1]) if sv[-1] > 0 else np.inf
+    err = kappa * delta if np.isfinite(kappa) else np.inf
+    across = bool(np.any(np.abs(np.abs(lam) - 1.0) <= err))
+    below = float(np.nextafter(r + err, np.inf))
+    at_least = 1.0 if (r > 1.0 and not across) else None
+    iso = ""
+    if exact_low is not None:
+        at_least = max(at_least or 0.0, exact_low)
+        iso = (f"{k_iso} block row(s)/column(s) without entries outside their diagonal block "
+               f"(exact eigenvalues: radius >= {exact_low:.7g}); ")
+    return dict(spectral_radius=r, error=float(err), below=below, at_least=at_least,
+                check="dense",
+                note=iso + (f"dense eigenvalues, accurate to {err:.2g} (Bauer-Fike: backward error "
+                      f"{delta:.2g}, eigenvector condition {kappa:.3g})" if err < 0.1 else
+                      f"dense eigenvalues of a numerically defective map (eigenvector condition "
+                      f"{kappa:.3g}): their accuracy decides nothing"))
+
+
+def _isolated_blocks(M, q: int):
+    """``(max |eigenvalue|, count)`` of the diagonal blocks whose block row or column of ``M``
+    is zero outside the block (exact eigenvalues of ``M``: e.g. samples that never learn),
+    or ``(None, 0)``."""
+    n = M.shape[0]
+    if n % q:
+        return None, 0
+    low, count = None, 0
+    for k in range(0, n, q):
+        blockk = M[k:k + q, k:k + q]
+        inner = np.count_nonzero(blockk)
+        if (np.count_nonzero(M[k:k + q, :]) == inner
+                or np.count_nonzero(M[:, k:k + q]) == inner):
+            r = float(np.max(np.abs(np.linalg.eigvals(blockk))))
+            low, count = r if low is None else max(low, r), count + 1
+    return low, count

@@ -15,7 +15,7 @@ from mimoilc.errors import OptionError
 
 __all__ = ["finite_trial_bytes", "require_trial_memory", "one_value_per_zero",
            "frf_sampling_time", "FRF_ASSUMPTION", "NOISE_GAIN_SAMPLES", "is_diagonal_law",
-           "require_criterion_applies", "e6_report", "E6_NOT_DIAGONAL"]
+           "require_criterion_applies", "e6_report", "E6_NOT_DIAGONAL", "finite_trial_line"]
 
 
 #: What a verdict on an FRF assumes (said in the text and in JSON ``assumes``).
@@ -265,3 +265,54 @@ def e6_report(target, L, Q, criterion: str) -> tuple[dict, list[str]]:
     return out, [f"E6 max {criteria.format_criterion(r6.max)} at w = {r6.worst_w:.4g} "
                  f"rad/sample ({r6.worst_hz:.4g} Hz): informative only, not a promise "
                  f"({E6_NOT_DIAGONAL})"]
+
+
+def finite_trial_line(lc, trial_length: int) -> str:
+    """The text line of a finite-trial verdict (``design`` and ``check``).
+
+    On the dense map the spectral radius says what it rests on: exact by structure, or dense
+    eigenvalues with their accuracy; a radius within that accuracy of 1 is "not certified",
+    never "converges" or "diverges" (:func:`mimoilc.analysis.radius.dense_radius_facts`).
+
+    Parameters
+    ----------
+    lc : LiftedConvergence
+    trial_length : int
+        ``N`` [samples].
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> from mimoilc.analysis.finite_trial import LiftedConvergence
+    >>> lc = LiftedConvergence(50, 1.2, 0.9999999, "dense", 1.2, "exact", 0.0, "dense",
+    ...                        radius_below=1.00001, radius_error=1e-5)
+    >>> print(finite_trial_line(lc, 50))
+    trials of 50 samples (dense trial map): ||Q_N (I - L_N SP_N)||_2 = 1.2, spectral radius
+    0.9999999 (dense eigenvalues, accurate to 1e-05) -> convergence not certified (the radius
+    is within its accuracy of 1)
+    """
+    if lc.method != "dense":  # O(N) operator: estimates and a bound; undecided says so
+        return f"trials of {trial_length} samples (trial map as an operator): {lc.describe()}"
+    fmt = criteria.format_criterion
+    r, err = lc.spectral_radius, lc.radius_error
+    if lc.radius_check == "structure":
+        how = "exact by structure"
+    elif err is not None and err < 0.1:
+        how = f"dense eigenvalues, accurate to {err:.1g}"
+    else:
+        how = "dense eigenvalues, whose accuracy is unknown for this non-normal map"
+    if lc.converges is None:
+        verdict = "convergence not certified (the radius is within its accuracy of 1)"
+    elif lc.converges:
+        verdict = "converges" + (", monotonically" if lc.monotonic else
+                                 " (not monotonically: the norm exceeds 1, so the error can "
+                                 "grow over the first trials)" if lc.monotonic is False else "")
+    else:
+        verdict = "DIVERGES" if r is not None and r > 1 else "DOES NOT CONVERGE"
+        if lc.radius_check != "structure" and lc.radius_at_least is not None:
+            verdict += f" (spectral radius shown >= {fmt(lc.radius_at_least)})"
+    return (f"trials of {trial_length} samples (dense trial map): ||Q_N (I - L_N SP_N)||_2 = "
+            f"{fmt(lc.norm)}, spectral radius {fmt(r)} ({how}) -> {verdict}")

@@ -35,6 +35,7 @@ from mimoilc.cli._checks import (
     NOISE_GAIN_SAMPLES,
     _zero_fields,
     e6_report,
+    finite_trial_line,
     frf_sampling_time,
     one_value_per_zero,
     require_criterion_applies,
@@ -169,25 +170,17 @@ def verdict(target, L, Q, criterion: str, trial_length: int | None) -> tuple[dic
                     "finite_trial_radius_check": lc.radius_check,
                     "finite_trial_radius_below": lc.radius_below,
                     "finite_trial_radius_at_least": lc.radius_at_least,
-                    "finite_trial_radius_note": lc.radius_note})
+                    "finite_trial_radius_note": lc.radius_note,
+                    "finite_trial_radius_error": lc.radius_error})
         reasons = {"finite_trial_spectral_radius": lc.radius_note or "not computed",
                    "finite_trial_norm_bound": "no upper bound was found",
                    "finite_trial_radius_below": "no upper bound on the radius was shown",
                    "finite_trial_radius_at_least": "no lower bound on the radius was shown",
-                   "finite_trial_radius_note": "nothing to note"}
+                   "finite_trial_radius_note": "nothing to note",
+                   "finite_trial_radius_error": "no dense eigenvalues (structure, bound or "
+                                                "estimate: finite_trial_radius_check)"}
         out.update({f"{k}_reason": why for k, why in reasons.items() if out.get(k, 0) is None})
-        if lc.method == "dense":
-            lines.append(f"trials of {trial_length} samples (exact trial map): ||Q_N (I - L_N "
-                         f"SP_N)||_2 = {criteria.format_criterion(lc.norm)}, spectral radius "
-                         f"{criteria.format_criterion(lc.spectral_radius)} -> "
-                         + ("converges" if lc.converges else "DIVERGES"
-                            if lc.spectral_radius > 1 else "DOES NOT CONVERGE")
-                         + (", monotonically" if lc.monotonic and lc.converges else
-                            " (not monotonically: the norm exceeds 1, so the error can grow "
-                            "over the first trials)" if lc.converges else ""))
-        else:  # O(N) operator: estimates and a bound; an undecided verdict says so
-            lines.append(f"trials of {trial_length} samples (trial map as an operator): "
-                         f"{lc.describe()}")
+        lines.append(finite_trial_line(lc, trial_length))
     return out, lines
 
 
