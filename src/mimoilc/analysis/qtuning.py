@@ -283,8 +283,9 @@ def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
     default ``n_bisect = 8``), that does not; higher cut-offs beyond it may converge again.
 
     Cost: for ``N q <=`` :data:`GUIDED_FROM` every candidate is decided by dense eigenvalues
-    (``finite_check == "dense"``, with the accuracy of the chosen one's eigenvalues). Above it the search runs on Arnoldi estimates of the
-    ``O(N)`` trial map (:class:`~mimoilc.analysis.trialmap.TrialMap`, ``Lbar SP``'s Markov
+    (``finite_check == "dense"``, ``finite_radius_below`` from the accuracy of the chosen
+    one's eigenvalues; the design's verdict says "not certified" if that is not below 1).
+    Above it the search runs on Arnoldi estimates of the ``O(N)`` trial map (:class:`~mimoilc.analysis.trialmap.TrialMap`, ``Lbar SP``'s Markov
     parameters computed once and reused for every ``Q``), which only guide it: the returned
     cut-off is then *proved* to converge, by the first of the deterministic norm bound below
     ``1 - margin``, a Stein certificate of ``rho < 1 - margin``

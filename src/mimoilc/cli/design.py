@@ -6,8 +6,11 @@ Verdicts (JSON fields):
     The named criterion (E3 by default), evaluated on the model with the maximum verified
     between grid points, or on an FRF's measured frequencies: the long-trial condition.
 ``finite_trial_*`` and ``converges``
-    Only with ``--trial-length N``: the exact trial map for trials of N samples;
-    ``converges`` is ``finite_trial_converges`` (spectral radius < 1) and is absent otherwise.
+    Only with ``--trial-length N``: the trial map for trials of N samples (dense or an
+    operator; ``finite_trial_radius_check`` says what the radius rests on, with
+    ``finite_trial_radius_error`` for dense eigenvalues); ``converges`` is
+    ``finite_trial_converges`` (spectral radius shown < 1; ``null`` when not certified) and is
+    absent otherwise.
 ``stability_checked`` and ``assumes``
     ``true`` on a model (an unstable ``SP`` is refused); ``false`` on an FRF, which cannot show
     stability: ``assumes`` (and a ``note:`` line of the text) says that the verdict holds only
@@ -262,7 +265,7 @@ def cmd_design(args) -> int:
     if margin >= 1:
         raise OptionError(f"--margin must be in [0, 1), got {margin:g}")
     if frf and n_trial is not None:
-        raise OptionError("with an FRF there is no --trial-length (the exact trial map needs a "
+        raise OptionError("with an FRF there is no --trial-length (the lifted trial map needs a "
                           "model)")
     if args.tune_on and not args.q_tune:
         raise OptionError("--tune-on FRF ... needs --q-tune")
@@ -320,7 +323,7 @@ def cmd_design(args) -> int:
             out["q_cutoff_criterion_rad_per_sample"] = t.cutoff
             passes = PASSES if args.q_passes is None else (args.q_passes,)
             t = limit_for_finite_trials(g, L, t, n_trial, margin=margin, passes=passes)
-            out["q_finite_check"] = t.finite_check  # "exact" (dense) or "bound" (proved)
+            out["q_finite_check"] = t.finite_check  # "dense", "structure" or "bound"
         Q = t.filter if (args.q_passes is None or n_trial is not None) \
             else t.filter.with_passes(args.q_passes)
     out.update(q_json(Q))
