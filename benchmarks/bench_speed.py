@@ -1,11 +1,17 @@
 """Speed goals on the printer (issue 12), each against the fastest realistic alternative in the
 same run.
 
-1. E3 on 10^5 frequencies (16-state SP, 58-state MIMO ZPETC L, 3rd-order Q): ``mimoilc.e3``
-   against python-control's vectorised ``frequency_response`` of the *same* SP and Lbar (the
-   preview as ``exp(j w p)``, Q as ``|q_c|^2``) plus numpy's batched SVD; both against a
-   128-bit reference on 200 frequencies (``reference_error_*``). ``MIMOILC_BENCH_ONLY_E3=1``
-   runs this part alone.
+1. E3 on 10^5 frequencies (16-state SP, the MIMO ZPETC L as designed, 3rd-order Q):
+   ``mimoilc.e3`` (the fused route of ``core.unit_sum``: SP, Lbar, Q and the 2x2 loop chunk by
+   chunk; grids of at least ``THREAD_MIN_POINTS`` frequencies split between 2 threads, so the
+   wall time ``mimoilc`` is about half the CPU time ``mimoilc_cpu_time`` of both threads on an
+   idle machine; ``mimoilc_one_thread*`` is the same call with one thread) against
+   python-control's vectorised ``frequency_response`` of the *same* SP and Lbar (the preview as
+   ``exp(j w p)``, Q as ``|q_c|^2``) plus numpy's batched SVD; both against a 128-bit
+   reference on 200 frequencies (``reference_error_*``). On 10^5 frequencies the forms of SP
+   and Lbar have extended-precision residues above basis condition 10 (``core.evaluate.
+   long_grid_form``), included in ``mimoilc_first_call``. ``MIMOILC_BENCH_ONLY_E3=1`` runs
+   this part alone.
 2. Finite-trial verdict (norm and spectral radius of ``Q_N (I - L_N SP_N)``):
    ``lifted_convergence(method="operator")`` at N = 2001 (O(N): recursions, Lanczos, a bound)
    against the dense lifted matrices with ``numpy.linalg.norm`` and ``eigvals`` (the exact
@@ -211,10 +217,25 @@ def e3_rows(sp, L, Q, w):
     # interleaved (ours, alternative, ours, ...): the load of the shared machine drifts over
     # the minutes the alternative takes, and the ratio should compare like with like
     t_ours, t_ctrl = interleaved_times(ours_timed, e3_control)
+    import mimoilc.core.unit_sum as us
+
+    threads, us.THREADS = us.THREADS, 1
+    cpu_one = []
+
+    def one_thread():
+        c = time.process_time()
+        e3(sp, L, Q, w)
+        cpu_one.append(time.process_time() - c)
+
+    try:
+        t_one = median_time(one_thread, repeat=5)
+    finally:
+        us.THREADS = threads
     row = result("E3, printer, 10^5 frequencies", t_ours, t_ctrl,
                  "python-control frequency_response + numpy batched SVD",
                  max_relative_difference=agree, mimoilc_first_call=t_cold,
-                 mimoilc_cpu_time=float(np.median(cpu)),
+                 mimoilc_cpu_time=float(np.median(cpu)), mimoilc_one_thread=t_one,
+                 mimoilc_one_thread_cpu_time=float(np.median(cpu_one)),
                  reference="128-bit ball arithmetic (python-flint), 200 frequencies",
                  reference_error_mimoilc=err_ours, reference_error_control=err_ctrl,
                  reference_error_mimoilc_pointwise=err_ours_pt,

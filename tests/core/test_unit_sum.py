@@ -254,8 +254,10 @@ def _inverse_ish(sp):
 def test_threads_give_the_single_thread_values(rng, monkeypatch):
     """A long grid split between threads: the same numbers as one thread (each point is
     computed by the same operations whichever thread and chunk it falls in)."""
+    monkeypatch.setattr(us.os, "getloadavg", lambda: (0.0, 0.0, 0.0))   # an idle machine
     sp, L, Q = _loop(rng, 2)
     w = np.linspace(0.0, np.pi, max(us.THREAD_MIN_POINTS, 3 * us.CHUNK) + 17)
+    assert us._threads(w.size) == min(2, len(us.os.sched_getaffinity(0)))
     plans = [us.unit_plan_of(m, w.size) for m in (sp, L.lbar)]
     split = us.loop_sigma_unit(*plans, sp.shape, L.preview, Q, w)
     monkeypatch.setattr(us, "THREADS", 1)

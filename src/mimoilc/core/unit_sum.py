@@ -9,8 +9,8 @@ conj(z)^p I)``, so the preview changes the diagonal only; for 2x2 loops the clos
 ``sigma_max`` in place (the SVD where squares would overflow), other shapes by
 :func:`~mimoilc.core.linalg.loop_sigma_entries`; ``|q_c|^2`` by the operations of
 :meth:`~mimoilc.core.filters.ZeroPhaseFilter.gain_on_circle`, per chunk. Grids of at least
-:data:`THREAD_MIN_POINTS` frequencies are split between :data:`THREADS` threads (numpy releases
-the GIL; the BLAS stays single-threaded).
+:data:`THREAD_MIN_POINTS` frequencies are split between up to :data:`THREADS` threads while
+CPUs are idle (numpy releases the GIL; the BLAS stays single-threaded).
 
 Measured and not used: first-order terms as ``conj(z - lambda) / |z - lambda|^2`` in real
 arithmetic (from the differences ``cos w - Re lambda``, ``sin w - Im lambda``; conjugate pairs
@@ -272,11 +272,18 @@ _POOL = []
 
 
 def _threads(n: int) -> int:
+    """Threads for ``n`` points: more than one only for a long grid and while a CPU is idle
+    (1-minute load average, which counts this process, below the CPUs minus one half): on a
+    busy machine a second thread measured slower (0.27 s wall against 0.22 s for one at load
+    7.5, and 35 % more CPU)."""
+    if n < THREAD_MIN_POINTS or THREADS < 2:
+        return 1
     try:
         cpus = len(os.sched_getaffinity(0))
+        idle = cpus - os.getloadavg()[0]
     except (AttributeError, OSError):  # pragma: no cover - not Linux
-        cpus = os.cpu_count() or 1
-    return max(1, min(THREADS, cpus, n // CHUNK)) if n >= THREAD_MIN_POINTS else 1
+        return 1
+    return max(1, min(THREADS, cpus, 1 + int(idle + 0.5), n // CHUNK))  # load ~1: ours
 
 
 def loop_sigma_unit(sp_plan: UnitPlan, lbar_plan: UnitPlan, shape: tuple[int, int],
