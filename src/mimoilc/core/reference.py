@@ -30,7 +30,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 from mimoilc import _validate
 from mimoilc.errors import DesignError, NonFiniteError, SamplingTimeError, ShapeError
@@ -216,6 +215,8 @@ def design_fourth_order(distance: float, v_max: float, a_max: float, j_max: floa
     t_j = max(0.0, a_max / (S * t_s) - t_s)
     for f, bound in ((vel_j, v_max), (dist_j, D)):
         if f(t_j) > bound * (1 + 1e-12):
+            from scipy.optimize import brentq  # ~0.3 s to import; only these profiles need it
+
             t_j = brentq(lambda x, f=f, bound=bound: f(x) - bound, 0.0, t_j, xtol=1e-15,
                          rtol=1e-15)
     t_j = max(t_j, 0.0)
