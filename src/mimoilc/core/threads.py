@@ -113,9 +113,13 @@ def _limit_new(libs) -> None:
 
 
 def _restore() -> None:
-    clear = getattr(getattr(_tpc, "OpenBLASController", None), "clear_controlling_thread", None)
-    if clear is not None and threading.current_thread() is not _S.setter:
-        # threadpoolctl >= 3.8 lets one Python thread set OpenBLAS counts; ours set them
+    ob = getattr(_tpc, "OpenBLASController", None)
+    clear = getattr(ob, "clear_controlling_thread", None)
+    owner = getattr(getattr(ob, "_SHARED_STATE", None), "controlling_thread", None)
+    if clear is not None and threading.current_thread() is not _S.setter \
+            and owner is _S.setter:
+        # threadpoolctl >= 3.8 lets one Python thread set OpenBLAS counts: the thread that set
+        # ours still owns them (never a thread that holds its own threadpool_limits)
         clear(force=True)
     for lc, n in reversed(_S.saved):
         with contextlib.suppress(Exception):
