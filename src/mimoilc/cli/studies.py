@@ -6,12 +6,11 @@ import argparse
 import json
 import sys
 
-from mimoilc.core.result import jsonable
-
 __all__ = ["add_parsers"]
 
 
 def cmd_example7(args) -> int:
+    from mimoilc.core.result import jsonable
     from mimoilc.studies.example7.study import run_example7
 
     summary = run_example7(out_dir=args.out, n_trials=args.trials,
@@ -22,11 +21,17 @@ def cmd_example7(args) -> int:
 
 
 def cmd_printer(args) -> int:
-    from mimoilc.studies.printer.study import run_printer_study
+    # the figure worker starts before the library is imported (only numpy is, here), so that it
+    # imports matplotlib while this process imports the library
+    from mimoilc.studies._render import FigureRenderer
 
-    summary = run_printer_study(out_dir=args.out, n_trials=args.trials,
-                                progress=(lambda s: print(s, file=sys.stderr)) if args.json
-                                else print)
+    with FigureRenderer() as renderer:
+        from mimoilc.core.result import jsonable
+        from mimoilc.studies.printer.study import run_printer_study
+
+        summary = run_printer_study(out_dir=args.out, n_trials=args.trials,
+                                    progress=(lambda s: print(s, file=sys.stderr)) if args.json
+                                    else print, renderer=renderer)
     if args.json:
         print(json.dumps(jsonable(summary), allow_nan=False))
     return 0

@@ -81,7 +81,7 @@ def _worker(jobs, results, parent_pid: int) -> None:
     except BaseException as exc:  # noqa: BLE001 - reported to the main process
         results.send(("failed", None, _portable(exc), traceback.format_exc()))
         return
-    results.send(("ready", None, time.perf_counter(), 0.0))
+    results.send(("ready", None, time.perf_counter(), time.process_time()))
     while True:
         try:
             job = jobs.get(timeout=1.0)
@@ -219,6 +219,16 @@ class FigureRenderer:
             self._accept.clear()
             if self._scratch is not None:
                 shutil.rmtree(self._scratch, ignore_errors=True)
+
+    @contextlib.contextmanager
+    def abort_on_error(self):
+        """End the worker at once if the block raises (before the caller removes files it may
+        be writing), and re-raise."""
+        try:
+            yield
+        except BaseException:
+            self.close(abort=True)
+            raise
 
     def __enter__(self) -> FigureRenderer:
         return self

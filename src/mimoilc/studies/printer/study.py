@@ -267,7 +267,7 @@ COMPUTE_ORDER = ("multiloop_ignoring", "multiloop_robust", "mimo_zpetc", "mimo_h
 
 def run_printer_study(out_dir="printer_out", n_trials: int = 30, n_samples: int = 2001,
                       progress=print, figures: bool = True, norm_optimal: bool = True,
-                      finite_trial: bool = True) -> dict:
+                      finite_trial: bool = True, renderer: FigureRenderer | None = None) -> dict:
     """Run the five designs on the surrogate printer; write figures, CSV and ``summary.json``.
 
     Parameters
@@ -291,6 +291,10 @@ def run_printer_study(out_dir="printer_out", n_trials: int = 30, n_samples: int 
         The exact finite-trial verdict of every design (lifted map for ``N = FINITE_N`` on the
         design model; most of the run time without figures). ``False`` leaves
         ``finite_trial_spectral_radius`` ``None``.
+    renderer : FigureRenderer, optional
+        An enabled :class:`~mimoilc.studies._render.FigureRenderer` started by the caller (the
+        command line starts it before importing the library), for this run only; the caller
+        closes it. Default: the study starts its own.
 
     Returns
     -------
@@ -326,17 +330,20 @@ def run_printer_study(out_dir="printer_out", n_trials: int = 30, n_samples: int 
     # the study's linear algebra is small (16..60 states): one BLAS thread is faster than
     # several competing for the cores (the numbers are the same to the last digit or two)
     with threadpool_limits(limits=1, user_api="blas"):
-        return _run(out_dir, n_trials, n_samples, progress, figures, norm_optimal, finite_trial)
+        return _run(out_dir, n_trials, n_samples, progress, figures, norm_optimal, finite_trial,
+                    renderer)
 
 
-def _run(out_dir, n_trials, n_samples, progress, figures, norm_optimal, finite_trial) -> dict:
+def _run(out_dir, n_trials, n_samples, progress, figures, norm_optimal, finite_trial,
+         renderer) -> dict:
     """:func:`run_printer_study`'s steps; each figure goes to the renderer as soon as its data
     is known, so that it is drawn (in a worker process) while the next design is computed."""
     say = progress or (lambda s: None)
     t_start = time.perf_counter()
     draw = figures and out_dir is not None
     clock = _Clock()
-    with FigureRenderer(enabled=draw) as fig:
+    own = renderer is None or not draw or not renderer.enabled
+    with FigureRenderer(enabled=draw) if own else contextlib.nullcontext(renderer) as fig:
         su = printer_setup(n_samples)
         sp_hat = su.sp_model
         zu = sp_hat.unstable_zeros()
@@ -377,7 +384,9 @@ def _run(out_dir, n_trials, n_samples, progress, figures, norm_optimal, finite_t
         say("comparison: " + ", ".join(f"{k} = {v if not isinstance(v, float) else round(v, 2)}"
                                       for k, v in summary["comparison"].items()))
         out = RunOutputs(out_dir, say) if out_dir is not None else None
-        with StagedFiles(out, fig) if out is not None else contextlib.nullcontext() as staged:
+        # on an error the worker ends first, then the staged files are removed
+        with (StagedFiles(out, fig) if out is not None else contextlib.nullcontext()) as staged, \
+                fig.abort_on_error():
             if out is not None:
                 with clock:
                     _stage_csv(staged, designs)
