@@ -1,6 +1,11 @@
 """Design and case-study times (issue 12): MIMO ZPETC on the printer and on a 4x4, 30-state plant,
-and ``mimoilc printer`` end to end (the source's five designs with figures; the norm-optimal
-comparison added later reports its own time).
+and the printer study's own clocks in this process.
+
+The study's clocks start after the interpreter, the imports and the setup, so they are not
+``mimoilc printer`` end to end: that row (the goal of issue 12, start-up included, in a
+subprocess) is ``benchmarks/bench_printer.py``'s alone. Here the five designs' clock is only
+printed; the one row of the study is the norm-optimal comparison (a design added later that
+reports its own time), named as what it is.
 
 Run: ``python benchmarks/bench_designs_study.py``. Each time is the minimum of a few runs in
 this process (the machine is shared); the alternative is the obvious cheaper design in the same
@@ -72,10 +77,11 @@ def main():
         summary = run_printer_study(out_dir=f"{tmp}/all", progress=None, norm_optimal=True)
         t_all = time.perf_counter() - t0
     t_five, t_no = summary["five_designs_runtime_s"], summary["norm_optimal_runtime_s"]
-    print(f"printer study: {t_all:.1f} s in all; the source's five designs with figures "
-          f"{t_five:.1f} s, the norm-optimal comparison {t_no:.1f} s (the study's own clocks)")
-    result("mimoilc printer, five designs with figures", t_five)
-    result("mimoilc printer, norm-optimal comparison (added design)", t_no)
+    print(f"printer study in this process: {t_all:.1f} s in all; the source's five designs with "
+          f"figures {t_five:.1f} s, the norm-optimal comparison {t_no:.1f} s (the study's own "
+          "clocks, without start-up: the end-to-end row is bench_printer.py's)")
+    result("printer study, norm-optimal comparison (added design; the study's own clock, "
+           "in-process)", t_no)
 
 
 if __name__ == "__main__":
