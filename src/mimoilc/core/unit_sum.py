@@ -40,7 +40,7 @@ __all__ = ["UnitPlan", "unit_plan", "unit_plan_of", "loop_sigma_unit", "loop_sig
            "CHUNK", "THREADS", "THREAD_MIN_POINTS"]
 
 #: Frequencies per chunk.
-CHUNK = 2048
+CHUNK = 4096
 
 #: Threads for a long grid (at most the CPUs this process may use; 1: no threads).
 THREADS = 2
