@@ -5,8 +5,10 @@ Three routes, tried in this order when a model is first evaluated (the form is c
 
 1. **Modal**: a well-conditioned eigenvector basis of ``A`` (condition number at most
    :data:`MAX_BASIS_COND`) gives ``C V diag(1/(z - lambda)) V^-1 B``, a sum of first-order
-   terms. Above :data:`REFINE_COND` (small models) the residues come from an
-   extended-precision decomposition, so they do not lose the digits the condition costs.
+   terms. Above :data:`REFINE_COND` (small models; in :func:`response_entries` and the
+   criteria on :data:`REFINE_MIN_POINTS` points or more, above :data:`REFINE_LONG_COND`) the
+   residues come from an extended-precision decomposition, so they do not lose the digits the
+   condition costs.
 2. **Block-modal**: otherwise ``A`` is balanced (exact power-of-two scaling), brought to complex
    Schur form, its eigenvalues are grouped into clusters (equal or within a relative
    :data:`CLUSTER_TOL`), the clusters are made contiguous (LAPACK ``ztrexc``, which moves
@@ -63,7 +65,8 @@ MAX_CHECKED_COND = 1e12
 CHECK_RTOL = 1e-6
 
 #: Forms (diagonal, or with one near-zero series) with a basis condition above this get extended-
-#: precision coefficients (below: at most 4 digits lost; refining costs ~0.1 s per model).
+#: precision coefficients (below: at most 4 digits lost; refining a 16-state model costs ~20 ms
+#: CPU, and the printer MIMO ZPETC design builds four such models: see REFINE_LONG_COND).
 REFINE_COND = 1e4
 
 #: On grids of at least :data:`REFINE_MIN_POINTS` points (evaluating them costs about what
