@@ -91,6 +91,9 @@ def _worker(jobs, results, parent_pid: int) -> None:
             continue
         except (EOFError, OSError):
             return
+        except Exception as exc:  # noqa: BLE001 - a job that cannot be read: say so, end
+            results.send(("failed", None, _portable(exc), traceback.format_exc()))
+            return
         if job is None:
             return
         path, name, args, kwargs = job
@@ -106,6 +109,8 @@ def _worker(jobs, results, parent_pid: int) -> None:
             results.send(msg)
         except (EOFError, OSError):
             return
+        except Exception as exc:  # noqa: BLE001 - e.g. a warning that does not pickle
+            results.send(("failed", path, _portable(exc), traceback.format_exc()))
 
 
 class FigureRenderer:

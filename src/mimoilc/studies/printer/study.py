@@ -18,6 +18,13 @@ inverse ``L = SP^^-1`` on the unit circle, the best any ``L`` can do against tha
 the H-infinity filter is synthesised for it and the cut-off lowered in 5 % steps until E3 holds
 against the FRF with the synthesised filter.
 
+The figures (:mod:`~mimoilc.studies.printer.figures`) are drawn in a worker process
+(:mod:`mimoilc.studies._render`), each as soon as its data is known, while this process computes
+the next design; ``mimo_hinf_comp`` (it needs only MIMO ZPETC's ``Q``) is computed before
+``mimo_hinf`` for that (the lines, the summary and the CSV keep the table's order), and the
+finite-trial verdicts come after the last design's trials, while the last figures are drawn. The
+output files are renamed into the folder together, after the last figure succeeded.
+
 Every design also gets the exact finite-trial verdict: the spectral radius of the lifted trial map
 ``Q_N (I - L_N SP_N)`` on the design model for ``N = FINITE_N`` (theory pages: Finite trials).
 """
@@ -300,7 +307,13 @@ def run_printer_study(out_dir="printer_out", n_trials: int = 30, n_samples: int 
     -------
     dict
         The summary (also ``summary.json``); one :class:`~mimoilc.studies.report.DesignRecord`
-        per design under ``designs``.
+        per design under ``designs``. Clocks [s]: ``runtime_s`` (the whole study),
+        ``norm_optimal_runtime_s`` (the comparison, with its figures: it starts once the five
+        designs' files are ready), ``five_designs_runtime_s`` (the rest), and with figures
+        ``figures_runtime_s`` (the wall time the figures and the CSV cost this process: giving
+        the figures to the worker, waiting for it after the last design, copying the files),
+        ``figures_drawing_cpu_s`` (the drawing's CPU time, mostly on the worker's core) and
+        ``figures_drawn_in_worker``.
 
     Examples
     --------
