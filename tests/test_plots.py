@@ -143,3 +143,31 @@ def test_shared_mathtext_and_renderers_draw_the_same_pixels(tmp_path):
     assert not np.array_equal(imread(tmp_path / "shared1.png"), ref)  # the test can fail
     assert imread(tmp_path / "other_dpi.png").shape[:2] == (462, 770)
     assert plots._speed._mathtext()._parse_cached.cache_info().hits > 0
+
+
+def test_figures_drawn_in_threads_do_not_share_a_renderer(tmp_path):
+    """Two threads drawing figures of the same size at once get the pixels of one thread."""
+    import threading
+
+    from matplotlib.image import imread
+
+    plots._savefig(_log_figure(), tmp_path / "alone.png", 120)
+    errors = []
+
+    def draw(k):
+        try:
+            for j in range(3):
+                plots._savefig(_log_figure(), tmp_path / f"t{k}_{j}.png", 120)
+        except Exception as exc:  # pragma: no cover - reported below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=draw, args=(k,)) for k in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors
+    ref = imread(tmp_path / "alone.png")
+    for k in range(2):
+        for j in range(3):
+            assert np.array_equal(imread(tmp_path / f"t{k}_{j}.png"), ref), (k, j)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import os
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -63,20 +64,22 @@ def _savefig(fig, path, dpi: int) -> None:
         if fig.dpi != dpi:
             fig.set_dpi(dpi)
         key = (*canvas.get_width_height(physical=True), fig.dpi)
-        renderer = _RENDERERS.get(key)
+        shared = _LOCAL.__dict__.setdefault("renderers", {})
+        renderer = shared.get(key)
         if renderer is not None and getattr(canvas, "_lastKey", None) is None:
             canvas.renderer, canvas._lastKey = renderer, key
         renderer = canvas.get_renderer()
         if hasattr(renderer, "mathtext_parser"):
             renderer.mathtext_parser = _mathtext()
-        if len(_RENDERERS) < 8:
-            _RENDERERS.setdefault(key, renderer)
+        if len(shared) < 8:
+            shared.setdefault(key, renderer)
     fig.savefig(path, dpi=dpi, **({"pil_kwargs": dict(PNG_OPTIONS)} if png else {}))
 
 
-#: One Agg renderer per (width, height, dpi), shared by the figures of that size: matplotlib
-#: caches text extents per renderer, so tick and axis labels that recur are measured once.
-_RENDERERS: dict = {}
+#: One Agg renderer per (width, height, dpi) and thread, shared by the figures of that size:
+#: matplotlib caches text extents per renderer, so tick and axis labels that recur are measured
+#: once (per thread: figures drawn at the same time never share a renderer).
+_LOCAL = threading.local()
 
 
 @functools.cache
