@@ -24,6 +24,7 @@ solves per frequency, python-control, 128-bit ball arithmetic).
 from __future__ import annotations
 
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -243,11 +244,14 @@ def _gain(sections: list, zc: np.ndarray) -> np.ndarray:
 def _run(sp_plan, lbar_plan, shape, preview, sections, z, out):
     """:func:`loop_sigma_unit` on the points ``z`` into ``out`` (one thread's share)."""
     m0 = min(CHUNK, z.size)
-    P1 = np.empty((sp_plan.W.shape[1], m0), dtype=complex)
-    P2 = np.empty((lbar_plan.W.shape[1], m0), dtype=complex)
-    G = np.empty((sp_plan.W.shape[0], m0), dtype=complex)
-    Le = np.empty((lbar_plan.W.shape[0], m0), dtype=complex)
-    loop = np.empty((2, 4, m0), dtype=complex)
+    rows = [sp_plan.W.shape[1], lbar_plan.W.shape[1], sp_plan.W.shape[0],
+            lbar_plan.W.shape[0], 8]
+    buf = getattr(_LOCAL, "buf", None)  # reused: fresh megabytes cost ~1000 page faults a call
+    if buf is None or buf.size < sum(rows) * m0:
+        buf = _LOCAL.buf = np.empty(sum(rows) * m0, dtype=complex)
+    edges = np.cumsum([0] + rows) * m0
+    P1, P2, G, Le, loop = (buf[a:b].reshape(-1, m0) for a, b in zip(edges[:-1], edges[1:]))
+    loop = loop.reshape(2, 4, m0)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for s0 in range(0, z.size, CHUNK):
             zz = z[s0:s0 + CHUNK]
@@ -269,6 +273,7 @@ def _run(sp_plan, lbar_plan, shape, preview, sections, z, out):
 
 
 _POOL = []
+_LOCAL = threading.local()  # per thread: the work buffer of _run (the largest one needed)
 
 
 def _threads(n: int) -> int:
