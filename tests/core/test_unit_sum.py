@@ -91,7 +91,7 @@ def test_repeated_and_real_poles_match_dense_solves(rng):
     assert err <= 1e-11
 
 
-@pytest.mark.parametrize("p", [1, 2, 3])
+@pytest.mark.parametrize("p", [1, 2, 3, 4])
 def test_poles_near_the_circle(rng, p):
     """Poles within 1e-4 of the unit circle, evaluated at their angles (the peaks) and on a
     grid, against 128-bit arithmetic: the real arithmetic of the unit plan loses nothing
