@@ -29,6 +29,11 @@ cover the other cases:
 
 Cost: ``O(N q (K q + r)^2)`` for the factorisations and ``O((K q + r)^3)`` for the small
 problems, against ``O((N q)^3)`` for dense eigenvalues.
+
+Dense eigenvalues, where they are affordable, are not exact either: :func:`dense_radius_facts`
+takes exact facts from the dense map's structure (block triangular; block rows or columns
+zero outside their diagonal block) and otherwise states the accuracy of the computed radius
+(Bauer-Fike with the backward error), so that a radius within it of 1 decides nothing.
 """
 
 from __future__ import annotations
