@@ -80,3 +80,21 @@ def test_writer_failing_midway_keeps_the_old_file(tmp_path, monkeypatch, capsys,
     assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert str(target) in err
     assert target.read_bytes() == OLD
+
+
+def test_atomic_files_get_the_permissions_of_a_file_written_in_place(tmp_path):
+    """The temporary file (``mkstemp``: mode 0600) is renamed with the usual permissions: those
+    of the file it replaces, else 0666 less the umask, like ``open(path, 'w')``."""
+    import os
+    import stat
+
+    from mimoilc._files import atomic_write_text
+
+    plain = tmp_path / "plain.txt"
+    plain.write_text("x")
+    new = tmp_path / "new.txt"
+    atomic_write_text(new, "y")
+    assert stat.S_IMODE(new.stat().st_mode) == stat.S_IMODE(plain.stat().st_mode)
+    os.chmod(new, 0o640)
+    atomic_write_text(new, "z")                       # replaced: its mode is kept
+    assert stat.S_IMODE(new.stat().st_mode) == 0o640 and new.read_text() == "z"

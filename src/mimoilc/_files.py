@@ -14,6 +14,21 @@ from pathlib import Path
 
 __all__ = ["atomic_path", "atomic_write_text", "atomic_write_bytes"]
 
+_UMASK = os.umask(0o022)  # read once (os.umask only sets): new files get 0o666 & ~umask
+os.umask(_UMASK)
+
+
+def _final_mode(path: Path) -> int:
+    """Permissions for the renamed file: the replaced file's, else ``0o666 & ~umask``.
+
+    ``mkstemp`` creates its file with mode ``0o600``; without this an output would end up
+    readable by its owner only, unlike a file written in place.
+    """
+    try:
+        return path.stat().st_mode & 0o7777
+    except OSError:
+        return 0o666 & ~_UMASK
+
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[Path]:
@@ -21,7 +36,9 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
 
     The temporary name keeps ``path``'s suffix (``suffix`` overrides it) so that writers which
     pick a format by extension (``np.savez``, ``scipy.io.savemat``, matplotlib) behave as for
-    ``path``. On any exception the temporary file is removed and ``path`` is untouched.
+    ``path``. On any exception the temporary file is removed and ``path`` is untouched. The
+    renamed file gets the permissions of the file it replaces, or ``0o666`` less the umask for
+    a new one (as a file written in place would), not ``mkstemp``'s ``0o600``.
 
     Parameters
     ----------
@@ -52,6 +69,8 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     tmp = Path(tmp)
     try:
         yield tmp
+        with contextlib.suppress(OSError):  # e.g. a file system without permissions
+            os.chmod(tmp, _final_mode(path))
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
