@@ -37,7 +37,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from mimoilc.analysis import criteria as analysis
 from mimoilc.analysis.criteria import CriterionResult
@@ -46,6 +45,7 @@ from mimoilc.core.closedloop import closed_loop
 from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
 from mimoilc.core.frf import FRF
 from mimoilc.core.result import jsonable
+from mimoilc.core.threads import one_blas_thread
 from mimoilc.errors import DesignError
 from mimoilc.hinf.design import design_hinf
 from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
@@ -342,7 +342,7 @@ def run_printer_study(out_dir="printer_out", n_trials: int = 30, n_samples: int 
     """
     # the study's linear algebra is small (16..60 states): one BLAS thread is faster than
     # several competing for the cores (the numbers are the same to the last digit or two)
-    with threadpool_limits(limits=1, user_api="blas"):
+    with one_blas_thread():  # also slycot's BLAS, loaded later by the H-inf design
         return _run(out_dir, n_trials, n_samples, progress, figures, norm_optimal, finite_trial,
                     renderer)
 
