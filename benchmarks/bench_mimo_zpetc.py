@@ -19,7 +19,7 @@ Plants with unstable zeros (``nonminphase``): ``A, B`` of a ``control.drss`` mod
 states, ``D = I + 0.3 R`` and ``C = D K`` with ``K`` placing ``eig(A - B K)`` (the zeros of
 ``G``, SciPy ``place_poles``) at the given unstable zeros and random stable ones in ``|z| < 0.9``,
 then a one-sample delay per input: 30 states, strictly proper, zeros known exactly (no search).
-The Smith route runs on both (about 8 s and 46 s of CPU time; ``--no-smith-two`` skips the
+The Smith route runs on both (8-12 s and 46-73 s of CPU time in two runs on the shared machine; ``--no-smith-two`` skips the
 second, and the table then says it was not run). Times are CPU
 seconds of this process (``time.process_time``, best of the repeats) and wall seconds: on a
 shared machine compare CPU. The printer's design (two zeros near -1.44) now takes the
