@@ -214,3 +214,29 @@ def test_sos_filter_first_order_section_and_errors():
         sos_filter([[1.0, 0, 0, 0.0, 1.0, 0.0]], x)
     # an all-zero numerator gives zeros
     np.testing.assert_array_equal(sos_filter([[0.0, 0, 0, 1.0, 0.5, 0]], x), 0.0)
+
+
+@pytest.mark.parametrize("N", [2048, 2049, 4097, 2 * 2048 + 3])
+def test_block_boundaries(monkeypatch, N):
+    # blocks of 2048 samples (the smallest): the state crosses each boundary, the last block
+    # may be shorter than the filter's order
+    from mimoilc.core import recursions
+
+    monkeypatch.setattr(recursions, "BLOCK", 2048)
+    rng = np.random.default_rng(400 + N)
+    x = rng.standard_normal((N, 3))
+    a = np.real(np.poly(_poles(rng, 8, near=False)))
+    b = rng.standard_normal(9)
+    imp = np.zeros(N)
+    imp[0] = 1.0
+    bound = np.abs(b).sum() * np.abs(scipy.signal.lfilter([1.0], a, imp)).sum() * np.abs(x).max()
+    ref = scipy.signal.lfilter(b, a, x, axis=0)
+    assert np.abs(iir_filter(b, a, x, axis=0) - ref).max() <= TOL * bound
+    sos = _random_sos(rng, 6, near=True)
+    ref = scipy.signal.sosfilt(sos, x, axis=0)
+    assert np.abs(sos_filter(sos, x, axis=0) - ref).max() <= TOL * _bound(sos, x)
+    p = (1 - 1e-6) * np.exp(0.2j)
+    x0 = rng.standard_normal(3)
+    ref = scipy.signal.lfilter([1.0], [1.0, -p], x, axis=0, zi=(p * x0)[None, :])[0]
+    y = first_order(p, x, x0=x0, axis=0)
+    assert np.abs(y - ref).max() <= TOL * N * max(np.abs(x).max(), np.abs(x0).max())

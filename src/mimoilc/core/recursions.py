@@ -5,10 +5,18 @@ Every filter of mimoilc that runs over a trial is a linear recursion
 a banded lower-triangular Toeplitz system ``T_a y = T_b x``: the FIR part ``T_b x`` is a strided
 sum of ``len(b)`` shifted signals, and ``T_a`` (unit diagonal after ``a[0] = 1``, bandwidth
 ``kd = len(a) - 1``) is solved by LAPACK's banded triangular solve ``?tbtrs`` (``uplo='L'``,
-``diag='U'``): forward substitution in compiled code, ``O(kd N)`` per signal, the band stored
-once as ``(kd + 1, N)`` and shared by all columns. The operations are the recursion's own (fused
-multiply-adds where the BLAS uses them), so the results agree with ``scipy.signal.lfilter`` and
-``sosfilt`` to rounding, without importing ``scipy.signal`` (over a second of start-up).
+``diag='U'``): forward substitution in compiled code, ``O(kd N)`` per signal. The operations
+are the recursion's own (fused multiply-adds where the BLAS uses them), so the results agree
+with ``scipy.signal.lfilter`` and ``sosfilt`` to rounding, without importing ``scipy.signal``
+(over a second of start-up).
+
+Memory: the output is the only array of the signal's size. Both passes run in place in blocks of
+:data:`BLOCK` samples: the FIR pass from the last block back (a block reads only unchanged
+inputs), the solve forward, each block of each signal in place with the band of one block,
+``(kd + 1) x BLOCK`` (Toeplitz: the same for every block; the last few are cached), the outputs
+before a block entering its first ``kd`` right-hand sides. Speed (one core): a first-order
+recursion about as fast as ``lfilter``; second-order sections 2-3 times ``sosfilt``'s time (one
+pass per section and for its FIR part instead of one pass for the cascade).
 
 Initial conditions enter the first right-hand-side entries: ``x[k] = a x[k-1] + v[k]`` with
 ``x[-1] = x0`` is the zero-state recursion with ``v[0] + a x0``; for an IIR filter, the
@@ -20,12 +28,18 @@ other axis is a batch of independent signals.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from scipy.linalg import lapack
 
 from mimoilc.errors import ShapeError
 
-__all__ = ["first_order", "iir_filter", "sos_filter"]
+__all__ = ["first_order", "iir_filter", "sos_filter", "BLOCK"]
+
+#: Samples per block of the in-place passes: the solves and products run block by block (the
+#: band of one block is reused), so that a long trial needs no temporaries of its own size.
+BLOCK = 1 << 14
 
 
 def _as_rows(x: np.ndarray, axis: int, dtype) -> tuple[np.ndarray, tuple, int]:
@@ -41,6 +55,23 @@ def _as_rows(x: np.ndarray, axis: int, dtype) -> tuple[np.ndarray, tuple, int]:
 
 def _from_rows(rows: np.ndarray, shape: tuple, axis: int) -> np.ndarray:
     return np.moveaxis(rows.reshape(shape), -1, axis)
+
+
+def _band(a: np.ndarray, N: int) -> np.ndarray:
+    """LAPACK band storage ``(kd + 1, N)`` of the lower-triangular Toeplitz matrix of ``a``,
+    Fortran-ordered (filled as its C-ordered transpose, so that f2py passes it without a copy)."""
+    t = np.empty((N, a.size), dtype=a.dtype)
+    t[:] = a
+    return t.T
+
+
+@functools.lru_cache(maxsize=8)
+def _cached_band(coefficients: bytes, dtype: str, n: int) -> np.ndarray:
+    """:func:`_band` of one block, kept for the next call with the same filter (repeated
+    trials, Krylov iterations): at most 8 bands of ``(kd + 1) x n`` values, read-only."""
+    band = _band(np.frombuffer(coefficients, dtype=dtype).copy(), n)
+    band.setflags(write=False)
+    return band
 
 
 def _band_solve(band: np.ndarray, rows: np.ndarray) -> np.ndarray:
@@ -96,10 +127,7 @@ def first_order(a, v, x0=None, axis: int = -1) -> np.ndarray:
         return _from_rows(rows, shape, axis)
     if x0 is not None:
         rows[:, 0] += a * np.broadcast_to(np.asarray(x0, dtype=dtype), shape[:-1]).ravel()
-    band = np.empty((2, N), dtype=dtype)
-    band[0] = 1.0
-    band[1] = -a
-    return _from_rows(_band_solve(band, rows), shape, axis)
+    return _from_rows(_all_pole(np.array([1.0, -a], dtype=dtype), rows), shape, axis)
 
 
 def _degree(c: np.ndarray) -> int:
@@ -110,30 +138,68 @@ def _degree(c: np.ndarray) -> int:
     return n
 
 
+def _chunk(rows: np.ndarray) -> int:
+    """Samples per block of the in-place FIR pass (about ``BLOCK`` values per block)."""
+    return max(1, min(rows.shape[1], max(2048, BLOCK // max(1, rows.shape[0]))))
+
+
 def _fir(b: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    """``sum_j b[j] x[k - j]`` (zero before the start) of every row: a strided sum."""
+    """``x[k] <- sum_j b[j] x[k - j]`` (zero before the start) of every row, in place.
+
+    Blocks of samples from the last one back: a block reads only inputs of itself and of the
+    blocks before it, which are still unchanged; the temporaries are one block each.
+    """
     nb = _degree(b) + 1
+    M, N = rows.shape
     if nb == 0:
-        return np.zeros_like(rows)
-    out = np.multiply(rows, b[0])
-    N = rows.shape[1]
-    tmp = np.empty_like(out) if nb > 1 else None
-    for j in range(1, min(nb, N)):
-        if b[j] != 0:
-            t = np.multiply(rows[:, :N - j], b[j], out=tmp[:, :N - j])
-            out[:, j:] += t
-    return out
+        rows[:] = 0.0
+        return rows
+    if nb == 1:
+        rows *= b[0]
+        return rows
+    C = _chunk(rows)
+    T = np.empty((M, C), dtype=rows.dtype)
+    P = np.empty((M, C), dtype=rows.dtype)
+    for s in range(((N - 1) // C) * C, -1, -C):
+        e = min(s + C, N)
+        t, p = T[:, :e - s], P[:, :e - s]
+        np.multiply(rows[:, s:e], b[0], out=t)
+        for j in range(1, nb):
+            lo = max(0, j - s)  # samples s + i < j have no input j samples earlier
+            if b[j] != 0 and lo < e - s:
+                np.multiply(rows[:, s + lo - j:e - j], b[j], out=p[:, lo:])
+                t[:, lo:] += p[:, lo:]
+        rows[:, s:e] = t
+    return rows
 
 
 def _all_pole(a: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    """Solve ``a(z^-1) y = rows`` (``a[0] = 1``) in place by one banded triangular solve."""
+    """Solve ``a(z^-1) y = rows`` (``a[0] = 1``) in place, row by row and block by block.
+
+    One banded triangular solve per block of samples of a row, in place (a block of a row is
+    contiguous), with the band of one block (the matrix is Toeplitz: the same band for every
+    block, cached between calls); the outputs before a block enter its first ``kd``
+    right-hand sides, subtracted in the order the solve itself would (furthest first).
+    """
     kd = _degree(a)
     if kd <= 0:
         return rows
-    band = np.empty((kd + 1, rows.shape[1]), dtype=rows.dtype)
-    for i in range(kd + 1):
-        band[i] = a[i]
-    return _band_solve(band, rows)
+    M, N = rows.shape
+    C = min(N, BLOCK)
+    a = a[:kd + 1].astype(rows.dtype)
+    band = _cached_band(a.tobytes(), a.dtype.str, C)
+    for s in range(0, N, C):
+        e = min(s + C, N)
+        if s > 0:
+            for i in range(min(kd, e - s)):
+                for j in range(kd, i, -1):
+                    rows[:, s + i] -= a[j] * rows[:, s + i - j]
+        for r in range(M):
+            t = rows[r:r + 1, s:e]
+            out = _band_solve(band[:, :e - s], t)
+            if not np.may_share_memory(out, t):  # pragma: no cover - f2py made a copy
+                t[:] = out
+    return rows
 
 
 def _normalised(b, a) -> tuple[np.ndarray, np.ndarray]:
