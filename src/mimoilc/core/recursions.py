@@ -90,7 +90,7 @@ def first_order(a, v, x0=None, axis: int = -1) -> np.ndarray:
     """``x[k] = a x[k-1] + v[k]`` for ``k = 0..N-1`` with ``x[-1] = x0``.
 
     The recursion of one pole ``a`` (real or complex) applied to a batch of signals at once:
-    one banded triangular solve (LAPACK ``?tbtrs``, bandwidth 1), ``O(N)`` per signal. In
+    banded triangular solves (LAPACK ``?tbtrs``, bandwidth 1), ``O(N)`` per signal. In
     ``scipy.signal`` terms ``lfilter([1], [1, -a], v, axis, zi=a * x0)[0]``.
 
     Parameters
@@ -215,8 +215,8 @@ def _normalised(b, a) -> tuple[np.ndarray, np.ndarray]:
 def iir_filter(b, a, x, axis: int = -1, zi=None) -> np.ndarray:
     """``y`` with ``a(z^-1) y = b(z^-1) x`` along ``axis``: ``scipy.signal.lfilter(b, a, x)``.
 
-    The FIR part ``b`` is a strided sum, the recursive part one banded triangular solve of
-    bandwidth ``len(a) - 1`` (LAPACK ``?tbtrs``) for all signals: ``O((len(a) + len(b)) N)``.
+    The FIR part ``b`` is a strided sum, the recursive part banded triangular solves of
+    bandwidth ``len(a) - 1`` (LAPACK ``?tbtrs``): ``O((len(a) + len(b)) N)`` per signal.
 
     Parameters
     ----------
@@ -270,7 +270,7 @@ def sos_filter(sos, x, axis: int = -1) -> np.ndarray:
     """A cascade of second-order sections from rest: ``scipy.signal.sosfilt(sos, x, axis)``.
 
     Each section ``[b0, b1, b2, 1, a1, a2]`` is three strided products and one banded
-    triangular solve of bandwidth 2 (1 for a first-order section, ``a2 = 0``) for all signals.
+    triangular solve of bandwidth 2 (1 for a first-order section, ``a2 = 0``) per signal.
 
     Parameters
     ----------
