@@ -1,21 +1,22 @@
 """Benchmark of ``mimoilc printer`` end to end: the whole command, as a user runs it.
 
-The command runs as a subprocess (what the ``mimoilc`` console script runs, with ``printer
---out TMP --json``: a fresh interpreter each time, so start-up is included), three times in a
-row, never in parallel; the wall clock of each run is measured here and the study's own clocks
-are read from its JSON summary. Printed: the run with the median time and its split
+The goal of issue 12 is the command with the source's five designs and their figures in at most
+5 s; designs added later (the norm-optimal comparison) report their own time. So the goal is
+measured on ``mimoilc printer --no-norm-optimal --out TMP --json`` (exactly those five designs,
+their trials, verdicts, figures and CSV), run as a subprocess (what the ``mimoilc`` console
+script runs: a fresh interpreter each time, so start-up and exit are included), three times in a
+row, never in parallel, wall clock measured here. The whole command (with the norm-optimal
+comparison) runs once more beside it and is reported with the comparison's own clock. Printed:
+the median run with its split
 
-* start-up: the wall time outside the study (interpreter, imports, argument parsing, exit:
-  numpy, scipy with scipy.stats, which scipy.signal imports, and the library),
-* the source's five designs (setup, designs, trials, finite-trial verdicts; python-control and
-  with it matplotlib are imported here, by the lead filter's discretisation),
-* their figures and CSV,
-* the norm-optimal comparison (a design added later: it reports its own time and is not part
-  of the goal),
+* start-up and exit: the wall time outside the study (interpreter, imports, argument parsing,
+  starting and ending the figure worker),
+* the study (setup, designs, trials, finite-trial verdicts, figures; the figures are drawn by a
+  worker process while the next design runs, so only what they add to the wall is counted as
+  theirs: ``figures_runtime_s``),
 
-and the goal of issue 12: the command without the norm-optimal comparison in at most 5 s.
-The CPU time of the runs (user + system, all threads) and the load average are printed too:
-on a shared machine the wall clock includes waiting for a core.
+and the CPU time of the runs (user + system, both processes) and the load average: on a shared
+machine the wall clock includes waiting for a core.
 
 Run: ``python benchmarks/bench_printer.py`` (about a minute at low load). The last line is a
 ``RESULT {json}`` row that ``benchmarks/run_all.py`` collects into ``results.json``.
@@ -37,10 +38,12 @@ RUNS = 3
 ENTRY = "import sys; from mimoilc.cli import main; sys.exit(main())"
 
 
-def _one_run(out_dir: str) -> dict:
+def _one_run(out_dir: str, five_only: bool = True) -> dict:
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-c", ENTRY, "printer", "--out", out_dir, "--json"],
+    extra = ["--no-norm-optimal"] if five_only else []
+    proc = subprocess.run([sys.executable, "-c", ENTRY, "printer", "--out", out_dir, "--json",
+                           *extra],
                           capture_output=True, text=True,
                           env={**os.environ, "PYTHONWARNINGS": "ignore"})
     wall = time.perf_counter() - t0
@@ -58,7 +61,7 @@ def _one_run(out_dir: str) -> dict:
         "designs": study - no - figs,
         "figures": figs,
         "norm_optimal": no,
-        "five_designs_end_to_end": wall - no,
+        "five_designs_end_to_end": wall if five_only else None,
         "cpu": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
     }
 
@@ -69,23 +72,23 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         for k in range(RUNS):
             runs.append(_one_run(os.path.join(d, f"run{k}")))
+        whole = _one_run(os.path.join(d, "whole"), five_only=False)
     # the run with the median goal time, so that its split adds up
     med = sorted(runs, key=lambda r: r["five_designs_end_to_end"])[len(runs) // 2]
     ok = med["five_designs_end_to_end"] <= GOAL_S
     print(f"mimoilc printer end to end (subprocess, wall clock, the median of {RUNS} runs; "
           f"load average {load:.2f} at the start, {os.cpu_count()} cores)")
-    print(f"  whole command:                         {med['wall']:7.2f} s "
-          f"(CPU {med['cpu']:.2f} s)")
-    print(f"  start-up (interpreter, imports, exit): {med['startup']:7.2f} s")
-    print(f"  the five designs (setup, trials, ...): {med['designs']:7.2f} s")
-    print(f"  their figures and CSV:                 {med['figures']:7.2f} s")
-    print(f"  norm-optimal comparison (own time):    {med['norm_optimal']:7.2f} s")
-    print(f"  without the norm-optimal comparison:   {med['five_designs_end_to_end']:7.2f} s "
-          f"(goal <= {GOAL_S:g} s: {'met' if ok else 'not met'})")
-    print("  runs (wall s): " + ", ".join(f"{r['wall']:.2f}" for r in runs))
+    print(f"  printer --no-norm-optimal:             {med['wall']:7.2f} s "
+          f"(CPU {med['cpu']:.2f} s; goal <= {GOAL_S:g} s: {'met' if ok else 'not met'})")
+    print(f"    start-up and exit:                   {med['startup']:7.2f} s")
+    print(f"    the five designs (setup, trials, ...): {med['designs']:5.2f} s")
+    print(f"    what the figures added to the wall:  {med['figures']:7.2f} s")
+    print("    runs (wall s): " + ", ".join(f"{r['wall']:.2f}" for r in runs))
+    print(f"  whole command (one run):               {whole['wall']:7.2f} s "
+          f"(CPU {whole['cpu']:.2f} s; the norm-optimal comparison's own clock "
+          f"{whole['norm_optimal']:.2f} s)")
     print("RESULT " + json.dumps({
-        "name": "mimoilc printer end to end, five designs with figures (without the "
-                "norm-optimal comparison)",
+        "name": "mimoilc printer --no-norm-optimal end to end (the five designs with figures)",
         "mimoilc": med["five_designs_end_to_end"],
         "alternative": None,
         "alternative_name": None,
@@ -93,11 +96,12 @@ def main() -> None:
         "ratio": None,
         "goal_s": GOAL_S,
         "goal_met": ok,
-        "wall_whole_command": med["wall"],
+        "wall_five_designs": med["wall"],
         "startup": med["startup"],
         "designs": med["designs"],
         "figures": med["figures"],
-        "norm_optimal": med["norm_optimal"],
+        "wall_whole_command_with_norm_optimal": whole["wall"],
+        "norm_optimal": whole["norm_optimal"],
         "cpu": med["cpu"],
         "runs": RUNS,
         "load_average": load,

@@ -31,7 +31,8 @@ def cmd_printer(args) -> int:
 
         summary = run_printer_study(out_dir=args.out, n_trials=args.trials,
                                     progress=(lambda s: print(s, file=sys.stderr)) if args.json
-                                    else print, renderer=renderer)
+                                    else print, renderer=renderer,
+                                    norm_optimal=not args.no_norm_optimal)
     if args.json:
         print(json.dumps(jsonable(summary), allow_nan=False))
     return 0
@@ -63,5 +64,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("printer", help="the industrial printer case study")
     p.add_argument("--out", default="printer_out", help="output folder")
     p.add_argument("--trials", type=int, default=30)
+    p.add_argument("--no-norm-optimal", action="store_true",
+                   help="only the source's five designs (skip the norm-optimal comparison)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_printer)
