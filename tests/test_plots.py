@@ -171,3 +171,20 @@ def test_figures_drawn_in_threads_do_not_share_a_renderer(tmp_path):
     for k in range(2):
         for j in range(3):
             assert np.array_equal(imread(tmp_path / f"t{k}_{j}.png"), ref), (k, j)
+
+
+def test_the_shared_mathtext_parser_is_per_thread():
+    """matplotlib's fonts are per thread, and a parsed expression holds fonts: a parser shared by
+    two threads let one use the other's FreeType objects (``FT_Load_Glyph ... too many hints``
+    after figures drawn in two threads)."""
+    import threading
+
+    from mimoilc.plots import _speed
+
+    mine = _speed._mathtext()
+    assert _speed._mathtext() is mine
+    other = []
+    t = threading.Thread(target=lambda: other.append(_speed._mathtext()))
+    t.start()
+    t.join()
+    assert other and other[0] is not mine

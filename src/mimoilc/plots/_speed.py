@@ -82,18 +82,22 @@ def _savefig(fig, path, dpi: int) -> None:
 _LOCAL = threading.local()
 
 
-@functools.cache
 def _mathtext():
-    """One mathtext parser for every figure of the process.
+    """One mathtext parser for every figure drawn by this thread.
 
     matplotlib gives each renderer (each figure) its own parser, whose cache of parsed
     expressions dies with the figure: every log axis' tick labels (``10^{-3}``, in mathtext) were
     parsed anew for every figure, about a third of a Bode figure's drawing time. Shared, each
-    label is parsed once per size and dpi (the parser's cache holds 50).
+    label is parsed once per size and dpi (the parser's cache holds 50). Per thread, because a
+    parsed expression holds matplotlib's fonts, which are per thread (FreeType objects used from
+    two threads at once fail, e.g. ``FT_Load_Glyph ... too many hints``).
     """
-    from matplotlib.mathtext import MathTextParser
+    parser = getattr(_LOCAL, "mathtext", None)
+    if parser is None:
+        from matplotlib.mathtext import MathTextParser
 
-    return MathTextParser("path")
+        parser = _LOCAL.mathtext = MathTextParser("path")
+    return parser
 
 
 def warm_up() -> None:
