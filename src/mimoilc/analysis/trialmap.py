@@ -2,9 +2,10 @@
 upper bound on its norm.
 
 The lifted matrices of :mod:`mimoilc.analysis.lifted` are never formed: the Markov parameters
-of ``G = Lbar SP`` are computed once (``2 q`` simulations), ``G_N`` is applied as an FFT
-convolution (exact for ``N`` samples, ``O(N log N)``), the preview as a shift and ``Q`` by its
-second-order sections forward and backward, so one application of the map or its adjoint costs
+of ``G = Lbar SP`` are computed once (``q`` simulations), ``G_N`` is applied as an FFT
+convolution (exact for ``N`` samples, ``O(N log N)``), the preview as a shift and ``Q`` as the
+same kind of product with ``q_c``'s Markov parameters, forward and on the time-reversed signal
+(``Q_N = T^T T``), so one application of the map or its adjoint costs
 microseconds per sample and ``O(N)`` memory (:func:`predicted_cost`). The norm's *estimate* comes from
 Lanczos (``scipy.sparse.linalg.svds``: a lower bound, with a witness vector), the spectral
 radius's estimate from Arnoldi (``scipy.sparse.linalg.eigs``). Neither certifies anything by
@@ -94,6 +95,7 @@ class TrialMap:
             raise ShapeError(f"g_markov must be shaped ({self.N}, {self.q}, {self.q})")
         self._hG = g_markov
         self._G = BlockToeplitz(g_markov)
+        self._qT = None  # q_c's Toeplitz product, built at the first application
 
     @staticmethod
     def g_markov(sp, L: PreviewFilter, n_samples: int) -> np.ndarray:
@@ -108,13 +110,12 @@ class TrialMap:
 
     # ------------------------------------------------------------ application
     def _causal(self, v):
-        """``T v``: ``q_c`` of each channel from zero state (second-order sections, ``O(N)``)."""
-        if hasattr(self.Q, "channels"):
-            out = np.empty_like(v)
-            for i, ch in enumerate(self.Q.channels):
-                out[:, i] = ch.causal_filter(v[:, i])
-            return out
-        return self.Q.causal_filter(v)
+        """``T v``: ``q_c`` of each channel from zero state, as an FFT product with the Toeplitz
+        matrix of its Markov parameters (built once per ``Q``; exact to rounding)."""
+        if self._qT is None:
+            qc = StateSpaceModel(*_qc_realisation(self.Q, self.q), self.sp.Ts)
+            self._qT = BlockToeplitz(qc.markov(self.N))
+        return self._qT(v)
 
     def _qn(self, v):
         """``Q_N v``: ``T^T T v`` (forward-backward) or ``T T^T v`` (backward-forward); ``T^T``
