@@ -87,3 +87,22 @@ def test_failed_estimates_are_decided_by_the_certified_bound(pid_law, monkeypatc
     assert np.linalg.norm(M, 2) <= res.finite_radius_below * (1 + 1e-9)
     assert res.finite_radius_below < 1 - margin
     assert np.max(np.abs(np.linalg.eigvals(M))) < 1 - margin
+
+
+def test_q_by_fft_product_equals_q_by_sections(pid_law, monkeypatch):
+    """Up to ``TrialMap.SECTIONS_FROM`` samples ``q_c`` is an FFT product with its Markov
+    parameters, above it the second-order sections: the same map to rounding (both orders)."""
+    sp, L = pid_law
+    N = 700
+    x = np.random.default_rng(2).standard_normal((N, 2, 2))
+    for passes in ("forward-backward", "backward-forward"):
+        Q = ZeroPhaseFilter.butterworth(3, 0.2, 2, sp.Ts, passes=passes)
+        fft = TrialMap(sp, L, Q, N)
+        a, at = fft.apply(x), fft.apply_adjoint(x)
+        monkeypatch.setattr(TrialMap, "SECTIONS_FROM", 10)
+        sections = TrialMap(sp, L, Q, N)
+        b, bt = sections.apply(x), sections.apply_adjoint(x)
+        monkeypatch.undo()
+        assert fft._qT is not None and sections._qT is None      # the two routes were taken
+        assert np.allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max())
+        assert np.allclose(at, bt, rtol=0, atol=1e-12 * np.abs(bt).max())

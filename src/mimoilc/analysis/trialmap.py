@@ -1,15 +1,12 @@
 """The finite-trial map ``Q_N (I - L_N SP_N)`` of E2 as an ``O(N)`` operator, with a certified
 upper bound on its norm.
 
-The lifted matrices of :mod:`mimoilc.analysis.lifted` are never formed: the Markov parameters
-of ``G = Lbar SP`` are computed once (``q`` simulations), ``G_N`` is applied as an FFT
-convolution (exact for ``N`` samples, ``O(N log N)``), the preview as a shift and ``Q`` as the
-same kind of product with ``q_c``'s Markov parameters, forward and on the time-reversed signal
-(``Q_N = T^T T``), so one application of the map or its adjoint costs
-microseconds per sample and ``O(N)`` memory (:func:`predicted_cost`). The norm's *estimate* comes from
-Lanczos (``scipy.sparse.linalg.svds``: a lower bound, with a witness vector), the spectral
-radius's estimate from Arnoldi (``scipy.sparse.linalg.eigs``). Neither certifies anything by
-itself, so the structure gives an upper bound:
+The lifted matrices of :mod:`mimoilc.analysis.lifted` are never formed: ``G = Lbar SP``'s
+Markov parameters are computed once, ``G_N`` is applied as an FFT convolution (exact for ``N``
+samples), the preview as a shift, ``Q_N = T^T T`` by ``q_c`` forward and on the reversed signal:
+microseconds per sample, ``O(N)`` memory (:func:`predicted_cost`). The norm's *estimate* comes
+from Lanczos (``svds``: a lower bound, with a witness vector), the spectral radius's from Arnoldi
+(``eigs``). Neither certifies anything by itself, so the structure gives an upper bound:
 
 * every factor of the map is the compression ``P X P`` to ``[0, N)`` of a Laurent (two-sided
   Toeplitz) operator, and the map differs from the compression of the product,
@@ -69,13 +66,14 @@ class TrialMap:
 
     Examples
     --------
-    >>> import numpy as np
     >>> from mimoilc import StateSpaceModel, PreviewFilter
     >>> sp = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)
     >>> M = TrialMap(sp, PreviewFilter(StateSpaceModel.gain(1.0, 1e-3), 1), None, 100)
     >>> M.operator().shape
     (100, 100)
     """
+
+    SECTIONS_FROM = 20000  #: ``N`` above which ``q_c`` runs as sections (FFTs cost more there)
 
     def __init__(self, sp, L: PreviewFilter, Q, n_samples: int, *,
                  g_markov: np.ndarray | None = None) -> None:
@@ -95,7 +93,7 @@ class TrialMap:
             raise ShapeError(f"g_markov must be shaped ({self.N}, {self.q}, {self.q})")
         self._hG = g_markov
         self._G = BlockToeplitz(g_markov)
-        self._qT = None  # q_c's Toeplitz product, built at the first application
+        self._qT = None  # q_c's Toeplitz product, built at the first use
 
     @staticmethod
     def g_markov(sp, L: PreviewFilter, n_samples: int) -> np.ndarray:
@@ -110,8 +108,11 @@ class TrialMap:
 
     # ------------------------------------------------------------ application
     def _causal(self, v):
-        """``T v``: ``q_c`` of each channel from zero state, as an FFT product with the Toeplitz
-        matrix of its Markov parameters (built once per ``Q``; exact to rounding)."""
+        """``T v``: ``q_c`` from zero state (FFT product up to ``SECTIONS_FROM``, then sections)."""
+        if self.N > self.SECTIONS_FROM:
+            if not hasattr(self.Q, "channels"):
+                return self.Q.causal_filter(v)
+            return np.stack([c.causal_filter(v[:, i]) for i, c in enumerate(self.Q.channels)], 1)
         if self._qT is None:
             qc = StateSpaceModel(*_qc_realisation(self.Q, self.q), self.sp.Ts)
             self._qT = BlockToeplitz(qc.markov(self.N))
