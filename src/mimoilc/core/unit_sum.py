@@ -32,7 +32,7 @@ import numpy as np
 
 from mimoilc._validate import check_same_ts
 from mimoilc.core.evaluate import _plan, long_grid_form
-from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
+from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter, _poly_gain
 from mimoilc.core.linalg import default_grid, loop_sigma_entries
 from mimoilc.core.modal_sum import SumPlan, _one_blas_thread, unit_points
 from mimoilc.core.systems import StateSpaceModel
@@ -216,20 +216,6 @@ def _sections(Q) -> list:
     if Q.sos is None:
         return [(np.asarray(Q.b, float), np.asarray(Q.a, float))]
     return [(np.trim_zeros(sec[:3], "b"), np.trim_zeros(sec[3:], "b")) for sec in Q.sos]
-
-
-def _poly_gain(c: np.ndarray, zc: np.ndarray) -> np.ndarray:
-    """``|sum_k c[k] zc^k|^2``: the operations of ``core.filters._poly_gain`` (Horner)."""
-    if c.size < 2:
-        return np.full(zc.size, float(c[0]) ** 2 if c.size else 0.0)
-    y = np.multiply(zc, c[-1])
-    for k in range(c.size - 2, 0, -1):
-        y += c[k]
-        y *= zc
-    y += c[0]
-    v = y.view(float)
-    v *= v
-    return v[0::2] + v[1::2]
 
 
 def _gain(sections: list, zc: np.ndarray) -> np.ndarray:

@@ -3,7 +3,7 @@
 Fixed margins instead of ``tight_layout``; no labels on minor ticks; curves thinned to each pixel
 column's extremes (:func:`_thin`); ticks and grid lines with far fewer matplotlib objects
 (:func:`_lean_ticks`); PNGs encoded at zlib level 3 (:data:`PNG_OPTIONS`); one mathtext parser
-per process (:func:`_mathtext`: log tick labels parsed once, not once per figure) and one Agg
+per thread (:func:`_mathtext`: log tick labels parsed once, not once per figure) and one Agg
 renderer per figure size (text extents measured once).
 """
 
