@@ -102,16 +102,16 @@ def bench_trial():
         f = 1e-3 * rng.standard_normal((N, 2))
         rep = 5 if N <= 20_000 else (3 if N <= 200_000 else 2)
 
-        def trial():
+        def trial(e0=e0, f=f):  # bound now: the loop variables change in the next pass
             e = e0 - sp.simulate(f)
             return Q.apply(f + L.apply(e))
 
         t_trial = timeit(trial, rep)
-        t_sim = timeit(lambda: sp.simulate(f), rep)
+        t_sim = timeit(lambda f=f: sp.simulate(f), rep)
         row = f"{N:>9} | {t_trial:>12.4f}s | {t_sim:>8.4f}s |"
         if N <= 200_000:
             t = np.arange(N) * TS
-            t_fr = timeit(lambda: control.forced_response(sys_c, t, f.T), 1)
+            t_fr = timeit(lambda t=t, f=f: control.forced_response(sys_c, t, f.T), 1)
             y_ref = control.forced_response(sys_c, t, f.T).outputs.T
             err = np.max(np.abs(sp.simulate(f) - y_ref))
             assert err < 1e-8 * max(1.0, np.max(np.abs(y_ref))), err
@@ -124,7 +124,7 @@ def bench_trial():
             t_build = time.perf_counter() - t0
             fv, e0v = f.reshape(-1), e0.reshape(-1)
 
-            def lifted_update():
+            def lifted_update(e0v=e0v, fv=fv, SPn=SPn, Ln=Ln, Qn=Qn):
                 e = e0v - SPn @ fv
                 return Qn @ (fv + Ln @ e)
 
@@ -132,7 +132,7 @@ def bench_trial():
             diff = np.max(np.abs(lifted_update().reshape(N, 2) - trial()))
             assert diff < 1e-8, diff
             row += f" {t_lift:>9.4f}s | {t_build:>11.3f}s | {t_lift / t_trial:>6.1f}x"
-            del SPn, Ln, Qn
+            del SPn, Ln, Qn, lifted_update  # the defaults hold the matrices too
         else:
             row += f" {'(memory)':>10} | {'':>12} |"
         print(row)
