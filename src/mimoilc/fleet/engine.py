@@ -4,7 +4,9 @@ The work is a function ``fn(item) -> result`` over a list of items. Items are gr
 chunks (a Dask task is one chunk) so that scheduling overhead stays small against the work:
 about four chunks per worker, which keeps the workers busy to the end while each task still
 carries many items in a large sweep. Inside every task the BLAS thread pools are limited to
-one thread (``threadpoolctl``), under every scheduler, so that
+one thread (:func:`mimoilc.core.threads.one_blas_thread`, the library's one limiter: every
+loaded BLAS, also one loaded during the task such as slycot's; OpenMP pools are left alone),
+under every scheduler, so that
 
 - no result depends on how many threads BLAS happened to use (results are identical row for
   row whichever scheduler ran them), and
@@ -38,9 +40,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from threadpoolctl import threadpool_limits
-
 from mimoilc import _validate
+from mimoilc.core.threads import one_blas_thread
 
 # chunk_indices, dask_available and overhead_fraction are helpers of run_tasks and of the
 # benchmarks (importable, not part of the API)
@@ -105,7 +106,7 @@ def chunk_indices(n_items: int, n_workers: int, per_worker: int = 4) -> list[lis
 
 def _run_chunk(fn: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
     """One Dask task: ``fn`` over ``items`` with BLAS limited to one thread."""
-    with threadpool_limits(limits=1):
+    with one_blas_thread():
         return [fn(x) for x in items]
 
 
@@ -162,7 +163,7 @@ def run_tasks(fn: Callable[[Any], Any], items: Sequence[Any], *,
         scheduler = "synchronous"
     if scheduler == "synchronous":
         out = []
-        with threadpool_limits(limits=1):
+        with one_blas_thread():
             for x in items:
                 out.append(fn(x))
                 if progress is not None:
