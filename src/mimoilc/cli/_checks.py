@@ -9,6 +9,13 @@ import numpy as np
 from mimoilc import _validate
 from mimoilc.analysis import criteria
 
+# where E6 applies lives with the criteria (the fleet uses it too; re-exported here)
+from mimoilc.analysis.e6_scope import (
+    E6_NOT_DIAGONAL,
+    is_diagonal_law,
+    require_criterion_applies,
+)
+
 # the memory estimate of the finite-trial check lives with the check (re-exported here)
 from mimoilc.analysis.finite_trial import finite_trial_bytes, require_trial_memory
 from mimoilc.errors import OptionError
@@ -142,83 +149,6 @@ def _zero_fields(d, trial_length: int | None = None) -> dict:
                                      "how": d.info.get("reformulation", "") if hasattr(d, "info")
                                      else ""}
     return out
-
-
-#: Why E6 is no verdict for a non-diagonal L (text and JSON ``E6_note``).
-E6_NOT_DIAGONAL = ("E6 ignores interaction: it is the multi-loop criterion of a diagonal L; "
-                   "this L is not diagonal, so E3 is its condition")
-
-
-def is_diagonal_law(L, rtol: float = 1e-9) -> bool:
-    """Whether ``L`` is diagonal (a multi-loop law): its off-diagonal responses vanish.
-
-    Checked on 17 frequencies spread over ``(0, pi)`` (a non-zero rational entry of the
-    filter's order cannot vanish at all of them), relative to the largest ``|L|`` there.
-
-    Parameters
-    ----------
-    L : PreviewFilter, q x p
-
-    rtol : float
-        Off-diagonal entries at most ``rtol max |L|`` count as zero.
-
-    Returns
-    -------
-    bool
-        False for a non-square ``L``.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from mimoilc.core.preview import PreviewFilter
-    >>> from mimoilc.core.systems import StateSpaceModel
-    >>> diag = StateSpaceModel(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((2, 0)),
-    ...                        np.diag([2.0, 3.0]), 1.0)
-    >>> full = StateSpaceModel(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((2, 0)),
-    ...                        np.array([[2.0, 0.1], [0.0, 3.0]]), 1.0)
-    >>> is_diagonal_law(PreviewFilter(diag, 1)), is_diagonal_law(PreviewFilter(full, 1))
-    (True, False)
-    """
-    n_out, n_in = L.shape
-    if n_out != n_in:
-        return False
-    if n_out == 1:
-        return True
-    w = np.pi * (np.arange(1, 18) / 18.0) ** 1.3  # irregular: no accidental symmetry
-    H = np.abs(L.freqresp(w))
-    off = H * (1.0 - np.eye(n_out))
-    return bool(np.max(off) <= rtol * max(float(np.max(H)), np.finfo(float).tiny))
-
-
-def require_criterion_applies(criterion: str, L) -> None:
-    """Refuse E6 as the verdict of a non-diagonal ``L`` (:data:`E6_NOT_DIAGONAL`), before work.
-
-    Parameters
-    ----------
-    criterion : str
-        ``"E3"``, ``"E6"``, ``"E7"`` or ``"E8"``.
-    L : PreviewFilter
-
-    Raises
-    ------
-    OptionError
-        ``criterion`` is E6 and ``L`` is not diagonal.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from mimoilc.core.preview import PreviewFilter
-    >>> from mimoilc.core.systems import StateSpaceModel
-    >>> full = StateSpaceModel(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((2, 0)),
-    ...                        np.array([[2.0, 0.1], [0.0, 3.0]]), 1.0)
-    >>> require_criterion_applies("E6", PreviewFilter(full, 1))
-    Traceback (most recent call last):
-    ...
-    mimoilc.errors.OptionError: --criterion E6 is not a verdict for this L: E6 ignores interaction...
-    """
-    if str(criterion).upper() == "E6" and not is_diagonal_law(L):
-        raise OptionError(f"--criterion E6 is not a verdict for this L: {E6_NOT_DIAGONAL}; "
-                          "use E3 (or E7, the same condition)")
 
 
 def e6_report(target, L, Q, criterion: str) -> tuple[dict, list[str]]:

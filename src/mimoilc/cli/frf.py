@@ -25,7 +25,13 @@ import numpy as np
 from mimoilc._files import atomic_write_text
 from mimoilc.analysis.qtuning import DEFAULT_MARGIN, tune_q
 from mimoilc.analysis.robust import MultiResult, robust_criterion, tune_q_worst
-from mimoilc.cli._checks import FRF_ASSUMPTION, frf_sampling_time
+from mimoilc.cli._checks import (
+    E6_NOT_DIAGONAL,
+    FRF_ASSUMPTION,
+    e6_report,
+    frf_sampling_time,
+    require_criterion_applies,
+)
 from mimoilc.cli.common import emit
 from mimoilc.cli.qoptions import build_q, q_json, q_line
 from mimoilc.core.filters import ZeroPhaseFilter
@@ -162,8 +168,15 @@ def _vs_one(x: float) -> str:
 
 
 def _multi_check(frfs, names, Lof, Q, K, crit, q_tune, as_json, margin=None) -> int:
-    """Robust / worst-case verdicts on a set of FRFs (``frf check`` and ``check F1 F2 ...``)."""
+    """Robust / worst-case verdicts on a set of FRFs (``frf check`` and ``check F1 F2 ...``).
+
+    E6 is a verdict only for a diagonal ``L`` (as in ``check``): ``--criterion E6`` for another
+    is refused before any work, and beside another criterion E6 is printed per FRF, for a
+    non-diagonal ``L`` as informative only (JSON ``E6_applies``/``E6_note``).
+    """
     Ls = [Lof(f) for f in frfs]
+    for L in {id(L): L for L in Ls}.values():  # one filter, or the law on each FRF's grid
+        require_criterion_applies(crit, L)
     if q_tune is not None:
         if any(L is not Ls[0] for L in Ls):
             raise MimoIlcError("Q tuning with an frf-inverse law needs FRFs on one grid")
@@ -184,11 +197,21 @@ def _multi_check(frfs, names, Lof, Q, K, crit, q_tune, as_json, margin=None) -> 
                     "checked")
     out.update({"stability_checked": False, "assumes": FRF_ASSUMPTION})
     lines = []
-    for n, r in zip(names, multi.results):
+    applies = []
+    for n, r, f, L, row in zip(names, multi.results, frfs, Ls, out["frfs"]):
         lines.append(f"{n}:")
         lines += ["  " + x for x in r.describe().splitlines()]
         if r.robust is None and K is not None:
             lines.append("  (no data_std in this FRF: nominal verdict only)")
+        e6, e6_lines = e6_report(f, L, Q, crit)  # nominal, on the measured lines
+        row.update({k: v for k, v in e6.items() if k != "E6_note"})
+        lines += ["  " + x for x in e6_lines]
+        if e6:
+            applies.append(e6["E6_applies"])
+    if applies:
+        out["E6_applies"] = all(applies)
+        if not out["E6_applies"]:
+            out["E6_note"] = E6_NOT_DIAGONAL
     v = multi.worst.verdict
     if q_tune is not None:
         lines.append(f"Q tuned to the worst case: Butterworth order {q_tune}, cut-off "
