@@ -12,17 +12,26 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
 
 from mimoilc._files import atomic_write_text
+from mimoilc.analysis.e6_scope import require_criterion_applies
 from mimoilc.cli.common import emit
 from mimoilc.core.result import jsonable
 from mimoilc.errors import MimoIlcError, OptionError
 from mimoilc.fleet.engine import SCHEDULERS
 from mimoilc.fleet.robust import robust_q
-from mimoilc.fleet.table import SweepSpec, expand_inputs, summarise, sweep, write_table
+from mimoilc.fleet.table import (
+    SweepSpec,
+    design_input,
+    expand_inputs,
+    summarise,
+    sweep,
+    write_table,
+)
 from mimoilc.io import is_frf_file, load_fields, load_frf, load_loop
 from mimoilc.learning.lawfile import save_law
 from mimoilc.learning.lti import LtiLaw
@@ -65,6 +74,25 @@ def _spec(args) -> SweepSpec:
 def _target(path: str):
     fields = load_fields(path)
     return load_frf(path, fields) if is_frf_file(fields) else load_loop(path)[0]
+
+
+def _require_e6_applies(files: list[str], spec: SweepSpec) -> None:
+    """Refuse ``--criterion E6`` before the sweep when the first input that can be designed
+    gets a non-diagonal ``L`` (E6 is then a condition of nothing); later inputs are checked
+    per row (a non-diagonal one is refused in its row)."""
+    if spec.criterion != "E6":
+        return
+    probe = dataclasses.replace(spec, criterion="E3")
+    for f in files:
+        try:
+            L = design_input(f, probe)[3]
+        except (MimoIlcError, OSError):
+            continue  # its row will say why
+        try:
+            require_criterion_applies("E6", L)
+        except OptionError as exc:
+            raise OptionError(f"{exc} (the L of --method {spec.method} on {f})") from None
+        return
 
 
 def _robust_law(args, files: list[str], rows: list[dict]) -> dict:
@@ -117,6 +145,7 @@ def cmd_sweep(args) -> int:
     files = expand_inputs(args.inputs)
     if not files:
         raise OptionError("no input files found in " + " ".join(args.inputs))
+    _require_e6_applies(files, spec)
     update, close = _progress(len(files), "sweep")
     try:
         rows = sweep(files, spec, scheduler=args.scheduler, workers=args.workers,
@@ -134,9 +163,12 @@ def cmd_sweep(args) -> int:
              f"{summary['n_refused']} refused, {summary['n_missing']} missing; "
              f"{spec.criterion} holds on {summary['n_criterion_holds']}"]
     if summary["n_finite_trial_checked"]:
-        lines.append(f"finite trial of {spec.trial_length} samples converges on "
+        nc = summary["n_finite_trial_not_certified"]
+        lines.append(f"finite trial of {spec.trial_length} samples shown to converge on "
                      f"{summary['n_finite_trial_converges']} of "
-                     f"{summary['n_finite_trial_checked']} checked")
+                     f"{summary['n_finite_trial_checked']} checked"
+                     + (f", not certified on {nc} (see finite_trial_radius_check)" if nc
+                        else ""))
     if w is not None:
         lines.append(f"worst {spec.criterion}: {w['criterion_max']:.7g} ({w['input']})")
     for k, v in list(summary["refused"].items())[:10]:
@@ -187,8 +219,10 @@ def _monte_carlo(args) -> int:
     for name, v in res.laws.items():
         fr = v["fraction_finite_trial_converges"]
         fe = v["fraction_e3_holds"]
-        lines.append(f"  {name}: Q {v['q_cutoff_hz']:.4g} Hz; finite trial converges on "
-                     f"{'-' if fr is None else f'{100 * fr:.1f} %'}, E3 holds on "
+        nc = v.get("n_finite_trial_not_certified", 0)
+        lines.append(f"  {name}: Q {v['q_cutoff_hz']:.4g} Hz; finite trial shown to converge "
+                     f"on {'-' if fr is None else f'{100 * fr:.1f} %'}"
+                     + (f" (not certified on {nc})" if nc else "") + ", E3 holds on "
                      f"{'-' if fe is None else f'{100 * fe:.1f} %'} of "
                      f"{v['n_evaluated']}")
     if res.failures:
@@ -228,7 +262,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--margin", type=float, default=None,
                    help="tuning margin: criterion < 1 - margin (default: that of tune_q)")
     p.add_argument("--trial-length", type=int, default=None, metavar="N",
-                   help="exact finite-trial verdict for trials of N samples (models)")
+                   help="finite-trial check for trials of N samples (models): norm, spectral "
+                        "radius, what it rests on, and the verdict where certified")
     p.add_argument("--reference", default=None,
                    help="reference (.npy/.csv, N x p): r for loop files, e_0 for SP files")
     p.add_argument("--trials", type=int, default=10, help="trials simulated with --reference")

@@ -19,6 +19,7 @@ import numpy as np
 
 from mimoilc import _validate
 from mimoilc.analysis import criteria
+from mimoilc.analysis.e6_scope import require_criterion_applies
 from mimoilc.analysis.qtuning import DEFAULT_MARGIN, tune_q
 from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
 from mimoilc.core.result import DesignResult
@@ -97,7 +98,8 @@ def robust_q(members: Sequence[tuple[str, Any]], L: PreviewFilter, order: int, *
     order : int
         Butterworth order of Q.
     criterion : {"E3", "E6", "E7", "E8"}
-        Criterion to satisfy on every member.
+        Criterion to satisfy on every member (E6 only for a diagonal ``L``: it ignores the
+        interaction, so it is the condition of a multi-loop law only).
     margin : float, optional
         Require ``max < 1 - margin`` on every member (default that of :func:`mimoilc.tune_q`).
     max_steps : int
@@ -111,6 +113,8 @@ def robust_q(members: Sequence[tuple[str, Any]], L: PreviewFilter, order: int, *
     ------
     DesignError
         No member admits any cut-off, or the verification fails after ``max_steps`` steps.
+    OptionError
+        E6 for a non-diagonal ``L``.
 
     Examples
     --------
@@ -123,6 +127,7 @@ def robust_q(members: Sequence[tuple[str, Any]], L: PreviewFilter, order: int, *
     True
     """
     _validate.choice(criterion, _CRITERIA, "criterion")
+    require_criterion_applies(criterion, L)
     margin = DEFAULT_MARGIN if margin is None else margin
     order = _validate.integer(order, "order", minimum=1, maximum=12)
     if not members:

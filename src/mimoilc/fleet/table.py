@@ -9,10 +9,19 @@ Columns (:data:`COLUMNS`): ``input``, ``method``, ``preview``, ``q_order``,
 ``q_cutoff_rad_per_sample``, ``q_cutoff_hz``, ``criterion``, ``criterion_max``,
 ``criterion_worst_w``, ``criterion_holds`` (the named criterion, E3 by default, evaluated on the
 input: on its model, or on its own grid for an FRF), ``trial_length``, ``finite_trial_norm``,
-``finite_trial_spectral_radius``, ``finite_trial_converges`` (the exact verdict of
-:func:`mimoilc.lifted_convergence` for trials of ``trial_length`` samples, on models only; empty
-when not checked), ``initial_error_norm``, ``final_error_norm`` (``||e||_2`` of trial 0 and of
-the last simulated trial when a reference is given), ``seconds`` and ``error``.
+``finite_trial_spectral_radius``, ``finite_trial_converges`` (the finite-trial check of
+:func:`mimoilc.lifted_convergence` for trials of ``trial_length`` samples, on models only; the
+verdict is empty when not certified or not checked), ``finite_trial_method`` (``dense`` lifted
+matrices or the ``operator``: then the norm is a Lanczos lower bound and
+``finite_trial_norm_bound`` its proved upper bound), ``finite_trial_norm_bound``,
+``finite_trial_radius_check`` (what the radius rests on: ``dense`` eigenvalues with their
+accuracy, the map's ``structure``, a proved ``bound``, or an Arnoldi ``estimate``, which decides
+nothing), ``initial_error_norm``, ``final_error_norm`` (``||e||_2`` of trial 0 and of the last
+simulated trial when a reference is given), ``seconds`` and ``error``.
+
+E6 is a verdict only for a diagonal (multi-loop) ``L``
+(:func:`mimoilc.analysis.e6_scope.require_criterion_applies`): with ``criterion="E6"`` an input
+whose designed ``L`` is not diagonal is refused (its row says why) before any tuning.
 """
 
 from __future__ import annotations
@@ -33,6 +42,7 @@ import numpy as np
 from mimoilc import _validate
 from mimoilc._files import atomic_path, atomic_write_text
 from mimoilc.analysis import criteria
+from mimoilc.analysis.e6_scope import require_criterion_applies
 from mimoilc.analysis.qtuning import tune_q
 from mimoilc.analysis.trials import IlcProblem, run_trials
 from mimoilc.core.filters import ZeroPhaseFilter
@@ -41,13 +51,14 @@ from mimoilc.fleet.engine import TaskFailure, run_tasks
 from mimoilc.io import is_frf_file, load_fields, load_frf, load_loop
 from mimoilc.methods import available_methods, design, method_spec
 
-__all__ = ["COLUMNS", "SweepSpec", "expand_inputs", "sweep_row", "sweep", "summarise",
-           "write_table"]
+__all__ = ["COLUMNS", "SweepSpec", "expand_inputs", "design_input", "sweep_row", "sweep",
+           "summarise", "write_table"]
 
 COLUMNS = (
     "input", "method", "preview", "q_order", "q_cutoff_rad_per_sample", "q_cutoff_hz",
     "criterion", "criterion_max", "criterion_worst_w", "criterion_holds", "trial_length",
     "finite_trial_norm", "finite_trial_spectral_radius", "finite_trial_converges",
+    "finite_trial_method", "finite_trial_norm_bound", "finite_trial_radius_check",
     "initial_error_norm", "final_error_norm", "seconds", "error",
 )
 _CRITERIA = {"E3": criteria.e3, "E6": criteria.e6, "E7": criteria.e7, "E8": criteria.e8}
@@ -71,11 +82,12 @@ class SweepSpec:
     q_tune : bool
         Tune the highest cut-off for which ``criterion`` holds (on each input).
     criterion : {"E3", "E6", "E7", "E8"}
-        The criterion reported (and tuned to).
+        The criterion reported (and tuned to); E6 only for inputs whose ``L`` is diagonal.
     margin : float, optional
         Tuning margin: require ``max < 1 - margin`` (default that of :func:`mimoilc.tune_q`).
     trial_length : int, optional
-        Also give the exact finite-trial verdict for trials of this many samples.
+        Also check trials of this many samples (:func:`mimoilc.lifted_convergence`: norm,
+        spectral radius, what the radius rests on, and the verdict where it is certified).
     reference : str, optional
         A reference file (``.npy`` or ``.csv``, shape ``(N, p)``): with a loop input it is ``r``,
         with an ``SP`` input it is the trial-0 error; ``n_trials`` trials are simulated.
@@ -178,6 +190,55 @@ def _q_filter(spec: SweepSpec, n_channels: int, Ts: float) -> ZeroPhaseFilter | 
     return ZeroPhaseFilter.butterworth(spec.q_order, spec.q_cutoff, n_channels, Ts)
 
 
+def design_input(path: str, spec: SweepSpec):
+    """Load one input and design its learning filter as :func:`sweep_row` does.
+
+    Parameters
+    ----------
+    path : str
+        A plant, loop or FRF file.
+    spec : SweepSpec
+
+    Returns
+    -------
+    target : StateSpaceModel or FRF
+        ``SP`` (the model, or the measured FRF).
+    s : StateSpaceModel or None
+        The loop's ``S`` when the input is a loop file.
+    model : StateSpaceModel or None
+        ``target`` when it is a model (``None`` for an FRF).
+    L : PreviewFilter
+    q_fixed : ZeroPhaseFilter or None
+        The fixed Q of ``spec`` (``None`` when tuned or ``Q = I``).
+
+    Raises
+    ------
+    MimoIlcError, OSError
+        The input cannot be read or designed; E6 asked for a non-diagonal ``L``.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> plant = os.path.join(tempfile.mkdtemp(), "sp.npz")
+    >>> np.savez(plant, A=[[0.5]], B=[[1.0]], C=[[0.5]], D=[[0.0]], Ts=1e-3)
+    >>> target, s, model, L, q = design_input(plant, SweepSpec("mimo-zpetc"))
+    >>> L.preview, model is target, q is None
+    (1, True, True)
+    """
+    fields = load_fields(path)
+    if is_frf_file(fields):
+        target, s, model = load_frf(path, fields), None, None
+    else:
+        target, s = load_loop(path)
+        model = target
+    q_fixed = _q_filter(spec, target.shape[1], target.Ts)
+    uses_preview = method_spec(spec.method).uses_preview
+    d = design(target, spec.method, preview=spec.preview if uses_preview else None, Q=q_fixed)
+    require_criterion_applies(spec.criterion, d.filter)  # E6: a diagonal L only
+    return target, s, model, d.filter, q_fixed
+
+
 def sweep_row(job: tuple[str, SweepSpec]) -> dict[str, Any]:
     """One row of the table: design for one input, verify, optionally simulate.
 
@@ -211,19 +272,7 @@ def sweep_row(job: tuple[str, SweepSpec]) -> dict[str, Any]:
     row.update(input=path, method=spec.method, criterion=spec.criterion, error="")
     t0 = time.perf_counter()
     try:
-        fields = load_fields(path)
-        if is_frf_file(fields):
-            target, s = load_frf(path, fields), None
-            model = None
-        else:
-            target, s = load_loop(path)
-            model = target
-        n_in = target.shape[1]
-        q_fixed = _q_filter(spec, n_in, target.Ts)
-        uses_preview = method_spec(spec.method).uses_preview
-        d = design(target, spec.method, preview=spec.preview if uses_preview else None,
-                   Q=q_fixed)
-        L = d.filter
+        target, s, model, L, q_fixed = design_input(path, spec)
         row["preview"] = int(L.preview)
         if spec.q_tune:
             kw = {} if spec.margin is None else {"margin": spec.margin}
@@ -245,7 +294,11 @@ def sweep_row(job: tuple[str, SweepSpec]) -> dict[str, Any]:
                        finite_trial_norm=float(lc.norm),
                        finite_trial_spectral_radius=(None if lc.spectral_radius is None
                                                      else float(lc.spectral_radius)),
-                       finite_trial_converges=lc.converges)  # None: not certified
+                       finite_trial_converges=lc.converges,  # None: not certified
+                       finite_trial_method=lc.method,
+                       finite_trial_norm_bound=(None if lc.norm_bound is None
+                                                else float(lc.norm_bound)),
+                       finite_trial_radius_check=lc.radius_check)
         if spec.reference is not None:
             if model is None:
                 raise OptionError("simulated trials need a model, not an FRF")
@@ -392,7 +445,9 @@ def summarise(rows: list[dict[str, Any]], spec: SweepSpec) -> dict[str, Any]:
     -------
     dict
         JSON-safe: ``n_inputs``, ``n_designed``, ``n_refused``, ``n_missing``,
-        ``n_criterion_holds``, ``n_finite_trial_checked``, ``n_finite_trial_converges``, ``worst``
+        ``n_criterion_holds``, ``n_finite_trial_checked`` (designed rows with a finite-trial
+        check), ``n_finite_trial_converges`` (shown to converge),
+        ``n_finite_trial_not_certified`` (neither shown to converge nor not to), ``worst``
         (input and value of the largest criterion maximum), ``q_cutoff_hz`` and
         ``final_error_norm`` quantiles, ``refused`` (input -> message), ``spec``.
 
@@ -412,7 +467,7 @@ def summarise(rows: list[dict[str, Any]], spec: SweepSpec) -> dict[str, Any]:
     ok = [r for r in rows if not r["error"]]
     missing = [r for r in rows if r["error"].startswith("missing:")]
     worst = max(ok, key=lambda r: r["criterion_max"], default=None)
-    checked = [r for r in ok if r["finite_trial_converges"] is not None]
+    checked = [r for r in ok if r["trial_length"] is not None]
     return {
         "n_inputs": len(rows),
         "n_designed": len(ok),
@@ -420,7 +475,9 @@ def summarise(rows: list[dict[str, Any]], spec: SweepSpec) -> dict[str, Any]:
         "n_missing": len(missing),
         "n_criterion_holds": sum(bool(r["criterion_holds"]) for r in ok),
         "n_finite_trial_checked": len(checked),
-        "n_finite_trial_converges": sum(bool(r["finite_trial_converges"]) for r in checked),
+        "n_finite_trial_converges": sum(r["finite_trial_converges"] is True for r in checked),
+        "n_finite_trial_not_certified": sum(r["finite_trial_converges"] is None
+                                            for r in checked),
         "worst": None if worst is None else {
             "input": worst["input"], "criterion": spec.criterion,
             "criterion_max": worst["criterion_max"],

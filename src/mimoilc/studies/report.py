@@ -4,9 +4,11 @@ Both studies (the printer, Example 7) describe each design by a :class:`DesignRe
 :func:`design_record`, so their ``summary.json`` files share the same keys: the robustness
 filter in both units (``q_cutoff_hz`` and ``q_cutoff_rad_per_sample``), the criterion that was
 checked and where (``criterion_evaluated_on``; ``criterion_holds`` is its verdict), the
-trials, and the exact finite-trial verdict (spectral radius of the lifted trial map
-``Q_N (I - L_N SP_N)`` for ``N = FINITE_N``, theory pages: Finite trials). A value that was not computed is
-``None``.
+trials, and the finite-trial check (spectral radius of the lifted trial map
+``Q_N (I - L_N SP_N)`` for ``N = FINITE_N``, theory pages: Finite trials) with what it rests on
+(``finite_trial_radius_check``: dense eigenvalues with their accuracy, the map's structure, a
+proved bound or an estimate; ``finite_trial_basis`` says it in words) and its verdict
+``finite_trial_converges`` (``None``: not certified). A value that was not computed is ``None``.
 
 :class:`RunOutputs` writes every file of a run atomically (:func:`mimoilc._files.atomic_path`)
 and ``summary.json`` last, as the manifest of the run (``manifest``: the file names written). A
@@ -34,7 +36,7 @@ from mimoilc.io import prepare_output_dir
 
 __all__ = ["FINITE_N", "DesignRecord", "design_record", "RunOutputs"]
 
-#: Trial length of the exact finite-trial (lifted) verdict of every design in the studies.
+#: Trial length of the finite-trial (lifted) check of every design in the studies.
 FINITE_N = 200
 
 
@@ -64,8 +66,8 @@ class DesignRecord:
     asymptotic_error_norm : float or None
         The last trial's error norm, if no trial exceeded trial 0's.
     asymptotic_error_norm_lifted : float or None
-        ``||e_inf||_2`` of the exact finite-trial fixed point (lifted, E5 for finite ``N``),
-        where computed.
+        ``||e_inf||_2`` of the finite-trial fixed point (lifted, E5 for finite ``N``, one dense
+        solve), where computed.
     diverged_at_trial : int or None
         First trial with an error norm above trial 0's (learning made it worse).
     max_error_growth : float
@@ -73,11 +75,24 @@ class DesignRecord:
     asymptotic_error_gain_max : float or None
         Largest gain of the frequency-domain fixed point (E5), where computed.
     finite_trial_n : int or None
-        ``N`` of the finite-trial verdict.
+        ``N`` of the finite-trial check.
     finite_trial_spectral_radius : float or None
-        Spectral radius of ``Q_N (I - L_N SP_N)`` on ``finite_trial_evaluated_on``.
+        Spectral radius of ``Q_N (I - L_N SP_N)`` on ``finite_trial_evaluated_on``, as
+        ``finite_trial_radius_check`` obtained it.
     finite_trial_evaluated_on : str or None
-        The plant of that verdict (``"design model"``).
+        The plant of that check (``"design model"``).
+    finite_trial_radius_check : {"dense", "structure", "bound", "estimate"} or None
+        What the radius rests on: dense eigenvalues (accurate to what ``finite_trial_basis``
+        says), the structure of the map (exact), a proved upper bound
+        (``finite_trial_radius_below``; the value is then an estimate) or an Arnoldi estimate
+        alone (no verdict); ``None`` when the caller gave a radius without its basis.
+    finite_trial_radius_below : float or None
+        Proved: the spectral radius is below this.
+    finite_trial_converges : bool or None
+        The verdict: True when the radius is shown below 1, False when shown at or above 1,
+        ``None`` when not certified (or not checked).
+    finite_trial_basis : str or None
+        The basis in words (e.g. ``"dense eigenvalues, accurate to 1e-12"``).
     published : dict or None
         The source's values for this design, where it gives them.
     extra : dict
@@ -122,6 +137,10 @@ class DesignRecord:
     finite_trial_n: int | None
     finite_trial_spectral_radius: float | None
     finite_trial_evaluated_on: str | None
+    finite_trial_radius_check: str | None = None
+    finite_trial_radius_below: float | None = None
+    finite_trial_converges: bool | None = None
+    finite_trial_basis: str | None = None
     published: dict | None = None
     extra: dict = field(default_factory=dict)
 
@@ -132,8 +151,47 @@ class DesignRecord:
         return jsonable(out)
 
 
+def _basis_of_check(lc) -> dict:
+    """The record's finite-trial fields from a :class:`LiftedConvergence`."""
+    check, r, err = lc.radius_check, lc.spectral_radius, lc.radius_error
+    note = f" ({lc.radius_note})" if lc.radius_note else ""
+    if check == "structure":
+        basis = "exact by the structure of the map" + note
+    elif check in ("dense", "exact"):
+        basis = ("dense eigenvalues of the lifted map, " + (
+            f"accurate to {err:.1g}" if err is not None and np.isfinite(err) else
+            "accuracy unknown" if err is not None else "accuracy not estimated"))
+    elif check == "bound" and lc.radius_below is not None:
+        basis = f"proved below {lc.radius_below:.7g}{note}; the value is an Arnoldi estimate"
+    else:
+        basis = "Arnoldi estimate, not a certificate"
+    return {"spectral_radius": r, "check": check, "below": lc.radius_below,
+            "converges": lc.converges, "basis": basis}
+
+
+def _basis_of_tuning(r: float, check: str | None, below: float | None) -> dict:
+    """The fields for a radius reused from :func:`limit_for_finite_trials` (its ``finite_check``)."""
+    if check is None:  # a value given without its basis: no verdict claimed
+        return {"spectral_radius": r, "check": None, "below": None, "converges": None,
+                "basis": None}
+    if check == "structure":
+        return {"spectral_radius": r, "check": check, "below": below,
+                "converges": bool(r < 1.0), "basis": "exact by the structure of the map"}
+    shown = below is not None and below <= 1.0
+    if check == "dense":
+        basis = ("dense eigenvalues of the lifted map" + (
+            f", accurate to {below - r:.1g}" if below is not None and below >= r else ""))
+    else:
+        basis = (f"proved below {below:.7g}; the value is an Arnoldi estimate"
+                 if below is not None else "Arnoldi estimate, not a certificate")
+    return {"spectral_radius": r, "check": check, "below": below,
+            "converges": True if shown else None, "basis": basis}
+
+
 def design_record(L, Q, crit, hist, *, finite_model=None, finite_n: int | None = None,
-                  finite_spectral_radius: float | None = None, fixed_point_model=None,
+                  finite_spectral_radius: float | None = None,
+                  finite_check: str | None = None, finite_radius_below: float | None = None,
+                  fixed_point_model=None,
                   w=None, lifted_problem=None, published: dict | None = None,
                   extra: dict | None = None) -> DesignRecord:
     """Build the :class:`DesignRecord` of one design from what the study computed.
@@ -149,10 +207,14 @@ def design_record(L, Q, crit, hist, *, finite_model=None, finite_n: int | None =
     hist : TrialHistory
         The simulated trials.
     finite_model : StateSpaceModel, optional
-        Compute the finite-trial verdict on this model for ``N = FINITE_N``, unless
+        Compute the finite-trial check on this model for ``N = FINITE_N``
+        (:func:`mimoilc.lifted_convergence`, with what its radius rests on), unless
         ``finite_spectral_radius`` is given (e.g. by :func:`limit_for_finite_trials`).
     finite_n, finite_spectral_radius : optional
-        An already computed finite-trial verdict (reused, not recomputed).
+        An already computed finite-trial radius (reused, not recomputed).
+    finite_check, finite_radius_below : optional
+        What that radius rests on (``QTuning.finite_check`` and ``finite_radius_below``):
+        without them the record carries the value but no basis and no verdict.
     fixed_point_model : StateSpaceModel, optional
         With ``w``: the largest gain of the frequency-domain fixed point E5 when ``crit`` holds.
     w : ndarray, optional
@@ -183,13 +245,17 @@ def design_record(L, Q, crit, hist, *, finite_model=None, finite_n: int | None =
     (True, 1, None, 200)
     >>> rec.error_norm[1] < 1e-12 * rec.error_norm[0], round(rec.finite_trial_spectral_radius, 9)
     (True, 1.0)
+    >>> rec.finite_trial_radius_check, rec.finite_trial_converges
+    ('structure', False)
     """
     norms = [float(x) for x in hist.error_norm]
     diverged_at = hist.first_trial_above(1.0)
-    if finite_spectral_radius is None and finite_model is not None:
+    fin = None
+    if finite_spectral_radius is not None:
+        fin = _basis_of_tuning(float(finite_spectral_radius), finite_check, finite_radius_below)
+    elif finite_model is not None:
         finite_n = FINITE_N
-        finite_spectral_radius = criteria.lifted_convergence(finite_model, L, Q,
-                                                             FINITE_N).spectral_radius
+        fin = _basis_of_check(criteria.lifted_convergence(finite_model, L, Q, FINITE_N))
     gain_max = None
     if fixed_point_model is not None and crit.holds:
         fp = criteria.fixed_points(fixed_point_model, L, Q, w=w)
@@ -217,10 +283,15 @@ def design_record(L, Q, crit, hist, *, finite_model=None, finite_n: int | None =
         diverged_at_trial=diverged_at,
         max_error_growth=float(max(norms) / norms[0]),
         asymptotic_error_gain_max=gain_max,
-        finite_trial_n=None if finite_spectral_radius is None else int(finite_n),
-        finite_trial_spectral_radius=(None if finite_spectral_radius is None
-                                      else float(finite_spectral_radius)),
-        finite_trial_evaluated_on=None if finite_spectral_radius is None else "design model",
+        finite_trial_n=None if fin is None else int(finite_n),
+        finite_trial_spectral_radius=(None if fin is None or fin["spectral_radius"] is None
+                                      else float(fin["spectral_radius"])),
+        finite_trial_evaluated_on=None if fin is None else "design model",
+        finite_trial_radius_check=None if fin is None else fin["check"],
+        finite_trial_radius_below=(None if fin is None or fin["below"] is None
+                                   else float(fin["below"])),
+        finite_trial_converges=None if fin is None else fin["converges"],
+        finite_trial_basis=None if fin is None else fin["basis"],
         published=published,
         extra=dict(extra or {}),
     )

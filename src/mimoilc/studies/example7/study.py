@@ -13,7 +13,10 @@ Every tuned cut-off is then checked on finite trials: E3 is the long-trial limit
 filter with a large high-frequency gain (the MIMO ZPETC filter here: ``|1 - phi|`` reaches about
 420 at Nyquist for the zero at 1.1025) can make the lifted trial map diverge through its
 start-of-trial modes although E3 holds. The cut-off is lowered until the lifted map for
-``N = FINITE_N`` has spectral radius below ``1 - FINITE_MARGIN``; both cut-offs are reported. Both orders of the zero-phase passes are tried
+``N = FINITE_N`` has spectral radius below ``1 - FINITE_MARGIN``, shown by dense eigenvalues with
+their accuracy, the map's structure or a proved bound (each design's ``finite_trial_radius_check``
+and ``finite_trial_basis`` say which); both cut-offs are reported. Both orders of the zero-phase
+passes are tried
 (forward-backward ``T^T T`` and backward-forward ``T T^T``: the same ``|Q|``); for the MIMO ZPETC
 and H-infinity filters the backward-forward order keeps nearly the whole E3 cut-off.
 """
@@ -144,6 +147,7 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
     no_designs = {"multiloop_robust": (L_ml, q8, h8)}  # for the norm-optimal comparison
     summary["designs"]["multiloop_robust"] = design_record(
         L_ml, q8, c8, h8, finite_n=t8.finite_n, finite_spectral_radius=t8.finite_spectral_radius,
+        finite_check=t8.finite_check, finite_radius_below=t8.finite_radius_below,
         fixed_point_model=g, w=w, lifted_problem=prob,
         published={"q_cutoff_rad_per_sample": PUBLISHED_CUTOFF},
         extra=_tuning_fields(t8_freq, t8)).as_dict()
@@ -179,7 +183,8 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
         cm = analysis.e3(g, L_m, t.filter, w)
         hm = run_trials(prob, L_m, t.filter, n_trials)
         record(name, label, L_m, t.filter, cm, hm, _tuning_fields(t_freq, t),
-               {"finite_n": t.finite_n, "finite_spectral_radius": t.finite_spectral_radius})
+               {"finite_n": t.finite_n, "finite_spectral_radius": t.finite_spectral_radius,
+                "finite_check": t.finite_check, "finite_radius_below": t.finite_radius_below})
         qm = t.filter if qm is None else qm  # the H-infinity comparison uses ZPETC's Q
         if name == "mimo_zpetc":
             no_designs[name] = (L_m, t.filter, hm)

@@ -8,7 +8,9 @@ draws ``K`` surrogate machines around the nominal (true) parameters of
 lead feedback (tuned once on the nominal machine, as a production line would ship it), and
 asks, for learning laws designed once on the nominal design model: does the finite trial of
 ``N`` samples converge on this machine (spectral radius of the lifted trial map
-``Q_N (I - L_N SP_N)`` below 1, :func:`mimoilc.lifted_convergence`), and does E3 hold on it?
+``Q_N (I - L_N SP_N)`` shown below 1 by :func:`mimoilc.lifted_convergence`: dense eigenvalues
+with their accuracy, the map's structure or a proved bound; a machine where it is not certified
+is counted apart), and does E3 hold on it?
 
 Laws compared: multi-loop ZPETC with its E8-tuned Q, MIMO ZPETC with its E3-tuned Q (both
 tuned on the nominal design model's ``SP``, which is what an engineer with one machine has), and
@@ -162,13 +164,18 @@ class MonteCarloResult:
     Attributes
     ----------
     laws : dict
-        Law name -> ``{"q_order", "q_cutoff_hz", "fraction_finite_trial_converges",
-        "fraction_e3_holds", "spectral_radius": [...], "e3_max": [...]}`` (lists in draw order;
-        ``None`` for a machine whose evaluation failed).
+        Law name -> ``{"q_order", "q_cutoff_hz", "n_evaluated",
+        "fraction_finite_trial_converges", "n_finite_trial_not_certified", "fraction_e3_holds",
+        "spectral_radius": [...], "radius_check": [...], "finite_trial_converges": [...],
+        "e3_max": [...]}`` (lists in draw order; ``None`` for a machine whose evaluation
+        failed). ``radius_check`` says what each radius rests on (``"dense"``, ``"structure"``,
+        ``"bound"``, ``"estimate"``, as :class:`mimoilc.LiftedConvergence`);
+        ``finite_trial_converges`` is the verdict (``None``: not certified), and the fraction
+        counts the machines shown to converge.
     n_machines : int
         ``K``.
     trial_length : int
-        ``N`` of the finite-trial verdict.
+        ``N`` of the finite-trial check.
     seed : int
         The generator's seed.
     spread : dict
@@ -211,7 +218,8 @@ def _machine_sp(params: PrinterParameters, C):
 
 
 def _evaluate(job):
-    """One machine: E3 maximum and finite-trial spectral radius of every law on its SP."""
+    """One machine: E3 maximum, finite-trial spectral radius, its basis and the verdict of
+    every law on its SP."""
     index, params, C, laws, n = job
     try:
         sp = _machine_sp(params, C)
@@ -221,7 +229,8 @@ def _evaluate(job):
     for name, (L, Q) in laws.items():
         e3 = float(criteria.e3(sp, L, Q).max)
         lc = criteria.lifted_convergence(sp, L, Q, n)
-        out[name] = (e3, float(lc.spectral_radius))
+        rho = None if lc.spectral_radius is None else float(lc.spectral_radius)
+        out[name] = (e3, rho, lc.radius_check, lc.converges)
     return out
 
 
@@ -240,7 +249,7 @@ def printer_monte_carlo(n_machines: int, seed: int = 0, *, spread: dict | None =
     spread : dict, optional
         Parameter -> relative standard deviation (:data:`DEFAULT_SPREAD`).
     trial_length : int
-        ``N`` of the exact finite-trial verdict (the study's lifted check uses 200 samples).
+        ``N`` of the finite-trial check (the study's lifted check uses 200 samples).
     scheduler, workers, progress, notice
         As :func:`mimoilc.fleet.run_tasks`.
 
@@ -289,7 +298,10 @@ def printer_monte_carlo(n_machines: int, seed: int = 0, *, spread: dict | None =
                         progress=progress, notice=notice)
     per = {name: {"q_order": Q.order if hasattr(Q, "order") else None,
                   "q_cutoff_hz": float(Q.cutoff_hz), "spectral_radius": [None] * n_machines,
+                  "radius_check": [None] * n_machines,
+                  "finite_trial_converges": [None] * n_machines,
                   "e3_max": [None] * n_machines} for name, (L, Q) in laws.items()}
+    evaluated = [False] * n_machines
     for job, res in zip(jobs, results):
         k = job[0]
         if isinstance(res, TaskFailure):
@@ -298,14 +310,18 @@ def printer_monte_carlo(n_machines: int, seed: int = 0, *, spread: dict | None =
         if "error" in res:
             failures[k] = res["error"]
             continue
+        evaluated[k] = True
         for name in laws:
-            per[name]["e3_max"][k], per[name]["spectral_radius"][k] = res[name]
+            d = per[name]
+            (d["e3_max"][k], d["spectral_radius"][k], d["radius_check"][k],
+             d["finite_trial_converges"][k]) = res[name]
     for d in per.values():
-        rho = [r for r in d["spectral_radius"] if r is not None]
+        verdicts = [c for c, ok in zip(d["finite_trial_converges"], evaluated) if ok]
         e3 = [e for e in d["e3_max"] if e is not None]
-        d["n_evaluated"] = len(rho)
-        d["fraction_finite_trial_converges"] = (sum(r < 1 for r in rho) / len(rho)
-                                                if rho else None)
+        d["n_evaluated"] = len(verdicts)
+        d["fraction_finite_trial_converges"] = (sum(c is True for c in verdicts)
+                                                / len(verdicts) if verdicts else None)
+        d["n_finite_trial_not_certified"] = sum(c is None for c in verdicts)
         d["fraction_e3_holds"] = sum(e < 1 for e in e3) / len(e3) if e3 else None
     return MonteCarloResult(per, int(n_machines), N, int(seed),
                             dict(DEFAULT_SPREAD if spread is None else spread),

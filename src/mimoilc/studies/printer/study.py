@@ -25,8 +25,11 @@ the next design; ``mimo_hinf_comp`` (it needs only MIMO ZPETC's ``Q``) is comput
 finite-trial verdicts come after the last design's trials, while the last figures are drawn. The
 output files are renamed into the folder together, after the last figure succeeded.
 
-Every design also gets the exact finite-trial verdict: the spectral radius of the lifted trial map
-``Q_N (I - L_N SP_N)`` on the design model for ``N = FINITE_N`` (theory pages: Finite trials).
+Every design also gets the finite-trial check: the spectral radius of the lifted trial map
+``Q_N (I - L_N SP_N)`` on the design model for ``N = FINITE_N`` (theory pages: Finite trials),
+with what it rests on (``finite_trial_radius_check`` and ``finite_trial_basis``: dense
+eigenvalues with their accuracy, or the map's structure) and the verdict
+``finite_trial_converges`` (``None`` when the radius is within its accuracy of 1).
 """
 
 from __future__ import annotations
@@ -295,9 +298,9 @@ def run_printer_study(out_dir="printer_out", n_trials: int = 30, n_samples: int 
         (:mod:`mimoilc.studies.printer.norm_optimal`; summary key ``norm_optimal``, figures
         ``printer_no_*.png``).
     finite_trial : bool
-        The exact finite-trial verdict of every design (lifted map for ``N = FINITE_N`` on the
-        design model; most of the run time without figures). ``False`` leaves
-        ``finite_trial_spectral_radius`` ``None``.
+        The finite-trial check of every design (lifted map for ``N = FINITE_N`` on the design
+        model, with what its radius rests on; most of the run time without figures).
+        ``False`` leaves ``finite_trial_spectral_radius`` and the verdict ``None``.
     renderer : FigureRenderer, optional
         An enabled :class:`~mimoilc.studies._render.FigureRenderer` started by the caller (the
         command line starts it before importing the library), for this run only; the caller
