@@ -454,7 +454,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--margin", type=float, default=1e-3,
                    help="--q-tune keeps the criterion below 1 - M (default 1e-3)")
     p.add_argument("--trial-length", type=int, default=None, metavar="N",
-                   help="also check trials of N samples exactly (lifted operators); with "
+                   help="also check trials of N samples (lifted operators; the verdict says what "
+                        "it rests on); with "
                         "--q-tune, lower the cut-off until they converge")
     p.add_argument("--allow-nonconvergent", action="store_true",
                    help="keep (and save) a design that fails its criterion or diverges on "

@@ -220,7 +220,8 @@ def design_record(L, Q, crit, hist, *, finite_model=None, finite_n: int | None =
     w : ndarray, optional
         Frequency grid [rad/sample] of that fixed point.
     lifted_problem : IlcProblem, optional
-        The exact finite-trial fixed point's error norm, when the trials did not diverge.
+        The finite-trial fixed point's error norm (lifted, one dense solve), when the trials
+        did not diverge.
     published, extra : dict, optional
         The source's values; design-specific values merged into the JSON.
 
