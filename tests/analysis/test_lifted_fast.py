@@ -136,15 +136,14 @@ def test_not_certified_is_absent_not_converges(rng):
     assert op.norm <= dense.norm * (1 + 1e-12)
 
 
-def test_backward_forward_has_no_deterministic_bound(rng):
+def test_backward_forward_has_a_deterministic_bound(rng):
     sp, L, Q = _case(rng, Q="bf", gain=0.05)
     tm = TrialMap(sp, L, Q, 100)
-    assert tm.norm_bound() is None
-    lc = lifted_convergence(sp, L, Q, 100, method="operator")
     M = lifted_operator(sp, L, Q, 100)
-    assert lc.bound in ("probabilistic", "none")
-    if lc.norm_bound is not None:
-        assert lc.norm_bound >= np.linalg.norm(M, 2)
+    assert tm.norm_bound() >= np.linalg.norm(M, 2) * (1 - 1e-12)
+    lc = lifted_convergence(sp, L, Q, 100, method="operator")
+    assert lc.bound in ("deterministic", "probabilistic")
+    assert lc.norm_bound >= np.linalg.norm(M, 2) * (1 - 1e-12)
 
 
 def test_trial_shorter_than_preview_refused(rng):

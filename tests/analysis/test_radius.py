@@ -65,9 +65,14 @@ def test_stein_certificate_never_proves_a_level_below_the_radius(nonmonotone):
         assert stein_certificate(tm, level, windows=(32, 64)) is None
 
 
-def test_stein_certificate_refuses_backward_forward(nonmonotone):
+def test_stein_certificate_for_backward_forward_never_below_the_radius(nonmonotone):
+    """The same loops with the passes swapped (the dense radius of that map as reference):
+    no level below it is proved (tests/analysis/test_trialmap_edges.py proves levels above)."""
     sp, L, Q, _, _ = nonmonotone
-    assert stein_certificate(TrialMap(sp, L, Q.with_passes("backward-forward"), N), 1.0) is None
+    Qb = Q.with_passes("backward-forward")
+    _, rho = _dense(sp, L, Qb, N)
+    tm = TrialMap(sp, L, Qb, N)
+    assert stein_certificate(tm, rho * (1 - 1e-4), windows=(32, 64)) is None
 
 
 def test_operator_route_says_converges_only_with_the_certificate(nonmonotone):

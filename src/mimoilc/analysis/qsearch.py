@@ -116,7 +116,7 @@ class _FiniteTrialSearch:
         r = tm.spectral_radius_estimate(1e-8, max_restarts=3)
         if r is None:  # clustered top eigenvalues: seek six at once
             r = tm.spectral_radius_estimate(1e-8, k=6)
-        if r is None and qf.passes == "forward-backward" and self._norm_bound(qf) < self.bound:
+        if r is None and self._norm_bound(qf) < self.bound:
             r = self._norm_bound(qf)  # no estimate, but the certified bound decides it
         # still unknown: counts as failing, so the search goes lower; proofs accept a cut-off
         r = np.inf if r is None else float(r)
@@ -124,7 +124,7 @@ class _FiniteTrialSearch:
         return r
 
     def _norm_bound(self, qf):
-        """The certified norm bound of a forward-backward ``Q``'s map (computed once)."""
+        """The certified norm bound of a ``Q``'s map (either pass order; computed once)."""
         if id(qf) not in self._bounds:
             self._bounds[id(qf)] = self._map(qf).norm_bound()
         return self._bounds[id(qf)]
@@ -140,14 +140,13 @@ class _FiniteTrialSearch:
         est = self._estimates.get(id(qf))
         if est is None:
             est = self._estimate(qf)
-        if qf.passes == "forward-backward":
-            nb = self._norm_bound(qf)
-            if nb < self.bound:
-                self.facts[id(qf)] = ("bound", float(nb))
-                return float(min(est, nb))
-            if est < self.bound and stein_certificate(tm, self.bound) is not None:
-                self.facts[id(qf)] = ("bound", float(self.bound))
-                return est
+        nb = self._norm_bound(qf)
+        if nb < self.bound:
+            self.facts[id(qf)] = ("bound", float(nb))
+            return float(min(est, nb))
+        if est < self.bound and stein_certificate(tm, self.bound) is not None:
+            self.facts[id(qf)] = ("bound", float(self.bound))
+            return est
         if self.dense_ok:
             f = dense_radius_facts(dense_map(tm), self.q)  # decides only with its accuracy
             if f["check"] == "structure" and f["spectral_radius"] < self.bound:

@@ -11,24 +11,8 @@ cover the other cases:
   identity rows (those samples never learn), so 1 is an eigenvalue and the iteration does not
   converge; if moreover ``G(0) = ... = G(p-1) = 0`` exactly, the rest is triangular again and
   the eigenvalues are 1 and those of ``I - G(p)`` (:func:`structure_radius`).
-* **A Stein (discrete Lyapunov) certificate** (forward-backward ``Q``,
-  :func:`stein_certificate`): ``rho(M) < b`` if some ``P > 0`` has ``b^2 P - M^T P M > 0``
-  (for an eigenpair ``M x = lambda x``: ``(b^2 - |lambda|^2) x^* P x > 0``). With ``T0 = P X P``
-  the compression of the symbol (``||T0|| <= s = ||X||_inf``, SLICOT AB13DD) and the exact
-  finite-rank edge correction ``M = T0 - R F`` of :meth:`~mimoilc.analysis.trialmap.TrialMap.edge_factors`,
-  ``M^T M = T0^T T0 + L1`` with ``L1`` of rank ``<= 2 r`` known in factored form. Take
-  ``P = I + U Y U^T`` with ``U`` orthonormal (the first and last ``K`` samples of the trial plus
-  the ranges of the edge factors) and ``Y`` the solution of the projected Stein equation
-  ``b^2 Y - a Y a^T = U^T L1 U``, ``a = U^T M^T U``. Then
-  ``b^2 P - M^T P M >= (b^2 - s^2) I + B`` with ``B`` symmetric of low rank whose range is
-  spanned by ``Z = qr([U, M^T U, F^T, M^T R])``, so positivity reduces, by Weyl's inequality,
-  to the smallest eigenvalue of the small matrix ``(b^2 - s^2) I + Z^T B Z`` and of ``I + Y``:
-  both computed exactly up to rounding, with a guard for it. The choice of ``Y`` is only a
-  guess; the check is a proof. It needs ``s < b`` (the long-trial criterion below the level);
-  the window ``K`` is doubled until the check succeeds or becomes as costly as the dense problem.
-
-Cost: ``O(N q (K q + r)^2)`` for the factorisations and ``O((K q + r)^3)`` for the small
-problems, against ``O((N q)^3)`` for dense eigenvalues.
+* **A Stein (discrete Lyapunov) certificate** (``Q`` of either pass order,
+  :func:`stein_certificate`, in :mod:`mimoilc.analysis.stein`, re-exported here).
 
 Dense eigenvalues, where they are affordable, are not exact either: :func:`dense_radius_facts`
 takes exact facts from the dense map's structure (block triangular; block rows or columns
@@ -38,157 +22,13 @@ zero outside their diagonal block) and otherwise states the accuracy of the comp
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import scipy.linalg
 
-from mimoilc._validate import require_memory
-from mimoilc.errors import ResourceError
+from mimoilc.analysis.stein import WINDOWS, SteinCertificate, stein_certificate  # noqa: F401
 
 __all__ = ["SteinCertificate", "stein_certificate", "structure_radius", "dense_radius",
            "dense_radius_facts"]
-
-#: Windows ``K`` (samples at each end of the trial) tried in turn by :func:`stein_certificate`.
-WINDOWS = (32, 64, 128)
-
-
-@dataclass(frozen=True)
-class SteinCertificate:
-    """A proof that ``rho(M) < level``: the margins of the two positivity checks.
-
-    Attributes
-    ----------
-    level : float
-        The proved bound on the spectral radius.
-    window : int
-        Samples at each end of the trial in ``U``.
-    margin : float
-        Smallest eigenvalue of ``(b^2 - s^2) I + Z^T B Z`` (positive), above ``guard``.
-    p_margin : float
-        Smallest eigenvalue of ``I + Y`` (positive: ``P > 0``), above ``guard``.
-    guard : float
-        Rounding allowance both margins had to exceed.
-    symbol_peak : float
-        ``s``, the certified upper bound on ``||X||_inf``.
-
-    Examples
-    --------
-    >>> from mimoilc.analysis.radius import SteinCertificate
-    >>> c = SteinCertificate(0.99, 32, 0.05, 0.5, 1e-8, 0.9)
-    >>> c.margin > c.guard and c.p_margin > c.guard
-    True
-    """
-
-    level: float
-    window: int
-    margin: float
-    p_margin: float
-    guard: float
-    symbol_peak: float
-
-
-def _orth(X, rtol=1e-12):
-    """Orthonormal basis of the numerical range of ``X`` (singular values above ``rtol``)."""
-    u, sv, _ = np.linalg.svd(X, full_matrices=False)
-    if sv.size == 0 or sv[0] == 0:
-        return np.zeros((X.shape[0], 0))
-    return u[:, sv > rtol * sv[0]]
-
-
-def stein_certificate(tm, level: float, windows=WINDOWS, tol: float = 1e-10):
-    """Prove ``rho(M) < level`` for a trial map by a Stein inequality (see the module).
-
-    Parameters
-    ----------
-    tm : TrialMap
-        The map (``Q`` forward-backward or ``None``).
-    level : float
-        The bound to prove, ``> 0``.
-    windows : sequence of int
-        Window lengths ``K`` to try, in order (each at most a quarter of the trial).
-    tol : float
-        Relative accuracy of the symbol peak (SLICOT AB13DD).
-
-    Returns
-    -------
-    SteinCertificate or None
-        ``None`` when no proof was found (which proves nothing either way): a backward-forward
-        ``Q``, a symbol peak ``>= level``, or every window failed.
-
-    Examples
-    --------
-    A map with norm above 1 whose spectral radius is below 1:
-
-    >>> from mimoilc import PreviewFilter, StateSpaceModel, ZeroPhaseFilter
-    >>> from mimoilc.analysis.trialmap import TrialMap
-    >>> sp = StateSpaceModel.from_zpk([], [0.5], 0.5, 1.0)
-    >>> L = PreviewFilter(StateSpaceModel.from_zpk([0.5], [0.0], 2.0, 1.0), 1)
-    >>> tm = TrialMap(sp, L, ZeroPhaseFilter.butterworth(2, 2.5, 1, 1.0), 300)
-    >>> c = stein_certificate(tm, 0.99)
-    >>> c is not None and c.level == 0.99
-    True
-    """
-    Q = tm.Q
-    if Q is not None and Q.passes != "forward-backward":
-        return None
-    s = tm.symbol_norm(tol)[0] * (1.0 + 2.0 * tol)
-    delta = level * level - s * s
-    if not delta > 0:
-        return None
-    N, q = tm.N, tm.q
-    n = N * q
-
-    def mt(X):
-        return tm.apply_adjoint(X.reshape(N, q, -1)).reshape(n, -1)
-
-    R, Ft = tm.edge_factors()
-    nr, nf = np.linalg.norm(R, axis=0), np.linalg.norm(Ft, axis=0)
-    d = np.sqrt(np.divide(nf, nr, out=np.ones_like(nr), where=(nr > 0) & (nf > 0)))
-    R, Ft = R * d, Ft / d  # R F unchanged; balanced columns keep the rounding allowance small
-    MtR = mt(R) if R.shape[1] else R
-    RtR = R.T @ R
-    for K in windows:
-        K = int(min(K, N // 4))
-        if K < 1:
-            continue
-        try:  # the stacked bases [U, M^T U, F^T, M^T R] and their factors, a few copies
-            require_memory(8.0 * n * 6 * (2 * K * q + 2 * R.shape[1]),
-                           "the Stein certificate of the finite-trial map")
-        except ResourceError:
-            break
-        idx = np.r_[0:K * q, n - K * q:n]
-        E = np.zeros((n, idx.size))
-        E[idx, np.arange(idx.size)] = 1.0
-        U = _orth(np.hstack([E, Ft, MtR]))
-        if U.shape[1] > n // 2:  # as costly as the dense problem: give up
-            break
-        MtU = mt(U)
-        a = U.T @ MtU
-        UF, UM = U.T @ Ft, U.T @ MtR
-        ell = -(UM @ UF.T) - UF @ UM.T - UF @ RtR @ UF.T  # U^T L1 U
-        try:
-            Y = scipy.linalg.solve_discrete_lyapunov(a / level, ell / level**2)
-        except (np.linalg.LinAlgError, ValueError):
-            continue
-        Y = 0.5 * (Y + Y.T)
-        if not np.all(np.isfinite(Y)):
-            continue
-        # B = -L1 + b^2 U Y U^T - (M^T U) Y (M^T U)^T, its range inside that of Z
-        Z, _ = np.linalg.qr(np.hstack([U, MtU, Ft, MtR]))
-        ZU, ZM, ZF, ZR = Z.T @ U, Z.T @ MtU, Z.T @ Ft, Z.T @ MtR
-        C = (level**2 * (ZU @ Y @ ZU.T) - ZM @ Y @ ZM.T
-             + ZR @ ZF.T + ZF @ ZR.T + ZF @ RtR @ ZF.T)
-        C = 0.5 * (C + C.T)
-        margin = float(np.linalg.eigvalsh(delta * np.eye(C.shape[0]) + C)[0])
-        p_margin = float(np.linalg.eigvalsh(np.eye(Y.shape[0]) + Y)[0])
-        scale = ((1.0 + np.linalg.norm(Y, 2)) * (1.0 + np.linalg.norm(ZM, 2) ** 2)
-                 + 2.0 * np.linalg.norm(ZR, 2) * np.linalg.norm(ZF, 2)
-                 + np.linalg.norm(ZF, 2) ** 2 * np.linalg.norm(RtR, 2))
-        guard = 1e-10 * scale
-        if margin > guard and p_margin > guard:
-            return SteinCertificate(float(level), K, margin, p_margin, float(guard), float(s))
-    return None
 
 
 def structure_radius(tm) -> dict | None:

@@ -11,16 +11,16 @@ from Lanczos (``svds``: a lower bound, with a witness vector), the spectral radi
 * every factor of the map is the compression ``P X P`` to ``[0, N)`` of a Laurent (two-sided
   Toeplitz) operator, and the map differs from the compression of the product,
   ``P X P`` with symbol ``X(e^{jw}) = Q (I - L SP)``, by an edge correction ``D`` of *exact*
-  finite rank (at most ``p q + n_G + n_q``: the preview's first samples, the state of
-  ``G = Lbar SP`` at the end of the trial, and the state of ``q_c``), whose factors cost ``O(N)``
-  and whose norm is computed exactly from two thin QR factorisations;
+  finite rank (forward-backward: at most ``p q + n_G + n_q``, the preview's first samples, the
+  state of ``G = Lbar SP`` at the end of the trial, and the state of ``q_c``), whose factors
+  cost ``O(N)`` and whose norm is computed exactly from two thin QR factorisations;
 * ``||P X P|| <= ||X||_inf``, the peak over the unit circle, computed by SLICOT AB13DD
   (Bruinsma-Steinbuch, relative accuracy ``tol``; not a grid) on the causal system
   ``q_c^2 (z^-p I - Lbar SP)`` that has the same singular values on the unit circle.
 
 Hence ``||Q_N (I - L_N SP_N)||_2 <= ||X||_inf (1 + 2 tol) + ||D||_2`` (up to rounding), and the
-spectral radius is below the norm. Implemented for the forward-backward pass order of ``Q``
-(the default); :func:`norm_bound` returns ``None`` for backward-forward filters.
+spectral radius is below the norm. Both pass orders of ``Q`` have the same symbol; their edge
+corrections differ (:mod:`mimoilc.analysis.edges`: rank ``<= n_G + n_q`` for backward-forward).
 """
 
 from __future__ import annotations
@@ -33,13 +33,8 @@ import scipy.linalg
 import scipy.sparse.linalg as sla
 from tqdm import tqdm
 
-from mimoilc.analysis._toeplitz import (
-    BlockToeplitz,
-    _gramian_columns,
-    _qc_realisation,
-    _small_run,
-    _stein,
-)
+from mimoilc.analysis._toeplitz import BlockToeplitz, _qc_realisation
+from mimoilc.analysis.edges import edge_factors
 from mimoilc.core.filters import PreviewFilter
 from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.core.threads import one_blas_thread
@@ -296,54 +291,13 @@ class TrialMap:
         return float(g), float(f)
 
     def edge_factors(self) -> tuple[np.ndarray, np.ndarray]:
-        """Factors ``(R, F)`` with ``M - P X P = -R F`` of exact rank ``<= p q + n_G + n_q``.
+        """Factors ``(R, F)`` with ``M - P X P = -R F`` of exact rank ``<= p q + n_G + n_q``
+        (forward-backward) or ``<= n_G + n_q`` (backward-forward):
+        :func:`mimoilc.analysis.edges.edge_factors`.
 
-        ``R`` is ``(N q, r)``, ``F`` is ``(r, N q)`` (returned transposed, ``(N q, r)``). Only for
-        the forward-backward pass order (``Q_N = T^T T``).
+        ``R`` is ``(N q, r)``, ``F`` is ``(r, N q)`` (returned transposed, ``(N q, r)``).
         """
-        N, q, p = self.N, self.q, self.L.preview
-        AG, BG, CG, DG = self._g()
-        qs = _qc_realisation(self.Q, q)
-        Aq, Bq, Cq, Dq = qs
-        nG, nq = AG.shape[0], Aq.shape[0]
-        r = p * q + nG + nq
-        # --- R: response of P X P - M to unit edge quantities (g[0:p), s_G(N), s_q(N))
-        Uδ = np.zeros((N + p, q, r))
-        for i in range(p * q):  # prefix: v[-p + k] = -g[k] for k < p
-            Uδ[i // q, i % q, i] = -1.0
-        CAj = CG.copy()
-        for j in range(p):  # suffix: v[N-p+j] = -C_G A_G^j s_G (no zero padding in P X P)
-            Uδ[N + j, :, p * q: p * q + nG] = -CAj
-            CAj = CAj @ AG
-        Wδ, sδ = _small_run(qs, Uδ)
-        sigma = np.zeros((nq + nG, r))
-        sigma[:nq] = sδ
-        sigma[:nq, p * q + nG:] += np.eye(nq)
-        sigma[nq:, p * q: p * q + nG] = np.linalg.matrix_power(AG, p)
-        # tail for k >= N: v = -C_G A_G^(k-N) sigma_G into q_c with state sigma_q; the backward
-        # pass's state at N is Z sigma with Z = A_q Z A_t + B_q C_t (a Stein equation)
-        At = np.block([[Aq, -Bq @ CG], [np.zeros((nG, nq)), AG]])
-        Ct = np.hstack([Cq, -Dq @ CG])
-        xi = _stein(Aq, At, Bq @ Ct) @ sigma if nq else np.zeros((0, r))
-        Y, _ = _small_run(qs, Wδ[p:][::-1], xi)
-        R = Y[::-1].reshape(N * q, r)
-        # --- F: the edge quantities as functionals of x
-        Ft = np.zeros((N, q, r))
-        h = np.empty((p, q, q))
-        if p:
-            h[0] = DG
-            CAj = CG.copy()
-            for k in range(1, p):
-                h[k] = CAj @ BG
-                CAj = CAj @ AG
-        for i in range(p):  # g[i] = sum_{j <= i} h[i - j] x[j]
-            for j in range(i + 1):
-                Ft[j, :, i * q:(i + 1) * q] = h[i - j].T
-        Ft[:, :, p * q: p * q + nG] = _gramian_columns(AG, BG, N)
-        if nq:
-            Fq = _gramian_columns(Aq, Bq, N)  # x -> state of q_c at N, for the input v_M
-            Ft[:, :, p * q + nG:] = self._a_adjoint(Fq)
-        return R, Ft.reshape(N * q, r)
+        return edge_factors(self)
 
     def edge_norm(self) -> float:
         """``||M - P X P||_2`` (exact up to rounding; thin QR of both factors)."""
@@ -355,12 +309,8 @@ class TrialMap:
         return float(np.linalg.norm(K1 @ K2.T, 2))
 
     def norm_bound(self, tol: float = 1e-10) -> float | None:
-        """Certified upper bound ``||X||_inf (1 + 2 tol) + ||M - P X P||_2`` on ``||M||_2``.
-
-        ``None`` for a backward-forward ``Q`` (edge factors not implemented for that order).
-        """
-        if self.Q is not None and self.Q.passes != "forward-backward":
-            return None
+        """Certified upper bound ``||X||_inf (1 + 2 tol) + ||M - P X P||_2`` on ``||M||_2``
+        (both pass orders of ``Q``: the same symbol, different edges)."""
         g, _ = self.symbol_norm(tol)
         return g * (1.0 + 2.0 * tol) + self.edge_norm()
 
@@ -373,7 +323,7 @@ def operator_verdict(sp, L: PreviewFilter, Q, n_samples: int,
                      failure_probability: float = 1e-10) -> dict:
     """Norm and spectral radius facts of the finite-trial map without forming it.
 
-    First the deterministic bound of :meth:`TrialMap.norm_bound` (forward-backward ``Q``); if it
+    First the deterministic bound of :meth:`TrialMap.norm_bound` (either pass order); if it
     does not show ``||M|| < 1``, the probabilistic Lanczos bound of
     :meth:`TrialMap.lanczos_bound`. The estimates are always computed.
 
