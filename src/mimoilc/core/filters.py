@@ -205,8 +205,9 @@ class ZeroPhaseFilter:
         Raises
         ------
         OptionError
-            Bad order or cut-off, both or neither of ``cutoff`` and ``cutoff_hz``, or
-            ``n_channels`` / ``Ts`` missing.
+            Bad order or cut-off (also one so low that the sections' DC gain is off 1 by more
+            than 1e-6 in double precision: about 1e-5 rad/sample), both or neither of
+            ``cutoff`` and ``cutoff_hz``, or ``n_channels`` / ``Ts`` missing.
 
         Examples
         --------
@@ -228,6 +229,13 @@ class ZeroPhaseFilter:
             raise OptionError(f"cut-off must be in (0, pi) rad/sample (below the Nyquist "
                               f"frequency), got {cutoff!r}")
         sos = butter_sos(int(order), cutoff / np.pi)  # = scipy.signal.butter(..., output="sos")
+        with np.errstate(divide="ignore", invalid="ignore"):  # poles rounded onto z = 1
+            dc = float(np.prod(sos[:, :3].sum(axis=1) / sos[:, 3:].sum(axis=1)))
+        if not abs(dc - 1.0) <= 1e-6:  # the sections cannot hold poles this close to z = 1
+            raise OptionError(f"cut-off {cutoff:.3g} rad/sample is too low for a Butterworth Q "
+                              f"of order {order} in double precision (its DC gain computes as "
+                              f"{dc:.7g}, not 1); use a cut-off of at least about 1e-4 "
+                              "rad/sample (or sample the signals more slowly)")
         if squared:
             sos = np.vstack([sos, sos])
         return ZeroPhaseFilter(None, None, n_channels, Ts, int(order), float(cutoff), sos, passes,
