@@ -223,7 +223,7 @@ def _sigma_max_3x3(X: np.ndarray) -> np.ndarray:
     eigenvalues nearly coincide) are recomputed by ``numpy.linalg.svd``; so are rows that are
     not finite. Accuracy: relative ``1e-12`` against SVD (``tests/core/test_linalg_fast.py``).
     """
-    X = np.asarray(X, dtype=complex)
+    X = np.ascontiguousarray(X, dtype=complex)  # the float view needs contiguous rows
     n = X.shape[0]
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         v = X.reshape(n, 9).view(float)
