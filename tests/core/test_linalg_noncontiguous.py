@@ -2,7 +2,7 @@
 
 The 3x3 closed form read the entries through a float view, which numpy refuses for a
 non-contiguous array: ``mimoilc design --method hinf`` on a 3x3 loop stopped with an internal
-``ValueError``. Checked against numpy's SVD for 1x1 to 4x4 blocks.
+``ValueError``. Checked against numpy's SVD for 2x2 to 4x4 blocks.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import pytest
 from mimoilc.core.linalg import sigma_max
 
 
-@pytest.mark.parametrize("n", [1, 2, 3, 4])
+@pytest.mark.parametrize("n", [2, 3, 4])  # a 1x1 stack transposed is still contiguous
 def test_transposed_stack(n):
     rng = np.random.default_rng(n)
     X = (rng.standard_normal((n, n, 40)) + 1j * rng.standard_normal((n, n, 40))).transpose(2, 0, 1)
