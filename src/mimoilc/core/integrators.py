@@ -24,7 +24,9 @@ identity (same ``A``, no new states), repeated while the row still vanishes.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from fractions import Fraction
 
 import numpy as np
 
@@ -66,10 +68,32 @@ def running_sum_noise_gain(n_samples: int, order: int = 1) -> float:
         raise ShapeError("n_samples must be >= 1 and order >= 0")
     if order == 0:
         return 1.0
+    if n > _DIRECT_MAX:  # the sum is a polynomial of degree 2 order - 1 in N: no N-sized array
+        return _noise_gain_polynomial(n, int(order))
     h = np.ones(n)
     for _ in range(int(order) - 1):
         h = np.cumsum(h)
     return float(np.sqrt(np.sum(h ** 2)))
+
+
+#: Longest trial whose running-sum noise gain is summed over an array (beyond: exact integers).
+_DIRECT_MAX = 1_000_000
+
+
+def _noise_gain_polynomial(n: int, order: int) -> float:
+    """``sqrt(sum_{j < n} C(j + order - 1, order - 1)^2)`` by exact Lagrange interpolation of
+    the sum (a polynomial of degree ``2 order - 1`` in ``n``) through ``n = 1 .. 2 order``."""
+    pts = range(1, 2 * order + 1)
+    vals = [sum(math.comb(j + order - 1, order - 1) ** 2 for j in range(m)) for m in pts]
+    total = Fraction(0)
+    for i, xi in enumerate(pts):
+        term = Fraction(vals[i])
+        for xj in pts:
+            if xj != xi:
+                term *= Fraction(n - xj, xi - xj)
+        total += term
+    s = int(total)  # an integer: a sum of squared binomials
+    return math.sqrt(s) if s < 2 ** 1000 else math.exp(0.5 * math.log(s))
 
 
 @dataclass(frozen=True, eq=False)
