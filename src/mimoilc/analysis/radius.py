@@ -17,13 +17,16 @@ cover the other cases:
 Dense eigenvalues, where they are affordable, are not exact either: :func:`dense_radius_facts`
 takes exact facts from the dense map's structure (block triangular; block rows or columns
 zero outside their diagonal block) and otherwise states the accuracy of the computed radius
-(Bauer-Fike with the backward error), so that a radius within it of 1 decides nothing.
+(the departure from normality of the Schur form plus the backward error, and the
+eigenvector condition only where that leaves the verdict open), so that a radius within it
+of 1 decides nothing.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
+from scipy.linalg import lapack
 
 from mimoilc.analysis.stein import WINDOWS, SteinCertificate, stein_certificate  # noqa: F401
 
@@ -122,22 +125,39 @@ def dense_radius(tm) -> float:
     return float(np.max(np.abs(scipy.linalg.eigvals(M, overwrite_a=True, check_finite=False))))
 
 
-def dense_radius_facts(M, block: int = 1) -> dict:
+def dense_radius_facts(M, block: int = 1, level: float = 1.0) -> dict:
     """The spectral radius of a dense map with the accuracy of its computed eigenvalues.
 
     A block-triangular ``M`` (exact zeros above, or below, its ``block x block`` diagonal
     blocks: ``Q = I`` maps of causal loops) has the eigenvalues of its diagonal blocks: for
     ``block = 1`` its diagonal entries, exactly (``check == "structure"``). Otherwise the
-    computed eigenvalues are the exact ones of some ``M + E`` with ``||E||_2 <= delta =
-    n eps ||M||_F`` (the backward stability of the QR algorithm), and by the Bauer-Fike theorem
-    every eigenvalue of ``M`` lies within ``error = kappa(V) delta`` of a computed one
-    (``kappa(V)``: condition number of the computed eigenvector matrix; infinite for a
-    numerically defective map), so ``rho(M) <= r + error`` (``below``). The discs of radius
-    ``error`` around the computed eigenvalues contain the true ones, component by component:
-    if none meets the unit circle, the count outside it is the true count, so ``r > 1 + error``
-    proves ``rho > 1`` (``at_least = 1``) and ``r < 1 - error`` proves ``rho < 1``; a verdict
-    with a disc across the circle is undecided (neither bound decides). First order in the
-    rounding of the eigenvector matrix: a stated accuracy, not interval arithmetic.
+    eigenvalues come from the real Schur form ``T`` (LAPACK ``dgees``, no Schur vectors). The
+    accuracy rests on the backward stability of the QR algorithm: ``T`` is exactly orthogonally
+    similar to some ``M + E`` with ``||E||_2 <= ||E||_F <= delta = n eps ||M||_F`` (a generous
+    constant for LAPACK's backward error, which includes the eigenvalues of ``T``'s 2 x 2
+    blocks). Two bounds on the distance of every eigenvalue of ``M`` from the computed ones
+    follow, and the smaller is used (``error``):
+
+    * **Henrici** (departure from normality, always computed, no eigenvectors): in the complex
+      Schur form ``D + N`` of ``M + E``, ``||N||_F^2 = ||T||_F^2 - sum |lambda_i|^2`` (taken
+      from ``T``'s entries without cancellation); if ``mu`` is an eigenvalue of ``M`` at
+      distance ``d > ||N||_2`` from every computed one, ``||(mu I - M - E)^-1||_2 <= 1 /
+      (d - ||N||_2)``, and ``mu I - M`` singular needs ``||E||_2 >= d - ||N||_2``; so
+      ``d <= ||N||_F + delta``. Rigorous given ``delta``; sharp for nearly normal maps, useless
+      for strongly non-normal ones.
+    * **Bauer-Fike**, only when the first leaves the verdict undecided (a disc across the unit
+      circle or ``level``): ``error = kappa(V) delta`` with ``kappa(V)`` the condition number
+      of the eigenvector matrix of ``T`` (back substitution in the complex triangular form;
+      infinite for a numerically defective map). First order in the rounding of the computed
+      eigenvectors: a stated accuracy, not interval arithmetic.
+
+    ``rho(M) <= r + error`` (``below``). The discs of radius ``error`` around the computed
+    eigenvalues contain the true ones, component by component (by continuity from ``M + E``
+    to ``M``): if none meets the unit circle, the count outside it is the true count, so
+    ``r > 1 + error`` proves ``rho > 1`` (``at_least = 1``) and ``r < 1 - error`` proves
+    ``rho < 1``; a verdict with a disc across the circle is undecided (neither bound decides).
+    Block rows or columns of ``M`` without entries outside their diagonal block give exact
+    eigenvalues (``at_least``; e.g. samples that never learn).
 
     Parameters
     ----------
@@ -145,6 +165,10 @@ def dense_radius_facts(M, block: int = 1) -> dict:
         The trial map (e.g. :func:`mimoilc.analysis.lifted.lifted_operator`).
     block : int
         Block size ``q`` of the lifted map (for the triangular test).
+    level : float
+        The level the caller compares ``below`` with (``1 - margin`` in a search; default 1):
+        the eigenvectors are computed only when the Henrici bound decides neither
+        ``rho < level`` nor ``rho >= 1``.
 
     Returns
     -------
@@ -170,7 +194,7 @@ def dense_radius_facts(M, block: int = 1) -> dict:
     >>> round(f["spectral_radius"], 2), f["check"], f["below"] > 1, f["at_least"]
     (0.64, 'dense', True, None)
 
-    A normal map is accurate to rounding:
+    A normal map is accurate to rounding (its departure from normality is zero):
 
     >>> f = dense_radius_facts(np.diag([0.3, -0.8]) + 1e-3 * np.array([[0, 1], [1, 0]]))
     >>> f["check"], f["error"] < 1e-13, f["below"] < 1
@@ -191,26 +215,117 @@ def dense_radius_facts(M, block: int = 1) -> dict:
                             check="structure",
                             note="block triangular: the eigenvalues of its diagonal blocks")
     exact_low, k_iso = _isolated_blocks(M, q)
-    lam, V = scipy.linalg.eig(M, check_finite=False)
-    r = float(np.max(np.abs(lam)))
-    delta = n * np.finfo(float).eps * float(np.linalg.norm(M))
-    sv = np.linalg.svd(V, compute_uv=False)
-    kappa = float(sv[0] / sv[-1]) if sv[-1] > 0 else np.inf
-    err = kappa * delta if np.isfinite(kappa) else np.inf
-    across = bool(np.any(np.abs(np.abs(lam) - 1.0) <= err))
-    below = float(np.nextafter(r + err, np.inf))
-    at_least = 1.0 if (r > 1.0 and not across) else None
+    eps = np.finfo(float).eps
+    delta = n * eps * float(np.linalg.norm(M))
+    T, lam = _real_schur(M)
     iso = ""
     if exact_low is not None:
-        at_least = max(at_least or 0.0, exact_low)
         iso = (f"{k_iso} block row(s)/column(s) without entries outside their diagonal block "
                f"(exact eigenvalues: radius >= {exact_low:.7g}); ")
-    return dict(spectral_radius=r, error=float(err), below=below, at_least=at_least,
-                check="dense",
-                note=iso + (f"dense eigenvalues, accurate to {err:.2g} (Bauer-Fike: backward error "
-                      f"{delta:.2g}, eigenvector condition {kappa:.3g})" if err < 0.1 else
-                      f"dense eigenvalues of a numerically defective map (eigenvector condition "
-                      f"{kappa:.3g}): their accuracy decides nothing"))
+    if T is None:  # the QR algorithm did not converge (non-finite entries, ...)
+        return dict(spectral_radius=float("nan"), error=float("inf"), below=float("inf"),
+                    at_least=exact_low, check="dense",
+                    note=iso + "dense eigenvalues not computed (the QR algorithm failed)")
+    absl = np.abs(lam)
+    r = float(np.max(absl))
+    dep = _departure(T)
+    err = float((dep + delta) * (1.0 + 4.0 * n * eps))
+    how = (f"Henrici: departure from normality {dep:.2g} of the Schur form plus backward error "
+           f"{delta:.2g}")
+    if not _decided(absl, r, err, level, exact_low):
+        kappa = _eigenvector_condition(T)
+        bf = kappa * delta if np.isfinite(kappa) else np.inf
+        if bf < err:
+            err = float(bf)
+            how = f"Bauer-Fike: backward error {delta:.2g}, eigenvector condition {kappa:.3g}"
+        elif not np.isfinite(kappa) or kappa * delta >= 0.1:
+            how += f"; eigenvector condition {kappa:.3g}"
+    across = bool(np.any(np.abs(absl - 1.0) <= err))
+    below = float(np.nextafter(r + err, np.inf))
+    at_least = 1.0 if (r > 1.0 and not across) else None
+    if exact_low is not None:
+        at_least = max(at_least or 0.0, exact_low)
+    note = (f"dense eigenvalues, accurate to {err:.2g} ({how})" if err < 0.1 or below <= level
+            else
+            f"dense eigenvalues of a strongly non-normal or numerically defective map "
+            f"({how}): their accuracy decides nothing")
+    return dict(spectral_radius=r, error=err, below=below, at_least=at_least, check="dense",
+                note=iso + note)
+
+
+def _real_schur(M):
+    """``(T, eigenvalues)`` of the real Schur form of ``M`` (``dgees`` without Schur vectors),
+    or ``(None, None)`` when the QR algorithm fails."""
+    n = M.shape[0]
+    T, _, wr, wi, _, _, info = lapack.dgees(lambda x, y: None, M, compute_v=0,
+                                            lwork=max(1, 34 * n))
+    if info != 0:
+        return None, None
+    return T, wr + 1j * wi
+
+
+def _departure(T) -> float:
+    """``||N||_F`` of the complex Schur form ``D + N`` similar to the real Schur form ``T``.
+
+    ``||N||_F^2 = ||T||_F^2 - sum |lambda|^2``, summed without cancellation: the entries above
+    the diagonal outside the 2 x 2 blocks, plus ``(a - d)^2 + (b + c)^2`` for each block
+    ``[[a, b], [c, d]]`` (``a^2 + b^2 + c^2 + d^2 - 2 (a d - b c)``; its eigenvalues have
+    ``|lambda|^2 = a d - b c`` each).
+    """
+    sub = np.diagonal(T, -1)
+    k = np.flatnonzero(sub)
+    U = np.triu(T, 1)
+    U[k, k + 1] = 0.0
+    a, b, c, d = T[k, k], T[k, k + 1], T[k + 1, k], T[k + 1, k + 1]
+    return float(np.sqrt(np.vdot(U, U).real + np.sum((a - d) ** 2 + (b + c) ** 2)))
+
+
+def _decided(absl, r, err, level, exact_low) -> bool:
+    """Whether discs of radius ``err`` already decide ``rho < level`` or ``rho >= 1``."""
+    if exact_low is not None and exact_low >= 1.0:
+        return True
+    if np.nextafter(r + err, np.inf) <= level:
+        return True
+    return bool(r > 1.0 and not np.any(np.abs(absl - 1.0) <= err))
+
+
+def _eigenvector_condition(T) -> float:
+    """2-norm condition number of the (unit-column) eigenvector matrix of a real Schur form.
+
+    The 2 x 2 blocks are triangularised by unitary rotations (a similarity that keeps the
+    condition number), then each eigenvector of the upper-triangular ``R`` by back
+    substitution, all at once row by row: ``x_i = -sum_j r_ij x_j / (r_ii - r_kk)``, a
+    difference below ``eps ||R||_F`` replaced by that (LAPACK ``trevc``'s rule). ``inf`` when
+    the vectors overflow or are numerically dependent.
+    """
+    R = np.array(T, dtype=complex)
+    n = R.shape[0]
+    for k in np.flatnonzero(np.diagonal(T, -1)):
+        B = R[k:k + 2, k:k + 2]
+        lam = np.linalg.eigvals(B)[0]
+        v = np.array([B[0, 1], lam - B[0, 0]]) if B[0, 1] != 0 else np.array([lam - B[1, 1],
+                                                                              B[1, 0]])
+        v = v / np.linalg.norm(v)
+        G = np.array([[v[0], -np.conj(v[1])], [v[1], np.conj(v[0])]])  # unitary, G e1 = v
+        R[k:k + 2, :] = G.conj().T @ R[k:k + 2, :]
+        R[:, k:k + 2] = R[:, k:k + 2] @ G
+        R[k + 1, k] = 0.0
+    t = np.diagonal(R).copy()
+    smin = max(np.finfo(float).eps * float(np.linalg.norm(R)), np.finfo(float).tiny)
+    X = np.eye(n, dtype=complex)
+    with np.errstate(all="ignore"):
+        for i in range(n - 2, -1, -1):
+            den = t[i] - t[i + 1:]
+            small = np.abs(den) < smin
+            den[small] = smin
+            X[i, i + 1:] = -(R[i, i + 1:] @ X[i + 1:, i + 1:]) / den
+        if not np.all(np.isfinite(X)):
+            return np.inf
+        X /= np.linalg.norm(X, axis=0)
+        sv = np.linalg.svd(X, compute_uv=False)
+    if not np.all(np.isfinite(sv)) or sv[-1] <= 0:
+        return np.inf
+    return float(sv[0] / sv[-1])
 
 
 def _isolated_blocks(M, q: int):
@@ -220,12 +335,14 @@ def _isolated_blocks(M, q: int):
     n = M.shape[0]
     if n % q:
         return None, 0
-    low, count = None, 0
-    for k in range(0, n, q):
-        blockk = M[k:k + q, k:k + q]
-        inner = np.count_nonzero(blockk)
-        if (np.count_nonzero(M[k:k + q, :]) == inner
-                or np.count_nonzero(M[:, k:k + q]) == inner):
-            r = float(np.max(np.abs(np.linalg.eigvals(blockk))))
-            low, count = r if low is None else max(low, r), count + 1
-    return low, count
+    nb = n // q
+    nz = (M != 0).reshape(nb, q, nb, q)
+    inner = np.einsum("iaib->i", nz.astype(np.int64))
+    rows = nz.sum(axis=(1, 2, 3))
+    cols = nz.sum(axis=(0, 1, 3))
+    hits = np.flatnonzero((rows == inner) | (cols == inner))
+    if hits.size == 0:
+        return None, 0
+    low = max(float(np.max(np.abs(np.linalg.eigvals(M[k * q:(k + 1) * q, k * q:(k + 1) * q]))))
+              for k in hits)
+    return low, int(hits.size)
