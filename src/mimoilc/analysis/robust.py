@@ -146,7 +146,10 @@ class RobustResult:
                 f"{r.name} over the {self.K:g}-std box: bound {format_criterion(r.max)} at "
                 f"{r.worst_hz:.4g} Hz -> {holds}; each entry is inside its disk with probability "
                 f"{format_criterion(self.coverage_entry)}, all {self.n_entries} entries jointly "
-                f"with at least {format_criterion(self.coverage_joint)} (union bound)")
+                + (f"with at least {format_criterion(self.coverage_joint)} (union bound)"
+                   if self.coverage_joint > 0 else
+                   "with a probability the union bound cannot bound from below (too many "
+                   "entries for this K)"))
         return "\n".join(lines)
 
 
