@@ -20,6 +20,7 @@ from conftest import direct_freqresp
 from mimoilc.core.filters import ZeroPhaseFilter
 from mimoilc.core.systems import StateSpaceModel
 from mimoilc.hinf import two_block as TB
+from mimoilc.hinf import verify as V
 from mimoilc.hinf.design import design_hinf
 from mimoilc.hinf.plant import mirror, poly_fr, regularised_weight, weight_model
 
@@ -106,7 +107,7 @@ def test_schur_few_points_against_dense_solves():
     m = StateSpaceModel(A, B, C, D, TS)
     w = np.r_[0.0, np.sort(rng.uniform(0.0, np.pi, 40)), np.pi]
     z = np.exp(1j * w)
-    got = TB._schur_few_points(*m._schur, m.D, z)
+    got = V.schur_few_points(*m._schur, m.D, z)
     ref = direct_freqresp(A, B, C, D, w)
     assert got.shape == ref.shape == (w.size, 3, 2)
     assert np.max(np.abs(got - ref)) <= 1e-11 * np.max(np.abs(ref))
@@ -114,7 +115,7 @@ def test_schur_few_points_against_dense_solves():
     # the route used for few and for many points
     for k in (41, 600):
         ww = np.linspace(0.0, np.pi, k)
-        assert np.allclose(TB._accurate_response(m, ww), direct_freqresp(A, B, C, D, ww),
+        assert np.allclose(V.accurate_response(m, ww), direct_freqresp(A, B, C, D, ww),
                            rtol=0, atol=1e-11 * np.max(np.abs(ref)))
 
 

@@ -91,7 +91,9 @@ norm, where norms below ``1e-8 ||W||`` count as equal (they are within ~100x of 
 error of ``I - Lbar SP``) and norms within 5 % are ties, broken by the largest level (the best
 conditioned Riccati equations); so the choice does not move with rounding (a plant perturbed
 at 1e-12 relative, other units: the same level, ``tests/hinf/test_hinf_scan_robust.py``). The
-kept filter is re-verified on a dense grid with refinement (Schur route again). If no level is
+kept filter is re-verified on a dense grid with refinement (Schur route again; the stacked
+norm, the true E11 cost and ``Lbar``'s peak gain from one evaluation of ``Lbar`` per grid
+and refinement round, :mod:`mimoilc.hinf.verify`). If no level is
 certified, levels above ``||W||`` (``Lbar = 0`` is feasible there) and two other exact
 realisations of the same generalised plant (diagonally balanced, minimal) are scanned; if that
 fails too, the fallback uses the substitution route (``weight_eps = 1e-2``, then ``1e-1``)

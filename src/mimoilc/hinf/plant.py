@@ -156,9 +156,11 @@ def markov_delay(sp: StateSpaceModel, max_d: int) -> tuple[int, StateSpaceModel]
     for _ in range(n + 1):
         mk.append(Ck @ B)
         Ck = Ck @ A
-    scale = max(np.linalg.norm(m, 2) for m in mk) or 1.0
+    # 2-norms of all of them in one batched SVD (LAPACK's per matrix, as np.linalg.norm's)
+    norms = np.linalg.svd(np.stack(mk), compute_uv=False)[:, 0] if D.size else np.zeros(n + 2)
+    scale = float(np.max(norms)) or 1.0
     d = 0
-    while d < max_d and d < len(mk) - 1 and np.linalg.norm(mk[d], 2) <= 1e-12 * scale:
+    while d < max_d and d < len(mk) - 1 and norms[d] <= 1e-12 * scale:
         d += 1
     if d == 0:
         return 0, sp

@@ -6,7 +6,8 @@ Solves (see :mod:`mimoilc.hinf.design` for the derivation)::
 
 on the exactly output-scaled ``D_o SP`` by a verified scan of SB10DD levels
 (:func:`scan_levels`), then re-verifies the best candidates densely and builds the design
-(:func:`design_two_block`). The problem is one frozen :class:`TwoBlockProblem`; the scan hands
+(:func:`design_two_block`; the verification's norms share their evaluations,
+:mod:`mimoilc.hinf.verify`). The problem is one frozen :class:`TwoBlockProblem`; the scan hands
 its result over as a frozen :class:`TwoBlockScan`.
 """
 
@@ -17,10 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from mimoilc.analysis.norms import linf_norm
 from mimoilc.core.filters import ZeroPhaseFilter
 from mimoilc.core.linalg import enriched_grid, sigma_max
-from mimoilc.core.modal_sum import evaluate_schur
 from mimoilc.core.systems import StateSpaceModel
 from mimoilc.errors import DesignError, NonFiniteError
 from mimoilc.hinf.plant import (
@@ -37,6 +36,7 @@ from mimoilc.hinf.plant import (
     weight_model,
 )
 from mimoilc.hinf.result import HinfDesign, HinfRegularisation, make_design
+from mimoilc.hinf.verify import accurate_response, linf_norms
 
 # Internals of mimoilc.hinf.design_hinf (its two-block route); importable, not part of the API.
 __all__: list[str] = []
@@ -95,9 +95,11 @@ class TwoBlockScan:
 
     Attributes
     ----------
-    lbars : list of (StateSpaceModel, float, str)
-        Up to three candidates ``(Lbar, level, realisation)``: the kept one (:func:`choose`)
-        first, then the next-best screening norms.
+    lbars : list of (StateSpaceModel, float, str, StateSpaceModel)
+        Up to three candidates ``(Lbar, level, realisation, Lbar')``: the kept one
+        (:func:`choose`) first, then the next-best screening norms; ``Lbar'`` is the filter of
+        the output-scaled problem (``Lbar = Lbar' D_o``, the same ``A`` and ``C``), with the
+        Schur form the screening computed.
     do : ndarray, shape (p,)
         Output scaling ``D_o``.
     d_abs, p_eff : int
@@ -180,7 +182,7 @@ def _screen_response(lb: StateSpaceModel, w: np.ndarray, reduced: bool):
     extra = enriched_grid(0, np.diag(T))[200:]  # drop the 200 log points near 0 (in w)
     extra = extra[~np.isin(extra, w)]
     w_all = np.r_[w, extra]
-    return w_all, evaluate_schur(T, Zb, CZ, m.D, np.exp(1j * w_all))
+    return w_all, accurate_response(m, w_all)
 
 
 #: Stacked norms below this fraction of ``||W||_inf`` count as equal: they are within ~100x of
@@ -256,7 +258,7 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
     p22: dict[str, tuple] = {}  # variant -> (P22 = 0 structurally, spectral radius of A)
 
     def attempt(g, variant):
-        """``(s, lbar)`` if level ``g`` counts (docstring), else ``None``."""
+        """``(s, lbar, lbar')`` (``lbar = lbar' D_o``) if level ``g`` counts, else ``None``."""
         nonlocal n_calls
         key = (variant, float(g))
         if key in tried:
@@ -287,7 +289,7 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
                 s = np.inf
             if s <= g * (1 + pr.tol):
                 out = (s, StateSpaceModel(K.A, K.B * do[None, :], K.C, K.D * do[None, :],
-                                          Ts))  # Lbar = Lbar' D_o
+                                          Ts), K)  # Lbar = Lbar' D_o (and Lbar')
         elif res in (1, 2, 3, 4):
             raise DesignError(f"SB10DD: {SB10DD_INFO[res]} (info={res})")
         tried[key] = out
@@ -295,13 +297,13 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
 
     g_top = 1.02 * float(np.max(np.abs(Wf)))
     floor = SCREEN_FLOOR * g_top / 1.02
-    cands = []  # (verified screening level s, g, variant, lbar)
+    cands = []  # (verified screening level s, g, variant, lbar, lbar')
 
     def add(g, variant):
         new = (variant, float(g)) not in tried
         r = attempt(g, variant)
         if r is not None and new:
-            cands.append((r[0], g, variant, r[1]))
+            cands.append((r[0], g, variant, r[1], r[2]))
         return r
 
     def scan(levels, variant):
@@ -339,76 +341,53 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
     rest = sorted((c for c in cands if c is not best), key=lambda c: c[0])
     rejected = [k[1] for k, r in tried.items() if r is None and k[1] < best[1]]
     lo = max(rejected) if rejected else 0.0
-    lbars = [(lb, g_c, variant) for _s, g_c, variant, lb in [best] + rest[:2]]
+    lbars = [(lb, g_c, variant, k) for _s, g_c, variant, lb, k in [best] + rest[:2]]
     return TwoBlockScan(lbars=lbars, do=do, d_abs=d_abs, p_eff=p_eff, rho=rho,
                         n_calls=n_calls, lo=lo, extra_poles=extra_poles,
                         n_states_plant=sp1.n_states + q_in * p_eff + W.n_states + V.n_states)
 
 
-def _accurate_response(lbar: StateSpaceModel, w: np.ndarray) -> np.ndarray:
-    """``Lbar(e^jw)`` by the Schur route: what ``I - Lbar SP`` at ~1e-9 needs.
+def _verify(pr: TwoBlockProblem, r: TwoBlockScan, cand: tuple) -> tuple:
+    """Verified norms of one candidate: ``(solved, true, peak)`` as :class:`NormResult`.
 
-    The modal form of the scan's filters loses ~1e-8 near ``w = 0`` (where ``Lbar SP ~ I``
-    cancels), the Schur route ~1e-10 (against dense solves, ``tests/hinf``).
+    ``solved``: the stacked norm of the solved closed loop at the candidate's level (n_grid
+    1024, 6 peaks refined to 1e-10 rad/sample); ``true``: E11's cost with the true zero-phase
+    ``Q`` (the same); ``peak``: the peak gain of ``Lbar`` (2 peaks, 1e-6 rad/sample). One grid,
+    enriched near the poles of ``Lbar``, ``SP`` and the weight, and one evaluation of
+    ``Lbar`` per grid and refinement round for all three (:func:`mimoilc.hinf.verify.linf_norms`,
+    which gives each norm as ``linf_norm`` does alone). ``Lbar = Lbar' D_o`` is evaluated as
+    ``Lbar'`` (whose Schur form the screening computed) times ``D_o``, by the Schur route.
     """
-    if lbar.n_states == 0:
-        return np.broadcast_to(lbar.D.astype(complex), (w.size,) + lbar.shape).copy()
-    z = np.exp(1j * w)
-    if z.size <= 256:  # the refinement's few points: fewer operations per state
-        return _schur_few_points(*lbar._schur, lbar.D, z)
-    return evaluate_schur(*lbar._schur, lbar.D, z)
-
-
-def _schur_few_points(T, Zb, CZ, D, z):
-    """``D + CZ (zI - T)^-1 Zb`` (``T`` upper triangular) by back substitution, shape
-    ``(n_z, p, q)``: :func:`mimoilc.core.modal_sum.evaluate_schur`'s arithmetic with the
-    reciprocals formed once (3x faster for tens of points; tested against it and dense solves)."""
-    n, q = Zb.shape
-    nz = z.size
-    inv = 1.0 / (z[None, :] - np.diag(T)[:, None])
-    inv = np.repeat(inv[:, None, :], q, axis=1).reshape(n, q * nz)
-    X = np.repeat(Zb[:, :, None], nz, axis=2).reshape(n, q * nz) * inv
-    for i in range(n - 2, -1, -1):
-        X[i] += (T[i, i + 1:] @ X[i + 1:]) * inv[i]
-    return (CZ @ X).reshape(CZ.shape[0], q, nz).transpose(2, 0, 1) + D[None]
-
-
-def _responses(pr: TwoBlockProblem, r: TwoBlockScan, lbar: StateSpaceModel, c2: float):
-    """Solved and true E11 responses of ``lbar``, sharing ``Lbar SP`` per grid."""
+    lbar, g_lvl, _variant, k_scaled = cand
     sp, preview, b_mp, a_q, do, rho = pr.sp, pr.preview, pr.b_mp, pr.a_q, r.do, r.rho
     q_in = sp.shape[1]
-    cache: dict[bytes, tuple] = {}
+    c2 = pr.gain_weight * g_lvl
 
-    def parts(ww):
-        key = ww.tobytes()
-        if key not in cache:
-            if len(cache) > 64:  # the solved and the true norm share their first grid
-                cache.clear()
-            lb = _accurate_response(lbar, ww)
-            cache[key] = (lb, lb @ sp.freqresp(ww))
-        return cache[key]
+    # W = (b / a)^2 and V = W(-z) as poly_fr evaluates them, e^-jw formed once per call
+    cb, ca, cbm, cam = (np.asarray(c)[::-1] for c in (b_mp, a_q, mirror(b_mp), mirror(a_q)))
 
-    def solved_fr(ww):
-        lb, LS = parts(ww)
-        wf = (poly_fr(b_mp, ww) / poly_fr(a_q, ww)) ** 2
-        vf = (poly_fr(mirror(b_mp), ww) / poly_fr(mirror(a_q), ww)) ** 2
-        F = wf[:, None, None] * (np.exp(-1j * ww * preview)[:, None, None] * np.eye(q_in)
-                                 - LS)
+    def evaluate(ww):
+        lbs = accurate_response(k_scaled, ww)  # Lbar'
+        lb = lbs * do[None, None, :]
+        LS = lb @ sp.freqresp(ww)
+        e = np.exp(-1j * ww)
+        wf = (np.polyval(cb, e) / np.polyval(ca, e)) ** 2
+        vf = (np.polyval(cbm, e) / np.polyval(cam, e)) ** 2
+        E = np.exp(-1j * ww * preview)[:, None, None] * np.eye(q_in) - LS
         G = (c2 * vf)[:, None, None] * LS  # Lbar' SP' = Lbar SP: scaling-invariant
-        M = np.concatenate([F, G], axis=1)
+        M = np.concatenate([wf[:, None, None] * E, G], axis=1)
         if rho:
-            lbs = lb / do[None, None, :]   # Lbar' = Lbar D_o^-1
             M = np.concatenate([M, np.concatenate(
                 [-rho * wf[:, None, None] * lbs, rho * (c2 * vf)[:, None, None] * lbs],
                 axis=1)], axis=2)
-        return M
+        s_solved = _sigma_max_two_columns(M) if M.shape[2] == 2 else sigma_max(M)
+        s_true = sigma_max(pr.Q.scalar_response(ww).astype(complex)[:, None, None] * E)
+        return np.stack([s_solved, s_true, sigma_max(lb)])
 
-    def true_fr(ww):
-        _, LS = parts(ww)
-        E = np.exp(-1j * ww * preview)[:, None, None] * np.eye(q_in) - LS
-        return pr.Q.scalar_response(ww).astype(complex)[:, None, None] * E
-
-    return solved_fr, true_fr
+    allp = np.concatenate([lbar.poles(), r.extra_poles])
+    solved, true, peak = linf_norms(evaluate, enriched_grid(1024, allp),
+                                    [(6, 1e-10), (6, 1e-10), (2, 1e-6)])
+    return solved, true, peak
 
 
 def design_two_block(pr: TwoBlockProblem) -> HinfDesign:
@@ -423,18 +402,16 @@ def design_two_block(pr: TwoBlockProblem) -> HinfDesign:
     r = scan_levels(pr)
     gain_weight, tol = pr.gain_weight, pr.tol
     chosen = None
-    for lbar, g_lvl, variant in r.lbars:
-        solved_fr, true_fr = _responses(pr, r, lbar, gain_weight * g_lvl)
-        allp = np.concatenate([lbar.poles(), r.extra_poles])
-        solved = linf_norm(solved_fr, poles=allp, n_grid=1024, n_peaks=6)
+    for cand in r.lbars:
+        lbar, g_lvl, variant, _ = cand
+        solved, true_n, peak = _verify(pr, r, cand)
         if chosen is None or solved.norm < chosen[1].norm:
-            chosen = (lbar, solved, g_lvl, variant, true_fr, allp)
+            chosen = (lbar, solved, g_lvl, variant, true_n, peak)
         if solved.norm <= g_lvl * (1 + tol):  # certified: level solved.norm is feasible
-            chosen = (lbar, solved, g_lvl, variant, true_fr, allp)
+            chosen = (lbar, solved, g_lvl, variant, true_n, peak)
             break
-    lbar, solved, g_lvl, variant, true_fr, allp = chosen
+    lbar, solved, g_lvl, variant, true_n, peak = chosen
     certified = bool(solved.norm <= g_lvl * (1 + tol))
-    true_n = linf_norm(true_fr, poles=allp, n_grid=1024, n_peaks=6)
     notes = []
     if r.d_abs:
         notes.append(f"absorbed {r.d_abs} delay(s) exactly: SP = z^-{r.d_abs} SP1, "
@@ -459,8 +436,6 @@ def design_two_block(pr: TwoBlockProblem) -> HinfDesign:
                   n_states_plant=r.n_states_plant,
                   n_states_lbar=lbar.n_states, weight_norm=1.0, sb10dd_level=float(g_lvl),
                   worst_w_solved=solved.worst_w, unit_circle_zeros=pr.n_circle,
-                  lbar_peak_gain=linf_norm(  # Schur route: no modal form to build
-                      lambda ww: _accurate_response(lbar, ww), n_grid=256, n_peaks=2, xtol=1e-6,
-                      poles=np.diag(lbar._schur[0]) if lbar.n_states else None).norm,
+                  lbar_peak_gain=peak.norm,
                   solver_limited=bool(r.lo > 0 and g_lvl / r.lo > 1.5)),
     )
