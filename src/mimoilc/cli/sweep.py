@@ -28,6 +28,7 @@ from mimoilc.fleet.table import (
     SweepSpec,
     design_input,
     expand_inputs,
+    read_reference,
     summarise,
     sweep,
     write_table,
@@ -145,6 +146,8 @@ def cmd_sweep(args) -> int:
     files = expand_inputs(args.inputs)
     if not files:
         raise OptionError("no input files found in " + " ".join(args.inputs))
+    if spec.reference is not None:
+        read_reference(spec.reference)  # unreadable: refused once, not in every row
     _require_e6_applies(files, spec)
     update, close = _progress(len(files), "sweep")
     try:
@@ -152,12 +155,12 @@ def cmd_sweep(args) -> int:
                      progress=update, notice=_notice)
     finally:
         close()
-    write_table(rows, out)
     summary = summarise(rows, spec)
     summary["table"] = str(out)
     summary["scheduler"] = args.scheduler
-    if args.robust_law:
+    if args.robust_law:  # before the table: a refused robust law writes nothing
         summary.update(_robust_law(args, files, rows))
+    write_table(rows, out)
     w = summary["worst"]
     lines = [f"{summary['n_inputs']} inputs: {summary['n_designed']} designed, "
              f"{summary['n_refused']} refused, {summary['n_missing']} missing; "

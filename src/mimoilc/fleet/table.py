@@ -27,7 +27,6 @@ whose designed ``L`` is not diagonal is refused (its row says why) before any tu
 from __future__ import annotations
 
 import csv
-import glob
 import io as _io
 import math
 import os
@@ -48,11 +47,14 @@ from mimoilc.analysis.trials import IlcProblem, run_trials
 from mimoilc.core.filters import ZeroPhaseFilter
 from mimoilc.errors import MimoIlcError, OptionError
 from mimoilc.fleet.engine import TaskFailure, run_tasks
+
+# the inputs of a sweep (files and the reference) are read in fleet.inputs (re-exported here)
+from mimoilc.fleet.inputs import _load_reference, expand_inputs, read_reference
 from mimoilc.io import is_frf_file, load_fields, load_frf, load_loop
 from mimoilc.methods import available_methods, design, method_spec
 
-__all__ = ["COLUMNS", "SweepSpec", "expand_inputs", "design_input", "sweep_row", "sweep",
-           "summarise", "write_table"]
+__all__ = ["COLUMNS", "SweepSpec", "expand_inputs", "design_input", "read_reference",
+           "sweep_row", "sweep", "summarise", "write_table"]
 
 COLUMNS = (
     "input", "method", "preview", "q_order", "q_cutoff_rad_per_sample", "q_cutoff_hz",
@@ -62,7 +64,6 @@ COLUMNS = (
     "initial_error_norm", "final_error_norm", "seconds", "error",
 )
 _CRITERIA = {"E3": criteria.e3, "E6": criteria.e6, "E7": criteria.e7, "E8": criteria.e8}
-_SUFFIXES = (".npz", ".mat", ".json")
 
 
 @dataclass(frozen=True)
@@ -134,54 +135,6 @@ class SweepSpec:
         if self.trial_length is not None:
             _validate.integer(self.trial_length, "trial_length", minimum=2)
         _validate.integer(self.n_trials, "n_trials", minimum=1)
-
-
-def expand_inputs(inputs: list[str]) -> list[str]:
-    """Files named by ``inputs`` (files, directories, glob patterns), in order, without repeats.
-
-    A directory contributes its ``.npz``, ``.mat`` and ``.json`` files sorted by name; a pattern
-    its matches sorted by name; a plain name is kept even if it does not exist (its row then
-    says so).
-
-    Parameters
-    ----------
-    inputs : list of str
-        File names, directories and glob patterns, as given on the command line.
-
-    Returns
-    -------
-    list of str
-        The files, in the order given, each once.
-
-    Examples
-    --------
-    >>> expand_inputs(["a.npz", "a.npz", "b.npz"])
-    ['a.npz', 'b.npz']
-    """
-    out: list[str] = []
-    for item in inputs:
-        if os.path.isdir(item):
-            found = sorted(str(p) for p in Path(item).iterdir()
-                           if p.is_file() and p.suffix.lower() in _SUFFIXES)
-        elif glob.has_magic(item):
-            found = sorted(glob.glob(item))
-        else:
-            found = [item]
-        out.extend(f for f in found if f not in out)
-    return out
-
-
-def _load_reference(path: str, n_outputs: int) -> np.ndarray:
-    if path.lower().endswith(".npy"):
-        r = np.load(path, allow_pickle=False)
-    else:
-        r = np.loadtxt(path, delimiter=",", ndmin=2, comments="#")
-    r = _validate.finite_array(r, f"reference {path}")
-    if r.ndim == 1:
-        r = r[:, None]
-    if r.ndim != 2 or r.shape[1] != n_outputs:
-        raise OptionError(f"reference {path} must be (N, {n_outputs}), got {r.shape}")
-    return r
 
 
 def _q_filter(spec: SweepSpec, n_channels: int, Ts: float) -> ZeroPhaseFilter | None:
