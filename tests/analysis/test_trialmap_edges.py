@@ -142,3 +142,77 @@ def test_operator_verdict_of_backward_forward_rests_on_the_certificate(nonmonoto
     lc = mi.lifted_convergence(sp, L, Q, N_STEIN, method="operator")
     assert lc.converges is True and lc.radius_check == "bound"
     assert "Stein certificate" in lc.radius_note and lc.monotonic is False
+
+
+# ---------------------------------------------------------------- weighted (off the unit circle)
+def _symbol_on_circle(sp, L, Q, radius, n=4001):
+    """``Q(z) (I - z^p Lbar(z) SP(z))`` on ``|z| = radius`` from the realisations and the
+    filter's second-order sections, evaluated directly (no trial-map code)."""
+    z = radius * np.exp(1j * np.linspace(0, np.pi, n))
+
+    def ss(m, zz):
+        eye = np.eye(m.n_states)
+        return np.array([m.D + m.C @ np.linalg.solve(x * eye - m.A, m.B) for x in zz])
+
+    def qc(zz):
+        sos = Q.sos
+        val = np.ones_like(zz)
+        for b0, b1, b2, a0, a1, a2 in sos:
+            val = val * (b0 + b1 / zz + b2 / zz**2) / (a0 + a1 / zz + a2 / zz**2)
+        return val
+
+    q = sp.n_inputs
+    inner = np.eye(q) - (z ** L.preview)[:, None, None] * (ss(L.lbar, z) @ ss(sp, z))
+    return (qc(z) * qc(1 / z))[:, None, None] * inner
+
+
+@pytest.mark.parametrize("radius", [0.95, 1.0, 1.04])
+def test_symbol_peak_off_the_unit_circle_is_the_direct_one(rng, radius):
+    sp, L, Q = _case(rng, preview=1)
+    tm = TrialMap(sp, L, Q, 40)
+    r_in, r_out = tm.symbol_annulus()
+    assert r_in < radius < r_out
+    peak, _ = tm.symbol_norm(radius=radius)
+    grid = np.linalg.svd(_symbol_on_circle(sp, L, Q, radius), compute_uv=False)[:, 0].max()
+    assert grid <= peak * (1 + 1e-9)
+    assert peak <= grid * (1 + 1e-4)  # the grid resolves the peak to 1e-4
+
+
+@pytest.fixture(scope="module")
+def example7_bf():
+    """Example 7's multi-loop ZPETC with a backward-forward Q whose symbol peak on the unit
+    circle is above 0.95, on a circle |z| = R > 1 below it; dense radius about 0.90."""
+    from mimoilc.studies.example7.model import example7_plant
+
+    g = example7_plant()
+    L = mi.design_multiloop_zpetc(g).filter
+    Q = ZeroPhaseFilter.butterworth(2, 0.0455 * np.pi, 2, g.Ts, passes=BF)
+    N = 150
+    M = lifted_operator(g, L, Q, N)
+    return TrialMap(g, L, Q, N), float(np.max(np.abs(np.linalg.eigvals(M))))
+
+
+def test_weighted_stein_certificate_proves_what_the_unit_circle_cannot(example7_bf):
+    tm, rho = example7_bf
+    assert tm.symbol_norm()[0] > 0.95 > rho  # no unweighted certificate can exist
+    c = stein_certificate(tm, 0.95)
+    assert c is not None and c.radius != 1.0 and c.symbol_peak < 0.95
+    assert c.margin > c.guard and c.p_margin > c.guard
+    # the weighted symbol's peak is the direct one on that circle
+    grid = np.linalg.svd(_symbol_on_circle(tm.sp, tm.L, tm.Q, c.radius), compute_uv=False)
+    assert grid[:, 0].max() <= c.symbol_peak * (1 + 1e-9)
+
+
+def test_weighted_certificate_never_below_the_radius(example7_bf):
+    tm, rho = example7_bf
+    assert stein_certificate(tm, rho * (1 - 1e-4)) is None
+
+
+def test_best_radius_is_no_worse_than_the_unit_circle(example7_bf):
+    from mimoilc.analysis.stein import best_radius
+
+    tm, _ = example7_bf
+    R, peak = best_radius(tm)
+    assert peak <= tm.symbol_norm()[0] * (1 + 2e-10)
+    for other in (R * 0.995, R * 1.005):  # convex in log R: a minimum (to the search's step)
+        assert tm.symbol_norm(radius=other)[0] >= peak * (1 - 1e-6)

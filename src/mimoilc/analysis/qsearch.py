@@ -43,19 +43,50 @@ def _bisect(rho, tuning, n_samples, n_bisect, bound):
     while True:
         lo = lo / 2
         if lo < tuning.cutoff / 1000:
-            raise DesignError(
-                f"the finite-trial map (N = {n_samples}) is not shown to converge with spectral "
-                f"radius below {bound:.7g} for any cut-off down to {lo:.3g} rad/sample "
-                + (f"(spectral radius {r:.4g} at {tuning.cutoff:.4g})" if np.isfinite(r) else
-                   "(no proof found: no dense eigenvalues at this size, and neither the norm "
-                   "bound nor a Stein certificate shows it)")
-            )
+            raise _nothing_converges(n_samples, bound, lo, r, tuning.cutoff)
         ql, rl = rho(lo)
         if rl < bound:
             break
         hi = lo
     best_q, best_r, best_wc = ql, rl, lo
     for _ in range(n_bisect):
+        mid = np.sqrt(lo * hi)
+        qm, rm = rho(mid)
+        if rm < bound:
+            lo, best_q, best_r, best_wc = mid, qm, rm, mid
+        else:
+            hi = mid
+    return best_q, best_r, best_wc, hi, False
+
+
+def _nothing_converges(n_samples, bound, lo, r, cutoff):
+    return DesignError(
+        f"the finite-trial map (N = {n_samples}) is not shown to converge with spectral "
+        f"radius below {bound:.7g} for any cut-off down to {lo:.3g} rad/sample "
+        + (f"(spectral radius {r:.4g} at {cutoff:.4g})" if np.isfinite(r) else
+           "(no proof found: no dense eigenvalues at this size, and neither the norm "
+           "bound nor a Stein certificate shows it)"))
+
+
+def _step_down(rho, wc, tuning, n_samples, n_bisect, bound):
+    """Below a cut-off ``wc`` that was not proved: the next lower proved cut-off.
+
+    Steps down by the factors ``2^(-2^(k - n_bisect))``, ``k = 0, 1, ...`` (the first is the
+    bisection's resolution) until ``rho`` proves one, then bisects between it and the last
+    step that failed down to that resolution. Returns what :func:`_bisect` returns, with
+    ``tuned_kept`` false.
+    """
+    hi, k = wc, 0
+    while True:
+        lo = wc * 2.0 ** (-(2.0 ** (k - n_bisect)))
+        if lo < tuning.cutoff / 1000:
+            raise _nothing_converges(n_samples, bound, lo, np.inf, tuning.cutoff)
+        ql, rl = rho(lo)
+        if rl < bound:
+            break
+        hi, k = lo, k + 1
+    best_q, best_r, best_wc = ql, rl, lo
+    for _ in range(max(k - 1, 0)):  # the bracket [lo, hi] spans 2^(2^(k - 1 - n_bisect))
         mid = np.sqrt(lo * hi)
         qm, rm = rho(mid)
         if rm < bound:
@@ -94,6 +125,7 @@ class _FiniteTrialSearch:
         self.facts = {}
         self._estimates = {}
         self._bounds = {}
+        self._keep = []  # every filter keyed by id() above, kept alive
 
     def _filters(self, wc):
         return [(x, _make(self.order, wc, self.q, self.Ts, self.squared, x)) for x in self.passes]
@@ -121,12 +153,14 @@ class _FiniteTrialSearch:
         # still unknown: counts as failing, so the search goes lower; proofs accept a cut-off
         r = np.inf if r is None else float(r)
         self._estimates[id(qf)] = r
+        self._keep.append(qf)  # its id stays its own (no reuse by a later filter)
         return r
 
     def _norm_bound(self, qf):
         """The certified norm bound of a ``Q``'s map (either pass order; computed once)."""
         if id(qf) not in self._bounds:
             self._bounds[id(qf)] = self._map(qf).norm_bound()
+            self._keep.append(qf)
         return self._bounds[id(qf)]
 
     def fast(self, wc):
@@ -137,14 +171,14 @@ class _FiniteTrialSearch:
     def prove(self, qf):
         """Spectral radius of a ``Q`` shown to converge (``< bound``), or ``None``."""
         tm = self._map(qf)
-        est = self._estimates.get(id(qf))
-        if est is None:
-            est = self._estimate(qf)
+        est = self._estimate_of(qf)
         nb = self._norm_bound(qf)
         if nb < self.bound:
             self.facts[id(qf)] = ("bound", float(nb))
             return float(min(est, nb))
-        if est < self.bound and stein_certificate(tm, self.bound) is not None:
+        if not est < self.bound:  # the estimate says no: a proof is not sought (a cut-off
+            return None           # may be lost, never claimed)
+        if stein_certificate(tm, self.bound) is not None:
             self.facts[id(qf)] = ("bound", float(self.bound))
             return est
         if self.dense_ok:
@@ -158,12 +192,20 @@ class _FiniteTrialSearch:
         return None
 
     def certified(self, wc):
-        out = []
-        for _, qf in self._filters(wc):
+        """The first pass order (by the estimates, the lower first) whose ``Q`` is proved,
+        with its radius, else ``(Q, inf)``."""
+        qfs = sorted((qf for _, qf in self._filters(wc)), key=self._estimate_of)
+        for qf in qfs:
             r = self.prove(qf)
-            out.append((qf, np.inf if r is None else r))
+            if r is not None:
+                self.tick()
+                return qf, r
         self.tick()
-        return self._pick(out)
+        return qfs[0], np.inf
+
+    def _estimate_of(self, qf):
+        est = self._estimates.get(id(qf))
+        return self._estimate(qf) if est is None else est
 
     def verify(self, found):
         """``(Q, spectral radius)`` at the fast search's cut-off, proved to converge (the

@@ -24,7 +24,7 @@ from mimoilc.analysis.criteria import (
     sigma_max,
 )
 from mimoilc.analysis.lifted import lifted_operator
-from mimoilc.analysis.qsearch import _bisect, _FiniteTrialSearch, _progress
+from mimoilc.analysis.qsearch import _bisect, _FiniteTrialSearch, _progress, _step_down
 from mimoilc.analysis.radius import dense_radius_facts
 from mimoilc.core.filters import ZeroPhaseFilter, butterworth_gain
 from mimoilc.core.result import DesignResult
@@ -347,8 +347,11 @@ def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
             with contextlib.suppress(DesignError):  # estimates only guide: proofs decide
                 found = _bisect(search.fast, tuning, n_samples, n_bisect, bound)
             proved = None if found is None else search.verify(found)
-            if proved is None:  # no proof for the estimates' choice: search on proofs
+            if found is None:  # the estimates found nothing: search on proofs
                 found = _bisect(search.certified, tuning, n_samples, n_bisect, bound)
+            elif proved is None:  # no proof for the estimates' choice: step down from it
+                found = _step_down(search.certified, found[2], tuning, n_samples, n_bisect,
+                                   bound)
             else:
                 found = (*proved, *found[2:])
     best_q, best_r, best_wc, _, tuned_kept = found

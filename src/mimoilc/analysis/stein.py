@@ -32,7 +32,7 @@ import scipy.linalg
 from mimoilc._validate import require_memory
 from mimoilc.errors import ResourceError
 
-__all__ = ["SteinCertificate", "stein_certificate", "WINDOWS"]
+__all__ = ["SteinCertificate", "stein_certificate", "best_radius", "WINDOWS"]
 
 #: Windows ``K`` (samples at each end of the trial) tried in turn by :func:`stein_certificate`.
 WINDOWS = (32, 64, 128)
@@ -55,7 +55,10 @@ class SteinCertificate:
     guard : float
         Rounding allowance both margins had to exceed.
     symbol_peak : float
-        ``s``, the certified upper bound on ``||X||_inf``.
+        ``s``, the certified upper bound on the symbol's peak over ``|z| = radius``.
+    radius : float
+        The circle of the symbol peak: the certificate is for the weighted map ``D M D^-1``,
+        ``D = diag(radius^-k)`` (the same eigenvalues); 1 for ``M`` itself.
 
     Examples
     --------
@@ -71,6 +74,7 @@ class SteinCertificate:
     p_margin: float
     guard: float
     symbol_peak: float
+    radius: float = 1.0
 
 
 def _orth(X, rtol=1e-12):
@@ -83,6 +87,10 @@ def _orth(X, rtol=1e-12):
 
 def stein_certificate(tm, level: float, windows=WINDOWS, tol: float = 1e-10):
     """Prove ``rho(M) < level`` for a trial map by a Stein inequality (see the module).
+
+    First on ``M`` itself (symbol peak on the unit circle); if that fails, on the weighted map
+    ``D M D^-1`` whose symbol peak is the smallest over the admissible circles
+    (:func:`best_radius`).
 
     Parameters
     ----------
@@ -99,7 +107,7 @@ def stein_certificate(tm, level: float, windows=WINDOWS, tol: float = 1e-10):
     -------
     SteinCertificate or None
         ``None`` when no proof was found (which proves nothing either way): a symbol peak
-        ``>= level``, or every window failed.
+        ``>= level`` on every admissible circle, or every window failed.
 
     Examples
     --------
@@ -115,9 +123,113 @@ def stein_certificate(tm, level: float, windows=WINDOWS, tol: float = 1e-10):
     True
     """
     s = tm.symbol_norm(tol)[0] * (1.0 + 2.0 * tol)
-    delta = level * level - s * s
-    if not delta > 0:
+    if s < level:
+        cert = _certify(_Weighted(tm, 1.0), level, windows, s)
+        if cert is not None:
+            return cert
+    radius, s_r = best_radius(tm, tol)
+    if radius == 1.0 or not s_r < level:
         return None
+    return _certify(_Weighted(tm, radius), level, windows, s_r)
+
+
+#: Largest ``max(D) / min(D)`` of the weight ``D = diag(R^-k)``: rounding in the weighted
+#: products grows by this factor (the guard of the certificate grows with it).
+MAX_AMPLIFICATION = 1e4
+
+
+def best_radius(tm, tol: float = 1e-10, steps: int = 24) -> tuple[float, float]:
+    """The circle ``|z| = R`` with the smallest symbol peak among the admissible ones.
+
+    Admissible: inside the symbol's annulus of analyticity
+    (:meth:`~mimoilc.analysis.trialmap.TrialMap.symbol_annulus`, with a relative margin of
+    ``1e-3``) and with ``R^(N-1)`` within :data:`MAX_AMPLIFICATION` of 1. The peak's
+    logarithm is convex in ``log R`` (Hadamard's three-circle theorem: ``log ||X(z)||`` is
+    subharmonic), so a golden-section search of ``steps`` evaluations finds the smallest one.
+
+    Parameters
+    ----------
+    tm : TrialMap
+    tol : float
+        Relative accuracy of each peak (SLICOT AB13DD).
+    steps : int
+        Peak evaluations of the golden-section search.
+
+    Returns
+    -------
+    (float, float)
+        ``R`` and the certified peak there (the value times ``1 + 2 tol``); ``(1.0, peak)``
+        when no other circle is better or admissible.
+
+    Examples
+    --------
+    >>> from mimoilc import PreviewFilter, StateSpaceModel, ZeroPhaseFilter
+    >>> from mimoilc.analysis.trialmap import TrialMap
+    >>> sp = StateSpaceModel.from_zpk([], [0.5], 0.5, 1.0)
+    >>> L = PreviewFilter(StateSpaceModel.from_zpk([0.5], [0.0], 2.0, 1.0), 1)
+    >>> tm = TrialMap(sp, L, ZeroPhaseFilter.butterworth(2, 2.5, 1, 1.0), 300)
+    >>> R, peak = best_radius(tm)
+    >>> bool(peak <= tm.symbol_norm()[0] * (1 + 2e-10))
+    True
+    """
+    def peak(x):
+        return tm.symbol_norm(tol, radius=float(np.exp(x)))[0] * (1.0 + 2.0 * tol)
+
+    p1 = peak(0.0)
+    r_in, r_out = tm.symbol_annulus()
+    span = np.log(MAX_AMPLIFICATION) / max(tm.N - 1, 1)
+    lo = max(np.log(r_in) + 1e-3 if r_in > 0 else -span, -span)
+    hi = min(np.log(r_out) - 1e-3 if np.isfinite(r_out) else span, span)
+    if not lo < 0.0 < hi:
+        return 1.0, p1
+    g = (np.sqrt(5.0) - 1.0) / 2.0
+    a, b = lo, hi
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = peak(c), peak(d)
+    for _ in range(max(steps - 3, 0)):
+        if fc < fd:
+            b, d, fd = d, c, fc
+            c = b - g * (b - a)
+            fc = peak(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + g * (b - a)
+            fd = peak(d)
+    x, fx = (c, fc) if fc < fd else (d, fd)
+    if not fx < p1:
+        return 1.0, p1
+    return float(np.exp(x)), float(fx)
+
+
+class _Weighted:
+    """``D M D^-1`` with ``D = diag(R^-k)`` (per sample, all channels): its adjoint and its
+    edge factors ``(D R, D^-1 F^T)``; ``R = 1`` is ``M`` itself."""
+
+    def __init__(self, tm, radius):
+        self.tm, self.radius = tm, float(radius)
+        self.N, self.q = tm.N, tm.q
+        k = np.arange(tm.N)
+        self.d = np.exp(-k * np.log(self.radius))  # R^-k
+        self.amplification = float(np.max(self.d) / np.min(self.d))
+
+    def apply_adjoint(self, y):
+        """``D^-1 M^T D y`` for ``y`` shaped ``(N, q, m)``."""
+        if self.radius == 1.0:
+            return self.tm.apply_adjoint(y)
+        d = self.d[:, None, None]
+        return self.tm.apply_adjoint(y * d) / d
+
+    def edge_factors(self):
+        R, Ft = self.tm.edge_factors()
+        if self.radius == 1.0:
+            return R, Ft
+        d = np.repeat(self.d, self.q)[:, None]
+        return R * d, Ft / d
+
+
+def _certify(tm, level, windows, s):
+    """The Stein check of the module on a (weighted) map with symbol peak ``s < level``."""
+    delta = level * level - s * s
     N, q = tm.N, tm.q
     n = N * q
 
@@ -167,7 +279,8 @@ def stein_certificate(tm, level: float, windows=WINDOWS, tol: float = 1e-10):
         scale = ((1.0 + np.linalg.norm(Y, 2)) * (1.0 + np.linalg.norm(ZM, 2) ** 2)
                  + 2.0 * np.linalg.norm(ZR, 2) * np.linalg.norm(ZF, 2)
                  + np.linalg.norm(ZF, 2) ** 2 * np.linalg.norm(RtR, 2))
-        guard = 1e-10 * scale
+        guard = 1e-10 * scale * tm.amplification  # rounding of the weighted products
         if margin > guard and p_margin > guard:
-            return SteinCertificate(float(level), K, margin, p_margin, float(guard), float(s))
+            return SteinCertificate(float(level), K, margin, p_margin, float(guard), float(s),
+                                    tm.radius)
     return None

@@ -267,25 +267,52 @@ class TrialMap:
         """``G = Lbar SP`` (q x q), ``(A, B, C, D)``."""
         return _as_tuple(self.L.causal_product(self.sp))
 
-    def symbol_model(self) -> StateSpaceModel:
-        """Causal system with the singular values of ``Q (I - L SP)`` on the unit circle:
-        ``q_c^2 (z^-p I - Lbar SP)`` (``Q = |q_c|^2``, ``z^p`` unitary there)."""
+    def symbol_model(self, radius: float = 1.0) -> StateSpaceModel:
+        """Causal system with the singular values of ``Q (I - L SP)`` on the circle
+        ``|z| = radius``, evaluated on the unit circle.
+
+        For ``radius = 1``: ``q_c^2 (z^-p I - Lbar SP)`` (``Q = |q_c|^2``, ``z^p`` unitary
+        there). Otherwise ``q_c(R z) q_c(z / R) (z^-p I - R^p G(R z))`` (``R = radius``,
+        ``G = Lbar SP``): on ``|z| = 1``, ``q_c(1 / (R z))`` is the conjugate of ``q_c(z / R)``
+        (real coefficients, diagonal ``Q``) and ``I - (R z)^p G(R z)`` is ``(R z)^p`` times
+        ``(R z)^-p I - G(R z)``. Meaningful only inside the annulus where ``Q (I - L SP)`` is
+        analytic (:meth:`symbol_annulus`).
+        """
         Ts = self.sp.Ts
-        inner = StateSpaceModel.delay(self.L.preview, self.q, Ts).parallel(
-            self.L.causal_product(self.sp), -1.0)
+        R = float(radius)
+        g = self.L.causal_product(self.sp)
+        if R != 1.0:
+            g = StateSpaceModel(g.A / R, g.B, g.C * (R ** (self.L.preview - 1)),
+                                g.D * R ** self.L.preview, Ts)
+        inner = StateSpaceModel.delay(self.L.preview, self.q, Ts).parallel(g, -1.0)
         if self.Q is None:
             return inner
-        qc = StateSpaceModel(*_qc_realisation(self.Q, self.q), Ts)
-        return qc @ (qc @ inner)
+        Aq, Bq, Cq, Dq = _qc_realisation(self.Q, self.q)
+        if R == 1.0:
+            qc = StateSpaceModel(Aq, Bq, Cq, Dq, Ts)
+            return qc @ (qc @ inner)
+        return (StateSpaceModel(Aq / R, Bq, Cq / R, Dq, Ts)
+                @ (StateSpaceModel(Aq * R, Bq, Cq * R, Dq, Ts) @ inner))
 
-    def symbol_norm(self, tol: float = 1e-10) -> tuple[float, float]:
-        """``(||X||_inf, frequency)`` of the symbol by SLICOT AB13DD (relative accuracy ``tol``).
+    def symbol_annulus(self) -> tuple[float, float]:
+        """``(r_in, r_out)``: the symbol ``Q (I - L SP)`` is analytic for ``r_in < |z| <
+        r_out`` (the largest pole modulus of ``Lbar SP`` and ``q_c``, and its reciprocal for
+        the anti-causal pass of ``Q``)."""
+        g = self.L.causal_product(self.sp)
+        Aq = _qc_realisation(self.Q, self.q)[0]
+        r_q = float(np.max(np.abs(np.linalg.eigvals(Aq)))) if Aq.size else 0.0
+        r_g = float(np.max(np.abs(np.linalg.eigvals(g.A)))) if g.n_states else 0.0
+        return max(r_q, r_g), (1.0 / r_q if r_q > 0 else np.inf)
+
+    def symbol_norm(self, tol: float = 1e-10, radius: float = 1.0) -> tuple[float, float]:
+        """``(peak, frequency)`` of ``||X(z)||_2`` over ``|z| = radius`` by SLICOT AB13DD
+        (relative accuracy ``tol``; :meth:`symbol_model`).
 
         The true peak lies in ``[value, value (1 + 2 tol)]``.
         """
         import slycot
 
-        m = self.symbol_model()
+        m = self.symbol_model(radius)
         n, (p, q) = m.n_states, m.shape
         g, f = slycot.ab13dd("D", "I", "S", "D", n, q, p, m.A, np.eye(n), m.B, m.C, m.D, tol)
         return float(g), float(f)
