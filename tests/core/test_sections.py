@@ -8,6 +8,8 @@ realisation of a cascade against the transfer function evaluated directly.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 import scipy.signal
@@ -97,7 +99,13 @@ def test_sos2tf_is_scipys():
                                       ([1.0, 0.3], [1.0, -0.2, 0.1]),
                                       ([0.5, 0.25], [2.0, -1.0])])
 def test_tf2ss_is_scipys(num, den):
-    ref = scipy.signal.tf2ss(num, den)
+    if num[0] == 0:  # scipy strips the leading zero of the numerator and says so
+        with pytest.warns(scipy.signal.BadCoefficients, match="numerator"):
+            ref = scipy.signal.tf2ss(num, den)
+    else:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            ref = scipy.signal.tf2ss(num, den)
     out = tf2ss(num, den)
     for x, r in zip(out, ref, strict=True):
         np.testing.assert_array_equal(x, r)
