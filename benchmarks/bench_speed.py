@@ -3,9 +3,9 @@ same run.
 
 1. E3 on 10^5 frequencies (16-state SP, the MIMO ZPETC L as designed, 3rd-order Q):
    ``mimoilc.e3`` (the fused route of ``core.unit_sum``: SP, Lbar, Q and the 2x2 loop chunk by
-   chunk; grids of at least ``THREAD_MIN_POINTS`` frequencies split between 2 threads, so the
-   wall time ``mimoilc`` is about half the CPU time ``mimoilc_cpu_time`` of both threads on an
-   idle machine; ``mimoilc_one_thread*`` is the same call with one thread) against
+   chunk in the calling thread; ``mimoilc`` the median wall time of 9 calls, 3 before each call
+   of the alternative, ``mimoilc_best`` the fastest, ``mimoilc_cpu_time``/``_cpu_best`` the
+   same in CPU time) against
    python-control's vectorised ``frequency_response`` of the *same* SP and Lbar (the preview as
    ``exp(j w p)``, Q as ``|q_c|^2``) plus numpy's batched SVD; both against a 128-bit
    reference on 200 frequencies (``reference_error_*``). On 10^5 frequencies the forms of SP
@@ -207,35 +207,24 @@ def e3_rows(sp, L, Q, w):
 
     err_ours, err_ours_pt = errors(ours)
     err_ctrl, err_ctrl_pt = errors(ctrl)
-    cpu = []
-
-    def ours_timed():
-        c = time.process_time()
-        e3(sp, L, Q, w)
-        cpu.append(time.process_time() - c)
-
-    # interleaved (ours, alternative, ours, ...): the load of the shared machine drifts over
-    # the minutes the alternative takes, and the ratio should compare like with like
-    t_ours, t_ctrl = interleaved_times(ours_timed, e3_control)
-    import mimoilc.core.unit_sum as us
-
-    threads, us.THREADS = us.THREADS, 1
-    cpu_one = []
-
-    def one_thread():
-        c = time.process_time()
-        e3(sp, L, Q, w)
-        cpu_one.append(time.process_time() - c)
-
-    try:
-        t_one = median_time(one_thread, repeat=5)
-    finally:
-        us.THREADS = threads
-    row = result("E3, printer, 10^5 frequencies", t_ours, t_ctrl,
+    walls, cpus, t_alt = [], [], []
+    # interleaved (3 of ours, the alternative, 3 of ours, ...): the load of the shared machine
+    # drifts over the seconds the alternative takes, and the ratio should compare like with like
+    for _ in range(3):
+        for _ in range(3):
+            t, c = time.perf_counter(), time.process_time()
+            e3(sp, L, Q, w)
+            walls.append(time.perf_counter() - t)
+            cpus.append(time.process_time() - c)
+        t = time.perf_counter()
+        e3_control()
+        t_alt.append(time.perf_counter() - t)
+    row = result("E3, printer, 10^5 frequencies", float(np.median(walls)),
+                 float(np.median(t_alt)),
                  "python-control frequency_response + numpy batched SVD",
                  max_relative_difference=agree, mimoilc_first_call=t_cold,
-                 mimoilc_cpu_time=float(np.median(cpu)), mimoilc_one_thread=t_one,
-                 mimoilc_one_thread_cpu_time=float(np.median(cpu_one)),
+                 mimoilc_best=min(walls), mimoilc_cpu_time=float(np.median(cpus)),
+                 mimoilc_cpu_best=min(cpus),
                  reference="128-bit ball arithmetic (python-flint), 200 frequencies",
                  reference_error_mimoilc=err_ours, reference_error_control=err_ctrl,
                  reference_error_mimoilc_pointwise=err_ours_pt,

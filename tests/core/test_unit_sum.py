@@ -251,15 +251,19 @@ def _inverse_ish(sp):
     return np.array([[0.5]]), np.ones((1, 2)) * 1e-3, np.ones((2, 1)) * 1e-3, K
 
 
-def test_threads_give_the_single_thread_values(rng, monkeypatch):
-    """A long grid split between threads: the same numbers as one thread (each point is
-    computed by the same operations whichever thread and chunk it falls in)."""
-    monkeypatch.setattr(us.os, "getloadavg", lambda: (0.0, 0.0, 0.0))   # an idle machine
+def test_chunks_give_the_values_of_separate_calls(rng):
+    """A grid of several chunks (the last one partial, the work buffer reused from a longer
+    call): every point gets the value it gets on a short grid of its own, to an ulp or two (the
+    BLAS kernel treats the last columns of a product differently); and against
+    python-control at the chunk edges."""
     sp, L, Q = _loop(rng, 2)
-    w = np.linspace(0.0, np.pi, max(us.THREAD_MIN_POINTS, 3 * us.CHUNK) + 17)
-    assert us._threads(w.size) == min(2, len(us.os.sched_getaffinity(0)))
+    w = np.linspace(0.0, np.pi, 3 * us.CHUNK + 17)
     plans = [us.unit_plan_of(m, w.size) for m in (sp, L.lbar)]
-    split = us.loop_sigma_unit(*plans, sp.shape, L.preview, Q, w)
-    monkeypatch.setattr(us, "THREADS", 1)
-    one = us.loop_sigma_unit(*plans, sp.shape, L.preview, Q, w)
-    np.testing.assert_array_equal(split, one)
+    whole = us.loop_sigma_unit(*plans, sp.shape, L.preview, Q, w)
+    cuts = [0, 5, us.CHUNK - 3, us.CHUNK + 1, 2 * us.CHUNK + 11, w.size]
+    parts = np.concatenate([us.loop_sigma_unit(*plans, sp.shape, L.preview, Q, w[a:b])
+                            for a, b in zip(cuts[:-1], cuts[1:])])
+    np.testing.assert_allclose(parts, whole, rtol=1e-14, atol=0)
+    idx = np.r_[0:40, us.CHUNK - 20:us.CHUNK + 20, w.size - 40:w.size]
+    ref = _control_e3(sp, L, Q, w[idx])
+    assert np.abs(whole[idx] - ref).max() <= 1e-12 * ref.max()

@@ -1,31 +1,46 @@
 """E3 and E8 of models on the unit circle in one chunked pass (the criteria's fast route).
 
 :func:`loop_sigma_unit` evaluates ``|q_c|^2 sigma_max(I - z^p Lbar SP)`` on ``z = e^{jw}``
-chunk by chunk (:data:`CHUNK` frequencies, so every temporary stays in cache): one ``e^{jw}``
+chunk by chunk (:data:`CHUNK` frequencies, work buffers reused): one ``e^{jw}``
 for ``SP``, ``Lbar``, the preview and ``Q``; each model as the modal sum of a
 :class:`UnitPlan` (a :class:`~mimoilc.core.modal_sum.SumPlan` with ``D`` as a row of ones: one
 matrix product per chunk); since ``|z^p| = 1``, ``sigma_max(I - z^p X) = sigma_max(X -
 conj(z)^p I)``, so the preview changes the diagonal only; for 2x2 loops the closed-form
 ``sigma_max`` in place (the SVD where squares would overflow), other shapes by
 :func:`~mimoilc.core.linalg.loop_sigma_entries`; ``|q_c|^2`` by the operations of
-:meth:`~mimoilc.core.filters.ZeroPhaseFilter.gain_on_circle`, per chunk. Grids of at least
-:data:`THREAD_MIN_POINTS` frequencies are split between up to :data:`THREADS` threads while
-CPUs are idle (numpy releases the GIL; the BLAS stays single-threaded).
+:meth:`~mimoilc.core.filters.ZeroPhaseFilter.gain_on_circle`, per chunk. One thread: the
+calling one, with one BLAS thread.
 
-Measured and not used: first-order terms as ``conj(z - lambda) / |z - lambda|^2`` in real
-arithmetic (from the differences ``cos w - Re lambda``, ``sin w - Im lambda``; conjugate pairs
-sharing ``cos w - Re lambda``) took 11.6-12.4 ms for 10 modes on 10^5 frequencies against
-8.7-8.9 ms for numpy's complex subtraction and reciprocal (numpy 2.4, AVX-512), and 12.0-12.5
-against 10.9-11.1 ms for 6 conjugate pairs. :func:`loop_sigma_models` is the criteria's entry
-(``None`` where the route does not apply). Tests: ``tests/core/test_unit_sum.py`` (dense
-solves per frequency, python-control, 128-bit ball arithmetic).
+Where the time goes (the printer, 10^5 frequencies, one pass about 55 ms; ``perf`` samples of
+the pass): numpy's complex reciprocal 17 %, the two ``zgemm`` products 20 % (kernel 11 %,
+packing the basis 7 %, zeroing the output 2 %), the complex subtraction ``z - lambda`` 8 %,
+complex products (powers, loop, ``Q``) 8 %, ``cos``/``sin`` 4.5 %, the rest numpy's per-call
+overhead (about 100 calls per chunk) and small real operations.
+
+Measured and not used (CPU time of the pass, 10th percentile of 60-80 runs interleaved with
+this one on the shared machine, unless stated): a second thread for long grids (the previous
+default), slower on an idle machine (78 ms wall against 55.6 ms for one thread, 10^5 points)
+and, best of runs, on a busy one (wall 188 against 159 ms at 10^5 points, 1.30 against 1.04 s
+at 10^6; CPU 12 % and 4 % more); likely because the pass is a few thousand short numpy
+calls, between which two threads trade the GIL. Chunks of 1024 / 2048 / 8192 frequencies (+31 % / +22 %: per-call
+overhead; +6 %: the basis leaves the cache). The residue sums as a real ``dgemm`` on the (re,
+im) view (+8 %: the packing moves the same bytes, and recombining real and imaginary parts
+costs what the kernel saves). Powers by doubling, and ``|q_c|^2`` of all sections as one real
+product with ``[1, z, z^2]`` (within the noise, +-4 %); ``|q_c|^2`` on the whole grid at once
+(+13 %: memory traffic). First-order terms as ``conj(z - lambda) / |z - lambda|^2`` in real
+arithmetic: from the complex differences +48 % for the modes alone; the whole pass in real
+planes (differences by a product, loop algebra in real arithmetic) +24 %, best of 30.
+A compiled kernel would fuse the subtraction, reciprocal and sums; numpy alone does not get
+this pass below about 55 ms on the machine measured.
+
+:func:`loop_sigma_models` is the criteria's entry (``None`` where the route does not apply).
+Tests: ``tests/core/test_unit_sum.py`` (dense solves per frequency, python-control, 128-bit
+ball arithmetic).
 """
 
 from __future__ import annotations
 
-import os
 import threading
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,16 +53,10 @@ from mimoilc.core.modal_sum import SumPlan, _one_blas_thread, unit_points
 from mimoilc.core.systems import StateSpaceModel
 
 __all__ = ["UnitPlan", "unit_plan", "unit_plan_of", "loop_sigma_unit", "loop_sigma_models",
-           "CHUNK", "THREADS", "THREAD_MIN_POINTS"]
+           "CHUNK"]
 
-#: Frequencies per chunk.
+#: Frequencies per chunk (measured best of 1024-8192 on the printer; see the module docstring).
 CHUNK = 4096
-
-#: Threads for a long grid (at most the CPUs this process may use; 1: no threads).
-THREADS = 2
-
-#: Grids shorter than this are evaluated in the calling thread.
-THREAD_MIN_POINTS = 50_000
 
 
 @dataclass
@@ -228,7 +237,7 @@ def _gain(sections: list, zc: np.ndarray) -> np.ndarray:
 
 
 def _run(sp_plan, lbar_plan, shape, preview, sections, z, out):
-    """:func:`loop_sigma_unit` on the points ``z`` into ``out`` (one thread's share)."""
+    """:func:`loop_sigma_unit` on the points ``z`` into ``out``, chunk by chunk."""
     m0 = min(CHUNK, z.size)
     rows = [sp_plan.W.shape[1], lbar_plan.W.shape[1], sp_plan.W.shape[0],
             lbar_plan.W.shape[0], 8]
@@ -258,23 +267,7 @@ def _run(sp_plan, lbar_plan, shape, preview, sections, z, out):
             out[s0:s0 + m] = val
 
 
-_POOL = []
-_LOCAL = threading.local()  # per thread: the work buffer of _run (the largest one needed)
-
-
-def _threads(n: int) -> int:
-    """Threads for ``n`` points: more than one only for a long grid and while a CPU is idle
-    (1-minute load average, which counts this process, below the CPUs minus one half): on a
-    busy machine a second thread measured slower (0.27 s wall against 0.22 s for one at load
-    7.5, and 35 % more CPU)."""
-    if n < THREAD_MIN_POINTS or THREADS < 2:
-        return 1
-    try:
-        cpus = len(os.sched_getaffinity(0))
-        idle = cpus - os.getloadavg()[0]
-    except (AttributeError, OSError):  # pragma: no cover - not Linux
-        return 1
-    return max(1, min(THREADS, cpus, 1 + int(idle + 0.5), n // CHUNK))  # load ~1: ours
+_LOCAL = threading.local()  # per calling thread: the work buffer of _run (the largest one needed)
 
 
 def loop_sigma_unit(sp_plan: UnitPlan, lbar_plan: UnitPlan, shape: tuple[int, int],
@@ -315,19 +308,8 @@ def loop_sigma_unit(sp_plan: UnitPlan, lbar_plan: UnitPlan, shape: tuple[int, in
     """
     z = unit_points(np.ascontiguousarray(w, dtype=float).ravel())
     out = np.empty(z.size)
-    args = (sp_plan, lbar_plan, shape, preview, _sections(Q))
-    n = _threads(z.size)
     with _one_blas_thread():
-        if n == 1:
-            _run(*args, z, out)
-            return out
-        if not _POOL or _POOL[0][0] != os.getpid():  # a forked child gets its own threads
-            _POOL[:] = [(os.getpid(), ThreadPoolExecutor(THREADS, "mimoilc-e3"))]
-        edges = np.linspace(0, z.size, n + 1).astype(int)
-        jobs = [_POOL[0][1].submit(_run, *args, z[a:b], out[a:b])
-                for a, b in zip(edges[:-1], edges[1:])]
-        for job in jobs:
-            job.result()
+        _run(sp_plan, lbar_plan, shape, preview, _sections(Q), z, out)
     return out
 
 
