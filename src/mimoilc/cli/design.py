@@ -383,6 +383,9 @@ def cmd_check(args) -> int:
                           f"errors) but {args.plant} is {target.shape[0]} x {target.shape[1]} "
                           f"(errors x inputs): it needs a {target.shape[1]} x {target.shape[0]} "
                           "L")
+    if not np.isclose(L.Ts, target.Ts, rtol=1e-9, atol=0.0):
+        raise OptionError(f"{args.filter}: the law is sampled at Ts = {L.Ts:g} s, {args.plant} "
+                          f"at {target.Ts:g} s: a law applies only at its own sampling time")
     n_trial = _trial_length(args)
     Q = build_q(args, L.shape[0], L.Ts, law.Q)
     crit = args.criterion

@@ -175,6 +175,10 @@ def _multi_check(frfs, names, Lof, Q, K, crit, q_tune, as_json, margin=None) -> 
     non-diagonal ``L`` as informative only (JSON ``E6_applies``/``E6_note``).
     """
     Ls = [Lof(f) for f in frfs]
+    for n, f, L in zip(names, frfs, Ls):
+        if not np.isclose(L.Ts, f.Ts, rtol=1e-9, atol=0.0):
+            raise MimoIlcError(f"the law is sampled at Ts = {L.Ts:g} s, {n} at {f.Ts:g} s: a "
+                               "law applies only at its own sampling time")
     for L in {id(L): L for L in Ls}.values():  # one filter, or the law on each FRF's grid
         require_criterion_applies(crit, L)
     if q_tune is not None:
