@@ -86,7 +86,7 @@ def test_screen_response_against_dense_solves(printer, monkeypatch):
     for Ak, Bk, Ck, Dk in seen:
         K = StateSpaceModel(Ak, Bk, Ck, Dk, TS)
         m = K.minimal()
-        w_all, got = TB._screen_response(m, w, reduced=True)
+        w_all, got, _ = TB._screen_response(m, w, reduced=True)
         assert np.array_equal(w_all[:w.size], w) and w_all.size > w.size  # points near poles
         ref = direct_freqresp(m.A, m.B, m.C, m.D, w_all)
         scale = np.max(np.abs(ref))

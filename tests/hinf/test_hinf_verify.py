@@ -49,6 +49,7 @@ def test_linf_norms_equals_linf_norm_per_function(specs):
 
     def evaluate(ww):
         calls.append(ww.size)
+        assert np.unique(ww).size == ww.size
         return np.stack([sigma_max(m.freqresp(ww)) for m in mods])
 
     got = V.linf_norms(evaluate, w, specs)
@@ -65,9 +66,9 @@ def test_linf_norms_equals_linf_norm_per_function(specs):
                                                         ref.n_evaluations)
         rounds.append(len(own) - 1)
     # one evaluation per round for all functions (the grid, then as many rounds as the function
-    # that refines longest), each function's points once
+    # that refines longest), each distinct point once
     assert len(calls) == 1 + max(rounds)
-    assert sum(calls) == w.size + sum(g.n_evaluations - w.size for g in got)
+    assert sum(calls) <= w.size + sum(g.n_evaluations - w.size for g in got)
     assert len(set(rounds)) > 1  # the functions stop at different rounds
 
 

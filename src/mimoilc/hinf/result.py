@@ -226,11 +226,12 @@ def verify_design(lbar: StateSpaceModel, preview: int, sp_response, q: ZeroPhase
 def make_design(lbar: StateSpaceModel, preview: int, *, gamma: float, achieved: NormResult,
                 weighted_norm: float, method: str, regularisation: HinfRegularisation,
                 unstable_zeros: np.ndarray, gamma_bounds: tuple[float, float],
-                n_iterations: int, info: dict) -> HinfDesign:
+                n_iterations: int, info: dict, poles: np.ndarray | None = None) -> HinfDesign:
     """The one constructor of :class:`HinfDesign`: ``L = z^preview lbar`` and what it achieves.
 
     ``achieved`` is the verified E3 norm of the filter (:func:`verify_design`); ``stable`` is
-    read from ``lbar``.
+    read from ``lbar`` (:meth:`StateSpaceModel.is_stable`'s rule, ``max |pole| < 1 - 1e-10``),
+    from its ``poles`` when the caller has them (e.g. from a Schur form).
     """
     return HinfDesign(
         filter=PreviewFilter(lbar, preview),
@@ -241,7 +242,8 @@ def make_design(lbar: StateSpaceModel, preview: int, *, gamma: float, achieved: 
         preview=preview,
         method=method,
         regularisation=regularisation,
-        stable=lbar.is_stable(),
+        stable=(lbar.is_stable() if poles is None else
+                bool(np.max(np.abs(poles), initial=0.0) < 1.0 - 1e-10)),
         unstable_zeros=unstable_zeros,
         gamma_bounds=gamma_bounds,
         n_iterations=n_iterations,

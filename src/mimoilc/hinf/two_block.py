@@ -36,7 +36,7 @@ from mimoilc.hinf.plant import (
     weight_model,
 )
 from mimoilc.hinf.result import HinfDesign, HinfRegularisation, make_design
-from mimoilc.hinf.verify import accurate_response, linf_norms
+from mimoilc.hinf.verify import accurate_response, linf_norms, schur_data
 
 # Internals of mimoilc.hinf.design_hinf (its two-block route); importable, not part of the API.
 __all__: list[str] = []
@@ -95,11 +95,12 @@ class TwoBlockScan:
 
     Attributes
     ----------
-    lbars : list of (StateSpaceModel, float, str, StateSpaceModel)
-        Up to three candidates ``(Lbar, level, realisation, Lbar')``: the kept one
+    lbars : list of (StateSpaceModel, float, str, StateSpaceModel, tuple or None)
+        Up to three candidates ``(Lbar, level, realisation, Lbar', schur)``: the kept one
         (:func:`choose`) first, then the next-best screening norms; ``Lbar'`` is the filter of
-        the output-scaled problem (``Lbar = Lbar' D_o``, the same ``A`` and ``C``), with the
-        Schur form the screening computed.
+        the output-scaled problem (``Lbar = Lbar' D_o``, the same ``A`` and ``C``), ``schur``
+        the Schur form of ``Lbar'`` the screening computed (``None`` if it screened another
+        realisation, ``reduce=False``).
     do : ndarray, shape (p,)
         Output scaling ``D_o``.
     d_abs, p_eff : int
@@ -174,15 +175,18 @@ def _screen_response(lb: StateSpaceModel, w: np.ndarray, reduced: bool):
     w_all : ndarray, shape (n,)
         ``w`` followed by the added points [rad/sample].
     response : ndarray of complex, shape (n, q, p)
+    schur : tuple or None
+        ``(T, Zb, CZ)`` of the evaluated (minimal) realisation
+        (:func:`mimoilc.hinf.verify.schur_data`); ``None`` without states.
     """
     m = lb if (reduced or lb.n_states == 0) else lb.minimal()
     if m.n_states == 0:
-        return w, np.broadcast_to(m.D.astype(complex), (w.size,) + m.shape).copy()
-    T, Zb, CZ = m._schur
-    extra = enriched_grid(0, np.diag(T))[200:]  # drop the 200 log points near 0 (in w)
+        return w, np.broadcast_to(m.D.astype(complex), (w.size,) + m.shape).copy(), None
+    schur = schur_data(m)
+    extra = enriched_grid(0, np.diag(schur[0]))[200:]  # drop the 200 log points near 0 (in w)
     extra = extra[~np.isin(extra, w)]
     w_all = np.r_[w, extra]
-    return w_all, accurate_response(m, w_all)
+    return w_all, accurate_response(m, w_all, schur), schur
 
 
 #: Stacked norms below this fraction of ``||W||_inf`` count as equal: they are within ~100x of
@@ -283,13 +287,14 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
             try:
                 if pr.reduce:  # before D_o: the reduction does not depend on output units
                     K = K.minimal()
-                w_all, k_fr = _screen_response(K, wv, pr.reduce)
+                w_all, k_fr, k_schur = _screen_response(K, wv, pr.reduce)
                 s = stacked(w_all, k_fr, g)
             except (NonFiniteError, np.linalg.LinAlgError, ValueError):
                 s = np.inf
             if s <= g * (1 + pr.tol):
                 out = (s, StateSpaceModel(K.A, K.B * do[None, :], K.C, K.D * do[None, :],
-                                          Ts), K)  # Lbar = Lbar' D_o (and Lbar')
+                                          Ts),  # Lbar = Lbar' D_o; Lbar' and its Schur form
+                       K, k_schur if pr.reduce else None)
         elif res in (1, 2, 3, 4):
             raise DesignError(f"SB10DD: {SB10DD_INFO[res]} (info={res})")
         tried[key] = out
@@ -297,13 +302,13 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
 
     g_top = 1.02 * float(np.max(np.abs(Wf)))
     floor = SCREEN_FLOOR * g_top / 1.02
-    cands = []  # (verified screening level s, g, variant, lbar, lbar')
+    cands = []  # (verified screening level s, g, variant, lbar, lbar', its Schur form)
 
     def add(g, variant):
         new = (variant, float(g)) not in tried
         r = attempt(g, variant)
         if r is not None and new:
-            cands.append((r[0], g, variant, r[1], r[2]))
+            cands.append((r[0], g, variant, *r[1:]))
         return r
 
     def scan(levels, variant):
@@ -341,14 +346,15 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
     rest = sorted((c for c in cands if c is not best), key=lambda c: c[0])
     rejected = [k[1] for k, r in tried.items() if r is None and k[1] < best[1]]
     lo = max(rejected) if rejected else 0.0
-    lbars = [(lb, g_c, variant, k) for _s, g_c, variant, lb, k in [best] + rest[:2]]
+    lbars = [(c[3], c[1], c[2], c[4], c[5]) for c in [best] + rest[:2]]
     return TwoBlockScan(lbars=lbars, do=do, d_abs=d_abs, p_eff=p_eff, rho=rho,
                         n_calls=n_calls, lo=lo, extra_poles=extra_poles,
                         n_states_plant=sp1.n_states + q_in * p_eff + W.n_states + V.n_states)
 
 
 def _verify(pr: TwoBlockProblem, r: TwoBlockScan, cand: tuple) -> tuple:
-    """Verified norms of one candidate: ``(solved, true, peak)`` as :class:`NormResult`.
+    """Verified norms of one candidate: ``(solved, true, peak)`` as :class:`NormResult`, and
+    the poles of ``Lbar``.
 
     ``solved``: the stacked norm of the solved closed loop at the candidate's level (n_grid
     1024, 6 peaks refined to 1e-10 rad/sample); ``true``: E11's cost with the true zero-phase
@@ -358,7 +364,7 @@ def _verify(pr: TwoBlockProblem, r: TwoBlockScan, cand: tuple) -> tuple:
     which gives each norm as ``linf_norm`` does alone). ``Lbar = Lbar' D_o`` is evaluated as
     ``Lbar'`` (whose Schur form the screening computed) times ``D_o``, by the Schur route.
     """
-    lbar, g_lvl, _variant, k_scaled = cand
+    lbar, g_lvl, _variant, k_scaled, k_schur = cand
     sp, preview, b_mp, a_q, do, rho = pr.sp, pr.preview, pr.b_mp, pr.a_q, r.do, r.rho
     q_in = sp.shape[1]
     c2 = pr.gain_weight * g_lvl
@@ -367,7 +373,7 @@ def _verify(pr: TwoBlockProblem, r: TwoBlockScan, cand: tuple) -> tuple:
     cb, ca, cbm, cam = (np.asarray(c)[::-1] for c in (b_mp, a_q, mirror(b_mp), mirror(a_q)))
 
     def evaluate(ww):
-        lbs = accurate_response(k_scaled, ww)  # Lbar'
+        lbs = accurate_response(k_scaled, ww, k_schur)  # Lbar'
         lb = lbs * do[None, None, :]
         LS = lb @ sp.freqresp(ww)
         e = np.exp(-1j * ww)
@@ -384,10 +390,12 @@ def _verify(pr: TwoBlockProblem, r: TwoBlockScan, cand: tuple) -> tuple:
         s_true = sigma_max(pr.Q.scalar_response(ww).astype(complex)[:, None, None] * E)
         return np.stack([s_solved, s_true, sigma_max(lb)])
 
-    allp = np.concatenate([lbar.poles(), r.extra_poles])
+    # the poles of Lbar (those of Lbar'): the screening's Schur diagonal when it has one
+    poles = lbar.poles() if k_schur is None else np.diag(k_schur[0])
+    allp = np.concatenate([poles, r.extra_poles])
     solved, true, peak = linf_norms(evaluate, enriched_grid(1024, allp),
                                     [(6, 1e-10), (6, 1e-10), (2, 1e-6)])
-    return solved, true, peak
+    return solved, true, peak, poles
 
 
 def design_two_block(pr: TwoBlockProblem) -> HinfDesign:
@@ -403,14 +411,14 @@ def design_two_block(pr: TwoBlockProblem) -> HinfDesign:
     gain_weight, tol = pr.gain_weight, pr.tol
     chosen = None
     for cand in r.lbars:
-        lbar, g_lvl, variant, _ = cand
-        solved, true_n, peak = _verify(pr, r, cand)
+        lbar, g_lvl, variant = cand[:3]
+        solved, true_n, peak, poles = _verify(pr, r, cand)
         if chosen is None or solved.norm < chosen[1].norm:
-            chosen = (lbar, solved, g_lvl, variant, true_n, peak)
+            chosen = (lbar, solved, g_lvl, variant, true_n, peak, poles)
         if solved.norm <= g_lvl * (1 + tol):  # certified: level solved.norm is feasible
-            chosen = (lbar, solved, g_lvl, variant, true_n, peak)
+            chosen = (lbar, solved, g_lvl, variant, true_n, peak, poles)
             break
-    lbar, solved, g_lvl, variant, true_n, peak = chosen
+    lbar, solved, g_lvl, variant, true_n, peak, poles = chosen
     certified = bool(solved.norm <= g_lvl * (1 + tol))
     notes = []
     if r.d_abs:
@@ -431,7 +439,7 @@ def design_two_block(pr: TwoBlockProblem) -> HinfDesign:
     return make_design(
         lbar, pr.preview, gamma=gamma, achieved=true_n, weighted_norm=gamma, method="sb10dd",
         regularisation=reg, unstable_zeros=pr.sp.unstable_zeros(),
-        gamma_bounds=(float(r.lo), gamma), n_iterations=r.n_calls,
+        gamma_bounds=(float(r.lo), gamma), n_iterations=r.n_calls, poles=poles,
         info=dict(route="two-block", realisation=variant, certified=certified,
                   n_states_plant=r.n_states_plant,
                   n_states_lbar=lbar.n_states, weight_norm=1.0, sb10dd_level=float(g_lvl),

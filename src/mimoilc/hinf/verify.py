@@ -17,6 +17,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 
 import numpy as np
+import scipy.linalg
 
 from mimoilc.analysis.norms import NormResult
 from mimoilc.core.systems import StateSpaceModel
@@ -26,7 +27,55 @@ from mimoilc.errors import NonFiniteError, ShapeError
 __all__: list[str] = []
 
 
-def accurate_response(lbar: StateSpaceModel, w: np.ndarray) -> np.ndarray:
+def schur_data(m: StateSpaceModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Complex Schur form ``A = Z T Z^H`` of a real model as ``(T, Z^H B, C Z)``.
+
+    LAPACK's real Schur form (``dgees``, standardised: every 2x2 diagonal block
+    ``[[a, b], [c, a]]`` with ``b c < 0`` holds a conjugate pair ``a +- j sqrt(-b c)``) is made
+    triangular by one unitary rotation per 2x2 block, applied to all blocks at once
+    (``G`` block diagonal, so ``G^H T G`` stays upper triangular): the form
+    :func:`mimoilc.core.simulate.schur_form` returns (``zgees`` on the complexified matrix),
+    at a third of its cost for tens of states, up to rounding (tested against it and against
+    dense solves).
+
+    Parameters
+    ----------
+    m : StateSpaceModel
+        ``n >= 1`` states.
+
+    Returns
+    -------
+    T : ndarray of complex, shape (n, n)
+        Upper triangular, the poles on its diagonal.
+    Zb : ndarray of complex, shape (n, q)
+    CZ : ndarray of complex, shape (p, n)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimoilc.core.systems import StateSpaceModel
+    >>> m = StateSpaceModel([[0.5, -0.4], [0.4, 0.5]], [[1.0], [0.0]], [[1.0, 0.0]], [[0.0]], 1.0)
+    >>> T, Zb, CZ = schur_data(m)
+    >>> bool(T[1, 0] == 0), np.sort_complex(np.diag(T)).round(6).tolist()
+    (True, [(0.5-0.4j), (0.5+0.4j)])
+    """
+    Tr, Zr = scipy.linalg.schur(m.A, output="real")
+    n = Tr.shape[0]
+    G = np.eye(n, dtype=complex)
+    k = np.flatnonzero(np.diag(Tr, -1) != 0.0)  # 2x2 blocks at (k, k + 1)
+    if k.size:
+        b, c = Tr[k, k + 1], Tr[k + 1, k]
+        mu = np.sqrt(-b * c)  # the pair a +- j mu; b c < 0 in the standardised form
+        nv = np.hypot(b, mu)
+        v1, v2 = b / nv, 1j * mu / nv  # eigenvector of a + j mu: (b, j mu) / |.|
+        G[k, k], G[k + 1, k] = v1, v2
+        G[k, k + 1], G[k + 1, k + 1] = -np.conj(v2), np.conj(v1)
+    T = np.triu(G.conj().T @ Tr @ G)
+    Z = Zr @ G
+    return T, Z.conj().T @ m.B, m.C @ Z
+
+
+def accurate_response(lbar: StateSpaceModel, w: np.ndarray, schur=None) -> np.ndarray:
     """``Lbar(e^jw)`` by the Schur route: what ``I - Lbar SP`` at ~1e-9 needs.
 
     The modal form of the scan's filters loses ~1e-8 near ``w = 0`` (where ``Lbar SP ~ I``
@@ -39,6 +88,8 @@ def accurate_response(lbar: StateSpaceModel, w: np.ndarray) -> np.ndarray:
     lbar : StateSpaceModel, q x p
     w : ndarray, shape (n,)
         Frequencies [rad/sample].
+    schur : tuple, optional
+        ``(T, Zb, CZ)`` of ``lbar`` (:func:`schur_data`); default its ``_schur`` form.
 
     Returns
     -------
@@ -47,7 +98,7 @@ def accurate_response(lbar: StateSpaceModel, w: np.ndarray) -> np.ndarray:
     if lbar.n_states == 0:
         return np.broadcast_to(lbar.D.astype(complex), (w.size,) + lbar.shape).copy()
     z = np.exp(1j * w)
-    T, Zb, CZ = lbar._schur
+    T, Zb, CZ = lbar._schur if schur is None else schur
     if z.size <= FEW_POINTS:
         return schur_few_points(T, Zb, CZ, lbar.D, z)
     return np.concatenate([schur_few_points(T, Zb, CZ, lbar.D, z[s:s + FEW_POINTS])
@@ -81,9 +132,9 @@ def linf_norms(evaluate: Callable[[np.ndarray], np.ndarray], w: np.ndarray,
 
     The algorithm of :func:`mimoilc.analysis.norms.linf_norm` (the grid's largest local maxima,
     then bracket zooms of ``n_zoom`` points per bracket until every bracket is narrower than
-    ``xtol``), run for every function at once: each refinement round evaluates the points of all
-    functions still refining in one call, and each function uses only its own points. The
-    results are those of ``linf_norm`` applied to each function alone.
+    ``xtol``), run for every function at once: each refinement round evaluates the distinct
+    points of all functions still refining in one call, and each function uses only its own
+    points. The results are those of ``linf_norm`` applied to each function alone.
 
     Parameters
     ----------
@@ -149,7 +200,11 @@ def linf_norms(evaluate: Callable[[np.ndarray], np.ndarray], w: np.ndarray,
             break
         pts = {k: state[k][0][:, None] + (state[k][1] - state[k][0])[:, None] * t[None, :]
                for k in active}
-        vals_all = np.asarray(evaluate(np.concatenate([pts[k].ravel() for k in active])))
+        # brackets of several functions often coincide (a peak of E11's cost is one of the
+        # stacked norm): each distinct point is evaluated once
+        u, back = np.unique(np.concatenate([pts[k].ravel() for k in active]),
+                            return_inverse=True)
+        vals_all = np.asarray(evaluate(u))[:, back]
         start = 0
         for k in active:
             lo, hi = state[k][0], state[k][1]
