@@ -149,3 +149,28 @@ def test_design_norms_against_separate_linf_norms():
     rp = linf_norm(lambda ww: direct_freqresp(lb.A, lb.B, lb.C, lb.D, ww), poles=lb.poles(),
                    n_grid=1024, n_peaks=2, xtol=1e-6)
     assert abs(rp.norm - d.info["lbar_peak_gain"] / scale) <= 1e-9 * rp.norm
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 44])
+def test_schur_data_against_zgees_and_dense_solves(n):
+    """The complex Schur form from the real one: unitary, upper triangular, the eigenvalues of
+    ``A`` on its diagonal, and the same responses as the zgees form and dense solves."""
+    from mimoilc.core.simulate import schur_form
+
+    rng = np.random.default_rng(n)
+    A = rng.standard_normal((n, n))
+    A *= 0.995 / np.max(np.abs(np.linalg.eigvals(A)))
+    m = StateSpaceModel(A, rng.standard_normal((n, 2)), rng.standard_normal((3, n)),
+                        rng.standard_normal((3, 2)), TS)
+    T, Zb, CZ = V.schur_data(m)
+    assert np.array_equal(T, np.triu(T))
+    ev = np.linalg.eigvals(A)
+    assert np.max(np.abs(np.sort_complex(np.diag(T)) - np.sort_complex(ev))) <= 1e-12
+    w = np.r_[0.0, np.sort(rng.uniform(0.0, np.pi, 300)), np.pi]
+    got = V.accurate_response(m, w, (T, Zb, CZ))
+    ref = direct_freqresp(m.A, m.B, m.C, m.D, w)
+    scale = np.max(np.abs(ref))
+    assert np.max(np.abs(got - ref)) <= 1e-11 * scale
+    z = np.exp(1j * w)
+    assert np.max(np.abs(got - evaluate_schur(*schur_form(m.A, m.B, m.C), m.D, z))) <= \
+        1e-11 * scale
