@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 import scipy.signal
 
+from mimoilc.core import recursions
 from mimoilc.core.recursions import first_order, iir_filter, sos_filter
 from mimoilc.errors import ShapeError
 
@@ -240,3 +241,97 @@ def test_block_boundaries(monkeypatch, N):
     ref = scipy.signal.lfilter([1.0], [1.0, -p], x, axis=0, zi=(p * x0)[None, :])[0]
     y = first_order(p, x, x0=x0, axis=0)
     assert np.abs(y - ref).max() <= TOL * N * max(np.abs(x).max(), np.abs(x0).max())
+
+
+# ------------------------------------------------------------------------- routes
+# Short trials (up to BLOCK samples): one FIR pass and one banded solve of all rows per
+# section, real signals two at a time as the parts of one complex signal; longer ones block
+# by block in place. Odd and even channel counts, complex signals and coefficients, lengths
+# on both sides of the block size.
+def _l1(b, a, N):
+    imp = np.zeros(N)
+    imp[0] = 1.0
+    return np.abs(scipy.signal.lfilter(b, a, imp)).sum()
+
+
+@pytest.mark.parametrize("channels", [1, 2, 3, 4, 5])
+@pytest.mark.parametrize("N", [1, 2, 3, 200, 2001, recursions.BLOCK, recursions.BLOCK + 1])
+def test_sections_every_channel_count_and_length(channels, N):
+    rng = np.random.default_rng(channels * 1000 + N)
+    sos = _random_sos(rng, 4, near=bool(N % 2))
+    x = rng.standard_normal((N, channels)) * 10 ** rng.uniform(-6, 6)
+    y = sos_filter(sos, x, axis=0)
+    ref = scipy.signal.sosfilt(sos, x, axis=0)
+    assert y.shape == x.shape and y.dtype == np.float64
+    assert np.abs(y - ref).max() <= TOL * _bound(sos, x)
+
+
+def test_packed_pairs_equal_each_signal_alone():
+    """Two signals filtered as the parts of one complex signal give what each gives alone
+    (the real solve of the odd one out): the same recursion, to rounding."""
+    rng = np.random.default_rng(5)
+    sos = scipy.signal.butter(4, 0.05, output="sos")
+    x = rng.standard_normal((3, 2001))
+    together = sos_filter(sos, x)
+    alone = np.array([sos_filter(sos, row) for row in x])
+    np.testing.assert_allclose(together, alone, rtol=0, atol=1e-13 * _bound(sos, x.T))
+    np.testing.assert_array_equal(together[2], alone[2])  # the odd one: the same route
+
+
+@pytest.mark.parametrize("N", [300, recursions.BLOCK + 7])
+def test_complex_signals_and_complex_coefficients(N):
+    rng = np.random.default_rng(N)
+    sos = _random_sos(rng, 4, near=False)
+    x = rng.standard_normal((N, 2)) + 1j * rng.standard_normal((N, 2))
+    y = sos_filter(sos, x, axis=0)  # real sections on complex signals: real products
+    ref = scipy.signal.sosfilt(sos, x, axis=0)
+    assert y.dtype == complex and np.abs(y - ref).max() <= TOL * 2 * _bound(sos, np.abs(x))
+    csos = sos.astype(complex)
+    csos[:, 1] += 0.1j
+    csos[:, 4] += 0.01j
+    assert all(np.abs(np.roots(sec[3:])).max() < 1 for sec in csos)  # still stable
+    y = sos_filter(csos, x, axis=0)
+    ref = scipy.signal.sosfilt(csos, x, axis=0)
+    assert np.abs(y - ref).max() <= 1e-12 * np.abs(ref).max()
+
+
+def test_the_cached_plan_follows_the_length():
+    """The same filter on trials of different lengths (the plan is cached per length)."""
+    rng = np.random.default_rng(3)
+    sos = scipy.signal.butter(3, 0.2, output="sos")
+    for N in (50, 51, 50, 4000, 49):
+        x = rng.standard_normal((N, 2))
+        np.testing.assert_allclose(sos_filter(sos, x, axis=0),
+                                   scipy.signal.sosfilt(sos, x, axis=0), rtol=0,
+                                   atol=1e-13 * _bound(sos, x))
+
+
+@pytest.mark.parametrize("b, a", [([1.0, -0.3, 0.2, 0.1, 0.05], [1.0, -0.5]),
+                                  ([0.0, 0.0], [1.0, -0.9, 0.2]),
+                                  ([0.5, 0.25], [2.0]),
+                                  ([0.0, 1.0, 0.0], [1.0, -1.2, 0.5, -0.1])])
+@pytest.mark.parametrize("channels", [1, 2, 3])
+def test_iir_filter_routes(b, a, channels):
+    rng = np.random.default_rng(channels)
+    for N in (1, 5, 2001, recursions.BLOCK + 3):
+        x = rng.standard_normal((channels, N))
+        y = iir_filter(b, a, x)
+        ref = scipy.signal.lfilter(b, a, x)
+        bound = np.abs(b).sum() / abs(a[0]) * _l1([1.0], np.asarray(a) / a[0], N) \
+            * np.abs(x).max()
+        assert np.abs(y - ref).max() <= TOL * max(bound, 1e-300), (b, a, N)
+
+
+def test_input_left_alone_and_batches_along_any_axis():
+    rng = np.random.default_rng(9)
+    sos = scipy.signal.butter(2, 0.3, output="sos")
+    x = rng.standard_normal((3, 700, 2))
+    x.setflags(write=False)
+    y = sos_filter(sos, x, axis=1)
+    np.testing.assert_allclose(y, scipy.signal.sosfilt(sos, x, axis=1), rtol=0,
+                               atol=1e-13 * _bound(sos, x.reshape(-1, 700).T))
+    assert y.shape == x.shape
+    v = rng.standard_normal(20)
+    before = v.copy()
+    sos_filter(sos, v)
+    np.testing.assert_array_equal(v, before)

@@ -10,13 +10,25 @@ are the recursion's own (fused multiply-adds where the BLAS uses them), so the r
 with ``scipy.signal.lfilter`` and ``sosfilt`` to rounding, without importing ``scipy.signal``
 (over a second of start-up).
 
-Memory: the output is the only array of the signal's size. Both passes run in place in blocks of
-:data:`BLOCK` samples: the FIR pass from the last block back (a block reads only unchanged
-inputs), the solve forward, each block of each signal in place with the band of one block,
-``(kd + 1) x BLOCK`` (Toeplitz: the same for every block; the last few are cached), the outputs
-before a block entering its first ``kd`` right-hand sides. Speed (one core): a first-order
-recursion about as fast as ``lfilter``; second-order sections 2-3 times ``sosfilt``'s time (one
-pass per section and for its FIR part instead of one pass for the cascade).
+Second-order sections and IIR filters from rest (:func:`_cascade`) run block by block
+(:data:`CASCADE_BLOCK` samples), each block through all sections while it is in the cache: per
+section and block one FIR pass (shifted products) and one banded solve per signal, the last
+samples of every signal kept for the next block (they enter its first right-hand sides,
+furthest first, as the solve itself subtracts). Real filters on real signals take the signals
+in pairs as the real and imaginary parts of one complex signal: the complex solve runs both
+recursions in one pass (real coefficients times a complex signal are the products of each
+part). Memory: the output, plus work buffers of a few blocks. The banded solve is in its dot
+product form (``uplo='U'``, ``trans='T'``). ``first_order`` and ``iir_filter`` with ``zi`` run
+the FIR pass and the solve in place, block by block (:data:`BLOCK`).
+
+Speed (CPU time, one core, best of several, against ``scipy.signal.sosfilt`` in the same run on
+a loaded machine): Butterworth sections at ``N = 200..2001``, 1..4 signals, 1.0-2.2 times
+``sosfilt``'s time (the banded-solve version before: 1.6-3.9 times); at ``N = 10^4..10^5``
+1.9-3.9 times (unchanged). The floor is the solve itself, about 9-16 ns per sample and section
+in LAPACK against 7-13 ns for ``sosfilt``'s whole section; faster routes that change the
+representation (a block's impulse response and state transition as matrix products, roots
+and partial fractions) move the poles by rounding and lose digits near the unit circle, so
+they are not used.
 
 Initial conditions enter the first right-hand-side entries: ``x[k] = a x[k-1] + v[k]`` with
 ``x[-1] = x0`` is the zero-state recursion with ``v[0] + a x0``; for an IIR filter, the
@@ -43,10 +55,16 @@ BLOCK = 1 << 14
 
 
 def _as_rows(x: np.ndarray, axis: int, dtype) -> tuple[np.ndarray, tuple, int]:
-    """``x`` with the time axis last as a C-contiguous ``(M, N)`` array of ``dtype`` (a copy
-    when needed), with the moved shape and the axis for :func:`_from_rows`."""
+    """``x`` with the time axis last as a C-contiguous ``(M, N)`` array of ``dtype`` (a copy),
+    with the moved shape and the axis for :func:`_from_rows` (one copy, no reshuffling calls
+    for 1-D and 2-D signals)."""
     x = np.asarray(x)
     axis = axis % x.ndim
+    if x.ndim == 1:
+        return np.array(x, dtype=dtype).reshape(1, -1), x.shape, 0
+    if x.ndim == 2:
+        moved = x.T if axis == 0 else x
+        return np.array(moved, dtype=dtype, order="C"), moved.shape, axis
     moved = np.moveaxis(x, axis, -1)
     rows = np.array(moved.reshape(int(np.prod(moved.shape[:-1])), moved.shape[-1]), dtype=dtype,
                     order="C", copy=True)
@@ -54,14 +72,20 @@ def _as_rows(x: np.ndarray, axis: int, dtype) -> tuple[np.ndarray, tuple, int]:
 
 
 def _from_rows(rows: np.ndarray, shape: tuple, axis: int) -> np.ndarray:
+    if len(shape) == 1:
+        return rows.reshape(shape)
+    if len(shape) == 2:
+        return rows.T if axis == 0 else rows
     return np.moveaxis(rows.reshape(shape), -1, axis)
 
 
 def _band(a: np.ndarray, N: int) -> np.ndarray:
-    """LAPACK band storage ``(kd + 1, N)`` of the lower-triangular Toeplitz matrix of ``a``,
-    Fortran-ordered (filled as its C-ordered transpose, so that f2py passes it without a copy)."""
+    """LAPACK band storage ``(kd + 1, N)`` of the transpose (upper triangular) of the
+    lower-triangular Toeplitz matrix of ``a``, Fortran-ordered (filled as its C-ordered
+    transpose, so that f2py passes it without a copy): :func:`_band_solve` solves with its
+    transpose, a dot product per sample (measured 15 % faster than the lower form's updates)."""
     t = np.empty((N, a.size), dtype=a.dtype)
-    t[:] = a
+    t[:] = a[::-1]
     return t.T
 
 
@@ -75,12 +99,13 @@ def _cached_band(coefficients: bytes, dtype: str, n: int) -> np.ndarray:
 
 
 def _band_solve(band: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    """Solve ``T y = rows^T`` in place: ``T`` unit lower triangular, banded, ``band`` its LAPACK
-    band storage ``(kd + 1, N)``; ``rows`` C-contiguous ``(M, N)`` (each row one signal)."""
+    """Solve ``T y = rows^T`` in place: ``T`` unit lower triangular, banded, ``band`` the LAPACK
+    band storage ``(kd + 1, N)`` of ``T^T`` (:func:`_band`); ``rows`` C-contiguous ``(M, N)``
+    (each row one signal)."""
     if rows.size == 0 or band.shape[0] == 1:
         return rows
-    solve = lapack.ztbtrs if np.iscomplexobj(rows) else lapack.dtbtrs
-    out, info = solve(band, rows.T, uplo="L", diag="U", overwrite_b=1)
+    solve = lapack.ztbtrs if rows.dtype.kind == "c" else lapack.dtbtrs
+    out, info = solve(band, rows.T, uplo="U", trans="T", diag="U", overwrite_b=1)
     if info != 0:  # pragma: no cover - only for an invalid argument (a programming error)
         raise RuntimeError(f"LAPACK ?tbtrs failed with info = {info}")
     return out.T
@@ -212,6 +237,145 @@ def _normalised(b, a) -> tuple[np.ndarray, np.ndarray]:
     return b / a[0], a / a[0]
 
 
+#: Samples per block of :func:`_cascade` (a few hundred kB of work buffers per signal pair:
+#: measured fastest on 10^5 samples between 4096 and 16384).
+CASCADE_BLOCK = 8192
+
+
+@functools.lru_cache(maxsize=32)
+def _plan(key: bytes, sizes: tuple, coef_dtype: str, data_dtype: str, n: int) -> tuple:
+    """Per section of a normalised cascade (``key``: its coefficients ``b, a`` one section
+    after the other, ``sizes`` their lengths): the FIR coefficients and the recursion's
+    ``a[1:]`` as numbers, whether ``b`` is complex, and the band of ``a`` over ``n`` samples in
+    ``data_dtype`` (``None`` for ``a = 1``). Cached: trials and Krylov iterations filter with
+    the same sections."""
+    flat = np.frombuffer(key, dtype=coef_dtype)
+    out, o = [], 0
+    for nb, na in zip(sizes[0::2], sizes[1::2], strict=True):
+        b, a = flat[o:o + nb], flat[o + nb:o + nb + na].astype(data_dtype)
+        o += nb + na
+        band = None if na <= 1 else _band(a, n)
+        if band is not None:
+            band.setflags(write=False)
+        out.append((tuple(b.tolist()), bool(np.iscomplexobj(b)), tuple(a[1:].tolist()), band))
+    return tuple(out)
+
+
+def _section_block(sec, src, dst, tmp, H: int, L: int, f: int,
+                   first_block: bool = False) -> None:
+    """One section on one block: ``src[:, H:H+L]`` (its input, the ``H`` samples before it in
+    ``src[:, :H]``) into ``dst[:, H:H+L]`` (``dst[:, :H]``: the ``H`` outputs before it).
+
+    The FIR part is a sum of shifted products (real products on the real views when the
+    signal is complex and ``b`` real, ``f = 2`` values per sample); the outputs before the
+    block enter the first right-hand sides, furthest first (as the solve itself subtracts);
+    then one banded triangular solve per row, in place.
+    """
+    b, cplx_b, a1, band = sec
+    if f == 2 and cplx_b:
+        f = 1
+    sv = src.view(float) if f == 2 else src
+    dv = dst.view(float) if f == 2 else dst
+    tv = tmp.view(float) if f == 2 else tmp
+    lo, hi = f * H, f * (H + L)
+    out = dv[:, lo:hi]
+    if not b:
+        out[:] = 0.0
+    else:
+        np.multiply(sv[:, lo:hi], b[0], out=out)
+        t = tv[:, :hi - lo]
+        for j in range(1, len(b)):
+            if b[j] != 0:
+                np.multiply(sv[:, lo - f * j:hi - f * j], b[j], out=t)
+                out += t
+    if band is None:
+        return
+    kd = len(a1)
+    for i in range(0 if first_block else min(kd, L)):
+        for j in range(kd, i, -1):  # a_j times y[i - j], a sample before the block
+            dst[:, H + i] -= a1[j - 1] * dst[:, H + i - j]
+    for r in range(dst.shape[0]):
+        row = dst[r:r + 1, H:H + L]
+        res = _band_solve(band[:, :L], row)
+        if not np.may_share_memory(res, row):  # pragma: no cover - f2py made a copy
+            row[:] = res
+
+
+def _cascade(secs, rows: np.ndarray) -> np.ndarray:
+    """Sections ``(b, a)`` (``a[0] = 1``) in series on every row of ``rows`` from rest, in
+    place, block by block (:data:`CASCADE_BLOCK` samples): each block through all sections
+    while it is in the cache, the last samples of every signal kept for the next block.
+
+    Real filters on real signals take the rows in pairs as the real and imaginary parts of one
+    complex signal (the complex solve runs the two recursions in one pass, about 1.5 times the
+    speed of two real ones; the products of real coefficients are those of each part).
+    """
+    M, N = rows.shape
+    if N == 0 or M == 0:
+        return rows
+    coef = [c for sec in secs for c in sec]
+    key = np.concatenate(coef)
+    real_coef = key.dtype.kind != "c"
+    H = max(1, max(c.size for c in coef) - 1)
+    C = min(N, CASCADE_BLOCK)
+    groups = [(slice(0, M), rows.dtype, False)]
+    if real_coef and rows.dtype.kind != "c" and M >= 2:
+        P = M // 2
+        groups = [(slice(0, 2 * P), np.dtype(complex), True)]
+        if M % 2:
+            groups.append((slice(M - 1, M), rows.dtype, False))
+    for sl, dtype, packed in groups:
+        R = rows[sl]
+        m = (R.shape[0] + 1) // 2 if packed else R.shape[0]
+        plan = _plan(key.tobytes(), tuple(c.size for c in coef), key.dtype.str,
+                     np.dtype(dtype).str, C)
+        f = 2 if dtype.kind == "c" and real_coef else 1
+        bufs = [np.zeros((m, H + C), dtype=dtype) for _ in range(2)]
+        tmp = np.empty((m, C), dtype=dtype)
+        hist = [np.zeros((m, H), dtype=dtype) for _ in range(len(secs) + 1)]
+        for s in range(0, N, C):
+            L = min(C, N - s)
+            if L < C:  # the last, shorter block: contiguous rows of its own length
+                bufs = [np.zeros((m, H + L), dtype=dtype) for _ in range(2)]
+                tmp = tmp[:, :L].copy()
+            src = bufs[0]
+            if packed:
+                v = src.view(float)
+                v[:, 2 * H:2 * (H + L):2] = R[0::2, s:s + L]
+                v[:, 2 * H + 1:2 * (H + L):2] = R[1::2, s:s + L]
+            else:
+                src[:, H:H + L] = R[:, s:s + L]
+            src[:, :H] = hist[0]
+            for i, sec in enumerate(plan):
+                dst = bufs[(i + 1) % 2]
+                dst[:, :H] = hist[i + 1]
+                _section_block(sec, src, dst, tmp, H, L, f, s == 0)
+                hist[i] = src[:, L:L + H].copy()
+                src = dst
+            hist[-1] = src[:, L:L + H].copy()
+            if packed:
+                v = src.view(float)
+                R[0::2, s:s + L] = v[:, 2 * H:2 * (H + L):2]
+                R[1::2, s:s + L] = v[:, 2 * H + 1:2 * (H + L):2]
+            else:
+                R[:, s:s + L] = src[:, H:H + L]
+    return rows
+
+
+@functools.lru_cache(maxsize=32)
+def _sections_of(key: bytes, dtype: str, n: int) -> tuple:
+    """Normalised sections ``(b, a)`` of an ``(n, 6)`` sos array, trailing zeros trimmed."""
+    sos = np.frombuffer(key, dtype=dtype).reshape(n, 6)
+    out = []
+    for sec in sos:
+        b, a = _normalised(sec[:3], sec[3:])
+        b, a = b[:_degree(b) + 1].copy(), a[:_degree(a) + 1].copy()
+        b.setflags(write=False)
+        a.setflags(write=False)
+        out.append((b, a))
+    return tuple(out)
+
+
 def iir_filter(b, a, x, axis: int = -1, zi=None) -> np.ndarray:
     """``y`` with ``a(z^-1) y = b(z^-1) x`` along ``axis``: ``scipy.signal.lfilter(b, a, x)``.
 
@@ -254,6 +418,9 @@ def iir_filter(b, a, x, axis: int = -1, zi=None) -> np.ndarray:
         zi is not None and np.iscomplexobj(zi))
     dtype = complex if complex_ else float
     rows, shape, axis = _as_rows(x, axis, dtype)
+    if zi is None:
+        sec = (b[:_degree(b) + 1], a[:_degree(a) + 1])
+        return _from_rows(_cascade([sec], rows), shape, axis)
     out = _fir(b.astype(dtype), rows)
     if zi is not None:
         n = max(a.size, b.size) - 1
@@ -269,8 +436,9 @@ def iir_filter(b, a, x, axis: int = -1, zi=None) -> np.ndarray:
 def sos_filter(sos, x, axis: int = -1) -> np.ndarray:
     """A cascade of second-order sections from rest: ``scipy.signal.sosfilt(sos, x, axis)``.
 
-    Each section ``[b0, b1, b2, 1, a1, a2]`` is three strided products and one banded
-    triangular solve of bandwidth 2 (1 for a first-order section, ``a2 = 0``) per signal.
+    Each section ``[b0, b1, b2, 1, a1, a2]`` is three shifted products and one banded
+    triangular solve of bandwidth 2 (1 for a first-order section, ``a2 = 0``), block by block,
+    real signals two at a time as the parts of one complex signal (see the module).
 
     Parameters
     ----------
@@ -301,8 +469,7 @@ def sos_filter(sos, x, axis: int = -1) -> np.ndarray:
     if sos.ndim != 2 or sos.shape[1] != 6:
         raise ShapeError(f"sos must be shaped (n_sections, 6), got {sos.shape}")
     dtype = complex if np.iscomplexobj(sos) or np.iscomplexobj(x) else float
+    sos = np.ascontiguousarray(sos, dtype=complex if np.iscomplexobj(sos) else float)
+    secs = _sections_of(sos.tobytes(), sos.dtype.str, sos.shape[0])
     rows, shape, axis = _as_rows(x, axis, dtype)
-    for sec in sos:
-        b, a = _normalised(sec[:3], sec[3:])
-        rows = _all_pole(a, _fir(b, rows))
-    return _from_rows(rows, shape, axis)
+    return _from_rows(_cascade(secs, rows), shape, axis)
