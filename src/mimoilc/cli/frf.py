@@ -8,11 +8,13 @@
                        --out FRF.npz|.mat|.csv [--json]
     mimoilc frf fit FRF --order N | --auto [--max-order N] --out PLANT.npz [--plot FIG.png]
                        [--Ts TS] [--json]
-    mimoilc frf check FRF [FRF ...] --filter LAW [--uncertainty K] [--criterion E3|E6|E8]
+    mimoilc frf check FRF [FRF ...] --filter LAW [--uncertainty K] [--criterion E3|E6|E7|E8]
                        [--q-order N --q-cutoff WC | --q-tune N [--margin M]] [--Ts TS] [--json]
 
 Signals are CSV files (one row per sample, one column per channel, an optional header line).
-Errors print ``mimoilc: error: ...`` and exit 2; no output file is written then.
+Errors print ``mimoilc: error: ...`` and exit 2; no output file is written then. ``check`` takes
+``--criterion E6`` only for a diagonal (multi-loop) law; beside another criterion it prints E6
+per FRF, for a non-diagonal law as informative only (``mimoilc.analysis.e6_scope``).
 """
 
 from __future__ import annotations
