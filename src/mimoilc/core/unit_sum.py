@@ -21,17 +21,20 @@ Measured and not used (CPU time of the pass, 10th percentile of 60-80 runs inter
 this one on the shared machine, unless stated): a second thread for long grids (the previous
 default), slower on an idle machine (78 ms wall against 55.6 ms for one thread, 10^5 points)
 and, best of runs, on a busy one (wall 188 against 159 ms at 10^5 points, 1.30 against 1.04 s
-at 10^6; CPU 12 % and 4 % more); likely because the pass is a few thousand short numpy
-calls, between which two threads trade the GIL. Chunks of 1024 / 2048 / 8192 frequencies (+31 % / +22 %: per-call
-overhead; +6 %: the basis leaves the cache). The residue sums as a real ``dgemm`` on the (re,
-im) view (+8 %: the packing moves the same bytes, and recombining real and imaginary parts
-costs what the kernel saves). Powers by doubling, and ``|q_c|^2`` of all sections as one real
-product with ``[1, z, z^2]`` (within the noise, +-4 %); ``|q_c|^2`` on the whole grid at once
-(+13 %: memory traffic). First-order terms as ``conj(z - lambda) / |z - lambda|^2`` in real
-arithmetic: from the complex differences +48 % for the modes alone; the whole pass in real
-planes (differences by a product, loop algebra in real arithmetic) +24 %, best of 30.
-A compiled kernel would fuse the subtraction, reciprocal and sums; numpy alone does not get
-this pass below about 55 ms on the machine measured.
+at 10^6; CPU 12 % and 4 % more), likely because the pass is a few thousand short numpy calls,
+between which two threads trade the GIL. Chunks of 1024 / 2048 / 8192 frequencies (+31 /
++22 %: per-call overhead; +6 %: the basis leaves the cache). The residue sums as a real ``dgemm``
+on the (re, im) view (+8 %: the packing moves the same bytes, and recombining real and
+imaginary parts costs what the kernel saves). Powers by doubling (+4 %), ``|q_c|^2`` of all
+sections as one real product with ``[1, z, z^2]`` (+3 %), the 2x2 algebra into preallocated
+buffers (+1 %), the subtraction and reciprocal in blocks of 2-8 modes (+3 %): fewer operations
+or calls, not less time; ``|q_c|^2`` on the whole grid at once (+13 %: memory traffic).
+First-order terms as ``conj(z - lambda) / |z - lambda|^2`` in real arithmetic: from the
+complex differences +48 % for the modes alone; the whole pass in real planes (differences by a
+product, loop algebra in real arithmetic) +24 %, best of 30. The printer's ``SP`` and ``Lbar``
+share no pole (closest 0.0075 apart), so there is no shared reciprocal to reuse. None of these
+numpy variants beats this pass; about 40 ms would likely need a compiled kernel (subtraction,
+reciprocal and sums fused per point), which the project does not use.
 
 :func:`loop_sigma_models` is the criteria's entry (``None`` where the route does not apply).
 Tests: ``tests/core/test_unit_sum.py`` (dense solves per frequency, python-control, 128-bit
