@@ -71,15 +71,6 @@ def interleaved_times(fn_a, fn_b, repeat=3):
     return float(np.median(ta)), float(np.median(tb))
 
 
-def median_time(fn, repeat=3):
-    ts = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t)
-    return float(np.median(ts))
-
-
 def result(name, ours, alternative=None, alt_name=None, unit="s", **extra):
     row = dict(name=name, mimoilc=ours, alternative=alternative, alternative_name=alt_name,
                unit=unit, ratio=None if alternative is None else alternative / ours, **extra)
