@@ -25,6 +25,11 @@ __all__: list[str] = []  # private helpers of mimoilc.analysis.qtuning
 #: :data:`mimoilc.analysis.criteria.MAX_DENSE_LIFTED_ORDER`, passed in by the caller).
 _DENSE_DEFAULT = 4000
 
+#: ``N q`` up to which dense eigenvalues are tried before the Stein certificate (CPU time on
+#: an Example 7 candidate, one BLAS thread: 0.33 s against 0.41 s at ``N q = 400``, equal at
+#: 600, 1.95 s against 0.88 s at 800).
+DENSE_FIRST = 600
+
 
 def _make(order, wc, n, Ts, squared, passes="forward-backward"):
     return ZeroPhaseFilter.butterworth(order, wc, n, Ts, passes, squared)
@@ -169,8 +174,12 @@ class _FiniteTrialSearch:
         return self._pick(out)
 
     def prove(self, qf):
-        """Spectral radius of a ``Q`` shown to converge (``< bound``), or ``None``."""
-        tm = self._map(qf)
+        """Spectral radius of a ``Q`` shown to converge (``< bound``), or ``None``.
+
+        The norm bound first; then, where the estimate is below the bound, the Stein
+        certificate and the dense eigenvalues (where allowed), the cheaper first (dense up to
+        ``N q =`` :data:`DENSE_FIRST`).
+        """
         est = self._estimate_of(qf)
         nb = self._norm_bound(qf)
         if nb < self.bound:
@@ -178,17 +187,29 @@ class _FiniteTrialSearch:
             return float(min(est, nb))
         if not est < self.bound:  # the estimate says no: a proof is not sought (a cut-off
             return None           # may be lost, never claimed)
-        if stein_certificate(tm, self.bound) is not None:
+        proofs = [self._stein, self._dense] if self.dense_ok else [self._stein]
+        if self.N * self.q <= DENSE_FIRST:
+            proofs.reverse()
+        for proof in proofs:
+            r = proof(qf, est)
+            if r is not None:
+                return r
+        return None
+
+    def _stein(self, qf, est):
+        if stein_certificate(self._map(qf), self.bound) is not None:
             self.facts[id(qf)] = ("bound", float(self.bound))
             return est
-        if self.dense_ok:
-            f = dense_radius_facts(dense_map(tm), self.q)  # decides only with its accuracy
-            if f["check"] == "structure" and f["spectral_radius"] < self.bound:
-                self.facts[id(qf)] = ("structure", None)
-                return f["spectral_radius"]
-            if f["below"] is not None and f["below"] <= self.bound:
-                self.facts[id(qf)] = ("dense", f["below"])
-                return f["spectral_radius"]
+        return None
+
+    def _dense(self, qf, est):
+        f = dense_radius_facts(dense_map(self._map(qf)), self.q)  # decides with its accuracy
+        if f["check"] == "structure" and f["spectral_radius"] < self.bound:
+            self.facts[id(qf)] = ("structure", None)
+            return f["spectral_radius"]
+        if f["below"] is not None and f["below"] <= self.bound:
+            self.facts[id(qf)] = ("dense", f["below"])
+            return f["spectral_radius"]
         return None
 
     def certified(self, wc):

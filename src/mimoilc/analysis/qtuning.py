@@ -289,14 +289,18 @@ def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
     parameters computed once and reused for every ``Q``), which only guide it: the returned
     cut-off is then *proved* to converge, by the first of the deterministic norm bound below
     ``1 - margin``, a Stein certificate of ``rho < 1 - margin``
-    (:func:`~mimoilc.analysis.radius.stein_certificate`; both for forward-backward passes,
-    ``finite_check == "bound"``, the reported radius is the Arnoldi estimate) or, up to the
-    dense size (:data:`~mimoilc.analysis.criteria.MAX_DENSE_LIFTED_ORDER` and the memory
-    limit), dense eigenvalues within their accuracy (``"dense"``); the pass order is the better one by the
-    estimates. If no proof is found for the cut-off the estimates chose, the search is
-    repeated with every candidate proved (or refused). The failing cut-off above the returned
-    one is then known from the estimates only (from the proofs on a repeated search). On a
-    terminal a counter of the checked cut-offs runs on stderr.
+    (:func:`~mimoilc.analysis.radius.stein_certificate`, on the unit circle or on the
+    circle of the smallest symbol peak; both for either pass order, ``finite_check ==
+    "bound"``, the reported radius is the Arnoldi estimate) or, up to the dense size
+    (:data:`~mimoilc.analysis.criteria.MAX_DENSE_LIFTED_ORDER` and the memory limit), dense
+    eigenvalues within their accuracy (``"dense"``); a proof is sought only where the
+    estimate is below ``1 - margin``, and the pass order is the better one by the estimates.
+    If no proof is found for the cut-off the estimates chose, the search steps down from it,
+    by the bisection's resolution and then by doubling steps, until a cut-off is proved, and
+    bisects the last step on proofs: the returned cut-off is then within that resolution of
+    one that was not proved (which may still converge). If the estimates find nothing, the
+    search is repeated with every candidate proved (or refused). On a terminal a counter of
+    the checked cut-offs runs on stderr.
 
     Parameters
     ----------

@@ -17,6 +17,18 @@ both computed exactly up to rounding, with a guard for it. The choice of ``Y`` i
 guess; the check is a proof. It needs ``s < b`` (the long-trial criterion below the level);
 the window ``K`` is doubled until the check succeeds or becomes as costly as the dense problem.
 
+**Off the unit circle.** ``s < b`` fails for maps whose symbol peak exceeds the level although
+the finite-trial radius is below it (Example 7 near its cut-off). The weighted map
+``M_R = D M D^-1``, ``D = diag(R^-k)`` (per sample), has the same eigenvalues; its Toeplitz
+part ``D T0 D^-1`` has the coefficients ``c_n R^-n``, i.e. the symbol ``X(R z)``, so its norm is
+at most the peak of ``||X||`` on the circle ``|z| = R``
+(:meth:`~mimoilc.analysis.trialmap.TrialMap.symbol_norm` with ``radius``; valid inside the
+annulus where ``X`` is analytic, between the poles of ``Lbar SP`` and ``q_c`` and the reciprocals
+of ``q_c``'s), and its edge correction is ``(D R)(F D^-1)``, still exact. The certificate
+above then runs on ``M_R`` with that peak (:func:`best_radius` picks ``R``); the weight's
+spread ``R^(N-1)`` multiplies the rounding of the products, so it is limited
+(:data:`MAX_AMPLIFICATION`) and multiplies the guard.
+
 Cost: ``O(N q (K q + r)^2)`` for the factorisations and ``O((K q + r)^3)`` for the small
 problems, against ``O((N q)^3)`` for dense eigenvalues.
 
