@@ -113,7 +113,7 @@ def test_preview_from_the_zeros_at_infinity():
 
 
 def test_cb_invertible_gives_n_states():
-    g = minphase_model(20, 4, 21)
+    g = minphase_model(20, 4, 19)
     assert np.linalg.matrix_rank(g.C @ g.B) == 4 and np.all(g.D == 0)
     inv = state_space_inverse(g)
     assert inv.ok and inv.preview == 1 and inv.lbar.n_states == g.n_states
