@@ -11,8 +11,10 @@ same run while the benchmark itself keeps both cores busy: two ``multiprocessing
 (spawned, one BLAS thread each) multiply 300x300 matrices in a loop until an event tells them to
 stop; they are joined (terminated after 5 s if need be) in a ``finally`` block, so they never
 outlive the benchmark. Reported per case: median wall time and median CPU time of this process
-over the repeats (CPU time is what the synthesis costs; wall time what a user waits), the load
-average when the case ran, the SB10DD calls and ``gamma``. The alternative in the same run is the
+over the repeats (CPU time is what the synthesis costs; wall time what a user waits), the CPU
+time inside SLICOT SB10DD (median per run: the part no change in mimoilc can shorten while the
+level rule and the filter stay the same), the load average when the case ran, the SB10DD calls
+and ``gamma``. The alternative in the same run is the
 same synthesis with the default BLAS thread pool (what the code did before it limited BLAS to
 one thread), which oversubscribes a loaded machine.
 
@@ -89,14 +91,43 @@ def printer_problem():
     return sp, q
 
 
-def timed(fn, repeat: int):
-    walls, cpus, out = [], [], None
+@contextlib.contextmanager
+def sb10dd_clock():
+    """CPU time spent inside SLICOT SB10DD while the block runs: ``[seconds]`` (a list, filled
+    on exit of each call), by wrapping the function ``mimoilc.hinf.plant`` calls."""
+    import mimoilc.hinf.plant as plant
+
+    real = plant.sb10dd
+    spent = [0.0]
+
+    def clocked(*args, **kw):
+        c = time.process_time()
+        try:
+            return real(*args, **kw)
+        finally:
+            spent[0] += time.process_time() - c
+
+    plant.sb10dd = clocked
+    try:
+        yield spent
+    finally:
+        plant.sb10dd = real
+
+
+def timed(fn, repeat: int, sb10dd=None):
+    """Median wall and CPU time of ``fn()`` over ``repeat`` runs, its last result, and (with
+    ``sb10dd``, a :func:`sb10dd_clock` list) the median CPU time inside SB10DD per run."""
+    walls, cpus, in_sb, out = [], [], [], None
     for _ in range(repeat):
+        s0 = sb10dd[0] if sb10dd is not None else 0.0
         t, c = time.perf_counter(), time.process_time()
         out = fn()
         walls.append(time.perf_counter() - t)
         cpus.append(time.process_time() - c)
-    return float(np.median(walls)), float(np.median(cpus)), out
+        if sb10dd is not None:
+            in_sb.append(sb10dd[0] - s0)
+    extra = float(np.median(in_sb)) if in_sb else None
+    return float(np.median(walls)), float(np.median(cpus)), out, extra
 
 
 def result(name, ours, alternative=None, alt_name=None, unit="s", **extra):
@@ -119,28 +150,31 @@ def printer_rows(repeat: int = 5) -> list:
         with busy_cores(n_busy):
             for label, kw in (("the study's scan", HINF_OPTIONS), ("default scan", {})):
                 load = os.getloadavg()[0]
-                wall, cpu, d = timed(lambda kw=kw: hd.design_hinf(sp, 3, q, **kw), repeat)
+                with sb10dd_clock() as spent:
+                    wall, cpu, d, cpu_sb = timed(lambda kw=kw: hd.design_hinf(sp, 3, q, **kw),
+                                                 repeat, spent)
                 limiter = hd.blas_one_thread  # the alternative: the default BLAS thread pool
                 hd.blas_one_thread = contextlib.nullcontext
                 try:
-                    alt_wall, alt_cpu, _ = timed(lambda kw=kw: hd.design_hinf(sp, 3, q, **kw), 3)
+                    alt_wall, alt_cpu, _, _ = timed(
+                        lambda kw=kw: hd.design_hinf(sp, 3, q, **kw), 3)
                 finally:
                     hd.blas_one_thread = limiter
                 state = "idle" if n_busy == 0 else f"{n_busy} cores kept busy"
                 rows.append(result(
                     f"H-infinity synthesis, printer, preview 3, {label}, {state}", wall,
                     alt_wall, "same code, default BLAS threads", cpu_time=cpu,
-                    alternative_cpu_time=alt_cpu, busy_processes=n_busy,
+                    alternative_cpu_time=alt_cpu, sb10dd_cpu_time=cpu_sb, busy_processes=n_busy,
                     load_average_1min=load, options=kw, sb10dd_calls=d.n_iterations,
                     gamma=d.gamma, achieved_norm=d.achieved_norm,
                     sb10dd_level=d.info.get("sb10dd_level")))
     print()
-    print(f"{'case':80s} {'wall':>8s} {'CPU':>8s} {'threads':>9s} {'load':>5s} "
+    print(f"{'case':80s} {'wall':>8s} {'CPU':>8s} {'SB10DD':>8s} {'threads':>9s} {'load':>5s} "
           f"{'calls':>5s}  gamma")
     for r in rows:
         print(f"{r['name']:80s} {r['mimoilc']:6.3f} s {r['cpu_time']:6.3f} s "
-              f"{r['alternative']:7.3f} s {r['load_average_1min']:5.2f} {r['sb10dd_calls']:5d}"
-              f"  {r['gamma']:.4g}")
+              f"{r['sb10dd_cpu_time']:6.3f} s {r['alternative']:7.3f} s "
+              f"{r['load_average_1min']:5.2f} {r['sb10dd_calls']:5d}  {r['gamma']:.4g}")
     return rows
 
 
@@ -163,9 +197,9 @@ def convex_rows() -> None:
     for label, Q, taps in (("Q Butterworth", q, 40), ("Q = I", None, 60)):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", HinfAccuracyWarning)
-            t_ss, _, d_ss = timed(lambda Q=Q: design_hinf(sp, 3, Q), 3)
+            t_ss, _, d_ss, _ = timed(lambda Q=Q: design_hinf(sp, 3, Q), 3)
         try:
-            t_cv, _, d_cv = timed(lambda Q=Q, taps=taps: design_hinf_convex(
+            t_cv, _, d_cv, _ = timed(lambda Q=Q, taps=taps: design_hinf_convex(
                 sp, 3, Q, n_taps=taps, n_freq=200), 1)
         except DesignError as exc:
             print(f"convex route, {label}, failed: {exc}")
