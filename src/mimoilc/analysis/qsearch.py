@@ -203,7 +203,8 @@ class _FiniteTrialSearch:
         return None
 
     def _dense(self, qf, est):
-        f = dense_radius_facts(dense_map(self._map(qf)), self.q)  # decides with its accuracy
+        f = dense_radius_facts(dense_map(self._map(qf)), self.q,  # decides with its accuracy
+                               level=self.bound)
         if f["check"] == "structure" and f["spectral_radius"] < self.bound:
             self.facts[id(qf)] = ("structure", None)
             return f["spectral_radius"]

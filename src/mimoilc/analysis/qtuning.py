@@ -360,7 +360,8 @@ def limit_for_finite_trials(model, L, tuning: QTuning, n_samples: int = 300, *,
                 found = (*proved, *found[2:])
     best_q, best_r, best_wc, _, tuned_kept = found
     if id(best_q) not in search.facts:  # exact mode: the chosen Q's accuracy, stated
-        f = dense_radius_facts(lifted_operator(model, L, best_q, n_samples), L.shape[0])
+        f = dense_radius_facts(lifted_operator(model, L, best_q, n_samples), L.shape[0],
+                               level=bound)
         search.facts[id(best_q)] = (f["check"], f["below"])
     check, below = search.facts[id(best_q)]
     fin = dict(finite_n=int(n_samples), finite_spectral_radius=float(best_r),
