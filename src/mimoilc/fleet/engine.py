@@ -5,7 +5,8 @@ chunks (a Dask task is one chunk) so that scheduling overhead stays small agains
 about four chunks per worker, which keeps the workers busy to the end while each task still
 carries many items in a large sweep. Inside every task the BLAS thread pools are limited to
 one thread (:func:`mimoilc.core.threads.one_blas_thread`, the library's one limiter: every
-loaded BLAS, also one loaded during the task such as slycot's; OpenMP pools are left alone),
+BLAS loaded when the task starts, and one loaded later, such as slycot's, at the library's next
+use of the limiter, e.g. in the H-infinity synthesis; OpenMP pools are left alone),
 under every scheduler, so that
 
 - no result depends on how many threads BLAS happened to use (results are identical row for
