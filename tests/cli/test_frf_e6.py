@@ -119,3 +119,20 @@ def test_diagonal_law_keeps_e6_as_its_verdict(capsys, files):
                          files["multiloop-zpetc"])
     e6 = [ln.strip() for ln in out.splitlines() if ln.strip().startswith("E6")]
     assert len(e6) == 1 and "informative" not in e6[0]  # a verdict line beside E3
+
+
+def test_design_frf_inverse_refuses_e6_for_a_coupled_frf(capsys, files, tmp_path):
+    save = tmp_path / "inv.npz"
+    code, out, err = run(capsys, "design", files["a"], "--method", "frf-inverse", "--q-order",
+                         "2", "--q-tune", "--criterion", "E6", "--save", save)
+    assert code == 2 and out == "" and err.count("\n") == 1 and "not diagonal" in err
+    assert not save.exists()
+    # one channel: the inverse is diagonal, E6 is its verdict (E6 = E3 there)
+    g = mi.StateSpaceModel.from_zpk([], [0.5], 0.5, 1.0)
+    w = np.linspace(0.01, 3.1, 100)
+    write_frf(tmp_path / "siso.npz", mi.FRF(w, g.freqresp(w), 1.0))
+    code, out, err = run(capsys, "design", tmp_path / "siso.npz", "--method", "frf-inverse",
+                         "--q-order", "2", "--q-tune", "--criterion", "E6", "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["criterion_holds"] is True and d["criterion_max"] < 1

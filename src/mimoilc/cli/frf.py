@@ -291,6 +291,7 @@ def design_frf_inverse_cli(args, g, save, n_trial) -> int:
     crit = args.criterion.upper()
     K = getattr(args, "uncertainty", None)
     d0 = design_frf_inverse(g, None)
+    require_criterion_applies(crit, d0.law.filter_frf())  # E6: a diagonal L only
     if args.q_tune:
         if args.q_order is None or len(args.q_order) != 1 or args.q_cutoff is not None:
             raise MimoIlcError("--q-tune needs one --q-order N and no --q-cutoff")
