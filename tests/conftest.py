@@ -66,6 +66,71 @@ def rng():
     return np.random.default_rng(20240917)
 
 
+# ------------------------------------------------------------ one printer study per session
+#: trials of the shared printer run (more than 12: fig10 shows trial 12)
+PRINTER_TRIALS = 13
+
+
+@pytest.fixture(scope="session")
+def printer_cli_run(tmp_path_factory):
+    """``mimoilc printer --out DIR --trials 13 --json`` run once for the session (the five
+    designs, the norm-optimal comparison and the figures, drawn by the worker process on Linux
+    as the command does). Returns ``(out_dir, summary, stderr)``; tests only read the folder.
+    Used by studies/test_printer_study.py (summary and files) and studies/test_render.py (the
+    same files drawn in-process)."""
+    import io
+    import json
+    from contextlib import redirect_stderr, redirect_stdout
+
+    from mimoilc.cli import main
+
+    out = tmp_path_factory.mktemp("printer")
+    buf, err = io.StringIO(), io.StringIO()
+    with redirect_stdout(buf), redirect_stderr(err):
+        rc = main(["printer", "--out", str(out), "--trials", str(PRINTER_TRIALS), "--json"])
+    assert rc == 0, err.getvalue()
+    return out, json.loads(buf.getvalue()), err.getvalue()
+
+
+# ------------------------------------------------- the documentation build beside the suite
+def _docs_build_module(session):
+    """test_docs_build's module when its build test is selected, else None."""
+    for item in session.items:
+        if item.name == "test_docs_build_without_warnings" and item.path.name == \
+                "test_docs_build.py":
+            return item.module
+    return None
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_collection_modifyitems(session, config, items):
+    """The documentation build's test runs last: the build has the whole suite's time to
+    finish before the test waits for it."""
+    docs = [it for it in items if it.name == "test_docs_build_without_warnings"
+            and it.path.name == "test_docs_build.py"]
+    for it in docs:
+        items.remove(it)
+        items.append(it)
+
+
+def pytest_collection_finish(session):
+    """Start the documentation build (a separate process, most of a minute to minutes) as soon
+    as the selected tests are known, so that it runs on the second core while the others run;
+    its test (tests/test_docs_build.py) waits for it and checks it as before."""
+    if session.config.option.collectonly:
+        return
+    module = _docs_build_module(session)
+    if module is not None:
+        module.start_build()
+
+
+def pytest_sessionfinish(session):
+    """End and remove the documentation build if it still runs (an interrupted or -x run)."""
+    module = _docs_build_module(session)
+    if module is not None:
+        module.stop_build()
+
+
 @pytest.fixture
 def mimo14(rng):
     """A random stable 2x2 model with 14 states (the benchmark size)."""

@@ -5,13 +5,22 @@ built pages' relative links and anchors are then checked file by file, no networ
 The build runs with ``-j auto``: the tutorials execute in parallel processes. In the fresh
 build folder every tutorial is executed once (conf.py: jupyter-cache, keyed on the code, in a
 folder named after the library's digest, under the build's temporary folder; a build removes
-the caches of older digests)."""
+the caches of older digests).
+
+The build is a separate process: when this test is among the selected ones, tests/conftest.py
+starts it as soon as collection ends (:func:`start_build`), so that it runs on the second core
+while the rest of the suite runs on the first; the test waits for it and checks what it wrote.
+Alone, or selected with others, the build and its checks are the same."""
 
 from __future__ import annotations
 
+import os
 import re
+import shutil
+import signal
 import subprocess
 import sys
+import tempfile
 from html.parser import HTMLParser
 from pathlib import Path
 from urllib.parse import unquote, urlsplit
@@ -20,6 +29,8 @@ import pytest
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 TUTORIALS = ("own_plant", "measured_frf", "campaign", "studies", "fleets")
+#: seconds the whole build may take
+BUILD_TIMEOUT = 1500
 
 pytest.importorskip("sphinx")
 pytest.importorskip("myst_nb")
@@ -105,16 +116,68 @@ def test_execution_cache_keeps_only_the_current_library(tmp_path):
     assert not stale.exists() and other.is_dir()
 
 
+class _Build:
+    """One Sphinx build from scratch into a fresh temporary folder, in its own process group
+    (Sphinx's ``-j auto`` workers and the tutorials' kernels are its children); its output goes
+    to files, so nothing blocks while nobody reads it."""
+
+    def __init__(self):
+        self.root = Path(tempfile.mkdtemp(prefix="mimoilc-docs-"))
+        self.out = self.root / "html"
+        self._log = open(self.root / "sphinx.log", "w+", encoding="utf-8")  # noqa: SIM115
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-j", "auto", "-b",
+             "html", "-d", str(self.root / "doctrees"), str(DOCS), str(self.out)],
+            stdout=subprocess.DEVNULL, stderr=self._log, text=True, start_new_session=True)
+
+    def wait(self) -> tuple[int, str]:
+        """The return code and the end of Sphinx's messages (warnings and errors)."""
+        try:
+            rc = self.proc.wait(timeout=BUILD_TIMEOUT)
+        except subprocess.TimeoutExpired:
+            self.stop()
+            raise
+        self._log.seek(0)
+        return rc, self._log.read()[-4000:]
+
+    def stop(self) -> None:
+        """End the build (its whole process group) if it still runs; remove its folder."""
+        if self.proc.poll() is None:
+            try:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            self.proc.wait()
+        self._log.close()
+        shutil.rmtree(self.root, ignore_errors=True)
+
+
+_BUILD: _Build | None = None
+
+
+def start_build() -> None:
+    """Start the build now (tests/conftest.py calls this once the selected tests are known)."""
+    global _BUILD
+    if _BUILD is None and (DOCS / "conf.py").exists():
+        _BUILD = _Build()
+
+
+def stop_build() -> None:
+    """End and remove the build if it is still there (at the end of the session)."""
+    global _BUILD
+    if _BUILD is not None:
+        _BUILD.stop()
+        _BUILD = None
+
+
 @pytest.mark.slow
-def test_docs_build_without_warnings(tmp_path):
+def test_docs_build_without_warnings():
     if not (DOCS / "conf.py").exists():
         pytest.skip("no docs/ in this tree (installed package only)")
-    out = tmp_path / "html"
-    proc = subprocess.run(
-        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-j", "auto", "-b", "html",
-         "-d", str(tmp_path / "doctrees"), str(DOCS), str(out)],
-        capture_output=True, text=True, timeout=1500)
-    assert proc.returncode == 0, proc.stderr[-4000:]
+    start_build()  # already running when started by conftest.py
+    rc, stderr = _BUILD.wait()
+    out = _BUILD.out
+    assert rc == 0, stderr
     pages = {p.relative_to(out).as_posix() for p in out.rglob("*.html")}
     for page in ("index.html", "conventions.html", "theory/ilc_loop.html",
                  "theory/mimo_zpetc.html", "theory/hinf.html", "cli.html", "api/index.html"):

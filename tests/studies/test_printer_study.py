@@ -11,8 +11,7 @@ import json
 
 import numpy as np
 import pytest
-
-from mimoilc.cli import main
+from conftest import PRINTER_TRIALS
 
 #: the printer case-study regressions are slow (deselect with -m "not slow")
 pytestmark = pytest.mark.slow
@@ -22,16 +21,11 @@ N_TRIALS = 13
 
 
 @pytest.fixture(scope="module")
-def study(tmp_path_factory):
-    out = tmp_path_factory.mktemp("printer")
-    import io
-    from contextlib import redirect_stderr, redirect_stdout
-
-    buf, err = io.StringIO(), io.StringIO()
-    with redirect_stdout(buf), redirect_stderr(err):
-        rc = main(["printer", "--out", str(out), "--trials", str(N_TRIALS), "--json"])
-    assert rc == 0, err.getvalue()
-    return out, json.loads(buf.getvalue()), err.getvalue()
+def study(printer_cli_run):
+    """``mimoilc printer --out DIR --trials 13 --json``, run once per session (the conftest's
+    ``printer_cli_run``; test_render compares its files with the in-process drawing)."""
+    assert PRINTER_TRIALS == N_TRIALS
+    return printer_cli_run
 
 
 def test_summary_fields(study):

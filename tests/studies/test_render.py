@@ -221,22 +221,29 @@ def test_sigint_leaves_no_orphan_and_no_partial_output(tmp_path, after):
 
 
 @pytest.mark.slow
-def test_the_printer_study_writes_the_same_files_in_both_ways(tmp_path, monkeypatch):
+def test_the_printer_study_writes_the_same_files_in_both_ways(tmp_path, monkeypatch,
+                                                               printer_cli_run):
     """``mimoilc printer``'s files (the norm-optimal figures handed over too): the worker and
-    the in-process path write the same names, in the same order, with the same pixels."""
+    the in-process path write the same names, in the same order, with the same pixels. The
+    worker's run is the session's ``mimoilc printer --trials 13`` (the conftest's
+    ``printer_cli_run``, shared with test_printer_study); the in-process run is made here."""
+    from conftest import PRINTER_TRIALS
+
     from mimoilc.studies.printer.study import run_printer_study
 
-    runs = {}
+    assert _render.USE_WORKER is True  # the command's default: the worker draws
+    worker_dir, worker_run, _ = printer_cli_run
+    dirs = {True: worker_dir, False: tmp_path / "False"}
+    runs = {True: worker_run}
+    monkeypatch.setattr(_render, "USE_WORKER", False)
+    runs[False] = run_printer_study(dirs[False], n_trials=PRINTER_TRIALS, progress=None)
     for worker in (True, False):
-        monkeypatch.setattr(_render, "USE_WORKER", worker)
-        s = run_printer_study(tmp_path / str(worker), n_trials=13, progress=None)
-        assert s["figures_drawn_in_worker"] is (worker and LINUX)
-        runs[worker] = s
+        assert runs[worker]["figures_drawn_in_worker"] is (worker and LINUX)
     assert runs[True]["manifest"] == runs[False]["manifest"]
     pngs = [n for n in runs[True]["manifest"] if n.endswith(".png")]
     assert len(pngs) == 10 and "fig6_bode_frf_P_Phat.png" in pngs
     for name in pngs:
-        a, b = imread(tmp_path / "True" / name), imread(tmp_path / "False" / name)
+        a, b = imread(dirs[True] / name), imread(dirs[False] / name)
         assert a.shape == b.shape and np.array_equal(a, b), name
-    assert sorted(os.listdir(tmp_path / "True")) == sorted(runs[True]["manifest"])
+    assert sorted(os.listdir(dirs[True])) == sorted(runs[True]["manifest"])
     assert multiprocessing.active_children() == []
