@@ -173,12 +173,12 @@ class _FiniteTrialSearch:
         self.tick()
         return self._pick(out)
 
-    def prove(self, qf):
+    def prove(self, qf, dense=True):
         """Spectral radius of a ``Q`` shown to converge (``< bound``), or ``None``.
 
         The norm bound first; then, where the estimate is below the bound, the Stein
-        certificate and the dense eigenvalues (where allowed), the cheaper first (dense up to
-        ``N q =`` :data:`DENSE_FIRST`).
+        certificate and (with ``dense``, where allowed) the dense eigenvalues, the cheaper
+        first (dense up to ``N q =`` :data:`DENSE_FIRST`).
         """
         est = self._estimate_of(qf)
         nb = self._norm_bound(qf)
@@ -187,7 +187,7 @@ class _FiniteTrialSearch:
             return float(min(est, nb))
         if not est < self.bound:  # the estimate says no: a proof is not sought (a cut-off
             return None           # may be lost, never claimed)
-        proofs = [self._stein, self._dense] if self.dense_ok else [self._stein]
+        proofs = [self._stein, self._dense] if self.dense_ok and dense else [self._stein]
         if self.N * self.q <= DENSE_FIRST:
             proofs.reverse()
         for proof in proofs:
@@ -215,10 +215,11 @@ class _FiniteTrialSearch:
 
     def certified(self, wc):
         """The first pass order (by the estimates, the lower first) whose ``Q`` is proved,
-        with its radius, else ``(Q, inf)``."""
+        with its radius, else ``(Q, inf)``. Dense eigenvalues only for the first (the other's
+        estimate is not lower: a cut-off may be lost this way, none is claimed)."""
         qfs = sorted((qf for _, qf in self._filters(wc)), key=self._estimate_of)
-        for qf in qfs:
-            r = self.prove(qf)
+        for i, qf in enumerate(qfs):
+            r = self.prove(qf, dense=i == 0)
             if r is not None:
                 self.tick()
                 return qf, r
@@ -231,11 +232,12 @@ class _FiniteTrialSearch:
 
     def verify(self, found):
         """``(Q, spectral radius)`` at the fast search's cut-off, proved to converge (the
-        estimates' pass order first), or ``None`` when no proof is found."""
+        estimates' pass order first, the only one tried with dense eigenvalues), or ``None``
+        when no proof is found."""
         qf0, _, wc, _, _ = found
         order = [qf0] + [qf for _, qf in self._filters(wc) if qf.passes != qf0.passes]
         for qf in order:
-            r = self.prove(qf)
+            r = self.prove(qf, dense=qf is qf0)
             if r is not None:
                 return qf, r
         return None
