@@ -244,9 +244,9 @@ def test_block_boundaries(monkeypatch, N):
 
 
 # ------------------------------------------------------------------------- routes
-# Short trials (up to BLOCK samples): one FIR pass and one banded solve of all rows per
-# section, real signals two at a time as the parts of one complex signal; longer ones block
-# by block in place. Odd and even channel counts, complex signals and coefficients, lengths
+# Trials up to CASCADE_MAX samples: blocks through the whole cascade, per section one FIR
+# pass and one banded solve, real signals two at a time as the parts of one complex signal;
+# longer ones section by section in place. Odd and even channel counts, complex signals and coefficients, lengths
 # on both sides of the block size.
 def _l1(b, a, N):
     imp = np.zeros(N)
@@ -255,7 +255,8 @@ def _l1(b, a, N):
 
 
 @pytest.mark.parametrize("channels", [1, 2, 3, 4, 5])
-@pytest.mark.parametrize("N", [1, 2, 3, 200, 2001, recursions.BLOCK, recursions.BLOCK + 1])
+@pytest.mark.parametrize("N", [1, 2, 3, 200, 2001, recursions.CASCADE_MAX,
+                               recursions.CASCADE_MAX + 1, recursions.BLOCK + 1])
 def test_sections_every_channel_count_and_length(channels, N):
     rng = np.random.default_rng(channels * 1000 + N)
     sos = _random_sos(rng, 4, near=bool(N % 2))
@@ -335,3 +336,22 @@ def test_input_left_alone_and_batches_along_any_axis():
     before = v.copy()
     sos_filter(sos, v)
     np.testing.assert_array_equal(v, before)
+
+
+@pytest.mark.parametrize("N", [63, 64, 65, 1000, 1001])
+@pytest.mark.parametrize("channels", [1, 2, 3])
+def test_cascade_blocks_carry_the_state(monkeypatch, N, channels):
+    """Blocks of 64 samples: every signal's last samples cross each boundary (sections with
+    their FIR inputs and outputs, an IIR filter of order 6), as in one pass."""
+    monkeypatch.setattr(recursions, "CASCADE_BLOCK", 64)
+    rng = np.random.default_rng(N + 10 * channels)
+    x = rng.standard_normal((N, channels))
+    sos = _random_sos(rng, 5, near=True)
+    ref = scipy.signal.sosfilt(sos, x, axis=0)
+    assert np.abs(sos_filter(sos, x, axis=0) - ref).max() <= TOL * _bound(sos, x)
+    a = np.real(np.poly(_poles(rng, 6, near=False)))
+    b = rng.standard_normal(4)
+    ref = scipy.signal.lfilter(b, a, x, axis=0)
+    bound = np.abs(b).sum() * _l1([1.0], a, N) * np.abs(x).max()
+    assert np.abs(iir_filter(b, a, x, axis=0) - ref).max() <= TOL * bound
+

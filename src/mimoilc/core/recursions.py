@@ -10,25 +10,26 @@ are the recursion's own (fused multiply-adds where the BLAS uses them), so the r
 with ``scipy.signal.lfilter`` and ``sosfilt`` to rounding, without importing ``scipy.signal``
 (over a second of start-up).
 
-Second-order sections and IIR filters from rest (:func:`_cascade`) run block by block
-(:data:`CASCADE_BLOCK` samples), each block through all sections while it is in the cache: per
-section and block one FIR pass (shifted products) and one banded solve per signal, the last
-samples of every signal kept for the next block (they enter its first right-hand sides,
-furthest first, as the solve itself subtracts). Real filters on real signals take the signals
-in pairs as the real and imaginary parts of one complex signal: the complex solve runs both
-recursions in one pass (real coefficients times a complex signal are the products of each
-part). Memory: the output, plus work buffers of a few blocks. The banded solve is in its dot
-product form (``uplo='U'``, ``trans='T'``). ``first_order`` and ``iir_filter`` with ``zi`` run
-the FIR pass and the solve in place, block by block (:data:`BLOCK`).
+Second-order sections and IIR filters from rest (:func:`_cascade`) on trials up to
+:data:`CASCADE_MAX` samples run block by block (:data:`CASCADE_BLOCK` samples), each block
+through all sections: per section and block one FIR pass (shifted products) and one banded
+solve per signal, the last samples of every signal kept for the next block (they enter its
+first right-hand sides, furthest first, as the solve itself subtracts). Real filters on real
+signals take the signals in pairs as the real and imaginary parts of one complex signal: the
+complex solve runs both recursions in one pass (real coefficients times a complex signal are
+the products of each part). Longer trials, ``first_order`` and ``iir_filter`` with ``zi`` run
+the FIR pass and the solve section by section in place, in blocks of :data:`BLOCK` samples
+(memory: the output is the only array of the signal's size). The banded solve is in its dot
+product form (``uplo='U'``, ``trans='T'``, about 15 % faster than the column updates).
 
-Speed (CPU time, one core, best of several, against ``scipy.signal.sosfilt`` in the same run on
-a loaded machine): Butterworth sections at ``N = 200..2001``, 1..4 signals, 1.0-2.2 times
-``sosfilt``'s time (the banded-solve version before: 1.6-3.9 times); at ``N = 10^4..10^5``
-1.9-3.9 times (unchanged). The floor is the solve itself, about 9-16 ns per sample and section
-in LAPACK against 7-13 ns for ``sosfilt``'s whole section; faster routes that change the
-representation (a block's impulse response and state transition as matrix products, roots
-and partial fractions) move the poles by rounding and lose digits near the unit circle, so
-they are not used.
+Speed (CPU time, one core, best of several, interleaved with ``scipy.signal.sosfilt`` in the
+same run on a loaded machine): Butterworth sections at ``N = 200..2001`` and 1..4 signals
+take 0.9-2.3 times ``sosfilt``'s time (the previous version: 1.3-3.9 times); at
+``N = 10^4..10^5`` 1.5-3.3 times. The floor is the solve itself, 9-16 ns per sample and section
+in LAPACK against 7-13 ns for a whole section in ``sosfilt``. Faster routes that change the
+representation (a block's impulse response and state transition as matrix products; roots and
+partial fractions) move the poles by rounding: near the unit circle they lose digits that the
+recursion keeps, so they are not used.
 
 Initial conditions enter the first right-hand-side entries: ``x[k] = a x[k-1] + v[k]`` with
 ``x[-1] = x0`` is the zero-state recursion with ``v[0] + a x0``; for an IIR filter, the
@@ -237,9 +238,12 @@ def _normalised(b, a) -> tuple[np.ndarray, np.ndarray]:
     return b / a[0], a / a[0]
 
 
-#: Samples per block of :func:`_cascade` (a few hundred kB of work buffers per signal pair:
-#: measured fastest on 10^5 samples between 4096 and 16384).
+#: Samples per block of :func:`_cascade` (work buffers of a few hundred kB per signal pair).
 CASCADE_BLOCK = 8192
+
+#: Longest trial filtered by :func:`_cascade`'s blocks; longer ones section by section in place
+#: (measured faster there: 10^4..10^5 samples, 1.1-1.5x).
+CASCADE_MAX = 8192
 
 
 @functools.lru_cache(maxsize=32)
@@ -312,6 +316,10 @@ def _cascade(secs, rows: np.ndarray) -> np.ndarray:
     """
     M, N = rows.shape
     if N == 0 or M == 0:
+        return rows
+    if N > CASCADE_MAX:
+        for b, a in secs:
+            rows = _all_pole(a, _fir(b, rows))
         return rows
     coef = [c for sec in secs for c in sec]
     key = np.concatenate(coef)
