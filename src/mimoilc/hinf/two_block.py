@@ -352,12 +352,21 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
                         n_states_plant=sp1.n_states + q_in * p_eff + W.n_states + V.n_states)
 
 
+#: Width [rad/sample] to which the verification refines the peaks of ``gamma`` and
+#: ``achieved_norm``. At a peak of curvature ``k`` (relative) a bracket ``h`` wide misses at
+#: most ``k h^2 / 8`` of the value: with the lightest damping ``d`` of a pole near the circle,
+#: ``k <~ 1 / d^2``, so ``1e-7`` costs below ``1e-10`` relative for ``d >= 1e-2`` (the printer:
+#: ``d = 0.011``; the reported values moved by 1e-14 against ``1e-10``) and below ``1e-4`` for
+#: ``d >= 1e-5``; it takes 8 refinement rounds instead of 13.
+VERIFY_XTOL = 1e-7
+
+
 def _verify(pr: TwoBlockProblem, r: TwoBlockScan, cand: tuple) -> tuple:
     """Verified norms of one candidate: ``(solved, true, peak)`` as :class:`NormResult`, and
     the poles of ``Lbar``.
 
     ``solved``: the stacked norm of the solved closed loop at the candidate's level (n_grid
-    1024, 6 peaks refined to 1e-10 rad/sample); ``true``: E11's cost with the true zero-phase
+    1024, 6 peaks refined to :data:`VERIFY_XTOL`); ``true``: E11's cost with the true zero-phase
     ``Q`` (the same); ``peak``: the peak gain of ``Lbar`` (2 peaks, 1e-6 rad/sample). One grid,
     enriched near the poles of ``Lbar``, ``SP`` and the weight, and one evaluation of
     ``Lbar`` per grid and refinement round for all three (:func:`mimoilc.hinf.verify.linf_norms`,
@@ -394,7 +403,7 @@ def _verify(pr: TwoBlockProblem, r: TwoBlockScan, cand: tuple) -> tuple:
     poles = lbar.poles() if k_schur is None else np.diag(k_schur[0])
     allp = np.concatenate([poles, r.extra_poles])
     solved, true, peak = linf_norms(evaluate, enriched_grid(1024, allp),
-                                    [(6, 1e-10), (6, 1e-10), (2, 1e-6)])
+                                    [(6, VERIFY_XTOL), (6, VERIFY_XTOL), (2, 1e-6)])
     return solved, true, peak, poles
 
 
