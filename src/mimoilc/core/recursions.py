@@ -24,8 +24,8 @@ product form (``uplo='U'``, ``trans='T'``, about 15 % faster than the column upd
 
 Speed (CPU time, one core, best of several, interleaved with ``scipy.signal.sosfilt`` in the
 same run on a loaded machine): Butterworth sections at ``N = 200..2001`` and 1..4 signals
-take 0.9-2.3 times ``sosfilt``'s time (the previous version: 1.3-3.9 times); at
-``N = 10^4..10^5`` 1.5-3.3 times. The floor is the solve itself, 9-16 ns per sample and section
+take 0.9-2.6 times ``sosfilt``'s time (the previous version: 1.2-3.9 times, in two runs); at
+``N = 10^4..10^5`` 1.1-3.3 times (previous: 1.4-3.6). The floor is the solve itself, 9-16 ns per sample and section
 in LAPACK against 7-13 ns for a whole section in ``sosfilt``. Faster routes that change the
 representation (a block's impulse response and state transition as matrix products; roots and
 partial fractions) move the poles by rounding: near the unit circle they lose digits that the
