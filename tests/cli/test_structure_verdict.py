@@ -89,10 +89,13 @@ def test_cli_json_gives_the_bound_and_the_reason(tmp_path, capsys, n):
 
 
 def test_text_never_calls_an_eigenvalue_one_monotonic_convergence(tmp_path, capsys):
+    """N = 350 (as at N = 500): a dense map whose radius 1 the structure check of the dense
+    matrix does not see, decided by the dense eigenvalues, with a norm that rounds below 1
+    (0.9999999999999998): the case where "monotonic" could slip in."""
     g = _plant()
     p = tmp_path / "p.npz"
     np.savez(p, A=g.A, B=g.B, C=g.C, D=g.D, Ts=g.Ts)
-    code = main(["design", str(p), "--method", "mimo-zpetc", "--trial-length", "500",
+    code = main(["design", str(p), "--method", "mimo-zpetc", "--trial-length", "350",
                  "--allow-nonconvergent"])
     out, _ = capsys.readouterr()
     assert code == 0
