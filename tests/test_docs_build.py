@@ -119,15 +119,23 @@ def test_execution_cache_keeps_only_the_current_library(tmp_path):
 class _Build:
     """One Sphinx build from scratch into a fresh temporary folder, in its own process group
     (Sphinx's ``-j auto`` workers and the tutorials' kernels are its children); its output goes
-    to files, so nothing blocks while nobody reads it."""
+    to files, so nothing blocks while nobody reads it.
+
+    The build runs at a lower CPU priority (``nice -n 5``): when the tests use both cores they
+    get them first (numpy's BLAS threads wait for each other: on the shared machine a BLAS
+    thread waiting for a core made a 400 x 400 Schur form 30 times slower), and the build
+    takes the core the tests leave idle. Not lower: on a machine loaded by other work the
+    build must still finish within its timeouts."""
 
     def __init__(self):
         self.root = Path(tempfile.mkdtemp(prefix="mimoilc-docs-"))
         self.out = self.root / "html"
         self._log = open(self.root / "sphinx.log", "w+", encoding="utf-8")  # noqa: SIM115
+        nice = shutil.which("nice")
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-j", "auto", "-b",
-             "html", "-d", str(self.root / "doctrees"), str(DOCS), str(self.out)],
+            ([nice, "-n", "5"] if nice else [])
+            + [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-j", "auto", "-b",
+               "html", "-d", str(self.root / "doctrees"), str(DOCS), str(self.out)],
             stdout=subprocess.DEVNULL, stderr=self._log, text=True, start_new_session=True)
 
     def wait(self) -> tuple[int, str]:
