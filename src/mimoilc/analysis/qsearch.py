@@ -53,15 +53,21 @@ def _bisect(rho, tuning, n_samples, n_bisect, bound):
         if rl < bound:
             break
         hi = lo
-    best_q, best_r, best_wc = ql, rl, lo
-    for _ in range(n_bisect):
+    return _narrow(rho, (ql, rl, lo), hi, n_bisect, bound)
+
+
+def _narrow(rho, best, hi, steps, bound):
+    """``steps`` geometric bisections between the proved ``best = (Q, rho, wc)`` and the
+    failing ``hi``; returns what :func:`_bisect` returns, with ``tuned_kept`` false."""
+    lo = best[2]
+    for _ in range(steps):
         mid = np.sqrt(lo * hi)
         qm, rm = rho(mid)
         if rm < bound:
-            lo, best_q, best_r, best_wc = mid, qm, rm, mid
+            lo, best = mid, (qm, rm, mid)
         else:
             hi = mid
-    return best_q, best_r, best_wc, hi, False
+    return best[0], best[1], best[2], hi, False
 
 
 def _nothing_converges(n_samples, bound, lo, r, cutoff):
@@ -90,15 +96,8 @@ def _step_down(rho, wc, tuning, n_samples, n_bisect, bound):
         if rl < bound:
             break
         hi, k = lo, k + 1
-    best_q, best_r, best_wc = ql, rl, lo
-    for _ in range(max(k - 1, 0)):  # the bracket [lo, hi] spans 2^(2^(k - 1 - n_bisect))
-        mid = np.sqrt(lo * hi)
-        qm, rm = rho(mid)
-        if rm < bound:
-            lo, best_q, best_r, best_wc = mid, qm, rm, mid
-        else:
-            hi = mid
-    return best_q, best_r, best_wc, hi, False
+    # the bracket [lo, hi] spans 2^(2^(k - 1 - n_bisect))
+    return _narrow(rho, (ql, rl, lo), hi, max(k - 1, 0), bound)
 
 
 class _FiniteTrialSearch:
