@@ -62,7 +62,8 @@ def test_ctrl_c_during_start_up_is_one_line_exit_130():
     proc = subprocess.Popen(
         [sys.executable, "-X", "importtime", "-c",
          "import sys; from mimoilc.cli import main; sys.exit(main(['zeros', 'nothing.npz']))"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # as in a terminal
     lines = []
     deadline = time.monotonic() + 300
     try:

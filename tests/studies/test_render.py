@@ -191,6 +191,12 @@ def test_ctrl_c_during_the_designs_leaves_no_files_and_no_process(tmp_path, caps
     assert multiprocessing.active_children() == []
 
 
+def _default_sigint():
+    """In the child before exec: SIGINT as in a terminal (a suite started in the background of a
+    non-interactive shell inherits it ignored, and Python keeps an ignored SIGINT ignored)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(not LINUX, reason="SIGINT to a process group, /proc")
 @pytest.mark.parametrize("after", ["mimo_zpetc:", "norm-optimal:"])
@@ -200,7 +206,8 @@ def test_sigint_leaves_no_orphan_and_no_partial_output(tmp_path, after):
     proc = subprocess.Popen([sys.executable, "-c", "import sys; from mimoilc.cli import main; "
                              "sys.exit(main())", "printer", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True,
+                            preexec_fn=_default_sigint)
     try:
         for line in proc.stdout:
             if line.startswith(after):

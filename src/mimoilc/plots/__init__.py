@@ -32,11 +32,12 @@ from mimoilc.plots._speed import (  # noqa: F401 - PNG_OPTIONS, MAX_POINTS, _thi
     _quiet_minor,
     _savefig,
     _thin,
+    forget_fonts,
     warm_up,
 )
 
 __all__ = ["plot_curves", "plot_trial_norms", "plot_signals", "plot_bode", "plot_distribution",
-           "import_matplotlib", "warm_up"]
+           "import_matplotlib", "warm_up", "forget_fonts"]
 
 
 def import_matplotlib():

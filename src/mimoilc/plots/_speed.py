@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import os
+import sys
 import threading
 from pathlib import Path
 
@@ -98,6 +99,31 @@ def _mathtext():
 
         parser = _LOCAL.mathtext = MathTextParser("path")
     return parser
+
+
+def forget_fonts() -> None:
+    """Drop the fonts and parsers this process inherited (a forked child, before drawing).
+
+    matplotlib reads glyphs from the font files through open file descriptors, and a forked
+    child shares each descriptor's file offset with its parent: two processes loading glyphs
+    from the same inherited font at once read each other's positions (``FT_Load_Glyph ...
+    invalid outline`` or ``too many hints`` in either process). After this call the child
+    opens its own files: matplotlib's font cache, its mathtext parse cache and this thread's
+    shared renderers and parser (which hold fonts) are emptied. Nothing is imported.
+
+    Examples
+    --------
+    >>> forget_fonts()
+    """
+    global _LOCAL
+    _LOCAL = threading.local()
+    for module, owner, name in (("matplotlib.font_manager", None, "_get_font"),
+                                ("matplotlib.mathtext", "MathTextParser", "_parse_cached")):
+        mod = sys.modules.get(module)
+        obj = getattr(mod, owner, None) if owner else mod
+        clear = getattr(getattr(obj, name, None), "cache_clear", None)
+        if clear is not None:
+            clear()
 
 
 def warm_up() -> None:

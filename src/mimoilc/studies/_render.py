@@ -76,6 +76,7 @@ def _worker(jobs, results, parent_pid: int) -> None:
     """The worker's loop: draw ``(path, plot name, args, kwargs)`` jobs until ``None``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process' to handle
     try:
+        plots.forget_fonts()  # forked: the parent's open font files share their offsets
         plots.import_matplotlib()
         plots.warm_up()  # while the main process computes the first figure's data
     except BaseException as exc:  # noqa: BLE001 - reported to the main process

@@ -1,0 +1,78 @@
+"""A forked figure worker must not read glyphs through its parent's font files.
+
+matplotlib keeps each font file open and reads glyphs on demand; a forked child shares the
+descriptor's file offset with its parent, so both loading glyphs at once read garbage
+(``FT_Load_Glyph ... invalid outline``). ``plots.forget_fonts`` makes the child open its own.
+"""
+
+import os
+import sys
+
+import pytest
+
+from mimoilc import plots
+
+pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="fork, /proc")
+
+
+def _font_fds(path):
+    out = {}
+    for fd in os.listdir("/proc/self/fd"):
+        try:
+            if os.readlink(f"/proc/self/fd/{fd}") == path:
+                out[int(fd)] = os.lseek(int(fd), 0, os.SEEK_CUR)
+        except OSError:
+            pass
+    return out
+
+
+def _child_moves_parent_offset(forget: bool) -> bool:
+    """The parent parses a label with this thread's shared mathtext parser (the cached result
+    names its fonts, which hold the font file open); after a fork the child (after
+    ``forget_fonts`` if asked) parses it again and loads other glyphs through the fonts it
+    names. True if that moved the offset of the parent's descriptor of the font file."""
+    plots.import_matplotlib()
+    from matplotlib import font_manager as fm
+    from matplotlib.font_manager import FontProperties
+
+    from mimoilc.plots import _speed
+
+    prop = FontProperties(family="DejaVu Sans", size=10)
+    _speed._mathtext().parse(r"$\mathdefault{10^{0}}$", 100, prop)
+    path = fm.findfont(prop)
+    fds = _font_fds(path)
+    assert fds, "matplotlib reads the font through an open descriptor"
+    os.lseek(max(fds), 0, os.SEEK_SET)
+    pid = os.fork()
+    if pid == 0:
+        try:
+            if forget:
+                plots.forget_fonts()
+            # the same label again (a cached parse: its glyphs name their fonts), then other
+            # glyphs through those fonts, as a drawing would load them
+            out = _speed._mathtext().parse(r"$\mathdefault{10^{0}}$", 100, prop)
+            for font in {id(g[0]): g[0] for g in out.glyphs}.values():
+                for c in range(0x21, 0x250):
+                    font.load_char(c)
+        finally:
+            os._exit(0)
+    os.waitpid(pid, 0)
+    return os.lseek(max(fds), 0, os.SEEK_CUR) != 0
+
+
+def test_the_hazard_is_real_without_forgetting():
+    """The premise: an inherited parser's fonts move the parent's file offset."""
+    assert _child_moves_parent_offset(forget=False)
+
+
+def test_forget_fonts_leaves_the_parents_offset_alone():
+    assert not _child_moves_parent_offset(forget=True)
+
+
+def test_forget_fonts_empties_the_caches():
+    plots.import_matplotlib()
+    from matplotlib import font_manager as fm
+
+    fm.get_font(fm.findfont("DejaVu Sans"))
+    plots.forget_fonts()
+    assert fm._get_font.cache_info().currsize == 0
