@@ -38,11 +38,13 @@ def _child_moves_parent_offset(forget: bool) -> bool:
     from mimoilc.plots import _speed
 
     prop = FontProperties(family="DejaVu Sans", size=10)
-    _speed._mathtext().parse(r"$\mathdefault{10^{0}}$", 100, prop)
     path = fm.findfont(prop)
-    fds = _font_fds(path)
-    assert fds, "matplotlib reads the font through an open descriptor"
-    os.lseek(max(fds), 0, os.SEEK_SET)
+    plots.forget_fonts()  # fresh fonts: the descriptor they open is the one to watch
+    earlier = set(_font_fds(path))
+    _speed._mathtext().parse(r"$\mathdefault{10^{0}}$", 100, prop)
+    fds = sorted(set(_font_fds(path)) - earlier)
+    assert len(fds) == 1, "matplotlib reads the font through one new open descriptor"
+    os.lseek(fds[0], 0, os.SEEK_SET)
     pid = os.fork()
     if pid == 0:
         try:
@@ -57,7 +59,7 @@ def _child_moves_parent_offset(forget: bool) -> bool:
         finally:
             os._exit(0)
     os.waitpid(pid, 0)
-    return os.lseek(max(fds), 0, os.SEEK_CUR) != 0
+    return os.lseek(fds[0], 0, os.SEEK_CUR) != 0
 
 
 def test_the_hazard_is_real_without_forgetting():
