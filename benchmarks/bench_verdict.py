@@ -3,13 +3,14 @@
 1. The printer (16-state SP, 58-state MIMO ZPETC ``L``, preview 3, 3rd-order Butterworth Q):
    ``lifted_convergence(method="operator")`` at N = 2001, and at ``N_DENSE`` against the dense
    lifted matrices (``numpy.linalg.norm(M, 2)`` and ``eigvals``, one BLAS thread for both: the
-   exact alternative) in the same run, with the numbers compared.
+   direct alternative) in the same run, with the numbers compared.
 2. A 4-state SISO loop (ZPETC inverse, preview 2, Butterworth Q) at N = 10^5 (operator only; the dense matrix would be 80 GB): seconds
    per sample and peak memory.
 3. ``limit_for_finite_trials`` on Example 7 (multi-loop ZPETC, E8-tuned 2nd-order Q, margin
    0.05) at N = 600: the estimate-guided search with a proof of its outcome (forced at this
-   size) against the exact (dense) search alone, same cut-off required (the guided search is
-   the default above ``qtuning.GUIDED_FROM``).
+   size) against the search on dense eigenvalues alone, their computed radius taken at face
+   value (no accuracy: it proves nothing, and may accept a higher cut-off); ``same_cutoff``
+   says whether the two agree (the guided search is the default above ``qtuning.GUIDED_FROM``).
 4. ``limit_for_finite_trials`` at N = 1000 on the printer's design model with MIMO ZPETC (the
    ``design --q-tune --trial-length 1000`` search): estimates guide, a proof (norm bound or Stein
    certificate) accepts, against the previous route (the same search verified by 2-4 dense
@@ -117,14 +118,14 @@ def q_search():
     t_fast, fast = timed(lambda: qtuning.limit_for_finite_trials(g, L, t, N, margin=0.05))
     passes = ("forward-backward", "backward-forward")
 
-    def exact():
+    def dense():
         with threadpool_limits(limits=1, user_api="blas"):
             s = qtuning._FiniteTrialSearch(g, L, t, N, passes, 0.95, lambda: None)
             return qtuning._bisect(s.exact, t, N, 8, 0.95)
 
-    t_exact, ex = timed(exact)
+    t_exact, ex = timed(dense)
     result(f"limit_for_finite_trials, Example 7, N = {N}", t_fast, t_exact,
-           "exact (dense eigenvalues) search, 1 BLAS thread",
+           "search on dense eigenvalues at face value, 1 BLAS thread",
            same_cutoff=bool(fast.cutoff == ex[2]),
            spectral_radius_difference=abs(fast.finite_spectral_radius - ex[1]))
 
@@ -162,7 +163,7 @@ def q_tune_printer():
            radius_below=new.finite_radius_below, radius_estimate=new.finite_spectral_radius,
            exact_radius_previous=r_old, same_passes=bool(new.filter.passes == q_old.passes))
     print(f"q-tune N = {N}: {t_new:.3g} s ({new.finite_check}, cut-off {new.cutoff:.6g}), previous "
-          f"route {t_old:.3g} s (cut-off {wc_old:.6g}, exact radius {r_old:.7g})")
+          f"route {t_old:.3g} s (cut-off {wc_old:.6g}, dense radius {r_old:.7g})")
 
 
 def main() -> None:
