@@ -149,6 +149,30 @@ def sort_roots(z, decimals=6):
     return z[np.lexsort((z.imag, np.round(z.real, decimals)))]
 
 
+def exact_radius(M) -> tuple[float, float]:
+    """``(lower, upper)`` enclosure of the exact spectral radius of the float matrix ``M``:
+    the roots of the characteristic polynomial of its entries as rationals, in 256-bit ball
+    arithmetic (python-flint)."""
+    from fractions import Fraction
+
+    import flint
+
+    M = np.asarray(M, dtype=float)
+    n = M.shape[0]
+    old = flint.ctx.prec
+    flint.ctx.prec = 256
+    try:
+        A = flint.fmpq_mat(n, n, [flint.fmpq(*Fraction(float(x)).as_integer_ratio())
+                                  for x in M.ravel()])
+        mods = [abs(z) for z, _ in A.charpoly().complex_roots()]
+        lo = max(float(m.mid() - m.rad()) for m in mods)
+        hi = max(float(m.mid() + m.rad()) for m in mods)
+    finally:
+        flint.ctx.prec = old
+    return lo, hi
+
+
+
 def pid_motion_stage(Ts=1e-3, m=(1.0, 2.0), k=1e3, c=20.0, crossover_hz=(5.0, 4.0),
                      actuator_hz=None):
     """A 2x2 motion stage with a discrete PID per loop, closed with :func:`mimoilc.closed_loop`.

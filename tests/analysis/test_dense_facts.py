@@ -11,34 +11,15 @@ on maps built to be decided, undecided and near the unit circle.
 
 from __future__ import annotations
 
-from fractions import Fraction
-
-import flint
 import numpy as np
 import pytest
 import scipy.linalg
+from conftest import exact_radius
 
 from mimoilc import PreviewFilter, StateSpaceModel, ZeroPhaseFilter
 from mimoilc.analysis import radius
 from mimoilc.analysis.radius import dense_map, dense_radius_facts
 from mimoilc.analysis.trialmap import TrialMap
-
-
-def exact_radius(M) -> tuple[float, float]:
-    """``(lower, upper)`` enclosure of the exact spectral radius of the float matrix ``M``."""
-    M = np.asarray(M, dtype=float)
-    n = M.shape[0]
-    old = flint.ctx.prec
-    flint.ctx.prec = 256
-    try:
-        A = flint.fmpq_mat(n, n, [flint.fmpq(*Fraction(float(x)).as_integer_ratio())
-                                  for x in M.ravel()])
-        mods = [abs(z) for z, _ in A.charpoly().complex_roots()]
-        lo = max(float(m.mid() - m.rad()) for m in mods)
-        hi = max(float(m.mid() + m.rad()) for m in mods)
-    finally:
-        flint.ctx.prec = old
-    return lo, hi
 
 
 def reference_facts(M) -> dict:

@@ -11,11 +11,10 @@ accuracy decides it (never across the unit circle).
 from __future__ import annotations
 
 from dataclasses import replace
-from fractions import Fraction
 
-import flint
 import numpy as np
 import pytest
+from conftest import exact_radius
 
 from mimoilc import PreviewFilter, StateSpaceModel
 from mimoilc.analysis import finite_trial
@@ -23,23 +22,6 @@ from mimoilc.analysis.finite_trial import LiftedConvergence, lifted_convergence
 from mimoilc.analysis.radius import dense_map, dense_radius_facts
 from mimoilc.analysis.trialmap import TrialMap
 from mimoilc.cli._checks import finite_trial_line
-
-
-def exact_radius(M) -> tuple[float, float]:
-    """``(lower, upper)`` enclosure of the exact spectral radius of the float matrix ``M``."""
-    M = np.asarray(M, dtype=float)
-    n = M.shape[0]
-    old = flint.ctx.prec
-    flint.ctx.prec = 256
-    try:
-        A = flint.fmpq_mat(n, n, [flint.fmpq(*Fraction(float(x)).as_integer_ratio())
-                                  for x in M.ravel()])
-        mods = [abs(z) for z, _ in A.charpoly().complex_roots()]
-        lo = max(float(m.mid() - m.rad()) for m in mods)
-        hi = max(float(m.mid() + m.rad()) for m in mods)
-    finally:
-        flint.ctx.prec = old
-    return lo, hi
 
 
 def _triangular_toeplitz_loop(n_samples=20):
