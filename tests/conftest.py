@@ -149,6 +149,19 @@ def sort_roots(z, decimals=6):
     return z[np.lexsort((z.imag, np.round(z.real, decimals)))]
 
 
+def similar_map(eigs, cond, rng, jordan=1):
+    """``S J S^-1`` with the given eigenvalues (a Jordan chain of length ``jordan`` on the
+    first) and ``S`` of condition ``cond`` (``cond = 1``: orthogonal, a normal map)."""
+    n = len(eigs)
+    J = np.diag(np.asarray(eigs, dtype=float))
+    for k in range(jordan - 1):
+        J[k, k + 1] = 1.0
+    U, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    W, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    S = U @ np.diag(np.geomspace(1.0, 1.0 / cond, n)) @ W
+    return S @ J @ np.linalg.inv(S)
+
+
 def exact_radius(M) -> tuple[float, float]:
     """``(lower, upper)`` enclosure of the exact spectral radius of the float matrix ``M``:
     the roots of the characteristic polynomial of its entries as rationals, in 256-bit ball

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.linalg
-from conftest import exact_radius
+from conftest import exact_radius, similar_map
 
 from mimoilc import PreviewFilter, StateSpaceModel, ZeroPhaseFilter
 from mimoilc.analysis import radius
@@ -44,19 +44,6 @@ def verdict(f) -> bool | None:
     return None
 
 
-def similar(eigs, cond, rng, jordan=1):
-    """``S J S^-1`` with the given eigenvalues (a Jordan chain of length ``jordan`` on the
-    first) and ``S`` of condition ``cond`` (``cond = 1``: orthogonal, a normal map)."""
-    n = len(eigs)
-    J = np.diag(np.asarray(eigs, dtype=float))
-    for k in range(jordan - 1):
-        J[k, k + 1] = 1.0
-    U, _ = np.linalg.qr(rng.standard_normal((n, n)))
-    W, _ = np.linalg.qr(rng.standard_normal((n, n)))
-    S = U @ np.diag(np.geomspace(1.0, 1.0 / cond, n)) @ W
-    return S @ J @ np.linalg.inv(S)
-
-
 def no_eigenvectors(monkeypatch):
     def fail(T):
         raise AssertionError("the eigenvector stage ran although Henrici decided")
@@ -78,7 +65,7 @@ def test_departure_from_normality_matches_the_complex_schur_form(seed):
 
 def test_departure_of_a_normal_map_is_rounding():
     rng = np.random.default_rng(1)
-    M = similar([0.9, -0.5, 0.3, 0.2, 0.0, -0.7], 1.0, rng)  # orthogonal similarity
+    M = similar_map([0.9, -0.5, 0.3, 0.2, 0.0, -0.7], 1.0, rng)  # orthogonal similarity
     T, _ = radius._real_schur(M)
     assert radius._departure(T) < 1e-14
     # a rotation block [[a, -b], [b, a]] is normal: no departure from its 2 x 2 block
@@ -89,7 +76,7 @@ def test_departure_of_a_normal_map_is_rounding():
 @pytest.mark.parametrize("seed", range(4))
 def test_eigenvector_condition_matches_scipy(seed):
     rng = np.random.default_rng(10 + seed)
-    M = similar(list(rng.uniform(-0.9, 0.9, 12)), 10.0 ** (seed + 1), rng)
+    M = similar_map(list(rng.uniform(-0.9, 0.9, 12)), 10.0 ** (seed + 1), rng)
     M += 0.3 * rng.standard_normal(M.shape)  # complex pairs too
     T, _ = radius._real_schur(M)
     assert np.isclose(radius._eigenvector_condition(T), reference_facts(M)["kappa"],
@@ -136,7 +123,7 @@ UNDECIDED_BY_HENRICI = [  # strongly non-normal: the eigenvectors decide (or not
 @pytest.mark.parametrize("eigs, cond", DECIDED)
 def test_henrici_decides_without_eigenvectors(eigs, cond, monkeypatch):
     rng = np.random.default_rng(int(100 * sum(eigs)))
-    M = similar(eigs, cond, rng)
+    M = similar_map(eigs, cond, rng)
     ref = reference_facts(M)
     no_eigenvectors(monkeypatch)
     f = dense_radius_facts(M)
@@ -150,7 +137,7 @@ def test_henrici_decides_without_eigenvectors(eigs, cond, monkeypatch):
 @pytest.mark.parametrize("eigs, cond", UNDECIDED_BY_HENRICI)
 def test_eigenvectors_where_henrici_does_not_decide(eigs, cond):
     rng = np.random.default_rng(int(100 * sum(eigs)))
-    M = similar(eigs, cond, rng)
+    M = similar_map(eigs, cond, rng)
     ref = reference_facts(M)
     T, lam = radius._real_schur(M)
     assert not radius._decided(np.abs(lam), ref["spectral_radius"], radius._departure(T),
@@ -170,7 +157,7 @@ def test_near_the_circle_normal_map_decided_by_henrici(monkeypatch):
     """An eigenvalue 1e-9 inside the circle of a normal map: the departure from normality is
     rounding, so the Henrici bound alone decides (the old route needed eigenvectors)."""
     rng = np.random.default_rng(8)
-    M = similar([1 - 1e-9, 0.5, -0.3, 0.2, 0.1, 0.0, 0.7, -0.9], 1.0, rng)
+    M = similar_map([1 - 1e-9, 0.5, -0.3, 0.2, 0.1, 0.0, 0.7, -0.9], 1.0, rng)
     no_eigenvectors(monkeypatch)
     f = dense_radius_facts(M)
     lo, hi = exact_radius(M)
@@ -181,7 +168,7 @@ def test_near_the_circle_non_normal_map_needs_the_eigenvectors():
     """1e-7 inside the circle, ``S`` of condition 30: Henrici's bound (the departure, O(1))
     crosses the circle, the eigenvector condition decides, as the old route did."""
     rng = np.random.default_rng(9)
-    M = similar([1 - 1e-7, 0.5, -0.3, 0.2, 0.1, 0.0], 30.0, rng)
+    M = similar_map([1 - 1e-7, 0.5, -0.3, 0.2, 0.1, 0.0], 30.0, rng)
     T, _ = radius._real_schur(M)
     assert radius._departure(T) > 1e-3
     f, ref = dense_radius_facts(M), reference_facts(M)
@@ -194,7 +181,7 @@ def test_level_asks_for_the_eigenvectors():
     """Henrici shows ``rho < 1`` but not ``< 0.95``; with ``level = 0.95`` the eigenvectors
     are computed and show it."""
     rng = np.random.default_rng(12)
-    M = similar([0.9, 0.5, -0.3, 0.2, 0.1, 0.0], 1.3, rng)
+    M = similar_map([0.9, 0.5, -0.3, 0.2, 0.1, 0.0], 1.3, rng)
     plain, tight = dense_radius_facts(M), dense_radius_facts(M, level=0.95)
     assert 0.95 < plain["below"] <= 1.0 and "Henrici" in plain["note"]
     assert tight["below"] <= 0.95 and "Bauer-Fike" in tight["note"]

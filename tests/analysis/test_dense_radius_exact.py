@@ -14,7 +14,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from conftest import exact_radius
+from conftest import exact_radius, similar_map
 
 from mimoilc import PreviewFilter, StateSpaceModel
 from mimoilc.analysis import finite_trial
@@ -48,19 +48,6 @@ def test_triangular_toeplitz_radius_is_exact():
         assert abs(f["spectral_radius"] - lo) <= f["error"] + 1e-15
 
 
-def _similar(eigs, jordan, cond, rng):
-    """A real ``n x n`` float map ``S J S^-1`` with the given eigenvalues (one Jordan chain of
-    length ``jordan`` on the first) and ``S`` of condition about ``cond``."""
-    n = len(eigs)
-    J = np.diag(np.asarray(eigs, dtype=float))
-    for k in range(jordan - 1):
-        J[k, k + 1] = 1.0
-    U, _ = np.linalg.qr(rng.standard_normal((n, n)))
-    W, _ = np.linalg.qr(rng.standard_normal((n, n)))
-    S = U @ np.diag(np.geomspace(1.0, 1.0 / cond, n)) @ W
-    return S @ J @ np.linalg.inv(S)
-
-
 CASES = [  # eigenvalues, Jordan chain length, condition of S
     ([0.9, 0.5, -0.3, 0.2, 0.1, 0.0], 1, 1e1),
     ([1.1, 0.5, -0.3, 0.2, 0.1, 0.0], 1, 1e2),
@@ -77,7 +64,7 @@ CASES = [  # eigenvalues, Jordan chain length, condition of S
 @pytest.mark.parametrize("eigs, jordan, cond", CASES)
 def test_bounds_and_verdicts_hold_in_exact_arithmetic(eigs, jordan, cond):
     rng = np.random.default_rng(len(eigs) * 100 + jordan)
-    M = _similar(eigs, jordan, cond, rng)
+    M = similar_map(eigs, cond, rng, jordan)
     lo, hi = exact_radius(M)
     f = dense_radius_facts(M)
     assert f["check"] == "dense"
@@ -101,11 +88,11 @@ def test_bounds_and_verdicts_hold_in_exact_arithmetic(eigs, jordan, cond):
 def test_decided_where_the_accuracy_allows():
     """Not vacuous: clearly inside or outside, the dense facts decide (and rightly)."""
     rng = np.random.default_rng(7)
-    inside = dense_radius_facts(_similar([0.9, 0.5, -0.3, 0.2], 1, 10.0, rng))
-    outside = dense_radius_facts(_similar([1.1, 0.5, -0.3, 0.2], 1, 10.0, rng))
+    inside = dense_radius_facts(similar_map([0.9, 0.5, -0.3, 0.2], 10.0, rng))
+    outside = dense_radius_facts(similar_map([1.1, 0.5, -0.3, 0.2], 10.0, rng))
     assert inside["below"] < 1 and inside["error"] < 1e-12
     assert outside["at_least"] == 1.0
-    near = dense_radius_facts(_similar([1 + 1e-10, 0.5, 0.2, 0.1, 0.0, 0.3], 1, 1e6, rng))
+    near = dense_radius_facts(similar_map([1 + 1e-10, 0.5, 0.2, 0.1, 0.0, 0.3], 1e6, rng))
     assert near["error"] > 1e-10  # the eigenvector basis's condition: 1e-10 is too close
     assert near["below"] > 1 and near["at_least"] is None
 
