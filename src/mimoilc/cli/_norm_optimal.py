@@ -113,7 +113,11 @@ def design_norm_optimal_cli(args, g, save, n_trial) -> int:
              f"{d.contraction_fastest:.4g} at {d.contraction_fastest_hz:.4g} Hz to "
              f"{d.contraction_slowest:.4g} at {d.contraction_slowest_hz:.4g} Hz"]
     if d.contraction_lifted is not None:
-        lines.append(f"exact for N = {n_trial}: {d.contraction_lifted:.6g}")
+        nq = n_trial * g.n_inputs
+        lines.append(f"per-trial contraction of ||f_j - f_inf||_Wd for N = {n_trial} on the "
+                     f"design model: {d.contraction_lifted:.6g} (largest eigenvalue below 1 of "
+                     f"the symmetric {nq} x {nq} matrix Wd^1/2 M^-1 Wd^1/2 of the lifted model, "
+                     "in floating point)")
     for n in d.notes:
         print(f"mimoilc: note: {n}", file=sys.stderr)
     if save is not None:

@@ -1,0 +1,48 @@
+"""``mimoilc design --method norm-optimal``: the text line of the lifted contraction says what was
+computed (the largest eigenvalue below 1 of a symmetric matrix), and its number is that
+eigenvalue, computed here from a lifted model built sample by sample (conftest's naive
+recursion) and an independent solve."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+from conftest import naive_simulate
+
+import mimoilc as mi
+from mimoilc.cli import main
+
+
+def _lifted(m, N):
+    p, q = m.shape
+    G = np.zeros((N * p, N * q))
+    for t in range(N):
+        for j in range(q):
+            u = np.zeros((N, q))
+            u[t, j] = 1.0
+            G[:, t * q + j] = naive_simulate(m.A, m.B, m.C, m.D, u).ravel()
+    return G
+
+
+def test_text_names_the_eigenvalue_problem_and_claims_no_exactness(tmp_path, capsys):
+    m = mi.StateSpaceModel.from_zpk([0.5], [0.8, 0.3], 0.4, 1e-3).append(
+        mi.StateSpaceModel.from_zpk([], [0.6], 0.7, 1e-3))
+    plant = tmp_path / "p.npz"
+    np.savez(plant, A=m.A, B=m.B, C=m.C, D=m.D, Ts=m.Ts)
+    N, wd = 30, np.array([0.2, 0.5])
+    assert main(["design", str(plant), "--method", "norm-optimal", "--trial-length", str(N),
+                 "--weight-change", "0.2", "0.5"]) == 0
+    out = capsys.readouterr().out
+    assert "exact" not in out
+    line = next(s for s in out.splitlines() if "Wd^1/2 M^-1 Wd^1/2" in s)
+    assert f"for N = {N}" in line and "symmetric 60 x 60 matrix" in line
+    value = float(re.search(r"design model: ([0-9.e+-]+) ", line).group(1))
+    # independent: M = G^T G + Wd (We = 1, Wf = 0); Wd^1/2 M^-1 Wd^1/2 by a solve, its spectrum
+    G = _lifted(m, N)
+    d = np.tile(wd, N)
+    M = G.T @ G + np.diag(d)
+    X = np.sqrt(d)[:, None] * np.linalg.solve(M, np.diag(np.sqrt(d)))
+    ev = np.linalg.eigvalsh(0.5 * (X + X.T))
+    ref = ev[ev < 1 - 1e-9].max()
+    assert value == float(f"{ref:.6g}")
