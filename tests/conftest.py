@@ -92,6 +92,41 @@ def printer_cli_run(tmp_path_factory):
     return out, json.loads(buf.getvalue()), err.getvalue()
 
 
+# ------------------------------------------- Example 7's FRF files and laws, once per session
+@pytest.fixture(scope="session")
+def example7_frf_files(tmp_path_factory):
+    """Example 7's plant file, its FRF on 300 lines (``a.npz``, standard deviation 1 % of each
+    entry plus 1e-4) and the same FRF scaled by 1.05 (``b.npz``), and three laws made by the
+    command line: ``mimo-zpetc`` and ``multiloop-zpetc`` (``--q-order 2 --q-tune``) from the
+    plant, ``frf-inverse`` (``--q-order 2 --q-cutoff 0.5 --allow-nonconvergent``) from
+    ``a.npz``. Returns a dict of paths (keys ``plant``, ``a``, ``b`` and the three methods)
+    and the grid ``w`` and response ``H``; tests only read the files. Used by
+    cli/test_frf_e6.py and cli/test_frf_coverage.py."""
+    import mimoilc as mi
+    from mimoilc.cli import main
+    from mimoilc.ident.frffile import write_frf
+    from mimoilc.studies.example7.model import example7_plant
+
+    d = tmp_path_factory.mktemp("frf_ex7")
+    g = example7_plant()
+    plant = d / "ex7.npz"
+    np.savez(plant, A=g.A, B=g.B, C=g.C, D=g.D, Ts=g.Ts)
+    w = np.linspace(0.01, 3.1, 300)
+    H = g.freqresp(w)
+    write_frf(d / "a.npz", mi.FRF(w, H, g.Ts, 0.01 * np.abs(H) + 1e-4))
+    write_frf(d / "b.npz", mi.FRF(w, 1.05 * H, g.Ts, 0.01 * np.abs(H) + 1e-4))
+    out = {"plant": plant, "a": d / "a.npz", "b": d / "b.npz", "w": w, "H": H}
+    for method in ("mimo-zpetc", "multiloop-zpetc"):
+        out[method] = d / f"{method}.npz"
+        assert main(["design", str(plant), "--method", method, "--q-order", "2", "--q-tune",
+                     "--save", str(out[method])]) == 0
+    out["frf-inverse"] = d / "inv.npz"
+    assert main(["design", str(d / "a.npz"), "--method", "frf-inverse", "--q-order", "2",
+                 "--q-cutoff", "0.5", "--save", str(out["frf-inverse"]),
+                 "--allow-nonconvergent"]) == 0
+    return out
+
+
 # ------------------------------------------------- the documentation build beside the suite
 def _docs_build_module(session):
     """test_docs_build's module when its build test is selected, else None."""

@@ -8,28 +8,15 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pytest
 
-import mimoilc as mi
 from mimoilc.cli import main
-from mimoilc.ident.frffile import write_frf
-from mimoilc.studies.example7.model import example7_plant
 
 
-@pytest.fixture(scope="module")
-def files(tmp_path_factory):
-    d = tmp_path_factory.mktemp("frf_cov")
-    g = example7_plant()
-    plant = d / "ex7.npz"
-    np.savez(plant, A=g.A, B=g.B, C=g.C, D=g.D, Ts=g.Ts)
-    w = np.linspace(0.01, 3.1, 300)
-    H = g.freqresp(w)
-    write_frf(d / "a.npz", mi.FRF(w, H, g.Ts, 0.01 * np.abs(H) + 1e-4))
-    law = d / "law.npz"
-    assert main(["design", str(plant), "--method", "mimo-zpetc", "--q-order", "2", "--q-tune",
-                 "--save", str(law)]) == 0
-    return d / "a.npz", law
+@pytest.fixture
+def files(example7_frf_files):
+    """Example 7's FRF and its MIMO ZPETC law (the session's files, tests/conftest.py)."""
+    return example7_frf_files["a"], example7_frf_files["mimo-zpetc"]
 
 
 def _box_line(out):

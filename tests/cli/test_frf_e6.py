@@ -19,7 +19,6 @@ import mimoilc as mi
 from mimoilc.cli import main
 from mimoilc.ident.frffile import write_frf
 from mimoilc.learning import load_law
-from mimoilc.studies.example7.model import example7_plant
 
 
 def run(capsys, *argv):
@@ -28,26 +27,10 @@ def run(capsys, *argv):
     return code, out, err
 
 
-@pytest.fixture(scope="module")
-def files(tmp_path_factory):
-    d = tmp_path_factory.mktemp("frf_e6")
-    g = example7_plant()
-    plant = d / "ex7.npz"
-    np.savez(plant, A=g.A, B=g.B, C=g.C, D=g.D, Ts=g.Ts)
-    w = np.linspace(0.01, 3.1, 300)
-    H = g.freqresp(w)
-    write_frf(d / "a.npz", mi.FRF(w, H, g.Ts, 0.01 * np.abs(H) + 1e-4))
-    write_frf(d / "b.npz", mi.FRF(w, 1.05 * H, g.Ts, 0.01 * np.abs(H) + 1e-4))
-    out = {"plant": plant, "a": d / "a.npz", "b": d / "b.npz", "w": w, "H": H}
-    for method in ("mimo-zpetc", "multiloop-zpetc"):
-        out[method] = d / f"{method}.npz"
-        assert main(["design", str(plant), "--method", method, "--q-order", "2", "--q-tune",
-                     "--save", str(out[method])]) == 0
-    out["frf-inverse"] = d / "inv.npz"
-    assert main(["design", str(d / "a.npz"), "--method", "frf-inverse", "--q-order", "2",
-                 "--q-cutoff", "0.5", "--save", str(out["frf-inverse"]),
-                 "--allow-nonconvergent"]) == 0
-    return out
+@pytest.fixture
+def files(example7_frf_files):
+    """The session's Example 7 FRF files and laws (tests/conftest.py)."""
+    return example7_frf_files
 
 
 def _independent_e6(w, H, Lw, Q):
