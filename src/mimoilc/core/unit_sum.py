@@ -49,6 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mimoilc._validate import check_same_ts
+from mimoilc.core.arc_series import arc_basis, arc_coefficients, arc_values, uniform_step
 from mimoilc.core.evaluate import _plan, long_grid_form
 from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter, _poly_gain
 from mimoilc.core.linalg import default_grid, loop_sigma_entries
@@ -56,10 +57,12 @@ from mimoilc.core.modal_sum import SumPlan, _one_blas_thread, unit_points
 from mimoilc.core.systems import StateSpaceModel
 
 __all__ = ["UnitPlan", "unit_plan", "unit_plan_of", "loop_sigma_unit", "loop_sigma_models",
-           "CHUNK"]
+           "CHUNK", "ARC_MIN_POINTS"]
 
 #: Frequencies per chunk (measured best of 1024-8192 on the printer; see the module docstring).
 CHUNK = 4096
+#: Uniform grids of at least this many points take the arc series (:func:`_run_arcs`).
+ARC_MIN_POINTS = 2048
 
 
 @dataclass
@@ -239,17 +242,38 @@ def _gain(sections: list, zc: np.ndarray) -> np.ndarray:
     return out
 
 
-def _run(sp_plan, lbar_plan, shape, preview, sections, z, out):
-    """:func:`loop_sigma_unit` on the points ``z`` into ``out``, chunk by chunk."""
-    m0 = min(CHUNK, z.size)
-    rows = [sp_plan.W.shape[1], lbar_plan.W.shape[1], sp_plan.W.shape[0],
-            lbar_plan.W.shape[0], 8]
-    buf = getattr(_LOCAL, "buf", None)  # reused: fresh megabytes cost ~1000 page faults a call
+def _buffers(rows: list, m0: int):
+    """Flat work buffers of ``rows[i] * m0`` complex numbers each and a ``(2, 4, m0)`` one
+    for the 2x2 algebra, cut from one per-thread buffer (fresh megabytes cost ~1000 page
+    faults a call)."""
+    rows = list(rows) + [8]
+    buf = getattr(_LOCAL, "buf", None)
     if buf is None or buf.size < sum(rows) * m0:
         buf = _LOCAL.buf = np.empty(sum(rows) * m0, dtype=complex)
     edges = np.cumsum([0] + rows) * m0
-    P1, P2, G, Le, loop = (buf[a:b].reshape(-1, m0) for a, b in zip(edges[:-1], edges[1:]))
-    loop = loop.reshape(2, 4, m0)
+    parts = [buf[a:b] for a, b in zip(edges[:-1], edges[1:])]
+    return parts[:-1], parts[-1].reshape(2, 4, m0)
+
+
+def _finish(le, g, zz, zc, shape, preview, sections, loop):
+    """The criterion at the points ``zz`` (``zc = conj(zz)``) from the entry rows."""
+    gain = _gain(sections, zc) if sections else None
+    if shape == (2, 2):
+        val = _sigma_2x2(le, g, _power(zc, preview), loop)
+        if gain is not None:
+            val *= gain
+        return val
+    if preview:
+        le *= _power(zz, preview)
+    return loop_sigma_entries(gain, le, g, shape)
+
+
+def _run(sp_plan, lbar_plan, shape, preview, sections, z, out):
+    """:func:`loop_sigma_unit` on the points ``z`` into ``out``, chunk by chunk."""
+    m0 = min(CHUNK, z.size)
+    (P1, P2, G, Le), loop = _buffers([sp_plan.W.shape[1], lbar_plan.W.shape[1],
+                                      sp_plan.W.shape[0], lbar_plan.W.shape[0]], m0)
+    P1, P2, G, Le = (x.reshape(-1, m0) for x in (P1, P2, G, Le))
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for s0 in range(0, z.size, CHUNK):
             zz = z[s0:s0 + CHUNK]
@@ -258,16 +282,49 @@ def _run(sp_plan, lbar_plan, shape, preview, sections, z, out):
             g, le = G[:, :m], Le[:, :m]
             np.matmul(sp_plan.W, _basis(sp_plan, zz, zc, P1), out=g)
             np.matmul(lbar_plan.W, _basis(lbar_plan, zz, zc, P2), out=le)
-            gain = _gain(sections, zc) if sections else None
-            if shape == (2, 2):
-                val = _sigma_2x2(le, g, _power(zc, preview), loop)
-                if gain is not None:
-                    val *= gain
-            else:
-                if preview:
-                    le *= _power(zz, preview)
-                val = loop_sigma_entries(gain, le, g, shape)
-            out[s0:s0 + m] = val
+            out[s0:s0 + m] = _finish(le, g, zz, zc, shape, preview, sections, loop)
+
+
+def _exact_arcs(up, easy, zz, zc, span, out):
+    """The entries ``out`` (``(p q, arcs * span)``) on the arcs not served by the series
+    (``~easy``) by the exact basis."""
+    hard = np.flatnonzero(~easy)
+    if not hard.size:
+        return
+    pts = (hard[:, None] * span + np.arange(span)).ravel()
+    Phi = np.empty((up.W.shape[1], pts.size), dtype=complex)
+    out[:, pts] = up.W @ _basis(up, zz[pts], zc[pts], Phi)
+
+
+def _run_arcs(sp_plan, lbar_plan, shape, preview, sections, z, step, out):
+    """:func:`loop_sigma_unit` on a uniform grid (step ``step``): the entries by the arc
+    series of :mod:`~mimoilc.core.arc_series` (arcs near a pole and the points after the
+    last whole arc exactly, by :func:`_run`), the rest as :func:`_run`."""
+    basis = arc_basis(step)
+    span, h = basis.span, basis.span // 2
+    per = max(1, CHUNK // span)  # arcs per chunk
+    n_arcs = z.size // span
+    m0 = per * span
+    z0 = z[h:n_arcs * span:span]
+    (Es, es), (El, el) = (arc_coefficients(up, z0, basis.r, basis.degree)
+                          for up in (sp_plan, lbar_plan))
+    (G, Le), loop = _buffers([sp_plan.W.shape[0], lbar_plan.W.shape[0]], m0)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for a0 in range(0, n_arcs, per):
+            na = min(per, n_arcs - a0)
+            s0, m = a0 * span, na * span
+            zz = z[s0:s0 + m]
+            zc = np.conj(zz)
+            g = arc_values(Es[:, a0:a0 + na], basis,
+                           G[:sp_plan.W.shape[0] * m].reshape(-1, m))
+            le = arc_values(El[:, a0:a0 + na], basis,
+                            Le[:lbar_plan.W.shape[0] * m].reshape(-1, m))
+            _exact_arcs(sp_plan, es[a0:a0 + na], zz, zc, span, g)
+            _exact_arcs(lbar_plan, el[a0:a0 + na], zz, zc, span, le)
+            out[s0:s0 + m] = _finish(le, g, zz, zc, shape, preview, sections, loop)
+    rest = n_arcs * span
+    if rest < z.size:
+        _run(sp_plan, lbar_plan, shape, preview, sections, z[rest:], out[rest:])
 
 
 _LOCAL = threading.local()  # per calling thread: the work buffer of _run (the largest one needed)
@@ -309,10 +366,15 @@ def loop_sigma_unit(sp_plan: UnitPlan, lbar_plan: UnitPlan, shape: tuple[int, in
     >>> bool(loop_sigma_unit(*plans, (1, 1), 1, None, np.linspace(0, np.pi, 5)).max() < 1e-15)
     True
     """
-    z = unit_points(np.ascontiguousarray(w, dtype=float).ravel())
+    w = np.ascontiguousarray(w, dtype=float).ravel()
+    z = unit_points(w)
     out = np.empty(z.size)
+    step = uniform_step(w) if w.size >= ARC_MIN_POINTS else None
     with _one_blas_thread():
-        _run(sp_plan, lbar_plan, shape, preview, _sections(Q), z, out)
+        if step is None:
+            _run(sp_plan, lbar_plan, shape, preview, _sections(Q), z, out)
+        else:
+            _run_arcs(sp_plan, lbar_plan, shape, preview, _sections(Q), z, step, out)
     return out
 
 
