@@ -123,7 +123,9 @@ def design_filter(g, method: str, preview: int | None, q=None, trial_length: int
         extra = {"loop_previews": list(d.loop_previews)}
     elif method == "mimo-zpetc":
         extra = {"route": d.route, "smith_residual": float(d.smith_residual),
-                 "uv_coefficient_bits": int(d.uv_coefficient_bits)}
+                 "uv_coefficient_bits": int(d.uv_coefficient_bits), "notes": list(d.notes)}
+        if d.notes and d.notes[-1].endswith("the state-space L was kept"):  # a looser inverse
+            notes += [d.notes[-1], d.notes[0]]
     elif method in ("hinf-convex", "hinf"):
         extra = {"gamma": float(d.gamma), "achieved_norm": float(d.achieved_norm)}
         if method == "hinf":

@@ -16,16 +16,16 @@ state space too (:func:`mimoilc.inversion.ss_zpetc.state_space_zpetc`: the unsta
 Both state-space routes invert the zeros at ``z = 1`` of integrating loops by running sums, as
 the Smith route does. The Smith route serves the rest (and ``route="smith"``):
 ``zero_phase="per-factor"``, repeated unstable zeros, zeros in ``[1 - ss_margin, 1 -
-unstable_tol)``, a failed check.
+unstable_tol)``, a failed check. When the Smith route cannot start (its MFD misses
+``mfd_tol``) after the common-zero-phase check failed only on accuracy, ``"auto"`` keeps that
+state-space ``L`` if it meets :data:`LOOSE_LG_TOL`, and ``notes`` says so with the number.
 
-Steps of the Smith route, for a stable, square ``G = SP^`` (``p x p``):
-
-1. irreducible right MFD ``G = N_R D_R^-1`` (:func:`mimoilc.mfd.right_mfd`);
-2. Smith form ``U N_R V = S = diag(eps_i)``, exactly, on the float coefficients of ``N_R``
-   (:func:`mimoilc.smith.smith_form`);
-3. per invariant factor ``eps_i = z^{d_i} eps_is eps_iu`` and
-   ``L_Si = eps_iu(1/z) / (beta_i z^{d_i} eps_is)``, ``beta_i = eps_iu(1)^2``;
-4. ``(E10)  L = D_R V L_S U``, so ``L G = D_R V (L_S S) V^-1 D_R^-1``.
+Steps of the Smith route, for a stable, square ``G = SP^`` (``p x p``): (1) irreducible right
+MFD ``G = N_R D_R^-1`` (:func:`mimoilc.mfd.right_mfd`); (2) Smith form ``U N_R V = S =
+diag(eps_i)``, exactly, on the float coefficients of ``N_R`` (:func:`mimoilc.smith.smith_form`);
+(3) per invariant factor ``eps_i = z^{d_i} eps_is eps_iu`` and ``L_Si = eps_iu(1/z) / (beta_i
+z^{d_i} eps_is)``, ``beta_i = eps_iu(1)^2``; (4) ``(E10) L = D_R V L_S U``, so ``L G = D_R V
+(L_S S) V^-1 D_R^-1``.
 
 ``L`` is assembled *exactly*: with ``A(z) = z^K eps_rs(z)`` the common denominator (the
 ``eps_is`` are nested because the ``eps_i`` divide each other), ``L = P(z) / A(z)`` where the
@@ -49,29 +49,20 @@ factors allows (the spectral radius of ``T diag(1 - phi_i) T^-1`` is ``max_i |1 
 :meth:`MimoZpetcDesign.zero_phase_bound`). It is assembled as ``L = D_R M rev(eps_ru) /
 (beta_r z^K eps_rs)`` with ``M = V diag(eps_r / eps_i) U = eps_r N_R^-1`` computed exactly, so the
 large coefficients of ``U, V`` cancel exactly and only the denominator comes from rounded roots.
-``"per-factor"`` is the literal per-invariant-factor ZPETC below; there ``I - L G =
-T diag(1 - phi_i) T^-1`` with ``T = D_R V``, and the conditioning of ``T`` multiplies the droop: on
-the printer's SP^ (generic Smith form ``diag(1, eps_2)``, both unstable zeros and all twelve
-stable ones in ``eps_2``, whose column of ``T`` must interpolate all fourteen zero directions) it
-is about ``1e13`` with the least-degree ``U, V`` (the method's description reports ``~50`` for sympy's).
+``"per-factor"`` is the literal per-invariant-factor ZPETC: ``I - L G = T diag(1 - phi_i)
+T^-1``, ``T = D_R V``, whose conditioning multiplies the droop (about ``1e13`` on the printer's
+SP^, whose ``eps_2`` holds all fourteen zeros).
 
 Choice of ``U, V`` (only for ``zero_phase="per-factor"``: ``L G`` depends on it away from
-``w = 0`` when ``G`` has unstable zeros). Default ``uv="least-degree"``: the Smith form's least-degree Euclidean pivoting followed by the
-degree reduction of :func:`mimoilc.smith.reduce_uv`, on an MFD made canonical first (monic
-``D_R`` when the controllability indices are equal, :func:`mimoilc.mfd.right_mfd`), so that the
-result does not depend on the realisation or the MFD route. Why: (i) ``L`` is assembled exactly,
-so large coefficients in ``U, V`` cost no accuracy, only degree; (ii) the degrees of ``U, V``
-set the McMillan degree and the preview of ``L``; (iii) the conditioning of ``T = D_R V`` that
-multiplies the zero-phase droop (theory pages: MIMO ZPETC) was *not* improved by the alternative we
-tried. That alternative, ``uv="conditioned"``, uses the remaining freedom: with ``J`` the
-invariant factors that carry unstable zeros, ``I - L G = T[:, J] (I - Phi_J) T^-1[J, :]``; the
-operations ``V[:, J] += V[:, :i0] B`` (``B_kj`` a multiple of ``eps_j / eps_k``) and
-``V[:, :i0] += V[:, J] C`` change ``X = T[:, J]`` and ``Y = T^-1[J, :]`` separately and linearly,
-so low-degree ``B``, ``C`` are chosen by alternating weighted least squares to lower
-``sum_w ||X||_F^2 ||Y||_F^2`` (``Y X = I``, so ``||X|| ||Y|| >= 1`` and
-``sigma_max(I - L G) <= |1 - phi| ||X|| ||Y||``). On Example 7 it changed ``sigma_max(I - L G)``
-by a few per cent below the zero's frequency and raised the preview from 5 to 12 or more; it is
-kept as an option for study, not as the default.
+``w = 0`` when ``G`` has unstable zeros). Default ``uv="least-degree"``: the Smith form's
+least-degree pivoting and :func:`mimoilc.smith.reduce_uv`, on a canonical MFD (monic ``D_R`` for
+equal controllability indices), so the result does not depend on the realisation: ``L`` is
+assembled exactly (large coefficients cost degree, not accuracy) and the degrees of ``U, V`` set
+the McMillan degree and preview of ``L``. ``uv="conditioned"`` (for study) uses the remaining
+freedom (``V[:, J] += V[:, :i0] B``, ``V[:, :i0] += V[:, J] C`` by alternating weighted least
+squares) to lower ``sum_w ||X||_F^2 ||Y||_F^2`` with ``X = T[:, J]``, ``Y = T^-1[J, :]``, since
+``sigma_max(I - L G) <= |1 - phi| ||X|| ||Y||``; on Example 7 it moved ``sigma_max(I - L G)`` by a
+few per cent and raised the preview from 5 to 12 or more.
 
 Units. The design runs on a normalised ``G~`` (common scale divided out; zeros at ``z = 1`` of
 integrating loops inverted exactly, ``L = L~ D^-1``; :mod:`mimoilc.core.scaling`,
@@ -118,7 +109,12 @@ from mimoilc.inversion.smith import _condition_uv, _real_lstsq  # noqa: F401  (t
 from mimoilc.inversion.ss_inverse import state_space_inverse
 from mimoilc.inversion.ss_zpetc import state_space_zpetc, zero_phase_values
 
-__all__ = ["MimoZpetcDesign", "InvariantFactorSplit", "design_mimo_zpetc"]
+__all__ = ["MimoZpetcDesign", "InvariantFactorSplit", "design_mimo_zpetc", "LOOSE_LG_TOL"]
+
+#: ``max sigma(L G - phi_r I) / max phi_r`` that ``"auto"`` accepts (in ``notes``) from the
+#: state-space route when its check fails and the Smith route cannot start (a SISO loop with an
+#: integrator and gain over 10^11 of range); E3 moves by at most this times ``|q|``.
+LOOSE_LG_TOL = 1e-4
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -140,33 +136,26 @@ class MimoZpetcDesign(SmithDesign):
         ``G`` at ``z = 1`` are inverted exactly, ``L = L~ D^-1`` (:mod:`mimoilc.core.integrators`).
     unstable_zeros : ndarray of complex
         Unstable transmission zeros (roots of the ``eps_iu``).
-    zeros_from_smith : ndarray of complex
-        All finite zeros from the invariant factors (zeros at infinity excluded).
-    zeros_ab08nd : ndarray of complex
-        Rosenbrock-pencil zeros of the minimal realisation (SLICOT AB08ND), for comparison.
+    zeros_from_smith, zeros_ab08nd : ndarray of complex
+        Finite zeros from the invariant factors; Rosenbrock-pencil zeros (SLICOT AB08ND).
     invariant_factors : list of ndarray
         ``eps_i`` as float coefficient arrays (ascending powers of ``z``).
     splits : tuple of InvariantFactorSplit
         Step-3 factorisation of each ``eps_i``.
     smith_residual : float
-        ``max|U N V - S| / (max|U| max|N| max|V|)`` with the factors rounded to floats
-        (the identity holds exactly in rational arithmetic).
+        ``max|U N V - S| / (max|U| max|N| max|V|)``, factors rounded (exact in rationals).
     smith_exact : bool
         ``U N_R V == S`` exactly.
     uv_coefficient_bits : int
-        Largest numerator/denominator bit length in ``U, V`` (coefficient growth; the input
-        floats need at most ~60-80 bits).
+        Largest numerator/denominator bit length in ``U, V`` (the input needs ~60-80 bits).
     uv_choice : str
         ``"least-degree"`` or ``"conditioned"`` (see the module docstring).
-    mfd : RightMFD
-        The right MFD used.
-    smith : SmithForm
-        The exact Smith form used (with the final ``U, V``).
+    mfd, smith : RightMFD, SmithForm
+        The right MFD and the exact Smith form used (with the final ``U, V``).
     model : StateSpaceModel
         The (minimal) design model ``G``; ``G~ = D^-1 G`` for an integrating loop.
     realisation : str
-        How ``Lbar`` was realised (:func:`mimoilc.inversion.realise.realise_filter`): balanced in
-        extended precision, or the shift register as fallback, with its error check.
+        How ``Lbar`` was realised (:func:`mimoilc.inversion.realise.realise_filter`).
     lg_error_max : float
         ``max_w sigma_max(I - L G)`` on a 1024-point grid of ``[0, pi]``.
     zero_phase : {"common", "per-factor"}
@@ -352,19 +341,26 @@ def design_mimo_zpetc(
         raise OptionError(f"route must be 'auto', 'state-space' or 'smith', got {route!r}")
     model = _to_model(model)  # improper transfer functions refused first
     _validate.require_exact_states(model, "MIMO ZPETC (E10)")  # bounded work, before any
-    notes: tuple = ()
+    notes, loose = (), None
     if route != "smith":
-        with _one_blas_thread():  # small dense algebra: threads only oversubscribe
-            ss, why = _state_space_design(model, zero_phase, ss_margin, unstable_tol,
-                                          r_infinity)
+        with one_blas_thread():  # small dense algebra: threads only oversubscribe
+            ss, why, loose = _state_space_design(model, zero_phase, ss_margin, unstable_tol,
+                                                 r_infinity)
         if ss is not None:
             return ss
         if route == "state-space":
             raise DesignError(f"MIMO ZPETC (E10), state-space route: {why}")
         notes = (why,)
     # unit-free, on G~ = D^-1 SP / 2^e (zeros at z = 1 inverted; factorise does both)
-    fx = factorise(model, what="MIMO ZPETC (E10)", mfd_method=mfd_method, mfd_tol=mfd_tol,
-                    unstable_tol=unstable_tol, r_infinity=r_infinity, coef_tol=coef_tol, dps=dps)
+    try:
+        fx = factorise(model, what="MIMO ZPETC (E10)", mfd_method=mfd_method,
+                       mfd_tol=mfd_tol, unstable_tol=unstable_tol, r_infinity=r_infinity,
+                       coef_tol=coef_tol, dps=dps)
+    except DesignError as exc:  # the Smith route cannot start: the looser state-space L
+        if loose is None:
+            raise
+        return dataclasses.replace(loose, notes=loose.notes + (
+            f"the Smith route failed ({exc}): the state-space L was kept",))
     g, mfd, sf, p = fx.g, fx.mfd, fx.sf, fx.g.n_outputs
     eps_s, eps_u, d_cum, betas, unstable = fx.eps_s, fx.eps_u, fx.d_cum, fx.betas, fx.unstable
     Ts = g.Ts
@@ -414,12 +410,14 @@ def design_mimo_zpetc(
     return design
 
 
-_one_blas_thread = one_blas_thread  # the shared limiter (mimoilc.core.threads)
-
 
 def _state_space_design(model, zero_phase: str, ss_margin: float, unstable_tol: float,
                         r_infinity: float):
-    """The design by a state-space route, or ``(None, why not)`` (module docstring).
+    """``(design, "", None)`` by a state-space route, or ``(None, why not, looser)``.
+
+    ``looser``: the common-zero-phase design whose check missed the exact inverse's tolerance
+    but met :data:`LOOSE_LG_TOL`, for the auto route when the Smith route cannot start (else
+    ``None``). Module docstring for the routes.
 
     No zero with ``|z| >= 1 - ss_margin``: the exact inverse
     (:func:`mimoilc.inversion.ss_inverse.state_space_inverse`). Zeros with ``|z| >= 1 -
@@ -430,11 +428,11 @@ def _state_space_design(model, zero_phase: str, ss_margin: float, unstable_tol: 
     Smith route (same errors).
     """
     if model.n_outputs != model.n_inputs:
-        return None, "not square: the Smith route refuses it"
+        return None, "not square: the Smith route refuses it", None
     _validate.require_stable(model)
     zeros = model.zeros()  # first: ~1 ms, so a plant for the Smith route pays almost nothing
     at_one = np.abs(zeros - 1.0) <= ss_margin
-    nrm, g, factor = None, None, None
+    nrm, g, factor, loose = None, None, None, ""
     if np.any(at_one):  # integrating loops: SP = D G~, as on the Smith route
         nrm = normalise(model)
         g, factor = split_integrators(nrm.normalised)
@@ -446,14 +444,15 @@ def _state_space_design(model, zero_phase: str, ss_margin: float, unstable_tol: 
     near = (mag >= 1.0 - ss_margin) & ~unstable
     if np.any(near):
         return None, (f"G has a zero of modulus {np.max(mag[near]):.6g} in [1 - {ss_margin:g}, "
-                      f"1 - {unstable_tol:g}) (near the unit circle): designed by the Smith route")
+                      f"1 - {unstable_tol:g}) (near the unit circle): designed by the Smith route"), None
     if np.any(mag > r_infinity):  # the Smith route takes them for zeros at infinity
-        return None, f"G has a zero of modulus {np.max(mag):.3g} > {r_infinity:g}: Smith route"
+        return None, f"G has a zero of modulus {np.max(mag):.3g} > {r_infinity:g}: Smith route", \
+            None
     if np.any(unstable) and zero_phase != "common":
         return None, ("zero_phase='per-factor' depends on the Smith form's U, V: designed by the "
-                      "Smith route")
+                      "Smith route"), None
     if np.any(np.abs(zeros - 1.0) <= ss_margin):
-        return None, "G~ has a zero at z = 1 left: designed by the Smith route"
+        return None, "G~ has a zero at z = 1 left: designed by the Smith route", None
     if nrm is None:
         nrm = normalise(model)  # unit-free, as on the Smith route
         g = nrm.normalised.minimal()
@@ -462,7 +461,7 @@ def _state_space_design(model, zero_phase: str, ss_margin: float, unstable_tol: 
         inv = state_space_inverse(g)
         if not inv.ok:
             return None, (f"the state-space inverse failed its check ({inv.reason}): designed "
-                          "by the Smith route")
+                          "by the Smith route"), None
         lbar, preview, zu, beta = inv.lbar, inv.preview, np.zeros(0, dtype=complex), np.nan
         how = inv.realisation
         note = (f"state-space route: exact inverse, preview {inv.preview} from the zeros at "
@@ -472,15 +471,19 @@ def _state_space_design(model, zero_phase: str, ss_margin: float, unstable_tol: 
     else:
         zp = state_space_zpetc(g, unstable_tol=unstable_tol)
         if not zp.ok:
-            return None, (f"the state-space zero-phase route failed its check ({zp.reason}): "
-                          "designed by the Smith route")
+            why = (f"the state-space zero-phase route failed its check ({zp.reason}): "
+                   "designed by the Smith route")
+            if not (zp.lbar is not None and zp.lbar.is_stable() and zp.lg_error <= LOOSE_LG_TOL):
+                return None, why, None
+            loose = why
         lbar, preview, zu, beta = zp.lbar, zp.preview, zp.unstable_zeros, zp.beta
         how = zp.realisation
         note = (f"state-space route: L = phi_r G^-1 (common zero phase), preview "
                 f"{zp.inverse_preview} + {zu.size} unstable zeros, {zp.realisation} Lbar of "
                 f"{lbar.n_states} states; max sigma(L G - phi_r I) / max phi_r = "
-                f"{zp.lg_error:.2e} (accepted <= {zp.tolerance:.2e}, cond G <= "
-                f"{zp.condition:.3g})")
+                f"{zp.lg_error:.2e} (" + (f"above the {zp.tolerance:.2e} of an exact inverse, "
+                f"accepted <= {LOOSE_LG_TOL:g}; the criteria are evaluated on this L" if loose
+                else f"accepted <= {zp.tolerance:.2e}") + f", cond G <= {zp.condition:.3g})")
     filt = rescale_filter(PreviewFilter.with_integrators(PreviewFilter(lbar, preview), factor),
                           nrm.exponent, nrm.mantissa)
     empty = np.zeros(0, dtype=complex)
@@ -493,4 +496,4 @@ def _state_space_design(model, zero_phase: str, ss_margin: float, unstable_tol: 
         realisation=how, zero_phase_beta=float(beta))
     wg = np.linspace(0.0, np.pi, 1024)
     object.__setattr__(design, "lg_error_max", float(np.max(design.lg_error(wg))))
-    return design, ""
+    return (None, loose, design) if loose else (design, "", None)
