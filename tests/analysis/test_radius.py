@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import random_stable_model
+from threadpoolctl import threadpool_limits
 
 import mimoilc as mi
 from mimoilc import PreviewFilter, StateSpaceModel, limit_for_finite_trials
@@ -22,6 +23,15 @@ from mimoilc.analysis.radius import dense_radius, stein_certificate, structure_r
 from mimoilc.analysis.trialmap import TrialMap
 
 N = 300
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _one_blas_thread():
+    """Every BLAS on one thread in this module (the dense references' eigenvalues of maps of
+    600 rows, the library's thin products): on the shared two cores a second BLAS thread only
+    waits for a core (several times the CPU time, measured); the computations are the same."""
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield
 
 
 def _tuned_loop(seed):

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import random_stable_model
+from threadpoolctl import threadpool_limits
 
 import mimoilc as mi
 from mimoilc import PreviewFilter, ZeroPhaseFilter
@@ -22,6 +23,15 @@ from mimoilc.analysis.trialmap import TrialMap
 from mimoilc.core.filters import DiagonalZeroPhaseFilter
 
 BF = "backward-forward"
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _one_blas_thread():
+    """Every BLAS on one thread in this module (the dense references' eigenvalues of maps of
+    600 rows, the library's thin products): on the shared two cores a second BLAS thread only
+    waits for a core (several times the CPU time, measured); the computations are the same."""
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield
 
 
 def _laurent_compression(sp, L, Q, N, n_fft=4096):

@@ -42,6 +42,7 @@ import numpy as np
 import scipy.linalg
 
 from mimoilc._validate import require_memory
+from mimoilc.core.threads import one_blas_thread
 from mimoilc.errors import ResourceError
 
 __all__ = ["SteinCertificate", "stein_certificate", "best_radius", "WINDOWS"]
@@ -134,15 +135,16 @@ def stein_certificate(tm, level: float, windows=WINDOWS, tol: float = 1e-10):
     >>> c is not None and c.level == 0.99
     True
     """
-    s = tm.symbol_norm(tol)[0] * (1.0 + 2.0 * tol)
-    if s < level:
-        cert = _certify(_Weighted(tm, 1.0), level, windows, s)
-        if cert is not None:
-            return cert
-    radius, s_r = best_radius(tm, tol)
-    if radius == 1.0 or not s_r < level:
-        return None
-    return _certify(_Weighted(tm, radius), level, windows, s_r)
+    with one_blas_thread():  # thin products and small Stein equations: one thread
+        s = tm.symbol_norm(tol)[0] * (1.0 + 2.0 * tol)
+        if s < level:
+            cert = _certify(_Weighted(tm, 1.0), level, windows, s)
+            if cert is not None:
+                return cert
+        radius, s_r = best_radius(tm, tol)
+        if radius == 1.0 or not s_r < level:
+            return None
+        return _certify(_Weighted(tm, radius), level, windows, s_r)
 
 
 #: Largest ``max(D) / min(D)`` of the weight ``D = diag(R^-k)``: rounding in the weighted
