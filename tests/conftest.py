@@ -92,6 +92,32 @@ def printer_cli_run(tmp_path_factory):
     return out, json.loads(buf.getvalue()), err.getvalue()
 
 
+# ------------------------------------------------------------ one Example 7 study per session
+#: trials of the shared Example 7 run
+EXAMPLE7_TRIALS = 8
+
+
+@pytest.fixture(scope="session")
+def example7_cli_run(tmp_path_factory):
+    """``mimoilc example7 --out DIR --trials 8 --json`` run once for the session (every design,
+    the finite-trial checks, the norm-optimal comparison and the figures). Returns
+    ``(out_dir, summary, stderr)``; tests only read the folder. Used by
+    studies/test_example7.py (files and the source's claims) and cli/test_cli.py (the JSON
+    against independent computations)."""
+    import io
+    import json
+    from contextlib import redirect_stderr, redirect_stdout
+
+    from mimoilc.cli import main
+
+    out = tmp_path_factory.mktemp("example7")
+    buf, err = io.StringIO(), io.StringIO()
+    with redirect_stdout(buf), redirect_stderr(err):
+        rc = main(["example7", "--out", str(out), "--trials", str(EXAMPLE7_TRIALS), "--json"])
+    assert rc == 0, err.getvalue()
+    return out, json.loads(buf.getvalue()), err.getvalue()
+
+
 # ------------------------------------------- Example 7's FRF files and laws, once per session
 @pytest.fixture(scope="session")
 def example7_frf_files(tmp_path_factory):

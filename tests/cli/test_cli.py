@@ -216,17 +216,19 @@ def test_cli_subprocess_no_traceback(tmp_path):
     assert "continuous" in p.stderr
 
 
-def test_example7_json(capsys, monkeypatch):
-    code, out, err = run(capsys, "example7", "--json", "--trials", "5")
-    assert code == 0
-    res = json.loads(out)
-    assert res["n_trials"] == 5
+def test_example7_json(example7_cli_run):
+    """``mimoilc example7 --json`` (the session's run, tests/conftest.py) against independent
+    computations."""
+    from conftest import EXAMPLE7_TRIALS
+
+    _, res, _ = example7_cli_run
+    assert res["n_trials"] == EXAMPLE7_TRIALS
     zu = res["unstable_zeros"]
     assert len(zu) == 1 and abs(zu[0][0] - 1.1025) < 1e-3
     d = res["designs"]["multiloop_q_identity"]
     assert d["E6_max"] < 1 and d["criterion_max"] > 1 and not d["criterion_holds"]
     assert "converges" not in d  # the study's key for the criterion is criterion_holds
-    assert len(d["error_norm"]) == 6
+    assert len(d["error_norm"]) == EXAMPLE7_TRIALS + 1
     rob = res["designs"]["multiloop_robust"]
     assert rob["criterion_holds"] and rob["q_order"] == 2
     assert rob["error_norm"][-1] < rob["error_norm"][0]

@@ -118,19 +118,18 @@ def test_published_cutoff_cannot_satisfy_e8(g, L):
 
 
 @pytest.mark.slow
-def test_example7_study_complete(tmp_path):
+def test_example7_study_complete(example7_cli_run):
     """The full study (multi-loop, MIMO ZPETC, H-inf): figures, summary and the source's claims.
 
     MIMO beats multi-loop below the zero's frequency (THEORY section 6), the published cut-off is
     reported beside the derived ones, and every reported cut-off passed the finite-trial check.
+    The session's ``mimoilc example7 --out DIR --trials 8 --json`` run (tests/conftest.py).
     """
     import json
 
     import numpy as np
 
-    from mimoilc.studies.example7.study import run_example7
-
-    s = run_example7(tmp_path, n_trials=8, progress=None)
+    tmp_path, s, _ = example7_cli_run
     for f in ("fig2_sigma_I_minus_LG.png", "fig3_error_norms.png", "summary.json"):
         assert (tmp_path / f).stat().st_size > 0
     on_disk = json.loads((tmp_path / "summary.json").read_text())
