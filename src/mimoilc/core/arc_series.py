@@ -55,7 +55,7 @@ __all__ = ["SPAN", "DEGREE", "GRID_ULPS", "uniform_step", "tail_bound", "t_limit
            "arc_entries"]
 
 #: Points per arc (odd; measured on the printer, see ``core.unit_sum``).
-SPAN = 65
+SPAN = 97
 #: Degree ``P`` of the truncated series.
 DEGREE = 16
 #: Tolerance of :func:`uniform_step` in ulps of the grid's largest ``|w|``.
@@ -247,8 +247,9 @@ def arc_coefficients(up, z0: np.ndarray, r: float, P: int = DEGREE):
     """
     nf, m1, npair = up.n_functions, up.lam.size, up.n_pairs
     na, pq = z0.size, up.W.shape[0]
-    Ck = np.zeros((nf + 1, na), dtype=complex)  # the coefficients of u^k, k = 0, 1, ...
+    Ck = np.empty((nf + 1, na), dtype=complex)  # the coefficients of u^k, k = 0, 1, ...
     Ck[nf] = 1.0
+    R = np.empty((nf, na), dtype=complex)  # per row, the ratio of u^k to u^(k-1) (no pairs)
     easy = np.ones(na, dtype=bool)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         if m1:
@@ -258,42 +259,47 @@ def arc_coefficients(up, z0: np.ndarray, r: float, P: int = DEGREE):
             T = np.abs(F)
             T *= r
             easy &= np.all(T <= t_limit(1, P), axis=0)
-            S = F * z0
+            S = R[:m1]
+            np.multiply(F, z0, out=S)
             S *= -r
             if npair:
                 easy &= np.all(np.maximum(T[:npair], T[npair:2 * npair]) <= t_limit(2, P),
                                axis=0)
                 Fb, Sb = F[npair:2 * npair].copy(), S[npair:2 * npair]
                 np.multiply(F[:npair], Fb, out=Ck[m1:m1 + npair])
-        pw = []
         row = m1 + npair
+        # (z - mu)^-k = sum_i g^k binom(k+i-1, i) sig^i u^i: the rows g^k sig^i, the binomial
+        # factors in the coefficients (Wk)
+        Wk = np.repeat(up.W[None], P + 1, axis=0)
         for mu, K in up.powers:
             g = np.conj(z0) if mu == 0 else 1.0 / (z0 - mu)
             easy &= r * np.abs(g) <= t_limit(K, P)
-            sig = g * z0
-            sig *= -r
             G = Ck[row:row + K]  # g^k, k = 1..K
             G[0] = g
             for k in range(1, K):
                 np.multiply(G[k - 1], g, out=G[k])
-            pw.append((row, K, G.copy(), sig, sig.copy(), _binomials(K, P)))
+            sig = R[row]
+            np.multiply(g, z0, out=sig)
+            sig *= -r
+            R[row + 1:row + K] = sig
+            Wk[:, :, row:row + K] *= _binomials(K, P).T[:, None, :]
             row += K
-    E = np.empty((pq, na, P + 1), dtype=complex)
-    E[:, :, 0] = up.W @ Ck
-    Ck[nf] = 0.0
+    Ek = np.empty((P + 1, pq, na), dtype=complex)
+    np.matmul(Wk[0], Ck, out=Ek[0])
+    Ck = Ck[:nf]
+    Wk = np.ascontiguousarray(Wk[:, :, :nf])
+    a = m1 + npair
     for k in range(1, P + 1):
-        if m1:
-            Ck[:m1] *= S
-            if npair:  # (sum A_i u^i)(sum B_l u^l): c_k = A_k B_0 + s_b c_{k-1}
-                Cp = Ck[m1:m1 + npair]
-                Cp *= Sb
-                Cp += Ck[:npair] * Fb
-        for row, K, G, sig, sk, B in pw:  # g^K binom(K+k-1, k) sig^k
-            np.multiply(G, sk, out=Ck[row:row + K])
-            Ck[row:row + K] *= B[:, k:k + 1]
-            sk *= sig
-        E[:, :, k] = up.W @ Ck
-    return E, easy
+        if npair:  # (sum A_i u^i)(sum B_l u^l): c_k = A_k B_0 + s_b c_{k-1}
+            Ck[:m1] *= R[:m1]
+            Cp = Ck[m1:a]
+            Cp *= Sb
+            Cp += Ck[:npair] * Fb
+            Ck[a:] *= R[a:]
+        else:
+            Ck *= R
+        np.matmul(Wk[k], Ck, out=Ek[k])
+    return np.ascontiguousarray(Ek.transpose(1, 2, 0)), easy
 
 
 def arc_values(E: np.ndarray, basis: ArcBasis, out: np.ndarray) -> np.ndarray:
