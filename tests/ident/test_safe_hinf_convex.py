@@ -59,14 +59,21 @@ def test_band_not_covered_refused():
 def test_issue_printer_frf_design_is_flagged():
     """The issue's command: hinf-convex on the printer's measured SP, preview 5, Q order 4 at
     0.3229 rad/sample. The huge high-frequency gain of L is reported and flagged; no
-    finite-trial verdict is claimed."""
+    finite-trial verdict is claimed.
+
+    On every 4th line of the measured FRF (100 of its 400 log-spaced lines, 0.003 to pi
+    rad/sample; the conic program's size is linear in the lines, its solve superlinear: 3.7 s
+    instead of 17 s CPU): the same route (an FRF, points below the weight floor dropped, the
+    gain block, the verification on the FRF's own grid), and a coarser grid only makes the
+    dense-grid check of the reported gain below stricter."""
     from mimoilc.studies.printer.study import printer_setup
 
     su = printer_setup()
+    frf = mi.FRF(su.frf_SP.w[::4], su.frf_SP.data[::4], su.Ts)
     Q = mi.ZeroPhaseFilter.butterworth(4, 0.3229, 2, su.Ts)
-    d = design_hinf_convex(su.frf_SP, 5, Q)
+    d = design_hinf_convex(frf, 5, Q)
     i = d.info
-    assert i["finite_trial_checked"] is False and i["gain_block"] is True
+    assert i["finite_trial_checked"] is False and i["gain_block"] is True and i["n_dropped"] > 0
     wd = np.linspace(0, np.pi, 2049)
     assert i["l_gain_max"] >= sigma_max(d.filter.freqresp(wd)).max() * (1 - 1e-9)
     assert i["l_gain_max"] > 1e3 * i["inverse_gain"]
