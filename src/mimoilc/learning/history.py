@@ -26,7 +26,10 @@ guard
     same clipped feedforward again, and the campaign would alternate between the two without
     learning. A clipped feedforward is bounded by the limits, so this exemption cannot let a
     channel run away; a trial that is worse overall than the best one still trips on any
-    channel.
+    channel. Floor: a trial whose error norm (channel RMS) is at most :data:`GUARD_FLOOR`
+    times the first usable trial's does not trip (overall, on that channel): down there the
+    differences are the arithmetic floor of the data (a noise-free simulation's round-off, the
+    digits of a CSV file), not divergence; a real divergence trips once it rises above the floor.
 verdict
     ``"not started"`` (nothing recorded), ``"first trial"`` (one usable trial: nothing to
     compare), ``"diverging"`` (the last usable trial tripped the guard), ``"learning"`` (its
@@ -47,7 +50,12 @@ from mimoilc.core.result import jsonable
 
 # The result types are public; guard_check, history_from_rows, status_from_rows and
 # signal_norms are what mimoilc.learning.campaign computes them with (importable, not API).
-__all__ = ["CampaignHistory", "CampaignStatus"]
+__all__ = ["CampaignHistory", "CampaignStatus", "GUARD_FLOOR"]
+
+#: Errors at most this times the first usable trial's (norm; RMS per channel) never trip the
+#: guard (module docstring). No machine's ILC gets there: measurement noise stops it orders of
+#: magnitude earlier; a noise-free simulation does, and its round-off then doubles freely.
+GUARD_FLOOR = 1e-6
 
 
 def signal_norms(e: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
@@ -92,23 +100,27 @@ def guard_check(rows: list[dict], norm: float, rms: np.ndarray, factor: float,
         (channels above theirs that do not trip: clipped feedforward, best trial overall),
         ``channel_rms`` and ``channel_threshold`` (per channel), ``best_trial``,
         ``best_error_norm``, ``threshold`` (``factor x`` the best trial's error norm),
-        ``factor``.
+        ``factor``, ``floor`` (:data:`GUARD_FLOOR` x the first usable trial's error norm) and
+        ``below_floor`` (above the threshold, but not above the floor: not tripped).
     """
     best = _best(rows)
     if best is None:
         return {"tripped": False, "overall": False, "channels": [], "channels_exempt": [],
                 "best_trial": None, "threshold": None, "factor": factor}
-    prev = [r for r in _usable(rows) if not (r["guard"] or {}).get("tripped")]
+    use = _usable(rows)
+    prev = [r for r in use if not (r["guard"] or {}).get("tripped")]
     best_rms = np.min(np.array([r["rms"] for r in prev]), axis=0)
-    overall = bool(norm > factor * best["error_norm"])
-    above = [int(c) for c in np.flatnonzero(rms > factor * best_rms)]
+    floor, floor_rms = GUARD_FLOOR * use[0]["error_norm"], GUARD_FLOOR * np.asarray(use[0]["rms"])
+    overall = bool(norm > factor * best["error_norm"] and norm > floor)
+    above = [int(c) for c in np.flatnonzero((rms > factor * best_rms) & (rms > floor_rms))]
     exempt = above if (clipped and norm <= best["error_norm"]) else []
     channels = [c for c in above if c not in exempt]
     return {"tripped": overall or bool(channels), "overall": overall, "channels": channels,
             "channels_exempt": exempt, "channel_rms": [float(x) for x in rms],
             "channel_threshold": [float(factor * x) for x in best_rms],
             "best_trial": int(best["j"]), "best_error_norm": float(best["error_norm"]),
-            "threshold": factor * best["error_norm"], "factor": factor}
+            "threshold": factor * best["error_norm"], "factor": factor, "floor": float(floor),
+            "below_floor": bool(norm > factor * best["error_norm"] and not overall)}
 
 
 def _channel_text(g: dict, chans: list[int]) -> str:
@@ -338,6 +350,9 @@ def _verdict(rows: list[dict]) -> tuple[str, str]:
     a, b = last["error_norm"], prev["error_norm"]
     sa, sb = distinct_digits(a, b)
     rel = f"||e_{last['j']}||_2 = {sa} {'<' if a < b else '>='} ||e_{prev['j']}||_2 = {sb}"
+    if g.get("below_floor"):
+        note += (f"; above {g['factor']:g} x the best trial but below the guard's floor "
+                 f"{GUARD_FLOOR:g} x the first trial's error (the data's arithmetic floor)")
     return ("learning" if a < b else "not improving"), rel + note
 
 
