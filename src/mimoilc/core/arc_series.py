@@ -169,6 +169,8 @@ class ArcBasis:
 
     Attributes
     ----------
+    v : ndarray of complex, shape (span,)
+        ``e^{j theta_i} - 1``.
     r : float
         ``max_i |v_i|``.
     U : ndarray of complex, shape (degree + 1, span)
@@ -185,6 +187,7 @@ class ArcBasis:
         theta = (np.arange(span) - h) * float(step)
         v = -2.0 * np.sin(theta / 2) ** 2 + 1j * np.sin(theta)
         self.span, self.degree, self.step = span, degree, float(step)
+        self.v = v
         self.r = float(np.abs(v).max())
         u = v / self.r
         U = np.empty((degree + 1, span), dtype=complex)
@@ -213,6 +216,17 @@ def _binomials(K: int, P: int) -> np.ndarray:
                     dtype=float)
 
 
+@lru_cache(maxsize=64)
+def _limits(K: int, P: int) -> np.ndarray:
+    """``t_limit(K, d)`` for ``d = 0..P`` (increasing)."""
+    return np.array([t_limit(K, d) for d in range(P + 1)])
+
+
+def _degrees(K: int, P: int, T: np.ndarray) -> np.ndarray:
+    """The lowest ``d`` with ``T <= t_limit(K, d)`` per entry, ``P + 1`` where none."""
+    return np.searchsorted(_limits(K, P), T, side="left")
+
+
 def arc_coefficients(up, z0: np.ndarray, r: float, P: int = DEGREE):
     """The series coefficients of the plan's entries on the arcs with centres ``z0``.
 
@@ -231,9 +245,10 @@ def arc_coefficients(up, z0: np.ndarray, r: float, P: int = DEGREE):
     -------
     E : ndarray of complex, shape (p q, arcs, P + 1)
         ``E[e, c, k]``: entry ``e`` on arc ``c`` is ``sum_k E[e, c, k] u^k``.
-    easy : ndarray of bool, shape (arcs,)
-        The arcs where every function's ``T`` is within its :func:`t_limit` (the others
-        are for the exact evaluation; their coefficients are not meaningful).
+    degree : ndarray of int, shape (arcs,)
+        Per arc, the lowest degree ``d <= P`` at which every function's ``T`` is within its
+        :func:`t_limit` ``(K, d)`` (the terms after ``u^d`` may be dropped), or ``P + 1``:
+        the arc is for the exact evaluation (its coefficients are not meaningful).
 
     Examples
     --------
@@ -241,16 +256,16 @@ def arc_coefficients(up, z0: np.ndarray, r: float, P: int = DEGREE):
     >>> from mimoilc import StateSpaceModel
     >>> from mimoilc.core.unit_sum import unit_plan_of
     >>> up = unit_plan_of(StateSpaceModel.from_zpk([], [0.5], 0.5, 1.0))
-    >>> E, easy = arc_coefficients(up, np.array([1j]), 1e-3, 16)
-    >>> bool(abs(E[0, 0, 0] - 0.5 / (1j - 0.5)) < 1e-16), easy.tolist()
-    (True, [True])
+    >>> E, degree = arc_coefficients(up, np.array([1j, 0.5 + 1e-3j]), 1e-3, 16)
+    >>> bool(abs(E[0, 0, 0] - 0.5 / (1j - 0.5)) < 1e-16), degree.tolist()   # 1e-3 from 0.5
+    (True, [5, 17])
     """
     nf, m1, npair = up.n_functions, up.lam.size, up.n_pairs
     na, pq = z0.size, up.W.shape[0]
     Ck = np.empty((nf + 1, na), dtype=complex)  # the coefficients of u^k, k = 0, 1, ...
     Ck[nf] = 1.0
     R = np.empty((nf, na), dtype=complex)  # per row, the ratio of u^k to u^(k-1) (no pairs)
-    easy = np.ones(na, dtype=bool)
+    degree = np.zeros(na, dtype=int)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         if m1:
             F = Ck[:m1]
@@ -258,13 +273,13 @@ def arc_coefficients(up, z0: np.ndarray, r: float, P: int = DEGREE):
             np.reciprocal(F, out=F)
             T = np.abs(F)
             T *= r
-            easy &= np.all(T <= t_limit(1, P), axis=0)
+            degree = np.maximum(degree, _degrees(1, P, T.max(axis=0)))
             S = R[:m1]
             np.multiply(F, z0, out=S)
             S *= -r
             if npair:
-                easy &= np.all(np.maximum(T[:npair], T[npair:2 * npair]) <= t_limit(2, P),
-                               axis=0)
+                Tp = np.maximum(T[:npair], T[npair:2 * npair]).max(axis=0)
+                degree = np.maximum(degree, _degrees(2, P, Tp))
                 Fb, Sb = F[npair:2 * npair].copy(), S[npair:2 * npair]
                 np.multiply(F[:npair], Fb, out=Ck[m1:m1 + npair])
         row = m1 + npair
@@ -273,7 +288,7 @@ def arc_coefficients(up, z0: np.ndarray, r: float, P: int = DEGREE):
         Wk = np.repeat(up.W[None], P + 1, axis=0)
         for mu, K in up.powers:
             g = np.conj(z0) if mu == 0 else 1.0 / (z0 - mu)
-            easy &= r * np.abs(g) <= t_limit(K, P)
+            degree = np.maximum(degree, _degrees(K, P, r * np.abs(g)))
             G = Ck[row:row + K]  # g^k, k = 1..K
             G[0] = g
             for k in range(1, K):
@@ -299,7 +314,7 @@ def arc_coefficients(up, z0: np.ndarray, r: float, P: int = DEGREE):
         else:
             Ck *= R
         np.matmul(Wk[k], Ck, out=Ek[k])
-    return np.ascontiguousarray(Ek.transpose(1, 2, 0)), easy
+    return np.ascontiguousarray(Ek.transpose(1, 2, 0)), degree
 
 
 def arc_values(E: np.ndarray, basis: ArcBasis, out: np.ndarray) -> np.ndarray:
@@ -307,8 +322,9 @@ def arc_values(E: np.ndarray, basis: ArcBasis, out: np.ndarray) -> np.ndarray:
 
     Parameters
     ----------
-    E : ndarray of complex, shape (p q, arcs, P + 1)
-        Each ``E[e]`` C-contiguous in its last two axes (a slice of arcs is).
+    E : ndarray of complex, shape (p q, arcs, d)
+        The first ``d <= P + 1`` coefficients (a slice of arcs and degrees of the
+        coefficients, unit stride in the last axis).
     basis : ArcBasis
     out : ndarray of complex, shape (p q, arcs * span), C-contiguous
 
@@ -324,14 +340,14 @@ def arc_values(E: np.ndarray, basis: ArcBasis, out: np.ndarray) -> np.ndarray:
     >>> from mimoilc.core.unit_sum import unit_plan_of
     >>> up = unit_plan_of(StateSpaceModel.from_zpk([], [0.5], 0.5, 1.0))
     >>> b = arc_basis(1e-4, 5, 16)
-    >>> E, easy = arc_coefficients(up, np.exp(1j * np.array([1.0])), b.r, 16)
+    >>> E, degree = arc_coefficients(up, np.exp(1j * np.array([1.0])), b.r, 16)
     >>> out = arc_values(E, b, np.empty((1, 5), complex))
     >>> z = np.exp(1j * (1.0 + (np.arange(5) - 2) * 1e-4))
     >>> bool(np.abs(out[0] - 0.5 / (z - 0.5)).max() < 1e-15)
     True
     """
-    pq, na = E.shape[:2]
-    np.matmul(E, basis.U, out=out.reshape(pq, na, basis.span))
+    pq, na, d = E.shape
+    np.matmul(E, basis.U[:d], out=out.reshape(pq, na, basis.span))
     return out
 
 
@@ -348,7 +364,8 @@ def arc_entries(up, z0: np.ndarray, basis: ArcBasis, out: np.ndarray) -> np.ndar
     Returns
     -------
     ndarray of bool, shape (arcs,)
-        The arcs served by the series (``out`` is not meaningful on the others).
+        The arcs served by the series (``out`` is not meaningful on the others): degree
+        at most ``basis.degree``.
 
     Examples
     --------
@@ -359,6 +376,6 @@ def arc_entries(up, z0: np.ndarray, basis: ArcBasis, out: np.ndarray) -> np.ndar
     >>> arc_entries(up, np.array([1j]), arc_basis(1e-4, 5, 16), np.empty((1, 5), complex))
     array([ True])
     """
-    E, easy = arc_coefficients(up, z0, basis.r, basis.degree)
+    E, degree = arc_coefficients(up, z0, basis.r, basis.degree)
     arc_values(E, basis, out)
-    return easy
+    return degree <= basis.degree

@@ -285,46 +285,52 @@ def _run(sp_plan, lbar_plan, shape, preview, sections, z, out):
             out[s0:s0 + m] = _finish(le, g, zz, zc, shape, preview, sections, loop)
 
 
-def _exact_arcs(up, easy, zz, zc, span, out):
+def _exact_arcs(up, served, w, span, out):
     """The entries ``out`` (``(p q, arcs * span)``) on the arcs not served by the series
-    (``~easy``) by the exact basis."""
-    hard = np.flatnonzero(~easy)
+    (``~served``) by the exact basis at ``e^{j w}``."""
+    hard = np.flatnonzero(~served)
     if not hard.size:
         return
     pts = (hard[:, None] * span + np.arange(span)).ravel()
+    z = unit_points(w[pts])
     Phi = np.empty((up.W.shape[1], pts.size), dtype=complex)
-    out[:, pts] = up.W @ _basis(up, zz[pts], zc[pts], Phi)
+    out[:, pts] = up.W @ _basis(up, z, np.conj(z), Phi)
 
 
-def _run_arcs(sp_plan, lbar_plan, shape, preview, sections, z, step, out):
-    """:func:`loop_sigma_unit` on a uniform grid (step ``step``): the entries by the arc
-    series of :mod:`~mimoilc.core.arc_series` (arcs near a pole and the points after the
-    last whole arc exactly, by :func:`_run`), the rest as :func:`_run`."""
+def _run_arcs(sp_plan, lbar_plan, shape, preview, sections, w, step, out):
+    """:func:`loop_sigma_unit` on a uniform grid ``w`` (step ``step``): the entries by the arc
+    series of :mod:`~mimoilc.core.arc_series` (each chunk to the highest degree its arcs
+    need; arcs near a pole exactly), the points as ``z0 (1 + v)``, the points after the last
+    whole arc by :func:`_run`."""
     basis = arc_basis(step)
-    span, h = basis.span, basis.span // 2
+    span, h, P = basis.span, basis.span // 2, basis.degree
     per = max(1, CHUNK // span)  # arcs per chunk
-    n_arcs = z.size // span
+    n_arcs = w.size // span
     m0 = per * span
-    z0 = z[h:n_arcs * span:span]
-    (Es, es), (El, el) = (arc_coefficients(up, z0, basis.r, basis.degree)
-                          for up in (sp_plan, lbar_plan))
-    (G, Le), loop = _buffers([sp_plan.W.shape[0], lbar_plan.W.shape[0]], m0)
+    z0 = unit_points(w[h:n_arcs * span:span])
+    series = [(up, *arc_coefficients(up, z0, basis.r, P)) for up in (sp_plan, lbar_plan)]
+    (G, Le, Z), loop = _buffers([sp_plan.W.shape[0], lbar_plan.W.shape[0], 1], m0)
+    opv = 1.0 + basis.v
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for a0 in range(0, n_arcs, per):
             na = min(per, n_arcs - a0)
             s0, m = a0 * span, na * span
-            zz = z[s0:s0 + m]
+            zz = Z[:m]
+            np.multiply(z0[a0:a0 + na, None], opv, out=zz.reshape(na, span))
             zc = np.conj(zz)
-            g = arc_values(Es[:, a0:a0 + na], basis,
-                           G[:sp_plan.W.shape[0] * m].reshape(-1, m))
-            le = arc_values(El[:, a0:a0 + na], basis,
-                            Le[:lbar_plan.W.shape[0] * m].reshape(-1, m))
-            _exact_arcs(sp_plan, es[a0:a0 + na], zz, zc, span, g)
-            _exact_arcs(lbar_plan, el[a0:a0 + na], zz, zc, span, le)
-            out[s0:s0 + m] = _finish(le, g, zz, zc, shape, preview, sections, loop)
+            rows = []
+            for (up, E, degree), buf in zip(series, (G, Le)):
+                d = degree[a0:a0 + na]
+                served = d <= P
+                top = int(d[served].max()) if served.any() else 0
+                x = arc_values(E[:, a0:a0 + na, :top + 1], basis,
+                               buf[:up.W.shape[0] * m].reshape(-1, m))
+                _exact_arcs(up, served, w[s0:s0 + m], span, x)
+                rows.append(x)
+            out[s0:s0 + m] = _finish(rows[1], rows[0], zz, zc, shape, preview, sections, loop)
     rest = n_arcs * span
-    if rest < z.size:
-        _run(sp_plan, lbar_plan, shape, preview, sections, z[rest:], out[rest:])
+    if rest < w.size:
+        _run(sp_plan, lbar_plan, shape, preview, sections, unit_points(w[rest:]), out[rest:])
 
 
 _LOCAL = threading.local()  # per calling thread: the work buffer of _run (the largest one needed)
@@ -367,14 +373,13 @@ def loop_sigma_unit(sp_plan: UnitPlan, lbar_plan: UnitPlan, shape: tuple[int, in
     True
     """
     w = np.ascontiguousarray(w, dtype=float).ravel()
-    z = unit_points(w)
-    out = np.empty(z.size)
+    out = np.empty(w.size)
     step = uniform_step(w) if w.size >= ARC_MIN_POINTS else None
     with _one_blas_thread():
         if step is None:
-            _run(sp_plan, lbar_plan, shape, preview, _sections(Q), z, out)
+            _run(sp_plan, lbar_plan, shape, preview, _sections(Q), unit_points(w), out)
         else:
-            _run_arcs(sp_plan, lbar_plan, shape, preview, _sections(Q), z, step, out)
+            _run_arcs(sp_plan, lbar_plan, shape, preview, _sections(Q), w, step, out)
     return out
 
 
