@@ -117,14 +117,15 @@ def tail_bound(K: int, T: float, P: int = DEGREE) -> float:
 
     Examples
     --------
-    >>> t = tail_bound(1, 0.1, 16)        # geometric: 0.1^17 / 0.9
-    >>> bool(abs(t - 0.1 ** 17 / 0.9) < 1e-30)
+    >>> t = tail_bound(1, 0.1, 16)        # geometric: 0.1^17 / 0.9 (and the rounding)
+    >>> bool(0.1 ** 17 / 0.9 <= t < 0.1 ** 17 / 0.9 * (1 + 1e-11))
     True
     """
     q = T * (K + P + 1) / (P + 2)
     if q >= 1:
         return math.inf
-    return math.comb(K + P, P + 1) * T ** (P + 1) / (1 - q)
+    # enlarged by 2^-40 relative: more than the rounding of these few float operations
+    return math.comb(K + P, P + 1) * T ** (P + 1) / (1 - q) * (1 + 2.0 ** -40)
 
 
 @cache
