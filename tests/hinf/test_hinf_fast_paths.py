@@ -127,3 +127,33 @@ def test_design_runs_on_one_blas_thread(monkeypatch):
     assert seen and set(seen) == {1}
     assert {i["filepath"]: i["num_threads"] for i in threadpool_info()} == before
     assert abs(d.gamma - 1.5 ** -2) <= 1e-5
+
+
+def test_verification_reuses_the_screened_points_exactly():
+    """``_reuse_response``: the screening's values where the point is one of its points, the
+    Schur route elsewhere; every value equal to the direct computation (dense solves)."""
+    from conftest import direct_freqresp
+
+    from mimoilc.hinf.two_block import _reuse_response
+    from mimoilc.hinf.verify import accurate_response, schur_data
+
+    rng = np.random.default_rng(7)
+    n = 9
+    A = rng.standard_normal((n, n))
+    A *= 0.97 / np.max(np.abs(np.linalg.eigvals(A)))
+    k = StateSpaceModel(A, rng.standard_normal((n, 2)), rng.standard_normal((2, n)),
+                        rng.standard_normal((2, 2)), TS)
+    schur = schur_data(k)
+    ws = rng.permutation(rng.uniform(0.0, np.pi, 40))  # unsorted, as the screening's
+    screened = (ws, accurate_response(k, ws, schur))
+    w = np.r_[ws[5:25], rng.uniform(0.0, np.pi, 30)]
+    got = _reuse_response(k, w, schur, screened)
+    ref = direct_freqresp(k.A, k.B, k.C, k.D, w)
+    assert np.max(np.abs(got - ref)) <= 1e-12 * np.max(np.abs(ref))
+    # the shared points are the screening's values, bit for bit
+    assert np.array_equal(got[:20], screened[1][5:25])
+    # a marker in the screened values shows they are taken, not recomputed
+    marked = (ws, screened[1] + 1.0)
+    assert np.array_equal(_reuse_response(k, w, schur, marked)[:20], screened[1][5:25] + 1.0)
+    assert np.array_equal(_reuse_response(k, w[20:], schur, marked), got[20:])
+    assert np.array_equal(_reuse_response(k, w, schur, None), accurate_response(k, w, schur))

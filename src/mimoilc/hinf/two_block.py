@@ -95,11 +95,12 @@ class TwoBlockScan:
 
     Attributes
     ----------
-    lbars : list of (StateSpaceModel, float, str, StateSpaceModel, tuple or None)
-        Up to three candidates ``(Lbar, level, realisation, Lbar', schur)``: the kept one
-        (:func:`choose`) first, then the next-best screening norms; ``Lbar'`` is the filter of
-        the output-scaled problem (``Lbar = Lbar' D_o``, the same ``A`` and ``C``), ``schur``
-        the Schur form of ``Lbar'`` the screening computed (``None`` if it screened another
+    lbars : list of (StateSpaceModel, float, str, StateSpaceModel, tuple or None, tuple or None)
+        Up to three candidates ``(Lbar, level, realisation, Lbar', schur, screened)``: the kept
+        one (:func:`choose`) first, then the next-best screening norms; ``Lbar'`` is the filter
+        of the output-scaled problem (``Lbar = Lbar' D_o``, the same ``A`` and ``C``),
+        ``schur`` the Schur form of ``Lbar'`` the screening computed and ``screened`` its
+        ``(w, Lbar'(e^jw))`` on the screening points (both ``None`` if it screened another
         realisation, ``reduce=False``).
     do : ndarray, shape (p,)
         Output scaling ``D_o``.
@@ -262,7 +263,9 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
     p22: dict[str, tuple] = {}  # variant -> (P22 = 0 structurally, spectral radius of A)
 
     def attempt(g, variant):
-        """``(s, lbar, lbar')`` (``lbar = lbar' D_o``) if level ``g`` counts, else ``None``."""
+        """``(s, lbar, lbar', schur, screened)`` (``lbar = lbar' D_o``; ``schur`` and
+        ``screened``, ``(w, lbar'(e^jw))``, as in :class:`TwoBlockScan`) if level ``g`` counts,
+        else ``None``."""
         nonlocal n_calls
         key = (variant, float(g))
         if key in tried:
@@ -294,7 +297,8 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
             if s <= g * (1 + pr.tol):
                 out = (s, StateSpaceModel(K.A, K.B * do[None, :], K.C, K.D * do[None, :],
                                           Ts),  # Lbar = Lbar' D_o; Lbar' and its Schur form
-                       K, k_schur if pr.reduce else None)
+                       K, k_schur if pr.reduce else None,
+                       (w_all, k_fr) if pr.reduce else None)
         elif res in (1, 2, 3, 4):
             raise DesignError(f"SB10DD: {SB10DD_INFO[res]} (info={res})")
         tried[key] = out
@@ -302,7 +306,7 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
 
     g_top = 1.02 * float(np.max(np.abs(Wf)))
     floor = SCREEN_FLOOR * g_top / 1.02
-    cands = []  # (verified screening level s, g, variant, lbar, lbar', its Schur form)
+    cands = []  # (screening norm s, g, variant, lbar, lbar', its Schur form, screened)
 
     def add(g, variant):
         new = (variant, float(g)) not in tried
@@ -346,7 +350,7 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
     rest = sorted((c for c in cands if c is not best), key=lambda c: c[0])
     rejected = [k[1] for k, r in tried.items() if r is None and k[1] < best[1]]
     lo = max(rejected) if rejected else 0.0
-    lbars = [(c[3], c[1], c[2], c[4], c[5]) for c in [best] + rest[:2]]
+    lbars = [(c[3], c[1], c[2], c[4], c[5], c[6]) for c in [best] + rest[:2]]
     return TwoBlockScan(lbars=lbars, do=do, d_abs=d_abs, p_eff=p_eff, rho=rho,
                         n_calls=n_calls, lo=lo, extra_poles=extra_poles,
                         n_states_plant=sp1.n_states + q_in * p_eff + W.n_states + V.n_states)
@@ -361,6 +365,27 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
 VERIFY_XTOL = 1e-7
 
 
+def _reuse_response(k: StateSpaceModel, w: np.ndarray, schur, screened) -> np.ndarray:
+    """``k(e^jw)`` by :func:`mimoilc.hinf.verify.accurate_response` on ``schur``, taken from
+    ``screened = (w_s, k(e^jw_s))`` (the same function's values from the same Schur form)
+    where ``w`` has a point of ``w_s`` (exactly equal), computed elsewhere."""
+    if screened is None or w.size == 0:
+        return accurate_response(k, w, schur)
+    ws, ks = screened
+    order = np.argsort(ws, kind="stable")
+    wso = ws[order]
+    i = np.minimum(np.searchsorted(wso, w), wso.size - 1)
+    hit = wso[i] == w
+    if not np.any(hit):
+        return accurate_response(k, w, schur)
+    out = np.empty((w.size,) + ks.shape[1:], dtype=complex)
+    out[hit] = ks[order[i[hit]]]
+    miss = ~hit
+    if np.any(miss):
+        out[miss] = accurate_response(k, w[miss], schur)
+    return out
+
+
 def _verify(pr: TwoBlockProblem, r: TwoBlockScan, cand: tuple) -> tuple:
     """Verified norms of one candidate: ``(solved, true, peak)`` as :class:`NormResult`, and
     the poles of ``Lbar``.
@@ -371,9 +396,12 @@ def _verify(pr: TwoBlockProblem, r: TwoBlockScan, cand: tuple) -> tuple:
     enriched near the poles of ``Lbar``, ``SP`` and the weight, and one evaluation of
     ``Lbar`` per grid and refinement round for all three (:func:`mimoilc.hinf.verify.linf_norms`,
     which gives each norm as ``linf_norm`` does alone). ``Lbar = Lbar' D_o`` is evaluated as
-    ``Lbar'`` (whose Schur form the screening computed) times ``D_o``, by the Schur route.
+    ``Lbar'`` (whose Schur form the screening computed) times ``D_o``, by the Schur route; at
+    the points the screening evaluated (the log points near 0 and those near the poles, which
+    the verification grid shares) its values are taken, the same arithmetic on the same Schur
+    form (:func:`_reuse_response`).
     """
-    lbar, g_lvl, _variant, k_scaled, k_schur = cand
+    lbar, g_lvl, _variant, k_scaled, k_schur, screened = cand
     sp, preview, b_mp, a_q, do, rho = pr.sp, pr.preview, pr.b_mp, pr.a_q, r.do, r.rho
     q_in = sp.shape[1]
     c2 = pr.gain_weight * g_lvl
@@ -382,7 +410,7 @@ def _verify(pr: TwoBlockProblem, r: TwoBlockScan, cand: tuple) -> tuple:
     cb, ca, cbm, cam = (np.asarray(c)[::-1] for c in (b_mp, a_q, mirror(b_mp), mirror(a_q)))
 
     def evaluate(ww):
-        lbs = accurate_response(k_scaled, ww, k_schur)  # Lbar'
+        lbs = _reuse_response(k_scaled, ww, k_schur, screened)  # Lbar'
         lb = lbs * do[None, None, :]
         LS = lb @ sp.freqresp(ww)
         e = np.exp(-1j * ww)
