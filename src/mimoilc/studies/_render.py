@@ -14,9 +14,11 @@ drawing is raised in the main process as the same exception (type and message; i
 the worker is attached as the ``__cause__``), at the next :meth:`FigureRenderer.poll` or
 :meth:`FigureRenderer.wait`. The worker ignores ``SIGINT``: Ctrl-C interrupts the main process,
 which ends the worker (terminate, join) before its temporary files are removed, so no process
-and no half-written file is left. A worker that cannot start (no ``fork``, a daemonic parent
-process) or that dies is replaced by drawing in the main process: the figures are the same
-files with the same pixels either way.
+and no half-written file is left. When figures pile up, the worker forks a helper (matplotlib
+already imported) that draws one of them beside it (:mod:`mimoilc.studies._draw_worker`; it
+reports through the worker and dies with it). A worker that cannot start (no ``fork``, a
+daemonic parent process) or that dies is replaced by drawing in the main process: the figures
+are the same files with the same pixels either way.
 
 :class:`StagedFiles` defers the renames of a run's files to one :meth:`~StagedFiles.commit`, so
 an interrupted run leaves its folder without new files, and a completed one with all of them.
@@ -27,22 +29,19 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
-import pickle
-import queue
 import shutil
 import signal
 import sys
 import tempfile
 import threading
 import time
-import traceback
 import warnings
 from multiprocessing.connection import wait as _wait_any
 from pathlib import Path
 
 from mimoilc import plots
 from mimoilc._files import atomic_path
-from mimoilc.errors import MimoIlcError
+from mimoilc.studies._draw_worker import _worker_loop, portable
 
 __all__ = ["FigureRenderer", "StagedFiles", "USE_WORKER"]
 
@@ -59,59 +58,13 @@ class _RemoteTraceback(Exception):
         return self.args[0]
 
 
-def _portable(exc: BaseException) -> BaseException:
-    """``exc`` if it survives pickling, else an exception of the nearest picklable kind."""
-    try:
-        pickle.loads(pickle.dumps(exc))
-        return exc
-    except Exception:  # noqa: BLE001 - any failure to pickle means: rebuild it
-        if isinstance(exc, MimoIlcError):
-            return MimoIlcError(str(exc))
-        if isinstance(exc, OSError):
-            return OSError(str(exc))
-        return RuntimeError(f"{type(exc).__name__}: {exc}")
+_portable = portable  # (the name this module used before the worker's loop moved)
 
 
 def _worker(jobs, results, parent_pid: int) -> None:
-    """The worker's loop: draw ``(path, plot name, args, kwargs)`` jobs until ``None``."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process' to handle
-    try:
-        plots.forget_fonts()  # forked: the parent's open font files share their offsets
-        plots.import_matplotlib()
-        plots.warm_up()  # while the main process computes the first figure's data
-    except BaseException as exc:  # noqa: BLE001 - reported to the main process
-        results.send(("failed", None, _portable(exc), traceback.format_exc()))
-        return
-    results.send(("ready", None, time.perf_counter(), time.process_time()))
-    while True:
-        try:
-            job = jobs.get(timeout=1.0)
-        except queue.Empty:
-            if os.getppid() != parent_pid:  # the main process is gone: no orphan
-                return
-            continue
-        except (EOFError, OSError):
-            return
-        except Exception as exc:  # noqa: BLE001 - a job that cannot be read: say so, end
-            results.send(("failed", None, _portable(exc), traceback.format_exc()))
-            return
-        if job is None:
-            return
-        path, name, args, kwargs = job
-        cpu = time.process_time()
-        try:
-            with warnings.catch_warnings(record=True) as caught:
-                getattr(plots, name)(path, *args, **kwargs)
-            msg = ("done", path, time.perf_counter(), time.process_time() - cpu,
-                   [(str(w.message), w.category) for w in caught])
-        except BaseException as exc:  # noqa: BLE001 - reported to the main process
-            msg = ("failed", path, _portable(exc), traceback.format_exc())
-        try:
-            results.send(msg)
-        except (EOFError, OSError):
-            return
-        except Exception as exc:  # noqa: BLE001 - e.g. a warning that does not pickle
-            results.send(("failed", path, _portable(exc), traceback.format_exc()))
+    """The worker process: :mod:`mimoilc.studies._draw_worker`'s loop (draws the jobs until
+    ``None``, forking a helper for a backlog)."""
+    _worker_loop(jobs, results, parent_pid)
 
 
 class FigureRenderer:
@@ -133,6 +86,8 @@ class FigureRenderer:
         CPU time of the drawing so far [s] (the worker's or this process').
     last_done : float or None
         ``time.perf_counter()`` when the last figure was finished.
+    drawn_by : dict
+        Path -> process id of the worker process (the worker or its helper) that drew it.
 
     Examples
     --------
@@ -153,6 +108,7 @@ class FigureRenderer:
         self.in_worker = False
         self.drawing_cpu_s = 0.0
         self.last_done: float | None = None
+        self.drawn_by: dict[str, int] = {}  # path -> the worker process that drew it
         self._pending: dict[str, tuple] = {}  # path -> job, until the worker reports it
         self._accept: set[str] = set()  # staged paths the plotting functions may hand over
         self._proc = self._jobs = self._results = None
@@ -312,6 +268,7 @@ class FigureRenderer:
         if kind == "done":
             self._pending.pop(path, None)
             self.last_done, cpu, caught = msg[2], msg[3], msg[4]
+            self.drawn_by[path] = msg[5]
             self.drawing_cpu_s += cpu
             for text, category in caught:
                 warnings.warn(text, category, stacklevel=2)
