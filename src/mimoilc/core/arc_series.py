@@ -55,9 +55,9 @@ __all__ = ["SPAN", "DEGREE", "GRID_ULPS", "uniform_step", "tail_bound", "t_limit
            "arc_entries"]
 
 #: Points per arc (odd; measured on the printer, see ``core.unit_sum``).
-SPAN = 97
+SPAN = 129
 #: Degree ``P`` of the truncated series.
-DEGREE = 16
+DEGREE = 18
 #: Tolerance of :func:`uniform_step` in ulps of the grid's largest ``|w|``.
 GRID_ULPS = 4
 _TOL = 2.0 ** -54  # truncation against |f(z)|: a quarter of an ulp
@@ -245,7 +245,8 @@ def arc_coefficients(up, z0: np.ndarray, r: float, P: int = DEGREE):
     Returns
     -------
     E : ndarray of complex, shape (p q, arcs, P + 1)
-        ``E[e, c, k]``: entry ``e`` on arc ``c`` is ``sum_k E[e, c, k] u^k``.
+        ``E[e, c, k]``: entry ``e`` on arc ``c`` is ``sum_k E[e, c, k] u^k`` (a transposed
+        view: unit stride along the arcs).
     degree : ndarray of int, shape (arcs,)
         Per arc, the lowest degree ``d <= P`` at which every function's ``T`` is within its
         :func:`t_limit` ``(K, d)`` (the terms after ``u^d`` may be dropped), or ``P + 1``:
@@ -315,7 +316,7 @@ def arc_coefficients(up, z0: np.ndarray, r: float, P: int = DEGREE):
         else:
             Ck *= R
         np.matmul(Wk[k], Ck, out=Ek[k])
-    return np.ascontiguousarray(Ek.transpose(1, 2, 0)), degree
+    return Ek.transpose(1, 2, 0), degree  # a view: a copy costs more than the strides
 
 
 def arc_values(E: np.ndarray, basis: ArcBasis, out: np.ndarray) -> np.ndarray:
@@ -324,8 +325,8 @@ def arc_values(E: np.ndarray, basis: ArcBasis, out: np.ndarray) -> np.ndarray:
     Parameters
     ----------
     E : ndarray of complex, shape (p q, arcs, d)
-        The first ``d <= P + 1`` coefficients (a slice of arcs and degrees of the
-        coefficients, unit stride in the last axis).
+        The first ``d <= P + 1`` coefficients (a slice of arcs and degrees of
+        :func:`arc_coefficients`' result; each ``E[e]`` with unit stride along one axis).
     basis : ArcBasis
     out : ndarray of complex, shape (p q, arcs * span), C-contiguous
 
