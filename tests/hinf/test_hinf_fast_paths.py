@@ -68,6 +68,32 @@ def test_p22_structure_of_the_e11_plants(two_block):
     assert not p22_vanishes(A, B2[:, m1:], C[4:], D[4:, m1:])
 
 
+@pytest.mark.parametrize("seed", range(12))
+def test_p22_structural_shortcut_against_the_products(seed):
+    """Sparse random patterns (some coupled, some not, one with products that cancel to an
+    exact zero): ``p22_vanishes`` says True exactly when every ``C2 A^k B2`` (k < n) is 0."""
+    rng = np.random.default_rng(seed)
+    n = 8
+    A = rng.standard_normal((n, n)) * (rng.uniform(size=(n, n)) < 0.15)
+    B2 = np.zeros((n, 1))
+    B2[rng.integers(n), 0] = 1.0
+    C2 = np.zeros((1, n))
+    C2[0, rng.integers(n)] = 1.0
+    if seed == 0:  # two paths whose products cancel exactly: coupled, but P22 = 0
+        A = np.zeros((n, n))
+        A[1, 0], A[2, 0], A[3, 1], A[3, 2] = 1.0, 1.0, 1.0, -1.0
+        B2[:] = 0.0
+        B2[0, 0] = 1.0
+        C2[:] = 0.0
+        C2[0, 3] = 1.0
+    P, ref = B2, True
+    for _ in range(n):
+        ref = ref and not np.any(C2 @ P != 0.0)
+        P = A @ P
+    assert p22_vanishes(A, B2, C2, np.zeros((1, 1))) is ref
+    assert not p22_vanishes(A, B2, C2, np.ones((1, 1)))
+
+
 @pytest.mark.parametrize("radius", [0.5, 0.99, 1.0 - 1e-12, 1.05])
 def test_closed_loop_stability_matches_the_full_matrix(two_block, radius):
     (A, B, C, D), _, m1 = two_block

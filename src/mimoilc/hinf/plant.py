@@ -140,10 +140,18 @@ def weight_model(b: np.ndarray, a: np.ndarray, n_channels: int, Ts: float) -> St
     # 4-fold ones for Q = q^2), which costs half the digits; q's own roots are computed once
     q1 = _siso_ss(np.asarray(b, dtype=float), np.asarray(a, dtype=float), Ts)
     siso = q1 @ q1
-    out = siso
-    for _ in range(n_channels - 1):
-        out = out.append(siso)
-    return out
+    if n_channels == 1:
+        return siso
+    # block diagonal, written in place (the matrices StateSpaceModel.append builds, one
+    # model instead of n - 1 intermediate ones)
+    mats = []
+    for X in (siso.A, siso.B, siso.C, siso.D):
+        r, c = X.shape
+        out = np.zeros((n_channels * r, n_channels * c))
+        for k in range(n_channels):
+            out[k * r:(k + 1) * r, k * c:(k + 1) * c] = X
+        mats.append(out)
+    return StateSpaceModel(*mats, Ts)
 
 
 def markov_delay(sp: StateSpaceModel, max_d: int) -> tuple[int, StateSpaceModel]:
@@ -279,6 +287,18 @@ def p22_vanishes(A: np.ndarray, B2: np.ndarray, C2: np.ndarray, D22: np.ndarray)
     """
     if np.any(D22 != 0.0):
         return False
+    # structural zeros first: the states u reaches through the pattern of A (each product
+    # C2 A^k B2 sums products with a structurally zero factor there, so it is exactly 0)
+    reach = np.any(B2 != 0.0, axis=1)
+    nzA = A != 0.0
+    read = np.any(C2 != 0.0, axis=0)
+    for _ in range(A.shape[0]):
+        if np.any(reach & read):
+            break  # structurally coupled: the products decide
+        new = reach | np.any(nzA[:, reach], axis=1)
+        if np.array_equal(new, reach):
+            return True
+        reach = new
     P = B2
     for _ in range(A.shape[0]):
         if np.any(C2 @ P != 0.0):

@@ -424,7 +424,8 @@ def _verify(pr: TwoBlockProblem, r: TwoBlockScan, cand: tuple) -> tuple:
                 [-rho * wf[:, None, None] * lbs, rho * (c2 * vf)[:, None, None] * lbs],
                 axis=1)], axis=2)
         s_solved = _sigma_max_two_columns(M) if M.shape[2] == 2 else sigma_max(M)
-        s_true = sigma_max(pr.Q.scalar_response(ww).astype(complex)[:, None, None] * E)
+        # Q = q I with the real q >= 0: sigma_max(Q E) = q sigma_max(E)
+        s_true = pr.Q.scalar_response(ww) * sigma_max(E)
         return np.stack([s_solved, s_true, sigma_max(lb)])
 
     # the poles of Lbar (those of Lbar'): the screening's Schur diagonal when it has one
