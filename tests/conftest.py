@@ -288,6 +288,27 @@ def pid_motion_stage(Ts=1e-3, m=(1.0, 2.0), k=1e3, c=20.0, crossover_hz=(5.0, 4.
     return closed_loop(P, blocks[0].append(blocks[1]))
 
 
+def mass_chain_sp(m=(1.0, 1.5, 2.0), k=5e3, c=5.0, Ts=1e-3, crossover_hz=(10.0, 8.0, 6.0)):
+    """``SP`` of a 3 x 3 chain of masses ``m`` [kg] joined by springs ``k`` [N/m] and dampers
+    ``c`` [N s/m] (free ends: a rigid-body mode), a force and a position sensor on each mass
+    (zero-order hold at ``Ts``: a transmission zero at ``z = -1``), closed by
+    :func:`mimoilc.core.lead_controller` loops at ``crossover_hz``; strongly coupled at low
+    frequencies. A plant the project was not designed around (a user's)."""
+    import control
+
+    from mimoilc import as_model, closed_loop
+    from mimoilc.core import lead_controller
+
+    m = np.asarray(m, dtype=float)
+    n = m.size
+    K = np.diag(np.r_[k, 2 * k * np.ones(n - 2), k]) - k * (np.eye(n, k=1) + np.eye(n, k=-1))
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-K / m[:, None], -(c / k) * K / m[:, None]]])
+    B = np.vstack([np.zeros((n, n)), np.diag(1 / m)])
+    Cm = np.hstack([np.eye(n), np.zeros((n, n))])
+    P = as_model(control.c2d(control.ss(A, B, Cm, np.zeros((n, n))), Ts, "zoh"))
+    return closed_loop(P, lead_controller(P, crossover_hz=crossover_hz)).SP
+
+
 @pytest.fixture(scope="session")
 def pid_stage():
     """The 2x2 PID motion stage of :func:`pid_motion_stage` (a ClosedLoop)."""

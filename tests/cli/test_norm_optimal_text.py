@@ -8,10 +8,12 @@ from __future__ import annotations
 import re
 
 import numpy as np
-from conftest import naive_simulate
+import pytest
+from conftest import mass_chain_sp, naive_simulate
 
 import mimoilc as mi
 from mimoilc.cli import main
+from mimoilc.learning.norm_optimal_design import design_norm_optimal
 
 
 def _lifted(m, N):
@@ -45,4 +47,22 @@ def test_text_names_the_eigenvalue_problem_and_claims_no_exactness(tmp_path, cap
     X = np.sqrt(d)[:, None] * np.linalg.solve(M, np.diag(np.sqrt(d)))
     ev = np.linalg.eigvalsh(0.5 * (X + X.T))
     ref = ev[ev < 1 - 1e-9].max()
-    assert value == float(f"{ref:.6g}")
+    assert value == pytest.approx(ref, rel=1e-3)  # printed with 4 digits, or more near 1
+
+
+def test_contractions_near_one_keep_the_digits_that_matter(tmp_path, capsys):
+    """A 3 x 3 chain of masses closed by lead loops (tiny default change weights): the slowest
+    contractions are below 1 by less than 1e-4; they must not print as "1"."""
+    sp = mass_chain_sp()
+    plant = tmp_path / "chain.npz"
+    np.savez(plant, A=sp.A, B=sp.B, C=sp.C, D=sp.D, Ts=sp.Ts)
+    N = 100
+    d = design_norm_optimal(sp, N)
+    assert 1 - 1e-4 < d.contraction_lifted < 1 and 1 - 1e-4 < d.contraction_slowest < 1
+    assert main(["design", str(plant), "--method", "norm-optimal", "--trial-length",
+                 str(N)]) == 0
+    out = capsys.readouterr().out
+    for line in out.splitlines():
+        assert not re.search(r"(?<![0-9.])1 (at|\()", line), line
+    lifted = float(re.search(r"design model: ([0-9.e+-]+) ", out).group(1))
+    assert lifted < 1 and lifted == pytest.approx(d.contraction_lifted, abs=1e-12)

@@ -215,7 +215,8 @@ def tune_q(sp, L, order: int, *, criterion: str = "E3", margin: float = DEFAULT_
                 f"{crit} cannot be met with a Butterworth Q of order {order}: even at cut-off "
                 f"{lo:.3g} rad/sample it is {format_criterion(curve[k])}, not below "
                 f"{format_criterion(bound)}, at w = {w[k]:.4g} rad/sample "
-                f"({w[k] / (2 * np.pi * Ts):.4g} Hz); sigma_max(I - L SP) there is {base[k]:.4g}"
+                f"({w[k] / (2 * np.pi * Ts):.4g} Hz); sigma_max(I - L SP) there is "
+                f"{format_criterion(base[k])}"
             )
         # first infeasible candidate after the feasible start (the criterion need not be
         # monotone in the cut-off; the first crossing keeps every lower cut-off admissible)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import sys
 
+from mimoilc.analysis.criteria import format_criterion
 from mimoilc.cli.common import emit
 from mimoilc.core.result import jsonable
 from mimoilc.errors import OptionError
@@ -110,12 +111,13 @@ def design_norm_optimal_cli(args, g, save, n_trial) -> int:
              f"weights: We {d.weight_error.tolist()}, Wd {d.weight_change.tolist()}, "
              f"Wf {d.weight_input.tolist()}",
              f"predicted per-trial contraction on the design model (long trials): "
-             f"{d.contraction_fastest:.4g} at {d.contraction_fastest_hz:.4g} Hz to "
-             f"{d.contraction_slowest:.4g} at {d.contraction_slowest_hz:.4g} Hz"]
+             f"{format_criterion(d.contraction_fastest)} at {d.contraction_fastest_hz:.4g} Hz "
+             f"to {format_criterion(d.contraction_slowest)} at "
+             f"{d.contraction_slowest_hz:.4g} Hz"]
     if d.contraction_lifted is not None:
         nq = n_trial * g.n_inputs
         lines.append(f"per-trial contraction of ||f_j - f_inf||_Wd for N = {n_trial} on the "
-                     f"design model: {d.contraction_lifted:.6g} (largest eigenvalue below 1 of "
+                     f"design model: {format_criterion(d.contraction_lifted)} (largest eigenvalue below 1 of "
                      f"the symmetric {nq} x {nq} matrix Wd^1/2 M^-1 Wd^1/2 of the lifted model, "
                      "in floating point)")
     for n in d.notes:
