@@ -12,6 +12,7 @@ from conftest import jordan_model, random_stable_model
 
 from mimoilc import PreviewFilter, StateSpaceModel, ZeroPhaseFilter, e3, e8
 from mimoilc.analysis.loopdata import loop_entries
+from mimoilc.core import arc_series
 from mimoilc.core import evaluate as ev
 from mimoilc.core import unit_sum as us
 from mimoilc.core.linalg import loop_sigma_entries
@@ -251,19 +252,38 @@ def _inverse_ish(sp):
     return np.array([[0.5]]), np.ones((1, 2)) * 1e-3, np.ones((2, 1)) * 1e-3, K
 
 
-def test_chunks_give_the_values_of_separate_calls(rng):
+@pytest.mark.parametrize("uniform", [False, True])
+def test_chunks_give_the_values_of_separate_calls(rng, uniform):
     """A grid of several chunks (the last one partial, the work buffer reused from a longer
     call): every point gets the value it gets on a short grid of its own, to an ulp or two (the
     BLAS kernel treats the last columns of a product differently); and against
-    python-control at the chunk edges."""
+    python-control at the chunk edges. A non-uniform grid (the direct pass) cut anywhere; a
+    uniform one (the arc series) cut at its chunks' edges, every part long enough for the
+    series (elsewhere the arcs, the route and the degree of each chunk's series change, and so
+    does the rounding: up to 1.4e-12 relative where E3 is 1e-12 of its maximum); the parts'
+    steps differ from the whole's by an ulp, which moves values below 1e-9 of the maximum by
+    up to 3e-14 relative (cancellation in ``I - L SP`` and the stop band of ``Q``)."""
     sp, L, Q = _loop(rng, 2)
-    w = np.linspace(0.0, np.pi, 3 * us.CHUNK + 17)
+    n = 3 * us.CHUNK + 17
+    if uniform:
+        w = np.linspace(0.0, np.pi, n)
+        c = (us.CHUNK // arc_series.SPAN) * arc_series.SPAN
+        cuts = [0, c, 2 * c, w.size]
+    else:
+        w = np.pi * np.linspace(0.0, 1.0, n) ** 1.01
+        assert arc_series.uniform_step(w) is None
+        cuts = [0, 5, us.CHUNK - 3, us.CHUNK + 1, 2 * us.CHUNK + 11, w.size]
     plans = [us.unit_plan_of(m, w.size) for m in (sp, L.lbar)]
     whole = us.loop_sigma_unit(*plans, sp.shape, L.preview, Q, w)
-    cuts = [0, 5, us.CHUNK - 3, us.CHUNK + 1, 2 * us.CHUNK + 11, w.size]
     parts = np.concatenate([us.loop_sigma_unit(*plans, sp.shape, L.preview, Q, w[a:b])
                             for a, b in zip(cuts[:-1], cuts[1:])])
-    np.testing.assert_allclose(parts, whole, rtol=1e-14, atol=0)
+    if uniform:  # the parts' steps differ from the whole's by an ulp: so does the basis
+        big = whole >= 1e-9 * whole.max()
+        assert big.mean() > 0.8
+        np.testing.assert_allclose(parts[big], whole[big], rtol=1e-14, atol=0)
+        np.testing.assert_allclose(parts, whole, rtol=1e-13, atol=0)
+    else:
+        np.testing.assert_allclose(parts, whole, rtol=1e-14, atol=0)
     idx = np.r_[0:40, us.CHUNK - 20:us.CHUNK + 20, w.size - 40:w.size]
     ref = _control_e3(sp, L, Q, w[idx])
     assert np.abs(whole[idx] - ref).max() <= 1e-12 * ref.max()
