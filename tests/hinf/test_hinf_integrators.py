@@ -5,6 +5,8 @@ stable ``Lbar``; the design solves E11 for ``G~ = D^-1 SP`` and appends ``D^-1``
 reformulation). Checked here: the bound that makes the reformulation necessary (independently,
 from ``SP(1)``), the reformulated design's E3 on ``SP`` (recomputed by ``e3`` in factored form,
 and against the separate product away from ``w = 0``), and learning on the exact model.
+An integrating 3x3 chain whose hold puts a transmission zero at ``z = -1``: with ``Q = I`` the
+failure names the zero, the bound (checked independently) and the remedy, which is checked too.
 """
 
 from __future__ import annotations
@@ -72,3 +74,77 @@ def test_convex_preview_below_the_delay_is_refused():
     sp = mi.StateSpaceModel.from_zpk([], [0.5, 0.2], 1.0, 1e-3)  # two samples of delay
     with pytest.raises(mi.OptionError, match="at least 2 samples"):
         mi.design(sp, "hinf-convex", preview=1)
+
+
+def _pid_chain_loop(Ts=1e-3):
+    """A 3x3 chain of masses (1, 1.5, 2 kg, springs 5e3 N/m, free ends: a rigid-body mode),
+    force actuators and position sensors behind a zero-order hold, and a PID with an integrator
+    per loop (Tustin), as a user would build it: ``(P, C)`` as python-control systems."""
+    import control
+
+    m = np.array([1.0, 1.5, 2.0])
+    k, c = 5e3, 5.0
+    K = np.array([[k, -k, 0], [-k, 2 * k, -k], [0, -k, k]])
+    Mi = np.diag(1 / m)
+    Ac = np.block([[np.zeros((3, 3)), np.eye(3)], [-Mi @ K, -(c / k) * Mi @ K]])
+    P = control.sample_system(control.ss(Ac, np.vstack([np.zeros((3, 3)), Mi]),
+                                         np.hstack([np.eye(3), np.zeros((3, 3))]), 0), Ts, "zoh")
+    s = control.tf("s")
+    blocks = []
+    for mi_, fc in zip(m, (10.0, 8.0, 6.0), strict=True):
+        wc = 2 * np.pi * fc
+        pid = mi_ * wc ** 2 / 3 * (1 + wc / 5 / s) * (1 + s / (wc / 3)) / (1 + s / (3 * wc))
+        blocks.append(control.ss(control.sample_system(pid, Ts, method="tustin")))
+    return P, control.append(*blocks)
+
+
+@pytest.fixture(scope="module")
+def pid_chain():
+    P, C = _pid_chain_loop()
+    return mi.closed_loop(mi.as_model(P), mi.as_model(C)).SP
+
+
+def test_zero_on_the_circle_is_explained(pid_chain):
+    """Integrating 3x3 loop whose hold puts a transmission zero at z = -1: with Q = I no
+    filter does better than 1 at w = pi, SB10DD fails at every level, and the message says why
+    and what to do instead of only 'no admissible controller'."""
+    sp = pid_chain
+    S = sp.evaluate(-1.0)[0]
+    sv = np.linalg.svd(S, compute_uv=False)
+    assert sv[-1] <= 1e-9 * sv[0]  # SP(-1) is singular: the zero at -1 (independent check)
+    # the bound the message states: sigma_max((-1)^p I - Lb SP(-1)) >= 1 for any Lb
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        Lb = rng.standard_normal((3, 3)) * 10.0 ** rng.uniform(-3, 9)
+        assert np.linalg.norm(-np.eye(3) - Lb @ S, 2) >= 1.0 - 1e-6
+    with pytest.raises(mi.DesignError) as exc:
+        mi.design(sp, "hinf", preview=5)
+    msg = str(exc.value)
+    assert msg.startswith("SB10DD found no admissible controller up to gamma = ")
+    assert "transmission zero on the unit circle at z = -1 (w = 3.14159 rad/sample)" in msg
+    assert "at least |Q| = 1 for every filter" in msg and "--q-cutoff" in msg
+
+
+def test_zero_on_the_circle_with_a_q_that_vanishes_there(pid_chain):
+    """The remedy the message names: a Butterworth Q (Q(-1) = 0) is solved (two-block route)
+    and learns: E3 on SP, recomputed by ``e3``, below 1 and equal to ``achieved_norm``."""
+    q = mi.ZeroPhaseFilter.butterworth(2, 0.2, 3, pid_chain.Ts)
+    d = mi.design(pid_chain, "hinf", preview=5, Q=q)
+    assert d.info["route"] == "two-block" and d.filter.integrators is not None
+    r = mi.e3(pid_chain, d.filter, q)
+    assert r.max < 1e-3
+    assert r.max == pytest.approx(d.achieved_norm, rel=1e-3)
+
+
+def test_cli_says_what_to_do(pid_chain, tmp_path, capsys):
+    from mimoilc.cli import main
+
+    P, C = _pid_chain_loop()
+    path = tmp_path / "loop3.npz"
+    np.savez(path, P_A=P.A, P_B=P.B, P_C=P.C, P_D=P.D, C_A=C.A, C_B=C.B, C_C=C.C, C_D=C.D,
+             Ts=1e-3)
+    rc = main(["design", str(path), "--method", "hinf", "--preview", "5", "--q-order", "2",
+               "--q-tune"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and err[0].startswith("mimoilc: error: SB10DD found no")
+    assert "unit circle at z = -1" in err[0] and "Q(-1) = 0" in err[0]

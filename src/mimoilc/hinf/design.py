@@ -163,6 +163,7 @@ from mimoilc.hinf.convex import design_hinf_convex
 from mimoilc.hinf.limits import blas_one_thread, require_hinf_size
 from mimoilc.hinf.plant import (
     SB10DD_INFO,
+    circle_zero_note,
     generalised_plant,
     markov_delay,
     measurement_rho,
@@ -238,7 +239,9 @@ def _substitution(sp: StateSpaceModel, preview: int, Q: ZeroPhaseFilter, weight_
             raise DesignError(f"SB10DD: {SB10DD_INFO[res]} (info={res})")
         hi *= 2.0
     if K is None:
-        raise DesignError(f"SB10DD found no admissible controller up to gamma = {hi:g}")
+        why = circle_zero_note(sp1, b_eps, a_q, b_eps.size == a_q.size == 1 == b_eps[0] / a_q[0])
+        raise DesignError(f"SB10DD found no admissible controller up to gamma = {hi:g}"
+                          + (f": {why}" if why else ""))
     lo = 1e-8 * hi
     n_iter += 1
     res = solve_sb10dd(A, B, C, D, m1, ncon, nmeas, lo)
