@@ -1,44 +1,48 @@
 """E3 and E8 of models on the unit circle in one chunked pass (the criteria's fast route).
 
 :func:`loop_sigma_unit` evaluates ``|q_c|^2 sigma_max(I - z^p Lbar SP)`` on ``z = e^{jw}``
-chunk by chunk (:data:`CHUNK` frequencies, work buffers reused): one ``e^{jw}``
-for ``SP``, ``Lbar``, the preview and ``Q``; each model as the modal sum of a
-:class:`UnitPlan` (a :class:`~mimoilc.core.modal_sum.SumPlan` with ``D`` as a row of ones: one
-matrix product per chunk); since ``|z^p| = 1``, ``sigma_max(I - z^p X) = sigma_max(X -
-conj(z)^p I)``, so the preview changes the diagonal only; for 2x2 loops the closed-form
-``sigma_max`` in place (the SVD where squares would overflow), other shapes by
-:func:`~mimoilc.core.linalg.loop_sigma_entries`; ``|q_c|^2`` by the operations of
-:meth:`~mimoilc.core.filters.ZeroPhaseFilter.gain_on_circle`, per chunk. One thread: the
-calling one, with one BLAS thread.
+chunk by chunk (:data:`CHUNK` frequencies, work buffers reused). The entries of ``SP`` and
+``Lbar`` come from the modal sum of a :class:`UnitPlan` (a
+:class:`~mimoilc.core.modal_sum.SumPlan` with ``D`` as a row of ones), by one of two routes:
 
-Where the time goes (the printer, 10^5 frequencies, one pass about 55 ms; ``perf`` samples of
-the pass): numpy's complex reciprocal 17 %, the two ``zgemm`` products 20 % (kernel 11 %,
-packing the basis 7 %, zeroing the output 2 %), the complex subtraction ``z - lambda`` 8 %,
-complex products (powers, loop, ``Q``) 8 %, ``cos``/``sin`` 4.5 %, the rest numpy's per-call
-overhead (about 100 calls per chunk) and small real operations.
+* uniform grids of at least :data:`ARC_MIN_POINTS` points (``default_grid``, ``linspace``;
+  :func:`~mimoilc.core.arc_series.uniform_step`): the shared power series of
+  :mod:`~mimoilc.core.arc_series` on arcs of :data:`~mimoilc.core.arc_series.SPAN` points,
+  each chunk's product to the highest degree its arcs need, the arcs near a pole and the
+  points after the last whole arc by the direct pass; the points (for the preview and ``Q``)
+  as ``z0 (1 + v)`` from the arcs' centres and the shared offsets;
+* other grids: the direct pass, one ``e^{jw}`` per point for ``SP``, ``Lbar``, the preview and
+  ``Q``, the functions per point and one matrix product per chunk.
 
-Measured and not used (CPU time of the pass, 10th percentile of 60-80 runs interleaved with
-this one on the shared machine, unless stated): a second thread for long grids (the previous
-default), slower on an idle machine (78 ms wall against 55.6 ms for one thread, 10^5 points)
-and, best of runs, on a busy one (wall 188 against 159 ms at 10^5 points, 1.30 against 1.04 s
-at 10^6; CPU 12 % and 4 % more), likely because the pass is a few thousand short numpy calls,
-between which two threads trade the GIL. Chunks of 1024 / 2048 / 8192 frequencies (+31 /
-+22 %: per-call overhead; +6 %: the basis leaves the cache). The residue sums as a real ``dgemm``
-on the (re, im) view (+8 %: the packing moves the same bytes, and recombining real and
-imaginary parts costs what the kernel saves). Powers by doubling (+4 %), ``|q_c|^2`` of all
-sections as one real product with ``[1, z, z^2]`` (+3 %), the 2x2 algebra into preallocated
-buffers (+1 %), the subtraction and reciprocal in blocks of 2-8 modes (+3 %): fewer operations
-or calls, not less time; ``|q_c|^2`` on the whole grid at once (+13 %: memory traffic).
-First-order terms as ``conj(z - lambda) / |z - lambda|^2`` in real arithmetic: from the
-complex differences +48 % for the modes alone; the whole pass in real planes (differences by a
-product, loop algebra in real arithmetic) +24 %, best of 30. The printer's ``SP`` and ``Lbar``
-share no pole (closest 0.0075 apart), so there is no shared reciprocal to reuse. None of these
-numpy variants beats this pass; about 40 ms would likely need a compiled kernel (subtraction,
-reciprocal and sums fused per point), which the project does not use.
+Then, since ``|z^p| = 1``, ``sigma_max(I - z^p X) = sigma_max(X - conj(z)^p I)`` (the preview
+on the diagonal); for 2x2 loops the closed-form ``sigma_max`` in place (the SVD where squares
+would overflow), other shapes by :func:`~mimoilc.core.linalg.loop_sigma_entries`; ``|q_c|^2``
+as :meth:`~mimoilc.core.filters.ZeroPhaseFilter.gain_on_circle`, per chunk. One thread (the
+calling one, one BLAS thread).
+
+Where the time goes (the printer, 10^5 frequencies; ``cProfile`` of the series route on the
+shared machine, about 46 ms a pass under the profiler): the closed-form 2x2 ``sigma_max`` with
+the loop product 29 %, ``|q_c|^2`` 17 %, the series at the points (the products with the
+basis) 17 %, the series' coefficients 15 %, the uniform-grid check 6 %, the arcs near the
+printer's poles by the direct pass 6 % (1 % and 2 % of the arcs of ``SP`` and ``Lbar``), the
+rest slicing and per-call overhead. Most chunks need degree 6-7 (chunks next to the
+resonances 15-18). The direct pass (``perf``): the complex reciprocal 17 %, the products 20 %,
+``z - lambda`` 8 %, complex products 8 %, ``cos``/``sin`` 4.5 %, the rest per-call overhead.
+
+Measured and not used (CPU time, interleaved runs). Series route: the loop matrix
+``Lbar SP - conj(z)^p I`` as a series (Cauchy products of the entries' series: 7.4 ms for the
+printer's arcs, what they save in the 4-row product and the 2x2 product); the powers' series
+as one product with a binomial table (slower); the coefficients copied to ``(entries, arcs,
+degree)`` (page faults); arcs of 33-65 points (slower; 97-257 points with degree 16-20 within
+noise); chunks of 2048 (slower) or 8192-16384 points (within noise). Direct pass: a second
+thread (slower idle and busy: the GIL between short numpy calls); chunks of 1024 / 2048 / 8192
+(+31 / +22 / +6 %); the residue sums as a real ``dgemm`` (+8 %); powers by doubling (+4 %);
+``|q_c|^2`` as one real product (+3 %) or on the whole grid (+13 %); blocked reciprocals
+(+3 %); first-order terms in real arithmetic (+48 %); the whole pass in real planes (+24 %).
 
 :func:`loop_sigma_models` is the criteria's entry (``None`` where the route does not apply).
 Tests: ``tests/core/test_unit_sum.py`` (dense solves per frequency, python-control, 128-bit
-ball arithmetic).
+ball arithmetic) and ``tests/core/test_arc_series.py`` (the series route).
 """
 
 from __future__ import annotations
@@ -286,8 +290,7 @@ def _run(sp_plan, lbar_plan, shape, preview, sections, z, out):
 
 
 def _exact_arcs(up, served, w, span, out):
-    """The entries ``out`` (``(p q, arcs * span)``) on the arcs not served by the series
-    (``~served``) by the exact basis at ``e^{j w}``."""
+    """The entries ``out`` (``(p q, arcs * span)``) on the arcs ``~served`` at ``e^{j w}``."""
     hard = np.flatnonzero(~served)
     if not hard.size:
         return
@@ -298,10 +301,8 @@ def _exact_arcs(up, served, w, span, out):
 
 
 def _run_arcs(sp_plan, lbar_plan, shape, preview, sections, w, step, out):
-    """:func:`loop_sigma_unit` on a uniform grid ``w`` (step ``step``): the entries by the arc
-    series of :mod:`~mimoilc.core.arc_series` (each chunk to the highest degree its arcs
-    need; arcs near a pole exactly), the points as ``z0 (1 + v)``, the points after the last
-    whole arc by :func:`_run`."""
+    """:func:`loop_sigma_unit` on a uniform grid ``w`` (step ``step``) by the arc series (see
+    the module docstring); the points after the last whole arc by :func:`_run`."""
     basis = arc_basis(step)
     span, h, P = basis.span, basis.span // 2, basis.degree
     per = max(1, CHUNK // span)  # arcs per chunk
