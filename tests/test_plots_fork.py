@@ -26,10 +26,10 @@ def _font_fds(path):
     return out
 
 
-def _child_moves_parent_offset(forget: bool) -> bool:
+def _child_moves_parent_offset(forget: bool, reopen: bool = False) -> bool:
     """The parent parses a label with this thread's shared mathtext parser (the cached result
     names its fonts, which hold the font file open); after a fork the child (after
-    ``forget_fonts`` if asked) parses it again and loads other glyphs through the fonts it
+    ``forget_fonts`` or ``reopen_fonts`` if asked) parses it again and loads other glyphs through the fonts it
     names. True if that moved the offset of the parent's descriptor of the font file."""
     plots.import_matplotlib()
     from matplotlib import font_manager as fm
@@ -50,6 +50,8 @@ def _child_moves_parent_offset(forget: bool) -> bool:
         try:
             if forget:
                 plots.forget_fonts()
+            if reopen and not plots.reopen_fonts():
+                os._exit(3)
             # the same label again (a cached parse: its glyphs name their fonts), then other
             # glyphs through those fonts, as a drawing would load them
             out = _speed._mathtext().parse(r"$\mathdefault{10^{0}}$", 100, prop)
@@ -58,7 +60,8 @@ def _child_moves_parent_offset(forget: bool) -> bool:
                     font.load_char(c)
         finally:
             os._exit(0)
-    os.waitpid(pid, 0)
+    _, status = os.waitpid(pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 0, "the child parsed and loaded its glyphs"
     return os.lseek(fds[0], 0, os.SEEK_CUR) != 0
 
 
@@ -78,3 +81,44 @@ def test_forget_fonts_empties_the_caches():
     fm.get_font(fm.findfont("DejaVu Sans"))
     plots.forget_fonts()
     assert fm._get_font.cache_info().currsize == 0
+
+
+def test_reopen_fonts_leaves_the_parents_offset_alone():
+    """The helper's way: the inherited fonts (and the parse that names them) are kept, their
+    files reopened under the same descriptor numbers, so the child's reads move only its own
+    offset."""
+    assert not _child_moves_parent_offset(forget=False, reopen=True)
+
+
+def test_reopen_fonts_keeps_numbers_offsets_and_other_files(tmp_path):
+    """Each font descriptor keeps its number and offset; a font file opened for writing and
+    other files are left alone (the same open file description as before)."""
+    font = tmp_path / "a.ttf"
+    font.write_bytes(bytes(range(256)))
+    other = tmp_path / "b.txt"
+    other.write_bytes(b"x" * 100)
+    r = os.open(font, os.O_RDONLY)
+    w = os.open(font, os.O_WRONLY)
+    o = os.open(other, os.O_RDONLY)
+    try:
+        for fd in (r, w, o):
+            os.lseek(fd, 17, os.SEEK_SET)
+        pid = os.fork()
+        if pid == 0:
+            code = 1
+            try:
+                if plots.reopen_fonts():
+                    os.lseek(r, 99, os.SEEK_SET)  # the child's own description
+                    os.lseek(w, 55, os.SEEK_SET)  # shared with the parent
+                    os.lseek(o, 66, os.SEEK_SET)  # shared with the parent
+                    code = 0 if os.read(r, 1) == bytes([99]) else 2
+            finally:
+                os._exit(code)
+        _, status = os.waitpid(pid, 0)
+        assert os.waitstatus_to_exitcode(status) == 0
+        assert os.lseek(r, 0, os.SEEK_CUR) == 17  # not moved by the child's read
+        assert os.lseek(w, 0, os.SEEK_CUR) == 55
+        assert os.lseek(o, 0, os.SEEK_CUR) == 66
+    finally:
+        for fd in (r, w, o):
+            os.close(fd)

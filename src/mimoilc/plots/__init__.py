@@ -33,11 +33,12 @@ from mimoilc.plots._speed import (  # noqa: F401 - PNG_OPTIONS, MAX_POINTS, _thi
     _savefig,
     _thin,
     forget_fonts,
+    reopen_fonts,
     warm_up,
 )
 
 __all__ = ["plot_curves", "plot_trial_norms", "plot_signals", "plot_bode", "plot_distribution",
-           "import_matplotlib", "warm_up", "forget_fonts"]
+           "import_matplotlib", "warm_up", "forget_fonts", "reopen_fonts"]
 
 
 def import_matplotlib():

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["warm_up"]
+__all__ = ["warm_up", "forget_fonts", "reopen_fonts"]
 
 #: PNG encoder options: zlib level 3 instead of 6 encodes a figure in about two thirds of the
 #: time, for files about 7 % larger (lossless either way: the same pixels).
@@ -124,6 +124,57 @@ def forget_fonts() -> None:
         clear = getattr(getattr(obj, name, None), "cache_clear", None)
         if clear is not None:
             clear()
+
+
+#: The font files :func:`reopen_fonts` gives a process its own descriptions of.
+FONT_SUFFIXES = (".ttf", ".otf", ".ttc", ".afm", ".pfa", ".pfb")
+
+
+def reopen_fonts() -> bool:
+    """Give this (forked) process its own open file descriptions of the font files it inherited.
+
+    The cheap alternative to :func:`forget_fonts` for a process forked from one that has drawn
+    (the figure worker's helper): every descriptor of a font file opened for reading is replaced
+    (``dup2``, same number, same offset) by a fresh ``open`` of the same file, whose offset is
+    this process' alone. The fonts, their glyph caches and the parsed tick labels stay usable,
+    nothing is parsed or loaded again. Linux only (``/proc/self/fd``).
+
+    Returns
+    -------
+    bool
+        ``True`` if every font descriptor was replaced; ``False`` (nothing to rely on: call
+        :func:`forget_fonts`) where ``/proc/self/fd`` is missing or a replacement failed.
+
+    Examples
+    --------
+    >>> isinstance(reopen_fonts(), bool)
+    True
+    """
+    import fcntl
+
+    fds = "/proc/self/fd"
+    try:
+        names = os.listdir(fds)
+    except OSError:
+        return False
+    for name in names:
+        fd = int(name)
+        try:
+            path = os.readlink(f"{fds}/{name}")
+            if (not path.lower().endswith(FONT_SUFFIXES)
+                    or fcntl.fcntl(fd, fcntl.F_GETFL) & os.O_ACCMODE != os.O_RDONLY):
+                continue
+            fresh = os.open(path, os.O_RDONLY | os.O_CLOEXEC)
+        except OSError:
+            continue  # (the listing's own descriptor, or one closed meanwhile)
+        try:
+            os.lseek(fresh, os.lseek(fd, 0, os.SEEK_CUR), os.SEEK_SET)
+            os.dup2(fresh, fd, inheritable=os.get_inheritable(fd))
+        except OSError:
+            return False
+        finally:
+            os.close(fresh)
+    return True
 
 
 def warm_up() -> None:

@@ -7,9 +7,10 @@ figures that pile up (the printer's trial figures come together after the last d
 the comparison figures may still be waiting) use both cores once the main process has finished
 its own work. At most one helper runs; the worker relays its report to the main process, so the
 main process sees one worker either way. A helper that cannot start or dies without a report
-leaves its job to the worker (drawn there, the same file). The helper forgets the fonts it
-inherited (:func:`mimoilc.plots.forget_fonts`: a forked process shares the file offsets of its
-parent's open font files), dies with the worker (``PR_SET_PDEATHSIG`` on Linux), and the worker
+leaves its job to the worker (drawn there, the same file). The helper opens the font files it
+inherited anew (:func:`mimoilc.plots.reopen_fonts`: a forked process shares the file offsets of
+its parent's open font files; the worker's fonts and parsed tick labels stay usable, so a
+helper draws a figure in about the worker's time), dies with the worker (``PR_SET_PDEATHSIG`` on Linux), and the worker
 kills and reaps it before it ends (also on ``SIGTERM``, which the main process sends when it
 aborts), so no process outlives the worker and no file is written after it ended.
 """
@@ -124,7 +125,10 @@ class _Helper:
                 signal.signal(signal.SIGTERM, signal.SIG_DFL)
                 _die_with_parent()
                 if os.getppid() == parent:  # (the worker may have ended before the prctl)
-                    plots.forget_fonts()
+                    # its own descriptions of the font files (the worker's parsed labels and
+                    # glyphs stay usable); where that is not possible, fonts loaded anew
+                    if not plots.reopen_fonts():
+                        plots.forget_fonts()
                     msg = _draw(job)
                     try:
                         data = pickle.dumps(msg)
