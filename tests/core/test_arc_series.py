@@ -195,6 +195,15 @@ def test_arcs_near_poles_are_refused(rng):
 
 
 # ------------------------------------------------------------------ E3 through the route
+def _served(m, w):
+    """The fraction of the grid's whole arcs the series serve for the model ``m``."""
+    basis = ar.arc_basis(ar.uniform_step(w))
+    n_arcs = w.size // basis.span
+    z0 = unit_points(w[basis.span // 2:n_arcs * basis.span:basis.span])
+    degree = ar.arc_coefficients(us.unit_plan_of(m, w.size), z0, basis.r)[1]
+    return float(np.mean(degree <= basis.degree))
+
+
 def _direct(sp, L, Q, w):
     plans = [us.unit_plan_of(m, w.size) for m in (sp, L.lbar)]
     out = np.empty(w.size)
@@ -223,12 +232,13 @@ def test_e3_on_uniform_grids_matches_direct_pass_and_control(rng, p, preview, wi
     sp = random_stable_model(rng, 8, p, p, radius=0.97)
     L = PreviewFilter(random_stable_model(rng, 6, p, p, radius=0.9), preview)
     Q = ZeroPhaseFilter.butterworth(3, 0.4, p, 1e-3) if with_q else None
-    w = np.linspace(0.0, np.pi, 30 * ar.SPAN + 11)
-    assert w.size >= us.ARC_MIN_POINTS and ar.uniform_step(w) is not None
+    w = np.linspace(0.0, np.pi, us.ARC_MIN_POINTS + 11)
+    assert w.size % ar.SPAN and ar.uniform_step(w) is not None
+    assert _served(sp, w) > 0.5 and _served(L.lbar, w) > 0.5  # the series route, mostly
     got = us.loop_sigma_models(sp, L, Q, w)[1]
     ref = _direct(sp, L, Q, w)
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * ref.max())
-    idx = np.r_[0:30, 1000:1030, w.size - 30:w.size]
+    idx = np.r_[0:30, 5000:5030, w.size - 30:w.size]
     ctrl = _control_e3(sp, L, Q, w[idx])
     assert np.abs(got[idx] - ctrl).max() <= 1e-12 * ctrl.max()
     np.testing.assert_array_equal(e3(sp, L, Q, w).values, got)
@@ -241,6 +251,7 @@ def test_e3_lightly_damped_loop(rng):
     L = PreviewFilter(jordan_model(rng, [(0.0, 6), (0.5, 2)], 2, 2), 3)
     Q = ZeroPhaseFilter.butterworth(2, 0.3, 2, 1e-3)
     w = np.linspace(0.0, np.pi, 40_000)
+    assert 0.5 < _served(sp, w) < 1
     got = us.loop_sigma_models(sp, L, Q, w)[1]
     ref = _direct(sp, L, Q, w)
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * ref.max())

@@ -264,13 +264,13 @@ def test_chunks_give_the_values_of_separate_calls(rng, uniform):
     steps differ from the whole's by an ulp, which moves values below 1e-9 of the maximum by
     up to 3e-14 relative (cancellation in ``I - L SP`` and the stop band of ``Q``)."""
     sp, L, Q = _loop(rng, 2)
-    n = 3 * us.CHUNK + 17
     if uniform:
-        w = np.linspace(0.0, np.pi, n)
         c = (us.CHUNK // arc_series.SPAN) * arc_series.SPAN
-        cuts = [0, c, 2 * c, w.size]
+        parts = -(-us.ARC_MIN_POINTS // c)  # chunks per part
+        w = np.linspace(0.0, np.pi, 2 * parts * c + 17)
+        cuts = [0, parts * c, w.size]
     else:
-        w = np.pi * np.linspace(0.0, 1.0, n) ** 1.01
+        w = np.pi * np.linspace(0.0, 1.0, 3 * us.CHUNK + 17) ** 1.01
         assert arc_series.uniform_step(w) is None
         cuts = [0, 5, us.CHUNK - 3, us.CHUNK + 1, 2 * us.CHUNK + 11, w.size]
     plans = [us.unit_plan_of(m, w.size) for m in (sp, L.lbar)]

@@ -65,8 +65,9 @@ __all__ = ["UnitPlan", "unit_plan", "unit_plan_of", "loop_sigma_unit", "loop_sig
 
 #: Frequencies per chunk (measured best of 1024-8192 on the printer; see the module docstring).
 CHUNK = 4096
-#: Uniform grids of at least this many points take the arc series (:func:`_run_arcs`).
-ARC_MIN_POINTS = 2048
+#: Uniform grids of at least this many points take the arc series (:func:`_run_arcs`;
+#: measured break-even on the printer and a random 2x2 loop: 2x slower at 2048 points).
+ARC_MIN_POINTS = 16384
 
 
 @dataclass
