@@ -264,3 +264,55 @@ def test_non_uniform_grids_take_the_direct_pass(rng):
     w = np.unique(np.r_[np.geomspace(1e-4, np.pi, 5000), 0.0])
     np.testing.assert_array_equal(us.loop_sigma_models(sp, L, None, w)[1],
                                   _direct(sp, L, None, w))
+
+
+def _flint_response(m, w, prec=128):
+    """``C (e^{jw} I - A)^-1 B + D`` in ``prec``-bit ball arithmetic, rounded, (n, p, q)."""
+    old = flint.ctx.prec
+    flint.ctx.prec = prec
+    try:
+        def mat(M):
+            return flint.acb_mat([[flint.acb(float(x)) for x in row] for row in np.asarray(M)])
+
+        A, B, C, D = (mat(x) for x in (m.A, m.B, m.C, m.D))
+        eye = flint.acb_mat([[int(i == j) for j in range(m.n_states)]
+                             for i in range(m.n_states)])
+        out = []
+        for wk in w:
+            H = C * (eye * flint.acb(0, float(wk)).exp() - A).solve(B) + D
+            out.append([[complex(float(e.real.mid()), float(e.imag.mid())) for e in row]
+                        for row in H.tolist()])
+    finally:
+        flint.ctx.prec = old
+    return np.array(out)
+
+
+def test_printer_e3_against_direct_pass_and_128_bit():
+    """The printer (SP, the MIMO ZPETC L, the tuned 3rd-order Q) on 10^5 frequencies: the
+    series route against the direct pass (1e-12 absolute: E3 is at most 3.2e-3, so both show
+    the rounding of ``I - L SP`` at the scale of ``I``), and both against E3 from 128-bit
+    solves at 60 frequencies (evenly spread and at the largest differences): norm-wise no
+    worse than python-control (the criterion of ``test_unit_sum``'s long grid). Measured here:
+    series 4.2e-11, direct pass 2.7e-11 at these frequencies (the bench's 200: 4.1e-11 and
+    5.3e-11): both the rounding of the modal forms' sums, which the series share."""
+    from mimoilc.analysis.qtuning import tune_q
+    from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
+    from mimoilc.studies.printer.study import printer_setup
+
+    su = printer_setup()
+    sp = su.sp_model
+    L = design_mimo_zpetc(sp).filter
+    Q = tune_q(su.frf_SP, L, 3).filter
+    w = np.linspace(0.0, np.pi, 100_000)
+    assert _served(sp, w) > 0.9 and _served(L.lbar, w) > 0.9
+    got = e3(sp, L, Q, w).values
+    ref = _direct(sp, L, Q, w)
+    diff = np.abs(got - ref)
+    assert diff.max() <= 1e-12  # E3 <= 3.2e-3: the rounding of I - L SP, at the scale of I
+    idx = np.unique(np.r_[np.argsort(diff)[-30:], np.linspace(0, w.size - 1, 30).astype(int)])
+    X = np.eye(2) - np.exp(1j * L.preview * w[idx])[:, None, None] * (
+        _flint_response(L.lbar, w[idx]) @ _flint_response(sp, w[idx]))
+    exact = Q.scalar_response(w[idx]) * np.linalg.svd(X, compute_uv=False)[:, 0]
+    err_series = np.abs(got[idx] - exact).max() / exact.max()
+    ctrl = _control_e3(sp, L, Q, w[idx])
+    assert err_series <= max(np.abs(ctrl - exact).max() / exact.max(), 1e-13)
