@@ -316,3 +316,18 @@ def test_printer_e3_against_direct_pass_and_128_bit():
     err_series = np.abs(got[idx] - exact).max() / exact.max()
     ctrl = _control_e3(sp, L, Q, w[idx])
     assert err_series <= max(np.abs(ctrl - exact).max() / exact.max(), 1e-13)
+
+
+def test_blocks_of_arcs_give_the_values_of_one_block(rng, monkeypatch):
+    """The coefficients computed block by block (one chunk of arcs per block) give the values
+    of one block for the whole grid, to rounding (a product's last columns may round
+    differently in the BLAS kernel)."""
+    sp = _lightly_damped(rng, 2, 1e-3)
+    L = PreviewFilter(random_stable_model(rng, 6, 2, 2, radius=0.9), 2)
+    Q = ZeroPhaseFilter.butterworth(3, 0.4, 2, 1e-3)
+    w = np.linspace(0.0, np.pi, 5 * us.CHUNK + 123)
+    monkeypatch.setattr(us, "ARC_MIN_POINTS", 1000)
+    whole = us.loop_sigma_models(sp, L, Q, w)[1]
+    monkeypatch.setattr(us, "ARC_BLOCK", 1)
+    blocks = us.loop_sigma_models(sp, L, Q, w)[1]
+    np.testing.assert_allclose(blocks, whole, rtol=1e-13, atol=1e-15 * whole.max())

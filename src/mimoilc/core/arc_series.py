@@ -39,8 +39,18 @@ when every ``w_i`` is within :data:`GRID_ULPS` ulps (of the grid's largest ``|w|
 ``|z - lam| >= r (1/T_max - 1)``: the difference is of the order of the direct evaluation's own
 rounding of ``e^{jw}`` (which moves ``z`` by about 1e-16) times a few.
 
+Measured and not used (CPU time, interleaved runs on the printer's E3): the loop matrix
+``Lbar SP - conj(z)^p I`` as a series (Cauchy products of the entries' series: 7.4 ms for the
+printer's arcs, what they save in the 4-row product and the 2x2 product); the powers' series
+as one product with a binomial table (slower); the coefficients copied to ``(entries, arcs,
+degree)`` (page faults of the fresh array); arcs of 33-65 points (slower; 97-257 points with
+degree 16-20 within noise of each other); the series below 16384 points (slower than the
+direct pass: few arcs are far enough from the poles); chunks of 2048 points (slower) or
+8192-16384 (within noise).
+
 Tests: ``tests/core/test_arc_series.py`` (the bound against 128-bit arithmetic, entries
-against dense solves per frequency, grids accepted and refused).
+against dense solves per frequency, grids accepted and refused, E3 against the direct pass,
+python-control and 128-bit solves).
 """
 
 from __future__ import annotations

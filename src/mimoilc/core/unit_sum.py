@@ -29,13 +29,8 @@ rest slicing and per-call overhead. Most chunks need degree 6-7 (chunks next to 
 resonances 15-18). The direct pass (``perf``): the complex reciprocal 17 %, the products 20 %,
 ``z - lambda`` 8 %, complex products 8 %, ``cos``/``sin`` 4.5 %, the rest per-call overhead.
 
-Measured and not used (CPU time, interleaved runs). Series route: the loop matrix
-``Lbar SP - conj(z)^p I`` as a series (Cauchy products of the entries' series: 7.4 ms for the
-printer's arcs, what they save in the 4-row product and the 2x2 product); the powers' series
-as one product with a binomial table (slower); the coefficients copied to ``(entries, arcs,
-degree)`` (page faults); arcs of 33-65 points (slower; 97-257 points with degree 16-20 within
-noise); chunks of 2048 (slower) or 8192-16384 points (within noise). Direct pass: a second
-thread (slower idle and busy: the GIL between short numpy calls); chunks of 1024 / 2048 / 8192
+Measured and not used (CPU time, interleaved runs; the series route's in
+:mod:`~mimoilc.core.arc_series`). Direct pass: a second thread (slower idle and busy: the GIL between short numpy calls); chunks of 1024 / 2048 / 8192
 (+31 / +22 / +6 %); the residue sums as a real ``dgemm`` (+8 %); powers by doubling (+4 %);
 ``|q_c|^2`` as one real product (+3 %) or on the whole grid (+13 %); blocked reciprocals
 (+3 %); first-order terms in real arithmetic (+48 %); the whole pass in real planes (+24 %).
@@ -68,6 +63,8 @@ CHUNK = 4096
 #: Uniform grids of at least this many points take the arc series (:func:`_run_arcs`;
 #: measured break-even on the printer and a random 2x2 loop: 2x slower at 2048 points).
 ARC_MIN_POINTS = 16384
+#: Chunks of arcs whose series coefficients are computed together (bounds their memory).
+ARC_BLOCK = 64
 
 
 @dataclass
@@ -248,9 +245,8 @@ def _gain(sections: list, zc: np.ndarray) -> np.ndarray:
 
 
 def _buffers(rows: list, m0: int):
-    """Flat work buffers of ``rows[i] * m0`` complex numbers each and a ``(2, 4, m0)`` one
-    for the 2x2 algebra, cut from one per-thread buffer (fresh megabytes cost ~1000 page
-    faults a call)."""
+    """Flat buffers of ``rows[i] * m0`` complex numbers and a ``(2, 4, m0)`` one (2x2 algebra)
+    cut from one per-thread buffer (fresh megabytes cost ~1000 page faults a call)."""
     rows = list(rows) + [8]
     buf = getattr(_LOCAL, "buf", None)
     if buf is None or buf.size < sum(rows) * m0:
@@ -310,26 +306,30 @@ def _run_arcs(sp_plan, lbar_plan, shape, preview, sections, w, step, out):
     n_arcs = w.size // span
     m0 = per * span
     z0 = unit_points(w[h:n_arcs * span:span])
-    series = [(up, *arc_coefficients(up, z0, basis.r, P)) for up in (sp_plan, lbar_plan)]
     (G, Le, Z), loop = _buffers([sp_plan.W.shape[0], lbar_plan.W.shape[0], 1], m0)
     opv = 1.0 + basis.v
+    block = ARC_BLOCK * per  # arcs whose coefficients are held at once (memory O(block))
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        for a0 in range(0, n_arcs, per):
-            na = min(per, n_arcs - a0)
-            s0, m = a0 * span, na * span
-            zz = Z[:m]
-            np.multiply(z0[a0:a0 + na, None], opv, out=zz.reshape(na, span))
-            zc = np.conj(zz)
-            rows = []
-            for (up, E, degree), buf in zip(series, (G, Le)):
-                d = degree[a0:a0 + na]
-                served = d <= P
-                top = int(d[served].max()) if served.any() else 0
-                x = arc_values(E[:, a0:a0 + na, :top + 1], basis,
-                               buf[:up.W.shape[0] * m].reshape(-1, m))
-                _exact_arcs(up, served, w[s0:s0 + m], span, x)
-                rows.append(x)
-            out[s0:s0 + m] = _finish(rows[1], rows[0], zz, zc, shape, preview, sections, loop)
+        for b0 in range(0, n_arcs, block):
+            series = [(up, *arc_coefficients(up, z0[b0:b0 + block], basis.r, P))
+                      for up in (sp_plan, lbar_plan)]
+            for a0 in range(b0, min(b0 + block, n_arcs), per):
+                na = min(per, n_arcs - a0)
+                s0, m, c0 = a0 * span, na * span, a0 - b0
+                zz = Z[:m]
+                np.multiply(z0[a0:a0 + na, None], opv, out=zz.reshape(na, span))
+                zc = np.conj(zz)
+                rows = []
+                for (up, E, degree), buf in zip(series, (G, Le)):
+                    d = degree[c0:c0 + na]
+                    served = d <= P
+                    top = int(d[served].max()) if served.any() else 0
+                    x = arc_values(E[:, c0:c0 + na, :top + 1], basis,
+                                   buf[:up.W.shape[0] * m].reshape(-1, m))
+                    _exact_arcs(up, served, w[s0:s0 + m], span, x)
+                    rows.append(x)
+                out[s0:s0 + m] = _finish(rows[1], rows[0], zz, zc, shape, preview, sections,
+                                         loop)
     rest = n_arcs * span
     if rest < w.size:
         _run(sp_plan, lbar_plan, shape, preview, sections, unit_points(w[rest:]), out[rest:])
