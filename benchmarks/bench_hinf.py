@@ -71,6 +71,8 @@ def busy_cores(n: int):
     finally:
         stop.set()
         for p in procs:
+            if p.pid is None:  # never started (start() of an earlier worker failed)
+                continue
             p.join(timeout=5.0)
             if p.is_alive():
                 p.terminate()

@@ -17,6 +17,7 @@ from conftest import pid_motion_stage, point_to_point_reference
 
 import mimoilc as mi
 from mimoilc.analysis.qtuning import tune_q
+from mimoilc.hinf.design import HinfAccuracyWarning
 
 
 @pytest.fixture(scope="module")
@@ -148,3 +149,18 @@ def test_cli_says_what_to_do(pid_chain, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and err[0].startswith("mimoilc: error: SB10DD found no")
     assert "unit circle at z = -1" in err[0] and "Q(-1) = 0" in err[0]
+
+
+def test_zero_on_the_circle_warning_names_it():
+    """Without integrators (lead controllers) SB10DD returns a filter at a level near the bound
+    on the same kind of plant: the filter cannot beat 1 (E3 recomputed at w = pi) and the
+    warning says why, with the achieved value's digits (not rounded to 1)."""
+    from conftest import mass_chain_sp
+
+    sp = mass_chain_sp()
+    with pytest.warns(HinfAccuracyWarning, match="unit circle at z = -1") as rec:
+        d = mi.design(sp, "hinf", preview=5)
+    # at w = pi directly: sigma_max(I - L SP) with the filter's and the plant's responses
+    E = np.eye(3) - d.filter.freqresp(np.array([np.pi]))[0] @ sp.freqresp(np.array([np.pi]))[0]
+    assert np.linalg.norm(E, 2) >= 1.0 - 1e-9 and d.achieved_norm >= 1.0 - 1e-9
+    assert f"achieves {d.weighted_norm:.7g}" in str(rec[0].message)

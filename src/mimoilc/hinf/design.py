@@ -160,10 +160,9 @@ from mimoilc.core.scaling import normalise, rescale_filter
 from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.errors import DesignError, OptionError
 from mimoilc.hinf.convex import design_hinf_convex
-from mimoilc.hinf.limits import blas_one_thread, require_hinf_size
+from mimoilc.hinf.limits import blas_one_thread, circle_zero_note, require_hinf_size
 from mimoilc.hinf.plant import (
     SB10DD_INFO,
-    circle_zero_note,
     generalised_plant,
     markov_delay,
     measurement_rho,
@@ -223,6 +222,7 @@ def _substitution(sp: StateSpaceModel, preview: int, Q: ZeroPhaseFilter, weight_
     A, B, C, D, m1 = generalised_plant(sp1, p_eff, W, rho)
     ncon, nmeas = q_in, p_out
 
+    is_identity = bool(b_eps.size == a_q.size == 1 and b_eps[0] == a_q[0])  # Q = I
     # gamma iteration. X = 0 achieves ||W||_inf, so any gamma above it is feasible.
     w_chk = np.linspace(0.0, np.pi, 4097)
     g_T1 = float(np.max(np.abs(poly_fr(b_eps, w_chk) / poly_fr(a_q, w_chk)) ** 2))
@@ -239,7 +239,7 @@ def _substitution(sp: StateSpaceModel, preview: int, Q: ZeroPhaseFilter, weight_
             raise DesignError(f"SB10DD: {SB10DD_INFO[res]} (info={res})")
         hi *= 2.0
     if K is None:
-        why = circle_zero_note(sp1, b_eps, a_q, b_eps.size == a_q.size == 1 == b_eps[0] / a_q[0])
+        why = circle_zero_note(sp1, b_eps, a_q, is_identity)
         raise DesignError(f"SB10DD found no admissible controller up to gamma = {hi:g}"
                           + (f": {why}" if why else ""))
     lo = 1e-8 * hi
@@ -277,9 +277,11 @@ def _substitution(sp: StateSpaceModel, preview: int, Q: ZeroPhaseFilter, weight_
     if reduce:
         lbar = lbar.minimal()
     if solved.norm < lo * (1.0 - 1e-6):
+        why = circle_zero_note(sp1, b_eps, a_q, is_identity)  # a zero on the circle: say so
         warnings.warn(  # stacklevel: the caller of design_hinf (-> _design_routes -> here)
             f"SB10DD could not certify levels below {hi:.4g} (gamma / ||W|| = {hi / g_T1:.2g}); "
-            f"the filter achieves {solved.norm:.4g}", HinfAccuracyWarning, stacklevel=4)
+            f"the filter achieves {solved.norm:.7g}" + (f"; {why}" if why else ""),
+            HinfAccuracyWarning, stacklevel=4)
     true_n = verify_design(lbar, preview, sp.freqresp, Q, extra_poles)
     return make_design(
         lbar, preview, gamma=float(hi), achieved=true_n, weighted_norm=solved.norm,
