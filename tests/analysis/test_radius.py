@@ -217,3 +217,33 @@ def test_q_search_beyond_the_dense_size_uses_the_certificate(monkeypatch):
     norm, rho = _dense(sp, L, res.filter, N)
     assert res.finite_check == "bound" and rho < res.finite_radius_below <= 1 - 1e-3
     assert norm > 1  # the norm bound could not have shown it
+
+
+def test_dense_route_tries_the_certificate_when_its_accuracy_decides_nothing(nonmonotone,
+                                                                             monkeypatch):
+    """The dense check whose eigenvalue accuracy decides nothing (forced here: the accuracy
+    made unknown) is decided by a Stein certificate when one exists (rho < 1 on the dense
+    reference), and says what it rests on; without one it stays undecided and says that no
+    certificate was found."""
+    from mimoilc.cli._checks import finite_trial_line
+
+    sp, L, Q, _, rho = nonmonotone
+    real = finite_trial.dense_radius_facts
+
+    def blind(M, block=1, level=1.0):
+        f = real(M, block, level)
+        f.update(error=float("inf"), below=float("inf"), at_least=None, note="forced")
+        return f
+
+    monkeypatch.setattr(finite_trial, "dense_radius_facts", blind)
+    lc = lifted_convergence(sp, L, Q, N, method="dense")
+    assert lc.method == "dense" and lc.radius_check == "bound" and lc.radius_below == 1.0
+    assert lc.converges is True and lc.spectral_radius == pytest.approx(rho, rel=1e-9)
+    assert "Stein certificate" in lc.radius_note and "Arnoldi" not in lc.describe()
+    line = finite_trial_line(lc, N)
+    assert "proved < 1: Stein certificate" in line and "-> converges" in line
+    monkeypatch.setattr(finite_trial, "stein_certificate", lambda tm, level: None)
+    lc = lifted_convergence(sp, L, Q, N, method="dense")
+    assert lc.converges is None and lc.radius_check == "dense"
+    assert "no Stein certificate of rho < 1 was found" in lc.radius_note
+    assert "convergence not certified" in finite_trial_line(lc, N)

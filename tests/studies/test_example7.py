@@ -143,6 +143,11 @@ def test_example7_study_complete(example7_cli_run):
         assert d[name]["q_cutoff_rad_per_sample"] <= d[name][
             "q_cutoff_e_criterion_rad_per_sample"] * (1 + 1e-12)
         assert d[name]["diverged_at_trial"] is None
+    # the H-infinity check (MIMO ZPETC's Q as it is): proved, or the dense accuracy and the
+    # Stein certificate both tried and the basis says so (never a verdict without a proof)
+    h = d["mimo_hinf_same_q"]
+    assert h["finite_trial_converges"] is True or (
+        h["finite_trial_converges"] is None and "no Stein certificate" in h["finite_trial_basis"])
     data = np.load(tmp_path / "example7_data.npz")
     w = data["w"]
     band = (w > 0) & (w < 0.3 * 0.0311 * np.pi * 3)  # below the zero's frequency

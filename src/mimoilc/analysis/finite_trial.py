@@ -159,7 +159,8 @@ class LiftedConvergence:
 
     def _radius_text(self) -> str:
         r = self.spectral_radius
-        est = "not computed" if r is None else f"about {r:.7g} (Arnoldi estimate)"
+        est = ("not computed" if r is None else f"about {r:.7g} (Arnoldi estimate)"
+               if self.method != "dense" else f"about {r:.7g} (dense eigenvalues)")
         if self.radius_check in ("dense", "exact"):  # "exact": built before the accuracy
             why = self.radius_note or "dense eigenvalues"
             return f"{r:.7g} ({why}" + (": too close to 1 to decide)" if self.converges is None
@@ -185,7 +186,10 @@ def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
 
     ``method="dense"`` forms the lifted matrices (the map exact to rounding; its eigenvalues
     decide only with their accuracy, :func:`~mimoilc.analysis.radius.dense_radius_facts`, so
-    a radius within that accuracy of 1 is no verdict): ``O((N q)^3)`` time and
+    a radius within that accuracy of 1 is no verdict unless a Stein certificate then proves
+    ``rho < 1``, :func:`~mimoilc.analysis.radius.stein_certificate`, ``radius_check
+    "bound"``; a strongly non-normal map, e.g. a filter with a large high-frequency gain,
+    has eigenvalues whose accuracy decides nothing): ``O((N q)^3)`` time and
     ``O((N q)^2)`` memory, refused (:class:`ResourceError`, with the estimate) above
     :data:`MAX_DENSE_LIFTED_ORDER` or the memory limit. ``method="operator"`` never forms them
     (:func:`mimoilc.analysis.trialmap.operator_verdict`, ``O(N)`` memory): Lanczos estimates plus
@@ -261,8 +265,32 @@ def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
     M = lifted_operator(sp, L, Q, n_samples)
     norm = float(np.linalg.norm(M, 2))
     lc = LiftedConvergence(int(n_samples), norm, None, "dense", norm, "exact", 0.0)
-    return replace(lc, **_dense_facts(M, q, TrialMap(sp, L, None, n_samples)
-                                      if Q is None else None))
+    lc = replace(lc, **_dense_facts(M, q, TrialMap(sp, L, None, n_samples)
+                                    if Q is None else None))
+    if lc.converges is None:  # the dense accuracy decides nothing: try a proof
+        lc = _stein_after_dense(lc, TrialMap(sp, L, Q, n_samples))
+    return lc
+
+
+def _stein_after_dense(lc: LiftedConvergence, tm: TrialMap) -> LiftedConvergence:
+    """Dense facts that decide nothing, with ``rho < 1`` proved by a Stein certificate if one
+    is found (:func:`~mimoilc.analysis.radius.stein_certificate`, the weighted map included,
+    as the operator route and the Q search do); else the facts with what was tried."""
+    cert = stein_certificate(tm, 1.0)
+    if cert is None:
+        # b^2 P - M^T P M > 0 gives ||M|| <= b sqrt(cond P); the check's rounding, about
+        # eps ||M||^2 cond(P) against P's smallest eigenvalue, is then >= eps ||M||^4
+        why = ""
+        if np.finfo(float).eps * lc.norm ** 4 >= 1.0:
+            why = (f" (any certificate needs a P of condition >= ||M||^2 = {lc.norm ** 2:.2g}, "
+                   "beyond what double precision resolves at this norm)")
+        return replace(lc, radius_note=lc.radius_note + "; no Stein certificate of rho < 1 "
+                       "was found" + why)
+    on = "" if cert.radius == 1.0 else f" on |z| = {cert.radius:.6g}"
+    return replace(lc, radius_check="bound", radius_below=1.0,
+                   radius_note=f"Stein certificate, window {cert.window} samples{on}, margin "
+                               f"{cert.margin:.2g}; the value is the largest dense "
+                               "eigenvalue, whose accuracy decides nothing")
 
 
 def _dense_facts(M, q: int, tm_identity=None) -> dict:

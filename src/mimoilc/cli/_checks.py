@@ -230,6 +230,9 @@ def finite_trial_line(lc, trial_length: int) -> str:
     r, err = lc.spectral_radius, lc.radius_error
     if lc.radius_check == "structure":
         how = "exact by structure"
+    elif lc.radius_check == "bound" and lc.radius_below is not None:
+        how = (f"dense eigenvalues, whose accuracy decides nothing; proved < "
+               f"{fmt(lc.radius_below)}: {lc.radius_note.split(';')[0]}")
     elif err is not None and err < 0.1:
         how = f"dense eigenvalues, accurate to {err:.1g}"
     else:

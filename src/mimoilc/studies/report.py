@@ -161,8 +161,12 @@ def _basis_of_check(lc) -> dict:
         basis = ("dense eigenvalues of the lifted map, " + (
             f"accurate to {err:.1g}" if err is not None and np.isfinite(err) else
             "accuracy unknown" if err is not None else "accuracy not estimated"))
+        tried = (lc.radius_note or "").find("no Stein certificate")
+        if tried >= 0:
+            basis += "; " + lc.radius_note[tried:]
     elif check == "bound" and lc.radius_below is not None:
-        basis = f"proved below {lc.radius_below:.7g}{note}; the value is an Arnoldi estimate"
+        basis = f"proved below {lc.radius_below:.7g}{note}" + (
+            "" if lc.method == "dense" else "; the value is an Arnoldi estimate")
     else:
         basis = "Arnoldi estimate, not a certificate"
     return {"spectral_radius": r, "check": check, "below": lc.radius_below,

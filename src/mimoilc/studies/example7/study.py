@@ -19,6 +19,14 @@ and ``finite_trial_basis`` say which); both cut-offs are reported. Both orders o
 passes are tried
 (forward-backward ``T^T T`` and backward-forward ``T T^T``: the same ``|Q|``); for the MIMO ZPETC
 and H-infinity filters the backward-forward order keeps nearly the whole E3 cut-off.
+
+The H-infinity design is checked with MIMO ZPETC's ``Q`` as it is (not tuned): its finite-trial
+map at ``N = FINITE_N`` has norm about ``1.2e5``, in its last samples (``sigma_max(L)`` reaches
+``3.4e6`` at 1.82 rad/sample, where ``Q`` is small on long trials) and a dense radius of about 0.106 whose accuracy (about ``2e4``,
+eigenvector condition ``2e12``) decides nothing; the Stein certificate is tried then and finds
+none: any ``P`` with ``P - M^T P M > 0`` has condition at least ``||M||^2 = 1.4e10``, and the
+rounding of that check, about ``eps ||M||^4``, is far above its margin. So
+``finite_trial_converges`` is ``None`` (not certified) and its basis says why.
 """
 
 from __future__ import annotations
@@ -164,8 +172,6 @@ def run_example7(out_dir=None, n_trials: int = 30, n_samples: int = 1000, progre
         summary["designs"][name] = design_record(
             L, Q, crit, hist, fixed_point_model=g, w=w, lifted_problem=prob, extra=extra,
             **finite).as_dict()
-        curves[label] = mismatch(L)
-        norms[label + ", Q = q^2 I"] = hist.error_norm
         curves[label] = mismatch(L)
         norms[label + ", Q = q^2 I"] = hist.error_norm
 
