@@ -283,7 +283,7 @@ def _stein_after_dense(lc: LiftedConvergence, tm: TrialMap) -> LiftedConvergence
         why = ""
         if np.finfo(float).eps * lc.norm ** 4 >= 1.0:
             why = (f" (any certificate needs a P of condition >= ||M||^2 = {lc.norm ** 2:.2g}, "
-                   "beyond what double precision resolves at this norm)")
+                   "so the check's rounding, about eps ||M||^4, exceeds its margin)")
         return replace(lc, radius_note=lc.radius_note + "; no Stein certificate of rho < 1 "
                        "was found" + why)
     on = "" if cert.radius == 1.0 else f" on |z| = {cert.radius:.6g}"
