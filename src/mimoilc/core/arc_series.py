@@ -19,25 +19,31 @@ after degree ``P`` (:data:`DEGREE`) is off by at most ``|f(z0)| R_K(T)``,
 ``R_K(T) = sum_{k>P} binom(K+k-1, k) T^k <= binom(K+P, P+1) T^{P+1} / (1 - T (K+P+1)/(P+2))``
 (:func:`tail_bound`; the ratio of consecutive terms is below ``T (K+P+1)/(P+2)`` beyond ``P``).
 Since ``|f(z)| >= |f(z0)| / (1 + T)^K`` on the arc, a function whose ``T`` is at most
-:func:`t_limit` ``(K)`` -- the largest ``T`` with ``R_K(T) (1 + T)^K <= 2^-54`` -- is truncated
-by less than a quarter of an ulp of its value at every point of the arc: below the rounding
-of the direct evaluation (the entry ``sum_j W_j f_j(z)`` is rounded at the scale
-``eps sum_j |W_j| |f_j(z)|`` in either way). An arc where some function has a larger ``T``
-(a pole close to that arc: the lightly damped modes of a motion system) is left to the
-exact evaluation (the caller's), and so are the points after the last whole arc.
+:func:`t_limit` ``(K, d)`` -- the largest ``T`` with ``R_K(T) (1 + T)^K <= 2^-54`` for degree
+``d`` -- is truncated after ``u^d`` by less than a quarter of an ulp of its value at every
+point of the arc: below the rounding of the direct evaluation (the entry
+``sum_j W_j f_j(z)`` is rounded at the scale ``eps sum_j |W_j| |f_j(z)|`` in either way).
+Each arc gets the lowest ``d <= P`` that holds for all its functions; an arc where none does
+(a pole close to that arc: the lightly damped modes of a motion system) is left to the exact
+evaluation (the caller's), and so are the points after the last whole arc.
 
-The coefficients of all arcs and entries are one matrix product
-``E[e, c, k] = sum_j W[e, j] C[j, c, k]``, then all points of all arcs one more:
-``(entries * arcs, P + 1) @ (P + 1, SPAN)`` with the shared basis ``U[k, i] = u_i^k``.
+The coefficients of all arcs and entries are products ``E[e, c, k] = sum_j W[e, j]
+C[j, c, k]`` (one per degree), then the points of a chunk of arcs one more,
+``(entries * arcs, d + 1) @ (d + 1, SPAN)`` with the shared basis ``U[k, i] = u_i^k`` and
+``d`` the highest degree of the chunk's arcs (more terms than an arc needs only shorten its
+tail).
 
 Rounding of the ideal offsets: the series are evaluated at ``w_c + theta_i`` with
 ``theta_i = (i - h) dw``, not at the stored ``w_i``; :func:`uniform_step` accepts a grid only
 when every ``w_i`` is within :data:`GRID_ULPS` ulps (of the grid's largest ``|w|``) of
-``w_0 + i dw``, so the two frequencies differ by at most twice that (about ``1.8e-15`` rad on
-``[0, pi]``; ``numpy.linspace``'s own rounding is at most 2 ulps). A function changes by
-``|f'| |dz| <= |f| |delta w| / |z - lam|`` relative, and the arcs the series serve have
-``|z - lam| >= r (1/T_max - 1)``: the difference is of the order of the direct evaluation's own
-rounding of ``e^{jw}`` (which moves ``z`` by about 1e-16) times a few.
+``w_0 + i dw``, so the two frequencies differ by at most twice that (3.6e-15 rad on
+``[0, pi]``; 1.8e-15 for ``numpy.linspace``, whose points are within 2 ulps). A function
+changes by ``|f'| |dz| = |f| |delta w| / |z - lam|`` relative: up to 16-32 times what the
+direct evaluation's rounding of ``e^{jw}`` (about 1.1e-16) does. The points for the preview
+and ``Q`` are the same ideal ones (``z0 (1 + v)``), so the loop is evaluated at one frequency.
+Measured on the printer's E3 at 200 random frequencies of 10^5, against 128-bit solves: the
+same errors as the direct pass (norm-wise 2.5e-11 and 2.7e-11, pointwise median 3.0e-15 and
+2.0e-15; both dominated by the rounding of the modal forms' sums).
 
 Measured and not used (CPU time, interleaved runs on the printer's E3): the loop matrix
 ``Lbar SP - conj(z)^p I`` as a series (Cauchy products of the entries' series: 7.4 ms for the
