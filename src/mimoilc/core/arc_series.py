@@ -159,7 +159,7 @@ def t_limit(K: int, P: int = DEGREE) -> float:
 
     Examples
     --------
-    >>> bool(0.09 < t_limit(1, 16) < 0.11)   # 0.1^17 / 0.9 (1.1) is about 2^-54
+    >>> bool(0.109 < t_limit(1, 16) < 0.1092)   # T^17 / (1 - T) (1 + T) = 2^-54
     True
     """
     lo, hi = 0.0, 1.0
