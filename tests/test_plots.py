@@ -75,15 +75,27 @@ def test_lean_ticks_are_at_matplotlibs_minor_tick_positions():
     want = [_locs_matplotlib_draws(a) for a in axes]
     want_major = [_locs_matplotlib_draws(a, "major") for a in axes]
     created = [len(a.xaxis.majorTicks) + len(a.yaxis.majorTicks) for a in axes]
+    assert not axes[0].xaxis.get_major_ticks(1)[0].label1.get_visible()  # (shared x)
     plots._lean_ticks(*axes)
-    # the major ticks: the same drawn locations, and no Tick made for an undrawn one
-    for a, (wx, wy) in zip(axes, want_major):
-        np.testing.assert_array_equal(np.sort(a.xaxis.get_majorticklocs()), wx)
+    groups = [[c._parts for c in a.get_children() if hasattr(c, "_parts")] for a in axes]
+    # the major ticks: the same drawn locations, and no Tick made for an undrawn one; the top
+    # axes' x axis shows no labels: its major ticks are lines (grid, then marks), no Tick
+    for a, (wx, wy), g, bare in zip(axes, want_major, groups, (True, False)):
+        if bare:
+            assert len(a.xaxis.get_majorticklocs()) == 0
+            grid, mark = g.pop(0)
+            np.testing.assert_allclose(np.sort(mark.get_xdata()), wx)
+            x = grid.get_xdata()
+            np.testing.assert_allclose(np.sort(x[np.isfinite(x)][::2]), wx)
+        else:
+            np.testing.assert_array_equal(np.sort(a.xaxis.get_majorticklocs()), wx)
         np.testing.assert_array_equal(np.sort(a.yaxis.get_majorticklocs()), wy)
+    # the bottom axes keep their labelled x ticks although the top one's became lines
+    assert axes[1].xaxis.get_majorticklocs().size == want_major[1][0].size > 0
     assert sum(wx.size + wy.size for wx, wy in want_major) < sum(created)
-    for a, (wx, wy) in zip(axes, want):
+    for a, (wx, wy), g in zip(axes, want, groups):
         assert wx.size > 10 and wy.size > 5
-        gx, gy = [c._parts for c in a.get_children() if hasattr(c, "_parts")]
+        gx, gy = g
         np.testing.assert_allclose(np.sort(gx[0].get_xdata()), wx)  # tick marks
         np.testing.assert_allclose(np.sort(gy[0].get_ydata()), wy)
         grid_x = gx[1].get_xdata()

@@ -213,52 +213,81 @@ def _lean_ticks(*axs) -> None:
     ``Tick`` that is never drawn. Here the major locators become a ``FixedLocator`` of the
     drawn locations, and the (unlabelled) minor ticks, styled by the axis' own minor-tick
     template, become one marker line and one grid line (segments split by NaN) per axis, the
-    minor locators a ``NullLocator``. Minor ticks with labels are left alone.
+    minor locators a ``NullLocator``. Minor ticks with labels are left alone. The major ticks
+    of an axis that shows no tick labels (the inner axes of a shared axis) become lines in the
+    same way, styled by its major-tick template (grid lines before marks, as a ``Tick`` draws
+    them); that axis gets its own (null) major locator, the axes sharing it keep theirs.
     """
-    from matplotlib.lines import Line2D
+    from matplotlib.axis import Ticker
     from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator
 
-    todo, major = [], []
+    todo, major, bare = [], [], []
     for ax in axs:
         for axis, which in ((ax.xaxis, "x"), (ax.yaxis, "y")):
             loc = axis.get_major_locator()
             if not isinstance(loc, (NullLocator, FixedLocator)):
                 # matplotlib makes a Tick for every location its locator returns, also those
                 # outside the view that it never draws: keep only the drawn ones
-                major.append((axis, _in_view(axis, axis.get_majorticklocs())))
+                locs = _in_view(axis, axis.get_majorticklocs())
+                (bare if _unlabelled(axis, locs) else major).append((ax, axis, which, locs))
             if (isinstance(axis.get_minor_locator(), NullLocator)
                     or not isinstance(axis.get_minor_formatter(), NullFormatter)):
                 continue
             # the minor locations matplotlib would draw (without those of major ticks)
             todo.append((ax, axis, which, _in_view(axis, axis.get_minorticklocs())))
-    for axis, locs in major:
+    for _, axis, _, locs in major:
         if locs.size >= 2:  # (a linear formatter's decimals need two locations)
             axis.set_major_locator(FixedLocator(locs))
+    for ax, axis, which, locs in bare:  # before the minor lines, as matplotlib draws them
+        tpl = axis.get_major_ticks(1)[0]
+        axis.major = Ticker()  # its own: a shared axis' other axes keep their ticks
+        axis.set_major_locator(NullLocator())
+        axis.set_major_formatter(NullFormatter())
+        if locs.size:
+            ax.add_artist(_group_class()(_tick_lines(ax, which, locs, tpl, grid_first=True),
+                                         axis.get_zorder()))
     for ax, axis, which, locs in todo:
         axis.set_minor_locator(NullLocator())
         if not locs.size:
             continue
         tpl = axis.get_minor_ticks(1)[0]  # the styled template matplotlib would copy
-        transform = ax.get_xaxis_transform if which == "x" else ax.get_yaxis_transform
-        parts = []
-        if tpl.tick1line.get_visible():
-            mark = Line2D([], [])
-            mark.update_from(tpl.tick1line)
-            zeros = np.zeros_like(locs)
-            mark.set_data((locs, zeros) if which == "x" else (zeros, locs))
-            mark.set_transform(transform("tick1"))
-            mark.set_clip_on(False)
-            parts.append(mark)
-        if tpl.gridline.get_visible():
-            grid = Line2D([], [])
-            grid.update_from(tpl.gridline)
-            seg = np.column_stack([locs, locs, np.full_like(locs, np.nan)]).ravel()
-            span = np.tile([0.0, 1.0, np.nan], locs.size)
-            grid.set_data((seg, span) if which == "x" else (span, seg))
-            grid.set_transform(transform("grid"))
-            grid.set_clip_path(ax.patch)
-            parts.append(grid)
-        ax.add_artist(_group_class()(parts, axis.get_zorder()))
+        ax.add_artist(_group_class()(_tick_lines(ax, which, locs, tpl), axis.get_zorder()))
+
+
+def _unlabelled(axis, locs) -> bool:
+    """``axis`` shows neither major tick labels nor an offset text at ``locs``."""
+    tpl = axis.get_major_ticks(1)[0]
+    if tpl.label1.get_visible() or tpl.label2.get_visible():
+        return False
+    if not axis.offsetText.get_visible():
+        return True
+    fmt = axis.get_major_formatter()
+    fmt.set_locs(locs)
+    return not fmt.get_offset()
+
+
+def _tick_lines(ax, which: str, locs, tpl, grid_first: bool = False) -> list:
+    """The tick marks and grid lines of ``tpl`` (a ``Tick``) at ``locs``, as two ``Line2D``."""
+    from matplotlib.lines import Line2D
+
+    transform = ax.get_xaxis_transform if which == "x" else ax.get_yaxis_transform
+    mark = grid = None
+    if tpl.tick1line.get_visible():
+        mark = Line2D([], [])
+        mark.update_from(tpl.tick1line)
+        zeros = np.zeros_like(locs)
+        mark.set_data((locs, zeros) if which == "x" else (zeros, locs))
+        mark.set_transform(transform("tick1"))
+        mark.set_clip_on(False)
+    if tpl.gridline.get_visible():
+        grid = Line2D([], [])
+        grid.update_from(tpl.gridline)
+        seg = np.column_stack([locs, locs, np.full_like(locs, np.nan)]).ravel()
+        span = np.tile([0.0, 1.0, np.nan], locs.size)
+        grid.set_data((seg, span) if which == "x" else (span, seg))
+        grid.set_transform(transform("grid"))
+        grid.set_clip_path(ax.patch)
+    return [p for p in ((grid, mark) if grid_first else (mark, grid)) if p is not None]
 
 
 def _in_view(axis, locs) -> np.ndarray:
