@@ -23,6 +23,7 @@ import pickle
 import queue
 import select
 import signal
+import sys
 import time
 import traceback
 import warnings
@@ -33,7 +34,9 @@ from mimoilc.errors import MimoIlcError
 __all__ = ["portable", "HELPER"]
 
 #: Fork a helper when more than one job is waiting (``False``: the worker draws every job).
-HELPER = True
+#: Linux only, where the worker itself is forked (elsewhere the worker is spawned, and a fork of
+#: a process with the platform's frameworks loaded is not safe, or there is no ``fork``).
+HELPER = sys.platform.startswith("linux") and hasattr(os, "fork")
 #: Seconds between looks at a running helper while the worker has nothing else to do.
 HELPER_POLL_S = 0.005
 
