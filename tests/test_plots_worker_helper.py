@@ -146,3 +146,17 @@ def test_no_helper_outlives_a_worker_that_is_killed(tmp_path, monkeypatch):
         assert _wait_until(lambda: not _alive(helper), 5.0)
         fig.wait()  # the worker is gone: what it had not reported is drawn here
         assert not fig.in_worker
+
+
+def test_the_helpers_share_of_a_backlog_costs_about_the_workers_next_figure():
+    """The printer's end: a Bode figure (cost 3) for the worker; one-panel figures (1) and
+    signal figures (1.5) for the helper until they cost as much; at least one job."""
+    job = {n: (f"{n}.png", n, (), {}) for n in ("plot_bode", "plot_curves", "plot_trial_norms",
+                                                  "plot_signals")}
+    todo = [job["plot_bode"], job["plot_curves"], job["plot_trial_norms"], job["plot_signals"],
+            job["plot_signals"]]
+    share = _draw_worker._share(todo)
+    assert [j[1] for j in share] == ["plot_curves", "plot_trial_norms", "plot_signals"]
+    assert sum(_draw_worker.COST.get(j[1], 1.0) for j in share) >= 3.0
+    assert _draw_worker._share([job["plot_curves"], job["plot_bode"], job["plot_curves"]]) \
+        == [job["plot_bode"]]

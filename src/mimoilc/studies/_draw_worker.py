@@ -2,17 +2,18 @@
 
 The worker imports matplotlib and draws the jobs the main process queues, reporting each. When
 more than one job is waiting, it forks a **helper** (a copy of itself, matplotlib already
-imported: no second import) that draws one of them while the worker draws the next, so that
-figures that pile up (the printer's trial figures come together after the last design, while
-the comparison figures may still be waiting) use both cores once the main process has finished
-its own work. At most one helper runs; the worker relays its report to the main process, so the
-main process sees one worker either way. A helper that cannot start or dies without a report
-leaves its job to the worker (drawn there, the same file). The helper opens the font files it
-inherited anew (:func:`mimoilc.plots.reopen_fonts`: a forked process shares the file offsets of
-its parent's open font files; the worker's fonts and parsed tick labels stay usable, so a
-helper draws a figure in about the worker's time), dies with the worker (``PR_SET_PDEATHSIG`` on Linux), and the worker
-kills and reaps it before it ends (also on ``SIGTERM``, which the main process sends when it
-aborts), so no process outlives the worker and no file is written after it ended.
+imported: no second import) that draws some of them while the worker draws the next one (as
+many as cost about as much to draw, :data:`COST`), so that figures that pile up (the printer's
+trial figures come together after the last design, while the comparison figures may still be
+waiting) use both cores once the main process has finished its own work. At most one helper
+runs; the worker relays its reports to the main process, so the main process sees one worker
+either way. A helper that cannot start or dies without its reports leaves its jobs to the
+worker (drawn there, the same files). The helper opens the font files it inherited anew
+(:func:`mimoilc.plots.reopen_fonts`: a forked process shares the file offsets of its parent's
+open font files; the worker's fonts and parsed tick labels stay usable, so a helper draws a
+figure in about the worker's time), dies with the worker (``PR_SET_PDEATHSIG`` on Linux), and
+the worker kills and reaps it before it ends (also on ``SIGTERM``, which the main process sends
+when it aborts), so no process outlives the worker and no file is written after it ended.
 """
 
 from __future__ import annotations
@@ -39,6 +40,10 @@ __all__ = ["portable", "HELPER"]
 HELPER = sys.platform.startswith("linux") and hasattr(os, "fork")
 #: Seconds between looks at a running helper while the worker has nothing else to do.
 HELPER_POLL_S = 0.005
+#: Drawing cost of a figure relative to a one-panel figure, by plotting function (measured on
+#: the printer's figures: an eight-panel Bode figure about 0.6 s of CPU, two time-signal panels
+#: 0.2-0.35 s, one panel of curves or error norms 0.15-0.2 s), for sharing a backlog.
+COST = {"plot_bode": 3.0, "plot_signals": 1.5}
 
 
 def portable(exc: BaseException) -> BaseException:
@@ -102,14 +107,14 @@ def _die_with_parent() -> None:
 
 
 class _Helper:
-    """A forked copy of the worker drawing one job; its report comes back through a pipe."""
+    """A forked copy of the worker drawing some jobs; its reports come back through a pipe."""
 
-    def __init__(self, pid: int, fd: int, job, started: float):
-        self.pid, self.fd, self.job, self.started = pid, fd, job, started
+    def __init__(self, pid: int, fd: int, jobs: list):
+        self.pid, self.fd, self.jobs = pid, fd, jobs
 
     @classmethod
-    def start(cls, job) -> _Helper | None:
-        """Fork a helper for ``job`` (``None``: it could not start)."""
+    def start(cls, jobs: list) -> _Helper | None:
+        """Fork a helper for ``jobs``, drawn in order (``None``: it could not start)."""
         parent = os.getpid()
         try:
             read, write = os.pipe()
@@ -132,12 +137,15 @@ class _Helper:
                     # glyphs stay usable); where that is not possible, fonts loaded anew
                     if not plots.reopen_fonts():
                         plots.forget_fonts()
-                    msg = _draw(job)
-                    try:
-                        data = pickle.dumps(msg)
-                    except Exception as exc:  # noqa: BLE001 - e.g. a warning that does not pickle
-                        data = pickle.dumps(("failed", job[0], portable(exc),
-                                             traceback.format_exc()))
+                    msgs = []
+                    for job in jobs:
+                        msg = _draw(job)
+                        try:
+                            pickle.dumps(msg)
+                        except Exception as exc:  # noqa: BLE001 - e.g. a warning that does not pickle
+                            msg = ("failed", job[0], portable(exc), traceback.format_exc())
+                        msgs.append(msg)
+                    data = pickle.dumps(msgs)
                     view = memoryview(data)
                     while view:
                         view = view[os.write(write, view):]
@@ -145,14 +153,14 @@ class _Helper:
             finally:
                 os._exit(code)
         os.close(write)
-        return cls(pid, read, job, time.process_time())
+        return cls(pid, read, jobs)
 
     def ready(self, timeout: float = 0.0) -> bool:
         """The helper has written its report (or ended) within ``timeout`` seconds."""
         return bool(select.select([self.fd], [], [], timeout)[0])
 
-    def finish(self):
-        """Read the report and reap the helper; ``None`` if it ended without a report."""
+    def finish(self) -> list | None:
+        """Read the reports and reap the helper; ``None`` if it ended without them."""
         chunks = []
         try:
             while True:
@@ -165,7 +173,7 @@ class _Helper:
             _reap(self.pid)
         try:
             return pickle.loads(b"".join(chunks)) if chunks else None
-        except Exception:  # noqa: BLE001 - a truncated report: the worker draws the job
+        except Exception:  # noqa: BLE001 - a truncated report: the worker draws the jobs
             return None
 
     def kill(self) -> None:
@@ -243,10 +251,10 @@ def _loop(jobs, results, parent_pid: int, running: list) -> None:
     while True:
         if running and running[0].ready():
             helper = running.pop()
-            msg = helper.finish()
-            if msg is None:  # it died without a word: its job is drawn here, next
-                todo.appendleft(helper.job)
-            elif not send(msg):
+            msgs = helper.finish()
+            if msgs is None:  # it died without a word: its jobs are drawn here, next
+                todo.extendleft(reversed(helper.jobs))
+            elif not all(send(msg) for msg in msgs):
                 return
         # the jobs that arrived: wait for one only when there is nothing else to do
         while not ended:
@@ -274,10 +282,24 @@ def _loop(jobs, results, parent_pid: int, running: list) -> None:
                 running[0].ready(HELPER_POLL_S)
             continue
         if HELPER and not running and len(todo) > 1:
-            second = todo[1]
-            helper = _Helper.start(second)
+            share = _share(todo)
+            helper = _Helper.start(share)
             if helper is not None:
-                del todo[1]
+                for _ in share:
+                    del todo[1]
                 running.append(helper)
         if not send(_draw(todo.popleft())):
             return
+
+
+def _share(todo) -> list:
+    """The helper's part of a backlog: the jobs after the worker's next one, in order, until
+    their estimated cost (:data:`COST`) reaches the next one's (at least one job)."""
+    first = COST.get(todo[0][1], 1.0)
+    share, load = [], 0.0
+    for job in list(todo)[1:]:
+        share.append(job)
+        load += COST.get(job[1], 1.0)
+        if load >= first:
+            break
+    return share
