@@ -181,6 +181,7 @@ from mimoilc.hinf.result import (
     verify_design,
 )
 from mimoilc.hinf.two_block import TwoBlockProblem, design_two_block
+from mimoilc.hinf.verify import LevelScreen
 
 __all__ = [
     "HinfAccuracyWarning",
@@ -242,17 +243,20 @@ def _substitution(sp: StateSpaceModel, preview: int, Q: ZeroPhaseFilter, weight_
         why = circle_zero_note(sp1, b_eps, a_q, is_identity)
         raise DesignError(f"SB10DD found no admissible controller up to gamma = {hi:g}"
                           + (f": {why}" if why else ""))
+    # a level counts only if the controller meets it on a screening grid (LevelScreen)
+    meets = LevelScreen(sp1, (poly_fr(b_eps, w_chk[::16]) / poly_fr(a_q, w_chk[::16])) ** 2,
+                        w_chk[::16], p_eff, rho)
     lo = 1e-8 * hi
     n_iter += 1
     res = solve_sb10dd(A, B, C, D, m1, ncon, nmeas, lo)
-    if isinstance(res, tuple):
+    if meets(res, lo):
         K, hi, lo = res, lo, 0.0
     else:
         while hi / lo - 1.0 > tol and n_iter < max_iter:
             mid = np.sqrt(lo * hi)
             n_iter += 1
             res = solve_sb10dd(A, B, C, D, m1, ncon, nmeas, mid)
-            if isinstance(res, tuple):
+            if meets(res, mid):
                 K, hi = res, mid
             else:
                 lo = mid

@@ -203,10 +203,15 @@ def require_preview(sp: StateSpaceModel, preview: int) -> None:
 
 
 def full_row_rank(D: np.ndarray, scale: float) -> bool:
+    """``D21`` regular: ``sigma_min > 1e-9 sigma_max(D)`` (SB10DD divides by it) and
+    ``> 1e-12 scale`` (not rounding: :func:`markov_delay`'s zero test). Not ``1e-9 scale``: a
+    motion loop sampled fast has a first Markov parameter ~1e-10 of its peak gain, and the
+    ``rho`` that replaced it forced ``L ~ 0`` wherever ``|SP| < rho`` (tests/hinf/test_hinf_belt.py).
+    """
     if D.shape[0] > D.shape[1]:
         return False
     s = np.linalg.svd(D, compute_uv=False)
-    return bool(s.size and s[-1] > 1e-9 * max(scale, s[0]))
+    return bool(s.size and s[-1] > 1e-9 * s[0] and s[-1] > 1e-12 * scale)
 
 
 def generalised_plant(sp1: StateSpaceModel, p_eff: int, W: StateSpaceModel, rho: float):

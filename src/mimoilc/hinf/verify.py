@@ -23,8 +23,38 @@ from mimoilc.analysis.norms import NormResult
 from mimoilc.core.systems import StateSpaceModel
 from mimoilc.errors import NonFiniteError, ShapeError
 
-# Internals of mimoilc.hinf.design_hinf (its two-block route); importable, not part of the API.
+# Internals of mimoilc.hinf.design_hinf (its two routes); importable, not part of the API.
 __all__: list[str] = []
+
+
+class LevelScreen:
+    """Single-block route: does SB10DD's controller ``X`` at level ``g`` meet it?
+
+    ``True`` when ``sigma_max([W z^-p I - X SP1, -rho X]) <= g (1 + rtol)`` on the grid
+    ``w`` (the caller's: 257 uniform points). On badly scaled plants (a belt drive whose
+    ``|SP|`` spans 1e11) SB10DD returns "admissible" controllers far above the level, even
+    below the closed-form bound ``|a|^-p`` (tests/hinf/test_hinf_belt.py); its controller in
+    its own coordinates is accurate to ~1e-5 relative, the central one stays below its level:
+    ``rtol = 1e-3`` separates them.
+    """
+
+    def __init__(self, sp1: StateSpaceModel, wf: np.ndarray, w: np.ndarray, p_eff: int,
+                 rho: float, rtol: float = 1e-3):
+        q = sp1.shape[1]
+        self.w, self.rho, self.rtol, self.Ts = w, rho, rtol, sp1.Ts
+        self.zp = (wf * np.exp(-1j * w * p_eff))[:, None, None] * np.eye(q)
+        self.sp = sp1.freqresp(w)
+
+    def __call__(self, res, g: float) -> bool:
+        if not isinstance(res, tuple):
+            return False
+        with np.errstate(all="ignore"):
+            x = StateSpaceModel(*res, self.Ts).freqresp(self.w)
+            E = self.zp - x @ self.sp
+            if self.rho:
+                E = np.concatenate([E, -self.rho * x], axis=2)
+            s = float(np.max(np.linalg.svd(E, compute_uv=False)[:, 0]))
+        return bool(np.isfinite(s) and s <= g * (1.0 + self.rtol))
 
 
 def schur_data(m: StateSpaceModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
