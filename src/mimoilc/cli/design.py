@@ -50,6 +50,7 @@ from mimoilc.cli.frf import check_many, design_frf_inverse_cli, tune_on_frfs
 from mimoilc.cli.qoptions import build_q, q_json, q_line, q_order
 from mimoilc.core.result import jsonable
 from mimoilc.errors import DivergenceError, OptionError
+from mimoilc.hinf.qrule import start_note, start_q
 from mimoilc.io import is_frf_file, load_fields, load_frf, load_plant
 from mimoilc.learning import LtiLaw, load_law, save_law
 from mimoilc.learning.lawfile import file_sha256
@@ -277,7 +278,8 @@ def cmd_design(args) -> int:
         if len(args.q_order) != 1:
             raise OptionError("--q-tune tunes a scalar Q = q I: give one --q-order")
         q_order(args.q_order[0])
-        q_fixed = None
+        q_fixed = start_q(g, args.q_order[0], criterion=crit, margin=margin, squared=bool(
+            args.q_squared)).filter if args.method == "hinf" else None  # hinf.qrule
     else:
         if (args.q_order is None) != (args.q_cutoff is None):
             raise OptionError("with --q-order give exactly one of --q-cutoff WC or --q-tune")
@@ -326,6 +328,7 @@ def cmd_design(args) -> int:
             passes = PASSES if args.q_passes is None else (args.q_passes,)
             t = limit_for_finite_trials(g, L, t, n_trial, margin=margin, passes=passes)
             out["q_finite_check"] = t.finite_check  # "dense", "structure" or "bound"
+        lines += start_note(q_fixed, crit, out)  # hinf: Q started on the ZPETC inverse
         Q = t.filter if (args.q_passes is None or n_trial is not None) \
             else t.filter.with_passes(args.q_passes)
     out.update(q_json(Q))
