@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import atexit
+import gc
 import json
 import sys
 
 __all__ = ["add_parsers"]
+
+_FREEZE_AT_EXIT: list = []  # registered once per process
 
 
 def cmd_example7(args) -> int:
@@ -21,6 +25,13 @@ def cmd_example7(args) -> int:
 
 
 def cmd_printer(args) -> int:
+    # at exit the interpreter's last cyclic garbage collection walks every object numpy, scipy
+    # and the library made (0.12-0.19 s of the command's 0.17-0.24 s exit, measured): frozen at
+    # exit, they are skipped. The other exit handlers (temporary folders, multiprocessing) still
+    # run, every output file is closed before; Python does not promise to finalize objects that
+    # are alive at exit anyway
+    if not _FREEZE_AT_EXIT:
+        _FREEZE_AT_EXIT.append(atexit.register(gc.freeze))
     # the figure worker starts before the library is imported (only numpy is, here), so that it
     # imports matplotlib while this process imports the library
     from mimoilc.studies._render import FigureRenderer
