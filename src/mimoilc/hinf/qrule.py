@@ -25,8 +25,10 @@ __all__ = ["start_q", "start_note"]
 
 def start_q(sp: Any, order: int, *, criterion: str = "E3", margin: float = DEFAULT_MARGIN,
             squared: bool = False) -> QTuning:
-    """Highest Butterworth cut-off of ``order`` for which the criterion holds with the MIMO
-    ZPETC inverse of ``sp`` (E3 by default): the ``Q`` to design E11 with.
+    """The starting ``Q`` of E11: the highest cut-off meeting E3 with the MIMO ZPETC inverse.
+
+    The Butterworth ``Q`` of ``order`` with the highest cut-off for which the criterion (E3 by
+    default) holds with the MIMO ZPETC inverse of ``sp``.
 
     Parameters
     ----------
@@ -86,6 +88,11 @@ def start_note(q_start: Any, criterion: str, out: dict) -> list[str]:
     -------
     list of str
         No line, or one.
+
+    Examples
+    --------
+    >>> start_note(None, "E3", {})
+    []
     """
     if q_start is None:
         return []
