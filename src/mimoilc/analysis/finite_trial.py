@@ -263,7 +263,8 @@ def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
             f"limit is n = N q <= {MAX_DENSE_LIFTED_ORDER}: use a shorter --trial-length"
         )
     M = lifted_operator(sp, L, Q, n_samples)
-    norm = float(np.linalg.norm(M, 2))
+    with one_blas_thread():  # the SVD of a 1000-row map: 6x the CPU on two threads under load
+        norm = float(np.linalg.norm(M, 2))
     lc = LiftedConvergence(int(n_samples), norm, None, "dense", norm, "exact", 0.0)
     lc = replace(lc, **_dense_facts(M, q, TrialMap(sp, L, None, n_samples)
                                     if Q is None else None))

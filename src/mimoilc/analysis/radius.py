@@ -29,6 +29,7 @@ import scipy.linalg
 from scipy.linalg import lapack
 
 from mimoilc.analysis.stein import WINDOWS, SteinCertificate, stein_certificate  # noqa: F401
+from mimoilc.core.threads import one_blas_thread
 
 __all__ = ["SteinCertificate", "stein_certificate", "structure_radius", "dense_radius",
            "dense_radius_facts"]
@@ -125,6 +126,7 @@ def dense_radius(tm) -> float:
     return float(np.max(np.abs(scipy.linalg.eigvals(M, overwrite_a=True, check_finite=False))))
 
 
+@one_blas_thread()  # dgees and the SVD of 1000 rows: 6x the CPU on two threads under load
 def dense_radius_facts(M, block: int = 1, level: float = 1.0) -> dict:
     """The spectral radius of a dense map with the accuracy of its computed eigenvalues.
 
