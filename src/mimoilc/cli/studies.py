@@ -32,13 +32,26 @@ def cmd_printer(args) -> int:
     # are alive at exit anyway
     if not _FREEZE_AT_EXIT:
         _FREEZE_AT_EXIT.append(atexit.register(gc.freeze))
-    # the figure worker starts before the library is imported (only numpy is, here), so that it
-    # imports matplotlib while this process imports the library
-    from mimoilc.studies._render import FigureRenderer
+    # no cyclic garbage collection while the library is imported (0.12-0.14 s of collections
+    # measured, scanning objects that live as long as the process), then those objects frozen
+    # so that later collections skip them
+    gc.disable()
+    try:
+        # the figure worker starts before the library is imported (only numpy is, here), so
+        # that it imports matplotlib while this process imports the library
+        from mimoilc.studies._render import FigureRenderer
 
-    with FigureRenderer() as renderer:
-        from mimoilc.core.result import jsonable
-        from mimoilc.studies.printer.study import run_printer_study
+        renderer = FigureRenderer()
+    except BaseException:
+        gc.enable()
+        raise
+    with renderer:
+        try:
+            from mimoilc.core.result import jsonable
+            from mimoilc.studies.printer.study import run_printer_study
+        finally:
+            gc.freeze()
+            gc.enable()
 
         summary = run_printer_study(out_dir=args.out, n_trials=args.trials,
                                     progress=(lambda s: print(s, file=sys.stderr)) if args.json

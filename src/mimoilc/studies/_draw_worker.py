@@ -19,6 +19,7 @@ when it aborts), so no process outlives the worker and no file is written after 
 from __future__ import annotations
 
 import collections
+import gc
 import os
 import pickle
 import queue
@@ -211,6 +212,10 @@ def _worker_loop(jobs, results, parent_pid: int) -> None:
         The main process; the loop ends when it is gone.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process' to handle
+    # no cyclic garbage collection while matplotlib is imported (its objects live as long as
+    # the worker), then those objects frozen: the collections while drawing skip them (both
+    # measured: about half of the worker's collection time, which was 0.12-0.13 s of drawing)
+    gc.disable()  # (also off when forked from a main process importing with it off)
     try:
         plots.forget_fonts()  # forked: the parent's open font files share their offsets
         plots.import_matplotlib()
@@ -218,6 +223,9 @@ def _worker_loop(jobs, results, parent_pid: int) -> None:
     except BaseException as exc:  # noqa: BLE001 - reported to the main process
         results.send(("failed", None, portable(exc), traceback.format_exc()))
         return
+    finally:
+        gc.freeze()
+        gc.enable()
     running: list[_Helper] = []  # at most one
 
     def on_term(signum, frame):  # the main process aborts: no helper outlives the worker
