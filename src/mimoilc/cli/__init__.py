@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 import warnings
 
@@ -107,7 +108,8 @@ def main(argv=None) -> int:
 
     Exit status: 0 success; 2 bad input, a refused or non-converging design, an OS error
     (one line ``mimoilc: error: ...``); 3 an internal error (one line, ``--debug`` shows the
-    traceback); 130 interrupted (Ctrl-C).
+    traceback); 130 interrupted (Ctrl-C); 141, silently, when standard output was closed by its
+    reader (``mimoilc ... | head``).
 
     Parameters
     ----------
@@ -146,6 +148,12 @@ def main(argv=None) -> int:
     except MimoIlcError as exc:
         print(f"mimoilc: error: {_first_line(exc)}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader went away (| head): no message, as git does
+        try:  # the interpreter's final flush would fail again: stdout to /dev/null
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError):
+            pass
+        return 141
     except OSError as exc:
         print(f"mimoilc: error: {_first_line(exc)}", file=sys.stderr)
         return 2

@@ -365,7 +365,8 @@ def cmd_design(args) -> int:
 # ----------------------------------------------------------------------------- check
 def cmd_check(args) -> int:
     """The criterion (and E3/E6) of a saved law on a model or a measured FRF."""
-    if len(args.plant) > 1 or args.uncertainty is not None:  # several FRFs / uncertainty box
+    if len(args.plant) > 1 or args.uncertainty is not None or not isinstance(
+            load_law(args.filter), LtiLaw):  # several FRFs / uncertainty box / an frf-inverse law
         return check_many(args)
     args.plant = args.plant[0]
     fields = load_fields(args.plant)
@@ -379,9 +380,6 @@ def cmd_check(args) -> int:
     if not frf:
         _validate.require_stable(target, f"{args.plant}: the plant (process sensitivity SP)")
     law = load_law(args.filter)
-    if not isinstance(law, LtiLaw):
-        raise OptionError(f"{args.filter}: a {law.law_type!r} law has no LTI L; check "
-                          "evaluates LTI laws")
     L = law.L
     if tuple(L.shape) != (target.shape[1], target.shape[0]):
         raise OptionError(f"{args.filter}: the law's L is {L.shape[0]} x {L.shape[1]} (inputs x "

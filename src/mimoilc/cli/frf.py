@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from mimoilc._files import atomic_write_text
+from mimoilc._validate import require_stable
 from mimoilc.analysis.qtuning import DEFAULT_MARGIN, tune_q
 from mimoilc.analysis.robust import MultiResult, robust_criterion, tune_q_worst
 from mimoilc.cli._checks import (
@@ -43,7 +44,7 @@ from mimoilc.ident.estimate import estimate_frf
 from mimoilc.ident.excitation import multisine
 from mimoilc.ident.fit import fit_frf
 from mimoilc.ident.frffile import read_signals_csv, write_frf, write_signals_csv
-from mimoilc.io import is_frf_file, load_fields, load_frf, read_frf, save_fields
+from mimoilc.io import is_frf_file, load_fields, load_frf, load_plant, read_frf, save_fields
 from mimoilc.learning.frf_inverse import FrfInverseLaw, design_frf_inverse
 from mimoilc.learning.lawfile import load_law, save_law
 
@@ -169,12 +170,14 @@ def _vs_one(x: float) -> str:
     return txt
 
 
-def _multi_check(frfs, names, Lof, Q, K, crit, q_tune, as_json, margin=None) -> int:
+def _multi_check(frfs, names, Lof, Q, K, crit, q_tune, as_json, margin=None,
+                 model: bool = False) -> int:
     """Robust / worst-case verdicts on a set of FRFs (``frf check`` and ``check F1 F2 ...``).
 
     E6 is a verdict only for a diagonal ``L`` (as in ``check``): ``--criterion E6`` for another
     is refused before any work, and beside another criterion E6 is printed per FRF, for a
-    non-diagonal ``L`` as informative only (JSON ``E6_applies``/``E6_note``).
+    non-diagonal ``L`` as informative only (JSON ``E6_applies``/``E6_note``). ``model``: the
+    one "FRF" is a stable model (checked) on an frf-inverse law's lines.
     """
     Ls = [Lof(f) for f in frfs]
     for n, f, L in zip(names, frfs, Ls):
@@ -201,7 +204,8 @@ def _multi_check(frfs, names, Lof, Q, K, crit, q_tune, as_json, margin=None) -> 
                     "q_order": Q.order})
     out["scope"] = ("long-trial criterion on the measured lines only; finite trials not "
                     "checked")
-    out.update({"stability_checked": False, "assumes": FRF_ASSUMPTION})
+    out.update({"stability_checked": True, "evaluated_on": "model on the law's lines"} if model
+               else {"stability_checked": False, "assumes": FRF_ASSUMPTION})
     lines = []
     applies = []
     for n, r, f, L, row in zip(names, multi.results, frfs, Ls, out["frfs"]):
@@ -226,7 +230,9 @@ def _multi_check(frfs, names, Lof, Q, K, crit, q_tune, as_json, margin=None) -> 
                  f"{v.name} {'bound ' if multi.worst.robust is not None else ''}{_vs_one(v.max)}"
                  f" -> {'holds on all' if multi.holds else 'not shown for all'} "
                  "(measured lines only; finite trials not checked)")
-    lines.append(f"note: {FRF_ASSUMPTION}")
+    lines.append(f"note: the model is stable (checked); the law's L exists on its {frfs[0].w.size} "
+                 "measured lines only, so the model is evaluated there" if model else
+                 f"note: {FRF_ASSUMPTION}")
     emit(out, as_json, lines)
     return 0
 
@@ -249,21 +255,36 @@ def cmd_check(args) -> int:
 
 
 def check_many(args) -> int:
-    """``mimoilc check FRF1 FRF2 ... --filter LAW [--uncertainty K]`` (called by cli.design)."""
-    frfs = []
+    """``mimoilc check FRF1 FRF2 ... --filter LAW [--uncertainty K]`` (called by cli.design),
+    and ``check PLANT_OR_FRF --filter LAW`` of an frf-inverse law: its ``L`` exists on measured
+    lines only, so a model is evaluated on the law's lines (the criterion there, as the design's)."""
+    law = load_law(args.filter)
+    inverse = isinstance(law, FrfInverseLaw)
+    frfs, model = [], False
     for p in args.plant:
         fields = load_fields(p)
-        if not is_frf_file(fields):
+        if is_frf_file(fields):
+            frfs.append(load_frf(p, frf_sampling_time(fields, getattr(args, "ts", None), p)))
+        elif inverse and len(args.plant) == 1 and args.uncertainty is None:
+            if getattr(args, "ts", None) is not None:
+                raise MimoIlcError(f"--ts is for FRF files without a sampling time; {p} holds a "
+                                   "model (its Ts field is used)")
+            m = load_plant(p)
+            require_stable(m, f"{p}: the plant (process sensitivity SP)")
+            frfs.append(FRF(law.w, m.freqresp(law.w), m.Ts))
+            model = True
+        else:
             raise MimoIlcError(f"{p} holds a model: checking several files (or --uncertainty) "
                                "takes measured FRFs; check a model on its own")
-        frfs.append(load_frf(p, frf_sampling_time(fields, getattr(args, "ts", None), p)))
+    if getattr(args, "trial_length", None) is not None:
+        raise MimoIlcError("--trial-length needs a model and an LTI law: finite trials are not "
+                           "checked for an frf-inverse law (applied by FFT)" if inverse else
+                           "--trial-length needs a model, not measured FRFs")
     Lof, Qlaw = _law_parts(args.filter, frfs[0].w)
     Q = build_q(args, frfs[0].shape[1], frfs[0].Ts, Qlaw)
-    if getattr(args, "trial_length", None) is not None:
-        raise MimoIlcError("--trial-length needs a model, not measured FRFs")
     crit = (args.criterion or "E3").upper()
     return _multi_check(frfs, [str(p) for p in args.plant], Lof, Q, args.uncertainty, crit,
-                        None, args.json)
+                        None, args.json, model=model)
 
 
 def tune_on_frfs(args, L, crit: str, margin: float):
