@@ -82,7 +82,7 @@ def test_bounds_and_verdicts_hold_in_exact_arithmetic(eigs, jordan, cond):
     else:  # undecided: the accuracy disc of a computed eigenvalue meets the unit circle
         assert f["spectral_radius"] - f["error"] <= 1.0 <= f["below"]
         assert "not certified" in finite_trial_line(lc, len(eigs))
-        assert "too close to 1 to decide" in lc.describe()
+        assert "1 lies within that accuracy, undecided" in lc.describe()
 
 
 def test_decided_where_the_accuracy_allows():

@@ -163,8 +163,8 @@ class LiftedConvergence:
                if self.method != "dense" else f"about {r:.7g} (dense eigenvalues)")
         if self.radius_check in ("dense", "exact"):  # "exact": built before the accuracy
             why = self.radius_note or "dense eigenvalues"
-            return f"{r:.7g} ({why}" + (": too close to 1 to decide)" if self.converges is None
-                                        else ")")
+            return f"{r:.7g} ({why}" + (": 1 lies within that accuracy, undecided)"
+                                        if self.converges is None else ")")
         if self.radius_check == "structure":
             head = (f"{r:.7g}" if r is not None else f">= {self.radius_at_least:.7g}")
             return f"{head} (exact by structure: {self.radius_note})"

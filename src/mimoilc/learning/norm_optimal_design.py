@@ -138,7 +138,8 @@ class NormOptimalDesign(DesignResult):
     contraction_slowest_hz, contraction_fastest_hz : float
         Where they occur [Hz].
     contraction_lifted : float or None
-        Exact per-trial factor ``lambda_max(Wd^{1/2} M^-1 Wd^{1/2})`` for this trial length,
+        Per-trial factor ``lambda_max(Wd^{1/2} M^-1 Wd^{1/2})`` for this trial length (a
+        symmetric eigenvalue problem of the lifted matrices, in floating point),
         over the input directions that reach the error (eigenvalue 1 means ``G`` does not see
         the direction: nothing to learn there); ``None`` when ``N q`` is too large for a dense
         check.
