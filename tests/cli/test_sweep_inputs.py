@@ -65,3 +65,16 @@ def test_refused_robust_law_writes_nothing(tmp_path, capsys, plant):
     o, err = capsys.readouterr()
     assert code == 2 and err.count("\n") == 1 and "no Butterworth Q" in err
     assert not out.exists() and not law.exists()
+
+
+def test_every_input_refused_is_one_line_exit_2_and_no_table(tmp_path, capsys, plant):
+    bad = tmp_path / "a.npz"
+    bad.write_text("not a zip")
+    out = tmp_path / "t.csv"
+    code = main(["sweep", str(bad), "--method", "mimo-zpetc", "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert code == 2 and not out.exists()
+    assert err.startswith("mimoilc: error: no input could be designed (1 refused")
+    # one input that can be designed beside it: exit 0, the table lists both
+    code = main(["sweep", str(bad), str(plant), "--method", "mimo-zpetc", "--out", str(out)])
+    assert code == 0 and out.exists() and len(out.read_text().strip().splitlines()) == 3

@@ -158,6 +158,12 @@ def cmd_sweep(args) -> int:
     summary = summarise(rows, spec)
     summary["table"] = str(out)
     summary["scheduler"] = args.scheduler
+    if not summary["n_designed"]:  # nothing to report on: no table (exit 2)
+        first = next(iter(summary["refused"].items()), None)
+        raise MimoIlcError(f"no input could be designed ({summary['n_refused']} refused, "
+                           f"{summary['n_missing']} missing" + (f"; {first[0]}: {first[1]}"
+                                                                if first else "")
+                           + "); nothing written")
     if args.robust_law:  # before the table: a refused robust law writes nothing
         summary.update(_robust_law(args, files, rows))
     write_table(rows, out)
