@@ -6,7 +6,8 @@ reformulation). Checked here: the bound that makes the reformulation necessary (
 from ``SP(1)``), the reformulated design's E3 on ``SP`` (recomputed by ``e3`` in factored form,
 and against the separate product away from ``w = 0``), and learning on the exact model.
 An integrating 3x3 chain whose hold puts a transmission zero at ``z = -1``: with ``Q = I`` the
-failure names the zero, the bound (checked independently) and the remedy, which is checked too.
+failure names the zero, the bound (checked independently) and the remedy, which is checked too;
+``--q-tune`` starts Q from the ZPETC inverse and learns.
 """
 
 from __future__ import annotations
@@ -137,18 +138,40 @@ def test_zero_on_the_circle_with_a_q_that_vanishes_there(pid_chain):
     assert r.max == pytest.approx(d.achieved_norm, rel=1e-3)
 
 
-def test_cli_says_what_to_do(pid_chain, tmp_path, capsys):
+@pytest.mark.slow  # the convex fallback solves E11 here (about 2.5 min CPU)
+def test_cli_q_tune_starts_from_zpetc(pid_chain, tmp_path, capsys):
+    """``--q-tune`` on the chain with the zero at ``z = -1``: it designed for ``Q = I`` first
+    and failed (SB10DD, bound 1); now Q starts from the E3 rule on the MIMO ZPETC inverse
+    (Q(-1) = 0), E11 is solved with it, Q is re-tuned, and E3 holds: recomputed at the reported
+    frequency by dense solves (the loop's SP, the saved law's Lbar) and scipy's Butterworth."""
+    import json
+
+    import scipy.signal
+
     from mimoilc.cli import main
+    from mimoilc.learning import load_law
 
     P, C = _pid_chain_loop()
     path = tmp_path / "loop3.npz"
     np.savez(path, P_A=P.A, P_B=P.B, P_C=P.C, P_D=P.D, C_A=C.A, C_B=C.B, C_C=C.C, C_D=C.D,
              Ts=1e-3)
+    law = tmp_path / "law.npz"
     rc = main(["design", str(path), "--method", "hinf", "--preview", "5", "--q-order", "2",
-               "--q-tune"])
-    err = capsys.readouterr().err.strip().splitlines()
-    assert rc == 2 and len(err) == 1 and err[0].startswith("mimoilc: error: SB10DD found no")
-    assert "unit circle at z = -1" in err[0] and "Q(-1) = 0" in err[0]
+               "--q-tune", "--json", "--save", str(law)])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["criterion_holds"] is True and out["criterion_max"] < 1
+    assert out["q_start"]["rule"] == "E3 on the MIMO ZPETC inverse"
+    w = out["criterion_worst_w"]
+    z = np.exp(1j * w)
+
+    def resp(m):
+        return m.C @ np.linalg.solve(z * np.eye(m.A.shape[0]) - m.A, m.B) + m.D
+
+    L = load_law(law).L
+    E = np.eye(3) - z ** L.preview * resp(L.lbar) @ resp(pid_chain)
+    b, a = scipy.signal.butter(2, out["q_cutoff_rad_per_sample"] / np.pi)
+    q = np.abs(scipy.signal.freqz(b, a, worN=[w])[1][0]) ** 2
+    assert q * np.linalg.norm(E, 2) == pytest.approx(out["criterion_max"], rel=1e-6)
 
 
 def test_zero_on_the_circle_warning_names_it():

@@ -35,8 +35,9 @@ Generalised plant (``w``: exogenous input, ``u = X y``)::
 
 Solution: gamma iteration (geometric bisection) with SLICOT SB10DD (discrete-time H-infinity,
 Riccati equations; Green and Limebeer, section 8) through slycot. A level ``gamma`` counts as
-feasible only when SB10DD returns a controller *and* the closed loop is Schur stable (here,
-because ``P22 = 0`` and every plant block is stable, that is ``Lbar`` stable). ``control.hinfsyn``
+feasible only when SB10DD returns a controller, the closed loop is Schur stable (here,
+because ``P22 = 0`` and every plant block is stable, that is ``Lbar`` stable) *and* the
+controller meets the level on 257 points (:class:`mimoilc.hinf.verify.LevelScreen`). ``control.hinfsyn``
 is not used: it ignores the sampling time.
 
 Exact reformulation of the singular problem (strictly proper ``SP``, ``D21 = 0``)

@@ -129,5 +129,5 @@ def circle_zero_note(sp1: StateSpaceModel, b: np.ndarray, a: np.ndarray,
     return (f"SP has a transmission zero on the unit circle at z = {zs} (w = {w0[i]:.6g} "
             f"rad/sample{more}), where {bound}, so the problem has no regular solution; give a "
             "Q that vanishes there (a Butterworth q_c has Q(-1) = 0: --q-order N --q-cutoff WC; "
-            "--q-tune designs for Q = I first) or model the actuator so that the hold's "
+            "--q-tune starts Q from the ZPETC inverse) or model the actuator so that the hold's "
             "sampling zero moves off the circle")
