@@ -420,7 +420,8 @@ def _add_q_options(p, tune: bool) -> None:
                    help="cut-off of q_c [rad/sample] (one, or one per channel)")
     if tune:
         p.add_argument("--q-tune", action="store_true",
-                       help="tune the highest admissible cut-off")
+                       help="tune the highest admissible cut-off (hinf: first on the MIMO "
+                       "ZPETC inverse, H-infinity with that Q, then for its L)")
     p.add_argument("--q-passes", choices=PASSES, default=None,
                    help="order of the two zero-phase passes on a finite trial")
     p.add_argument("--q-squared", action=argparse.BooleanOptionalAction, default=None,
