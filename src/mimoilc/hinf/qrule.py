@@ -101,6 +101,7 @@ def start_note(q_start: Any, criterion: str, out: dict) -> list[str]:
     out["q_start"] = {"q_order": int(q_start.order), "q_cutoff_rad_per_sample": wc,
                       "q_cutoff_hz": hz, "q_squared": bool(q_start.is_squared),
                       "rule": f"{criterion} on the MIMO ZPETC inverse"}
-    return [f"q-tune (hinf): Q started at Butterworth order {q_start.order}, cut-off {wc:.6g} "
+    sq = " squared" if q_start.is_squared else ""
+    return [f"q-tune (hinf): Q started at Butterworth order {q_start.order}{sq}, cut-off {wc:.6g} "
             f"rad/sample ({hz:.6g} Hz), the highest meeting {criterion} with the MIMO ZPETC "
             f"inverse; H-infinity designed with that Q, then Q re-tuned for the H-infinity L:"]
