@@ -66,21 +66,38 @@ def test_butterworth_design_learns_where_it_ended_at_L_zero(sp):
 
 
 @pytest.mark.parametrize("preview", [2, 3])
-def test_q_identity_gamma_is_a_certificate(sp, preview):
-    """Q = I (single-block route): SB10DD 'certified' 9.4e-6 at preview 3, below the bound
-    |a|^-(p - 1) = 0.0316 that no stable filter beats, with the filter at 0.46. A level now
-    counts only when the controller meets it: gamma and E3 (recomputed) respect the bound, the
-    reported achieved norm is not below E3 recomputed (it is above it: mimoilc's evaluation of
-    this filter, gain ~1e7, near w = 0 reads 0.19-0.25 where 40-digit solves give 0.034), and
-    the warning says SB10DD stopped above it."""
+def test_q_identity_reaches_the_closed_form_optimum(sp, preview):
+    """Q = I (single-block route). SB10DD on G~ directly 'certified' 9.4e-6 at preview 3, below
+    the bound |a|^-(p - 1) = 0.0316 that no stable filter beats, with the filter at 0.46; with
+    the level screen it stops at 0.37 (filter 0.19), so the SISO retry solves E11 for M G~,
+    M the inverse of G~'s minimum-phase factor (exact): gamma and E3 (recomputed) sit at the
+    bound, E3 within 1 %, and the design says it was preconditioned."""
     bound = abs(NMP_ZERO) ** -(preview - 1)
-    with warnings.catch_warnings(record=True) as ws:
-        warnings.simplefilter("always")
-        d = design_hinf(sp, preview)
+    d = design_hinf(sp, preview)
     ref = np.max(e3_reference(sp, d.filter, None, None))
-    assert d.gamma >= bound * (1 - 1e-6)
-    assert ref >= bound * (1 - 1e-6)
-    assert d.achieved_norm >= ref * (1 - 1e-3)
-    assert ref < 1  # it learns (E3 < 1), although not at E11's optimum
-    if d.info["solver_limited"]:
-        assert any(issubclass(w.category, HinfAccuracyWarning) for w in ws)
+    assert d.gamma >= bound * (1 - 1e-3)  # a level accepted on the 1e-3 screen
+    assert ref >= bound * (1 - 1e-3)  # python-control near w = 0: ~1e-4
+    assert ref <= bound * 1.01 and d.achieved_norm <= bound * 1.01
+    # python-control's responses near w = 0 are off by up to ~1 % on this plant (40-digit
+    # solves of the Butterworth design's law: 0.001507 where they give 0.00154)
+    assert d.achieved_norm == pytest.approx(ref, rel=1e-2)
+    assert d.info["preconditioned"] == "min-phase inverse"
+    assert "minimum-phase factor" in d.regularisation.note
+
+
+def test_direct_single_block_level_is_screened(sp):
+    """Without the retry (the direct problem only): every level counted is met by its
+    controller, so gamma respects the bound and the achieved norm is not below E3 recomputed
+    (above it: mimoilc's evaluation of this filter near w = 0 reads 0.19-0.25 where 40-digit
+    solves give 0.034); the solver-limited flag is set."""
+    from mimoilc.core.integrators import split_integrators
+    from mimoilc.core.scaling import normalise
+    from mimoilc.hinf.design import _substitution
+
+    gt, _ = split_integrators(normalise(sp).normalised)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", HinfAccuracyWarning)
+        d = _substitution(gt, 3, ZeroPhaseFilter.identity(1, sp.Ts), 1e-2, 1e-6, None, 200,
+                          True)
+    assert d.gamma >= abs(NMP_ZERO) ** -2 * (1 - 1e-3)
+    assert d.info["solver_limited"]

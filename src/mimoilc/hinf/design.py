@@ -173,6 +173,7 @@ from mimoilc.hinf.plant import (
     solve_sb10dd,
     weight_model,
 )
+from mimoilc.hinf.precondition import retry_preconditioned
 from mimoilc.hinf.result import (
     HinfAccuracyWarning,
     HinfDesign,
@@ -483,5 +484,16 @@ def _design_routes(sp, preview, Q, *, tol, weight_eps, rho, max_iter, reduce, ga
                 raise
             return _fallback(sp, preview, Q, exc, tol=tol, rho=rho, max_iter=max_iter,
                              reduce=reduce)
-    return _substitution(sp, preview, Q, 1e-2 if weight_eps is None else weight_eps, tol, rho,
-                         max_iter, reduce)
+    def solve(m):
+        return _substitution(m, preview, Q, 1e-2 if weight_eps is None else weight_eps, tol,
+                             rho, max_iter, reduce)
+
+    with warnings.catch_warnings(record=True) as caught:  # re-issued unless the retry wins
+        warnings.simplefilter("always")
+        d = solve(sp)
+    if d.info.get("solver_limited") and sp.shape == (1, 1):  # SISO: hinf.precondition
+        d, better = retry_preconditioned(sp, preview, Q, d, solve)
+        caught = [] if better else caught
+    for c in caught:
+        warnings.warn(c.message, c.category, stacklevel=3)
+    return d
