@@ -114,11 +114,11 @@ scaled plants such as the printer (reported 3.5e-4, achieved 1.9e-2 before this 
 
 Numerical range
 ---------------
-SB10DD's Riccati equations become ill-conditioned when ``gamma`` is many orders of magnitude
-below ``||W||_inf`` (for instance a low cut-off ``Q`` with NMP zeros near ``z = -1``). The
-iteration then stops at the smallest level SB10DD can certify; the filter usually achieves
-less than that. Both numbers are reported (``gamma`` and ``weighted_norm``), and a
-:class:`HinfAccuracyWarning` is issued when the verified norm lies below the bracket.
+SB10DD's Riccati equations become ill-conditioned when ``gamma`` is far below ``||W||_inf``
+(a low cut-off ``Q`` with NMP zeros near ``z = -1``) or ``|SP|`` spans many decades. The
+iteration then stops at the smallest level it can certify (``gamma``; ``weighted_norm`` what
+the filter achieves; :class:`HinfAccuracyWarning`). A SISO ``SP`` is then solved again for
+``M SP``, ``M`` its inverse minimum-phase factor (exact; :mod:`mimoilc.hinf.precondition`).
 
 References
 ----------
