@@ -138,40 +138,34 @@ def test_zero_on_the_circle_with_a_q_that_vanishes_there(pid_chain):
     assert r.max == pytest.approx(d.achieved_norm, rel=1e-3)
 
 
-@pytest.mark.slow  # the convex fallback solves E11 here (about 2.5 min CPU)
-def test_cli_q_tune_starts_from_zpetc(pid_chain, tmp_path, capsys):
-    """``--q-tune`` on the chain with the zero at ``z = -1``: it designed for ``Q = I`` first
-    and failed (SB10DD, bound 1); now Q starts from the E3 rule on the MIMO ZPETC inverse
-    (Q(-1) = 0), E11 is solved with it, Q is re-tuned, and E3 holds: recomputed at the reported
-    frequency by dense solves (the loop's SP, the saved law's Lbar) and scipy's Butterworth."""
-    import json
-
+def test_q_tune_starts_from_the_zpetc_rule(pid_chain):
+    """``--q-tune`` with hinf on the chain with the zero at ``z = -1`` starts from the E3 rule on
+    the MIMO ZPETC inverse (``hinf.qrule.start_q``): that ``Q`` vanishes at ``z = -1``, where
+    ``Q = I`` made E11's bound 1, and meets E3 with the inverse (recomputed at its worst
+    frequency by dense solves and scipy's Butterworth). The whole CLI run on this chain (E11
+    with that Q, then Q re-tuned: E3 0.987) takes minutes (SB10DD gives up on the two-block
+    problem and the convex fallback solves it), so the suite checks the CLI's sequence on the
+    belt drive (tests/cli/test_hinf_qtune.py) and this start here."""
     import scipy.signal
 
-    from mimoilc.cli import main
-    from mimoilc.learning import load_law
+    from mimoilc.hinf.qrule import start_q
+    from mimoilc.inversion.mimo_zpetc import design_mimo_zpetc
 
-    P, C = _pid_chain_loop()
-    path = tmp_path / "loop3.npz"
-    np.savez(path, P_A=P.A, P_B=P.B, P_C=P.C, P_D=P.D, C_A=C.A, C_B=C.B, C_C=C.C, C_D=C.D,
-             Ts=1e-3)
-    law = tmp_path / "law.npz"
-    rc = main(["design", str(path), "--method", "hinf", "--preview", "5", "--q-order", "2",
-               "--q-tune", "--json", "--save", str(law)])
-    out = json.loads(capsys.readouterr().out)
-    assert rc == 0 and out["criterion_holds"] is True and out["criterion_max"] < 1
-    assert out["q_start"]["rule"] == "E3 on the MIMO ZPETC inverse"
-    w = out["criterion_worst_w"]
+    t = start_q(pid_chain, 2)
+    assert t.filter.scalar_response(np.array([np.pi]))[0] == pytest.approx(0.0, abs=1e-12)
+    wc = t.cutoff
+    b, a = scipy.signal.butter(2, wc / np.pi)
+    w = float(t.criterion.worst_w)
+    q = np.abs(scipy.signal.freqz(b, a, worN=[w])[1][0]) ** 2
     z = np.exp(1j * w)
 
     def resp(m):
         return m.C @ np.linalg.solve(z * np.eye(m.A.shape[0]) - m.A, m.B) + m.D
 
-    L = load_law(law).L
+    L = design_mimo_zpetc(pid_chain).filter
     E = np.eye(3) - z ** L.preview * resp(L.lbar) @ resp(pid_chain)
-    b, a = scipy.signal.butter(2, out["q_cutoff_rad_per_sample"] / np.pi)
-    q = np.abs(scipy.signal.freqz(b, a, worN=[w])[1][0]) ** 2
-    assert q * np.linalg.norm(E, 2) == pytest.approx(out["criterion_max"], rel=1e-6)
+    assert q * np.linalg.norm(E, 2) == pytest.approx(t.criterion.max, rel=1e-6)
+    assert t.criterion.max < 1.0
 
 
 def test_zero_on_the_circle_warning_names_it():
