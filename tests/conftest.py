@@ -378,3 +378,28 @@ def minphase_model(n, p, seed, radius=0.95):
         g = as_model(s)
         if g.minimal().n_states == n and np.all(np.abs(g.zeros()) < radius):
             return g
+
+
+def flint_response(m, w, prec: int = 128):
+    """``C (e^{jw} I - A)^-1 B + D`` of a state-space model in ``prec``-bit ball arithmetic
+    (python-flint), solved per frequency and rounded to double, shape ``(n, p, q)``: the
+    reference of the frequency-response tests."""
+    import flint
+
+    old = flint.ctx.prec
+    flint.ctx.prec = prec
+    try:
+        def mat(M):
+            return flint.acb_mat([[flint.acb(float(x)) for x in row] for row in np.asarray(M)])
+
+        A, B, C, D = (mat(x) for x in (m.A, m.B, m.C, m.D))
+        eye = flint.acb_mat([[int(i == j) for j in range(m.n_states)]
+                             for i in range(m.n_states)])
+        out = []
+        for wk in w:
+            H = C * (eye * flint.acb(0, float(wk)).exp() - A).solve(B) + D
+            out.append([[complex(float(e.real.mid()), float(e.imag.mid())) for e in row]
+                        for row in H.tolist()])
+    finally:
+        flint.ctx.prec = old
+    return np.array(out)

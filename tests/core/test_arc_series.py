@@ -11,7 +11,7 @@ import flint
 import numpy as np
 import pytest
 import scipy.linalg
-from conftest import jordan_model, random_stable_model
+from conftest import flint_response, jordan_model, random_stable_model
 
 from mimoilc import PreviewFilter, StateSpaceModel, ZeroPhaseFilter, e3
 from mimoilc.core import arc_series as ar
@@ -266,27 +266,6 @@ def test_non_uniform_grids_take_the_direct_pass(rng):
                                   _direct(sp, L, None, w))
 
 
-def _flint_response(m, w, prec=128):
-    """``C (e^{jw} I - A)^-1 B + D`` in ``prec``-bit ball arithmetic, rounded, (n, p, q)."""
-    old = flint.ctx.prec
-    flint.ctx.prec = prec
-    try:
-        def mat(M):
-            return flint.acb_mat([[flint.acb(float(x)) for x in row] for row in np.asarray(M)])
-
-        A, B, C, D = (mat(x) for x in (m.A, m.B, m.C, m.D))
-        eye = flint.acb_mat([[int(i == j) for j in range(m.n_states)]
-                             for i in range(m.n_states)])
-        out = []
-        for wk in w:
-            H = C * (eye * flint.acb(0, float(wk)).exp() - A).solve(B) + D
-            out.append([[complex(float(e.real.mid()), float(e.imag.mid())) for e in row]
-                        for row in H.tolist()])
-    finally:
-        flint.ctx.prec = old
-    return np.array(out)
-
-
 def test_printer_e3_against_direct_pass_and_128_bit():
     """The printer (SP, the MIMO ZPETC L, the tuned 3rd-order Q) on 10^5 frequencies: the
     series route against the direct pass (1e-12 absolute: E3 is at most 3.2e-3, so both show
@@ -311,7 +290,7 @@ def test_printer_e3_against_direct_pass_and_128_bit():
     assert diff.max() <= 1e-12  # E3 <= 3.2e-3: the rounding of I - L SP, at the scale of I
     idx = np.unique(np.r_[np.argsort(diff)[-30:], np.linspace(0, w.size - 1, 30).astype(int)])
     X = np.eye(2) - np.exp(1j * L.preview * w[idx])[:, None, None] * (
-        _flint_response(L.lbar, w[idx]) @ _flint_response(sp, w[idx]))
+        flint_response(L.lbar, w[idx]) @ flint_response(sp, w[idx]))
     exact = Q.scalar_response(w[idx]) * np.linalg.svd(X, compute_uv=False)[:, 0]
     err_series = np.abs(got[idx] - exact).max() / exact.max()
     ctrl = _control_e3(sp, L, Q, w[idx])

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.linalg
-from conftest import jordan_model, random_stable_model
+from conftest import flint_response, jordan_model, random_stable_model
 
 from mimoilc import PreviewFilter, StateSpaceModel, ZeroPhaseFilter, e3, e8
 from mimoilc.analysis.loopdata import loop_entries
@@ -25,29 +25,6 @@ def _solve(m, w):
     n = m.n_states
     return np.array([m.C @ np.linalg.solve(np.exp(1j * wk) * np.eye(n) - m.A, m.B) + m.D
                      for wk in w])
-
-
-def _flint(m, w, prec=128):
-    """The same in ``prec``-bit ball arithmetic, rounded to double."""
-    import flint
-
-    old = flint.ctx.prec
-    flint.ctx.prec = prec
-    try:
-        def mat(M):
-            return flint.acb_mat([[flint.acb(float(x)) for x in row] for row in np.asarray(M)])
-
-        A, B, C, D = (mat(x) for x in (m.A, m.B, m.C, m.D))
-        eye = flint.acb_mat([[int(i == j) for j in range(m.n_states)]
-                             for i in range(m.n_states)])
-        out = []
-        for wk in w:
-            H = C * (eye * flint.acb(0, float(wk)).exp() - A).solve(B) + D
-            out.append([[complex(float(e.real.mid()), float(e.imag.mid())) for e in row]
-                        for row in H.tolist()])
-    finally:
-        flint.ctx.prec = old
-    return np.array(out)
 
 
 def _entries(m, w):
@@ -102,7 +79,7 @@ def test_poles_near_the_circle(rng, p):
     (measured: 2.5-8x, at the resonances; its Hessenberg solve keeps the poles implicit)."""
     m, angles = _lightly_damped(rng, 4, p, p, 1e-4)
     w = np.unique(np.r_[np.abs(angles), np.linspace(0.0, np.pi, 40)])
-    exact = _flint(m, w)
+    exact = flint_response(m, w)
     scale = np.abs(exact).max(axis=(1, 2))
     ours = np.abs(_entries(m, w) - exact).max(axis=(1, 2)) / scale
     cplx = np.abs(ev.evaluate_modal(m._modal, m.D, np.exp(1j * w)) - exact).max(
@@ -222,7 +199,7 @@ def test_long_grids_refine_moderately_conditioned_forms(rng):
     long = ev.long_grid_form(m, ev.REFINE_MIN_POINTS)
     assert long is not form and ev.long_grid_form(m, 10**6) is long
     w = np.r_[np.geomspace(1e-3, np.pi, 40), 0.05, 0.4, 1.2]
-    exact = _flint(m, w)
+    exact = flint_response(m, w)
     scale = np.abs(exact).max(axis=(1, 2))
     H = ev.evaluate_modal(long, m.D, np.exp(1j * w), unit=True)
     assert (np.abs(H - exact).max(axis=(1, 2)) / scale).max() <= 2e-13
@@ -238,7 +215,7 @@ def test_e3_on_a_long_grid_against_128_bit_arithmetic(rng):
     w = np.linspace(0.0, np.pi, 100_000)
     ours = e3(sp, L, Q, w).values
     idx = np.linspace(0, w.size - 1, 60).astype(int)
-    X = np.eye(2) - _flint(lbar, w[idx]) @ _flint(sp, w[idx])
+    X = np.eye(2) - flint_response(lbar, w[idx]) @ flint_response(sp, w[idx])
     exact = Q.scalar_response(w[idx]) * np.linalg.svd(X, compute_uv=False)[:, 0]
     ctrl = _control_e3(sp, L, Q, w[idx])
     err = np.abs(ours[idx] - exact).max() / exact.max()
