@@ -116,8 +116,27 @@ def cmd_init(args) -> int:
              f"f_0 = {s['f0_source']}"
              + (f" (clipped to the limits: {clipped} sample(s) per channel)" if any(clipped)
                 else "") + f"; next: mimoilc campaign next {args.dir} --out FF.csv"]
+    note = _finite_trial_note(law, s["n_samples"], args.law)
+    out["finite_trial_note"] = note
+    if note:
+        lines.append(f"note: {note}")
     emit(jsonable(out), args.json, lines)
     return 0
+
+
+def _finite_trial_note(law, n: int, path) -> str:
+    """What the law file says about trials of ``n`` samples: ``""`` when its design showed
+    convergence for exactly ``n`` (the recorded verdict), else how to check it."""
+    prov = getattr(law, "provenance", None) or {}
+    opts, verdict = prov.get("design_options") or {}, prov.get("verdict") or {}
+    if law.law_type != "lti" or not opts:  # norm-optimal: made for its N; frf-inverse: by FFT
+        return ""
+    if opts.get("trial_length") == n and verdict.get("converges") is True:
+        return ""
+    done = (f"its design checked trials of {opts['trial_length']} samples"
+            if opts.get("trial_length") else "its design checked no finite trial")
+    return (f"the law was not shown to converge on trials of {n} samples ({done}): "
+            f"check it with mimoilc check PLANT --filter {path} --trial-length {n}")
 
 
 @_guarded
