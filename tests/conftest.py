@@ -403,3 +403,29 @@ def flint_response(m, w, prec: int = 128):
     finally:
         flint.ctx.prec = old
     return np.array(out)
+
+
+def naive_lifted(m, N):
+    """The lifted ``G`` (``N p x N q``) column by column: the response (naive recursion,
+    :func:`naive_simulate`) to a unit impulse at each sample and input."""
+    p, q = m.shape
+    G = np.zeros((N * p, N * q))
+    for t in range(N):
+        for j in range(q):
+            u = np.zeros((N, q))
+            u[t, j] = 1.0
+            G[:, t * q + j] = naive_simulate(m.A, m.B, m.C, m.D, u).ravel()
+    return G
+
+
+def control_e3(sp, L, Q, w):
+    """E3 of a square loop from python-control's frequency responses of ``SP`` and ``Lbar``,
+    the preview as ``e^{jwp}``, ``|q|^2`` from ``Q`` and numpy's SVD, shape ``(n,)``."""
+    p = sp.shape[0]
+    G = np.moveaxis(np.asarray(sp.to_control().frequency_response(w / sp.Ts).complex)
+                    .reshape(p, p, -1), -1, 0)
+    Lb = np.moveaxis(np.asarray(L.lbar.to_control().frequency_response(w / sp.Ts).complex)
+                     .reshape(p, p, -1), -1, 0)
+    X = np.eye(p) - np.exp(1j * w * L.preview)[:, None, None] * Lb @ G
+    gain = 1.0 if Q is None else Q.scalar_response(w)
+    return gain * np.linalg.svd(X, compute_uv=False)[:, 0]

@@ -9,22 +9,11 @@ import re
 
 import numpy as np
 import pytest
-from conftest import mass_chain_sp, naive_simulate
+from conftest import mass_chain_sp, naive_lifted
 
 import mimoilc as mi
 from mimoilc.cli import main
 from mimoilc.learning.norm_optimal_design import design_norm_optimal
-
-
-def _lifted(m, N):
-    p, q = m.shape
-    G = np.zeros((N * p, N * q))
-    for t in range(N):
-        for j in range(q):
-            u = np.zeros((N, q))
-            u[t, j] = 1.0
-            G[:, t * q + j] = naive_simulate(m.A, m.B, m.C, m.D, u).ravel()
-    return G
 
 
 def test_text_names_the_eigenvalue_problem_and_claims_no_exactness(tmp_path, capsys):
@@ -41,7 +30,7 @@ def test_text_names_the_eigenvalue_problem_and_claims_no_exactness(tmp_path, cap
     assert f"for N = {N}" in line and "symmetric 60 x 60 matrix" in line
     value = float(re.search(r"design model: ([0-9.e+-]+) ", line).group(1))
     # independent: M = G^T G + Wd (We = 1, Wf = 0); Wd^1/2 M^-1 Wd^1/2 by a solve, its spectrum
-    G = _lifted(m, N)
+    G = naive_lifted(m, N)
     d = np.tile(wd, N)
     M = G.T @ G + np.diag(d)
     X = np.sqrt(d)[:, None] * np.linalg.solve(M, np.diag(np.sqrt(d)))

@@ -11,7 +11,7 @@ import flint
 import numpy as np
 import pytest
 import scipy.linalg
-from conftest import flint_response, jordan_model, random_stable_model
+from conftest import control_e3, flint_response, jordan_model, random_stable_model
 
 from mimoilc import PreviewFilter, StateSpaceModel, ZeroPhaseFilter, e3
 from mimoilc.core import arc_series as ar
@@ -211,18 +211,6 @@ def _direct(sp, L, Q, w):
     return out
 
 
-def _control_e3(sp, L, Q, w):
-    """E3 from python-control's frequency responses and numpy's SVD."""
-    p = sp.shape[0]
-    G = np.moveaxis(np.asarray(sp.to_control().frequency_response(w / sp.Ts).complex)
-                    .reshape(p, p, -1), -1, 0)
-    Lb = np.moveaxis(np.asarray(L.lbar.to_control().frequency_response(w / sp.Ts).complex)
-                     .reshape(p, p, -1), -1, 0)
-    X = np.eye(p) - np.exp(1j * w * L.preview)[:, None, None] * Lb @ G
-    gain = 1.0 if Q is None else Q.scalar_response(w)
-    return gain * np.linalg.svd(X, compute_uv=False)[:, 0]
-
-
 @pytest.mark.parametrize("p", [1, 2, 3])
 @pytest.mark.parametrize("preview", [0, 1, 5, 12])
 @pytest.mark.parametrize("with_q", [True, False])
@@ -239,7 +227,7 @@ def test_e3_on_uniform_grids_matches_direct_pass_and_control(rng, p, preview, wi
     ref = _direct(sp, L, Q, w)
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * ref.max())
     idx = np.r_[0:30, 5000:5030, w.size - 30:w.size]
-    ctrl = _control_e3(sp, L, Q, w[idx])
+    ctrl = control_e3(sp, L, Q, w[idx])
     assert np.abs(got[idx] - ctrl).max() <= 1e-12 * ctrl.max()
     np.testing.assert_array_equal(e3(sp, L, Q, w).values, got)
 
@@ -293,7 +281,7 @@ def test_printer_e3_against_direct_pass_and_128_bit():
         flint_response(L.lbar, w[idx]) @ flint_response(sp, w[idx]))
     exact = Q.scalar_response(w[idx]) * np.linalg.svd(X, compute_uv=False)[:, 0]
     err_series = np.abs(got[idx] - exact).max() / exact.max()
-    ctrl = _control_e3(sp, L, Q, w[idx])
+    ctrl = control_e3(sp, L, Q, w[idx])
     assert err_series <= max(np.abs(ctrl - exact).max() / exact.max(), 1e-13)
 
 

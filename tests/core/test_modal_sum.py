@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 import scipy.signal
-from conftest import direct_freqresp, random_stable_model
+from conftest import direct_freqresp, flint_response, random_stable_model
 
 from mimoilc import StateSpaceModel, ZeroPhaseFilter
 from mimoilc.core import evaluate as ev
@@ -94,7 +94,7 @@ def test_near_zero_cluster_is_a_series_and_exact_inside_the_circle(seed):
     # coefficients from the extended-precision split: per frequency within 1e-13 of the
     # exact response (ball arithmetic)
     w = W[::10]
-    exact = _flint_freqresp(m, w)
+    exact = flint_response(m, w)
     err = np.abs(m.freqresp(w) - exact).max(axis=(1, 2)) / np.abs(exact).max(axis=(1, 2))
     assert err.max() <= 1e-13
     # inside the unit circle the truncated series does not hold: the cluster's solve instead
@@ -125,29 +125,6 @@ def test_q_gain_of_plain_coefficients():
     assert np.allclose(ZeroPhaseFilter.identity(2, 1e-3).gain_on_circle(np.exp(1j * w)), 1.0)
 
 
-def _flint_freqresp(m, w, prec=128):
-    """``C (e^{jw} I - A)^-1 B + D`` solved in ``prec``-bit ball arithmetic, rounded."""
-    import flint
-
-    old = flint.ctx.prec
-    flint.ctx.prec = prec
-    try:
-        def mat(M):
-            return flint.acb_mat([[flint.acb(float(x)) for x in row] for row in M])
-
-        A, B, C, D = (mat(x) for x in (m.A, m.B, m.C, m.D))
-        n = m.n_states
-        eye = flint.acb_mat([[1 if i == j else 0 for j in range(n)] for i in range(n)])
-        out = []
-        for wk in w:
-            H = C * (eye * flint.acb(0, float(wk)).exp() - A).solve(B) + D
-            out.append([[complex(float(e.real.mid()), float(e.imag.mid())) for e in row]
-                        for row in H.tolist()])
-    finally:
-        flint.ctx.prec = old
-    return np.array(out)
-
-
 @pytest.mark.parametrize("refine_cond", [10.0, None])
 def test_moderately_conditioned_basis_gets_extended_precision_residues(rng, monkeypatch,
                                                                         refine_cond):
@@ -173,7 +150,7 @@ def test_moderately_conditioned_basis_gets_extended_precision_residues(rng, monk
     assert (ev.REFINE_COND < form.cond) == (refine_cond is not None)
     assert form.cond <= ev.MAX_BASIS_COND and not form.powers
     w = np.r_[0.0, np.geomspace(1e-3, np.pi, 60), 0.05, 0.4, 1.2]
-    exact = _flint_freqresp(m, w)
+    exact = flint_response(m, w)
     err = np.abs(m.freqresp(w) - exact).max(axis=(1, 2)) / np.abs(exact).max(axis=(1, 2))
     assert err.max() <= (2e-13 if refine_cond is not None else 1e-12)
     upper = np.sort_complex(form.lam[form.lam.imag > 0])

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.linalg
-from conftest import flint_response, jordan_model, random_stable_model
+from conftest import control_e3, flint_response, jordan_model, random_stable_model
 
 from mimoilc import PreviewFilter, StateSpaceModel, ZeroPhaseFilter, e3, e8
 from mimoilc.analysis.loopdata import loop_entries
@@ -97,18 +97,6 @@ def _loop(rng, p, n_sp=8, n_l=6, preview=2):
     return sp, PreviewFilter(lbar, preview), ZeroPhaseFilter.butterworth(3, 0.4, p, 1e-3)
 
 
-def _control_e3(sp, L, Q, w):
-    """E3 from python-control's frequency responses and numpy's SVD."""
-    p = sp.shape[0]
-    G = np.moveaxis(np.asarray(sp.to_control().frequency_response(w / sp.Ts).complex)
-                    .reshape(p, p, -1), -1, 0)
-    Lb = np.moveaxis(np.asarray(L.lbar.to_control().frequency_response(w / sp.Ts).complex)
-                     .reshape(p, p, -1), -1, 0)
-    X = np.eye(p) - np.exp(1j * w * L.preview)[:, None, None] * Lb @ G
-    gain = 1.0 if Q is None else Q.scalar_response(w)
-    return gain * np.linalg.svd(X, compute_uv=False)[:, 0]
-
-
 @pytest.mark.parametrize("p", [1, 2, 3, 4])
 @pytest.mark.parametrize("with_q", [True, False])
 def test_e3_matches_python_control(rng, p, with_q):
@@ -117,7 +105,7 @@ def test_e3_matches_python_control(rng, p, with_q):
     w = np.linspace(0.0, np.pi, 3001)
     fused = us.loop_sigma_models(sp, L, Q, w)
     assert fused is not None
-    ref = _control_e3(sp, L, Q, w)
+    ref = control_e3(sp, L, Q, w)
     assert np.abs(fused[1] - ref).max() <= 1e-12 * ref.max()
     r = e3(sp, L, Q, w)
     np.testing.assert_array_equal(r.values, fused[1])
@@ -127,7 +115,7 @@ def test_preview_zero_and_large(rng):
     for preview in (0, 11):
         sp, L, Q = _loop(rng, 2, preview=preview)
         w = np.linspace(0.0, np.pi, 500)
-        ref = _control_e3(sp, L, Q, w)
+        ref = control_e3(sp, L, Q, w)
         assert np.abs(e3(sp, L, Q, w).values - ref).max() <= 1e-12 * ref.max()
 
 
@@ -217,7 +205,7 @@ def test_e3_on_a_long_grid_against_128_bit_arithmetic(rng):
     idx = np.linspace(0, w.size - 1, 60).astype(int)
     X = np.eye(2) - flint_response(lbar, w[idx]) @ flint_response(sp, w[idx])
     exact = Q.scalar_response(w[idx]) * np.linalg.svd(X, compute_uv=False)[:, 0]
-    ctrl = _control_e3(sp, L, Q, w[idx])
+    ctrl = control_e3(sp, L, Q, w[idx])
     err = np.abs(ours[idx] - exact).max() / exact.max()
     assert err <= max(np.abs(ctrl - exact).max() / exact.max(), 1e-13)
 
@@ -262,5 +250,5 @@ def test_chunks_give_the_values_of_separate_calls(rng, uniform):
     else:
         np.testing.assert_allclose(parts, whole, rtol=1e-14, atol=0)
     idx = np.r_[0:40, us.CHUNK - 20:us.CHUNK + 20, w.size - 40:w.size]
-    ref = _control_e3(sp, L, Q, w[idx])
+    ref = control_e3(sp, L, Q, w[idx])
     assert np.abs(whole[idx] - ref).max() <= 1e-12 * ref.max()

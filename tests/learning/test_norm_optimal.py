@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import naive_simulate, random_stable_model
+from conftest import naive_lifted, naive_simulate, random_stable_model
 
 import mimoilc as mi
 from mimoilc.errors import OptionError, ResourceError, ShapeError
@@ -15,18 +15,6 @@ from mimoilc.learning.norm_optimal import NormOptimalLaw, RiccatiSolver, lifted_
 from mimoilc.learning.norm_optimal_design import change_weight_basis, design_norm_optimal
 
 EPS = np.finfo(float).eps
-
-
-def naive_lifted(m, N):
-    """G column by column: the response (naive recursion) to a unit impulse at each sample."""
-    p, q = m.shape
-    G = np.zeros((N * p, N * q))
-    for t in range(N):
-        for j in range(q):
-            u = np.zeros((N, q))
-            u[t, j] = 1.0
-            G[:, t * q + j] = naive_simulate(m.A, m.B, m.C, m.D, u).ravel()
-    return G
 
 
 def dense_system(m, N, we, wd, wf):
