@@ -13,9 +13,9 @@ samples. The transpose runs the transposed kernel on the time-reversed signal. C
 from __future__ import annotations
 
 import numpy as np
-import scipy.fft
 import scipy.linalg
 
+from mimoilc.core.fftlen import next_fast_len
 from mimoilc.core.recursions import first_order
 from mimoilc.core.sections import sos_ss, tf2sos
 
@@ -45,18 +45,18 @@ class BlockToeplitz:
     def __init__(self, h: np.ndarray) -> None:
         h = np.asarray(h, dtype=float)
         self.N = h.shape[0]
-        self.nfft = scipy.fft.next_fast_len(2 * self.N - 1, real=True)
-        self.H = scipy.fft.rfft(np.ascontiguousarray(np.moveaxis(h, 0, -1)), n=self.nfft,
-                                axis=-1)  # (p, q, F)
+        self.nfft = next_fast_len(2 * self.N - 1)
+        self.H = np.fft.rfft(np.ascontiguousarray(np.moveaxis(h, 0, -1)), n=self.nfft,
+                             axis=-1)  # (p, q, F)
         self.HT = np.ascontiguousarray(np.swapaxes(self.H, 0, 1))
 
     def _conv(self, H, x):
-        X = scipy.fft.rfft(np.ascontiguousarray(np.moveaxis(x, 0, -1)), n=self.nfft,
-                           axis=-1)  # (q, m, F)
+        X = np.fft.rfft(np.ascontiguousarray(np.moveaxis(x, 0, -1)), n=self.nfft,
+                        axis=-1)  # (q, m, F)
         Y = H[:, 0, None] * X[0]  # small q: q products of (p, m, F), no einsum
         for j in range(1, H.shape[1]):
             Y += H[:, j, None] * X[j]
-        y = scipy.fft.irfft(Y, n=self.nfft, axis=-1)[..., : self.N]
+        y = np.fft.irfft(Y, n=self.nfft, axis=-1)[..., : self.N]
         return np.moveaxis(y, -1, 0)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:

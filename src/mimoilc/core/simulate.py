@@ -11,10 +11,10 @@ e.g. delay chains) are handled exactly.
 from __future__ import annotations
 
 import numpy as np
-import scipy.fft
 import scipy.linalg
 
 from mimoilc.core.evaluate import _one_blas_thread
+from mimoilc.core.fftlen import next_fast_len
 from mimoilc.core.recursions import first_order as _recursion
 
 __all__ = ["SIM_BLOCK", "schur_form", "simulate_schur", "simulate_modal", "first_order",
@@ -240,15 +240,15 @@ def impulse_response(form, D: np.ndarray, N: int) -> np.ndarray:
 
 def _fft_simulate(form, D: np.ndarray, u: np.ndarray) -> np.ndarray:
     N = u.shape[0]
-    nfft = scipy.fft.next_fast_len(2 * N - 1, real=True)
+    nfft = next_fast_len(2 * N - 1)
     cache = form.__dict__.setdefault("_impulse_cache", {})
     if cache.get("key") != (N, nfft):  # one entry: the trial length of the campaign
         h = impulse_response(form, D, N)
         cache.clear()
-        cache.update(key=(N, nfft), H=scipy.fft.rfft(h, n=nfft, axis=0))
-    U = scipy.fft.rfft(u, n=nfft, axis=0)  # (f, q)
+        cache.update(key=(N, nfft), H=np.fft.rfft(h, n=nfft, axis=0))
+    U = np.fft.rfft(u, n=nfft, axis=0)  # (f, q)
     Y = np.einsum("fpq,fq->fp", cache["H"], U)
-    return scipy.fft.irfft(Y, n=nfft, axis=0)[:N]
+    return np.fft.irfft(Y, n=nfft, axis=0)[:N]
 
 
 def simulate_modal(form, D: np.ndarray, u: np.ndarray) -> np.ndarray:

@@ -44,9 +44,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import scipy.fft
 
 from mimoilc import _validate
+from mimoilc.core.fftlen import next_fast_len
 from mimoilc.core.frf import FRF, as_frf, is_frd
 from mimoilc.core.linalg import sigma_max
 from mimoilc.core.result import DesignResult
@@ -179,7 +179,7 @@ class FrfInverseLaw(LearningLaw):
         pad = N if self.pad is None else self.pad
         _validate.require_memory(16.0 * (N + 2 * pad) * (self.n_inputs + self.n_outputs),
                                  "the FFT of the padded trial")
-        n_fft = scipy.fft.next_fast_len(N + 2 * pad, real=True)
+        n_fft = next_fast_len(N + 2 * pad)
         x = np.zeros((n_fft, self.n_outputs))
         x[pad:pad + N] = e
         X = np.fft.rfft(x, axis=0)                          # (n_fft//2 + 1, p)
