@@ -15,6 +15,7 @@ import numpy as np
 from mimoilc._validate import integer, require_memory
 from mimoilc.analysis.lifted import lifted_operator
 from mimoilc.analysis.radius import (
+    arnoldi_radius,
     dense_map,
     dense_radius_facts,
     stein_certificate,
@@ -75,7 +76,9 @@ class LiftedConvergence:
         How the structure, the certificate or the dense eigenvalues gave the facts.
     radius_error : float or None
         Accuracy of a dense ``spectral_radius`` (``inf``: unknown), else ``None`` (a dense
-        result built without it is taken at its value, as results saved before it were).
+        result built without it is taken at its value, as results saved before it were; with
+        ``radius_check "bound"`` the value is then an Arnoldi estimate, see
+        :func:`lifted_convergence`).
 
     Examples
     --------
@@ -159,8 +162,10 @@ class LiftedConvergence:
 
     def _radius_text(self) -> str:
         r = self.spectral_radius
-        est = ("not computed" if r is None else f"about {r:.7g} (Arnoldi estimate)"
-               if self.method != "dense" else f"about {r:.7g} (dense eigenvalues)")
+        dense_value = self.method == "dense" and not (self.radius_check == "bound"
+                                                      and self.radius_error is None)
+        est = ("not computed" if r is None else f"about {r:.7g} (dense eigenvalues)"
+               if dense_value else f"about {r:.7g} (Arnoldi estimate)")
         if self.radius_check in ("dense", "exact"):  # "exact": built before the accuracy
             why = self.radius_note or "dense eigenvalues"
             return f"{r:.7g} ({why}" + (": 1 lies within that accuracy, undecided)"
@@ -176,6 +181,10 @@ class LiftedConvergence:
 
 #: ``N q`` up to which ``method="auto"`` uses the dense lifted matrices (seconds).
 AUTO_DENSE_ORDER = 1000
+#: ``N q`` from which ``method="auto"`` on the dense map takes a norm below 1 as the radius
+#: bound, with an Arnoldi value, instead of computing its Schur form (below it the
+#: eigenvalues cost a few milliseconds and are reported with their accuracy).
+NORM_FIRST_ORDER = 200
 
 
 def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
@@ -197,7 +206,10 @@ def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
     (:func:`settle_radius`: the norm bound, the structure of a ``Q = I`` map, a Stein
     certificate), else it stays an Arnoldi estimate and ``converges`` is ``None``
     (``radius_check`` says which). ``"auto"`` (default) is dense for ``N q <=``
-    :data:`AUTO_DENSE_ORDER`, else the operator, falling back to dense eigenvalues (and the
+    :data:`AUTO_DENSE_ORDER` (where, from ``N q >=`` :data:`NORM_FIRST_ORDER` and with a
+    ``Q``, a dense norm below 1 proves ``rho <= ||M|| < 1`` and the value is an Arnoldi
+    estimate, ``radius_check "bound"``, instead of the Schur form's eigenvalues), else the
+    operator, falling back to dense eigenvalues (and the
     dense norm if the operator did not decide it) when no proof is found and the dense problem
     is allowed. With ``Q = I`` the structure decides first (an eigenvalue exactly 1 with a
     preview: the last samples never learn).
@@ -266,6 +278,15 @@ def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
     with one_blas_thread():  # the SVD of a 1000-row map: 6x the CPU on two threads under load
         norm = float(np.linalg.norm(M, 2))
     lc = LiftedConvergence(int(n_samples), norm, None, "dense", norm, "exact", 0.0)
+    if method == "auto" and Q is not None and n >= NORM_FIRST_ORDER:
+        # rho <= ||M||: a norm below 1 (with the SVD's rounding) already proves convergence,
+        # monotonic; the Schur form would only give the value (0.15 s at n = 400)
+        below = float(np.nextafter(norm * (1.0 + 4.0 * n * np.finfo(float).eps), np.inf))
+        if below < 1.0:
+            with one_blas_thread():
+                r = arnoldi_radius(M)
+            return replace(lc, spectral_radius=r, radius_check="bound", radius_below=below,
+                           radius_note="at most the norm (dense SVD)")
     lc = replace(lc, **_dense_facts(M, q, TrialMap(sp, L, None, n_samples)
                                     if Q is None else None))
     if lc.converges is None:  # the dense accuracy decides nothing: try a proof

@@ -32,7 +32,7 @@ from mimoilc.analysis.stein import WINDOWS, SteinCertificate, stein_certificate 
 from mimoilc.core.threads import one_blas_thread
 
 __all__ = ["SteinCertificate", "stein_certificate", "structure_radius", "dense_radius",
-           "dense_radius_facts"]
+           "dense_radius_facts", "arnoldi_radius"]
 
 
 def structure_radius(tm) -> dict | None:
@@ -124,6 +124,49 @@ def dense_radius(tm) -> float:
     """
     M = dense_map(tm)
     return float(np.max(np.abs(scipy.linalg.eigvals(M, overwrite_a=True, check_finite=False))))
+
+
+def arnoldi_radius(M) -> float | None:
+    """Arnoldi (ARPACK) estimate of the spectral radius of a dense map, without accuracy.
+
+    A few hundred products with ``M`` instead of its Schur form (``O(n^2)`` each against
+    ``O(n^3)``: about 5-10 ms against 0.15 s for ``n = 400``). Not a certificate (the largest
+    Ritz value of a non-normal map can be far from exact): the caller proves a bound by other
+    means, e.g. the norm, and reports this as the value.
+
+    Parameters
+    ----------
+    M : ndarray, shape (n, n)
+
+    Returns
+    -------
+    float or None
+        The largest modulus among the Ritz values; ``None`` if ARPACK found none.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> M = np.diag(np.linspace(-0.9, 0.5, 50)) + 0.01 * np.eye(50, k=1)
+    >>> round(arnoldi_radius(M), 12)
+    0.9
+    """
+    import scipy.sparse.linalg as sla  # only here and in the operator route
+
+    M = np.asarray(M, dtype=float)
+    n = M.shape[0]
+    if n < 8:  # ARPACK needs k + 2 < n; a small map's eigenvalues cost nothing
+        return float(np.max(np.abs(np.linalg.eigvals(M))))
+    v0 = np.random.default_rng(1).standard_normal(n)
+    try:
+        lam = sla.eigs(M, k=1, which="LM", tol=0.0, v0=v0, maxiter=1000,
+                       ncv=min(n - 1, 40), return_eigenvectors=False)
+    except sla.ArpackNoConvergence as exc:
+        lam = exc.eigenvalues
+    except sla.ArpackError:
+        return None
+    if lam is None or np.size(lam) == 0 or not np.all(np.isfinite(lam)):
+        return None
+    return float(np.max(np.abs(lam)))
 
 
 @one_blas_thread()  # dgees and the SVD of 1000 rows: 6x the CPU on two threads under load

@@ -230,6 +230,8 @@ def finite_trial_line(lc, trial_length: int) -> str:
     r, err = lc.spectral_radius, lc.radius_error
     if lc.radius_check == "structure":
         how = "exact by structure"
+    elif lc.radius_check == "bound" and lc.radius_below is not None and err is None:
+        how = f"Arnoldi estimate; proved < {fmt(lc.radius_below)}: {lc.radius_note}"
     elif lc.radius_check == "bound" and lc.radius_below is not None:
         how = (f"dense eigenvalues, whose accuracy decides nothing; proved < "
                f"{fmt(lc.radius_below)}: {lc.radius_note.split(';')[0]}")
@@ -248,4 +250,5 @@ def finite_trial_line(lc, trial_length: int) -> str:
         if lc.radius_check != "structure" and lc.radius_at_least is not None:
             verdict += f" (spectral radius shown >= {fmt(lc.radius_at_least)})"
     return (f"trials of {trial_length} samples (dense trial map): ||Q_N (I - L_N SP_N)||_2 = "
-            f"{fmt(lc.norm)}, spectral radius {fmt(r)} ({how}) -> {verdict}")
+            f"{fmt(lc.norm)}, spectral radius {'not computed' if r is None else fmt(r)} "
+            f"({how}) -> {verdict}")

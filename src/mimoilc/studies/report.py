@@ -166,7 +166,8 @@ def _basis_of_check(lc) -> dict:
             basis += "; " + lc.radius_note[tried:]
     elif check == "bound" and lc.radius_below is not None:
         basis = f"proved below {lc.radius_below:.7g}{note}" + (
-            "" if lc.method == "dense" else "; the value is an Arnoldi estimate")
+            "" if lc.method == "dense" and lc.radius_error is not None
+            else "; the value is an Arnoldi estimate")
     else:
         basis = "Arnoldi estimate, not a certificate"
     return {"spectral_radius": r, "check": check, "below": lc.radius_below,
