@@ -11,7 +11,6 @@ form. Tests: ``tests/core/test_modal_sum.py`` (against ball-arithmetic solves pe
 
 from __future__ import annotations
 
-import flint
 import numpy as np
 
 __all__ = ["EXTENDED_PREC", "extended_modal", "extended_split"]
@@ -21,6 +20,7 @@ EXTENDED_PREC = 128
 
 
 def _acb_mat(M: np.ndarray):
+    import flint  # python-flint: a slow import, only for ill-conditioned forms
     M = np.asarray(M)
     return flint.acb_mat([[flint.acb(complex(x)) for x in row] for row in M])
 
@@ -61,6 +61,7 @@ def extended_modal(A: np.ndarray, B: np.ndarray, C: np.ndarray):
     >>> bool(abs(W[i, 0] - exact) <= 1e-12 * abs(exact))
     True
     """
+    import flint  # python-flint: a slow import, only for ill-conditioned forms
     old = flint.ctx.prec
     flint.ctx.prec = EXTENDED_PREC
     try:
@@ -145,6 +146,7 @@ def extended_split(A: np.ndarray, B: np.ndarray, C: np.ndarray, radius: float,
     >>> lam.real.round(12).tolist(), W.real.round(12).tolist(), M[:2].real.round(12).tolist()
     ([0.9], [[1.0]], [[1.0], [0.99]])
     """
+    import flint  # python-flint: a slow import, only for ill-conditioned forms
     old = flint.ctx.prec
     flint.ctx.prec = EXTENDED_PREC
     try:

@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from flint import fmpq_poly
 
 from mimoilc.core.filters import PreviewFilter
 from mimoilc.core.integrators import zero_report
@@ -238,6 +237,7 @@ def rev(f):
     >>> rev(fmpq_poly([-2, 1]))  # z - 2 -> 1 - 2 z
     (-2)*x + 1
     """
+    from flint import fmpq_poly  # python-flint: a slow import, on the exact route only
     return fmpq_poly(list(reversed(f.coeffs())))
 
 
@@ -268,6 +268,7 @@ def eps_r_inverse(fx) -> ExactPolyMatrix:
     >>> eps_r_inverse(fx).shape
     (1, 1)
     """
+    from flint import fmpq_poly  # python-flint: a slow import, on the exact route only
     eps, p = fx.eps, len(fx.eps)
     Mdiag = ExactPolyMatrix.from_rows(
         [[(eps[-1] // eps[i]) if i == j else fmpq_poly([]) for j in range(p)] for i in range(p)])

@@ -31,18 +31,22 @@ by about ``1e-6``. Here nothing is rounded before the realisation is balanced:
 
 from __future__ import annotations
 
-import flint
+from typing import TYPE_CHECKING
+
 import numpy as np
-from flint import acb, acb_mat, acb_poly, arb, arb_mat, fmpq, fmpq_poly
 
 from mimoilc.core.systems import StateSpaceModel
 from mimoilc.inversion.polymatrix import ExactPolyMatrix, poly_to_float
+
+if TYPE_CHECKING:  # annotations only: python-flint is imported where it is used
+    from flint import arb_mat
 
 __all__ = ["exact_split", "realise_balanced", "exact_response", "check_grid"]
 
 
 def _series_inverse(s, n: int) -> list:
     """The first ``n`` coefficients of ``1 / s(z)`` as a power series (``s(0) != 0``), exact."""
+    from flint import fmpq  # python-flint: a slow import, on the exact route only
     c = s.coeffs() + [fmpq(0)] * n
     inv = [fmpq(1) / c[0]]
     for k in range(1, n):
@@ -82,6 +86,7 @@ def exact_split(P: ExactPolyMatrix, s, n0: int):
     >>> F[0][0][0], F[1][0][0], R[0][0]
     (1/2, 0, 1/2)
     """
+    from flint import fmpq, fmpq_poly  # python-flint: a slow import, on the exact route only
     q, p = P.shape
     inv = _series_inverse(s, n0)
     sinv = fmpq_poly(inv)
@@ -126,6 +131,7 @@ def _modal(F, R, s, n0: int, q: int, p: int):
     (1 - conj(lam_k) lam_l)``. A conjugate pair ``(xi, conj(xi))`` then becomes the real pair
     ``(Re xi, Im xi)``.
     """
+    from flint import acb, acb_mat, acb_poly  # python-flint: a slow import, on the exact route only
     roots = s.complex_roots() if s.degree() > 0 else []
     if any(m > 1 for _, m in roots):
         return None
@@ -214,6 +220,7 @@ def _exact_realisation(F, R, s, n0: int, q: int, p: int):
     """``F_0 + sum F_k z^-k + R / s`` as exact rational ``(A, B, C, D)`` (lists of ``fmpq``):
     a shift register on the inputs (``n0 p`` states) beside a block-companion controllable form
     of ``R / s`` (``p deg s`` states). Controllable, in general not observable."""
+    from flint import fmpq  # python-flint: a slow import, on the exact route only
     ds = max(s.degree(), 0)
     nf = n0 * p
     n = nf + p * ds
@@ -247,6 +254,7 @@ def _exact_realisation(F, R, s, n0: int, q: int, p: int):
 
 
 def _arb(rows) -> arb_mat:
+    from flint import arb, arb_mat  # python-flint: a slow import, on the exact route only
     return arb_mat([[arb(x) for x in r] for r in rows])
 
 
@@ -259,6 +267,7 @@ def _gramian(A: arb_mat, Q: arb_mat, max_doublings: int = 64) -> arb_mat | None:
     """``W = sum_k A^k Q A^kT`` by doubling (``W += A_k W A_k^T``, ``A_k <- A_k^2``), in
     high-precision floating point (ball radii dropped at each step: the result is checked
     afterwards); ``None`` if ``A^(2^k)`` has not decayed below ``2^-prec``."""
+    import flint  # python-flint: a slow import, on the exact route only
     W, Ak = Q, A
     floor = 2.0 ** (-flint.ctx.prec)
     for _ in range(max_doublings):
@@ -274,6 +283,8 @@ def _cholesky(W: arb_mat) -> arb_mat | None:
     ``delta = 2^(40 - prec) max diag(W)`` (a singular Gramian of a non-minimal realisation
     then has a factor; the shift moves the HSVs by about ``2^(20 - prec/2)`` of the largest);
     ``None`` if a pivot is not positive at the working precision."""
+    import flint  # python-flint: a slow import, on the exact route only
+    from flint import arb, arb_mat
     n = W.nrows()
     Wl = W.tolist()
     delta = arb(2.0) ** (40 - flint.ctx.prec) * max((Wl[i][i] for i in range(n)),
@@ -335,6 +346,7 @@ def realise_balanced(P: ExactPolyMatrix, s, n0: int, Ts: float, *,
     >>> route, models[0].n_states, round(float(models[0].freqresp([0.0])[0, 0, 0].real), 12)
     ('modal', 1, 1.0)
     """
+    import flint  # python-flint: a slow import, on the exact route only
     q, p = P.shape
     F, R = exact_split(P, s, n0)
     Df = np.array([[_fmpq_float(F[0][i][j]) for j in range(p)] for i in range(q)],
@@ -435,6 +447,8 @@ def exact_response(P: ExactPolyMatrix, s, n0: int, w, prec: int = 128) -> np.nda
     >>> complex(exact_response(P, fmpq_poly([-1, 2]), 1, [0.0])[0, 0, 0])
     (1+0j)
     """
+    import flint  # python-flint: a slow import, on the exact route only
+    from flint import acb, acb_poly
     w = np.atleast_1d(np.asarray(w, dtype=float))
     q, p = P.shape
     old = flint.ctx.prec

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from flint import fmpq_poly
 
 from mimoilc import _validate
 from mimoilc.core.convert import imported_control
@@ -331,6 +330,7 @@ def factorise(
     >>> [round(float(c), 12) for c in fx.eps[0].coeffs()]
     [-1.5, 1.0]
     """
+    from flint import fmpq_poly  # python-flint: a slow import, on the exact route only
     g = _to_model(model)
     p, q = g.shape
     if p != q:

@@ -81,7 +81,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from flint import fmpq_poly
 
 from mimoilc import _validate
 from mimoilc.core.filters import PreviewFilter
@@ -385,6 +384,8 @@ def design_mimo_zpetc(
         # inside M (huge U, V coefficients) are kept: P = D M rev(eps_ru) / beta_r.
         P_exact = scaled(eps_r_inverse(fx), rev(eps_u[-1]) * (1 / betas[-1]))
     else:
+        from flint import fmpq_poly  # python-flint: a slow import, on the Smith route only
+
         diag = []
         for i in range(p):
             ratio = eps_s[-1] // eps_s[i]

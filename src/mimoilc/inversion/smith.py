@@ -28,7 +28,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from flint import fmpq_poly
 
 from mimoilc.errors import DesignError, ShapeError
 from mimoilc.inversion.polymatrix import (
@@ -374,6 +373,7 @@ def _condition_uv(sf: SmithForm, D_R: PolyMatrix, i0: int, w: np.ndarray, weight
     each pass is a linear least-squares problem in the (real) polynomial coefficients, and each
     update is applied to ``U, V`` exactly.
     """
+    from flint import fmpq_poly  # python-flint: a slow import, on the exact route only
     p = sf.rank
     eps = sf.invariant_factors
     J = list(range(i0, p))
