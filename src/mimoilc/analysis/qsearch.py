@@ -10,7 +10,6 @@ import contextlib
 import sys
 
 import numpy as np
-from tqdm import tqdm
 
 from mimoilc import _validate
 from mimoilc.analysis.lifted import lifted_model, lifted_preview, lifted_zero_phase
@@ -260,6 +259,8 @@ def _progress(desc):
     if not sys.stderr.isatty():
         yield lambda: None
         return
+    from tqdm import tqdm  # a slow import (~40 ms): only when a bar is drawn
+
     bar = tqdm(desc=desc, unit="cut-off", file=sys.stderr, leave=False)
     try:
         yield bar.update

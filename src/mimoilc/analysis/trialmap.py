@@ -27,11 +27,10 @@ from __future__ import annotations
 
 import contextlib
 import sys
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.linalg
-import scipy.sparse.linalg as sla
-from tqdm import tqdm
 
 from mimoilc.analysis._toeplitz import BlockToeplitz, _qc_realisation
 from mimoilc.analysis.edges import edge_factors
@@ -39,6 +38,9 @@ from mimoilc.core.filters import PreviewFilter
 from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.core.threads import one_blas_thread
 from mimoilc.errors import ShapeError
+
+if TYPE_CHECKING:  # annotations only: scipy.sparse.linalg is imported where it is used
+    import scipy.sparse.linalg as sla
 
 __all__ = ["TrialMap", "operator_verdict", "predicted_cost"]
 
@@ -159,6 +161,8 @@ class TrialMap:
 
     def operator(self) -> sla.LinearOperator:
         """``scipy.sparse.linalg.LinearOperator`` of shape ``(N q, N q)`` with the adjoint."""
+        import scipy.sparse.linalg as sla  # a slow import (~50 ms): only the operator route
+
         N, q = self.N, self.q
         return sla.LinearOperator(
             (N * q, N * q),
@@ -173,6 +177,8 @@ class TrialMap:
         The returned value is ``||M v|| / ||v||`` recomputed for the returned ``v``: a certified
         *lower* bound (up to rounding), usually the norm to ``tol``.
         """
+        import scipy.sparse.linalg as sla  # a slow import (~50 ms): only the operator route
+
         op = self.operator()
         n = op.shape[0]
         if n <= 2:
@@ -193,6 +199,8 @@ class TrialMap:
         top eigenvalues, at several times the cost).
         Not a certificate: for non-normal maps the computed eigenvalue can be far from exact.
         """
+        import scipy.sparse.linalg as sla  # a slow import (~50 ms): only the operator route
+
         op = self.operator()
         n = op.shape[0]
         k = int(max(1, min(k, n - 3)))
@@ -445,6 +453,8 @@ def _stages(sp, L, Q, n_samples):
     if int(n_samples) < PROGRESS_FROM or not sys.stderr.isatty():
         yield lambda name: None
         return
+    from tqdm import tqdm  # a slow import (~40 ms): only when a bar is drawn
+
     c = predicted_cost(sp, L, Q, n_samples)
     bar = tqdm(total=4, file=sys.stderr, leave=False, unit="stage",
                desc=f"finite-trial verdict N = {n_samples} (<= {c['applications']} "

@@ -385,7 +385,6 @@ def design_mimo_zpetc(
         P_exact = scaled(eps_r_inverse(fx), rev(eps_u[-1]) * (1 / betas[-1]))
     else:
         from flint import fmpq_poly  # python-flint: a slow import, on the Smith route only
-
         diag = []
         for i in range(p):
             ratio = eps_s[-1] // eps_s[i]
