@@ -13,11 +13,9 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
-import scipy.io
 
 from mimoilc._files import atomic_path
 from mimoilc.errors import ContinuousTimeError, FileFormatError, NonFiniteError, SamplingTimeError
-from mimoilc.ident.frffile import csv_fields
 
 __all__ = ["load_fields", "save_fields", "text_field", "warn_unknown_fields",
            "UnknownFieldWarning", "prepare_output_dir"]
@@ -117,6 +115,8 @@ def load_fields(path) -> dict:
         raise FileFormatError(f"{path}: no such file")
     suffix = path.suffix.lower()
     if suffix == ".csv":  # FRF as CSV (freq_hz, re_ij, im_ij, std_ij; '# Ts = ...')
+        from mimoilc.ident.frffile import csv_fields  # ident's package: imported for CSV only
+
         return csv_fields(path)
     try:
         if suffix == ".npz":
@@ -126,6 +126,8 @@ def load_fields(path) -> dict:
             with np.load(path, allow_pickle=False) as f:
                 return {k: np.asarray(f[k]) for k in f.files}
         if suffix == ".mat":
+            import scipy.io  # a slow import (~35 ms): .mat files only
+
             raw = scipy.io.loadmat(path)
             return {k: np.asarray(v) for k, v in raw.items() if not k.startswith("__")}
         if suffix == ".json":
@@ -304,6 +306,8 @@ def save_fields(path, fields: dict) -> Path:
         with atomic_path(path) as tmp:
             with open(tmp, "wb") as fh:
                 if suf == ".mat":
+                    import scipy.io  # a slow import (~35 ms): .mat files only
+
                     scipy.io.savemat(fh, fields)
                 else:
                     np.savez(fh, **fields)

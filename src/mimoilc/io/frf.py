@@ -14,7 +14,6 @@ import numpy as np
 
 from mimoilc.core.frf import FRF
 from mimoilc.errors import FileFormatError, MimoIlcError
-from mimoilc.ident.frffile import frf_from_fields, normalise_frf_fields, read_frf_csv
 from mimoilc.io.fields import _real_array, _sampling_time, load_fields, warn_unknown_fields
 
 __all__ = ["read_frf", "load_frf", "is_frf_file", "FRF_FIELDS"]
@@ -84,6 +83,8 @@ def load_frf(path, fields: dict | None = None):
     ...     print(issubclass(FileFormatError, MimoIlcError), str(exc).endswith("data_im)"))
     True True
     """
+    from mimoilc.ident.frffile import normalise_frf_fields  # ident: imported on read only
+
     fields = normalise_frf_fields(load_fields(path) if fields is None else fields, path)
     Ts = _sampling_time(fields, path)
     warn_unknown_fields(fields, FRF_FIELDS, path)
@@ -131,6 +132,8 @@ def read_frf(path, Ts: float | None = None) -> FRF:
     >>> frf.w.round(6).tolist(), frf.data[:, 0, 0].real.tolist()
     ([0.062832, 0.628319], [2.0, 2.0])
     """
+    from mimoilc.ident.frffile import frf_from_fields, read_frf_csv  # ident: imported on read only
+
     if Path(path).suffix.lower() == ".csv":
         return read_frf_csv(path, Ts)
     return frf_from_fields(load_fields(path), Ts, path)
