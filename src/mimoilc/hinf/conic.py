@@ -10,9 +10,7 @@ from __future__ import annotations
 
 from typing import Any
 
-import clarabel
 import numpy as np
-import scipy.sparse as sps
 
 from mimoilc.core.systems import StateSpaceModel
 from mimoilc.errors import DesignError, NonFiniteError, OptionError, UnstableSystemError
@@ -150,6 +148,8 @@ def solve_clarabel(G, target, q, npar, options):
     ``(t, Re e_k, Im e_k)``; MIMO: PSD-triangle cones of the ``4q x 4q`` real LMI, assembled by
     linearity (one vectorised evaluation of the affine map per variable).
     """
+    import clarabel  # slow imports (~30 ms with scipy.sparse): the convex fallback only
+    import scipy.sparse as sps
 
     F = G.shape[0]
     nv = q * npar + 1
