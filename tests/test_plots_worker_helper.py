@@ -160,3 +160,57 @@ def test_the_helpers_share_of_a_backlog_costs_about_the_workers_next_figure():
     assert sum(_draw_worker.COST.get(j[1], 1.0) for j in share) >= 3.0
     assert _draw_worker._share([job["plot_curves"], job["plot_bode"], job["plot_curves"]]) \
         == [job["plot_bode"]]
+
+
+def test_a_large_job_goes_as_a_file_and_comes_back_the_same(tmp_path):
+    """A job above INLINE_JOB_BYTES travels as a file (deleted once read), a small one inline."""
+    t = np.arange(20001) * 1e-4
+    big = (str(tmp_path / "b.png"), "plot_signals", (t, {"a": np.column_stack([t, t])}), {})
+    small = (str(tmp_path / "s.png"), "plot_curves", (np.ones(3), {"c": np.ones(3)}), {})
+    with FigureRenderer(worker=False, enabled=True) as fig:
+        msg = fig._message(big)
+        assert msg[0] == _draw_worker.JOB_FILE and os.path.exists(msg[1])
+        back = _draw_worker.load_job(msg)
+        assert not os.path.exists(msg[1])
+        assert back[:2] == big[:2] and back[3] == big[3]
+        assert np.array_equal(back[2][0], t) and np.array_equal(back[2][1]["a"], big[2][1]["a"])
+        assert fig._message(small) is small
+
+
+def test_the_worker_sees_a_backlog_of_large_jobs_behind_the_one_it_draws(tmp_path, monkeypatch):
+    """Jobs larger than a pipe (80 KB of data each) given while the worker draws: when it is
+    done, all of them are waiting for it, so it shares them with a helper (before, each waited
+    in the main process' queue thread until the worker had read the one before). Every file is
+    drawn with the pixels of the in-process drawing."""
+    seen = tmp_path / "seen.txt"
+    share = _draw_worker._share
+
+    def recording(todo):  # runs in the (forked) worker
+        with open(seen, "a") as fh:
+            fh.write(f"{len(todo)}\n")
+        return share(todo)
+
+    monkeypatch.setattr(_draw_worker, "_share", recording)
+    f = np.logspace(0, 2.7, 400)
+    H = np.exp(-1j * f[:, None, None] / 100) / (1 + 1j * f[:, None, None] / 30) * np.ones((1, 2, 2))
+    t = np.arange(2500) * 1e-3
+    sig = [(f"big{k}.png", plots.plot_signals,
+            (t, {"a": np.column_stack([np.sin((3 + k) * t), np.cos(7 * t)]),
+                 "b": np.column_stack([np.sin(5 * t), np.cos((2 + k) * t)])}), {})
+           for k in range(3)]
+    with FigureRenderer(worker=True) as fig:
+        assert fig.in_worker
+        first = fig.draw("bode.png", plots.plot_bode, f, {"H": H, "G": 2 * H})
+        paths = [fig.draw(name, plot, *a, **kw) for name, plot, a, kw in sig]
+        fig.wait()
+        remote = {p.name: imread(p) for p in paths}
+        by = set(fig.drawn_by.values())
+        left = [p for p in fig.scratch("x").parent.iterdir() if p.name.startswith(".job-")]
+    assert first.name == "bode.png" and not left
+    counts = [int(x) for x in seen.read_text().split()] if seen.exists() else []
+    assert counts and max(counts) >= 3, counts  # the three large jobs, seen together
+    assert len(by) >= 2
+    for name, plot, a, kw in sig:
+        local = tmp_path / name
+        plot(local, *a, **kw)
+        assert np.array_equal(imread(local), remote[name]), name

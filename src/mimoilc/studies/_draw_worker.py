@@ -33,7 +33,7 @@ import warnings
 from mimoilc import plots
 from mimoilc.errors import MimoIlcError
 
-__all__ = ["portable", "HELPER"]
+__all__ = ["portable", "HELPER", "JOB_FILE", "INLINE_JOB_BYTES", "load_job"]
 
 #: Fork a helper when more than one job is waiting (``False``: the worker draws every job).
 #: Linux only, where the worker itself is forked (elsewhere the worker is spawned, and a fork of
@@ -45,6 +45,51 @@ HELPER_POLL_S = 0.005
 #: the printer's figures: an eight-panel Bode figure about 0.6 s of CPU, two time-signal panels
 #: 0.2-0.35 s, one panel of curves or error norms 0.15-0.2 s), for sharing a backlog.
 COST = {"plot_bode": 3.0, "plot_signals": 1.5}
+#: A job whose pickle is larger than this [bytes] goes to the worker as a file (the queue then
+#: carries ``(JOB_FILE, path)``): a pipe holds 64 KiB, and a larger message waits in the main
+#: process' queue thread until the worker has read the one before, so a worker busy drawing
+#: would not see the backlog behind it (a Bode figure's data is about 80 KB) and would not
+#: share it with a helper.
+INLINE_JOB_BYTES = 16 * 1024
+#: The marker of a job sent as a file.
+JOB_FILE = "mimoilc-job-file"
+
+
+def load_job(msg):
+    """The job a queue message carries: the message itself, or the pickled job in the file
+    that a ``(JOB_FILE, path)`` message names (the file is deleted once read).
+
+    Parameters
+    ----------
+    msg : tuple or None
+        What the worker's queue gave.
+
+    Returns
+    -------
+    tuple or None
+        ``(path, plot name, args, kwargs)``, or ``None`` (the end).
+
+    Examples
+    --------
+    >>> import os, pickle, tempfile
+    >>> fd, name = tempfile.mkstemp()
+    >>> _ = os.write(fd, pickle.dumps(("a.png", "plot_curves", (), {})))
+    >>> os.close(fd)
+    >>> load_job((JOB_FILE, name)), os.path.exists(name)
+    (('a.png', 'plot_curves', (), {}), False)
+    >>> load_job(None) is None
+    True
+    """
+    if not (isinstance(msg, tuple) and len(msg) == 2 and msg[0] == JOB_FILE):
+        return msg
+    try:
+        with open(msg[1], "rb") as fh:
+            return pickle.load(fh)
+    finally:
+        try:
+            os.unlink(msg[1])
+        except OSError:
+            pass
 
 
 def portable(exc: BaseException) -> BaseException:
@@ -268,8 +313,8 @@ def _loop(jobs, results, parent_pid: int, running: list) -> None:
         while not ended:
             idle = not todo
             try:
-                job = (jobs.get(timeout=HELPER_POLL_S if running else 1.0) if idle
-                       else jobs.get_nowait())
+                job = load_job(jobs.get(timeout=HELPER_POLL_S if running else 1.0) if idle
+                               else jobs.get_nowait())
             except queue.Empty:
                 if idle and not running and os.getppid() != parent_pid:
                     return  # the main process is gone: no orphan

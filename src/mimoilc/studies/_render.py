@@ -29,6 +29,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
+import pickle
 import shutil
 import signal
 import sys
@@ -41,7 +42,7 @@ from pathlib import Path
 
 from mimoilc import plots
 from mimoilc._files import atomic_path
-from mimoilc.studies._draw_worker import _worker_loop, portable
+from mimoilc.studies._draw_worker import INLINE_JOB_BYTES, JOB_FILE, _worker_loop, portable
 
 __all__ = ["FigureRenderer", "StagedFiles", "USE_WORKER"]
 
@@ -114,6 +115,7 @@ class FigureRenderer:
         self._proc = self._jobs = self._results = None
         self._scratch: Path | None = None
         self._closed = False
+        self._sent = 0  # jobs sent as files
         if self.enabled and (USE_WORKER if worker is None else worker):
             self._start()
 
@@ -234,13 +236,25 @@ class FigureRenderer:
         if self.in_worker:
             self._pending[job[0]] = job
             try:
-                self._jobs.put(job)
+                self._jobs.put(self._message(job))
             except Exception:  # noqa: BLE001 - the queue is broken: the worker is of no use
                 self._fallback()
             self.poll()
         else:
             self._draw_here(job)
         return path
+
+    def _message(self, job):
+        """``job`` as the queue carries it: itself, or, when large, a file with its pickle
+        (:data:`~mimoilc.studies._draw_worker.INLINE_JOB_BYTES`: so that the worker sees the
+        whole backlog at once and can share it with its helper)."""
+        data = pickle.dumps(job, protocol=pickle.HIGHEST_PROTOCOL)
+        if len(data) <= INLINE_JOB_BYTES:
+            return job
+        self._sent += 1
+        path = self.scratch(f".job-{self._sent}.pickle")
+        path.write_bytes(data)
+        return (JOB_FILE, str(path))
 
     def _draw_here(self, job) -> None:
         path, name, args, kwargs = job
