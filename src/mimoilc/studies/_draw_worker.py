@@ -56,8 +56,10 @@ JOB_FILE = "mimoilc-job-file"
 
 
 def load_job(msg):
-    """The job a queue message carries: the message itself, or the pickled job in the file
-    that a ``(JOB_FILE, path)`` message names (the file is deleted once read).
+    """The job a message of the worker's queue carries.
+
+    The message itself, or the pickled job in the file that a ``(JOB_FILE, path)`` message
+    names (the file is deleted once read).
 
     Parameters
     ----------
