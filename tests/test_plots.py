@@ -200,3 +200,62 @@ def test_the_shared_mathtext_parser_is_per_thread():
     t.start()
     t.join()
     assert other and other[0] is not mine
+
+
+def _pyplot_log_figure(transparent=False):
+    """A log-log figure on matplotlib's Agg canvas (the canvas the plotting functions use)."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3))
+    f = np.logspace(-1, 2.7, 300)
+    ax.loglog(f, 1 / (1 + f ** 2), label="E3")
+    ax.set_title("png")
+    ax.legend()
+    if transparent:
+        fig.patch.set_alpha(0.0)
+        ax.patch.set_alpha(0.3)
+    return plt, fig
+
+
+@pytest.mark.parametrize("transparent", [False, True])
+def test_our_png_encoder_writes_matplotlibs_pixels_and_metadata(tmp_path, transparent):
+    """``_savefig``'s own PNG (no row filters, RGB when opaque) holds the pixels, resolution and
+    Software text of ``savefig``'s PNG (Pillow's encoder)."""
+    from PIL import Image
+
+    out = {}
+    for ours in (False, True):
+        plt, fig = _pyplot_log_figure(transparent)
+        path = tmp_path / f"{ours}.png"
+        if ours:
+            plots._savefig(fig, path, 120)
+        else:
+            fig.savefig(path, dpi=120)
+        plt.close(fig)
+        out[ours] = Image.open(path)
+        out[ours].load()
+    ref, got = out[False], out[True]
+    assert ref.mode == "RGBA" and got.mode == ("RGBA" if transparent else "RGB")
+    a, b = np.asarray(ref), np.asarray(got.convert("RGBA"))
+    assert a.shape == b.shape == (360, 600, 4)
+    assert np.array_equal(a, b)
+    assert (a[..., 3] < 255).any() == transparent  # (an opaque figure loses nothing as RGB)
+    assert got.info["Software"] == ref.info["Software"]
+    np.testing.assert_allclose(got.info["dpi"], ref.info["dpi"])
+    assert got.info["dpi"][0] == pytest.approx(120, abs=0.02)
+
+
+def test_png_bytes_round_trip_any_pixels():
+    """Random pixels (opaque and not) come back unchanged through Pillow's PNG decoder."""
+    import io
+
+    from PIL import Image
+
+    rng = np.random.default_rng(3)
+    rgba = rng.integers(0, 256, size=(37, 53, 4), dtype=np.uint8)
+    opaque = rgba.copy()
+    opaque[..., 3] = 255
+    for pixels, mode in ((rgba, "RGBA"), (opaque, "RGB")):
+        im = Image.open(io.BytesIO(plots._speed._png_bytes(pixels, 96)))
+        assert im.mode == mode and im.size == (53, 37)
+        assert np.array_equal(np.asarray(im.convert("RGBA")), pixels)

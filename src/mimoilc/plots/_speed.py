@@ -2,7 +2,8 @@
 
 Fixed margins instead of ``tight_layout``; no labels on minor ticks; curves thinned to each pixel
 column's extremes (:func:`_thin`); ticks and grid lines with far fewer matplotlib objects
-(:func:`_lean_ticks`); PNGs encoded at zlib level 3 (:data:`PNG_OPTIONS`); one mathtext parser
+(:func:`_lean_ticks`); PNGs encoded without row filters at zlib level 3, as RGB when opaque
+(:func:`_png_bytes`, :data:`PNG_OPTIONS`); one mathtext parser
 per thread (:func:`_mathtext`: log tick labels parsed once, not once per figure) and one Agg
 renderer per figure size (text extents measured once).
 """
@@ -13,6 +14,7 @@ import functools
 import os
 import sys
 import threading
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +22,8 @@ import numpy as np
 __all__ = ["warm_up", "forget_fonts", "reopen_fonts"]
 
 #: PNG encoder options: zlib level 3 instead of 6 encodes a figure in about two thirds of the
-#: time, for files about 7 % larger (lossless either way: the same pixels).
+#: time, for files about 7 % larger (lossless either way: the same pixels). :func:`_png_bytes`
+#: uses the level; Pillow gets these options for a figure it encodes (no Agg buffer).
 PNG_OPTIONS = {"compress_level": 3}
 
 #: Points per curve above which :func:`_thin` keeps only each pixel column's extremes.
@@ -57,7 +60,9 @@ def _savefig(fig, path, dpi: int) -> None:
     """``fig.savefig`` with :data:`PNG_OPTIONS` for a PNG (other formats as matplotlib does).
 
     For a PNG the Agg renderer is made here, at the saving ``dpi`` (the one ``savefig`` would
-    make and then reuses), and given the process' one mathtext parser (:func:`_mathtext`).
+    make and then reuses), and given the process' one mathtext parser (:func:`_mathtext`);
+    ``savefig`` then draws the figure into it (its ``rgba`` format: the same drawing, no
+    file) and :func:`_write_png` encodes its pixels.
     """
     png = Path(os.fspath(path)).suffix.lower() in ("", ".png")
     canvas = fig.canvas
@@ -74,7 +79,66 @@ def _savefig(fig, path, dpi: int) -> None:
             renderer.mathtext_parser = _mathtext()
         if len(shared) < 8:
             shared.setdefault(key, renderer)
+        if hasattr(renderer, "buffer_rgba"):
+            fig.savefig(_Discard(), format="rgba", dpi=dpi)
+            rgba = np.asarray(canvas.get_renderer().buffer_rgba())
+            if rgba.ndim == 3 and rgba.shape[2] == 4:
+                _write_png(path, rgba, fig.dpi)
+                return
     fig.savefig(path, dpi=dpi, **({"pil_kwargs": dict(PNG_OPTIONS)} if png else {}))
+
+
+class _Discard:
+    """A file that forgets what is written to it (``savefig`` only draws)."""
+
+    def write(self, data) -> int:
+        return len(data)
+
+    def seek(self, *args) -> int:  # (matplotlib takes an object with seek for a file)
+        return 0
+
+
+def _png_chunk(kind: bytes, data: bytes) -> bytes:
+    return (len(data).to_bytes(4, "big") + kind + data
+            + zlib.crc32(kind + data).to_bytes(4, "big"))
+
+
+def _png_bytes(rgba: np.ndarray, dpi: float) -> bytes:
+    """A PNG of the pixels ``rgba`` (shape (height, width, 4), uint8), as matplotlib writes one.
+
+    The same pixels, metadata (``Software``) and resolution (``pHYs``) as ``savefig``'s PNG,
+    encoded with far less work: no filter on the rows (Pillow tries all five on every row
+    and keeps the best, most of its time; a figure's flat colours compress as well without),
+    zlib at ``PNG_OPTIONS["compress_level"]``, and RGB (colour type 2) when every pixel is
+    opaque (as a figure with an opaque face is), RGBA otherwise. Lossless either way.
+    """
+    import matplotlib as mpl
+
+    height, width = rgba.shape[:2]
+    opaque = bool((rgba[..., 3] == 255).all())
+    depth = 3 if opaque else 4
+    rows = np.empty((height, 1 + depth * width), dtype=np.uint8)
+    rows[:, 0] = 0  # filter type None
+    rows[:, 1:].reshape(height, width, depth)[...] = rgba[..., :depth]
+    ppm = int(dpi / 0.0254 + 0.5).to_bytes(4, "big")
+    software = f"Matplotlib version{mpl.__version__}, https://matplotlib.org/"
+    level = PNG_OPTIONS.get("compress_level", 6)
+    return b"".join([
+        b"\x89PNG\r\n\x1a\n",
+        _png_chunk(b"IHDR", width.to_bytes(4, "big") + height.to_bytes(4, "big")
+                   + bytes([8, 2 if opaque else 6, 0, 0, 0])),
+        _png_chunk(b"tEXt", b"Software\x00" + software.encode("latin-1")),
+        _png_chunk(b"pHYs", ppm + ppm + b"\x01"),
+        _png_chunk(b"IDAT", zlib.compress(rows, level)),
+        _png_chunk(b"IEND", b""),
+    ])
+
+
+def _write_png(path, rgba: np.ndarray, dpi: float) -> None:
+    """Write :func:`_png_bytes` of ``rgba`` to the file ``path``."""
+    data = _png_bytes(rgba, dpi)
+    with open(path, "wb") as fh:
+        fh.write(data)
 
 
 #: One Agg renderer per (width, height, dpi) and thread, shared by the figures of that size:
