@@ -259,3 +259,109 @@ def test_png_bytes_round_trip_any_pixels():
         im = Image.open(io.BytesIO(plots._speed._png_bytes(pixels, 96)))
         assert im.mode == mode and im.size == (53, 37)
         assert np.array_equal(np.asarray(im.convert("RGBA")), pixels)
+
+
+def _same_property(a, b) -> bool:
+    """Two artist property values equal (arrays, transforms, markers, paths by value)."""
+    from matplotlib.markers import MarkerStyle
+    from matplotlib.path import Path as MplPath
+    from matplotlib.transforms import BboxBase, Transform
+
+    if isinstance(a, BboxBase) and isinstance(b, BboxBase):
+        return np.array_equal(a.get_points(), b.get_points(), equal_nan=True)
+    if isinstance(a, Transform) and isinstance(b, Transform):
+        return np.array_equal(a.get_matrix(), b.get_matrix()) and type(a) is type(b)
+    if isinstance(a, MarkerStyle) and isinstance(b, MarkerStyle):
+        return (a.get_marker() == b.get_marker() and a.get_fillstyle() == b.get_fillstyle()
+                and _same_property(a.get_path(), b.get_path())
+                and _same_property(a.get_transform(), b.get_transform()))
+    if isinstance(a, MplPath) and isinstance(b, MplPath):
+        return np.array_equal(a.vertices, b.vertices, equal_nan=True)
+    if isinstance(a, (np.ndarray, list, tuple)) and not isinstance(a, str):
+        try:
+            return np.array_equal(np.asarray(a), np.asarray(b), equal_nan=True)
+        except (TypeError, ValueError):
+            return len(a) == len(b) and all(_same_property(x, y) for x, y in zip(a, b))
+    if hasattr(a, "get_window_extent") or callable(a):  # (a figure, an axes: the same one)
+        return a is b
+    return bool(a == b)
+
+
+@pytest.mark.parametrize("which", ["x", "y"])
+def test_cloned_tick_has_the_properties_of_the_tick_matplotlib_makes(which):
+    """``_clone_tick`` of an axis' first tick against ``Axis._get_tick`` +
+    ``Axis._copy_tick_props`` (what matplotlib does when a draw needs one more tick)."""
+    import matplotlib.pyplot as plt
+
+    from mimoilc.plots import _speed
+
+    fig, ax = plt.subplots()
+    ax.set_xscale("log")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.tick_params(labelsize=7, colors="tab:red")
+    axis = ax.xaxis if which == "x" else ax.yaxis
+    tpl = axis.get_major_ticks(1)[0]
+    tpl.update_position(3.0)
+    assert _speed._clonable(tpl)
+    ref = axis._get_tick(major=True)
+    axis._copy_tick_props(tpl, ref)
+    new = _speed._clone_tick(tpl)
+    for tick in (ref, new):  # as the draw does for each tick it uses
+        tick.update_position(4.0)
+        tick.label1.set_text("4")
+    for got, want in [(new, ref)] + [(getattr(new, n), getattr(ref, n)) for n in _speed.TICK_PARTS]:
+        assert type(got) is type(want)
+        pg, pw = got.properties(), want.properties()
+        assert pg.keys() == pw.keys()
+        for key in pw:
+            if key in ("children", "tightbbox", "window_extent"):
+                continue
+            assert _same_property(pg[key], pw[key]), (type(want).__name__, key)
+        if got is not new:  # its own state: changing the copy leaves the template alone
+            assert got._callbacks is not getattr(tpl, _part_name(tpl, got, new))._callbacks
+    new.label1.set_fontsize(20)
+    new.update_position(5.0)
+    assert tpl.label1.get_fontsize() == 7 and tpl.get_loc() == 3.0
+    plt.close(fig)
+
+
+def _part_name(tpl, part, tick):
+    from mimoilc.plots import _speed
+
+    return next(n for n in _speed.TICK_PARTS if getattr(tick, n) is part)
+
+
+def _bode_inputs():
+    f = np.logspace(-1, 2.5, 500)
+    s = 2j * np.pi * f
+    H = np.empty((f.size, 2, 2), complex)
+    for i in range(2):
+        for j in range(2):
+            H[:, i, j] = (1 + i) / (s * (s + 3 + j) + 40)
+    return f, {"P": H, "Phat": 1.1 * H}
+
+
+def test_plot_bode_with_cloned_ticks_has_the_pixels_of_matplotlibs_ticks(tmp_path,
+                                                                        monkeypatch):
+    """A Bode figure drawn with the ticks made up front by ``_more_ticks`` (clones) has the
+    pixels of the one whose ticks matplotlib makes while drawing, and matplotlib then makes
+    no major tick of its own beyond each axis' first."""
+    from matplotlib.axis import Axis
+    from matplotlib.image import imread
+
+    from mimoilc.plots import _speed
+
+    f, resp = _bode_inputs()
+    made = []
+    real = Axis._get_tick
+    monkeypatch.setattr(Axis, "_get_tick", lambda self, major: made.append(major)
+                        or real(self, major))
+    plots.plot_bode(tmp_path / "clones.png", f, resp, title="clones")
+    with_clones = list(made)
+    made.clear()
+    monkeypatch.setattr(_speed, "_more_ticks", lambda axis, n: None)
+    plots.plot_bode(tmp_path / "mpl.png", f, resp, title="clones")
+    assert np.array_equal(imread(tmp_path / "clones.png"), imread(tmp_path / "mpl.png"))
+    # matplotlib alone made more major ticks; with the clones only the first of each axis
+    assert made.count(True) > with_clones.count(True)
+    assert with_clones.count(True) <= 16  # 8 axes, 2 axes each

@@ -277,7 +277,8 @@ def _lean_ticks(*axs) -> None:
     ``Tick`` that is never drawn. Here the major locators become a ``FixedLocator`` of the
     drawn locations, and the (unlabelled) minor ticks, styled by the axis' own minor-tick
     template, become one marker line and one grid line (segments split by NaN) per axis, the
-    minor locators a ``NullLocator``. Minor ticks with labels are left alone. The major ticks
+    minor locators a ``NullLocator``. Minor ticks with labels are left alone. The labelled major
+    ticks the draw needs are made here, as copies of the axis' template (:func:`_more_ticks`). The major ticks
     of an axis that shows no tick labels (the inner axes of a shared axis) become lines in the
     same way, styled by its major-tick template (grid lines before marks, as a ``Tick`` draws
     them); that axis gets its own (null) major locator, the axes sharing it keep theirs.
@@ -302,6 +303,7 @@ def _lean_ticks(*axs) -> None:
     for _, axis, _, locs in major:
         if locs.size >= 2:  # (a linear formatter's decimals need two locations)
             axis.set_major_locator(FixedLocator(locs))
+        _more_ticks(axis, len(axis.get_majorticklocs()))
     for ax, axis, which, locs in bare:  # before the minor lines, as matplotlib draws them
         tpl = axis.get_major_ticks(1)[0]
         axis.major = Ticker()  # its own: a shared axis' other axes keep their ticks
@@ -316,6 +318,77 @@ def _lean_ticks(*axs) -> None:
             continue
         tpl = axis.get_minor_ticks(1)[0]  # the styled template matplotlib would copy
         ax.add_artist(_group_class()(_tick_lines(ax, which, locs, tpl), axis.get_zorder()))
+
+
+#: The parts of a ``Tick`` (the artists :func:`_clone_tick` copies one by one).
+TICK_PARTS = ("tick1line", "tick2line", "gridline", "label1", "label2")
+
+
+def _more_ticks(axis, n: int) -> None:
+    """Give ``axis`` ``n`` major ticks now, copies of its first (:func:`_clone_tick`).
+
+    matplotlib makes the ticks a draw needs one by one, each a new ``Tick`` (five artists
+    built from the rcParams) then styled as the first one (``Axis._copy_tick_props``, whose
+    ``Line2D.update_from`` deep-copies the marker): about 1.4 ms a tick. A copy of the first
+    costs a tenth of that; the draw finds the ticks it needs and makes none. Nothing is done
+    where a tick's parts are not the artists this copies (another matplotlib: it then makes
+    its ticks itself).
+    """
+    ticks = axis.majorTicks  # (a list once read: matplotlib makes the first tick lazily)
+    if not isinstance(ticks, list) or not ticks or len(ticks) >= n:
+        return
+    tpl = ticks[0]
+    if not _clonable(tpl):
+        return
+    while len(ticks) < n:
+        ticks.append(_clone_tick(tpl))
+
+
+def _clonable(tick) -> bool:
+    """``tick`` has the parts and state :func:`_clone_tick` copies (matplotlib >= 3.7)."""
+    from matplotlib.lines import Line2D
+    from matplotlib.text import Text
+
+    if not hasattr(tick, "_callbacks"):
+        return False
+    for name in TICK_PARTS:
+        part = getattr(tick, name, None)
+        if not isinstance(part, Text if name.startswith("label") else Line2D):
+            return False
+        if not hasattr(part, "_callbacks") or getattr(part, "_bbox_patch", None) is not None:
+            return False
+    return True
+
+
+def _clone_tick(tpl):
+    """A new ``Tick`` like ``tpl``: what ``axis._get_tick`` then ``axis._copy_tick_props(tpl,
+    new)`` make (those copy every property of ``tpl`` and its parts, including the transforms
+    and the marker object), for a tenth of the work.
+
+    Each artist is a shallow copy (``copy.copy``: matplotlib's ``__getstate__``, without the
+    stale callback) with its own callback registry, sticky edges and font properties (what
+    could be changed in place); the data and text that differ per tick are set anew by the
+    draw (``update_position``, ``set_text``), which replaces them rather than changing them.
+    """
+    import copy
+
+    from matplotlib.cbook import CallbackRegistry
+
+    def one(artist):
+        new = copy.copy(artist)
+        new._callbacks = CallbackRegistry(signals=["pchanged"])
+        if getattr(artist, "_sticky_edges", None) is not None:
+            new._sticky_edges = None
+            new.sticky_edges.x[:] = list(artist._sticky_edges.x)
+            new.sticky_edges.y[:] = list(artist._sticky_edges.y)
+        if hasattr(artist, "_fontproperties"):
+            new._fontproperties = artist._fontproperties.copy()
+        return new
+
+    tick = one(tpl)
+    for name in TICK_PARTS:
+        setattr(tick, name, one(getattr(tpl, name)))
+    return tick
 
 
 def _unlabelled(axis, locs) -> bool:
