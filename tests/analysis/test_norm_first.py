@@ -95,3 +95,30 @@ def test_arnoldi_radius_against_numpy():
         assert arnoldi_radius(M) == pytest.approx(np.max(np.abs(np.linalg.eigvals(M))),
                                                   rel=1e-10)
     assert arnoldi_radius(np.full((30, 30), np.nan)) is None
+
+
+def test_q_identity_with_a_preview_is_decided_by_its_structure():
+    """Q = I, preview p (the printer's multi-loop design, whose map is not block triangular):
+    the last p block rows of the map are those of I (checked on the map built here), so 1 is an
+    eigenvalue; auto reports rho >= 1 without a value, dense keeps the Schur form's."""
+    from mimoilc.studies.printer.study import printer_setup
+
+    g = printer_setup().sp_model
+    L = design_multiloop_zpetc(g).filter
+    n = 100
+    G = naive_lifted(g, n)
+    Lb = naive_lifted(L.lbar, n)
+    p = 2 * L.preview
+    Ln = np.zeros_like(Lb)
+    Ln[:Lb.shape[0] - p] = Lb[p:]
+    M = np.eye(2 * n) - Ln @ G
+    assert p >= 2 and np.array_equal(M[-p:], np.eye(2 * n)[-p:])
+    lc = lifted_convergence(g, L, None, n)
+    assert lc.norm == pytest.approx(np.linalg.norm(M, 2), rel=1e-9)
+    assert (lc.radius_check, lc.spectral_radius, lc.radius_at_least) == ("structure", None, 1.0)
+    assert lc.converges is False
+    assert "spectral radius >= 1 (by structure" in finite_trial_line(lc, n)
+    basis = _basis_of_check(lc)["basis"]
+    assert basis.startswith("shown >= 1 by the structure") and "exact" not in basis
+    dense = lifted_convergence(g, L, None, n, method="dense")
+    assert dense.spectral_radius is not None and dense.converges is False

@@ -78,7 +78,10 @@ def test_zpetc_siso_error_decreases_when_e3_holds(mismatched_siso):
     assert np.all(h.error_norm[1:] <= (crit.max + 0.02) * h.error_norm[:-1])
     # finite N with Q = I and preview 1: the zero-padded last sample of f never learns, so the
     # lifted map has an eigenvalue 1 although E3 holds -- E3 is only the long-trial limit
-    assert lifted_convergence(sp, L, None, N).spectral_radius == pytest.approx(1.0, abs=1e-9)
+    lc = lifted_convergence(sp, L, None, N)  # shown by the structure, without a value
+    assert lc.converges is False and lc.radius_at_least == 1.0
+    dense = lifted_convergence(sp, L, None, N, method="dense")
+    assert dense.spectral_radius == pytest.approx(1.0, abs=1e-9)
 
 
 def test_mimo_monotone_feedforward_convergence_with_tuned_q():

@@ -128,7 +128,9 @@ def test_published_outcomes(study):
     assert d["multiloop_ignoring"]["loop_previews"] == d["multiloop_robust"]["loop_previews"]
     # Q = I with a preview: the last samples never learn, so the finite-trial map has the
     # eigenvalue 1 exactly (its last rows are those of I); no Q-free design converges strictly
-    assert ign["finite_trial_spectral_radius"] >= 1.0 - 1e-12
+    assert ign["finite_trial_converges"] is False and ign["finite_trial_radius_check"] == \
+        "structure" and "eigenvalue 1" in ign["finite_trial_basis"]
+    assert ign["finite_trial_spectral_radius"] is None  # shown >= 1; its value not computed
 
 
 def test_csv_holds_the_summary_norms(study):

@@ -16,6 +16,7 @@ from mimoilc._validate import integer, require_memory
 from mimoilc.analysis.lifted import lifted_operator
 from mimoilc.analysis.radius import (
     arnoldi_radius,
+    block_triangular_radius,
     dense_map,
     dense_radius_facts,
     stein_certificate,
@@ -171,8 +172,9 @@ class LiftedConvergence:
             return f"{r:.7g} ({why}" + (": 1 lies within that accuracy, undecided)"
                                         if self.converges is None else ")")
         if self.radius_check == "structure":
-            head = (f"{r:.7g}" if r is not None else f">= {self.radius_at_least:.7g}")
-            return f"{head} (exact by structure: {self.radius_note})"
+            if r is None:
+                return f">= {self.radius_at_least:.7g} (by structure: {self.radius_note})"
+            return f"{r:.7g} (exact by structure: {self.radius_note})"
         if self.radius_check == "bound" and self.radius_below is not None:
             why = self.radius_note or "proved"
             return f"< {self.radius_below:.7g} ({why}), {est}"
@@ -208,8 +210,9 @@ def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
     (``radius_check`` says which). ``"auto"`` (default) is dense for ``N q <=``
     :data:`AUTO_DENSE_ORDER` (where, from ``N q >=`` :data:`NORM_FIRST_ORDER` and with a
     ``Q``, a dense norm below 1 proves ``rho <= ||M|| < 1`` and the value is an Arnoldi
-    estimate, ``radius_check "bound"``, instead of the Schur form's eigenvalues), else the
-    operator, falling back to dense eigenvalues (and the
+    estimate, ``radius_check "bound"``, instead of the Schur form's eigenvalues, and with
+    ``Q = I`` and a preview the structure's ``rho >= 1`` is the verdict, without a value,
+    unless the map is block triangular), else the operator, falling back to dense eigenvalues (and the
     dense norm if the operator did not decide it) when no proof is found and the dense problem
     is allowed. With ``Q = I`` the structure decides first (an eigenvalue exactly 1 with a
     preview: the last samples never learn).
@@ -278,6 +281,15 @@ def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
     with one_blas_thread():  # the SVD of a 1000-row map: 6x the CPU on two threads under load
         norm = float(np.linalg.norm(M, 2))
     lc = LiftedConvergence(int(n_samples), norm, None, "dense", norm, "exact", 0.0)
+    if method == "auto" and Q is None and n >= NORM_FIRST_ORDER:
+        # Q = I with a preview: the structure proves rho >= 1 (the last samples never learn);
+        # the Schur form would add only a value whose accuracy decides nothing (0.15 s at
+        # n = 400). An exactly block-triangular map still gets its exact eigenvalues.
+        st = structure_radius(TrialMap(sp, L, None, n_samples))
+        if st is not None and st["spectral_radius"] is None and \
+                block_triangular_radius(M, q) is None:
+            return replace(lc, spectral_radius=None, radius_check="structure",
+                           radius_at_least=st["at_least"], radius_note=st["note"])
     if method == "auto" and Q is not None and n >= NORM_FIRST_ORDER:
         # rho <= ||M||: a norm below 1 (with the SVD's rounding) already proves convergence,
         # monotonic; the Schur form would only give the value (0.15 s at n = 400)

@@ -32,7 +32,7 @@ from mimoilc.analysis.stein import WINDOWS, SteinCertificate, stein_certificate 
 from mimoilc.core.threads import one_blas_thread
 
 __all__ = ["SteinCertificate", "stein_certificate", "structure_radius", "dense_radius",
-           "dense_radius_facts", "arnoldi_radius"]
+           "dense_radius_facts", "arnoldi_radius", "block_triangular_radius"]
 
 
 def structure_radius(tm) -> dict | None:
@@ -248,17 +248,9 @@ def dense_radius_facts(M, block: int = 1, level: float = 1.0) -> dict:
     M = np.asarray(M, dtype=float)
     n = M.shape[0]
     q = max(int(block), 1)
-    if n % q == 0:
-        blk = np.arange(n) // q
-        above = blk[:, None] < blk[None, :]
-        for mask in (above, above.T):
-            if not np.any(M[mask]):
-                d = np.concatenate([np.linalg.eigvals(M[k:k + q, k:k + q])
-                                    for k in range(0, n, q)])
-                r = float(np.max(np.abs(d)))
-                return dict(spectral_radius=r, error=0.0, below=None, at_least=r,
-                            check="structure",
-                            note="block triangular: the eigenvalues of its diagonal blocks")
+    tri = block_triangular_radius(M, q)
+    if tri is not None:
+        return tri
     exact_low, k_iso = _isolated_blocks(M, q)
     eps = np.finfo(float).eps
     delta = n * eps * float(np.linalg.norm(M))
@@ -296,6 +288,49 @@ def dense_radius_facts(M, block: int = 1, level: float = 1.0) -> dict:
             f"({how}): their accuracy decides nothing")
     return dict(spectral_radius=r, error=err, below=below, at_least=at_least, check="dense",
                 note=iso + note)
+
+
+def block_triangular_radius(M, block: int = 1) -> dict | None:
+    """The exact spectral-radius facts of a block-triangular map, else ``None``.
+
+    ``M`` with exact zeros above (or below) its ``block x block`` diagonal blocks has the
+    eigenvalues of those blocks (``O(n^2)`` to test, against the ``O(n^3)`` Schur form).
+
+    Parameters
+    ----------
+    M : ndarray, shape (n, n)
+    block : int
+        Block size ``q``.
+
+    Returns
+    -------
+    dict or None
+        As :func:`dense_radius_facts` (``check == "structure"``, ``error == 0``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> block_triangular_radius(np.array([[0.5, 0.0], [3.0, -0.7]]))["spectral_radius"]
+    0.7
+    >>> block_triangular_radius(np.array([[0.5, 1.0], [3.0, -0.7]])) is None
+    True
+    """
+    M = np.asarray(M, dtype=float)
+    n = M.shape[0]
+    q = max(int(block), 1)
+    if n % q:
+        return None
+    blk = np.arange(n) // q
+    above = blk[:, None] < blk[None, :]
+    for mask in (above, above.T):
+        if not np.any(M[mask]):
+            d = np.concatenate([np.linalg.eigvals(M[k:k + q, k:k + q])
+                                for k in range(0, n, q)])
+            r = float(np.max(np.abs(d)))
+            return dict(spectral_radius=r, error=0.0, below=None, at_least=r,
+                        check="structure",
+                        note="block triangular: the eigenvalues of its diagonal blocks")
+    return None
 
 
 def _real_schur(M):

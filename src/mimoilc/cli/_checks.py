@@ -228,6 +228,10 @@ def finite_trial_line(lc, trial_length: int) -> str:
         return f"trials of {trial_length} samples (trial map as an operator): {lc.describe()}"
     fmt = criteria.format_criterion
     r, err = lc.spectral_radius, lc.radius_error
+    if lc.radius_check == "structure" and r is None and lc.radius_at_least is not None:
+        return (f"trials of {trial_length} samples (dense trial map): ||Q_N (I - L_N SP_N)||_2 "
+                f"= {fmt(lc.norm)}, spectral radius >= {fmt(lc.radius_at_least)} (by "
+                f"structure: {lc.radius_note}) -> DOES NOT CONVERGE")
     if lc.radius_check == "structure":
         how = "exact by structure"
     elif lc.radius_check == "bound" and lc.radius_below is not None and err is None:

@@ -156,7 +156,8 @@ def _basis_of_check(lc) -> dict:
     check, r, err = lc.radius_check, lc.spectral_radius, lc.radius_error
     note = f" ({lc.radius_note})" if lc.radius_note else ""
     if check == "structure":
-        basis = "exact by the structure of the map" + note
+        basis = ("exact by the structure of the map" if r is not None else
+                 f"shown >= {lc.radius_at_least:.7g} by the structure of the map") + note
     elif check in ("dense", "exact"):
         basis = ("dense eigenvalues of the lifted map, " + (
             f"accurate to {err:.1g}" if err is not None and np.isfinite(err) else
