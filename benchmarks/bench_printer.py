@@ -4,7 +4,7 @@ The goal of issue 12 is the command with the source's five designs and their fig
 5 s; designs added later (the norm-optimal comparison) report their own time. So the goal is
 measured on ``mimoilc printer --no-norm-optimal --out TMP --json`` (exactly those five designs,
 their trials, verdicts, figures and CSV), run as a subprocess (what the ``mimoilc`` console
-script runs: a fresh interpreter each time, so start-up and exit are included), three times in a
+script runs: a fresh interpreter each time, so start-up and exit are included), five times in a
 row (after an untimed run that writes the bytecode cache, below), never in parallel, wall clock
 measured here. The whole command (with the norm-optimal
 comparison) runs once more beside it and is reported with the comparison's own clock. Printed:
@@ -16,8 +16,10 @@ the median run with its split
   worker process while the next design runs, so only what they add to the wall is counted as
   theirs: ``figures_runtime_s``),
 
-and the CPU time of the runs (user + system, both processes) and the load average: on a shared
-machine the wall clock includes waiting for a core.
+and the CPU time of the runs (user + system, both processes), the load average (on a shared
+machine the wall clock includes waiting for a core) and a reference loop's time before and after
+(a fixed pure-Python workload: the virtual machine's speed at the time). The goal counts as met
+only when every run is within it, not the median alone.
 
 Bytecode: an installed mimoilc (and every library) has its compiled bytecode (``.pyc``) beside
 its sources, written at installation or at the first import. A machine with
@@ -43,7 +45,7 @@ import tempfile
 import time
 
 GOAL_S = 5.0
-RUNS = 3
+RUNS = 5
 #: what the ``mimoilc`` console script runs
 ENTRY = "import sys; from mimoilc.cli import main; sys.exit(main())"
 
@@ -84,8 +86,22 @@ def _one_run(out_dir: str, five_only: bool = True, pycache: str | None = None) -
     }
 
 
+def _reference_loop_ms() -> float:
+    """A fixed pure-Python workload [ms], best of three: the machine's speed at the time (a
+    virtual machine's speed moves by 1.5x within an hour; compare runs with it)."""
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.process_time()
+        x = 0
+        for i in range(2_000_000):
+            x += i
+        best = min(best, time.process_time() - t0)
+    return 1e3 * best
+
+
 def main() -> None:
     load = os.getloadavg()[0]
+    ref_before = _reference_loop_ms()
     runs = []
     with tempfile.TemporaryDirectory() as d:
         cache = os.path.join(d, "pycache")
@@ -94,13 +110,17 @@ def main() -> None:
             runs.append(_one_run(os.path.join(d, f"run{k}"), pycache=cache))
         whole = _one_run(os.path.join(d, "whole"), five_only=False, pycache=cache)
         bare = _one_run(os.path.join(d, "bare"))  # the environment as it is
+    ref_after = _reference_loop_ms()
     # the run with the median goal time, so that its split adds up
     med = sorted(runs, key=lambda r: r["five_designs_end_to_end"])[len(runs) // 2]
-    ok = med["five_designs_end_to_end"] <= GOAL_S
+    slowest = max(r["five_designs_end_to_end"] for r in runs)
+    ok = slowest <= GOAL_S  # every run, not the median
     print(f"mimoilc printer end to end (subprocess, wall clock, the median of {RUNS} runs; "
-          f"load average {load:.2f} at the start, {os.cpu_count()} cores)")
+          f"load average {load:.2f} at the start, {os.cpu_count()} cores; reference loop "
+          f"{ref_before:.0f} ms before, {ref_after:.0f} ms after)")
     print(f"  printer --no-norm-optimal:             {med['wall']:7.2f} s "
-          f"(CPU {med['cpu']:.2f} s; goal <= {GOAL_S:g} s: {'met' if ok else 'not met'})")
+          f"(CPU {med['cpu']:.2f} s; slowest run {slowest:.2f} s; goal <= {GOAL_S:g} s in every "
+          f"run: {'met' if ok else 'not met'})")
     print(f"    start-up and exit:                   {med['startup']:7.2f} s")
     print(f"    the five designs (setup, trials, ...): {med['designs']:5.2f} s")
     print(f"    what the figures added to the wall:  {med['figures']:7.2f} s")
@@ -120,6 +140,9 @@ def main() -> None:
         "ratio": None,
         "goal_s": GOAL_S,
         "goal_met": ok,
+        "slowest_run": slowest,
+        "runs_wall": [r["wall"] for r in runs],
+        "reference_loop_ms": [ref_before, ref_after],
         "wall_five_designs": med["wall"],
         "startup": med["startup"],
         "designs": med["designs"],
