@@ -365,3 +365,30 @@ def test_plot_bode_with_cloned_ticks_has_the_pixels_of_matplotlibs_ticks(tmp_pat
     # matplotlib alone made more major ticks; with the clones only the first of each axis
     assert made.count(True) > with_clones.count(True)
     assert with_clones.count(True) <= 16  # 8 axes, 2 axes each
+
+
+def test_font_heights_lay_text_out_as_matplotlib_does():
+    """``_FontHeights`` (the renderer's font line metrics, read once per font and size) gives
+    every text the layout matplotlib computes from the font's tables itself: one and several
+    lines, sizes, families, weights, a rotation, mathtext."""
+    import matplotlib.pyplot as plt
+
+    from mimoilc.plots import _speed
+
+    fig, ax = plt.subplots(figsize=(4, 3))
+    texts = [ax.text(0.1, 0.2, "frequency [Hz]"), ax.set_title("one\ntwo lines", fontsize=15),
+             ax.text(0.5, 0.5, "bold\nserif", family="serif", weight="bold", rotation=30),
+             ax.text(0.2, 0.8, r"$10^{-3}$ and text", fontsize=7, linespacing=2.0),
+             ax.set_ylabel("monospace", family="monospace")]
+    renderer = fig.canvas.get_renderer()
+    assert not hasattr(renderer, "_get_font_height_metrics")
+    want = [repr(t._get_layout(renderer)) for t in texts]
+    renderer._get_font_height_metrics = heights = _speed._FontHeights(renderer.dpi)
+    got = [repr(t._get_layout(renderer)) for t in texts]
+    got_again = [repr(t._get_layout(renderer)) for t in texts]  # from the cache
+    del renderer._get_font_height_metrics
+    assert got == want and got_again == want
+    if heights:  # (a matplotlib that asks the renderer: one entry per font and size)
+        assert len(heights) == 5
+        assert all(None not in v for v in heights.values())
+    plt.close(fig)

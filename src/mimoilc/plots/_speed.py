@@ -79,6 +79,9 @@ def _savefig(fig, path, dpi: int) -> None:
             renderer.mathtext_parser = _mathtext()
         if len(shared) < 8:
             shared.setdefault(key, renderer)
+        # the fonts' line metrics, read once per font and size for this figure (matplotlib 3.11
+        # asks the renderer for them when it has this method; older ones read them themselves)
+        renderer._get_font_height_metrics = _FontHeights(renderer.dpi)
         if hasattr(renderer, "buffer_rgba"):
             fig.savefig(_Discard(), format="rgba", dpi=dpi)
             rgba = np.asarray(canvas.get_renderer().buffer_rgba())
@@ -86,6 +89,46 @@ def _savefig(fig, path, dpi: int) -> None:
                 _write_png(path, rgba, fig.dpi)
                 return
     fig.savefig(path, dpi=dpi, **({"pil_kwargs": dict(PNG_OPTIONS)} if png else {}))
+
+
+class _FontHeights(dict):
+    """``renderer._get_font_height_metrics``: a font's ascent, descent and line gap at its size
+    and ``dpi`` (pixels), as ``Text._get_layout`` computes them from the font's tables, once
+    per font and size instead of for every text laid out (each lookup finds the font and reads
+    three tables). For one figure's draw (fonts are looked up by the rcParams of the moment).
+    ``(None, None, None)``, matplotlib's own computation, where something is not as expected.
+    """
+
+    TABLES = (("OS/2", "sTypoLineGap", "sTypoAscender", "sTypoDescender"),
+              ("hhea", "lineGap", "ascent", "descent"))
+
+    def __init__(self, dpi: float):
+        super().__init__()
+        self.dpi = dpi
+
+    def __call__(self, prop):
+        key = prop.copy()
+        got = self.get(key)
+        if got is None:
+            got = self[key] = self._read(prop)
+        return got
+
+    def _read(self, prop):
+        try:
+            from matplotlib.font_manager import fontManager, get_font
+
+            font = get_font(fontManager._find_fonts_by_props(prop))
+            for table_name, gap_key, ascent_key, descent_key in self.TABLES:
+                table = font.get_sfnt_table(table_name)
+                if table is None:
+                    continue
+                units_per_em = font.get_sfnt_table("head")["unitsPerEm"]
+                scale = 1 / units_per_em * prop.get_size_in_points() * self.dpi / 72
+                return (table[ascent_key] * scale, -table[descent_key] * scale,
+                        table[gap_key] * scale)
+        except (AttributeError, ImportError, KeyError, TypeError):
+            pass
+        return (None, None, None)
 
 
 class _Discard:
