@@ -392,3 +392,46 @@ def test_font_heights_lay_text_out_as_matplotlib_does():
         assert len(heights) == 5
         assert all(None not in v for v in heights.values())
     plt.close(fig)
+
+
+def _labelled_figure(shift=0.0):
+    """Text that recurs (tick and axis labels on several panels), in a figure of its own."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(5, 4))
+    t = np.linspace(0, 1, 50)
+    for k, ax in enumerate(axes.flat):
+        ax.plot(t, np.sin(6 * t + k) + shift, label=f"trial {k}")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("x [m]")
+        ax.legend(fontsize=7)
+    fig.suptitle("shaped once")
+    return plt, fig
+
+
+def test_kept_text_layouts_draw_matplotlibs_pixels(tmp_path):
+    """Figures drawn by ``_savefig`` one after another (the second one's strings shaped by the
+    first: ``_TextShapes``) have the pixels of matplotlib's own ``savefig``."""
+    from PIL import Image
+
+    from mimoilc.plots import _speed
+
+    def pixels(path):
+        return np.asarray(Image.open(path).convert("RGBA"))
+
+    for k, shift in enumerate((0.0, 0.0, 0.3)):
+        for ours in (True, False):
+            plt, fig = _labelled_figure(shift)
+            path = tmp_path / f"{k}_{ours}.png"
+            if ours:
+                plots._savefig(fig, path, 100)
+                renderer = fig.canvas.get_renderer()
+            else:
+                fig.savefig(path, dpi=100)
+            plt.close(fig)
+        assert np.array_equal(pixels(tmp_path / f"{k}_True.png"),
+                              pixels(tmp_path / f"{k}_False.png")), k
+    assert not np.array_equal(pixels(tmp_path / "0_True.png"), pixels(tmp_path / "2_True.png"))
+    if _speed._TextShapes.fits(renderer):  # (matplotlib 3.11's Agg draw_text)
+        kept = renderer.draw_text.layouts
+        assert any(key[3] == "x [m]" for key in kept) and len(kept) < 40

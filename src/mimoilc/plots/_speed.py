@@ -82,6 +82,8 @@ def _savefig(fig, path, dpi: int) -> None:
         # the fonts' line metrics, read once per font and size for this figure (matplotlib 3.11
         # asks the renderer for them when it has this method; older ones read them themselves)
         renderer._get_font_height_metrics = _FontHeights(renderer.dpi)
+        if "draw_text" not in vars(renderer) and _TextShapes.fits(renderer):
+            renderer.draw_text = _TextShapes(renderer)
         if hasattr(renderer, "buffer_rgba"):
             fig.savefig(_Discard(), format="rgba", dpi=dpi)
             rgba = np.asarray(canvas.get_renderer().buffer_rgba())
@@ -129,6 +131,60 @@ class _FontHeights(dict):
         except (AttributeError, ImportError, KeyError, TypeError):
             pass
         return (None, None, None)
+
+
+class _TextShapes:
+    """``renderer.draw_text`` (matplotlib 3.11's Agg ``draw_text``) with each string's glyph
+    layout (``FT2Font._layout``: text shaping, about 1 ms a string) kept per font, size, dpi
+    and string: the tick labels and axis labels that recur (``"phase [deg]"`` on every panel,
+    ``"0.00"`` on every axis) are shaped once per renderer (per figure size and thread, like the
+    text extents matplotlib keeps per renderer). Only for the Agg ``draw_text`` it repeats
+    (:meth:`fits`); the glyphs are drawn by the renderer's own code.
+    """
+
+    #: Layouts kept per renderer before the store is emptied.
+    MAX = 4000
+
+    def __init__(self, renderer):
+        self.renderer = renderer
+        self.layouts: dict = {}
+
+    @staticmethod
+    def fits(renderer) -> bool:
+        """``renderer``'s ``draw_text`` is the one this repeats (prepare the font, shape with
+        ``_layout``, draw with ``_draw_text_glyphs_and_boxes``)."""
+        code = getattr(getattr(type(renderer), "draw_text", None), "__code__", None)
+        names = set(getattr(code, "co_names", ()))
+        return ({"_prepare_font", "_layout", "_draw_text_glyphs_and_boxes", "get_hinting_flag",
+                 "draw_mathtext", "get_size_in_points"} <= names
+                and hasattr(renderer, "_draw_text_glyphs_and_boxes"))
+
+    def __call__(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
+        from matplotlib.backends.backend_agg import get_hinting_flag
+
+        r = self.renderer
+        if ismath:
+            return r.draw_mathtext(gc, x, y, s, prop, angle)
+        font = r._prepare_font(prop)
+        flags = get_hinting_flag()
+        features = mtext.get_fontfeatures() if mtext is not None else None
+        language = mtext.get_language() if mtext is not None else None
+        key = (font, prop.get_size_in_points(), r.dpi, s, flags, features, language)
+        try:
+            items = self.layouts.get(key)
+        except TypeError:  # (an unhashable language or features: shaped every time)
+            key = items = None
+        if items is None:
+            items = font._layout(s, flags=flags, features=features, language=language)
+            if key is not None:
+                if len(self.layouts) >= self.MAX:
+                    self.layouts.clear()
+                self.layouts[key] = items
+        size = prop.get_size_in_points()
+        r._draw_text_glyphs_and_boxes(
+            gc, x, y, angle,
+            ((item.ft_object, size, item.glyph_index, 0, 1, item.x, item.y) for item in items),
+            [])
 
 
 class _Discard:
