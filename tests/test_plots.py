@@ -435,3 +435,75 @@ def test_kept_text_layouts_draw_matplotlibs_pixels(tmp_path):
     if _speed._TextShapes.fits(renderer):  # (matplotlib 3.11's Agg draw_text)
         kept = renderer.draw_text.layouts
         assert any(key[3] == "x [m]" for key in kept) and len(kept) < 40
+
+
+def _text_figure():
+    """Glyphs that recur at many sub-pixel offsets: rotated, unantialiased and mathtext with
+    rules (fraction bars, drawn as boxes)."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(4, 3))
+    for k in range(12):
+        ax.text(0.013 * k + 0.01, 0.071 * k + 0.05, "0.25 phase [deg]", fontsize=6 + k % 4)
+        ax.text(0.6 + 0.011 * k, 0.08 * k + 0.02, r"$\frac{1}{2} 10^{-3}$", fontsize=9)
+    ax.text(0.3, 0.3, "rotated 30", rotation=30)
+    ax.text(0.3, 0.6, "rotated 30", rotation=30)
+    ax.text(0.05, 0.9, "not antialiased 000", antialiased=False)
+    ax.text(0.05, 0.8, "not antialiased 000", antialiased=False)
+    ax.set_ylabel("x [m]")
+    return plt, fig
+
+
+def test_kept_glyph_bitmaps_draw_matplotlibs_pixels(tmp_path):
+    """``_Glyphs`` (bitmaps kept per glyph and sub-pixel offset, drawn shifted by whole pixels)
+    draws the pixels of matplotlib's own ``savefig``, twice (the second time from kept
+    bitmaps only)."""
+    from PIL import Image
+
+    from mimoilc.plots import _speed
+
+    got, sizes = [], []
+    for ours in (False, True, True):
+        plt, fig = _text_figure()
+        path = tmp_path / f"{len(got)}.png"
+        if ours:
+            plots._savefig(fig, path, 110)
+            renderer = fig.canvas.get_renderer()
+            sizes.append(len(getattr(renderer._draw_text_glyphs_and_boxes, "bitmaps", ())))
+        else:
+            fig.savefig(path, dpi=110)
+        plt.close(fig)
+        got.append(np.asarray(Image.open(path).convert("RGBA")))
+    assert np.array_equal(got[1], got[0]) and np.array_equal(got[2], got[0])
+    if _speed._Glyphs.fits(renderer):  # (matplotlib 3.11's Agg text drawing)
+        kept = renderer._draw_text_glyphs_and_boxes.bitmaps
+        assert any(not key[5] for key in kept)  # (the unantialiased ones)
+        assert sizes[0] > 0 and sizes[1] == sizes[0]  # the second figure: no new bitmap
+
+
+def test_a_glyph_moved_by_whole_pixels_renders_the_same_bitmap():
+    """The property ``_Glyphs`` rests on, checked with FreeType itself: the same glyph at
+    offsets differing by whole pixels (64 units) gives the same bitmap, moved."""
+    from matplotlib.font_manager import FontProperties, fontManager, get_font
+
+    font = get_font(fontManager._find_fonts_by_props(FontProperties(size=10)))
+    if not hasattr(font, "_render_glyph"):
+        pytest.skip("matplotlib before 3.11 renders whole strings")
+    from matplotlib.backends.backend_agg import get_hinting_flag
+    from matplotlib.ft2font import RenderMode
+
+    rng = np.random.default_rng(5)
+    for glyph in (17, 36, 68, 81):
+        for angle in (0.0, 90.0, 30.0):
+            c, s = np.cos(np.radians(angle)), np.sin(np.radians(angle))
+            matrix = (0x10000 * np.array([[c, -s], [s, c]])).round().astype(int)
+            tx, ty = (int(v) for v in rng.integers(0, 64 * 800, 2))
+            kx, ky = (int(v) for v in rng.integers(-200, 200, 2))
+            out = []
+            for ox, oy in ((tx, ty), (tx + 64 * kx, ty + 64 * ky)):
+                font.set_size(10, 110)
+                font._set_transform(matrix, [ox, oy])
+                b = font._render_glyph(glyph, get_hinting_flag(), RenderMode.NORMAL)
+                out.append((np.array(b.buffer), b.left, b.top))
+            assert np.array_equal(out[0][0], out[1][0]) and out[0][0].any()
+            assert (out[1][1] - out[0][1], out[1][2] - out[0][2]) == (kx, ky)

@@ -84,6 +84,8 @@ def _savefig(fig, path, dpi: int) -> None:
         renderer._get_font_height_metrics = _FontHeights(renderer.dpi)
         if "draw_text" not in vars(renderer) and _TextShapes.fits(renderer):
             renderer.draw_text = _TextShapes(renderer)
+        if "_draw_text_glyphs_and_boxes" not in vars(renderer) and _Glyphs.fits(renderer):
+            renderer._draw_text_glyphs_and_boxes = _Glyphs(renderer)
         if hasattr(renderer, "buffer_rgba"):
             fig.savefig(_Discard(), format="rgba", dpi=dpi)
             rgba = np.asarray(canvas.get_renderer().buffer_rgba())
@@ -185,6 +187,79 @@ class _TextShapes:
             gc, x, y, angle,
             ((item.ft_object, size, item.glyph_index, 0, 1, item.x, item.y) for item in items),
             [])
+
+
+class _Glyphs:
+    """``renderer._draw_text_glyphs_and_boxes`` (matplotlib 3.11's Agg text drawing) with each
+    rendered glyph bitmap kept per font, size, dpi, glyph, hinting, rotation and position
+    within a pixel (1/64 of a pixel, FreeType's unit).
+
+    FreeType renders a glyph moved by whole pixels into the same bitmap, moved (exactly:
+    integer arithmetic on the outline), so a glyph at the same sub-pixel offset is drawn from
+    the kept bitmap, shifted; about a third of the printer figures' glyphs recur so (the digits
+    of tick labels, the letters of recurring labels). The font is given the size and transform
+    matplotlib would give it either way; the glyphs are drawn, and the boxes (mathtext rules)
+    drawn, by the renderer's own code. Only for the Agg method it repeats (:meth:`fits`).
+    """
+
+    #: Bitmaps kept per renderer before the store is emptied.
+    MAX = 20000
+
+    def __init__(self, renderer):
+        self.renderer = renderer
+        self.bitmaps: dict = {}
+
+    @staticmethod
+    def fits(renderer) -> bool:
+        """``renderer``'s method is the one this repeats (glyphs rendered one by one with
+        ``_set_transform`` and ``_render_glyph``, drawn with ``draw_text_image``)."""
+        code = getattr(getattr(type(renderer), "_draw_text_glyphs_and_boxes", None),
+                       "__code__", None)
+        names = set(getattr(code, "co_names", ()))
+        return ({"_set_transform", "_render_glyph", "draw_text_image", "set_size",
+                 "get_hinting_flag", "new_gc"} <= names
+                and code.co_varnames[:7] == ("self", "gc", "x", "y", "angle", "glyphs", "boxes")
+                and hasattr(renderer, "_renderer"))
+
+    def __call__(self, gc, x, y, angle, glyphs, boxes):
+        import math
+
+        from matplotlib.backends.backend_agg import get_hinting_flag
+        from matplotlib.ft2font import RenderMode
+
+        r = self.renderer
+        cos = math.cos(math.radians(angle))
+        sin = math.sin(math.radians(angle))
+        load_flags = get_hinting_flag()
+        antialiased = gc.get_antialiased()
+        mode = RenderMode.NORMAL if antialiased else RenderMode.MONO
+        height = r.height
+        kept = self.bitmaps
+        for font, size, glyph_index, slant, extend, dx, dy in glyphs:  # dy is upwards
+            matrix = (0x10000 * np.array([[cos, -sin], [sin, cos]])
+                      @ [[extend, extend * slant], [0, 1]]).round().astype(int)
+            tx = round(0x40 * (x + dx * cos - dy * sin))
+            ty = round(0x40 * (height - y + dx * sin + dy * cos))  # FreeType's y is upwards
+            font.set_size(size, r.dpi)
+            font._set_transform(matrix, [tx, ty])
+            key = (font, size, r.dpi, glyph_index, load_flags, antialiased,
+                   tuple(matrix.ravel().tolist()), tx & 63, ty & 63)
+            got = kept.get(key)
+            if got is None:
+                bitmap = font._render_glyph(glyph_index, load_flags, mode)
+                buffer = np.array(bitmap.buffer)
+                if not antialiased:
+                    buffer *= 0xff
+                if len(kept) >= self.MAX:
+                    kept.clear()
+                got = kept[key] = (buffer, bitmap.left - (tx >> 6), bitmap.top - (ty >> 6))
+            buffer, left, top = got
+            # draw_text_image's y is downwards & the bitmap bottom side
+            r._renderer.draw_text_image(buffer, left + (tx >> 6),
+                                        int(height) - (top + (ty >> 6)) + buffer.shape[0],
+                                        0, gc)
+        if boxes:
+            type(r)._draw_text_glyphs_and_boxes(r, gc, x, y, angle, (), boxes)
 
 
 class _Discard:
