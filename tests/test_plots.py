@@ -251,12 +251,14 @@ def test_png_bytes_round_trip_any_pixels():
 
     from PIL import Image
 
+    from mimoilc.plots import _png
+
     rng = np.random.default_rng(3)
     rgba = rng.integers(0, 256, size=(37, 53, 4), dtype=np.uint8)
     opaque = rgba.copy()
     opaque[..., 3] = 255
     for pixels, mode in ((rgba, "RGBA"), (opaque, "RGB")):
-        im = Image.open(io.BytesIO(plots._speed._png_bytes(pixels, 96)))
+        im = Image.open(io.BytesIO(_png._png_bytes(pixels, 96)))
         assert im.mode == mode and im.size == (53, 37)
         assert np.array_equal(np.asarray(im.convert("RGBA")), pixels)
 
@@ -373,7 +375,7 @@ def test_font_heights_lay_text_out_as_matplotlib_does():
     lines, sizes, families, weights, a rotation, mathtext."""
     import matplotlib.pyplot as plt
 
-    from mimoilc.plots import _speed
+    from mimoilc.plots import _text
 
     fig, ax = plt.subplots(figsize=(4, 3))
     texts = [ax.text(0.1, 0.2, "frequency [Hz]"), ax.set_title("one\ntwo lines", fontsize=15),
@@ -383,7 +385,7 @@ def test_font_heights_lay_text_out_as_matplotlib_does():
     renderer = fig.canvas.get_renderer()
     assert not hasattr(renderer, "_get_font_height_metrics")
     want = [repr(t._get_layout(renderer)) for t in texts]
-    renderer._get_font_height_metrics = heights = _speed._FontHeights(renderer.dpi)
+    renderer._get_font_height_metrics = heights = _text._FontHeights(renderer.dpi)
     got = [repr(t._get_layout(renderer)) for t in texts]
     got_again = [repr(t._get_layout(renderer)) for t in texts]  # from the cache
     del renderer._get_font_height_metrics
@@ -414,7 +416,7 @@ def test_kept_text_layouts_draw_matplotlibs_pixels(tmp_path):
     first: ``_TextShapes``) have the pixels of matplotlib's own ``savefig``."""
     from PIL import Image
 
-    from mimoilc.plots import _speed
+    from mimoilc.plots import _text
 
     def pixels(path):
         return np.asarray(Image.open(path).convert("RGBA"))
@@ -432,7 +434,7 @@ def test_kept_text_layouts_draw_matplotlibs_pixels(tmp_path):
         assert np.array_equal(pixels(tmp_path / f"{k}_True.png"),
                               pixels(tmp_path / f"{k}_False.png")), k
     assert not np.array_equal(pixels(tmp_path / "0_True.png"), pixels(tmp_path / "2_True.png"))
-    if _speed._TextShapes.fits(renderer):  # (matplotlib 3.11's Agg draw_text)
+    if _text._TextShapes.fits(renderer):  # (matplotlib 3.11's Agg draw_text)
         kept = renderer.draw_text.layouts
         assert any(key[3] == "x [m]" for key in kept) and len(kept) < 40
 
@@ -460,7 +462,7 @@ def test_kept_glyph_bitmaps_draw_matplotlibs_pixels(tmp_path):
     bitmaps only)."""
     from PIL import Image
 
-    from mimoilc.plots import _speed
+    from mimoilc.plots import _text
 
     got, sizes = [], []
     for ours in (False, True, True):
@@ -475,7 +477,7 @@ def test_kept_glyph_bitmaps_draw_matplotlibs_pixels(tmp_path):
         plt.close(fig)
         got.append(np.asarray(Image.open(path).convert("RGBA")))
     assert np.array_equal(got[1], got[0]) and np.array_equal(got[2], got[0])
-    if _speed._Glyphs.fits(renderer):  # (matplotlib 3.11's Agg text drawing)
+    if _text._Glyphs.fits(renderer):  # (matplotlib 3.11's Agg text drawing)
         kept = renderer._draw_text_glyphs_and_boxes.bitmaps
         assert any(not key[5] for key in kept)  # (the unantialiased ones)
         assert sizes[0] > 0 and sizes[1] == sizes[0]  # the second figure: no new bitmap

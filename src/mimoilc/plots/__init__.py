@@ -7,11 +7,14 @@ Speed: the layout is fixed margins (``Figure.subplots_adjust``), not ``tight_lay
 draws every tick label once more only to measure it; minor ticks of log axes carry no labels;
 curves with more points than the figure has pixel columns are thinned (:func:`_thin`, keeping
 each column's extremes, so no peak the eye could see is lost); the ticks and grid lines are
-drawn with far fewer matplotlib objects (:func:`_lean_ticks`: the same pixels); titles sit at
-a fixed height (matplotlib would measure the tick labels to place them); PNGs are encoded
-without row filters at zlib level 3, as RGB when the figure is opaque; the log axes' mathtext tick labels are parsed once per thread, not once per
-figure (:mod:`mimoilc.plots._speed`). The printer study's figures come out pixel-identical to
-matplotlib's default path (one within one colour level on 0.2 % of its pixels). A case study
+drawn with far fewer matplotlib objects (:func:`_lean_ticks`: the same pixels), the labelled
+ticks made up front as copies of the first; titles sit at a fixed height (matplotlib would
+measure the tick labels to place them); PNGs are encoded without row filters at zlib level 3,
+as RGB when the figure is opaque; the log axes' mathtext tick labels are parsed once per
+thread, not once per figure, and each renderer keeps the font metrics, string layouts and
+glyph bitmaps it has drawn (:mod:`mimoilc.plots._speed`, :mod:`mimoilc.plots._text`). The
+printer study's figures come out pixel-identical to matplotlib's default path (one within one
+colour level on 0.2 % of its pixels). A case study
 may draw them in a worker process (:mod:`mimoilc.studies._render`; the functions below then
 hand a figure over when called with a path that its staged outputs handed out).
 """

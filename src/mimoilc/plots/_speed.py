@@ -2,10 +2,12 @@
 
 Fixed margins instead of ``tight_layout``; no labels on minor ticks; curves thinned to each pixel
 column's extremes (:func:`_thin`); ticks and grid lines with far fewer matplotlib objects
-(:func:`_lean_ticks`); PNGs encoded without row filters at zlib level 3, as RGB when opaque
-(:func:`_png_bytes`, :data:`PNG_OPTIONS`); one mathtext parser
-per thread (:func:`_mathtext`: log tick labels parsed once, not once per figure) and one Agg
-renderer per figure size (text extents measured once).
+(:func:`_lean_ticks`), the labelled ticks made up front as copies of the axis' first one
+(:func:`_more_ticks`); PNGs encoded without row filters at zlib level 3, as RGB when opaque
+(:mod:`mimoilc.plots._png`); one mathtext parser per thread (:func:`_mathtext`: log tick labels
+parsed once, not once per figure) and one Agg renderer per figure size (text extents measured
+once), which keeps the fonts' line metrics, the strings' glyph layouts and the glyphs' bitmaps
+it has drawn (:mod:`mimoilc.plots._text`).
 """
 
 from __future__ import annotations
@@ -14,17 +16,14 @@ import functools
 import os
 import sys
 import threading
-import zlib
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["warm_up", "forget_fonts", "reopen_fonts"]
+from mimoilc.plots._png import PNG_OPTIONS, _Discard, _write_png
+from mimoilc.plots._text import _FontHeights, _Glyphs, _TextShapes
 
-#: PNG encoder options: zlib level 3 instead of 6 encodes a figure in about two thirds of the
-#: time, for files about 7 % larger (lossless either way: the same pixels). :func:`_png_bytes`
-#: uses the level; Pillow gets these options for a figure it encodes (no Agg buffer).
-PNG_OPTIONS = {"compress_level": 3}
+__all__ = ["warm_up", "forget_fonts", "reopen_fonts"]
 
 #: Points per curve above which :func:`_thin` keeps only each pixel column's extremes.
 MAX_POINTS = 1600
@@ -93,228 +92,6 @@ def _savefig(fig, path, dpi: int) -> None:
                 _write_png(path, rgba, fig.dpi)
                 return
     fig.savefig(path, dpi=dpi, **({"pil_kwargs": dict(PNG_OPTIONS)} if png else {}))
-
-
-class _FontHeights(dict):
-    """``renderer._get_font_height_metrics``: a font's ascent, descent and line gap at its size
-    and ``dpi`` (pixels), as ``Text._get_layout`` computes them from the font's tables, once
-    per font and size instead of for every text laid out (each lookup finds the font and reads
-    three tables). For one figure's draw (fonts are looked up by the rcParams of the moment).
-    ``(None, None, None)``, matplotlib's own computation, where something is not as expected.
-    """
-
-    TABLES = (("OS/2", "sTypoLineGap", "sTypoAscender", "sTypoDescender"),
-              ("hhea", "lineGap", "ascent", "descent"))
-
-    def __init__(self, dpi: float):
-        super().__init__()
-        self.dpi = dpi
-
-    def __call__(self, prop):
-        key = prop.copy()
-        got = self.get(key)
-        if got is None:
-            got = self[key] = self._read(prop)
-        return got
-
-    def _read(self, prop):
-        try:
-            from matplotlib.font_manager import fontManager, get_font
-
-            font = get_font(fontManager._find_fonts_by_props(prop))
-            for table_name, gap_key, ascent_key, descent_key in self.TABLES:
-                table = font.get_sfnt_table(table_name)
-                if table is None:
-                    continue
-                units_per_em = font.get_sfnt_table("head")["unitsPerEm"]
-                scale = 1 / units_per_em * prop.get_size_in_points() * self.dpi / 72
-                return (table[ascent_key] * scale, -table[descent_key] * scale,
-                        table[gap_key] * scale)
-        except (AttributeError, ImportError, KeyError, TypeError):
-            pass
-        return (None, None, None)
-
-
-class _TextShapes:
-    """``renderer.draw_text`` (matplotlib 3.11's Agg ``draw_text``) with each string's glyph
-    layout (``FT2Font._layout``: text shaping, about 1 ms a string) kept per font, size, dpi
-    and string: the tick labels and axis labels that recur (``"phase [deg]"`` on every panel,
-    ``"0.00"`` on every axis) are shaped once per renderer (per figure size and thread, like the
-    text extents matplotlib keeps per renderer). Only for the Agg ``draw_text`` it repeats
-    (:meth:`fits`); the glyphs are drawn by the renderer's own code.
-    """
-
-    #: Layouts kept per renderer before the store is emptied.
-    MAX = 4000
-
-    def __init__(self, renderer):
-        self.renderer = renderer
-        self.layouts: dict = {}
-
-    @staticmethod
-    def fits(renderer) -> bool:
-        """``renderer``'s ``draw_text`` is the one this repeats (prepare the font, shape with
-        ``_layout``, draw with ``_draw_text_glyphs_and_boxes``)."""
-        code = getattr(getattr(type(renderer), "draw_text", None), "__code__", None)
-        names = set(getattr(code, "co_names", ()))
-        return ({"_prepare_font", "_layout", "_draw_text_glyphs_and_boxes", "get_hinting_flag",
-                 "draw_mathtext", "get_size_in_points"} <= names
-                and hasattr(renderer, "_draw_text_glyphs_and_boxes"))
-
-    def __call__(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
-        from matplotlib.backends.backend_agg import get_hinting_flag
-
-        r = self.renderer
-        if ismath:
-            return r.draw_mathtext(gc, x, y, s, prop, angle)
-        font = r._prepare_font(prop)
-        flags = get_hinting_flag()
-        features = mtext.get_fontfeatures() if mtext is not None else None
-        language = mtext.get_language() if mtext is not None else None
-        key = (font, prop.get_size_in_points(), r.dpi, s, flags, features, language)
-        try:
-            items = self.layouts.get(key)
-        except TypeError:  # (an unhashable language or features: shaped every time)
-            key = items = None
-        if items is None:
-            items = font._layout(s, flags=flags, features=features, language=language)
-            if key is not None:
-                if len(self.layouts) >= self.MAX:
-                    self.layouts.clear()
-                self.layouts[key] = items
-        size = prop.get_size_in_points()
-        r._draw_text_glyphs_and_boxes(
-            gc, x, y, angle,
-            ((item.ft_object, size, item.glyph_index, 0, 1, item.x, item.y) for item in items),
-            [])
-
-
-class _Glyphs:
-    """``renderer._draw_text_glyphs_and_boxes`` (matplotlib 3.11's Agg text drawing) with each
-    rendered glyph bitmap kept per font, size, dpi, glyph, hinting, rotation and position
-    within a pixel (1/64 of a pixel, FreeType's unit).
-
-    FreeType renders a glyph moved by whole pixels into the same bitmap, moved (exactly:
-    integer arithmetic on the outline), so a glyph at the same sub-pixel offset is drawn from
-    the kept bitmap, shifted; about a third of the printer figures' glyphs recur so (the digits
-    of tick labels, the letters of recurring labels). The font is given the size and transform
-    matplotlib would give it either way; the glyphs are drawn, and the boxes (mathtext rules)
-    drawn, by the renderer's own code. Only for the Agg method it repeats (:meth:`fits`).
-    """
-
-    #: Bitmaps kept per renderer before the store is emptied.
-    MAX = 20000
-
-    def __init__(self, renderer):
-        self.renderer = renderer
-        self.bitmaps: dict = {}
-
-    @staticmethod
-    def fits(renderer) -> bool:
-        """``renderer``'s method is the one this repeats (glyphs rendered one by one with
-        ``_set_transform`` and ``_render_glyph``, drawn with ``draw_text_image``)."""
-        code = getattr(getattr(type(renderer), "_draw_text_glyphs_and_boxes", None),
-                       "__code__", None)
-        names = set(getattr(code, "co_names", ()))
-        return ({"_set_transform", "_render_glyph", "draw_text_image", "set_size",
-                 "get_hinting_flag", "new_gc"} <= names
-                and code.co_varnames[:7] == ("self", "gc", "x", "y", "angle", "glyphs", "boxes")
-                and hasattr(renderer, "_renderer"))
-
-    def __call__(self, gc, x, y, angle, glyphs, boxes):
-        import math
-
-        from matplotlib.backends.backend_agg import get_hinting_flag
-        from matplotlib.ft2font import RenderMode
-
-        r = self.renderer
-        cos = math.cos(math.radians(angle))
-        sin = math.sin(math.radians(angle))
-        load_flags = get_hinting_flag()
-        antialiased = gc.get_antialiased()
-        mode = RenderMode.NORMAL if antialiased else RenderMode.MONO
-        height = r.height
-        kept = self.bitmaps
-        for font, size, glyph_index, slant, extend, dx, dy in glyphs:  # dy is upwards
-            matrix = (0x10000 * np.array([[cos, -sin], [sin, cos]])
-                      @ [[extend, extend * slant], [0, 1]]).round().astype(int)
-            tx = round(0x40 * (x + dx * cos - dy * sin))
-            ty = round(0x40 * (height - y + dx * sin + dy * cos))  # FreeType's y is upwards
-            font.set_size(size, r.dpi)
-            font._set_transform(matrix, [tx, ty])
-            key = (font, size, r.dpi, glyph_index, load_flags, antialiased,
-                   tuple(matrix.ravel().tolist()), tx & 63, ty & 63)
-            got = kept.get(key)
-            if got is None:
-                bitmap = font._render_glyph(glyph_index, load_flags, mode)
-                buffer = np.array(bitmap.buffer)
-                if not antialiased:
-                    buffer *= 0xff
-                if len(kept) >= self.MAX:
-                    kept.clear()
-                got = kept[key] = (buffer, bitmap.left - (tx >> 6), bitmap.top - (ty >> 6))
-            buffer, left, top = got
-            # draw_text_image's y is downwards & the bitmap bottom side
-            r._renderer.draw_text_image(buffer, left + (tx >> 6),
-                                        int(height) - (top + (ty >> 6)) + buffer.shape[0],
-                                        0, gc)
-        if boxes:
-            type(r)._draw_text_glyphs_and_boxes(r, gc, x, y, angle, (), boxes)
-
-
-class _Discard:
-    """A file that forgets what is written to it (``savefig`` only draws)."""
-
-    def write(self, data) -> int:
-        return len(data)
-
-    def seek(self, *args) -> int:  # (matplotlib takes an object with seek for a file)
-        return 0
-
-
-def _png_chunk(kind: bytes, data: bytes) -> bytes:
-    return (len(data).to_bytes(4, "big") + kind + data
-            + zlib.crc32(kind + data).to_bytes(4, "big"))
-
-
-def _png_bytes(rgba: np.ndarray, dpi: float) -> bytes:
-    """A PNG of the pixels ``rgba`` (shape (height, width, 4), uint8), as matplotlib writes one.
-
-    The same pixels, metadata (``Software``) and resolution (``pHYs``) as ``savefig``'s PNG,
-    encoded with far less work: no filter on the rows (Pillow tries all five on every row
-    and keeps the best, most of its time; a figure's flat colours compress as well without),
-    zlib at ``PNG_OPTIONS["compress_level"]``, and RGB (colour type 2) when every pixel is
-    opaque (as a figure with an opaque face is), RGBA otherwise. Lossless either way.
-    """
-    import matplotlib as mpl
-
-    height, width = rgba.shape[:2]
-    opaque = bool(rgba[..., 3].min() == 255)
-    depth = 3 if opaque else 4
-    rows = np.empty((height, 1 + depth * width), dtype=np.uint8)
-    rows[:, 0] = 0  # filter type None
-    pixels = rows[:, 1:].reshape(height, width, depth)
-    for c in range(depth):  # channel by channel: a fifth of the time of one strided copy
-        pixels[..., c] = rgba[..., c]
-    ppm = int(dpi / 0.0254 + 0.5).to_bytes(4, "big")
-    software = f"Matplotlib version{mpl.__version__}, https://matplotlib.org/"
-    level = PNG_OPTIONS.get("compress_level", 6)
-    return b"".join([
-        b"\x89PNG\r\n\x1a\n",
-        _png_chunk(b"IHDR", width.to_bytes(4, "big") + height.to_bytes(4, "big")
-                   + bytes([8, 2 if opaque else 6, 0, 0, 0])),
-        _png_chunk(b"tEXt", b"Software\x00" + software.encode("latin-1")),
-        _png_chunk(b"pHYs", ppm + ppm + b"\x01"),
-        _png_chunk(b"IDAT", zlib.compress(rows, level)),
-        _png_chunk(b"IEND", b""),
-    ])
-
-
-def _write_png(path, rgba: np.ndarray, dpi: float) -> None:
-    """Write :func:`_png_bytes` of ``rgba`` to the file ``path``."""
-    data = _png_bytes(rgba, dpi)
-    with open(path, "wb") as fh:
-        fh.write(data)
 
 
 #: One Agg renderer per (width, height, dpi) and thread, shared by the figures of that size:
