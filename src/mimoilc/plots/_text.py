@@ -123,7 +123,7 @@ class _Glyphs:
     """
 
     #: Bitmaps kept per renderer before the store is emptied.
-    MAX = 20000
+    MAX = 8000
 
     def __init__(self, renderer):
         self.renderer = renderer
