@@ -155,15 +155,20 @@ class _Glyphs:
         mode = RenderMode.NORMAL if antialiased else RenderMode.MONO
         height = r.height
         kept = self.bitmaps
+        matrices: dict = {}  # (slant, extend) -> the glyph transform, as matplotlib makes it
         for font, size, glyph_index, slant, extend, dx, dy in glyphs:  # dy is upwards
-            matrix = (0x10000 * np.array([[cos, -sin], [sin, cos]])
-                      @ [[extend, extend * slant], [0, 1]]).round().astype(int)
+            got = matrices.get((slant, extend))
+            if got is None:
+                matrix = (0x10000 * np.array([[cos, -sin], [sin, cos]])
+                          @ [[extend, extend * slant], [0, 1]]).round().astype(int)
+                got = matrices[slant, extend] = (matrix, tuple(matrix.ravel().tolist()))
+            matrix, entries = got
             tx = round(0x40 * (x + dx * cos - dy * sin))
             ty = round(0x40 * (height - y + dx * sin + dy * cos))  # FreeType's y is upwards
             font.set_size(size, r.dpi)
             font._set_transform(matrix, [tx, ty])
-            key = (font, size, r.dpi, glyph_index, load_flags, antialiased,
-                   tuple(matrix.ravel().tolist()), tx & 63, ty & 63)
+            key = (font, size, r.dpi, glyph_index, load_flags, antialiased, entries,
+                   tx & 63, ty & 63)
             got = kept.get(key)
             if got is None:
                 bitmap = font._render_glyph(glyph_index, load_flags, mode)
