@@ -283,7 +283,7 @@ def _more_ticks(axis, n: int) -> None:
     matplotlib makes the ticks a draw needs one by one, each a new ``Tick`` (five artists
     built from the rcParams) then styled as the first one (``Axis._copy_tick_props``, whose
     ``Line2D.update_from`` deep-copies the marker): about 1.4 ms a tick. A copy of the first
-    costs a tenth of that; the draw finds the ticks it needs and makes none. Nothing is done
+    costs an eighth of that (measured); the draw finds the ticks it needs and makes none. Nothing is done
     where a tick's parts are not the artists this copies (another matplotlib: it then makes
     its ticks itself).
     """
@@ -316,7 +316,7 @@ def _clonable(tick) -> bool:
 def _clone_tick(tpl):
     """A new ``Tick`` like ``tpl``: what ``axis._get_tick`` then ``axis._copy_tick_props(tpl,
     new)`` make (those copy every property of ``tpl`` and its parts, including the transforms
-    and the marker object), for a tenth of the work.
+    and the marker object), for an eighth of the work.
 
     Each artist is a shallow copy (``copy.copy``: matplotlib's ``__getstate__``, without the
     stale callback) with its own callback registry, sticky edges and font properties (what
