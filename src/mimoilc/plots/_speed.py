@@ -283,9 +283,9 @@ def _more_ticks(axis, n: int) -> None:
     matplotlib makes the ticks a draw needs one by one, each a new ``Tick`` (five artists
     built from the rcParams) then styled as the first one (``Axis._copy_tick_props``, whose
     ``Line2D.update_from`` deep-copies the marker): about 1.4 ms a tick. A copy of the first
-    costs an eighth of that (measured); the draw finds the ticks it needs and makes none. Nothing is done
-    where a tick's parts are not the artists this copies (another matplotlib: it then makes
-    its ticks itself).
+    costs an eighth of that (measured); the draw finds the ticks it needs and makes none.
+    Nothing is done where a tick's parts are not the artists this copies (another
+    matplotlib: it then makes its ticks itself).
     """
     ticks = axis.majorTicks  # (a list once read: matplotlib makes the first tick lazily)
     if not isinstance(ticks, list) or not ticks or len(ticks) >= n:
