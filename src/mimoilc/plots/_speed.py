@@ -230,10 +230,10 @@ def _lean_ticks(*axs) -> None:
     ``Tick`` that is never drawn. Here the major locators become a ``FixedLocator`` of the
     drawn locations, and the (unlabelled) minor ticks, styled by the axis' own minor-tick
     template, become one marker line and one grid line (segments split by NaN) per axis, the
-    minor locators a ``NullLocator``. Minor ticks with labels are left alone. The labelled major
-    ticks the draw needs are made here, as copies of the axis' template (:func:`_more_ticks`). The major ticks
-    of an axis that shows no tick labels (the inner axes of a shared axis) become lines in the
-    same way, styled by its major-tick template (grid lines before marks, as a ``Tick`` draws
+    minor locators a ``NullLocator``. Minor ticks with labels are left alone. The labelled
+    major ticks the draw needs are made here, as copies of the axis' template
+    (:func:`_more_ticks`). The major ticks of an axis that shows no tick labels (the inner
+    axes of a shared axis) become lines in the same way, styled by its major-tick template (grid lines before marks, as a ``Tick`` draws
     them); that axis gets its own (null) major locator, the axes sharing it keep theirs.
     """
     from matplotlib.axis import Ticker
