@@ -233,8 +233,9 @@ def _lean_ticks(*axs) -> None:
     minor locators a ``NullLocator``. Minor ticks with labels are left alone. The labelled
     major ticks the draw needs are made here, as copies of the axis' template
     (:func:`_more_ticks`). The major ticks of an axis that shows no tick labels (the inner
-    axes of a shared axis) become lines in the same way, styled by its major-tick template (grid lines before marks, as a ``Tick`` draws
-    them); that axis gets its own (null) major locator, the axes sharing it keep theirs.
+    axes of a shared axis) become lines in the same way, styled by its major-tick template
+    (grid lines before marks, as a ``Tick`` draws them); that axis gets its own (null) major
+    locator, the axes sharing it keep theirs.
     """
     from matplotlib.axis import Ticker
     from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator
