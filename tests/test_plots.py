@@ -509,3 +509,25 @@ def test_a_glyph_moved_by_whole_pixels_renders_the_same_bitmap():
                 out.append((np.array(b.buffer), b.left, b.top))
             assert np.array_equal(out[0][0], out[1][0]) and out[0][0].any()
             assert (out[1][1] - out[0][1], out[1][2] - out[0][2]) == (kx, ky)
+
+
+def test_a_failed_figure_write_leaves_the_old_file(tmp_path, monkeypatch):
+    """The PNG is written to a temporary name and renamed: a write that fails leaves the file
+    that was there, whole, and no temporary file."""
+    from mimoilc.plots import _speed
+
+    path = tmp_path / "c.png"
+    f = np.logspace(0, 2, 50)
+    plots.plot_curves(path, f, {"a": 1.0 / f})
+    before = path.read_bytes()
+
+    def broken(tmp, rgba, dpi):
+        with open(tmp, "wb") as fh:
+            fh.write(b"\x89PNG half")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(_speed, "_write_png", broken)
+    with pytest.raises(OSError, match="disk full"):
+        plots.plot_curves(path, f, {"b": 2.0 / f})
+    assert path.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.png"]

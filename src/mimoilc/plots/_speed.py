@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mimoilc._files import atomic_path
 from mimoilc.plots._png import PNG_OPTIONS, _Discard, _write_png
 from mimoilc.plots._text import _FontHeights, _Glyphs, _TextShapes
 
@@ -58,6 +59,7 @@ def _thin(x: np.ndarray, *ys: np.ndarray, n_cols: int = MAX_POINTS // 2):
 def _savefig(fig, path, dpi: int) -> None:
     """``fig.savefig`` with :data:`PNG_OPTIONS` for a PNG (other formats as matplotlib does).
 
+    The file is written to a temporary name and renamed (:func:`mimoilc._files.atomic_path`).
     For a PNG the Agg renderer is made here, at the saving ``dpi`` (the one ``savefig`` would
     make and then reuses), and given the process' one mathtext parser (:func:`_mathtext`);
     ``savefig`` then draws the figure into it (its ``rgba`` format: the same drawing, no
@@ -89,9 +91,12 @@ def _savefig(fig, path, dpi: int) -> None:
             fig.savefig(_Discard(), format="rgba", dpi=dpi)
             rgba = np.asarray(canvas.get_renderer().buffer_rgba())
             if rgba.ndim == 3 and rgba.shape[2] == 4:
-                _write_png(path, rgba, fig.dpi)
+                with atomic_path(path) as tmp:  # a failed write leaves the old file
+                    _write_png(tmp, rgba, fig.dpi)
                 return
-    fig.savefig(path, dpi=dpi, **({"pil_kwargs": dict(PNG_OPTIONS)} if png else {}))
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, **({"format": "png", "pil_kwargs": dict(PNG_OPTIONS)} if png
+                                     else {}))
 
 
 #: One Agg renderer per (width, height, dpi) and thread, shared by the figures of that size:
