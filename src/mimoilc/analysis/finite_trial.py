@@ -208,13 +208,13 @@ def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
     (:func:`settle_radius`: the norm bound, the structure of a ``Q = I`` map, a Stein
     certificate), else it stays an Arnoldi estimate and ``converges`` is ``None``
     (``radius_check`` says which). ``"auto"`` (default) is dense for ``N q <=``
-    :data:`AUTO_DENSE_ORDER` (where, from ``N q >=`` :data:`NORM_FIRST_ORDER` and with a
-    ``Q``, a dense norm below 1 proves ``rho <= ||M|| < 1`` and the value is an Arnoldi
-    estimate, ``radius_check "bound"``, instead of the Schur form's eigenvalues, and with
-    ``Q = I`` and a preview the structure's ``rho >= 1`` is the verdict, without a value,
-    unless the map is block triangular), else the operator, falling back to dense eigenvalues (and the
-    dense norm if the operator did not decide it) when no proof is found and the dense problem
-    is allowed. With ``Q = I`` the structure decides first (an eigenvalue exactly 1 with a
+    :data:`AUTO_DENSE_ORDER` (where, from ``N q >=`` :data:`NORM_FIRST_ORDER`, the Schur
+    form is skipped when it cannot add a verdict: with a ``Q``, a dense norm below 1 proves
+    ``rho <= ||M|| < 1`` and the value is an Arnoldi estimate, ``radius_check "bound"``; with
+    ``Q = I`` the structure decides, ``rho >= 1`` without a value when only the preview's
+    eigenvalue 1 is known, unless the map is block triangular), else the operator, falling
+    back to dense eigenvalues (and the dense norm if the operator did not decide it) when no
+    proof is found and the dense problem is allowed. With ``Q = I`` the structure decides first (an eigenvalue exactly 1 with a
     preview: the last samples never learn).
 
     Parameters
@@ -281,15 +281,17 @@ def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
     with one_blas_thread():  # the SVD of a 1000-row map: 6x the CPU on two threads under load
         norm = float(np.linalg.norm(M, 2))
     lc = LiftedConvergence(int(n_samples), norm, None, "dense", norm, "exact", 0.0)
+    tm_identity = TrialMap(sp, L, None, n_samples) if Q is None else None
     if method == "auto" and Q is None and n >= NORM_FIRST_ORDER:
-        # Q = I with a preview: the structure proves rho >= 1 (the last samples never learn);
-        # the Schur form would add only a value whose accuracy decides nothing (0.15 s at
-        # n = 400). An exactly block-triangular map still gets its exact eigenvalues.
-        st = structure_radius(TrialMap(sp, L, None, n_samples))
-        if st is not None and st["spectral_radius"] is None and \
-                block_triangular_radius(M, q) is None:
-            return replace(lc, spectral_radius=None, radius_check="structure",
-                           radius_at_least=st["at_least"], radius_note=st["note"])
+        # Q = I: the structure gives the radius exactly, or with a preview proves rho >= 1
+        # (the last samples never learn); the Schur form would add nothing but a value whose
+        # accuracy decides nothing (0.15 s at n = 400). An exactly block-triangular map gets
+        # its diagonal blocks' eigenvalues, as before.
+        st = structure_radius(tm_identity)
+        if st is not None and block_triangular_radius(M, q) is None:
+            return replace(lc, spectral_radius=st["spectral_radius"], radius_check="structure",
+                           radius_at_least=st["at_least"], radius_note=st["note"],
+                           radius_error=None if st["spectral_radius"] is None else 0.0)
     if method == "auto" and Q is not None and n >= NORM_FIRST_ORDER:
         # rho <= ||M||: a norm below 1 (with the SVD's rounding) already proves convergence,
         # monotonic; the Schur form would only give the value (0.15 s at n = 400)
@@ -299,8 +301,7 @@ def lifted_convergence(sp, L: PreviewFilter, Q: ZeroPhaseFilter | None,
                 r = arnoldi_radius(M)
             return replace(lc, spectral_radius=r, radius_check="bound", radius_below=below,
                            radius_note="at most the norm (dense SVD)")
-    lc = replace(lc, **_dense_facts(M, q, TrialMap(sp, L, None, n_samples)
-                                    if Q is None else None))
+    lc = replace(lc, **_dense_facts(M, q, tm_identity))
     if lc.converges is None:  # the dense accuracy decides nothing: try a proof
         lc = _stein_after_dense(lc, TrialMap(sp, L, Q, n_samples))
     return lc

@@ -228,11 +228,10 @@ def finite_trial_line(lc, trial_length: int) -> str:
         return f"trials of {trial_length} samples (trial map as an operator): {lc.describe()}"
     fmt = criteria.format_criterion
     r, err = lc.spectral_radius, lc.radius_error
+    value = "not computed" if r is None else fmt(r)
     if lc.radius_check == "structure" and r is None and lc.radius_at_least is not None:
-        return (f"trials of {trial_length} samples (dense trial map): ||Q_N (I - L_N SP_N)||_2 "
-                f"= {fmt(lc.norm)}, spectral radius >= {fmt(lc.radius_at_least)} (by "
-                f"structure: {lc.radius_note}) -> DOES NOT CONVERGE")
-    if lc.radius_check == "structure":
+        value, how = f">= {fmt(lc.radius_at_least)}", f"by structure: {lc.radius_note}"
+    elif lc.radius_check == "structure":
         how = "exact by structure"
     elif lc.radius_check == "bound" and lc.radius_below is not None and err is None:
         how = f"Arnoldi estimate; proved < {fmt(lc.radius_below)}: {lc.radius_note}"
@@ -254,5 +253,4 @@ def finite_trial_line(lc, trial_length: int) -> str:
         if lc.radius_check != "structure" and lc.radius_at_least is not None:
             verdict += f" (spectral radius shown >= {fmt(lc.radius_at_least)})"
     return (f"trials of {trial_length} samples (dense trial map): ||Q_N (I - L_N SP_N)||_2 = "
-            f"{fmt(lc.norm)}, spectral radius {'not computed' if r is None else fmt(r)} "
-            f"({how}) -> {verdict}")
+            f"{fmt(lc.norm)}, spectral radius {value} ({how}) -> {verdict}")
