@@ -259,6 +259,14 @@ def _sigma_max_3x3(X: np.ndarray) -> np.ndarray:
     return out
 
 
+#: :func:`enriched_grid`'s fixed parts (formed once, read-only): 200 log-spaced points near 0
+#: [rad/sample] and the offsets, in units of ``1 - |pole|``, placed around each pole's angle.
+_LOG_POINTS = np.geomspace(1e-6, 1e-1, 200)
+_POLE_OFFSETS = np.r_[-np.geomspace(8.0, 0.05, 8), 0.0, np.geomspace(0.05, 8.0, 8)]
+_LOG_POINTS.setflags(write=False)
+_POLE_OFFSETS.setflags(write=False)
+
+
 def enriched_grid(n_grid: int = 2000, poles: np.ndarray | None = None) -> np.ndarray:
     """Dense grid on ``[0, pi]`` [rad/sample], enriched near 0 and near lightly damped poles.
 
@@ -282,15 +290,14 @@ def enriched_grid(n_grid: int = 2000, poles: np.ndarray | None = None) -> np.nda
     >>> float(w[0]), float(w[-1]) == np.pi, w.size > 200
     (0.0, True, True)
     """
-    parts = [np.linspace(0.0, np.pi, int(n_grid)), np.geomspace(1e-6, 1e-1, 200)]
+    parts = [np.linspace(0.0, np.pi, int(n_grid)), _LOG_POINTS]
     if poles is not None and np.size(poles):
         poles = np.atleast_1d(np.asarray(poles, dtype=complex))
         near = poles[np.abs(poles) > 0.9]
         if near.size:
             ang = np.abs(np.angle(near))
             damp = np.maximum(np.abs(1.0 - np.abs(near)), 1e-12)
-            k = np.r_[-np.geomspace(8.0, 0.05, 8), 0.0, np.geomspace(0.05, 8.0, 8)]
-            parts.append((ang[:, None] + damp[:, None] * k[None, :]).ravel())
+            parts.append((ang[:, None] + damp[:, None] * _POLE_OFFSETS[None, :]).ravel())
     w = np.concatenate(parts)
     w = w[(w >= 0.0) & (w <= np.pi)]
     return np.unique(w)

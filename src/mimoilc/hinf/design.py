@@ -469,7 +469,7 @@ def design_hinf(
 def _design_routes(sp, preview, Q, *, tol, weight_eps, rho, max_iter, reduce, gain_weight,
                    n_scan, n_refine) -> HinfDesign:
     """Route choice (module docstring) for a validated, normalised ``SP``."""
-    b_mp0, _, a_q0, n_circle = regularised_weight(Q, 1e-2)
+    b_mp0, _, a_q0, n_circle = regularised_weight(Q, 1e-2, with_eps=False)
     if n_circle and weight_eps is None:
         problem = TwoBlockProblem(
             sp=sp, preview=preview, Q=Q, b_mp=b_mp0, a_q=a_q0, n_circle=n_circle,

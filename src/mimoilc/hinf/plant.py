@@ -41,7 +41,7 @@ def _deflate(b: np.ndarray, root: float) -> tuple[np.ndarray, int]:
     return b, k
 
 
-def regularised_weight(q: ZeroPhaseFilter, weight_eps: float):
+def regularised_weight(q: ZeroPhaseFilter, weight_eps: float, with_eps: bool = True):
     """Minimum-phase causal factor of ``Q`` and its regularised version.
 
     ``|W| = Q = |q_c|^2`` on the unit circle is all that E11 depends on, so ``q_c`` is first
@@ -58,11 +58,15 @@ def regularised_weight(q: ZeroPhaseFilter, weight_eps: float):
         The robustness filter ``Q = q_c~ q_c``.
     weight_eps : float
         Radial shift in ``(0, 1)``; unused when ``q_c`` has no zeros on the circle.
+    with_eps : bool
+        False: ``q_eps`` is not formed (``b_eps`` is None), for a caller that needs ``q_mp``
+        and the count of unit-circle zeros only (the peak search on 4097 points is skipped).
 
     Returns
     -------
     b_mp, b_eps, a : ndarray
-        Coefficients in powers of ``z^-1`` of ``q_mp = b_mp / a`` and ``q_eps = b_eps / a``.
+        Coefficients in powers of ``z^-1`` of ``q_mp = b_mp / a`` and ``q_eps = b_eps / a``
+        (``b_eps`` None when ``with_eps`` is False).
     n_moved : int
         Number of zeros of ``q_c`` on the unit circle (moved in ``q_eps``).
 
@@ -94,6 +98,8 @@ def regularised_weight(q: ZeroPhaseFilter, weight_eps: float):
     r_mp = np.r_[r_in, -np.ones(k_m1), np.ones(k_p1)]
     b_mp = gain * np.real(np.poly(r_mp)) if r_mp.size else np.array([gain])
     n_moved = int(k_m1 + k_p1 + np.sum(on))
+    if not with_eps:
+        return b_mp, None, a, n_moved
     if n_moved == 0:
         return b_mp, b_mp.copy(), a, 0
     circ = np.r_[np.where(on, r_in, 0)[on], -np.ones(k_m1), np.ones(k_p1)]

@@ -196,6 +196,16 @@ def _screen_response(lb: StateSpaceModel, w: np.ndarray, reduced: bool):
 SCREEN_FLOOR = 1e-8
 
 
+#: Uniform points of the scan's screening grid on ``[0, pi]`` (plus the log points near 0 and
+#: those near the poles of ``SP``, the weight and each controller).
+SCREEN_GRID = 256
+
+#: Uniform points of the verification grid: ``4 (SCREEN_GRID - 1) + 1``, so that it contains
+#: the screening's uniform points exactly (``linspace`` steps differing by a factor 4, a power
+#: of 2) and the kept filter's values there are reused (:func:`_reuse_response`).
+VERIFY_GRID = 4 * (SCREEN_GRID - 1) + 1
+
+
 def choose(cands: list, floor: float = 0.0) -> tuple:
     """The kept candidate ``(s, g, variant, lbar)`` of the scan.
 
@@ -235,7 +245,7 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
     extra_poles = np.concatenate([sp.poles(), np.roots(a_q) if a_q.size > 1 else []])
     # screening grid for the scan (uniform + log near 0 + pole-enriched); the kept filter is
     # re-verified on a dense grid with local refinement in design_two_block
-    wv = enriched_grid(256, extra_poles)
+    wv = enriched_grid(SCREEN_GRID, extra_poles)
     Wf = (poly_fr(b_mp, wv) / poly_fr(a_q, wv)) ** 2
     Vf = (poly_fr(mirror(b_mp), wv) / poly_fr(mirror(a_q), wv)) ** 2
     base = (Wf, Vf, sp1.freqresp(wv))
@@ -391,14 +401,14 @@ def _verify(pr: TwoBlockProblem, r: TwoBlockScan, cand: tuple) -> tuple:
     the poles of ``Lbar``.
 
     ``solved``: the stacked norm of the solved closed loop at the candidate's level (n_grid
-    1024, 6 peaks refined to :data:`VERIFY_XTOL`); ``true``: E11's cost with the true zero-phase
+    :data:`VERIFY_GRID`, 6 peaks refined to :data:`VERIFY_XTOL`); ``true``: E11's cost with the true zero-phase
     ``Q`` (the same); ``peak``: the peak gain of ``Lbar`` (2 peaks, 1e-6 rad/sample). One grid,
     enriched near the poles of ``Lbar``, ``SP`` and the weight, and one evaluation of
     ``Lbar`` per grid and refinement round for all three (:func:`mimoilc.hinf.verify.linf_norms`,
     which gives each norm as ``linf_norm`` does alone). ``Lbar = Lbar' D_o`` is evaluated as
     ``Lbar'`` (whose Schur form the screening computed) times ``D_o``, by the Schur route; at
-    the points the screening evaluated (the log points near 0 and those near the poles, which
-    the verification grid shares) its values are taken, the same arithmetic on the same Schur
+    the points the screening evaluated (its uniform points, the log points near 0 and those
+    near the poles, which the verification grid shares) its values are taken, the same arithmetic on the same Schur
     form (:func:`_reuse_response`).
     """
     lbar, g_lvl, _variant, k_scaled, k_schur, screened = cand
@@ -431,7 +441,7 @@ def _verify(pr: TwoBlockProblem, r: TwoBlockScan, cand: tuple) -> tuple:
     # the poles of Lbar (those of Lbar'): the screening's Schur diagonal when it has one
     poles = lbar.poles() if k_schur is None else np.diag(k_schur[0])
     allp = np.concatenate([poles, r.extra_poles])
-    solved, true, peak = linf_norms(evaluate, enriched_grid(1024, allp),
+    solved, true, peak = linf_norms(evaluate, enriched_grid(VERIFY_GRID, allp),
                                     [(6, VERIFY_XTOL), (6, VERIFY_XTOL), (2, 1e-6)])
     return solved, true, peak, poles
 
