@@ -13,7 +13,8 @@ stop; they are joined (terminated after 5 s if need be) in a ``finally`` block, 
 outlive the benchmark. Reported per case: median wall time and median CPU time of this process
 over the repeats (CPU time is what the synthesis costs; wall time what a user waits), the CPU
 time inside SLICOT SB10DD (median per run: the part no change in mimoilc can shorten while the
-level rule and the filter stay the same), the load average when the case ran, the SB10DD calls
+level rule and the filter stay the same), the load average when the case ran, a reference loop's
+CPU time just before it (``bench_printer``'s: the machine's speed at the time), the SB10DD calls
 and ``gamma``. The alternative in the same run is the
 same synthesis with the default BLAS thread pool (what the code did before it limited BLAS to
 one thread), which oversubscribes a loaded machine.
@@ -35,6 +36,7 @@ import time
 import warnings
 
 import numpy as np
+from bench_printer import _reference_loop_ms
 
 N_BUSY = 2  # both cores of the machine the goal is stated for
 
@@ -152,6 +154,7 @@ def printer_rows(repeat: int = 5) -> list:
         with busy_cores(n_busy):
             for label, kw in (("the study's scan", HINF_OPTIONS), ("default scan", {})):
                 load = os.getloadavg()[0]
+                ref_ms = _reference_loop_ms()  # the machine's speed when the case ran
                 with sb10dd_clock() as spent:
                     wall, cpu, d, cpu_sb = timed(lambda kw=kw: hd.design_hinf(sp, 3, q, **kw),
                                                  repeat, spent)
@@ -167,16 +170,19 @@ def printer_rows(repeat: int = 5) -> list:
                     f"H-infinity synthesis, printer, preview 3, {label}, {state}", wall,
                     alt_wall, "same code, default BLAS threads", cpu_time=cpu,
                     alternative_cpu_time=alt_cpu, sb10dd_cpu_time=cpu_sb, busy_processes=n_busy,
-                    load_average_1min=load, options=kw, sb10dd_calls=d.n_iterations,
+                    load_average_1min=load, reference_loop_ms=ref_ms, options=kw, sb10dd_calls=d.n_iterations,
                     gamma=d.gamma, achieved_norm=d.achieved_norm,
                     sb10dd_level=d.info.get("sb10dd_level")))
     print()
     print(f"{'case':80s} {'wall':>8s} {'CPU':>8s} {'SB10DD':>8s} {'threads':>9s} {'load':>5s} "
-          f"{'calls':>5s}  gamma")
+          f"{'ref ms':>6s} {'calls':>5s}  gamma")
     for r in rows:
         print(f"{r['name']:80s} {r['mimoilc']:6.3f} s {r['cpu_time']:6.3f} s "
               f"{r['sb10dd_cpu_time']:6.3f} s {r['alternative']:7.3f} s "
-              f"{r['load_average_1min']:5.2f} {r['sb10dd_calls']:5d}  {r['gamma']:.4g}")
+              f"{r['load_average_1min']:5.2f} {r['reference_loop_ms']:6.0f} "
+              f"{r['sb10dd_calls']:5d}  {r['gamma']:.4g}")
+    print("(ref ms: a fixed pure-Python loop's CPU time just before the case, bench_printer's; "
+          "the machine's speed moves by 1.5x within an hour)")
     return rows
 
 
