@@ -48,6 +48,7 @@ def main(argv=None) -> int:
         return 1
     failed = []
     results = []
+    started = time.gmtime()
     for script in scripts:
         print(f"===== {script.name} =====", flush=True)
         t0 = time.perf_counter()
@@ -63,6 +64,10 @@ def main(argv=None) -> int:
               f"{time.perf_counter() - t0:.1f} s -----\n", flush=True)
     if results:
         from mimoilc._files import atomic_path
+
+        run = (f"{time.strftime('%Y-%m-%d %H:%M', started)}-"
+               f"{time.strftime('%H:%M', time.gmtime())} UTC")
+        results = [dict(r, run=run) for r in results]  # rows of one run say so
 
         path = here / "results.json"
         with atomic_path(path) as tmp:

@@ -1,6 +1,7 @@
 """Checks shared by ``design`` and ``check``: the memory of the finite-trial check, one value
 per reported zero, the sampling time of an FRF file, what a verdict on an FRF assumes, the
-zero and running-sum fields of a design's report, and where E6 applies (a diagonal ``L``)."""
+zero and running-sum fields of a design's report, where E6 applies (a diagonal ``L``), and the
+verdict itself (:func:`verdict`: one implementation for both commands)."""
 
 from __future__ import annotations
 
@@ -22,7 +23,8 @@ from mimoilc.errors import OptionError
 
 __all__ = ["finite_trial_bytes", "require_trial_memory", "one_value_per_zero",
            "frf_sampling_time", "FRF_ASSUMPTION", "NOISE_GAIN_SAMPLES", "is_diagonal_law",
-           "require_criterion_applies", "e6_report", "E6_NOT_DIAGONAL", "finite_trial_line"]
+           "require_criterion_applies", "e6_report", "E6_NOT_DIAGONAL", "finite_trial_line",
+           "verdict", "FINITE_TRIAL_UNCHECKED"]
 
 
 #: What a verdict on an FRF assumes (said in the text and in JSON ``assumes``).
@@ -254,3 +256,93 @@ def finite_trial_line(lc, trial_length: int) -> str:
             verdict += f" (spectral radius shown >= {fmt(lc.radius_at_least)})"
     return (f"trials of {trial_length} samples (dense trial map): ||Q_N (I - L_N SP_N)||_2 = "
             f"{fmt(lc.norm)}, spectral radius {value} ({how}) -> {verdict}")
+
+
+#: The note of a verdict on a model without ``--trial-length``: the criteria are conditions for
+#: long trials; a short trial's map (edges of the preview and of the zero-phase Q) can diverge
+#: while they hold.
+FINITE_TRIAL_UNCHECKED = ("{name} is the long-trial condition: finite trials were not checked "
+                          "(short ones can diverge where it holds); --trial-length N checks "
+                          "trials of N samples")
+
+
+def verdict(target, L, Q, criterion: str, trial_length: int | None) -> tuple[dict, list[str]]:
+    """The verdict fields and text lines of ``design`` and ``check`` (one implementation).
+
+    Parameters
+    ----------
+    target : StateSpaceModel or FRF
+        The loop's ``SP`` (p x q): a model (criteria with the maximum verified between grid
+        points, stability checked on loading) or a measured FRF (its frequencies only).
+    L : PreviewFilter
+        The learning filter (q x p).
+    Q : ZeroPhaseFilter or None
+        The robustness filter (``None``: ``Q = I``).
+    criterion : str
+        ``"E3"``, ``"E6"``, ``"E7"`` or ``"E8"`` (upper case).
+    trial_length : int or None
+        ``--trial-length`` [samples]: the finite-trial map is checked for trials of this length
+        (models only); ``None``: not checked, and the fields and a ``note:`` line say so.
+
+    Returns
+    -------
+    fields : dict
+        JSON fields (``criterion*``, ``stability_checked``, ``finite_trial_checked``, with a
+        trial length ``finite_trial_*`` and ``converges``).
+    lines : list of str
+        The text report's lines.
+
+    Examples
+    --------
+    >>> from mimoilc import StateSpaceModel, design_zpetc
+    >>> sp = StateSpaceModel.from_zpk([], [0.5], 0.5, 1e-3)
+    >>> out, lines = verdict(sp, design_zpetc(sp).filter, None, "E3", None)
+    >>> out["criterion_holds"], out["finite_trial_checked"], "converges" in out
+    (True, False, False)
+    """
+    if criterion == "E8" and Q is not None and not hasattr(Q, "scalar_response"):
+        raise OptionError("E8 needs a scalar Q = q I; use E3 with a diagonal Q")
+    if criterion in ("E6", "E7") and target.shape[0] != target.shape[1]:
+        raise OptionError(f"{criterion} needs a square plant; use E3")
+    require_criterion_applies(criterion, L)  # E6 only for a diagonal (multi-loop) L
+    res = criteria.criterion(criterion, target, L, Q)
+    out = {"criterion": res.name, "criterion_max": res.max, "criterion_worst_w": res.worst_w,
+           "criterion_worst_hz": res.worst_hz, "criterion_holds": res.holds,
+           "criterion_evaluated_on": res.evaluated_on, "criterion_n_freq": int(res.w.size)}
+    lines = [res.describe()]
+    if res.evaluated_on == "frf":  # measured data: stability is assumed, never shown
+        out.update({"stability_checked": False, "assumes": FRF_ASSUMPTION})
+        lines.append(f"note: {FRF_ASSUMPTION}")
+    else:
+        out["stability_checked"] = True  # SP is refused unless stable (require_stable)
+    if trial_length is None:
+        if res.evaluated_on != "frf":  # an FRF has no lifted trial map to check
+            out["finite_trial_checked"] = False
+            lines.append(f"note: {FINITE_TRIAL_UNCHECKED.format(name=res.name)}")
+    else:
+        if res.evaluated_on == "frf":
+            raise OptionError("--trial-length needs a model (the lifted trial map), not an FRF")
+        require_trial_memory(target, L, Q, trial_length)
+        lc = criteria.lifted_convergence(target, L, Q, trial_length)
+        out.update({"trial_length": trial_length, "finite_trial_checked": True,
+                    "finite_trial_norm": lc.norm,
+                    "finite_trial_spectral_radius": lc.spectral_radius,
+                    "finite_trial_monotonic": lc.monotonic,
+                    "finite_trial_converges": lc.converges, "converges": lc.converges})
+        out.update({"finite_trial_method": lc.method, "finite_trial_norm_bound": lc.norm_bound,
+                    "finite_trial_bound": lc.bound,
+                    "finite_trial_radius_check": lc.radius_check,
+                    "finite_trial_radius_below": lc.radius_below,
+                    "finite_trial_radius_at_least": lc.radius_at_least,
+                    "finite_trial_radius_note": lc.radius_note,
+                    "finite_trial_radius_error": lc.radius_error})
+        reasons = {"finite_trial_spectral_radius": lc.radius_note or "not computed",
+                   "finite_trial_norm_bound": "no upper bound was found",
+                   "finite_trial_radius_below": "no upper bound on the radius was shown",
+                   "finite_trial_radius_at_least": "no lower bound on the radius was shown",
+                   "finite_trial_radius_note": "nothing to note",
+                   "finite_trial_radius_error": "no dense eigenvalues (structure, bound or "
+                                                "estimate: finite_trial_radius_check)"}
+        out.update({f"{k}_reason": why for k, why in reasons.items() if out.get(k, 0) is None})
+        lines.append(finite_trial_line(lc, trial_length))
+    return out, lines

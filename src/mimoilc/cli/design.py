@@ -5,6 +5,9 @@ Verdicts (JSON fields):
 ``criterion``, ``criterion_max``, ``criterion_holds``
     The named criterion (E3 by default), evaluated on the model with the maximum verified
     between grid points, or on an FRF's measured frequencies: the long-trial condition.
+``finite_trial_checked``
+    On a model: ``false`` without ``--trial-length`` (and a ``note:`` line says that the
+    criterion is a long-trial condition, which short trials can break), ``true`` with it.
 ``finite_trial_*`` and ``converges``
     Only with ``--trial-length N``: the trial map for trials of N samples (dense or an
     operator; ``finite_trial_radius_check`` says what the radius rests on, with
@@ -34,15 +37,14 @@ from mimoilc import __version__, _validate
 from mimoilc.analysis import criteria
 from mimoilc.analysis.qtuning import limit_for_finite_trials, tune_q
 from mimoilc.cli._checks import (
-    FRF_ASSUMPTION,
     NOISE_GAIN_SAMPLES,
     _zero_fields,
     e6_report,
-    finite_trial_line,
     frf_sampling_time,
     one_value_per_zero,
     require_criterion_applies,
     require_trial_memory,
+    verdict,
 )
 from mimoilc.cli._norm_optimal import add_weight_options, design_norm_optimal_cli
 from mimoilc.cli.common import emit, pairs
@@ -143,51 +145,6 @@ def design_filter(g, method: str, preview: int | None, q=None, trial_length: int
         extra = {}
     extra.update(_zero_fields(d, trial_length))
     return d.filter, extra, notes
-
-
-def verdict(target, L, Q, criterion: str, trial_length: int | None) -> tuple[dict, list[str]]:
-    """The verdict fields and text lines of ``design`` and ``check`` (one implementation)."""
-    if criterion == "E8" and Q is not None and not hasattr(Q, "scalar_response"):
-        raise OptionError("E8 needs a scalar Q = q I; use E3 with a diagonal Q")
-    if criterion in ("E6", "E7") and target.shape[0] != target.shape[1]:
-        raise OptionError(f"{criterion} needs a square plant; use E3")
-    require_criterion_applies(criterion, L)  # E6 only for a diagonal (multi-loop) L
-    res = criteria.criterion(criterion, target, L, Q)
-    out = {"criterion": res.name, "criterion_max": res.max, "criterion_worst_w": res.worst_w,
-           "criterion_worst_hz": res.worst_hz, "criterion_holds": res.holds,
-           "criterion_evaluated_on": res.evaluated_on, "criterion_n_freq": int(res.w.size)}
-    lines = [res.describe()]
-    if res.evaluated_on == "frf":  # measured data: stability is assumed, never shown
-        out.update({"stability_checked": False, "assumes": FRF_ASSUMPTION})
-        lines.append(f"note: {FRF_ASSUMPTION}")
-    else:
-        out["stability_checked"] = True  # SP is refused unless stable (require_stable)
-    if trial_length is not None:
-        if res.evaluated_on == "frf":
-            raise OptionError("--trial-length needs a model (the lifted trial map), not an FRF")
-        require_trial_memory(target, L, Q, trial_length)
-        lc = criteria.lifted_convergence(target, L, Q, trial_length)
-        out.update({"trial_length": trial_length, "finite_trial_norm": lc.norm,
-                    "finite_trial_spectral_radius": lc.spectral_radius,
-                    "finite_trial_monotonic": lc.monotonic,
-                    "finite_trial_converges": lc.converges, "converges": lc.converges})
-        out.update({"finite_trial_method": lc.method, "finite_trial_norm_bound": lc.norm_bound,
-                    "finite_trial_bound": lc.bound,
-                    "finite_trial_radius_check": lc.radius_check,
-                    "finite_trial_radius_below": lc.radius_below,
-                    "finite_trial_radius_at_least": lc.radius_at_least,
-                    "finite_trial_radius_note": lc.radius_note,
-                    "finite_trial_radius_error": lc.radius_error})
-        reasons = {"finite_trial_spectral_radius": lc.radius_note or "not computed",
-                   "finite_trial_norm_bound": "no upper bound was found",
-                   "finite_trial_radius_below": "no upper bound on the radius was shown",
-                   "finite_trial_radius_at_least": "no lower bound on the radius was shown",
-                   "finite_trial_radius_note": "nothing to note",
-                   "finite_trial_radius_error": "no dense eigenvalues (structure, bound or "
-                                                "estimate: finite_trial_radius_check)"}
-        out.update({f"{k}_reason": why for k, why in reasons.items() if out.get(k, 0) is None})
-        lines.append(finite_trial_line(lc, trial_length))
-    return out, lines
 
 
 def _trial_length(args):
