@@ -246,12 +246,21 @@ def test_e3_lightly_damped_loop(rng):
     assert np.max(np.abs(got - ref) / ref) <= 1e-9
 
 
-def test_non_uniform_grids_take_the_direct_pass(rng):
+def test_non_uniform_grids_take_the_direct_pass(rng, monkeypatch):
+    """The series route is never entered on a non-uniform grid (it would raise here), and the
+    values are the direct pass's (to rounding: the production pass runs in chunks, whose
+    matrix products BLAS may round differently from one call on the whole grid)."""
     sp = random_stable_model(rng, 8, 2, 2, radius=0.97)
     L = PreviewFilter(random_stable_model(rng, 6, 2, 2, radius=0.9), 2)
     w = np.unique(np.r_[np.geomspace(1e-4, np.pi, 5000), 0.0])
-    np.testing.assert_array_equal(us.loop_sigma_models(sp, L, None, w)[1],
-                                  _direct(sp, L, None, w))
+
+    def no_arcs(*args, **kwargs):
+        raise AssertionError("the arc-series route ran on a non-uniform grid")
+
+    monkeypatch.setattr(us, "_run_arcs", no_arcs)
+    ref = _direct(sp, L, None, w)
+    np.testing.assert_allclose(us.loop_sigma_models(sp, L, None, w)[1], ref, rtol=1e-13,
+                               atol=1e-14 * ref.max())
 
 
 def test_printer_e3_against_direct_pass_and_128_bit():

@@ -13,6 +13,7 @@ direct computation.
 
 import numpy as np
 import pytest
+import scipy.optimize
 from conftest import direct_freqresp
 
 from mimoilc.analysis.norms import linf_norm
@@ -165,7 +166,12 @@ def test_schur_data_against_zgees_and_dense_solves(n):
     T, Zb, CZ = V.schur_data(m)
     assert np.array_equal(T, np.triu(T))
     ev = np.linalg.eigvals(A)
-    assert np.max(np.abs(np.sort_complex(np.diag(T)) - np.sort_complex(ev))) <= 1e-12
+    # matched one to one (sorting is ambiguous: a conjugate pair's real parts may differ in
+    # the last bit between the two computations, which flips the pair's order)
+    d = np.diag(T)
+    dist = np.abs(d[:, None] - ev[None, :])
+    rows, cols = scipy.optimize.linear_sum_assignment(dist)
+    assert np.max(dist[rows, cols]) <= 1e-12
     w = np.r_[0.0, np.sort(rng.uniform(0.0, np.pi, 300)), np.pi]
     got = V.accurate_response(m, w, (T, Zb, CZ))
     ref = direct_freqresp(m.A, m.B, m.C, m.D, w)

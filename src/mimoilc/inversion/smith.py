@@ -438,10 +438,16 @@ def _condition_uv(sf: SmithForm, D_R: PolyMatrix, i0: int, w: np.ndarray, weight
 
 
 def _real_lstsq(Mc: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """Real least squares ``min ||Mc x - rhs||`` for complex ``Mc, rhs`` and real ``x``."""
+    """Real least squares ``min ||Mc x - rhs||`` for complex ``Mc, rhs`` and real ``x``.
+
+    Columns are scaled to unit norm; a zero column gets exactly a zero coefficient (it is left
+    out of the solve: an SVD-based solver returns round-off there, not 0).
+    """
     A = np.vstack([Mc.real, Mc.imag])
     b = np.r_[rhs.real, rhs.imag]
     scale = np.linalg.norm(A, axis=0)
-    scale[scale == 0] = 1.0
-    x = np.linalg.lstsq(A / scale, b, rcond=1e-12)[0] / scale
+    keep = scale > 0
+    x = np.zeros(A.shape[1])
+    if keep.any():
+        x[keep] = np.linalg.lstsq(A[:, keep] / scale[keep], b, rcond=1e-12)[0] / scale[keep]
     return x
