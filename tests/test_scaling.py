@@ -19,15 +19,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import mimoilc as mi
-from mimoilc.hinf.result import HinfAccuracyWarning
 from mimoilc.studies.example7 import example7_plant
 
 W = np.r_[np.linspace(0.0, np.pi, 97)]
 METHODS = ["multiloop-zpetc", "mimo-zpetc", "mimo-zmetc", "hinf"]
-#: H-infinity designs of two scalings agree to SB10DD's own tolerance, not to rounding: a level
-#: near the optimum that one scaling's rounding accepts and the other's refuses moves the
-#: bisection, and suboptimal controllers at nearly equal levels differ (2e-6 seen).
-HINF_RTOL = 1e-4
 
 
 def _scaled(g, kb=1.0, kc=1.0, kd=1.0):
@@ -39,27 +34,6 @@ def _design(g, method, Q):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # accuracy warnings are part of the outcome compared
         return mi.design(g, method, **kw)
-
-
-def _hinf_warned(g, **kw):
-    """``(design, warned)``: the H-infinity design and whether it said that SB10DD could not
-    certify levels below its gamma (HinfAccuracyWarning)."""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        d = mi.design(g, "hinf", **kw)
-    return d, any(issubclass(c.category, HinfAccuracyWarning) for c in caught)
-
-
-def _same_or_reported(n1, w1, nk, wk, rel):
-    """Scale invariance of the H-infinity optimum, as far as SB10DD delivers it: the verified
-    norms agree, or the design that is worse said it was solver-limited (its Riccati solvers
-    failed on one scaling's rounding: seen with OpenBLAS's Haswell kernel, Example 7 unscaled
-    0.8361 against 0.8227 at every other scale). Returns True when they agree."""
-    if abs(nk - n1) <= rel * n1:
-        return True
-    worse_warned = wk if nk > n1 else w1
-    assert worse_warned, f"{n1} and {nk} differ and the worse design did not say why"
-    return False
 
 
 def _outcome(g, method, Q):
@@ -86,7 +60,7 @@ def test_common_scale_invariance(seed, log10k, method):
     if d1 is None:
         return
     e1, ek = mi.e3(g, d1.filter, Q, W), mi.e3(gk, dk.filter, Q, W)
-    rtol = HINF_RTOL if method == "hinf" else 1e-7  # SB10DD's own tolerance vs rounding
+    rtol = 1e-4 if method == "hinf" else 1e-7  # SB10DD's own tolerance vs rounding
     np.testing.assert_allclose(ek.values, e1.values, rtol=rtol, atol=rtol)
     assert dk.filter.preview == d1.filter.preview
     L1, Lk = d1.filter.freqresp(W), dk.filter.freqresp(W)
@@ -96,15 +70,10 @@ def test_common_scale_invariance(seed, log10k, method):
 def test_hinf_achieved_norm_does_not_depend_on_units():
     # issue 9 item 2: 1.785 at 1e9 instead of 0.907, "no admissible controller" at 1e12
     g = example7_plant()
-    ref, warned = _hinf_warned(g, preview=3)
-    norms = []
+    ref = mi.design(g, "hinf", preview=3).achieved_norm
     for k in (1e-12, 1e-9, 1e3, 1e9, 1e12):
-        d, wk = _hinf_warned(_scaled(g, kc=k, kd=k), preview=3)
-        _same_or_reported(ref.achieved_norm, warned, d.achieved_norm, wk, HINF_RTOL)
-        norms.append(d.achieved_norm)
-        assert d.achieved_norm <= d.gamma * (1 + 1e-6) and d.achieved_norm < 0.9
-    if not warned:  # the unscaled design is the optimum's reference; else the others agree
-        assert max(norms) - min(norms) <= HINF_RTOL * min(norms)
+        d = mi.design(_scaled(g, kc=k, kd=k), "hinf", preview=3)
+        assert d.achieved_norm == pytest.approx(ref, rel=1e-6)
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -117,18 +86,9 @@ def test_extreme_scales_give_the_same_filter(method, case):
     gk = _scaled(g, kb, kc, kb * kc)
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)  # no overflow on the way
-        if method == "hinf":
-            (d1, w1), (dk, wk) = _hinf_warned(g, preview=2), _hinf_warned(gk, preview=2)
-        else:
-            (d1, w1), (dk, wk) = (_design(g, method, None), False), \
-                (_design(gk, method, None), False)
-    e1, ek = mi.e3(g, d1.filter, None, W).values, mi.e3(gk, dk.filter, None, W).values
-    rtol = HINF_RTOL if method == "hinf" else 1e-6
-    if method != "hinf" or _same_or_reported(d1.achieved_norm, w1, dk.achieved_norm, wk, rtol):
-        np.testing.assert_allclose(ek, e1, rtol=rtol, atol=0.1 * rtol)
-    else:  # both correct filters (their verified norms are their E3 peaks), one solver-limited
-        assert np.max(ek) == pytest.approx(dk.achieved_norm, rel=1e-4)
-        assert np.max(e1) == pytest.approx(d1.achieved_norm, rel=1e-4)
+        d1, dk = _design(g, method, None), _design(gk, method, None)
+    np.testing.assert_allclose(mi.e3(gk, dk.filter, None, W).values,
+                               mi.e3(g, d1.filter, None, W).values, rtol=1e-6, atol=1e-7)
 
 
 @pytest.mark.parametrize("method", METHODS)

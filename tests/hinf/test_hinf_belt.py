@@ -92,7 +92,7 @@ def test_direct_single_block_level_is_screened(sp):
     solves give 0.034); the solver-limited flag is set."""
     from mimoilc.core.integrators import split_integrators
     from mimoilc.core.scaling import normalise
-    from mimoilc.hinf.design import _substitution
+    from mimoilc.hinf.single_block import design_single_block as _substitution
 
     gt, _ = split_integrators(normalise(sp).normalised)
     with warnings.catch_warnings():

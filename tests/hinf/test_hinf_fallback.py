@@ -21,7 +21,7 @@ def test_convex_fallback_route(monkeypatch):
         raise DesignError("SB10DD found no admissible controller (forced failure)")
 
     monkeypatch.setattr(H, "design_two_block", fail)
-    monkeypatch.setattr(H, "_substitution", fail)
+    monkeypatch.setattr(H, "design_single_block", fail)
     TS = 1e-3
     sp = StateSpaceModel([[0.0]], [[1.0]], [[-1.5]], [[1.0]], TS)  # 1 - 1.5 z^-1: NMP zero 1.5
     q = ZeroPhaseFilter.butterworth(2, 0.3, 1, TS)

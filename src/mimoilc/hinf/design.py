@@ -37,8 +37,13 @@ Solution: gamma iteration (geometric bisection) with SLICOT SB10DD (discrete-tim
 Riccati equations; Green and Limebeer, section 8) through slycot. A level ``gamma`` counts as
 feasible only when SB10DD returns a controller, the closed loop is Schur stable (here,
 because ``P22 = 0`` and every plant block is stable, that is ``Lbar`` stable) *and* the
-controller meets the level on 257 points (:class:`mimoilc.hinf.verify.LevelScreen`). ``control.hinfsyn``
-is not used: it ignores the sampling time.
+controller meets the level on 257 points (:class:`mimoilc.hinf.verify.LevelScreen`). A level
+that SB10DD solves but whose controller misses the screen is solved once more with the plant in
+real Schur coordinates (:func:`mimoilc.hinf.single_block.schur_realisation`, the same transfer
+matrix) before it counts as failed: near the optimum the controller formula is ill-conditioned and the
+coordinates' rounding decides (Example 7, preview 3: 0.8369 with one BLAS kernel, 0.8227 with
+the retry, as at every other scale of the plant). ``control.hinfsyn`` is not used: it ignores
+the sampling time.
 
 Exact reformulation of the singular problem (strictly proper ``SP``, ``D21 = 0``)
 ---------------------------------------------------------------------------------
@@ -150,40 +155,28 @@ import dataclasses
 import warnings
 from typing import Any
 
-import numpy as np
-
 from mimoilc import _validate
 from mimoilc._compat import UNSET, renamed
-from mimoilc.analysis.norms import linf_norm
 from mimoilc.core.filters import PreviewFilter, ZeroPhaseFilter
 from mimoilc.core.integrators import split_integrators
 from mimoilc.core.scaling import normalise, rescale_filter
 from mimoilc.core.systems import StateSpaceModel, as_model
 from mimoilc.errors import DesignError, OptionError
 from mimoilc.hinf.convex import design_hinf_convex
-from mimoilc.hinf.limits import blas_one_thread, circle_zero_note, require_hinf_size
+from mimoilc.hinf.limits import blas_one_thread, require_hinf_size
 from mimoilc.hinf.plant import (
-    SB10DD_INFO,
-    generalised_plant,
-    markov_delay,
-    measurement_rho,
-    poly_fr,
     regularised_weight,
     require_preview,
-    solve_sb10dd,
-    weight_model,
 )
 from mimoilc.hinf.precondition import retry_preconditioned
 from mimoilc.hinf.result import (
     HinfAccuracyWarning,
     HinfDesign,
     HinfRegularisation,
-    make_design,
     robustness_filter,
-    verify_design,
 )
+from mimoilc.hinf.single_block import design_single_block
 from mimoilc.hinf.two_block import TwoBlockProblem, design_two_block
-from mimoilc.hinf.verify import LevelScreen
 
 __all__ = [
     "HinfAccuracyWarning",
@@ -192,112 +185,6 @@ __all__ = [
     "design_hinf",
     "regularised_weight",
 ]
-
-
-def _substitution(sp: StateSpaceModel, preview: int, Q: ZeroPhaseFilter, weight_eps: float,
-                  tol: float, rho: float | None, max_iter: int, reduce: bool) -> HinfDesign:
-    """Single-block route ``min_X || W_eps z^-p I - X SP ||``, ``Lbar = W_eps^-1 X`` (docstring).
-
-    Inputs are validated by :func:`design_hinf`; ``weight_eps`` is used only if ``q_c`` has
-    unit-circle zeros.
-    """
-    p_out, q_in = sp.shape
-    # exact delay absorption (singular D21)
-    d_abs, sp1 = markov_delay(sp, preview)
-    p_eff = preview - d_abs
-    ref_scale = linf_norm(sp, n_grid=512, n_peaks=2, xtol=1e-6).norm or 1.0
-    rho = measurement_rho(sp1, p_out, q_in, rho, ref_scale)
-
-    b_mp, b_eps, a_q, n_moved = regularised_weight(Q, weight_eps)
-    W = weight_model(b_eps, a_q, q_in, sp.Ts)  # W_eps (= W if no unit-circle zeros)
-    notes = []
-    if d_abs:
-        notes.append(f"absorbed {d_abs} delay(s) exactly: SP = z^-{d_abs} SP1, "
-                     f"solved with preview {p_eff}")
-    if n_moved:
-        notes.append(f"Lbar = W_eps^-1 X with {n_moved} unit-circle zero(s) of q_c moved to "
-                     f"radius 1 - {weight_eps:g} in W_eps")
-    if rho:
-        notes.append(f"singular D21 regularised with measurement term rho = {rho:.3g}")
-    reg = HinfRegularisation(d_abs, p_eff, weight_eps if n_moved else 0.0, n_moved, rho,
-                             "; ".join(notes) or "none (regular problem)")
-
-    A, B, C, D, m1 = generalised_plant(sp1, p_eff, W, rho)
-    ncon, nmeas = q_in, p_out
-
-    is_identity = bool(b_eps.size == a_q.size == 1 and b_eps[0] == a_q[0])  # Q = I
-    # gamma iteration. X = 0 achieves ||W||_inf, so any gamma above it is feasible.
-    w_chk = np.linspace(0.0, np.pi, 4097)
-    g_T1 = float(np.max(np.abs(poly_fr(b_eps, w_chk) / poly_fr(a_q, w_chk)) ** 2))
-    hi = 1.02 * g_T1
-    n_iter = 0
-    K = None
-    for _ in range(8):
-        n_iter += 1
-        res = solve_sb10dd(A, B, C, D, m1, ncon, nmeas, hi)
-        if isinstance(res, tuple):
-            K = res
-            break
-        if res in SB10DD_INFO:
-            raise DesignError(f"SB10DD: {SB10DD_INFO[res]} (info={res})")
-        hi *= 2.0
-    if K is None:
-        why = circle_zero_note(sp1, b_eps, a_q, is_identity)
-        raise DesignError(f"SB10DD found no admissible controller up to gamma = {hi:g}"
-                          + (f": {why}" if why else ""))
-    # a level counts only if the controller meets it on a screening grid (LevelScreen)
-    meets = LevelScreen(sp1, (poly_fr(b_eps, w_chk[::16]) / poly_fr(a_q, w_chk[::16])) ** 2,
-                        w_chk[::16], p_eff, rho)
-    lo = 1e-8 * hi
-    n_iter += 1
-    res = solve_sb10dd(A, B, C, D, m1, ncon, nmeas, lo)
-    if meets(res, lo):
-        K, hi, lo = res, lo, 0.0
-    else:
-        while hi / lo - 1.0 > tol and n_iter < max_iter:
-            mid = np.sqrt(lo * hi)
-            n_iter += 1
-            res = solve_sb10dd(A, B, C, D, m1, ncon, nmeas, mid)
-            if meets(res, mid):
-                K, hi = res, mid
-            else:
-                lo = mid
-
-    X = StateSpaceModel(*K, sp.Ts)
-    # solved closed loop [W_eps z^-p I - X SP, -rho X]: verified, equals gamma up to tol
-    def solved_fr(ww):
-        we = (poly_fr(b_eps, ww) / poly_fr(a_q, ww)) ** 2
-        E = we[:, None, None] * np.exp(-1j * ww * preview)[:, None, None] * np.eye(q_in) \
-            - X.freqresp(ww) @ sp.freqresp(ww)
-        if rho:
-            E = np.concatenate([E, -rho * X.freqresp(ww)], axis=2)
-        return E
-
-    extra_poles = np.concatenate([sp.poles(), np.roots(a_q) if a_q.size > 1 else []])
-    solved = linf_norm(solved_fr, poles=np.concatenate([X.poles(), extra_poles]),
-                       n_grid=1024, n_peaks=6)
-    if b_eps.size > 1 or a_q.size > 1:
-        lbar = weight_model(a_q, b_eps, q_in, sp.Ts) @ X  # W_eps^-1 X, W_eps^-1 = (a/b_eps)^2
-    else:
-        lbar = X.scaled(1.0 / (b_eps[0] / a_q[0]) ** 2)
-    if reduce:
-        lbar = lbar.minimal()
-    if solved.norm < lo * (1.0 - 1e-6):
-        why = circle_zero_note(sp1, b_eps, a_q, is_identity)  # a zero on the circle: say so
-        warnings.warn(  # stacklevel: the caller of design_hinf (-> _design_routes -> here)
-            f"SB10DD could not certify levels below {hi:.4g} (gamma / ||W|| = {hi / g_T1:.2g}); "
-            f"the filter achieves {solved.norm:.7g}" + (f"; {why}" if why else ""),
-            HinfAccuracyWarning, stacklevel=4)
-    true_n = verify_design(lbar, preview, sp.freqresp, Q, extra_poles)
-    return make_design(
-        lbar, preview, gamma=float(hi), achieved=true_n, weighted_norm=solved.norm,
-        method="sb10dd", regularisation=reg, unstable_zeros=sp.unstable_zeros(),
-        gamma_bounds=(float(lo), float(hi)), n_iterations=n_iter,
-        info=dict(n_states_plant=A.shape[0], n_states_lbar=lbar.n_states,
-                  weight_norm=g_T1, worst_w_solved=solved.worst_w,
-                  lbar_peak_gain=linf_norm(lbar, n_grid=256, n_peaks=2, xtol=1e-6).norm,
-                  solver_limited=bool(solved.norm < lo * (1.0 - 1e-6))),
-    )
 
 
 def _fallback(sp: StateSpaceModel, preview: int, Q: ZeroPhaseFilter, exc: Exception, *,
@@ -314,7 +201,7 @@ def _fallback(sp: StateSpaceModel, preview: int, Q: ZeroPhaseFilter, exc: Except
     why = f"two-block route failed ({exc})"
     for eps in (1e-2, 1e-1):
         try:
-            d = _substitution(sp, preview, Q, eps, tol, rho, max_iter, reduce)
+            d = design_single_block(sp, preview, Q, eps, tol, rho, max_iter, reduce)
         except DesignError:
             continue
         if d.stable and d.achieved_norm <= d.gamma * (1 + 1e-6):
@@ -485,8 +372,8 @@ def _design_routes(sp, preview, Q, *, tol, weight_eps, rho, max_iter, reduce, ga
             return _fallback(sp, preview, Q, exc, tol=tol, rho=rho, max_iter=max_iter,
                              reduce=reduce)
     def solve(m):
-        return _substitution(m, preview, Q, 1e-2 if weight_eps is None else weight_eps, tol,
-                             rho, max_iter, reduce)
+        return design_single_block(m, preview, Q, 1e-2 if weight_eps is None else weight_eps,
+                                   tol, rho, max_iter, reduce)
 
     with warnings.catch_warnings(record=True) as caught:  # re-issued unless the retry wins
         warnings.simplefilter("always")

@@ -1,0 +1,69 @@
+"""The single-block search retries a level whose solved controller misses it (E11, Q = I).
+
+Near the optimal level SB10DD's controller formula is ill-conditioned, and whether the
+controller it returns meets the level on the screen depends on the rounding of the plant's
+coordinates: Example 7 (preview 3) stopped at 0.8369 unscaled, with a HinfAccuracyWarning,
+and reached 0.8227 at every other scale on one machine's BLAS. The search now tries such a
+level once more in real Schur coordinates (the same transfer matrix). The test makes the
+plain coordinates' controllers miss every level below 0.83 (it hands back the controller of
+a high level instead): the search must still reach the optimum, through the retries.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import mimoilc as mi
+import mimoilc.hinf.single_block as hd
+from mimoilc.hinf.result import HinfAccuracyWarning
+from mimoilc.hinf.single_block import schur_realisation
+from mimoilc.studies.example7 import example7_plant
+
+
+def _quasi_triangular(A) -> bool:
+    return not np.any(np.tril(A, -2))
+
+
+def test_schur_realisation_keeps_the_transfer_matrix():
+    rng = np.random.default_rng(5)
+    A = rng.standard_normal((9, 9)) * 0.3
+    B, C = rng.standard_normal((9, 2)), rng.standard_normal((3, 9))
+    T, Bu, Cu = schur_realisation(A, B, C)
+    assert _quasi_triangular(T) and not _quasi_triangular(A)
+    for z in np.exp(1j * np.array([0.0, 0.7, 2.9])):
+        ref = C @ np.linalg.solve(z * np.eye(9) - A, B)
+        got = Cu @ np.linalg.solve(z * np.eye(9) - T, Bu)
+        assert np.max(np.abs(got - ref)) <= 1e-12 * np.max(np.abs(ref))
+
+
+def test_a_missed_level_is_retried_in_schur_coordinates(monkeypatch):
+    g = example7_plant()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", HinfAccuracyWarning)
+        ref = mi.design(g, "hinf", preview=3)
+    assert ref.gamma < 0.83 and ref.achieved_norm <= ref.gamma * (1 + 1e-6)
+
+    orig = hd.solve_sb10dd
+    calls = {"plain_spoilt": 0, "schur": 0}
+
+    def spoilt(A, B, C, D, m1, ncon, nmeas, gamma):
+        if not _quasi_triangular(A) and gamma < 0.83:
+            res = orig(A, B, C, D, m1, ncon, nmeas, gamma)
+            if isinstance(res, tuple):  # solved: hand back a controller that misses the level
+                calls["plain_spoilt"] += 1
+                return orig(A, B, C, D, m1, ncon, nmeas, 1.02)
+            return res
+        if _quasi_triangular(A):
+            calls["schur"] += 1
+        return orig(A, B, C, D, m1, ncon, nmeas, gamma)
+
+    monkeypatch.setattr(hd, "solve_sb10dd", spoilt)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", HinfAccuracyWarning)
+        d = mi.design(g, "hinf", preview=3)
+    assert calls["plain_spoilt"] >= 3 and calls["schur"] >= calls["plain_spoilt"]
+    assert d.gamma == pytest.approx(ref.gamma, rel=1e-5)
+    assert d.achieved_norm == pytest.approx(ref.achieved_norm, rel=1e-4)
