@@ -277,8 +277,18 @@ def require_stable(model: Any, what: str = "system") -> None:
     mimoilc.errors.UnstableSystemError: P is unstable (largest pole modulus 1.5 >= 1): ...
     """
     if not model.is_stable():
+        r = model.spectral_radius()
+        where = (f"largest pole modulus {r:.6g} >= 1" if r >= 1.0 + 1e-6 else
+                 f"largest pole modulus {r!r}, on the unit circle to within 1e-10")
+        hidden = model.minimal()
+        if hidden.n_states < model.n_states and hidden.is_stable():
+            raise UnstableSystemError(
+                f"{what} is not stable as realised ({where}), but its minimal realisation "
+                f"({hidden.n_states} of {model.n_states} states) is: the other modes are "
+                "uncontrollable or unobservable (a controller's integrator left uncancelled?); "
+                "pass the minimal realisation (StateSpaceModel.minimal())")
         raise UnstableSystemError(
-            f"{what} is unstable (largest pole modulus {model.spectral_radius():.6g} >= 1): "
+            f"{what} is unstable ({where}): "
             "design the learning filter for the process sensitivity of a stabilised loop"
         )
 

@@ -12,6 +12,7 @@ FILTER file
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -98,7 +99,11 @@ def load_loop(path):
 def load_plant(path) -> StateSpaceModel:
     """The system a learning filter is designed for, from a PLANT file (see module docstring).
 
-    Fields other than those of :data:`PLANT_FIELDS` are ignored with a warning naming them.
+    Fields other than those of :data:`PLANT_FIELDS` are ignored with a warning naming them. A
+    realisation that is not stable only through hidden modes (uncontrollable or unobservable,
+    e.g. a controller's integrator left uncancelled) is replaced by its stable minimal
+    realisation, with a :class:`HiddenModesWarning`: the learning filter depends on the
+    transfer matrix alone.
 
     Parameters
     ----------
@@ -130,7 +135,32 @@ def load_plant(path) -> StateSpaceModel:
     warn_unknown_fields(fields, PLANT_FIELDS, path)
     if "P_A" in fields or "C_A" in fields:
         return closed_loop(_model(fields, "P_", Ts, path), _model(fields, "C_", Ts, path)).SP
-    return _model(fields, "", Ts, path)
+    return _minimal_if_hidden(_model(fields, "", Ts, path), path)
+
+
+class HiddenModesWarning(UserWarning):
+    """A PLANT file's realisation had modes on (or outside) the unit circle that do not reach
+    its input-output behaviour; its minimal realisation, which is stable, is used instead."""
+
+
+def _minimal_if_hidden(m: StateSpaceModel, path) -> StateSpaceModel:
+    """``m``, or its minimal realisation when only hidden modes keep ``m`` from being stable.
+
+    The learning filter depends on the transfer matrix alone, so the minimal realisation
+    designs the same law; a warning names the file and the states removed. An ``m`` whose
+    minimal realisation is unstable too is returned as it is (the designs refuse it).
+    """
+    if m.is_stable():
+        return m
+    mm = m.minimal()
+    if mm.n_states < m.n_states and mm.is_stable():
+        warnings.warn(f"{path}: {m.n_states - mm.n_states} of {m.n_states} states are "
+                      f"uncontrollable or unobservable with poles at modulus up to "
+                      f"{m.spectral_radius()!r} (not stable as realised); using its stable "
+                      f"minimal realisation, {mm.n_states} state(s)", HiddenModesWarning,
+                      stacklevel=3)
+        return mm
+    return m
 
 
 def filter_from_fields(fields: dict, path) -> PreviewFilter:
