@@ -41,13 +41,24 @@ def test_text_names_the_eigenvalue_problem_and_claims_no_exactness(tmp_path, cap
 
 def test_contractions_near_one_keep_the_digits_that_matter(tmp_path, capsys):
     """A 3 x 3 chain of masses closed by lead loops (tiny default change weights): the slowest
-    contractions are below 1 by less than 1e-4; they must not print as "1"."""
+    contractions are below 1 by less than 1e-4; they must not print as "1". The frequency-domain
+    one sits at Nyquist, where |SP| is 2e-10: 1 - 1.8e-35, which no double holds, so it is
+    printed as "1 - gap" with the gap computed without cancellation (checked here against
+    python-control's response at Nyquist: gap = s^2 / (1 + s^2), s the smallest singular value
+    of We^1/2 SP Wd^-1/2)."""
+
     sp = mass_chain_sp()
     plant = tmp_path / "chain.npz"
     np.savez(plant, A=sp.A, B=sp.B, C=sp.C, D=sp.D, Ts=sp.Ts)
     N = 100
     d = design_norm_optimal(sp, N)
-    assert 1 - 1e-4 < d.contraction_lifted < 1 and 1 - 1e-4 < d.contraction_slowest < 1
+    assert 1 - 1e-4 < d.contraction_lifted < 1
+    assert 0 < d.contraction_slowest_gap < 1e-4 and d.contraction_slowest <= 1
+    assert d.contraction_slowest_hz == pytest.approx(0.5 / sp.Ts)
+    G = np.asarray(sp.to_control().frequency_response(np.pi / sp.Ts).complex).reshape(3, 3)
+    H = np.sqrt(d.weight_error)[:, None] * G / np.sqrt(d.weight_change)[None, :]
+    s = np.linalg.svd(H, compute_uv=False)[-1]
+    assert d.contraction_slowest_gap == pytest.approx(s * s / (1 + s * s), rel=1e-3)
     assert main(["design", str(plant), "--method", "norm-optimal", "--trial-length",
                  str(N)]) == 0
     out = capsys.readouterr().out
@@ -55,3 +66,5 @@ def test_contractions_near_one_keep_the_digits_that_matter(tmp_path, capsys):
         assert not re.search(r"(?<![0-9.])1 (at|\()", line), line
     lifted = float(re.search(r"design model: ([0-9.e+-]+) ", out).group(1))
     assert lifted < 1 and lifted == pytest.approx(d.contraction_lifted, abs=1e-12)
+    gap = float(re.search(r"to 1 - ([0-9.e+-]+) at", out).group(1))
+    assert gap == pytest.approx(d.contraction_slowest_gap, rel=0.05)  # printed with 2 digits

@@ -49,6 +49,14 @@ def _one_or_list(x):
     return None if x is None else (x[0] if len(x) == 1 else list(x))
 
 
+def _below_one(c: float, gap: float | None) -> str:
+    """A contraction factor with the digits that matter; within 1e-6 of 1 as ``1 - gap``
+    (``gap`` computed without cancellation), so that ``1 - 1.8e-35`` does not print as 1."""
+    if gap is not None and 0 < gap < 1e-6:
+        return f"1 - {gap:.2g}"
+    return format_criterion(c)
+
+
 def design_norm_optimal_cli(args, g, save, n_trial) -> int:
     """Design, report and (with ``--save``) write the norm-optimal law.
 
@@ -103,6 +111,7 @@ def design_norm_optimal_cli(args, g, save, n_trial) -> int:
            "weight_error": d.weight_error, "weight_change": d.weight_change,
            "weight_input": d.weight_input, "change_weight_basis": d.change_weight_basis,
            "contraction_slowest": d.contraction_slowest,
+           "contraction_slowest_gap": d.contraction_slowest_gap,
            "contraction_slowest_hz": d.contraction_slowest_hz,
            "contraction_fastest": d.contraction_fastest,
            "contraction_fastest_hz": d.contraction_fastest_hz,
@@ -112,7 +121,7 @@ def design_norm_optimal_cli(args, g, save, n_trial) -> int:
              f"Wf {d.weight_input.tolist()}",
              f"predicted per-trial contraction on the design model (long trials): "
              f"{format_criterion(d.contraction_fastest)} at {d.contraction_fastest_hz:.4g} Hz "
-             f"to {format_criterion(d.contraction_slowest)} at "
+             f"to {_below_one(d.contraction_slowest, d.contraction_slowest_gap)} at "
              f"{d.contraction_slowest_hz:.4g} Hz"]
     if d.contraction_lifted is not None:
         nq = n_trial * g.n_inputs

@@ -78,7 +78,7 @@ def change_weight_basis(sp: StateSpaceModel, weight_error: np.ndarray) -> np.nda
 
 
 def frequency_contraction(sp: StateSpaceModel, weight_error, weight_change, weight_input,
-                          w: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                          w: np.ndarray | None = None, gap: bool = False) -> tuple:
     """Per-trial contraction ``c(w)`` of the norm-optimal law for long trials (see module doc).
 
     Parameters
@@ -89,13 +89,20 @@ def frequency_contraction(sp: StateSpaceModel, weight_error, weight_change, weig
         Diagonals of ``We`` (p), ``Wd`` (q), ``Wf`` (q).
     w : ndarray, optional
         Frequencies [rad/sample]; default a grid enriched near the poles.
+    gap : bool
+        Also return ``1 - c`` computed without cancellation (where the gain is weak, ``c`` is
+        1 to double precision while ``1 - c`` is, say, 1e-35).
 
     Returns
     -------
     w : ndarray, shape (n_freq,)
         Frequencies [rad/sample].
     c : ndarray, shape (n_freq,)
-        ``sigma_max(Wd^{1/2} (SP^H We SP + Wd + Wf)^-1 Wd^{1/2})`` at each frequency.
+        ``sigma_max(Wd^{1/2} (SP^H We SP + Wd + Wf)^-1 Wd^{1/2})`` at each frequency: with
+        ``Wd > 0`` it is ``1 / (1 + s^2)``, ``s`` the smallest singular value of
+        ``[We^1/2 SP Wd^-1/2; (Wf Wd^-1)^1/2]``.
+    one_minus_c : ndarray, shape (n_freq,)
+        Only with ``gap=True``: ``s^2 / (1 + s^2)``.
 
     Examples
     --------
@@ -112,12 +119,27 @@ def frequency_contraction(sp: StateSpaceModel, weight_error, weight_change, weig
     """
     w = enriched_grid(2000, sp.poles()) if w is None else np.asarray(w, float)
     G = sp.freqresp(w)
-    M = np.einsum("kpi,p,kpj->kij", G.conj(), weight_error, G)
     q = sp.n_inputs
-    M = M + np.diag(weight_change + weight_input)[None]
-    sd = np.sqrt(weight_change)
-    X = sd[None, :, None] * np.linalg.inv(M) * sd[None, None, :]
-    return w, np.linalg.svd(X.reshape(-1, q, q), compute_uv=False)[:, 0]
+    wd = np.asarray(weight_change, float)
+    if np.all(wd > 0):
+        # X = (I + K)^-1 with K = H^H H + Wf Wd^-1, H = We^1/2 G Wd^-1/2: c = 1 / (1 + s^2),
+        # s the smallest singular value of [H; (Wf Wd^-1)^1/2]. No cancellation where c is
+        # near 1 (weak gain), which inverting M rounds to 1.
+        H = np.sqrt(weight_error)[None, :, None] * G / np.sqrt(wd)[None, None, :]
+        r = np.sqrt(np.asarray(weight_input, float) / wd)
+        if np.any(r > 0):
+            H = np.concatenate([H, np.broadcast_to(np.diag(r), (w.size, q, q))], axis=1)
+        s2 = np.zeros(w.size) if H.shape[1] < q else \
+            np.linalg.svd(H, compute_uv=False)[:, -1] ** 2  # H^H H singular: c = 1
+        c, one_minus_c = 1.0 / (1.0 + s2), s2 / (1.0 + s2)
+    else:
+        M = np.einsum("kpi,p,kpj->kij", G.conj(), weight_error, G)
+        M = M + np.diag(wd + weight_input)[None]
+        sd = np.sqrt(wd)
+        X = sd[None, :, None] * np.linalg.inv(M) * sd[None, None, :]
+        c = np.linalg.svd(X.reshape(-1, q, q), compute_uv=False)[:, 0]
+        one_minus_c = 1.0 - c
+    return (w, c, one_minus_c) if gap else (w, c)
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -145,6 +167,10 @@ class NormOptimalDesign(DesignResult):
         check.
     notes : tuple of str
         What the user should know (directions not learnt, checks not made).
+    contraction_slowest_gap : float
+        ``1 - contraction_slowest`` computed without cancellation: where ``SP`` is weak (at
+        Nyquist for a strictly proper plant) ``contraction_slowest`` is 1 to double precision
+        and this says by how little it is below 1.
     method : str
         ``"norm-optimal"``.
     filter : None
@@ -176,6 +202,7 @@ class NormOptimalDesign(DesignResult):
     contraction_fastest_hz: float
     contraction_lifted: float | None
     notes: tuple = field(default=())
+    contraction_slowest_gap: float | None = None
     method: str = "norm-optimal"
     filter: Any = None
 
@@ -239,7 +266,7 @@ def design_norm_optimal(sp: Any, trial_length: int, weight_error: Any = None,
     law = NormOptimalLaw(sp, N, we, wd, wf, solver=solver,
                          provenance={"design_options": {"trial_length": N,
                                                         "change_ratio": float(change_ratio)}})
-    w, c = frequency_contraction(sp, we, wd, wf)
+    w, c, gap = frequency_contraction(sp, we, wd, wf, gap=True)
     hz = w / (2 * np.pi * sp.Ts)
     lifted = None
     if N * q <= _LIFTED_CONTRACTION_MAX:
@@ -256,6 +283,7 @@ def design_norm_optimal(sp: Any, trial_length: int, weight_error: Any = None,
     else:
         notes.append(f"N q = {N * q} > {_LIFTED_CONTRACTION_MAX}: exact lifted contraction not "
                      "computed (frequency-domain prediction only)")
-    i, k = int(np.argmax(c)), int(np.argmin(c))
+    i, k = int(np.argmin(gap)), int(np.argmin(c))
     return NormOptimalDesign(law, N, we, wd, wf, basis, float(c[i]), float(hz[i]), float(c[k]),
-                             float(hz[k]), lifted, tuple(notes))
+                             float(hz[k]), lifted, tuple(notes),
+                             contraction_slowest_gap=float(gap[i]))
