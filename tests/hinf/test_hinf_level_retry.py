@@ -18,8 +18,8 @@ import pytest
 
 import mimoilc as mi
 import mimoilc.hinf.single_block as hd
+from mimoilc.hinf.plant import schur_realisation
 from mimoilc.hinf.result import HinfAccuracyWarning
-from mimoilc.hinf.single_block import schur_realisation
 from mimoilc.studies.example7 import example7_plant
 
 
@@ -67,3 +67,29 @@ def test_a_missed_level_is_retried_in_schur_coordinates(monkeypatch):
     assert calls["plain_spoilt"] >= 3 and calls["schur"] >= calls["plain_spoilt"]
     assert d.gamma == pytest.approx(ref.gamma, rel=1e-5)
     assert d.achieved_norm == pytest.approx(ref.achieved_norm, rel=1e-4)
+
+
+def test_two_block_scan_tries_the_schur_realisation_last(monkeypatch):
+    """The two-block scan tries the plain, balanced and minimal realisations, then (new) the
+    real Schur one: with OpenBLAS's Sandybridge kernel SB10DD refused every level of Example 7's
+    preview-3 problem with Q = q^2 at 0.0108 pi on the first three, and the convex fallback
+    failed too. Here the first three are made to refuse (SB10DD's 'no solution' code); the
+    design must come from the Schur realisation, stable, its gamma bounding its verified norm,
+    and near the unhindered design (the levels differ by the scan's rounding)."""
+    import mimoilc.hinf.two_block as tb
+    from mimoilc.core.filters import ZeroPhaseFilter
+
+    g = example7_plant()
+    Q = ZeroPhaseFilter.butterworth(2, 0.0108 * np.pi, 2, 1.0).squared()
+    ref = mi.design_hinf(g, 3, Q, n_scan=6, n_refine=2)
+    orig = tb.solve_sb10dd
+
+    def refuse_unless_schur(A, *args):
+        return orig(A, *args) if _quasi_triangular(A) else 5
+
+    monkeypatch.setattr(tb, "solve_sb10dd", refuse_unless_schur)
+    d = mi.design_hinf(g, 3, Q, n_scan=6, n_refine=2)
+    assert d.info["route"] == "two-block" and d.info["realisation"] == "schur"
+    assert d.stable and d.filter.is_stable()
+    assert d.achieved_norm <= d.gamma * (1 + 1e-6)
+    assert 0.75 * ref.gamma < d.gamma < 1.25 * ref.gamma

@@ -39,7 +39,7 @@ feasible only when SB10DD returns a controller, the closed loop is Schur stable 
 because ``P22 = 0`` and every plant block is stable, that is ``Lbar`` stable) *and* the
 controller meets the level on 257 points (:class:`mimoilc.hinf.verify.LevelScreen`). A level
 that SB10DD solves but whose controller misses the screen is solved once more with the plant in
-real Schur coordinates (:func:`mimoilc.hinf.single_block.schur_realisation`, the same transfer
+real Schur coordinates (:func:`mimoilc.hinf.plant.schur_realisation`, the same transfer
 matrix) before it counts as failed: near the optimum the controller formula is ill-conditioned and the
 coordinates' rounding decides (Example 7, preview 3: 0.8369 with one BLAS kernel, 0.8227 with
 the retry, as at every other scale of the plant). ``control.hinfsyn`` is not used: it ignores

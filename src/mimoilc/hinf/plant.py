@@ -430,11 +430,31 @@ def mirror(c: np.ndarray) -> np.ndarray:
     return c * (-1.0) ** np.arange(c.size)
 
 
+def schur_realisation(A: np.ndarray, B: np.ndarray, C: np.ndarray):
+    """``(T, U^T B, C U)`` with ``A = U T U^T`` its real Schur form: the same transfer matrix in
+    orthogonal coordinates, where SB10DD rounds differently (a level missed or refused in the
+    given coordinates is tried once more there; near the optimum, or with weight poles near
+    ``z = 1``, the rounding decides).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A = np.array([[0.5, 1.0], [-0.2, 0.3]])
+    >>> T, Bu, Cu = schur_realisation(A, np.eye(2), np.eye(2))
+    >>> bool(np.allclose(Cu @ np.linalg.solve(2 * np.eye(2) - T, Bu),
+    ...                  np.linalg.inv(2 * np.eye(2) - A)))
+    True
+    """
+    T, U = scipy.linalg.schur(A, output="real")
+    return T, U.T @ B, C @ U
+
+
 def plant_variants(sp1, p_eff, W, V, rho):
     """Exact realisations of the two-block plant with a unit gain block (rows scaled later).
 
     ``"plain"``: as built by :func:`two_block_plant`; ``"balanced"``: diagonal similarity
-    ``T^-1 A T`` from LAPACK's balancing of ``A``; ``"minimal"``: SLICOT TB01PD. All three have
+    ``T^-1 A T`` from LAPACK's balancing of ``A``; ``"minimal"``: SLICOT TB01PD; ``"schur"``:
+    :func:`schur_realisation` (orthogonal, not exact to the last bit). All four have
     the same transfer matrix; SB10DD's Riccati solvers are not invariant to the realisation, so
     a level it fails on one may succeed on another.
     """
@@ -449,7 +469,10 @@ def plant_variants(sp1, p_eff, W, V, rho):
         m = StateSpaceModel(A, B, C, D, 1.0).minimal()
         return m.A, m.B, m.C, m.D
 
-    return out, {"balanced": balanced, "minimal": minimal}, m1
+    def schur():
+        return (*schur_realisation(A, B, C), D)
+
+    return out, {"balanced": balanced, "minimal": minimal, "schur": schur}, m1
 
 
 def poly_fr(c: np.ndarray, w: np.ndarray) -> np.ndarray:

@@ -13,7 +13,6 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-import scipy.linalg
 
 from mimoilc.analysis.norms import linf_norm
 from mimoilc.core.filters import ZeroPhaseFilter
@@ -27,6 +26,7 @@ from mimoilc.hinf.plant import (
     measurement_rho,
     poly_fr,
     regularised_weight,
+    schur_realisation,
     solve_sb10dd,
     weight_model,
 )
@@ -158,35 +158,3 @@ def design_single_block(sp: StateSpaceModel, preview: int, Q: ZeroPhaseFilter,
                   lbar_peak_gain=linf_norm(lbar, n_grid=256, n_peaks=2, xtol=1e-6).norm,
                   solver_limited=bool(solved.norm < lo * (1.0 - 1e-6))),
     )
-
-
-def schur_realisation(A: np.ndarray, B: np.ndarray, C: np.ndarray):
-    """``(U^T A U, U^T B, C U)`` with ``A = U T U^T`` its real Schur form (``U`` orthogonal).
-
-    The same transfer matrix in other coordinates: SB10DD's controller formula rounds
-    differently there, which near the optimal level decides whether the controller it returns
-    meets the level (:func:`design_single_block` retries a missed level once in these
-    coordinates).
-
-    Parameters
-    ----------
-    A : ndarray, shape (n, n)
-    B : ndarray, shape (n, m)
-    C : ndarray, shape (p, n)
-
-    Returns
-    -------
-    tuple of ndarray
-        ``A`` in real Schur form (quasi upper triangular), ``U^T B``, ``C U``.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> A = np.array([[0.5, 1.0], [-0.2, 0.3]])
-    >>> T, Bu, Cu = schur_realisation(A, np.eye(2), np.eye(2))
-    >>> bool(np.allclose(Cu @ np.linalg.solve(2 * np.eye(2) - T, Bu),
-    ...                  np.linalg.inv(2 * np.eye(2) - A)))
-    True
-    """
-    T, U = scipy.linalg.schur(A, output="real")
-    return T, U.T @ B, C @ U

@@ -337,7 +337,7 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
         # nothing certified: levels above ||W|| (Lbar = 0 is feasible there, and SB10DD's
         # central controller is often much better than the level), then other realisations
         scan(g_top * np.array([np.sqrt(10.0), 10.0]), "plain")
-        for variant in ("balanced", "minimal"):
+        for variant in ("balanced", "minimal", "schur"):
             if cands:
                 break
             routes.append(variant)
