@@ -75,7 +75,10 @@ def test_check_json_is_always_valid(tmp_path_factory, capsys, g, gain, preview, 
     if code == 0:
         res = _strict(out)
         assert res["criterion_holds"] == (res["criterion_max"] < 1)
-        assert res["converges"] == (res["finite_trial_spectral_radius"] < 1)
+        if res["converges"] is None:  # not certified (a verdict is true or absent): say why
+            assert res["finite_trial_radius_check"] and res["finite_trial_radius_note"]
+        else:
+            assert res["converges"] == (res["finite_trial_spectral_radius"] < 1)
     else:
         assert out == "" and len(err.strip().splitlines()) == 1
 

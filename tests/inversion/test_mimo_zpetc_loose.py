@@ -31,7 +31,11 @@ def _belt_drive_loop():
     Kd = control.c2d(control.ss(Kc), Ts, "tustin")
     S = control.feedback(control.ss(1, 0, 0, 1, Ts), Pd * Kd)
     SP = control.ss(control.minreal(S * Pd, verbose=False))
-    return StateSpaceModel(SP.A, SP.B, SP.C, SP.D, Ts), SP
+    sp = StateSpaceModel(SP.A, SP.B, SP.C, SP.D, Ts)
+    if not sp.is_stable():  # minreal left the integrator's pole-zero pair (BLAS rounding)
+        sp = sp.minimal()
+        SP = control.ss(sp.A, sp.B, sp.C, sp.D, Ts)
+    return sp, SP
 
 
 @pytest.fixture(scope="module")

@@ -227,8 +227,8 @@ def dense_radius_facts(M, block: int = 1, level: float = 1.0) -> dict:
     --------
     A lower-triangular Toeplitz map: the diagonal gives the radius exactly. With rounding
     errors of ``1e-16`` above the diagonal (what an FFT convolution leaves) the dense
-    eigenvalues of this Jordan-like map spread to radius 0.64, and the facts say they decide
-    nothing:
+    eigenvalues of this Jordan-like map spread to a radius of about 0.6 (0.62 or 0.64, by the
+    BLAS kernel's rounding), and the facts say they decide nothing:
 
     >>> import numpy as np, scipy.linalg
     >>> M = scipy.linalg.toeplitz(np.r_[0.5, -np.ones(19)], np.r_[0.5, np.zeros(19)])
@@ -236,8 +236,8 @@ def dense_radius_facts(M, block: int = 1, level: float = 1.0) -> dict:
     >>> f["spectral_radius"], f["check"], f["error"]
     (0.5, 'structure', 0.0)
     >>> f = dense_radius_facts(M + 1e-16 * np.triu(np.ones((20, 20)), 1))
-    >>> round(f["spectral_radius"], 2), f["check"], f["below"] > 1, f["at_least"]
-    (0.64, 'dense', True, None)
+    >>> f["spectral_radius"] > 0.55, f["check"], f["below"] > 1, f["at_least"]
+    (True, 'dense', True, None)
 
     A normal map is accurate to rounding (its departure from normality is zero):
 
