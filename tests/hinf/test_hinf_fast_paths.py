@@ -11,6 +11,7 @@ import pytest
 from threadpoolctl import threadpool_info
 
 from mimoilc.core.filters import ZeroPhaseFilter
+from mimoilc.core.linalg import sigma_max_two_columns as _sigma_max_two_columns
 from mimoilc.core.systems import StateSpaceModel
 from mimoilc.hinf import design as H
 from mimoilc.hinf.plant import (
@@ -21,7 +22,6 @@ from mimoilc.hinf.plant import (
     spectral_radius,
     weight_model,
 )
-from mimoilc.hinf.two_block import _sigma_max_two_columns
 
 TS = 1e-3
 

@@ -93,3 +93,49 @@ def test_two_block_scan_tries_the_schur_realisation_last(monkeypatch):
     assert d.stable and d.filter.is_stable()
     assert d.achieved_norm <= d.gamma * (1 + 1e-6)
     assert 0.75 * ref.gamma < d.gamma < 1.25 * ref.gamma
+
+
+def test_two_block_scan_retries_levels_rounding_decided(monkeypatch):
+    """Belt drive (integrating PID), Butterworth 3 / 0.3, preview 3: SB10DD's answers there
+    depend on the rounding (with OpenBLAS's Sandybridge kernel it solved 1e-3 but refused 1e-2
+    to 1, and the design ended 6x worse). Here the plain coordinates are made to do that: 1e-3
+    'solved' with a controller that misses the level, 1e-2 and 1e-1 refused. Both are retried
+    in Schur coordinates (a missed level; a refused level above a solved one, feasibility being
+    monotone in the level), and the design is better than the same scan without the retries
+    (SB10DD in Schur coordinates is not the unhindered plain one: rounding decides there too)."""
+    import sys
+    from pathlib import Path
+
+    import mimoilc.hinf.two_block as tb
+    from mimoilc.core.filters import ZeroPhaseFilter
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from belt_plant import belt_sp
+
+    sp = belt_sp()
+    Q = ZeroPhaseFilter.butterworth(3, 0.3, 1, sp.Ts)
+    ref = mi.design_hinf(sp, 3, Q)
+    orig = tb.solve_sb10dd
+    seen = []
+
+    def rounding_decides(A, B, C, D, m1, nc, nm, g, *a):
+        if not _quasi_triangular(A):
+            if 5e-4 < g < 2e-3:  # 'solved': a controller of a level 1000x higher
+                return orig(A, B, C, D, m1, nc, nm, 1000 * g, *a)
+            if 5e-3 < g < 0.5:
+                return 7
+        else:
+            seen.append(g)
+        return orig(A, B, C, D, m1, nc, nm, g, *a)
+
+    monkeypatch.setattr(tb, "solve_sb10dd", rounding_decides)
+    d = mi.design_hinf(sp, 3, Q)
+    assert any(5e-4 < g < 2e-3 for g in seen) and any(5e-3 < g < 0.5 for g in seen)
+    assert d.info["realisation"] == "schur" and d.stable
+    assert d.achieved_norm <= d.gamma * (1 + 1e-6)
+    # the retries only add candidates: better than the same scan with them refused too
+    monkeypatch.setattr(tb, "solve_sb10dd", lambda A, *args: 7 if _quasi_triangular(A)
+                        else rounding_decides(A, *args))
+    without = mi.design_hinf(sp, 3, Q)
+    assert d.achieved_norm < 0.9 * without.achieved_norm  # 0.0019 against 0.0026
+    assert ref.achieved_norm <= d.achieved_norm * (1 + 1e-6)  # unhindered is best here

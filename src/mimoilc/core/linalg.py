@@ -10,7 +10,7 @@ import numpy as np
 from mimoilc.errors import ShapeError
 
 __all__ = ["sigma_max", "loop_sigma_max", "loop_sigma_entries", "default_grid",
-           "enriched_grid"]
+           "enriched_grid", "sigma_max_two_columns"]
 
 
 def default_grid(n: int = 4000) -> np.ndarray:
@@ -301,3 +301,33 @@ def enriched_grid(n_grid: int = 2000, poles: np.ndarray | None = None) -> np.nda
     w = np.concatenate(parts)
     w = w[(w >= 0.0) & (w <= np.pi)]
     return np.unique(w)
+
+
+def sigma_max_two_columns(M: np.ndarray) -> np.ndarray:
+    """Largest singular value of each ``(m, 2)`` matrix of a stack, shape ``(n,)``.
+
+    ``sigma_max^2`` is the largest eigenvalue of the 2x2 Gram matrix ``[[a, b], [b*, d]]``,
+    ``(a + d) / 2 + hypot((a - d) / 2, |b|)`` (a sum of non-negative terms: no cancellation
+    for the largest root; ``hypot`` does not square the squares); a batched SVD of the 4x2
+    stacks costs ten times more.
+
+    Parameters
+    ----------
+    M : ndarray of complex, shape (n, m, 2)
+
+    Returns
+    -------
+    ndarray, shape (n,)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> M = np.array([[[3.0, 0.0], [0.0, 4.0]]])
+    >>> sigma_max_two_columns(M)
+    array([4.])
+    """
+    c0, c1 = M[:, :, 0], M[:, :, 1]
+    a = np.sum(c0.real ** 2 + c0.imag ** 2, axis=1)
+    d = np.sum(c1.real ** 2 + c1.imag ** 2, axis=1)
+    b = np.abs(np.sum(np.conj(c0) * c1, axis=1))
+    return np.sqrt(0.5 * (a + d) + np.hypot(0.5 * (a - d), b))

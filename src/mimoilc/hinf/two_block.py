@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from mimoilc.core.filters import ZeroPhaseFilter
-from mimoilc.core.linalg import enriched_grid, sigma_max
+from mimoilc.core.linalg import enriched_grid, sigma_max, sigma_max_two_columns
 from mimoilc.core.systems import StateSpaceModel
 from mimoilc.errors import DesignError, NonFiniteError
 from mimoilc.hinf.plant import (
@@ -136,21 +136,6 @@ def _stack_rho(F, G, lb_fr, Wf, rho, g, gain_weight, Vf):
     return np.concatenate([top, bot], axis=1)
 
 
-def _sigma_max_two_columns(M: np.ndarray) -> np.ndarray:
-    """Largest singular value of each ``(m, 2)`` matrix of a stack, shape ``(n,)``.
-
-    ``sigma_max^2`` is the largest eigenvalue of the 2x2 Gram matrix ``[[a, b], [b*, d]]``,
-    ``(a + d) / 2 + hypot((a - d) / 2, |b|)`` (a sum of non-negative terms: no cancellation
-    for the largest root; ``hypot`` does not square the squares); a batched SVD of the 4x2
-    stacks costs ten times more.
-    """
-    c0, c1 = M[:, :, 0], M[:, :, 1]
-    a = np.sum(c0.real ** 2 + c0.imag ** 2, axis=1)
-    d = np.sum(c1.real ** 2 + c1.imag ** 2, axis=1)
-    b = np.abs(np.sum(np.conj(c0) * c1, axis=1))
-    return np.sqrt(0.5 * (a + d) + np.hypot(0.5 * (a - d), b))
-
-
 #: Screening norms within this relative distance of the smallest one are ties, and the largest
 #: of the tied levels is kept (its Riccati equations are the best conditioned). A change of the
 #: plant by 1e-12 relative moves the screening norms of SB10DD's controllers by up to ~1e-3
@@ -228,7 +213,10 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
     floor), and ``g0 * step`` when the lower one is rejected, not better or not tried.
     A level counts when SB10DD returns a Schur-stable closed loop whose stacked norm on
     the screening grid (of the filter that will be returned, :func:`_screen_response`) is
-    ``<= g (1 + tol)``; :func:`choose` keeps one.
+    ``<= g (1 + tol)``; :func:`choose` keeps one. A level whose controller misses the screen,
+    or that SB10DD refuses above a level it solved (feasibility is monotone in the level), is
+    tried once more in real Schur coordinates (:func:`mimoilc.hinf.plant.schur_realisation`)
+    before it counts as failed: SB10DD's rounding decided it, not the level.
     """
     sp, preview, b_mp, a_q = pr.sp, pr.preview, pr.b_mp, pr.a_q
     gain_weight, n_scan, n_refine = pr.gain_weight, pr.n_scan, pr.n_refine
@@ -264,12 +252,14 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
         G = (gain_weight * g) * Vx[:, None, None] * LS
         M = (_stack_rho(F, G, lb_fr, Wx, rho, g, gain_weight, Vx) if rho
              else np.concatenate([F, G], axis=1))
-        return float(np.max(_sigma_max_two_columns(M) if M.shape[2] == 2 else sigma_max(M)))
+        return float(np.max(sigma_max_two_columns(M) if M.shape[2] == 2 else sigma_max(M)))
 
     plants, lazy, m1 = plant_variants(sp1, p_eff, W, V, rho)
     zrows = slice(q_in, 2 * q_in)  # rows of the gain block z2 (scale c g)
     n_calls = 0
     tried: dict[tuple, Any] = {}
+    missed: set[tuple] = set()  # levels SB10DD solved whose controller missed the screen
+    solved = [np.inf]  # the lowest level SB10DD solved: every level above it is feasible
     p22: dict[str, tuple] = {}  # variant -> (P22 = 0 structurally, spectral radius of A)
 
     def attempt(g, variant):
@@ -296,6 +286,7 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
         res = solve_sb10dd(A, B, C, D, m1, q_in, p_out, g, *p22[variant])
         out = None
         if isinstance(res, tuple):
+            solved[0] = min(solved[0], float(g))
             K = StateSpaceModel(*res, Ts)  # Lbar' of the scaled problem
             try:
                 if pr.reduce:  # before D_o: the reduction does not depend on output units
@@ -309,6 +300,8 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
                                           Ts),  # Lbar = Lbar' D_o; Lbar' and its Schur form
                        K, k_schur if pr.reduce else None,
                        (w_all, k_fr) if pr.reduce else None)
+            else:
+                missed.add(key)
         elif res in (1, 2, 3, 4):
             raise DesignError(f"SB10DD: {SB10DD_INFO[res]} (info={res})")
         tried[key] = out
@@ -321,6 +314,11 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
     def add(g, variant):
         new = (variant, float(g)) not in tried
         r = attempt(g, variant)
+        if r is None and new and variant != "schur" and (
+                (variant, float(g)) in missed or float(g) > solved[0]):
+            # rounding, not the level, decided (scan_levels docstring): once more in Schur form
+            variant, new = "schur", ("schur", float(g)) not in tried
+            r = attempt(g, variant)
         if r is not None and new:
             cands.append((r[0], g, variant, *r[1:]))
         return r
@@ -433,7 +431,7 @@ def _verify(pr: TwoBlockProblem, r: TwoBlockScan, cand: tuple) -> tuple:
             M = np.concatenate([M, np.concatenate(
                 [-rho * wf[:, None, None] * lbs, rho * (c2 * vf)[:, None, None] * lbs],
                 axis=1)], axis=2)
-        s_solved = _sigma_max_two_columns(M) if M.shape[2] == 2 else sigma_max(M)
+        s_solved = sigma_max_two_columns(M) if M.shape[2] == 2 else sigma_max(M)
         # Q = q I with the real q >= 0: sigma_max(Q E) = q sigma_max(E)
         s_true = pr.Q.scalar_response(ww) * sigma_max(E)
         return np.stack([s_solved, s_true, sigma_max(lb)])
