@@ -99,7 +99,7 @@ def test_two_block_scan_retries_levels_rounding_decided(monkeypatch):
     """Belt drive (integrating PID), Butterworth 3 / 0.3, preview 3: SB10DD's answers there
     depend on the rounding (with OpenBLAS's Sandybridge kernel it solved 1e-3 but refused 1e-2
     to 1, and the design ended 6x worse). Here the plain coordinates are made to do that: 1e-3
-    'solved' with a controller that misses the level, 1e-2 and 1e-1 refused. Both are retried
+    'solved' with a controller that misses the level (Lbar = 0), 1e-2 and 1e-1 refused. Both are retried
     in Schur coordinates (a missed level; a refused level above a solved one, feasibility being
     monotone in the level), and the design is better than the same scan without the retries
     (SB10DD in Schur coordinates is not the unhindered plain one: rounding decides there too)."""
@@ -120,8 +120,8 @@ def test_two_block_scan_retries_levels_rounding_decided(monkeypatch):
 
     def rounding_decides(A, B, C, D, m1, nc, nm, g, *a):
         if not _quasi_triangular(A):
-            if 5e-4 < g < 2e-3:  # 'solved': a controller of a level 1000x higher
-                return orig(A, B, C, D, m1, nc, nm, 1000 * g, *a)
+            if 5e-4 < g < 2e-3:  # 'solved' with Lbar = 0 (stable; misses the level by 10^3)
+                return np.zeros((1, 1)), np.zeros((1, nm)), np.zeros((nc, 1)), np.zeros((nc, nm))
             if 5e-3 < g < 0.5:
                 return 7
         else:
