@@ -62,3 +62,16 @@ def test_design_on_the_file_works_and_says_why(tmp_path, capsys):
     assert "uncontrollable or unobservable" in err and len(err.strip().splitlines()) == 1
     res = json.loads(out)
     assert res["criterion_holds"] is True and res["criterion_max"] < 1e-9  # exact inverse
+
+
+def test_a_hidden_mode_outside_the_circle_is_refused(tmp_path):
+    """An uncontrollable mode at z = 1.5 may be an unstable cancellation inside the loop: the
+    file is not quietly reduced, and the design refuses it."""
+    path = tmp_path / "sp.npz"
+    np.savez(path, A=np.diag([0.5, 1.5]), B=B, C=C, D=D, Ts=TS)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", HiddenModesWarning)
+        g = load_plant(path)
+    assert g.n_states == 2
+    with pytest.raises(mi.UnstableSystemError, match=r"modulus 1\.5 >= 1\): design"):
+        mi.design(g, "mimo-zpetc")

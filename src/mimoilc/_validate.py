@@ -280,8 +280,8 @@ def require_stable(model: Any, what: str = "system") -> None:
         r = model.spectral_radius()
         where = (f"largest pole modulus {r:.6g} >= 1" if r >= 1.0 + 1e-6 else
                  f"largest pole modulus {r!r}, on the unit circle to within 1e-10")
-        hidden = model.minimal()
-        if hidden.n_states < model.n_states and hidden.is_stable():
+        hidden = model.minimal() if r < 1.0 + 1e-6 else None  # on the circle: rounding?
+        if hidden is not None and hidden.n_states < model.n_states and hidden.is_stable():
             raise UnstableSystemError(
                 f"{what} is not stable as realised ({where}), but its minimal realisation "
                 f"({hidden.n_states} of {model.n_states} states) is: the other modes are "

@@ -100,10 +100,10 @@ def load_plant(path) -> StateSpaceModel:
     """The system a learning filter is designed for, from a PLANT file (see module docstring).
 
     Fields other than those of :data:`PLANT_FIELDS` are ignored with a warning naming them. A
-    realisation that is not stable only through hidden modes (uncontrollable or unobservable,
-    e.g. a controller's integrator left uncancelled) is replaced by its stable minimal
-    realisation, with a :class:`HiddenModesWarning`: the learning filter depends on the
-    transfer matrix alone.
+    realisation that is not stable only through hidden modes on the unit circle
+    (uncontrollable or unobservable, e.g. a controller's integrator left uncancelled) is
+    replaced by its stable minimal realisation, with a :class:`HiddenModesWarning`: the
+    learning filter depends on the transfer matrix alone.
 
     Parameters
     ----------
@@ -138,20 +138,27 @@ def load_plant(path) -> StateSpaceModel:
     return _minimal_if_hidden(_model(fields, "", Ts, path), path)
 
 
+#: Hidden modes are accepted (the minimal realisation used) only up to this distance outside
+#: the unit circle: rounding of a cancelled integrator, not an internally unstable loop.
+HIDDEN_ON_CIRCLE = 1e-6
+
+
 class HiddenModesWarning(UserWarning):
     """A PLANT file's realisation had modes on (or outside) the unit circle that do not reach
     its input-output behaviour; its minimal realisation, which is stable, is used instead."""
 
 
 def _minimal_if_hidden(m: StateSpaceModel, path) -> StateSpaceModel:
-    """``m``, or its minimal realisation when only hidden modes keep ``m`` from being stable.
+    """``m``, or its minimal realisation when only hidden modes on the unit circle (to within
+    :data:`HIDDEN_ON_CIRCLE`) keep ``m`` from being stable.
 
     The learning filter depends on the transfer matrix alone, so the minimal realisation
-    designs the same law; a warning names the file and the states removed. An ``m`` whose
-    minimal realisation is unstable too is returned as it is (the designs refuse it).
+    designs the same law; a warning names the file and the states removed. Otherwise ``m`` is
+    returned as it is, and the designs refuse it (a hidden mode well outside the circle may be
+    an unstable cancellation inside the loop).
     """
-    if m.is_stable():
-        return m
+    if m.is_stable() or m.spectral_radius() >= 1.0 + HIDDEN_ON_CIRCLE:
+        return m  # a hidden mode outside the circle may be the loop's own: refused downstream
     mm = m.minimal()
     if mm.n_states < m.n_states and mm.is_stable():
         warnings.warn(f"{path}: {m.n_states - mm.n_states} of {m.n_states} states are "
