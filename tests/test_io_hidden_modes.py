@@ -31,9 +31,13 @@ def test_the_raw_model_is_refused_with_the_mend(tmp_path):
     with pytest.raises(mi.UnstableSystemError) as exc:
         _validate.require_stable(g, "SP")
     msg = str(exc.value)
-    assert "largest pole modulus 1.0, on the unit circle" in msg
+    assert "largest pole modulus 1.0, not below 1 - 1e-10" in msg
     assert "minimal realisation (1 of 2 states)" in msg and "StateSpaceModel.minimal()" in msg
-    # a truly unstable model keeps the plain message, with its modulus
+    # a pole just inside the circle is not called unstable; a truly unstable one keeps the
+    # plain message, with its modulus
+    with pytest.raises(mi.UnstableSystemError, match=r"SP is not stable with a margin "
+                       r"\(largest pole modulus 0\.99999999999\d*, not below 1 - 1e-10\)"):
+        _validate.require_stable(mi.StateSpaceModel.from_zpk([], [1 - 1e-11], 1.0, TS), "SP")
     with pytest.raises(mi.UnstableSystemError, match=r"modulus 1\.5 >= 1\): design"):
         _validate.require_stable(mi.StateSpaceModel.from_zpk([], [1.5], 1.0, TS), "SP")
 

@@ -279,7 +279,7 @@ def require_stable(model: Any, what: str = "system") -> None:
     if not model.is_stable():
         r = model.spectral_radius()
         where = (f"largest pole modulus {r:.6g} >= 1" if r >= 1.0 + 1e-6 else
-                 f"largest pole modulus {r!r}, on the unit circle to within 1e-10")
+                 f"largest pole modulus {r!r}, not below 1 - 1e-10")
         hidden = model.minimal() if r < 1.0 + 1e-6 else None  # on the circle: rounding?
         if hidden is not None and hidden.n_states < model.n_states and hidden.is_stable():
             raise UnstableSystemError(
@@ -287,8 +287,9 @@ def require_stable(model: Any, what: str = "system") -> None:
                 f"({hidden.n_states} of {model.n_states} states) is: the other modes are "
                 "uncontrollable or unobservable (a controller's integrator left uncancelled?); "
                 "pass the minimal realisation (StateSpaceModel.minimal())")
+        state = "is unstable" if r >= 1.0 else "is not stable with a margin"
         raise UnstableSystemError(
-            f"{what} is unstable ({where}): "
+            f"{what} {state} ({where}): "
             "design the learning filter for the process sensitivity of a stabilised loop"
         )
 
