@@ -257,6 +257,11 @@ def finite_array(x: Any, name: str, *, dtype=float) -> np.ndarray:
     return a
 
 
+#: Hidden (uncontrollable or unobservable) modes up to this far outside the unit circle are
+#: taken as rounding of a cancelled integrator: the minimal realisation is offered instead.
+HIDDEN_ON_CIRCLE = 1e-6
+
+
 def require_stable(model: Any, what: str = "system") -> None:
     """Raise :class:`UnstableSystemError` unless ``model`` (a ``StateSpaceModel``) is Schur stable.
 
@@ -278,9 +283,9 @@ def require_stable(model: Any, what: str = "system") -> None:
     """
     if not model.is_stable():
         r = model.spectral_radius()
-        where = (f"largest pole modulus {r:.6g} >= 1" if r >= 1.0 + 1e-6 else
+        where = (f"largest pole modulus {r:.6g} >= 1" if r >= 1.0 + HIDDEN_ON_CIRCLE else
                  f"largest pole modulus {r!r}, not below 1 - 1e-10")
-        hidden = model.minimal() if r < 1.0 + 1e-6 else None  # on the circle: rounding?
+        hidden = model.minimal() if r < 1.0 + HIDDEN_ON_CIRCLE else None
         if hidden is not None and hidden.n_states < model.n_states and hidden.is_stable():
             raise UnstableSystemError(
                 f"{what} is not stable as realised ({where}), but its minimal realisation "

@@ -259,14 +259,14 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
     n_calls = 0
     tried: dict[tuple, Any] = {}
     missed: set[tuple] = set()  # levels SB10DD solved whose controller missed the screen
-    solved = [np.inf]  # the lowest level SB10DD solved: every level above it is feasible
+    lowest_solved = np.inf  # the lowest level SB10DD solved: every level above is feasible
     p22: dict[str, tuple] = {}  # variant -> (P22 = 0 structurally, spectral radius of A)
 
     def attempt(g, variant):
         """``(s, lbar, lbar', schur, screened)`` (``lbar = lbar' D_o``; ``schur`` and
         ``screened``, ``(w, lbar'(e^jw))``, as in :class:`TwoBlockScan`) if level ``g`` counts,
         else ``None``."""
-        nonlocal n_calls
+        nonlocal n_calls, lowest_solved
         key = (variant, float(g))
         if key in tried:
             return tried[key]
@@ -286,7 +286,7 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
         res = solve_sb10dd(A, B, C, D, m1, q_in, p_out, g, *p22[variant])
         out = None
         if isinstance(res, tuple):
-            solved[0] = min(solved[0], float(g))
+            lowest_solved = min(lowest_solved, float(g))
             K = StateSpaceModel(*res, Ts)  # Lbar' of the scaled problem
             try:
                 if pr.reduce:  # before D_o: the reduction does not depend on output units
@@ -315,7 +315,7 @@ def scan_levels(pr: TwoBlockProblem) -> TwoBlockScan:
         new = (variant, float(g)) not in tried
         r = attempt(g, variant)
         if r is None and new and variant != "schur" and (
-                (variant, float(g)) in missed or float(g) > solved[0]):
+                (variant, float(g)) in missed or float(g) > lowest_solved):
             # rounding, not the level, decided (scan_levels docstring): once more in Schur form
             variant, new = "schur", ("schur", float(g)) not in tried
             r = attempt(g, variant)

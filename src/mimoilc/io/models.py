@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mimoilc._validate import HIDDEN_ON_CIRCLE
 from mimoilc.core.closedloop import closed_loop
 from mimoilc.core.filters import PreviewFilter
 from mimoilc.core.systems import StateSpaceModel
@@ -138,11 +139,6 @@ def load_plant(path) -> StateSpaceModel:
     return _minimal_if_hidden(_model(fields, "", Ts, path), path)
 
 
-#: Hidden modes are accepted (the minimal realisation used) only up to this distance outside
-#: the unit circle: rounding of a cancelled integrator, not an internally unstable loop.
-HIDDEN_ON_CIRCLE = 1e-6
-
-
 class HiddenModesWarning(UserWarning):
     """A PLANT file's realisation had modes on (or outside) the unit circle that do not reach
     its input-output behaviour; its minimal realisation, which is stable, is used instead."""
@@ -150,7 +146,7 @@ class HiddenModesWarning(UserWarning):
 
 def _minimal_if_hidden(m: StateSpaceModel, path) -> StateSpaceModel:
     """``m``, or its minimal realisation when only hidden modes on the unit circle (to within
-    :data:`HIDDEN_ON_CIRCLE`) keep ``m`` from being stable.
+    :data:`mimoilc._validate.HIDDEN_ON_CIRCLE`) keep ``m`` from being stable.
 
     The learning filter depends on the transfer matrix alone, so the minimal realisation
     designs the same law; a warning names the file and the states removed. Otherwise ``m`` is
